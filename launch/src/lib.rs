@@ -1,0 +1,1 @@
+//! hexapod-launch (work in progress).

@@ -1,0 +1,1 @@
+//! hexapod-gait (work in progress).

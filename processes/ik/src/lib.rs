@@ -1,0 +1,1 @@
+//! hexapod-ik (work in progress).

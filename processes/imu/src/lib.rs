@@ -1,0 +1,1 @@
+//! hexapod-imu (work in progress).

@@ -1,0 +1,1 @@
+//! hexapod-recorder (work in progress).

@@ -1,0 +1,1 @@
+//! hexapod-remote (work in progress).

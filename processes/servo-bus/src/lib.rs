@@ -1,0 +1,1 @@
+//! hexapod-servo-bus (work in progress).

@@ -1,0 +1,537 @@
+//! The thin IPC layer every process uses: iceoryx2 does the work, this only removes repetition.
+//!
+//! - [`Ipc::open`] creates the node in the process set's domain (`--domain` / `HEXAPOD_DOMAIN`,
+//!   mapped to iceoryx2's `global.prefix`, so two process sets never see each other).
+//! - [`Ipc::publisher`] / [`Ipc::subscriber`] open a topic: the pub-sub service and the event
+//!   service of the same name. A publisher notifies after every send; a subscriber's listener is
+//!   what a WaitSet waits on, so nothing polls.
+//! - [`Ipc::run`] runs the WaitSet loop, measures each wake-up, and publishes the process's
+//!   [`Diagnostics`] on `hexapod/diag/<process>` once a second. It returns on SIGINT/SIGTERM
+//!   (iceoryx2 reports them through the WaitSet), which is every process's clean shutdown path.
+
+use core::time::Duration;
+use std::cell::{Cell, RefCell};
+use std::rc::Rc;
+
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+use crate::messages::{Diagnostics, Message, write_fixed_text};
+use crate::services;
+use crate::time::{Sequencer, monotonic_ns};
+
+/// The environment variable that selects the domain when `--domain` is not given.
+pub const DOMAIN_ENV: &str = "HEXAPOD_DOMAIN";
+/// The domain used when neither `--domain` nor `HEXAPOD_DOMAIN` is given.
+pub const DEFAULT_DOMAIN: &str = "default";
+
+/// iceoryx2's service type for processes on one machine.
+pub type Svc = ipc::Service;
+
+/// What can go wrong in the IPC layer.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// The domain name cannot be used as an iceoryx2 prefix.
+    #[error("domain `{0}` is invalid: use 1 to 32 letters, digits, `-` or `_`")]
+    BadDomain(String),
+    /// A service name was refused.
+    #[error("service name `{0}` is invalid")]
+    BadServiceName(String),
+    /// iceoryx2 refused an operation; the text is iceoryx2's own.
+    #[error("{what}: {detail}")]
+    Iceoryx {
+        /// What we were doing.
+        what: String,
+        /// iceoryx2's error.
+        detail: String,
+    },
+}
+
+fn iox<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IpcError {
+    let what = what.into();
+    move |e| IpcError::Iceoryx {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// Resolves the domain: the explicit value, else `HEXAPOD_DOMAIN`, else [`DEFAULT_DOMAIN`].
+pub fn resolve_domain(explicit: Option<&str>) -> String {
+    match explicit {
+        Some(d) if !d.is_empty() => d.to_string(),
+        _ => std::env::var(DOMAIN_ENV)
+            .ok()
+            .filter(|d| !d.is_empty())
+            .unwrap_or_else(|| DEFAULT_DOMAIN.to_string()),
+    }
+}
+
+/// The iceoryx2 configuration of a domain: the default config with the domain's own prefix.
+pub fn domain_config(domain: &str) -> Result<Config, IpcError> {
+    let valid = !domain.is_empty()
+        && domain.len() <= 32
+        && domain
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+    if !valid {
+        return Err(IpcError::BadDomain(domain.to_string()));
+    }
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(format!("hx_{domain}_").as_bytes())
+        .map_err(|_| IpcError::BadDomain(domain.to_string()))?;
+    Ok(config)
+}
+
+/// Message counters shared between a process's ports and its diagnostics.
+#[derive(Debug, Default)]
+struct Counters {
+    msgs_in: Cell<u64>,
+    msgs_out: Cell<u64>,
+    dropped: Cell<u64>,
+    faults: Cell<u64>,
+    last_fault: RefCell<String>,
+}
+
+/// A process's connection to its domain.
+#[derive(Debug)]
+pub struct Ipc {
+    node: Node<Svc>,
+    domain: String,
+    process: String,
+    counters: Rc<Counters>,
+}
+
+impl Ipc {
+    /// Opens the node `hexapod-<process>` in `domain` (see [`resolve_domain`]).
+    pub fn open(process: &str, domain: &str) -> Result<Self, IpcError> {
+        let config = domain_config(domain)?;
+        let name = NodeName::new(&format!("hexapod-{process}"))
+            .map_err(iox(format!("node name for {process}")))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .create::<Svc>()
+            .map_err(iox(format!("cannot create the iceoryx2 node in domain `{domain}`")))?;
+        Ok(Self {
+            node,
+            domain: domain.to_string(),
+            process: process.to_string(),
+            counters: Rc::default(),
+        })
+    }
+
+    /// The domain this process runs in.
+    pub fn domain(&self) -> &str {
+        &self.domain
+    }
+
+    /// The process name used for the node and the diagnostics service.
+    pub fn process(&self) -> &str {
+        &self.process
+    }
+
+    /// The underlying iceoryx2 node, for what this layer does not cover (service discovery).
+    pub fn node(&self) -> &Node<Svc> {
+        &self.node
+    }
+
+    fn pubsub<T: Message>(&self, service: &str) -> Result<PubSubFactory<Svc, T, ()>, IpcError> {
+        let name: ServiceName = service
+            .try_into()
+            .map_err(|_| IpcError::BadServiceName(service.to_string()))?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            // Several sources may command motion (remote, script, teleop) and every service is
+            // read by the recorder and tools besides its consumer: room for all of them.
+            .max_publishers(4)
+            .max_subscribers(12)
+            .max_nodes(24)
+            .subscriber_max_buffer_size(64)
+            .history_size(1)
+            .open_or_create()
+            .map_err(iox(format!("cannot open service `{service}`")))
+    }
+
+    fn event(&self, service: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
+        let name: ServiceName = service
+            .try_into()
+            .map_err(|_| IpcError::BadServiceName(service.to_string()))?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(8)
+            .max_listeners(16)
+            .max_nodes(24)
+            .open_or_create()
+            .map_err(iox(format!("cannot open event service `{service}`")))
+    }
+
+    /// Opens a publisher on `service` and its notifier.
+    pub fn publisher<T: Message>(&self, service: &str) -> Result<Publisher<T>, IpcError> {
+        let port = self
+            .pubsub::<T>(service)?
+            .publisher_builder()
+            .create()
+            .map_err(iox(format!("cannot create a publisher on `{service}`")))?;
+        let notifier = self
+            .event(service)?
+            .notifier_builder()
+            .create()
+            .map_err(iox(format!("cannot create a notifier on `{service}`")))?;
+        Ok(Publisher {
+            port,
+            notifier,
+            seq: Sequencer::new(),
+            counters: Some(Rc::clone(&self.counters)),
+            service: service.to_string(),
+        })
+    }
+
+    /// Opens a subscriber on `service` and its listener (attach [`Subscriber::listener`] to a WaitSet).
+    pub fn subscriber<T: Message>(&self, service: &str) -> Result<Subscriber<T>, IpcError> {
+        let port = self
+            .pubsub::<T>(service)?
+            .subscriber_builder()
+            .buffer_size(64)
+            .create()
+            .map_err(iox(format!("cannot create a subscriber on `{service}`")))?;
+        let listener = self
+            .event(service)?
+            .listener_builder()
+            .create()
+            .map_err(iox(format!("cannot create a listener on `{service}`")))?;
+        Ok(Subscriber {
+            port,
+            listener,
+            last_seq: 0,
+            counters: Rc::clone(&self.counters),
+            service: service.to_string(),
+        })
+    }
+
+    /// A new WaitSet for this process's loop.
+    pub fn waitset(&self) -> Result<WaitSet<Svc>, IpcError> {
+        WaitSetBuilder::new()
+            .create::<Svc>()
+            .map_err(iox("cannot create a WaitSet"))
+    }
+
+    /// Records a fault: counted in Diagnostics, its text kept as the latest, and printed.
+    pub fn fault(&self, text: &str) {
+        self.counters.faults.set(self.counters.faults.get() + 1);
+        *self.counters.last_fault.borrow_mut() = text.to_string();
+        eprintln!("[{}] fault: {text}", self.process);
+    }
+
+    /// Runs the WaitSet loop until SIGINT/SIGTERM or until `on_event` returns
+    /// [`CallbackProgression::Stop`]. Diagnostics are published once a second meanwhile.
+    pub fn run<F>(&self, waitset: &WaitSet<Svc>, mut on_event: F) -> Result<Shutdown, IpcError>
+    where
+        F: FnMut(&WaitSetAttachmentId<Svc>) -> CallbackProgression,
+    {
+        let mut diag = self.diagnostics()?;
+        let diag_tick = waitset
+            .attach_interval(Duration::from_secs(1))
+            .map_err(iox("cannot attach the diagnostics interval"))?;
+        let result = waitset
+            .wait_and_process(|id| {
+                if id.has_event_from(&diag_tick) {
+                    diag.publish(&self.counters);
+                    return CallbackProgression::Continue;
+                }
+                let start = monotonic_ns();
+                let progress = on_event(&id);
+                diag.record(start, monotonic_ns());
+                progress
+            })
+            .map_err(iox("the WaitSet loop failed"))?;
+        Ok(match result {
+            WaitSetRunResult::TerminationRequest => Shutdown::Terminated,
+            WaitSetRunResult::Interrupt => Shutdown::Interrupted,
+            _ => Shutdown::Stopped,
+        })
+    }
+
+    /// The diagnostics publisher of this process, for loops that do not use [`Ipc::run`].
+    pub fn diagnostics(&self) -> Result<DiagnosticsReporter, IpcError> {
+        let mut publisher = self.publisher::<Diagnostics>(&services::diag(&self.process))?;
+        // Diagnostics are not counted as the process's own output.
+        publisher.counters = None;
+        Ok(DiagnosticsReporter {
+            publisher,
+            process: self.process.clone(),
+            periods_us: Vec::with_capacity(1024),
+            execs_us: Vec::with_capacity(1024),
+            last_start_ns: 0,
+        })
+    }
+}
+
+/// Why [`Ipc::run`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shutdown {
+    /// SIGTERM.
+    Terminated,
+    /// SIGINT (Ctrl-C).
+    Interrupted,
+    /// The callback asked to stop.
+    Stopped,
+}
+
+/// A publisher that stamps headers, notifies its listeners and counts what it sends.
+#[derive(Debug)]
+pub struct Publisher<T: Message> {
+    port: iceoryx2::port::publisher::Publisher<Svc, T, ()>,
+    notifier: iceoryx2::port::notifier::Notifier<Svc>,
+    seq: Sequencer,
+    counters: Option<Rc<Counters>>,
+    service: String,
+}
+
+impl<T: Message> Publisher<T> {
+    /// Stamps `msg`'s header (next sequence number, now, `origin_ns`), sends it and notifies.
+    /// Returns the header that was sent.
+    pub fn publish(&mut self, mut msg: T, origin_ns: u64) -> Result<crate::Header, IpcError> {
+        let header = self.seq.next(origin_ns);
+        *msg.header_mut() = header;
+        self.send_as_is(msg)?;
+        Ok(header)
+    }
+
+    /// Sends `msg` with the header it already has (replay, tests), then notifies.
+    pub fn send_as_is(&mut self, msg: T) -> Result<(), IpcError> {
+        self.port
+            .send_copy(msg)
+            .map_err(iox(format!("cannot send on `{}`", self.service)))?;
+        // A failed notify only delays the consumer until its next wake-up: not a send failure.
+        let _ = self.notifier.notify();
+        if let Some(c) = &self.counters {
+            c.msgs_out.set(c.msgs_out.get() + 1);
+        }
+        Ok(())
+    }
+
+    /// The service this publisher sends on.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+/// A subscriber with its listener; counts what it receives and the gaps in sequence numbers.
+#[derive(Debug)]
+pub struct Subscriber<T: Message> {
+    port: iceoryx2::port::subscriber::Subscriber<Svc, T, ()>,
+    listener: iceoryx2::port::listener::Listener<Svc>,
+    last_seq: u64,
+    counters: Rc<Counters>,
+    service: String,
+}
+
+impl<T: Message> Subscriber<T> {
+    /// The listener to attach to a WaitSet (notification or deadline).
+    pub fn listener(&self) -> &iceoryx2::port::listener::Listener<Svc> {
+        &self.listener
+    }
+
+    /// Consumes pending notifications and returns every message received since the last call,
+    /// oldest first, through `f`. Returns how many arrived.
+    pub fn drain(&mut self, mut f: impl FnMut(T)) -> Result<usize, IpcError> {
+        // Consume the wake-ups first, so a message arriving during the receive loop wakes us again.
+        self.listener
+            .try_wait(|_| {})
+            .map_err(iox(format!("cannot read notifications of `{}`", self.service)))?;
+        let mut n = 0;
+        while let Some(sample) = self
+            .port
+            .receive()
+            .map_err(iox(format!("cannot receive on `{}`", self.service)))?
+        {
+            let msg = *sample.payload();
+            self.count(msg.header().seq);
+            f(msg);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Like [`Subscriber::drain`] but keeps only the newest message.
+    pub fn latest(&mut self) -> Result<Option<T>, IpcError> {
+        let mut last = None;
+        self.drain(|m| last = Some(m))?;
+        Ok(last)
+    }
+
+    fn count(&mut self, seq: u64) {
+        let c = &self.counters;
+        c.msgs_in.set(c.msgs_in.get() + 1);
+        // A restarted publisher starts again at 1: a smaller number is a new stream, not a loss.
+        if self.last_seq != 0 && seq > self.last_seq + 1 {
+            c.dropped.set(c.dropped.get() + (seq - self.last_seq - 1));
+        }
+        self.last_seq = seq;
+    }
+
+    /// The service this subscriber reads.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+/// Collects loop timing and publishes [`Diagnostics`] once a second.
+#[derive(Debug)]
+pub struct DiagnosticsReporter {
+    publisher: Publisher<Diagnostics>,
+    process: String,
+    periods_us: Vec<f32>,
+    execs_us: Vec<f32>,
+    last_start_ns: u64,
+}
+
+impl DiagnosticsReporter {
+    /// Records one handled wake-up that ran from `start_ns` to `end_ns`.
+    pub fn record(&mut self, start_ns: u64, end_ns: u64) {
+        if self.last_start_ns != 0 {
+            push_bounded(&mut self.periods_us, (start_ns.saturating_sub(self.last_start_ns)) as f32 / 1e3);
+        }
+        self.last_start_ns = start_ns;
+        push_bounded(&mut self.execs_us, (end_ns.saturating_sub(start_ns)) as f32 / 1e3);
+    }
+
+    fn publish(&mut self, counters: &Counters) {
+        let mut d = Diagnostics {
+            msgs_in: counters.msgs_in.get(),
+            msgs_out: counters.msgs_out.get(),
+            msgs_dropped: counters.dropped.get(),
+            faults: counters.faults.get(),
+            wakeups: self.execs_us.len() as u32,
+            ..Diagnostics::default()
+        };
+        (d.period_median_us, d.period_max_us) = median_max(&mut self.periods_us);
+        (d.exec_median_us, d.exec_max_us) = median_max(&mut self.execs_us);
+        write_fixed_text(&mut d.process, &self.process);
+        write_fixed_text(&mut d.last_fault, &counters.last_fault.borrow());
+        self.periods_us.clear();
+        self.execs_us.clear();
+        if let Err(e) = self.publisher.publish(d, 0) {
+            eprintln!("[{}] cannot publish diagnostics: {e}", self.process);
+        }
+    }
+}
+
+/// Keeps the per-second sample buffers bounded even if a loop spins far faster than expected.
+fn push_bounded(v: &mut Vec<f32>, x: f32) {
+    if v.len() < 100_000 {
+        v.push(x);
+    }
+}
+
+/// Median and maximum of `v` (0, 0 when empty). Reorders `v`.
+pub fn median_max(v: &mut [f32]) -> (f32, f32) {
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mid = v.len() / 2;
+    let (_, median, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+    let median = *median;
+    let max = v.iter().copied().fold(f32::MIN, f32::max);
+    (median, max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::{FootTargets, read_fixed_text};
+
+    fn unique_domain(tag: &str) -> String {
+        format!("t{}{}", std::process::id(), tag)
+    }
+
+    #[test]
+    fn domain_is_resolved_and_validated() {
+        assert_eq!(resolve_domain(Some("robot1")), "robot1");
+        assert!(domain_config("bad domain").is_err());
+        assert!(domain_config("").is_err());
+        assert!(domain_config(&"x".repeat(33)).is_err());
+        let c = domain_config("ok-1_a").expect("valid");
+        assert_eq!(c.global.prefix.as_bytes(), b"hx_ok-1_a_");
+    }
+
+    #[test]
+    fn median_and_max() {
+        let mut v = [5.0, 1.0, 3.0, 2.0, 4.0];
+        assert_eq!(median_max(&mut v), (3.0, 5.0));
+        assert_eq!(median_max(&mut []), (0.0, 0.0));
+    }
+
+    #[test]
+    fn publish_notifies_and_subscriber_counts_gaps() {
+        let domain = unique_domain("pub");
+        let ipc = Ipc::open("test", &domain).expect("node");
+        let mut p = ipc.publisher::<FootTargets>("hexapod/test/feet").expect("publisher");
+        let mut s = ipc.subscriber::<FootTargets>("hexapod/test/feet").expect("subscriber");
+        let h = p.publish(FootTargets::default(), 42).expect("send");
+        assert_eq!((h.seq, h.origin_ns), (1, 42));
+        // The notification is pending on the listener: a WaitSet would wake.
+        let mut woke = 0;
+        s.listener().try_wait(|_| woke += 1).expect("try_wait");
+        assert!(woke >= 1, "publish must notify");
+        let got = s.latest().expect("receive").expect("one message");
+        assert_eq!(got.header, h);
+        // Skip seq 2 and 3: the subscriber must count two dropped messages.
+        let mut m = FootTargets::default();
+        m.header.seq = 4;
+        p.send_as_is(m).expect("send");
+        assert_eq!(s.latest().expect("receive").map(|m| m.header.seq), Some(4));
+        assert_eq!(ipc.counters.dropped.get(), 2);
+        assert_eq!(ipc.counters.msgs_in.get(), 2);
+        assert_eq!(ipc.counters.msgs_out.get(), 2);
+    }
+
+    #[test]
+    fn domains_do_not_see_each_other() {
+        let a = Ipc::open("a", &unique_domain("da")).expect("node a");
+        let b = Ipc::open("b", &unique_domain("db")).expect("node b");
+        let mut p = a.publisher::<FootTargets>("hexapod/test/iso").expect("publisher");
+        let mut s = b.subscriber::<FootTargets>("hexapod/test/iso").expect("subscriber");
+        p.publish(FootTargets::default(), 0).expect("send");
+        assert_eq!(s.latest().expect("receive"), None);
+    }
+
+    #[test]
+    fn run_publishes_diagnostics_and_stops_on_request() {
+        let domain = unique_domain("diag");
+        let ipc = Ipc::open("diagtest", &domain).expect("node");
+        let probe = Ipc::open("probe", &domain).expect("probe node");
+        let mut diag = probe
+            .subscriber::<Diagnostics>(&services::diag("diagtest"))
+            .expect("diag subscriber");
+        ipc.fault("something broke");
+        let ws = ipc.waitset().expect("waitset");
+        let tick = ws.attach_interval(Duration::from_millis(20)).expect("interval");
+        let mut ticks = 0;
+        let mut got = None;
+        // Read while the run is alive: a dropped publisher takes its unread samples with it.
+        let end = ipc
+            .run(&ws, |id| {
+                if id.has_event_from(&tick) {
+                    ticks += 1;
+                    got = got.or(diag.latest().expect("receive"));
+                }
+                if got.is_some() || ticks >= 150 {
+                    CallbackProgression::Stop
+                } else {
+                    CallbackProgression::Continue
+                }
+            })
+            .expect("run");
+        assert_eq!(end, Shutdown::Stopped);
+        let d = got.expect("diagnostics published within 3 s");
+        assert_eq!(read_fixed_text(&d.process), "diagtest");
+        assert_eq!(read_fixed_text(&d.last_fault), "something broke");
+        assert_eq!(d.faults, 1);
+        assert!(d.wakeups > 10, "{d:?}");
+        assert!(d.period_median_us > 1_000.0, "20 ms ticks: {d:?}");
+    }
+}

@@ -1,0 +1,573 @@
+//! The message contract: every payload that crosses a process boundary.
+//!
+//! These types are a wire contract shared by separately built processes (and by outside tools that
+//! open the same iceoryx2 services or read our MCAP files), so each is `#[repr(C)]`, fixed size, free
+//! of pointers and `usize`, and carries an explicit type name. Padding is spelled out as `_pad` fields
+//! so the layout is the same on x86-64 and on the BeagleBone's armv7. The size tests at the bottom pin
+//! every layout: a change to them must be deliberate.
+//!
+//! Units follow REP 103 (metres, radians, seconds; body frame x forward, y left, z up). Arrays of six
+//! are per leg in the order LF, LM, LR, RF, RM, RR; arrays of 18 are `leg * 3 + joint` with joints
+//! coxa, femur, tibia.
+
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+
+/// Number of legs.
+pub const LEGS: usize = 6;
+/// Number of joints (servos).
+pub const JOINTS: usize = 18;
+
+/// The common header of every message.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::Header")]
+pub struct Header {
+    /// Per-publisher sequence number, starting at 1 (0 means "never published").
+    pub seq: u64,
+    /// CLOCK_MONOTONIC in nanoseconds when the message was published.
+    pub stamp_ns: u64,
+    /// CLOCK_MONOTONIC of the input that caused this message, carried along the pipeline, so the
+    /// end-to-end latency can be read from any log as `stamp_ns - origin_ns`.
+    pub origin_ns: u64,
+}
+
+/// Every message exposes its header, so the IPC layer can count gaps and carry stamps.
+pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
+    /// The header of the message.
+    fn header(&self) -> &Header;
+    /// The header of the message, for writing.
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! impl_message {
+    ($($t:ty),* $(,)?) => {$(
+        impl Message for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )*};
+}
+
+/// Commander button bits as the remote sends them (1 = pressed).
+pub mod buttons {
+    /// Right button 1.
+    pub const R1: u8 = 0x01;
+    /// Right button 2.
+    pub const R2: u8 = 0x02;
+    /// Right button 3.
+    pub const R3: u8 = 0x04;
+    /// Left button 4.
+    pub const L4: u8 = 0x08;
+    /// Left button 5.
+    pub const L5: u8 = 0x10;
+    /// Left button 6.
+    pub const L6: u8 = 0x20;
+    /// Right top (trigger) button.
+    pub const RT: u8 = 0x40;
+    /// Left top (trigger) button.
+    pub const LT: u8 = 0x80;
+}
+
+/// Link status values of [`RemoteFrame::link`].
+pub mod link {
+    /// Frames arrive.
+    pub const OK: u8 = 0;
+    /// No valid frame for the link-loss timeout: the remote commands a stop.
+    pub const LOST: u8 = 1;
+    /// No frame was ever received since start.
+    pub const WAITING: u8 = 2;
+}
+
+/// One raw ArbotiX Commander frame, as decoded from the XBee link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::RemoteFrame")]
+pub struct RemoteFrame {
+    /// Common header; `origin_ns` is the frame's arrival.
+    pub header: Header,
+    /// Frames accepted since start.
+    pub frames_ok: u32,
+    /// Frames dropped for a bad checksum since start.
+    pub frames_bad: u32,
+    /// Bytes skipped while resynchronising since start.
+    pub bytes_skipped: u32,
+    /// Right stick, vertical, signed (byte - 128).
+    pub right_v: i8,
+    /// Right stick, horizontal, signed.
+    pub right_h: i8,
+    /// Left stick, vertical, signed.
+    pub left_v: i8,
+    /// Left stick, horizontal, signed.
+    pub left_h: i8,
+    /// Button bits, see [`buttons`].
+    pub buttons: u8,
+    /// The extended byte (0 on the stock remote).
+    pub ext: u8,
+    /// Link status, see [`link`].
+    pub link: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 5],
+}
+
+/// Gait modes carried in [`MotionCommand::mode`] and echoed in [`FootTargets::mode`].
+///
+/// The numbers 1, 2 and 6 are the thesis's own mode numbers; 3 and 7 are ours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum GaitMode {
+    /// Thesis mode 1: lift the leg furthest behind its future default position first (eq. 4.2).
+    FurthestBehind = 1,
+    /// Thesis mode 2: lift the leg closest (in time) to leaving its workspace first.
+    TimeToBoundary = 2,
+    /// Ours: a weighted mix of modes 1 and 2.
+    Combined = 3,
+    /// Thesis mode 6: stand still and level the body from the IMU (eq. 2.9).
+    BalanceStand = 6,
+    /// Ours: walk with the combined queue while levelling with the floor-angle estimate.
+    BalanceWalk = 7,
+}
+
+impl GaitMode {
+    /// The default mode of a fresh controller.
+    pub const DEFAULT: GaitMode = GaitMode::Combined;
+
+    /// Every mode, for tools that list them.
+    pub const ALL: [GaitMode; 5] = [
+        GaitMode::FurthestBehind,
+        GaitMode::TimeToBoundary,
+        GaitMode::Combined,
+        GaitMode::BalanceStand,
+        GaitMode::BalanceWalk,
+    ];
+
+    /// The mode with wire value `v`, if any.
+    pub fn from_u8(v: u8) -> Option<GaitMode> {
+        GaitMode::ALL.into_iter().find(|m| *m as u8 == v)
+    }
+}
+
+/// Bits of [`MotionCommand::flags`].
+pub mod motion_flags {
+    /// The source lost its link (or stopped): zero velocity, legs back to stance.
+    pub const STOP: u8 = 0x01;
+    /// Sit down (lowest height) and then relax.
+    pub const SIT: u8 = 0x02;
+}
+
+/// What the robot is asked to do: the output of any remote, script or teleop.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::MotionCommand")]
+pub struct MotionCommand {
+    /// Common header; `origin_ns` is the input's arrival (a remote frame, a script tick).
+    pub header: Header,
+    /// Body velocity in the body frame (x forward, y left), m/s.
+    pub velocity_m_s: [f64; 2],
+    /// Yaw rate about body z, rad/s (positive turns left).
+    pub yaw_rate_rad_s: f64,
+    /// Body height rate, m/s (positive raises the body).
+    pub height_rate_m_s: f64,
+    /// Requested gait mode as a [`GaitMode`] value; 0 keeps the current mode.
+    pub mode: u8,
+    /// Bits of [`motion_flags`].
+    pub flags: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 6],
+}
+
+/// IMU sample status values of [`ImuSample::status`].
+pub mod imu_status {
+    /// A fresh, fused sample.
+    pub const OK: u8 = 0;
+    /// Still estimating the gyroscope bias; orientation is not yet trustworthy.
+    pub const CALIBRATING: u8 = 1;
+    /// A read failed and was retried; this sample repeats the last good raw values.
+    pub const RETRIED: u8 = 2;
+    /// The sensor stopped answering and was initialised again.
+    pub const REINITIALISED: u8 = 3;
+    /// The sensor does not answer; values are stale.
+    pub const FAULT: u8 = 4;
+}
+
+/// One IMU sample: raw values in SI units and the fused orientation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::ImuSample")]
+pub struct ImuSample {
+    /// Common header; `origin_ns` is the time of the read.
+    pub header: Header,
+    /// Specific force in the body frame, m/s^2 (about +9.81 on z when level and still).
+    pub accel_m_s2: [f64; 3],
+    /// Angular rate in the body frame, rad/s.
+    pub gyro_rad_s: [f64; 3],
+    /// Magnetic field in the body frame, microtesla.
+    pub mag_ut: [f64; 3],
+    /// Fused orientation of the body in the world, quaternion x, y, z, w.
+    pub orientation_xyzw: [f64; 4],
+    /// The same as roll, pitch, yaw (rad).
+    pub rpy_rad: [f64; 3],
+    /// Die temperature, degrees Celsius.
+    pub temperature_c: f64,
+    /// See [`imu_status`].
+    pub status: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 7],
+}
+
+/// Leg phase values of [`FootTargets::phase`].
+pub mod phase {
+    /// The foot is on the ground and pushes the body.
+    pub const STANCE: u8 = 0;
+    /// The foot is in the air on its swing trajectory.
+    pub const SWING: u8 = 1;
+}
+
+/// Bits of [`FootTargets::flags`].
+pub mod feet_flags {
+    /// The body was slowed because a leg would leave its workspace and none could lift.
+    pub const SLOWED: u8 = 0x01;
+    /// The body was halted for the same reason.
+    pub const HALTED: u8 = 0x02;
+    /// The command was limited to what the legs can follow.
+    pub const COMMAND_LIMITED: u8 = 0x04;
+    /// The remote asked for a stop (link loss); legs return to stance.
+    pub const STOPPED: u8 = 0x08;
+}
+
+/// The gait planner's output: where each foot should be, in the body frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::FootTargets")]
+pub struct FootTargets {
+    /// Common header; `origin_ns` carried from the latest MotionCommand.
+    pub header: Header,
+    /// Foot positions in the body frame, metres.
+    pub feet_m: [[f64; 3]; LEGS],
+    /// The velocity the body is actually moved at after limiting, m/s (body frame).
+    pub body_velocity_m_s: [f64; 2],
+    /// The yaw rate the body is actually turned at after limiting, rad/s.
+    pub body_yaw_rate_rad_s: f64,
+    /// Body height above the ground (coxa axis to stance feet), metres.
+    pub body_height_m: f64,
+    /// The controller's estimate of the floor's roll and pitch, rad.
+    pub floor_roll_pitch_rad: [f64; 2],
+    /// Per leg, see [`phase`].
+    pub phase: [u8; LEGS],
+    /// The lift quota in force (1, 2 or 3).
+    pub legs_allowed_in_air: u8,
+    /// The active [`GaitMode`] value.
+    pub mode: u8,
+    /// Bits of [`feet_flags`].
+    pub flags: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 7],
+}
+
+/// Per-leg status values of [`JointTargets::leg_status`].
+pub mod leg_status {
+    /// Solved exactly.
+    pub const OK: u8 = 0;
+    /// Unreachable: moved to the nearest reachable point on the same bearing.
+    pub const PROJECTED: u8 = 1;
+    /// Not solvable (NaN, infinite, behind the coxa): the last good solution is kept.
+    pub const KEPT_LAST: u8 = 2;
+    /// Solved, but at least one tick was clamped to the servo's hard limits.
+    pub const CLAMPED: u8 = 3;
+}
+
+/// The IK's output: joint angles and servo ticks for all 18 servos.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::JointTargets")]
+pub struct JointTargets {
+    /// Common header; `seq`-for-`seq` one per FootTargets, `origin_ns` carried.
+    pub header: Header,
+    /// Joint angles relative to the servo's centre (tick 512), radians, per `leg * 3 + joint`.
+    pub angles_rad: [f64; JOINTS],
+    /// Goal positions in servo ticks (0..1023), inside the description's limits.
+    pub goal_ticks: [u16; JOINTS],
+    /// Moving speed register values (0 = no limit, the default).
+    pub moving_speed: [u16; JOINTS],
+    /// Per leg, see [`leg_status`].
+    pub leg_status: [u8; LEGS],
+    #[serde(skip)]
+    pub _pad: [u8; 2],
+}
+
+/// Servo error bits as the AX-12A reports them in status packets.
+pub mod servo_error {
+    /// Input voltage out of range.
+    pub const VOLTAGE: u8 = 0x01;
+    /// Goal outside the angle limits.
+    pub const ANGLE_LIMIT: u8 = 0x02;
+    /// Overheating.
+    pub const OVERHEAT: u8 = 0x04;
+    /// Instruction parameter out of range.
+    pub const RANGE: u8 = 0x08;
+    /// Bad checksum in the instruction.
+    pub const CHECKSUM: u8 = 0x10;
+    /// Overload: the load could not be held.
+    pub const OVERLOAD: u8 = 0x20;
+    /// Unknown instruction.
+    pub const INSTRUCTION: u8 = 0x40;
+}
+
+/// The servos' reported state, from the servo bus or the sim-plant.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::ServoStates")]
+pub struct ServoStates {
+    /// Common header; `origin_ns` carried from the JointTargets that this cycle wrote.
+    pub header: Header,
+    /// Present position, ticks.
+    pub present_ticks: [u16; JOINTS],
+    /// Present load, signed, in the register's units (-1023..1023, positive = CCW).
+    pub load: [i16; JOINTS],
+    /// Present voltage, tenths of a volt.
+    pub voltage_dv: [u8; JOINTS],
+    /// Present temperature, degrees Celsius.
+    pub temperature_c: [u8; JOINTS],
+    /// Last status error bits, see [`servo_error`].
+    pub error_bits: [u8; JOINTS],
+    /// 1 when the servo answered recently.
+    pub online: [u8; JOINTS],
+    /// 1 when torque is enabled.
+    pub torque_enabled: [u8; JOINTS],
+    #[serde(skip)]
+    pub _pad: [u8; 6],
+}
+
+/// The simulated world's ground truth.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::BodyTruth")]
+pub struct BodyTruth {
+    /// Common header; `origin_ns` carried from the JointTargets last applied.
+    pub header: Header,
+    /// Simulated time since the plant started, seconds.
+    pub sim_time_s: f64,
+    /// Body origin in the world, metres.
+    pub position_m: [f64; 3],
+    /// Body orientation in the world, quaternion x, y, z, w.
+    pub orientation_xyzw: [f64; 4],
+    /// The same as roll, pitch, yaw (rad).
+    pub rpy_rad: [f64; 3],
+    /// The floor plane's roll, pitch, yaw (rad).
+    pub floor_rpy_rad: [f64; 3],
+    /// Foot positions in the world, metres.
+    pub feet_world_m: [[f64; 3]; LEGS],
+    /// 1 where the foot touches the floor.
+    pub contact: [u8; LEGS],
+    /// 1 once the body has fallen (tipped over or sat on the floor).
+    pub fallen: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 1],
+}
+
+/// Commands of [`SimControl::command`].
+pub mod sim_command {
+    /// Set the floor's roll and pitch at once (a step, thesis Figure 4.10).
+    pub const FLOOR_STEP: u8 = 1;
+    /// Move the floor's roll and pitch linearly to the target over `duration_s`.
+    pub const FLOOR_RAMP: u8 = 2;
+    /// Put the robot back at the origin, standing, on a level floor.
+    pub const RESET: u8 = 3;
+}
+
+/// A request to the simulator: floor tilt, resets.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::SimControl")]
+pub struct SimControl {
+    /// Common header.
+    pub header: Header,
+    /// Target floor roll, pitch, yaw (rad).
+    pub floor_rpy_rad: [f64; 3],
+    /// Ramp duration for [`sim_command::FLOOR_RAMP`], seconds.
+    pub duration_s: f64,
+    /// See [`sim_command`].
+    pub command: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 7],
+}
+
+/// Length of the fixed text fields of [`Diagnostics`].
+pub const DIAG_TEXT: usize = 32;
+
+/// Once a second, every process reports how its loop runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::Diagnostics")]
+pub struct Diagnostics {
+    /// Common header.
+    pub header: Header,
+    /// Messages received since start.
+    pub msgs_in: u64,
+    /// Messages published since start (not counting Diagnostics).
+    pub msgs_out: u64,
+    /// Messages missed since start (gaps in the publishers' sequence numbers).
+    pub msgs_dropped: u64,
+    /// Faults reported since start.
+    pub faults: u64,
+    /// Median time between loop wake-ups over the last second, microseconds.
+    pub period_median_us: f32,
+    /// Longest time between loop wake-ups over the last second, microseconds.
+    pub period_max_us: f32,
+    /// Median time spent handling a wake-up over the last second, microseconds.
+    pub exec_median_us: f32,
+    /// Longest time spent handling a wake-up over the last second, microseconds.
+    pub exec_max_us: f32,
+    /// Wake-ups handled in the last second.
+    pub wakeups: u32,
+    #[serde(skip)]
+    pub _pad: [u8; 4],
+    /// The process's name, NUL padded.
+    #[serde(with = "fixed_text")]
+    pub process: [u8; DIAG_TEXT],
+    /// The latest fault's text, NUL padded (empty when none).
+    #[serde(with = "fixed_text")]
+    pub last_fault: [u8; DIAG_TEXT],
+}
+
+impl_message!(
+    RemoteFrame,
+    MotionCommand,
+    ImuSample,
+    FootTargets,
+    JointTargets,
+    ServoStates,
+    BodyTruth,
+    SimControl,
+    Diagnostics
+);
+
+/// Copies `text` into a fixed NUL-padded field, cutting it at a character boundary if too long.
+pub fn write_fixed_text(field: &mut [u8; DIAG_TEXT], text: &str) {
+    *field = [0; DIAG_TEXT];
+    let mut end = text.len().min(DIAG_TEXT);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    field[..end].copy_from_slice(&text.as_bytes()[..end]);
+}
+
+/// Reads a fixed NUL-padded field back as text (invalid UTF-8 is replaced).
+pub fn read_fixed_text(field: &[u8; DIAG_TEXT]) -> String {
+    let end = field.iter().position(|b| *b == 0).unwrap_or(DIAG_TEXT);
+    String::from_utf8_lossy(&field[..end]).into_owned()
+}
+
+/// Serde for fixed text fields: a JSON string rather than 32 numbers, so logs stay readable.
+mod fixed_text {
+    use super::{DIAG_TEXT, read_fixed_text, write_fixed_text};
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[u8; DIAG_TEXT], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&read_fixed_text(v))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[u8; DIAG_TEXT], D::Error> {
+        let text = String::deserialize(d)?;
+        let mut field = [0; DIAG_TEXT];
+        write_fixed_text(&mut field, &text);
+        Ok(field)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, size_of};
+
+    /// The layouts are a contract between separately built processes and outside readers:
+    /// these numbers change only on purpose, together with every reader.
+    #[test]
+    fn layouts_are_pinned() {
+        assert_eq!((size_of::<Header>(), align_of::<Header>()), (24, 8));
+        assert_eq!((size_of::<RemoteFrame>(), align_of::<RemoteFrame>()), (48, 8));
+        assert_eq!((size_of::<MotionCommand>(), align_of::<MotionCommand>()), (64, 8));
+        assert_eq!((size_of::<ImuSample>(), align_of::<ImuSample>()), (168, 8));
+        assert_eq!((size_of::<FootTargets>(), align_of::<FootTargets>()), (232, 8));
+        assert_eq!((size_of::<JointTargets>(), align_of::<JointTargets>()), (248, 8));
+        assert_eq!((size_of::<ServoStates>(), align_of::<ServoStates>()), (192, 8));
+        assert_eq!((size_of::<BodyTruth>(), align_of::<BodyTruth>()), (288, 8));
+        assert_eq!((size_of::<SimControl>(), align_of::<SimControl>()), (64, 8));
+        assert_eq!((size_of::<Diagnostics>(), align_of::<Diagnostics>()), (144, 8));
+    }
+
+    /// No implicit padding: the declared fields add up to the size, so the byte image is defined.
+    #[test]
+    fn no_hidden_padding() {
+        assert_eq!(size_of::<RemoteFrame>(), 24 + 3 * 4 + 4 + 3 + 5);
+        assert_eq!(size_of::<MotionCommand>(), 24 + 16 + 8 + 8 + 2 + 6);
+        assert_eq!(size_of::<ImuSample>(), 24 + 72 + 32 + 24 + 8 + 1 + 7);
+        assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 7);
+        assert_eq!(size_of::<Diagnostics>(), 24 + 32 + 16 + 4 + 4 + 32 + 32);
+        assert_eq!(size_of::<FootTargets>(), 24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7);
+        assert_eq!(size_of::<JointTargets>(), 24 + 18 * 8 + 36 + 36 + 6 + 2);
+        assert_eq!(size_of::<ServoStates>(), 24 + 36 + 36 + 18 * 5 + 6);
+        assert_eq!(size_of::<BodyTruth>(), 24 + 8 + 24 + 32 + 24 + 24 + 144 + 6 + 1 + 1);
+    }
+
+    // `type_name` is an unsafe fn only because implementors promise the name is unique; reading it
+    // has no safety condition.
+    #[allow(unsafe_code)]
+    #[test]
+    fn type_names_are_explicit() {
+        use iceoryx2::prelude::ZeroCopySend;
+        let names = [
+            unsafe { RemoteFrame::type_name() },
+            unsafe { MotionCommand::type_name() },
+            unsafe { ImuSample::type_name() },
+            unsafe { FootTargets::type_name() },
+            unsafe { JointTargets::type_name() },
+            unsafe { ServoStates::type_name() },
+            unsafe { BodyTruth::type_name() },
+            unsafe { SimControl::type_name() },
+            unsafe { Diagnostics::type_name() },
+        ];
+        for n in names {
+            assert!(n.starts_with("hexapod::"), "{n}");
+        }
+    }
+
+    #[test]
+    fn body_truth_json_has_the_public_field_names() {
+        let v = serde_json::to_value(BodyTruth::default()).expect("serialise");
+        for key in [
+            "position_m",
+            "orientation_xyzw",
+            "rpy_rad",
+            "floor_rpy_rad",
+            "feet_world_m",
+            "contact",
+            "fallen",
+        ] {
+            assert!(v.get(key).is_some(), "BodyTruth JSON lacks {key}: {v}");
+        }
+        assert!(v.get("_pad").is_none());
+    }
+
+    #[test]
+    fn diagnostics_text_round_trips_and_cuts_at_char_boundary() {
+        let mut d = Diagnostics::default();
+        write_fixed_text(&mut d.process, "gait");
+        let json = serde_json::to_string(&d).expect("serialise");
+        assert!(json.contains("\"process\":\"gait\""), "{json}");
+        let back: Diagnostics = serde_json::from_str(&json).expect("parse");
+        assert_eq!(back.process, d.process);
+        let long = "é".repeat(40);
+        write_fixed_text(&mut d.last_fault, &long);
+        assert_eq!(read_fixed_text(&d.last_fault), "é".repeat(16));
+    }
+
+    #[test]
+    fn gait_modes_round_trip_and_reject_unknown() {
+        for m in GaitMode::ALL {
+            assert_eq!(GaitMode::from_u8(m as u8), Some(m));
+        }
+        assert_eq!(GaitMode::from_u8(0), None);
+        assert_eq!(GaitMode::from_u8(4), None);
+    }
+}

@@ -1,0 +1,50 @@
+//! Service names: the one place they are spelled. The same names are the MCAP topics.
+
+/// Raw Commander frames ([`crate::RemoteFrame`]), about 30 Hz.
+pub const REMOTE_FRAME: &str = "hexapod/remote/frame";
+/// Motion commands ([`crate::MotionCommand`]), on change and at least 10 Hz.
+pub const MOTION_COMMAND: &str = "hexapod/motion/command";
+/// IMU samples ([`crate::ImuSample`]), 100 Hz.
+pub const IMU_SAMPLE: &str = "hexapod/imu/sample";
+/// Foot targets ([`crate::FootTargets`]), at the control rate.
+pub const GAIT_FEET: &str = "hexapod/gait/feet";
+/// Joint targets ([`crate::JointTargets`]), one per FootTargets.
+pub const IK_JOINTS: &str = "hexapod/ik/joints";
+/// Servo states ([`crate::ServoStates`]), as the bus allows.
+pub const SERVO_STATE: &str = "hexapod/servo/state";
+/// Simulator ground truth ([`crate::BodyTruth`]).
+pub const SIM_TRUTH: &str = "hexapod/sim/truth";
+/// Simulator control ([`crate::SimControl`]), on change.
+pub const SIM_CONTROL: &str = "hexapod/sim/control";
+/// Prefix of the per-process diagnostics services ([`crate::Diagnostics`]), 1 Hz.
+pub const DIAG_PREFIX: &str = "hexapod/diag/";
+
+/// Every fixed service with its payload's type name, for tools that open them all (the recorder).
+pub const ALL: [(&str, &str); 8] = [
+    (REMOTE_FRAME, "RemoteFrame"),
+    (MOTION_COMMAND, "MotionCommand"),
+    (IMU_SAMPLE, "ImuSample"),
+    (GAIT_FEET, "FootTargets"),
+    (IK_JOINTS, "JointTargets"),
+    (SERVO_STATE, "ServoStates"),
+    (SIM_TRUTH, "BodyTruth"),
+    (SIM_CONTROL, "SimControl"),
+];
+
+/// The diagnostics service of `process`.
+pub fn diag(process: &str) -> String {
+    format!("{DIAG_PREFIX}{process}")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn names_are_unique_and_under_hexapod() {
+        let mut names: Vec<&str> = super::ALL.iter().map(|(n, _)| *n).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), super::ALL.len());
+        assert!(names.iter().all(|n| n.starts_with("hexapod/")));
+        assert_eq!(super::diag("gait"), "hexapod/diag/gait");
+    }
+}

@@ -1,0 +1,1 @@
+//! hexapod-tests (work in progress).
