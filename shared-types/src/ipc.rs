@@ -8,14 +8,34 @@
 //! - [`Ipc::run`] runs the WaitSet loop, measures each wake-up, and publishes the process's
 //!   [`Diagnostics`] on `hexapod/diag/<process>` once a second. It returns on SIGINT/SIGTERM
 //!   (iceoryx2 reports them through the WaitSet), which is every process's clean shutdown path.
+//!
+//! ```no_run
+//! use hexapod_types::{ipc::Ipc, services, time::carried_origin, FootTargets, JointTargets};
+//! use iceoryx2::prelude::CallbackProgression;
+//! # fn main() -> Result<(), hexapod_types::ipc::IpcError> {
+//! let ipc = Ipc::open("ik", "default")?;
+//! let feet = ipc.subscriber::<FootTargets>(services::GAIT_FEET)?;
+//! let mut joints = ipc.publisher::<JointTargets>(services::IK_JOINTS)?;
+//! let waitset = ipc.waitset()?;
+//! let on_feet = waitset.attach_notification(feet.listener()).expect("attach");
+//! ipc.run(&waitset, |id| {
+//!     if id.has_event_from(&on_feet) {
+//!         let _ = feet.drain(|f| {
+//!             let _ = joints.publish(JointTargets::default(), carried_origin(&f.header));
+//!         });
+//!     }
+//!     CallbackProgression::Continue
+//! })?;
+//! # Ok(()) }
+//! ```
 
 use core::time::Duration;
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::messages::{Diagnostics, Message, write_fixed_text};
 use crate::services;
@@ -112,7 +132,9 @@ impl Ipc {
             .name(&name)
             .config(&config)
             .create::<Svc>()
-            .map_err(iox(format!("cannot create the iceoryx2 node in domain `{domain}`")))?;
+            .map_err(iox(format!(
+                "cannot create the iceoryx2 node in domain `{domain}`"
+            )))?;
         Ok(Self {
             node,
             domain: domain.to_string(),
@@ -154,7 +176,10 @@ impl Ipc {
             .map_err(iox(format!("cannot open service `{service}`")))
     }
 
-    fn event(&self, service: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
+    fn event(
+        &self,
+        service: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
         let name: ServiceName = service
             .try_into()
             .map_err(|_| IpcError::BadServiceName(service.to_string()))?;
@@ -205,7 +230,7 @@ impl Ipc {
         Ok(Subscriber {
             port,
             listener,
-            last_seq: 0,
+            last_seq: Cell::new(0),
             counters: Rc::clone(&self.counters),
             service: service.to_string(),
         })
@@ -324,7 +349,9 @@ impl<T: Message> Publisher<T> {
 pub struct Subscriber<T: Message> {
     port: iceoryx2::port::subscriber::Subscriber<Svc, T, ()>,
     listener: iceoryx2::port::listener::Listener<Svc>,
-    last_seq: u64,
+    // A Cell so that receiving takes `&self`: the listener stays borrowed by a WaitSet guard
+    // while the loop receives.
+    last_seq: Cell<u64>,
     counters: Rc<Counters>,
     service: String,
 }
@@ -337,11 +364,12 @@ impl<T: Message> Subscriber<T> {
 
     /// Consumes pending notifications and returns every message received since the last call,
     /// oldest first, through `f`. Returns how many arrived.
-    pub fn drain(&mut self, mut f: impl FnMut(T)) -> Result<usize, IpcError> {
+    pub fn drain(&self, mut f: impl FnMut(T)) -> Result<usize, IpcError> {
         // Consume the wake-ups first, so a message arriving during the receive loop wakes us again.
-        self.listener
-            .try_wait(|_| {})
-            .map_err(iox(format!("cannot read notifications of `{}`", self.service)))?;
+        self.listener.try_wait(|_| {}).map_err(iox(format!(
+            "cannot read notifications of `{}`",
+            self.service
+        )))?;
         let mut n = 0;
         while let Some(sample) = self
             .port
@@ -357,20 +385,21 @@ impl<T: Message> Subscriber<T> {
     }
 
     /// Like [`Subscriber::drain`] but keeps only the newest message.
-    pub fn latest(&mut self) -> Result<Option<T>, IpcError> {
+    pub fn latest(&self) -> Result<Option<T>, IpcError> {
         let mut last = None;
         self.drain(|m| last = Some(m))?;
         Ok(last)
     }
 
-    fn count(&mut self, seq: u64) {
+    fn count(&self, seq: u64) {
         let c = &self.counters;
         c.msgs_in.set(c.msgs_in.get() + 1);
+        let last = self.last_seq.get();
         // A restarted publisher starts again at 1: a smaller number is a new stream, not a loss.
-        if self.last_seq != 0 && seq > self.last_seq + 1 {
-            c.dropped.set(c.dropped.get() + (seq - self.last_seq - 1));
+        if last != 0 && seq > last + 1 {
+            c.dropped.set(c.dropped.get() + (seq - last - 1));
         }
-        self.last_seq = seq;
+        self.last_seq.set(seq);
     }
 
     /// The service this subscriber reads.
@@ -393,10 +422,16 @@ impl DiagnosticsReporter {
     /// Records one handled wake-up that ran from `start_ns` to `end_ns`.
     pub fn record(&mut self, start_ns: u64, end_ns: u64) {
         if self.last_start_ns != 0 {
-            push_bounded(&mut self.periods_us, (start_ns.saturating_sub(self.last_start_ns)) as f32 / 1e3);
+            push_bounded(
+                &mut self.periods_us,
+                (start_ns.saturating_sub(self.last_start_ns)) as f32 / 1e3,
+            );
         }
         self.last_start_ns = start_ns;
-        push_bounded(&mut self.execs_us, (end_ns.saturating_sub(start_ns)) as f32 / 1e3);
+        push_bounded(
+            &mut self.execs_us,
+            (end_ns.saturating_sub(start_ns)) as f32 / 1e3,
+        );
     }
 
     fn publish(&mut self, counters: &Counters) {
@@ -469,8 +504,12 @@ mod tests {
     fn publish_notifies_and_subscriber_counts_gaps() {
         let domain = unique_domain("pub");
         let ipc = Ipc::open("test", &domain).expect("node");
-        let mut p = ipc.publisher::<FootTargets>("hexapod/test/feet").expect("publisher");
-        let mut s = ipc.subscriber::<FootTargets>("hexapod/test/feet").expect("subscriber");
+        let mut p = ipc
+            .publisher::<FootTargets>("hexapod/test/feet")
+            .expect("publisher");
+        let s = ipc
+            .subscriber::<FootTargets>("hexapod/test/feet")
+            .expect("subscriber");
         let h = p.publish(FootTargets::default(), 42).expect("send");
         assert_eq!((h.seq, h.origin_ns), (1, 42));
         // The notification is pending on the listener: a WaitSet would wake.
@@ -493,8 +532,12 @@ mod tests {
     fn domains_do_not_see_each_other() {
         let a = Ipc::open("a", &unique_domain("da")).expect("node a");
         let b = Ipc::open("b", &unique_domain("db")).expect("node b");
-        let mut p = a.publisher::<FootTargets>("hexapod/test/iso").expect("publisher");
-        let mut s = b.subscriber::<FootTargets>("hexapod/test/iso").expect("subscriber");
+        let mut p = a
+            .publisher::<FootTargets>("hexapod/test/iso")
+            .expect("publisher");
+        let s = b
+            .subscriber::<FootTargets>("hexapod/test/iso")
+            .expect("subscriber");
         p.publish(FootTargets::default(), 0).expect("send");
         assert_eq!(s.latest().expect("receive"), None);
     }
@@ -504,12 +547,14 @@ mod tests {
         let domain = unique_domain("diag");
         let ipc = Ipc::open("diagtest", &domain).expect("node");
         let probe = Ipc::open("probe", &domain).expect("probe node");
-        let mut diag = probe
+        let diag = probe
             .subscriber::<Diagnostics>(&services::diag("diagtest"))
             .expect("diag subscriber");
         ipc.fault("something broke");
         let ws = ipc.waitset().expect("waitset");
-        let tick = ws.attach_interval(Duration::from_millis(20)).expect("interval");
+        let tick = ws
+            .attach_interval(Duration::from_millis(20))
+            .expect("interval");
         let mut ticks = 0;
         let mut got = None;
         // Read while the run is alive: a dropped publisher takes its unread samples with it.

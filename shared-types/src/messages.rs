@@ -485,15 +485,33 @@ mod tests {
     #[test]
     fn layouts_are_pinned() {
         assert_eq!((size_of::<Header>(), align_of::<Header>()), (24, 8));
-        assert_eq!((size_of::<RemoteFrame>(), align_of::<RemoteFrame>()), (48, 8));
-        assert_eq!((size_of::<MotionCommand>(), align_of::<MotionCommand>()), (64, 8));
+        assert_eq!(
+            (size_of::<RemoteFrame>(), align_of::<RemoteFrame>()),
+            (48, 8)
+        );
+        assert_eq!(
+            (size_of::<MotionCommand>(), align_of::<MotionCommand>()),
+            (64, 8)
+        );
         assert_eq!((size_of::<ImuSample>(), align_of::<ImuSample>()), (168, 8));
-        assert_eq!((size_of::<FootTargets>(), align_of::<FootTargets>()), (232, 8));
-        assert_eq!((size_of::<JointTargets>(), align_of::<JointTargets>()), (248, 8));
-        assert_eq!((size_of::<ServoStates>(), align_of::<ServoStates>()), (192, 8));
+        assert_eq!(
+            (size_of::<FootTargets>(), align_of::<FootTargets>()),
+            (232, 8)
+        );
+        assert_eq!(
+            (size_of::<JointTargets>(), align_of::<JointTargets>()),
+            (248, 8)
+        );
+        assert_eq!(
+            (size_of::<ServoStates>(), align_of::<ServoStates>()),
+            (192, 8)
+        );
         assert_eq!((size_of::<BodyTruth>(), align_of::<BodyTruth>()), (288, 8));
         assert_eq!((size_of::<SimControl>(), align_of::<SimControl>()), (64, 8));
-        assert_eq!((size_of::<Diagnostics>(), align_of::<Diagnostics>()), (144, 8));
+        assert_eq!(
+            (size_of::<Diagnostics>(), align_of::<Diagnostics>()),
+            (144, 8)
+        );
     }
 
     /// No implicit padding: the declared fields add up to the size, so the byte image is defined.
@@ -504,10 +522,16 @@ mod tests {
         assert_eq!(size_of::<ImuSample>(), 24 + 72 + 32 + 24 + 8 + 1 + 7);
         assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 7);
         assert_eq!(size_of::<Diagnostics>(), 24 + 32 + 16 + 4 + 4 + 32 + 32);
-        assert_eq!(size_of::<FootTargets>(), 24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7);
+        assert_eq!(
+            size_of::<FootTargets>(),
+            24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7
+        );
         assert_eq!(size_of::<JointTargets>(), 24 + 18 * 8 + 36 + 36 + 6 + 2);
         assert_eq!(size_of::<ServoStates>(), 24 + 36 + 36 + 18 * 5 + 6);
-        assert_eq!(size_of::<BodyTruth>(), 24 + 8 + 24 + 32 + 24 + 24 + 144 + 6 + 1 + 1);
+        assert_eq!(
+            size_of::<BodyTruth>(),
+            24 + 8 + 24 + 32 + 24 + 24 + 144 + 6 + 1 + 1
+        );
     }
 
     // `type_name` is an unsafe fn only because implementors promise the name is unique; reading it

@@ -280,7 +280,9 @@ impl RobotDescription {
 
     /// The index (0..6) of the leg called `name` (case-insensitive).
     pub fn leg_index(&self, name: &str) -> Option<usize> {
-        self.legs.iter().position(|l| l.name.eq_ignore_ascii_case(name))
+        self.legs
+            .iter()
+            .position(|l| l.name.eq_ignore_ascii_case(name))
     }
 
     /// The limits and mirroring of `leg`'s side.
@@ -391,14 +393,20 @@ impl RobotDescription {
             ("geometry.tibia_offset_deg", g.tibia_offset_deg),
         ] {
             if !v.is_finite() || v.abs() > 360.0 {
-                return Err(invalid(key, format!("{v} is not an angle in -360..360 degrees")));
+                return Err(invalid(
+                    key,
+                    format!("{v} is not an angle in -360..360 degrees"),
+                ));
             }
         }
         let s = &self.servo;
         if s.ticks < 2 || s.center_tick >= s.ticks {
             return Err(invalid(
                 "servo.center_tick",
-                format!("{} must lie inside 0..servo.ticks ({})", s.center_tick, s.ticks),
+                format!(
+                    "{} must lie inside 0..servo.ticks ({})",
+                    s.center_tick, s.ticks
+                ),
             ));
         }
         positive("servo.range_deg", s.range_deg, 360.0)?;
@@ -409,7 +417,11 @@ impl RobotDescription {
                 "must be at least servo.min_voltage_v and below 30 V",
             ));
         }
-        positive("servo.model.saturation_deg_s", s.model.saturation_deg_s, 10_000.0)?;
+        positive(
+            "servo.model.saturation_deg_s",
+            s.model.saturation_deg_s,
+            10_000.0,
+        )?;
         positive("servo.model.sample_time_s", s.model.sample_time_s, 1.0)?;
         for (key, v) in [
             ("servo.model.p", s.model.p),
@@ -426,13 +438,28 @@ impl RobotDescription {
                 let [lo, hi] = lim.joint(j);
                 let key = format!("sides.{side}.{name}");
                 if lo >= hi {
-                    return Err(invalid(key, format!("min tick {lo} is not below max tick {hi}")));
+                    return Err(invalid(
+                        key,
+                        format!("min tick {lo} is not below max tick {hi}"),
+                    ));
                 }
                 if hi >= s.ticks {
-                    return Err(invalid(key, format!("max tick {hi} is beyond the servo's last tick {}", s.ticks - 1)));
+                    return Err(invalid(
+                        key,
+                        format!(
+                            "max tick {hi} is beyond the servo's last tick {}",
+                            s.ticks - 1
+                        ),
+                    ));
                 }
                 if !(lo..=hi).contains(&s.center_tick) {
-                    return Err(invalid(key, format!("the centre tick {} must lie inside [{lo}, {hi}]", s.center_tick)));
+                    return Err(invalid(
+                        key,
+                        format!(
+                            "the centre tick {} must lie inside [{lo}, {hi}]",
+                            s.center_tick
+                        ),
+                    ));
                 }
             }
             for (j, d) in lim.direction.iter().enumerate() {
@@ -445,7 +472,10 @@ impl RobotDescription {
             }
         }
         if self.legs.len() != LEGS {
-            return Err(invalid("legs", format!("{} legs given, 6 expected", self.legs.len())));
+            return Err(invalid(
+                "legs",
+                format!("{} legs given, 6 expected", self.legs.len()),
+            ));
         }
         let mut seen_ids = Vec::new();
         for (i, leg) in self.legs.iter().enumerate() {
@@ -453,22 +483,37 @@ impl RobotDescription {
             if leg.name != LEG_NAMES[i] {
                 return Err(invalid(
                     key("name"),
-                    format!("`{}` found, `{}` expected: legs are listed LF, LM, LR, RF, RM, RR", leg.name, LEG_NAMES[i]),
+                    format!(
+                        "`{}` found, `{}` expected: legs are listed LF, LM, LR, RF, RM, RR",
+                        leg.name, LEG_NAMES[i]
+                    ),
                 ));
             }
             let expected = if i < 3 { Side::Left } else { Side::Right };
             if leg.side != expected {
-                return Err(invalid(key("side"), format!("{} is on the {expected:?} side", leg.name)));
+                return Err(invalid(
+                    key("side"),
+                    format!("{} is on the {expected:?} side", leg.name),
+                ));
             }
             if !leg.mount_m.iter().all(|v| v.is_finite() && v.abs() < 2.0) {
-                return Err(invalid(key("mount_m"), "must be finite and within 2 m of the body centre"));
+                return Err(invalid(
+                    key("mount_m"),
+                    "must be finite and within 2 m of the body centre",
+                ));
             }
             if !leg.mount_yaw_deg.is_finite() || leg.mount_yaw_deg.abs() > 180.0 {
-                return Err(invalid(key("mount_yaw_deg"), "must be within -180..180 degrees"));
+                return Err(invalid(
+                    key("mount_yaw_deg"),
+                    "must be within -180..180 degrees",
+                ));
             }
             for id in leg.servo_ids {
                 if id > 252 {
-                    return Err(invalid(key("servo_ids"), format!("ID {id} is reserved (253 is the ArbotiX, 254 broadcast)")));
+                    return Err(invalid(
+                        key("servo_ids"),
+                        format!("ID {id} is reserved (253 is the ArbotiX, 254 broadcast)"),
+                    ));
                 }
                 if seen_ids.contains(&id) {
                     return Err(invalid(key("servo_ids"), format!("ID {id} is used twice")));
@@ -476,24 +521,51 @@ impl RobotDescription {
                 seen_ids.push(id);
             }
             if let Some(rows) = &leg.stance_rows {
-                check_rows(&key("stance_rows"), rows, |r| r[1] > 0.0 && r[2].abs() <= 90.0, "radius > 0 and bearing within 90 degrees")?;
+                check_rows(
+                    &key("stance_rows"),
+                    rows,
+                    |r| r[1] > 0.0 && r[2].abs() <= 90.0,
+                    "radius > 0 and bearing within 90 degrees",
+                )?;
             }
         }
         let st = &self.stance;
-        check_rows("stance.rows", &st.rows, |r| r[0] > 0.0 && r[1] > 0.0 && r[2].abs() <= 90.0, "height > 0, radius > 0 and bearing within 90 degrees")?;
+        check_rows(
+            "stance.rows",
+            &st.rows,
+            |r| r[0] > 0.0 && r[1] > 0.0 && r[2].abs() <= 90.0,
+            "height > 0, radius > 0 and bearing within 90 degrees",
+        )?;
         let (lo, hi) = self.height_range_m();
         if !(lo..=hi).contains(&st.default_height_m) {
-            return Err(invalid("stance.default_height_m", format!("{} m is outside the table's heights {lo}..{hi} m", st.default_height_m)));
+            return Err(invalid(
+                "stance.default_height_m",
+                format!(
+                    "{} m is outside the table's heights {lo}..{hi} m",
+                    st.default_height_m
+                ),
+            ));
         }
         positive("stance.height_rate_m_s", st.height_rate_m_s, 1.0)?;
         let ws = &self.workspace;
-        check_rows("workspace.rows", &ws.rows, |r| r[0] > 0.0 && r[1] > 0.0 && r[2] > r[1], "depth > 0 and 0 < inner radius < outer radius")?;
+        check_rows(
+            "workspace.rows",
+            &ws.rows,
+            |r| r[0] > 0.0 && r[1] > 0.0 && r[2] > r[1],
+            "depth > 0 and 0 < inner radius < outer radius",
+        )?;
         let [b0, b1] = ws.bearing_deg;
         if !(b0.is_finite() && b1.is_finite() && b0 < b1 && b0 >= -90.0 && b1 <= 90.0) {
-            return Err(invalid("workspace.bearing_deg", "must be [min, max] with -90 <= min < max <= 90"));
+            return Err(invalid(
+                "workspace.bearing_deg",
+                "must be [min, max] with -90 <= min < max <= 90",
+            ));
         }
         if !(ws.neighbour_margin_m.is_finite() && (0.0..0.2).contains(&ws.neighbour_margin_m)) {
-            return Err(invalid("workspace.neighbour_margin_m", "must be within 0..0.2 m"));
+            return Err(invalid(
+                "workspace.neighbour_margin_m",
+                "must be within 0..0.2 m",
+            ));
         }
         let m = &self.mass;
         for (key, v) in [
@@ -505,8 +577,16 @@ impl RobotDescription {
         ] {
             positive(key, v, 100.0)?;
         }
-        if !self.imu.mount_rpy_deg.iter().all(|v| v.is_finite() && v.abs() <= 180.0) {
-            return Err(invalid("imu.mount_rpy_deg", "must be three angles within -180..180 degrees"));
+        if !self
+            .imu
+            .mount_rpy_deg
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= 180.0)
+        {
+            return Err(invalid(
+                "imu.mount_rpy_deg",
+                "must be three angles within -180..180 degrees",
+            ));
         }
         Ok(())
     }
@@ -516,7 +596,10 @@ fn positive(key: &str, v: f64, max: f64) -> Result<(), DescriptionError> {
     if v.is_finite() && v > 0.0 && v <= max {
         Ok(())
     } else {
-        Err(invalid(key, format!("{v} must be above 0 and at most {max}")))
+        Err(invalid(
+            key,
+            format!("{v} must be above 0 and at most {max}"),
+        ))
     }
 }
 
@@ -527,14 +610,23 @@ fn check_rows(
     what: &str,
 ) -> Result<(), DescriptionError> {
     if rows.len() < 2 {
-        return Err(invalid(key, "needs at least two rows to interpolate between"));
+        return Err(invalid(
+            key,
+            "needs at least two rows to interpolate between",
+        ));
     }
     for (i, r) in rows.iter().enumerate() {
         if !r.iter().all(|v| v.is_finite()) || !ok(r) {
-            return Err(invalid(format!("{key}[{i}]"), format!("{r:?}: expected {what}")));
+            return Err(invalid(
+                format!("{key}[{i}]"),
+                format!("{r:?}: expected {what}"),
+            ));
         }
         if i > 0 && r[0] <= rows[i - 1][0] {
-            return Err(invalid(format!("{key}[{i}]"), "the first column must increase from row to row"));
+            return Err(invalid(
+                format!("{key}[{i}]"),
+                "the first column must increase from row to row",
+            ));
         }
     }
     Ok(())
@@ -545,7 +637,7 @@ fn check_rows(
 fn interpolate(rows: &[[f64; 3]], key: f64) -> [f64; 2] {
     let first = rows[0];
     let last = rows[rows.len() - 1];
-    if !(key > first[0]) {
+    if key.is_nan() || key <= first[0] {
         // also catches NaN: the first row is a safe answer
         return [first[1], first[2]];
     }
@@ -568,7 +660,10 @@ mod tests {
 
     fn refused_naming(edit: impl Fn(&str) -> String, key: &str) {
         match with(edit) {
-            Err(e) => assert!(e.to_string().contains(key), "error `{e}` does not name `{key}`"),
+            Err(e) => assert!(
+                e.to_string().contains(key),
+                "error `{e}` does not name `{key}`"
+            ),
             Ok(_) => panic!("edited description was accepted; expected an error naming {key}"),
         }
     }
@@ -579,7 +674,12 @@ mod tests {
         assert_eq!(d.geometry.coxa_m, 0.053);
         assert_eq!(d.geometry.femur_m, 0.066);
         assert_eq!(d.geometry.tibia_m, 0.133);
-        assert_eq!(d.servo_ids(), [1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12]);
+        assert_eq!(
+            d.servo_ids(),
+            [
+                1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12
+            ]
+        );
         assert_eq!(d.tick_limits(0, 2), [280, 880]);
         assert_eq!(d.tick_limits(3, 2), [130, 700]);
         assert_eq!(d.leg_index("rm"), Some(4));
@@ -592,7 +692,10 @@ mod tests {
         let a = 0.3;
         let left = d.angle_to_tick(0, 2, a);
         let right = d.angle_to_tick(3, 2, a);
-        assert!((left - 512.0 - (512.0 - right)).abs() < 1e-9, "tibias are mirrored");
+        assert!(
+            (left - 512.0 - (512.0 - right)).abs() < 1e-9,
+            "tibias are mirrored"
+        );
         assert!((d.tick_to_angle(3, 2, right) - a).abs() < 1e-12);
         assert!((d.angle_to_tick(0, 0, 150f64.to_radians()) - (512.0 + 512.0)).abs() < 1e-9);
     }
@@ -615,33 +718,57 @@ mod tests {
 
     #[test]
     fn wrong_type_is_named() {
-        refused_naming(|t| t.replace("coxa_m = 0.053", "coxa_m = \"long\""), "coxa_m");
+        refused_naming(
+            |t| t.replace("coxa_m = 0.053", "coxa_m = \"long\""),
+            "coxa_m",
+        );
     }
 
     #[test]
     fn unknown_key_is_named() {
-        refused_naming(|t| t.replace("coxa_m = 0.053", "coxa_m = 0.053\ncoxa_mm = 53"), "coxa_mm");
+        refused_naming(
+            |t| t.replace("coxa_m = 0.053", "coxa_m = 0.053\ncoxa_mm = 53"),
+            "coxa_mm",
+        );
     }
 
     #[test]
     fn min_tick_above_max_is_refused() {
-        refused_naming(|t| t.replacen("tibia = [280, 880]", "tibia = [900, 880]", 1), "sides.left.tibia");
+        refused_naming(
+            |t| t.replacen("tibia = [280, 880]", "tibia = [900, 880]", 1),
+            "sides.left.tibia",
+        );
     }
 
     #[test]
     fn out_of_range_values_are_refused() {
-        refused_naming(|t| t.replace("femur_m = 0.066", "femur_m = -0.066"), "geometry.femur_m");
-        refused_naming(|t| t.replace("default_height_m = 0.09", "default_height_m = 0.5"), "stance.default_height_m");
-        refused_naming(|t| t.replacen("direction = [1, 1, 1]", "direction = [1, 0, 1]", 1), "sides.left.direction[1]");
+        refused_naming(
+            |t| t.replace("femur_m = 0.066", "femur_m = -0.066"),
+            "geometry.femur_m",
+        );
+        refused_naming(
+            |t| t.replace("default_height_m = 0.09", "default_height_m = 0.5"),
+            "stance.default_height_m",
+        );
+        refused_naming(
+            |t| t.replacen("direction = [1, 1, 1]", "direction = [1, 0, 1]", 1),
+            "sides.left.direction[1]",
+        );
     }
 
     #[test]
     fn duplicate_servo_id_is_refused() {
-        refused_naming(|t| t.replace("servo_ids = [13, 15, 17]", "servo_ids = [1, 15, 17]"), "legs[1].servo_ids");
+        refused_naming(
+            |t| t.replace("servo_ids = [13, 15, 17]", "servo_ids = [1, 15, 17]"),
+            "legs[1].servo_ids",
+        );
     }
 
     #[test]
     fn legs_out_of_order_are_refused() {
-        refused_naming(|t| t.replacen("name = \"LM\"", "name = \"LR\"", 1), "legs[1].name");
+        refused_naming(
+            |t| t.replacen("name = \"LM\"", "name = \"LR\"", 1),
+            "legs[1].name",
+        );
     }
 }

@@ -82,9 +82,17 @@ mod tests {
 
     #[test]
     fn origin_is_carried_or_started() {
-        let h = Header { seq: 1, stamp_ns: 10, origin_ns: 0 };
+        let h = Header {
+            seq: 1,
+            stamp_ns: 10,
+            origin_ns: 0,
+        };
         assert_eq!(carried_origin(&h), 10);
-        let h = Header { seq: 1, stamp_ns: 10, origin_ns: 3 };
+        let h = Header {
+            seq: 1,
+            stamp_ns: 10,
+            origin_ns: 3,
+        };
         assert_eq!(carried_origin(&h), 3);
     }
 }
