@@ -1,0 +1,618 @@
+//! Scenarios: timed motion commands and simulator events, read from a TOML file.
+//!
+//! One scenario file drives both the scripted remote (`hexapod-remote script FILE`, real time,
+//! through the processes) and the in-process closed-loop harness (as fast as the CPU allows,
+//! through the libraries), so both runs see exactly the same commands. This module is pure: time
+//! comes in as seconds since the scenario's start; it has no clock and does no I/O except
+//! [`Scenario::load`] reading the file.
+//!
+//! # Format
+//!
+//! ```toml
+//! name = "demo"                      # required, shown in progress output and reports
+//! description = "what it shows"      # optional
+//!
+//! # Segments play one after another; a segment lasts `duration_s` seconds and holds its command.
+//! [[segment]]
+//! label = "stand up"                 # optional, shown in progress output
+//! duration_s = 2.0                   # required, > 0
+//! velocity_m_s = [0.05, 0.0]         # body frame x forward, y left; default [0, 0]
+//! yaw_rate_rad_s = 0.0               # positive turns left; default 0
+//! height_rate_m_s = 0.0              # positive raises the body; default 0
+//! mode = "combined"                  # a gait mode name (below); default "keep" (mode 0)
+//! flags = ["stop"]                   # any of "stop", "sit"; default none
+//!
+//! # Events fire once, when the scenario's time passes `at_s`.
+//! [[event]]
+//! at_s = 50.0                        # required, 0 <= at_s <= the scenario's duration
+//! kind = "floor-step"                # "floor-step", "floor-ramp" or "reset"
+//! roll_deg = 10.0                    # floor target, degrees; default 0 (floor events only)
+//! pitch_deg = 0.0
+//! yaw_deg = 0.0
+//! duration_s = 2.0                   # required for "floor-ramp" (> 0), refused otherwise
+//! ```
+//!
+//! Mode names: `keep` (0, the controller keeps its mode), `furthest-behind` (thesis mode 1),
+//! `time-to-boundary` (thesis mode 2), `combined`, `balance-stand` (thesis mode 6),
+//! `balance-walk`. Unknown keys, unknown names, non-finite or out-of-range numbers are refused
+//! with a message that names the key (`segment[3].velocity_m_s`).
+//!
+//! # Time
+//!
+//! [`Scenario::command_at`] gives the command of the segment with `start <= t < end`; before 0 it is
+//! the first segment's, and from the end on it is a stop (zero rates, flag STOP, the last segment's
+//! mode), so a robot never keeps walking after a script. [`Scenario::events_between`] returns the
+//! events with `t0 < at_s <= t1`: a player that starts with `t0 < 0` (e.g. `-1.0`) also fires events
+//! at `at_s = 0`, and consecutive calls with the previous `t1` as the next `t0` fire every event
+//! exactly once.
+
+use std::path::Path;
+
+use hexapod_types::{GaitMode, MotionCommand, SimControl, motion_flags, sim_command};
+use serde::Deserialize;
+
+/// The largest speed a scenario may command, m/s: far beyond what a PhantomX walks (~0.1 m/s),
+/// so only typos (a value in mm/s) are refused.
+pub const MAX_SPEED_M_S: f64 = 1.0;
+/// The largest yaw rate a scenario may command, rad/s.
+pub const MAX_YAW_RATE_RAD_S: f64 = 5.0;
+/// The largest body height rate a scenario may command, m/s.
+pub const MAX_HEIGHT_RATE_M_S: f64 = 0.2;
+/// The largest floor tilt an event may ask for, degrees.
+pub const MAX_FLOOR_DEG: f64 = 45.0;
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario `{path}`: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The text is not valid TOML or does not have the scenario's shape (names the key).
+    #[error("scenario is not valid: {0}")]
+    Parse(String),
+    /// A value is out of range or inconsistent.
+    #[error("scenario key `{key}`: {problem}")]
+    Invalid {
+        /// The key, e.g. `segment[2].duration_s`.
+        key: String,
+        /// What is wrong and what is accepted.
+        problem: String,
+    },
+}
+
+fn invalid(key: impl Into<String>, problem: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        key: key.into(),
+        problem: problem.into(),
+    }
+}
+
+/// A mode as written in a scenario file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModeName {
+    /// Mode 0: the controller keeps its current mode.
+    #[default]
+    Keep,
+    /// [`GaitMode::FurthestBehind`].
+    FurthestBehind,
+    /// [`GaitMode::TimeToBoundary`].
+    TimeToBoundary,
+    /// [`GaitMode::Combined`].
+    Combined,
+    /// [`GaitMode::BalanceStand`].
+    BalanceStand,
+    /// [`GaitMode::BalanceWalk`].
+    BalanceWalk,
+}
+
+impl ModeName {
+    /// The wire value of [`MotionCommand::mode`].
+    pub fn wire(self) -> u8 {
+        match self {
+            ModeName::Keep => 0,
+            ModeName::FurthestBehind => GaitMode::FurthestBehind as u8,
+            ModeName::TimeToBoundary => GaitMode::TimeToBoundary as u8,
+            ModeName::Combined => GaitMode::Combined as u8,
+            ModeName::BalanceStand => GaitMode::BalanceStand as u8,
+            ModeName::BalanceWalk => GaitMode::BalanceWalk as u8,
+        }
+    }
+}
+
+/// A flag as written in a scenario file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FlagName {
+    /// [`motion_flags::STOP`].
+    Stop,
+    /// [`motion_flags::SIT`].
+    Sit,
+}
+
+impl FlagName {
+    fn bit(self) -> u8 {
+        match self {
+            FlagName::Stop => motion_flags::STOP,
+            FlagName::Sit => motion_flags::SIT,
+        }
+    }
+}
+
+/// The kind of a simulator event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EventKind {
+    /// [`sim_command::FLOOR_STEP`].
+    FloorStep,
+    /// [`sim_command::FLOOR_RAMP`].
+    FloorRamp,
+    /// [`sim_command::RESET`].
+    Reset,
+}
+
+/// One timed segment as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    /// Shown in progress output.
+    #[serde(default)]
+    pub label: String,
+    /// How long the segment lasts, seconds.
+    pub duration_s: f64,
+    /// Body velocity (x forward, y left), m/s.
+    #[serde(default)]
+    pub velocity_m_s: [f64; 2],
+    /// Yaw rate, rad/s.
+    #[serde(default)]
+    pub yaw_rate_rad_s: f64,
+    /// Height rate, m/s.
+    #[serde(default)]
+    pub height_rate_m_s: f64,
+    /// The gait mode.
+    #[serde(default)]
+    pub mode: ModeName,
+    /// Command flags.
+    #[serde(default)]
+    pub flags: Vec<FlagName>,
+}
+
+/// One simulator event as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    /// When it fires, seconds since the start.
+    pub at_s: f64,
+    /// What it does.
+    pub kind: EventKind,
+    /// Floor roll target, degrees.
+    #[serde(default)]
+    pub roll_deg: f64,
+    /// Floor pitch target, degrees.
+    #[serde(default)]
+    pub pitch_deg: f64,
+    /// Floor yaw target, degrees.
+    #[serde(default)]
+    pub yaw_deg: f64,
+    /// Ramp duration (floor-ramp only), seconds.
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+}
+
+impl Event {
+    /// The message this event becomes (header default).
+    pub fn to_sim_control(&self) -> SimControl {
+        let command = match self.kind {
+            EventKind::FloorStep => sim_command::FLOOR_STEP,
+            EventKind::FloorRamp => sim_command::FLOOR_RAMP,
+            EventKind::Reset => sim_command::RESET,
+        };
+        SimControl {
+            floor_rpy_rad: [
+                self.roll_deg.to_radians(),
+                self.pitch_deg.to_radians(),
+                self.yaw_deg.to_radians(),
+            ],
+            duration_s: self.duration_s.unwrap_or(0.0),
+            command,
+            ..SimControl::default()
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    name: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    segment: Vec<Segment>,
+    #[serde(default)]
+    event: Vec<Event>,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// The scenario's name.
+    pub name: String,
+    /// What it shows.
+    pub description: String,
+    /// The segments in playing order.
+    pub segments: Vec<Segment>,
+    /// The events, sorted by time (stable: equal times keep the file's order).
+    pub events: Vec<Event>,
+    /// Segment start times, seconds; one more entry than segments (the last is the duration).
+    starts_s: Vec<f64>,
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text)
+    }
+
+    /// Parses and validates a scenario from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
+        let file: File = toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        if file.name.trim().is_empty() {
+            return Err(invalid("name", "must not be empty"));
+        }
+        if file.segment.is_empty() {
+            return Err(invalid(
+                "segment",
+                "a scenario needs at least one [[segment]]",
+            ));
+        }
+        let mut starts_s = Vec::with_capacity(file.segment.len() + 1);
+        let mut t = 0.0;
+        for (i, s) in file.segment.iter().enumerate() {
+            validate_segment(i, s)?;
+            starts_s.push(t);
+            t += s.duration_s;
+        }
+        starts_s.push(t);
+        let duration = t;
+        for (i, e) in file.event.iter().enumerate() {
+            validate_event(i, e, duration)?;
+        }
+        let mut events = file.event;
+        events.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        Ok(Self {
+            name: file.name,
+            description: file.description,
+            segments: file.segment,
+            events,
+            starts_s,
+        })
+    }
+
+    /// The total length, seconds (the sum of the segments' durations).
+    pub fn duration_s(&self) -> f64 {
+        self.starts_s.last().copied().unwrap_or(0.0)
+    }
+
+    /// The index of the segment playing at `t_s`, or `None` from the end on.
+    pub fn segment_index_at(&self, t_s: f64) -> Option<usize> {
+        if t_s.is_nan() || t_s >= self.duration_s() {
+            return None;
+        }
+        // starts_s is sorted; the segment is the last one starting at or before t.
+        let i = self.starts_s.partition_point(|s| *s <= t_s);
+        Some(
+            i.saturating_sub(1)
+                .min(self.segments.len().saturating_sub(1)),
+        )
+    }
+
+    /// The start time of segment `i`, seconds.
+    pub fn segment_start_s(&self, i: usize) -> Option<f64> {
+        if i < self.segments.len() {
+            self.starts_s.get(i).copied()
+        } else {
+            None
+        }
+    }
+
+    /// The command in force at `t_s` (header default); a stop from the end on.
+    pub fn command_at(&self, t_s: f64) -> MotionCommand {
+        match self.segment_index_at(t_s) {
+            Some(i) => segment_command(&self.segments[i]),
+            None => MotionCommand {
+                mode: self.segments.last().map(|s| s.mode.wire()).unwrap_or(0),
+                flags: motion_flags::STOP,
+                ..MotionCommand::default()
+            },
+        }
+    }
+
+    /// The events with `t0_s < at_s <= t1_s`, in time order, as simulator commands.
+    pub fn events_between(&self, t0_s: f64, t1_s: f64) -> Vec<SimControl> {
+        self.events
+            .iter()
+            .filter(|e| e.at_s > t0_s && e.at_s <= t1_s)
+            .map(Event::to_sim_control)
+            .collect()
+    }
+}
+
+fn segment_command(s: &Segment) -> MotionCommand {
+    MotionCommand {
+        velocity_m_s: s.velocity_m_s,
+        yaw_rate_rad_s: s.yaw_rate_rad_s,
+        height_rate_m_s: s.height_rate_m_s,
+        mode: s.mode.wire(),
+        flags: s.flags.iter().fold(0, |acc, f| acc | f.bit()),
+        ..MotionCommand::default()
+    }
+}
+
+fn check_range(key: String, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ScenarioError> {
+    if !v.is_finite() || v < lo || v > hi {
+        return Err(invalid(
+            key,
+            format!("{v} is outside {lo}..={hi} {unit} (or not a finite number)"),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_segment(i: usize, s: &Segment) -> Result<(), ScenarioError> {
+    let key = |k: &str| format!("segment[{i}].{k}");
+    if !s.duration_s.is_finite() || s.duration_s <= 0.0 {
+        return Err(invalid(
+            key("duration_s"),
+            format!("{} must be a positive number of seconds", s.duration_s),
+        ));
+    }
+    let speed = s.velocity_m_s[0].hypot(s.velocity_m_s[1]);
+    for (j, v) in s.velocity_m_s.iter().enumerate() {
+        check_range(
+            format!("segment[{i}].velocity_m_s[{j}]"),
+            *v,
+            -MAX_SPEED_M_S,
+            MAX_SPEED_M_S,
+            "m/s",
+        )?;
+    }
+    if speed > MAX_SPEED_M_S {
+        return Err(invalid(
+            key("velocity_m_s"),
+            format!("speed {speed:.3} m/s exceeds {MAX_SPEED_M_S} m/s (metres, not millimetres)"),
+        ));
+    }
+    check_range(
+        key("yaw_rate_rad_s"),
+        s.yaw_rate_rad_s,
+        -MAX_YAW_RATE_RAD_S,
+        MAX_YAW_RATE_RAD_S,
+        "rad/s",
+    )?;
+    check_range(
+        key("height_rate_m_s"),
+        s.height_rate_m_s,
+        -MAX_HEIGHT_RATE_M_S,
+        MAX_HEIGHT_RATE_M_S,
+        "m/s",
+    )?;
+    Ok(())
+}
+
+fn validate_event(i: usize, e: &Event, duration_s: f64) -> Result<(), ScenarioError> {
+    let key = |k: &str| format!("event[{i}].{k}");
+    check_range(
+        key("at_s"),
+        e.at_s,
+        0.0,
+        duration_s,
+        "s (the scenario's length)",
+    )?;
+    match e.kind {
+        EventKind::FloorStep | EventKind::FloorRamp => {
+            for (k, v) in [
+                ("roll_deg", e.roll_deg),
+                ("pitch_deg", e.pitch_deg),
+                ("yaw_deg", e.yaw_deg),
+            ] {
+                check_range(key(k), v, -MAX_FLOOR_DEG, MAX_FLOOR_DEG, "degrees")?;
+            }
+        }
+        EventKind::Reset => {
+            if e.roll_deg != 0.0 || e.pitch_deg != 0.0 || e.yaw_deg != 0.0 {
+                return Err(invalid(
+                    key("roll_deg"),
+                    "a reset puts the floor level: give no angles",
+                ));
+            }
+        }
+    }
+    match (e.kind, e.duration_s) {
+        (EventKind::FloorRamp, Some(d)) if d.is_finite() && d > 0.0 => Ok(()),
+        (EventKind::FloorRamp, Some(d)) => Err(invalid(
+            key("duration_s"),
+            format!("{d} must be a positive number of seconds"),
+        )),
+        (EventKind::FloorRamp, None) => Err(invalid(
+            key("duration_s"),
+            "a floor-ramp needs the ramp's duration in seconds",
+        )),
+        (_, Some(_)) => Err(invalid(
+            key("duration_s"),
+            "only a floor-ramp has a duration",
+        )),
+        (_, None) => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SMALL: &str = r#"
+        name = "t"
+        [[segment]]
+        duration_s = 1.0
+        mode = "combined"
+        [[segment]]
+        duration_s = 2.0
+        velocity_m_s = [0.05, -0.02]
+        yaw_rate_rad_s = 0.3
+        height_rate_m_s = 0.01
+        flags = ["sit"]
+        [[segment]]
+        duration_s = 0.5
+        mode = "balance-stand"
+        [[event]]
+        at_s = 2.0
+        kind = "floor-ramp"
+        roll_deg = 10.0
+        duration_s = 1.5
+        [[event]]
+        at_s = 0.0
+        kind = "reset"
+    "#;
+
+    #[test]
+    fn segments_play_in_order_and_stop_at_the_end() {
+        let s = Scenario::from_toml_str(SMALL).expect("valid");
+        assert_eq!(s.duration_s(), 3.5);
+        let c = s.command_at(0.5);
+        assert_eq!((c.mode, c.flags, c.velocity_m_s), (3, 0, [0.0, 0.0]));
+        let c = s.command_at(1.0);
+        assert_eq!(c.velocity_m_s, [0.05, -0.02]);
+        assert_eq!((c.yaw_rate_rad_s, c.height_rate_m_s), (0.3, 0.01));
+        assert_eq!((c.mode, c.flags), (0, motion_flags::SIT));
+        assert_eq!(s.command_at(2.999).velocity_m_s, [0.05, -0.02]);
+        assert_eq!(s.command_at(3.0).mode, GaitMode::BalanceStand as u8);
+        assert_eq!(s.command_at(-1.0).mode, 3, "before 0: the first segment");
+        let end = s.command_at(3.5);
+        assert_eq!(end.flags, motion_flags::STOP);
+        assert_eq!(end.velocity_m_s, [0.0, 0.0]);
+        assert_eq!(end.mode, 6);
+        assert_eq!(s.command_at(f64::NAN).flags, motion_flags::STOP);
+        assert_eq!(s.command_at(3.0).header, Default::default());
+    }
+
+    #[test]
+    fn events_fire_once_in_half_open_windows() {
+        let s = Scenario::from_toml_str(SMALL).expect("valid");
+        // Sorted by time although the file lists the reset last.
+        assert_eq!(s.events[0].kind, EventKind::Reset);
+        assert!(
+            s.events_between(0.0, 10.0).len() == 1,
+            "at 0 is not after 0"
+        );
+        let first = s.events_between(-1.0, 0.0);
+        assert_eq!(first.len(), 1);
+        assert_eq!(first[0].command, sim_command::RESET);
+        assert!(s.events_between(0.0, 1.99).is_empty());
+        let ramp = s.events_between(1.99, 2.0);
+        assert_eq!(ramp.len(), 1);
+        assert_eq!(ramp[0].command, sim_command::FLOOR_RAMP);
+        assert!((ramp[0].floor_rpy_rad[0] - 10f64.to_radians()).abs() < 1e-12);
+        assert_eq!(ramp[0].duration_s, 1.5);
+        assert!(s.events_between(2.0, 3.0).is_empty());
+        // Stepping in small windows fires every event exactly once.
+        let mut n = 0;
+        let mut t0 = -1.0;
+        for k in 0..=400 {
+            let t1 = k as f64 * 0.01;
+            n += s.events_between(t0, t1).len();
+            t0 = t1;
+        }
+        assert_eq!(n, 2);
+    }
+
+    fn refused(text: &str) -> String {
+        match Scenario::from_toml_str(text) {
+            Ok(s) => panic!("accepted: {s:?}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn bad_files_are_refused_naming_the_key() {
+        let seg = "name = \"x\"\n[[segment]]\nduration_s = 1.0\n";
+        assert!(refused("name = \"x\"").contains("segment"));
+        assert!(refused("[[segment]]\nduration_s = 1.0").contains("name"));
+        assert!(
+            refused("name = \"x\"\n[[segment]]\nduration_s = 0.0")
+                .contains("segment[0].duration_s")
+        );
+        assert!(
+            refused(&format!(
+                "{seg}[[segment]]\nduration_s = 1\nvelocity_m_s = [50.0, 0.0]"
+            ))
+            .contains("segment[1].velocity_m_s[0]")
+        );
+        assert!(refused(&format!("{seg}speed = 3")).contains("speed"));
+        assert!(refused(&format!("{seg}mode = \"run\"")).contains("run"));
+        assert!(refused(&format!("{seg}flags = [\"jump\"]")).contains("jump"));
+        assert!(refused(&format!("{seg}yaw_rate_rad_s = nan")).contains("yaw_rate_rad_s"));
+        assert!(
+            refused(&format!("{seg}[[event]]\nat_s = 5.0\nkind = \"reset\""))
+                .contains("event[0].at_s")
+        );
+        assert!(
+            refused(&format!(
+                "{seg}[[event]]\nat_s = 0.5\nkind = \"floor-ramp\""
+            ))
+            .contains("event[0].duration_s")
+        );
+        assert!(
+            refused(&format!(
+                "{seg}[[event]]\nat_s = 0.5\nkind = \"floor-step\"\nroll_deg = 90"
+            ))
+            .contains("event[0].roll_deg")
+        );
+        assert!(refused(&format!("{seg}[[event]]\nat_s = 0.5\nkind = \"tilt\"")).contains("tilt"));
+        assert!(refused("not toml [").contains("not valid"));
+    }
+
+    #[test]
+    fn missing_file_names_the_path() {
+        let e = Scenario::load("/nonexistent/x.toml").expect_err("no file");
+        assert!(e.to_string().contains("/nonexistent/x.toml"));
+    }
+
+    fn scenarios_dir() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../launch/scenarios")
+    }
+
+    #[test]
+    fn the_shipped_scenarios_load() {
+        let demo = Scenario::load(scenarios_dir().join("demo.toml")).expect("demo.toml");
+        assert!(
+            (50.0..=70.0).contains(&demo.duration_s()),
+            "{}",
+            demo.duration_s()
+        );
+        // The demo ends balancing on a floor tilted by 10 degrees.
+        let last = demo.segments.last().expect("segments");
+        assert!(
+            demo.segments
+                .iter()
+                .any(|s| s.mode == ModeName::BalanceStand)
+        );
+        assert!(last.velocity_m_s == [0.0, 0.0]);
+        let step = demo
+            .events
+            .iter()
+            .find(|e| e.kind == EventKind::FloorStep)
+            .expect("a floor step");
+        assert!(step.roll_deg.hypot(step.pitch_deg) >= 9.9);
+        let smoke = Scenario::load(scenarios_dir().join("smoke.toml")).expect("smoke.toml");
+        assert!((4.0..=10.0).contains(&smoke.duration_s()));
+    }
+}
