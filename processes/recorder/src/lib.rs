@@ -1,1 +1,29 @@
-//! hexapod-recorder (work in progress).
+//! hexapod-recorder: every service of a process set to MCAP, and back.
+//!
+//! - [`writer::Recorder`] writes MCAP: one channel per service (the topic is the service name),
+//!   messages as JSON with a `jsonschema` schema per type ([`kinds::Kind::json_schema`]), zstd
+//!   chunks, indexes and summary; log and publish time are the message's `stamp_ns`
+//!   (CLOCK_MONOTONIC, the `hexapod` metadata record gives the wall-clock offset). It also writes
+//!   Foxglove's `foxglove.FrameTransforms` and `foxglove.SceneUpdate` ([`foxglove`]), so the 3D
+//!   panel shows the robot walking. Flushes bound the loss on a kill; a write error leaves the
+//!   file valid up to the last flush.
+//! - [`read::read_recording`] decodes a file (complete or cut short) into typed messages.
+//! - [`replay::Schedule`] times a replay; [`report`] turns a recording into the run summary
+//!   and [`plots`] into PNG figures.
+//! - [`live`] is the iceoryx2 face the binaries share: type-erased subscribers and publishers
+//!   over the closed set of message kinds, and service discovery.
+//!
+//! Binaries: `hexapod-record`, `hexapod-replay`, `hexapod-report` (each `--help`).
+//! Errors: thiserror enums here, anyhow with context in the binaries; bad input never panics.
+
+pub mod fk;
+pub mod foxglove;
+pub mod kinds;
+pub mod read;
+pub mod topics;
+pub mod writer;
+
+pub use kinds::{AnyMessage, Kind};
+pub use read::{Recorded, Recording, read_recording};
+pub use topics::TopicFilter;
+pub use writer::{RecordError, Recorder, RecorderOptions};

@@ -1,0 +1,514 @@
+//! The robot in 3D: Foxglove's well-known `foxglove.FrameTransforms` and `foxglove.SceneUpdate`
+//! messages built from the recorded stream, so a recording opened in Foxglove's 3D panel shows
+//! the hexapod walking on its floor.
+//!
+//! Frames: `world` -> `body` from [`BodyTruth`] (the simulator's ground truth) when present, else
+//! the IMU's orientation at the commanded body height; `body` -> `<leg>_coxa|femur|tibia|foot`
+//! from the measured servo ticks ([`ServoStates`]) through forward kinematics, or from the
+//! commanded joint angles ([`JointTargets`]) while no servo state has been seen. The scene draws
+//! the body plate, each leg as a line strip, feet coloured by ground contact, and the floor plane
+//! tilted as the simulator tilts it. Output is rate-limited (by message stamps, not a clock).
+
+use hexapod_types::messages::{BodyTruth, LEGS};
+use hexapod_types::robot::LEG_NAMES;
+use hexapod_types::{JointTargets, RobotDescription, ServoStates};
+use serde_json::{Value, json};
+
+use crate::fk::{LegModel, LegPoints};
+use crate::kinds::AnyMessage;
+
+/// The MCAP topic of the frame transforms.
+pub const TF_TOPIC: &str = "foxglove/tf";
+/// The MCAP topic of the scene.
+pub const SCENE_TOPIC: &str = "foxglove/scene";
+/// Foxglove's schema name for frame transforms.
+pub const FRAME_TRANSFORMS_SCHEMA: &str = "foxglove.FrameTransforms";
+/// Foxglove's schema name for scene updates.
+pub const SCENE_UPDATE_SCHEMA: &str = "foxglove.SceneUpdate";
+/// The fixed frame.
+pub const WORLD_FRAME: &str = "world";
+/// The body frame.
+pub const BODY_FRAME: &str = "body";
+/// The segment frames' suffixes, parented to `body`.
+pub const SEGMENT_FRAMES: [&str; 4] = ["coxa", "femur", "tibia", "foot"];
+
+/// One Foxglove message to write.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FoxgloveMessage {
+    /// [`TF_TOPIC`] or [`SCENE_TOPIC`].
+    pub topic: &'static str,
+    /// [`FRAME_TRANSFORMS_SCHEMA`] or [`SCENE_UPDATE_SCHEMA`].
+    pub schema: &'static str,
+    /// The source message's stamp, nanoseconds.
+    pub stamp_ns: u64,
+    /// The message as JSON.
+    pub json: Vec<u8>,
+}
+
+/// Builds the 3D view from the stream.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    model: LegModel,
+    min_period_ns: u64,
+    last_legs_ns: Option<u64>,
+    last_truth_ns: Option<u64>,
+    truth: Option<BodyTruth>,
+    imu_xyzw: Option<[f64; 4]>,
+    body_height_m: f64,
+    seen_servo_state: bool,
+}
+
+impl Scene {
+    /// A scene of `desc`'s robot, emitting at most `max_rate_hz` updates per second of stream time.
+    pub fn new(desc: &RobotDescription, max_rate_hz: f64) -> Self {
+        let min_period_ns = if max_rate_hz > 0.0 && max_rate_hz.is_finite() {
+            (1e9 / max_rate_hz) as u64
+        } else {
+            0
+        };
+        Self {
+            model: LegModel::new(desc),
+            min_period_ns,
+            last_legs_ns: None,
+            last_truth_ns: None,
+            truth: None,
+            imu_xyzw: None,
+            body_height_m: desc.stance.default_height_m,
+            seen_servo_state: false,
+        }
+    }
+
+    /// Feeds one recorded message; returns the Foxglove messages it gives rise to.
+    pub fn update(&mut self, msg: &AnyMessage) -> Vec<FoxgloveMessage> {
+        match msg {
+            AnyMessage::BodyTruth(t) => {
+                self.truth = Some(*t);
+                let stamp = t.header.stamp_ns;
+                if due(self.last_truth_ns, stamp, self.min_period_ns) {
+                    self.last_truth_ns = Some(stamp);
+                    return vec![self.world_body_tf(stamp)];
+                }
+                Vec::new()
+            }
+            AnyMessage::ImuSample(s) => {
+                self.imu_xyzw = Some(s.orientation_xyzw);
+                Vec::new()
+            }
+            AnyMessage::FootTargets(f) => {
+                if f.body_height_m.is_finite() && f.body_height_m > 0.0 {
+                    self.body_height_m = f.body_height_m;
+                }
+                Vec::new()
+            }
+            AnyMessage::ServoStates(s) => {
+                self.seen_servo_state = true;
+                self.legs_from_servos(s)
+            }
+            AnyMessage::JointTargets(j) if !self.seen_servo_state => self.legs_from_joints(j),
+            _ => Vec::new(),
+        }
+    }
+
+    fn legs_from_servos(&mut self, s: &ServoStates) -> Vec<FoxgloveMessage> {
+        let stamp = s.header.stamp_ns;
+        if !due(self.last_legs_ns, stamp, self.min_period_ns) {
+            return Vec::new();
+        }
+        self.last_legs_ns = Some(stamp);
+        let legs = self.model.from_ticks(&s.present_ticks);
+        self.legs_output(stamp, &legs)
+    }
+
+    fn legs_from_joints(&mut self, j: &JointTargets) -> Vec<FoxgloveMessage> {
+        let stamp = j.header.stamp_ns;
+        if !due(self.last_legs_ns, stamp, self.min_period_ns) {
+            return Vec::new();
+        }
+        self.last_legs_ns = Some(stamp);
+        let legs = self.model.from_angles(&j.angles_rad);
+        self.legs_output(stamp, &legs)
+    }
+
+    fn legs_output(&self, stamp: u64, legs: &[LegPoints; LEGS]) -> Vec<FoxgloveMessage> {
+        let mut transforms = Vec::with_capacity(1 + LEGS * 4);
+        if self.truth.is_none() {
+            // Without ground truth the body frame moves with the leg updates.
+            transforms.push(self.world_body_value(stamp));
+        }
+        for (leg, points) in legs.iter().enumerate() {
+            for (seg, name) in SEGMENT_FRAMES.iter().enumerate() {
+                let from = points[seg.min(2)];
+                let to = points[(seg + 1).min(3)];
+                let origin = points[seg];
+                let q = along(from, to);
+                transforms.push(transform(
+                    stamp,
+                    BODY_FRAME,
+                    &format!("{}_{name}", LEG_NAMES[leg]),
+                    origin,
+                    q,
+                ));
+            }
+        }
+        let tf = json!({ "transforms": transforms });
+        vec![
+            FoxgloveMessage {
+                topic: TF_TOPIC,
+                schema: FRAME_TRANSFORMS_SCHEMA,
+                stamp_ns: stamp,
+                json: tf.to_string().into_bytes(),
+            },
+            FoxgloveMessage {
+                topic: SCENE_TOPIC,
+                schema: SCENE_UPDATE_SCHEMA,
+                stamp_ns: stamp,
+                json: self.scene(stamp, legs).to_string().into_bytes(),
+            },
+        ]
+    }
+
+    fn world_body_tf(&self, stamp: u64) -> FoxgloveMessage {
+        let tf = json!({ "transforms": [self.world_body_value(stamp)] });
+        FoxgloveMessage {
+            topic: TF_TOPIC,
+            schema: FRAME_TRANSFORMS_SCHEMA,
+            stamp_ns: stamp,
+            json: tf.to_string().into_bytes(),
+        }
+    }
+
+    fn world_body_value(&self, stamp: u64) -> Value {
+        let (pos, q) = match &self.truth {
+            Some(t) => (t.position_m, normalised(t.orientation_xyzw)),
+            None => (
+                [0.0, 0.0, self.body_height_m],
+                normalised(self.imu_xyzw.unwrap_or([0.0, 0.0, 0.0, 1.0])),
+            ),
+        };
+        transform(stamp, WORLD_FRAME, BODY_FRAME, pos, q)
+    }
+
+    fn scene(&self, stamp: u64, legs: &[LegPoints; LEGS]) -> Value {
+        let ts = time(stamp);
+        let contact = self.truth.map(|t| t.contact);
+        let line_points =
+            |pts: &[[f64; 3]]| -> Vec<Value> { pts.iter().map(|p| point(*p)).collect() };
+        let leg_lines: Vec<Value> = legs
+            .iter()
+            .enumerate()
+            .map(|(leg, pts)| {
+                let color = if leg < 3 { rgba(0.2, 0.6, 1.0, 1.0) } else { rgba(1.0, 0.5, 0.1, 1.0) };
+                json!({
+                    "type": 0, "pose": identity_pose(), "thickness": 0.008, "scale_invariant": false,
+                    "points": line_points(pts), "color": color, "colors": [], "indices": []
+                })
+            })
+            .collect();
+        // The body plate: through the coxa joints, front left round to front right.
+        let ring = [0usize, 1, 2, 5, 4, 3];
+        let plate: Vec<[f64; 3]> = ring.iter().map(|&l| legs[l][0]).collect();
+        let feet: Vec<Value> = legs
+            .iter()
+            .enumerate()
+            .map(|(leg, pts)| {
+                let on = contact.map(|c| c[leg] != 0);
+                let color = match on {
+                    Some(true) => rgba(0.1, 0.9, 0.2, 1.0),
+                    Some(false) => rgba(0.9, 0.1, 0.1, 1.0),
+                    None => rgba(0.8, 0.8, 0.8, 1.0),
+                };
+                json!({"pose": pose(pts[3], [0.0, 0.0, 0.0, 1.0]), "size": vec3([0.018; 3]), "color": color})
+            })
+            .collect();
+        let floor_rpy = self.truth.map(|t| t.floor_rpy_rad).unwrap_or([0.0; 3]);
+        let robot = json!({
+            "timestamp": ts, "frame_id": BODY_FRAME, "id": "hexapod", "lifetime": time(0),
+            "frame_locked": true, "metadata": [],
+            "arrows": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
+            "cubes": [{
+                "pose": pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
+                "size": vec3([0.22, 0.11, 0.03]), "color": rgba(0.3, 0.3, 0.35, 0.8)
+            }],
+            "spheres": feet,
+            "lines": leg_lines.into_iter().chain([json!({
+                "type": 1, "pose": identity_pose(), "thickness": 0.006, "scale_invariant": false,
+                "points": line_points(&plate), "color": rgba(0.9, 0.9, 0.9, 1.0), "colors": [], "indices": []
+            })]).collect::<Vec<_>>(),
+        });
+        let floor = json!({
+            "timestamp": ts, "frame_id": WORLD_FRAME, "id": "floor", "lifetime": time(0),
+            "frame_locked": false, "metadata": [],
+            "arrows": [], "cylinders": [], "triangles": [], "texts": [], "models": [], "spheres": [], "lines": [],
+            "cubes": [{
+                "pose": pose([0.0, 0.0, -0.001], quat_from_rpy(floor_rpy)),
+                "size": vec3([3.0, 3.0, 0.002]), "color": rgba(0.55, 0.55, 0.5, 0.6)
+            }],
+        });
+        json!({ "deletions": [], "entities": [robot, floor] })
+    }
+}
+
+fn due(last: Option<u64>, stamp: u64, min_period_ns: u64) -> bool {
+    match last {
+        None => true,
+        // A stamp going backwards is a restarted publisher or a replay: start again.
+        Some(l) => stamp < l || stamp - l >= min_period_ns,
+    }
+}
+
+fn time(ns: u64) -> Value {
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+fn point(p: [f64; 3]) -> Value {
+    json!({"x": p[0], "y": p[1], "z": p[2]})
+}
+
+fn vec3(p: [f64; 3]) -> Value {
+    point(p)
+}
+
+fn quat(q: [f64; 4]) -> Value {
+    json!({"x": q[0], "y": q[1], "z": q[2], "w": q[3]})
+}
+
+fn rgba(r: f64, g: f64, b: f64, a: f64) -> Value {
+    json!({"r": r, "g": g, "b": b, "a": a})
+}
+
+fn pose(p: [f64; 3], q: [f64; 4]) -> Value {
+    json!({"position": point(p), "orientation": quat(q)})
+}
+
+fn identity_pose() -> Value {
+    pose([0.0; 3], [0.0, 0.0, 0.0, 1.0])
+}
+
+fn transform(stamp: u64, parent: &str, child: &str, t: [f64; 3], q: [f64; 4]) -> Value {
+    json!({
+        "timestamp": time(stamp), "parent_frame_id": parent, "child_frame_id": child,
+        "translation": point(t), "rotation": quat(q)
+    })
+}
+
+/// A unit quaternion (identity for a zero or non-finite input).
+fn normalised(q: [f64; 4]) -> [f64; 4] {
+    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if n.is_finite() && n > 1e-9 {
+        q.map(|v| v / n)
+    } else {
+        [0.0, 0.0, 0.0, 1.0]
+    }
+}
+
+/// Quaternion x, y, z, w of roll, pitch, yaw (rotation z, then y, then x).
+pub fn quat_from_rpy([r, p, y]: [f64; 3]) -> [f64; 4] {
+    let (sr, cr) = (r / 2.0).sin_cos();
+    let (sp, cp) = (p / 2.0).sin_cos();
+    let (sy, cy) = (y / 2.0).sin_cos();
+    [
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    ]
+}
+
+/// The rotation whose x axis points from `from` to `to` (no roll).
+fn along(from: [f64; 3], to: [f64; 3]) -> [f64; 4] {
+    let d = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
+    let yaw = d[1].atan2(d[0]);
+    let pitch = -d[2].atan2(d[0].hypot(d[1]));
+    quat_from_rpy([0.0, pitch, yaw])
+}
+
+/// The JSON schema of `foxglove.FrameTransforms` (the fields Foxglove reads).
+pub fn frame_transforms_schema() -> Value {
+    json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": FRAME_TRANSFORMS_SCHEMA,
+        "type": "object",
+        "properties": {
+            "transforms": {"type": "array", "items": frame_transform_schema()}
+        }
+    })
+}
+
+fn time_schema() -> Value {
+    json!({"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}})
+}
+
+fn xyz_schema() -> Value {
+    json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}})
+}
+
+fn quat_schema() -> Value {
+    json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}})
+}
+
+fn color_schema() -> Value {
+    json!({"type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}})
+}
+
+fn pose_schema() -> Value {
+    json!({"type": "object", "properties": {"position": xyz_schema(), "orientation": quat_schema()}})
+}
+
+fn frame_transform_schema() -> Value {
+    json!({
+        "title": "foxglove.FrameTransform",
+        "type": "object",
+        "properties": {
+            "timestamp": time_schema(),
+            "parent_frame_id": {"type": "string"},
+            "child_frame_id": {"type": "string"},
+            "translation": xyz_schema(),
+            "rotation": quat_schema()
+        }
+    })
+}
+
+/// The JSON schema of `foxglove.SceneUpdate` (the primitives this recorder writes, and the
+/// other entity fields as arrays).
+pub fn scene_update_schema() -> Value {
+    let sized = json!({"type": "object", "properties": {"pose": pose_schema(), "size": xyz_schema(), "color": color_schema()}});
+    let line = json!({
+        "type": "object",
+        "properties": {
+            "type": {"type": "integer", "enum": [0, 1, 2]},
+            "pose": pose_schema(),
+            "thickness": {"type": "number"},
+            "scale_invariant": {"type": "boolean"},
+            "points": {"type": "array", "items": xyz_schema()},
+            "color": color_schema(),
+            "colors": {"type": "array", "items": color_schema()},
+            "indices": {"type": "array", "items": {"type": "integer", "minimum": 0}}
+        }
+    });
+    let any_array = json!({"type": "array"});
+    json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": SCENE_UPDATE_SCHEMA,
+        "type": "object",
+        "properties": {
+            "deletions": {"type": "array", "items": {"type": "object", "properties": {
+                "timestamp": time_schema(), "type": {"type": "integer"}, "id": {"type": "string"}}}},
+            "entities": {"type": "array", "items": {
+                "type": "object",
+                "properties": {
+                    "timestamp": time_schema(),
+                    "frame_id": {"type": "string"},
+                    "id": {"type": "string"},
+                    "lifetime": time_schema(),
+                    "frame_locked": {"type": "boolean"},
+                    "metadata": {"type": "array", "items": {"type": "object", "properties": {
+                        "key": {"type": "string"}, "value": {"type": "string"}}}},
+                    "arrows": any_array,
+                    "cubes": {"type": "array", "items": sized},
+                    "spheres": {"type": "array", "items": sized},
+                    "cylinders": any_array,
+                    "lines": {"type": "array", "items": line},
+                    "triangles": any_array,
+                    "texts": any_array,
+                    "models": any_array
+                }
+            }}
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hexapod_types::messages::JOINTS;
+
+    fn parse(m: &FoxgloveMessage) -> Value {
+        serde_json::from_slice(&m.json).expect("json")
+    }
+
+    #[test]
+    fn joints_give_transforms_for_every_segment_and_a_scene() {
+        let d = RobotDescription::phantomx();
+        let mut s = Scene::new(&d, 0.0);
+        let mut j = JointTargets::default();
+        j.header.stamp_ns = 3_500_000_000;
+        let out = s.update(&AnyMessage::JointTargets(j));
+        assert_eq!(out.len(), 2);
+        let tf = parse(&out[0]);
+        let t = tf["transforms"].as_array().expect("array");
+        // world->body (no truth yet) + 6 legs x 4 frames
+        assert_eq!(t.len(), 1 + 24);
+        assert_eq!(t[0]["child_frame_id"], "body");
+        assert_eq!(t[0]["timestamp"]["sec"], 3);
+        assert_eq!(t[0]["timestamp"]["nsec"], 500_000_000);
+        let foot = t
+            .iter()
+            .find(|v| v["child_frame_id"] == "RM_foot")
+            .expect("RM foot");
+        assert!((foot["translation"]["z"].as_f64().expect("z") + 0.1114).abs() < 1e-3);
+        let scene = parse(&out[1]);
+        let ents = scene["entities"].as_array().expect("entities");
+        assert_eq!(ents.len(), 2);
+        assert_eq!(ents[0]["lines"].as_array().map(Vec::len), Some(7));
+        assert_eq!(
+            ents[0]["lines"][0]["points"].as_array().map(Vec::len),
+            Some(4)
+        );
+    }
+
+    #[test]
+    fn servo_states_take_over_and_truth_moves_the_body() {
+        let d = RobotDescription::phantomx();
+        let mut s = Scene::new(&d, 0.0);
+        let mut st = ServoStates::default();
+        st.present_ticks = [512; JOINTS];
+        st.header.stamp_ns = 10;
+        assert_eq!(s.update(&AnyMessage::ServoStates(st)).len(), 2);
+        // Once servo states are seen, joint targets no longer draw the legs.
+        assert!(
+            s.update(&AnyMessage::JointTargets(JointTargets::default()))
+                .is_empty()
+        );
+        let mut t = BodyTruth::default();
+        t.header.stamp_ns = 20;
+        t.position_m = [1.0, 2.0, 0.1];
+        t.orientation_xyzw = [0.0, 0.0, 0.0, 2.0];
+        t.contact = [1, 0, 1, 0, 1, 0];
+        let out = s.update(&AnyMessage::BodyTruth(t));
+        assert_eq!(out.len(), 1);
+        let tf = parse(&out[0]);
+        assert_eq!(tf["transforms"][0]["translation"]["x"], 1.0);
+        assert_eq!(tf["transforms"][0]["rotation"]["w"], 1.0);
+        st.header.stamp_ns = 30;
+        let out = s.update(&AnyMessage::ServoStates(st));
+        let tf = parse(&out[0]);
+        // With truth, leg updates carry only the body's own frames.
+        assert_eq!(tf["transforms"].as_array().map(Vec::len), Some(24));
+        let scene = parse(&out[1]);
+        assert_eq!(scene["entities"][0]["spheres"][1]["color"]["r"], 0.9);
+    }
+
+    #[test]
+    fn rate_limit_uses_stamps() {
+        let d = RobotDescription::phantomx();
+        let mut s = Scene::new(&d, 10.0);
+        let mut j = JointTargets::default();
+        let mut emitted = 0;
+        for i in 0..50u64 {
+            j.header.stamp_ns = i * 20_000_000; // 50 Hz for one second
+            if !s.update(&AnyMessage::JointTargets(j)).is_empty() {
+                emitted += 1;
+            }
+        }
+        assert_eq!(emitted, 10);
+    }
+
+    #[test]
+    fn quaternion_of_yaw_and_segment_direction() {
+        let q = quat_from_rpy([0.0, 0.0, core::f64::consts::FRAC_PI_2]);
+        assert!((q[2] - (0.5f64).sqrt()).abs() < 1e-12 && (q[3] - (0.5f64).sqrt()).abs() < 1e-12);
+        let q = along([0.0; 3], [0.0, 0.0, -1.0]);
+        // x axis pointing down: pitch +90 deg
+        assert!((q[1] - (0.5f64).sqrt()).abs() < 1e-12, "{q:?}");
+    }
+}

@@ -1,0 +1,243 @@
+//! The closed set of message types the recorder knows, so one type-erased value can carry any of
+//! them between the IPC face, the MCAP file and the report.
+//!
+//! iceoryx2 services are typed, MCAP channels are bytes: this module is the bridge. Each
+//! [`Kind`] knows its iceoryx2 type name (what service discovery reports), its JSON schema and
+//! how to decode its JSON back into the `#[repr(C)]` struct.
+
+use hexapod_types::{
+    BodyTruth, Diagnostics, FootTargets, Header, ImuSample, JointTargets, MotionCommand,
+    RemoteFrame, ServoStates, SimControl,
+};
+use serde_json::{Map, Value, json};
+
+macro_rules! kinds {
+    ($($name:ident),* $(,)?) => {
+        /// One of the message types of the contract.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum Kind { $(
+            #[doc = concat!("[`", stringify!($name), "`]")]
+            $name
+        ),* }
+
+        /// A message of any [`Kind`].
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AnyMessage { $(
+            #[doc = concat!("A [`", stringify!($name), "`].")]
+            $name($name)
+        ),* }
+
+        impl Kind {
+            /// Every kind.
+            pub const ALL: &'static [Kind] = &[$(Kind::$name),*];
+
+            /// The Rust type's name without the crate, e.g. `FootTargets` (as in `services::ALL`).
+            pub fn short_name(self) -> &'static str {
+                match self { $(Kind::$name => stringify!($name)),* }
+            }
+
+            /// The iceoryx2 type name, e.g. `hexapod::FootTargets` (also the MCAP schema name).
+            pub fn type_name(self) -> &'static str {
+                match self { $(Kind::$name => concat!("hexapod::", stringify!($name))),* }
+            }
+
+            /// Decodes one JSON message of this kind.
+            pub fn decode_json(self, bytes: &[u8]) -> Result<AnyMessage, serde_json::Error> {
+                Ok(match self { $(Kind::$name => AnyMessage::$name(serde_json::from_slice(bytes)?)),* })
+            }
+
+            /// The default message of this kind, for tools and tests.
+            pub fn default_message(self) -> AnyMessage {
+                match self { $(Kind::$name => AnyMessage::$name($name::default())),* }
+            }
+        }
+
+        impl AnyMessage {
+            /// The message's kind.
+            pub fn kind(&self) -> Kind {
+                match self { $(AnyMessage::$name(_) => Kind::$name),* }
+            }
+
+            /// The message's header.
+            pub fn header(&self) -> &Header {
+                match self { $(AnyMessage::$name(m) => &m.header),* }
+            }
+
+            /// The message as JSON (the recording's message encoding).
+            pub fn to_json(&self) -> Vec<u8> {
+                // Serialising these plain structs cannot fail (no maps with non-string keys, no
+                // custom serialisers that error); an empty object keeps the recorder running if
+                // that ever changes.
+                let r = match self { $(AnyMessage::$name(m) => serde_json::to_vec(m)),* };
+                r.unwrap_or_else(|_| b"{}".to_vec())
+            }
+
+            /// Like [`AnyMessage::to_json`] but appends to `out` (no allocation per message).
+            pub fn write_json(&self, out: &mut Vec<u8>) {
+                let r = match self { $(AnyMessage::$name(m) => serde_json::to_writer(&mut *out, m)),* };
+                if r.is_err() {
+                    out.clear();
+                    out.extend_from_slice(b"{}");
+                }
+            }
+        }
+
+        $(impl From<$name> for AnyMessage {
+            fn from(m: $name) -> Self { AnyMessage::$name(m) }
+        })*
+    };
+}
+
+kinds!(
+    RemoteFrame,
+    MotionCommand,
+    ImuSample,
+    FootTargets,
+    JointTargets,
+    ServoStates,
+    BodyTruth,
+    SimControl,
+    Diagnostics,
+);
+
+impl Kind {
+    /// The kind whose iceoryx2 type name is `type_name` (`hexapod::FootTargets`).
+    pub fn from_type_name(type_name: &str) -> Option<Kind> {
+        Kind::ALL
+            .iter()
+            .copied()
+            .find(|k| k.type_name() == type_name)
+    }
+
+    /// The kind whose short name is `name` (`FootTargets`).
+    pub fn from_short_name(name: &str) -> Option<Kind> {
+        Kind::ALL.iter().copied().find(|k| k.short_name() == name)
+    }
+
+    /// The kind a service carries: the fixed services by their table, `hexapod/diag/*` as
+    /// Diagnostics. Other services are found by the type name discovery reports.
+    pub fn for_service(service: &str) -> Option<Kind> {
+        if service.starts_with(hexapod_types::services::DIAG_PREFIX) {
+            return Some(Kind::Diagnostics);
+        }
+        hexapod_types::services::ALL
+            .iter()
+            .find(|(name, _)| *name == service)
+            .and_then(|(_, ty)| Kind::from_short_name(ty))
+    }
+
+    /// The JSON schema (draft 2020-12) of this kind's JSON, derived from the shape serde gives
+    /// its default value: floats become `number`, integers `integer`, fixed arrays carry their
+    /// length, so a reader (Foxglove's plot panel) knows every field.
+    pub fn json_schema(self) -> Value {
+        let mut schema = shape_schema(&self.default_message_value());
+        if let Value::Object(map) = &mut schema {
+            map.insert(
+                "$schema".into(),
+                json!("https://json-schema.org/draft/2020-12/schema"),
+            );
+            map.insert("title".into(), json!(self.type_name()));
+        }
+        schema
+    }
+
+    fn default_message_value(self) -> Value {
+        serde_json::from_slice(&self.default_message().to_json()).unwrap_or(Value::Null)
+    }
+}
+
+/// The schema of one JSON value's shape.
+fn shape_schema(v: &Value) -> Value {
+    match v {
+        Value::Null => json!({}),
+        Value::Bool(_) => json!({"type": "boolean"}),
+        Value::Number(n) if n.is_f64() => json!({"type": "number"}),
+        Value::Number(_) => json!({"type": "integer"}),
+        Value::String(_) => json!({"type": "string"}),
+        Value::Array(items) => {
+            let item = items.first().map(shape_schema).unwrap_or_else(|| json!({}));
+            json!({"type": "array", "items": item, "minItems": items.len(), "maxItems": items.len()})
+        }
+        Value::Object(fields) => {
+            let mut props = Map::new();
+            for (k, v) in fields {
+                props.insert(k.clone(), shape_schema(v));
+            }
+            let required: Vec<Value> = fields.keys().map(|k| json!(k)).collect();
+            json!({"type": "object", "properties": props, "required": required})
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // `type_name` is unsafe only for implementors; reading it has no safety condition.
+    #[allow(unsafe_code)]
+    #[test]
+    fn type_names_match_iceoryx2() {
+        use iceoryx2::prelude::ZeroCopySend;
+        assert_eq!(Kind::FootTargets.type_name(), unsafe {
+            FootTargets::type_name()
+        });
+        assert_eq!(Kind::Diagnostics.type_name(), unsafe {
+            Diagnostics::type_name()
+        });
+        assert_eq!(Kind::BodyTruth.type_name(), unsafe {
+            BodyTruth::type_name()
+        });
+        assert_eq!(
+            Kind::from_type_name("hexapod::ImuSample"),
+            Some(Kind::ImuSample)
+        );
+        assert_eq!(Kind::from_type_name("other::Thing"), None);
+    }
+
+    #[test]
+    fn every_fixed_service_has_a_kind() {
+        for (service, ty) in hexapod_types::services::ALL {
+            let k = Kind::for_service(service).expect("kind");
+            assert_eq!(k.short_name(), ty);
+        }
+        assert_eq!(
+            Kind::for_service("hexapod/diag/gait"),
+            Some(Kind::Diagnostics)
+        );
+        assert_eq!(Kind::for_service("hexapod/unknown"), None);
+    }
+
+    #[test]
+    fn json_round_trips_every_kind() {
+        let mut m = FootTargets::default();
+        m.header.seq = 7;
+        m.feet_m[2] = [0.1, -0.2, -0.09];
+        m.phase[1] = 1;
+        let any = AnyMessage::from(m);
+        let back = Kind::FootTargets
+            .decode_json(&any.to_json())
+            .expect("decode");
+        assert_eq!(back, any);
+        for k in Kind::ALL {
+            let d = k.default_message();
+            assert_eq!(k.decode_json(&d.to_json()).expect("decode"), d, "{k:?}");
+        }
+    }
+
+    #[test]
+    fn schema_types_floats_integers_and_array_lengths() {
+        let s = Kind::FootTargets.json_schema();
+        assert_eq!(s["title"], "hexapod::FootTargets");
+        let p = &s["properties"];
+        assert_eq!(p["body_height_m"]["type"], "number");
+        assert_eq!(p["mode"]["type"], "integer");
+        assert_eq!(p["feet_m"]["maxItems"], 6);
+        assert_eq!(p["feet_m"]["items"]["maxItems"], 3);
+        assert_eq!(p["feet_m"]["items"]["items"]["type"], "number");
+        assert_eq!(p["header"]["properties"]["stamp_ns"]["type"], "integer");
+        assert!(p.get("_pad").is_none());
+        let d = Kind::Diagnostics.json_schema();
+        assert_eq!(d["properties"]["process"]["type"], "string");
+        assert_eq!(d["properties"]["period_max_us"]["type"], "number");
+    }
+}

@@ -1,0 +1,180 @@
+//! Reading a recording back: every message of the hexapod services decoded into its struct, in
+//! file order, from a complete file or from one cut short by a kill (streamed, no summary needed).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::kinds::{AnyMessage, Kind};
+use crate::topics::TopicFilter;
+
+/// Why a recording could not be read at all.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// The file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not MCAP (bad magic) or its first records are broken.
+    #[error("{path} is not a readable MCAP file: {detail}")]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// The mcap crate's error.
+        detail: String,
+    },
+}
+
+/// One recorded message of a hexapod service.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recorded {
+    /// The topic (the service name).
+    pub topic: Arc<str>,
+    /// MCAP log time, nanoseconds (the message's stamp, CLOCK_MONOTONIC).
+    pub log_time_ns: u64,
+    /// The message.
+    pub message: AnyMessage,
+}
+
+/// Per-topic facts of a recording.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TopicInfo {
+    /// The channel's schema name.
+    pub schema: String,
+    /// Messages read.
+    pub count: u64,
+    /// Messages whose JSON did not decode as the schema's type.
+    pub undecodable: u64,
+    /// Log time of the first and last message.
+    pub first_ns: u64,
+    /// See `first_ns`.
+    pub last_ns: u64,
+}
+
+/// A recording read into memory.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// The file read.
+    pub path: PathBuf,
+    /// The hexapod services' messages, in file order.
+    pub messages: Vec<Recorded>,
+    /// Every topic with its counts (Foxglove topics included).
+    pub topics: BTreeMap<String, TopicInfo>,
+    /// Whether the file has its summary (false after a kill: read by streaming).
+    pub has_summary: bool,
+    /// Why reading stopped before the end of the file, if it did (a cut-off chunk).
+    pub stopped_early: Option<String>,
+    /// The `hexapod` metadata record, if any.
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl Recording {
+    /// Messages of one kind with their log times.
+    pub fn of_kind(&self, kind: Kind) -> impl Iterator<Item = &Recorded> {
+        self.messages
+            .iter()
+            .filter(move |m| m.message.kind() == kind)
+    }
+
+    /// Messages of one topic.
+    pub fn of_topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a Recorded> + 'a {
+        self.messages.iter().filter(move |m| &*m.topic == topic)
+    }
+}
+
+/// Reads `path`; topics not selected by `filter` are counted but not decoded.
+pub fn read_recording(path: &Path, filter: &TopicFilter) -> Result<Recording, ReadError> {
+    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut r = read_bytes(&bytes, filter).map_err(|detail| ReadError::NotMcap {
+        path: path.to_path_buf(),
+        detail,
+    })?;
+    r.path = path.to_path_buf();
+    Ok(r)
+}
+
+/// Reads a recording from memory.
+pub fn read_bytes(bytes: &[u8], filter: &TopicFilter) -> Result<Recording, String> {
+    let stream =
+        mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(|e| e.to_string())?;
+    let mut rec = Recording {
+        has_summary: matches!(mcap::Summary::read(bytes), Ok(Some(_))),
+        ..Recording::default()
+    };
+    let mut topic_names: BTreeMap<String, Arc<str>> = BTreeMap::new();
+    for item in stream {
+        let m = match item {
+            Ok(m) => m,
+            Err(e) => {
+                rec.stopped_early = Some(e.to_string());
+                break;
+            }
+        };
+        let topic = m.channel.topic.as_str();
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        let info = rec
+            .topics
+            .entry(topic.to_string())
+            .or_insert_with(|| TopicInfo {
+                schema: schema.clone(),
+                first_ns: m.log_time,
+                ..TopicInfo::default()
+            });
+        info.count += 1;
+        info.first_ns = info.first_ns.min(m.log_time);
+        info.last_ns = info.last_ns.max(m.log_time);
+        let Some(kind) = Kind::from_type_name(&schema) else {
+            continue;
+        };
+        if !filter.matches(topic) {
+            continue;
+        }
+        match kind.decode_json(&m.data) {
+            Ok(message) => {
+                let name = topic_names
+                    .entry(topic.to_string())
+                    .or_insert_with(|| Arc::from(topic))
+                    .clone();
+                rec.messages.push(Recorded {
+                    topic: name,
+                    log_time_ns: m.log_time,
+                    message,
+                });
+            }
+            Err(_) => info.undecodable += 1,
+        }
+    }
+    rec.metadata = read_metadata(bytes);
+    Ok(rec)
+}
+
+/// The `hexapod` metadata record, found by scanning (works without a summary).
+fn read_metadata(bytes: &[u8]) -> BTreeMap<String, String> {
+    let Ok(reader) = mcap::read::LinearReader::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    ) else {
+        return BTreeMap::new();
+    };
+    for record in reader {
+        match record {
+            Ok(mcap::records::Record::Metadata(m)) if m.name == "hexapod" => return m.metadata,
+            Ok(mcap::records::Record::Chunk { .. }) | Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    BTreeMap::new()
+}
