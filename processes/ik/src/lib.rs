@@ -1,1 +1,70 @@
-//! hexapod-ik (work in progress).
+//! `hexapod_ik`: foot targets to joint angles and servo ticks for the PhantomX (thesis section 3.5).
+//!
+//! Input: [`hexapod_types::FootTargets`] (body frame, metres) from the gait planner. Output:
+//! [`hexapod_types::JointTargets`]: joint angles relative to the servo centres (radians), goal ticks
+//! always inside the robot description's hard limits, optional moving speeds, and a status per leg.
+//! One output per input; the library holds no clock and does no I/O (the `hexapod-ik` binary maps
+//! messages to [`Ik::solve`]).
+//!
+//! - [`Kinematics`]: frames (body <-> leg), forward kinematics, the thesis's closed-form IK
+//!   (equations 3.2 to 3.10) without limits, leg points for drawing.
+//! - [`Ik`]: the limited IK. Unreachable targets never give NaN or an out-of-limit tick: a target
+//!   with a bearing goes to the nearest reachable point on that bearing
+//!   ([`hexapod_types::leg_status::PROJECTED`]); NaN, infinite targets and targets behind the coxa
+//!   keep the last good solution ([`hexapod_types::leg_status::KEPT_LAST`]); ticks are clamped to
+//!   the hard limits as the very last step ([`hexapod_types::leg_status::CLAMPED`] if that changed
+//!   one).
+//! - [`smoothing`]: moving speeds so a leg's servos arrive together (thesis section 2.2), off by
+//!   default.
+//!
+//! ```
+//! use hexapod_ik::{Ik, IkOptions};
+//! use hexapod_types::{RobotDescription, leg_status};
+//! let desc = RobotDescription::phantomx();
+//! let mut ik = Ik::new(&desc, IkOptions::default());
+//! // The thesis's CAD point: all three servos centred.
+//! let foot = ik.kinematics().leg_to_body(1, [0.2094, 0.0, -0.1114]);
+//! let s = ik.solve_leg(1, foot);
+//! assert_eq!(s.status, leg_status::OK);
+//! assert!(s.ticks.iter().all(|t| t.abs_diff(512) <= 1));
+//! ```
+//!
+//! Error policy: the solver has no errors (every input has an answer and a status); [`IkError`]
+//! covers what a person types (leg names, options).
+
+pub mod ik;
+pub mod kinematics;
+pub mod smoothing;
+
+pub use ik::{Ik, IkOptions, LegSolution};
+pub use kinematics::{Kinematics, LegGeometry};
+
+use hexapod_types::RobotDescription;
+
+/// What a caller can get wrong.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum IkError {
+    /// The leg name is not one of the description's.
+    #[error("unknown leg `{0}`: use one of LF, LM, LR, RF, RM, RR")]
+    UnknownLeg(String),
+    /// The smoothing period is not a positive number of seconds.
+    #[error("control period {0} s is not a positive number of seconds")]
+    BadPeriod(f64),
+}
+
+/// The index of the leg called `name` (case-insensitive) in `desc`.
+pub fn leg_by_name(desc: &RobotDescription, name: &str) -> Result<usize, IkError> {
+    desc.leg_index(name)
+        .ok_or_else(|| IkError::UnknownLeg(name.to_string()))
+}
+
+impl IkOptions {
+    /// Checks the options (a period that is not a positive finite number is refused).
+    pub fn validate(&self) -> Result<(), IkError> {
+        if self.period_s > 0.0 && self.period_s.is_finite() {
+            Ok(())
+        } else {
+            Err(IkError::BadPeriod(self.period_s))
+        }
+    }
+}

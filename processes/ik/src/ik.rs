@@ -1,0 +1,449 @@
+//! The IK with limits: body-frame foot targets to joint angles and servo ticks that are always
+//! inside the description's hard limits, whatever the input.
+//!
+//! Per leg: body frame -> leg frame -> bearing (coxa) -> the femur-tibia plane. A target the leg
+//! can reach within its servo limits is solved exactly with the thesis's equations (status
+//! [`leg_status::OK`]). Any other point with a bearing is moved to the nearest point of that
+//! plane the leg can reach within its limits ([`leg_status::PROJECTED`]); NaN, infinite targets
+//! and targets behind the coxa axis keep the leg's last good solution ([`leg_status::KEPT_LAST`]).
+//! Ticks are rounded and clamped to the hard limits as the very last step; a tick that needed it
+//! (only a coxa bearing beyond its limits, on a robot whose limits are narrower than +-90 deg)
+//! gives [`leg_status::CLAMPED`], which wins over PROJECTED.
+//!
+//! The reachable set of the plane is the image of the femur x knee-angle rectangle of the limits
+//! (the knee kept on the thesis's branch, interior angle 0..180 deg), so the nearest reachable
+//! point lies on one of four circular arcs: the femur at a limit (the foot circles the knee) or
+//! the knee angle at a limit (the foot circles the femur joint). Each arc's nearest point is
+//! closed form, so projection costs four `atan2`s and stays exact and cheap.
+
+use core::f64::consts::PI;
+
+use hexapod_types::{FootTargets, JOINTS, JointTargets, LEGS, RobotDescription, leg_status};
+
+use crate::kinematics::{Kinematics, bearing_from_coxa, coxa_from_bearing, wrap_pi};
+use crate::smoothing;
+
+/// Options of the IK.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkOptions {
+    /// Compute a moving speed per servo so a leg's three servos reach their goals together at the
+    /// next sample (thesis section 2.2). Off: every moving speed is 0 (no limit).
+    pub smoothing: bool,
+    /// The control period the smoothing plans for, seconds (the gait's period).
+    pub period_s: f64,
+}
+
+impl Default for IkOptions {
+    /// Smoothing off, planned for the gait's default 50 Hz.
+    fn default() -> Self {
+        Self {
+            smoothing: false,
+            period_s: 0.02,
+        }
+    }
+}
+
+/// One leg's answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegSolution {
+    /// Coxa, femur, tibia angles relative to the servo centres, radians (for a clamped tick, the
+    /// angle of the clamped tick).
+    pub angles_rad: [f64; 3],
+    /// Goal ticks, inside the hard limits.
+    pub ticks: [u16; 3],
+    /// See [`leg_status`].
+    pub status: u8,
+}
+
+/// A joint's allowed angle interval (from its tick limits), radians.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Range {
+    lo: f64,
+    hi: f64,
+}
+
+impl Range {
+    fn contains(&self, a: f64) -> bool {
+        a >= self.lo - 1e-12 && a <= self.hi + 1e-12
+    }
+}
+
+/// The plane's limits: femur angle and knee interior angle (beta = tibia offset - tibia angle).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PlaneLimits {
+    femur: Range,
+    beta: Range,
+}
+
+/// The IK: stateless geometry plus each leg's last good solution and the last goals (smoothing).
+#[derive(Debug, Clone)]
+pub struct Ik {
+    desc: RobotDescription,
+    kin: Kinematics,
+    options: IkOptions,
+    coxa: [Range; LEGS],
+    plane: [PlaneLimits; LEGS],
+    last: [LegSolution; LEGS],
+    last_goal: Option<[u16; JOINTS]>,
+}
+
+impl Ik {
+    /// The IK for `desc`. Every leg's "last good solution" starts as its default stance at the
+    /// default height, so a leg that never got a usable target stands rather than jumps.
+    pub fn new(desc: &RobotDescription, options: IkOptions) -> Self {
+        let kin = Kinematics::new(desc);
+        let angle_range = |leg: usize, joint: usize| {
+            let [lo, hi] = desc.tick_limits(leg, joint);
+            let a = desc.tick_to_angle(leg, joint, f64::from(lo));
+            let b = desc.tick_to_angle(leg, joint, f64::from(hi));
+            Range {
+                lo: a.min(b),
+                hi: a.max(b),
+            }
+        };
+        let g = *kin.geometry();
+        let coxa = core::array::from_fn(|leg| angle_range(leg, 0));
+        let plane = core::array::from_fn(|leg| {
+            let tibia = angle_range(leg, 2);
+            // The thesis's IK only produces interior knee angles in [0, pi]: keep to that branch.
+            let mut beta = Range {
+                lo: (g.tibia_offset_rad - tibia.hi).max(0.0),
+                hi: (g.tibia_offset_rad - tibia.lo).min(PI),
+            };
+            if beta.lo > beta.hi {
+                // A robot file whose tibia limits miss the branch: hold the nearest knee angle.
+                let b = beta.lo.min(PI);
+                beta = Range { lo: b, hi: b };
+            }
+            PlaneLimits {
+                femur: angle_range(leg, 1),
+                beta,
+            }
+        });
+        let mut ik = Self {
+            desc: desc.clone(),
+            kin,
+            options,
+            coxa,
+            plane,
+            last: [LegSolution {
+                angles_rad: [0.0; 3],
+                ticks: [desc.servo.center_tick; 3],
+                status: leg_status::OK,
+            }; LEGS],
+            last_goal: None,
+        };
+        for leg in 0..LEGS {
+            let (radius, bearing) = desc.stance_at(leg, desc.stance.default_height_m);
+            let (s, c) = bearing.sin_cos();
+            let foot = ik
+                .kin
+                .leg_to_body(leg, [radius * c, radius * s, -desc.stance.default_height_m]);
+            let start = ik.solve_leg(leg, foot);
+            ik.last[leg] = LegSolution {
+                status: leg_status::OK,
+                ..start
+            };
+        }
+        ik
+    }
+
+    /// The geometry this IK uses.
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// The description this IK uses.
+    pub fn description(&self) -> &RobotDescription {
+        &self.desc
+    }
+
+    /// The options this IK runs with.
+    pub fn options(&self) -> IkOptions {
+        self.options
+    }
+
+    /// The last good solution of `leg` (what a KEPT_LAST answer repeats).
+    pub fn last_solution(&self, leg: usize) -> LegSolution {
+        self.last[leg]
+    }
+
+    /// Solves all six legs of `targets` (header left default for the caller to stamp), with
+    /// moving speeds when smoothing is on.
+    pub fn solve(&mut self, targets: &FootTargets) -> JointTargets {
+        let mut out = JointTargets::default();
+        for leg in 0..LEGS {
+            let s = self.solve_leg(leg, targets.feet_m[leg]);
+            out.angles_rad[leg * 3..leg * 3 + 3].copy_from_slice(&s.angles_rad);
+            out.goal_ticks[leg * 3..leg * 3 + 3].copy_from_slice(&s.ticks);
+            out.leg_status[leg] = s.status;
+        }
+        if self.options.smoothing {
+            out.moving_speed = smoothing::moving_speeds(
+                self.last_goal.as_ref(),
+                &out.goal_ticks,
+                self.options.period_s,
+                self.desc.servo.range_deg / f64::from(self.desc.servo.ticks),
+            );
+        }
+        self.last_goal = Some(out.goal_ticks);
+        out
+    }
+
+    /// Solves one leg for a body-frame foot target (metres). Panics if `leg >= 6` (an index, not
+    /// data); any target value is fine.
+    pub fn solve_leg(&mut self, leg: usize, foot_body_m: [f64; 3]) -> LegSolution {
+        match self.solve_angles(leg, foot_body_m) {
+            None => LegSolution {
+                status: leg_status::KEPT_LAST,
+                ..self.last[leg]
+            },
+            Some((angles, projected, mut clamped)) => {
+                let mut sol = LegSolution {
+                    angles_rad: angles,
+                    ticks: [0; 3],
+                    status: leg_status::OK,
+                };
+                for (joint, angle) in angles.iter().enumerate() {
+                    let [lo, hi] = self.desc.tick_limits(leg, joint);
+                    let raw = self.desc.angle_to_tick(leg, joint, *angle).round();
+                    // The last step: whatever happened above, the servo never sees a tick
+                    // beyond its hard limits (NaN cannot reach here, but would map to `lo`).
+                    let tick = if raw >= f64::from(lo) && raw <= f64::from(hi) {
+                        raw as u16
+                    } else {
+                        clamped = true;
+                        let t = if raw > f64::from(hi) { hi } else { lo };
+                        sol.angles_rad[joint] = self.desc.tick_to_angle(leg, joint, f64::from(t));
+                        t
+                    };
+                    sol.ticks[joint] = tick;
+                }
+                sol.status = if clamped {
+                    leg_status::CLAMPED
+                } else if projected {
+                    leg_status::PROJECTED
+                } else {
+                    leg_status::OK
+                };
+                self.last[leg] = sol;
+                sol
+            }
+        }
+    }
+
+    /// Angles within the limits for a target, with (projected, coxa clamped); `None` when the
+    /// target has no usable bearing.
+    fn solve_angles(&self, leg: usize, foot_body_m: [f64; 3]) -> Option<([f64; 3], bool, bool)> {
+        // Subtract the mount before rotating, then shrink absurd targets along their direction,
+        // so huge values neither overflow nor change the bearing.
+        let origin = self.kin.leg_to_body(leg, [0.0; 3]);
+        let mut d = [
+            foot_body_m[0] - origin[0],
+            foot_body_m[1] - origin[1],
+            foot_body_m[2],
+        ];
+        if !d.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        const FAR_M: f64 = 100.0;
+        let biggest = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let shrunk = biggest > FAR_M;
+        if shrunk {
+            d = d.map(|v| v * (FAR_M / biggest));
+        }
+        let p = self
+            .kin
+            .body_to_leg(leg, [d[0] + origin[0], d[1] + origin[1], d[2]]);
+        let r = p[0].hypot(p[1]);
+        let bearing = if r < 1e-9 {
+            // On the coxa axis every bearing reaches the point: keep the coxa where it is.
+            bearing_from_coxa(self.last[leg].angles_rad[0])
+        } else if p[0] < 0.0 {
+            // Behind the coxa axis: the thesis's IK has no solution there and the coxa cannot
+            // turn round; hold the leg rather than swing it.
+            return None;
+        } else {
+            p[1].atan2(p[0])
+        };
+        let mut coxa = coxa_from_bearing(bearing);
+        let range = self.coxa[leg];
+        let clamped = !range.contains(coxa);
+        if clamped {
+            coxa = coxa.clamp(range.lo, range.hi);
+        }
+        let b = bearing_from_coxa(coxa);
+        // The target's distance along the (possibly clamped) bearing: its nearest point in the plane.
+        let radial = p[0] * b.cos() + p[1] * b.sin();
+        let xi = radial - self.kin.geometry().coxa_m;
+        let h = p[2];
+        let (femur, tibia, projected) = self.solve_plane(leg, xi, h);
+        Some(([coxa, femur, tibia], projected || shrunk, clamped))
+    }
+
+    /// `(femur, tibia, projected)` for a point of the femur-tibia plane, inside the limits.
+    fn solve_plane(&self, leg: usize, xi: f64, h: f64) -> (f64, f64, bool) {
+        let g = *self.kin.geometry();
+        let lim = self.plane[leg];
+        if let Some([femur, tibia]) = self.kin.planar_ik(xi, h)
+            && lim.femur.contains(femur)
+            && lim.beta.contains(g.tibia_offset_rad - tibia)
+        {
+            return (femur, tibia, false);
+        }
+        let target = [xi, h];
+        let mut best = (f64::INFINITY, 0.0, 0.0);
+        let mut consider = |foot: [f64; 2], femur: f64, beta: f64| {
+            let d2 = (foot[0] - target[0]).powi(2) + (foot[1] - target[1]).powi(2);
+            if d2 < best.0 {
+                best = (d2, femur, beta);
+            }
+        };
+        // Femur at a limit: the foot circles the knee, psi = phi + beta + pi.
+        for femur in [lim.femur.lo, lim.femur.hi] {
+            let phi = -femur - g.femur_offset_rad;
+            let knee = [g.femur_m * phi.cos(), g.femur_m * phi.sin()];
+            let want = (target[1] - knee[1]).atan2(target[0] - knee[0]);
+            let psi = clamp_angle(want, phi + lim.beta.lo + PI, phi + lim.beta.hi + PI);
+            let foot = [
+                knee[0] + g.tibia_m * psi.cos(),
+                knee[1] + g.tibia_m * psi.sin(),
+            ];
+            consider(foot, femur, psi - phi - PI);
+        }
+        // Knee angle at a limit: the foot circles the femur joint at a fixed distance.
+        for beta in [lim.beta.lo, lim.beta.hi] {
+            let along = g.femur_m - g.tibia_m * beta.cos();
+            let across = g.tibia_m * beta.sin();
+            let reach = along.hypot(across);
+            let alpha2 = across.atan2(along);
+            // sigma = phi - alpha2 with phi = -femur - offset, femur in its range.
+            let lo = -lim.femur.hi - g.femur_offset_rad - alpha2;
+            let hi = -lim.femur.lo - g.femur_offset_rad - alpha2;
+            let sigma = clamp_angle(target[1].atan2(target[0]), lo, hi);
+            let foot = [reach * sigma.cos(), reach * sigma.sin()];
+            consider(foot, -sigma - alpha2 - g.femur_offset_rad, beta);
+        }
+        let (_, femur, beta) = best;
+        (
+            femur.clamp(lim.femur.lo, lim.femur.hi),
+            g.tibia_offset_rad - beta.clamp(lim.beta.lo, lim.beta.hi),
+            true,
+        )
+    }
+}
+
+/// The angle of the interval `[lo, hi]` (width below 2 pi) nearest to `a` on the circle.
+fn clamp_angle(a: f64, lo: f64, hi: f64) -> f64 {
+    let mid = 0.5 * (lo + hi);
+    let half = 0.5 * (hi - lo);
+    mid + wrap_pi(a - mid).clamp(-half, half)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ik() -> Ik {
+        Ik::new(&RobotDescription::phantomx(), IkOptions::default())
+    }
+
+    /// The team's decision pinned (README "Decisions"): IK of (0.2094, 0, -0.1114) m in the leg
+    /// frame is 512/512/512 +-1 for every leg, angles about 0.
+    #[test]
+    fn thesis_cad_point_solves_to_centred_servos_on_every_leg() {
+        let mut ik = ik();
+        for leg in 0..LEGS {
+            let foot = ik.kinematics().leg_to_body(leg, [0.2094, 0.0, -0.1114]);
+            let s = ik.solve_leg(leg, foot);
+            assert_eq!(s.status, leg_status::OK, "leg {leg}");
+            for j in 0..3 {
+                assert!(
+                    (i32::from(s.ticks[j]) - 512).abs() <= 1,
+                    "leg {leg} joint {j}: {:?}",
+                    s.ticks
+                );
+                assert!(
+                    s.angles_rad[j].abs() < 0.5f64.to_radians(),
+                    "{:?}",
+                    s.angles_rad
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn mirrored_legs_get_mirrored_femur_and_tibia_ticks() {
+        let mut ik = ik();
+        let p = [0.15, 0.02, -0.07];
+        let kin = ik.kinematics().clone();
+        let left = ik.solve_leg(1, kin.leg_to_body(1, p));
+        let right = ik.solve_leg(4, kin.leg_to_body(4, p));
+        assert_eq!(left.status, leg_status::OK);
+        assert_eq!(left.ticks[0], right.ticks[0]);
+        for j in 1..3 {
+            let l = i32::from(left.ticks[j]) - 512;
+            let r = i32::from(right.ticks[j]) - 512;
+            assert!((l + r).abs() <= 1, "joint {j}: {l} vs {r}");
+            assert!(l.abs() > 5, "the test point must turn joint {j}");
+        }
+    }
+
+    #[test]
+    fn too_far_is_projected_onto_the_same_bearing() {
+        let mut ik = ik();
+        let kin = ik.kinematics().clone();
+        let target_leg = [0.5, 0.2, -0.05];
+        let s = ik.solve_leg(0, kin.leg_to_body(0, target_leg));
+        assert_eq!(s.status, leg_status::PROJECTED);
+        let foot = kin.fk_leg_frame(0, s.angles_rad);
+        let bearing = |p: [f64; 3]| p[1].atan2(p[0]);
+        assert!((bearing(foot) - bearing(target_leg)).abs() < 1e-9);
+        let r = foot[0].hypot(foot[1]);
+        assert!(r > 0.2 && r < 0.053 + 0.066 + 0.133 + 1e-9, "{foot:?}");
+    }
+
+    #[test]
+    fn nan_and_behind_the_coxa_keep_the_last_good_solution() {
+        let mut ik = ik();
+        let kin = ik.kinematics().clone();
+        let good = ik.solve_leg(3, kin.leg_to_body(3, [0.16, 0.01, -0.08]));
+        assert_eq!(good.status, leg_status::OK);
+        for bad in [
+            [f64::NAN, 0.0, 0.0],
+            [0.0, f64::INFINITY, 0.0],
+            kin.leg_to_body(3, [-0.05, 0.02, -0.08]),
+        ] {
+            let s = ik.solve_leg(3, bad);
+            assert_eq!(s.status, leg_status::KEPT_LAST, "{bad:?}");
+            assert_eq!((s.ticks, s.angles_rad), (good.ticks, good.angles_rad));
+        }
+    }
+
+    #[test]
+    fn solve_fills_every_leg_and_smoothing_is_off_by_default() {
+        let mut ik = ik();
+        let mut t = FootTargets::default();
+        for leg in 0..LEGS {
+            t.feet_m[leg] = ik.kinematics().leg_to_body(leg, [0.17, 0.0, -0.09]);
+        }
+        let j = ik.solve(&t);
+        assert_eq!(j.leg_status, [leg_status::OK; LEGS]);
+        assert_eq!(j.moving_speed, [0; JOINTS]);
+        let mut ik2 = self::ik();
+        for leg in 0..LEGS {
+            let s = ik2.solve_leg(leg, t.feet_m[leg]);
+            assert_eq!(&j.goal_ticks[leg * 3..leg * 3 + 3], &s.ticks);
+        }
+    }
+
+    #[test]
+    fn clamp_angle_picks_the_nearer_end_across_the_wrap() {
+        assert!((clamp_angle(0.5, 0.0, 1.0) - 0.5).abs() < 1e-15);
+        assert!((clamp_angle(1.5, 0.0, 1.0) - 1.0).abs() < 1e-15);
+        assert!((clamp_angle(-0.2, 0.0, 1.0) - 0.0).abs() < 1e-15);
+        // 3 pi / 2 is -pi / 2 on the circle: nearer to 0 than to 1.
+        assert!((clamp_angle(1.5 * PI, 0.0, 1.0) - 0.0).abs() < 1e-15);
+        assert!((clamp_angle(3.0, 2.0 * PI, 2.0 * PI + 1.0) - (2.0 * PI + 1.0)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,308 @@
+//! `hexapod-ik`: the IK process and its one-shot calibration tools. This file only parses
+//! arguments, opens services and prints; the work is in the `hexapod_ik` library.
+//!
+//! - `hexapod-ik [run] [--smoothing]`: subscribes `hexapod/gait/feet`, answers every FootTargets
+//!   with one JointTargets on `hexapod/ik/joints` (seq and origin stamp carried), event-driven.
+//! - `hexapod-ik solve --leg LM --frame leg|body X Y Z`: joint angles and ticks for one foot point.
+//! - `hexapod-ik fk --leg LM COXA FEMUR TIBIA`: the foot position for three ticks.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use hexapod_ik::{Ik, IkOptions, leg_by_name};
+use hexapod_types::ipc::{Ipc, resolve_domain};
+use hexapod_types::robot::JOINT_NAMES;
+use hexapod_types::time::carried_origin;
+use hexapod_types::{FootTargets, JointTargets, RobotDescription, leg_status, services};
+use iceoryx2::prelude::CallbackProgression;
+
+/// Foot targets to joint angles and servo ticks (thesis section 3.5).
+#[derive(Debug, Parser)]
+#[command(version, about, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    /// Options of `run` (the default when no subcommand is given).
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the IK process: hexapod/gait/feet in, hexapod/ik/joints out (the default).
+    Run(RunArgs),
+    /// Solve one foot position and print joint angles (degrees) and servo ticks.
+    Solve(SolveArgs),
+    /// Forward kinematics: print the foot position for three servo ticks.
+    Fk(FkArgs),
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// The process set's domain (iceoryx2 prefix).
+    #[arg(long, env = "HEXAPOD_DOMAIN")]
+    domain: Option<String>,
+    /// Robot description TOML (default: the built-in PhantomX Mark II).
+    #[arg(long, value_name = "FILE")]
+    robot: Option<PathBuf>,
+    /// Send moving speeds so each leg's servos reach their goals together at the next sample.
+    #[arg(long)]
+    smoothing: bool,
+    /// The control period smoothing plans for, seconds (the gait's period; 50 Hz by default).
+    #[arg(long, default_value_t = 0.02, value_name = "S")]
+    period_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Frame {
+    /// The leg's own frame: x outward along the leg's mount yaw, y left of x, z up, origin on the
+    /// coxa axis at the femur joint's height.
+    Leg,
+    /// The body frame: x forward, y left, z up.
+    Body,
+}
+
+#[derive(Debug, Args)]
+struct SolveArgs {
+    /// Leg: LF, LM, LR, RF, RM or RR.
+    #[arg(long)]
+    leg: String,
+    /// The frame X Y Z are given in.
+    #[arg(long, value_enum, default_value_t = Frame::Leg)]
+    frame: Frame,
+    /// Robot description TOML (default: the built-in PhantomX Mark II).
+    #[arg(long, value_name = "FILE")]
+    robot: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Foot x, metres.
+    #[arg(allow_negative_numbers = true)]
+    x: f64,
+    /// Foot y, metres.
+    #[arg(allow_negative_numbers = true)]
+    y: f64,
+    /// Foot z, metres.
+    #[arg(allow_negative_numbers = true)]
+    z: f64,
+}
+
+#[derive(Debug, Args)]
+struct FkArgs {
+    /// Leg: LF, LM, LR, RF, RM or RR.
+    #[arg(long)]
+    leg: String,
+    /// Robot description TOML (default: the built-in PhantomX Mark II).
+    #[arg(long, value_name = "FILE")]
+    robot: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Coxa tick (0..1023).
+    coxa: u16,
+    /// Femur tick (0..1023).
+    femur: u16,
+    /// Tibia tick (0..1023).
+    tibia: u16,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => run(&cli.run),
+        Some(Command::Run(args)) => run(&args),
+        Some(Command::Solve(args)) => solve(&args),
+        Some(Command::Fk(args)) => fk(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // The chain of contexts, one line: what a person needs, without a backtrace.
+            eprintln!("hexapod-ik: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load_robot(path: Option<&PathBuf>) -> Result<RobotDescription> {
+    RobotDescription::load_or_default(path.map(PathBuf::as_path)).with_context(|| match path {
+        Some(p) => format!("loading the robot description {}", p.display()),
+        None => "loading the built-in robot description".to_string(),
+    })
+}
+
+fn run(args: &RunArgs) -> Result<()> {
+    let desc = load_robot(args.robot.as_ref())?;
+    let options = IkOptions {
+        smoothing: args.smoothing,
+        period_s: args.period_s,
+    };
+    options.validate().context("--period-s")?;
+    let mut ik = Ik::new(&desc, options);
+    let domain = resolve_domain(args.domain.as_deref());
+    let ipc = Ipc::open("ik", &domain).context("opening the IPC node")?;
+    let feet = ipc
+        .subscriber::<FootTargets>(services::GAIT_FEET)
+        .context("subscribing to the foot targets")?;
+    let mut joints = ipc
+        .publisher::<JointTargets>(services::IK_JOINTS)
+        .context("opening the joint targets publisher")?;
+    let waitset = ipc.waitset().context("creating the WaitSet")?;
+    let on_feet = waitset
+        .attach_notification(feet.listener())
+        .map_err(|e| anyhow::anyhow!("{e:?}"))
+        .context("attaching the foot targets listener")?;
+    eprintln!(
+        "[ik] domain `{domain}`, robot `{}`, smoothing {}",
+        desc.name,
+        if options.smoothing { "on" } else { "off" }
+    );
+    let mut faulted_legs = [false; 6];
+    let shutdown = ipc
+        .run(&waitset, |id| {
+            if id.has_event_from(&on_feet) {
+                let drained = feet.drain(|targets| {
+                    let out = ik.solve(&targets);
+                    for (leg, status) in out.leg_status.iter().enumerate() {
+                        let bad = *status == leg_status::KEPT_LAST;
+                        // One fault per episode, not one per sample.
+                        if bad && !faulted_legs[leg] {
+                            ipc.fault(&format!("{} target unsolvable", desc.legs[leg].name));
+                        }
+                        faulted_legs[leg] = bad;
+                    }
+                    if let Err(e) = joints.publish(out, carried_origin(&targets.header)) {
+                        ipc.fault(&format!("publish failed: {e}"));
+                    }
+                });
+                if let Err(e) = drained {
+                    ipc.fault(&format!("receive failed: {e}"));
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .context("running the IK loop")?;
+    eprintln!("[ik] stopped ({shutdown:?})");
+    Ok(())
+}
+
+fn status_name(status: u8) -> &'static str {
+    match status {
+        leg_status::OK => "ok",
+        leg_status::PROJECTED => "projected",
+        leg_status::KEPT_LAST => "kept_last",
+        leg_status::CLAMPED => "clamped",
+        _ => "unknown",
+    }
+}
+
+fn solve(args: &SolveArgs) -> Result<()> {
+    let desc = load_robot(args.robot.as_ref())?;
+    let leg = leg_by_name(&desc, &args.leg)?;
+    let point = [args.x, args.y, args.z];
+    if !point.iter().all(|v| v.is_finite()) {
+        bail!("the foot position {point:?} is not finite: give three numbers in metres");
+    }
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let kin = ik.kinematics().clone();
+    let foot_body = match args.frame {
+        Frame::Leg => kin.leg_to_body(leg, point),
+        Frame::Body => point,
+    };
+    let s = ik.solve_leg(leg, foot_body);
+    if s.status == leg_status::KEPT_LAST {
+        bail!(
+            "{point:?} is behind {}'s coxa axis: the IK has no solution there",
+            desc.legs[leg].name
+        );
+    }
+    let reached_body = kin.fk_body(leg, s.angles_rad);
+    let reached_leg = kin.body_to_leg(leg, reached_body);
+    let angles_deg = s.angles_rad.map(f64::to_degrees);
+    if args.json {
+        let v = serde_json::json!({
+            "leg": desc.legs[leg].name,
+            "angles_deg": angles_deg,
+            "ticks": s.ticks,
+            "foot_m": { "body": reached_body, "leg": reached_leg },
+            "status": status_name(s.status),
+        });
+        println!("{v}");
+        return Ok(());
+    }
+    println!("{} ({})", desc.legs[leg].name, status_name(s.status));
+    for j in 0..3 {
+        println!(
+            "  {:<5} {:>8.2} deg  tick {:>4}  (id {})",
+            JOINT_NAMES[j],
+            angles_deg[j],
+            s.ticks[j],
+            desc.servo_id(leg, j)
+        );
+    }
+    if s.status != leg_status::OK {
+        println!(
+            "  reached: leg [{:.4}, {:.4}, {:.4}] m, body [{:.4}, {:.4}, {:.4}] m",
+            reached_leg[0],
+            reached_leg[1],
+            reached_leg[2],
+            reached_body[0],
+            reached_body[1],
+            reached_body[2]
+        );
+    }
+    Ok(())
+}
+
+fn fk(args: &FkArgs) -> Result<()> {
+    let desc = load_robot(args.robot.as_ref())?;
+    let leg = leg_by_name(&desc, &args.leg)?;
+    let ticks = [args.coxa, args.femur, args.tibia];
+    for (j, t) in ticks.iter().enumerate() {
+        let [lo, hi] = desc.tick_limits(leg, j);
+        if *t >= desc.servo.ticks {
+            bail!(
+                "{} tick {t} is beyond the servo's range 0..{}",
+                JOINT_NAMES[j],
+                desc.servo.ticks - 1
+            );
+        }
+        if !(lo..=hi).contains(t) {
+            eprintln!(
+                "warning: {} tick {t} is outside the hard limits [{lo}, {hi}]",
+                JOINT_NAMES[j]
+            );
+        }
+    }
+    let angles: [f64; 3] =
+        core::array::from_fn(|j| desc.tick_to_angle(leg, j, f64::from(ticks[j])));
+    let kin = hexapod_ik::Kinematics::new(&desc);
+    let body = kin.fk_body(leg, angles);
+    let leg_frame = kin.fk_leg_frame(leg, angles);
+    let angles_deg = angles.map(f64::to_degrees);
+    if args.json {
+        let v = serde_json::json!({
+            "leg": desc.legs[leg].name,
+            "ticks": ticks,
+            "angles_deg": angles_deg,
+            "foot_m": { "body": body, "leg": leg_frame },
+        });
+        println!("{v}");
+        return Ok(());
+    }
+    println!(
+        "{} ticks {:?} = angles [{:.2}, {:.2}, {:.2}] deg",
+        desc.legs[leg].name, ticks, angles_deg[0], angles_deg[1], angles_deg[2]
+    );
+    println!(
+        "  foot, leg frame:  [{:.4}, {:.4}, {:.4}] m",
+        leg_frame[0], leg_frame[1], leg_frame[2]
+    );
+    println!(
+        "  foot, body frame: [{:.4}, {:.4}, {:.4}] m",
+        body[0], body[1], body[2]
+    );
+    Ok(())
+}
