@@ -1,9 +1,15 @@
 //! hexapod-remote: every source of motion commands.
 //!
-//! - [`commander`]: the ArbotiX Commander frame parser (a streaming decoder, never blocks).
+//! - [`commander`]: the ArbotiX Commander frame decoder (streaming, never blocks, never panics).
+//! - [`mapping`]: sticks and buttons to [`hexapod_types::MotionCommand`], the TOML mapping
+//!   config with PhantomX defaults, and the link-loss watchdog ([`mapping::CommanderLink`]).
 //! - [`scenario`]: timed motion commands and simulator events from `launch/scenarios/*.toml`.
 //!
-//! The library holds no clock and does no I/O beyond reading files; the binary `hexapod-remote`
-//! wires the serial port, the terminal and the iceoryx2 services to it.
+//! The library holds no clock and does no I/O beyond reading files: time comes in as arguments.
+//! The binary `hexapod-remote` wires the serial port, the terminal and the iceoryx2 services to it.
+//! Error policy: library errors are thiserror enums that name the bad key or path; nothing here
+//! panics on input.
 
+pub mod commander;
+pub mod mapping;
 pub mod scenario;

@@ -1,0 +1,543 @@
+//! From Commander frames to motion commands: stick mapping, buttons, and the link-loss watchdog.
+//!
+//! The mapping follows the thesis (section 3.9 and `reference/hardware.md`): the left stick is the
+//! body velocity in any direction, the right stick's horizontal axis the yaw rate, the two top
+//! buttons (RT, LT) raise and lower the body while held, and the other buttons select modes. Dead
+//! band, full-scale stick value and limits come from a TOML file ([`MappingConfig`]) with the
+//! PhantomX defaults built in.
+//!
+//! [`CommanderLink`] is the whole remote as a pure state machine: bytes and the time they arrived
+//! in, [`RemoteFrame`] and [`MotionCommand`] out. With no valid frame for `link_timeout_ms`
+//! (500 ms by default) the command becomes a stop (flag STOP, zero rates) and the frame's link
+//! status LOST, so the robot never keeps walking on the last command it heard.
+
+use std::path::Path;
+
+use hexapod_types::{GaitMode, MotionCommand, RemoteFrame, buttons, link, motion_flags};
+use serde::Deserialize;
+
+use crate::commander::{CommanderFrame, Decoder};
+use crate::scenario::ModeName;
+
+/// Why a mapping configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read remote config `{path}`: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Not valid TOML or an unknown key (the message names it).
+    #[error("remote config is not valid: {0}")]
+    Parse(String),
+    /// A value is out of range.
+    #[error("remote config key `{key}`: {problem}")]
+    Invalid {
+        /// The key.
+        key: String,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// What each of the six side buttons does when pressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ButtonAction {
+    /// Nothing.
+    None,
+    /// Select thesis mode 1.
+    FurthestBehind,
+    /// Select thesis mode 2.
+    TimeToBoundary,
+    /// Select the combined mode.
+    Combined,
+    /// Select balancing while standing (thesis mode 6).
+    BalanceStand,
+    /// Select balancing while walking.
+    BalanceWalk,
+    /// Toggle sitting down.
+    Sit,
+}
+
+impl ButtonAction {
+    fn mode(self) -> Option<u8> {
+        let name = match self {
+            ButtonAction::FurthestBehind => ModeName::FurthestBehind,
+            ButtonAction::TimeToBoundary => ModeName::TimeToBoundary,
+            ButtonAction::Combined => ModeName::Combined,
+            ButtonAction::BalanceStand => ModeName::BalanceStand,
+            ButtonAction::BalanceWalk => ModeName::BalanceWalk,
+            ButtonAction::None | ButtonAction::Sit => return None,
+        };
+        Some(name.wire())
+    }
+}
+
+/// The six side buttons' actions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ButtonMap {
+    /// Right button 1.
+    pub r1: ButtonAction,
+    /// Right button 2.
+    pub r2: ButtonAction,
+    /// Right button 3.
+    pub r3: ButtonAction,
+    /// Left button 4.
+    pub l4: ButtonAction,
+    /// Left button 5.
+    pub l5: ButtonAction,
+    /// Left button 6.
+    pub l6: ButtonAction,
+}
+
+impl Default for ButtonMap {
+    fn default() -> Self {
+        Self {
+            r1: ButtonAction::FurthestBehind,
+            r2: ButtonAction::TimeToBoundary,
+            r3: ButtonAction::Combined,
+            l4: ButtonAction::BalanceStand,
+            l5: ButtonAction::BalanceWalk,
+            l6: ButtonAction::Sit,
+        }
+    }
+}
+
+/// How sticks and buttons become a motion command.
+///
+/// ```toml
+/// dead_band = 8                 # stick units (the remote sends about -102..102)
+/// full_scale = 100              # stick value that commands the full rate
+/// max_speed_m_s = 0.1           # body speed at full left stick
+/// max_yaw_rate_rad_s = 0.6      # yaw rate at full right stick
+/// height_rate_m_s = 0.02        # while RT / LT is held (thesis: 20 mm/s)
+/// link_timeout_ms = 500         # no valid frame for this long: stop
+/// [buttons]
+/// r1 = "furthest-behind"        # none, furthest-behind, time-to-boundary, combined,
+/// r2 = "time-to-boundary"       # balance-stand, balance-walk, sit
+/// r3 = "combined"
+/// l4 = "balance-stand"
+/// l5 = "balance-walk"
+/// l6 = "sit"
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MappingConfig {
+    /// Stick values within this of centre count as centre.
+    pub dead_band: u8,
+    /// The stick value (after the dead band's start) that commands the full rate.
+    pub full_scale: u8,
+    /// Body speed at full left stick, m/s.
+    pub max_speed_m_s: f64,
+    /// Yaw rate at full right stick, rad/s.
+    pub max_yaw_rate_rad_s: f64,
+    /// Height rate while RT or LT is held, m/s.
+    pub height_rate_m_s: f64,
+    /// Link-loss timeout, milliseconds.
+    pub link_timeout_ms: u32,
+    /// Side buttons.
+    pub buttons: ButtonMap,
+}
+
+impl Default for MappingConfig {
+    fn default() -> Self {
+        Self {
+            dead_band: 8,
+            full_scale: 100,
+            max_speed_m_s: 0.1,
+            max_yaw_rate_rad_s: 0.6,
+            height_rate_m_s: 0.02,
+            link_timeout_ms: 500,
+            buttons: ButtonMap::default(),
+        }
+    }
+}
+
+impl MappingConfig {
+    /// Parses and validates a configuration; missing keys keep the PhantomX defaults.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let c: MappingConfig =
+            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Reads a configuration file, or the defaults when `path` is `None`.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self, ConfigError> {
+        let Some(path) = path else {
+            return Ok(Self::default());
+        };
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text)
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, problem: String| ConfigError::Invalid {
+            key: key.into(),
+            problem,
+        };
+        if self.full_scale <= self.dead_band || self.full_scale > 127 {
+            return Err(bad(
+                "full_scale",
+                format!(
+                    "{} must be above dead_band ({}) and at most 127",
+                    self.full_scale, self.dead_band
+                ),
+            ));
+        }
+        for (key, v, hi) in [
+            ("max_speed_m_s", self.max_speed_m_s, 1.0),
+            ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 5.0),
+            ("height_rate_m_s", self.height_rate_m_s, 0.2),
+        ] {
+            if !v.is_finite() || v < 0.0 || v > hi {
+                return Err(bad(key, format!("{v} is outside 0..={hi}")));
+            }
+        }
+        if !(50..=10_000).contains(&self.link_timeout_ms) {
+            return Err(bad(
+                "link_timeout_ms",
+                format!("{} is outside 50..=10000", self.link_timeout_ms),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A stick value scaled to -1..1 with the dead band removed.
+    pub fn axis(&self, v: i8) -> f64 {
+        let db = f64::from(self.dead_band);
+        let full = f64::from(self.full_scale);
+        let x = f64::from(v);
+        if x.abs() <= db {
+            return 0.0;
+        }
+        (x.signum() * (x.abs() - db) / (full - db)).clamp(-1.0, 1.0)
+    }
+}
+
+/// Sticks and buttons to commands; remembers the selected mode and the sit toggle.
+#[derive(Debug, Clone)]
+pub struct Mapper {
+    config: MappingConfig,
+    mode: u8,
+    sit: bool,
+    last_buttons: u8,
+}
+
+impl Mapper {
+    /// A mapper that keeps the controller's mode until a mode button is pressed.
+    pub fn new(config: MappingConfig) -> Self {
+        Self {
+            config,
+            mode: 0,
+            sit: false,
+            last_buttons: 0,
+        }
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &MappingConfig {
+        &self.config
+    }
+
+    /// The command for one frame (header default). Mode and sit change on a press, not while held.
+    pub fn map(&mut self, f: &CommanderFrame) -> MotionCommand {
+        let c = &self.config;
+        let pressed = f.buttons() & !self.last_buttons;
+        self.last_buttons = f.buttons();
+        let side = [
+            (buttons::R1, c.buttons.r1),
+            (buttons::R2, c.buttons.r2),
+            (buttons::R3, c.buttons.r3),
+            (buttons::L4, c.buttons.l4),
+            (buttons::L5, c.buttons.l5),
+            (buttons::L6, c.buttons.l6),
+        ];
+        for (bit, action) in side {
+            if pressed & bit != 0 {
+                if let Some(m) = action.mode() {
+                    self.mode = m;
+                    self.sit = false;
+                } else if action == ButtonAction::Sit {
+                    self.sit = !self.sit;
+                }
+            }
+        }
+        // Stick up is forward (+x), stick right is -y (y is left) and a right turn (-yaw).
+        let mut vx = c.axis(f.left_v());
+        let mut vy = -c.axis(f.left_h());
+        let n = vx.hypot(vy);
+        if n > 1.0 {
+            vx /= n;
+            vy /= n;
+        }
+        let yaw = -c.axis(f.right_h());
+        let up = f.buttons() & buttons::RT != 0;
+        let down = f.buttons() & buttons::LT != 0;
+        let height = match (up, down) {
+            (true, false) => c.height_rate_m_s,
+            (false, true) => -c.height_rate_m_s,
+            _ => 0.0,
+        };
+        MotionCommand {
+            velocity_m_s: [vx * c.max_speed_m_s, vy * c.max_speed_m_s],
+            yaw_rate_rad_s: yaw * c.max_yaw_rate_rad_s,
+            height_rate_m_s: height,
+            mode: self.mode,
+            flags: if self.sit { motion_flags::SIT } else { 0 },
+            ..MotionCommand::default()
+        }
+    }
+
+    /// The stop command: zero rates, flag STOP, the selected mode kept.
+    pub fn stop(&self) -> MotionCommand {
+        MotionCommand {
+            mode: self.mode,
+            flags: motion_flags::STOP,
+            ..MotionCommand::default()
+        }
+    }
+
+    /// Forgets the held buttons (after a link loss, a button still held counts as a new press).
+    pub fn release_all(&mut self) {
+        self.last_buttons = 0;
+    }
+}
+
+/// The state of the remote after the latest input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkState {
+    /// The latest raw frame with counters and link status (header default; `origin_ns` left 0).
+    pub frame: RemoteFrame,
+    /// The command in force (header default).
+    pub command: MotionCommand,
+    /// Arrival time of the latest valid frame (ns), the origin to carry; 0 if none yet.
+    pub last_frame_ns: u64,
+}
+
+/// The whole Commander remote: decoder, mapper and link watchdog.
+#[derive(Debug, Clone)]
+pub struct CommanderLink {
+    decoder: Decoder,
+    mapper: Mapper,
+    timeout_ns: u64,
+    last_frame: Option<CommanderFrame>,
+    last_frame_ns: u64,
+    command: MotionCommand,
+    link: u8,
+}
+
+impl CommanderLink {
+    /// A link that has not heard a frame yet (status WAITING, command stop).
+    pub fn new(config: MappingConfig) -> Self {
+        let mapper = Mapper::new(config);
+        Self {
+            decoder: Decoder::new(),
+            command: mapper.stop(),
+            timeout_ns: u64::from(config.link_timeout_ms) * 1_000_000,
+            mapper,
+            last_frame: None,
+            last_frame_ns: 0,
+            link: link::WAITING,
+        }
+    }
+
+    /// Bytes that arrived at `now_ns`; returns how many valid frames they completed.
+    pub fn feed(&mut self, bytes: &[u8], now_ns: u64) -> usize {
+        let mut frames = Vec::new();
+        self.decoder.feed(bytes, |f| frames.push(f));
+        for f in &frames {
+            if self.link != link::OK {
+                self.mapper.release_all();
+            }
+            self.command = self.mapper.map(f);
+            self.last_frame = Some(*f);
+            self.last_frame_ns = now_ns;
+            self.link = link::OK;
+        }
+        frames.len()
+    }
+
+    /// Checks the watchdog at `now_ns` and returns the state.
+    pub fn poll(&mut self, now_ns: u64) -> LinkState {
+        if self.link == link::OK && now_ns.saturating_sub(self.last_frame_ns) > self.timeout_ns {
+            self.link = link::LOST;
+            self.command = self.mapper.stop();
+        }
+        self.state()
+    }
+
+    /// The state without checking the watchdog.
+    pub fn state(&self) -> LinkState {
+        let stats = self.decoder.stats();
+        let mut frame = RemoteFrame {
+            frames_ok: stats.frames_ok,
+            frames_bad: stats.frames_bad,
+            bytes_skipped: stats.bytes_skipped,
+            link: self.link,
+            ..RemoteFrame::default()
+        };
+        // After a loss the frame keeps the last values heard, marked LOST, for the log.
+        if let Some(f) = self.last_frame {
+            frame.right_v = f.right_v();
+            frame.right_h = f.right_h();
+            frame.left_v = f.left_v();
+            frame.left_h = f.left_h();
+            frame.buttons = f.buttons();
+            frame.ext = f.ext();
+        }
+        LinkState {
+            frame,
+            command: self.command,
+            last_frame_ns: self.last_frame_ns,
+        }
+    }
+
+    /// The link status (see `hexapod_types::link`).
+    pub fn link(&self) -> u8 {
+        self.link
+    }
+}
+
+/// The name of a mode value, for progress output.
+pub fn mode_name(mode: u8) -> &'static str {
+    match GaitMode::from_u8(mode) {
+        Some(GaitMode::FurthestBehind) => "furthest-behind",
+        Some(GaitMode::TimeToBoundary) => "time-to-boundary",
+        Some(GaitMode::Combined) => "combined",
+        Some(GaitMode::BalanceStand) => "balance-stand",
+        Some(GaitMode::BalanceWalk) => "balance-walk",
+        None => "keep",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn sticks_map_to_velocity_and_yaw_with_dead_band_and_limits() {
+        let mut m = Mapper::new(MappingConfig::default());
+        // Inside the dead band: nothing moves.
+        let c = m.map(&CommanderFrame::new(5, -8, 7, -3, 0, 0));
+        assert_eq!(c.velocity_m_s, [0.0, 0.0]);
+        assert_eq!(c.yaw_rate_rad_s, 0.0);
+        // Full left stick up: full speed forward; right: -y.
+        let c = m.map(&CommanderFrame::new(0, 0, 100, 0, 0, 0));
+        assert!((c.velocity_m_s[0] - 0.1).abs() < 1e-12 && c.velocity_m_s[1] == 0.0);
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 100, 0, 0));
+        assert!((c.velocity_m_s[1] + 0.1).abs() < 1e-12);
+        // Diagonal at full deflection is limited to the max speed, not 1.41 times it.
+        let c = m.map(&CommanderFrame::new(0, 0, 127, -128, 0, 0));
+        let speed = c.velocity_m_s[0].hypot(c.velocity_m_s[1]);
+        assert!((speed - 0.1).abs() < 1e-9, "{speed}");
+        assert!(c.velocity_m_s[0] > 0.0 && c.velocity_m_s[1] > 0.0);
+        // Right stick right: turn right (negative yaw), limited.
+        let c = m.map(&CommanderFrame::new(0, 127, 0, 0, 0, 0));
+        assert!((c.yaw_rate_rad_s + 0.6).abs() < 1e-12);
+        // Half way past the dead band: half the rate.
+        let c = m.map(&CommanderFrame::new(0, -54, 0, 0, 0, 0));
+        assert!(
+            (c.yaw_rate_rad_s - 0.3).abs() < 1e-9,
+            "{}",
+            c.yaw_rate_rad_s
+        );
+    }
+
+    #[test]
+    fn top_buttons_move_the_body_and_side_buttons_select_modes() {
+        let mut m = Mapper::new(MappingConfig::default());
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::RT, 0));
+        assert_eq!(c.height_rate_m_s, 0.02);
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::LT, 0));
+        assert_eq!(c.height_rate_m_s, -0.02);
+        let c = m.map(&CommanderFrame::new(
+            0,
+            0,
+            0,
+            0,
+            buttons::LT | buttons::RT,
+            0,
+        ));
+        assert_eq!(c.height_rate_m_s, 0.0);
+        assert_eq!(c.mode, 0, "no mode button yet: keep");
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::L4, 0));
+        assert_eq!(c.mode, GaitMode::BalanceStand as u8);
+        // The mode stays after release.
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, 0, 0));
+        assert_eq!(c.mode, 6);
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::R1, 0));
+        assert_eq!(c.mode, 1);
+        // Sit toggles on the press, not while held.
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::L6, 0));
+        assert_eq!(c.flags, motion_flags::SIT);
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::L6, 0));
+        assert_eq!(c.flags, motion_flags::SIT);
+        m.map(&CommanderFrame::new(0, 0, 0, 0, 0, 0));
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::L6, 0));
+        assert_eq!(c.flags, 0);
+    }
+
+    #[test]
+    fn silence_brings_the_stop_and_a_frame_brings_the_link_back() {
+        let mut l = CommanderLink::new(MappingConfig::default());
+        let s = l.poll(0);
+        assert_eq!(s.frame.link, link::WAITING);
+        assert_eq!(s.command.flags, motion_flags::STOP);
+        let walk = CommanderFrame::new(0, 0, 100, 0, buttons::R3, 0);
+        assert_eq!(l.feed(&walk.raw, 10 * MS), 1);
+        let s = l.poll(10 * MS);
+        assert_eq!(s.frame.link, link::OK);
+        assert!(s.command.velocity_m_s[0] > 0.09);
+        assert_eq!(s.command.mode, 3);
+        assert_eq!(s.frame.frames_ok, 1);
+        assert_eq!(s.last_frame_ns, 10 * MS);
+        // Garbage does not keep the link alive.
+        l.feed(&[0x00, 0x12, 0x34], 300 * MS);
+        assert_eq!(l.poll(510 * MS).frame.link, link::OK, "500 ms not yet over");
+        let s = l.poll(511 * MS);
+        assert_eq!(s.frame.link, link::LOST);
+        assert_eq!(s.command.flags, motion_flags::STOP);
+        assert_eq!(s.command.velocity_m_s, [0.0, 0.0]);
+        assert_eq!(s.command.mode, 3, "the selected mode survives the loss");
+        assert_eq!(s.frame.left_v, 100, "the last values heard stay in the log");
+        l.feed(&walk.raw, 600 * MS);
+        let s = l.poll(600 * MS);
+        assert_eq!(s.frame.link, link::OK);
+        assert_eq!(s.command.flags, 0);
+    }
+
+    #[test]
+    fn config_defaults_and_refusals_name_the_key() {
+        let c = MappingConfig::from_toml_str("").expect("empty is the defaults");
+        assert_eq!(c, MappingConfig::default());
+        let c = MappingConfig::from_toml_str("dead_band = 4\n[buttons]\nr1 = \"sit\"").expect("ok");
+        assert_eq!((c.dead_band, c.buttons.r1), (4, ButtonAction::Sit));
+        assert_eq!(c.buttons.r2, ButtonAction::TimeToBoundary);
+        for (text, key) in [
+            ("dead_zone = 3", "dead_zone"),
+            ("full_scale = 5", "full_scale"),
+            ("max_speed_m_s = 50.0", "max_speed_m_s"),
+            ("link_timeout_ms = 0", "link_timeout_ms"),
+            ("[buttons]\nr1 = \"fly\"", "fly"),
+        ] {
+            let e = MappingConfig::from_toml_str(text)
+                .expect_err(text)
+                .to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+        let e = MappingConfig::load_or_default(Some(Path::new("/nonexistent.toml")))
+            .expect_err("missing");
+        assert!(e.to_string().contains("/nonexistent.toml"));
+    }
+}
