@@ -3,7 +3,10 @@
 //! - [`commander`]: the ArbotiX Commander frame decoder (streaming, never blocks, never panics).
 //! - [`mapping`]: sticks and buttons to [`hexapod_types::MotionCommand`], the TOML mapping
 //!   config with PhantomX defaults, and the link-loss watchdog ([`mapping::CommanderLink`]).
-//! - [`scenario`]: timed motion commands and simulator events from `launch/scenarios/*.toml`.
+//! - [`scenario`]: timed motion commands and simulator events from `launch/scenarios/*.toml`, and
+//!   the [`scenario::Player`] that plays them against a clock the caller owns.
+//! - [`gate`]: when a command is due (on change and at a minimum rate).
+//! - [`teleop`]: keyboard keys as a virtual Commander (sticks and buttons).
 //!
 //! The library holds no clock and does no I/O beyond reading files: time comes in as arguments.
 //! The binary `hexapod-remote` wires the serial port, the terminal and the iceoryx2 services to it.
@@ -11,5 +14,7 @@
 //! panics on input.
 
 pub mod commander;
+pub mod gate;
 pub mod mapping;
 pub mod scenario;
+pub mod teleop;

@@ -347,6 +347,75 @@ impl Scenario {
     }
 }
 
+/// What the player does at one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlayerTick {
+    /// The command to publish now, if one is due (on change, or the repeat period passed).
+    pub command: Option<MotionCommand>,
+    /// Simulator events that became due since the last tick.
+    pub events: Vec<SimControl>,
+    /// The index of a segment that started since the last tick (for progress output).
+    pub entered_segment: Option<usize>,
+    /// True from the scenario's end on.
+    pub finished: bool,
+}
+
+/// Plays a scenario against a clock the caller owns: call [`Player::tick`] with the time since
+/// the start; it says what to publish. The same player drives the real-time `script` subcommand
+/// and any test that steps time by hand.
+#[derive(Debug, Clone)]
+pub struct Player {
+    scenario: Scenario,
+    gate: crate::gate::CommandGate,
+    last_t_s: f64,
+    segment: Option<usize>,
+}
+
+impl Player {
+    /// A player that repeats unchanged commands every `repeat_period_s` (0.05 for 20 Hz).
+    pub fn new(scenario: Scenario, repeat_period_s: f64) -> Self {
+        let period_ns = (repeat_period_s.max(0.001) * 1e9) as u64;
+        Self {
+            scenario,
+            gate: crate::gate::CommandGate::new(period_ns),
+            last_t_s: -1.0,
+            segment: None,
+        }
+    }
+
+    /// The scenario being played.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// One tick at `t_s` seconds since the start (monotonic: a smaller `t_s` than before is
+    /// treated as the previous time).
+    pub fn tick(&mut self, t_s: f64) -> PlayerTick {
+        let t = if t_s.is_finite() {
+            t_s.max(self.last_t_s)
+        } else {
+            self.last_t_s
+        };
+        let events = self.scenario.events_between(self.last_t_s, t);
+        self.last_t_s = t;
+        let cmd = self.scenario.command_at(t);
+        let now_ns = (t.max(0.0) * 1e9) as u64;
+        let command = self.gate.due(&cmd, now_ns).then_some(cmd);
+        let seg = self.scenario.segment_index_at(t);
+        let entered_segment = match seg {
+            Some(i) if self.segment != Some(i) => Some(i),
+            _ => None,
+        };
+        self.segment = seg;
+        PlayerTick {
+            command,
+            events,
+            entered_segment,
+            finished: seg.is_none(),
+        }
+    }
+}
+
 fn segment_command(s: &Segment) -> MotionCommand {
     MotionCommand {
         velocity_m_s: s.velocity_m_s,
@@ -578,6 +647,26 @@ mod tests {
         );
         assert!(refused(&format!("{seg}[[event]]\nat_s = 0.5\nkind = \"tilt\"")).contains("tilt"));
         assert!(refused("not toml [").contains("not valid"));
+    }
+
+    #[test]
+    fn the_player_sends_changes_at_once_repeats_and_fires_events() {
+        let s = Scenario::from_toml_str(SMALL).expect("valid");
+        let mut p = Player::new(s, 0.05);
+        let t0 = p.tick(0.0);
+        assert_eq!(t0.command.map(|c| c.mode), Some(3));
+        assert_eq!(t0.events.len(), 1, "the reset at 0 fires on the first tick");
+        assert_eq!(t0.entered_segment, Some(0));
+        assert!(p.tick(0.01).command.is_none());
+        assert!(p.tick(0.05).command.is_some(), "repeat at 20 Hz");
+        let t1 = p.tick(1.001);
+        assert_eq!(t1.command.map(|c| c.velocity_m_s), Some([0.05, -0.02]));
+        assert_eq!(t1.entered_segment, Some(1));
+        assert!(p.tick(0.5).events.is_empty(), "time does not run back");
+        assert_eq!(p.tick(2.0).events.len(), 1);
+        let end = p.tick(3.6);
+        assert!(end.finished);
+        assert_eq!(end.command.map(|c| c.flags), Some(motion_flags::STOP));
     }
 
     #[test]
