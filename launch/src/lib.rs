@@ -1,1 +1,20 @@
-//! hexapod-launch (work in progress).
+//! hexapod-launch: runs a process set described in a TOML launch file (`launch/*.toml`).
+//!
+//! - [`config`]: the file format, includes, `${var}` expansion, command-line overrides, checks
+//!   that name the offending key, and command lookup (next to the launcher, then PATH).
+//! - [`supervisor`]: the decisions (start order and readiness, restart policy with backoff,
+//!   when the set ends, reverse-order stop with SIGKILL after a timeout), pure and tested
+//!   without processes.
+//! - [`run`]: the shell that carries them out: spawns children in their own process groups,
+//!   prefixes and logs their output, reaps them, turns SIGINT/SIGTERM into a stop.
+//! - [`cleanup`]: removes iceoryx2 resources that dead processes of a domain left behind.
+//!
+//! Error policy: library functions return [`config::ConfigError`] / `std::io::Error` /
+//! [`cleanup::CleanupError`]; the binary adds context with anyhow. Nothing here panics on bad
+//! input.
+
+pub mod cleanup;
+pub mod config;
+pub mod run;
+pub mod supervisor;
+pub mod vars;

@@ -1,0 +1,144 @@
+//! A small, controllable child for the launcher's own tests: it prints, exits, crashes, ignores
+//! SIGTERM, or publishes on a service, so the tests need none of the real processes.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use clap::{Parser, Subcommand};
+use hexapod_types::MotionCommand;
+use hexapod_types::ipc::{Ipc, Svc, resolve_domain};
+use iceoryx2::prelude::*;
+use iceoryx2::service::messaging_pattern::MessagingPattern;
+use nix::sys::signal::Signal;
+use nix::sys::signalfd::SigSet;
+
+/// Test child for hexapod-launch.
+#[derive(Debug, Parser)]
+#[command(about)]
+struct Args {
+    /// Append `<pid> <mode>` to this file at start (to count starts).
+    #[arg(long, global = true)]
+    mark: Option<PathBuf>,
+    /// Domain (else HEXAPOD_DOMAIN).
+    #[arg(long, global = true)]
+    domain: Option<String>,
+    #[command(subcommand)]
+    mode: Mode,
+}
+
+#[derive(Debug, Subcommand)]
+enum Mode {
+    /// Print `line N` lines, then exit with the code.
+    Print {
+        #[arg(long, default_value_t = 3)]
+        lines: u32,
+        #[arg(long, default_value_t = 0)]
+        interval_ms: u64,
+        #[arg(long, default_value_t = 0)]
+        exit: i32,
+    },
+    /// Run (sleeping) until SIGTERM/SIGINT, or exit 0 after --for-ms.
+    Sleep {
+        #[arg(long)]
+        for_ms: Option<u64>,
+    },
+    /// Abort (SIGABRT) after a delay.
+    Crash {
+        #[arg(long, default_value_t = 100)]
+        after_ms: u64,
+    },
+    /// Block SIGTERM and SIGINT and sleep forever: only SIGKILL ends it.
+    Stubborn,
+    /// Publish MotionCommands with velocity_m_s[0] = VALUE on SERVICE at 50 Hz until stopped;
+    /// --abort-after-ms crashes it while it holds its iceoryx2 resources.
+    Publish {
+        service: String,
+        #[arg(long, default_value_t = 1.0)]
+        value: f64,
+        #[arg(long)]
+        abort_after_ms: Option<u64>,
+    },
+    /// Exit 0 if the publish-subscribe SERVICE exists in the domain, else 3.
+    CheckService { service: String },
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    if let Some(path) = &args.mark {
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)?;
+        writeln!(f, "{} {:?}", std::process::id(), args.mode)?;
+    }
+    let domain = resolve_domain(args.domain.as_deref());
+    match args.mode {
+        Mode::Print {
+            lines,
+            interval_ms,
+            exit,
+        } => {
+            for i in 1..=lines {
+                println!("line {i}");
+                eprintln!("err {i}");
+                std::thread::sleep(Duration::from_millis(interval_ms));
+            }
+            std::process::exit(exit);
+        }
+        Mode::Sleep { for_ms } => {
+            let ipc = Ipc::open("testchild-sleep", &domain)?;
+            let start = Instant::now();
+            while ipc.node().wait(Duration::from_millis(20)).is_ok() {
+                if for_ms.is_some_and(|ms| start.elapsed() >= Duration::from_millis(ms)) {
+                    break;
+                }
+            }
+            println!("sleep done");
+        }
+        Mode::Crash { after_ms } => {
+            println!("about to crash");
+            std::thread::sleep(Duration::from_millis(after_ms));
+            std::process::abort();
+        }
+        Mode::Stubborn => {
+            let mut set = SigSet::empty();
+            set.add(Signal::SIGTERM);
+            set.add(Signal::SIGINT);
+            set.thread_block()?;
+            println!("ignoring SIGTERM");
+            loop {
+                std::thread::sleep(Duration::from_secs(1));
+            }
+        }
+        Mode::Publish {
+            service,
+            value,
+            abort_after_ms,
+        } => {
+            let ipc = Ipc::open("testchild-pub", &domain)?;
+            let mut publisher = ipc.publisher::<MotionCommand>(&service)?;
+            println!("publishing {value} on {service}");
+            let start = Instant::now();
+            while ipc.node().wait(Duration::from_millis(20)).is_ok() {
+                let msg = MotionCommand {
+                    velocity_m_s: [value, 0.0],
+                    ..MotionCommand::default()
+                };
+                publisher.publish(msg, 0)?;
+                if abort_after_ms.is_some_and(|ms| start.elapsed() >= Duration::from_millis(ms)) {
+                    std::process::abort();
+                }
+            }
+            println!("publisher stopping");
+        }
+        Mode::CheckService { service } => {
+            let config = hexapod_types::ipc::domain_config(&domain)?;
+            let name = ServiceName::new(&service)?;
+            let exists = Svc::does_exist(&name, &config, MessagingPattern::PublishSubscribe)?;
+            println!("service {service} exists: {exists}");
+            std::process::exit(if exists { 0 } else { 3 });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,663 @@
+//! The shell around [`Supervisor`]: the only place that spawns, signals and reaps.
+//!
+//! - Children run in their own process groups, so the terminal's Ctrl-C reaches only the
+//!   launcher, which then stops them in its own order. Signals go to the whole group, and a
+//!   group is SIGKILLed once its leader has been reaped, so nothing a child started outlives it.
+//! - The launcher blocks SIGINT/SIGTERM/SIGHUP/SIGCHLD and reads them from a signalfd on a
+//!   thread (no signal handler, no `unsafe`); std resets the mask in every child.
+//! - The launcher is a child subreaper and reaps with `waitpid(-1)`: every child and every
+//!   orphaned grandchild is reaped, so a crashed child never lingers as a zombie that iceoryx2
+//!   would still count as alive.
+//! - Each output line is printed as `[name] line` (stdout to stdout, stderr to stderr) and
+//!   appended to `<run_dir>/<name>.log` by one thread per pipe.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{BufRead, BufReader, IsTerminal, Read, Write};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use hexapod_types::ipc::{DOMAIN_ENV, Svc, domain_config};
+use iceoryx2::prelude::*;
+use iceoryx2::service::messaging_pattern::MessagingPattern;
+use nix::errno::Errno;
+use nix::sys::signal::{Signal, killpg};
+use nix::sys::signalfd::{SigSet, SignalFd};
+use nix::sys::wait::{WaitPidFlag, WaitStatus, waitpid};
+use nix::unistd::Pid;
+
+use crate::cleanup;
+use crate::config::{Plan, ProcessPlan, Readiness};
+use crate::supervisor::{Action, Event, ExitKind, Outcome, Policy, Supervisor};
+
+/// The environment variable that tells children where the run's files go.
+pub const RUN_DIR_ENV: &str = "HEXAPOD_RUN_DIR";
+/// How often service/file readiness is checked.
+const READY_POLL: Duration = Duration::from_millis(50);
+/// The longest the summary command may take.
+const SUMMARY_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// What can go wrong in the shell itself (children failing is an [`Outcome`], not an error).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Signal setup failed.
+    #[error("cannot set up signal handling: {0}")]
+    Signals(#[source] nix::Error),
+    /// A file of the run could not be written.
+    #[error("{what}: {source}")]
+    Io {
+        /// What we were doing.
+        what: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> RunError {
+    let what = what.into();
+    move |source| RunError::Io { what, source }
+}
+
+/// How to run a plan.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The domain (`HEXAPOD_DOMAIN` of every child).
+    pub domain: String,
+    /// The run's folder (logs, recording).
+    pub run_dir: PathBuf,
+    /// Stop after this long.
+    pub duration: Option<Duration>,
+}
+
+/// Blocks the launcher's stop signals and SIGCHLD and delivers them on a channel.
+///
+/// Must be created before any other thread exists, so that every thread inherits the mask.
+#[derive(Debug)]
+pub struct Signals {
+    rx: Receiver<Signal>,
+}
+
+impl Signals {
+    /// Blocks the signals and starts the reading thread.
+    pub fn install() -> Result<Self, RunError> {
+        let mut set = SigSet::empty();
+        for s in [
+            Signal::SIGINT,
+            Signal::SIGTERM,
+            Signal::SIGHUP,
+            Signal::SIGCHLD,
+        ] {
+            set.add(s);
+        }
+        let mut mask = set;
+        // Blocked, not read: giving the terminal back to ourselves from the background must not
+        // stop us.
+        mask.add(Signal::SIGTTOU);
+        mask.thread_block().map_err(RunError::Signals)?;
+        let fd = SignalFd::new(&set).map_err(RunError::Signals)?;
+        let (tx, rx) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || {
+                while let Ok(Some(info)) = fd.read_signal() {
+                    let Ok(sig) = Signal::try_from(info.ssi_signo as i32) else {
+                        continue;
+                    };
+                    if tx.send(sig).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(io("cannot start the signal thread"))?;
+        Ok(Self { rx })
+    }
+}
+
+/// Today's UTC date and time as `YYYY-MM-DD_HH-MM-SS`, for run folder names.
+pub fn utc_stamp(t: SystemTime) -> String {
+    let secs = t.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Howard Hinnant's civil_from_days.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}_{:02}-{:02}-{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// The folder for a new run under `root`: `root/<date-time>` (with `-2`, `-3`... if taken).
+pub fn run_dir_path(root: &Path) -> PathBuf {
+    let stamp = utc_stamp(SystemTime::now());
+    let mut dir = root.join(&stamp);
+    let mut n = 2;
+    while dir.exists() {
+        dir = root.join(format!("{stamp}-{n}"));
+        n += 1;
+    }
+    dir
+}
+
+/// Creates the run folder and points `root/latest` at it.
+pub fn create_run_dir(dir: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(dir).map_err(io(format!("cannot create {}", dir.display())))?;
+    if let (Some(root), Some(name)) = (dir.parent(), dir.file_name()) {
+        let latest = root.join("latest");
+        // Only a convenience: a failure (another run racing) is not worth stopping for.
+        let _ = std::fs::remove_file(&latest);
+        let _ = std::os::unix::fs::symlink(name, &latest);
+    }
+    Ok(())
+}
+
+/// A readable account of a plan: what `--dry-run` prints and what goes into `launch.txt`.
+pub fn describe(plan: &Plan, domain: &str, run_dir: &Path) -> String {
+    let mut s = String::new();
+    if let Some(d) = &plan.description {
+        s.push_str(&format!("# {d}\n"));
+    }
+    s.push_str(&format!("domain:  {domain}\nrun dir: {}\n", run_dir.display()));
+    for (i, p) in plan.processes.iter().enumerate() {
+        s.push_str(&format!(
+            "{}. {}: {} {}\n",
+            i + 1,
+            p.name,
+            p.program.display(),
+            shell_words(&p.args)
+        ));
+        for (k, v) in &p.env {
+            s.push_str(&format!("     env {k}={v}\n"));
+        }
+        let ready = match &p.ready {
+            Readiness::Started => "started".to_string(),
+            Readiness::Service(x) => format!("service {x}"),
+            Readiness::File(f) => format!("file {}", f.display()),
+            Readiness::Delay(d) => format!("after {:.2} s", d.as_secs_f64()),
+        };
+        let mut flags = Vec::new();
+        if p.required {
+            flags.push("required");
+        }
+        if p.ends_set {
+            flags.push("ends the set");
+        }
+        if p.terminal {
+            flags.push("terminal");
+        }
+        s.push_str(&format!(
+            "     ready: {ready}; restart: {:?} (max {}, backoff {:.2} s); stop: {} then SIGKILL after {:.1} s{}{}\n",
+            p.restart,
+            p.max_restarts,
+            p.backoff.as_secs_f64(),
+            p.stop_signal.as_str(),
+            p.stop_timeout.as_secs_f64(),
+            if flags.is_empty() { "" } else { "; " },
+            flags.join(", ")
+        ));
+    }
+    if let Some(cmd) = &plan.summary {
+        s.push_str(&format!("summary: {}\n", shell_words(cmd)));
+    }
+    s
+}
+
+fn shell_words(words: &[String]) -> String {
+    words
+        .iter()
+        .map(|w| {
+            if !w.is_empty()
+                && w.bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b"-_./=:,@%+".contains(&b))
+            {
+                w.clone()
+            } else {
+                format!("'{}'", w.replace('\'', r"'\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Where a child's output goes.
+#[derive(Debug, Clone)]
+struct Sink {
+    prefix: String,
+    log: Arc<Mutex<File>>,
+}
+
+impl Sink {
+    fn pump(self, pipe: impl Read + Send + 'static, to_stderr: bool) -> std::io::Result<JoinHandle<()>> {
+        std::thread::Builder::new()
+            .name(format!("out {}", self.prefix.trim()))
+            .spawn(move || {
+                let mut reader = BufReader::new(pipe);
+                let mut line = Vec::with_capacity(256);
+                loop {
+                    line.clear();
+                    match reader.read_until(b'\n', &mut line) {
+                        Ok(0) | Err(_) => break,
+                        Ok(_) => {}
+                    }
+                    if line.last() != Some(&b'\n') {
+                        line.push(b'\n');
+                    }
+                    // Output failures (a closed terminal) must not kill the pump: the child
+                    // would block on a full pipe.
+                    if to_stderr {
+                        let mut e = std::io::stderr().lock();
+                        let _ = e.write_all(self.prefix.as_bytes());
+                        let _ = e.write_all(&line);
+                    } else {
+                        let mut o = std::io::stdout().lock();
+                        let _ = o.write_all(self.prefix.as_bytes());
+                        let _ = o.write_all(&line);
+                        let _ = o.flush();
+                    }
+                    if let Ok(mut f) = self.log.lock() {
+                        let _ = f.write_all(&line);
+                    }
+                }
+            })
+    }
+}
+
+/// The launcher's own messages.
+fn note(text: &str) {
+    eprintln!("[launch] {text}");
+}
+
+struct Shell<'a> {
+    plan: &'a Plan,
+    opts: &'a RunOptions,
+    pids: Vec<Option<i32>>,
+    by_pid: HashMap<i32, usize>,
+    logs: Vec<Option<Arc<Mutex<File>>>>,
+    pumps: Vec<JoinHandle<()>>,
+    prefixes: Vec<String>,
+    terminal_owner: Option<i32>,
+    our_pgrp: Pid,
+    ice_config: Option<Config>,
+}
+
+impl Shell<'_> {
+    fn log_for(&mut self, idx: usize) -> Result<Arc<Mutex<File>>, RunError> {
+        if let Some(Some(l)) = self.logs.get(idx) {
+            return Ok(Arc::clone(l));
+        }
+        let path = self
+            .opts
+            .run_dir
+            .join(format!("{}.log", self.plan.processes[idx].name));
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(io(format!("cannot open {}", path.display())))?;
+        let l = Arc::new(Mutex::new(f));
+        self.logs[idx] = Some(Arc::clone(&l));
+        Ok(l)
+    }
+
+    fn spawn(&mut self, idx: usize) -> Result<i32, String> {
+        let p: &ProcessPlan = &self.plan.processes[idx];
+        let log = self.log_for(idx).map_err(|e| e.to_string())?;
+        let mut cmd = Command::new(&p.program);
+        cmd.args(&p.args)
+            .envs(&p.env)
+            .env(DOMAIN_ENV, &self.opts.domain)
+            .env(RUN_DIR_ENV, &self.opts.run_dir)
+            .stdin(if p.terminal {
+                Stdio::inherit()
+            } else {
+                Stdio::null()
+            })
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .process_group(0);
+        let mut child = cmd
+            .spawn()
+            .map_err(|e| format!("{}: {e}", p.program.display()))?;
+        let pid = child.id() as i32;
+        if let Ok(mut f) = log.lock() {
+            let _ = writeln!(
+                f,
+                "--- {} started: pid {pid}: {} {}",
+                utc_stamp(SystemTime::now()),
+                p.program.display(),
+                shell_words(&p.args)
+            );
+        }
+        let sink = Sink {
+            prefix: self.prefixes[idx].clone(),
+            log,
+        };
+        if let Some(out) = child.stdout.take()
+            && let Ok(h) = sink.clone().pump(out, false)
+        {
+            self.pumps.push(h);
+        }
+        if let Some(err) = child.stderr.take()
+            && let Ok(h) = sink.pump(err, true)
+        {
+            self.pumps.push(h);
+        }
+        // The Child handle is not needed: reaping is done with waitpid(-1).
+        drop(child);
+        if p.terminal {
+            self.give_terminal(pid);
+        }
+        self.pids[idx] = Some(pid);
+        self.by_pid.insert(pid, idx);
+        note(&format!("started {} (pid {pid})", p.name));
+        Ok(pid)
+    }
+
+    fn give_terminal(&mut self, pid: i32) {
+        let stdin = std::io::stdin();
+        if !stdin.is_terminal() {
+            return;
+        }
+        if nix::unistd::tcsetpgrp(&stdin, Pid::from_raw(pid)).is_ok() {
+            self.terminal_owner = Some(pid);
+            // It may have tried to read before it owned the terminal and been stopped for it.
+            let _ = killpg(Pid::from_raw(pid), Signal::SIGCONT);
+        }
+    }
+
+    fn take_terminal_back(&mut self) {
+        if self.terminal_owner.take().is_some() {
+            let _ = nix::unistd::tcsetpgrp(std::io::stdin(), self.our_pgrp);
+        }
+    }
+
+    fn signal(&self, idx: usize, sig: Signal) {
+        if let Some(pid) = self.pids[idx] {
+            // ESRCH: it is already gone; its exit is on the way.
+            let _ = killpg(Pid::from_raw(pid), sig);
+        }
+    }
+
+    /// Reaps every child that has ended; returns the events for the supervisor.
+    fn reap(&mut self, events: &mut Vec<Event>) {
+        loop {
+            let (pid, how) = match waitpid(Pid::from_raw(-1), Some(WaitPidFlag::WNOHANG)) {
+                Ok(WaitStatus::Exited(pid, code)) => (pid, ExitKind::Code(code)),
+                Ok(WaitStatus::Signaled(pid, sig, _)) => (pid, ExitKind::Signal(sig as i32)),
+                Ok(WaitStatus::StillAlive) | Err(Errno::ECHILD) => return,
+                Ok(_) => continue,
+                Err(Errno::EINTR) => continue,
+                Err(_) => return,
+            };
+            let raw = pid.as_raw();
+            // Whatever it left in its group goes with it.
+            let _ = killpg(pid, Signal::SIGKILL);
+            let Some(idx) = self.by_pid.remove(&raw) else {
+                continue; // an orphaned grandchild, reaped as subreaper
+            };
+            self.pids[idx] = None;
+            if self.terminal_owner == Some(raw) {
+                self.take_terminal_back();
+            }
+            if !how.success() {
+                self.remove_stale(&self.plan.processes[idx].name);
+            }
+            events.push(Event::Exited { idx, how });
+        }
+    }
+
+    fn remove_stale(&self, after: &str) {
+        match cleanup::remove_dead_nodes(&self.opts.domain) {
+            Ok(r) if r.removed > 0 => note(&format!(
+                "removed the iceoryx2 resources of {} dead node(s) (after {after})",
+                r.removed
+            )),
+            Ok(_) => {}
+            Err(e) => note(&format!("stale resource cleanup failed: {e}")),
+        }
+    }
+
+    fn ready_now(&self, idx: usize) -> bool {
+        match &self.plan.processes[idx].ready {
+            Readiness::Service(name) => {
+                let (Some(config), Ok(name)) = (&self.ice_config, ServiceName::new(name)) else {
+                    return false;
+                };
+                Svc::does_exist(&name, config, MessagingPattern::PublishSubscribe)
+                    .unwrap_or(false)
+            }
+            Readiness::File(path) => path.exists(),
+            Readiness::Started | Readiness::Delay(_) => true,
+        }
+    }
+}
+
+fn prefixes(plan: &Plan) -> Vec<String> {
+    let width = plan.processes.iter().map(|p| p.name.len()).max().unwrap_or(0);
+    let color = std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none();
+    const PALETTE: [u8; 6] = [36, 33, 32, 35, 34, 31];
+    plan.processes
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let tag = format!("[{}]{:pad$} ", p.name, "", pad = width - p.name.len());
+            if color {
+                format!("\x1b[{}m{tag}\x1b[0m", PALETTE[i % PALETTE.len()])
+            } else {
+                tag
+            }
+        })
+        .collect()
+}
+
+/// Runs the plan to its end: starts, supervises, stops; then cleans the domain.
+/// `signals` must have been installed before any thread was started.
+pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome, RunError> {
+    // Orphaned grandchildren come to us to be reaped instead of to init.
+    let _ = nix::sys::prctl::set_child_subreaper(true);
+    for d in cleanup::sweep_abandoned_runs(&opts.domain) {
+        note(&format!("cleaned up the leftovers of abandoned run domain `{d}`"));
+    }
+    match cleanup::remove_dead_nodes(&opts.domain) {
+        Ok(r) if r.removed > 0 => note(&format!(
+            "removed the iceoryx2 resources of {} dead node(s) an earlier run left in domain `{}`",
+            r.removed, opts.domain
+        )),
+        Ok(r) if r.alive > 0 => note(&format!(
+            "warning: {} iceoryx2 node(s) already alive in domain `{}`",
+            r.alive, opts.domain
+        )),
+        Ok(_) => {}
+        Err(e) => note(&format!("stale resource cleanup failed: {e}")),
+    }
+    std::fs::write(
+        opts.run_dir.join("launch.txt"),
+        describe(plan, &opts.domain, &opts.run_dir),
+    )
+    .map_err(io("cannot write launch.txt"))?;
+
+    let n = plan.processes.len();
+    let mut shell = Shell {
+        plan,
+        opts,
+        pids: vec![None; n],
+        by_pid: HashMap::new(),
+        logs: vec![None; n],
+        pumps: Vec::new(),
+        prefixes: prefixes(plan),
+        terminal_owner: None,
+        our_pgrp: nix::unistd::getpgrp(),
+        ice_config: domain_config(&opts.domain).ok(),
+    };
+    let mut sup = Supervisor::new(
+        plan.processes.iter().map(Policy::from).collect(),
+        opts.duration,
+    );
+    let start = Instant::now();
+    let mut events: Vec<Event> = Vec::new();
+    let outcome = loop {
+        let now = start.elapsed();
+        let consumed = std::mem::take(&mut events);
+        for action in sup.step(now, &consumed) {
+            match action {
+                Action::Spawn(i) => match shell.spawn(i) {
+                    Ok(pid) => events.push(Event::Spawned { idx: i, pid }),
+                    Err(error) => events.push(Event::SpawnFailed { idx: i, error }),
+                },
+                Action::Signal(i, sig) => shell.signal(i, sig),
+                Action::Kill(i) => shell.signal(i, Signal::SIGKILL),
+                Action::Note(text) => note(&text),
+            }
+        }
+        if let Some(o) = sup.outcome() {
+            break o.clone();
+        }
+        if !events.is_empty() {
+            continue;
+        }
+        let now = start.elapsed();
+        let mut wait = sup
+            .next_deadline()
+            .map_or(Duration::from_millis(500), |d| d.saturating_sub(now))
+            .min(Duration::from_millis(500));
+        let awaiting = sup.awaiting_readiness();
+        if !awaiting.is_empty() {
+            wait = wait.min(READY_POLL);
+        }
+        let mut got = match signals.rx.recv_timeout(wait) {
+            Ok(s) => vec![s],
+            Err(RecvTimeoutError::Timeout) => vec![],
+            Err(RecvTimeoutError::Disconnected) => {
+                std::thread::sleep(wait);
+                vec![]
+            }
+        };
+        got.extend(signals.rx.try_iter());
+        for s in got {
+            if s != Signal::SIGCHLD {
+                events.push(Event::StopRequested(s));
+            }
+        }
+        shell.reap(&mut events);
+        for idx in sup.awaiting_readiness() {
+            if shell.ready_now(idx) {
+                events.push(Event::Ready { idx });
+            }
+        }
+    };
+    shell.take_terminal_back();
+    note(&format!("set stopped: {outcome}"));
+    // Give the pumps a moment to print the last lines of the processes.
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while shell.pumps.iter().any(|h| !h.is_finished()) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut extra = Vec::new();
+    shell.reap(&mut extra);
+    match cleanup::finish_domain(&opts.domain) {
+        Ok((_, left)) if !left.is_empty() => note(&format!(
+            "warning: shared memory of domain `{}` still present: {}",
+            opts.domain,
+            left.iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+        Ok(_) => {}
+        Err(e) => note(&format!("final cleanup failed: {e}")),
+    }
+    Ok(outcome)
+}
+
+/// Runs the summary command, prints its output and keeps it in `<run_dir>/summary.txt`.
+/// Returns whether it succeeded.
+pub fn summarize(plan: &Plan, opts: &RunOptions, lookup: &crate::config::Lookup) -> bool {
+    let Some((cmd, args)) = plan.summary.as_ref().and_then(|s| s.split_first()) else {
+        return true;
+    };
+    let Some(program) = lookup.find(cmd) else {
+        note(&format!("summary: `{cmd}` not found next to the launcher or on PATH"));
+        return false;
+    };
+    let child = Command::new(&program)
+        .args(args)
+        .env(DOMAIN_ENV, &opts.domain)
+        .env(RUN_DIR_ENV, &opts.run_dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .process_group(0)
+        .spawn();
+    let child = match child {
+        Ok(c) => c,
+        Err(e) => {
+            note(&format!("summary: cannot run {}: {e}", program.display()));
+            return false;
+        }
+    };
+    let pid = child.id() as i32;
+    let (tx, rx) = mpsc::channel();
+    let waiter = std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    let result = match rx.recv_timeout(SUMMARY_TIMEOUT) {
+        Ok(r) => r,
+        Err(_) => {
+            let _ = killpg(Pid::from_raw(pid), Signal::SIGKILL);
+            note("summary: timed out");
+            return false;
+        }
+    };
+    let _ = waiter.join();
+    match result {
+        Ok(out) => {
+            let mut stdout = std::io::stdout().lock();
+            let _ = stdout.write_all(&out.stdout);
+            let _ = stdout.flush();
+            let _ = std::fs::write(opts.run_dir.join("summary.txt"), &out.stdout);
+            if !out.status.success() {
+                note(&format!("summary: {} ended with {}", cmd, out.status));
+            }
+            out.status.success()
+        }
+        Err(e) => {
+            note(&format!("summary: {e}"));
+            false
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps_are_calendar_dates() {
+        assert_eq!(utc_stamp(UNIX_EPOCH), "1970-01-01_00-00-00");
+        let t = UNIX_EPOCH + Duration::from_secs(951_782_400 + 3_723); // 2000-02-29 01:02:03
+        assert_eq!(utc_stamp(t), "2000-02-29_01-02-03");
+        let t = UNIX_EPOCH + Duration::from_secs(1_798_761_599); // 2026-12-31 23:59:59
+        assert_eq!(utc_stamp(t), "2026-12-31_23-59-59");
+    }
+
+    #[test]
+    fn words_are_quoted_only_when_needed() {
+        let w = |v: &[&str]| shell_words(&v.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+        assert_eq!(w(&["-o", "/tmp/a.mcap"]), "-o /tmp/a.mcap");
+        assert_eq!(w(&["two words", ""]), "'two words' ''");
+        assert_eq!(w(&["it's"]), r"'it'\''s'");
+    }
+}
