@@ -235,10 +235,11 @@ impl Ik {
     /// Angles within the limits for a target, with (projected, coxa clamped); `None` when the
     /// target has no usable bearing.
     fn solve_angles(&self, leg: usize, foot_body_m: [f64; 3]) -> Option<([f64; 3], bool, bool)> {
-        // Subtract the mount before rotating, then shrink absurd targets along their direction,
-        // so huge values neither overflow nor change the bearing.
+        // Subtract the mount before rotating, and take the bearing from the horizontal direction
+        // normalised first: huge values neither overflow nor lose their bearing. Then shrink
+        // absurd targets along their direction for the plane's arithmetic.
         let origin = self.kin.leg_to_body(leg, [0.0; 3]);
-        let mut d = [
+        let d = [
             foot_body_m[0] - origin[0],
             foot_body_m[1] - origin[1],
             foot_body_m[2],
@@ -246,26 +247,43 @@ impl Ik {
         if !d.iter().all(|v| v.is_finite()) {
             return None;
         }
-        const FAR_M: f64 = 100.0;
-        let biggest = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let shrunk = biggest > FAR_M;
-        if shrunk {
-            d = d.map(|v| v * (FAR_M / biggest));
-        }
-        let p = self
-            .kin
-            .body_to_leg(leg, [d[0] + origin[0], d[1] + origin[1], d[2]]);
-        let r = p[0].hypot(p[1]);
+        let horizontal = d[0].abs().max(d[1].abs());
+        let u = if horizontal > 0.0 {
+            let p = self.kin.body_to_leg(
+                leg,
+                [
+                    d[0] / horizontal + origin[0],
+                    d[1] / horizontal + origin[1],
+                    0.0,
+                ],
+            );
+            [p[0], p[1]]
+        } else {
+            [0.0, 0.0]
+        };
+        let r = horizontal * u[0].hypot(u[1]);
         let bearing = if r < 1e-9 {
             // On the coxa axis every bearing reaches the point: keep the coxa where it is.
             bearing_from_coxa(self.last[leg].angles_rad[0])
-        } else if p[0] < 0.0 {
+        } else if u[0] < 0.0 {
             // Behind the coxa axis: the thesis's IK has no solution there and the coxa cannot
             // turn round; hold the leg rather than swing it.
             return None;
         } else {
-            p[1].atan2(p[0])
+            u[1].atan2(u[0])
         };
+        const FAR_M: f64 = 100.0;
+        let biggest = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let shrunk = biggest > FAR_M;
+        let scale = if shrunk { FAR_M / biggest } else { 1.0 };
+        let p = self.kin.body_to_leg(
+            leg,
+            [
+                d[0] * scale + origin[0],
+                d[1] * scale + origin[1],
+                d[2] * scale,
+            ],
+        );
         let mut coxa = coxa_from_bearing(bearing);
         let range = self.coxa[leg];
         let clamped = !range.contains(coxa);

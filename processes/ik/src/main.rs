@@ -2,7 +2,8 @@
 //! arguments, opens services and prints; the work is in the `hexapod_ik` library.
 //!
 //! - `hexapod-ik [run] [--smoothing]`: subscribes `hexapod/gait/feet`, answers every FootTargets
-//!   with one JointTargets on `hexapod/ik/joints` (seq and origin stamp carried), event-driven.
+//!   with one JointTargets on `hexapod/ik/joints` (the input's seq and origin stamp carried, a
+//!   fresh publish stamp), event-driven.
 //! - `hexapod-ik solve --leg LM --frame leg|body X Y Z`: joint angles and ticks for one foot point.
 //! - `hexapod-ik fk --leg LM COXA FEMUR TIBIA`: the foot position for three ticks.
 
@@ -14,8 +15,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use hexapod_ik::{Ik, IkOptions, leg_by_name};
 use hexapod_types::ipc::{Ipc, resolve_domain};
 use hexapod_types::robot::JOINT_NAMES;
-use hexapod_types::time::carried_origin;
-use hexapod_types::{FootTargets, JointTargets, RobotDescription, leg_status, services};
+use hexapod_types::time::{carried_origin, monotonic_ns};
+use hexapod_types::{FootTargets, Header, JointTargets, RobotDescription, leg_status, services};
 use iceoryx2::prelude::CallbackProgression;
 
 /// Foot targets to joint angles and servo ticks (thesis section 3.5).
@@ -173,7 +174,15 @@ fn run(args: &RunArgs) -> Result<()> {
                         }
                         faulted_legs[leg] = bad;
                     }
-                    if let Err(e) = joints.publish(out, carried_origin(&targets.header)) {
+                    // The input's seq is carried (one JointTargets per FootTargets, so a gap
+                    // downstream names the FootTargets that was lost), the stamp is ours.
+                    let mut out = out;
+                    out.header = Header {
+                        seq: targets.header.seq,
+                        stamp_ns: monotonic_ns(),
+                        origin_ns: carried_origin(&targets.header),
+                    };
+                    if let Err(e) = joints.send_as_is(out) {
                         ipc.fault(&format!("publish failed: {e}"));
                     }
                 });

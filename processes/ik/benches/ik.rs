@@ -1,0 +1,60 @@
+//! Benchmarks of the IK's hot path: one `Ik::solve` for all six legs, as the process runs it once
+//! per control period, for reachable targets (the normal case), unreachable ones (projection) and
+//! with smoothing on. Run with `cargo bench -p hexapod-ik`.
+
+use divan::{Bencher, black_box};
+use hexapod_ik::{Ik, IkOptions, Kinematics};
+use hexapod_types::{FootTargets, LEGS, RobotDescription};
+
+fn main() {
+    divan::main();
+}
+
+/// The default stance at the default height, every leg.
+fn stance() -> FootTargets {
+    let desc = RobotDescription::phantomx();
+    let kin = Kinematics::new(&desc);
+    let h = desc.stance.default_height_m;
+    let mut t = FootTargets::default();
+    for leg in 0..LEGS {
+        let (r, b) = desc.stance_at(leg, h);
+        t.feet_m[leg] = kin.leg_to_body(leg, [r * b.cos(), r * b.sin(), -h]);
+    }
+    t
+}
+
+/// Every foot 0.5 m out: every leg is projected.
+fn unreachable() -> FootTargets {
+    let desc = RobotDescription::phantomx();
+    let kin = Kinematics::new(&desc);
+    let mut t = FootTargets::default();
+    for leg in 0..LEGS {
+        t.feet_m[leg] = kin.leg_to_body(leg, [0.5, 0.05, 0.1]);
+    }
+    t
+}
+
+#[divan::bench]
+fn solve_six_legs_stance(bencher: Bencher) {
+    let mut ik = Ik::new(&RobotDescription::phantomx(), IkOptions::default());
+    let t = stance();
+    bencher.bench_local(|| ik.solve(black_box(&t)));
+}
+
+#[divan::bench]
+fn solve_six_legs_projected(bencher: Bencher) {
+    let mut ik = Ik::new(&RobotDescription::phantomx(), IkOptions::default());
+    let t = unreachable();
+    bencher.bench_local(|| ik.solve(black_box(&t)));
+}
+
+#[divan::bench]
+fn solve_six_legs_smoothing(bencher: Bencher) {
+    let options = IkOptions {
+        smoothing: true,
+        period_s: 0.02,
+    };
+    let mut ik = Ik::new(&RobotDescription::phantomx(), options);
+    let t = stance();
+    bencher.bench_local(|| ik.solve(black_box(&t)));
+}

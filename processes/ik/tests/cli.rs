@@ -1,0 +1,146 @@
+//! The one-shot tools as a person uses them: `hexapod-ik solve` and `hexapod-ik fk`, their `--json`
+//! objects, and clear errors (non-zero exit, a message, never a panic) for bad input.
+
+// Test code: a failed expectation in a helper is the test failing, with its message.
+#![allow(clippy::expect_used)]
+
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn ik(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hexapod-ik"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("run hexapod-ik")
+}
+
+fn json(args: &[&str]) -> Value {
+    let out = ik(args);
+    assert!(
+        out.status.success(),
+        "{args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().expect("a number")
+}
+
+fn refused(args: &[&str], mentions: &str) {
+    let out = ik(args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} was accepted");
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    assert!(
+        stderr.to_lowercase().contains(mentions),
+        "{args:?}: error does not mention `{mentions}`: {stderr}"
+    );
+}
+
+#[test]
+fn solve_json_gives_centred_ticks_for_the_thesis_point() {
+    let v = json(&[
+        "solve", "--leg", "LM", "--frame", "leg", "--json", "0.2094", "0", "-0.1114",
+    ]);
+    assert_eq!(v["status"], "ok");
+    let ticks = v["ticks"].as_array().expect("ticks");
+    assert_eq!(ticks.len(), 3);
+    for t in ticks {
+        assert!((f(t) - 512.0).abs() <= 1.0, "{v}");
+    }
+    for a in v["angles_deg"].as_array().expect("angles") {
+        assert!(f(a).abs() < 0.5, "{v}");
+    }
+    let leg = v["foot_m"]["leg"].as_array().expect("foot_m.leg");
+    assert!(
+        (f(&leg[0]) - 0.2094).abs() < 1e-6 && (f(&leg[2]) + 0.1114).abs() < 1e-6,
+        "{v}"
+    );
+    // LM is mounted at (0, 0.1) facing +y: the same point in the body frame.
+    let body = v["foot_m"]["body"].as_array().expect("foot_m.body");
+    assert!(
+        f(&body[0]).abs() < 1e-6 && (f(&body[1]) - 0.3094).abs() < 1e-6,
+        "{v}"
+    );
+}
+
+#[test]
+fn solve_in_body_frame_then_fk_of_its_ticks_comes_back() {
+    let v = json(&[
+        "solve", "--leg", "rf", "--frame", "body", "--json", "0.24", "-0.19", "-0.08",
+    ]);
+    assert_eq!(v["status"], "ok");
+    let ticks: Vec<String> = v["ticks"]
+        .as_array()
+        .expect("ticks")
+        .iter()
+        .map(|t| t.to_string())
+        .collect();
+    let mut args = vec!["fk", "--leg", "RF", "--json"];
+    args.extend(ticks.iter().map(String::as_str));
+    let back = json(&args);
+    let body = back["foot_m"]["body"].as_array().expect("foot_m.body");
+    let err = [0.24, -0.19, -0.08]
+        .iter()
+        .zip(body)
+        .map(|(want, got)| (want - f(got)).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    // The ticks are rounded: about a millimetre at most.
+    assert!(err < 0.0015, "fk of solve's ticks is {err} m off: {back}");
+    assert!(back.get("status").is_none(), "fk has no status: {back}");
+}
+
+#[test]
+fn fk_json_of_centred_servos_is_the_cad_point() {
+    let v = json(&["fk", "--leg", "LR", "--json", "512", "512", "512"]);
+    let leg = v["foot_m"]["leg"].as_array().expect("foot_m.leg");
+    assert!((f(&leg[0]) - 0.2094).abs() < 0.0005, "{v}");
+    assert!(f(&leg[1]).abs() < 1e-9, "{v}");
+    assert!((f(&leg[2]) + 0.1114).abs() < 0.0005, "{v}");
+    assert_eq!(v["ticks"], serde_json::json!([512, 512, 512]));
+}
+
+#[test]
+fn unreachable_solve_says_projected_and_reports_where_the_foot_goes() {
+    let v = json(&["solve", "--leg", "LF", "--json", "0.6", "0", "0"]);
+    assert_eq!(v["status"], "projected");
+    let leg = v["foot_m"]["leg"].as_array().expect("foot_m.leg");
+    assert!(
+        f(&leg[0]) < 0.053 + 0.066 + 0.133 + 1e-9 && f(&leg[0]) > 0.2,
+        "{v}"
+    );
+}
+
+#[test]
+fn text_output_names_the_joints() {
+    let out = ik(&["solve", "--leg", "LM", "0.17", "0", "-0.09"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for word in ["coxa", "femur", "tibia", "tick", "id 13"] {
+        assert!(text.contains(word), "missing `{word}`: {text}");
+    }
+}
+
+#[test]
+fn bad_input_is_refused_with_a_clear_error() {
+    refused(&["solve", "--leg", "XX", "0.1", "0", "0"], "unknown leg");
+    refused(
+        &["fk", "--leg", "middle", "512", "512", "512"],
+        "unknown leg",
+    );
+    refused(&["solve", "--leg", "LM", "NaN", "0", "0"], "not finite");
+    refused(&["solve", "--leg", "LM", "-0.1", "0", "-0.05"], "behind");
+    refused(&["fk", "--leg", "LM", "1024", "512", "512"], "beyond");
+    refused(
+        &["fk", "--leg", "LM", "70000", "512", "512"],
+        "invalid value",
+    );
+    refused(&["solve", "--leg", "LM", "0.1", "0"], "required");
+    refused(&["--robot", "/nonexistent/robot.toml"], "robot description");
+    refused(&["--period-s", "0"], "period");
+}

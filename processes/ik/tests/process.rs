@@ -1,0 +1,171 @@
+//! Two processes: this test publishes FootTargets on its own domain, the real `hexapod-ik` binary
+//! answers, and every answer must equal the library's result for the same input, with the input's
+//! seq and origin stamp carried. The child is always stopped (SIGTERM, then SIGKILL) and must
+//! exit cleanly on SIGTERM.
+
+// Test code: a failed expectation in a helper is the test failing, with its message.
+#![allow(clippy::expect_used)]
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hexapod_ik::{Ik, IkOptions, Kinematics};
+use hexapod_types::ipc::Ipc;
+use hexapod_types::{
+    FootTargets, Header, JointTargets, LEGS, RobotDescription, leg_status, services,
+};
+use iceoryx2::prelude::CallbackProgression;
+
+/// The child process, stopped however the test ends.
+struct ChildGuard(Option<Child>);
+
+impl ChildGuard {
+    fn spawn(domain: &str, extra: &[&str]) -> Self {
+        let child = Command::new(env!("CARGO_BIN_EXE_hexapod-ik"))
+            .args(["--domain", domain])
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn hexapod-ik");
+        Self(Some(child))
+    }
+
+    /// SIGTERM, and the exit status within 5 s (SIGKILL after that).
+    fn stop(&mut self) -> Option<std::process::ExitStatus> {
+        let mut child = self.0.take()?;
+        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(status)) = child.try_wait() {
+                return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        None
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn targets(desc: &RobotDescription) -> FootTargets {
+    let kin = Kinematics::new(desc);
+    let mut t = FootTargets::default();
+    for leg in 0..LEGS {
+        t.feet_m[leg] = kin.leg_to_body(leg, [0.16 + 0.005 * leg as f64, 0.01, -0.09]);
+    }
+    // One leg out of reach (projected) and one unsolvable (kept at its start pose): the
+    // binary's handling of both must match the library's.
+    t.feet_m[2] = kin.leg_to_body(2, [0.4, 0.0, 0.0]);
+    t.feet_m[5] = [f64::NAN, 0.0, 0.0];
+    t
+}
+
+/// Publishes `input` (with fresh seq and origin each time) until answers come, for at most 10 s;
+/// returns the (sent header, answer) pairs matched by seq.
+fn exchange(domain: &str, input: FootTargets, wanted: usize) -> Vec<(Header, JointTargets)> {
+    let ipc = Ipc::open("iktest", domain).expect("test node");
+    let mut feet = ipc
+        .publisher::<FootTargets>(services::GAIT_FEET)
+        .expect("feet publisher");
+    let joints = ipc
+        .subscriber::<JointTargets>(services::IK_JOINTS)
+        .expect("joints subscriber");
+    let ws = ipc.waitset().expect("waitset");
+    let on_joints = ws.attach_notification(joints.listener()).expect("attach");
+    let tick = ws
+        .attach_interval(Duration::from_millis(50))
+        .expect("interval");
+    let mut sent: Vec<Header> = Vec::new();
+    let mut answers = Vec::new();
+    let mut ticks = 0;
+    ipc.run(&ws, |id| {
+        if id.has_event_from(&tick) {
+            ticks += 1;
+            let mut msg = input;
+            msg.header = Header {
+                seq: 100 + sent.len() as u64,
+                stamp_ns: 1_000 + sent.len() as u64,
+                origin_ns: 5_000_000 + sent.len() as u64,
+            };
+            feet.send_as_is(msg).expect("send");
+            sent.push(msg.header);
+        }
+        if id.has_event_from(&on_joints) {
+            joints
+                .drain(|j| {
+                    let h = sent.iter().find(|h| h.seq == j.header.seq).copied();
+                    answers.push((h.expect("answer to a seq that was sent"), j));
+                })
+                .expect("receive");
+        }
+        if answers.len() >= wanted || ticks >= 200 {
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    })
+    .expect("run");
+    answers
+}
+
+#[test]
+fn binary_answers_foot_targets_like_the_library() {
+    let domain = format!("t{}_{}", std::process::id(), "ikproc");
+    let desc = RobotDescription::phantomx();
+    let input = targets(&desc);
+    let mut child = ChildGuard::spawn(&domain, &[]);
+    let answers = exchange(&domain, input, 3);
+    let status = child.stop();
+    assert!(
+        answers.len() >= 3,
+        "hexapod-ik answered {} times in 10 s",
+        answers.len()
+    );
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let expected = ik.solve(&input);
+    assert_eq!(expected.leg_status[2], leg_status::PROJECTED);
+    assert_eq!(expected.leg_status[5], leg_status::KEPT_LAST);
+    for (sent, got) in &answers {
+        assert_eq!(got.header.seq, sent.seq);
+        assert_eq!(got.header.origin_ns, sent.origin_ns, "origin carried");
+        assert!(got.header.stamp_ns > 0);
+        let mut body = *got;
+        body.header = Header::default();
+        assert_eq!(body, expected);
+    }
+    let status = status.expect("hexapod-ik stops within 5 s of SIGTERM");
+    assert!(status.success(), "hexapod-ik exited with {status}");
+}
+
+#[test]
+fn binary_with_smoothing_sends_moving_speeds() {
+    let domain = format!("t{}_{}", std::process::id(), "iksmooth");
+    let desc = RobotDescription::phantomx();
+    let input = targets(&desc);
+    let mut child = ChildGuard::spawn(&domain, &["--smoothing"]);
+    let answers = exchange(&domain, input, 3);
+    child.stop();
+    assert!(
+        answers.len() >= 3,
+        "hexapod-ik answered {} times in 10 s",
+        answers.len()
+    );
+    for (_, got) in &answers {
+        assert!(
+            got.moving_speed.iter().all(|v| *v >= 1),
+            "{:?}",
+            got.moving_speed
+        );
+    }
+    // The same target again: nothing moves, every servo holds at the smallest speed.
+    let (_, last) = answers[answers.len() - 1];
+    assert_eq!(last.moving_speed, [1; 18]);
+}

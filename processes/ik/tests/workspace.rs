@@ -1,0 +1,184 @@
+//! The IK against the robot description's own tables, over dense grids: FK(IK(p)) = p across
+//! every leg's workspace, IK(FK(q)) = q across the joint limits, and every workspace point solves
+//! exactly (this validates `launch/robots/phantomx-mk2.toml`'s workspace rows against the IK and
+//! the hard limits).
+
+// Test code: a failed expectation in a helper is the test failing, with its message.
+#![allow(clippy::expect_used)]
+
+use hexapod_ik::{Ik, IkOptions, Kinematics};
+use hexapod_types::{LEGS, RobotDescription, leg_status};
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Every point of the workspace grid in the leg frame: each table depth and the midpoints between
+/// rows, radii every 2.5 mm from inner to outer, bearings every 2.5 degrees across the interval.
+fn workspace_grid(desc: &RobotDescription) -> Vec<[f64; 3]> {
+    let rows = &desc.workspace.rows;
+    let (b_lo, b_hi) = desc.bearing_limits_rad();
+    let mut depths = Vec::new();
+    for w in rows.windows(2) {
+        depths.push(w[0][0]);
+        depths.push(0.5 * (w[0][0] + w[1][0]));
+    }
+    depths.push(rows[rows.len() - 1][0]);
+    let mut points = Vec::new();
+    for depth in depths {
+        let (inner, outer) = desc.workspace_at(depth);
+        let n_r = ((outer - inner) / 0.0025).ceil() as usize;
+        let n_b = ((b_hi - b_lo) / 2.5f64.to_radians()).ceil() as usize;
+        for i in 0..=n_r {
+            let r = inner + (outer - inner) * i as f64 / n_r as f64;
+            for k in 0..=n_b {
+                let b = b_lo + (b_hi - b_lo) * k as f64 / n_b as f64;
+                points.push([r * b.cos(), r * b.sin(), -depth]);
+            }
+        }
+    }
+    points
+}
+
+#[test]
+fn every_workspace_point_solves_exactly_without_clamping() {
+    let desc = RobotDescription::phantomx();
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let kin = Kinematics::new(&desc);
+    let grid = workspace_grid(&desc);
+    assert!(grid.len() > 3000, "grid too sparse: {}", grid.len());
+    let mut failures = Vec::new();
+    for leg in 0..LEGS {
+        for p in &grid {
+            let s = ik.solve_leg(leg, kin.leg_to_body(leg, *p));
+            if s.status != leg_status::OK {
+                failures.push(format!(
+                    "{} depth {:.4} r {:.4} bearing {:.1} deg: status {} ticks {:?}",
+                    desc.legs[leg].name,
+                    -p[2],
+                    p[0].hypot(p[1]),
+                    p[1].atan2(p[0]).to_degrees(),
+                    s.status,
+                    s.ticks
+                ));
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} workspace points do not solve exactly, e.g.:\n{}",
+        failures.len(),
+        failures[..failures.len().min(20)].join("\n")
+    );
+}
+
+#[test]
+fn fk_of_ik_returns_the_target_over_the_workspace() {
+    let desc = RobotDescription::phantomx();
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let kin = Kinematics::new(&desc);
+    let mut worst_angles: f64 = 0.0;
+    let mut worst_ticks: f64 = 0.0;
+    for leg in 0..LEGS {
+        for p_leg in workspace_grid(&desc) {
+            let target = kin.leg_to_body(leg, p_leg);
+            let s = ik.solve_leg(leg, target);
+            worst_angles = worst_angles.max(dist(kin.fk_body(leg, s.angles_rad), target));
+            // What the servos will do: the rounded ticks, back through the description.
+            let from_ticks: [f64; 3] =
+                core::array::from_fn(|j| desc.tick_to_angle(leg, j, f64::from(s.ticks[j])));
+            worst_ticks = worst_ticks.max(dist(kin.fk_body(leg, from_ticks), target));
+        }
+    }
+    assert!(worst_angles < 0.0005, "FK(IK(p)) off by {worst_angles} m");
+    // Half a tick (0.15 deg) on each of three joints over a 0.25 m leg: about a millimetre.
+    assert!(
+        worst_ticks < 0.0015,
+        "FK of the rounded ticks off by {worst_ticks} m"
+    );
+}
+
+#[test]
+fn ik_of_fk_returns_the_ticks_inside_the_limits() {
+    let desc = RobotDescription::phantomx();
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let kin = Kinematics::new(&desc);
+    let tibia_offset = desc.geometry.tibia_offset_deg.to_radians();
+    let mut checked = 0;
+    for leg in 0..LEGS {
+        let lim: [[u16; 2]; 3] = core::array::from_fn(|j| desc.tick_limits(leg, j));
+        let mut coxa = lim[0][0];
+        while coxa <= lim[0][1] {
+            let mut femur = lim[1][0];
+            while femur <= lim[1][1] {
+                let mut tibia = lim[2][0];
+                while tibia <= lim[2][1] {
+                    let ticks = [coxa, femur, tibia];
+                    let q: [f64; 3] =
+                        core::array::from_fn(|j| desc.tick_to_angle(leg, j, f64::from(ticks[j])));
+                    let p_leg = kin.fk_leg_frame(leg, q);
+                    // The thesis's IK has one knee branch (interior angle 0..180 deg) and no
+                    // answer behind the coxa axis: only joints on that branch, foot in front.
+                    let beta = tibia_offset - q[2];
+                    let bearing = -q[0];
+                    let radial = p_leg[0] * bearing.cos() + p_leg[1] * bearing.sin();
+                    let on_branch = beta > 2f64.to_radians() && beta < 178f64.to_radians();
+                    if on_branch && radial > 0.01 && q[0].abs() < 89f64.to_radians() {
+                        let s = ik.solve_leg(leg, kin.leg_to_body(leg, p_leg));
+                        assert_eq!(s.status, leg_status::OK, "{leg} {ticks:?}");
+                        for j in 0..3 {
+                            assert!(
+                                s.ticks[j].abs_diff(ticks[j]) <= 1,
+                                "leg {leg}: {ticks:?} came back as {:?}",
+                                s.ticks
+                            );
+                        }
+                        checked += 1;
+                    }
+                    tibia += 15;
+                }
+                femur += 15;
+            }
+            coxa += 40;
+        }
+    }
+    assert!(checked > 10_000, "only {checked} joint sets checked");
+}
+
+/// The thesis's check, through the public API only: the CAD point of section 3.5 is 512/512/512
+/// (+-1) on every leg, left and right.
+#[test]
+fn thesis_cad_point_is_centred_servos_on_every_leg() {
+    let desc = RobotDescription::phantomx();
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let kin = Kinematics::new(&desc);
+    for leg in 0..LEGS {
+        let s = ik.solve_leg(leg, kin.leg_to_body(leg, [0.2094, 0.0, -0.1114]));
+        assert_eq!(s.status, leg_status::OK);
+        assert!(
+            s.ticks.iter().all(|t| t.abs_diff(512) <= 1),
+            "{}: {:?}",
+            desc.legs[leg].name,
+            s.ticks
+        );
+    }
+}
+
+/// The default stance over the whole height table is solvable exactly on every leg.
+#[test]
+fn default_stance_solves_exactly_at_every_height() {
+    let desc = RobotDescription::phantomx();
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let kin = Kinematics::new(&desc);
+    let (lo, hi) = desc.height_range_m();
+    for leg in 0..LEGS {
+        for i in 0..=60 {
+            let h = lo + (hi - lo) * f64::from(i) / 60.0;
+            let (r, b) = desc.stance_at(leg, h);
+            let p = kin.leg_to_body(leg, [r * b.cos(), r * b.sin(), -h]);
+            let s = ik.solve_leg(leg, p);
+            assert_eq!(s.status, leg_status::OK, "leg {leg} height {h}");
+            assert!(dist(kin.fk_body(leg, s.angles_rad), p) < 1e-9);
+        }
+    }
+}
