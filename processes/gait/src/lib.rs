@@ -1,1 +1,46 @@
-//! hexapod-gait (work in progress).
+//! hexapod-gait: the hexapod's main controller (thesis sections 2.2, 3.5-3.8, 4.3), without the
+//! failures the thesis reports in its section 5.
+//!
+//! Input: [`hexapod_types::MotionCommand`] (body velocity, yaw rate, height rate, mode, flags)
+//! and, for balancing, the latest [`hexapod_types::ImuSample`]. Output: one
+//! [`hexapod_types::FootTargets`] per control period (default 50 Hz): six feet in the body frame,
+//! each leg's phase, the body's velocity and height after limiting, the floor estimate, the lift
+//! quota and the active mode. The library has no clock and no I/O: [`Gait::step`] is one period.
+//!
+//! What it does:
+//! - default stance from the description's per-leg table, interpolated by height; the height
+//!   follows the height command at the description's rate inside the table ([`motion`]);
+//! - stance feet move by eq. 3.1, walking and turning combined ([`motion::stance_update`]);
+//! - leg queues: mode 1 (eq. 4.2, s1 = 3 s, s2 = 1 s), mode 2 (time to the workspace boundary by
+//!   virtual steps), and the combined queue (eq. 4.2 plus an urgency bonus for legs about to
+//!   leave their workspace), all under the quota of Table 4.1 and the lift rules ([`quota`]);
+//! - swings on the upper half of an ellipse to the end position of eq. 3.12 ([`swing`]);
+//! - each leg's workspace: radii per depth, bearing interval and the neighbour constraint
+//!   ([`workspace`]), with stance feet kept where they can still lift;
+//! - with the sticks released (or on STOP), the legs go back to the default stance one at a time,
+//!   the furthest first;
+//! - balancing: mode 6 levels the body from the IMU by eq. 2.9 with gain 0.2 and keeps the floor
+//!   estimate; BalanceWalk walks on that estimate ([`balance`]).
+//!
+//! What it fixes:
+//! - the command is limited to what the legs can follow: speed and yaw caps, the rotation limit
+//!   while walking and turning, the stance feet's speed under the servos' bound, and
+//!   acceleration limits (flag `COMMAND_LIMITED`);
+//! - no stance foot ever leaves its workspace: the body is slowed or halted instead (flags
+//!   `SLOWED`, `HALTED`) until a leg can lift; every target is checked before it is published;
+//! - no foot moves further in one period than the servos can carry it (AX-12A saturation through
+//!   the leg's Jacobian, [`Gait::foot_speed_bound_m_s`]); long swings are stretched in time.
+//!
+//! Bad input: non-finite command values are treated as a stop and counted, unknown modes are
+//! ignored and counted, unusable IMU samples are skipped ([`GaitStats`]). Nothing panics.
+
+pub mod balance;
+pub mod config;
+mod gait;
+pub mod motion;
+pub mod quota;
+pub mod swing;
+pub mod workspace;
+
+pub use config::{GaitConfig, GaitError};
+pub use gait::{Gait, GaitStats};

@@ -1,0 +1,47 @@
+//! Benchmark of one control period of the gait (`cargo bench -p hexapod-gait`): walking and
+//! turning with swings in flight, the common hot path, and the worst case of a full reversal.
+
+use hexapod_gait::{Gait, GaitConfig};
+use hexapod_types::{GaitMode, MotionCommand, RobotDescription};
+
+fn main() {
+    divan::main();
+}
+
+fn walking(mode: GaitMode) -> (Gait, MotionCommand) {
+    let desc = RobotDescription::phantomx();
+    let mut g = Gait::new(&desc, GaitConfig::default()).expect("gait");
+    let cmd = MotionCommand {
+        velocity_m_s: [0.08, 0.03],
+        yaw_rate_rad_s: 0.3,
+        mode: mode as u8,
+        ..MotionCommand::default()
+    };
+    // walk into steady state so swings and queue decisions are in the measurement
+    for _ in 0..200 {
+        g.step(&cmd, None);
+    }
+    (g, cmd)
+}
+
+#[divan::bench(args = [GaitMode::Combined, GaitMode::FurthestBehind, GaitMode::TimeToBoundary])]
+fn step_walking(bencher: divan::Bencher, mode: GaitMode) {
+    let (mut g, cmd) = walking(mode);
+    bencher.bench_local(|| divan::black_box(g.step(divan::black_box(&cmd), None)));
+}
+
+#[divan::bench]
+fn step_reversing_every_sample(bencher: divan::Bencher) {
+    let (mut g, cmd) = walking(GaitMode::Combined);
+    let back = MotionCommand {
+        velocity_m_s: [-cmd.velocity_m_s[0], -cmd.velocity_m_s[1]],
+        yaw_rate_rad_s: -cmd.yaw_rate_rad_s,
+        ..cmd
+    };
+    let mut flip = false;
+    bencher.bench_local(|| {
+        flip = !flip;
+        let c = if flip { &back } else { &cmd };
+        divan::black_box(g.step(divan::black_box(c), None))
+    });
+}

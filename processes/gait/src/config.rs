@@ -1,0 +1,237 @@
+//! The gait's tuning: one typed struct with the PhantomX defaults, checked once at construction.
+//!
+//! Everything the robot description does not say (rates, durations, limits, queue weights) lives
+//! here, so a test or the binary can change one number without touching the algorithm. The defaults
+//! are the thesis's values where it gives them (s1 = 3, s2 = 1, balancing gain 0.2, lift height
+//! 30 mm) and measured choices where it does not (see the crate docs for the figures).
+
+use hexapod_types::GaitMode;
+
+/// Why a gait could not be built.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GaitError {
+    /// A configuration value is out of range.
+    #[error("gait config `{field}`: {problem}")]
+    Config {
+        /// The field of [`GaitConfig`].
+        field: &'static str,
+        /// What is wrong and what is expected.
+        problem: String,
+    },
+    /// The robot description's default stance is not inside the workspace the gait keeps to.
+    #[error(
+        "robot description: the default stance of leg {leg} at height {height_m:.3} m is outside \
+         the workspace a swing needs (radius {radius_m:.4} m, allowed {lo_m:.4}..{hi_m:.4} m); \
+         fix stance.rows or workspace.rows"
+    )]
+    StanceOutsideWorkspace {
+        /// Leg name.
+        leg: String,
+        /// Body height, metres.
+        height_m: f64,
+        /// The stance radius, metres.
+        radius_m: f64,
+        /// The allowed inner radius, metres.
+        lo_m: f64,
+        /// The allowed outer radius, metres.
+        hi_m: f64,
+    },
+    /// The neighbour constraint leaves a leg no room around its mount direction.
+    #[error("robot description: leg {leg} has no bearing left after the neighbour constraint")]
+    NoBearingRoom {
+        /// Leg name.
+        leg: String,
+    },
+    /// The servos are too slow for the configured stance motion limits.
+    #[error(
+        "the servos carry a foot at most {foot_speed_m_s:.3} m/s, which leaves nothing for \
+         walking after height and balancing motion; lower max_floor_rate_rad_s"
+    )]
+    ServosTooSlow {
+        /// The derived foot-speed bound, m/s.
+        foot_speed_m_s: f64,
+    },
+}
+
+/// Tuning of the gait. `GaitConfig::default()` is the PhantomX at 50 Hz.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaitConfig {
+    /// Control rate, Hz (20..=1000); one [`crate::Gait::step`] is one period.
+    pub rate_hz: f64,
+    /// Shortest swing (lift) duration, seconds; a long swing is stretched so the servos keep up.
+    pub lift_duration_s: f64,
+    /// Rise of the swing above its start in the first quarter (thesis b1), metres.
+    pub lift_height_m: f64,
+    /// Largest body speed, m/s.
+    pub max_speed_m_s: f64,
+    /// Largest yaw rate, rad/s.
+    pub max_yaw_rate_rad_s: f64,
+    /// Walking and turning together: `|v|/max_speed + |yaw|/max_yaw <= walk_turn_limit`
+    /// (the thesis's rotation-speed limit that sets in when walking and turning).
+    pub walk_turn_limit: f64,
+    /// Largest change of the body velocity, m/s^2.
+    pub max_accel_m_s2: f64,
+    /// Largest change of the yaw rate, rad/s^2.
+    pub max_yaw_accel_rad_s2: f64,
+    /// Deceleration on STOP, SIT or a stale command, m/s^2 (and the same number in rad/s^2).
+    pub stop_decel_m_s2: f64,
+    /// Equation 4.2's time ahead for the velocity, seconds (thesis: 3).
+    pub queue_s1_s: f64,
+    /// Equation 4.2's time ahead for the rotation, seconds (thesis: 1).
+    pub queue_s2_s: f64,
+    /// Virtual step of mode 2's time-to-boundary search, seconds.
+    pub virtual_step_s: f64,
+    /// How far mode 2 looks ahead, seconds.
+    pub horizon_s: f64,
+    /// Mode 2 lifts a leg when it would leave its workspace within this time, seconds.
+    pub lift_lookahead_s: f64,
+    /// Combined queue: metres of "behind" (eq. 4.2) a leg about to leave its workspace is worth.
+    pub urgency_weight_m: f64,
+    /// Combined queue: a leg counts as about to leave when its time to the boundary is below this.
+    pub urgency_time_s: f64,
+    /// A leg is only lifted when its swing would move it at least this far, metres.
+    pub min_step_m: f64,
+    /// Balancing gain per control period at [`GaitConfig::balance_reference_hz`] (thesis: 0.2).
+    pub balance_gain: f64,
+    /// The same while walking (BalanceWalk), where the IMU is noisier.
+    pub balance_walk_gain: f64,
+    /// The control rate the balancing gains are meant for, Hz; at other rates the time constant is kept.
+    pub balance_reference_hz: f64,
+    /// Largest floor angle the estimate may take, rad.
+    pub max_floor_angle_rad: f64,
+    /// Fastest change of the floor estimate, rad/s.
+    pub max_floor_rate_rad_s: f64,
+    /// Fraction of the servos' saturation speed the planner uses (headroom for load and lag).
+    pub servo_speed_fraction: f64,
+    /// Swing end positions keep this far inside the radial limits, metres.
+    pub end_margin_m: f64,
+    /// Swing end positions keep this far inside the bearing limits, rad.
+    pub end_margin_rad: f64,
+    /// The mode of a fresh controller.
+    pub initial_mode: GaitMode,
+}
+
+impl Default for GaitConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 50.0,
+            lift_duration_s: 0.3,
+            lift_height_m: 0.03,
+            max_speed_m_s: 0.15,
+            max_yaw_rate_rad_s: 0.8,
+            walk_turn_limit: 1.3,
+            max_accel_m_s2: 0.4,
+            max_yaw_accel_rad_s2: 2.0,
+            stop_decel_m_s2: 1.5,
+            queue_s1_s: 3.0,
+            queue_s2_s: 1.0,
+            virtual_step_s: 0.05,
+            horizon_s: 2.0,
+            lift_lookahead_s: 0.4,
+            urgency_weight_m: 0.3,
+            urgency_time_s: 0.8,
+            min_step_m: 0.008,
+            balance_gain: 0.2,
+            balance_walk_gain: 0.05,
+            balance_reference_hz: 50.0,
+            max_floor_angle_rad: 0.25,
+            max_floor_rate_rad_s: 0.5,
+            servo_speed_fraction: 0.8,
+            end_margin_m: 0.006,
+            end_margin_rad: 0.035,
+            initial_mode: GaitMode::DEFAULT,
+        }
+    }
+}
+
+impl GaitConfig {
+    /// The default config at another control rate.
+    pub fn at_rate(rate_hz: f64) -> Self {
+        Self {
+            rate_hz,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every field; the first bad one is named.
+    pub fn validate(&self) -> Result<(), GaitError> {
+        let bad = |field: &'static str, problem: String| Err(GaitError::Config { field, problem });
+        if !(self.rate_hz.is_finite() && (20.0..=1000.0).contains(&self.rate_hz)) {
+            return bad("rate_hz", format!("{} Hz is outside 20..=1000 Hz", self.rate_hz));
+        }
+        let checks: [(&'static str, f64, f64, f64); 22] = [
+            ("lift_duration_s", self.lift_duration_s, 0.05, 5.0),
+            ("lift_height_m", self.lift_height_m, 0.005, 0.08),
+            ("max_speed_m_s", self.max_speed_m_s, 0.0, 1.0),
+            ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 0.0, 5.0),
+            ("walk_turn_limit", self.walk_turn_limit, 0.1, 2.0),
+            ("max_accel_m_s2", self.max_accel_m_s2, 0.001, 20.0),
+            ("max_yaw_accel_rad_s2", self.max_yaw_accel_rad_s2, 0.001, 100.0),
+            ("stop_decel_m_s2", self.stop_decel_m_s2, 0.001, 50.0),
+            ("queue_s1_s", self.queue_s1_s, 0.0, 20.0),
+            ("queue_s2_s", self.queue_s2_s, 0.0, 20.0),
+            ("virtual_step_s", self.virtual_step_s, 0.005, 1.0),
+            ("horizon_s", self.horizon_s, 0.05, 20.0),
+            ("lift_lookahead_s", self.lift_lookahead_s, 0.0, 20.0),
+            ("urgency_weight_m", self.urgency_weight_m, 0.0, 10.0),
+            ("urgency_time_s", self.urgency_time_s, 0.001, 20.0),
+            ("min_step_m", self.min_step_m, 0.0, 0.1),
+            ("balance_gain", self.balance_gain, 0.0, 1.0),
+            ("balance_walk_gain", self.balance_walk_gain, 0.0, 1.0),
+            ("balance_reference_hz", self.balance_reference_hz, 1.0, 1000.0),
+            ("max_floor_angle_rad", self.max_floor_angle_rad, 0.0, 0.6),
+            ("max_floor_rate_rad_s", self.max_floor_rate_rad_s, 0.0, 10.0),
+            ("servo_speed_fraction", self.servo_speed_fraction, 0.05, 1.0),
+        ];
+        for (field, v, lo, hi) in checks {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return bad(field, format!("{v} is outside {lo}..={hi}"));
+            }
+        }
+        if !(self.end_margin_m.is_finite() && (0.0..0.05).contains(&self.end_margin_m)) {
+            return bad("end_margin_m", format!("{} is outside 0..0.05 m", self.end_margin_m));
+        }
+        if !(self.end_margin_rad.is_finite() && (0.0..0.3).contains(&self.end_margin_rad)) {
+            return bad(
+                "end_margin_rad",
+                format!("{} is outside 0..0.3 rad", self.end_margin_rad),
+            );
+        }
+        if self.virtual_step_s > self.horizon_s {
+            return bad(
+                "virtual_step_s",
+                "must not be longer than horizon_s".to_string(),
+            );
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_50_hz() {
+        let c = GaitConfig::default();
+        assert_eq!(c.rate_hz, 50.0);
+        assert_eq!((c.queue_s1_s, c.queue_s2_s), (3.0, 1.0));
+        assert_eq!(c.balance_gain, 0.2);
+        assert_eq!(c.validate(), Ok(()));
+    }
+
+    #[test]
+    fn out_of_range_fields_are_named() {
+        let e = GaitConfig::at_rate(10.0).validate().unwrap_err();
+        assert!(e.to_string().contains("rate_hz"), "{e}");
+        let e = GaitConfig {
+            lift_duration_s: f64::NAN,
+            ..GaitConfig::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.to_string().contains("lift_duration_s"), "{e}");
+        assert!(GaitConfig::at_rate(1000.0).validate().is_ok());
+        assert!(GaitConfig::at_rate(1000.5).validate().is_err());
+    }
+}

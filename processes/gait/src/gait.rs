@@ -1,0 +1,700 @@
+//! The controller: one [`Gait::step`] per control period turns a motion command (and the latest
+//! IMU sample) into six foot targets.
+//!
+//! Each period, in order:
+//! 1. the mode from the command (0 keeps it, unknown values are counted and ignored);
+//! 2. the command, limited to what the legs can follow: speed and yaw-rate caps, the rotation
+//!    limit while walking and turning, the stance feet's speed, then acceleration limits;
+//! 3. the body height (at the description's height rate, inside the stance table) and the floor
+//!    estimate (balancing modes) as targets for this period;
+//! 4. swings that end land; then which legs lift: the queue of the mode (eq. 4.2, time to the
+//!    boundary, or both), the quota of Table 4.1 and the lift rules; with the sticks released the
+//!    legs return to the default stance one at a time, the furthest first;
+//! 5. the stance feet move by eq. 3.1 with their heights on the floor estimate, scaled down
+//!    (slowed, or halted) so that no stance foot leaves its workspace and none moves faster than
+//!    the servos can carry it;
+//! 6. swinging feet move along their ellipses; every target is checked against the workspace.
+
+use hexapod_types::{
+    FootTargets, GaitMode, ImuSample, LEGS, MotionCommand, RobotDescription, feet_flags,
+    imu_status, motion_flags, phase,
+};
+
+use crate::balance::{balance_step, floor_offset, gain_at_rate, relax_step};
+use crate::config::{GaitConfig, GaitError};
+use crate::motion::{ahead_of, default_stance_xy, queue_distance, stand_time_s, stance_update};
+use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed, quota};
+use crate::swing::Swing;
+use crate::workspace::Workspace;
+
+/// Counters of what the controller did, for diagnostics and for comparing modes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GaitStats {
+    /// Periods run.
+    pub steps: u64,
+    /// Swings started.
+    pub lifts: u64,
+    /// Periods in which the body was slowed to keep a stance foot inside its workspace.
+    pub slowed: u64,
+    /// Periods in which the body was halted for the same reason.
+    pub halted: u64,
+    /// Periods in which the command was limited (caps or acceleration).
+    pub command_limited: u64,
+    /// Commands with a mode value that is not a [`GaitMode`].
+    pub unknown_modes: u64,
+    /// Commands with a non-finite number (treated as a stop).
+    pub bad_commands: u64,
+    /// Targets that had to be moved back into the workspace before publishing (should stay 0).
+    pub workspace_corrections: u64,
+    /// IMU samples not used (status not OK, or not finite) in a balancing mode.
+    pub imu_ignored: u64,
+}
+
+/// The gait planner. See the module docs for what one step does.
+#[derive(Debug, Clone)]
+pub struct Gait {
+    desc: RobotDescription,
+    cfg: GaitConfig,
+    ws: Workspace,
+    dt: f64,
+    mode: GaitMode,
+    height_m: f64,
+    height_range: (f64, f64),
+    floor: [f64; 2],
+    velocity: [f64; 2],
+    yaw_rate: f64,
+    feet: [[f64; 3]; LEGS],
+    swings: [Option<Swing>; LEGS],
+    defaults: [[f64; 2]; LEGS],
+    foot_speed_m_s: f64,
+    reach_radius_m: f64,
+    balance_gain: f64,
+    balance_walk_gain: f64,
+    quota: u8,
+    stats: GaitStats,
+}
+
+impl Gait {
+    /// A controller for `desc`, standing at the default height and stance.
+    pub fn new(desc: &RobotDescription, cfg: GaitConfig) -> Result<Self, GaitError> {
+        cfg.validate()?;
+        let ws = Workspace::new(desc, cfg.lift_height_m)?;
+        let (t_lo, t_hi) = desc.height_range_m();
+        let (d_lo, d_hi) = ws.stance_depth_range();
+        let height_range = (t_lo.max(d_lo), t_hi.min(d_hi));
+        if height_range.0 > height_range.1 {
+            return Err(GaitError::Config {
+                field: "lift_height_m",
+                problem: format!(
+                    "a {} m lift leaves no body height in the stance table inside the workspace",
+                    cfg.lift_height_m
+                ),
+            });
+        }
+        // Every default stance of the table must leave room to lift and to land with margin.
+        for leg in 0..LEGS {
+            let (m, yaw) = desc.mount(leg);
+            let frame = crate::workspace::LegFrame::new(m, yaw);
+            let mut h = height_range.0;
+            while h <= height_range.1 + 1e-9 {
+                let bx = ws
+                    .stance_box(leg, h)
+                    .shrunk(cfg.end_margin_m, cfg.end_margin_rad);
+                let p = default_stance_xy(desc, &frame, leg, h);
+                if !bx.contains_local(frame.local(p)) {
+                    return Err(GaitError::StanceOutsideWorkspace {
+                        leg: desc.legs[leg].name.clone(),
+                        height_m: h,
+                        radius_m: desc.stance_at(leg, h).0,
+                        lo_m: bx.r_lo,
+                        hi_m: bx.r_hi,
+                    });
+                }
+                h += 0.0025;
+            }
+        }
+        let sat = desc.servo.model.saturation_deg_s.to_radians();
+        let foot_speed_m_s = ws.foot_speed_bound_m_s(desc, sat * cfg.servo_speed_fraction);
+        if foot_speed_m_s < 2.0 * desc.stance.height_rate_m_s {
+            return Err(GaitError::ServosTooSlow { foot_speed_m_s });
+        }
+        let reach_radius_m = (0..LEGS)
+            .map(|l| {
+                let (m, _) = desc.mount(l);
+                m[0].hypot(m[1])
+            })
+            .fold(0.0, f64::max)
+            + desc.workspace.rows.iter().map(|r| r[2]).fold(0.0, f64::max);
+        let height_m = desc.stance.default_height_m.clamp(height_range.0, height_range.1);
+        let mut g = Self {
+            desc: desc.clone(),
+            dt: 1.0 / cfg.rate_hz,
+            mode: cfg.initial_mode,
+            balance_gain: gain_at_rate(cfg.balance_gain, cfg.balance_reference_hz, cfg.rate_hz),
+            balance_walk_gain: gain_at_rate(
+                cfg.balance_walk_gain,
+                cfg.balance_reference_hz,
+                cfg.rate_hz,
+            ),
+            cfg,
+            ws,
+            height_m,
+            height_range,
+            floor: [0.0; 2],
+            velocity: [0.0; 2],
+            yaw_rate: 0.0,
+            feet: [[0.0; 3]; LEGS],
+            swings: [None; LEGS],
+            defaults: [[0.0; 2]; LEGS],
+            foot_speed_m_s,
+            reach_radius_m,
+            quota: 1,
+            stats: GaitStats::default(),
+        };
+        g.update_defaults();
+        for leg in 0..LEGS {
+            let d = g.defaults[leg];
+            g.feet[leg] = [d[0], d[1], -height_m];
+        }
+        Ok(g)
+    }
+
+    /// The active mode.
+    pub fn mode(&self) -> GaitMode {
+        self.mode
+    }
+
+    /// The body height, metres.
+    pub fn height_m(&self) -> f64 {
+        self.height_m
+    }
+
+    /// The current foot targets (body frame, metres).
+    pub fn feet(&self) -> &[[f64; 3]; LEGS] {
+        &self.feet
+    }
+
+    /// Which legs are in the air.
+    pub fn in_air(&self) -> [bool; LEGS] {
+        self.swings.map(|s| s.is_some())
+    }
+
+    /// The floor estimate, roll and pitch, rad.
+    pub fn floor_roll_pitch_rad(&self) -> [f64; 2] {
+        self.floor
+    }
+
+    /// What the controller did so far.
+    pub fn stats(&self) -> &GaitStats {
+        &self.stats
+    }
+
+    /// The workspace the controller keeps to.
+    pub fn workspace(&self) -> &Workspace {
+        &self.ws
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &GaitConfig {
+        &self.cfg
+    }
+
+    /// The fastest the planner moves a foot, m/s: the servos' saturation speed (times
+    /// `servo_speed_fraction`) through the leg's worst-case Jacobian in the workspace.
+    pub fn foot_speed_bound_m_s(&self) -> f64 {
+        self.foot_speed_m_s
+    }
+
+    /// The default stance of every leg at the current height, body frame `(x, y)`.
+    pub fn default_stance(&self) -> &[[f64; 2]; LEGS] {
+        &self.defaults
+    }
+
+    fn update_defaults(&mut self) {
+        for leg in 0..LEGS {
+            self.defaults[leg] =
+                default_stance_xy(&self.desc, self.ws.frame(leg), leg, self.height_m);
+        }
+    }
+
+    /// One control period.
+    pub fn step(&mut self, cmd: &MotionCommand, imu: Option<&ImuSample>) -> FootTargets {
+        let dt = self.dt;
+        self.stats.steps += 1;
+        let mut flags = 0u8;
+
+        if cmd.mode != 0 {
+            match GaitMode::from_u8(cmd.mode) {
+                Some(m) => self.mode = m,
+                None => self.stats.unknown_modes += 1,
+            }
+        }
+        let stop = cmd.flags & motion_flags::STOP != 0;
+        let sit = cmd.flags & motion_flags::SIT != 0;
+        if stop || sit {
+            flags |= feet_flags::STOPPED;
+        }
+        let finite = cmd.velocity_m_s.iter().all(|v| v.is_finite())
+            && cmd.yaw_rate_rad_s.is_finite()
+            && cmd.height_rate_m_s.is_finite();
+        if !finite {
+            self.stats.bad_commands += 1;
+        }
+        let sticks = finite && !stop && !sit && self.mode != GaitMode::BalanceStand;
+        let (v_cmd, w_cmd) = if sticks {
+            (cmd.velocity_m_s, cmd.yaw_rate_rad_s)
+        } else {
+            ([0.0; 2], 0.0)
+        };
+
+        // 2. what the legs can follow
+        let (v_lim, w_lim, mut limited) = self.limit_command(v_cmd, w_cmd);
+        let stopping = stop || sit || !finite;
+        let (acc, yacc) = if stopping {
+            (self.cfg.stop_decel_m_s2, self.cfg.stop_decel_m_s2)
+        } else {
+            (self.cfg.max_accel_m_s2, self.cfg.max_yaw_accel_rad_s2)
+        };
+        let dv = [v_lim[0] - self.velocity[0], v_lim[1] - self.velocity[1]];
+        let dv_len = dv[0].hypot(dv[1]);
+        let dv_max = acc * dt;
+        let v = if dv_len > dv_max {
+            limited = true;
+            let k = dv_max / dv_len;
+            [self.velocity[0] + dv[0] * k, self.velocity[1] + dv[1] * k]
+        } else {
+            v_lim
+        };
+        let dw = w_lim - self.yaw_rate;
+        let w = if dw.abs() > yacc * dt {
+            limited = true;
+            self.yaw_rate + dw.signum() * yacc * dt
+        } else {
+            w_lim
+        };
+        if limited {
+            flags |= feet_flags::COMMAND_LIMITED;
+            self.stats.command_limited += 1;
+        }
+
+        // 3. height and floor targets for this period
+        let hr_max = self.desc.stance.height_rate_m_s;
+        let hr = if sit {
+            -hr_max
+        } else if finite {
+            cmd.height_rate_m_s.clamp(-hr_max, hr_max)
+        } else {
+            0.0
+        };
+        let h_target = (self.height_m + hr * dt).clamp(self.height_range.0, self.height_range.1);
+        let floor_target = self.floor_target(imu, h_target);
+
+        // 4. landings, then lifts
+        for leg in 0..LEGS {
+            if let Some(s) = self.swings[leg].as_mut()
+                && s.advance()
+            {
+                self.feet[leg] = self.swing_point(leg);
+                self.swings[leg] = None;
+            }
+        }
+        self.quota = quota(v[0].hypot(v[1]), w);
+        self.plan_lifts(v, w);
+
+        // 5. stance feet, scaled so none leaves its workspace or outruns the servos
+        let s = self.safe_scale(v, w, h_target, floor_target);
+        if s < 1.0 {
+            if s <= 0.0 {
+                flags |= feet_flags::HALTED;
+                self.stats.halted += 1;
+            } else {
+                flags |= feet_flags::SLOWED;
+                self.stats.slowed += 1;
+            }
+        }
+        let v = [v[0] * s, v[1] * s];
+        let w = w * s;
+        let h = self.height_m + s * (h_target - self.height_m);
+        let floor = [
+            self.floor[0] + s * (floor_target[0] - self.floor[0]),
+            self.floor[1] + s * (floor_target[1] - self.floor[1]),
+        ];
+        for leg in 0..LEGS {
+            if self.swings[leg].is_none() {
+                self.feet[leg] = self.moved(self.feet[leg], v, w, h, floor);
+            }
+        }
+        self.velocity = v;
+        self.yaw_rate = w;
+        self.height_m = h;
+        self.floor = floor;
+        self.update_defaults();
+
+        // 6. swings, and the last check
+        let mut phases = [phase::STANCE; LEGS];
+        for leg in 0..LEGS {
+            if self.swings[leg].is_some() {
+                self.keep_landing_inside(leg);
+                self.feet[leg] = self.swing_point(leg);
+                phases[leg] = phase::SWING;
+            }
+            if !self.ws.contains(leg, self.feet[leg]) {
+                self.stats.workspace_corrections += 1;
+                self.feet[leg] = self.ws.clamp(leg, self.feet[leg]);
+            }
+        }
+
+        FootTargets {
+            feet_m: self.feet,
+            body_velocity_m_s: self.velocity,
+            body_yaw_rate_rad_s: self.yaw_rate,
+            body_height_m: self.height_m,
+            floor_roll_pitch_rad: self.floor,
+            phase: phases,
+            legs_allowed_in_air: self.quota,
+            mode: self.mode as u8,
+            flags,
+            ..FootTargets::default()
+        }
+    }
+
+    /// Speed and yaw caps, the rotation limit while walking, and the stance feet's speed.
+    fn limit_command(&self, v: [f64; 2], w: f64) -> ([f64; 2], f64, bool) {
+        let c = &self.cfg;
+        let mut limited = false;
+        let mut v = v;
+        let mut w = w;
+        let speed = v[0].hypot(v[1]);
+        if speed > c.max_speed_m_s {
+            let k = c.max_speed_m_s / speed;
+            v = [v[0] * k, v[1] * k];
+            limited = true;
+        }
+        let speed = v[0].hypot(v[1]);
+        let frac_v = if c.max_speed_m_s > 0.0 {
+            speed / c.max_speed_m_s
+        } else {
+            0.0
+        };
+        let w_max = c.max_yaw_rate_rad_s * (c.walk_turn_limit - frac_v).clamp(0.0, 1.0);
+        if w.abs() > w_max {
+            w = w.clamp(-w_max, w_max);
+            limited = true;
+        }
+        let foot = speed + w.abs() * self.reach_radius_m;
+        if foot > self.foot_speed_m_s {
+            let k = self.foot_speed_m_s / foot;
+            v = [v[0] * k, v[1] * k];
+            w *= k;
+            limited = true;
+        }
+        (v, w, limited)
+    }
+
+    /// The floor estimate wanted for this period: balancing modes level the body from the IMU,
+    /// the others let the estimate relax to level; either way the default stance must stay at a
+    /// depth the workspace allows.
+    fn floor_target(&mut self, imu: Option<&ImuSample>, height: f64) -> [f64; 2] {
+        let max_step = self.cfg.max_floor_rate_rad_s * self.dt;
+        let gain = match self.mode {
+            GaitMode::BalanceStand => Some(self.balance_gain),
+            GaitMode::BalanceWalk => Some(self.balance_walk_gain),
+            _ => None,
+        };
+        let target = match (gain, imu) {
+            (Some(g), Some(s)) => {
+                let usable = (s.status == imu_status::OK || s.status == imu_status::RETRIED)
+                    && s.rpy_rad[0].is_finite()
+                    && s.rpy_rad[1].is_finite();
+                if usable {
+                    balance_step(
+                        self.floor,
+                        [s.rpy_rad[0], s.rpy_rad[1]],
+                        g,
+                        max_step,
+                        self.cfg.max_floor_angle_rad,
+                    )
+                } else {
+                    self.stats.imu_ignored += 1;
+                    self.floor
+                }
+            }
+            (Some(_), None) => self.floor,
+            (None, _) => relax_step(self.floor, max_step),
+        };
+        self.clamp_floor(target, height)
+    }
+
+    /// Scales the floor estimate's slope down until every default stance foot stands at a depth
+    /// from which it can lift.
+    fn clamp_floor(&self, floor: [f64; 2], height: f64) -> [f64; 2] {
+        let (d_lo, d_hi) = self.ws.stance_depth_range();
+        let mut k: f64 = 1.0;
+        for d in &self.defaults {
+            let off = floor_offset(d[0], d[1], floor);
+            // depth = height - off must stay in [d_lo, d_hi]
+            if off > 0.0 && height - off < d_lo {
+                k = k.min(((height - d_lo) / off).max(0.0));
+            } else if off < 0.0 && height - off > d_hi {
+                k = k.min(((height - d_hi) / off).max(0.0));
+            }
+        }
+        if k >= 1.0 {
+            floor
+        } else {
+            floor.map(|a| (k * a.tan()).atan())
+        }
+    }
+
+    /// A stance foot after one period of motion (eq. 3.1) standing on the floor estimate.
+    #[inline]
+    fn moved(&self, p: [f64; 3], v: [f64; 2], w: f64, height: f64, floor: [f64; 2]) -> [f64; 3] {
+        let xy = stance_update([p[0], p[1]], v, w, self.dt);
+        [xy[0], xy[1], -height + floor_offset(xy[0], xy[1], floor)]
+    }
+
+    /// The largest fraction of this period's motion (velocity, yaw, height and floor changes
+    /// together) that keeps every stance foot liftable and within the servos' speed.
+    fn safe_scale(&self, v: [f64; 2], w: f64, h: f64, floor: [f64; 2]) -> f64 {
+        let step_max = self.foot_speed_m_s * self.dt;
+        let ok = |s: f64| {
+            let vs = [v[0] * s, v[1] * s];
+            let hs = self.height_m + s * (h - self.height_m);
+            let fs = [
+                self.floor[0] + s * (floor[0] - self.floor[0]),
+                self.floor[1] + s * (floor[1] - self.floor[1]),
+            ];
+            (0..LEGS).all(|leg| {
+                if self.swings[leg].is_some() {
+                    return true;
+                }
+                let p = self.feet[leg];
+                let q = self.moved(p, vs, w * s, hs, fs);
+                let d2 = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2);
+                d2 <= step_max * step_max && self.ws.stance_contains(leg, q)
+            })
+        };
+        if ok(1.0) {
+            return 1.0;
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        if !ok(0.0) {
+            return 0.0;
+        }
+        for _ in 0..12 {
+            let mid = 0.5 * (lo + hi);
+            if ok(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        // a sliver of motion is not worth a flag of "slowed": call it halted
+        if lo < 1e-3 { 0.0 } else { lo }
+    }
+
+    /// Time until a stance foot would leave its workspace at this motion (mode 2's virtual steps
+    /// of eq. 3.1, one every `virtual_step_s`), up to the horizon.
+    fn time_to_exit(&self, leg: usize, v: [f64; 2], w: f64) -> f64 {
+        let p = self.feet[leg];
+        let bx = self.ws.stance_box(leg, -p[2]);
+        let frame = self.ws.frame(leg);
+        let step = self.cfg.virtual_step_s;
+        let n = (self.cfg.horizon_s / step).ceil() as u32;
+        let mut xy = [p[0], p[1]];
+        for k in 1..=n {
+            xy = stance_update(xy, v, w, step);
+            if !bx.contains_local(frame.local(xy)) {
+                return f64::from(k - 1) * step;
+            }
+        }
+        self.cfg.horizon_s
+    }
+
+    /// Chooses legs to lift this period and plans their swings.
+    fn plan_lifts(&mut self, v: [f64; 2], w: f64) {
+        let moving = v[0].hypot(v[1]) >= STILL_SPEED_M_S || w.abs() >= STILL_YAW_RAD_S;
+        let mut in_air = self.in_air();
+        if !moving {
+            // sticks released: back to the default stance one leg at a time, the furthest first
+            if in_air.iter().any(|a| *a) {
+                return;
+            }
+            let mut best = None;
+            let mut best_d = self.cfg.min_step_m;
+            for leg in 0..LEGS {
+                let end = self.landing(leg, self.defaults[leg]);
+                let p = self.feet[leg];
+                let d = dist3(p, end);
+                if d >= best_d {
+                    best_d = d;
+                    best = Some((leg, end));
+                }
+            }
+            if let Some((leg, end)) = best {
+                self.lift(leg, end);
+            }
+            return;
+        }
+        let mut score = [f64::NEG_INFINITY; LEGS];
+        let mut t_exit = [f64::INFINITY; LEGS];
+        let (s1, s2) = (self.cfg.queue_s1_s, self.cfg.queue_s2_s);
+        for leg in 0..LEGS {
+            if in_air[leg] {
+                continue; // legs in the air go last: they are not candidates
+            }
+            let p = self.feet[leg];
+            let dist = || queue_distance([p[0], p[1]], self.defaults[leg], v, w, s1, s2);
+            score[leg] = match self.mode {
+                GaitMode::FurthestBehind => dist(),
+                GaitMode::TimeToBoundary => {
+                    t_exit[leg] = self.time_to_exit(leg, v, w);
+                    -t_exit[leg]
+                }
+                GaitMode::Combined | GaitMode::BalanceWalk | GaitMode::BalanceStand => {
+                    t_exit[leg] = self.time_to_exit(leg, v, w);
+                    let urgency = (1.0 - t_exit[leg] / self.cfg.urgency_time_s).max(0.0);
+                    dist() + self.cfg.urgency_weight_m * urgency
+                }
+            };
+        }
+        let mut order: [usize; LEGS] = [0, 1, 2, 3, 4, 5];
+        order.sort_by(|a, b| score[*b].total_cmp(&score[*a]));
+        let mut count = in_air.iter().filter(|a| **a).count();
+        for &leg in &order {
+            if count >= usize::from(self.quota) || in_air[leg] {
+                continue;
+            }
+            if self.mode == GaitMode::TimeToBoundary && t_exit[leg] > self.cfg.lift_lookahead_s {
+                continue;
+            }
+            in_air[leg] = true;
+            if !lift_allowed(&in_air) {
+                in_air[leg] = false;
+                continue;
+            }
+            let end = self.end_position(leg, v, w);
+            if dist3(self.feet[leg], end) < self.cfg.min_step_m {
+                in_air[leg] = false;
+                continue;
+            }
+            self.lift(leg, end);
+            count += 1;
+        }
+    }
+
+    /// Where a swing ends (eq. 3.12): ahead of the default stance by half the stand time at the
+    /// current quota (mode 2: the whole stand time, the start of the longest path inside the
+    /// workspace), brought closer to the default stance until it is inside with margin.
+    fn end_position(&self, leg: usize, v: [f64; 2], w: f64) -> [f64; 3] {
+        let stand = stand_time_s(self.quota, self.cfg.lift_duration_s);
+        let s_nom = if self.mode == GaitMode::TimeToBoundary {
+            stand
+        } else {
+            0.5 * stand
+        };
+        let d = self.defaults[leg];
+        let inside = |s: f64| {
+            let a = ahead_of(d, v, w, s, s);
+            let z = -self.height_m + floor_offset(a[0], a[1], self.floor);
+            self.ws
+                .stance_box(leg, -z)
+                .shrunk(self.cfg.end_margin_m, self.cfg.end_margin_rad)
+                .contains_local(self.ws.frame(leg).local(a))
+        };
+        let s = if inside(s_nom) {
+            s_nom
+        } else {
+            let (mut lo, mut hi) = (0.0, s_nom);
+            for _ in 0..10 {
+                let mid = 0.5 * (lo + hi);
+                if inside(mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
+        };
+        self.landing(leg, ahead_of(d, v, w, s, s))
+    }
+
+    /// A landing point at body `(x, y)`: on the floor estimate, inside the stance region with margin.
+    fn landing(&self, leg: usize, xy: [f64; 2]) -> [f64; 3] {
+        let frame = self.ws.frame(leg);
+        let z = -self.height_m + floor_offset(xy[0], xy[1], self.floor);
+        let bx = self
+            .ws
+            .stance_box(leg, -z)
+            .shrunk(self.cfg.end_margin_m, self.cfg.end_margin_rad);
+        if bx.contains_local(frame.local(xy)) {
+            return [xy[0], xy[1], z];
+        }
+        let (r, b) = frame.polar(xy);
+        let (r, b) = bx.clamp(r, b);
+        let q = frame.from_polar(r, b);
+        [
+            q[0],
+            q[1],
+            -self.height_m + floor_offset(q[0], q[1], self.floor),
+        ]
+    }
+
+    fn lift(&mut self, leg: usize, end: [f64; 3]) {
+        let frame = self.ws.frame(leg);
+        let p = self.feet[leg];
+        let (r0, b0) = frame.polar([p[0], p[1]]);
+        let (r1, b1) = frame.polar([end[0], end[1]]);
+        let start = [r0, b0, p[2]];
+        let goal = [r1, b1, end[2]];
+        let n = Swing::samples_needed(
+            start,
+            goal,
+            self.cfg.lift_height_m,
+            self.cfg.lift_duration_s,
+            self.foot_speed_m_s,
+            self.cfg.rate_hz,
+        );
+        self.swings[leg] = Some(Swing::new(start, goal, self.cfg.lift_height_m, n));
+        self.stats.lifts += 1;
+    }
+
+    /// The ground under a swing's start and end now (body z), from the height and floor estimate.
+    fn swing_ground(&self, leg: usize, s: &Swing) -> [f64; 2] {
+        let frame = self.ws.frame(leg);
+        let a = frame.from_polar(s.start[0], s.start[1]);
+        let b = frame.from_polar(s.end[0], s.end[1]);
+        [
+            -self.height_m + floor_offset(a[0], a[1], self.floor),
+            -self.height_m + floor_offset(b[0], b[1], self.floor),
+        ]
+    }
+
+    /// Keeps a swing's end inside the stance region at the landing's depth now (the body may have
+    /// risen or tilted since lift-off).
+    fn keep_landing_inside(&mut self, leg: usize) {
+        let Some(s) = self.swings[leg] else { return };
+        let ground = self.swing_ground(leg, &s);
+        let depth = -(s.end[2] + ground[1] - s.ground_at_liftoff[1]);
+        let (r, b) = self.ws.stance_box(leg, depth).clamp(s.end[0], s.end[1]);
+        if let Some(sw) = self.swings[leg].as_mut() {
+            sw.end[0] = r;
+            sw.end[1] = b;
+        }
+    }
+
+    fn swing_point(&self, leg: usize) -> [f64; 3] {
+        let Some(s) = self.swings[leg] else {
+            return self.feet[leg];
+        };
+        let ground = self.swing_ground(leg, &s);
+        let [r, b, z] = s.point(ground);
+        let xy = self.ws.frame(leg).from_polar(r, b);
+        [xy[0], xy[1], z]
+    }
+}
+
+#[inline]
+fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}

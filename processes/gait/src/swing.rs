@@ -1,0 +1,186 @@
+//! Swing trajectories: the upper half of an ellipse (thesis eq. 2.8, Listing 3.1) from the foot's
+//! position at lift-off to its end position, computed whole at lift-off.
+//!
+//! The ellipse's parameter `theta` runs from 0 to pi over the swing. Along the ground the foot
+//! covers `(1 - cos theta) / 2` of the way (the ellipse's `x = a cos theta` from one end to the
+//! other); upwards it rises `b1 sin theta` above the start in the first half and ends
+//! `b2 sin theta` above the goal in the second, `b1` the lift height and `b2 = b1 + (z_start -
+//! z_goal)` so both halves meet at the top.
+//!
+//! The way along the ground is interpolated in the leg's cylindrical coordinates (radius and
+//! bearing around its coxa axis) rather than on a straight chord: the leg's workspace is a box in
+//! those coordinates, so a swing between two points inside it stays inside it (a chord can cut
+//! through the inner radius).
+
+use std::f64::consts::PI;
+
+/// One planned swing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Swing {
+    /// Start `(radius, bearing)` around the coxa axis and body-frame z.
+    pub start: [f64; 3],
+    /// End `(radius, bearing, z)`.
+    pub end: [f64; 3],
+    /// Rise above the start in the first quarter of the ellipse, metres.
+    pub b1: f64,
+    /// Rise above the goal in the second quarter, metres.
+    pub b2: f64,
+    /// Control periods the swing lasts.
+    pub samples: u32,
+    /// Periods done so far (0 at lift-off).
+    pub done: u32,
+    /// Ground height under the start and the end at lift-off (body z), so a body that rises or
+    /// tilts during the swing carries the trajectory along.
+    pub ground_at_liftoff: [f64; 2],
+}
+
+impl Swing {
+    /// Plans a swing from `start` to `end` (both `(radius, bearing, z)`) over `samples` periods.
+    pub fn new(start: [f64; 3], end: [f64; 3], lift_m: f64, samples: u32) -> Self {
+        Self {
+            start,
+            end,
+            b1: lift_m,
+            b2: lift_m + (start[2] - end[2]),
+            samples: samples.max(1),
+            done: 0,
+            ground_at_liftoff: [start[2], end[2]],
+        }
+    }
+
+    /// The ellipse parameter now, 0..=pi.
+    pub fn theta(&self) -> f64 {
+        PI * f64::from(self.done.min(self.samples)) / f64::from(self.samples)
+    }
+
+    /// Moves on one period; true once the foot is down at the end.
+    pub fn advance(&mut self) -> bool {
+        self.done = (self.done + 1).min(self.samples);
+        self.done >= self.samples
+    }
+
+    /// `(radius, bearing, z)` at parameter `theta`, with the ground now at `ground_now` under the
+    /// start and the end (body z).
+    pub fn point_at(&self, theta: f64, ground_now: [f64; 2]) -> [f64; 3] {
+        let theta = theta.clamp(0.0, PI);
+        let u = 0.5 * (1.0 - theta.cos());
+        let (s, e) = (self.start, self.end);
+        let z = if theta <= 0.5 * PI {
+            s[2] + self.b1 * theta.sin()
+        } else {
+            e[2] + self.b2 * theta.sin()
+        };
+        let shift = (1.0 - u) * (ground_now[0] - self.ground_at_liftoff[0])
+            + u * (ground_now[1] - self.ground_at_liftoff[1]);
+        [
+            s[0] + u * (e[0] - s[0]),
+            s[1] + u * (e[1] - s[1]),
+            z + shift,
+        ]
+    }
+
+    /// The point now.
+    pub fn point(&self, ground_now: [f64; 2]) -> [f64; 3] {
+        self.point_at(self.theta(), ground_now)
+    }
+
+    /// The periods a swing needs so the foot never moves faster than `max_speed_m_s`: the foot's
+    /// speed is at most `pi / T * max(L / 2, b1, b2)` for a ground path of length `L`.
+    pub fn samples_needed(
+        start: [f64; 3],
+        end: [f64; 3],
+        lift_m: f64,
+        min_duration_s: f64,
+        max_speed_m_s: f64,
+        rate_hz: f64,
+    ) -> u32 {
+        let dr = end[0] - start[0];
+        let arc = start[0].max(end[0]) * (end[1] - start[1]);
+        let path = dr.hypot(arc);
+        let b2 = lift_m + (start[2] - end[2]);
+        let reach = (0.5 * path).max(lift_m).max(b2.abs());
+        let t = (PI * reach / max_speed_m_s).max(min_duration_s);
+        let n = (t * rate_hz).ceil();
+        if n.is_finite() && n >= 2.0 {
+            n.min(1e6) as u32
+        } else {
+            2
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const START: [f64; 3] = [0.15, -0.3, -0.09];
+    const END: [f64; 3] = [0.19, 0.25, -0.08];
+
+    #[test]
+    fn starts_and_ends_where_planned() {
+        let s = Swing::new(START, END, 0.03, 15);
+        let g = s.ground_at_liftoff;
+        let p0 = s.point_at(0.0, g);
+        let p1 = s.point_at(PI, g);
+        for i in 0..3 {
+            assert!((p0[i] - START[i]).abs() < 1e-12);
+            assert!((p1[i] - END[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn is_the_upper_half_of_an_ellipse() {
+        // b1 = 30 mm; b2 = 30 mm + (start z - end z) = 30 - 10 = 20 mm
+        let s = Swing::new(START, END, 0.03, 15);
+        assert!((s.b1 - 0.03).abs() < 1e-12 && (s.b2 - 0.02).abs() < 1e-12);
+        let g = s.ground_at_liftoff;
+        for k in 0..=100 {
+            let th = PI * f64::from(k) / 100.0;
+            let p = s.point_at(th, g);
+            // fraction of the way along the ground, mapped to the ellipse's x in [-1, 1]
+            let u = (p[1] - START[1]) / (END[1] - START[1]);
+            let x = 1.0 - 2.0 * u; // x = a cos(theta) / a
+            let (z0, b) = if th <= PI / 2.0 {
+                (START[2], s.b1)
+            } else {
+                (END[2], s.b2)
+            };
+            let y = (p[2] - z0) / b;
+            assert!((x * x + y * y - 1.0).abs() < 1e-9, "theta {th}: {x} {y}");
+            assert!(y >= -1e-12, "upper half");
+            // radius and bearing move together
+            let ur = (p[0] - START[0]) / (END[0] - START[0]);
+            assert!((ur - u).abs() < 1e-9);
+        }
+        // highest point: 30 mm above the start at the quarter
+        let top = s.point_at(PI / 2.0, g);
+        assert!((top[2] - (START[2] + 0.03)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn follows_the_ground_when_the_body_moves() {
+        let s = Swing::new(START, END, 0.03, 10);
+        let g = s.ground_at_liftoff;
+        // the body rose 5 mm: the ground is 5 mm lower in the body frame, so is the landing
+        let p = s.point_at(PI, [g[0] - 0.005, g[1] - 0.005]);
+        assert!((p[2] - (END[2] - 0.005)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn advance_counts_to_the_end() {
+        let mut s = Swing::new(START, END, 0.03, 3);
+        assert!(!s.advance());
+        assert!(!s.advance());
+        assert!(s.advance());
+        assert!((s.theta() - PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn long_swings_are_stretched_for_the_servos() {
+        let short = Swing::samples_needed(START, START, 0.03, 0.3, 0.4, 50.0);
+        assert_eq!(short, 15, "a 30 mm lift at 0.4 m/s fits in 0.3 s");
+        let long = Swing::samples_needed([0.2, -0.6, -0.09], [0.2, 0.6, -0.09], 0.03, 0.3, 0.4, 50.0);
+        // path 0.24 m -> pi * 0.12 / 0.4 = 0.942 s -> 48 periods
+        assert_eq!(long, 48);
+    }
+}
