@@ -1,0 +1,831 @@
+//! The servo bus's behaviour: start-up, one cycle per JointTargets, fault handling, watchdog
+//! hold, sit-down. The driver owns a [`Bus`] over any [`BytePort`] and takes the time as an
+//! argument, so tests run it against a fake or a pseudo-terminal peer without a clock.
+//!
+//! A cycle ([`Driver::cycle`]): work out this period's goals (following the targets, catching up
+//! at a limited speed where a joint would otherwise jump, holding, or sitting down), send them in
+//! one SYNC_WRITE, then read present position, load, voltage and temperature of as many servos
+//! as the bus-time budget allows, round-robin, and return the [`ServoStates`] to publish with the
+//! events (faults, recoveries) of this cycle.
+//!
+//! Catching up: at start, after a watchdog hold, and for a servo that comes back, the goal
+//! moves from the servo's present position to the target at `catch_up_ticks_s` and only then
+//! follows the targets directly. So the robot never jumps, and normal walking is not slowed.
+
+use std::time::Duration;
+
+use hexapod_types::{JOINTS, JointTargets, RobotDescription, ServoStates, servo_error};
+
+use crate::bus::{Bus, BusCounters, BusError, Reply, Transport};
+use crate::port::BytePort;
+use crate::protocol::reg;
+use crate::timing::{self, BusTiming, STATE_BLOCK_LEN};
+
+/// Settings of the driver (the binary maps its arguments onto these).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriverConfig {
+    /// The rate at which JointTargets arrive, Hz: sets the period the reads must fit in.
+    pub rate_hz: f64,
+    /// Bus time kept free each period, microseconds.
+    pub margin_us: f64,
+    /// Speed of a catching-up joint, ticks per second.
+    pub catch_up_ticks_s: f64,
+    /// Speed of the sit-down, ticks per second.
+    pub sit_ticks_s: f64,
+    /// Missed answers in a row after which a servo is marked offline.
+    pub offline_after: u32,
+    /// An offline servo is tried again once every this many cycles (one servo per cycle).
+    pub retry_every: u32,
+    /// Cycles in a row with a low supply before the robot sits down and relaxes.
+    pub low_voltage_cycles: u32,
+    /// The return delay register to set (None: one byte time at the servo bus's speed).
+    pub return_delay: Option<u8>,
+    /// Probe attempts per servo at start-up.
+    pub start_attempts: u32,
+}
+
+impl Default for DriverConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 50.0,
+            margin_us: 2_000.0,
+            // ~90 deg/s: a visible, calm motion.
+            catch_up_ticks_s: 300.0,
+            sit_ticks_s: 200.0,
+            offline_after: 3,
+            retry_every: 10,
+            low_voltage_cycles: 10,
+            return_delay: None,
+            start_attempts: 3,
+        }
+    }
+}
+
+/// Why the driver refused to start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// Servos did not answer; each is named by its joint.
+    #[error(
+        "{} of 18 servos did not answer: {}; check their cables, power and IDs (`hexapod-servo-bus scan`)",
+        .0.len(), .0.join(", ")
+    )]
+    Missing(Vec<String>),
+    /// A servo is not the model the description expects.
+    #[error("{joint} (ID {id}) reports model {model}, the description expects {expected}")]
+    WrongModel {
+        /// The joint's label.
+        joint: String,
+        /// Its ID.
+        id: u8,
+        /// The model it reported.
+        model: u16,
+        /// The model expected.
+        expected: u16,
+    },
+    /// The supply is too low to enable torque.
+    #[error(
+        "supply too low to enable torque: {joint} reads {volts:.1} V, at least {min_v:.1} V is needed; charge or change the battery"
+    )]
+    LowVoltage {
+        /// The servo with the lowest reading.
+        joint: String,
+        /// Its reading, volts.
+        volts: f64,
+        /// The minimum (servo.min_voltage_v).
+        min_v: f64,
+    },
+    /// The port failed.
+    #[error("the bus failed during start-up: {0}")]
+    Bus(#[from] BusError),
+}
+
+/// What the driver is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Torque on, holding the pose found at start, waiting for the first targets.
+    Waiting,
+    /// Following the targets (catching up where needed).
+    Following,
+    /// No targets for the watchdog's time: holding the last pose.
+    Holding,
+    /// Sitting down: moving to the rest pose, then relaxing.
+    Sitting(SitReason),
+    /// Torque off.
+    Relaxed(SitReason),
+}
+
+/// Why the robot sits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SitReason {
+    /// The supply is below `servo.min_voltage_v`.
+    LowVoltage,
+    /// The process is stopping.
+    Shutdown,
+}
+
+/// Something that happened on the bus this cycle, for diagnostics and faults.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// Joint `index` stopped answering.
+    Offline(usize),
+    /// Joint `index` answers again (torque and goal restored).
+    Online(usize),
+    /// Joint `index` reported new error bits.
+    ErrorBits(usize, u8),
+    /// Joint `index`'s error cleared; torque re-enabled if it had been cut.
+    ErrorCleared(usize),
+    /// The supply fell below the minimum: sitting down, then relaxing.
+    LowVoltage(f64),
+    /// The supply is back above the resume voltage: torque on again.
+    VoltageRecovered(f64),
+    /// No targets for the watchdog's time: holding the last pose.
+    Hold,
+    /// Targets again after a hold: catching up.
+    Resume,
+    /// The sit-down finished and torque is off.
+    Relaxed,
+    /// A write failed on the port (the cycle went on).
+    WriteFailed(String),
+}
+
+/// Per-servo bookkeeping.
+#[derive(Debug, Clone, Copy, Default)]
+struct Joint {
+    id: u8,
+    online: bool,
+    misses: u32,
+    error: u8,
+    /// Overload or overheating seen: the servo cut its torque (shutdown mask) until told again.
+    torque_cut: bool,
+    torque_on: bool,
+    goal: f64,
+    target: u16,
+    speed: u16,
+    catching_up: bool,
+    seen: bool,
+}
+
+/// The servo bus's behaviour over one [`Bus`].
+#[derive(Debug)]
+pub struct Driver<P: BytePort> {
+    bus: Bus<P>,
+    cfg: DriverConfig,
+    timing: BusTiming,
+    min_voltage_dv: u8,
+    resume_voltage_dv: u8,
+    joints: [Joint; JOINTS],
+    labels: Vec<String>,
+    rest_pose: [u16; JOINTS],
+    states: ServoStates,
+    phase: Phase,
+    last_cycle_s: Option<f64>,
+    cursor: usize,
+    retry_cursor: usize,
+    error_cursor: usize,
+    cycles: u64,
+    low_cycles: u32,
+    tx: Vec<u8>,
+    origin_ns: u64,
+}
+
+/// The errors that stop a servo on the AX-12A's default shutdown mask.
+const SHUTDOWN_BITS: u8 = servo_error::OVERLOAD | servo_error::OVERHEAT;
+
+/// Converts the load register (bit 10 = clockwise) into the signed contract value (+ = CCW).
+pub fn signed_load(raw: u16) -> i16 {
+    let magnitude = (raw & 0x3FF) as i16;
+    if raw & 0x400 != 0 {
+        -magnitude
+    } else {
+        magnitude
+    }
+}
+
+impl<P: BytePort> Driver<P> {
+    /// Finds all 18 servos, checks model and voltage, configures them, enables torque holding the
+    /// present pose. Fails naming each missing servo by its joint.
+    pub fn start(
+        mut bus: Bus<P>,
+        robot: &RobotDescription,
+        cfg: DriverConfig,
+    ) -> Result<Self, StartError> {
+        let ids = robot.servo_ids();
+        let labels: Vec<String> = (0..JOINTS)
+            .map(|j| format!("{} (ID {})", robot.joint_label(j), ids[j]))
+            .collect();
+
+        // 1. Everyone there, and the right model.
+        let mut model = [None::<u16>; JOINTS];
+        for _ in 0..cfg.start_attempts.max(1) {
+            let missing: Vec<usize> = (0..JOINTS).filter(|j| model[*j].is_none()).collect();
+            if missing.is_empty() {
+                break;
+            }
+            match bus.transport() {
+                Transport::Direct => {
+                    for j in missing {
+                        match bus.probe(ids[j]) {
+                            Ok(m) => model[j] = Some(m),
+                            Err(BusError::Io(e)) => return Err(BusError::Io(e).into()),
+                            Err(_) => {}
+                        }
+                    }
+                }
+                Transport::Arbotix => {
+                    let want: Vec<u8> = missing.iter().map(|j| ids[*j]).collect();
+                    bus.read_many(&want, reg::MODEL_NUMBER, 2, |i, r| {
+                        if let Ok(r) = r {
+                            model[missing[i]] = Some(r.u16_at(0));
+                        }
+                    })?;
+                }
+            }
+        }
+        let missing: Vec<String> = (0..JOINTS)
+            .filter(|j| model[*j].is_none())
+            .map(|j| labels[j].clone())
+            .collect();
+        if !missing.is_empty() {
+            return Err(StartError::Missing(missing));
+        }
+        for j in 0..JOINTS {
+            let m = model[j].unwrap_or(0);
+            if m != robot.servo.model_number {
+                return Err(StartError::WrongModel {
+                    joint: robot.joint_label(j),
+                    id: ids[j],
+                    model: m,
+                    expected: robot.servo.model_number,
+                });
+            }
+        }
+
+        // 2. Return delay and status return level for this bus.
+        let delay = cfg.return_delay.unwrap_or_else(|| {
+            timing::return_delay_register(match bus.transport() {
+                Transport::Direct => bus.baud(),
+                Transport::Arbotix => timing::RELAY_SERVO_BAUD,
+            })
+        });
+        let ones: Vec<(u8, [u8; 1])> = ids.iter().map(|id| (*id, [delay])).collect();
+        bus.sync_write(reg::RETURN_DELAY, 1, ones.iter().map(|(i, d)| (*i, &d[..])))?;
+        let levels: Vec<(u8, [u8; 1])> = ids
+            .iter()
+            .map(|id| (*id, [timing::STATUS_RETURN_LEVEL]))
+            .collect();
+        bus.sync_write(
+            reg::STATUS_RETURN_LEVEL,
+            1,
+            levels.iter().map(|(i, d)| (*i, &d[..])),
+        )?;
+
+        let timing = BusTiming::new(bus.transport(), bus.baud(), delay);
+        let mut d = Self {
+            bus,
+            timing,
+            min_voltage_dv: (robot.servo.min_voltage_v * 10.0).round().clamp(0.0, 255.0) as u8,
+            resume_voltage_dv: (robot.servo.resume_voltage_v * 10.0)
+                .round()
+                .clamp(0.0, 255.0) as u8,
+            joints: [Joint::default(); JOINTS],
+            labels,
+            rest_pose: [0; JOINTS],
+            states: ServoStates::default(),
+            phase: Phase::Waiting,
+            last_cycle_s: None,
+            cursor: 0,
+            retry_cursor: 0,
+            error_cursor: 0,
+            cycles: 0,
+            low_cycles: 0,
+            tx: Vec::with_capacity(128),
+            origin_ns: 0,
+            cfg,
+        };
+        for (j, joint) in d.joints.iter_mut().enumerate() {
+            joint.id = ids[j];
+        }
+
+        // 3. The present pose and the supply, from every servo.
+        for _ in 0..d.cfg.start_attempts.max(1) {
+            let want: Vec<usize> = (0..JOINTS).filter(|j| !d.joints[*j].seen).collect();
+            if want.is_empty() {
+                break;
+            }
+            d.read_states(&want)?;
+        }
+        let unseen: Vec<String> = (0..JOINTS)
+            .filter(|j| !d.joints[*j].seen)
+            .map(|j| d.labels[j].clone())
+            .collect();
+        if !unseen.is_empty() {
+            return Err(StartError::Missing(unseen));
+        }
+        let (low_j, low_dv) = (0..JOINTS)
+            .map(|j| (j, d.states.voltage_dv[j]))
+            .min_by_key(|(_, v)| *v)
+            .unwrap_or((0, 0));
+        if low_dv < d.min_voltage_dv {
+            return Err(StartError::LowVoltage {
+                joint: robot.joint_label(low_j),
+                volts: f64::from(low_dv) / 10.0,
+                min_v: robot.servo.min_voltage_v,
+            });
+        }
+
+        // 4. Goals at the present pose, then torque on: nothing moves.
+        for j in 0..JOINTS {
+            let p = d.states.present_ticks[j];
+            d.rest_pose[j] = p;
+            d.joints[j].goal = f64::from(p);
+            d.joints[j].target = p;
+            d.joints[j].online = true;
+        }
+        d.write_goals()?;
+        d.set_torque_all(true)?;
+        Ok(d)
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The bus's timing model.
+    pub fn timing(&self) -> BusTiming {
+        self.timing
+    }
+
+    /// The line counters.
+    pub fn counters(&self) -> BusCounters {
+        self.bus.counters()
+    }
+
+    /// The pose read at start-up, which the sit-down returns to.
+    pub fn rest_pose(&self) -> [u16; JOINTS] {
+        self.rest_pose
+    }
+
+    /// The goals sent last, ticks.
+    pub fn goals(&self) -> [u16; JOINTS] {
+        let mut g = [0; JOINTS];
+        for (j, joint) in self.joints.iter().enumerate() {
+            g[j] = joint.goal.round() as u16;
+        }
+        g
+    }
+
+    /// "LF femur (ID 3)" for joint `index`.
+    pub fn label(&self, index: usize) -> &str {
+        self.labels.get(index).map_or("?", String::as_str)
+    }
+
+    /// The bus, for tests and tools.
+    pub fn bus_mut(&mut self) -> &mut Bus<P> {
+        &mut self.bus
+    }
+
+    /// New targets arrived. Returns [`Event::Resume`] when they end a hold.
+    pub fn set_targets(&mut self, t: &JointTargets) -> Option<Event> {
+        let resumed = match self.phase {
+            Phase::Waiting | Phase::Holding => {
+                let was_holding = self.phase == Phase::Holding;
+                self.phase = Phase::Following;
+                for j in &mut self.joints {
+                    j.catching_up = true;
+                }
+                was_holding
+            }
+            Phase::Following => false,
+            // Sitting or relaxed: targets are not followed until the cause is gone.
+            Phase::Sitting(_) | Phase::Relaxed(_) => return None,
+        };
+        self.origin_ns = hexapod_types::time::carried_origin(&t.header);
+        for (j, joint) in self.joints.iter_mut().enumerate() {
+            joint.target = t.goal_ticks[j].min(1023);
+            joint.speed = t.moving_speed[j].min(1023);
+        }
+        resumed.then_some(Event::Resume)
+    }
+
+    /// The watchdog expired: hold the last pose. Returns [`Event::Hold`] when this starts a hold.
+    pub fn watchdog_expired(&mut self) -> Option<Event> {
+        if self.phase != Phase::Following {
+            return None;
+        }
+        self.phase = Phase::Holding;
+        for j in &mut self.joints {
+            j.target = j.goal.round() as u16;
+        }
+        Some(Event::Hold)
+    }
+
+    /// Starts the shutdown: sit down, then relax. Drive with [`Driver::cycle`] until
+    /// [`Driver::is_relaxed`].
+    pub fn sit_down(&mut self) {
+        if !matches!(self.phase, Phase::Relaxed(_)) {
+            self.phase = Phase::Sitting(SitReason::Shutdown);
+        }
+    }
+
+    /// True once torque is off.
+    pub fn is_relaxed(&self) -> bool {
+        matches!(self.phase, Phase::Relaxed(_))
+    }
+
+    /// Turns torque off at once (the end of a shutdown, or a sit that took too long).
+    pub fn relax_now(&mut self) -> Result<(), BusError> {
+        let reason = match self.phase {
+            Phase::Sitting(r) | Phase::Relaxed(r) => r,
+            _ => SitReason::Shutdown,
+        };
+        self.phase = Phase::Relaxed(reason);
+        self.set_torque_all(false)
+    }
+
+    /// One bus cycle at time `now_s`: goals out, states in. See the module docs.
+    pub fn cycle(&mut self, now_s: f64) -> (ServoStates, Vec<Event>) {
+        let dt = match self.last_cycle_s {
+            Some(t) => (now_s - t).clamp(0.0, 0.1),
+            None => 1.0 / self.cfg.rate_hz.max(1.0),
+        };
+        self.last_cycle_s = Some(now_s);
+        self.cycles += 1;
+        let mut events = Vec::new();
+
+        self.advance_goals(dt, &mut events);
+        if !matches!(self.phase, Phase::Relaxed(_))
+            && let Err(e) = self.write_goals()
+        {
+            events.push(Event::WriteFailed(e.to_string()));
+        }
+
+        let chosen = self.choose_reads();
+        let before: Vec<(bool, u8)> = self.joints.iter().map(|j| (j.online, j.error)).collect();
+        if let Err(e) = self.read_states(&chosen) {
+            events.push(Event::WriteFailed(e.to_string()));
+        }
+        if self.bus.transport() == Transport::Arbotix {
+            self.poll_error_bits(chosen.len());
+        }
+        for (j, (was_online, was_error)) in before.into_iter().enumerate() {
+            self.after_read(j, was_online, was_error, &mut events);
+        }
+        self.check_voltage(&mut events);
+
+        self.states.header.origin_ns = self.origin_ns;
+        for (j, joint) in self.joints.iter().enumerate() {
+            self.states.online[j] = u8::from(joint.online);
+            self.states.error_bits[j] = joint.error;
+            self.states.torque_enabled[j] = u8::from(joint.torque_on && !joint.torque_cut);
+        }
+        (self.states, events)
+    }
+
+    fn advance_goals(&mut self, dt: f64, events: &mut Vec<Event>) {
+        match self.phase {
+            Phase::Waiting | Phase::Relaxed(_) => {}
+            Phase::Following | Phase::Holding => {
+                let step = self.cfg.catch_up_ticks_s * dt;
+                for j in &mut self.joints {
+                    let target = f64::from(j.target);
+                    if j.catching_up {
+                        j.goal = toward(j.goal, target, step);
+                        if (j.goal - target).abs() < 0.5 {
+                            j.catching_up = false;
+                        }
+                    } else {
+                        j.goal = target;
+                    }
+                }
+            }
+            Phase::Sitting(reason) => {
+                let step = self.cfg.sit_ticks_s * dt;
+                let mut done = true;
+                for (j, joint) in self.joints.iter_mut().enumerate() {
+                    let rest = f64::from(self.rest_pose[j]);
+                    joint.goal = toward(joint.goal, rest, step);
+                    joint.catching_up = true;
+                    done &= (joint.goal - rest).abs() < 0.5 || !joint.online;
+                }
+                if done {
+                    // Write the final goals before letting go.
+                    let _ = self.write_goals();
+                    self.phase = Phase::Relaxed(reason);
+                    match self.set_torque_all(false) {
+                        Ok(()) => events.push(Event::Relaxed),
+                        Err(e) => events.push(Event::WriteFailed(e.to_string())),
+                    }
+                }
+            }
+        }
+    }
+
+    fn write_goals(&mut self) -> Result<(), BusError> {
+        let with_speed = self.phase == Phase::Following
+            && self.joints.iter().any(|j| j.speed != 0 && !j.catching_up);
+        let goals: Vec<(u8, u16, u16)> = self
+            .joints
+            .iter()
+            .map(|j| {
+                let g = j.goal.round().clamp(0.0, 1023.0) as u16;
+                // A catching-up joint moves at the rate of its goal, not a commanded speed.
+                let s = if j.catching_up { 0 } else { j.speed };
+                (j.id, g, s)
+            })
+            .collect();
+        self.tx.clear();
+        if with_speed {
+            crate::protocol::sync_write_goal_and_speed(&goals, &mut self.tx)?;
+        } else {
+            let g: Vec<(u8, u16)> = goals.iter().map(|(i, g, _)| (*i, *g)).collect();
+            crate::protocol::sync_write_u16(reg::GOAL_POSITION, &g, &mut self.tx)?;
+        }
+        let tx = std::mem::take(&mut self.tx);
+        let r = self.bus.send_raw(&tx);
+        self.tx = tx;
+        r
+    }
+
+    fn set_torque_all(&mut self, on: bool) -> Result<(), BusError> {
+        let v = [u8::from(on)];
+        let ids: Vec<u8> = self.joints.iter().map(|j| j.id).collect();
+        self.bus
+            .sync_write(reg::TORQUE_ENABLE, 1, ids.iter().map(|id| (*id, &v[..])))?;
+        for j in &mut self.joints {
+            j.torque_on = on;
+        }
+        Ok(())
+    }
+
+    /// Which joints to read this cycle: online ones round-robin within the budget, plus at most
+    /// one offline one whose retry is due (a silent servo costs a whole reply timeout).
+    fn choose_reads(&mut self) -> Vec<usize> {
+        let period_us = 1e6 / self.cfg.rate_hz.max(1.0);
+        let mut budget =
+            timing::read_budget_us(&self.timing, period_us, JOINTS, self.cfg.margin_us);
+        let mut chosen = Vec::with_capacity(JOINTS);
+        let offline: Vec<usize> = (0..JOINTS).filter(|j| !self.joints[*j].online).collect();
+        let retry_due = self
+            .cycles
+            .is_multiple_of(u64::from(self.cfg.retry_every.max(1)));
+        if retry_due && !offline.is_empty() {
+            let j = offline[self.retry_cursor % offline.len()];
+            self.retry_cursor = self.retry_cursor.wrapping_add(1);
+            chosen.push(j);
+            budget -= match self.bus.transport() {
+                Transport::Direct => self.bus.reply_timeout().as_secs_f64() * 1e6,
+                Transport::Arbotix => timing::RELAY_SILENT_SERVO_US,
+            };
+        }
+        let online: Vec<usize> = (0..JOINTS).filter(|j| self.joints[*j].online).collect();
+        if online.is_empty() {
+            return chosen;
+        }
+        let n = self
+            .timing
+            .servos_readable_in(budget, STATE_BLOCK_LEN, online.len())
+            .max(1);
+        let start = self.cursor % online.len();
+        for k in 0..n {
+            chosen.push(online[(start + k) % online.len()]);
+        }
+        self.cursor = (start + n) % online.len();
+        chosen
+    }
+
+    fn read_states(&mut self, chosen: &[usize]) -> Result<(), BusError> {
+        if chosen.is_empty() {
+            return Ok(());
+        }
+        let ids: Vec<u8> = chosen.iter().map(|j| self.joints[*j].id).collect();
+        let mut results: Vec<(usize, Option<Reply>)> = Vec::with_capacity(chosen.len());
+        self.bus
+            .read_many(&ids, reg::PRESENT_POSITION, STATE_BLOCK_LEN, |i, r| {
+                results.push((chosen[i], r.ok()));
+            })?;
+        for (j, r) in results {
+            let joint = &mut self.joints[j];
+            match r {
+                Some(r) => {
+                    joint.seen = true;
+                    joint.misses = 0;
+                    if self.bus.transport() == Transport::Direct {
+                        joint.error = r.error;
+                    }
+                    self.states.present_ticks[j] = r.u16_at(0);
+                    self.states.load[j] = signed_load(r.u16_at(4));
+                    self.states.voltage_dv[j] = r.u8_at(6);
+                    self.states.temperature_c[j] = r.u8_at(7);
+                }
+                None => joint.misses += 1,
+            }
+        }
+        Ok(())
+    }
+
+    /// Through the relay, SYNC_READ carries no error bits: read one servo's error byte per cycle
+    /// with a plain READ (relayed with the servo's status) when the budget leaves room.
+    fn poll_error_bits(&mut self, reads: usize) {
+        let period_us = 1e6 / self.cfg.rate_hz.max(1.0);
+        let budget = timing::read_budget_us(&self.timing, period_us, JOINTS, self.cfg.margin_us);
+        let used = self.timing.read_us(reads, STATE_BLOCK_LEN);
+        let one = crate::protocol::wire_time_us(8 + 7, self.timing.baud) + 200.0;
+        if budget - used < one {
+            return;
+        }
+        let online: Vec<usize> = (0..JOINTS).filter(|j| self.joints[*j].online).collect();
+        if online.is_empty() {
+            return;
+        }
+        let j = online[self.error_cursor % online.len()];
+        self.error_cursor = self.error_cursor.wrapping_add(1);
+        if let Ok(r) = self.bus.read(self.joints[j].id, reg::PRESENT_VOLTAGE, 1) {
+            self.joints[j].error = r.error;
+        }
+    }
+
+    fn after_read(&mut self, j: usize, was_online: bool, was_error: u8, events: &mut Vec<Event>) {
+        let offline_after = self.cfg.offline_after.max(1);
+        let joint = self.joints[j];
+        if was_online && joint.misses >= offline_after {
+            self.joints[j].online = false;
+            events.push(Event::Offline(j));
+            return;
+        }
+        if !was_online && joint.misses == 0 && joint.seen {
+            // It answered: take its present pose as the goal, then torque on, so it does not jump.
+            self.joints[j].online = true;
+            self.joints[j].goal = f64::from(self.states.present_ticks[j]);
+            self.joints[j].catching_up = true;
+            if self.torque_wanted() {
+                self.restore_torque(j, events);
+            }
+            events.push(Event::Online(j));
+        }
+        let now = self.joints[j].error;
+        if now & !was_error != 0 {
+            events.push(Event::ErrorBits(j, now));
+        }
+        if now & SHUTDOWN_BITS != 0 {
+            self.joints[j].torque_cut = true;
+        }
+        if was_error != 0 && now == 0 {
+            if self.joints[j].torque_cut && self.torque_wanted() {
+                // The AX-12A set its torque limit to 0: restore it, then enable torque, from
+                // the present pose.
+                self.joints[j].goal = f64::from(self.states.present_ticks[j]);
+                self.joints[j].catching_up = true;
+                self.restore_torque(j, events);
+            }
+            self.joints[j].torque_cut = false;
+            events.push(Event::ErrorCleared(j));
+        }
+    }
+
+    fn torque_wanted(&self) -> bool {
+        !matches!(self.phase, Phase::Relaxed(_))
+    }
+
+    fn restore_torque(&mut self, j: usize, events: &mut Vec<Event>) {
+        let id = self.joints[j].id;
+        let goal = (self.joints[j].goal.round().clamp(0.0, 1023.0) as u16).to_le_bytes();
+        let r = self
+            .bus
+            .write(id, reg::GOAL_POSITION, &goal)
+            .and_then(|()| {
+                self.bus
+                    .write(id, reg::TORQUE_LIMIT, &1023u16.to_le_bytes())
+            })
+            .and_then(|()| self.bus.write(id, reg::TORQUE_ENABLE, &[1]));
+        match r {
+            Ok(()) => {
+                self.joints[j].torque_on = true;
+                self.joints[j].torque_cut = false;
+            }
+            Err(e) => events.push(Event::WriteFailed(format!("{}: {e}", self.labels[j]))),
+        }
+    }
+
+    fn check_voltage(&mut self, events: &mut Vec<Event>) {
+        let mut v: Vec<u8> = (0..JOINTS)
+            .filter(|j| self.joints[*j].online)
+            .map(|j| self.states.voltage_dv[j])
+            .collect();
+        if v.is_empty() {
+            return;
+        }
+        v.sort_unstable();
+        let median = v[v.len() / 2];
+        match self.phase {
+            Phase::Relaxed(SitReason::LowVoltage) => {
+                if median >= self.resume_voltage_dv {
+                    self.low_cycles = 0;
+                    for j in 0..JOINTS {
+                        self.joints[j].goal = f64::from(self.states.present_ticks[j]);
+                        self.joints[j].target = self.states.present_ticks[j];
+                        self.joints[j].catching_up = true;
+                    }
+                    self.phase = Phase::Waiting;
+                    let r = self.write_goals().and_then(|()| self.set_torque_all(true));
+                    if let Err(e) = r {
+                        events.push(Event::WriteFailed(e.to_string()));
+                    }
+                    events.push(Event::VoltageRecovered(f64::from(median) / 10.0));
+                }
+            }
+            Phase::Sitting(_) | Phase::Relaxed(SitReason::Shutdown) => {}
+            _ => {
+                if median < self.min_voltage_dv {
+                    self.low_cycles += 1;
+                } else {
+                    self.low_cycles = 0;
+                }
+                if self.low_cycles >= self.cfg.low_voltage_cycles.max(1) {
+                    self.phase = Phase::Sitting(SitReason::LowVoltage);
+                    events.push(Event::LowVoltage(f64::from(median) / 10.0));
+                }
+            }
+        }
+    }
+
+    /// A line of text for an event, naming the joint.
+    pub fn describe(&self, e: &Event) -> String {
+        match e {
+            Event::Offline(j) => format!(
+                "{} stopped answering: marked offline, retrying",
+                self.label(*j)
+            ),
+            Event::Online(j) => format!("{} answers again", self.label(*j)),
+            Event::ErrorBits(j, bits) => {
+                format!("{} reports {}", self.label(*j), error_names(*bits))
+            }
+            Event::ErrorCleared(j) => format!("{} error cleared", self.label(*j)),
+            Event::LowVoltage(v) => format!("supply {v:.1} V is low: sitting down, then relaxing"),
+            Event::VoltageRecovered(v) => format!("supply {v:.1} V recovered: torque on"),
+            Event::Hold => "no joint targets: holding the last pose".into(),
+            Event::Resume => "joint targets again: catching up".into(),
+            Event::Relaxed => "sat down, torque off".into(),
+            Event::WriteFailed(t) => format!("bus write failed: {t}"),
+        }
+    }
+}
+
+/// Names of the error bits set in `bits`, for messages.
+pub fn error_names(bits: u8) -> String {
+    const NAMES: [(u8, &str); 7] = [
+        (servo_error::VOLTAGE, "input voltage"),
+        (servo_error::ANGLE_LIMIT, "angle limit"),
+        (servo_error::OVERHEAT, "overheating"),
+        (servo_error::RANGE, "range"),
+        (servo_error::CHECKSUM, "checksum"),
+        (servo_error::OVERLOAD, "overload"),
+        (servo_error::INSTRUCTION, "instruction"),
+    ];
+    let names: Vec<&str> = NAMES
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    if names.is_empty() {
+        "no error".into()
+    } else {
+        names.join(", ")
+    }
+}
+
+fn toward(from: f64, to: f64, step: f64) -> f64 {
+    if (to - from).abs() <= step {
+        to
+    } else {
+        from + step.copysign(to - from)
+    }
+}
+
+/// The watchdog time: no targets for this long holds the last pose.
+pub const WATCHDOG: Duration = Duration::from_millis(250);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn load_sign_follows_bit_10() {
+        assert_eq!(signed_load(300), 300);
+        assert_eq!(signed_load(0x400 | 300), -300);
+        assert_eq!(signed_load(0x7FF), -1023);
+    }
+
+    #[test]
+    fn toward_never_overshoots() {
+        assert_eq!(toward(0.0, 10.0, 3.0), 3.0);
+        assert_eq!(toward(9.0, 10.0, 3.0), 10.0);
+        assert_eq!(toward(10.0, 0.0, 4.0), 6.0);
+    }
+
+    #[test]
+    fn error_names_list_every_bit() {
+        assert_eq!(error_names(0x21), "input voltage, overload");
+        assert_eq!(error_names(0), "no error");
+    }
+}
