@@ -1,0 +1,254 @@
+//! The MPU-9150 as it would sit on the simulated body.
+//!
+//! From the body's true motion it makes what the chip reports: specific force (gravity and
+//! acceleration) and angular rate in the sensor frame, through the chip's 44 Hz low-pass (the
+//! DLPF setting the imu process uses), plus the AK8975's view of the Earth's field; each with white
+//! noise and a bias. The gyroscope's bias after calibration is the drift the thesis measured
+//! (Table 4.2: roll -3.91e-6, pitch -2.17e-6, yaw -3.51e-3 deg/s), so a fusion that integrates it
+//! drifts as the robot's did. The noise comes from a seeded RNG: a run is repeatable, and noise can
+//! be switched off for tests that compare against exact values.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::{SeedableRng, rngs::SmallRng};
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::body::GRAVITY;
+
+/// Noise and bias of the simulated sensor (1-sigma values per sample).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImuParams {
+    /// Add noise and turn-on biases (false: exact values, drift only if `drift` is set).
+    pub noise: bool,
+    /// Apply the thesis's gyro drift (Table 4.2) as a gyro bias.
+    pub drift: bool,
+    /// Accelerometer white noise, m/s^2 (MPU-6050: 400 ug/sqrt(Hz) over ~69 Hz noise bandwidth).
+    pub accel_noise_m_s2: f64,
+    /// Gyroscope white noise, rad/s (0.005 deg/s/sqrt(Hz)).
+    pub gyro_noise_rad_s: f64,
+    /// Magnetometer white noise, microtesla (AK8975: about one 0.3 uT LSB).
+    pub mag_noise_ut: f64,
+    /// Spread of the accelerometer's turn-on bias, m/s^2.
+    pub accel_bias_m_s2: f64,
+    /// Spread of the magnetometer's hard-iron bias, microtesla.
+    pub mag_bias_ut: f64,
+    /// Gyro bias after calibration, rad/s (Table 4.2's drift).
+    pub gyro_drift_rad_s: [f64; 3],
+    /// Earth's field in the world frame (x forward at start, z up), microtesla.
+    pub earth_field_ut: [f64; 3],
+    /// Low-pass corner of the chip, Hz.
+    pub dlpf_hz: f64,
+    /// Die temperature, degrees Celsius.
+    pub temperature_c: f64,
+    /// Sensor frame relative to the body, roll, pitch, yaw (rad).
+    pub mount_rpy_rad: [f64; 3],
+}
+
+impl Default for ImuParams {
+    fn default() -> Self {
+        Self {
+            noise: true,
+            drift: true,
+            accel_noise_m_s2: 0.033,
+            gyro_noise_rad_s: 0.04f64.to_radians(),
+            mag_noise_ut: 0.3,
+            accel_bias_m_s2: 0.05,
+            mag_bias_ut: 2.0,
+            gyro_drift_rad_s: [
+                (-3.91e-6f64).to_radians(),
+                (-2.17e-6f64).to_radians(),
+                (-3.51e-3f64).to_radians(),
+            ],
+            // southern Sweden (where the thesis robot walked): ~16 uT horizontal, ~48 uT down
+            earth_field_ut: [16.0, 0.0, -48.0],
+            dlpf_hz: 44.0,
+            temperature_c: 31.0,
+            mount_rpy_rad: [0.0; 3],
+        }
+    }
+}
+
+/// One raw reading in the sensor frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImuReading {
+    /// Specific force, m/s^2.
+    pub accel_m_s2: [f64; 3],
+    /// Angular rate, rad/s.
+    pub gyro_rad_s: [f64; 3],
+    /// Magnetic field, microtesla.
+    pub mag_ut: [f64; 3],
+    /// Die temperature, degrees Celsius.
+    pub temperature_c: f64,
+}
+
+/// The simulated sensor's state: motion history, filters, biases and the RNG.
+#[derive(Debug, Clone)]
+pub struct ImuModel {
+    params: ImuParams,
+    mount: UnitQuaternion<f64>,
+    rng: SmallRng,
+    accel_bias: Vector3<f64>,
+    mag_bias: Vector3<f64>,
+    last_pos: [Vector3<f64>; 2],
+    last_rot: UnitQuaternion<f64>,
+    samples: u64,
+    accel_filtered: Vector3<f64>,
+    gyro_filtered: Vector3<f64>,
+}
+
+impl ImuModel {
+    /// A sensor at rest on a body at `position`, `rotation`; `seed` makes its noise repeatable.
+    pub fn new(
+        params: ImuParams,
+        seed: u64,
+        position: Vector3<f64>,
+        rotation: UnitQuaternion<f64>,
+    ) -> Self {
+        let mut rng = SmallRng::seed_from_u64(seed);
+        let mut normal3 = |s: f64| {
+            Vector3::new(
+                gauss(&mut rng) * s,
+                gauss(&mut rng) * s,
+                gauss(&mut rng) * s,
+            )
+        };
+        let (accel_bias, mag_bias) = if params.noise {
+            (normal3(params.accel_bias_m_s2), normal3(params.mag_bias_ut))
+        } else {
+            (Vector3::zeros(), Vector3::zeros())
+        };
+        let mount = UnitQuaternion::from_euler_angles(
+            params.mount_rpy_rad[0],
+            params.mount_rpy_rad[1],
+            params.mount_rpy_rad[2],
+        );
+        let sensor = (rotation * mount).inverse();
+        Self {
+            accel_filtered: sensor * Vector3::new(0.0, 0.0, GRAVITY),
+            gyro_filtered: Vector3::zeros(),
+            params,
+            mount,
+            rng,
+            accel_bias,
+            mag_bias,
+            last_pos: [position; 2],
+            last_rot: rotation,
+            samples: 0,
+        }
+    }
+
+    /// The sensor's orientation relative to the body.
+    pub fn mount(&self) -> &UnitQuaternion<f64> {
+        &self.mount
+    }
+
+    /// Samples the sensor after the body moved to `position`, `rotation` over `dt_s`.
+    pub fn sample(
+        &mut self,
+        position: Vector3<f64>,
+        rotation: UnitQuaternion<f64>,
+        dt_s: f64,
+    ) -> ImuReading {
+        let dt = dt_s.max(1e-6);
+        let accel_world = if self.samples >= 2 {
+            (position - self.last_pos[0] * 2.0 + self.last_pos[1]) / (dt * dt)
+        } else {
+            Vector3::zeros()
+        };
+        let body_rate = (self.last_rot.inverse() * rotation).scaled_axis() / dt;
+        self.last_pos = [position, self.last_pos[0]];
+        self.last_rot = rotation;
+        self.samples += 1;
+        let sensor = (rotation * self.mount).inverse();
+        let specific = sensor * (accel_world + Vector3::new(0.0, 0.0, GRAVITY));
+        let gyro = self.mount.inverse() * body_rate;
+        // first-order DLPF at the chip's corner frequency
+        let tau = 1.0 / (2.0 * core::f64::consts::PI * self.params.dlpf_hz.max(1.0));
+        let a = dt / (dt + tau);
+        self.accel_filtered += (specific - self.accel_filtered) * a;
+        self.gyro_filtered += (gyro - self.gyro_filtered) * a;
+        let mut accel = self.accel_filtered;
+        let mut gyro = self.gyro_filtered;
+        let mut mag = sensor * Vector3::from(self.params.earth_field_ut);
+        if self.params.drift {
+            gyro += Vector3::from(self.params.gyro_drift_rad_s);
+        }
+        let mut temperature_c = self.params.temperature_c;
+        if self.params.noise {
+            accel += self.accel_bias + self.noise3(self.params.accel_noise_m_s2);
+            gyro += self.noise3(self.params.gyro_noise_rad_s);
+            mag += self.mag_bias + self.noise3(self.params.mag_noise_ut);
+            temperature_c += gauss(&mut self.rng) * 0.05;
+        }
+        ImuReading {
+            accel_m_s2: accel.into(),
+            gyro_rad_s: gyro.into(),
+            mag_ut: mag.into(),
+            temperature_c,
+        }
+    }
+
+    fn noise3(&mut self, sigma: f64) -> Vector3<f64> {
+        Vector3::new(
+            gauss(&mut self.rng) * sigma,
+            gauss(&mut self.rng) * sigma,
+            gauss(&mut self.rng) * sigma,
+        )
+    }
+}
+
+fn gauss(rng: &mut SmallRng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quiet() -> ImuParams {
+        ImuParams {
+            noise: false,
+            drift: false,
+            ..ImuParams::default()
+        }
+    }
+
+    #[test]
+    fn at_rest_it_feels_gravity_up_and_no_rotation() {
+        let rot = UnitQuaternion::from_euler_angles(0.2, 0.0, 0.0);
+        let p = Vector3::new(0.0, 0.0, 0.09);
+        let mut imu = ImuModel::new(quiet(), 1, p, rot);
+        let mut r = ImuReading::default();
+        for _ in 0..10 {
+            r = imu.sample(p, rot, 0.01);
+        }
+        // rolled by +0.2 rad (left side up), gravity shows on +y and +z of the sensor
+        assert!((r.accel_m_s2[1] - GRAVITY * 0.2f64.sin()).abs() < 1e-9, "{r:?}");
+        assert!((r.accel_m_s2[2] - GRAVITY * 0.2f64.cos()).abs() < 1e-9, "{r:?}");
+        assert!(r.gyro_rad_s.iter().all(|g| g.abs() < 1e-12));
+    }
+
+    #[test]
+    fn turning_shows_on_the_gyro_after_the_low_pass() {
+        let p = Vector3::new(0.0, 0.0, 0.09);
+        let mut imu = ImuModel::new(quiet(), 1, p, UnitQuaternion::identity());
+        let mut r = ImuReading::default();
+        for k in 1..=100 {
+            let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5 * 0.01 * f64::from(k));
+            r = imu.sample(p, rot, 0.01);
+        }
+        assert!((r.gyro_rad_s[2] - 0.5).abs() < 1e-6, "{r:?}");
+    }
+
+    #[test]
+    fn same_seed_same_noise_and_noise_is_there() {
+        let p = Vector3::new(0.0, 0.0, 0.09);
+        let q = UnitQuaternion::identity();
+        let mut a = ImuModel::new(ImuParams::default(), 7, p, q);
+        let mut b = ImuModel::new(ImuParams::default(), 7, p, q);
+        let mut c = ImuModel::new(ImuParams::default(), 8, p, q);
+        let (ra, rb, rc) = (a.sample(p, q, 0.01), b.sample(p, q, 0.01), c.sample(p, q, 0.01));
+        assert_eq!(ra, rb);
+        assert_ne!(ra, rc);
+        assert!(ra.gyro_rad_s[0] != 0.0);
+    }
+}

@@ -1,0 +1,552 @@
+//! The whole plant: 18 servos, the legs' kinematics, the body on the floor, the floor's tilt and
+//! the IMU, advanced together in the servo model's sample time (Ts = 0.01 s) by [`Plant::step`].
+//!
+//! One model sample runs, in order: the floor's ramp; every servo (with the load the body put on it
+//! in the previous sample); forward kinematics of the legs; the body's contacts and pose; the
+//! loads the body's weight puts on each stance leg's joints (vertical foot forces that balance the
+//! weight about the centre of mass, mapped to joint torques through the legs' geometry); the IMU.
+//! No clock and no I/O: time comes in through `step`, so the plant runs as fast as the CPU allows
+//! in-process and in real time in the binary.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+use hexapod_types::{
+    BodyTruth, Header, ImuSample, JOINTS, JointTargets, LEGS, RobotDescription, ServoStates,
+    SimControl, imu_status, sim_command, time::carried_origin,
+};
+
+use crate::body::{Body, BodyInput, BodyParams, GRAVITY, HULL};
+use crate::floor::Floor;
+use crate::imu::{ImuModel, ImuParams};
+use crate::kinematics::{LegKinematics, LegPoints};
+use crate::servo::{Servo, ServoParams};
+
+/// The longest time one `step` call advances; a larger request (a stalled caller) is cut to it.
+pub const MAX_STEP_S: f64 = 10.0;
+
+/// Everything about the plant that is not in the robot description.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantConfig {
+    /// Seed of the sensor noise: the same seed gives the same run.
+    pub seed: u64,
+    /// The floor's roll, pitch, yaw at start (rad).
+    pub floor_rpy_rad: [f64; 3],
+    /// The IMU's noise, bias and drift (`imu.noise = false` for exact values).
+    pub imu: ImuParams,
+    /// The contact model's tuning.
+    pub body: BodyParams,
+    /// Supply voltage the servos report, volts (3S LiPo, charged).
+    pub supply_voltage_v: f64,
+    /// Temperature the servos report, degrees Celsius.
+    pub servo_temperature_c: f64,
+    /// AX-12A stall torque, N m (1.5 at 12 V).
+    pub stall_torque_nm: f64,
+    /// Position error at which a servo gives its stall torque, ticks (compliance slope 32).
+    pub full_torque_error_ticks: f64,
+    /// How long a servo strains at its torque limit without moving before it reports overload, s.
+    pub overload_time_s: f64,
+    /// The body's underside below the body origin (coxa axes' femur-joint plane), metres.
+    pub belly_m: f64,
+    /// The body's top above the body origin, metres.
+    pub top_m: f64,
+    /// Whether the servos hold torque at start (the plant starts standing).
+    pub torque_enabled_at_start: bool,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            floor_rpy_rad: [0.0; 3],
+            imu: ImuParams::default(),
+            body: BodyParams::default(),
+            supply_voltage_v: 12.0,
+            servo_temperature_c: 35.0,
+            stall_torque_nm: 1.5,
+            full_torque_error_ticks: 32.0,
+            overload_time_s: 0.5,
+            belly_m: 0.025,
+            top_m: 0.035,
+            torque_enabled_at_start: true,
+        }
+    }
+}
+
+impl PlantConfig {
+    /// The default configuration without sensor noise and drift (exact IMU values).
+    pub fn without_noise() -> Self {
+        let mut c = Self::default();
+        c.imu.noise = false;
+        c.imu.drift = false;
+        c
+    }
+}
+
+/// The simulated robot.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    desc: RobotDescription,
+    config: PlantConfig,
+    kin: LegKinematics,
+    params: ServoParams,
+    servos: [Servo; JOINTS],
+    stance_ticks: [u16; JOINTS],
+    external_torque_nm: [f64; JOINTS],
+    masses: [f64; 4],
+    legs: [LegPoints; LEGS],
+    floor: Floor,
+    body: Body,
+    imu: ImuModel,
+    imu_sample: ImuSample,
+    sim_time_s: f64,
+    samples: u64,
+    pending_s: f64,
+    origin_ns: u64,
+}
+
+fn finite_or(v: f64, fallback: f64) -> f64 {
+    if v.is_finite() { v } else { fallback }
+}
+
+impl Plant {
+    /// The robot `desc` standing at its default stance (the description's stance table at
+    /// `stance.default_height_m`, bearing from the table) on the floor of `config`.
+    pub fn new(desc: &RobotDescription, config: PlantConfig) -> Self {
+        let d = PlantConfig::default();
+        let mut config = config;
+        config.supply_voltage_v = finite_or(config.supply_voltage_v, d.supply_voltage_v).clamp(0.0, 25.5);
+        config.servo_temperature_c = finite_or(config.servo_temperature_c, d.servo_temperature_c).clamp(0.0, 255.0);
+        if !(config.stall_torque_nm.is_finite() && config.stall_torque_nm > 0.0) {
+            config.stall_torque_nm = d.stall_torque_nm;
+        }
+        if !(config.full_torque_error_ticks.is_finite() && config.full_torque_error_ticks > 0.0) {
+            config.full_torque_error_ticks = d.full_torque_error_ticks;
+        }
+        config.overload_time_s = finite_or(config.overload_time_s, d.overload_time_s).max(0.0);
+        config.belly_m = finite_or(config.belly_m, d.belly_m);
+        config.top_m = finite_or(config.top_m, d.top_m);
+        let m = &desc.servo.model;
+        let params = ServoParams {
+            p: m.p,
+            i: m.i,
+            d: m.d,
+            n: m.n,
+            saturation_deg_s: m.saturation_deg_s,
+            ts_s: m.sample_time_s,
+            deg_per_tick: desc.servo.range_deg / f64::from(desc.servo.ticks),
+            stall_torque_nm: config.stall_torque_nm,
+            full_torque_error_ticks: config.full_torque_error_ticks,
+            overload_time_s: config.overload_time_s,
+            stall_speed_fraction: 0.05,
+            max_tick: desc.servo.ticks - 1,
+        };
+        let mut kin = LegKinematics::new(desc);
+        let stance_ticks = default_stance_ticks(desc, &mut kin);
+        let servos = core::array::from_fn(|i| {
+            Servo::new(
+                stance_ticks[i],
+                desc.tick_limits(i / 3, i % 3),
+                config.torque_enabled_at_start,
+            )
+        });
+        let floor = Floor::new(config.floor_rpy_rad);
+        let ms = &desc.mass;
+        let placeholder = Body::standing(&[Vector3::zeros(); LEGS], [Vector3::zeros(); HULL], floor.rotation());
+        let imu = ImuModel::new(
+            config.imu.clone(),
+            config.seed,
+            Vector3::zeros(),
+            UnitQuaternion::identity(),
+        );
+        let mut plant = Self {
+            desc: desc.clone(),
+            kin,
+            params,
+            servos,
+            stance_ticks,
+            external_torque_nm: [0.0; JOINTS],
+            masses: [ms.body_kg, ms.coxa_kg, ms.femur_kg, ms.tibia_kg],
+            legs: [[[0.0; 3]; 4]; LEGS],
+            floor,
+            body: placeholder,
+            imu,
+            imu_sample: ImuSample::default(),
+            sim_time_s: 0.0,
+            samples: 0,
+            pending_s: 0.0,
+            origin_ns: 0,
+            config,
+        };
+        plant.stand_up();
+        plant
+    }
+
+    /// Puts every servo at its stance tick, deflected by the load of standing, and the body on
+    /// the floor above the world origin, at rest.
+    fn stand_up(&mut self) {
+        let torque_on = self.config.torque_enabled_at_start;
+        for (i, s) in self.servos.iter_mut().enumerate() {
+            s.goal_tick = self.stance_ticks[i];
+            s.moving_speed = 0;
+            s.torque_limit = 1023;
+            s.set_torque_enabled(false);
+            s.set_torque_enabled(torque_on);
+            s.place(f64::from(self.stance_ticks[i]));
+        }
+        self.external_torque_nm = [0.0; JOINTS];
+        // settle the servos' compliance under the body's weight before the first sample
+        for _ in 0..4 {
+            let (feet, _) = self.update_legs();
+            self.body = Body::standing(&feet, self.hull(), self.floor.rotation());
+            self.update_loads();
+            if !torque_on {
+                break;
+            }
+            let k = self.params.stiffness_nm_per_deg();
+            for (i, s) in self.servos.iter_mut().enumerate() {
+                let shift_ticks = self.external_torque_nm[i] / k / self.params.deg_per_tick;
+                s.place(f64::from(self.stance_ticks[i]) + shift_ticks);
+            }
+        }
+        let (feet, _) = self.update_legs();
+        self.body = Body::standing(&feet, self.hull(), self.floor.rotation());
+        self.update_loads();
+        self.imu = ImuModel::new(
+            self.config.imu.clone(),
+            self.config.seed,
+            self.body.position(),
+            self.body.rotation(),
+        );
+        self.sample_imu();
+    }
+
+    fn hull(&self) -> [Vector3<f64>; HULL] {
+        core::array::from_fn(|k| {
+            let ([x, y], _) = self.desc.mount(k % LEGS);
+            let z = if k < LEGS {
+                -self.config.belly_m
+            } else {
+                self.config.top_m
+            };
+            Vector3::new(x, y, z)
+        })
+    }
+
+    /// The robot description the plant was built from.
+    pub fn description(&self) -> &RobotDescription {
+        &self.desc
+    }
+
+    /// The configuration in force.
+    pub fn config(&self) -> &PlantConfig {
+        &self.config
+    }
+
+    /// The goal ticks of the default stance the plant starts (and resets) to.
+    pub fn stance_ticks(&self) -> [u16; JOINTS] {
+        self.stance_ticks
+    }
+
+    /// Simulated time since start, seconds.
+    pub fn sim_time_s(&self) -> f64 {
+        self.sim_time_s
+    }
+
+    /// The servo at `index` (`leg * 3 + joint`).
+    pub fn servo(&self, index: usize) -> Option<&Servo> {
+        self.servos.get(index)
+    }
+
+    /// The load the body puts on each joint, N m, positive towards larger ticks.
+    pub fn external_torque_nm(&self) -> &[f64; JOINTS] {
+        &self.external_torque_nm
+    }
+
+    /// Sets a servo's goal position register (clamped to the servo's tick range).
+    pub fn set_goal_tick(&mut self, index: usize, tick: u16) {
+        let max = self.params.max_tick;
+        if let Some(s) = self.servos.get_mut(index) {
+            s.goal_tick = tick.min(max);
+        }
+    }
+
+    /// Sets a servo's moving speed register (0 = no limit).
+    pub fn set_moving_speed(&mut self, index: usize, speed: u16) {
+        if let Some(s) = self.servos.get_mut(index) {
+            s.moving_speed = speed.min(1023);
+        }
+    }
+
+    /// Sets a servo's torque limit register (0..1023 of the stall torque).
+    pub fn set_torque_limit(&mut self, index: usize, limit: u16) {
+        if let Some(s) = self.servos.get_mut(index) {
+            s.torque_limit = limit.min(1023);
+        }
+    }
+
+    /// Turns a servo's torque on or off; on clears a latched overload.
+    pub fn set_torque_enabled(&mut self, index: usize, on: bool) {
+        if let Some(s) = self.servos.get_mut(index) {
+            s.set_torque_enabled(on);
+        }
+    }
+
+    /// Applies the IK's goal ticks and moving speeds to all 18 servos; its origin stamp is carried
+    /// into the plant's outputs.
+    pub fn apply_joint_targets(&mut self, targets: &JointTargets) {
+        for i in 0..JOINTS {
+            self.set_goal_tick(i, targets.goal_ticks[i]);
+            self.set_moving_speed(i, targets.moving_speed[i]);
+        }
+        self.origin_ns = carried_origin(&targets.header);
+    }
+
+    /// The origin stamp of the last applied joint targets (0 before any).
+    pub fn origin_ns(&self) -> u64 {
+        self.origin_ns
+    }
+
+    /// Floor tilt steps and ramps, and resets.
+    pub fn control(&mut self, c: &SimControl) {
+        match c.command {
+            sim_command::FLOOR_STEP => self.floor.step_to(c.floor_rpy_rad),
+            sim_command::FLOOR_RAMP => self.floor.ramp_to(c.floor_rpy_rad, c.duration_s),
+            sim_command::RESET => self.reset(),
+            _ => {}
+        }
+    }
+
+    /// Back at the origin, standing, on a level floor, servos holding the stance (time goes on).
+    pub fn reset(&mut self) {
+        self.floor = Floor::new([0.0; 3]);
+        self.stand_up();
+    }
+
+    /// Advances the plant by `dt_s` seconds, in whole model samples (the remainder is kept for
+    /// the next call). Non-finite or negative times are ignored.
+    pub fn step(&mut self, dt_s: f64) {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return;
+        }
+        let ts = self.params.ts_s;
+        self.pending_s += dt_s.min(MAX_STEP_S);
+        while self.pending_s >= ts * (1.0 - 1e-9) {
+            self.pending_s -= ts;
+            self.sample();
+        }
+        self.pending_s = self.pending_s.max(0.0);
+    }
+
+    /// One model sample.
+    fn sample(&mut self) {
+        let ts = self.params.ts_s;
+        self.floor.advance(ts);
+        for (s, t) in self.servos.iter_mut().zip(self.external_torque_nm.iter()) {
+            s.tick(&self.params, *t);
+        }
+        let (feet, com) = self.update_legs();
+        let floor = *self.floor.rotation();
+        self.body.step(
+            BodyInput {
+                feet_body: &feet,
+                com_body: com,
+                floor: &floor,
+            },
+            &self.config.body,
+            ts,
+        );
+        self.update_loads();
+        self.samples += 1;
+        self.sim_time_s = self.samples as f64 * ts;
+        self.sample_imu();
+    }
+
+    fn joint_angles(&self, leg: usize) -> [f64; 3] {
+        core::array::from_fn(|j| {
+            self.desc
+                .tick_to_angle(leg, j, self.servos[leg * 3 + j].position_ticks())
+        })
+    }
+
+    /// Forward kinematics of all legs: feet and centre of mass in the body frame.
+    fn update_legs(&mut self) -> ([Vector3<f64>; LEGS], Vector3<f64>) {
+        let mut feet = [Vector3::zeros(); LEGS];
+        for (leg, foot) in feet.iter_mut().enumerate() {
+            let pts = self.kin.points_body(leg, self.joint_angles(leg));
+            self.legs[leg] = pts;
+            *foot = Vector3::from(pts[3]);
+        }
+        (feet, self.com_body())
+    }
+
+    /// Centre of mass in the body frame: the body at its origin, each segment at its middle.
+    fn com_body(&self) -> Vector3<f64> {
+        let [mb, mc, mf, mt] = self.masses;
+        let mut com = Vector3::zeros();
+        for pts in &self.legs {
+            let p: [Vector3<f64>; 4] = pts.map(Vector3::from);
+            com += (p[0] + p[1]) * (0.5 * mc) + (p[1] + p[2]) * (0.5 * mf) + (p[2] + p[3]) * (0.5 * mt);
+        }
+        com / (mb + LEGS as f64 * (mc + mf + mt))
+    }
+
+    /// The body's weight shared among the stance feet, as torques on their joints.
+    fn update_loads(&mut self) {
+        self.external_torque_nm = [0.0; JOINTS];
+        let contacts = self.body.contacts();
+        let stance: usize = contacts.iter().filter(|c| **c).count();
+        if stance == 0 {
+            return;
+        }
+        let rot = self.body.rotation();
+        let pos = self.body.position();
+        let total_kg = self.masses[0] + LEGS as f64 * (self.masses[1] + self.masses[2] + self.masses[3]);
+        let weight = total_kg * GRAVITY;
+        let com_body = self.com_body();
+        let com = rot * com_body + pos;
+        let feet = self.body.feet_world();
+        // minimum-norm vertical forces balancing the weight and its moments about the COM
+        let mut aat = Matrix3::zeros();
+        for leg in 0..LEGS {
+            if contacts[leg] {
+                let a = Vector3::new(1.0, feet[leg].x - com.x, feet[leg].y - com.y);
+                aat += a * a.transpose();
+            }
+        }
+        let mut forces = [0.0; LEGS];
+        let solved = aat
+            .try_inverse()
+            .filter(|_| stance >= 3)
+            .map(|inv| inv * Vector3::new(weight, 0.0, 0.0));
+        let mut sum = 0.0;
+        for leg in 0..LEGS {
+            if contacts[leg] {
+                let f = match solved {
+                    Some(l) => {
+                        let a = Vector3::new(1.0, feet[leg].x - com.x, feet[leg].y - com.y);
+                        a.dot(&l).max(0.0)
+                    }
+                    None => weight / stance as f64,
+                };
+                forces[leg] = f;
+                sum += f;
+            }
+        }
+        if sum <= 0.0 {
+            return;
+        }
+        let up_body = rot.inverse() * Vector3::z();
+        const H: f64 = 1e-5;
+        for leg in 0..LEGS {
+            if forces[leg] <= 0.0 {
+                continue;
+            }
+            let force = up_body * (forces[leg] * weight / sum);
+            let angles = self.joint_angles(leg);
+            let foot = Vector3::from(self.legs[leg][3]);
+            for j in 0..3 {
+                let mut a = angles;
+                a[j] += H;
+                let moved = Vector3::from(self.kin.foot_body(leg, a));
+                let q = force.dot(&((moved - foot) / H));
+                self.external_torque_nm[leg * 3 + j] = q * self.desc.direction(leg, j);
+            }
+        }
+    }
+
+    fn sample_imu(&mut self) {
+        let rot = self.body.rotation();
+        let r = self.imu.sample(self.body.position(), rot, self.params.ts_s);
+        // until the imu process's fusion is in the tree, the orientation is the sensor's true one
+        let q = rot * *self.imu.mount();
+        let (roll, pitch, yaw) = q.euler_angles();
+        self.imu_sample = ImuSample {
+            header: Header {
+                origin_ns: self.origin_ns,
+                ..Header::default()
+            },
+            accel_m_s2: r.accel_m_s2,
+            gyro_rad_s: r.gyro_rad_s,
+            mag_ut: r.mag_ut,
+            orientation_xyzw: [q.i, q.j, q.k, q.w],
+            rpy_rad: [roll, pitch, yaw],
+            temperature_c: r.temperature_c,
+            status: imu_status::OK,
+            _pad: [0; 7],
+        };
+    }
+
+    /// The servos' state as the bus would report it (header: `origin_ns` of the last targets).
+    pub fn servo_states(&self) -> ServoStates {
+        let mut s = ServoStates {
+            header: Header {
+                origin_ns: self.origin_ns,
+                ..Header::default()
+            },
+            ..ServoStates::default()
+        };
+        let stall = self.params.stall_torque_nm;
+        for (i, servo) in self.servos.iter().enumerate() {
+            s.present_ticks[i] = servo.present_tick();
+            s.load[i] = (servo.motor_torque_nm() / stall * 1023.0).round().clamp(-1023.0, 1023.0) as i16;
+            s.voltage_dv[i] = (self.config.supply_voltage_v * 10.0).round() as u8;
+            s.temperature_c[i] = self.config.servo_temperature_c.round() as u8;
+            s.error_bits[i] = servo.error_bits();
+            s.online[i] = 1;
+            s.torque_enabled[i] = u8::from(servo.torque_enabled());
+        }
+        s
+    }
+
+    /// The latest IMU sample (one per model sample, 100 Hz).
+    pub fn imu_sample(&self) -> ImuSample {
+        self.imu_sample
+    }
+
+    /// Ground truth: the body's pose, the floor, the feet, contacts and the fall flag.
+    pub fn truth(&self) -> BodyTruth {
+        let q = self.body.rotation();
+        let p = self.body.position();
+        let (roll, pitch, yaw) = q.euler_angles();
+        let contacts = self.body.contacts();
+        BodyTruth {
+            header: Header {
+                origin_ns: self.origin_ns,
+                ..Header::default()
+            },
+            sim_time_s: self.sim_time_s,
+            position_m: [p.x, p.y, p.z],
+            orientation_xyzw: [q.i, q.j, q.k, q.w],
+            rpy_rad: [roll, pitch, yaw],
+            floor_rpy_rad: self.floor.rpy_rad(),
+            feet_world_m: self.body.feet_world().map(|f| [f.x, f.y, f.z]),
+            contact: contacts.map(u8::from),
+            fallen: u8::from(self.body.fallen()),
+            _pad: [0],
+        }
+    }
+}
+
+/// Goal ticks of the default stance: the stance table at the default height, solved by the IK and
+/// rounded to whole ticks inside the limits.
+fn default_stance_ticks(desc: &RobotDescription, kin: &mut LegKinematics) -> [u16; JOINTS] {
+    let h = desc.stance.default_height_m;
+    let mut ticks = [desc.servo.center_tick; JOINTS];
+    for leg in 0..LEGS {
+        let (r, bearing) = desc.stance_at(leg, h);
+        let ([mx, my], yaw) = desc.mount(leg);
+        let dir = yaw + bearing;
+        let foot = [mx + r * dir.cos(), my + r * dir.sin(), -h];
+        let angles = kin.solve(leg, foot);
+        for j in 0..3 {
+            let [lo, hi] = desc.tick_limits(leg, j);
+            let t = desc.angle_to_tick(leg, j, angles[j]).round();
+            ticks[leg * 3 + j] = if t.is_finite() {
+                t.clamp(f64::from(lo), f64::from(hi)) as u16
+            } else {
+                desc.servo.center_tick
+            };
+        }
+    }
+    ticks
+}

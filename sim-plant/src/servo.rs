@@ -1,0 +1,237 @@
+//! One AX-12A as the thesis identified it, plus the behaviour the thesis saw on the robot.
+//!
+//! The dynamics are equation 4.1 with Table A.1: a discrete PID from position error (degrees) to
+//! speed (degrees per second), saturated at 336.88 deg/s (or at the moving-speed register when one is
+//! set), integrated over Ts = 0.01 s. Equation 4.1 is taken literally:
+//!
+//! `C(z) = P + I*Ts/(1 - z) + D*N / (1 + N*Ts/(z - 1))`
+//!
+//! so the integrator is `y[k+1] = y[k] - I*Ts*e[k]` (with the identified negative I this integrates
+//! the error with a small positive gain, the stable reading) and the filtered derivative is
+//! `y[k] = (1 - N*Ts)*y[k-1] + D*N*(e[k] - e[k-1])` (with the negative D it is the short backwards
+//! kick that the thesis measured as a response delay).
+//!
+//! What the identified model leaves out, and the robot shows, is modelled on top:
+//! - The encoder: the error is taken against the present position in whole ticks.
+//! - Compliance under load: an external torque `tau` on the horn shifts the equilibrium by
+//!   `tau / K`, with `K` the holding stiffness (stall torque reached at `full_torque_error_ticks`,
+//!   the AX-12A's default compliance slope of 32), so a loaded servo stands a little off its goal
+//!   (thesis Figures 4.2 and 4.3).
+//! - The mechanical stops of the robot description: the horn cannot pass them.
+//! - The AX-12A's overload: when the torque the servo would need exceeds its torque limit while it
+//!   does not move (pushing against a stop, or a load it cannot hold) for `overload_time_s`, it sets
+//!   the overload bit and drops its torque. It stays limp (the load back-drives it) until torque is
+//!   enabled again, as the thesis saw on the robot.
+
+use hexapod_types::servo_error;
+
+/// Degrees per second of one moving-speed register unit (0.111 rpm).
+pub const SPEED_UNIT_DEG_S: f64 = 0.111 * 6.0;
+
+/// Parameters shared by all servos of the plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServoParams {
+    /// Proportional gain, (deg/s) per deg.
+    pub p: f64,
+    /// Integral gain of equation 4.1.
+    pub i: f64,
+    /// Derivative gain of equation 4.1.
+    pub d: f64,
+    /// Derivative filter coefficient, 1/s.
+    pub n: f64,
+    /// Speed saturation, deg/s.
+    pub saturation_deg_s: f64,
+    /// Model sample time, s.
+    pub ts_s: f64,
+    /// Degrees per tick.
+    pub deg_per_tick: f64,
+    /// Torque at full output, N m (AX-12A: 1.5 N m at 12 V).
+    pub stall_torque_nm: f64,
+    /// Position error, ticks, at which the servo gives its stall torque (compliance slope).
+    pub full_torque_error_ticks: f64,
+    /// How long the servo may strain at its limit without moving before it reports overload, s.
+    pub overload_time_s: f64,
+    /// Below this fraction of the saturation speed the servo counts as not moving.
+    pub stall_speed_fraction: f64,
+    /// Last valid tick (1023).
+    pub max_tick: u16,
+}
+
+impl ServoParams {
+    /// Holding stiffness, N m per degree.
+    pub fn stiffness_nm_per_deg(&self) -> f64 {
+        self.stall_torque_nm / (self.full_torque_error_ticks * self.deg_per_tick)
+    }
+}
+
+/// The state of one simulated servo.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Servo {
+    /// Goal position register, ticks.
+    pub goal_tick: u16,
+    /// Moving speed register (0 = no limit).
+    pub moving_speed: u16,
+    /// Torque limit register, 0..1023 of the stall torque.
+    pub torque_limit: u16,
+    torque_enabled: bool,
+    /// Horn position, ticks, continuous (the encoder reports it rounded).
+    position_ticks: f64,
+    speed_deg_s: f64,
+    integral: f64,
+    derivative: f64,
+    last_error_ticks: f64,
+    strained_s: f64,
+    motor_torque_nm: f64,
+    error_bits: u8,
+    stops: [u16; 2],
+}
+
+impl Servo {
+    /// A servo at rest at `tick`, holding it (torque as given), between the mechanical `stops`.
+    pub fn new(tick: u16, stops: [u16; 2], torque_enabled: bool) -> Self {
+        let tick = tick.clamp(stops[0], stops[1]);
+        Self {
+            goal_tick: tick,
+            moving_speed: 0,
+            torque_limit: 1023,
+            torque_enabled,
+            position_ticks: f64::from(tick),
+            speed_deg_s: 0.0,
+            integral: 0.0,
+            derivative: 0.0,
+            last_error_ticks: 0.0,
+            strained_s: 0.0,
+            motor_torque_nm: 0.0,
+            error_bits: 0,
+            stops,
+        }
+    }
+
+    /// Present position, whole ticks.
+    pub fn present_tick(&self) -> u16 {
+        // the position is clamped to the stops, which are valid ticks
+        self.position_ticks.round() as u16
+    }
+
+    /// Horn position, ticks, unrounded (what the leg's geometry sees).
+    pub fn position_ticks(&self) -> f64 {
+        self.position_ticks
+    }
+
+    /// Present speed, deg/s, positive towards larger ticks.
+    pub fn speed_deg_s(&self) -> f64 {
+        self.speed_deg_s
+    }
+
+    /// The torque the motor gives, N m, positive towards larger ticks.
+    pub fn motor_torque_nm(&self) -> f64 {
+        self.motor_torque_nm
+    }
+
+    /// Whether torque is on.
+    pub fn torque_enabled(&self) -> bool {
+        self.torque_enabled
+    }
+
+    /// Latched error bits (overload).
+    pub fn error_bits(&self) -> u8 {
+        self.error_bits
+    }
+
+    /// Turns torque on or off. Turning it on clears a latched overload, as on the AX-12A.
+    pub fn set_torque_enabled(&mut self, on: bool) {
+        if on && !self.torque_enabled {
+            self.error_bits &= !servo_error::OVERLOAD;
+            self.integral = 0.0;
+            self.derivative = 0.0;
+            self.last_error_ticks = f64::from(self.goal_tick) - self.position_ticks.round();
+            self.strained_s = 0.0;
+        }
+        self.torque_enabled = on;
+    }
+
+    /// Puts the horn at `tick` at rest with the goal there too (start-up, reset).
+    pub fn place(&mut self, tick: f64) {
+        self.position_ticks = tick.clamp(f64::from(self.stops[0]), f64::from(self.stops[1]));
+        self.speed_deg_s = 0.0;
+        self.integral = 0.0;
+        self.derivative = 0.0;
+        self.last_error_ticks = f64::from(self.goal_tick) - self.position_ticks.round();
+        self.strained_s = 0.0;
+    }
+
+    /// Whether the servo is still travelling to its goal (the `moving` register).
+    pub fn moving(&self) -> bool {
+        self.speed_deg_s.abs() > 0.5 || (f64::from(self.goal_tick) - self.position_ticks).abs() > 1.5
+    }
+
+    /// One model sample of `params.ts_s` with an external torque on the horn (N m, positive
+    /// towards larger ticks).
+    pub fn tick(&mut self, params: &ServoParams, external_torque_nm: f64) {
+        let k_deg = params.stiffness_nm_per_deg();
+        let ext = if external_torque_nm.is_finite() {
+            external_torque_nm
+        } else {
+            0.0
+        };
+        // how far the load would push the horn against the servo's stiffness, degrees
+        let load_shift_deg = ext / k_deg;
+        let speed = if self.torque_enabled {
+            let error_ticks = f64::from(self.goal_tick) - self.position_ticks.round();
+            let error_deg = error_ticks * params.deg_per_tick;
+            let ts = params.ts_s;
+            self.derivative = (1.0 - params.n * ts) * self.derivative
+                + params.d * params.n * (error_ticks - self.last_error_ticks) * params.deg_per_tick;
+            self.last_error_ticks = error_ticks;
+            let limit = self.speed_limit_deg_s(params);
+            let u = params.p * error_deg + self.integral + self.derivative;
+            let u_sat = u.clamp(-limit, limit);
+            // integrate only while not saturated, so a long saturated move does not wind up
+            if u == u_sat {
+                self.integral = (self.integral - params.i * ts * error_deg).clamp(-limit, limit);
+            }
+            let torque_max = params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0;
+            self.motor_torque_nm = (k_deg * error_deg).clamp(-torque_max, torque_max);
+            u_sat + params.p * load_shift_deg
+        } else {
+            self.motor_torque_nm = 0.0;
+            // limp: the load back-drives the gear train
+            (params.p * load_shift_deg).clamp(-params.saturation_deg_s, params.saturation_deg_s)
+        };
+        let step_ticks = speed * params.ts_s / params.deg_per_tick;
+        let (lo, hi) = (f64::from(self.stops[0]), f64::from(self.stops[1]));
+        let before = self.position_ticks;
+        self.position_ticks = (before + step_ticks).clamp(lo, hi);
+        self.speed_deg_s = (self.position_ticks - before) * params.deg_per_tick / params.ts_s;
+        if self.torque_enabled {
+            self.check_overload(params, k_deg);
+        }
+    }
+
+    fn speed_limit_deg_s(&self, params: &ServoParams) -> f64 {
+        if self.moving_speed == 0 {
+            params.saturation_deg_s
+        } else {
+            (f64::from(self.moving_speed.min(1023)) * SPEED_UNIT_DEG_S).min(params.saturation_deg_s)
+        }
+    }
+
+    fn check_overload(&mut self, params: &ServoParams, k_deg: f64) {
+        let error_deg =
+            (f64::from(self.goal_tick) - self.position_ticks) * params.deg_per_tick;
+        let demand = (k_deg * error_deg).abs();
+        let torque_max = params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0;
+        let still = self.speed_deg_s.abs() < params.stall_speed_fraction * params.saturation_deg_s;
+        if demand > torque_max && still {
+            self.strained_s += params.ts_s;
+            if self.strained_s >= params.overload_time_s {
+                self.error_bits |= servo_error::OVERLOAD;
+                self.torque_enabled = false;
+                self.motor_torque_nm = 0.0;
+                self.strained_s = 0.0;
+            }
+        } else {
+            self.strained_s = 0.0;
+        }
+    }
+}
