@@ -1,0 +1,117 @@
+//! `hexapod-remote`: the thin shell around the library. It only parses arguments, opens the
+//! serial port, terminal and iceoryx2 services, waits on a WaitSet and maps what arrives to the
+//! library's state machines. Every subcommand publishes the same `MotionCommand` on
+//! `hexapod/motion/command`, so any of them replaces the Commander.
+
+mod fdwait;
+mod keyboard;
+mod script;
+mod serial;
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use hexapod_types::ipc::{DOMAIN_ENV, Ipc, resolve_domain};
+
+/// Motion commands for the hexapod from the Commander remote, a scenario script or the keyboard.
+#[derive(Debug, Parser)]
+#[command(name = "hexapod-remote", version, about, long_about = None)]
+struct Cli {
+    /// The process set's domain (iceoryx2 prefix); processes in other domains are not seen.
+    #[arg(long, global = true, env = DOMAIN_ENV)]
+    domain: Option<String>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Read ArbotiX Commander frames from the XBee serial port and publish them.
+    Serial {
+        /// The serial device of the XBee (BeagleBone UART1 is /dev/ttyS1, a USB XBee /dev/ttyUSB0).
+        #[arg(long)]
+        port: String,
+        /// Baud rate (the Commander sends at 38400).
+        #[arg(long, default_value_t = 38400)]
+        baud: u32,
+        /// Stick and button mapping (TOML; see `hexapod_remote::mapping::MappingConfig`).
+        /// Without it the PhantomX defaults apply.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Play a scenario file (launch/scenarios/*.toml) in real time, then exit.
+    Script {
+        /// The scenario file.
+        file: PathBuf,
+        /// Seconds to keep sending the final stop after the end, so readers get the last samples.
+        #[arg(long, default_value_t = 1.0)]
+        grace_s: f64,
+        /// Print only the summary, not each segment.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Drive the robot from this terminal (w/a/s/d, q/e, r/f, 1-6, space; Ctrl-C quits).
+    Keyboard {
+        /// Stick and button mapping, as for `serial`.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Send Commander frames from this terminal's keyboard to an XBee on a serial port (the
+    /// thesis's computer remote); the robot's `hexapod-remote serial` receives them.
+    VirtualCommander {
+        /// The serial device of the sending XBee.
+        #[arg(long)]
+        port: String,
+        /// Baud rate.
+        #[arg(long, default_value_t = 38400)]
+        baud: u32,
+    },
+}
+
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The whole chain on one line, without a backtrace: a message a person can act on.
+            eprintln!("hexapod-remote: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let domain = resolve_domain(cli.domain.as_deref());
+    match cli.command {
+        Command::Serial { port, baud, config } => {
+            let config =
+                hexapod_remote::mapping::MappingConfig::load_or_default(config.as_deref())?;
+            let ipc = open(&domain)?;
+            serial::run(&ipc, &port, baud, config)
+        }
+        Command::Script {
+            file,
+            grace_s,
+            quiet,
+        } => {
+            let scenario = hexapod_remote::scenario::Scenario::load(&file)
+                .with_context(|| format!("cannot play {}", file.display()))?;
+            let ipc = open(&domain)?;
+            script::run(&ipc, scenario, grace_s, quiet)
+        }
+        Command::Keyboard { config } => {
+            let config =
+                hexapod_remote::mapping::MappingConfig::load_or_default(config.as_deref())?;
+            let ipc = open(&domain)?;
+            keyboard::run_keyboard(&ipc, config)
+        }
+        Command::VirtualCommander { port, baud } => {
+            let ipc = open(&domain)?;
+            keyboard::run_virtual_commander(&ipc, &port, baud)
+        }
+    }
+}
+
+fn open(domain: &str) -> anyhow::Result<Ipc> {
+    Ipc::open("remote", domain).with_context(|| format!("cannot join domain `{domain}`"))
+}
