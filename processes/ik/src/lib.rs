@@ -34,6 +34,7 @@
 
 pub mod ik;
 pub mod kinematics;
+pub mod reach;
 pub mod smoothing;
 
 pub use ik::{Ik, IkOptions, LegSolution};

@@ -38,6 +38,9 @@ enum Command {
     Solve(SolveArgs),
     /// Forward kinematics: print the foot position for three servo ticks.
     Fk(FkArgs),
+    /// Measure the legs' radial reach per foot depth and print it as `[workspace] rows` for a
+    /// robot description (the thesis's method, section 3.6).
+    Reach(ReachArgs),
 }
 
 #[derive(Debug, Args)]
@@ -109,6 +112,34 @@ struct FkArgs {
     tibia: u16,
 }
 
+#[derive(Debug, Args)]
+struct ReachArgs {
+    /// Robot description TOML (default: the built-in PhantomX Mark II).
+    #[arg(long, value_name = "FILE")]
+    robot: Option<PathBuf>,
+    /// Stay this many ticks inside every femur and tibia limit.
+    #[arg(long, default_value_t = 8.0, value_name = "TICKS")]
+    margin_ticks: f64,
+    /// Added to the measured inner radius, metres.
+    #[arg(long, default_value_t = 0.010, value_name = "M")]
+    inner_margin_m: f64,
+    /// Taken from the measured outer radius, metres.
+    #[arg(long, default_value_t = 0.015, value_name = "M")]
+    outer_margin_m: f64,
+    /// The smallest inner radius written (keeps feet out from under the body), metres.
+    #[arg(long, default_value_t = 0.070, value_name = "M")]
+    min_inner_m: f64,
+    /// First foot depth below the coxa axis, metres.
+    #[arg(long, default_value_t = 0.03, value_name = "M")]
+    from_m: f64,
+    /// Last foot depth, metres.
+    #[arg(long, default_value_t = 0.15, value_name = "M")]
+    to_m: f64,
+    /// Depth step, metres.
+    #[arg(long, default_value_t = 0.01, value_name = "M")]
+    step_m: f64,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -116,6 +147,7 @@ fn main() -> ExitCode {
         Some(Command::Run(args)) => run(&args),
         Some(Command::Solve(args)) => solve(&args),
         Some(Command::Fk(args)) => fk(&args),
+        Some(Command::Reach(args)) => reach(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -313,5 +345,49 @@ fn fk(args: &FkArgs) -> Result<()> {
         "  foot, body frame: [{:.4}, {:.4}, {:.4}] m",
         body[0], body[1], body[2]
     );
+    Ok(())
+}
+
+fn reach(args: &ReachArgs) -> Result<()> {
+    let desc = load_robot(args.robot.as_ref())?;
+    let sane = |v: f64| v.is_finite() && v >= 0.0;
+    if !(sane(args.margin_ticks)
+        && sane(args.inner_margin_m)
+        && sane(args.outer_margin_m)
+        && sane(args.min_inner_m))
+    {
+        bail!("margins must be finite and not negative");
+    }
+    if !(args.from_m > 0.0 && args.to_m >= args.from_m && args.step_m >= 0.001 && args.to_m < 1.0) {
+        bail!("depths must satisfy 0 < --from-m <= --to-m < 1 m with --step-m >= 0.001 m");
+    }
+    let n = ((args.to_m - args.from_m) / args.step_m + 1e-9).floor() as usize;
+    println!(
+        "# [depth m, inner m, outer m]: {} ticks inside the limits, +{} m inside, -{} m outside,",
+        args.margin_ticks, args.inner_margin_m, args.outer_margin_m
+    );
+    println!(
+        "# inner at least {} m; rounded to 0.5 mm towards the middle.",
+        args.min_inner_m
+    );
+    println!("rows = [");
+    for i in 0..=n {
+        let depth = args.from_m + args.step_m * i as f64;
+        let Some((inner, outer)) = hexapod_ik::reach::radial_reach(&desc, depth, args.margin_ticks)
+        else {
+            eprintln!("depth {depth:.3} m: out of reach on some leg, row left out");
+            continue;
+        };
+        // Towards the middle, ignoring float dust (0.09350000001 is 0.0935, not 0.0940).
+        let inner =
+            ((inner + args.inner_margin_m).max(args.min_inner_m) * 2000.0 - 1e-6).ceil() / 2000.0;
+        let outer = ((outer - args.outer_margin_m) * 2000.0 + 1e-6).floor() / 2000.0;
+        if outer <= inner {
+            eprintln!("depth {depth:.3} m: the margins leave no room, row left out");
+            continue;
+        }
+        println!("    [{depth:.3}, {inner:.4}, {outer:.4}],");
+    }
+    println!("]");
     Ok(())
 }

@@ -144,3 +144,42 @@ fn bad_input_is_refused_with_a_clear_error() {
     refused(&["--robot", "/nonexistent/robot.toml"], "robot description");
     refused(&["--period-s", "0"], "period");
 }
+
+/// `hexapod-ik reach` with its defaults (the method the robot file names) reproduces the robot
+/// file's `[workspace] rows`, to the table's 0.5 mm rounding.
+#[test]
+fn reach_reproduces_the_robot_files_workspace_rows() {
+    let out = ik(&["reach"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<[f64; 3]> = text
+        .lines()
+        .filter_map(|l| {
+            l.trim()
+                .strip_prefix('[')?
+                .strip_suffix("],")
+                .map(str::to_string)
+        })
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split(',')
+                .map(|x| x.trim().parse().expect("number"))
+                .collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect();
+    let desc = hexapod_types::RobotDescription::phantomx();
+    assert_eq!(rows.len(), desc.workspace.rows.len(), "{text}");
+    for (got, want) in rows.iter().zip(&desc.workspace.rows) {
+        for k in 0..3 {
+            assert!(
+                (got[k] - want[k]).abs() <= 0.0005 + 1e-9,
+                "{got:?} vs {want:?}"
+            );
+        }
+    }
+}

@@ -164,7 +164,8 @@ fn thesis_cad_point_is_centred_servos_on_every_leg() {
     }
 }
 
-/// The default stance over the whole height table is solvable exactly on every leg.
+/// The default stance over the whole height table solves exactly on every leg, also lifted by
+/// the 30 mm of a swing.
 #[test]
 fn default_stance_solves_exactly_at_every_height() {
     let desc = RobotDescription::phantomx();
@@ -179,6 +180,51 @@ fn default_stance_solves_exactly_at_every_height() {
             let s = ik.solve_leg(leg, p);
             assert_eq!(s.status, leg_status::OK, "leg {leg} height {h}");
             assert!(dist(kin.fk_body(leg, s.angles_rad), p) < 1e-9);
+            // The robot file's promise: a leg standing at its default can lift by a swing's 30 mm.
+            let lifted = [p[0], p[1], p[2] + 0.03];
+            let s = ik.solve_leg(leg, lifted);
+            assert_eq!(s.status, leg_status::OK, "leg {leg} height {h} lifted");
+        }
+    }
+}
+
+/// The description's workspace rows against the IK's own reach, measured as the robot file says
+/// they were (8 ticks inside the limits on every leg, then 10 mm added inside and 15 mm taken off
+/// outside): every row lies inside that band, and no more than a millimetre inside it (so the
+/// table does not waste reach either). Rows whose inner radius is the table's floor are only
+/// checked to lie outside the measured inner radius.
+#[test]
+fn workspace_rows_match_the_ik_reach_with_the_stated_margins() {
+    let desc = RobotDescription::phantomx();
+    let floor = desc
+        .workspace
+        .rows
+        .iter()
+        .map(|r| r[1])
+        .fold(f64::INFINITY, f64::min);
+    for row in &desc.workspace.rows {
+        let [depth, inner, outer] = *row;
+        let (reach_in, reach_out) =
+            hexapod_ik::reach::radial_reach(&desc, depth, 8.0).expect("every row is reachable");
+        let (want_in, want_out) = (reach_in + 0.010, reach_out - 0.015);
+        // 0.1 mm: the scan's resolution.
+        assert!(
+            inner >= want_in - 0.0001,
+            "depth {depth}: inner {inner} < {want_in}"
+        );
+        assert!(
+            outer <= want_out + 0.0001,
+            "depth {depth}: outer {outer} > {want_out}"
+        );
+        assert!(
+            outer >= want_out - 0.001,
+            "depth {depth}: outer {outer} wastes reach ({want_out})"
+        );
+        if inner > floor {
+            assert!(
+                inner <= want_in + 0.001,
+                "depth {depth}: inner {inner} wastes reach ({want_in})"
+            );
         }
     }
 }
