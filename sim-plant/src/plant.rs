@@ -15,6 +15,8 @@ use hexapod_types::{
     SimControl, imu_status, sim_command, time::carried_origin,
 };
 
+use hexapod_imu::fusion::Fusion;
+
 use crate::body::{Body, BodyInput, BodyParams, GRAVITY, HULL};
 use crate::floor::Floor;
 use crate::imu::{ImuModel, ImuParams};
@@ -51,6 +53,9 @@ pub struct PlantConfig {
     pub top_m: f64,
     /// Whether the servos hold torque at start (the plant starts standing).
     pub torque_enabled_at_start: bool,
+    /// Feed the magnetometer to the fusion (off: gyro and accelerometer only, like the thesis's
+    /// DMP, whose yaw drifted as Table 4.2 shows).
+    pub fuse_magnetometer: bool,
 }
 
 impl Default for PlantConfig {
@@ -68,6 +73,7 @@ impl Default for PlantConfig {
             belly_m: 0.025,
             top_m: 0.035,
             torque_enabled_at_start: true,
+            fuse_magnetometer: false,
         }
     }
 }
@@ -97,6 +103,7 @@ pub struct Plant {
     floor: Floor,
     body: Body,
     imu: ImuModel,
+    fusion: Fusion,
     imu_sample: ImuSample,
     sim_time_s: f64,
     samples: u64,
@@ -170,6 +177,7 @@ impl Plant {
             floor,
             body: placeholder,
             imu,
+            fusion: Fusion::new(1.0 / m.sample_time_s),
             imu_sample: ImuSample::default(),
             sim_time_s: 0.0,
             samples: 0,
@@ -217,6 +225,7 @@ impl Plant {
             self.body.position(),
             self.body.rotation(),
         );
+        self.fusion.reset();
         self.sample_imu();
     }
 
@@ -455,10 +464,15 @@ impl Plant {
     }
 
     fn sample_imu(&mut self) {
-        let rot = self.body.rotation();
-        let r = self.imu.sample(self.body.position(), rot, self.params.ts_s);
-        // until the imu process's fusion is in the tree, the orientation is the sensor's true one
-        let q = rot * *self.imu.mount();
+        let r = self
+            .imu
+            .sample(self.body.position(), self.body.rotation(), self.params.ts_s);
+        // the imu process's own fusion, so the controller sees the same estimator as on the robot
+        let mag = self.config.fuse_magnetometer.then_some(r.mag_ut);
+        self.fusion.update(r.gyro_rad_s, r.accel_m_s2, mag);
+        let [x, y, z, w] = self.fusion.quaternion_xyzw();
+        let sensor = UnitQuaternion::new_normalize(nalgebra::Quaternion::new(w, x, y, z));
+        let q = sensor * self.imu.mount().inverse();
         let (roll, pitch, yaw) = q.euler_angles();
         self.imu_sample = ImuSample {
             header: Header {

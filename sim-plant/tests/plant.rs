@@ -1,0 +1,297 @@
+//! The plant's behaviour through its public step API: standing, tilting with the floor, lifting
+//! legs, falling, walking, overload and reset.
+
+use hexapod_sim_plant::{Plant, PlantConfig};
+use hexapod_types::{
+    BodyTruth, JointTargets, LEGS, RobotDescription, SimControl, servo_error, sim_command,
+};
+
+fn plant() -> (RobotDescription, Plant) {
+    let d = RobotDescription::phantomx();
+    let p = Plant::new(&d, PlantConfig::without_noise());
+    (d, p)
+}
+
+fn stance_targets(p: &Plant) -> JointTargets {
+    JointTargets {
+        goal_ticks: p.stance_ticks(),
+        ..JointTargets::default()
+    }
+}
+
+/// Goal ticks that put `leg`'s foot at `foot` (body frame), through the stack's IK.
+fn leg_ticks(d: &RobotDescription, leg: usize, foot: [f64; 3]) -> [u16; 3] {
+    let mut ik = hexapod_ik::Ik::new(d, hexapod_ik::IkOptions::default());
+    ik.solve_leg(leg, foot).ticks
+}
+
+fn default_foot(d: &RobotDescription, leg: usize) -> [f64; 3] {
+    let h = d.stance.default_height_m;
+    let (r, b) = d.stance_at(leg, h);
+    let ([mx, my], yaw) = d.mount(leg);
+    [mx + r * (yaw + b).cos(), my + r * (yaw + b).sin(), -h]
+}
+
+fn tilt_deg(t: &BodyTruth) -> (f64, f64) {
+    (t.rpy_rad[0].to_degrees(), t.rpy_rad[1].to_degrees())
+}
+
+#[test]
+fn standing_holds_its_pose() {
+    let (d, mut p) = plant();
+    let start = p.truth();
+    assert_eq!(start.contact, [1; LEGS]);
+    assert_eq!(start.fallen, 0);
+    // standing height is the table's, less the servos' compliance under the weight (a few mm)
+    let h = d.stance.default_height_m;
+    assert!(start.position_m[2] < h && start.position_m[2] > h - 0.012, "{start:?}");
+    p.apply_joint_targets(&stance_targets(&p));
+    p.step(2.0);
+    let settled = p.truth();
+    p.step(10.0);
+    let later = p.truth();
+    for i in 0..3 {
+        assert!((later.position_m[i] - settled.position_m[i]).abs() < 0.5e-3, "{settled:?} -> {later:?}");
+        assert!((later.position_m[i] - start.position_m[i]).abs() < 2e-3, "{start:?} -> {later:?}");
+        assert!((later.rpy_rad[i]).abs() < 0.5f64.to_radians(), "{later:?}");
+    }
+    assert_eq!(later.contact, [1; LEGS]);
+    assert_eq!(later.fallen, 0);
+    assert!((later.sim_time_s - 12.0).abs() < 1e-9);
+    // the feet did not move on the floor
+    for leg in 0..LEGS {
+        for i in 0..2 {
+            assert!((later.feet_world_m[leg][i] - start.feet_world_m[leg][i]).abs() < 1e-3);
+        }
+        assert!(later.feet_world_m[leg][2].abs() < 1.5e-3);
+    }
+    // the servos hold their goals within their compliance and report no errors
+    let s = p.servo_states();
+    for i in 0..18 {
+        let e = i32::from(s.present_ticks[i]) - i32::from(p.stance_ticks()[i]);
+        assert!(e.abs() <= 12, "joint {i}: {e} ticks off");
+        assert_eq!(s.error_bits[i], 0);
+        assert_eq!(s.torque_enabled[i], 1);
+    }
+}
+
+#[test]
+fn a_floor_tilt_step_tilts_the_body_with_the_floor() {
+    let (_d, mut p) = plant();
+    p.apply_joint_targets(&stance_targets(&p));
+    p.step(0.5);
+    let roll = 8f64.to_radians();
+    let pitch = -5f64.to_radians();
+    p.control(&SimControl {
+        command: sim_command::FLOOR_STEP,
+        floor_rpy_rad: [roll, pitch, 0.0],
+        ..SimControl::default()
+    });
+    p.step(0.02);
+    let t = p.truth();
+    let (r, pi) = tilt_deg(&t);
+    assert!((r - 8.0).abs() < 0.5 && (pi + 5.0).abs() < 0.5, "{t:?}");
+    assert_eq!(t.floor_rpy_rad, [roll, pitch, 0.0]);
+    assert_eq!(t.contact, [1; LEGS]);
+    assert_eq!(t.fallen, 0);
+    // the IMU sees it too: the fusion converges to the tilt
+    p.step(3.0);
+    let imu = p.imu_sample();
+    assert!((imu.rpy_rad[0] - roll).abs() < 1f64.to_radians(), "{imu:?}");
+    assert!((imu.rpy_rad[1] - pitch).abs() < 1f64.to_radians(), "{imu:?}");
+    // and a ramp back to level is followed smoothly
+    p.control(&SimControl {
+        command: sim_command::FLOOR_RAMP,
+        floor_rpy_rad: [0.0; 3],
+        duration_s: 1.0,
+        ..SimControl::default()
+    });
+    p.step(0.5);
+    let (r, _) = tilt_deg(&p.truth());
+    assert!((r - 4.0).abs() < 0.6, "half-way through the ramp: {r}");
+    p.step(0.6);
+    let (r, pi) = tilt_deg(&p.truth());
+    assert!(r.abs() < 0.5 && pi.abs() < 0.5);
+}
+
+#[test]
+fn lifting_three_legs_that_are_not_neighbours_keeps_it_standing() {
+    let (d, mut p) = plant();
+    let mut t = stance_targets(&p);
+    // LF, LR and RM up by 4 cm: the tripod RF, LM, RR carries the body
+    for leg in [0, 2, 4] {
+        let mut f = default_foot(&d, leg);
+        f[2] += 0.04;
+        t.goal_ticks[leg * 3..leg * 3 + 3].copy_from_slice(&leg_ticks(&d, leg, f));
+    }
+    let before = p.truth();
+    p.apply_joint_targets(&t);
+    p.step(2.0);
+    let after = p.truth();
+    assert_eq!(after.contact, [0, 1, 0, 1, 0, 1], "{after:?}");
+    assert_eq!(after.fallen, 0);
+    let (r, pi) = tilt_deg(&after);
+    assert!(r.abs() < 3.0 && pi.abs() < 3.0, "{after:?}");
+    assert!((after.position_m[2] - before.position_m[2]).abs() < 0.02);
+    for leg in [0, 2, 4] {
+        assert!(after.feet_world_m[leg][2] > 0.02, "leg {leg} is up: {after:?}");
+    }
+}
+
+#[test]
+fn lifting_a_whole_side_makes_it_fall() {
+    let (d, mut p) = plant();
+    let mut t = stance_targets(&p);
+    // the left legs fold up and in, as high as they go
+    for leg in 0..3 {
+        let f = default_foot(&d, leg);
+        let ([mx, my], _) = d.mount(leg);
+        let folded = [mx + (f[0] - mx) * 0.6, my + (f[1] - my) * 0.6, 0.06];
+        t.goal_ticks[leg * 3..leg * 3 + 3].copy_from_slice(&leg_ticks(&d, leg, folded));
+    }
+    p.apply_joint_targets(&t);
+    p.step(3.0);
+    let after = p.truth();
+    assert_eq!(after.fallen, 1, "{after:?}");
+    let (r, _) = tilt_deg(&after);
+    // rolled to the left (left side down is a negative roll) until the body's edge hit the floor
+    assert!(r < -5.0, "tipped to the left: {after:?}");
+    assert_eq!(&after.contact[..3], &[0, 0, 0][..]);
+    assert!(after.position_m[2] < 0.06, "{after:?}");
+}
+
+#[test]
+fn walking_moves_the_body_the_way_the_legs_push() {
+    let (d, mut p) = plant();
+    // a tripod gait written from scratch: each tripod pushes back 3 cm in stance, the other swings
+    let tripods = [[0usize, 2, 4], [1, 3, 5]];
+    let stride = 0.03;
+    let half_period = 0.6;
+    let steps = 40;
+    let start = p.truth();
+    for cycle in 0..6 {
+        for (phase, stance_set) in tripods.iter().enumerate() {
+            for k in 1..=steps {
+                let s = f64::from(k) / f64::from(steps);
+                let mut t = stance_targets(&p);
+                for leg in 0..LEGS {
+                    let f = default_foot(&d, leg);
+                    let in_stance = stance_set.contains(&leg);
+                    // stance: +stride/2 -> -stride/2 along x; swing: back to front, lifted
+                    let x = if in_stance { stride * (0.5 - s) } else { stride * (s - 0.5) };
+                    let z = if in_stance { 0.0 } else { 0.03 * (std::f64::consts::PI * s).sin() };
+                    let foot = [f[0] + x, f[1], f[2] + z];
+                    t.goal_ticks[leg * 3..leg * 3 + 3].copy_from_slice(&leg_ticks(&d, leg, foot));
+                }
+                p.apply_joint_targets(&t);
+                p.step(half_period / f64::from(steps));
+                let _ = (cycle, phase);
+            }
+        }
+    }
+    let end = p.truth();
+    let dx = end.position_m[0] - start.position_m[0];
+    let dy = end.position_m[1] - start.position_m[1];
+    assert_eq!(end.fallen, 0, "{end:?}");
+    // 12 half cycles of up to 3 cm each; the servos lag so not all of it
+    assert!(dx > 0.12 && dx < 0.4, "moved {dx} m forward: {end:?}");
+    assert!(dy.abs() < 0.03, "sideways {dy}");
+    assert!(end.rpy_rad[2].abs() < 5f64.to_radians());
+}
+
+#[test]
+fn pushing_against_a_stop_overloads_and_the_servo_stays_limp_until_torque_is_enabled() {
+    let (d, mut p) = plant();
+    let mut t = stance_targets(&p);
+    // LM coxa (index 3): a goal far beyond its stop
+    let [_, hi] = d.tick_limits(1, 0);
+    t.goal_ticks[3] = 1023;
+    p.apply_joint_targets(&t);
+    p.step(0.2);
+    let s = p.servo_states();
+    assert_eq!(s.error_bits[3], 0, "still moving or straining, not yet overloaded");
+    p.step(2.0);
+    let s = p.servo_states();
+    assert_eq!(s.present_ticks[3], hi, "at the stop");
+    assert_eq!(s.error_bits[3] & servo_error::OVERLOAD, servo_error::OVERLOAD);
+    assert_eq!(s.torque_enabled[3], 0);
+    // limp: a reachable goal does not move it
+    t.goal_ticks[3] = p.stance_ticks()[3];
+    p.apply_joint_targets(&t);
+    p.step(1.0);
+    assert_eq!(p.servo_states().present_ticks[3], hi);
+    // torque on again: error cleared, the servo goes back
+    p.set_torque_enabled(3, true);
+    p.step(2.0);
+    let s = p.servo_states();
+    assert_eq!(s.error_bits[3], 0);
+    assert_eq!(s.torque_enabled[3], 1);
+    assert!((i32::from(s.present_ticks[3]) - i32::from(p.stance_ticks()[3])).abs() <= 3);
+}
+
+#[test]
+fn reset_stands_it_up_again_at_the_origin() {
+    let (d, mut p) = plant();
+    let start = p.truth();
+    let mut t = stance_targets(&p);
+    for leg in 0..3 {
+        let ([mx, my], _) = d.mount(leg);
+        let f = default_foot(&d, leg);
+        let folded = [mx + (f[0] - mx) * 0.6, my + (f[1] - my) * 0.6, 0.06];
+        t.goal_ticks[leg * 3..leg * 3 + 3].copy_from_slice(&leg_ticks(&d, leg, folded));
+    }
+    p.apply_joint_targets(&t);
+    p.control(&SimControl {
+        command: sim_command::FLOOR_STEP,
+        floor_rpy_rad: [0.1, 0.0, 0.0],
+        ..SimControl::default()
+    });
+    p.step(3.0);
+    assert_eq!(p.truth().fallen, 1);
+    p.control(&SimControl {
+        command: sim_command::RESET,
+        ..SimControl::default()
+    });
+    let after = p.truth();
+    assert_eq!(after.fallen, 0);
+    assert_eq!(after.floor_rpy_rad, [0.0; 3]);
+    assert_eq!(after.contact, [1; LEGS]);
+    for i in 0..3 {
+        assert!((after.position_m[i] - start.position_m[i]).abs() < 1e-9);
+    }
+    assert!(after.sim_time_s > 2.9, "time goes on");
+}
+
+#[test]
+fn bad_input_is_ignored_and_the_same_seed_gives_the_same_run() {
+    let d = RobotDescription::phantomx();
+    let mut a = Plant::new(&d, PlantConfig::default());
+    let mut b = Plant::new(&d, PlantConfig::default());
+    for p in [&mut a, &mut b] {
+        p.step(f64::NAN);
+        p.step(-1.0);
+        p.step(f64::INFINITY);
+        p.control(&SimControl {
+            command: 200,
+            ..SimControl::default()
+        });
+        p.control(&SimControl {
+            command: sim_command::FLOOR_STEP,
+            floor_rpy_rad: [f64::NAN, 0.05, 0.0],
+            ..SimControl::default()
+        });
+        let mut t = JointTargets::default();
+        t.goal_ticks = p.stance_ticks();
+        t.goal_ticks[0] = u16::MAX;
+        t.moving_speed = [u16::MAX; 18];
+        p.apply_joint_targets(&t);
+        p.step(1.0);
+    }
+    assert_eq!(a.imu_sample(), b.imu_sample());
+    assert_eq!(a.truth(), b.truth());
+    assert!(a.truth().position_m.iter().all(|v| v.is_finite()));
+    // noise is there: two samples in a row differ
+    let s1 = a.imu_sample();
+    a.step(0.01);
+    assert_ne!(s1.accel_m_s2, a.imu_sample().accel_m_s2);
+}
