@@ -466,7 +466,7 @@ impl<P: BytePort> Driver<P> {
             events.push(Event::WriteFailed(e.to_string()));
         }
         if self.bus.transport() == Transport::Arbotix {
-            self.poll_error_bits(chosen.len());
+            self.poll_error_bits();
         }
         for (j, (was_online, was_error)) in before.into_iter().enumerate() {
             self.after_read(j, was_online, was_error, &mut events);
@@ -564,6 +564,9 @@ impl<P: BytePort> Driver<P> {
         let period_us = 1e6 / self.cfg.rate_hz.max(1.0);
         let mut budget =
             timing::read_budget_us(&self.timing, period_us, JOINTS, self.cfg.margin_us);
+        if self.bus.transport() == Transport::Arbotix {
+            budget -= self.timing.read_us_single(1);
+        }
         let mut chosen = Vec::with_capacity(JOINTS);
         let offline: Vec<usize> = (0..JOINTS).filter(|j| !self.joints[*j].online).collect();
         let retry_due = self
@@ -625,15 +628,9 @@ impl<P: BytePort> Driver<P> {
     }
 
     /// Through the relay, SYNC_READ carries no error bits: read one servo's error byte per cycle
-    /// with a plain READ (relayed with the servo's status) when the budget leaves room.
-    fn poll_error_bits(&mut self, reads: usize) {
-        let period_us = 1e6 / self.cfg.rate_hz.max(1.0);
-        let budget = timing::read_budget_us(&self.timing, period_us, JOINTS, self.cfg.margin_us);
-        let used = self.timing.read_us(reads, STATE_BLOCK_LEN);
-        let one = crate::protocol::wire_time_us(8 + 7, self.timing.baud) + 200.0;
-        if budget - used < one {
-            return;
-        }
+    /// with a plain READ (relayed with the servo's status); `choose_reads` keeps its
+    /// bus time free.
+    fn poll_error_bits(&mut self) {
         let online: Vec<usize> = (0..JOINTS).filter(|j| self.joints[*j].online).collect();
         if online.is_empty() {
             return;

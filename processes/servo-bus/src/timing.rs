@@ -90,6 +90,21 @@ impl BusTiming {
         }
     }
 
+    /// Time of one plain READ of `length` bytes of one servo (through the relay: forwarded).
+    pub fn read_us_single(&self, length: u8) -> f64 {
+        let (req, ans) = protocol::read_len(usize::from(length));
+        let servo_side = match self.transport {
+            Transport::Direct => 0.0,
+            Transport::Arbotix => {
+                protocol::wire_time_us(req + ans, RELAY_SERVO_BAUD) + RELAY_OVERHEAD_PER_SERVO_US
+            }
+        };
+        protocol::wire_time_us(req + ans, self.baud)
+            + servo_side
+            + self.return_delay_us
+            + SERVO_READ_PROCESSING_US
+    }
+
     /// How many servos' `length` bytes can be read in `budget_us` (at most `max`).
     pub fn servos_readable_in(&self, budget_us: f64, length: u8, max: usize) -> usize {
         (0..=max)
