@@ -10,7 +10,9 @@ fn main() {
 
 fn walking(mode: GaitMode) -> (Gait, MotionCommand) {
     let desc = RobotDescription::phantomx();
-    let mut g = Gait::new(&desc, GaitConfig::default()).expect("gait");
+    let Ok(mut g) = Gait::new(&desc, GaitConfig::default()) else {
+        panic!("the built-in PhantomX description must give a gait");
+    };
     let cmd = MotionCommand {
         velocity_m_s: [0.08, 0.03],
         yaw_rate_rad_s: 0.3,

@@ -157,7 +157,10 @@ impl GaitConfig {
     pub fn validate(&self) -> Result<(), GaitError> {
         let bad = |field: &'static str, problem: String| Err(GaitError::Config { field, problem });
         if !(self.rate_hz.is_finite() && (20.0..=1000.0).contains(&self.rate_hz)) {
-            return bad("rate_hz", format!("{} Hz is outside 20..=1000 Hz", self.rate_hz));
+            return bad(
+                "rate_hz",
+                format!("{} Hz is outside 20..=1000 Hz", self.rate_hz),
+            );
         }
         let checks: [(&'static str, f64, f64, f64); 22] = [
             ("lift_duration_s", self.lift_duration_s, 0.05, 5.0),
@@ -166,7 +169,12 @@ impl GaitConfig {
             ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 0.0, 5.0),
             ("walk_turn_limit", self.walk_turn_limit, 0.1, 2.0),
             ("max_accel_m_s2", self.max_accel_m_s2, 0.001, 20.0),
-            ("max_yaw_accel_rad_s2", self.max_yaw_accel_rad_s2, 0.001, 100.0),
+            (
+                "max_yaw_accel_rad_s2",
+                self.max_yaw_accel_rad_s2,
+                0.001,
+                100.0,
+            ),
             ("stop_decel_m_s2", self.stop_decel_m_s2, 0.001, 50.0),
             ("queue_s1_s", self.queue_s1_s, 0.0, 20.0),
             ("queue_s2_s", self.queue_s2_s, 0.0, 20.0),
@@ -178,7 +186,12 @@ impl GaitConfig {
             ("min_step_m", self.min_step_m, 0.0, 0.1),
             ("balance_gain", self.balance_gain, 0.0, 1.0),
             ("balance_walk_gain", self.balance_walk_gain, 0.0, 1.0),
-            ("balance_reference_hz", self.balance_reference_hz, 1.0, 1000.0),
+            (
+                "balance_reference_hz",
+                self.balance_reference_hz,
+                1.0,
+                1000.0,
+            ),
             ("max_floor_angle_rad", self.max_floor_angle_rad, 0.0, 0.6),
             ("max_floor_rate_rad_s", self.max_floor_rate_rad_s, 0.0, 10.0),
             ("servo_speed_fraction", self.servo_speed_fraction, 0.05, 1.0),
@@ -189,7 +202,10 @@ impl GaitConfig {
             }
         }
         if !(self.end_margin_m.is_finite() && (0.0..0.05).contains(&self.end_margin_m)) {
-            return bad("end_margin_m", format!("{} is outside 0..0.05 m", self.end_margin_m));
+            return bad(
+                "end_margin_m",
+                format!("{} is outside 0..0.05 m", self.end_margin_m),
+            );
         }
         if !(self.end_margin_rad.is_finite() && (0.0..0.3).contains(&self.end_margin_rad)) {
             return bad(

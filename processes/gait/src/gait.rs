@@ -7,13 +7,14 @@
 //!    limit while walking and turning, the stance feet's speed, then acceleration limits;
 //! 3. the body height (at the description's height rate, inside the stance table) and the floor
 //!    estimate (balancing modes) as targets for this period;
-//! 4. swings that end land; then which legs lift: the queue of the mode (eq. 4.2, time to the
-//!    boundary, or both), the quota of Table 4.1 and the lift rules; with the sticks released the
-//!    legs return to the default stance one at a time, the furthest first;
+//! 4. swings that end land;
 //! 5. the stance feet move by eq. 3.1 with their heights on the floor estimate, scaled down
 //!    (slowed, or halted) so that no stance foot leaves its workspace and none moves faster than
 //!    the servos can carry it;
-//! 6. swinging feet move along their ellipses; every target is checked against the workspace.
+//! 6. which legs lift: the queue of the mode (eq. 4.2, time to the boundary, or both), the quota
+//!    of Table 4.1 and the lift rules; with the sticks released the legs return to the default
+//!    stance one at a time, the furthest first;
+//! 7. swinging feet move along their ellipses; every target is checked against the workspace.
 
 use hexapod_types::{
     FootTargets, GaitMode, ImuSample, LEGS, MotionCommand, RobotDescription, feet_flags,
@@ -22,7 +23,7 @@ use hexapod_types::{
 
 use crate::balance::{balance_step, floor_offset, gain_at_rate, relax_step};
 use crate::config::{GaitConfig, GaitError};
-use crate::motion::{ahead_of, default_stance_xy, queue_distance, stand_time_s, stance_update};
+use crate::motion::{ahead_of, default_stance_xy, queue_distance, stance_update, stand_time_s};
 use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed, quota};
 use crate::swing::Swing;
 use crate::workspace::Workspace;
@@ -125,7 +126,10 @@ impl Gait {
             })
             .fold(0.0, f64::max)
             + desc.workspace.rows.iter().map(|r| r[2]).fold(0.0, f64::max);
-        let height_m = desc.stance.default_height_m.clamp(height_range.0, height_range.1);
+        let height_m = desc
+            .stance
+            .default_height_m
+            .clamp(height_range.0, height_range.1);
         let mut g = Self {
             desc: desc.clone(),
             dt: 1.0 / cfg.rate_hz,
@@ -289,7 +293,7 @@ impl Gait {
         let h_target = (self.height_m + hr * dt).clamp(self.height_range.0, self.height_range.1);
         let floor_target = self.floor_target(imu, h_target);
 
-        // 4. landings, then lifts
+        // 4. landings
         for leg in 0..LEGS {
             if let Some(s) = self.swings[leg].as_mut()
                 && s.advance()
@@ -299,7 +303,6 @@ impl Gait {
             }
         }
         self.quota = quota(v[0].hypot(v[1]), w);
-        self.plan_lifts(v, w);
 
         // 5. stance feet, scaled so none leaves its workspace or outruns the servos
         let s = self.safe_scale(v, w, h_target, floor_target);
@@ -329,14 +332,22 @@ impl Gait {
         self.height_m = h;
         self.floor = floor;
         self.update_defaults();
+        // Lift after the stance motion: a leg starts its swing from where the stance left it,
+        // a point the scale above has already kept inside.
+        self.plan_lifts(v, w);
 
-        // 6. swings, and the last check
-        let mut phases = [phase::STANCE; LEGS];
+        // 7. swings, and the last check
+        let phases = self.swings.map(|s| {
+            if s.is_some() {
+                phase::SWING
+            } else {
+                phase::STANCE
+            }
+        });
         for leg in 0..LEGS {
             if self.swings[leg].is_some() {
                 self.keep_landing_inside(leg);
                 self.feet[leg] = self.swing_point(leg);
-                phases[leg] = phase::SWING;
             }
             if !self.ws.contains(leg, self.feet[leg]) {
                 self.stats.workspace_corrections += 1;

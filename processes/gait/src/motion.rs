@@ -21,7 +21,10 @@ pub fn rotate(p: [f64; 2], angle: f64) -> [f64; 2] {
 /// Equation 3.1: one control period of a stance foot, `R_z(-yaw/f) (P - v/f)`.
 #[inline]
 pub fn stance_update(p: [f64; 2], velocity: [f64; 2], yaw_rate: f64, dt: f64) -> [f64; 2] {
-    rotate([p[0] - velocity[0] * dt, p[1] - velocity[1] * dt], -yaw_rate * dt)
+    rotate(
+        [p[0] - velocity[0] * dt, p[1] - velocity[1] * dt],
+        -yaw_rate * dt,
+    )
 }
 
 /// Equation 3.12: the position `s1` seconds of velocity and `s2` seconds of rotation ahead of the

@@ -179,7 +179,8 @@ mod tests {
     fn long_swings_are_stretched_for_the_servos() {
         let short = Swing::samples_needed(START, START, 0.03, 0.3, 0.4, 50.0);
         assert_eq!(short, 15, "a 30 mm lift at 0.4 m/s fits in 0.3 s");
-        let long = Swing::samples_needed([0.2, -0.6, -0.09], [0.2, 0.6, -0.09], 0.03, 0.3, 0.4, 50.0);
+        let long =
+            Swing::samples_needed([0.2, -0.6, -0.09], [0.2, 0.6, -0.09], 0.03, 0.3, 0.4, 50.0);
         // path 0.24 m -> pi * 0.12 / 0.4 = 0.942 s -> 48 periods
         assert_eq!(long, 48);
     }

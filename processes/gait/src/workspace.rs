@@ -52,7 +52,10 @@ impl LegFrame {
     pub fn local(&self, p: [f64; 2]) -> [f64; 2] {
         let dx = p[0] - self.mount[0];
         let dy = p[1] - self.mount[1];
-        [dx * self.cos + dy * self.sin, -dx * self.sin + dy * self.cos]
+        [
+            dx * self.cos + dy * self.sin,
+            -dx * self.sin + dy * self.cos,
+        ]
     }
 
     /// `(radius, bearing)` of a body-frame point around this coxa axis, bearing from the mount yaw.
@@ -120,22 +123,29 @@ impl PolarBox {
     /// interval is narrower than 180 degrees, so it is two half-planes).
     #[inline]
     pub fn contains_local(&self, l: [f64; 2]) -> bool {
-        // EPS: a point clamped onto the boundary counts as inside despite rounding.
-        const EPS: f64 = 1e-9;
         let r2 = l[0] * l[0] + l[1] * l[1];
         l[0] > 0.0
-            && r2 >= self.r_lo * self.r_lo - EPS
-            && r2 <= self.r_hi * self.r_hi + EPS
-            && l[1] >= self.tan_lo * l[0] - EPS
-            && l[1] <= self.tan_hi * l[0] + EPS
+            && r2 >= self.r_lo * self.r_lo
+            && r2 <= self.r_hi * self.r_hi
+            && l[1] >= self.tan_lo * l[0]
+            && l[1] <= self.tan_hi * l[0]
     }
 
-    /// The nearest `(radius, bearing)` inside the box, coordinate-wise.
+    /// The nearest `(radius, bearing)` inside the box, coordinate-wise (a hair inside the edges,
+    /// so that rounding cannot put the result outside).
     #[inline]
     pub fn clamp(&self, radius: f64, bearing: f64) -> (f64, f64) {
+        const IN: f64 = 1e-9;
+        let inside = |v: f64, lo: f64, hi: f64| {
+            if hi - lo > 2.0 * IN {
+                v.clamp(lo + IN, hi - IN)
+            } else {
+                0.5 * (lo + hi)
+            }
+        };
         (
-            radius.clamp(self.r_lo, self.r_hi),
-            bearing.clamp(self.b_lo, self.b_hi),
+            inside(radius, self.r_lo, self.r_hi),
+            inside(bearing, self.b_lo, self.b_hi),
         )
     }
 }
