@@ -87,7 +87,11 @@ pub fn leftover_files(domain: &str) -> Vec<PathBuf> {
     };
     let mut files: Vec<PathBuf> = dir
         .filter_map(Result::ok)
-        .filter(|e| e.file_name().to_str().is_some_and(|n| belongs_to(n, domain)))
+        .filter(|e| {
+            e.file_name()
+                .to_str()
+                .is_some_and(|n| belongs_to(n, domain))
+        })
         .map(|e| e.path())
         .collect();
     files.sort();

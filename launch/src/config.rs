@@ -14,7 +14,7 @@ use serde::Deserialize;
 use crate::vars::{self, Vars, split_words, valid_name};
 
 /// Variables the launcher defines itself; files and `--var` cannot redefine them.
-pub const BUILTIN_VARS: [&str; 3] = ["domain", "run_dir", "launch_dir"];
+pub const BUILTIN_VARS: [&str; 4] = ["domain", "run_dir", "run_id", "launch_dir"];
 
 /// One launch file as written.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -566,7 +566,7 @@ pub fn parse_signal(s: &str) -> Option<Signal> {
 }
 
 /// Checks a merged (and overridden) file, expands its variables and finds its commands.
-/// `builtins` are `domain`, `run_dir`, `launch_dir`.
+/// `builtins` are `domain`, `run_dir`, `run_id`, `launch_dir`.
 pub fn resolve(
     merged: Merged,
     builtins: &[(&str, String)],
@@ -862,7 +862,10 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(err.contains("no-such-binary-xyz") && err.contains("`a`"), "{err}");
+        assert!(
+            err.contains("no-such-binary-xyz") && err.contains("`a`"),
+            "{err}"
+        );
         let err = resolve(
             merged("[[process]]\nname = \"a b\"\ncommand = \"true\"\n"),
             &builtins(),

@@ -65,6 +65,9 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
 }
 
 fn main() -> ExitCode {
+    if let Some(code) = run::exec_trampoline() {
+        return ExitCode::from(code);
+    }
     let args = Args::parse();
     // Before any thread exists, so every thread inherits the blocked mask.
     let signals = match Signals::install() {
@@ -115,6 +118,13 @@ fn launch(args: &Args, signals: &Signals) -> anyhow::Result<u8> {
     let builtins = [
         ("domain", domain.clone()),
         ("run_dir", run_dir.display().to_string()),
+        (
+            "run_id",
+            run_dir
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        ),
         ("launch_dir", launch_dir.display().to_string()),
     ];
     let plan = config::resolve(merged, &builtins, &lookup)?;

@@ -35,6 +35,9 @@ use crate::cleanup;
 use crate::config::{Plan, ProcessPlan, Readiness};
 use crate::supervisor::{Action, Event, ExitKind, Outcome, Policy, Supervisor};
 
+/// The first argument that makes the launcher's executable a trampoline (see [`exec_trampoline`]).
+pub const TRAMPOLINE_ARG: &str = "--hexapod-launch-exec";
+
 /// The environment variable that tells children where the run's files go.
 pub const RUN_DIR_ENV: &str = "HEXAPOD_RUN_DIR";
 /// How often service/file readiness is checked.
@@ -118,6 +121,47 @@ impl Signals {
     }
 }
 
+/// If this process was started as a trampoline (`<launcher> --hexapod-launch-exec PROGRAM
+/// ARGS...`), unblocks every signal and replaces itself with PROGRAM; returns only if that
+/// fails (with the exit code to use), or `None` when this is not a trampoline.
+///
+/// Why: the launcher blocks its stop signals to read them from a signalfd, a blocked mask
+/// survives `exec`, and std's `Command` leaves it as it is; a child with SIGTERM blocked could
+/// never be stopped. Unblocking in `pre_exec` would need `unsafe`; a second `exec` does not.
+pub fn exec_trampoline() -> Option<u8> {
+    let mut args = std::env::args_os().skip(1);
+    if args.next()? != TRAMPOLINE_ARG {
+        return None;
+    }
+    let Some(program) = args.next() else {
+        eprintln!("hexapod-launch: {TRAMPOLINE_ARG} needs a program");
+        return Some(127);
+    };
+    if let Err(e) = SigSet::all().thread_unblock() {
+        eprintln!("hexapod-launch: cannot unblock signals: {e}");
+        return Some(127);
+    }
+    let err = Command::new(&program).args(args).exec();
+    eprintln!(
+        "hexapod-launch: cannot run {}: {err}",
+        program.to_string_lossy()
+    );
+    Some(127)
+}
+
+/// A command for `program` that starts with no signal blocked (through [`exec_trampoline`]).
+fn clean_command(program: &Path) -> Command {
+    match std::env::current_exe() {
+        Ok(me) => {
+            let mut c = Command::new(me);
+            c.arg(TRAMPOLINE_ARG).arg(program);
+            c
+        }
+        // Without our own path the child keeps the mask; it still runs, and SIGKILL still works.
+        Err(_) => Command::new(program),
+    }
+}
+
 /// Today's UTC date and time as `YYYY-MM-DD_HH-MM-SS`, for run folder names.
 pub fn utc_stamp(t: SystemTime) -> String {
     let secs = t.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
@@ -170,7 +214,10 @@ pub fn describe(plan: &Plan, domain: &str, run_dir: &Path) -> String {
     if let Some(d) = &plan.description {
         s.push_str(&format!("# {d}\n"));
     }
-    s.push_str(&format!("domain:  {domain}\nrun dir: {}\n", run_dir.display()));
+    s.push_str(&format!(
+        "domain:  {domain}\nrun dir: {}\n",
+        run_dir.display()
+    ));
     for (i, p) in plan.processes.iter().enumerate() {
         s.push_str(&format!(
             "{}. {}: {} {}\n",
@@ -240,7 +287,11 @@ struct Sink {
 }
 
 impl Sink {
-    fn pump(self, pipe: impl Read + Send + 'static, to_stderr: bool) -> std::io::Result<JoinHandle<()>> {
+    fn pump(
+        self,
+        pipe: impl Read + Send + 'static,
+        to_stderr: bool,
+    ) -> std::io::Result<JoinHandle<()>> {
         std::thread::Builder::new()
             .name(format!("out {}", self.prefix.trim()))
             .spawn(move || {
@@ -315,7 +366,7 @@ impl Shell<'_> {
     fn spawn(&mut self, idx: usize) -> Result<i32, String> {
         let p: &ProcessPlan = &self.plan.processes[idx];
         let log = self.log_for(idx).map_err(|e| e.to_string())?;
-        let mut cmd = Command::new(&p.program);
+        let mut cmd = clean_command(&p.program);
         cmd.args(&p.args)
             .envs(&p.env)
             .env(DOMAIN_ENV, &self.opts.domain)
@@ -436,8 +487,7 @@ impl Shell<'_> {
                 let (Some(config), Ok(name)) = (&self.ice_config, ServiceName::new(name)) else {
                     return false;
                 };
-                Svc::does_exist(&name, config, MessagingPattern::PublishSubscribe)
-                    .unwrap_or(false)
+                Svc::does_exist(&name, config, MessagingPattern::PublishSubscribe).unwrap_or(false)
             }
             Readiness::File(path) => path.exists(),
             Readiness::Started | Readiness::Delay(_) => true,
@@ -446,7 +496,12 @@ impl Shell<'_> {
 }
 
 fn prefixes(plan: &Plan) -> Vec<String> {
-    let width = plan.processes.iter().map(|p| p.name.len()).max().unwrap_or(0);
+    let width = plan
+        .processes
+        .iter()
+        .map(|p| p.name.len())
+        .max()
+        .unwrap_or(0);
     let color = std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none();
     const PALETTE: [u8; 6] = [36, 33, 32, 35, 34, 31];
     plan.processes
@@ -469,7 +524,9 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
     // Orphaned grandchildren come to us to be reaped instead of to init.
     let _ = nix::sys::prctl::set_child_subreaper(true);
     for d in cleanup::sweep_abandoned_runs(&opts.domain) {
-        note(&format!("cleaned up the leftovers of abandoned run domain `{d}`"));
+        note(&format!(
+            "cleaned up the leftovers of abandoned run domain `{d}`"
+        ));
     }
     match cleanup::remove_dead_nodes(&opts.domain) {
         Ok(r) if r.removed > 0 => note(&format!(
@@ -565,8 +622,17 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
     while shell.pumps.iter().any(|h| !h.is_finished()) && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(10));
     }
-    let mut extra = Vec::new();
-    shell.reap(&mut extra);
+    // Orphaned grandchildren (we are their subreaper) that are still on their way out.
+    let deadline = Instant::now() + Duration::from_secs(1);
+    loop {
+        match waitpid(Pid::from_raw(-1), Some(WaitPidFlag::WNOHANG)) {
+            Ok(WaitStatus::StillAlive) if Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Ok(WaitStatus::StillAlive) | Err(_) => break,
+            Ok(_) => {}
+        }
+    }
     match cleanup::finish_domain(&opts.domain) {
         Ok((_, left)) if !left.is_empty() => note(&format!(
             "warning: shared memory of domain `{}` still present: {}",
@@ -589,10 +655,12 @@ pub fn summarize(plan: &Plan, opts: &RunOptions, lookup: &crate::config::Lookup)
         return true;
     };
     let Some(program) = lookup.find(cmd) else {
-        note(&format!("summary: `{cmd}` not found next to the launcher or on PATH"));
+        note(&format!(
+            "summary: `{cmd}` not found next to the launcher or on PATH"
+        ));
         return false;
     };
-    let child = Command::new(&program)
+    let child = clean_command(&program)
         .args(args)
         .env(DOMAIN_ENV, &opts.domain)
         .env(RUN_DIR_ENV, &opts.run_dir)

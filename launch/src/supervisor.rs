@@ -425,9 +425,7 @@ impl Supervisor {
         if wanted && p.restarts < p.policy.max_restarts {
             p.restarts += 1;
             let delay = backoff(p.policy.backoff, p.restarts);
-            p.state = State::Backoff {
-                until: now + delay,
-            };
+            p.state = State::Backoff { until: now + delay };
             out.push(Action::Note(format!(
                 "{}: {how}; restart {} of {} in {:.1} s",
                 p.policy.name,
@@ -664,7 +662,10 @@ mod tests {
         sup.step(ms(0), &[Event::Spawned { idx: 0, pid: 1 }]);
         let out = sup.step(ms(1000), &[]);
         assert_eq!(spawns(&out), [1]);
-        assert!(out.iter().any(|a| matches!(a, Action::Note(n) if n.contains("not ready"))));
+        assert!(
+            out.iter()
+                .any(|a| matches!(a, Action::Note(n) if n.contains("not ready")))
+        );
     }
 
     #[test]
@@ -680,7 +681,10 @@ mod tests {
         };
         let a = sup.step(ms(1000), std::slice::from_ref(&crash));
         assert!(spawns(&a).is_empty());
-        assert!(!a.iter().any(|x| matches!(x, Action::Signal(..) | Action::Kill(_))));
+        assert!(
+            !a.iter()
+                .any(|x| matches!(x, Action::Signal(..) | Action::Kill(_)))
+        );
         assert_eq!(sup.next_deadline(), Some(ms(1500)));
         assert_eq!(spawns(&sup.step(ms(1500), &[])), [1]);
         sup.step(ms(1500), &[Event::Spawned { idx: 1, pid: 7 }]);
@@ -727,7 +731,10 @@ mod tests {
             }],
         );
         assert!(a.contains(&Action::Signal(2, Signal::SIGTERM)), "{a:?}");
-        assert!(!a.contains(&Action::Signal(0, Signal::SIGTERM)), "one at a time");
+        assert!(
+            !a.contains(&Action::Signal(0, Signal::SIGTERM)),
+            "one at a time"
+        );
         let a = sup.step(
             ms(200),
             &[Event::Exited {
@@ -773,7 +780,10 @@ mod tests {
         start_all(&mut sup, 2);
         sup.step(ms(0), &[Event::StopRequested(Signal::SIGINT)]);
         let a = sup.step(ms(10), &[Event::StopRequested(Signal::SIGINT)]);
-        assert!(a.contains(&Action::Kill(0)) && a.contains(&Action::Kill(1)), "{a:?}");
+        assert!(
+            a.contains(&Action::Kill(0)) && a.contains(&Action::Kill(1)),
+            "{a:?}"
+        );
     }
 
     #[test]
@@ -804,7 +814,10 @@ mod tests {
         let mut sup = Supervisor::new(vec![policy("a")], Some(ms(1500)));
         start_all(&mut sup, 1);
         assert_eq!(sup.next_deadline(), Some(ms(1500)));
-        assert!(sup.step(ms(1500), &[]).contains(&Action::Signal(0, Signal::SIGTERM)));
+        assert!(
+            sup.step(ms(1500), &[])
+                .contains(&Action::Signal(0, Signal::SIGTERM))
+        );
         sup.step(
             ms(1600),
             &[Event::Exited {
@@ -827,7 +840,11 @@ mod tests {
                 error: "no such file".into(),
             }],
         );
-        assert_eq!(spawns(&a), [1], "an optional process that cannot start is skipped");
+        assert_eq!(
+            spawns(&a),
+            [1],
+            "an optional process that cannot start is skipped"
+        );
         sup.step(ms(0), &[Event::Spawned { idx: 1, pid: 5 }]);
         sup.step(
             ms(10),

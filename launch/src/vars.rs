@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum VarError {
     /// `${name}` with no value and no default.
-    #[error("unknown variable `{0}` (define it under [vars], give a default with `${{{0}:-...}}`, or pass --var {0}=...)")]
+    #[error(
+        "unknown variable `{0}` (define it under [vars], give a default with `${{{0}:-...}}`, or pass --var {0}=...)"
+    )]
     Unknown(String),
     /// `${` without a closing `}`.
     #[error("unclosed `${{` in `{0}`")]

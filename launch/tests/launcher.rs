@@ -1,0 +1,448 @@
+//! The launcher binary against small test children: restarts, replacement, Ctrl-C cleanup,
+//! refused files, variables and includes, --duration, ends_set and the summary.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+use hexapod_types::MotionCommand;
+use hexapod_types::ipc::Ipc;
+use nix::sys::signal::Signal;
+
+const LIMIT: Duration = Duration::from_secs(30);
+
+fn lines(path: &std::path::Path) -> usize {
+    std::fs::read_to_string(path).map_or(0, |s| s.lines().count())
+}
+
+#[test]
+fn crashing_child_is_restarted_per_policy_while_the_others_keep_running() {
+    let f = Files::new();
+    let crashy = f.path("crashy.txt");
+    let steady = f.path("steady.txt");
+    let file = f.write(
+        "set.toml",
+        &format!(
+            r#"
+[[process]]
+name = "steady"
+command = "hexapod-launch-testchild"
+args = ["--mark", "{steady}", "sleep"]
+
+[[process]]
+name = "crashy"
+command = "hexapod-launch-testchild"
+args = ["--mark", "{crashy}", "crash", "--after-ms", "100"]
+restart = "on-failure"
+max_restarts = 2
+backoff_s = 0.05
+"#,
+            steady = steady.display(),
+            crashy = crashy.display()
+        ),
+    );
+    let d = domain("restart");
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    l.wait_for(
+        "crashy: killed by SIGABRT; no restarts left (2 used)",
+        LIMIT,
+    );
+    assert_eq!(lines(&crashy), 3, "started once and restarted twice");
+    assert_eq!(lines(&steady), 1, "the other process was never restarted");
+    l.signal(Signal::SIGINT);
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert!(
+        l.said("steady", "sleep done"),
+        "steady ran until the stop: {out}"
+    );
+    assert_eq!(
+        st.code(),
+        Some(130),
+        "stopped by SIGINT, crashy was optional: {out}"
+    );
+}
+
+#[test]
+fn required_process_failing_for_good_stops_the_set_with_an_error() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        r#"
+[[process]]
+name = "sleeper"
+command = "hexapod-launch-testchild"
+args = ["sleep"]
+
+[[process]]
+name = "vital"
+command = "hexapod-launch-testchild"
+args = ["print", "--lines", "1", "--exit", "4"]
+restart = "on-failure"
+max_restarts = 1
+backoff_s = 0.05
+required = true
+"#,
+    );
+    let d = domain("required");
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(1), "{out}");
+    let runs = l
+        .lines_of("vital")
+        .iter()
+        .filter(|s| *s == "line 1")
+        .count();
+    assert_eq!(runs, 2, "run, then restarted once: {out}");
+    assert!(
+        out.contains("vital is required and failed for good"),
+        "{out}"
+    );
+    assert!(
+        l.said("sleeper", "sleep done"),
+        "sleeper was stopped cleanly: {out}"
+    );
+}
+
+#[test]
+fn replaced_process_takes_over_its_services() {
+    let f = Files::new();
+    let service = "hexapod/test/talk";
+    let file = f.write(
+        "set.toml",
+        &format!(
+            r#"
+[[process]]
+name = "talker"
+command = "hexapod-launch-testchild"
+args = ["publish", "{service}", "--value", "1"]
+ready = {{ service = "{service}" }}
+"#
+        ),
+    );
+    let d = domain("replace");
+    let replacement = format!("talker={TESTCHILD} publish {service} --value 7");
+    let mut l = Launch::start(
+        &f,
+        &[
+            file.to_str().unwrap(),
+            "--domain",
+            &d,
+            "--replace",
+            &replacement,
+        ],
+    );
+    l.wait_for("publishing 7 on hexapod/test/talk", LIMIT);
+    let values = {
+        let ipc = Ipc::open("probe", &d).expect("probe node");
+        let sub = ipc
+            .subscriber::<MotionCommand>(service)
+            .expect("subscriber");
+        let mut values = Vec::new();
+        let start = Instant::now();
+        while values.len() < 5 && start.elapsed() < Duration::from_secs(10) {
+            sub.drain(|m| values.push(m.velocity_m_s[0]))
+                .expect("drain");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        values
+    };
+    assert!(values.len() >= 5, "the replacement publishes: {values:?}");
+    assert!(values.iter().all(|v| *v == 7.0), "{values:?}");
+    assert!(!l.said("talker", "publishing 1"), "the original never ran");
+    l.signal(Signal::SIGTERM);
+    assert_eq!(l.wait(LIMIT).code(), Some(143));
+}
+
+#[test]
+fn ctrl_c_leaves_no_process_and_no_shared_memory_behind() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        r#"
+[[process]]
+name = "pub-a"
+command = "hexapod-launch-testchild"
+args = ["publish", "hexapod/test/a"]
+ready = { service = "hexapod/test/a" }
+
+[[process]]
+name = "crasher"
+command = "hexapod-launch-testchild"
+args = ["publish", "hexapod/test/b", "--abort-after-ms", "300"]
+ready = { service = "hexapod/test/b" }
+restart = "on-failure"
+max_restarts = 1
+backoff_s = 0.05
+
+[[process]]
+name = "stubborn"
+command = "hexapod-launch-testchild"
+args = ["stubborn"]
+stop_timeout_s = 0.5
+
+[[process]]
+name = "sleeper"
+command = "hexapod-launch-testchild"
+args = ["sleep"]
+
+[[process]]
+name = "shell"
+command = "sh"
+# A grandchild in the same group that ignores SIGTERM: it must go too.
+args = ["-c", "(trap '' TERM; sleep 300) & echo grandchild $!; wait"]
+"#,
+    );
+    let d = domain("ctrlc");
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    l.wait_for("crasher: killed by SIGABRT; no restarts left", LIMIT);
+    l.wait_for("grandchild ", LIMIT);
+    assert!(!shm_files(&d).is_empty(), "the set uses shared memory");
+    let grandchild: i32 = l
+        .lines_of("shell")
+        .iter()
+        .find_map(|s| s.strip_prefix("grandchild ")?.parse().ok())
+        .expect("grandchild pid");
+    l.signal(Signal::SIGINT);
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(130), "{out}");
+    assert!(
+        out.contains("stubborn: still running 0.5 s after SIGTERM; SIGKILL"),
+        "{out}"
+    );
+    assert!(
+        out.contains("removed the iceoryx2 resources of 1 dead node(s) (after crasher)"),
+        "{out}"
+    );
+    let pids = l.child_pids();
+    assert_eq!(pids.len(), 6, "five started, one restart: {out}");
+    for pid in pids.into_iter().chain([grandchild]) {
+        assert!(!alive(pid), "pid {pid} still exists; output:\n{out}");
+    }
+    assert_eq!(shm_files(&d), Vec::<String>::new(), "{out}");
+    // Stop order: newest first.
+    let notes = l.notes();
+    let pos = |s: &str| {
+        notes
+            .find(s)
+            .unwrap_or_else(|| panic!("`{s}` missing: {out}"))
+    };
+    assert!(pos("shell: stopped") < pos("sleeper: stopped"));
+    assert!(pos("sleeper: stopped") < pos("stubborn: stopped"));
+    assert!(pos("stubborn: stopped") < pos("pub-a: stopped"));
+}
+
+#[test]
+fn bad_launch_files_and_options_are_refused_naming_the_key() {
+    let f = Files::new();
+    let good = "[[process]]\nname = \"a\"\ncommand = \"true\"\n";
+    let cases: Vec<(String, Vec<&str>, &str)> = vec![
+        (format!("{good}restrat = \"never\"\n"), vec![], "restrat"),
+        (
+            format!("{good}restart = \"sometimes\"\n"),
+            vec![],
+            "sometimes",
+        ),
+        (
+            format!("{good}stop_signal = \"SIGFOO\"\n"),
+            vec![],
+            "process.a.stop_signal",
+        ),
+        (format!("{good}{good}"), vec![], "`a` is defined twice"),
+        (
+            format!("{good}args = [\"${{nope}}\"]\n"),
+            vec![],
+            "process.a.args[0]",
+        ),
+        (
+            good.to_string(),
+            vec!["--replace", "b=true"],
+            "--replace: no process named `b`",
+        ),
+        (
+            good.to_string(),
+            vec!["--set", "a.colour=red"],
+            "unknown key `colour`",
+        ),
+        (
+            good.to_string(),
+            vec!["--disable", "zz"],
+            "no process named `zz`",
+        ),
+        (
+            good.to_string(),
+            vec!["--var", "run_dir=x"],
+            "`run_dir` cannot be set",
+        ),
+        ("[[proces]]\nname = \"a\"\n".to_string(), vec![], "proces"),
+    ];
+    for (i, (text, extra, expected)) in cases.into_iter().enumerate() {
+        let file = f.write(&format!("bad{i}.toml"), &text);
+        let mut args = vec![file.to_str().unwrap().to_string()];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let mut l = Launch::start(&f, &args);
+        let st = l.wait(LIMIT);
+        let out = l.output();
+        assert_eq!(st.code(), Some(2), "case {i}: {out}");
+        assert!(
+            out.contains(expected),
+            "case {i}: expected `{expected}` in:\n{out}"
+        );
+    }
+    assert!(
+        !f.logs().exists(),
+        "a refused file starts nothing and creates no run folder"
+    );
+}
+
+#[test]
+fn variables_and_includes_resolve() {
+    let f = Files::new();
+    f.write(
+        "base.toml",
+        r#"
+[vars]
+port = "/dev/ttyS1"
+baud = "115200"
+
+[[process]]
+name = "echoer"
+command = "sh"
+args = ["-c", "echo port=${port} baud=${baud} rate=${rate:-50} domain=${domain} run=${run_dir} id=${run_id} dir=${launch_dir}"]
+"#,
+    );
+    let top = f.write(
+        "top.toml",
+        r#"
+include = ["base.toml"]
+[vars]
+baud = "38400"
+"#,
+    );
+    let d = domain("vars");
+    let mut l = Launch::start(
+        &f,
+        &[
+            top.to_str().unwrap(),
+            "--domain",
+            &d,
+            "--var",
+            "port=/dev/null",
+        ],
+    );
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(0), "every process exited: {out}");
+    let run = run_dir(&f.logs());
+    let id = run.file_name().unwrap().to_str().unwrap();
+    let expected = format!(
+        "port=/dev/null baud=38400 rate=50 domain={d} run={} id={id} dir={}",
+        run.display(),
+        f.dir.path().display()
+    );
+    assert!(l.said("echoer", &expected), "{out}");
+    let log = std::fs::read_to_string(run.join("echoer.log")).expect("per-process log");
+    assert!(log.contains(&expected), "{log}");
+
+    let mut dry = Launch::start(&f, &[top.to_str().unwrap(), "--dry-run", "--domain", &d]);
+    assert_eq!(dry.wait(LIMIT).code(), Some(0));
+    assert!(dry.output().contains("1. echoer: "), "{}", dry.output());
+    assert_eq!(
+        std::fs::read_dir(f.logs()).unwrap().count(),
+        2,
+        "a dry run creates no run folder (the run folder and `latest` only)"
+    );
+}
+
+#[test]
+fn duration_stops_the_set() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        "[[process]]\nname = \"sleeper\"\ncommand = \"hexapod-launch-testchild\"\nargs = [\"sleep\"]\n",
+    );
+    let d = domain("duration");
+    let mut l = Launch::start(
+        &f,
+        &[file.to_str().unwrap(), "--domain", &d, "--duration", "1"],
+    );
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(0), "{out}");
+    assert!(out.contains("--duration 1.0 s elapsed"), "{out}");
+    assert!(
+        l.said("sleeper", "sleep done"),
+        "stopped by its signal: {out}"
+    );
+}
+
+#[test]
+fn ends_set_process_stops_the_set_and_the_summary_is_printed() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        r#"
+summary = ["sh", "-c", "echo SUMMARY for $HEXAPOD_DOMAIN in ${run_dir}"]
+
+[[process]]
+name = "sleeper"
+command = "hexapod-launch-testchild"
+args = ["sleep"]
+
+[[process]]
+name = "script"
+command = "hexapod-launch-testchild"
+args = ["sleep", "--for-ms", "300"]
+ends_set = true
+"#,
+    );
+    let d = domain("ends");
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(0), "{out}");
+    assert!(out.contains("script: finished; stopping the set"), "{out}");
+    assert!(l.said("sleeper", "sleep done"), "{out}");
+    let run = run_dir(&f.logs());
+    let line = format!("SUMMARY for {d} in {}", run.display());
+    assert!(out.contains(&line), "{out}");
+    let kept = std::fs::read_to_string(run.join("summary.txt")).expect("summary.txt");
+    assert!(kept.contains(&line));
+}
+
+#[test]
+fn next_process_waits_until_the_service_exists() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        &format!(
+            r#"
+[[process]]
+name = "slow"
+command = "sh"
+args = ["-c", "sleep 0.5; exec {TESTCHILD} publish hexapod/test/slow"]
+ready = {{ service = "hexapod/test/slow" }}
+
+[[process]]
+name = "checker"
+command = "hexapod-launch-testchild"
+args = ["check-service", "hexapod/test/slow"]
+required = true
+ends_set = true
+"#
+        ),
+    );
+    let d = domain("ready");
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert!(
+        l.said("checker", "service hexapod/test/slow exists: true"),
+        "{out}"
+    );
+    assert_eq!(st.code(), Some(0), "{out}");
+}
