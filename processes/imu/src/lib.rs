@@ -6,3 +6,4 @@
 //! the iceoryx2 services.
 
 pub mod fusion;
+pub mod mpu9150;

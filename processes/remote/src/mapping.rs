@@ -23,12 +23,12 @@ use crate::scenario::ModeName;
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("cannot read remote config `{path}`: {source}")]
+    #[error("cannot read remote config `{path}`: {error}")]
     Io {
         /// The file.
         path: String,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (shown in the message, so not also a `source`).
+        error: std::io::Error,
     },
     /// Not valid TOML or an unknown key (the message names it).
     #[error("remote config is not valid: {0}")]
@@ -172,9 +172,9 @@ impl MappingConfig {
         let Some(path) = path else {
             return Ok(Self::default());
         };
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         })?;
         Self::from_toml_str(&text)
     }
