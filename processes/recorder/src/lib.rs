@@ -19,7 +19,11 @@
 pub mod fk;
 pub mod foxglove;
 pub mod kinds;
+pub mod live;
+pub mod plots;
 pub mod read;
+pub mod replay;
+pub mod report;
 pub mod topics;
 pub mod writer;
 

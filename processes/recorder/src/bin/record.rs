@@ -1,2 +1,315 @@
-//! placeholder
-fn main() {}
+//! `hexapod-record`: records every `hexapod/*` service of a domain to MCAP.
+//!
+//! The shell only: arguments, the iceoryx2 ports, one WaitSet loop. It opens the fixed services
+//! at start, discovers the rest (`hexapod/diag/*`, anything new under `hexapod/` with a known
+//! type) on a WaitSet interval, and re-creates the WaitSet with every listener when services are
+//! added. Writing, flushing, splitting and the Foxglove view are the library's `Recorder`.
+//! SIGINT/SIGTERM end the WaitSet loop and the file is finished with its summary.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use hexapod_recorder::live::{AnySubscriber, discover};
+use hexapod_recorder::{Kind, RecordError, Recorder, RecorderOptions, TopicFilter};
+use hexapod_types::ipc::{Ipc, Shutdown, resolve_domain};
+use hexapod_types::time::monotonic_ns;
+use hexapod_types::{RobotDescription, services};
+use iceoryx2::prelude::CallbackProgression;
+
+/// Record every hexapod service of a domain to an MCAP file (opens in Foxglove, 3D included).
+#[derive(Debug, Parser)]
+#[command(name = "hexapod-record", version)]
+struct Args {
+    /// Output file; default: a new file under logs/ named by the UTC date and time.
+    #[arg(short = 'o', long = "output")]
+    output: Option<PathBuf>,
+    /// Record only these topics (comma separated; `prefix*` matches a prefix, e.g. hexapod/diag/*).
+    #[arg(long, value_delimiter = ',')]
+    topics: Vec<String>,
+    /// Start a new file (NAME_000.mcap, NAME_001.mcap, ...) when the current one reaches this size.
+    #[arg(long, value_name = "MB")]
+    split_size: Option<f64>,
+    /// Start a new file when the current one spans this many seconds of messages.
+    #[arg(long, value_name = "S")]
+    split_duration: Option<f64>,
+    /// The process set's domain (iceoryx2 prefix).
+    #[arg(long, env = "HEXAPOD_DOMAIN")]
+    domain: Option<String>,
+    /// Robot description for the 3D view (default: the built-in PhantomX Mark II).
+    #[arg(long, value_name = "FILE")]
+    robot: Option<PathBuf>,
+    /// Do not write the Foxglove 3D topics (foxglove/tf, foxglove/scene).
+    #[arg(long)]
+    no_foxglove: bool,
+    /// Flush interval in milliseconds (at most 1000: a kill loses at most this much).
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(10..=1000))]
+    flush_ms: u64,
+    /// How often to look for new services, milliseconds.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(50..=60000))]
+    rescan_ms: u64,
+    /// Seconds between progress lines on stderr (0: none).
+    #[arg(long, default_value_t = 10.0)]
+    progress_s: f64,
+}
+
+fn main() {
+    if let Err(e) = run(Args::parse()) {
+        eprintln!("hexapod-record: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    let domain = resolve_domain(args.domain.as_deref());
+    let filter = TopicFilter::new(&args.topics);
+    let robot = if args.no_foxglove {
+        None
+    } else {
+        Some(
+            RobotDescription::load_or_default(args.robot.as_deref())
+                .context("loading the robot description")?,
+        )
+    };
+    let path = match args.output {
+        Some(p) => p,
+        None => {
+            let dir = PathBuf::from("logs");
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            dir.join(format!("{}.mcap", utc_stamp()))
+        }
+    };
+    let mb = |v: f64| (v * 1e6) as u64;
+    if args.split_size.is_some_and(|v| !(v > 0.0))
+        || args.split_duration.is_some_and(|v| !(v > 0.0))
+    {
+        bail!("--split-size and --split-duration must be positive");
+    }
+    let mut metadata = BTreeMap::new();
+    metadata.insert("domain".to_string(), domain.clone());
+    metadata.insert(
+        "monotonic_ns_at_start".to_string(),
+        monotonic_ns().to_string(),
+    );
+    metadata.insert("unix_ns_at_start".to_string(), unix_ns().to_string());
+    metadata.insert(
+        "clock".to_string(),
+        "log_time and publish_time are CLOCK_MONOTONIC ns (the message stamp)".to_string(),
+    );
+    if let Some(r) = &robot {
+        metadata.insert("robot".to_string(), r.name.clone());
+    }
+    let opts = RecorderOptions {
+        split_size_bytes: args.split_size.map(mb),
+        split_duration_ns: args.split_duration.map(|s| (s * 1e9) as u64),
+        filter: filter.clone(),
+        robot,
+        metadata,
+        ..RecorderOptions::default()
+    };
+    let mut recorder = Recorder::create(&path, opts)?;
+    let ipc = Ipc::open("recorder", &domain).context("opening the iceoryx2 node")?;
+
+    let mut subs: Vec<AnySubscriber> = Vec::new();
+    let mut known: BTreeSet<String> = BTreeSet::new();
+    let mut wanted: Vec<(String, Kind)> = services::ALL
+        .iter()
+        .filter_map(|(name, _)| Kind::for_service(name).map(|k| (name.to_string(), k)))
+        .collect();
+    wanted.extend(discover(&domain, "hexapod/")?);
+    open_new(&ipc, &filter, &mut subs, &mut known, wanted)?;
+    println!(
+        "hexapod-record: recording {} services of domain `{domain}` to {}",
+        subs.len(),
+        path.display()
+    );
+    let _ = std::io::stdout().flush();
+
+    let mut progress = Progress::new(args.progress_s);
+    let shutdown = loop {
+        let ws = ipc.waitset()?;
+        let mut guards = Vec::with_capacity(subs.len());
+        for s in &subs {
+            guards.push(
+                ws.attach_notification(s.listener())
+                    .map_err(|e| anyhow::anyhow!("cannot wait on {}: {e:?}", s.service()))?,
+            );
+        }
+        let flush_tick = ws
+            .attach_interval(Duration::from_millis(args.flush_ms))
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let rescan_tick = ws
+            .attach_interval(Duration::from_millis(args.rescan_ms))
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let mut failure: Option<anyhow::Error> = None;
+        let mut found: Vec<(String, Kind)> = Vec::new();
+        let end = ipc.run(&ws, |id| {
+            for (g, s) in guards.iter().zip(&subs) {
+                if id.has_event_from(g)
+                    && let Err(e) = drain_into(s, &mut recorder)
+                {
+                    failure = Some(e);
+                    return CallbackProgression::Stop;
+                }
+            }
+            if id.has_event_from(&flush_tick) {
+                if let Err(e) = recorder.flush() {
+                    failure = Some(e.into());
+                    return CallbackProgression::Stop;
+                }
+                progress.tick(&recorder);
+            }
+            if id.has_event_from(&rescan_tick) {
+                match discover(&domain, "hexapod/") {
+                    Ok(list) => {
+                        found = list
+                            .into_iter()
+                            .filter(|(n, _)| !known.contains(n) && filter.matches(n))
+                            .collect();
+                        if !found.is_empty() {
+                            return CallbackProgression::Stop;
+                        }
+                    }
+                    Err(e) => ipc.fault(&format!("service discovery failed: {e}")),
+                }
+            }
+            CallbackProgression::Continue
+        })?;
+        drop(guards);
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        if end != Shutdown::Stopped {
+            break end;
+        }
+        let names: Vec<String> = found.iter().map(|(n, _)| n.clone()).collect();
+        open_new(&ipc, &filter, &mut subs, &mut known, found)?;
+        // Printed once subscribed: from here on nothing published on it is missed.
+        for name in names {
+            eprintln!("[recorder] new service {name}");
+        }
+    };
+    // What arrived between the last wake-up and the signal.
+    for s in &subs {
+        drain_into(s, &mut recorder)?;
+    }
+    let stats = recorder.finish()?;
+    let files: Vec<String> = stats
+        .files
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    println!(
+        "hexapod-record: {:?}: wrote {} messages ({} from services), {:.2} MB to {}",
+        shutdown,
+        stats.messages,
+        stats.service_messages,
+        stats.bytes as f64 / 1e6,
+        files.join(", ")
+    );
+    Ok(())
+}
+
+fn open_new(
+    ipc: &Ipc,
+    filter: &TopicFilter,
+    subs: &mut Vec<AnySubscriber>,
+    known: &mut BTreeSet<String>,
+    wanted: Vec<(String, Kind)>,
+) -> Result<()> {
+    for (name, kind) in wanted {
+        if known.contains(&name) || !filter.matches(&name) {
+            continue;
+        }
+        let sub = AnySubscriber::open(ipc, kind, &name)
+            .with_context(|| format!("subscribing to {name}"))?;
+        subs.push(sub);
+        known.insert(name);
+    }
+    Ok(())
+}
+
+fn drain_into(s: &AnySubscriber, recorder: &mut Recorder) -> Result<()> {
+    let mut err: Option<RecordError> = None;
+    let service = s.service().to_string();
+    s.drain(|m| {
+        if err.is_none()
+            && let Err(e) = recorder.write(&service, &m, monotonic_ns())
+        {
+            err = Some(e);
+        }
+    })?;
+    match err {
+        Some(e) => Err(e.into()),
+        None => Ok(()),
+    }
+}
+
+/// Progress lines: size, messages and rate, every few seconds.
+struct Progress {
+    every_ns: u64,
+    last_ns: u64,
+    last_messages: u64,
+}
+
+impl Progress {
+    fn new(every_s: f64) -> Self {
+        Self {
+            every_ns: (every_s.max(0.0) * 1e9) as u64,
+            last_ns: monotonic_ns(),
+            last_messages: 0,
+        }
+    }
+
+    fn tick(&mut self, r: &Recorder) {
+        let now = monotonic_ns();
+        if self.every_ns == 0 || now.saturating_sub(self.last_ns) < self.every_ns {
+            return;
+        }
+        let s = r.stats();
+        let rate = (s.messages - self.last_messages) as f64 / ((now - self.last_ns) as f64 / 1e9);
+        eprintln!(
+            "[recorder] {:.2} MB, {} messages ({rate:.0}/s) -> {}",
+            s.bytes as f64 / 1e6,
+            s.messages,
+            r.current_path()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
+        );
+        self.last_ns = now;
+        self.last_messages = s.messages;
+    }
+}
+
+fn unix_ns() -> u128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0)
+}
+
+/// `YYYYMMDD-HHMMSS` in UTC, for default file names (no time-zone database needed).
+fn utc_stamp() -> String {
+    let secs = (unix_ns() / 1_000_000_000) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Howard Hinnant's civil-from-days.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}

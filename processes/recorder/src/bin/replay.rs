@@ -1,2 +1,161 @@
-//! placeholder
-fn main() {}
+//! `hexapod-replay FILE`: publishes a recording's services onto iceoryx2 again with their
+//! original timing, so a process can be run against recorded inputs.
+//!
+//! The shell only: it reads the file with the library, asks the library's `Schedule` when each
+//! message is due, waits on a WaitSet until then (SIGINT/SIGTERM end it) and sends.
+
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use hexapod_recorder::live::AnyPublisher;
+use hexapod_recorder::replay::{Schedule, sort_for_replay};
+use hexapod_recorder::{TopicFilter, read_recording};
+use hexapod_types::ipc::{Ipc, resolve_domain};
+use hexapod_types::time::monotonic_ns;
+use iceoryx2::prelude::CallbackProgression;
+use iceoryx2::waitset::WaitSetRunResult;
+
+/// Publish a recorded MCAP file's hexapod services again, with the original timing.
+#[derive(Debug, Parser)]
+#[command(name = "hexapod-replay", version)]
+struct Args {
+    /// The recording (.mcap, complete or cut short by a kill).
+    file: PathBuf,
+    /// Speed factor: 2 plays twice as fast, 0.5 at half speed.
+    #[arg(long, default_value_t = 1.0)]
+    rate: f64,
+    /// Replay only these topics (comma separated; `prefix*` matches a prefix).
+    #[arg(long, value_delimiter = ',')]
+    topics: Vec<String>,
+    /// Start again from the beginning after the end, until stopped.
+    #[arg(long = "loop")]
+    looping: bool,
+    /// Send with fresh sequence numbers and stamps (origins carried) instead of the recorded headers.
+    #[arg(long)]
+    restamp: bool,
+    /// The domain to publish in (iceoryx2 prefix).
+    #[arg(long, env = "HEXAPOD_DOMAIN")]
+    domain: Option<String>,
+    /// Wait before starting, milliseconds (gives subscribers time to connect).
+    #[arg(long, default_value_t = 200)]
+    start_delay_ms: u64,
+    /// Keep the publishers alive this long after the last message, milliseconds, so readers
+    /// can take what was sent (a dropped publisher takes its unread samples with it).
+    #[arg(long, default_value_t = 500)]
+    linger_ms: u64,
+}
+
+fn main() {
+    if let Err(e) = run(Args::parse()) {
+        eprintln!("hexapod-replay: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    let filter = TopicFilter::new(&args.topics);
+    let mut rec = read_recording(&args.file, &filter)?;
+    if let Some(why) = &rec.stopped_early {
+        eprintln!("hexapod-replay: note: the file ends early ({why}); replaying what is readable");
+    }
+    sort_for_replay(&mut rec.messages);
+    let schedule = Schedule::new(&rec.messages, args.rate)?;
+    let domain = resolve_domain(args.domain.as_deref());
+    let ipc = Ipc::open("replay", &domain).context("opening the iceoryx2 node")?;
+    let mut publishers: BTreeMap<String, AnyPublisher> = BTreeMap::new();
+    for m in &rec.messages {
+        if !publishers.contains_key(&*m.topic) {
+            let p = AnyPublisher::open(&ipc, m.message.kind(), &m.topic)
+                .with_context(|| format!("publishing on {}", m.topic))?;
+            publishers.insert(m.topic.to_string(), p);
+        }
+    }
+    println!(
+        "hexapod-replay: {} messages on {} topics, {:.1} s at rate {} into domain `{domain}`",
+        rec.messages.len(),
+        publishers.len(),
+        schedule.pass_ns() as f64 / 1e9,
+        args.rate
+    );
+    let _ = std::io::stdout().flush();
+
+    let ws = ipc.waitset()?;
+    // The WaitSet needs an attachment to wait on; the tick also paces progress lines.
+    let tick = ws
+        .attach_interval(Duration::from_secs(5))
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let mut stop = false;
+    let wait_until = |deadline_ns: u64, sent: u64| -> Result<bool> {
+        loop {
+            let now = monotonic_ns();
+            if now >= deadline_ns {
+                return Ok(true);
+            }
+            let r = ws
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if id.has_event_from(&tick) {
+                            eprintln!("[replay] {sent} messages sent");
+                        }
+                        CallbackProgression::Continue
+                    },
+                    Duration::from_nanos(deadline_ns - now),
+                )
+                .map_err(|e| anyhow::anyhow!("waiting failed: {e:?}"))?;
+            if matches!(
+                r,
+                WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
+            ) {
+                return Ok(false);
+            }
+        }
+    };
+    if !wait_until(monotonic_ns() + args.start_delay_ms * 1_000_000, 0)? {
+        return Ok(());
+    }
+    let mut sent = 0u64;
+    let mut late_max_ns = 0u64;
+    let period_ns = rec
+        .messages
+        .len()
+        .checked_sub(1)
+        .map_or(0, |n| schedule.pass_ns() / n.max(1) as u64);
+    'passes: loop {
+        let start = monotonic_ns();
+        for m in &rec.messages {
+            let due = start + schedule.offset_ns(m.log_time_ns);
+            if !wait_until(due, sent)? {
+                stop = true;
+                break 'passes;
+            }
+            late_max_ns = late_max_ns.max(monotonic_ns().saturating_sub(due));
+            if let Some(p) = publishers.get_mut(&*m.topic) {
+                p.send(&m.message, args.restamp)
+                    .with_context(|| format!("sending on {}", m.topic))?;
+                sent += 1;
+            }
+        }
+        if !args.looping {
+            break;
+        }
+        if !wait_until(monotonic_ns() + period_ns, sent)? {
+            stop = true;
+            break;
+        }
+    }
+    if !stop {
+        let _ = wait_until(monotonic_ns() + args.linger_ms * 1_000_000, sent)?;
+    }
+    println!(
+        "hexapod-replay: sent {sent} messages (latest send {:.1} ms behind schedule)",
+        late_max_ns as f64 / 1e6
+    );
+    if sent == 0 {
+        bail!("nothing was sent");
+    }
+    Ok(())
+}

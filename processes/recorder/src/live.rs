@@ -1,0 +1,125 @@
+//! The iceoryx2 face shared by `hexapod-record` and `hexapod-replay`: subscribers and publishers
+//! of any [`Kind`] behind one type, and discovery of the services of a domain.
+//!
+//! iceoryx2 services are typed at compile time; a recorder opens services whose types it learns at
+//! run time (from discovery's type names). The closed set of kinds makes that a `match`.
+
+use hexapod_types::ipc::{Ipc, IpcError, Publisher, Subscriber, Svc, domain_config};
+use hexapod_types::{
+    BodyTruth, Diagnostics, FootTargets, ImuSample, JointTargets, MotionCommand, RemoteFrame,
+    ServoStates, SimControl,
+};
+use iceoryx2::prelude::CallbackProgression;
+use iceoryx2::service::Service as _;
+use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
+
+use crate::kinds::{AnyMessage, Kind};
+
+macro_rules! any_port {
+    ($($name:ident),* $(,)?) => {
+        /// A subscriber of any kind.
+        #[derive(Debug)]
+        pub enum AnySubscriber { $(
+            #[doc = concat!("Of [`", stringify!($name), "`].")]
+            $name(Subscriber<$name>)
+        ),* }
+
+        /// A publisher of any kind.
+        #[derive(Debug)]
+        pub enum AnyPublisher { $(
+            #[doc = concat!("Of [`", stringify!($name), "`].")]
+            $name(Publisher<$name>)
+        ),* }
+
+        impl AnySubscriber {
+            /// Opens a subscriber of `kind` on `service`.
+            pub fn open(ipc: &Ipc, kind: Kind, service: &str) -> Result<Self, IpcError> {
+                Ok(match kind { $(Kind::$name => AnySubscriber::$name(ipc.subscriber::<$name>(service)?)),* })
+            }
+
+            /// The listener to attach to a WaitSet.
+            pub fn listener(&self) -> &iceoryx2::port::listener::Listener<Svc> {
+                match self { $(AnySubscriber::$name(s) => s.listener()),* }
+            }
+
+            /// Every message received since the last call, oldest first.
+            pub fn drain(&self, mut f: impl FnMut(AnyMessage)) -> Result<usize, IpcError> {
+                match self { $(AnySubscriber::$name(s) => s.drain(|m| f(AnyMessage::$name(m)))),* }
+            }
+
+            /// The service read.
+            pub fn service(&self) -> &str {
+                match self { $(AnySubscriber::$name(s) => s.service()),* }
+            }
+        }
+
+        impl AnyPublisher {
+            /// Opens a publisher of `kind` on `service`.
+            pub fn open(ipc: &Ipc, kind: Kind, service: &str) -> Result<Self, IpcError> {
+                Ok(match kind { $(Kind::$name => AnyPublisher::$name(ipc.publisher::<$name>(service)?)),* })
+            }
+
+            /// Sends `msg` with its recorded header (`restamp` false) or with a fresh sequence
+            /// number and stamp, its origin carried (`restamp` true). A message of another kind
+            /// than the publisher's is refused.
+            pub fn send(&mut self, msg: &AnyMessage, restamp: bool) -> Result<(), IpcError> {
+                match (self, msg) {
+                    $((AnyPublisher::$name(p), AnyMessage::$name(m)) => {
+                        if restamp {
+                            p.publish(*m, hexapod_types::time::carried_origin(&m.header)).map(|_| ())
+                        } else {
+                            p.send_as_is(*m)
+                        }
+                    })*
+                    (p, m) => Err(IpcError::Iceoryx {
+                        what: format!("cannot send on `{}`", p.service()),
+                        detail: format!("a {} does not fit this service", m.kind().short_name()),
+                    }),
+                }
+            }
+
+            /// The service written.
+            pub fn service(&self) -> &str {
+                match self { $(AnyPublisher::$name(p) => p.service()),* }
+            }
+        }
+    };
+}
+
+any_port!(
+    RemoteFrame,
+    MotionCommand,
+    ImuSample,
+    FootTargets,
+    JointTargets,
+    ServoStates,
+    BodyTruth,
+    SimControl,
+    Diagnostics,
+);
+
+/// The publish-subscribe services of `domain` whose name starts with `prefix` and whose payload
+/// is one of the known kinds, sorted by name.
+pub fn discover(domain: &str, prefix: &str) -> Result<Vec<(String, Kind)>, IpcError> {
+    let config = domain_config(domain)?;
+    let mut found = Vec::new();
+    Svc::list(&config, |details| {
+        let cfg = &details.static_details;
+        let name = cfg.name().as_str();
+        if name.starts_with(prefix)
+            && let MessagingPattern::PublishSubscribe(ps) = cfg.messaging_pattern()
+            && let Some(kind) =
+                Kind::from_type_name(&ps.message_type_details().payload.type_name().to_string())
+        {
+            found.push((name.to_string(), kind));
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::Iceoryx {
+        what: format!("cannot list the services of domain `{domain}`"),
+        detail: format!("{e:?}"),
+    })?;
+    found.sort();
+    found.dedup();
+    Ok(found)
+}

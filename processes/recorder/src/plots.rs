@@ -1,0 +1,537 @@
+//! PNG figures from a recording: the thesis's plots, redrawn from any run.
+//!
+//! - `feet.png`: commanded (FootTargets) against achieved (servo ticks through forward
+//!   kinematics) foot trajectories per leg, side view x-z in the body frame (thesis Figure 4.6),
+//!   and `feet_lf.png`: the front-left foot's x and z against time.
+//! - `balance.png`: body roll and pitch with the floor's, around tilt events (Figure 4.10).
+//! - `loop_timing.png`: histograms of the publish intervals of each control-loop topic (the loop
+//!   period as the next process sees it, Figures 4.13 and 4.17) and of each process's
+//!   per-second median handling time from Diagnostics.
+//! - `latency.png`: end-to-end latency (stamp - origin) of foot targets, joints and servo state.
+//!
+//! Text needs a TrueType font: DejaVu Sans from Debian's `fonts-dejavu-core`
+//! (`/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf`) or the file in `HEXAPOD_PLOT_FONT`. Without
+//! one the plots are drawn without titles, tick labels and legends, and the report says so.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use hexapod_types::messages::LEGS;
+use hexapod_types::robot::LEG_NAMES;
+use hexapod_types::{RobotDescription, services};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::fk::LegModel;
+use crate::kinds::{AnyMessage, Kind};
+use crate::read::Recording;
+use crate::report::{LATENCY_TOPICS, latencies_ms};
+
+/// Why a plot could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The output folder could not be created.
+    #[error("cannot create {path}: {source}")]
+    Dir {
+        /// The folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// plotters failed drawing or encoding a figure.
+    #[error("cannot draw {path}: {detail}")]
+    Draw {
+        /// The figure.
+        path: PathBuf,
+        /// plotters' error.
+        detail: String,
+    },
+}
+
+/// What was written.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Plots {
+    /// The PNG files.
+    pub files: Vec<PathBuf>,
+    /// Figures skipped for lack of data, with the reason.
+    pub skipped: Vec<String>,
+    /// Whether text (titles, labels) could be drawn.
+    pub with_text: bool,
+}
+
+const FONT_PATHS: [&str; 3] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+];
+
+/// Registers a TrueType font as "sans-serif" once; false when none is found.
+pub fn font_available() -> bool {
+    static FONT: OnceLock<bool> = OnceLock::new();
+    *FONT.get_or_init(|| {
+        let env = std::env::var("HEXAPOD_PLOT_FONT").ok();
+        for path in env.iter().map(String::as_str).chain(FONT_PATHS) {
+            if let Ok(bytes) = std::fs::read(path) {
+                // Registered once per process; plotters keeps a reference for its lifetime.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+/// One line of a chart.
+struct Series {
+    label: String,
+    color: RGBColor,
+    points: Vec<(f64, f64)>,
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
+    move |detail| PlotError::Draw {
+        path: path.to_path_buf(),
+        detail,
+    }
+}
+
+fn bounds(series: &[Series]) -> Option<((f64, f64), (f64, f64))> {
+    let pts = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|(x, y)| x.is_finite() && y.is_finite());
+    let mut b: Option<((f64, f64), (f64, f64))> = None;
+    for &(x, y) in pts {
+        b = Some(match b {
+            None => ((x, x), (y, y)),
+            Some(((x0, x1), (y0, y1))) => ((x0.min(x), x1.max(x)), (y0.min(y), y1.max(y))),
+        });
+    }
+    b.map(|((x0, x1), (y0, y1))| (pad(x0, x1), pad(y0, y1)))
+}
+
+fn pad(lo: f64, hi: f64) -> (f64, f64) {
+    let span = hi - lo;
+    if span < 1e-9 {
+        (lo - 1.0, hi + 1.0)
+    } else {
+        (lo - 0.05 * span, hi + 0.05 * span)
+    }
+}
+
+fn line_chart(
+    area: &Area<'_>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Series],
+    text: bool,
+) -> Result<(), String> {
+    let Some(((x0, x1), (y0, y1))) = bounds(series) else {
+        return Ok(());
+    };
+    let mut builder = ChartBuilder::on(area);
+    builder.margin(10);
+    if text {
+        builder
+            .caption(title, ("sans-serif", 20))
+            .x_label_area_size(35)
+            .y_label_area_size(55);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    {
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc(x_desc)
+                .y_desc(y_desc)
+                .label_style(("sans-serif", 13));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    for s in series {
+        let color = s.color;
+        let drawn = chart
+            .draw_series(LineSeries::new(
+                s.points.iter().copied(),
+                color.stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?;
+        if text {
+            drawn.label(s.label.clone()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+fn histogram(
+    area: &Area<'_>,
+    title: &str,
+    x_desc: &str,
+    values: &[f64],
+    color: RGBColor,
+    text: bool,
+) -> Result<(), String> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return Ok(());
+    }
+    v.sort_by(f64::total_cmp);
+    // Up to the 99.9th percentile, so one outlier does not squash the shape; the rest is the last bin.
+    let lo = v[0];
+    let hi = v[((v.len() as f64 * 0.999) as usize).min(v.len() - 1)].max(lo + 1e-6);
+    let bins = 40usize;
+    let w = (hi - lo) / bins as f64;
+    let mut counts = vec![0u32; bins];
+    for x in &v {
+        let i = (((x - lo) / w) as usize).min(bins - 1);
+        counts[i] += 1;
+    }
+    let top = f64::from(counts.iter().copied().max().unwrap_or(1)) * 1.1;
+    let mut builder = ChartBuilder::on(area);
+    builder.margin(10);
+    if text {
+        builder
+            .caption(title, ("sans-serif", 16))
+            .x_label_area_size(30)
+            .y_label_area_size(45);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(lo..hi + w, 0.0..top)
+        .map_err(|e| e.to_string())?;
+    {
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc(x_desc)
+                .y_desc("count")
+                .label_style(("sans-serif", 12));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    chart
+        .draw_series(counts.iter().enumerate().map(|(i, c)| {
+            let x = lo + i as f64 * w;
+            Rectangle::new([(x, 0.0), (x + w * 0.9, f64::from(*c))], color.filled())
+        }))
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+fn figure<'a>(path: &'a Path, size: (u32, u32)) -> Result<Area<'a>, PlotError> {
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| PlotError::Draw {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    })?;
+    Ok(root)
+}
+
+fn secs(t0: u64, ns: u64) -> f64 {
+    ns.saturating_sub(t0) as f64 / 1e9
+}
+
+/// Draws every figure the recording has data for into `dir`.
+pub fn draw_all(rec: &Recording, desc: &RobotDescription, dir: &Path) -> Result<Plots, PlotError> {
+    std::fs::create_dir_all(dir).map_err(|source| PlotError::Dir {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let text = font_available();
+    let mut plots = Plots {
+        with_text: text,
+        ..Plots::default()
+    };
+    let t0 = rec
+        .messages
+        .iter()
+        .map(|m| m.log_time_ns)
+        .min()
+        .unwrap_or(0);
+    let model = LegModel::new(desc);
+
+    // Foot trajectories.
+    let commanded: Vec<(u64, [[f64; 3]; LEGS])> = rec
+        .messages
+        .iter()
+        .filter_map(|r| match &r.message {
+            AnyMessage::FootTargets(f) => Some((r.log_time_ns, f.feet_m)),
+            _ => None,
+        })
+        .collect();
+    let achieved: Vec<(u64, [[f64; 3]; LEGS])> = rec
+        .messages
+        .iter()
+        .filter_map(|r| match &r.message {
+            AnyMessage::ServoStates(s) => Some((
+                r.log_time_ns,
+                model.from_ticks(&s.present_ticks).map(|p| p[3]),
+            )),
+            _ => None,
+        })
+        .collect();
+    if commanded.is_empty() && achieved.is_empty() {
+        plots
+            .skipped
+            .push("feet.png: no FootTargets or ServoStates".into());
+    } else {
+        let path = dir.join("feet.png");
+        let root = figure(&path, (1500, 900))?;
+        let e = draw_err(&path);
+        // Rows: left legs on top, right legs below; columns front to rear.
+        for (idx, area) in root.split_evenly((2, 3)).iter().enumerate() {
+            let series = vec![
+                Series {
+                    label: "commanded".into(),
+                    color: BLUE,
+                    points: commanded
+                        .iter()
+                        .map(|(_, f)| (f[idx][0], f[idx][2]))
+                        .collect(),
+                },
+                Series {
+                    label: "achieved (servo ticks, FK)".into(),
+                    color: RED,
+                    points: achieved
+                        .iter()
+                        .map(|(_, f)| (f[idx][0], f[idx][2]))
+                        .collect(),
+                },
+            ];
+            line_chart(
+                area,
+                &format!("{} foot, side view", LEG_NAMES[idx]),
+                "x forward (m)",
+                "z up (m)",
+                &series,
+                text,
+            )
+            .map_err(&e)?;
+        }
+        root.present().map_err(|x| e(x.to_string()))?;
+        plots.files.push(path.clone());
+
+        let path = dir.join("feet_lf.png");
+        let root = figure(&path, (1400, 800))?;
+        let e = draw_err(&path);
+        let areas = root.split_evenly((2, 1));
+        for (axis, (area, name)) in areas.iter().zip(["x forward", "z up"]).enumerate() {
+            let k = if axis == 0 { 0 } else { 2 };
+            let series = vec![
+                Series {
+                    label: "commanded".into(),
+                    color: BLUE,
+                    points: commanded
+                        .iter()
+                        .map(|(ns, f)| (secs(t0, *ns), f[0][k]))
+                        .collect(),
+                },
+                Series {
+                    label: "achieved".into(),
+                    color: RED,
+                    points: achieved
+                        .iter()
+                        .map(|(ns, f)| (secs(t0, *ns), f[0][k]))
+                        .collect(),
+                },
+            ];
+            line_chart(
+                area,
+                &format!("LF foot {name}, body frame"),
+                "time (s)",
+                "m",
+                &series,
+                text,
+            )
+            .map_err(&e)?;
+        }
+        root.present().map_err(|x| e(x.to_string()))?;
+        plots.files.push(path.clone());
+    }
+
+    // Balance.
+    let has_truth = rec.of_kind(Kind::BodyTruth).next().is_some();
+    let attitude: Vec<(f64, [f64; 2], Option<[f64; 2]>)> = rec
+        .messages
+        .iter()
+        .filter_map(|r| match &r.message {
+            AnyMessage::BodyTruth(t) => Some((
+                secs(t0, r.log_time_ns),
+                [t.rpy_rad[0], t.rpy_rad[1]],
+                Some([t.floor_rpy_rad[0], t.floor_rpy_rad[1]]),
+            )),
+            AnyMessage::ImuSample(s) if !has_truth => {
+                Some((secs(t0, r.log_time_ns), [s.rpy_rad[0], s.rpy_rad[1]], None))
+            }
+            _ => None,
+        })
+        .collect();
+    if attitude.is_empty() {
+        plots
+            .skipped
+            .push("balance.png: no BodyTruth or ImuSample".into());
+    } else {
+        let path = dir.join("balance.png");
+        let root = figure(&path, (1400, 700))?;
+        let e = draw_err(&path);
+        let deg = |v: f64| v.to_degrees();
+        let mut series = vec![
+            Series {
+                label: "body roll".into(),
+                color: RED,
+                points: attitude.iter().map(|(t, rp, _)| (*t, deg(rp[0]))).collect(),
+            },
+            Series {
+                label: "body pitch".into(),
+                color: BLUE,
+                points: attitude.iter().map(|(t, rp, _)| (*t, deg(rp[1]))).collect(),
+            },
+        ];
+        if has_truth {
+            series.push(Series {
+                label: "floor roll".into(),
+                color: RGBColor(240, 160, 160),
+                points: attitude
+                    .iter()
+                    .filter_map(|(t, _, f)| f.map(|f| (*t, deg(f[0]))))
+                    .collect(),
+            });
+            series.push(Series {
+                label: "floor pitch".into(),
+                color: RGBColor(150, 170, 240),
+                points: attitude
+                    .iter()
+                    .filter_map(|(t, _, f)| f.map(|f| (*t, deg(f[1]))))
+                    .collect(),
+            });
+        }
+        let source = if has_truth { "ground truth" } else { "IMU" };
+        line_chart(
+            &root,
+            &format!("Body roll and pitch ({source})"),
+            "time (s)",
+            "degrees",
+            &series,
+            text,
+        )
+        .map_err(&e)?;
+        root.present().map_err(|x| e(x.to_string()))?;
+        plots.files.push(path.clone());
+    }
+
+    // Loop timing.
+    let loop_topics = [
+        services::GAIT_FEET,
+        services::IK_JOINTS,
+        services::SERVO_STATE,
+        services::IMU_SAMPLE,
+        services::SIM_TRUTH,
+    ];
+    let mut hists: Vec<(String, Vec<f64>, RGBColor)> = Vec::new();
+    for topic in loop_topics {
+        let stamps: Vec<u64> = rec
+            .of_topic(topic)
+            .map(|r| r.message.header().stamp_ns)
+            .filter(|s| *s != 0)
+            .collect();
+        let intervals: Vec<f64> = stamps
+            .windows(2)
+            .filter(|w| w[1] > w[0])
+            .map(|w| (w[1] - w[0]) as f64 / 1e6)
+            .collect();
+        if !intervals.is_empty() {
+            hists.push((format!("{topic}: publish interval"), intervals, BLUE));
+        }
+    }
+    let mut diag: std::collections::BTreeMap<String, Vec<f64>> = std::collections::BTreeMap::new();
+    for r in rec.of_kind(Kind::Diagnostics) {
+        if let AnyMessage::Diagnostics(d) = &r.message {
+            diag.entry(hexapod_types::read_fixed_text(&d.process))
+                .or_default()
+                .push(f64::from(d.exec_median_us) / 1e3);
+        }
+    }
+    for (process, v) in diag {
+        hists.push((
+            format!("{process}: handling time (median per s)"),
+            v,
+            RGBColor(0, 140, 70),
+        ));
+    }
+    if hists.is_empty() {
+        plots
+            .skipped
+            .push("loop_timing.png: no loop topics or diagnostics".into());
+    } else {
+        let path = dir.join("loop_timing.png");
+        let cols = 3usize;
+        let rows = hists.len().div_ceil(cols);
+        let root = figure(&path, (1500, 330 * rows as u32))?;
+        let e = draw_err(&path);
+        for (area, (title, v, color)) in root.split_evenly((rows, cols)).iter().zip(&hists) {
+            histogram(area, title, "ms", v, *color, text).map_err(&e)?;
+        }
+        root.present().map_err(|x| e(x.to_string()))?;
+        plots.files.push(path.clone());
+    }
+
+    // Latency.
+    let colors = [BLUE, RED, RGBColor(0, 140, 70)];
+    let series: Vec<Series> = LATENCY_TOPICS
+        .iter()
+        .zip(colors)
+        .map(|(topic, color)| Series {
+            label: topic.to_string(),
+            color,
+            points: latencies_ms(rec, topic)
+                .into_iter()
+                .map(|(ns, l)| (secs(t0, ns), l))
+                .collect(),
+        })
+        .filter(|s| !s.points.is_empty())
+        .collect();
+    if series.is_empty() {
+        plots
+            .skipped
+            .push("latency.png: no messages with origin stamps".into());
+    } else {
+        let path = dir.join("latency.png");
+        let root = figure(&path, (1400, 700))?;
+        let e = draw_err(&path);
+        line_chart(
+            &root,
+            "End-to-end latency (stamp - origin)",
+            "time (s)",
+            "ms",
+            &series,
+            text,
+        )
+        .map_err(&e)?;
+        root.present().map_err(|x| e(x.to_string()))?;
+        plots.files.push(path.clone());
+    }
+    Ok(plots)
+}

@@ -1,0 +1,425 @@
+//! The recorder as a process: live services in a unique domain are recorded by the real
+//! `hexapod-record` binary and read back with the mcap crate and with the independent Python
+//! `mcap` reader; kill -9 loses nothing flushed; an unwritable path and a full file are clear
+//! errors that keep what was written.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::process::Command;
+use std::time::Duration;
+
+use common::{Proc, eventually, recorder, unique_domain};
+use hexapod_recorder::{AnyMessage, Kind};
+use hexapod_types::ipc::Ipc;
+use hexapod_types::{
+    Diagnostics, FootTargets, JointTargets, SimControl, services, write_fixed_text,
+};
+use nix::sys::signal::Signal;
+
+const LIMIT: Duration = Duration::from_secs(20);
+
+/// Every message of the hexapod topics in a file, decoded, by topic, read with the mcap crate
+/// (streaming: works with or without a summary; stops at a cut-off tail).
+fn read_topics(path: &std::path::Path) -> BTreeMap<String, Vec<AnyMessage>> {
+    let bytes = std::fs::read(path).expect("read file");
+    let mut out: BTreeMap<String, Vec<AnyMessage>> = BTreeMap::new();
+    let Ok(stream) =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+    else {
+        return out;
+    };
+    for m in stream {
+        let Ok(m) = m else { break };
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        if let Some(kind) = Kind::from_type_name(&schema) {
+            let msg = kind
+                .decode_json(&m.data)
+                .expect("message decodes as its schema's type");
+            assert_eq!(m.log_time, msg.header().stamp_ns, "log time is the stamp");
+            assert_eq!(
+                m.publish_time,
+                msg.header().stamp_ns,
+                "publish time is the stamp"
+            );
+            out.entry(m.channel.topic.clone()).or_default().push(msg);
+        }
+    }
+    out
+}
+
+/// Equal message lists, or a short message naming the first difference.
+fn assert_same(topic: &str, got: Option<&Vec<AnyMessage>>, want: &[AnyMessage]) {
+    let got = got.map(Vec::as_slice).unwrap_or(&[]);
+    if let Some(i) = (0..got.len().max(want.len())).find(|&i| got.get(i) != want.get(i)) {
+        panic!(
+            "{topic}: {} messages recorded, {} published; first difference at {i}:\n got  {:?}\n want {:?}",
+            got.len(),
+            want.len(),
+            got.get(i),
+            want.get(i)
+        );
+    }
+}
+
+fn feet(i: u64) -> FootTargets {
+    let mut f = FootTargets::default();
+    for leg in 0..6 {
+        f.feet_m[leg] = [0.1 + i as f64 * 1e-3, leg as f64 * 0.01, -0.09];
+    }
+    f.phase[(i % 6) as usize] = 1;
+    f.body_height_m = 0.09;
+    f.mode = 3;
+    f
+}
+
+fn joints(i: u64) -> JointTargets {
+    let mut j = JointTargets::default();
+    for k in 0..18 {
+        j.angles_rad[k] = (i as f64 * 0.01 + k as f64 * 0.1).sin() * 0.5;
+        j.goal_ticks[k] = 400 + (i as u16 + k as u16) % 200;
+    }
+    j
+}
+
+fn diag(name: &str, i: u64) -> Diagnostics {
+    let mut d = Diagnostics {
+        msgs_in: i,
+        period_median_us: 20_000.5,
+        wakeups: 50,
+        ..Diagnostics::default()
+    };
+    write_fixed_text(&mut d.process, name);
+    d
+}
+
+type Expected = BTreeMap<String, Vec<AnyMessage>>;
+
+/// Records live services: three fixed ones, a diagnostics service that exists before the
+/// recorder starts, and one that appears while it runs. Returns what was published.
+fn record_live(tag: &str, dir: &std::path::Path) -> (std::path::PathBuf, Expected) {
+    let domain = unique_domain(tag);
+    let path = dir.join(format!("{tag}.mcap"));
+    let ipc = Ipc::open("tester", &domain).expect("node");
+    let mut p_feet = ipc
+        .publisher::<FootTargets>(services::GAIT_FEET)
+        .expect("pub");
+    let mut p_joints = ipc
+        .publisher::<JointTargets>(services::IK_JOINTS)
+        .expect("pub");
+    let mut p_ctl = ipc
+        .publisher::<SimControl>(services::SIM_CONTROL)
+        .expect("pub");
+    let mut p_early = ipc
+        .publisher::<Diagnostics>(&services::diag("early"))
+        .expect("pub");
+    let mut rec = Proc::spawn(&mut recorder(&domain, &path));
+    rec.wait_for_line("hexapod-record: recording", LIMIT);
+    let mut expected: Expected = BTreeMap::new();
+    let mut push =
+        |topic: &str, m: AnyMessage| expected.entry(topic.to_string()).or_default().push(m);
+    for i in 0..40u64 {
+        let mut f = feet(i);
+        f.header = p_feet.publish(f, 1_000 + i).expect("send");
+        push(services::GAIT_FEET, f.into());
+        let mut j = joints(i);
+        j.header = p_joints.publish(j, 1_000 + i).expect("send");
+        push(services::IK_JOINTS, j.into());
+        if i % 10 == 0 {
+            let mut c = SimControl {
+                command: 1,
+                floor_rpy_rad: [0.1, -0.05, 0.0],
+                ..SimControl::default()
+            };
+            c.header = p_ctl.publish(c, 0).expect("send");
+            push(services::SIM_CONTROL, c.into());
+            let mut d = diag("early", i);
+            d.header = p_early.publish(d, 0).expect("send");
+            push(&services::diag("early"), d.into());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // A service that appears after the recorder started is found and recorded.
+    let late = services::diag("late");
+    let mut p_late = ipc.publisher::<Diagnostics>(&late).expect("pub");
+    rec.wait_for_line("new service hexapod/diag/late", LIMIT);
+    for i in 0..5u64 {
+        let mut d = diag("late", i);
+        d.header = p_late.publish(d, 0).expect("send");
+        push(&late, d.into());
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // Publishers stay alive until the recorder has drained them (a dropped publisher takes its
+    // unread samples with it): SIGINT, then wait for the clean exit.
+    std::thread::sleep(Duration::from_millis(200));
+    rec.signal(Signal::SIGINT);
+    let status = rec.wait(LIMIT);
+    assert!(status.success(), "recorder failed: {}", rec.output());
+    drop((p_feet, p_joints, p_ctl, p_early, p_late));
+    (path, expected)
+}
+
+#[test]
+fn live_services_round_trip_through_the_recorder() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, expected) = record_live("roundtrip", dir.path());
+    let got = read_topics(&path);
+    for (topic, msgs) in &expected {
+        assert_same(topic, got.get(topic), msgs);
+    }
+    // The file is complete: summary with statistics, one channel per service, JSON + jsonschema.
+    let bytes = std::fs::read(&path).expect("read");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary parses")
+        .expect("summary present");
+    let stats = summary.stats.as_ref().expect("statistics");
+    assert!(stats.chunk_count >= 1);
+    let mut topics: Vec<&str> = summary
+        .channels
+        .values()
+        .map(|c| c.topic.as_str())
+        .collect();
+    topics.sort_unstable();
+    for t in expected.keys() {
+        assert!(
+            topics.contains(&t.as_str()),
+            "no channel for {t}: {topics:?}"
+        );
+    }
+    for c in summary.channels.values() {
+        assert_eq!(c.message_encoding, "json", "{}", c.topic);
+        let s = c.schema.as_ref().expect("every channel has a schema");
+        assert_eq!(s.encoding, "jsonschema", "{}", c.topic);
+        let _: serde_json::Value = serde_json::from_slice(&s.data).expect("schema is JSON");
+    }
+    // The 3D view is derived from the joint targets.
+    assert!(
+        topics.contains(&"foxglove/tf") && topics.contains(&"foxglove/scene"),
+        "{topics:?}"
+    );
+    let schemas: Vec<&str> = summary.schemas.values().map(|s| s.name.as_str()).collect();
+    assert!(
+        schemas.contains(&"foxglove.FrameTransforms") && schemas.contains(&"foxglove.SceneUpdate")
+    );
+}
+
+const PY_CHECK: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+
+def check(schema, value, where):
+    t = schema.get("type")
+    if t == "object":
+        assert isinstance(value, dict), where
+        for k in schema.get("required", []):
+            assert k in value, f"{where}: missing {k}"
+        for k, s in schema.get("properties", {}).items():
+            if k in value:
+                check(s, value[k], f"{where}.{k}")
+    elif t == "array":
+        assert isinstance(value, list), where
+        if "minItems" in schema:
+            assert schema["minItems"] <= len(value) <= schema["maxItems"], where
+        for i, v in enumerate(value):
+            check(schema.get("items", {}), v, f"{where}[{i}]")
+    elif t == "number":
+        assert isinstance(value, (int, float)) and not isinstance(value, bool), where
+    elif t == "integer":
+        assert isinstance(value, int) and not isinstance(value, bool), where
+    elif t == "string":
+        assert isinstance(value, str), where
+    elif t == "boolean":
+        assert isinstance(value, bool), where
+
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f, validate_crcs=True)
+    summary = reader.get_summary()
+    assert summary is not None, "no summary"
+    assert summary.statistics is not None, "no statistics"
+    schemas = {}
+    for sid, s in summary.schemas.items():
+        assert s.encoding == "jsonschema", s.name
+        schemas[sid] = json.loads(s.data)
+        assert schemas[sid]["type"] == "object", s.name
+    assert summary.chunk_indexes, "no chunk indexes"
+    for ci in summary.chunk_indexes:
+        assert ci.compression == "zstd", ci.compression
+    counts = {}
+    for schema, channel, message in reader.iter_messages():
+        assert channel.message_encoding == "json"
+        value = json.loads(message.data)
+        check(schemas[schema.id], value, channel.topic)
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    assert sum(counts.values()) == summary.statistics.message_count
+    for cid, n in summary.statistics.channel_message_counts.items():
+        assert counts[summary.channels[cid].topic] == n
+    print(json.dumps({"topics": counts, "schemas": sorted(s.name for s in summary.schemas.values())}))
+"#;
+
+#[test]
+fn python_mcap_reader_validates_file_schemas_and_summary() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, expected) = record_live("python", dir.path());
+    let out = Command::new("python3")
+        .args(["-c", PY_CHECK])
+        .arg(&path)
+        .output()
+        .expect("python3 runs (scripts/ensure_python_tools.py installs the mcap package)");
+    assert!(
+        out.status.success(),
+        "the Python mcap reader refused the file:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("checker prints JSON");
+    for (topic, msgs) in &expected {
+        assert_eq!(
+            v["topics"][topic].as_u64(),
+            Some(msgs.len() as u64),
+            "{topic}: {v}"
+        );
+    }
+    let schemas = v["schemas"].as_array().expect("schemas");
+    for name in [
+        "hexapod::FootTargets",
+        "hexapod::JointTargets",
+        "hexapod::Diagnostics",
+        "foxglove.SceneUpdate",
+    ] {
+        assert!(schemas.iter().any(|s| s == name), "{name} missing: {v}");
+    }
+}
+
+#[test]
+fn sigkill_loses_nothing_that_was_flushed() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = unique_domain("kill");
+    let path = dir.path().join("killed.mcap");
+    let ipc = Ipc::open("tester", &domain).expect("node");
+    let mut p = ipc
+        .publisher::<FootTargets>(services::GAIT_FEET)
+        .expect("pub");
+    let mut rec = Proc::spawn(&mut recorder(&domain, &path));
+    rec.wait_for_line("hexapod-record: recording", LIMIT);
+    let mut sent = Vec::new();
+    for i in 0..30u64 {
+        let mut f = feet(i);
+        f.header = p.publish(f, 0).expect("send");
+        sent.push(AnyMessage::from(f));
+        std::thread::sleep(Duration::from_millis(3));
+    }
+    // The periodic flush puts them on disk without any help from the recorder's shutdown.
+    eventually(LIMIT, "all messages flushed to the file", || {
+        (read_topics(&path).get(services::GAIT_FEET).map(Vec::len) == Some(sent.len()))
+            .then_some(())
+    });
+    rec.signal(Signal::SIGKILL);
+    let status = rec.wait(LIMIT);
+    assert!(!status.success());
+    let got = read_topics(&path);
+    assert_same(services::GAIT_FEET, got.get(services::GAIT_FEET), &sent);
+    let bytes = std::fs::read(&path).expect("read");
+    assert!(
+        matches!(mcap::Summary::read(&bytes), Ok(None) | Err(_)),
+        "a killed file has no summary"
+    );
+    let r = hexapod_recorder::read::read_bytes(&bytes, &hexapod_recorder::TopicFilter::all())
+        .expect("readable");
+    assert!(!r.has_summary);
+    assert_eq!(r.of_topic(services::GAIT_FEET).count(), sent.len());
+}
+
+#[test]
+fn unwritable_path_is_a_clear_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("no_such_folder").join("x.mcap");
+    let mut rec = Proc::spawn(&mut recorder(&unique_domain("nopath"), &path));
+    let status = rec.wait(LIMIT);
+    assert_eq!(status.code(), Some(1));
+    let out = rec.output();
+    assert!(
+        out.contains("cannot create") && out.contains("no_such_folder"),
+        "{out}"
+    );
+}
+
+#[test]
+fn full_file_is_a_clear_error_and_keeps_what_was_flushed() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = unique_domain("full");
+    let path = dir.path().join("full.mcap");
+    let ipc = Ipc::open("tester", &domain).expect("node");
+    let mut p = ipc
+        .publisher::<JointTargets>(services::IK_JOINTS)
+        .expect("pub");
+    // A file size limit stands in for a full disk: writes past it fail with EFBIG (the signal
+    // that would kill the process is ignored, as a shell does with `trap '' XFSZ`).
+    let script = "trap '' XFSZ; ulimit -f 1024; exec \"$0\" \"$@\"";
+    let mut cmd = Command::new("sh");
+    cmd.arg("-c")
+        .arg(script)
+        .arg(env!("CARGO_BIN_EXE_hexapod-record"));
+    cmd.args([
+        "--domain",
+        &domain,
+        "--flush-ms",
+        "50",
+        "--progress-s",
+        "0",
+        "-o",
+    ])
+    .arg(&path);
+    let mut rec = Proc::spawn(&mut cmd);
+    rec.wait_for_line("hexapod-record: recording", LIMIT);
+    let mut sent = Vec::new();
+    let status = eventually(
+        Duration::from_secs(60),
+        "the recorder stops at the size limit",
+        || {
+            for _ in 0..20 {
+                let i = sent.len() as u64;
+                let mut j = joints(i);
+                j.header = p.publish(j, 0).expect("send");
+                sent.push(AnyMessage::from(j));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+            rec.child.try_wait().expect("try_wait")
+        },
+    );
+    assert_eq!(status.code(), Some(1), "{}", rec.output());
+    let out = rec.output();
+    assert!(
+        out.contains("cannot write") && out.contains("up to the last flush"),
+        "{out}"
+    );
+    // What is in the file is an unbroken prefix of what was sent, readable to its end.
+    let bytes = std::fs::read(&path).expect("read");
+    let r = hexapod_recorder::read::read_bytes(&bytes, &hexapod_recorder::TopicFilter::all())
+        .expect("readable");
+    let got: Vec<AnyMessage> = r.of_topic(services::IK_JOINTS).map(|m| m.message).collect();
+    assert!(!got.is_empty(), "nothing kept: {out}");
+    // In order and unaltered (under load the recorder may skip some; it never reorders or corrupts).
+    let mut last_seq = 0;
+    for m in &got {
+        let seq = m.header().seq;
+        assert!(seq > last_seq, "out of order at seq {seq}");
+        assert_eq!(
+            Some(m),
+            sent.get(seq as usize - 1),
+            "seq {seq} differs from what was sent"
+        );
+        last_seq = seq;
+    }
+    let safe: u64 = out
+        .split("keeps the ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("the error says how many messages are safe");
+    assert!(r.messages.len() as u64 >= safe.min(1));
+}
