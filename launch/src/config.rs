@@ -66,6 +66,16 @@ pub enum RestartPolicy {
     Always,
 }
 
+impl std::fmt::Display for RestartPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            RestartPolicy::Never => "never",
+            RestartPolicy::OnFailure => "on-failure",
+            RestartPolicy::Always => "always",
+        })
+    }
+}
+
 /// One process of a launch file as written.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -458,8 +468,10 @@ pub enum Readiness {
 pub struct ProcessPlan {
     /// Its name.
     pub name: String,
-    /// The executable, found.
+    /// The executable (as written when not found, see `found`).
     pub program: PathBuf,
+    /// Whether the executable was found (always true unless resolved leniently).
+    pub found: bool,
     /// The command as written (for messages).
     pub command: String,
     /// Arguments, expanded.
@@ -566,11 +578,13 @@ pub fn parse_signal(s: &str) -> Option<Signal> {
 }
 
 /// Checks a merged (and overridden) file, expands its variables and finds its commands.
-/// `builtins` are `domain`, `run_dir`, `run_id`, `launch_dir`.
+/// `builtins` are `domain`, `run_dir`, `run_id`, `launch_dir`. `lenient` lets commands that
+/// are not found through (for `--dry-run`, which shows them).
 pub fn resolve(
     merged: Merged,
     builtins: &[(&str, String)],
     lookup: &Lookup,
+    lenient: bool,
 ) -> Result<Plan, ConfigError> {
     let mut vars = Vars::default();
     for (k, v) in &merged.vars {
@@ -605,16 +619,18 @@ pub fn resolve(
         if command.trim().is_empty() {
             return Err(bad(key("command"), "is empty"));
         }
-        let program = lookup
-            .find(&command)
-            .ok_or_else(|| ConfigError::CommandNotFound {
+        let found = lookup.find(&command);
+        if found.is_none() && !lenient {
+            return Err(ConfigError::CommandNotFound {
                 process: name.clone(),
                 command: command.clone(),
                 beside: lookup
                     .beside
                     .as_ref()
                     .map_or("(unknown)".into(), |b| b.display().to_string()),
-            })?;
+            });
+        }
+        let program = found.clone().unwrap_or_else(|| PathBuf::from(&command));
         let args = p
             .args
             .iter()
@@ -658,6 +674,7 @@ pub fn resolve(
         processes.push(ProcessPlan {
             name: name.clone(),
             program,
+            found: found.is_some(),
             command,
             args,
             env,
@@ -745,7 +762,7 @@ mod tests {
 
     #[test]
     fn resolves_variables_defaults_and_policies() {
-        let plan = resolve(merged(SET), &builtins(), &lookup()).unwrap();
+        let plan = resolve(merged(SET), &builtins(), &lookup(), false).unwrap();
         let a = &plan.processes[0];
         assert_eq!(a.args, ["-c", "echo /dev/ttyS1 115200"]);
         assert_eq!(a.ready, Readiness::Delay(Duration::from_millis(250)));
@@ -770,7 +787,7 @@ mod tests {
         }
         .apply(&mut m)
         .unwrap();
-        let plan = resolve(m, &builtins(), &lookup()).unwrap();
+        let plan = resolve(m, &builtins(), &lookup(), false).unwrap();
         assert_eq!(plan.processes[0].args, ["-c", "exit 3"]);
         assert_eq!(plan.processes[0].env["RUST_LOG"], "debug");
         assert_eq!(plan.processes[1].command, "echo");
@@ -848,7 +865,7 @@ mod tests {
         }
         let resolved = |extra: &str| {
             let text = format!("[[process]]\nname = \"a\"\ncommand = \"true\"\n{extra}\n");
-            resolve(merged(&text), &builtins(), &lookup())
+            resolve(merged(&text), &builtins(), &lookup(), false)
                 .unwrap_err()
                 .to_string()
         };
@@ -859,6 +876,7 @@ mod tests {
             merged("[[process]]\nname = \"a\"\ncommand = \"no-such-binary-xyz\"\n"),
             &builtins(),
             &lookup(),
+            false,
         )
         .unwrap_err()
         .to_string();
@@ -866,10 +884,22 @@ mod tests {
             err.contains("no-such-binary-xyz") && err.contains("`a`"),
             "{err}"
         );
+        let lenient = resolve(
+            merged("[[process]]\nname = \"a\"\ncommand = \"no-such-binary-xyz\"\n"),
+            &builtins(),
+            &lookup(),
+            true,
+        )
+        .unwrap();
+        assert!(
+            !lenient.processes[0].found,
+            "a dry run shows what is missing"
+        );
         let err = resolve(
             merged("[[process]]\nname = \"a b\"\ncommand = \"true\"\n"),
             &builtins(),
             &lookup(),
+            false,
         )
         .unwrap_err()
         .to_string();

@@ -127,7 +127,7 @@ fn launch(args: &Args, signals: &Signals) -> anyhow::Result<u8> {
         ),
         ("launch_dir", launch_dir.display().to_string()),
     ];
-    let plan = config::resolve(merged, &builtins, &lookup)?;
+    let plan = config::resolve(merged, &builtins, &lookup, args.dry_run)?;
 
     if args.dry_run {
         print!("{}", run::describe(&plan, &domain, &run_dir));

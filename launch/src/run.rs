@@ -220,9 +220,10 @@ pub fn describe(plan: &Plan, domain: &str, run_dir: &Path) -> String {
     ));
     for (i, p) in plan.processes.iter().enumerate() {
         s.push_str(&format!(
-            "{}. {}: {} {}\n",
+            "{}. {}: {}{} {}\n",
             i + 1,
             p.name,
+            if p.found { "" } else { "NOT FOUND: " },
             p.program.display(),
             shell_words(&p.args)
         ));
@@ -246,7 +247,7 @@ pub fn describe(plan: &Plan, domain: &str, run_dir: &Path) -> String {
             flags.push("terminal");
         }
         s.push_str(&format!(
-            "     ready: {ready}; restart: {:?} (max {}, backoff {:.2} s); stop: {} then SIGKILL after {:.1} s{}{}\n",
+            "     ready: {ready}; restart: {} (max {}, backoff {:.2} s); stop: {} then SIGKILL after {:.1} s{}{}\n",
             p.restart,
             p.max_restarts,
             p.backoff.as_secs_f64(),

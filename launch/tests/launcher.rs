@@ -446,3 +446,51 @@ ends_set = true
     );
     assert_eq!(st.code(), Some(0), "{out}");
 }
+
+/// Starts a publisher outside any launcher and SIGKILLs it: its node's resources stay behind,
+/// as after a crashed run.
+fn leave_stale_resources(domain: &str) {
+    let mut child = std::process::Command::new(TESTCHILD)
+        .args(["--domain", domain, "publish", "hexapod/test/stale"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("testchild");
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().expect("stdout")),
+        &mut line,
+    )
+    .expect("first line");
+    assert!(line.starts_with("publishing"), "{line}");
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reap");
+    assert!(!shm_files(domain).is_empty(), "a killed node leaves files");
+}
+
+#[test]
+fn stale_resources_of_a_crashed_earlier_run_are_removed_at_start() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        "[[process]]\nname = \"sleeper\"\ncommand = \"hexapod-launch-testchild\"\nargs = [\"sleep\", \"--for-ms\", \"200\"]\n",
+    );
+    let d = domain("stale");
+    leave_stale_resources(&d);
+    // A default (run<pid>) domain whose launcher is gone: pid numbers this large never exist.
+    let abandoned = "run4999999";
+    leave_stale_resources(abandoned);
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(0), "{out}");
+    assert!(
+        out.contains("removed the iceoryx2 resources of 1 dead node(s) an earlier run left"),
+        "{out}"
+    );
+    assert!(
+        out.contains(&format!("abandoned run domain `{abandoned}`")),
+        "{out}"
+    );
+    assert_eq!(shm_files(&d), Vec::<String>::new(), "{out}");
+    assert_eq!(shm_files(abandoned), Vec::<String>::new(), "{out}");
+}
