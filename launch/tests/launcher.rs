@@ -447,26 +447,6 @@ ends_set = true
     assert_eq!(st.code(), Some(0), "{out}");
 }
 
-/// Starts a publisher outside any launcher and SIGKILLs it: its node's resources stay behind,
-/// as after a crashed run.
-fn leave_stale_resources(domain: &str) {
-    let mut child = std::process::Command::new(TESTCHILD)
-        .args(["--domain", domain, "publish", "hexapod/test/stale"])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .expect("testchild");
-    let mut line = String::new();
-    std::io::BufRead::read_line(
-        &mut std::io::BufReader::new(child.stdout.take().expect("stdout")),
-        &mut line,
-    )
-    .expect("first line");
-    assert!(line.starts_with("publishing"), "{line}");
-    child.kill().expect("SIGKILL");
-    child.wait().expect("reap");
-    assert!(!shm_files(domain).is_empty(), "a killed node leaves files");
-}
-
 #[test]
 fn stale_resources_of_a_crashed_earlier_run_are_removed_at_start() {
     let f = Files::new();

@@ -251,3 +251,23 @@ pub fn run_dir(logs: &Path) -> PathBuf {
     assert_eq!(dirs.len(), 1, "one run folder: {dirs:?}");
     dirs[0].clone()
 }
+
+/// Starts a publisher outside any launcher and SIGKILLs it: its node's resources stay behind,
+/// as after a crashed run.
+pub fn leave_stale_resources(domain: &str) {
+    let mut child = std::process::Command::new(TESTCHILD)
+        .args(["--domain", domain, "publish", "hexapod/test/stale"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("testchild");
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().expect("stdout")),
+        &mut line,
+    )
+    .expect("first line");
+    assert!(line.starts_with("publishing"), "{line}");
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reap");
+    assert!(!shm_files(domain).is_empty(), "a killed node leaves files");
+}
