@@ -7,7 +7,7 @@
 //! - [`bus`]: the master end: requests and answers, direct or through the ArbotiX-M relay.
 //! - [`timing`]: wire time per exchange and the read budget of a control period.
 //! - [`driver`]: start-up, one cycle per JointTargets, faults, watchdog hold, sit-down.
-
+//! - [`tools`]: the owner's tools (scan, read, write, torque, set-id).
 //!
 //! Inputs: `hexapod/ik/joints` (JointTargets). Output: `hexapod/servo/state` (ServoStates), one per
 //! cycle. Bad input on the wire (garbage, bad checksums, silence) is counted and survived; a
@@ -22,6 +22,7 @@ pub mod driver;
 pub mod port;
 pub mod protocol;
 pub mod timing;
+pub mod tools;
 
 pub use bus::{Bus, BusError, Transport};
 pub use driver::{Driver, DriverConfig, Event, Phase, StartError};

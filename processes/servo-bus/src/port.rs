@@ -42,11 +42,11 @@ impl Serial {
             .flow_control(serialport::FlowControl::None)
             .timeout(Duration::from_millis(10))
             .open()
-            .map_err(|source| OpenError {
+            .map_err(|cause| OpenError {
                 path: path.to_string(),
                 baud,
-                hint: hint_for(path, &source),
-                source,
+                hint: hint_for(path, &cause),
+                cause,
             })?;
         Ok(Self::new(port))
     }
@@ -59,7 +59,7 @@ impl Serial {
 
 /// A serial port that could not be opened, with a hint a person can act on.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot open serial port {path} at {baud} baud: {source}; {hint}")]
+#[error("cannot open serial port {path} at {baud} baud: {cause}; {hint}")]
 pub struct OpenError {
     /// The path given.
     pub path: String,
@@ -67,8 +67,8 @@ pub struct OpenError {
     pub baud: u32,
     /// What to check.
     pub hint: String,
-    /// serialport's error.
-    pub source: serialport::Error,
+    /// serialport's error (in the message, not a separate source, so it is printed once).
+    pub cause: serialport::Error,
 }
 
 fn hint_for(path: &str, e: &serialport::Error) -> String {

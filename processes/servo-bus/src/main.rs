@@ -1,0 +1,441 @@
+//! hexapod-servo-bus: the shell around the library. It only parses arguments, opens the port and
+//! the services, waits on a WaitSet and maps messages to [`Driver`] calls; the behaviour lives in
+//! the library (`driver`, `tools`).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use hexapod_servo_bus::driver::{Driver, DriverConfig, Event, WATCHDOG};
+use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
+use hexapod_servo_bus::{Bus, Serial, Transport, protocol, tools};
+use hexapod_types::ipc::{Ipc, resolve_domain};
+use hexapod_types::{JointTargets, RobotDescription, ServoStates, services};
+use iceoryx2::prelude::CallbackProgression;
+
+/// Dynamixel Protocol 1.0 servo bus for the hexapod: JointTargets in, ServoStates out, plus the
+/// tools to find, inspect and configure AX-12A servos.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// How to reach the bus.
+#[derive(Debug, clap::Args)]
+struct PortArgs {
+    /// Serial port: a USB adapter (/dev/ttyUSB0), the BeagleBone UART (/dev/ttyS1), or the pty
+    /// printed by `hexapod-sim-plant wire`.
+    #[arg(long)]
+    port: String,
+    /// direct: the servos' TTL bus itself; arbotix: through the ArbotiX-M `ros` relay firmware.
+    #[arg(long, value_enum, default_value = "direct")]
+    transport: Transport,
+    /// Baud rate [default: 1000000 direct, 115200 arbotix].
+    #[arg(long)]
+    baud: Option<u32>,
+    /// How long to wait for an answer, milliseconds [default: 6 direct, 40 arbotix].
+    #[arg(long)]
+    reply_timeout_ms: Option<u64>,
+}
+
+impl PortArgs {
+    fn baud(&self) -> u32 {
+        self.baud.unwrap_or(self.transport.default_baud())
+    }
+
+    fn open(&self) -> Result<Bus<Serial>> {
+        let port = Serial::open(&self.port, self.baud())?;
+        let mut bus = Bus::new(port, self.transport, self.baud());
+        if let Some(ms) = self.reply_timeout_ms {
+            bus = bus.with_reply_timeout(Duration::from_millis(ms));
+        }
+        Ok(bus)
+    }
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Drive the 18 servos from hexapod/ik/joints and publish hexapod/servo/state.
+    Run {
+        #[command(flatten)]
+        port: PortArgs,
+        /// Robot description TOML [default: the built-in PhantomX Mark II].
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// Domain of the process set (default: `default`).
+        #[arg(long, env = "HEXAPOD_DOMAIN")]
+        domain: Option<String>,
+        /// Rate of the joint targets, Hz: sets the bus-time budget per cycle.
+        #[arg(long, default_value_t = 50.0)]
+        rate: f64,
+        /// Return delay register to set (units of 2 us) [default: one byte time on the servo bus].
+        #[arg(long)]
+        return_delay: Option<u8>,
+    },
+    /// Ping IDs 0 to 253 and print ID, model, position, voltage and temperature of each servo.
+    Scan {
+        #[command(flatten)]
+        port: PortArgs,
+        /// First ID.
+        #[arg(long, default_value_t = 0)]
+        from: u8,
+        /// Last ID.
+        #[arg(long, default_value_t = 253)]
+        to: u8,
+    },
+    /// Read LEN bytes from ADDR of servo ID.
+    Read {
+        #[command(flatten)]
+        port: PortArgs,
+        /// Servo ID.
+        id: u8,
+        /// Control table address (36 = present position).
+        addr: u8,
+        /// Number of bytes (1 to 16).
+        len: u8,
+    },
+    /// Write VALUE to the register at ADDR of servo ID (1 or 2 bytes, as the table says).
+    Write {
+        #[command(flatten)]
+        port: PortArgs,
+        /// Servo ID (254 = all).
+        id: u8,
+        /// Control table address (30 = goal position).
+        addr: u8,
+        /// Value.
+        value: u32,
+    },
+    /// Torque on or off for the robot's 18 servos (or --id).
+    Torque {
+        #[command(flatten)]
+        port: PortArgs,
+        /// on or off.
+        #[arg(value_parser = ["on", "off"])]
+        state: String,
+        /// Only these IDs.
+        #[arg(long, value_delimiter = ',')]
+        id: Vec<u8>,
+        /// Robot description TOML [default: the built-in PhantomX Mark II].
+        #[arg(long)]
+        robot: Option<PathBuf>,
+    },
+    /// Change a servo's ID (servos reset to ID 1 after a brownout: `set-id 1 <its ID>`).
+    SetId {
+        #[command(flatten)]
+        port: PortArgs,
+        /// The servo's ID now.
+        old: u8,
+        /// The ID it should have.
+        new: u8,
+    },
+    /// Print the wire time of one bus cycle and the read budget for both transports.
+    Timing {
+        /// Rate of the joint targets, Hz.
+        #[arg(long, default_value_t = 50.0)]
+        rate: f64,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = dispatch(cli) {
+        eprintln!("hexapod-servo-bus: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run {
+            port,
+            robot,
+            domain,
+            rate,
+            return_delay,
+        } => run(&port, robot, domain, rate, return_delay),
+        Command::Scan { port, from, to } => scan(&port, from, to),
+        Command::Read {
+            port,
+            id,
+            addr,
+            len,
+        } => {
+            let mut bus = port.open()?;
+            let data = tools::read_register(&mut bus, id, addr, len)
+                .with_context(|| format!("reading {len} bytes at {addr} of ID {id}"))?;
+            let hex: Vec<String> = data.iter().map(|b| format!("{b:02X}")).collect();
+            print!("ID {id} addr {addr}: {}", hex.join(" "));
+            if let [a, b] = data[..] {
+                print!("  (u16 {})", u16::from_le_bytes([a, b]));
+            } else if let [a] = data[..] {
+                print!("  ({a})");
+            }
+            println!();
+            Ok(())
+        }
+        Command::Write {
+            port,
+            id,
+            addr,
+            value,
+        } => {
+            let mut bus = port.open()?;
+            tools::write_register(&mut bus, id, addr, value)
+                .with_context(|| format!("writing {value} at {addr} of ID {id}"))?;
+            if id <= protocol::MAX_ID {
+                let width = tools::register_width(addr);
+                match tools::read_register(&mut bus, id, addr, width) {
+                    Ok(d) => println!("ID {id} addr {addr} now reads {d:02X?}"),
+                    Err(e) => println!("written; reading it back failed: {e}"),
+                }
+            } else {
+                println!("written to all servos (broadcast, no answer)");
+            }
+            Ok(())
+        }
+        Command::Torque {
+            port,
+            state,
+            id,
+            robot,
+        } => {
+            let ids = if id.is_empty() {
+                load_robot(robot)?.servo_ids().to_vec()
+            } else {
+                id
+            };
+            let mut bus = port.open()?;
+            tools::torque(&mut bus, &ids, state == "on").context("torque")?;
+            println!("torque {state} for IDs {ids:?}");
+            Ok(())
+        }
+        Command::SetId { port, old, new } => {
+            let mut bus = port.open()?;
+            tools::set_id(&mut bus, old, new)
+                .with_context(|| format!("changing ID {old} to {new}"))?;
+            println!("ID {old} is now ID {new}");
+            Ok(())
+        }
+        Command::Timing { rate } => {
+            print_timing(rate);
+            Ok(())
+        }
+    }
+}
+
+fn load_robot(path: Option<PathBuf>) -> Result<RobotDescription> {
+    RobotDescription::load_or_default(path.as_deref()).context("loading the robot description")
+}
+
+fn print_timing(rate: f64) {
+    let period_us = 1e6 / rate.max(1.0);
+    for (t, baud) in [
+        (Transport::Direct, 1_000_000),
+        (Transport::Arbotix, 115_200),
+    ] {
+        let timing = BusTiming::new(t, baud, timing::return_delay_register(1_000_000));
+        let budget = timing::read_budget_us(&timing, period_us, 18, 2_000.0);
+        let n = timing.servos_readable_in(budget, STATE_BLOCK_LEN, 18);
+        println!(
+            "{t:?} at {baud} baud: goal SYNC_WRITE {:.2} ms ({:.2} ms with speeds), state read of \
+             18 servos {:.2} ms, full cycle {:.2} ms; at {rate} Hz {n} servos are read per cycle",
+            timing.goal_write_us(18, false) / 1e3,
+            timing.goal_write_us(18, true) / 1e3,
+            timing.read_us(18, STATE_BLOCK_LEN) / 1e3,
+            timing.cycle_us(18, false) / 1e3,
+        );
+    }
+}
+
+fn scan(port: &PortArgs, from: u8, to: u8) -> Result<()> {
+    if from > to {
+        bail!("--from {from} is above --to {to}");
+    }
+    let mut bus = port.open()?;
+    eprintln!(
+        "scanning IDs {from}..={to} on {} at {} baud ({:?})",
+        port.port,
+        port.baud(),
+        port.transport
+    );
+    let found = tools::scan(&mut bus, from..=to, |id| {
+        if id % 32 == 0 {
+            eprintln!("  ... ID {id}");
+        }
+    })
+    .context("scanning")?;
+    if found.is_empty() {
+        println!(
+            "no servo answered at {} baud: check power (the servos need the battery, not USB), \
+             the cable, and try --baud 57600 or 115200 if a servo's baud was changed",
+            port.baud()
+        );
+        return Ok(());
+    }
+    println!("  ID  model  position  voltage  temperature");
+    for f in &found {
+        println!(
+            "{:4}  {:5}  {:8}  {:5.1} V  {:8} C{}",
+            f.id,
+            f.model,
+            f.position,
+            f64::from(f.voltage_dv) / 10.0,
+            f.temperature_c,
+            if f.error != 0 {
+                format!(
+                    "  error: {}",
+                    hexapod_servo_bus::driver::error_names(f.error)
+                )
+            } else {
+                String::new()
+            }
+        );
+    }
+    println!("{} servos", found.len());
+    Ok(())
+}
+
+fn run(
+    port: &PortArgs,
+    robot: Option<PathBuf>,
+    domain: Option<String>,
+    rate: f64,
+    return_delay: Option<u8>,
+) -> Result<()> {
+    if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
+        bail!("--rate {rate} must be between 0 and 1000 Hz");
+    }
+    let robot = load_robot(robot)?;
+    let bus = port.open()?;
+    let cfg = DriverConfig {
+        rate_hz: rate,
+        return_delay,
+        ..DriverConfig::default()
+    };
+    eprintln!(
+        "[servo-bus] {} at {} baud ({:?}): looking for the 18 servos",
+        port.port,
+        port.baud(),
+        port.transport
+    );
+    let mut driver = Driver::start(bus, &robot, cfg).context("starting the servo bus")?;
+    eprintln!("[servo-bus] all 18 servos found, torque on, holding the present pose");
+
+    let ipc = Ipc::open("servo-bus", &resolve_domain(domain.as_deref()))?;
+    let joints = ipc.subscriber::<JointTargets>(services::IK_JOINTS)?;
+    let mut states = ipc.publisher::<ServoStates>(services::SERVO_STATE)?;
+    let waitset = ipc.waitset()?;
+    let on_joints = waitset
+        .attach_deadline(joints.listener(), WATCHDOG)
+        .map_err(|e| anyhow::anyhow!("cannot attach the joint targets' deadline: {e:?}"))?;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let tick = waitset
+        .attach_interval(period)
+        .map_err(|e| anyhow::anyhow!("cannot attach the cycle interval: {e:?}"))?;
+
+    let t0 = Instant::now();
+    let mut last_cycle_s = f64::NEG_INFINITY;
+    let mut line = LineReport::default();
+    let mut cycle = |driver: &mut Driver<Serial>, now_s: f64| {
+        let (s, events) = driver.cycle(now_s);
+        for e in &events {
+            report(&ipc, driver, e);
+        }
+        if let Err(e) = states.publish(s, s.header.origin_ns) {
+            ipc.fault(&format!("cannot publish servo states: {e}"));
+        }
+        line.check(&ipc, driver, now_s);
+    };
+    let shutdown = ipc.run(&waitset, |id| {
+        let now_s = t0.elapsed().as_secs_f64();
+        if id.has_event_from(&on_joints) {
+            let mut latest = None;
+            if let Err(e) = joints.drain(|t| latest = Some(t)) {
+                ipc.fault(&format!("cannot read joint targets: {e}"));
+            }
+            if let Some(t) = latest {
+                if let Some(e) = driver.set_targets(&t) {
+                    report(&ipc, &driver, &e);
+                }
+                cycle(&mut driver, now_s);
+                last_cycle_s = now_s;
+            }
+        } else if id.has_missed_deadline(&on_joints)
+            && let Some(e) = driver.watchdog_expired()
+        {
+            report(&ipc, &driver, &e);
+        }
+        // Without targets (waiting, holding, sitting) the interval keeps states flowing.
+        if id.has_event_from(&tick) && now_s - last_cycle_s > 1.5 * period.as_secs_f64() {
+            cycle(&mut driver, now_s);
+            last_cycle_s = now_s;
+        }
+        CallbackProgression::Continue
+    })?;
+
+    eprintln!("[servo-bus] {shutdown:?}: sitting down, then torque off");
+    driver.sit_down();
+    // The WaitSet returns at once after a signal, so the sit-down is timed by sleeping; it is
+    // bounded, and torque goes off at the end whatever happened.
+    let until = Instant::now() + Duration::from_secs(6);
+    while !driver.is_relaxed() && Instant::now() < until {
+        let (_, events) = driver.cycle(t0.elapsed().as_secs_f64());
+        for e in &events {
+            eprintln!("[servo-bus] {}", driver.describe(e));
+        }
+        std::thread::sleep(period);
+    }
+    if !driver.is_relaxed() {
+        eprintln!("[servo-bus] the sit-down did not finish in time: torque off now");
+    }
+    driver.relax_now().context("disabling torque")?;
+    let c = driver.counters();
+    eprintln!(
+        "[servo-bus] torque off. line: {} requests, {} timeouts, {} bad checksums, {} framing \
+         errors, {} bytes skipped",
+        c.requests, c.timeouts, c.checksum_errors, c.framing_errors, c.bytes_skipped
+    );
+    Ok(())
+}
+
+fn report(ipc: &Ipc, driver: &Driver<Serial>, e: &Event) {
+    let text = driver.describe(e);
+    match e {
+        Event::Online(_)
+        | Event::ErrorCleared(_)
+        | Event::Resume
+        | Event::VoltageRecovered(_)
+        | Event::Relaxed => eprintln!("[servo-bus] {text}"),
+        _ => ipc.fault(&text),
+    }
+}
+
+/// Reports line trouble (timeouts, bad frames) at most once a second, as a count.
+#[derive(Debug, Default)]
+struct LineReport {
+    last_s: f64,
+    timeouts: u64,
+    bad: u64,
+}
+
+impl LineReport {
+    fn check(&mut self, ipc: &Ipc, driver: &Driver<Serial>, now_s: f64) {
+        if now_s - self.last_s < 1.0 {
+            return;
+        }
+        self.last_s = now_s;
+        let c = driver.counters();
+        let bad = c.checksum_errors + c.framing_errors;
+        let (dt, db) = (c.timeouts - self.timeouts, bad - self.bad);
+        self.timeouts = c.timeouts;
+        self.bad = bad;
+        if dt + db > 0 {
+            ipc.fault(&format!(
+                "line: {dt} timeouts, {db} bad frames in the last second"
+            ));
+        }
+    }
+}
