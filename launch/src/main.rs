@@ -147,7 +147,7 @@ fn launch(args: &Args, signals: &Signals) -> anyhow::Result<u8> {
     };
     let outcome = run::run(&plan, &opts, signals)?;
     if !args.no_summary && !matches!(outcome, hexapod_launch::supervisor::Outcome::Signal(_)) {
-        run::summarize(&plan, &opts, &lookup);
+        run::summarize(&plan, &opts, &lookup, signals);
     }
     Ok(u8::try_from(outcome.exit_code()).unwrap_or(1))
 }

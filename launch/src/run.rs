@@ -327,9 +327,15 @@ impl Sink {
     }
 }
 
-/// The launcher's own messages.
+/// The launcher's own log file in the run folder, once there is one.
+static LAUNCH_LOG: std::sync::OnceLock<Mutex<File>> = std::sync::OnceLock::new();
+
+/// The launcher's own messages: on stderr and in `<run_dir>/launch.log`.
 fn note(text: &str) {
     eprintln!("[launch] {text}");
+    if let Some(Ok(mut f)) = LAUNCH_LOG.get().map(Mutex::lock) {
+        let _ = writeln!(f, "{} {text}", utc_stamp(SystemTime::now()));
+    }
 }
 
 struct Shell<'a> {
@@ -522,6 +528,9 @@ fn prefixes(plan: &Plan) -> Vec<String> {
 /// Runs the plan to its end: starts, supervises, stops; then cleans the domain.
 /// `signals` must have been installed before any thread was started.
 pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome, RunError> {
+    if let Ok(f) = File::create(opts.run_dir.join("launch.log")) {
+        let _ = LAUNCH_LOG.set(Mutex::new(f));
+    }
     // Orphaned grandchildren come to us to be reaped instead of to init.
     let _ = nix::sys::prctl::set_child_subreaper(true);
     for d in cleanup::sweep_abandoned_runs(&opts.domain) {
@@ -651,7 +660,13 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
 
 /// Runs the summary command, prints its output and keeps it in `<run_dir>/summary.txt`.
 /// Returns whether it succeeded.
-pub fn summarize(plan: &Plan, opts: &RunOptions, lookup: &crate::config::Lookup) -> bool {
+/// A Ctrl-C meanwhile ends it.
+pub fn summarize(
+    plan: &Plan,
+    opts: &RunOptions,
+    lookup: &crate::config::Lookup,
+    signals: &Signals,
+) -> bool {
     let Some((cmd, args)) = plan.summary.as_ref().and_then(|s| s.split_first()) else {
         return true;
     };
@@ -682,11 +697,21 @@ pub fn summarize(plan: &Plan, opts: &RunOptions, lookup: &crate::config::Lookup)
     let waiter = std::thread::spawn(move || {
         let _ = tx.send(child.wait_with_output());
     });
-    let result = match rx.recv_timeout(SUMMARY_TIMEOUT) {
-        Ok(r) => r,
-        Err(_) => {
+    let start = Instant::now();
+    let result = loop {
+        match rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(r) => break r,
+            Err(RecvTimeoutError::Disconnected) => return false,
+            Err(RecvTimeoutError::Timeout) => {}
+        }
+        let stop = signals.rx.try_iter().find(|s| *s != Signal::SIGCHLD);
+        if stop.is_some() || start.elapsed() > SUMMARY_TIMEOUT {
             let _ = killpg(Pid::from_raw(pid), Signal::SIGKILL);
-            note("summary: timed out");
+            let _ = waiter.join();
+            note(match stop {
+                Some(_) => "summary: interrupted",
+                None => "summary: timed out",
+            });
             return false;
         }
     };

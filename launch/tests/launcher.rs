@@ -412,6 +412,13 @@ ends_set = true
     assert!(out.contains(&line), "{out}");
     let kept = std::fs::read_to_string(run.join("summary.txt")).expect("summary.txt");
     assert!(kept.contains(&line));
+    let notes = std::fs::read_to_string(run.join("launch.log")).expect("launch.log");
+    assert!(
+        notes.contains("script: finished; stopping the set"),
+        "{notes}"
+    );
+    let log = std::fs::read_to_string(run.join("sleeper.log")).expect("sleeper.log");
+    assert!(log.contains("sleep done"), "{log}");
 }
 
 #[test]
