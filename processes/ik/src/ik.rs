@@ -163,7 +163,8 @@ impl Ik {
         self.options
     }
 
-    /// The last good solution of `leg` (what a KEPT_LAST answer repeats).
+    /// The last solution of `leg` that was not KEPT_LAST (what a KEPT_LAST answer repeats): the
+    /// pose the leg was last sent to, so holding it never moves the leg.
     pub fn last_solution(&self, leg: usize) -> LegSolution {
         self.last[leg]
     }
@@ -238,26 +239,17 @@ impl Ik {
         // Subtract the mount before rotating, and take the bearing from the horizontal direction
         // normalised first: huge values neither overflow nor lose their bearing. Then shrink
         // absurd targets along their direction for the plane's arithmetic.
-        let origin = self.kin.leg_to_body(leg, [0.0; 3]);
-        let d = [
-            foot_body_m[0] - origin[0],
-            foot_body_m[1] - origin[1],
-            foot_body_m[2],
-        ];
+        let [mx, my] = self.kin.mount_m(leg);
+        let d = [foot_body_m[0] - mx, foot_body_m[1] - my, foot_body_m[2]];
         if !d.iter().all(|v| v.is_finite()) {
             return None;
         }
         let horizontal = d[0].abs().max(d[1].abs());
         let u = if horizontal > 0.0 {
-            let p = self.kin.body_to_leg(
-                leg,
-                [
-                    d[0] / horizontal + origin[0],
-                    d[1] / horizontal + origin[1],
-                    0.0,
-                ],
-            );
-            [p[0], p[1]]
+            let v = self
+                .kin
+                .body_vector_to_leg(leg, [d[0] / horizontal, d[1] / horizontal, 0.0]);
+            [v[0], v[1]]
         } else {
             [0.0, 0.0]
         };
@@ -276,14 +268,7 @@ impl Ik {
         let biggest = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let shrunk = biggest > FAR_M;
         let scale = if shrunk { FAR_M / biggest } else { 1.0 };
-        let p = self.kin.body_to_leg(
-            leg,
-            [
-                d[0] * scale + origin[0],
-                d[1] * scale + origin[1],
-                d[2] * scale,
-            ],
-        );
+        let p = self.kin.body_vector_to_leg(leg, d.map(|v| v * scale));
         let mut coxa = coxa_from_bearing(bearing);
         let range = self.coxa[leg];
         let clamped = !range.contains(coxa);

@@ -82,13 +82,24 @@ impl Kinematics {
     /// A body-frame point in `leg`'s frame. Panics if `leg >= 6` (an index, not data).
     pub fn body_to_leg(&self, leg: usize, p_body: [f64; 3]) -> [f64; 3] {
         let m = &self.mounts[leg];
-        let dx = p_body[0] - m.x_m;
-        let dy = p_body[1] - m.y_m;
+        self.body_vector_to_leg(leg, [p_body[0] - m.x_m, p_body[1] - m.y_m, p_body[2]])
+    }
+
+    /// A body-frame vector (a direction, a velocity: no translation) in `leg`'s frame. Panics if
+    /// `leg >= 6`.
+    pub fn body_vector_to_leg(&self, leg: usize, v_body: [f64; 3]) -> [f64; 3] {
+        let m = &self.mounts[leg];
         [
-            m.cos_yaw * dx + m.sin_yaw * dy,
-            -m.sin_yaw * dx + m.cos_yaw * dy,
-            p_body[2],
+            m.cos_yaw * v_body[0] + m.sin_yaw * v_body[1],
+            -m.sin_yaw * v_body[0] + m.cos_yaw * v_body[1],
+            v_body[2],
         ]
+    }
+
+    /// The coxa axis of `leg` in the body frame `(x, y)`, metres. Panics if `leg >= 6`.
+    pub fn mount_m(&self, leg: usize) -> [f64; 2] {
+        let m = &self.mounts[leg];
+        [m.x_m, m.y_m]
     }
 
     /// A point of `leg`'s frame in the body frame. Panics if `leg >= 6`.
@@ -233,6 +244,10 @@ mod tests {
             let p = [0.31, -0.07, -0.05];
             let back = k.leg_to_body(leg, k.body_to_leg(leg, p));
             assert!(close(back, p, 1e-12), "leg {leg}: {back:?}");
+            // A vector turns like a point but does not move with the mount.
+            let [mx, my] = k.mount_m(leg);
+            let v = k.body_vector_to_leg(leg, [p[0] - mx, p[1] - my, p[2]]);
+            assert!(close(v, k.body_to_leg(leg, p), 1e-12), "leg {leg}: {v:?}");
         }
         // LM points along body +y; RM along -y; LF at 45 degrees.
         let lm = k.leg_to_body(1, [0.1, 0.0, -0.02]);
