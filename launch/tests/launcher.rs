@@ -481,3 +481,148 @@ fn stale_resources_of_a_crashed_earlier_run_are_removed_at_start() {
     assert_eq!(shm_files(&d), Vec::<String>::new(), "{out}");
     assert_eq!(shm_files(abandoned), Vec::<String>::new(), "{out}");
 }
+
+#[test]
+fn file_readiness_and_only_disable_select_what_runs() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        r#"
+[[process]]
+name = "maker"
+command = "sh"
+args = ["-c", "sleep 0.3; touch ${run_dir}/flag; exec sleep 100"]
+ready = { file = "${run_dir}/flag" }
+
+[[process]]
+name = "unwanted"
+command = "sh"
+args = ["-c", "echo should not run"]
+
+[[process]]
+name = "checker"
+command = "sh"
+args = ["-c", "test -f ${run_dir}/flag && echo flag found"]
+required = true
+ends_set = true
+"#,
+    );
+    let d = domain("file");
+    let mut l = Launch::start(
+        &f,
+        &[
+            file.to_str().unwrap(),
+            "--domain",
+            &d,
+            "--disable",
+            "unwanted",
+        ],
+    );
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(0), "{out}");
+    assert!(l.said("checker", "flag found"), "{out}");
+    assert!(
+        !out.contains("should not run") && !out.contains("started unwanted"),
+        "{out}"
+    );
+
+    let mut dry = Launch::start(
+        &f,
+        &[
+            file.to_str().unwrap(),
+            "--dry-run",
+            "--only",
+            "checker,unwanted",
+        ],
+    );
+    assert_eq!(dry.wait(LIMIT).code(), Some(0));
+    let plan = dry.stdout();
+    assert!(
+        plan.contains("1. unwanted: ") && plan.contains("2. checker: "),
+        "{plan}"
+    );
+    assert!(!plan.contains("maker"), "{plan}");
+}
+
+/// The shipped process sets resolve, with the command lines HELPERS.md gives for each binary.
+#[test]
+fn shipped_process_sets_resolve_with_their_documented_command_lines() {
+    let launch_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let f = Files::new();
+    let dry = |set: &str, extra: &[&str]| -> String {
+        let path = launch_dir.join(set);
+        let mut args = vec![path.to_str().unwrap(), "--dry-run"];
+        args.extend_from_slice(extra);
+        let mut l = Launch::start(&f, &args);
+        let st = l.wait(LIMIT);
+        assert_eq!(st.code(), Some(0), "{set}: {}", l.output());
+        l.stdout()
+    };
+    let scenario = launch_dir.join("scenarios/demo.toml");
+    let sim = dry("sim.toml", &[]);
+    for want in [
+        "hexapod-record -o ".to_string(),
+        "/run.mcap\n".to_string(),
+        "hexapod-gait --rate 50".to_string(),
+        "hexapod-ik".to_string(),
+        "hexapod-sim-plant services".to_string(),
+        format!("hexapod-remote script {}", scenario.display()),
+        "summary: hexapod-report ".to_string(),
+    ] {
+        assert!(sim.contains(&want), "sim.toml lacks `{want}`:\n{sim}");
+    }
+    let order: Vec<&str> = sim
+        .lines()
+        .filter_map(|l| l.split_once(". ")?.1.split(':').next())
+        .collect();
+    assert_eq!(
+        order.first(),
+        Some(&"record"),
+        "the recorder starts first: {order:?}"
+    );
+    assert_eq!(
+        order.last(),
+        Some(&"remote"),
+        "the remote starts last: {order:?}"
+    );
+    let remote = sim.split("remote: ").nth(1).unwrap();
+    assert!(remote.contains("ends the set"), "{sim}");
+
+    let wire = dry("sim-wire.toml", &[]);
+    assert!(wire.contains("hexapod-sim-plant wire --pty "), "{wire}");
+    assert!(wire.contains("/servos.pty --transport direct"), "{wire}");
+    assert!(wire.contains("ready: file "), "{wire}");
+
+    let teleop = dry("teleop.toml", &[]);
+    assert!(teleop.contains("hexapod-remote keyboard"), "{teleop}");
+    assert!(teleop.contains("terminal"), "{teleop}");
+
+    let bone = dry("beaglebone.toml", &[]);
+    for want in [
+        "hexapod-remote serial --port /dev/ttyS2 --baud 38400",
+        "hexapod-imu run --bus /dev/i2c-2",
+        "hexapod-servo-bus run --port /dev/ttyS1 --transport arbotix --baud 115200",
+        "hexapod-record -o /var/log/hexapod/",
+    ] {
+        assert!(
+            bone.contains(want),
+            "beaglebone.toml lacks `{want}`:\n{bone}"
+        );
+    }
+    assert!(!bone.contains("sim-plant"), "{bone}");
+    let moved = dry(
+        "beaglebone.toml",
+        &[
+            "--var",
+            "servo_port=/dev/ttyUSB0",
+            "--var",
+            "log_dir=/tmp/x",
+        ],
+    );
+    assert!(
+        moved.contains("--port /dev/ttyUSB0 --transport arbotix"),
+        "{moved}"
+    );
+    assert!(moved.contains("hexapod-record -o /tmp/x/"), "{moved}");
+}
