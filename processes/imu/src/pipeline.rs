@@ -110,7 +110,12 @@ pub enum Notice {
     /// The sensor was initialised (after start-up or a re-initialisation).
     Initialised,
     /// Initialisation failed; tried again later.
-    InitFailed(String),
+    InitFailed {
+        /// The driver's error.
+        text: String,
+        /// True when nothing answered at the address (wrong address or wiring).
+        nack: bool,
+    },
     /// A read failed and its retry failed too.
     ReadFailed(String),
     /// The sensor is being initialised again.
@@ -229,7 +234,11 @@ impl<I2C: I2c> Supervisor<I2C> {
                         countdown: Self::REINIT_PERIOD - 1,
                         ever_up,
                     };
-                    self.stale(imu_status::FAULT, Some(Notice::InitFailed(e.to_string())))
+                    let notice = Notice::InitFailed {
+                        text: e.to_string(),
+                        nack: is_nack(&e),
+                    };
+                    self.stale(imu_status::FAULT, Some(notice))
                 }
             };
         }
@@ -401,7 +410,10 @@ mod tests {
         assert!(matches!(r.notice, Some(Notice::Reinitialising(_))));
         let r = s.tick();
         assert_eq!(r.status, imu_status::FAULT);
-        assert!(matches!(r.notice, Some(Notice::InitFailed(_))));
+        assert!(matches!(
+            r.notice,
+            Some(Notice::InitFailed { nack: false, .. })
+        ));
         // Nothing touches the bus until the retry period has passed.
         for _ in 0..Supervisor::<Mock>::REINIT_PERIOD - 1 {
             let r = s.tick();

@@ -1,0 +1,351 @@
+//! `hexapod-imu`: the thin shell. It parses arguments, opens the I2C bus and the iceoryx2
+//! services, and drives the library from a WaitSet interval: `run` publishes
+//! `hexapod/imu/sample` at the sample rate, stamped at the read; `calibrate` records the six
+//! orientations and writes the calibration file.
+
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use hexapod_imu::calibration::{Calibration, Collector, ORIENTATIONS};
+use hexapod_imu::mpu9150::{Config, Mpu9150};
+use hexapod_imu::pipeline::{Notice, Pipeline, Supervisor};
+use hexapod_types::ipc::{DOMAIN_ENV, Ipc, Svc, resolve_domain};
+use hexapod_types::time::monotonic_ns;
+use hexapod_types::{ImuSample, RobotDescription, imu_status, services};
+use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
+use linux_embedded_hal::I2cdev;
+
+/// The MPU-9150 IMU: samples at 100 Hz with fused orientation, or calibration.
+#[derive(Debug, Parser)]
+#[command(name = "hexapod-imu", version, about, long_about = None)]
+struct Cli {
+    /// The process set's domain (iceoryx2 prefix).
+    #[arg(long, global = true, env = DOMAIN_ENV)]
+    domain: Option<String>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Read the sensor and publish hexapod/imu/sample (never exits on a bus error).
+    Run {
+        #[command(flatten)]
+        bus: BusArgs,
+        /// Calibration file written by `hexapod-imu calibrate` (default: uncalibrated).
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// Robot description (for imu.mount_rpy_deg); default: the built-in PhantomX.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// Seconds of stillness at start-up used to estimate the gyro bias.
+        #[arg(long, default_value_t = 2.0)]
+        bias_seconds: f64,
+    },
+    /// Record min/max over six orientations and write the calibration file.
+    Calibrate {
+        #[command(flatten)]
+        bus: BusArgs,
+        /// Where to write the calibration (TOML).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Seconds to record in each orientation.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+        /// Seconds to turn the sensor through all directions for the magnetometer (0 skips it).
+        #[arg(long, default_value_t = 20.0)]
+        sweep_seconds: f64,
+    },
+}
+
+#[derive(Debug, clap::Args)]
+struct BusArgs {
+    /// The I2C bus device (BeagleBone I2C2 on P9_19/P9_20 is /dev/i2c-2; /dev/i2c-1 on 3.8 kernels).
+    #[arg(long)]
+    bus: PathBuf,
+    /// The MPU-9150's address: 0x68 with AD0 low (the breakout's default), 0x69 with AD0 high.
+    #[arg(long, default_value = "0x68", value_parser = parse_address)]
+    address: u8,
+    /// Sample rate, Hz (must divide 1000).
+    #[arg(long, default_value_t = 100)]
+    rate: u16,
+    /// Do not use the AK8975 magnetometer.
+    #[arg(long)]
+    no_mag: bool,
+}
+
+fn parse_address(s: &str) -> Result<u8, String> {
+    let v = match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(hex) => u8::from_str_radix(hex, 16),
+        None => s.parse::<u8>(),
+    };
+    match v {
+        Ok(a) if a < 0x80 => Ok(a),
+        _ => Err(format!("`{s}` is not a 7-bit I2C address (e.g. 0x68)")),
+    }
+}
+
+fn main() -> std::process::ExitCode {
+    match run_cli(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hexapod-imu: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_cli(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run {
+            bus,
+            calibration,
+            robot,
+            bias_seconds,
+        } => {
+            let robot = RobotDescription::load_or_default(robot.as_deref())
+                .context("cannot load the robot description")?;
+            let calibration = Calibration::load_or_default(calibration.as_deref())?;
+            let driver = open_driver(&bus)?;
+            let domain = resolve_domain(cli.domain.as_deref());
+            let ipc = Ipc::open("imu", &domain)
+                .with_context(|| format!("cannot join domain `{domain}`"))?;
+            run(&ipc, &bus, driver, calibration, &robot, bias_seconds)
+        }
+        Command::Calibrate {
+            bus,
+            output,
+            seconds,
+            sweep_seconds,
+        } => {
+            let driver = open_driver(&bus)?;
+            calibrate(&bus, driver, &output, seconds, sweep_seconds)
+        }
+    }
+}
+
+fn open_driver(bus: &BusArgs) -> anyhow::Result<Mpu9150<I2cdev>> {
+    let dev = I2cdev::new(&bus.bus).with_context(|| {
+        format!(
+            "cannot open the I2C bus `{}` (check --bus: the BeagleBone's I2C2 is /dev/i2c-2, \
+             /dev/i2c-1 on 3.8 kernels; `ls /dev/i2c-*` lists them; the user needs the `i2c` group)",
+            bus.bus.display()
+        )
+    })?;
+    let config = Config {
+        sample_rate_hz: bus.rate,
+        magnetometer: !bus.no_mag,
+        ..Config::default()
+    };
+    Ok(Mpu9150::new(dev, bus.address, config))
+}
+
+fn nack_help(bus: &BusArgs) -> String {
+    let n = bus
+        .bus
+        .to_string_lossy()
+        .rsplit('-')
+        .next()
+        .unwrap_or("2")
+        .to_string();
+    format!(
+        "nothing answers at {:#04x} on {}: check --address (0x68 with AD0 low, 0x69 with AD0 high) \
+         and the wiring; `i2cdetect -y -r {n}` lists what answers",
+        bus.address,
+        bus.bus.display()
+    )
+}
+
+fn run(
+    ipc: &Ipc,
+    bus: &BusArgs,
+    driver: Mpu9150<I2cdev>,
+    calibration: Calibration,
+    robot: &RobotDescription,
+    bias_seconds: f64,
+) -> anyhow::Result<()> {
+    let rate = f64::from(bus.rate);
+    let bias_samples = (bias_seconds.clamp(0.1, 60.0) * rate) as usize;
+    let mut supervisor = Supervisor::new(driver);
+    let mut pipeline = Pipeline::new(rate, calibration, robot.imu.mount_rpy_deg, bias_samples);
+    let mut samples = ipc.publisher::<ImuSample>(services::IMU_SAMPLE)?;
+    let waitset = ipc.waitset()?;
+    let tick = waitset
+        .attach_interval(Duration::from_secs_f64(1.0 / rate))
+        .map_err(|e| anyhow::anyhow!("cannot attach the sample interval: {e:?}"))?;
+    eprintln!(
+        "[imu] MPU-9150 at {:#04x} on {}, {} Hz, magnetometer {}, mount rpy {:?} deg, domain `{}`; \
+         keep the robot still for {bias_seconds:.1} s (gyro bias)",
+        bus.address,
+        bus.bus.display(),
+        bus.rate,
+        if bus.no_mag { "off" } else { "on" },
+        robot.imu.mount_rpy_deg,
+        ipc.domain()
+    );
+    let mut last_notice = String::new();
+    let mut repeats = 0u64;
+    let mut was_calibrated = false;
+    ipc.run(&waitset, |id| {
+        if !id.has_event_from(&tick) {
+            return CallbackProgression::Continue;
+        }
+        // Stamped at the read: the origin of everything this sample causes.
+        let read_ns = monotonic_ns();
+        let reading = supervisor.tick();
+        let sample = pipeline.process(&reading.raw, reading.mag_ut, reading.fresh, reading.status);
+        if let Err(e) = samples.publish(sample, read_ns) {
+            ipc.fault(&format!("cannot publish: {e}"));
+        }
+        if let Some(n) = reading.notice {
+            let text = match &n {
+                Notice::Initialised => "sensor initialised".to_string(),
+                Notice::InitFailed { text, nack: true } => format!("{text}; {}", nack_help(bus)),
+                Notice::InitFailed { text, nack: false } => {
+                    format!("initialisation failed: {text}; retrying every second")
+                }
+                Notice::ReadFailed(t) => format!("read failed after a retry: {t}"),
+                Notice::Reinitialising(t) => format!("initialising the sensor again: {t}"),
+            };
+            // The same failure every second is one message, with a count when it changes.
+            if text != last_notice {
+                if repeats > 0 {
+                    eprintln!("[imu] (previous message repeated {repeats} times)");
+                }
+                if n == Notice::Initialised {
+                    eprintln!("[imu] {text}");
+                } else {
+                    ipc.fault(&text);
+                }
+                last_notice = text;
+                repeats = 0;
+            } else {
+                repeats += 1;
+            }
+        }
+        if !was_calibrated && pipeline.calibrated() {
+            was_calibrated = true;
+            eprintln!(
+                "[imu] gyro bias known; roll {:+.2} pitch {:+.2} deg",
+                sample.rpy_rad[0].to_degrees(),
+                sample.rpy_rad[1].to_degrees()
+            );
+        }
+        debug_assert!(sample.status != imu_status::CALIBRATING || !pipeline.calibrated());
+        CallbackProgression::Continue
+    })?;
+    eprintln!("[imu] stopped");
+    Ok(())
+}
+
+/// Reads `n` samples at the sample rate from a WaitSet interval; `f` gets each good one.
+fn record(
+    driver: &mut Mpu9150<I2cdev>,
+    rate: u16,
+    n: usize,
+    mut f: impl FnMut(&hexapod_imu::mpu9150::RawSample, Option<[f64; 3]>),
+) -> anyhow::Result<usize> {
+    let waitset = WaitSetBuilder::new()
+        .create::<Svc>()
+        .map_err(|e| anyhow::anyhow!("cannot create a WaitSet: {e:?}"))?;
+    let tick = waitset
+        .attach_interval(Duration::from_secs_f64(1.0 / f64::from(rate)))
+        .map_err(|e| anyhow::anyhow!("cannot attach the interval: {e:?}"))?;
+    let (mut ticks, mut good) = (0usize, 0usize);
+    waitset
+        .wait_and_process(|id| {
+            if id.has_event_from(&tick) {
+                ticks += 1;
+                if let Ok(s) = driver.read() {
+                    let mag = driver.read_mag().ok().flatten();
+                    f(&s, mag);
+                    good += 1;
+                }
+            }
+            if ticks >= n {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        })
+        .map_err(|e| anyhow::anyhow!("interrupted: {e:?}"))?;
+    Ok(good)
+}
+
+fn calibrate(
+    bus: &BusArgs,
+    mut driver: Mpu9150<I2cdev>,
+    output: &Path,
+    seconds: f64,
+    sweep_seconds: f64,
+) -> anyhow::Result<()> {
+    driver.init().map_err(|e| {
+        let nack =
+            matches!(&e, hexapod_imu::mpu9150::Error::I2c(_)) && hexapod_imu::pipeline::is_nack(&e);
+        if nack {
+            anyhow::anyhow!("{e}; {}", nack_help(bus))
+        } else {
+            anyhow::anyhow!("cannot initialise the MPU-9150: {e}")
+        }
+    })?;
+    let n = (seconds.clamp(0.5, 30.0) * f64::from(bus.rate)) as usize;
+    let mut collector = Collector::new();
+    let stdin = std::io::stdin();
+    for (i, name) in ORIENTATIONS.iter().enumerate() {
+        eprintln!(
+            "[{}/6] hold the sensor still with {name}, then press Enter",
+            i + 1
+        );
+        let mut line = String::new();
+        stdin
+            .lock()
+            .read_line(&mut line)
+            .context("cannot read the terminal")?;
+        let mut sum = [0.0; 3];
+        let good = record(&mut driver, bus.rate, n, |s, mag| {
+            for (acc, v) in sum.iter_mut().zip(s.accel_m_s2) {
+                *acc += v;
+            }
+            if let Some(m) = mag {
+                collector.push_mag(m);
+            }
+        })?;
+        if good == 0 {
+            anyhow::bail!("no sample could be read in this orientation: check the wiring");
+        }
+        let mean = sum.map(|v| v / good as f64);
+        eprintln!(
+            "      mean accel [{:+.3}, {:+.3}, {:+.3}] m/s^2 over {good} samples",
+            mean[0], mean[1], mean[2]
+        );
+        collector.push_accel_mean(mean);
+    }
+    if sweep_seconds > 0.0 && !bus.no_mag {
+        eprintln!(
+            "Now turn the sensor slowly through every direction for {sweep_seconds:.0} s (press Enter to start)"
+        );
+        let mut line = String::new();
+        stdin
+            .lock()
+            .read_line(&mut line)
+            .context("cannot read the terminal")?;
+        let n = (sweep_seconds.min(120.0) * f64::from(bus.rate)) as usize;
+        record(&mut driver, bus.rate, n, |_, mag| {
+            if let Some(m) = mag {
+                collector.push_mag(m);
+            }
+        })?;
+    }
+    let cal = collector.finish()?;
+    cal.save(output)?;
+    eprintln!("{}", cal.to_toml_string());
+    eprintln!(
+        "written to {}; use it with `hexapod-imu run --calibration {}`",
+        output.display(),
+        output.display()
+    );
+    Ok(())
+}
