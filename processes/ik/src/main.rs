@@ -192,19 +192,23 @@ fn run(args: &RunArgs) -> Result<()> {
         desc.name,
         if options.smoothing { "on" } else { "off" }
     );
-    let mut faulted_legs = [false; 6];
+    let mut last_status = [leg_status::OK; 6];
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_feet) {
                 let drained = feet.drain(|targets| {
                     let out = ik.solve(&targets);
+                    // The gait should only send reachable targets: anything else is a fault,
+                    // reported once when a leg enters that state, not once per sample.
                     for (leg, status) in out.leg_status.iter().enumerate() {
-                        let bad = *status == leg_status::KEPT_LAST;
-                        // One fault per episode, not one per sample.
-                        if bad && !faulted_legs[leg] {
-                            ipc.fault(&format!("{} target unsolvable", desc.legs[leg].name));
+                        if *status != leg_status::OK && *status != last_status[leg] {
+                            ipc.fault(&format!(
+                                "{} target {}",
+                                desc.legs[leg].name,
+                                status_name(*status)
+                            ));
                         }
-                        faulted_legs[leg] = bad;
+                        last_status[leg] = *status;
                     }
                     // The input's seq is carried (one JointTargets per FootTargets, so a gap
                     // downstream names the FootTargets that was lost), the stamp is ours.

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use hexapod_ik::{Ik, IkOptions, Kinematics};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{
-    FootTargets, Header, JointTargets, LEGS, RobotDescription, leg_status, services,
+    Diagnostics, FootTargets, Header, JointTargets, LEGS, RobotDescription, leg_status, services,
 };
 use iceoryx2::prelude::CallbackProgression;
 
@@ -116,6 +116,33 @@ fn exchange(domain: &str, input: FootTargets, wanted: usize) -> Vec<(Header, Joi
     answers
 }
 
+/// The first Diagnostics of process `ik` on `domain` within 5 s.
+fn diagnostics(domain: &str) -> Option<Diagnostics> {
+    let ipc = Ipc::open("iktestdiag", domain).expect("test node");
+    let diag = ipc
+        .subscriber::<Diagnostics>(&services::diag("ik"))
+        .expect("diag subscriber");
+    let ws = ipc.waitset().expect("waitset");
+    let tick = ws
+        .attach_interval(Duration::from_millis(50))
+        .expect("interval");
+    let mut got = None;
+    let mut ticks = 0;
+    ipc.run(&ws, |id| {
+        if id.has_event_from(&tick) {
+            ticks += 1;
+            got = got.or(diag.latest().expect("receive"));
+        }
+        if got.is_some() || ticks >= 100 {
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    })
+    .expect("run");
+    got
+}
+
 #[test]
 fn binary_answers_foot_targets_like_the_library() {
     let domain = format!("t{}_{}", std::process::id(), "ikproc");
@@ -123,12 +150,17 @@ fn binary_answers_foot_targets_like_the_library() {
     let input = targets(&desc);
     let mut child = ChildGuard::spawn(&domain, &[]);
     let answers = exchange(&domain, input, 3);
+    let diag = diagnostics(&domain);
     let status = child.stop();
     assert!(
         answers.len() >= 3,
         "hexapod-ik answered {} times in 10 s",
         answers.len()
     );
+    // Two legs entered a bad state once each (projected, kept), however many samples followed.
+    let diag = diag.expect("hexapod-ik publishes diagnostics within 5 s");
+    assert_eq!(diag.faults, 2, "{diag:?}");
+    assert!(diag.msgs_in >= 3 && diag.msgs_out >= 3, "{diag:?}");
     let mut ik = Ik::new(&desc, IkOptions::default());
     let expected = ik.solve(&input);
     assert_eq!(expected.leg_status[2], leg_status::PROJECTED);
