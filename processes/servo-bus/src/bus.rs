@@ -88,6 +88,12 @@ pub enum BusError {
         /// The timeout, ms.
         timeout_ms: u64,
     },
+    /// The answer arrived with a bad checksum.
+    #[error("the answer from ID {id} was corrupted (bad checksum)")]
+    Corrupt {
+        /// The ID asked.
+        id: u8,
+    },
     /// The request could not be encoded.
     #[error("bad request: {0}")]
     Protocol(#[from] ProtocolError),
@@ -231,15 +237,28 @@ impl<P: BytePort> Bus<P> {
         })
     }
 
-    /// Waits for a valid packet from `id`, skipping our own echo and strangers.
-    fn answer(&mut self, id: u8, timeout: Duration) -> Result<Packet, BusError> {
+    /// Waits for a valid packet from `id` (with `params` parameters, when given), skipping our
+    /// own echo, strangers and late answers to earlier requests. A corrupted frame from `id` is
+    /// its answer, broken: reported at once rather than waited out.
+    fn answer(
+        &mut self,
+        id: u8,
+        params: Option<usize>,
+        timeout: Duration,
+    ) -> Result<Packet, BusError> {
         let deadline = Instant::now() + timeout;
         loop {
             while let Some(d) = self.decoder.next_packet() {
-                let Decoded::Packet(p) = d else { continue };
+                let p = match d {
+                    Decoded::Packet(p) => p,
+                    Decoded::Error(ProtocolError::Checksum { id: got, .. }) if got == id => {
+                        return Err(BusError::Corrupt { id });
+                    }
+                    Decoded::Error(_) => continue,
+                };
                 if p.wire_len() == self.tx.len() && p.to_bytes() == self.tx {
                     self.counters.echoes += 1;
-                } else if p.id == id {
+                } else if p.id == id && params.is_none_or(|n| p.params().len() == n) {
                     return Ok(p);
                 } else {
                     self.counters.unexpected += 1;
@@ -277,7 +296,7 @@ impl<P: BytePort> Bus<P> {
         protocol::ping(id, &mut self.tx)?;
         self.send()?;
         let t = self.reply_timeout;
-        Ok(self.answer(id, t)?.error())
+        Ok(self.answer(id, Some(0), t)?.error())
     }
 
     /// READ `length` bytes from `address` of `id`.
@@ -289,15 +308,7 @@ impl<P: BytePort> Bus<P> {
         protocol::read(id, address, length, &mut self.tx)?;
         self.send()?;
         let t = self.reply_timeout;
-        let p = self.answer(id, t)?;
-        if p.params().len() != usize::from(length) {
-            self.counters.unexpected += 1;
-            return Err(BusError::ShortAnswer {
-                id,
-                want: usize::from(length),
-                got: p.params().len(),
-            });
-        }
+        let p = self.answer(id, Some(usize::from(length)), t)?;
         Ok(Reply::new(p.error(), p.params()))
     }
 
@@ -365,8 +376,15 @@ impl<P: BytePort> Bus<P> {
                 protocol::sync_read_request(address, length, ids, &mut self.tx)?;
                 self.send()?;
                 let t = self.reply_timeout;
-                let p = match self.answer(protocol::BROADCAST_ID, t) {
+                let want = usize::from(length) * ids.len();
+                let p = match self.answer(protocol::BROADCAST_ID, Some(want), t) {
                     Ok(p) => p,
+                    Err(BusError::Corrupt { .. }) => {
+                        for (i, id) in ids.iter().enumerate() {
+                            f(i, Err(BusError::Corrupt { id: *id }));
+                        }
+                        return Ok(());
+                    }
                     Err(BusError::Timeout { timeout_ms, .. }) => {
                         for (i, id) in ids.iter().enumerate() {
                             f(

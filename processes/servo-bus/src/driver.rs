@@ -42,6 +42,9 @@ pub struct DriverConfig {
     pub return_delay: Option<u8>,
     /// Probe attempts per servo at start-up.
     pub start_attempts: u32,
+    /// Direct: silent servos per cycle after which the cycle's reads stop (bounds a dead bus's
+    /// cost to this many reply timeouts per cycle).
+    pub max_timeouts_per_cycle: u32,
 }
 
 impl Default for DriverConfig {
@@ -57,6 +60,7 @@ impl Default for DriverConfig {
             low_voltage_cycles: 10,
             return_delay: None,
             start_attempts: 3,
+            max_timeouts_per_cycle: 2,
         }
     }
 }
@@ -312,7 +316,7 @@ impl<P: BytePort> Driver<P> {
             if want.is_empty() {
                 break;
             }
-            d.read_states(&want)?;
+            d.read_states(&want, None)?;
         }
         let unseen: Vec<String> = (0..JOINTS)
             .filter(|j| !d.joints[*j].seen)
@@ -460,10 +464,16 @@ impl<P: BytePort> Driver<P> {
             events.push(Event::WriteFailed(e.to_string()));
         }
 
-        let chosen = self.choose_reads();
+        let (chosen, retries) = self.choose_reads();
+        let online = self.joints.iter().filter(|j| j.online).count();
         let before: Vec<(bool, u8)> = self.joints.iter().map(|j| (j.online, j.error)).collect();
-        if let Err(e) = self.read_states(&chosen) {
-            events.push(Event::WriteFailed(e.to_string()));
+        match self.read_states(&chosen, Some(self.cfg.max_timeouts_per_cycle.max(1))) {
+            // The round-robin goes on from the first servo not read, so a cut cycle starves nobody.
+            Ok(attempted) if online > 0 => {
+                self.cursor = (self.cursor + attempted.saturating_sub(retries)) % online;
+            }
+            Ok(_) => {}
+            Err(e) => events.push(Event::WriteFailed(e.to_string())),
         }
         if self.bus.transport() == Transport::Arbotix {
             self.poll_error_bits();
@@ -560,7 +570,7 @@ impl<P: BytePort> Driver<P> {
 
     /// Which joints to read this cycle: online ones round-robin within the budget, plus at most
     /// one offline one whose retry is due (a silent servo costs a whole reply timeout).
-    fn choose_reads(&mut self) -> Vec<usize> {
+    fn choose_reads(&mut self) -> (Vec<usize>, usize) {
         let period_us = 1e6 / self.cfg.rate_hz.max(1.0);
         let mut budget =
             timing::read_budget_us(&self.timing, period_us, JOINTS, self.cfg.margin_us);
@@ -581,9 +591,10 @@ impl<P: BytePort> Driver<P> {
                 Transport::Arbotix => timing::RELAY_SILENT_SERVO_US,
             };
         }
+        let retries = chosen.len();
         let online: Vec<usize> = (0..JOINTS).filter(|j| self.joints[*j].online).collect();
         if online.is_empty() {
-            return chosen;
+            return (chosen, retries);
         }
         let n = self
             .timing
@@ -593,20 +604,49 @@ impl<P: BytePort> Driver<P> {
         for k in 0..n {
             chosen.push(online[(start + k) % online.len()]);
         }
-        self.cursor = (start + n) % online.len();
-        chosen
+        (chosen, retries)
     }
 
-    fn read_states(&mut self, chosen: &[usize]) -> Result<(), BusError> {
+    /// Reads the state block of `chosen`. Direct, the reads stop after `max_timeouts` silent
+    /// servos, so a bus that died costs a cycle at most that many reply timeouts (the rest are
+    /// read in later cycles, round-robin).
+    fn read_states(
+        &mut self,
+        chosen: &[usize],
+        max_timeouts: Option<u32>,
+    ) -> Result<usize, BusError> {
         if chosen.is_empty() {
-            return Ok(());
+            return Ok(0);
         }
         let ids: Vec<u8> = chosen.iter().map(|j| self.joints[*j].id).collect();
         let mut results: Vec<(usize, Option<Reply>)> = Vec::with_capacity(chosen.len());
-        self.bus
-            .read_many(&ids, reg::PRESENT_POSITION, STATE_BLOCK_LEN, |i, r| {
-                results.push((chosen[i], r.ok()));
-            })?;
+        match self.bus.transport() {
+            Transport::Direct => {
+                let mut timeouts = 0;
+                for (k, id) in ids.iter().enumerate() {
+                    match self.bus.read(*id, reg::PRESENT_POSITION, STATE_BLOCK_LEN) {
+                        Ok(r) => results.push((chosen[k], Some(r))),
+                        Err(BusError::Io(e)) => return Err(BusError::Io(e)),
+                        Err(e) => {
+                            results.push((chosen[k], None));
+                            if matches!(e, BusError::Timeout { .. }) {
+                                timeouts += 1;
+                            }
+                        }
+                    }
+                    if max_timeouts.is_some_and(|m| timeouts >= m) {
+                        break;
+                    }
+                }
+            }
+            Transport::Arbotix => {
+                self.bus
+                    .read_many(&ids, reg::PRESENT_POSITION, STATE_BLOCK_LEN, |i, r| {
+                        results.push((chosen[i], r.ok()));
+                    })?;
+            }
+        }
+        let attempted = results.len();
         for (j, r) in results {
             let joint = &mut self.joints[j];
             match r {
@@ -624,7 +664,7 @@ impl<P: BytePort> Driver<P> {
                 None => joint.misses += 1,
             }
         }
-        Ok(())
+        Ok(attempted)
     }
 
     /// Through the relay, SYNC_READ carries no error bits: read one servo's error byte per cycle

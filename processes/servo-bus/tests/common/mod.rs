@@ -206,6 +206,13 @@ impl FakeBus {
                         }
                         Instruction::Write { address, data } => {
                             self.servo(p.id).write(address, data);
+                            // A new ID moves the servo.
+                            let new_id = self.servos[&p.id].u8(reg::ID);
+                            if new_id != p.id
+                                && let Some(moved) = self.servos.remove(&p.id)
+                            {
+                                self.servos.insert(new_id, moved);
+                            }
                             if self.relay || level >= 2 {
                                 self.answer(p.id, 0, &[], &mut out);
                             }
