@@ -598,11 +598,19 @@ pub fn sync_write_u16(
     values: &[(u8, u16)],
     out: &mut Vec<u8>,
 ) -> Result<(), ProtocolError> {
-    let bytes: Vec<(u8, [u8; 2])> = values
-        .iter()
-        .map(|(id, v)| (*id, v.to_le_bytes()))
-        .collect();
-    sync_write(address, 2, bytes.iter().map(|(id, b)| (*id, &b[..])), out)
+    let mut data = [[0u8; 4]; MAX_PARAMS / 3];
+    if values.len() > data.len() {
+        return Err(ProtocolError::TooManyParams(2 + 3 * values.len()));
+    }
+    for (d, (_, v)) in data.iter_mut().zip(values) {
+        d[..2].copy_from_slice(&v.to_le_bytes());
+    }
+    sync_write(
+        address,
+        2,
+        values.iter().zip(&data).map(|((id, _), d)| (*id, &d[..2])),
+        out,
+    )
 }
 
 /// Appends a SYNC_WRITE of goal position and moving speed (4 bytes from address 30) per servo.
@@ -610,18 +618,21 @@ pub fn sync_write_goal_and_speed(
     values: &[(u8, u16, u16)],
     out: &mut Vec<u8>,
 ) -> Result<(), ProtocolError> {
-    let bytes: Vec<(u8, [u8; 4])> = values
-        .iter()
-        .map(|(id, goal, speed)| {
-            let [g0, g1] = goal.to_le_bytes();
-            let [s0, s1] = speed.to_le_bytes();
-            (*id, [g0, g1, s0, s1])
-        })
-        .collect();
+    let mut data = [[0u8; 4]; MAX_PARAMS / 5];
+    if values.len() > data.len() {
+        return Err(ProtocolError::TooManyParams(2 + 5 * values.len()));
+    }
+    for (d, (_, goal, speed)) in data.iter_mut().zip(values) {
+        d[..2].copy_from_slice(&goal.to_le_bytes());
+        d[2..].copy_from_slice(&speed.to_le_bytes());
+    }
     sync_write(
         reg::GOAL_POSITION,
         4,
-        bytes.iter().map(|(id, b)| (*id, &b[..])),
+        values
+            .iter()
+            .zip(&data)
+            .map(|((id, _, _), d)| (*id, &d[..])),
         out,
     )
 }
