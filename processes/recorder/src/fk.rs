@@ -1,12 +1,11 @@
 //! Forward kinematics for drawing the legs: joint angles (or servo ticks) to the four points of
 //! each leg in the body frame.
 //!
-//! The recorder only draws, so it needs the points, not the IK. This is the thesis's leg model
-//! (section 3.5, equations 3.5-3.10 read backwards) in the contract's z-up leg frame: with every
-//! servo at its centre tick the foot is at (0.2094, 0, -0.1114) m in the leg frame, the CAD value
-//! the thesis measured. It is kept beside `hexapod_ik::Kinematics` so the recorder keeps drawing
-//! if the two disagree; a test pins that they agree.
+//! The geometry is `hexapod_ik::Kinematics` (the thesis's leg model, section 3.5, in the z-up leg
+//! frame), so the recorder draws exactly what the IK solved; this module adds the tick-to-angle
+//! step through the robot description and the all-legs shape the Foxglove scene and plots use.
 
+use hexapod_ik::Kinematics;
 use hexapod_types::RobotDescription;
 use hexapod_types::messages::{JOINTS, LEGS};
 
@@ -17,12 +16,16 @@ pub type LegPoints = [[f64; 3]; 4];
 #[derive(Debug, Clone)]
 pub struct LegModel {
     desc: RobotDescription,
+    kinematics: Kinematics,
 }
 
 impl LegModel {
     /// The model of `desc`'s legs.
     pub fn new(desc: &RobotDescription) -> Self {
-        Self { desc: desc.clone() }
+        Self {
+            desc: desc.clone(),
+            kinematics: Kinematics::new(desc),
+        }
     }
 
     /// The robot description this model draws.
@@ -30,30 +33,11 @@ impl LegModel {
         &self.desc
     }
 
-    /// The four points of `leg` in the body frame for joint angles relative to the servo centres.
+    /// The four points of `leg` (0..6) in the body frame for joint angles relative to the servo
+    /// centres.
     pub fn leg_points_body(&self, leg: usize, angles_rad: [f64; 3]) -> LegPoints {
-        let g = &self.desc.geometry;
-        let [q_coxa, q_femur, q_tibia] = angles_rad;
-        // Thesis eq. 3.9: gamma_femur = 150 - (alpha2 - alpha + offset); the femur's elevation
-        // above the leg's horizontal is therefore -(q_femur + offset).
-        let femur_elev = -(q_femur + g.femur_offset_deg.to_radians());
-        // Eq. 3.10: the inner angle between femur and tibia is offset_tibia - q_tibia.
-        let inner = g.tibia_offset_deg.to_radians() - q_tibia;
-        let tibia_elev = femur_elev - (core::f64::consts::PI - inner);
-        let (s, c) = q_coxa.sin_cos();
-        let radial = |r: f64, z: f64| [r * c, r * s, z];
-        let p0 = [0.0, 0.0, 0.0];
-        let p1 = radial(g.coxa_m, 0.0);
-        let r2 = g.coxa_m + g.femur_m * femur_elev.cos();
-        let z2 = g.femur_m * femur_elev.sin();
-        let p2 = radial(r2, z2);
-        let p3 = radial(
-            r2 + g.tibia_m * tibia_elev.cos(),
-            z2 + g.tibia_m * tibia_elev.sin(),
-        );
-        let ([mx, my], yaw) = self.desc.mount(leg);
-        let (sy, cy) = yaw.sin_cos();
-        [p0, p1, p2, p3].map(|[x, y, z]| [mx + cy * x - sy * y, my + sy * x + cy * y, z])
+        self.kinematics
+            .leg_points_body(leg.min(LEGS - 1), angles_rad)
     }
 
     /// The points of every leg from 18 joint angles (`leg * 3 + joint`).
@@ -119,6 +103,20 @@ mod tests {
             assert!((dist(p[0], p[1]) - 0.053).abs() < 1e-12);
             assert!((dist(p[1], p[2]) - 0.066).abs() < 1e-12);
             assert!((dist(p[2], p[3]) - 0.133).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn fk_inverts_the_ik() {
+        let d = RobotDescription::phantomx();
+        let m = LegModel::new(&d);
+        let k = Kinematics::new(&d);
+        for leg in 0..LEGS {
+            let foot_leg = [0.17, 0.04, -0.09];
+            let q = k.ik_leg_frame(foot_leg).expect("reachable");
+            let foot = m.leg_points_body(leg, q)[3];
+            let want = k.leg_to_body(leg, foot_leg);
+            assert!(close(foot, want, 1e-9), "{leg}: {foot:?} vs {want:?}");
         }
     }
 

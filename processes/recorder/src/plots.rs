@@ -31,12 +31,12 @@ use crate::report::{LATENCY_TOPICS, latencies_ms};
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
     /// The output folder could not be created.
-    #[error("cannot create {path}: {source}")]
+    #[error("cannot create {path}: {error}")]
     Dir {
         /// The folder.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// plotters failed drawing or encoding a figure.
     #[error("cannot draw {path}: {detail}")]
@@ -198,8 +198,15 @@ fn histogram(
     }
     v.sort_by(f64::total_cmp);
     // Up to the 99.9th percentile, so one outlier does not squash the shape; the rest is the last bin.
-    let lo = v[0];
-    let hi = v[((v.len() as f64 * 0.999) as usize).min(v.len() - 1)].max(lo + 1e-6);
+    let (mut lo, mut hi) = (
+        v[0],
+        v[((v.len() as f64 * 0.999) as usize).min(v.len() - 1)],
+    );
+    if hi - lo < 1e-9 * lo.abs().max(1.0) {
+        // All (nearly) equal: centre one bar in a window around the value.
+        let half = (lo.abs() * 0.1).max(1e-3);
+        (lo, hi) = (lo - half, hi + half);
+    }
     let bins = 40usize;
     let w = (hi - lo) / bins as f64;
     let mut counts = vec![0u32; bins];
@@ -256,9 +263,9 @@ fn secs(t0: u64, ns: u64) -> f64 {
 
 /// Draws every figure the recording has data for into `dir`.
 pub fn draw_all(rec: &Recording, desc: &RobotDescription, dir: &Path) -> Result<Plots, PlotError> {
-    std::fs::create_dir_all(dir).map_err(|source| PlotError::Dir {
+    std::fs::create_dir_all(dir).map_err(|error| PlotError::Dir {
         path: dir.to_path_buf(),
-        source,
+        error,
     })?;
     let text = font_available();
     let mut plots = Plots {

@@ -12,12 +12,12 @@ use crate::topics::TopicFilter;
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file is not MCAP (bad magic) or its first records are broken.
     #[error("{path} is not a readable MCAP file: {detail}")]
@@ -88,9 +88,9 @@ impl Recording {
 
 /// Reads `path`; topics not selected by `filter` are counted but not decoded.
 pub fn read_recording(path: &Path, filter: &TopicFilter) -> Result<Recording, ReadError> {
-    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+    let bytes = std::fs::read(path).map_err(|error| ReadError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     let mut r = read_bytes(&bytes, filter).map_err(|detail| ReadError::NotMcap {
         path: path.to_path_buf(),
@@ -102,6 +102,9 @@ pub fn read_recording(path: &Path, filter: &TopicFilter) -> Result<Recording, Re
 
 /// Reads a recording from memory.
 pub fn read_bytes(bytes: &[u8], filter: &TopicFilter) -> Result<Recording, String> {
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err("it does not start with the MCAP magic bytes".into());
+    }
     let stream =
         mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
             .map_err(|e| e.to_string())?;

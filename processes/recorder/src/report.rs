@@ -552,7 +552,7 @@ impl fmt::Display for Report {
         };
         writeln!(
             f,
-            "  walked     {} (path {}), heading {:+} deg; commanded {}, heading {:+} deg{pct}",
+            "  walked     {} (path {}), heading {} deg; commanded {}, heading {} deg{pct}",
             opt(m.achieved_distance_m, "m", 3),
             opt(m.achieved_path_m, "m", 3),
             m.achieved_heading_deg

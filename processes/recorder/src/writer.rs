@@ -24,12 +24,12 @@ use crate::topics::TopicFilter;
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// The output file could not be created.
-    #[error("cannot create {path}: {source} (check that the folder exists and is writable)")]
+    #[error("cannot create {path}: {error} (check that the folder exists and is writable)")]
     Create {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Writing failed (disk full, file too large, I/O error). The file is readable up to the last
     /// flush, which holds `safe_messages` messages.
@@ -189,13 +189,13 @@ impl Recorder {
             self.base.clone()
         };
         self.index += 1;
-        let file = File::create(&path).map_err(|source| RecordError::Create {
+        let file = File::create(&path).map_err(|error| RecordError::Create {
             path: path.clone(),
-            source,
+            error,
         })?;
-        let handle = file.try_clone().map_err(|source| RecordError::Create {
+        let handle = file.try_clone().map_err(|error| RecordError::Create {
             path: path.clone(),
-            source,
+            error,
         })?;
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))

@@ -1,0 +1,338 @@
+//! The run summary on synthetic recordings with known content: distances, headings, balance,
+//! latency percentiles, loop timing, faults and counts are the numbers put in; the binary
+//! prints the summary and draws the plots.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use common::Proc;
+use hexapod_recorder::report::{Report, analyse};
+use hexapod_recorder::{AnyMessage, Recorder, RecorderOptions, TopicFilter, read_recording};
+use hexapod_types::messages::{motion_flags, sim_command};
+use hexapod_types::{
+    BodyTruth, Diagnostics, FootTargets, Header, JointTargets, MotionCommand, SimControl, services,
+    write_fixed_text,
+};
+
+const BASE: u64 = 10_000_000_000;
+const MS: u64 = 1_000_000;
+
+fn hdr(seq: u64, stamp: u64, origin: u64) -> Header {
+    Header {
+        seq,
+        stamp_ns: stamp,
+        origin_ns: origin,
+    }
+}
+
+/// 12 s: walk forward at 0.1 m/s commanded for 10 s then STOP; the truth moves 0.08 m/s and
+/// turns 0.05 rad/s for 10 s; a 10 degree floor step at 5 s tilts the body 4 deg roll and
+/// -2 deg pitch, levelling linearly over 2 s; foot-target latencies cycle 1..100 ms; joint
+/// latency 5 ms; the gait reports 12 diagnostics and a fault at 8 s.
+fn straight_walk(dir: &Path) -> PathBuf {
+    let path = dir.join("walk.mcap");
+    let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+    let mut w = |topic: &str, m: AnyMessage| rec.write(topic, &m, 0).expect("write");
+    let mut events: Vec<(u64, &str, AnyMessage)> = Vec::new();
+    for i in 0..=100u64 {
+        let stamp = BASE + i * 100 * MS;
+        let mut c = MotionCommand {
+            velocity_m_s: [0.1, 0.0],
+            ..MotionCommand::default()
+        };
+        if i == 100 {
+            c.velocity_m_s = [0.5, 0.0]; // ignored: STOP
+            c.flags = motion_flags::STOP;
+        }
+        c.header = hdr(i + 1, stamp, 0);
+        events.push((stamp, services::MOTION_COMMAND, c.into()));
+    }
+    for i in 0..=600u64 {
+        let ns = i * 20 * MS;
+        let stamp = BASE + ns;
+        let t = (ns.min(10_000 * MS)) as f64 / 1e9;
+        let mut b = BodyTruth {
+            position_m: [0.08 * t, 0.0, 0.09],
+            orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            ..BodyTruth::default()
+        };
+        b.rpy_rad[2] = 0.05 * t;
+        if ns >= 5_000 * MS {
+            let k = (1.0 - (ns - 5_000 * MS) as f64 / 2e9).max(0.0);
+            b.rpy_rad[0] = (4.0 * k).to_radians();
+            b.rpy_rad[1] = (-2.0 * k).to_radians();
+            b.floor_rpy_rad[0] = 10f64.to_radians();
+        }
+        b.contact = [1; 6];
+        b.header = hdr(i + 1, stamp, 0);
+        events.push((stamp, services::SIM_TRUTH, b.into()));
+        if i < 600 {
+            let mut f = FootTargets {
+                body_height_m: 0.09,
+                ..FootTargets::default()
+            };
+            f.header = hdr(i + 1, stamp, stamp - ((i % 100) + 1) * MS);
+            events.push((stamp, services::GAIT_FEET, f.into()));
+            let mut j = JointTargets::default();
+            j.header = hdr(i + 1, stamp, stamp - 5 * MS);
+            events.push((stamp, services::IK_JOINTS, j.into()));
+        }
+    }
+    let mut s = SimControl {
+        command: sim_command::FLOOR_STEP,
+        ..SimControl::default()
+    };
+    s.floor_rpy_rad[0] = 10f64.to_radians();
+    s.header = hdr(1, BASE + 5_000 * MS, 0);
+    events.push((s.header.stamp_ns, services::SIM_CONTROL, s.into()));
+    for i in 0..12u64 {
+        let mut d = Diagnostics {
+            period_median_us: 20_000.0,
+            period_max_us: 25_000.0 + i as f32 * 100.0,
+            exec_median_us: 150.0,
+            exec_max_us: 400.0,
+            wakeups: 50,
+            msgs_dropped: i,
+            ..Diagnostics::default()
+        };
+        write_fixed_text(&mut d.process, "gait");
+        if i >= 8 {
+            d.faults = 1;
+            write_fixed_text(&mut d.last_fault, "servo 3 timeout");
+        }
+        d.header = hdr(i + 1, BASE + i * 1_000 * MS + 1, 0);
+        events.push((d.header.stamp_ns, "hexapod/diag/gait", d.into()));
+    }
+    events.sort_by_key(|e| e.0);
+    for (_, topic, m) in events {
+        w(topic, m);
+    }
+    rec.finish().expect("finish");
+    path
+}
+
+fn report_of(path: &Path) -> Report {
+    analyse(&read_recording(path, &TopicFilter::all()).expect("read"))
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+#[test]
+fn summary_numbers_are_those_put_in() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = straight_walk(dir.path());
+    let r = report_of(&path);
+    assert!(r.complete);
+    assert!(close(r.duration_s, 12.0, 1e-6), "{}", r.duration_s);
+    let m = &r.motion;
+    assert!(
+        close(m.achieved_distance_m.expect("truth"), 0.8, 1e-9),
+        "{m:?}"
+    );
+    assert!(close(m.achieved_path_m.expect("truth"), 0.8, 1e-9), "{m:?}");
+    assert!(
+        close(
+            m.achieved_heading_deg.expect("truth"),
+            0.5f64.to_degrees(),
+            1e-9
+        ),
+        "{m:?}"
+    );
+    assert!(
+        close(m.commanded_distance_m.expect("commands"), 1.0, 1e-9),
+        "{m:?}"
+    );
+    assert!(
+        close(m.commanded_heading_deg.expect("commands"), 0.0, 1e-12),
+        "{m:?}"
+    );
+    assert_eq!(m.fell_at_s, None);
+
+    assert_eq!(r.balance.len(), 1);
+    let b = &r.balance[0];
+    assert!(close(b.at_s, 5.0, 1e-9));
+    assert!(close(b.floor_roll_pitch_deg[0], 10.0, 1e-9));
+    assert!(
+        close(b.max_abs_roll_pitch_deg[0], 4.0, 1e-9)
+            && close(b.max_abs_roll_pitch_deg[1], 2.0, 1e-9),
+        "{b:?}"
+    );
+    assert!(
+        close(b.time_to_level_s.expect("levels"), 1.5, 0.021),
+        "{b:?}"
+    );
+
+    assert_eq!(
+        r.latency.len(),
+        2,
+        "no servo states in this file: {:?}",
+        r.latency
+    );
+    let feet = &r.latency[0];
+    assert_eq!(
+        (feet.topic.as_str(), feet.count),
+        (services::GAIT_FEET, 600)
+    );
+    assert!(
+        close(feet.median_ms, 50.5, 1e-9)
+            && close(feet.p99_ms, 99.0, 1e-9)
+            && close(feet.max_ms, 100.0, 1e-9),
+        "{feet:?}"
+    );
+    let joints = &r.latency[1];
+    assert!(
+        close(joints.median_ms, 5.0, 1e-9) && close(joints.max_ms, 5.0, 1e-9),
+        "{joints:?}"
+    );
+
+    assert_eq!(r.loops.len(), 1);
+    let l = &r.loops[0];
+    assert_eq!(
+        (l.process.as_str(), l.reports, l.dropped, l.faults),
+        ("gait", 12, 11, 1)
+    );
+    assert!(
+        close(l.period_median_us, 20_000.0, 1e-6) && close(l.period_max_us, 26_100.0, 1e-3),
+        "{l:?}"
+    );
+    assert!(close(l.wakeups_per_s, 50.0, 1e-9));
+
+    assert!(
+        r.faults
+            .iter()
+            .any(|f| f.contains("gait: servo 3 timeout") && f.starts_with("8.0 s")),
+        "{:?}",
+        r.faults
+    );
+    // seq gaps: none were put in.
+    assert!(
+        !r.faults.iter().any(|f| f.contains("missing")),
+        "{:?}",
+        r.faults
+    );
+
+    let count = |t: &str| r.topics.iter().find(|c| c.topic == t).map(|c| c.count);
+    assert_eq!(count(services::MOTION_COMMAND), Some(101));
+    assert_eq!(count(services::SIM_TRUTH), Some(601));
+    assert_eq!(count(services::GAIT_FEET), Some(600));
+    assert_eq!(count(services::SIM_CONTROL), Some(1));
+    assert_eq!(count("hexapod/diag/gait"), Some(12));
+    let truth_rate = r
+        .topics
+        .iter()
+        .find(|c| c.topic == services::SIM_TRUTH)
+        .map(|c| c.rate_hz);
+    assert!(close(truth_rate.expect("rate"), 50.0, 1e-6));
+
+    let text = r.to_string();
+    for needle in [
+        "Run summary",
+        "walked     0.800 m",
+        "commanded 1.000 m",
+        "80% of commanded",
+        "level within 1 deg 1.50 s after the tilt",
+        "servo 3 timeout",
+        "hexapod/gait/feet",
+    ] {
+        assert!(text.contains(needle), "`{needle}` not in:\n{text}");
+    }
+}
+
+#[test]
+fn commanded_arc_is_integrated_exactly() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("arc.mcap");
+    let mut rec = Recorder::create(
+        &path,
+        RecorderOptions {
+            robot: None,
+            ..RecorderOptions::default()
+        },
+    )
+    .expect("create");
+    // A quarter turn at 0.1 m/s: radius 0.1 / (pi/20) m, chord 2 r sin(45 deg).
+    let w = core::f64::consts::PI / 20.0;
+    for i in 0..=10u64 {
+        let mut c = MotionCommand {
+            velocity_m_s: [0.1, 0.0],
+            yaw_rate_rad_s: w,
+            ..MotionCommand::default()
+        };
+        c.header = hdr(i + 1, BASE + i * 1_000 * MS, 0);
+        rec.write(services::MOTION_COMMAND, &c.into(), 0)
+            .expect("write");
+    }
+    rec.finish().expect("finish");
+    let r = report_of(&path);
+    let chord = 2.0 * (0.1 / w) * (45f64.to_radians()).sin();
+    assert!(
+        close(r.motion.commanded_distance_m.expect("cmd"), chord, 1e-9),
+        "{:?}",
+        r.motion
+    );
+    assert!(close(
+        r.motion.commanded_heading_deg.expect("cmd"),
+        90.0,
+        1e-9
+    ));
+    assert_eq!(
+        r.motion.achieved_distance_m, None,
+        "no truth, no achieved distance"
+    );
+    assert!(r.to_string().contains("no floor tilt"));
+}
+
+#[test]
+fn report_binary_prints_the_summary_and_draws_the_plots() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = straight_walk(dir.path());
+    let plots = dir.path().join("plots");
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-report"));
+    cmd.arg(&path).arg("-o").arg(&plots);
+    let mut p = Proc::spawn(&mut cmd);
+    let status = p.wait(Duration::from_secs(60));
+    let out = p.output();
+    assert!(status.success(), "{out}");
+    assert!(
+        out.contains("Run summary") && out.contains(&path.display().to_string()),
+        "{out}"
+    );
+    for name in [
+        "feet.png",
+        "feet_lf.png",
+        "balance.png",
+        "loop_timing.png",
+        "latency.png",
+    ] {
+        let f = plots.join(name);
+        let bytes = std::fs::read(&f).unwrap_or_else(|e| panic!("{name}: {e}\n{out}"));
+        assert!(
+            bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{name} is not a PNG"
+        );
+        assert!(
+            out.contains(&f.display().to_string()),
+            "{name} not listed:\n{out}"
+        );
+    }
+}
+
+#[test]
+fn report_of_a_file_that_is_not_mcap_is_a_clear_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("junk.mcap");
+    std::fs::write(&path, b"this is not mcap").expect("write");
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-report"));
+    cmd.arg(&path);
+    let mut p = Proc::spawn(&mut cmd);
+    assert_eq!(p.wait(Duration::from_secs(20)).code(), Some(1));
+    assert!(
+        p.output().contains("is not a readable MCAP file"),
+        "{}",
+        p.output()
+    );
+}

@@ -1,0 +1,149 @@
+//! The MCAP writer through the library: splitting by duration and size, flushed data readable
+//! before the file is finished, metadata, and the topic filter.
+
+use hexapod_recorder::read::read_bytes;
+use hexapod_recorder::writer::split_path;
+use hexapod_recorder::{AnyMessage, Recorder, RecorderOptions, TopicFilter, read_recording};
+use hexapod_types::{Header, ImuSample, services};
+
+fn imu(i: u64) -> AnyMessage {
+    let mut s = ImuSample {
+        temperature_c: 20.0 + i as f64 * 0.01,
+        ..ImuSample::default()
+    };
+    s.accel_m_s2 = [0.01 * i as f64, -0.02, 9.81];
+    s.header = Header {
+        seq: i + 1,
+        stamp_ns: 1_000_000_000 + i * 10_000_000,
+        origin_ns: 0,
+    };
+    s.into()
+}
+
+#[test]
+fn split_by_duration_gives_complete_files_in_order() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = dir.path().join("run.mcap");
+    let opts = RecorderOptions {
+        split_duration_ns: Some(1_000_000_000),
+        robot: None,
+        ..RecorderOptions::default()
+    };
+    let mut rec = Recorder::create(&base, opts).expect("create");
+    let sent: Vec<AnyMessage> = (0..350).map(imu).collect(); // 3.5 s at 100 Hz
+    for m in &sent {
+        rec.write(services::IMU_SAMPLE, m, 0).expect("write");
+    }
+    let stats = rec.finish().expect("finish");
+    assert_eq!(
+        stats.files,
+        (0..4).map(|i| split_path(&base, i)).collect::<Vec<_>>()
+    );
+    let mut got = Vec::new();
+    for f in &stats.files {
+        let r = read_recording(f, &TopicFilter::all()).expect("read");
+        assert!(r.has_summary, "{} is not finished", f.display());
+        let span =
+            r.messages.last().map(|m| m.log_time_ns).unwrap_or(0) - r.messages[0].log_time_ns;
+        assert!(span < 1_000_000_000, "{} spans {span} ns", f.display());
+        got.extend(r.messages.into_iter().map(|m| m.message));
+    }
+    assert_eq!(got, sent);
+    assert_eq!(
+        split_path(&base, 7).file_name().and_then(|n| n.to_str()),
+        Some("run_007.mcap")
+    );
+}
+
+#[test]
+fn split_by_size_starts_new_files() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = dir.path().join("big.mcap");
+    let opts = RecorderOptions {
+        split_size_bytes: Some(20_000),
+        robot: None,
+        ..RecorderOptions::default()
+    };
+    let mut rec = Recorder::create(&base, opts).expect("create");
+    for i in 0..3_000 {
+        rec.write(services::IMU_SAMPLE, &imu(i), 0).expect("write");
+        if i % 100 == 99 {
+            rec.flush().expect("flush");
+        }
+    }
+    let stats = rec.finish().expect("finish");
+    assert!(stats.files.len() >= 2, "{:?}", stats.files);
+    let total: usize = stats
+        .files
+        .iter()
+        .map(|f| {
+            read_recording(f, &TopicFilter::all())
+                .expect("read")
+                .messages
+                .len()
+        })
+        .sum();
+    assert_eq!(total, 3_000);
+}
+
+#[test]
+fn flushed_messages_are_readable_before_finish_and_metadata_is_kept() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("open.mcap");
+    let mut opts = RecorderOptions {
+        robot: None,
+        ..RecorderOptions::default()
+    };
+    opts.metadata.insert("domain".into(), "robot1".into());
+    let mut rec = Recorder::create(&path, opts).expect("create");
+    for i in 0..50 {
+        rec.write(services::IMU_SAMPLE, &imu(i), 0).expect("write");
+    }
+    rec.flush().expect("flush");
+    for i in 50..60 {
+        rec.write(services::IMU_SAMPLE, &imu(i), 0).expect("write");
+    }
+    // The recorder is still open: the first 50 are on disk, the last 10 in the open chunk.
+    let bytes = std::fs::read(&path).expect("read");
+    let r = read_bytes(&bytes, &TopicFilter::all()).expect("stream");
+    assert!(!r.has_summary);
+    assert_eq!(r.messages.len(), 50);
+    assert_eq!(r.metadata.get("domain").map(String::as_str), Some("robot1"));
+    drop(rec); // not finished: a crash, as far as the file knows
+}
+
+#[test]
+fn topic_filter_and_unstamped_messages() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("filtered.mcap");
+    let opts = RecorderOptions {
+        filter: TopicFilter::new(["hexapod/imu/*"]),
+        ..RecorderOptions::default()
+    };
+    let mut rec = Recorder::create(&path, opts).expect("create");
+    let mut unstamped = ImuSample::default();
+    unstamped.header.seq = 1;
+    rec.write(services::IMU_SAMPLE, &unstamped.into(), 77)
+        .expect("write");
+    rec.write(
+        services::GAIT_FEET,
+        &hexapod_types::FootTargets::default().into(),
+        78,
+    )
+    .expect("write");
+    rec.write(
+        services::IK_JOINTS,
+        &hexapod_types::JointTargets::default().into(),
+        79,
+    )
+    .expect("write");
+    let stats = rec.finish().expect("finish");
+    assert_eq!(stats.service_messages, 1);
+    let r = read_recording(&path, &TopicFilter::all()).expect("read");
+    assert_eq!(
+        r.topics.keys().collect::<Vec<_>>(),
+        vec![services::IMU_SAMPLE]
+    );
+    // Never stamped: the receive time stands in as log time.
+    assert_eq!(r.messages[0].log_time_ns, 77);
+}
