@@ -37,6 +37,8 @@ use crate::supervisor::{Action, Event, ExitKind, Outcome, Policy, Supervisor};
 
 /// The first argument that makes the launcher's executable a trampoline (see [`exec_trampoline`]).
 pub const TRAMPOLINE_ARG: &str = "--hexapod-launch-exec";
+/// After [`TRAMPOLINE_ARG`]: take the terminal's foreground before running the program.
+const TRAMPOLINE_TERMINAL: &str = "--terminal";
 
 /// The environment variable that tells children where the run's files go.
 pub const RUN_DIR_ENV: &str = "HEXAPOD_RUN_DIR";
@@ -129,9 +131,18 @@ impl Signals {
 /// survives `exec`, and std's `Command` leaves it as it is; a child with SIGTERM blocked could
 /// never be stopped. Unblocking in `pre_exec` would need `unsafe`; a second `exec` does not.
 pub fn exec_trampoline() -> Option<u8> {
-    let mut args = std::env::args_os().skip(1);
+    let mut args = std::env::args_os().skip(1).peekable();
     if args.next()? != TRAMPOLINE_ARG {
         return None;
+    }
+    if args.peek().is_some_and(|a| a == TRAMPOLINE_TERMINAL) {
+        args.next();
+        // Still with SIGTTOU blocked, so a background group may take the foreground; done here,
+        // before the program runs, so it never finds itself in the background.
+        let stdin = std::io::stdin();
+        if stdin.is_terminal() {
+            let _ = nix::unistd::tcsetpgrp(&stdin, nix::unistd::getpgrp());
+        }
     }
     let Some(program) = args.next() else {
         eprintln!("hexapod-launch: {TRAMPOLINE_ARG} needs a program");
@@ -149,12 +160,17 @@ pub fn exec_trampoline() -> Option<u8> {
     Some(127)
 }
 
-/// A command for `program` that starts with no signal blocked (through [`exec_trampoline`]).
-fn clean_command(program: &Path) -> Command {
+/// A command for `program` that starts with no signal blocked (through [`exec_trampoline`]),
+/// owning the terminal's foreground if `terminal`.
+fn clean_command(program: &Path, terminal: bool) -> Command {
     match std::env::current_exe() {
         Ok(me) => {
             let mut c = Command::new(me);
-            c.arg(TRAMPOLINE_ARG).arg(program);
+            c.arg(TRAMPOLINE_ARG);
+            if terminal {
+                c.arg(TRAMPOLINE_TERMINAL);
+            }
+            c.arg(program);
             c
         }
         // Without our own path the child keeps the mask; it still runs, and SIGKILL still works.
@@ -373,7 +389,7 @@ impl Shell<'_> {
     fn spawn(&mut self, idx: usize) -> Result<i32, String> {
         let p: &ProcessPlan = &self.plan.processes[idx];
         let log = self.log_for(idx).map_err(|e| e.to_string())?;
-        let mut cmd = clean_command(&p.program);
+        let mut cmd = clean_command(&p.program, p.terminal);
         cmd.args(&p.args)
             .envs(&p.env)
             .env(DOMAIN_ENV, &self.opts.domain)
@@ -676,7 +692,7 @@ pub fn summarize(
         ));
         return false;
     };
-    let child = clean_command(&program)
+    let child = clean_command(&program, false)
         .args(args)
         .env(DOMAIN_ENV, &opts.domain)
         .env(RUN_DIR_ENV, &opts.run_dir)

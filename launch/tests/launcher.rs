@@ -626,3 +626,68 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
     );
     assert!(moved.contains("hexapod-record -o /tmp/x/"), "{moved}");
 }
+
+/// A `terminal = true` process owns the terminal's foreground (the keyboard remote reads keys);
+/// the others do not. Run under `script` (util-linux) to have a terminal.
+#[test]
+fn terminal_process_gets_the_foreground_and_the_others_do_not() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        r#"
+[[process]]
+name = "other"
+command = "hexapod-launch-testchild"
+args = ["foreground", "--tty"]
+
+[[process]]
+name = "keyboard"
+command = "hexapod-launch-testchild"
+args = ["foreground"]
+terminal = true
+ends_set = true
+"#,
+    );
+    let d = domain("tty");
+    let line = format!(
+        "{LAUNCHER} {} --domain {d} --logs {}",
+        file.display(),
+        f.logs().display()
+    );
+    let mut script = std::process::Command::new("script")
+        .args(["-qefc", &line, "/dev/null"])
+        .env("NO_COLOR", "1")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("`script` (util-linux) runs the launcher on a pseudo-terminal");
+    let start = Instant::now();
+    while script.try_wait().unwrap().is_none() {
+        if start.elapsed() > LIMIT {
+            let _ = script.kill();
+            panic!("the launcher under `script` did not end");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = script.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).replace('\r', "");
+    assert!(out.status.success(), "{text}");
+    let said = |name: &str| {
+        text.lines()
+            .filter_map(|l| l.strip_prefix(&format!("[{name}]")))
+            .map(str::trim)
+            .find(|l| l.starts_with("foreground:"))
+            .map(str::to_string)
+    };
+    assert_eq!(
+        said("keyboard").as_deref(),
+        Some("foreground: true"),
+        "{text}"
+    );
+    assert_eq!(
+        said("other").as_deref(),
+        Some("foreground: false"),
+        "{text}"
+    );
+}

@@ -61,6 +61,13 @@ enum Mode {
     },
     /// Exit 0 if the publish-subscribe SERVICE exists in the domain, else 3.
     CheckService { service: String },
+    /// Print whether this process's group owns the terminal on stdin (teleop's keyboard needs
+    /// it), then exit 0.
+    Foreground {
+        /// Ask about the controlling terminal (/dev/tty) instead of stdin.
+        #[arg(long)]
+        tty: bool,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
@@ -138,6 +145,16 @@ fn main() -> anyhow::Result<()> {
             let exists = Svc::does_exist(&name, &config, MessagingPattern::PublishSubscribe)?;
             println!("service {service} exists: {exists}");
             std::process::exit(if exists { 0 } else { 3 });
+        }
+        Mode::Foreground { tty } => {
+            let owner = if tty {
+                let t = std::fs::File::open("/dev/tty")?;
+                nix::unistd::tcgetpgrp(&t).ok()
+            } else {
+                nix::unistd::tcgetpgrp(std::io::stdin()).ok()
+            };
+            let ours = nix::unistd::getpgrp();
+            println!("foreground: {}", owner == Some(ours));
         }
     }
     Ok(())
