@@ -1,0 +1,123 @@
+//! The real binary end to end over a pseudo-terminal: `hexapod-servo-bus run` finds the fake
+//! servos, follows JointTargets published on its domain, publishes ServoStates, holds when the
+//! targets stop, and on SIGINT sits down (back to the start pose) and disables torque.
+
+// Helpers outside #[test] fns panic on purpose: a failed set-up is a failed test.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+mod common;
+
+use std::io::Read;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{FakeBus, PtyPeer};
+use hexapod_servo_bus::protocol::reg;
+use hexapod_types::ipc::Ipc;
+use hexapod_types::{JointTargets, ServoStates, services};
+
+/// Kills the child if the test fails before it exits.
+struct ChildGuard(Option<Child>);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+#[test]
+fn binary_follows_targets_holds_and_sits_down_on_sigint() {
+    let peer = PtyPeer::start(FakeBus::phantomx(500));
+    let domain = format!("t{}_{}", std::process::id(), "sbproc");
+    let child = Command::new(env!("CARGO_BIN_EXE_hexapod-servo-bus"))
+        .args([
+            "run",
+            "--port",
+            &peer.slave_path,
+            "--reply-timeout-ms",
+            "30",
+        ])
+        .args(["--domain", &domain])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn hexapod-servo-bus");
+    let mut guard = ChildGuard(Some(child));
+    let ipc = Ipc::open("sbtest", &domain).unwrap();
+    let mut joints = ipc.publisher::<JointTargets>(services::IK_JOINTS).unwrap();
+    let states = ipc
+        .subscriber::<ServoStates>(services::SERVO_STATE)
+        .unwrap();
+    let targets = JointTargets {
+        goal_ticks: [540; 18],
+        ..JointTargets::default()
+    };
+
+    let limit = Instant::now() + Duration::from_secs(20);
+    let mut followed = false;
+    while Instant::now() < limit {
+        joints.publish(targets, 0).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        if let Some(s) = states.latest().unwrap()
+            && s.present_ticks == [540; 18]
+            && s.online == [1; 18]
+        {
+            followed = true;
+            break;
+        }
+        if let Some(status) = guard.0.as_mut().unwrap().try_wait().unwrap() {
+            panic!("hexapod-servo-bus exited early: {status}");
+        }
+    }
+    assert!(followed, "the servos never reached the targets");
+    // Stop the targets: the watchdog holds; states keep coming.
+    std::thread::sleep(Duration::from_millis(400));
+    let s = states
+        .latest()
+        .unwrap()
+        .expect("states still published while holding");
+    assert_eq!(s.present_ticks, [540; 18]);
+
+    let mut child = guard.0.take().unwrap();
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let limit = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if Instant::now() > limit {
+            let _ = child.kill();
+            panic!("hexapod-servo-bus did not stop within 10 s of SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    assert!(status.success(), "{status}: {stderr}");
+    assert!(stderr.contains("holding the last pose"), "{stderr}");
+    let bus = peer.bus.lock().unwrap();
+    for (id, s) in &bus.servos {
+        assert_eq!(
+            s.u8(reg::TORQUE_ENABLE),
+            0,
+            "ID {id} torque after exit: {stderr}"
+        );
+        assert_eq!(
+            s.u16(reg::GOAL_POSITION),
+            500,
+            "ID {id} sat down to its start pose"
+        );
+    }
+}
