@@ -68,6 +68,7 @@ pub struct Gait {
     swings: [Option<Swing>; LEGS],
     defaults: [[f64; 2]; LEGS],
     foot_speed_m_s: f64,
+    joint_step_rad: f64,
     reach_radius_m: f64,
     balance_gain: f64,
     balance_walk_gain: f64,
@@ -114,8 +115,22 @@ impl Gait {
                 h += 0.0025;
             }
         }
-        let sat = desc.servo.model.saturation_deg_s.to_radians();
-        let foot_speed_m_s = ws.foot_speed_bound_m_s(desc, sat * cfg.servo_speed_fraction);
+        let joint_rate = desc.servo.model.saturation_deg_s.to_radians() * cfg.servo_speed_fraction;
+        // The nominal foot speed: the slowest direction at the default stance (and a lift above
+        // it) over the height range. Commands are limited by it; the exact per-period check is
+        // in joint space ([`Gait::safe_scale`], [`Gait::lift`]).
+        let mut foot_speed_m_s = f64::INFINITY;
+        let mut h = height_range.0;
+        while h <= height_range.1 + 1e-9 {
+            for leg in 0..LEGS {
+                let (r, _) = desc.stance_at(leg, h);
+                for depth in [h, h - cfg.lift_height_m] {
+                    foot_speed_m_s = foot_speed_m_s
+                        .min(crate::workspace::foot_speed_at_m_s(desc, r, depth, joint_rate));
+                }
+            }
+            h += 0.005;
+        }
         if foot_speed_m_s < 2.0 * desc.stance.height_rate_m_s {
             return Err(GaitError::ServosTooSlow { foot_speed_m_s });
         }
@@ -140,6 +155,7 @@ impl Gait {
                 cfg.balance_reference_hz,
                 cfg.rate_hz,
             ),
+            joint_step_rad: joint_rate / cfg.rate_hz,
             cfg,
             ws,
             height_m,
@@ -203,10 +219,22 @@ impl Gait {
         &self.cfg
     }
 
-    /// The fastest the planner moves a foot, m/s: the servos' saturation speed (times
-    /// `servo_speed_fraction`) through the leg's worst-case Jacobian in the workspace.
+    /// The nominal foot speed, m/s: the servos' saturation speed (times `servo_speed_fraction`)
+    /// through the leg's Jacobian in its slowest direction at the default stance. The command is
+    /// limited so no stance foot needs more; the exact check is per joint and period.
     pub fn foot_speed_bound_m_s(&self) -> f64 {
         self.foot_speed_m_s
+    }
+
+    /// The most any joint may turn in one period, rad (saturation speed times
+    /// `servo_speed_fraction`, over the rate).
+    pub fn joint_step_bound_rad(&self) -> f64 {
+        self.joint_step_rad
+    }
+
+    /// Joint angles `[coxa, femur, knee]` of the planar leg model for a foot target.
+    fn angles(&self, leg: usize, p: [f64; 3]) -> Option<[f64; 3]> {
+        crate::workspace::leg_angles(&self.desc, &self.ws, leg, p)
     }
 
     /// The default stance of every leg at the current height, body frame `(x, y)`.
@@ -315,6 +343,7 @@ impl Gait {
                 self.stats.slowed += 1;
             }
         }
+        let (v_wanted, w_wanted) = (v, w);
         let v = [v[0] * s, v[1] * s];
         let w = w * s;
         let h = self.height_m + s * (h_target - self.height_m);
@@ -334,7 +363,7 @@ impl Gait {
         self.update_defaults();
         // Lift after the stance motion: a leg starts its swing from where the stance left it,
         // a point the scale above has already kept inside.
-        self.plan_lifts(v, w);
+        self.plan_lifts(v_wanted, w_wanted);
 
         // 7. swings, and the last check
         let phases = self.swings.map(|s| {
@@ -467,7 +496,12 @@ impl Gait {
     /// The largest fraction of this period's motion (velocity, yaw, height and floor changes
     /// together) that keeps every stance foot liftable and within the servos' speed.
     fn safe_scale(&self, v: [f64; 2], w: f64, h: f64, floor: [f64; 2]) -> f64 {
-        let step_max = self.foot_speed_m_s * self.dt;
+        let step_max = self.joint_step_rad;
+        // Swings are planned within `step_max`; what the body's rising or tilting adds to them
+        // may use the servos' headroom, never more.
+        let swing_max = step_max / self.cfg.servo_speed_fraction;
+        let now: [Option<[f64; 3]>; LEGS] =
+            std::array::from_fn(|leg| self.angles(leg, self.feet[leg]));
         let ok = |s: f64| {
             let vs = [v[0] * s, v[1] * s];
             let hs = self.height_m + s * (h - self.height_m);
@@ -476,13 +510,23 @@ impl Gait {
                 self.floor[1] + s * (floor[1] - self.floor[1]),
             ];
             (0..LEGS).all(|leg| {
-                if self.swings[leg].is_some() {
-                    return true;
+                if let Some(sw) = &self.swings[leg] {
+                    let ground = self.swing_ground_at(leg, sw, hs, fs);
+                    let [r, b, z] = sw.point(ground);
+                    let xy = self.ws.frame(leg).from_polar(r, b);
+                    return match (now[leg], self.angles(leg, [xy[0], xy[1], z])) {
+                        (Some(a), Some(b)) => (0..3).all(|j| (a[j] - b[j]).abs() <= swing_max),
+                        _ => true,
+                    };
                 }
-                let p = self.feet[leg];
-                let q = self.moved(p, vs, w * s, hs, fs);
-                let d2 = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2);
-                d2 <= step_max * step_max && self.ws.stance_contains(leg, q)
+                let q = self.moved(self.feet[leg], vs, w * s, hs, fs);
+                if !self.ws.stance_contains(leg, q) {
+                    return false;
+                }
+                match (now[leg], self.angles(leg, q)) {
+                    (Some(a), Some(b)) => (0..3).all(|j| (a[j] - b[j]).abs() <= step_max),
+                    _ => false,
+                }
             })
         };
         if ok(1.0) {
@@ -522,21 +566,22 @@ impl Gait {
         self.cfg.horizon_s
     }
 
-    /// Chooses legs to lift this period and plans their swings.
+    /// Chooses legs to lift this period and plans their swings. `v` and `w` are the motion the
+    /// command asks for (after limiting, before any slowing), so a halted body still steps.
     fn plan_lifts(&mut self, v: [f64; 2], w: f64) {
         let moving = v[0].hypot(v[1]) >= STILL_SPEED_M_S || w.abs() >= STILL_YAW_RAD_S;
-        let mut in_air = self.in_air();
+        let in_air = self.in_air();
+        let air_mask = mask(&in_air);
         if !moving {
             // sticks released: back to the default stance one leg at a time, the furthest first
-            if in_air.iter().any(|a| *a) {
+            if air_mask != 0 {
                 return;
             }
             let mut best = None;
             let mut best_d = self.cfg.min_step_m;
             for leg in 0..LEGS {
                 let end = self.landing(leg, self.defaults[leg]);
-                let p = self.feet[leg];
-                let d = dist3(p, end);
+                let d = dist3(self.feet[leg], end);
                 if d >= best_d {
                     best_d = d;
                     best = Some((leg, end));
@@ -547,50 +592,91 @@ impl Gait {
             }
             return;
         }
-        let mut score = [f64::NEG_INFINITY; LEGS];
-        let mut t_exit = [f64::INFINITY; LEGS];
+        let room = usize::from(self.quota).saturating_sub(air_mask.count_ones() as usize);
+        if room == 0 {
+            return;
+        }
+        // The queue: a priority per stance leg that is worth lifting.
         let (s1, s2) = (self.cfg.queue_s1_s, self.cfg.queue_s2_s);
+        let s_nom = self.end_time_s();
+        let mut score = [f64::NEG_INFINITY; LEGS];
+        let mut eligible = 0u8;
         for leg in 0..LEGS {
             if in_air[leg] {
                 continue; // legs in the air go last: they are not candidates
             }
             let p = self.feet[leg];
+            let nominal_end = ahead_of(self.defaults[leg], v, w, s_nom, s_nom);
+            if (nominal_end[0] - p[0]).hypot(nominal_end[1] - p[1]) < self.cfg.min_step_m {
+                continue;
+            }
             let dist = || queue_distance([p[0], p[1]], self.defaults[leg], v, w, s1, s2);
             score[leg] = match self.mode {
                 GaitMode::FurthestBehind => dist(),
                 GaitMode::TimeToBoundary => {
-                    t_exit[leg] = self.time_to_exit(leg, v, w);
-                    -t_exit[leg]
+                    let t = self.time_to_exit(leg, v, w);
+                    if t > self.cfg.lift_lookahead_s {
+                        continue;
+                    }
+                    -t
                 }
                 GaitMode::Combined | GaitMode::BalanceWalk | GaitMode::BalanceStand => {
-                    t_exit[leg] = self.time_to_exit(leg, v, w);
-                    let urgency = (1.0 - t_exit[leg] / self.cfg.urgency_time_s).max(0.0);
+                    let t = self.time_to_exit(leg, v, w);
+                    let urgency = (1.0 - t / self.cfg.urgency_time_s).max(0.0);
                     dist() + self.cfg.urgency_weight_m * urgency
                 }
             };
+            eligible |= 1 << leg;
         }
+        if eligible == 0 {
+            return;
+        }
+        // Rank the candidates; the set to lift must hold the head of the queue if any allowed
+        // set does, then as many legs as the quota and the lift rules allow, then the better
+        // ranked ones (so a tripod is preferred over two legs that block the third).
         let mut order: [usize; LEGS] = [0, 1, 2, 3, 4, 5];
         order.sort_by(|a, b| score[*b].total_cmp(&score[*a]));
-        let mut count = in_air.iter().filter(|a| **a).count();
-        for &leg in &order {
-            if count >= usize::from(self.quota) || in_air[leg] {
+        let mut weight = [0u32; LEGS];
+        for (rank, &leg) in order.iter().enumerate() {
+            weight[leg] = 1 << (LEGS - rank);
+        }
+        let head = order[0];
+        let mut best: Option<(bool, u32, u32, u8)> = None;
+        for set in 1u8..64 {
+            if set & !eligible != 0 || set.count_ones() as usize > room {
                 continue;
             }
-            if self.mode == GaitMode::TimeToBoundary && t_exit[leg] > self.cfg.lift_lookahead_s {
+            let all = set | air_mask;
+            let legs: [bool; LEGS] = std::array::from_fn(|i| all & (1 << i) != 0);
+            if !lift_allowed(&legs) {
                 continue;
             }
-            in_air[leg] = true;
-            if !lift_allowed(&in_air) {
-                in_air[leg] = false;
-                continue;
+            let w_sum: u32 = (0..LEGS)
+                .filter(|i| set & (1 << i) != 0)
+                .map(|i| weight[i])
+                .sum();
+            let key = (set & (1 << head) != 0, set.count_ones(), w_sum, set);
+            if best.is_none_or(|b| (key.0, key.1, key.2) > (b.0, b.1, b.2)) {
+                best = Some(key);
             }
-            let end = self.end_position(leg, v, w);
-            if dist3(self.feet[leg], end) < self.cfg.min_step_m {
-                in_air[leg] = false;
-                continue;
+        }
+        if let Some((_, _, _, set)) = best {
+            for leg in 0..LEGS {
+                if set & (1 << leg) != 0 {
+                    let end = self.end_position(leg, v, w);
+                    self.lift(leg, end);
+                }
             }
-            self.lift(leg, end);
-            count += 1;
+        }
+    }
+
+    /// Equation 3.12's `s`: half the stand time at the current quota (mode 2: all of it).
+    fn end_time_s(&self) -> f64 {
+        let stand = stand_time_s(self.quota, self.cfg.lift_duration_s);
+        if self.mode == GaitMode::TimeToBoundary {
+            stand
+        } else {
+            0.5 * stand
         }
     }
 
@@ -598,12 +684,7 @@ impl Gait {
     /// current quota (mode 2: the whole stand time, the start of the longest path inside the
     /// workspace), brought closer to the default stance until it is inside with margin.
     fn end_position(&self, leg: usize, v: [f64; 2], w: f64) -> [f64; 3] {
-        let stand = stand_time_s(self.quota, self.cfg.lift_duration_s);
-        let s_nom = if self.mode == GaitMode::TimeToBoundary {
-            stand
-        } else {
-            0.5 * stand
-        };
+        let s_nom = self.end_time_s();
         let d = self.defaults[leg];
         let inside = |s: f64| {
             let a = ahead_of(d, v, w, s, s);
@@ -658,26 +739,54 @@ impl Gait {
         let (r1, b1) = frame.polar([end[0], end[1]]);
         let start = [r0, b0, p[2]];
         let goal = [r1, b1, end[2]];
-        let n = Swing::samples_needed(
-            start,
-            goal,
-            self.cfg.lift_height_m,
-            self.cfg.lift_duration_s,
-            self.foot_speed_m_s,
-            self.cfg.rate_hz,
-        );
-        self.swings[leg] = Some(Swing::new(start, goal, self.cfg.lift_height_m, n));
+        let mut swing = Swing::new(start, goal, self.cfg.lift_height_m, 2);
+        swing.samples = self.swing_samples(leg, &swing);
+        self.swings[leg] = Some(swing);
         self.stats.lifts += 1;
+    }
+
+    /// Periods a swing needs: at least the lift duration, and long enough that no joint turns
+    /// faster than the servos can (the path sampled at 24 points of the ellipse).
+    fn swing_samples(&self, leg: usize, swing: &Swing) -> u32 {
+        const M: u32 = 24;
+        let frame = self.ws.frame(leg);
+        let g = swing.ground_at_liftoff;
+        let mut worst: f64 = 0.0;
+        let mut prev: Option<[f64; 3]> = None;
+        for k in 0..=M {
+            let th = std::f64::consts::PI * f64::from(k) / f64::from(M);
+            let [r, b, z] = swing.point_at(th, g);
+            let xy = frame.from_polar(r, b);
+            let Some(a) = self.angles(leg, [xy[0], xy[1], z]) else {
+                continue;
+            };
+            if let Some(p) = prev {
+                for j in 0..3 {
+                    worst = worst.max((a[j] - p[j]).abs());
+                }
+            }
+            prev = Some(a);
+        }
+        // per period the ellipse moves pi / n; between two of the M points it moved pi / M
+        let n_speed = f64::from(M) * worst / self.joint_step_rad;
+        let n_min = self.cfg.lift_duration_s * self.cfg.rate_hz;
+        let n = n_speed.max(n_min).ceil();
+        if n.is_finite() { n.clamp(2.0, 1e6) as u32 } else { 2 }
     }
 
     /// The ground under a swing's start and end now (body z), from the height and floor estimate.
     fn swing_ground(&self, leg: usize, s: &Swing) -> [f64; 2] {
+        self.swing_ground_at(leg, s, self.height_m, self.floor)
+    }
+
+    /// The same for a body at `height` on a floor estimate `floor`.
+    fn swing_ground_at(&self, leg: usize, s: &Swing, height: f64, floor: [f64; 2]) -> [f64; 2] {
         let frame = self.ws.frame(leg);
         let a = frame.from_polar(s.start[0], s.start[1]);
         let b = frame.from_polar(s.end[0], s.end[1]);
         [
-            -self.height_m + floor_offset(a[0], a[1], self.floor),
-            -self.height_m + floor_offset(b[0], b[1], self.floor),
+            -height + floor_offset(a[0], a[1], floor),
+            -height + floor_offset(b[0], b[1], floor),
         ]
     }
 
@@ -703,6 +812,14 @@ impl Gait {
         let xy = self.ws.frame(leg).from_polar(r, b);
         [xy[0], xy[1], z]
     }
+}
+
+/// Legs as bits, leg `i` at bit `i`.
+#[inline]
+fn mask(legs: &[bool; LEGS]) -> u8 {
+    legs.iter()
+        .enumerate()
+        .fold(0, |m, (i, a)| if *a { m | (1 << i) } else { m })
 }
 
 #[inline]

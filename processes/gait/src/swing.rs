@@ -53,10 +53,12 @@ impl Swing {
         PI * f64::from(self.done.min(self.samples)) / f64::from(self.samples)
     }
 
-    /// Moves on one period; true once the foot is down at the end.
+    /// Moves on one period; true once the end has been reached in an earlier period, so the
+    /// foot touches down with no swing motion left (a landing that also took a stance step in
+    /// the same period would add the two speeds).
     pub fn advance(&mut self) -> bool {
-        self.done = (self.done + 1).min(self.samples);
-        self.done >= self.samples
+        self.done = (self.done + 1).min(self.samples + 1);
+        self.done > self.samples
     }
 
     /// `(radius, bearing, z)` at parameter `theta`, with the ground now at `ground_now` under the
@@ -171,8 +173,9 @@ mod tests {
         let mut s = Swing::new(START, END, 0.03, 3);
         assert!(!s.advance());
         assert!(!s.advance());
-        assert!(s.advance());
+        assert!(!s.advance(), "the end is published as a swing point");
         assert!((s.theta() - PI).abs() < 1e-12);
+        assert!(s.advance(), "then the foot is down");
     }
 
     #[test]

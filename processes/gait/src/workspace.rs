@@ -347,6 +347,17 @@ impl Workspace {
     }
 }
 
+/// The fastest the foot may move in any direction at `(radius, depth)` so that no joint needs
+/// more than `joint_rate_rad_s`.
+pub fn foot_speed_at_m_s(
+    desc: &RobotDescription,
+    radius: f64,
+    depth: f64,
+    joint_rate_rad_s: f64,
+) -> f64 {
+    joint_rate_rad_s / joint_rate_per_foot_speed(desc, radius, depth).max(1e-9)
+}
+
 fn band_ok(boundary_x: &[f64; 4], margin: f64, leg: usize, x: f64) -> bool {
     SIDE_NEIGHBOURS
         .iter()
