@@ -460,8 +460,10 @@ mod tests {
     fn servo_states_take_over_and_truth_moves_the_body() {
         let d = RobotDescription::phantomx();
         let mut s = Scene::new(&d, 0.0);
-        let mut st = ServoStates::default();
-        st.present_ticks = [512; JOINTS];
+        let mut st = ServoStates {
+            present_ticks: [512; JOINTS],
+            ..ServoStates::default()
+        };
         st.header.stamp_ns = 10;
         assert_eq!(s.update(&AnyMessage::ServoStates(st)).len(), 2);
         // Once servo states are seen, joint targets no longer draw the legs.

@@ -3,6 +3,9 @@
 //! `mcap` reader; kill -9 loses nothing flushed; an unwritable path and a full file are clear
 //! errors that keep what was written.
 
+// Test helpers outside #[test] functions panic on purpose: a failed setup fails the test.
+#![allow(clippy::expect_used)]
+
 mod common;
 
 use std::collections::BTreeMap;

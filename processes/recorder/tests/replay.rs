@@ -3,6 +3,9 @@
 //! the recording. Timing tolerance: the received span of a pass is within 0.3 s of the recorded
 //! span divided by the rate (lenient: the machine is shared and loaded).
 
+// Test helpers outside #[test] functions panic on purpose: a failed setup fails the test.
+#![allow(clippy::expect_used)]
+
 mod common;
 
 use std::collections::BTreeMap;
@@ -201,7 +204,7 @@ fn replay_loop_repeats_the_recording_until_stopped() {
     let (got, mut proc) = run_replay(
         &domain,
         &[path.to_str().expect("path"), "--rate", "4", "--loop"],
-        |g| g.get(services::GAIT_FEET).map_or(0, Vec::len) >= 2 * n + 1,
+        |g| g.get(services::GAIT_FEET).map_or(0, Vec::len) > 2 * n,
     );
     proc.signal(Signal::SIGINT);
     assert!(proc.wait(LIMIT).success(), "{}", proc.output());

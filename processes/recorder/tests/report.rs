@@ -2,6 +2,9 @@
 //! latency percentiles, loop timing, faults and counts are the numbers put in; the binary
 //! prints the summary and draws the plots.
 
+// Test helpers outside #[test] functions panic on purpose: a failed setup fails the test.
+#![allow(clippy::expect_used)]
+
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -75,8 +78,10 @@ fn straight_walk(dir: &Path) -> PathBuf {
             };
             f.header = hdr(i + 1, stamp, stamp - ((i % 100) + 1) * MS);
             events.push((stamp, services::GAIT_FEET, f.into()));
-            let mut j = JointTargets::default();
-            j.header = hdr(i + 1, stamp, stamp - 5 * MS);
+            let j = JointTargets {
+                header: hdr(i + 1, stamp, stamp - 5 * MS),
+                ..JointTargets::default()
+            };
             events.push((stamp, services::IK_JOINTS, j.into()));
         }
     }

@@ -1,6 +1,9 @@
 //! The MCAP writer through the library: splitting by duration and size, flushed data readable
 //! before the file is finished, metadata, and the topic filter.
 
+// Test helpers outside #[test] functions panic on purpose: a failed setup fails the test.
+#![allow(clippy::expect_used)]
+
 use hexapod_recorder::read::read_bytes;
 use hexapod_recorder::writer::split_path;
 use hexapod_recorder::{AnyMessage, Recorder, RecorderOptions, TopicFilter, read_recording};

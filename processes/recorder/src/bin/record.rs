@@ -84,8 +84,10 @@ fn run(args: Args) -> Result<()> {
         }
     };
     let mb = |v: f64| (v * 1e6) as u64;
-    if args.split_size.is_some_and(|v| !(v > 0.0))
-        || args.split_duration.is_some_and(|v| !(v > 0.0))
+    if args.split_size.is_some_and(|v| !v.is_finite() || v <= 0.0)
+        || args
+            .split_duration
+            .is_some_and(|v| !v.is_finite() || v <= 0.0)
     {
         bail!("--split-size and --split-duration must be positive");
     }

@@ -1,7 +1,7 @@
 //! Helpers for the recorder's process tests: unique domains, children that are killed when a
 //! test fails or runs over its time limit, reading their output lines with a deadline.
 
-#![allow(dead_code)]
+#![allow(dead_code, clippy::expect_used)]
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, ExitStatus, Stdio};
