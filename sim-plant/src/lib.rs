@@ -34,5 +34,6 @@ pub mod imu;
 pub mod kinematics;
 pub mod plant;
 pub mod servo;
+pub mod wire;
 
 pub use plant::{MAX_STEP_S, Plant, PlantConfig};
