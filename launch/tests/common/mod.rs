@@ -227,17 +227,31 @@ impl Drop for Launch {
     }
 }
 
-/// The shared-memory files of a domain left in /dev/shm.
+/// The files of a domain: shared memory in /dev/shm and iceoryx2's node and service files
+/// under /tmp/iceoryx2, all named with the domain's prefix `hx_<domain>_`.
 pub fn shm_files(domain: &str) -> Vec<String> {
+    fn walk(dir: &Path, prefix: &str, found: &mut Vec<String>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.filter_map(Result::ok) {
+            let path = e.path();
+            if path.is_dir() {
+                walk(&path, prefix, found);
+            } else if e
+                .file_name()
+                .to_str()
+                .is_some_and(|n| n.starts_with(prefix))
+            {
+                found.push(path.display().to_string());
+            }
+        }
+    }
     let prefix = format!("hx_{domain}_");
-    std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.filter_map(Result::ok)
-                .filter_map(|e| e.file_name().to_str().map(str::to_string))
-                .filter(|n| n.starts_with(&prefix))
-                .collect()
-        })
-        .unwrap_or_default()
+    let mut found = Vec::new();
+    walk(Path::new("/dev/shm"), &prefix, &mut found);
+    walk(Path::new("/tmp/iceoryx2"), &prefix, &mut found);
+    found
 }
 
 /// The only run folder under `logs` (not `latest`).
