@@ -11,16 +11,17 @@
 //! gives [`leg_status::CLAMPED`], which wins over PROJECTED.
 //!
 //! The reachable set of the plane is the image of the femur x knee-angle rectangle of the limits
-//! (the knee kept on the thesis's branch, interior angle 0..180 deg), so the nearest reachable
-//! point lies on one of four circular arcs: the femur at a limit (the foot circles the knee) or
-//! the knee angle at a limit (the foot circles the femur joint). Each arc's nearest point is
-//! closed form, so projection costs four `atan2`s and stays exact and cheap.
+//! (the knee kept on the thesis's branch, interior angle 0..180 deg), cut at the coxa axis (the
+//! foot never goes behind it, where the IK would not accept it again). So the nearest reachable
+//! point lies on one of four circular arcs (the femur at a limit: the foot circles the knee; the
+//! knee angle at a limit: the foot circles the femur joint) or on the cut. Every candidate is
+//! closed form, so projection stays exact and cheap.
 
 use core::f64::consts::PI;
 
 use hexapod_types::{FootTargets, JOINTS, JointTargets, LEGS, RobotDescription, leg_status};
 
-use crate::kinematics::{Kinematics, bearing_from_coxa, coxa_from_bearing, wrap_pi};
+use crate::kinematics::{Kinematics, LegGeometry, bearing_from_coxa, coxa_from_bearing, wrap_pi};
 use crate::smoothing;
 
 /// Options of the IK.
@@ -257,9 +258,10 @@ impl Ik {
         let bearing = if r < 1e-9 {
             // On the coxa axis every bearing reaches the point: keep the coxa where it is.
             bearing_from_coxa(self.last[leg].angles_rad[0])
-        } else if u[0] < 0.0 {
+        } else if u[0] < -1e-9 {
             // Behind the coxa axis: the thesis's IK has no solution there and the coxa cannot
-            // turn round; hold the leg rather than swing it.
+            // turn round; hold the leg rather than swing it. (`u` is of order 1: the tolerance
+            // keeps a foot exactly sideways, as a projection may put it, solvable.)
             return None;
         } else {
             u[1].atan2(u[0])
@@ -284,55 +286,165 @@ impl Ik {
         Some(([coxa, femur, tibia], projected || shrunk, clamped))
     }
 
-    /// `(femur, tibia, projected)` for a point of the femur-tibia plane, inside the limits.
+    /// `(femur, tibia, projected)` for a point `[xi, h]` of the femur-tibia plane (from the femur
+    /// joint), inside the limits and with the foot not behind the coxa axis (`xi >= -coxa`, the
+    /// thesis's "inner limit always positive"), so every answer is a pose the IK itself accepts.
     fn solve_plane(&self, leg: usize, xi: f64, h: f64) -> (f64, f64, bool) {
         let g = *self.kin.geometry();
         let lim = self.plane[leg];
-        if let Some([femur, tibia]) = self.kin.planar_ik(xi, h)
-            && lim.femur.contains(femur)
-            && lim.beta.contains(g.tibia_offset_rad - tibia)
+        let min_xi = -g.coxa_m;
+        let in_box = |femur: f64, tibia: f64| {
+            lim.femur.contains(femur) && lim.beta.contains(g.tibia_offset_rad - tibia)
+        };
+        if xi >= min_xi
+            && let Some([femur, tibia]) = self.kin.planar_ik(xi, h)
+            && in_box(femur, tibia)
         {
             return (femur, tibia, false);
         }
+        // The nearest point of (reachable set) n (xi >= min_xi) lies on a boundary arc (at the
+        // arc's own nearest point, an arc end, or where the arc crosses xi = min_xi) or on the
+        // line xi = min_xi (at the target's foot on it). Every candidate comes with its joints.
         let target = [xi, h];
-        let mut best = (f64::INFINITY, 0.0, 0.0);
+        let mut best = Candidate::NONE;
+        let mut best_anywhere = Candidate::NONE;
         let mut consider = |foot: [f64; 2], femur: f64, beta: f64| {
-            let d2 = (foot[0] - target[0]).powi(2) + (foot[1] - target[1]).powi(2);
-            if d2 < best.0 {
-                best = (d2, femur, beta);
+            let c = Candidate {
+                d2: (foot[0] - target[0]).powi(2) + (foot[1] - target[1]).powi(2),
+                femur,
+                beta,
+            };
+            if c.d2 < best_anywhere.d2 {
+                best_anywhere = c;
+            }
+            if foot[0] >= min_xi - 1e-12 && c.d2 < best.d2 {
+                best = c;
             }
         };
-        // Femur at a limit: the foot circles the knee, psi = phi + beta + pi.
-        for femur in [lim.femur.lo, lim.femur.hi] {
-            let phi = -femur - g.femur_offset_rad;
-            let knee = [g.femur_m * phi.cos(), g.femur_m * phi.sin()];
-            let want = (target[1] - knee[1]).atan2(target[0] - knee[0]);
-            let psi = clamp_angle(want, phi + lim.beta.lo + PI, phi + lim.beta.hi + PI);
-            let foot = [
-                knee[0] + g.tibia_m * psi.cos(),
-                knee[1] + g.tibia_m * psi.sin(),
+        let arcs = [
+            Arc::femur_fixed(&g, &lim, lim.femur.lo),
+            Arc::femur_fixed(&g, &lim, lim.femur.hi),
+            Arc::beta_fixed(&g, &lim, lim.beta.lo),
+            Arc::beta_fixed(&g, &lim, lim.beta.hi),
+        ];
+        for arc in &arcs {
+            let want = (target[1] - arc.centre[1]).atan2(target[0] - arc.centre[0]);
+            let mut angles = [
+                clamp_angle(want, arc.lo, arc.hi),
+                arc.lo,
+                arc.hi,
+                f64::NAN,
+                f64::NAN,
             ];
-            consider(foot, femur, psi - phi - PI);
+            let dx = min_xi - arc.centre[0];
+            if dx.abs() <= arc.radius {
+                let dy = (arc.radius * arc.radius - dx * dx).sqrt();
+                for (k, sign) in [(3, 1.0), (4, -1.0)] {
+                    let a = (sign * dy).atan2(dx);
+                    let on_arc = clamp_angle(a, arc.lo, arc.hi);
+                    if wrap_pi(on_arc - a).abs() < 1e-12 {
+                        angles[k] = on_arc;
+                    }
+                }
+            }
+            for a in angles.into_iter().filter(|a| !a.is_nan()) {
+                let (femur, beta) = arc.joints(&g, a);
+                consider(arc.point(a), femur, beta);
+            }
         }
-        // Knee angle at a limit: the foot circles the femur joint at a fixed distance.
-        for beta in [lim.beta.lo, lim.beta.hi] {
-            let along = g.femur_m - g.tibia_m * beta.cos();
-            let across = g.tibia_m * beta.sin();
-            let reach = along.hypot(across);
-            let alpha2 = across.atan2(along);
-            // sigma = phi - alpha2 with phi = -femur - offset, femur in its range.
-            let lo = -lim.femur.hi - g.femur_offset_rad - alpha2;
-            let hi = -lim.femur.lo - g.femur_offset_rad - alpha2;
-            let sigma = clamp_angle(target[1].atan2(target[0]), lo, hi);
-            let foot = [reach * sigma.cos(), reach * sigma.sin()];
-            consider(foot, -sigma - alpha2 - g.femur_offset_rad, beta);
+        if let Some([femur, tibia]) = self.kin.planar_ik(min_xi, h)
+            && in_box(femur, tibia)
+        {
+            consider([min_xi, h], femur, g.tibia_offset_rad - tibia);
         }
-        let (_, femur, beta) = best;
+        // A robot whose limits keep every foot behind its coxa axis: nearest pose anyway.
+        let c = if best.d2.is_finite() {
+            best
+        } else {
+            best_anywhere
+        };
         (
-            femur.clamp(lim.femur.lo, lim.femur.hi),
-            g.tibia_offset_rad - beta.clamp(lim.beta.lo, lim.beta.hi),
+            c.femur.clamp(lim.femur.lo, lim.femur.hi),
+            g.tibia_offset_rad - c.beta.clamp(lim.beta.lo, lim.beta.hi),
             true,
         )
+    }
+}
+
+/// A candidate answer of the plane projection: squared distance and joints.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    d2: f64,
+    femur: f64,
+    beta: f64,
+}
+
+impl Candidate {
+    const NONE: Candidate = Candidate {
+        d2: f64::INFINITY,
+        femur: 0.0,
+        beta: 0.0,
+    };
+}
+
+/// One boundary arc of the reachable set: a joint at a limit, the other free in its range.
+#[derive(Debug, Clone, Copy)]
+struct Arc {
+    centre: [f64; 2],
+    radius: f64,
+    /// The arc's angle interval around `centre`.
+    lo: f64,
+    hi: f64,
+    kind: ArcKind,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum ArcKind {
+    /// The femur at this angle: the foot circles the knee, `psi = phi + beta + pi`.
+    Femur { femur: f64, phi: f64 },
+    /// The knee angle at this value: the foot circles the femur joint at a fixed distance,
+    /// `sigma = phi - alpha2` with `phi = -femur - offset`.
+    Beta { beta: f64, alpha2: f64 },
+}
+
+impl Arc {
+    fn femur_fixed(g: &LegGeometry, lim: &PlaneLimits, femur: f64) -> Self {
+        let phi = -femur - g.femur_offset_rad;
+        Arc {
+            centre: [g.femur_m * phi.cos(), g.femur_m * phi.sin()],
+            radius: g.tibia_m,
+            lo: phi + lim.beta.lo + PI,
+            hi: phi + lim.beta.hi + PI,
+            kind: ArcKind::Femur { femur, phi },
+        }
+    }
+
+    fn beta_fixed(g: &LegGeometry, lim: &PlaneLimits, beta: f64) -> Self {
+        let along = g.femur_m - g.tibia_m * beta.cos();
+        let across = g.tibia_m * beta.sin();
+        let alpha2 = across.atan2(along);
+        Arc {
+            centre: [0.0, 0.0],
+            radius: along.hypot(across),
+            lo: -lim.femur.hi - g.femur_offset_rad - alpha2,
+            hi: -lim.femur.lo - g.femur_offset_rad - alpha2,
+            kind: ArcKind::Beta { beta, alpha2 },
+        }
+    }
+
+    fn point(&self, angle: f64) -> [f64; 2] {
+        [
+            self.centre[0] + self.radius * angle.cos(),
+            self.centre[1] + self.radius * angle.sin(),
+        ]
+    }
+
+    /// `(femur, beta)` at `angle` on the arc.
+    fn joints(&self, g: &LegGeometry, angle: f64) -> (f64, f64) {
+        match self.kind {
+            ArcKind::Femur { femur, phi } => (femur, angle - phi - PI),
+            ArcKind::Beta { beta, alpha2 } => (-angle - alpha2 - g.femur_offset_rad, beta),
+        }
     }
 }
 
@@ -437,6 +549,21 @@ mod tests {
         for leg in 0..LEGS {
             let s = ik2.solve_leg(leg, t.feet_m[leg]);
             assert_eq!(&j.goal_ticks[leg * 3..leg * 3 + 3], &s.ticks);
+        }
+    }
+
+    #[test]
+    fn projection_never_puts_the_foot_behind_the_coxa_axis() {
+        let mut ik = ik();
+        let kin = ik.kinematics().clone();
+        for i in 0..=20 {
+            for k in -30..=30 {
+                let p = [0.0025 * f64::from(i), 0.0, 0.01 * f64::from(k)];
+                let s = ik.solve_leg(1, kin.leg_to_body(1, p));
+                assert_ne!(s.status, leg_status::KEPT_LAST, "{p:?}");
+                let foot = kin.fk_leg_frame(1, s.angles_rad);
+                assert!(foot[0] >= -1e-12, "{p:?} -> {foot:?}");
+            }
         }
     }
 

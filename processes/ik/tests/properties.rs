@@ -119,6 +119,14 @@ proptest! {
                 let foot = kin.fk_leg_frame(leg, s.angles_rad);
                 let (sb, cb) = (-s.angles_rad[0]).sin_cos();
                 prop_assert!((foot[1] * cb - foot[0] * sb).abs() < 1e-9, "foot off the plane: {foot:?}");
+                // Projecting is idempotent: the reached point is reachable and solves to itself.
+                let again = ik.solve_leg(leg, reached);
+                prop_assert!(again.status == leg_status::OK || again.status == leg_status::PROJECTED);
+                for j in 0..3 {
+                    prop_assert!(again.ticks[j].abs_diff(s.ticks[j]) <= 1, "{again:?} vs {s:?}");
+                }
+                let d = (0..3).map(|i| (kin.fk_body(leg, again.angles_rad)[i] - reached[i]).powi(2)).sum::<f64>().sqrt();
+                prop_assert!(d < 1e-6, "re-solving the projected point moved it by {d} m");
             }
             leg_status::KEPT_LAST => {
                 prop_assert_eq!(s.ticks, before.ticks);
@@ -134,12 +142,12 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
     /// The answer is the nearest reachable point of the bearing's plane (the target itself when
-    /// it is reachable): no joint pair on a fine grid of the limits (on the IK's knee branch)
-    /// comes closer to the target.
+    /// it is reachable): no joint pair on a fine grid of the limits (on the IK's knee branch, foot
+    /// not behind the coxa axis) comes closer to the target.
     #[test]
     fn projection_is_the_nearest_reachable_point(
         leg in 0usize..LEGS,
-        radial in 0.001f64..0.45,
+        radial in prop_oneof![Just(0.0), 0.0f64..0.06, 0.0f64..0.45],
         h in -0.35f64..0.35,
     ) {
         let desc = RobotDescription::phantomx();
@@ -168,7 +176,11 @@ proptest! {
             for k in 0..=n {
                 let f = f_lo + (f_hi - f_lo) * f64::from(i) / f64::from(n);
                 let t = t_lo + (t_hi - t_lo) * f64::from(k) / f64::from(n);
-                let d = dist2(kin.planar_fk(f, t), xi_target);
+                let p = kin.planar_fk(f, t);
+                if p[0] < -g.coxa_m {
+                    continue; // behind the coxa axis: not a place the IK answers with
+                }
+                let d = dist2(p, xi_target);
                 prop_assert!(d >= best - 1e-12, "({f}, {t}) is closer: {} < {}", d.sqrt(), best.sqrt());
             }
         }
