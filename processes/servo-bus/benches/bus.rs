@@ -18,14 +18,13 @@ fn main() {
         (Transport::Arbotix, 115_200),
     ] {
         let timing = BusTiming::new(t, baud, timing::return_delay_register(1_000_000));
-        let budget = timing::read_budget_us(&timing, 20_000.0, 18, 2_000.0);
         println!(
             "wire time per cycle, {t:?} at {baud} baud: goal write {:.3} ms, state read of 18 \
              servos {:.3} ms, full cycle {:.3} ms; at 50 Hz {} servos fit per cycle",
             timing.goal_write_us(18, false) / 1e3,
             timing.read_us(18, STATE_BLOCK_LEN) / 1e3,
             timing.cycle_us(18, false) / 1e3,
-            timing.servos_readable_in(budget, STATE_BLOCK_LEN, 18),
+            timing::reads_per_cycle(&timing, 50.0, 2_000.0),
         );
     }
     divan::main();

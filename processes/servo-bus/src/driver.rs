@@ -179,6 +179,7 @@ pub struct Driver<P: BytePort> {
     resume_voltage_dv: u8,
     joints: [Joint; JOINTS],
     labels: Vec<String>,
+    limits: [[u16; 2]; JOINTS],
     rest_pose: [u16; JOINTS],
     states: ServoStates,
     phase: Phase,
@@ -218,7 +219,28 @@ impl<P: BytePort> Driver<P> {
             .map(|j| format!("{} (ID {})", robot.joint_label(j), ids[j]))
             .collect();
 
-        // 1. Everyone there, and the right model.
+        // 1. Return delay and status return level for this bus, first: a servo left at status
+        //    return level 0 answers PING but not READ, and would look missing. A SYNC_WRITE is
+        //    never answered, so this is safe on any bus.
+        let delay = cfg.return_delay.unwrap_or_else(|| {
+            timing::return_delay_register(match bus.transport() {
+                Transport::Direct => bus.baud(),
+                Transport::Arbotix => timing::RELAY_SERVO_BAUD,
+            })
+        });
+        let ones: Vec<(u8, [u8; 1])> = ids.iter().map(|id| (*id, [delay])).collect();
+        bus.sync_write(reg::RETURN_DELAY, 1, ones.iter().map(|(i, d)| (*i, &d[..])))?;
+        let levels: Vec<(u8, [u8; 1])> = ids
+            .iter()
+            .map(|id| (*id, [timing::STATUS_RETURN_LEVEL]))
+            .collect();
+        bus.sync_write(
+            reg::STATUS_RETURN_LEVEL,
+            1,
+            levels.iter().map(|(i, d)| (*i, &d[..])),
+        )?;
+
+        // 2. Everyone there, and the right model.
         let mut model = [None::<u16>; JOINTS];
         for _ in 0..cfg.start_attempts.max(1) {
             let missing: Vec<usize> = (0..JOINTS).filter(|j| model[*j].is_none()).collect();
@@ -264,25 +286,6 @@ impl<P: BytePort> Driver<P> {
             }
         }
 
-        // 2. Return delay and status return level for this bus.
-        let delay = cfg.return_delay.unwrap_or_else(|| {
-            timing::return_delay_register(match bus.transport() {
-                Transport::Direct => bus.baud(),
-                Transport::Arbotix => timing::RELAY_SERVO_BAUD,
-            })
-        });
-        let ones: Vec<(u8, [u8; 1])> = ids.iter().map(|id| (*id, [delay])).collect();
-        bus.sync_write(reg::RETURN_DELAY, 1, ones.iter().map(|(i, d)| (*i, &d[..])))?;
-        let levels: Vec<(u8, [u8; 1])> = ids
-            .iter()
-            .map(|id| (*id, [timing::STATUS_RETURN_LEVEL]))
-            .collect();
-        bus.sync_write(
-            reg::STATUS_RETURN_LEVEL,
-            1,
-            levels.iter().map(|(i, d)| (*i, &d[..])),
-        )?;
-
         let timing = BusTiming::new(bus.transport(), bus.baud(), delay);
         let mut d = Self {
             bus,
@@ -293,6 +296,7 @@ impl<P: BytePort> Driver<P> {
                 .clamp(0.0, 255.0) as u8,
             joints: [Joint::default(); JOINTS],
             labels,
+            limits: std::array::from_fn(|j| robot.tick_limits(j / 3, j % 3)),
             rest_pose: [0; JOINTS],
             states: ServoStates::default(),
             phase: Phase::Waiting,
@@ -406,7 +410,9 @@ impl<P: BytePort> Driver<P> {
         };
         self.origin_ns = hexapod_types::time::carried_origin(&t.header);
         for (j, joint) in self.joints.iter_mut().enumerate() {
-            joint.target = t.goal_ticks[j].min(1023);
+            // The IK clamps already; this is the last line of defence for the hardware.
+            let [lo, hi] = self.limits[j];
+            joint.target = t.goal_ticks[j].clamp(lo.min(hi), hi.max(lo));
             joint.speed = t.moving_speed[j].min(1023);
         }
         resumed.then_some(Event::Resume)

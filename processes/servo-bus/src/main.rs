@@ -231,21 +231,21 @@ fn load_robot(path: Option<PathBuf>) -> Result<RobotDescription> {
 }
 
 fn print_timing(rate: f64) {
-    let period_us = 1e6 / rate.max(1.0);
     for (t, baud) in [
         (Transport::Direct, 1_000_000),
         (Transport::Arbotix, 115_200),
     ] {
         let timing = BusTiming::new(t, baud, timing::return_delay_register(1_000_000));
-        let budget = timing::read_budget_us(&timing, period_us, 18, 2_000.0);
-        let n = timing.servos_readable_in(budget, STATE_BLOCK_LEN, 18);
+        let n = timing::reads_per_cycle(&timing, rate, DriverConfig::default().margin_us);
         println!(
             "{t:?} at {baud} baud: goal SYNC_WRITE {:.2} ms ({:.2} ms with speeds), state read of \
-             18 servos {:.2} ms, full cycle {:.2} ms; at {rate} Hz {n} servos are read per cycle",
+             18 servos {:.2} ms, full cycle {:.2} ms; at {rate} Hz {n} servos are read per cycle \
+             (each servo every {:.0} ms)",
             timing.goal_write_us(18, false) / 1e3,
             timing.goal_write_us(18, true) / 1e3,
             timing.read_us(18, STATE_BLOCK_LEN) / 1e3,
             timing.cycle_us(18, false) / 1e3,
+            (18.0 / n as f64).ceil() * 1e3 / rate.max(1.0),
         );
     }
 }

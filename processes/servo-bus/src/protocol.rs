@@ -46,6 +46,28 @@
 //! assert_eq!(d.stats().bytes_skipped, 1);
 //! ```
 //!
+//! # Serving instructions (servo side)
+//!
+//! ```
+//! use hexapod_servo_bus::protocol::{self, Decoded, Decoder, Instruction, reg};
+//! let mut wire = Vec::new();
+//! protocol::read(3, reg::PRESENT_POSITION, 2, &mut wire).unwrap(); // what the master sent
+//! let mut d = Decoder::new();
+//! d.push(&wire);
+//! let mut answer = Vec::new();
+//! while let Some(Decoded::Packet(p)) = d.next_packet() {
+//!     match p.instruction() {
+//!         Ok(Instruction::Read { address, length }) if p.id == 3 => {
+//!             assert_eq!((address, length), (36, 2));
+//!             protocol::status(3, 0, &512u16.to_le_bytes(), &mut answer).unwrap();
+//!         }
+//!         Ok(Instruction::SyncWrite(sw)) => { let _mine = sw.data_for(3); }
+//!         _ => {}
+//!     }
+//! }
+//! assert_eq!(answer, [0xFF, 0xFF, 0x03, 0x04, 0x00, 0x00, 0x02, 0xF6]);
+//! ```
+//!
 //! # The ArbotiX-M relay
 //!
 //! The ArbotiX `ros` firmware adds a SYNC_READ (instruction `0x84` to ID `0xFE`, parameters

@@ -125,6 +125,19 @@ pub fn read_budget_us(timing: &BusTiming, period_us: f64, servos: usize, margin_
     (period_us - timing.goal_write_us(servos, false) - margin_us).max(0.0)
 }
 
+/// How many servos' state blocks the driver reads per cycle on a healthy bus at `rate_hz`
+/// (through the relay, one plain READ for error bits is kept free too).
+pub fn reads_per_cycle(timing: &BusTiming, rate_hz: f64, margin_us: f64) -> usize {
+    let period_us = 1e6 / rate_hz.max(1.0);
+    let mut budget = read_budget_us(timing, period_us, 18, margin_us);
+    if timing.transport == Transport::Arbotix {
+        budget -= timing.read_us_single(1);
+    }
+    timing
+        .servos_readable_in(budget, STATE_BLOCK_LEN, 18)
+        .max(1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -246,8 +246,47 @@ pub fn write_register<P: BytePort>(
     Ok(())
 }
 
-/// Torque on or off for `ids`, in one SYNC_WRITE.
+/// Torque on or off for `ids`, in one SYNC_WRITE. Before torque on, each servo's goal is set to
+/// its present position, so nothing jumps to a stale goal; a servo that does not answer is left
+/// without torque and named in the error.
 pub fn torque<P: BytePort>(bus: &mut Bus<P>, ids: &[u8], on: bool) -> Result<(), ToolError> {
+    if on {
+        let mut present = Vec::with_capacity(ids.len());
+        let mut missing = None;
+        for id in ids {
+            let mut r = Err(BusError::Timeout {
+                id: *id,
+                timeout_ms: 0,
+            });
+            match bus.transport() {
+                Transport::Direct => r = bus.read(*id, reg::PRESENT_POSITION, 2),
+                Transport::Arbotix => {
+                    bus.read_many(&[*id], reg::PRESENT_POSITION, 2, |_, x| r = x)?;
+                }
+            }
+            match r {
+                Ok(r) => present.push((*id, r.u16_at(0))),
+                Err(BusError::Io(e)) => return Err(BusError::Io(e).into()),
+                Err(_) => missing = missing.or(Some(*id)),
+            }
+        }
+        if !present.is_empty() {
+            let mut tx = Vec::new();
+            protocol::sync_write_u16(reg::GOAL_POSITION, &present, &mut tx)
+                .map_err(BusError::from)?;
+            bus.send_raw(&tx)?;
+            let ids: Vec<u8> = present.iter().map(|(id, _)| *id).collect();
+            bus.sync_write(
+                reg::TORQUE_ENABLE,
+                1,
+                ids.iter().map(|id| (*id, &[1u8][..])),
+            )?;
+        }
+        return match missing {
+            Some(id) => Err(ToolError::NotFound(id)),
+            None => Ok(()),
+        };
+    }
     let v = [u8::from(on)];
     bus.sync_write(reg::TORQUE_ENABLE, 1, ids.iter().map(|id| (*id, &v[..])))?;
     Ok(())

@@ -422,3 +422,51 @@ fn garbage_before_every_answer_is_counted_not_fatal() {
     );
     assert!(d.counters().bytes_skipped > 0);
 }
+
+#[test]
+fn through_the_arbotix_error_bits_come_from_a_relayed_read() {
+    let mut fake = FakeBus::phantomx(512);
+    fake.relay = true;
+    let (mut d, bus) = start_with(fake, Transport::Arbotix);
+    d.set_targets(&targets(512));
+    bus.lock()
+        .unwrap()
+        .servo(12)
+        .set_error(servo_error::OVERLOAD);
+    // One servo's error byte per cycle: within 18 cycles every servo has been asked.
+    let (t, events) = run(&mut d, 0.0, 19);
+    let j = robot().servo_ids().iter().position(|i| *i == 12).unwrap();
+    assert!(
+        events.contains(&Event::ErrorBits(j, servo_error::OVERLOAD)),
+        "{events:?}"
+    );
+    let (s, _) = d.cycle(t + DT);
+    assert_eq!(s.error_bits[j], servo_error::OVERLOAD);
+    assert_eq!(s.error_bits.iter().filter(|b| **b != 0).count(), 1);
+}
+
+#[test]
+fn targets_outside_the_tick_limits_are_clamped() {
+    let (mut d, bus) = start_with(FakeBus::phantomx(512), Transport::Direct);
+    d.set_targets(&targets(1000));
+    let (_, _) = run(&mut d, 0.0, 200);
+    let r = robot();
+    let b = bus.lock().unwrap();
+    for (j, id) in r.servo_ids().iter().enumerate() {
+        let [_, hi] = r.tick_limits(j / 3, j % 3);
+        assert_eq!(
+            b.servos[id].u16(reg::GOAL_POSITION),
+            hi,
+            "{}",
+            r.joint_label(j)
+        );
+    }
+}
+
+#[test]
+fn a_servo_left_at_status_return_level_0_is_still_found() {
+    let mut fake = FakeBus::phantomx(512);
+    fake.servo(8).table[reg::STATUS_RETURN_LEVEL as usize] = 0;
+    let (d, _bus) = start_with(fake, Transport::Direct);
+    assert_eq!(d.phase(), Phase::Waiting);
+}

@@ -233,6 +233,23 @@ fn pty_tools_scan_read_write_and_set_id() {
         tools::set_id(&mut bus, 9, 10),
         Err(tools::ToolError::NotFound(9))
     ));
+    // Torque on first puts each goal at the present position: servo 3's goal was 300, its horn
+    // is at 512; nothing may move.
+    peer.bus.lock().unwrap().servo(3).write_position(512);
+    peer.bus.lock().unwrap().servo(3).table[reg::GOAL_POSITION as usize..][..2]
+        .copy_from_slice(&300u16.to_le_bytes());
+    tools::torque(&mut bus, &[2, 3], true).expect("torque on");
+    assert_eq!(
+        tools::read_register(&mut bus, 3, 30, 2).expect("read"),
+        [0x00, 0x02]
+    );
+    assert_eq!(tools::read_register(&mut bus, 3, 24, 1).expect("read"), [1]);
+    assert!(matches!(
+        tools::torque(&mut bus, &[2, 5], true),
+        Err(tools::ToolError::NotFound(5))
+    ));
+    tools::torque(&mut bus, &[2, 3], false).expect("torque off");
+    assert_eq!(tools::read_register(&mut bus, 2, 24, 1).expect("read"), [0]);
     tools::set_id(&mut bus, 1, 7).expect("set-id");
     let ids: Vec<u8> = tools::scan(&mut bus, 0..=8, |_| {})
         .expect("scan")
