@@ -332,8 +332,15 @@ impl Gait {
         }
         self.quota = quota(v[0].hypot(v[1]), w);
 
-        // 5. stance feet, scaled so none leaves its workspace or outruns the servos
-        let s = self.safe_scale(v, w, h_target, floor_target);
+        // 5. stance feet, scaled so none leaves its workspace or outruns the servos: slowed ahead
+        // of time when a foot would reach its boundary before it may lift, and exactly so that
+        // no foot leaves this period
+        let (v_wanted, w_wanted) = (v, w);
+        let ahead = self.anticipate(v, w);
+        let v = [v[0] * ahead, v[1] * ahead];
+        let w = w * ahead;
+        let s_exact = self.safe_scale(v, w, h_target, floor_target);
+        let s = ahead * s_exact;
         if s < 1.0 {
             if s <= 0.0 {
                 flags |= feet_flags::HALTED;
@@ -343,13 +350,12 @@ impl Gait {
                 self.stats.slowed += 1;
             }
         }
-        let (v_wanted, w_wanted) = (v, w);
-        let v = [v[0] * s, v[1] * s];
-        let w = w * s;
-        let h = self.height_m + s * (h_target - self.height_m);
+        let v = [v[0] * s_exact, v[1] * s_exact];
+        let w = w * s_exact;
+        let h = self.height_m + s_exact * (h_target - self.height_m);
         let floor = [
-            self.floor[0] + s * (floor_target[0] - self.floor[0]),
-            self.floor[1] + s * (floor_target[1] - self.floor[1]),
+            self.floor[0] + s_exact * (floor_target[0] - self.floor[0]),
+            self.floor[1] + s_exact * (floor_target[1] - self.floor[1]),
         ];
         for leg in 0..LEGS {
             if self.swings[leg].is_none() {
@@ -558,12 +564,69 @@ impl Gait {
         let n = (self.cfg.horizon_s / step).ceil() as u32;
         let mut xy = [p[0], p[1]];
         for k in 1..=n {
-            xy = stance_update(xy, v, w, step);
-            if !bx.contains_local(frame.local(xy)) {
-                return f64::from(k - 1) * step;
+            let next = stance_update(xy, v, w, step);
+            if !bx.contains_local(frame.local(next)) {
+                // refine inside the last virtual step
+                let (mut lo, mut hi) = (0.0, step);
+                for _ in 0..5 {
+                    let mid = 0.5 * (lo + hi);
+                    if bx.contains_local(frame.local(stance_update(xy, v, w, mid))) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                return f64::from(k - 1) * step + lo;
             }
+            xy = next;
         }
         self.cfg.horizon_s
+    }
+
+    /// Slows the body ahead of time when a stance foot would reach its boundary before it can
+    /// lift (a neighbour or the other front or rear leg is in the air, or the quota is full):
+    /// the fraction of the motion at which it reaches the boundary just as it may lift.
+    fn anticipate(&self, v: [f64; 2], w: f64) -> f64 {
+        let in_air = self.in_air();
+        if !in_air.iter().any(|a| *a) {
+            return 1.0;
+        }
+        let remaining = |leg: usize| {
+            // the foot is down one period after the end is published
+            self.swings[leg].map_or(0.0, |s| {
+                f64::from((s.samples + 1).saturating_sub(s.done)) * self.dt
+            })
+        };
+        let air_count = in_air.iter().filter(|a| **a).count();
+        let t_quota = if air_count >= usize::from(self.quota) {
+            (0..LEGS)
+                .filter(|l| in_air[*l])
+                .map(remaining)
+                .fold(f64::INFINITY, f64::min)
+        } else {
+            0.0
+        };
+        let mut scale: f64 = 1.0;
+        for leg in 0..LEGS {
+            if in_air[leg] {
+                continue;
+            }
+            let mut t_free = t_quota;
+            for other in 0..LEGS {
+                if in_air[other] && conflicts(leg, other) {
+                    t_free = t_free.max(remaining(other));
+                }
+            }
+            if t_free <= 0.0 {
+                continue;
+            }
+            let need = t_free + 2.0 * self.dt;
+            let t_exit = self.time_to_exit(leg, v, w);
+            if t_exit < need {
+                scale = scale.min(t_exit / need);
+            }
+        }
+        scale.clamp(0.0, 1.0)
     }
 
     /// Chooses legs to lift this period and plans their swings. `v` and `w` are the motion the
@@ -812,6 +875,15 @@ impl Gait {
         let xy = self.ws.frame(leg).from_polar(r, b);
         [xy[0], xy[1], z]
     }
+}
+
+/// Whether two legs may not be in the air together (the lift rules for a pair).
+#[inline]
+fn conflicts(a: usize, b: usize) -> bool {
+    let mut legs = [false; LEGS];
+    legs[a] = true;
+    legs[b] = true;
+    a != b && !lift_allowed(&legs)
 }
 
 /// Legs as bits, leg `i` at bit `i`.
