@@ -314,6 +314,7 @@ impl Sink {
             .spawn(move || {
                 let mut reader = BufReader::new(pipe);
                 let mut line = Vec::with_capacity(256);
+                let mut tagged = Vec::with_capacity(256);
                 loop {
                     line.clear();
                     match reader.read_until(b'\n', &mut line) {
@@ -323,16 +324,17 @@ impl Sink {
                     if line.last() != Some(&b'\n') {
                         line.push(b'\n');
                     }
-                    // Output failures (a closed terminal) must not kill the pump: the child
-                    // would block on a full pipe.
+                    // One write per line, so lines of different writers on one terminal do
+                    // not interleave. Output failures (a closed terminal) must not stop the
+                    // pump: the child would block on a full pipe.
+                    tagged.clear();
+                    tagged.extend_from_slice(self.prefix.as_bytes());
+                    tagged.extend_from_slice(&line);
                     if to_stderr {
-                        let mut e = std::io::stderr().lock();
-                        let _ = e.write_all(self.prefix.as_bytes());
-                        let _ = e.write_all(&line);
+                        let _ = std::io::stderr().lock().write_all(&tagged);
                     } else {
                         let mut o = std::io::stdout().lock();
-                        let _ = o.write_all(self.prefix.as_bytes());
-                        let _ = o.write_all(&line);
+                        let _ = o.write_all(&tagged);
                         let _ = o.flush();
                     }
                     if let Ok(mut f) = self.log.lock() {
@@ -348,7 +350,10 @@ static LAUNCH_LOG: std::sync::OnceLock<Mutex<File>> = std::sync::OnceLock::new()
 
 /// The launcher's own messages: on stderr and in `<run_dir>/launch.log`.
 fn note(text: &str) {
-    eprintln!("[launch] {text}");
+    // One write, so it does not interleave with the children's lines.
+    let _ = std::io::stderr()
+        .lock()
+        .write_all(format!("[launch] {text}\n").as_bytes());
     if let Some(Ok(mut f)) = LAUNCH_LOG.get().map(Mutex::lock) {
         let _ = writeln!(f, "{} {text}", utc_stamp(SystemTime::now()));
     }
