@@ -552,6 +552,35 @@ mod tests {
         }
     }
 
+    /// A robot whose coxas turn only +-33 deg: a target at a 40 deg bearing gets the coxa at its
+    /// limit (CLAMPED), the foot on the clamped bearing's plane, ticks still inside the limits.
+    #[test]
+    fn coxa_beyond_its_limits_is_clamped_and_says_so() {
+        let text = hexapod_types::robot::PHANTOMX_MK2_TOML
+            .replace("coxa = [180, 850]", "coxa = [400, 624]");
+        let desc = RobotDescription::from_toml_str(&text).expect("narrow coxa description");
+        let mut ik = Ik::new(&desc, IkOptions::default());
+        let kin = ik.kinematics().clone();
+        for (leg, bearing_deg) in [(0, 40.0f64), (3, -40.0)] {
+            let b = bearing_deg.to_radians();
+            let s = ik.solve_leg(
+                leg,
+                kin.leg_to_body(leg, [0.17 * b.cos(), 0.17 * b.sin(), -0.09]),
+            );
+            assert_eq!(s.status, leg_status::CLAMPED, "leg {leg}");
+            let limit = if bearing_deg > 0.0 { 400 } else { 624 };
+            assert_eq!(s.ticks[0], limit, "leg {leg}: {s:?}");
+            let foot = kin.fk_leg_frame(leg, s.angles_rad);
+            let reached = foot[1].atan2(foot[0]);
+            assert!(
+                (reached + s.angles_rad[0]).abs() < 1e-9,
+                "foot on the coxa's bearing"
+            );
+            // The femur-tibia plane still solves exactly for the target's component on it.
+            assert!((foot[2] + 0.09).abs() < 1e-9, "{foot:?}");
+        }
+    }
+
     #[test]
     fn projection_never_puts_the_foot_behind_the_coxa_axis() {
         let mut ik = ik();

@@ -305,6 +305,7 @@ fn fk(args: &FkArgs) -> Result<()> {
     let desc = load_robot(args.robot.as_ref())?;
     let leg = leg_by_name(&desc, &args.leg)?;
     let ticks = [args.coxa, args.femur, args.tibia];
+    let mut in_limits = true;
     for (j, t) in ticks.iter().enumerate() {
         let [lo, hi] = desc.tick_limits(leg, j);
         if *t >= desc.servo.ticks {
@@ -315,6 +316,7 @@ fn fk(args: &FkArgs) -> Result<()> {
             );
         }
         if !(lo..=hi).contains(t) {
+            in_limits = false;
             eprintln!(
                 "warning: {} tick {t} is outside the hard limits [{lo}, {hi}]",
                 JOINT_NAMES[j]
@@ -333,6 +335,7 @@ fn fk(args: &FkArgs) -> Result<()> {
             "ticks": ticks,
             "angles_deg": angles_deg,
             "foot_m": { "body": body, "leg": leg_frame },
+            "in_limits": in_limits,
         });
         println!("{v}");
         return Ok(());

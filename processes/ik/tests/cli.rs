@@ -103,6 +103,13 @@ fn fk_json_of_centred_servos_is_the_cad_point() {
     assert!(f(&leg[1]).abs() < 1e-9, "{v}");
     assert!((f(&leg[2]) + 0.1114).abs() < 0.0005, "{v}");
     assert_eq!(v["ticks"], serde_json::json!([512, 512, 512]));
+    assert_eq!(v["in_limits"], true);
+    // Right tibia limits are 130..700: 800 is a pose the robot cannot take, said so, still shown.
+    let out = ik(&["fk", "--leg", "RM", "--json", "512", "512", "800"]);
+    assert!(out.status.success());
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["in_limits"], false);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("outside the hard limits"));
 }
 
 #[test]
