@@ -69,6 +69,9 @@ pub struct RecorderOptions {
     pub compression_level: u32,
     /// `fsync` on every flush (a power cut then loses at most one flush interval).
     pub sync_on_flush: bool,
+    /// Replace an existing file. Off by default: a recorder restarted with the same `-o` writes
+    /// `NAME-1.mcap` (then `-2`, ...) instead of truncating what the previous run recorded.
+    pub overwrite: bool,
 }
 
 impl Default for RecorderOptions {
@@ -82,6 +85,7 @@ impl Default for RecorderOptions {
             metadata: BTreeMap::new(),
             compression_level: 3,
             sync_on_flush: true,
+            overwrite: false,
         }
     }
 }
@@ -148,6 +152,26 @@ pub fn split_path(base: &Path, index: u32) -> PathBuf {
     base.with_file_name(format!("{stem}_{index:03}.{ext}"))
 }
 
+/// `path` if nothing non-empty is there, else the first free `NAME-N.ext`.
+pub fn unused_path(path: &Path) -> PathBuf {
+    let taken = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.len() > 0);
+    if !taken(path) {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mcap".into());
+    (1u32..)
+        .map(|n| path.with_file_name(format!("{stem}-{n}.{ext}")))
+        .find(|p| !taken(p))
+        .unwrap_or_else(|| path.to_path_buf())
+}
+
 impl Recorder {
     /// Creates the first file at once, so that an unwritable path fails before anything runs.
     pub fn create(path: impl Into<PathBuf>, opts: RecorderOptions) -> Result<Self, RecordError> {
@@ -183,10 +207,15 @@ impl Recorder {
     }
 
     fn open_next(&mut self) -> Result<(), RecordError> {
-        let path = if self.split {
+        let wanted = if self.split {
             split_path(&self.base, self.index)
         } else {
             self.base.clone()
+        };
+        let path = if self.opts.overwrite {
+            wanted
+        } else {
+            unused_path(&wanted)
         };
         self.index += 1;
         let file = File::create(&path).map_err(|error| RecordError::Create {

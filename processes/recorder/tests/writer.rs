@@ -150,3 +150,43 @@ fn topic_filter_and_unstamped_messages() {
     // Never stamped: the receive time stands in as log time.
     assert_eq!(r.messages[0].log_time_ns, 77);
 }
+
+#[test]
+fn an_existing_recording_is_never_overwritten_by_default() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("run.mcap");
+    let opts = || RecorderOptions {
+        robot: None,
+        ..RecorderOptions::default()
+    };
+    let mut first = Recorder::create(&path, opts()).expect("create");
+    first
+        .write(services::IMU_SAMPLE, &imu(0), 0)
+        .expect("write");
+    first.finish().expect("finish");
+    let mut second = Recorder::create(&path, opts()).expect("create");
+    assert_eq!(
+        second.current_path(),
+        Some(dir.path().join("run-1.mcap").as_path())
+    );
+    second
+        .write(services::IMU_SAMPLE, &imu(1), 0)
+        .expect("write");
+    second.finish().expect("finish");
+    let r = read_recording(&path, &TopicFilter::all()).expect("read");
+    assert_eq!(r.messages.len(), 1);
+    assert_eq!(
+        r.messages[0].message,
+        imu(0),
+        "the first recording is intact"
+    );
+    let replaced = Recorder::create(
+        &path,
+        RecorderOptions {
+            overwrite: true,
+            ..opts()
+        },
+    )
+    .expect("create");
+    assert_eq!(replaced.current_path(), Some(path.as_path()));
+}

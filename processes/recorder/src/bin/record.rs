@@ -42,6 +42,9 @@ struct Args {
     /// Robot description for the 3D view (default: the built-in PhantomX Mark II).
     #[arg(long, value_name = "FILE")]
     robot: Option<PathBuf>,
+    /// Replace PATH if it exists (default: write PATH-1.mcap, PATH-2.mcap, ... next to it).
+    #[arg(long)]
+    overwrite: bool,
     /// Do not write the Foxglove 3D topics (foxglove/tf, foxglove/scene).
     #[arg(long)]
     no_foxglove: bool,
@@ -105,12 +108,14 @@ fn run(args: Args) -> Result<()> {
     if let Some(r) = &robot {
         metadata.insert("robot".to_string(), r.name.clone());
     }
+    let split = args.split_size.is_some() || args.split_duration.is_some();
     let opts = RecorderOptions {
         split_size_bytes: args.split_size.map(mb),
         split_duration_ns: args.split_duration.map(|s| (s * 1e9) as u64),
         filter: filter.clone(),
         robot,
         metadata,
+        overwrite: args.overwrite,
         ..RecorderOptions::default()
     };
     let mut recorder = Recorder::create(&path, opts)?;
@@ -124,10 +129,19 @@ fn run(args: Args) -> Result<()> {
         .collect();
     wanted.extend(discover(&domain, "hexapod/")?);
     open_new(&ipc, &filter, &mut subs, &mut known, wanted)?;
+    let actual = recorder
+        .current_path()
+        .map(|p| p.display().to_string())
+        .unwrap_or_default();
+    if !args.overwrite && actual != path.display().to_string() && !split {
+        eprintln!(
+            "hexapod-record: {} exists; writing {actual} instead (--overwrite replaces it)",
+            path.display()
+        );
+    }
     println!(
-        "hexapod-record: recording {} services of domain `{domain}` to {}",
-        subs.len(),
-        path.display()
+        "hexapod-record: recording {} services of domain `{domain}` to {actual}",
+        subs.len()
     );
     let _ = std::io::stdout().flush();
 
