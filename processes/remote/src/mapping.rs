@@ -375,6 +375,14 @@ impl CommanderLink {
         self.state()
     }
 
+    /// The port itself is gone: stop now rather than after the timeout.
+    pub fn port_lost(&mut self) {
+        if self.link != link::LOST {
+            self.link = link::LOST;
+            self.command = self.mapper.stop();
+        }
+    }
+
     /// The state without checking the watchdog.
     pub fn state(&self) -> LinkState {
         let stats = self.decoder.stats();
@@ -515,6 +523,20 @@ mod tests {
         let s = l.poll(600 * MS);
         assert_eq!(s.frame.link, link::OK);
         assert_eq!(s.command.flags, 0);
+        // A vanished port stops at once, without waiting for the timeout.
+        l.port_lost();
+        let s = l.poll(601 * MS);
+        assert_eq!(
+            (s.frame.link, s.command.flags),
+            (link::LOST, motion_flags::STOP)
+        );
+    }
+
+    #[test]
+    fn the_shipped_example_config_is_the_defaults() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("remote.toml");
+        let c = MappingConfig::load_or_default(Some(&path)).expect("remote.toml");
+        assert_eq!(c, MappingConfig::default());
     }
 
     #[test]

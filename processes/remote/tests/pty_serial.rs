@@ -115,3 +115,64 @@ fn frames_on_a_pty_become_commands_and_silence_brings_the_stop() {
     assert!(stops >= 2, "stops repeated: {stops}");
     drop(slave);
 }
+
+/// The XBee's port disappears (a USB adapter unplugged; here the pty's master closes): the
+/// process does not exit, and keeps publishing the stop at >= 10 Hz while it tries to reopen.
+#[test]
+fn a_vanished_port_keeps_the_stop_going() {
+    let deadline = Deadline::after(Duration::from_secs(40));
+    let domain = unique_domain("ptyloss");
+    let ipc = Ipc::open("pty-loss-test", &domain).expect("node");
+    let commands = ipc
+        .subscriber::<MotionCommand>(services::MOTION_COMMAND)
+        .expect("command subscriber");
+    // A pty whose master the child does not inherit (TTYPort::pair's master is not close-on-exec,
+    // and an inherited copy would keep the port alive).
+    let pty = nix::pty::openpty(None, None).expect("openpty");
+    for fd in [&pty.master, &pty.slave] {
+        nix::fcntl::fcntl(
+            fd,
+            nix::fcntl::FcntlArg::F_SETFD(nix::fcntl::FdFlag::FD_CLOEXEC),
+        )
+        .expect("cloexec");
+    }
+    let mut raw = nix::sys::termios::tcgetattr(&pty.slave).expect("tcgetattr");
+    nix::sys::termios::cfmakeraw(&mut raw);
+    nix::sys::termios::tcsetattr(&pty.slave, nix::sys::termios::SetArg::TCSANOW, &raw)
+        .expect("raw");
+    let name = nix::unistd::ttyname(&pty.slave).expect("ttyname");
+    let name = name.to_string_lossy().into_owned();
+    let mut master = std::fs::File::from(pty.master);
+    let slave = pty.slave;
+    let mut child = spawn(&["serial", "--port", &name], &domain);
+    let walk = CommanderFrame::new(0, 0, 100, 0, 0, 0);
+    let mut walking = false;
+    while !walking {
+        deadline.check("waiting for the walk command");
+        master.write_all(&walk.raw).expect("write frame");
+        std::thread::sleep(Duration::from_millis(33));
+        commands
+            .drain(|c| walking |= c.velocity_m_s[0] > 0.09)
+            .expect("receive");
+    }
+    drop(master);
+    drop(slave);
+    // For three seconds after the loss: the process lives and the commands end in steady stops.
+    let mut stops = 0;
+    for _ in 0..150 {
+        deadline.check("watching the stop stream");
+        std::thread::sleep(Duration::from_millis(20));
+        commands
+            .drain(|c| {
+                if c.flags & motion_flags::STOP != 0 && c.velocity_m_s == [0.0, 0.0] {
+                    stops += 1;
+                }
+            })
+            .expect("receive");
+    }
+    assert!(
+        child.0.try_wait().expect("wait").is_none(),
+        "the process must not exit"
+    );
+    assert!(stops >= 20, "stops in 3 s after the loss: {stops}");
+}

@@ -115,8 +115,9 @@ fn key_loop(
 pub fn run_keyboard(ipc: &Ipc, config: MappingConfig) -> anyhow::Result<()> {
     let mut commands = ipc.publisher::<MotionCommand>(services::MOTION_COMMAND)?;
     let mut mapper = Mapper::new(config);
-    let mut gate = CommandGate::new(50_000_000);
-    let result = key_loop(ipc, Duration::from_millis(50), |teleop, now| {
+    // Ticks of 20 ms and a 45 ms repeat: unchanged commands every 60 ms at most (> 10 Hz).
+    let mut gate = CommandGate::new(45_000_000);
+    let result = key_loop(ipc, Duration::from_millis(20), |teleop, now| {
         let cmd = mapper.map(&teleop.frame(now));
         if gate.due(&cmd, now)
             && let Err(e) = commands.publish(cmd, now)

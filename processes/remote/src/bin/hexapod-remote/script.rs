@@ -17,8 +17,8 @@ use iceoryx2::prelude::CallbackProgression;
 
 /// Resolution of the player's clock.
 const TICK: Duration = Duration::from_millis(10);
-/// Unchanged commands are repeated at 20 Hz.
-const REPEAT_S: f64 = 0.05;
+/// Unchanged commands are repeated after this long: with the 10 ms tick, gaps of 50-60 ms (~20 Hz).
+const REPEAT_S: f64 = 0.045;
 
 pub fn run(ipc: &Ipc, scenario: Scenario, grace_s: f64, quiet: bool) -> anyhow::Result<()> {
     let mut commands = ipc.publisher::<MotionCommand>(services::MOTION_COMMAND)?;

@@ -1,6 +1,6 @@
 //! `serial`: Commander frames from the XBee's serial port to RemoteFrame and MotionCommand.
 //!
-//! The port's file descriptor is attached to the WaitSet with a 100 ms deadline: bytes wake the
+//! The port's file descriptor is attached to the WaitSet with a 10 ms deadline: bytes wake the
 //! loop as they arrive and are read without blocking; the deadline keeps the link watchdog and the
 //! 10 Hz minimum rate going when nothing arrives. If the port disappears (a USB XBee unplugged),
 //! the process keeps publishing the stop and LOST, and opens the port again every second.
@@ -20,10 +20,11 @@ use serialport::TTYPort;
 
 use crate::fdwait::Readable;
 
-/// The longest the loop waits without input: the watchdog's resolution and the minimum rate.
-const TICK: Duration = Duration::from_millis(100);
-/// Unchanged commands and frames are repeated this often (>= 10 Hz).
-const REPEAT_NS: u64 = 100_000_000;
+/// The longest the loop waits without input: the watchdog's and the repeat's resolution.
+const TICK: Duration = Duration::from_millis(10);
+/// Unchanged commands and frames are repeated after this long; with the tick's resolution the
+/// gap is at most 100 ms (>= 10 Hz).
+const REPEAT_NS: u64 = 90_000_000;
 
 struct Outputs {
     frames: Publisher<RemoteFrame>,
@@ -99,9 +100,11 @@ pub fn run(ipc: &Ipc, port: &str, baud: u32, config: MappingConfig) -> anyhow::R
         config.link_timeout_ms
     );
     let mut first = true;
+    let mut last_open_error = String::new();
     loop {
         let ended = match open_port(port, baud) {
             Ok(p) => {
+                last_open_error.clear();
                 eprintln!("[remote] {port} open, waiting for Commander frames");
                 session(ipc, p, &mut remote, &mut outputs)?
             }
@@ -110,7 +113,12 @@ pub fn run(ipc: &Ipc, port: &str, baud: u32, config: MappingConfig) -> anyhow::R
                     // A wrong path at start-up is a configuration error: say so and stop.
                     return Err(e);
                 }
-                ipc.fault(&format!("{e:#}"));
+                // Once per distinct error, not every second.
+                let text = format!("{e:#}");
+                if text != last_open_error {
+                    ipc.fault(&format!("{text}; retrying every second"));
+                    last_open_error = text;
+                }
                 retry_pause(ipc, &mut remote, &mut outputs)?
             }
         };
@@ -185,10 +193,13 @@ fn session(
             let now = monotonic_ns();
             buf.clear();
             if let Err(e) = read_available(&mut port, &mut buf) {
-                ipc.fault(&format!("serial port lost: {e}"));
+                ipc.fault(&format!("serial port lost: {e}; commanding stop"));
                 lost = true;
             }
             let n = remote.feed(&buf, now);
+            if lost {
+                remote.port_lost();
+            }
             outputs.publish(ipc, remote, n, now);
             if lost {
                 return CallbackProgression::Stop;
@@ -202,7 +213,7 @@ fn session(
     })
 }
 
-/// One second without a port: keep the stop going at 10 Hz, then try again.
+/// One second without a port: keep the stop going at >= 10 Hz, then try again.
 fn retry_pause(
     ipc: &Ipc,
     remote: &mut CommanderLink,
