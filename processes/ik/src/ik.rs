@@ -186,6 +186,7 @@ impl Ik {
                 &out.goal_ticks,
                 self.options.period_s,
                 self.desc.servo.range_deg / f64::from(self.desc.servo.ticks),
+                self.desc.servo.model.saturation_deg_s,
             );
         }
         self.last_goal = Some(out.goal_ticks);
