@@ -1,0 +1,118 @@
+//! The `wire` subcommand end to end: the binary serves a pseudo-terminal, and masters that know
+//! only the protocol (ours in tests/common, and the ROBOTIS dynamixel-sdk in Python) ping, read and
+//! write the 18 servos through it. Every test has a hard limit: the child is killed on drop.
+
+mod common;
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::{BROADCAST, Master, PING, READ, SYNC_WRITE, WRITE, packet, start_wire};
+
+const IDS: [u8; 18] = [1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12];
+
+/// Polls `id`'s present position until it is within 3 ticks of `goal` (or `limit` passes).
+fn wait_for(m: &mut Master, id: u8, goal: u16, limit: Duration) -> u16 {
+    let end = Instant::now() + limit;
+    loop {
+        let p = m.read_u16(id, 36);
+        if p.abs_diff(goal) <= 3 || Instant::now() > end {
+            return p;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_protocol_only_master_drives_the_servos_over_the_pty() {
+    let (_child, path) = start_wire("pty", &[]);
+    let mut m = Master::open(&path);
+    for id in IDS {
+        let s = m.request(id, PING, &[]).unwrap_or_else(|| panic!("ping {id}"));
+        assert_eq!((s.id, s.error), (id, 0));
+        assert_eq!(m.read_u16(id, 0), 12, "model number of {id}");
+    }
+    // absent IDs and broadcasts: silence
+    assert_eq!(m.request(42, PING, &[]), None);
+    assert_eq!(m.request(BROADCAST, PING, &[]), None);
+    // torque on, a goal, and the present position moves there
+    assert_eq!(m.request(13, WRITE, &[24, 1]).map(|s| s.error), Some(0));
+    let start = m.read_u16(13, 36);
+    let goal = start - 200;
+    let s = m.request(13, WRITE, &[30, (goal & 0xFF) as u8, (goal >> 8) as u8]);
+    assert_eq!(s.map(|s| s.error), Some(0));
+    std::thread::sleep(Duration::from_millis(60));
+    let mid = m.read_u16(13, 36);
+    assert!(mid < start && mid > goal, "on its way: {start} -> {mid} -> {goal}");
+    let end = wait_for(&mut m, 13, goal, Duration::from_secs(5));
+    assert!(end.abs_diff(goal) <= 3, "{end} vs {goal}");
+    // SYNC_WRITE moves several, silently
+    let ids = [14u8, 1, 2];
+    let goals: Vec<u16> = ids.iter().map(|id| m.read_u16(*id, 36) - 80).collect();
+    let mut params = vec![30, 2];
+    for (id, g) in ids.iter().zip(&goals) {
+        params.extend_from_slice(&[*id, (g & 0xFF) as u8, (g >> 8) as u8]);
+    }
+    m.send(&packet(BROADCAST, SYNC_WRITE, &params));
+    assert!(m.collect(Duration::from_millis(100)).is_empty(), "SYNC_WRITE is not answered");
+    for (id, g) in ids.iter().zip(&goals) {
+        let p = wait_for(&mut m, *id, *g, Duration::from_secs(5));
+        assert!(p.abs_diff(*g) <= 3, "ID {id}: {p} vs {g}");
+    }
+    // a damaged packet for 13: a status with the checksum bit, nothing executed
+    let mut bad = packet(13, WRITE, &[25, 1]);
+    let n = bad.len();
+    bad[n - 1] ^= 0x01;
+    m.send(&bad);
+    let s = m.wait_status(Duration::from_millis(500)).expect("an answer to the bad packet");
+    assert_eq!((s.id, s.error), (13, 0x10));
+    assert_eq!(m.request(13, READ, &[25, 1]).map(|s| s.params), Some(vec![0]));
+}
+
+#[test]
+fn the_arbotix_relay_answers_sync_read() {
+    let (_child, path) = start_wire("arbotix", &["--arbotix"]);
+    let mut m = Master::open(&path);
+    let s = m.request(253, PING, &[]).expect("the board answers");
+    assert_eq!(s.id, 253);
+    let s = m
+        .request(BROADCAST, 0x84, &[36, 2, 1, 2, 3, 99])
+        .expect("one SYNC_READ answer");
+    assert_eq!((s.id, s.error, s.params.len()), (BROADCAST, 0, 8));
+    assert_eq!(&s.params[6..], &[0xFF, 0xFF], "absent servo 99");
+    assert_eq!(m.request(1, PING, &[]), None, "the relay drops pings to servos");
+}
+
+#[test]
+fn the_robotis_dynamixel_sdk_can_ping_read_and_write_the_servos() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let ensure = Command::new("python3")
+        .arg(format!("{root}/scripts/ensure_python_tools.py"))
+        .status()
+        .expect("python3 runs");
+    assert!(ensure.success(), "installing the Python test tools failed");
+    let (_child, path) = start_wire("sdk", &[]);
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/dynamixel_sdk_check.py");
+    let mut py = common::ChildGuard(
+        Command::new("python3")
+            .args([script, &path])
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn python3"),
+    );
+    let end = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(s) = py.0.try_wait().expect("wait") {
+            break s;
+        }
+        assert!(Instant::now() < end, "the SDK check did not finish in 60 s");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut out = String::new();
+    if let Some(mut o) = py.0.stdout.take() {
+        let _ = std::io::Read::read_to_string(&mut o, &mut out);
+    }
+    assert!(status.success(), "dynamixel-sdk checks failed:\n{out}");
+    assert!(out.contains("all checks passed"), "{out}");
+    assert!(out.contains("ok: ping 18: model 12"), "{out}");
+}
