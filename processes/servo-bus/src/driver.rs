@@ -148,8 +148,8 @@ pub enum Event {
     Resume,
     /// The sit-down finished and torque is off.
     Relaxed,
-    /// A write failed on the port (the cycle went on).
-    WriteFailed(String),
+    /// The port failed during a write or a read (the cycle went on).
+    PortError(String),
 }
 
 /// Per-servo bookkeeping.
@@ -184,6 +184,9 @@ pub struct Driver<P: BytePort> {
     states: ServoStates,
     phase: Phase,
     last_cycle_s: Option<f64>,
+    /// Smoothed time between cycles while following, seconds: targets faster than `rate_hz`
+    /// shrink the read budget with them.
+    cycle_ema_s: f64,
     cursor: usize,
     retry_cursor: usize,
     error_cursor: usize,
@@ -301,6 +304,7 @@ impl<P: BytePort> Driver<P> {
             states: ServoStates::default(),
             phase: Phase::Waiting,
             last_cycle_s: None,
+            cycle_ema_s: 1.0 / cfg.rate_hz.max(1.0),
             cursor: 0,
             retry_cursor: 0,
             error_cursor: 0,
@@ -461,13 +465,16 @@ impl<P: BytePort> Driver<P> {
         };
         self.last_cycle_s = Some(now_s);
         self.cycles += 1;
+        if self.phase == Phase::Following && dt > 0.0 {
+            self.cycle_ema_s = 0.9 * self.cycle_ema_s + 0.1 * dt;
+        }
         let mut events = Vec::new();
 
         self.advance_goals(dt, &mut events);
         if !matches!(self.phase, Phase::Relaxed(_))
             && let Err(e) = self.write_goals()
         {
-            events.push(Event::WriteFailed(e.to_string()));
+            events.push(Event::PortError(e.to_string()));
         }
 
         let (chosen, retries) = self.choose_reads();
@@ -479,7 +486,7 @@ impl<P: BytePort> Driver<P> {
                 self.cursor = (self.cursor + attempted.saturating_sub(retries)) % online;
             }
             Ok(_) => {}
-            Err(e) => events.push(Event::WriteFailed(e.to_string())),
+            Err(e) => events.push(Event::PortError(e.to_string())),
         }
         if self.bus.transport() == Transport::Arbotix {
             self.poll_error_bits();
@@ -530,7 +537,7 @@ impl<P: BytePort> Driver<P> {
                     self.phase = Phase::Relaxed(reason);
                     match self.set_torque_all(false) {
                         Ok(()) => events.push(Event::Relaxed),
-                        Err(e) => events.push(Event::WriteFailed(e.to_string())),
+                        Err(e) => events.push(Event::PortError(e.to_string())),
                     }
                 }
             }
@@ -577,7 +584,7 @@ impl<P: BytePort> Driver<P> {
     /// Which joints to read this cycle: online ones round-robin within the budget, plus at most
     /// one offline one whose retry is due (a silent servo costs a whole reply timeout).
     fn choose_reads(&mut self) -> (Vec<usize>, usize) {
-        let period_us = 1e6 / self.cfg.rate_hz.max(1.0);
+        let period_us = 1e6 * self.cycle_ema_s.min(1.0 / self.cfg.rate_hz.max(1.0));
         let mut budget =
             timing::read_budget_us(&self.timing, period_us, JOINTS, self.cfg.margin_us);
         if self.bus.transport() == Transport::Arbotix {
@@ -746,7 +753,7 @@ impl<P: BytePort> Driver<P> {
                 self.joints[j].torque_on = true;
                 self.joints[j].torque_cut = false;
             }
-            Err(e) => events.push(Event::WriteFailed(format!("{}: {e}", self.labels[j]))),
+            Err(e) => events.push(Event::PortError(format!("{}: {e}", self.labels[j]))),
         }
     }
 
@@ -772,7 +779,7 @@ impl<P: BytePort> Driver<P> {
                     self.phase = Phase::Waiting;
                     let r = self.write_goals().and_then(|()| self.set_torque_all(true));
                     if let Err(e) = r {
-                        events.push(Event::WriteFailed(e.to_string()));
+                        events.push(Event::PortError(e.to_string()));
                     }
                     events.push(Event::VoltageRecovered(f64::from(median) / 10.0));
                 }
@@ -809,7 +816,7 @@ impl<P: BytePort> Driver<P> {
             Event::Hold => "no joint targets: holding the last pose".into(),
             Event::Resume => "joint targets again: catching up".into(),
             Event::Relaxed => "sat down, torque off".into(),
-            Event::WriteFailed(t) => format!("bus write failed: {t}"),
+            Event::PortError(t) => format!("serial port error: {t}"),
         }
     }
 }

@@ -470,3 +470,30 @@ fn a_servo_left_at_status_return_level_0_is_still_found() {
     let (d, _bus) = start_with(fake, Transport::Direct);
     assert_eq!(d.phase(), Phase::Waiting);
 }
+
+#[test]
+fn targets_faster_than_the_configured_rate_shrink_the_read_budget() {
+    let (mut d, bus) = start_with(FakeBus::phantomx(512), Transport::Direct);
+    let mut t = 0.0;
+    let reads = |bus: &std::sync::Arc<std::sync::Mutex<FakeBus>>| -> u32 {
+        bus.lock().unwrap().log.reads_by_id.values().sum()
+    };
+    d.set_targets(&targets(512));
+    for _ in 0..3 {
+        t += DT;
+        d.cycle(t);
+    }
+    let before = reads(&bus);
+    t += DT;
+    d.cycle(t);
+    assert_eq!(reads(&bus) - before, 18, "at 50 Hz all 18 fit");
+    // 500 Hz targets: 2 ms periods leave no room for 18 reads.
+    for _ in 0..100 {
+        t += 0.002;
+        d.set_targets(&targets(512));
+        d.cycle(t);
+    }
+    let before = reads(&bus);
+    d.cycle(t + 0.002);
+    assert!(reads(&bus) - before <= 2, "{}", reads(&bus) - before);
+}
