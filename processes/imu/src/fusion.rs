@@ -602,6 +602,27 @@ mod tests {
         assert_eq!(est.push([1.0; 3], [0.0; 3]), Some(b), "kept once known");
     }
 
+    proptest::proptest! {
+        /// Any sequence of readings, however wild, leaves a unit quaternion with finite angles.
+        #[test]
+        fn any_readings_leave_a_finite_unit_quaternion(
+            samples in proptest::collection::vec(
+                (proptest::array::uniform3(-1e3f64..1e3), proptest::array::uniform3(-1e3f64..1e3),
+                 proptest::option::of(proptest::array::uniform3(-1e3f64..1e3))),
+                1..50,
+            ),
+        ) {
+            let mut f = Fusion::new(100.0);
+            for (g, a, m) in samples {
+                f.update(g, a, m);
+                let q = f.quaternion_xyzw();
+                let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+                proptest::prop_assert!((n - 1.0).abs() < 1e-6, "{q:?}");
+                proptest::prop_assert!(f.rpy_rad().iter().all(|x| x.is_finite()));
+            }
+        }
+    }
+
     #[test]
     fn bad_inputs_never_poison_the_orientation() {
         let mut fusion = Fusion::new(100.0);

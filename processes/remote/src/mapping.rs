@@ -532,6 +532,28 @@ mod tests {
         );
     }
 
+    proptest::proptest! {
+        /// Whatever the sticks and buttons say, the command stays inside the configured limits
+        /// (the gait never sees a speed the config does not allow).
+        #[test]
+        fn any_frame_gives_a_command_within_the_limits(
+            rv in proptest::prelude::any::<i8>(),
+            rh in proptest::prelude::any::<i8>(),
+            lv in proptest::prelude::any::<i8>(),
+            lh in proptest::prelude::any::<i8>(),
+            b in proptest::prelude::any::<u8>(),
+        ) {
+            let c = MappingConfig::default();
+            let mut m = Mapper::new(c);
+            let cmd = m.map(&CommanderFrame::new(rv, rh, lv, lh, b, 0));
+            let speed = cmd.velocity_m_s[0].hypot(cmd.velocity_m_s[1]);
+            proptest::prop_assert!(speed <= c.max_speed_m_s + 1e-12);
+            proptest::prop_assert!(cmd.yaw_rate_rad_s.abs() <= c.max_yaw_rate_rad_s + 1e-12);
+            proptest::prop_assert!(cmd.height_rate_m_s.abs() <= c.height_rate_m_s);
+            proptest::prop_assert!(cmd.mode == 0 || GaitMode::from_u8(cmd.mode).is_some());
+        }
+    }
+
     #[test]
     fn the_shipped_example_config_is_the_defaults() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("remote.toml");

@@ -669,6 +669,20 @@ mod tests {
         assert_eq!(end.command.map(|c| c.flags), Some(motion_flags::STOP));
     }
 
+    proptest::proptest! {
+        /// Arbitrary text is refused or accepted, never a panic; an accepted scenario answers
+        /// every time with a finite command.
+        #[test]
+        fn arbitrary_text_never_panics(text in "[a-z_=\\[\\]\n\" .0-9-]{0,200}") {
+            if let Ok(s) = Scenario::from_toml_str(&text) {
+                for t in [-1.0, 0.0, s.duration_s() / 2.0, s.duration_s(), 1e9] {
+                    let c = s.command_at(t);
+                    proptest::prop_assert!(c.velocity_m_s.iter().all(|v| v.is_finite()));
+                }
+            }
+        }
+    }
+
     #[test]
     fn missing_file_names_the_path() {
         let e = Scenario::load("/nonexistent/x.toml").expect_err("no file");
