@@ -161,7 +161,8 @@ impl Body {
     ) -> Self {
         let mean_z = feet_body.iter().map(|f| f.z).sum::<f64>() / LEGS as f64;
         let position = floor * Vector3::new(0.0, 0.0, -mean_z);
-        let feet_pins = core::array::from_fn(|i| Some(Vector3::new(feet_body[i].x, feet_body[i].y, 0.0)));
+        let feet_pins =
+            core::array::from_fn(|i| Some(Vector3::new(feet_body[i].x, feet_body[i].y, 0.0)));
         let feet_world = core::array::from_fn(|i| floor * feet_body[i] + position);
         Self {
             rotation: *floor,
@@ -246,7 +247,10 @@ impl Body {
         }
         self.re_pin_slipped(input, params);
         self.update_motion(rot * input.com_body + pos, floor, dt_s);
-        let tilt = (self.rotation * Vector3::z()).dot(&normal).clamp(-1.0, 1.0).acos();
+        let tilt = (self.rotation * Vector3::z())
+            .dot(&normal)
+            .clamp(-1.0, 1.0)
+            .acos();
         if tilt > params.fallen_tilt_rad || self.hull_pins.iter().any(Option::is_some) {
             self.fallen = true;
         }
@@ -258,11 +262,17 @@ impl Body {
             Motion::Resting => (self.rotation, self.position),
             Motion::Tipping { pivot, axis, rate } => {
                 let turn = UnitQuaternion::from_axis_angle(axis, *rate * dt_s);
-                (turn * self.rotation, turn * (self.position - *pivot) + *pivot)
+                (
+                    turn * self.rotation,
+                    turn * (self.position - *pivot) + *pivot,
+                )
             }
             Motion::Dropping { speed } => {
                 *speed += GRAVITY * dt_s;
-                (self.rotation, self.position - Vector3::z() * (*speed * dt_s))
+                (
+                    self.rotation,
+                    self.position - Vector3::z() * (*speed * dt_s),
+                )
             }
         }
     }
@@ -430,7 +440,9 @@ impl Body {
             let off = arm - axis.into_inner() * arm.dot(&axis);
             Vector3::new(off.x, off.y, 0.0).norm()
         };
-        let length2 = (arm - axis.into_inner() * arm.dot(&axis)).norm_squared().max(1e-4);
+        let length2 = (arm - axis.into_inner() * arm.dot(&axis))
+            .norm_squared()
+            .max(1e-4);
         let accel = GRAVITY * horizontal / length2;
         let rate = match self.motion {
             Motion::Tipping { rate, .. } => rate,
@@ -477,11 +489,11 @@ fn convex_hull(pts: &[[f64; 2]], out: &mut [[f64; 2]]) -> usize {
         return 0;
     }
     let mut k = 0;
-    for i in 0..n {
-        while k >= 2 && cross(out[k - 2], out[k - 1], s[i]) <= 1e-12 {
+    for &p in s.iter() {
+        while k >= 2 && cross(out[k - 2], out[k - 1], p) <= 1e-12 {
             k -= 1;
         }
-        out[k] = s[i];
+        out[k] = p;
         k += 1;
     }
     let lower = k + 1;

@@ -222,8 +222,14 @@ mod tests {
             r = imu.sample(p, rot, 0.01);
         }
         // rolled by +0.2 rad (left side up), gravity shows on +y and +z of the sensor
-        assert!((r.accel_m_s2[1] - GRAVITY * 0.2f64.sin()).abs() < 1e-9, "{r:?}");
-        assert!((r.accel_m_s2[2] - GRAVITY * 0.2f64.cos()).abs() < 1e-9, "{r:?}");
+        assert!(
+            (r.accel_m_s2[1] - GRAVITY * 0.2f64.sin()).abs() < 1e-9,
+            "{r:?}"
+        );
+        assert!(
+            (r.accel_m_s2[2] - GRAVITY * 0.2f64.cos()).abs() < 1e-9,
+            "{r:?}"
+        );
         assert!(r.gyro_rad_s.iter().all(|g| g.abs() < 1e-12));
     }
 
@@ -246,7 +252,11 @@ mod tests {
         let mut a = ImuModel::new(ImuParams::default(), 7, p, q);
         let mut b = ImuModel::new(ImuParams::default(), 7, p, q);
         let mut c = ImuModel::new(ImuParams::default(), 8, p, q);
-        let (ra, rb, rc) = (a.sample(p, q, 0.01), b.sample(p, q, 0.01), c.sample(p, q, 0.01));
+        let (ra, rb, rc) = (
+            a.sample(p, q, 0.01),
+            b.sample(p, q, 0.01),
+            c.sample(p, q, 0.01),
+        );
         assert_eq!(ra, rb);
         assert_ne!(ra, rc);
         assert!(ra.gyro_rad_s[0] != 0.0);

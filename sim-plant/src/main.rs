@@ -52,10 +52,20 @@ struct Common {
     #[arg(long, value_name = "FILE")]
     robot: Option<PathBuf>,
     /// Floor roll at start, degrees (positive: left side up).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_name = "DEG")]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "DEG"
+    )]
     floor_roll_deg: f64,
     /// Floor pitch at start, degrees (positive: front down).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_name = "DEG")]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "DEG"
+    )]
     floor_pitch_deg: f64,
     /// Seed of the sensor noise (the same seed, the same noise).
     #[arg(long, default_value_t = 1)]
@@ -102,12 +112,11 @@ fn main() -> ExitCode {
 }
 
 fn build_plant(c: &Common) -> Result<Plant> {
-    let desc = RobotDescription::load_or_default(c.robot.as_deref()).with_context(|| match &c
-        .robot
-    {
-        Some(p) => format!("loading the robot description {}", p.display()),
-        None => "loading the built-in robot description".to_string(),
-    })?;
+    let desc =
+        RobotDescription::load_or_default(c.robot.as_deref()).with_context(|| match &c.robot {
+            Some(p) => format!("loading the robot description {}", p.display()),
+            None => "loading the built-in robot description".to_string(),
+        })?;
     for (name, v) in [
         ("--floor-roll-deg", c.floor_roll_deg),
         ("--floor-pitch-deg", c.floor_pitch_deg),

@@ -121,8 +121,10 @@ impl Plant {
     pub fn new(desc: &RobotDescription, config: PlantConfig) -> Self {
         let d = PlantConfig::default();
         let mut config = config;
-        config.supply_voltage_v = finite_or(config.supply_voltage_v, d.supply_voltage_v).clamp(0.0, 25.5);
-        config.servo_temperature_c = finite_or(config.servo_temperature_c, d.servo_temperature_c).clamp(0.0, 255.0);
+        config.supply_voltage_v =
+            finite_or(config.supply_voltage_v, d.supply_voltage_v).clamp(0.0, 25.5);
+        config.servo_temperature_c =
+            finite_or(config.servo_temperature_c, d.servo_temperature_c).clamp(0.0, 255.0);
         if !(config.stall_torque_nm.is_finite() && config.stall_torque_nm > 0.0) {
             config.stall_torque_nm = d.stall_torque_nm;
         }
@@ -158,7 +160,11 @@ impl Plant {
         });
         let floor = Floor::new(config.floor_rpy_rad);
         let ms = &desc.mass;
-        let placeholder = Body::standing(&[Vector3::zeros(); LEGS], [Vector3::zeros(); HULL], floor.rotation());
+        let placeholder = Body::standing(
+            &[Vector3::zeros(); LEGS],
+            [Vector3::zeros(); HULL],
+            floor.rotation(),
+        );
         let imu = ImuModel::new(
             config.imu.clone(),
             config.seed,
@@ -394,7 +400,9 @@ impl Plant {
         let mut com = Vector3::zeros();
         for pts in &self.legs {
             let p: [Vector3<f64>; 4] = pts.map(Vector3::from);
-            com += (p[0] + p[1]) * (0.5 * mc) + (p[1] + p[2]) * (0.5 * mf) + (p[2] + p[3]) * (0.5 * mt);
+            com += (p[0] + p[1]) * (0.5 * mc)
+                + (p[1] + p[2]) * (0.5 * mf)
+                + (p[2] + p[3]) * (0.5 * mt);
         }
         com / (mb + LEGS as f64 * (mc + mf + mt))
     }
@@ -409,7 +417,8 @@ impl Plant {
         }
         let rot = self.body.rotation();
         let pos = self.body.position();
-        let total_kg = self.masses[0] + LEGS as f64 * (self.masses[1] + self.masses[2] + self.masses[3]);
+        let total_kg =
+            self.masses[0] + LEGS as f64 * (self.masses[1] + self.masses[2] + self.masses[3]);
         let weight = total_kg * GRAVITY;
         let com_body = self.com_body();
         let com = rot * com_body + pos;
@@ -446,11 +455,11 @@ impl Plant {
         }
         let up_body = rot.inverse() * Vector3::z();
         const H: f64 = 1e-5;
-        for leg in 0..LEGS {
-            if forces[leg] <= 0.0 {
+        for (leg, f) in forces.iter().enumerate() {
+            if *f <= 0.0 {
                 continue;
             }
-            let force = up_body * (forces[leg] * weight / sum);
+            let force = up_body * (f * weight / sum);
             let angles = self.joint_angles(leg);
             let foot = Vector3::from(self.legs[leg][3]);
             for j in 0..3 {
@@ -502,7 +511,9 @@ impl Plant {
         let stall = self.params.stall_torque_nm;
         for (i, servo) in self.servos.iter().enumerate() {
             s.present_ticks[i] = servo.present_tick();
-            s.load[i] = (servo.motor_torque_nm() / stall * 1023.0).round().clamp(-1023.0, 1023.0) as i16;
+            s.load[i] = (servo.motor_torque_nm() / stall * 1023.0)
+                .round()
+                .clamp(-1023.0, 1023.0) as i16;
             s.voltage_dv[i] = (self.config.supply_voltage_v * 10.0).round() as u8;
             s.temperature_c[i] = self.config.servo_temperature_c.round() as u8;
             s.error_bits[i] = servo.error_bits();

@@ -162,7 +162,8 @@ impl Servo {
 
     /// Whether the servo is still travelling to its goal (the `moving` register).
     pub fn moving(&self) -> bool {
-        self.speed_deg_s.abs() > 0.5 || (f64::from(self.goal_tick) - self.position_ticks).abs() > 1.5
+        self.speed_deg_s.abs() > 0.5
+            || (f64::from(self.goal_tick) - self.position_ticks).abs() > 1.5
     }
 
     /// One model sample of `params.ts_s` with an external torque on the horn (N m, positive
@@ -190,7 +191,8 @@ impl Servo {
             if u == u_sat {
                 self.integral = (self.integral - params.i * ts * error_deg).clamp(-limit, limit);
             }
-            let torque_max = params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0;
+            let torque_max =
+                params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0;
             self.motor_torque_nm = (k_deg * error_deg).clamp(-torque_max, torque_max);
             u_sat + params.p * load_shift_deg
         } else {
@@ -217,8 +219,7 @@ impl Servo {
     }
 
     fn check_overload(&mut self, params: &ServoParams, k_deg: f64) {
-        let error_deg =
-            (f64::from(self.goal_tick) - self.position_ticks) * params.deg_per_tick;
+        let error_deg = (f64::from(self.goal_tick) - self.position_ticks) * params.deg_per_tick;
         let demand = (k_deg * error_deg).abs();
         let torque_max = params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0;
         let still = self.speed_deg_s.abs() < params.stall_speed_fraction * params.saturation_deg_s;

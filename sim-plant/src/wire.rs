@@ -199,7 +199,9 @@ impl Wire {
     }
 
     fn index_of(&self, id: u8) -> Option<usize> {
-        self.tables.iter().position(|t| t[usize::from(reg::ID)] == id)
+        self.tables
+            .iter()
+            .position(|t| t[usize::from(reg::ID)] == id)
     }
 
     /// Copies the plant's present values into the RAM area.
@@ -213,7 +215,11 @@ impl Wire {
                 reg::PRESENT_SPEED,
                 signed_register(s.speed_deg_s() / SPEED_UNIT_DEG_S),
             );
-            put_u16(t, reg::PRESENT_LOAD, signed_register(f64::from(states.load[i])));
+            put_u16(
+                t,
+                reg::PRESENT_LOAD,
+                signed_register(f64::from(states.load[i])),
+            );
             t[usize::from(reg::PRESENT_VOLTAGE)] = states.voltage_dv[i];
             t[usize::from(reg::PRESENT_TEMPERATURE)] = states.temperature_c[i];
             t[usize::from(reg::MOVING)] = u8::from(s.moving());
@@ -363,7 +369,9 @@ impl Wire {
                 }
             }
             // SYNC_WRITE is only valid broadcast; SYNC_READ is not an AX-12A instruction
-            Ok(Instruction::SyncWrite(_) | Instruction::SyncRead { .. } | Instruction::Unknown(_))
+            Ok(
+                Instruction::SyncWrite(_) | Instruction::SyncRead { .. } | Instruction::Unknown(_),
+            )
             | Err(_) => {
                 if level >= 2 {
                     let e = self.error_byte(plant, i, servo_error::INSTRUCTION);
@@ -476,7 +484,11 @@ impl Wire {
         match instruction {
             Ok(Instruction::Read { .. }) => self.unicast(plant, i, instruction, out),
             Ok(Instruction::Write { address, data }) => {
-                let n = if data.len() == 1 { 1 } else { 2.min(data.len()) };
+                let n = if data.len() == 1 {
+                    1
+                } else {
+                    2.min(data.len())
+                };
                 self.write(plant, i, address, &data[..n]);
                 let mut bytes = Vec::new();
                 if protocol::status(id, 0, &[], &mut bytes).is_ok() {
@@ -515,7 +527,8 @@ impl Wire {
         .iter()
         .any(|r| touches(*r, 2) && get_u16(&t, *r) > 1023);
         let bad_u8 = (touches(reg::ID, 1) && t[usize::from(reg::ID)] > 253)
-            || (touches(reg::STATUS_RETURN_LEVEL, 1) && t[usize::from(reg::STATUS_RETURN_LEVEL)] > 2)
+            || (touches(reg::STATUS_RETURN_LEVEL, 1)
+                && t[usize::from(reg::STATUS_RETURN_LEVEL)] > 2)
             || (touches(reg::TORQUE_ENABLE, 1) && t[usize::from(reg::TORQUE_ENABLE)] > 1)
             || (touches(reg::LED, 1) && t[usize::from(reg::LED)] > 1)
             || (touches(reg::LOCK, 1) && t[usize::from(reg::LOCK)] > 1)
@@ -545,7 +558,10 @@ impl Wire {
         let mut error = 0;
         if touches(reg::GOAL_POSITION, 2) {
             let goal = get_u16(t, reg::GOAL_POSITION);
-            let (cw, ccw) = (get_u16(t, reg::CW_ANGLE_LIMIT), get_u16(t, reg::CCW_ANGLE_LIMIT));
+            let (cw, ccw) = (
+                get_u16(t, reg::CW_ANGLE_LIMIT),
+                get_u16(t, reg::CCW_ANGLE_LIMIT),
+            );
             let wheel = cw == 0 && ccw == 0;
             if !wheel && (goal < cw || goal > ccw) {
                 // refused: the servo keeps its previous goal

@@ -44,15 +44,24 @@ fn standing_holds_its_pose() {
     assert_eq!(start.fallen, 0);
     // standing height is the table's, less the servos' compliance under the weight (a few mm)
     let h = d.stance.default_height_m;
-    assert!(start.position_m[2] < h && start.position_m[2] > h - 0.012, "{start:?}");
+    assert!(
+        start.position_m[2] < h && start.position_m[2] > h - 0.012,
+        "{start:?}"
+    );
     p.apply_joint_targets(&stance_targets(&p));
     p.step(2.0);
     let settled = p.truth();
     p.step(10.0);
     let later = p.truth();
     for i in 0..3 {
-        assert!((later.position_m[i] - settled.position_m[i]).abs() < 0.5e-3, "{settled:?} -> {later:?}");
-        assert!((later.position_m[i] - start.position_m[i]).abs() < 2e-3, "{start:?} -> {later:?}");
+        assert!(
+            (later.position_m[i] - settled.position_m[i]).abs() < 0.5e-3,
+            "{settled:?} -> {later:?}"
+        );
+        assert!(
+            (later.position_m[i] - start.position_m[i]).abs() < 2e-3,
+            "{start:?} -> {later:?}"
+        );
         assert!((later.rpy_rad[i]).abs() < 0.5f64.to_radians(), "{later:?}");
     }
     assert_eq!(later.contact, [1; LEGS]);
@@ -98,7 +107,10 @@ fn a_floor_tilt_step_tilts_the_body_with_the_floor() {
     p.step(3.0);
     let imu = p.imu_sample();
     assert!((imu.rpy_rad[0] - roll).abs() < 1f64.to_radians(), "{imu:?}");
-    assert!((imu.rpy_rad[1] - pitch).abs() < 1f64.to_radians(), "{imu:?}");
+    assert!(
+        (imu.rpy_rad[1] - pitch).abs() < 1f64.to_radians(),
+        "{imu:?}"
+    );
     // and a ramp back to level is followed smoothly
     p.control(&SimControl {
         command: sim_command::FLOOR_RAMP,
@@ -134,7 +146,10 @@ fn lifting_three_legs_that_are_not_neighbours_keeps_it_standing() {
     assert!(r.abs() < 3.0 && pi.abs() < 3.0, "{after:?}");
     assert!((after.position_m[2] - before.position_m[2]).abs() < 0.02);
     for leg in [0, 2, 4] {
-        assert!(after.feet_world_m[leg][2] > 0.02, "leg {leg} is up: {after:?}");
+        assert!(
+            after.feet_world_m[leg][2] > 0.02,
+            "leg {leg} is up: {after:?}"
+        );
     }
 }
 
@@ -178,8 +193,16 @@ fn walking_moves_the_body_the_way_the_legs_push() {
                     let f = default_foot(&d, leg);
                     let in_stance = stance_set.contains(&leg);
                     // stance: +stride/2 -> -stride/2 along x; swing: back to front, lifted
-                    let x = if in_stance { stride * (0.5 - s) } else { stride * (s - 0.5) };
-                    let z = if in_stance { 0.0 } else { 0.03 * (std::f64::consts::PI * s).sin() };
+                    let x = if in_stance {
+                        stride * (0.5 - s)
+                    } else {
+                        stride * (s - 0.5)
+                    };
+                    let z = if in_stance {
+                        0.0
+                    } else {
+                        0.03 * (std::f64::consts::PI * s).sin()
+                    };
                     let foot = [f[0] + x, f[1], f[2] + z];
                     t.goal_ticks[leg * 3..leg * 3 + 3].copy_from_slice(&leg_ticks(&d, leg, foot));
                 }
@@ -209,11 +232,17 @@ fn pushing_against_a_stop_overloads_and_the_servo_stays_limp_until_torque_is_ena
     p.apply_joint_targets(&t);
     p.step(0.2);
     let s = p.servo_states();
-    assert_eq!(s.error_bits[3], 0, "still moving or straining, not yet overloaded");
+    assert_eq!(
+        s.error_bits[3], 0,
+        "still moving or straining, not yet overloaded"
+    );
     p.step(2.0);
     let s = p.servo_states();
     assert_eq!(s.present_ticks[3], hi, "at the stop");
-    assert_eq!(s.error_bits[3] & servo_error::OVERLOAD, servo_error::OVERLOAD);
+    assert_eq!(
+        s.error_bits[3] & servo_error::OVERLOAD,
+        servo_error::OVERLOAD
+    );
     assert_eq!(s.torque_enabled[3], 0);
     // limp: a reachable goal does not move it
     t.goal_ticks[3] = p.stance_ticks()[3];
@@ -280,8 +309,10 @@ fn bad_input_is_ignored_and_the_same_seed_gives_the_same_run() {
             floor_rpy_rad: [f64::NAN, 0.05, 0.0],
             ..SimControl::default()
         });
-        let mut t = JointTargets::default();
-        t.goal_ticks = p.stance_ticks();
+        let mut t = JointTargets {
+            goal_ticks: p.stance_ticks(),
+            ..JointTargets::default()
+        };
         t.goal_ticks[0] = u16::MAX;
         t.moving_speed = [u16::MAX; 18];
         p.apply_joint_targets(&t);

@@ -61,7 +61,9 @@ fn services_face_follows_joint_targets_and_floor_steps_and_carries_the_origin() 
             .drain(|s| last_state = Some(s))
             .expect("receive states");
         imu.drain(|_| imu_seen += 1).expect("receive imu");
-        truth.drain(|t| last_truth = Some(t)).expect("receive truth");
+        truth
+            .drain(|t| last_truth = Some(t))
+            .expect("receive truth");
         if let Some(s) = last_state
             && s.header.origin_ns == origin
             && s.present_ticks[3].abs_diff(targets.goal_ticks[3]) <= 3
@@ -70,7 +72,10 @@ fn services_face_follows_joint_targets_and_floor_steps_and_carries_the_origin() 
         }
     }
     let s = last_state.expect("servo states arrive");
-    assert_eq!(s.header.origin_ns, origin, "origin carried into ServoStates");
+    assert_eq!(
+        s.header.origin_ns, origin,
+        "origin carried into ServoStates"
+    );
     assert!(
         s.present_ticks[3].abs_diff(targets.goal_ticks[3]) <= 3,
         "LM coxa followed: {s:?}"

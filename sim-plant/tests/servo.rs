@@ -42,8 +42,14 @@ fn a_large_step_rises_at_the_saturation_speed_then_settles_exponentially() {
     let x = response(&mut s, &p, 812, 300, 0.0);
     let dpt = p.deg_per_tick;
     // the rise between 20 % and 60 % of the 600-tick step is at the saturation speed
-    let t20 = x.iter().position(|v| *v >= 212.0 + 120.0).expect("reaches 20 %");
-    let t60 = x.iter().position(|v| *v >= 212.0 + 360.0).expect("reaches 60 %");
+    let t20 = x
+        .iter()
+        .position(|v| *v >= 212.0 + 120.0)
+        .expect("reaches 20 %");
+    let t60 = x
+        .iter()
+        .position(|v| *v >= 212.0 + 360.0)
+        .expect("reaches 60 %");
     let speed = (x[t60] - x[t20]) * dpt / ((t60 - t20) as f64 * p.ts_s);
     assert!(
         (speed - 336.88).abs() / 336.88 < 0.03,
@@ -121,7 +127,10 @@ fn an_impossible_load_overloads_and_the_servo_goes_limp() {
     let mut s = Servo::new(512, [100, 900], true);
     // 2 N m against a 1.5 N m servo
     let x = response(&mut s, &p, 512, 600, -2.0);
-    assert_eq!(s.error_bits() & servo_error::OVERLOAD, servo_error::OVERLOAD);
+    assert_eq!(
+        s.error_bits() & servo_error::OVERLOAD,
+        servo_error::OVERLOAD
+    );
     assert!(!s.torque_enabled());
     // limp: the load drives it to the stop
     assert_eq!(x.last().copied(), Some(100.0));

@@ -4,7 +4,9 @@
 
 mod common;
 
-use common::{ACTION, BROADCAST, PING, READ, REG_WRITE, Status, SYNC_WRITE, WRITE, packet, parse_statuses};
+use common::{
+    ACTION, BROADCAST, PING, READ, REG_WRITE, SYNC_WRITE, Status, WRITE, packet, parse_statuses,
+};
 use hexapod_sim_plant::wire::{Wire, WireConfig};
 use hexapod_sim_plant::{Plant, PlantConfig};
 use hexapod_types::RobotDescription;
@@ -61,7 +63,9 @@ impl Bus {
     }
 }
 
-const IDS: [u8; 18] = [1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12];
+const IDS: [u8; 18] = [
+    1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12,
+];
 
 #[test]
 fn all_18_answer_ping_with_their_id_and_report_model_12() {
@@ -100,7 +104,11 @@ fn a_goal_moves_the_servo_at_the_models_saturation_speed() {
     assert_eq!(b.one(13, WRITE, &[24, 1]).error, 0);
     let start = b.read_u16(13, 36);
     let goal = start - 330;
-    assert_eq!(b.one(13, WRITE, &[30, (goal & 0xFF) as u8, (goal >> 8) as u8]).error, 0);
+    assert_eq!(
+        b.one(13, WRITE, &[30, (goal & 0xFF) as u8, (goal >> 8) as u8])
+            .error,
+        0
+    );
     b.step(0.08);
     let p1 = b.read_u16(13, 36);
     assert_eq!(b.one(13, READ, &[46, 1]).params, vec![1], "moving");
@@ -111,7 +119,10 @@ fn a_goal_moves_the_servo_at_the_models_saturation_speed() {
     // the speed register says the same (units of 0.111 rpm, bit 10 set = CW, towards 0)
     let reg = b.read_u16(13, 38);
     assert!(reg & 0x400 != 0, "{reg:#x}");
-    assert!((f64::from(reg & 0x3FF) * 0.666 - 336.88).abs() < 15.0, "{reg}");
+    assert!(
+        (f64::from(reg & 0x3FF) * 0.666 - 336.88).abs() < 15.0,
+        "{reg}"
+    );
     b.step(2.0);
     let end = b.read_u16(13, 36);
     assert!(end.abs_diff(goal) <= 2, "{end} vs {goal}");
@@ -177,11 +188,21 @@ fn error_bits_angle_limits_range_and_instruction() {
 fn status_return_level_decides_what_is_answered() {
     let mut b = Bus::new(false);
     assert_eq!(b.one(15, WRITE, &[16, 1]).error, 0);
-    assert!(b.send(15, WRITE, &[25, 1]).is_empty(), "level 1: writes silent");
-    assert_eq!(b.one(15, READ, &[25, 1]).params, vec![1], "but executed, reads answered");
+    assert!(
+        b.send(15, WRITE, &[25, 1]).is_empty(),
+        "level 1: writes silent"
+    );
+    assert_eq!(
+        b.one(15, READ, &[25, 1]).params,
+        vec![1],
+        "but executed, reads answered"
+    );
     b.one(15, PING, &[]);
     assert!(b.send(15, WRITE, &[16, 0]).is_empty());
-    assert!(b.send(15, READ, &[25, 1]).is_empty(), "level 0: reads silent");
+    assert!(
+        b.send(15, READ, &[25, 1]).is_empty(),
+        "level 0: reads silent"
+    );
     assert_eq!(b.one(15, PING, &[]).id, 15, "ping always answered");
 }
 
@@ -220,12 +241,18 @@ fn the_arbotix_relay_sync_reads_and_answers_writes_itself() {
     let s = b.one(BROADCAST, 0x84, &[36, 2, 1, 2, 30]);
     assert_eq!(s.id, BROADCAST);
     assert_eq!(s.params.len(), 6);
-    assert_eq!(u16::from_le_bytes([s.params[0], s.params[1]]), b.plant.servo_states().present_ticks[0]);
+    assert_eq!(
+        u16::from_le_bytes([s.params[0], s.params[1]]),
+        b.plant.servo_states().present_ticks[0]
+    );
     assert_eq!(&s.params[4..], &[0xFF, 0xFF]);
     // servos are not pinged through the relay; writes are answered by the board
     assert!(b.send(1, PING, &[]).is_empty());
     assert_eq!(b.one(1, WRITE, &[25, 1]).error, 0);
-    assert!(b.send(BROADCAST, SYNC_WRITE, &[25, 1, 1, 0, 2, 1]).is_empty());
+    assert!(
+        b.send(BROADCAST, SYNC_WRITE, &[25, 1, 1, 0, 2, 1])
+            .is_empty()
+    );
     let s = b.one(BROADCAST, 0x84, &[25, 1, 1, 2]);
     assert_eq!(s.params, vec![0, 1]);
 }

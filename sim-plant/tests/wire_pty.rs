@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 
 use common::{BROADCAST, Master, PING, READ, SYNC_WRITE, WRITE, packet, start_wire};
 
-const IDS: [u8; 18] = [1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12];
+const IDS: [u8; 18] = [
+    1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12,
+];
 
 /// Polls `id`'s present position until it is within 3 ticks of `goal` (or `limit` passes).
 fn wait_for(m: &mut Master, id: u8, goal: u16, limit: Duration) -> u16 {
@@ -28,7 +30,9 @@ fn a_protocol_only_master_drives_the_servos_over_the_pty() {
     let (_child, path) = start_wire("pty", &[]);
     let mut m = Master::open(&path);
     for id in IDS {
-        let s = m.request(id, PING, &[]).unwrap_or_else(|| panic!("ping {id}"));
+        let s = m
+            .request(id, PING, &[])
+            .unwrap_or_else(|| panic!("ping {id}"));
         assert_eq!((s.id, s.error), (id, 0));
         assert_eq!(m.read_u16(id, 0), 12, "model number of {id}");
     }
@@ -43,7 +47,10 @@ fn a_protocol_only_master_drives_the_servos_over_the_pty() {
     assert_eq!(s.map(|s| s.error), Some(0));
     std::thread::sleep(Duration::from_millis(60));
     let mid = m.read_u16(13, 36);
-    assert!(mid < start && mid > goal, "on its way: {start} -> {mid} -> {goal}");
+    assert!(
+        mid < start && mid > goal,
+        "on its way: {start} -> {mid} -> {goal}"
+    );
     let end = wait_for(&mut m, 13, goal, Duration::from_secs(5));
     assert!(end.abs_diff(goal) <= 3, "{end} vs {goal}");
     // SYNC_WRITE moves several, silently
@@ -54,7 +61,10 @@ fn a_protocol_only_master_drives_the_servos_over_the_pty() {
         params.extend_from_slice(&[*id, (g & 0xFF) as u8, (g >> 8) as u8]);
     }
     m.send(&packet(BROADCAST, SYNC_WRITE, &params));
-    assert!(m.collect(Duration::from_millis(100)).is_empty(), "SYNC_WRITE is not answered");
+    assert!(
+        m.collect(Duration::from_millis(100)).is_empty(),
+        "SYNC_WRITE is not answered"
+    );
     for (id, g) in ids.iter().zip(&goals) {
         let p = wait_for(&mut m, *id, *g, Duration::from_secs(5));
         assert!(p.abs_diff(*g) <= 3, "ID {id}: {p} vs {g}");
@@ -64,9 +74,14 @@ fn a_protocol_only_master_drives_the_servos_over_the_pty() {
     let n = bad.len();
     bad[n - 1] ^= 0x01;
     m.send(&bad);
-    let s = m.wait_status(Duration::from_millis(500)).expect("an answer to the bad packet");
+    let s = m
+        .wait_status(Duration::from_millis(500))
+        .expect("an answer to the bad packet");
     assert_eq!((s.id, s.error), (13, 0x10));
-    assert_eq!(m.request(13, READ, &[25, 1]).map(|s| s.params), Some(vec![0]));
+    assert_eq!(
+        m.request(13, READ, &[25, 1]).map(|s| s.params),
+        Some(vec![0])
+    );
 }
 
 #[test]
@@ -80,7 +95,11 @@ fn the_arbotix_relay_answers_sync_read() {
         .expect("one SYNC_READ answer");
     assert_eq!((s.id, s.error, s.params.len()), (BROADCAST, 0, 8));
     assert_eq!(&s.params[6..], &[0xFF, 0xFF], "absent servo 99");
-    assert_eq!(m.request(1, PING, &[]), None, "the relay drops pings to servos");
+    assert_eq!(
+        m.request(1, PING, &[]),
+        None,
+        "the relay drops pings to servos"
+    );
 }
 
 #[test]

@@ -2,7 +2,8 @@
 //! `reference/hardware.md`), deliberately not using the stack's codec, so the wire face is checked
 //! against the protocol rather than against itself; and a guard that kills a spawned binary.
 
-#![allow(dead_code)]
+// Test helpers: a failed I/O step is a failed test, so they panic with a message.
+#![allow(dead_code, clippy::expect_used, clippy::unwrap_used)]
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Child, Command, Stdio};
