@@ -29,6 +29,9 @@ pub struct LaunchFile {
     /// Run after the set has stopped, its output printed: command and arguments.
     #[serde(default)]
     pub summary: Option<Vec<String>>,
+    /// Folders the launcher creates before starting anything (e.g. the robot's log folder).
+    #[serde(default)]
+    pub make_dirs: Vec<String>,
     /// Variables with their defaults; this file's values win over included ones.
     #[serde(default)]
     pub vars: BTreeMap<String, String>,
@@ -219,6 +222,8 @@ pub struct Merged {
     pub description: Option<String>,
     /// The summary command of the last file that defined one.
     pub summary: Option<Vec<String>>,
+    /// Folders to create, from every file.
+    pub make_dirs: Vec<String>,
     /// Variables, later files winning.
     pub vars: BTreeMap<String, String>,
     /// Processes in start order with their file.
@@ -275,6 +280,7 @@ fn load_into(
     if file.summary.is_some() {
         merged.summary = file.summary.clone();
     }
+    merged.make_dirs.extend(file.make_dirs.iter().cloned());
     for (k, v) in &file.vars {
         if !valid_name(k) {
             return Err(bad(format!("vars.{k}"), "bad variable name"));
@@ -509,6 +515,8 @@ pub struct Plan {
     pub processes: Vec<ProcessPlan>,
     /// The summary command, expanded (program found when possible).
     pub summary: Option<Vec<String>>,
+    /// Folders to create before starting, expanded.
+    pub make_dirs: Vec<PathBuf>,
     /// The variables in effect (built-ins included).
     pub vars: Vars,
 }
@@ -707,10 +715,17 @@ pub fn resolve(
                 .collect::<Result<Vec<_>, _>>()?,
         ),
     };
+    let make_dirs = merged
+        .make_dirs
+        .iter()
+        .enumerate()
+        .map(|(i, d)| expand(format!("make_dirs[{i}]"), d).map(PathBuf::from))
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Plan {
         description: merged.description,
         processes,
         summary,
+        make_dirs,
         vars,
     })
 }
@@ -731,6 +746,7 @@ mod tests {
         let mut m = Merged {
             vars: f.vars.clone(),
             summary: f.summary.clone(),
+            make_dirs: f.make_dirs.clone(),
             ..Merged::default()
         };
         for p in f.processes {
@@ -741,6 +757,7 @@ mod tests {
 
     const SET: &str = r#"
         summary = ["echo", "${run_dir}/run.mcap"]
+        make_dirs = ["${run_dir}/sub"]
         [vars]
         port = "/dev/ttyS1"
         [[process]]
@@ -774,6 +791,7 @@ mod tests {
             Readiness::Service("hexapod/x".into())
         );
         assert_eq!(plan.summary.unwrap(), ["echo", "/tmp/r/run.mcap"]);
+        assert_eq!(plan.make_dirs, [PathBuf::from("/tmp/r/sub")]);
     }
 
     #[test]

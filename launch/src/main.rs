@@ -134,6 +134,10 @@ fn launch(args: &Args, signals: &Signals) -> anyhow::Result<u8> {
         return Ok(0);
     }
     run::create_run_dir(&run_dir)?;
+    for (i, dir) in plan.make_dirs.iter().enumerate() {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("`make_dirs[{i}]`: cannot create {}", dir.display()))?;
+    }
     eprintln!(
         "[launch] {}: {} process(es), domain `{domain}`, logs in {}",
         args.file.display(),

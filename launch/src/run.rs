@@ -163,7 +163,15 @@ pub fn exec_trampoline() -> Option<u8> {
 /// A command for `program` that starts with no signal blocked (through [`exec_trampoline`]),
 /// owning the terminal's foreground if `terminal`.
 fn clean_command(program: &Path, terminal: bool) -> Command {
-    match std::env::current_exe() {
+    // /proc/self/exe still runs when the launcher's file has been replaced meanwhile (a rebuild
+    // during a long run), where the path current_exe() returns no longer exists.
+    let me = Path::new("/proc/self/exe");
+    let me = if me.exists() {
+        Ok(me.to_path_buf())
+    } else {
+        std::env::current_exe()
+    };
+    match me {
         Ok(me) => {
             let mut c = Command::new(me);
             c.arg(TRAMPOLINE_ARG);
@@ -272,6 +280,9 @@ pub fn describe(plan: &Plan, domain: &str, run_dir: &Path) -> String {
             if flags.is_empty() { "" } else { "; " },
             flags.join(", ")
         ));
+    }
+    for d in &plan.make_dirs {
+        s.push_str(&format!("creates: {}\n", d.display()));
     }
     if let Some(cmd) = &plan.summary {
         s.push_str(&format!("summary: {}\n", shell_words(cmd)));
