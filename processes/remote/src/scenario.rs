@@ -717,5 +717,15 @@ mod tests {
         assert!(step.roll_deg.hypot(step.pitch_deg) >= 9.9);
         let smoke = Scenario::load(scenarios_dir().join("smoke.toml")).expect("smoke.toml");
         assert!((4.0..=10.0).contains(&smoke.duration_s()));
+        // Every file in the folder is a valid scenario.
+        let mut n = 0;
+        for entry in std::fs::read_dir(scenarios_dir()).expect("scenarios folder") {
+            let path = entry.expect("entry").path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                n += 1;
+            }
+        }
+        assert!(n >= 4, "{n} scenarios");
     }
 }
