@@ -69,10 +69,7 @@ impl Default for DriverConfig {
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
     /// Servos did not answer; each is named by its joint.
-    #[error(
-        "{} of 18 servos did not answer: {}; check their cables, power and IDs (`hexapod-servo-bus scan`)",
-        .0.len(), .0.join(", ")
-    )]
+    #[error("{} of 18 servos did not answer: {}; {}", .0.len(), .0.join(", "), missing_hint(.0.len()))]
     Missing(Vec<String>),
     /// A servo is not the model the description expects.
     #[error("{joint} (ID {id}) reports model {model}, the description expects {expected}")]
@@ -101,6 +98,18 @@ pub enum StartError {
     /// The port failed.
     #[error("the bus failed during start-up: {0}")]
     Bus(#[from] BusError),
+}
+
+fn missing_hint(n: usize) -> &'static str {
+    if n >= JOINTS {
+        "none answered: check that the servos have battery power (USB alone does not power them), \
+         the --transport and --baud (`hexapod-servo-bus scan`), and for an FTDI USB adapter its \
+         latency timer (echo 1 > /sys/bus/usb-serial/devices/ttyUSB0/latency_timer) or a longer \
+         --reply-timeout-ms"
+    } else {
+        "check their cables and IDs (`hexapod-servo-bus scan`; a servo that reset to ID 1 after a \
+         brownout is fixed with `set-id 1 <ID>`)"
+    }
 }
 
 /// What the driver is doing.

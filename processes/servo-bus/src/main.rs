@@ -269,9 +269,11 @@ fn scan(port: &PortArgs, from: u8, to: u8) -> Result<()> {
     .context("scanning")?;
     if found.is_empty() {
         println!(
-            "no servo answered at {} baud: check power (the servos need the battery, not USB), \
-             the cable, and try --baud 57600 or 115200 if a servo's baud was changed",
-            port.baud()
+            "no servo answered at {} baud ({:?}): check power (the servos need the battery, not \
+             USB), the cable, --transport (arbotix only with the ArbotiX `ros` firmware), and try \
+             --baud 57600 or 115200 if a servo's baud was changed",
+            port.baud(),
+            port.transport
         );
         return Ok(());
     }
