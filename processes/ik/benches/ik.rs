@@ -1,6 +1,6 @@
 //! Benchmarks of the IK's hot path: one `Ik::solve` for all six legs, as the process runs it once
 //! per control period, for reachable targets (the normal case), unreachable ones (projection) and
-//! with smoothing on. Run with `cargo bench -p hexapod-ik`.
+//! with smoothing on; and forward kinematics of six legs. Run with `cargo bench -p hexapod-ik`.
 
 use divan::{Bencher, black_box};
 use hexapod_ik::{Ik, IkOptions, Kinematics};
@@ -57,4 +57,18 @@ fn solve_six_legs_smoothing(bencher: Bencher) {
     let mut ik = Ik::new(&RobotDescription::phantomx(), options);
     let t = stance();
     bencher.bench_local(|| ik.solve(black_box(&t)));
+}
+
+/// Forward kinematics of six legs, as the sim-plant and the recorder run it per sample.
+#[divan::bench]
+fn fk_body_six_legs(bencher: Bencher) {
+    let kin = Kinematics::new(&RobotDescription::phantomx());
+    let q = [0.1, -0.3, 0.4];
+    bencher.bench_local(|| {
+        let mut feet = [[0.0; 3]; LEGS];
+        for (leg, foot) in feet.iter_mut().enumerate() {
+            *foot = kin.fk_body(leg, black_box(q));
+        }
+        feet
+    });
 }

@@ -309,18 +309,22 @@ impl Ik {
         let target = [xi, h];
         let mut best = Candidate::NONE;
         let mut best_anywhere = Candidate::NONE;
+        let mut best_anywhere_in_front = false;
         let mut consider = |foot: [f64; 2], femur: f64, beta: f64| {
             let c = Candidate {
                 d2: (foot[0] - target[0]).powi(2) + (foot[1] - target[1]).powi(2),
                 femur,
                 beta,
             };
+            let in_front = foot[0] >= min_xi - 1e-12;
             if c.d2 < best_anywhere.d2 {
                 best_anywhere = c;
+                best_anywhere_in_front = in_front;
             }
-            if foot[0] >= min_xi - 1e-12 && c.d2 < best.d2 {
+            if in_front && c.d2 < best.d2 {
                 best = c;
             }
+            best_anywhere_in_front
         };
         let arcs = [
             Arc::femur_fixed(&g, &lim, lim.femur.lo),
@@ -328,35 +332,40 @@ impl Ik {
             Arc::beta_fixed(&g, &lim, lim.beta.lo),
             Arc::beta_fixed(&g, &lim, lim.beta.hi),
         ];
+        // Each arc's own nearest point. The best of them is the nearest point of the whole
+        // reachable set; if it is in front of the coxa axis, that is the answer (the usual case).
+        let mut in_front = false;
         for arc in &arcs {
             let want = (target[1] - arc.centre[1]).atan2(target[0] - arc.centre[0]);
-            let mut angles = [
-                clamp_angle(want, arc.lo, arc.hi),
-                arc.lo,
-                arc.hi,
-                f64::NAN,
-                f64::NAN,
-            ];
-            let dx = min_xi - arc.centre[0];
-            if dx.abs() <= arc.radius {
-                let dy = (arc.radius * arc.radius - dx * dx).sqrt();
-                for (k, sign) in [(3, 1.0), (4, -1.0)] {
-                    let a = (sign * dy).atan2(dx);
-                    let on_arc = clamp_angle(a, arc.lo, arc.hi);
-                    if wrap_pi(on_arc - a).abs() < 1e-12 {
-                        angles[k] = on_arc;
+            let a = clamp_angle(want, arc.lo, arc.hi);
+            let (femur, beta) = arc.joints(&g, a);
+            in_front = consider(arc.point(a), femur, beta);
+        }
+        if !in_front {
+            // The cut matters: arc ends, arcs crossing the cut, and the target's foot on the cut.
+            for arc in &arcs {
+                let mut angles = [arc.lo, arc.hi, f64::NAN, f64::NAN];
+                let dx = min_xi - arc.centre[0];
+                if dx.abs() <= arc.radius {
+                    let dy = (arc.radius * arc.radius - dx * dx).sqrt();
+                    for (k, sign) in [(2, 1.0), (3, -1.0)] {
+                        let a = (sign * dy).atan2(dx);
+                        let on_arc = clamp_angle(a, arc.lo, arc.hi);
+                        if wrap_pi(on_arc - a).abs() < 1e-12 {
+                            angles[k] = on_arc;
+                        }
                     }
                 }
+                for a in angles.into_iter().filter(|a| !a.is_nan()) {
+                    let (femur, beta) = arc.joints(&g, a);
+                    consider(arc.point(a), femur, beta);
+                }
             }
-            for a in angles.into_iter().filter(|a| !a.is_nan()) {
-                let (femur, beta) = arc.joints(&g, a);
-                consider(arc.point(a), femur, beta);
+            if let Some([femur, tibia]) = self.kin.planar_ik(min_xi, h)
+                && in_box(femur, tibia)
+            {
+                consider([min_xi, h], femur, g.tibia_offset_rad - tibia);
             }
-        }
-        if let Some([femur, tibia]) = self.kin.planar_ik(min_xi, h)
-            && in_box(femur, tibia)
-        {
-            consider([min_xi, h], femur, g.tibia_offset_rad - tibia);
         }
         // A robot whose limits keep every foot behind its coxa axis: nearest pose anyway.
         let c = if best.d2.is_finite() {
