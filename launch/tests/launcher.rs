@@ -639,6 +639,9 @@ fn terminal_process_gets_the_foreground_and_the_others_do_not() {
 name = "other"
 command = "hexapod-launch-testchild"
 args = ["foreground", "--tty"]
+# A file that never appears: the keyboard starts once `other` has answered and exited.
+ready = { file = "${run_dir}/never" }
+ready_timeout_s = 20
 
 [[process]]
 name = "keyboard"
