@@ -261,7 +261,18 @@ fn time(ns: u64) -> Value {
 }
 
 fn point(p: [f64; 3]) -> Value {
-    json!({"x": p[0], "y": p[1], "z": p[2]})
+    let [x, y, z] = p.map(|v| round_to(v, 1e5));
+    json!({"x": x, "y": y, "z": z})
+}
+
+/// `v` rounded to `1 / scale`: the view needs 10 um and 1e-6 of a quaternion, and shortest
+/// float printing then halves the JSON (the services' own topics keep full precision).
+fn round_to(v: f64, scale: f64) -> f64 {
+    if v.is_finite() {
+        (v * scale).round() / scale
+    } else {
+        0.0
+    }
 }
 
 fn vec3(p: [f64; 3]) -> Value {
@@ -269,7 +280,8 @@ fn vec3(p: [f64; 3]) -> Value {
 }
 
 fn quat(q: [f64; 4]) -> Value {
-    json!({"x": q[0], "y": q[1], "z": q[2], "w": q[3]})
+    let [x, y, z, w] = q.map(|v| round_to(v, 1e6));
+    json!({"x": x, "y": y, "z": z, "w": w})
 }
 
 fn rgba(r: f64, g: f64, b: f64, a: f64) -> Value {

@@ -18,6 +18,7 @@ use hexapod_types::RobotDescription;
 
 use crate::foxglove::{self, FoxgloveMessage, Scene};
 use crate::kinds::{AnyMessage, Kind};
+use crate::sync::Syncer;
 use crate::topics::TopicFilter;
 
 /// Why recording failed.
@@ -114,6 +115,7 @@ struct OpenFile {
     messages: u64,
     flushed_messages: u64,
     flushed_offset: u64,
+    syncer: Option<Syncer>,
 }
 
 /// Writes a recording, split over one or more files.
@@ -250,7 +252,18 @@ impl Recorder {
             messages: 0,
             flushed_messages: 0,
             flushed_offset: 0,
+            syncer: None,
         };
+        if self.opts.sync_on_flush {
+            let clone = f.file.try_clone().map_err(|error| RecordError::Create {
+                path: path.clone(),
+                error,
+            })?;
+            f.syncer = Some(Syncer::spawn(clone).map_err(|error| RecordError::Create {
+                path: path.clone(),
+                error,
+            })?);
+        }
         if !self.opts.metadata.is_empty() {
             let meta = mcap::records::Metadata {
                 name: "hexapod".into(),
@@ -430,13 +443,17 @@ impl Recorder {
         let Some(f) = self.current.as_mut() else {
             return Ok(());
         };
-        let sync = self.opts.sync_on_flush;
         let r = f.writer.flush().map_err(|e| e.to_string()).and_then(|()| {
-            if sync {
-                f.file.sync_data().map_err(|e| e.to_string())?;
+            if let Some(e) = f.syncer.as_ref().and_then(Syncer::take_error) {
+                return Err(e);
             }
             (&f.file).stream_position().map_err(|e| e.to_string())
         });
+        if r.is_ok()
+            && let Some(s) = &f.syncer
+        {
+            s.request();
+        }
         match r {
             Ok(pos) => {
                 f.flushed_offset = pos;
@@ -458,8 +475,12 @@ impl Recorder {
             file,
             flushed_offset,
             flushed_messages,
+            syncer,
             ..
         } = f;
+        if let Some(s) = syncer {
+            s.stop();
+        }
         let write_error = |detail: String| {
             cut(&file, flushed_offset);
             RecordError::Write {

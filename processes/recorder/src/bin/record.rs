@@ -48,6 +48,9 @@ struct Args {
     /// Do not write the Foxglove 3D topics (foxglove/tf, foxglove/scene).
     #[arg(long)]
     no_foxglove: bool,
+    /// Most Foxglove 3D updates per second of message time.
+    #[arg(long, default_value_t = 30.0)]
+    scene_rate: f64,
     /// Flush interval in milliseconds (at most 1000: a kill loses at most this much).
     #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(10..=1000))]
     flush_ms: u64,
@@ -116,6 +119,7 @@ fn run(args: Args) -> Result<()> {
         robot,
         metadata,
         overwrite: args.overwrite,
+        scene_rate_hz: args.scene_rate,
         ..RecorderOptions::default()
     };
     let mut recorder = Recorder::create(&path, opts)?;
