@@ -30,6 +30,10 @@ pub struct DriverConfig {
     pub margin_us: f64,
     /// Speed of a catching-up joint, ticks per second.
     pub catch_up_ticks_s: f64,
+    /// A target further than this from the last goal (ticks) is caught up to, not jumped to:
+    /// an AX-12A at full speed covers about 47 ticks in a 50 Hz period, so a bigger step is a
+    /// glitch upstream, not a motion the servo could follow.
+    pub max_step_ticks: f64,
     /// Speed of the sit-down, ticks per second.
     pub sit_ticks_s: f64,
     /// Missed answers in a row after which a servo is marked offline.
@@ -54,6 +58,7 @@ impl Default for DriverConfig {
             margin_us: 2_000.0,
             // ~90 deg/s: a visible, calm motion.
             catch_up_ticks_s: 300.0,
+            max_step_ticks: 60.0,
             sit_ticks_s: 200.0,
             offline_after: 3,
             retry_every: 10,
@@ -519,8 +524,12 @@ impl<P: BytePort> Driver<P> {
             Phase::Waiting | Phase::Relaxed(_) => {}
             Phase::Following | Phase::Holding => {
                 let step = self.cfg.catch_up_ticks_s * dt;
+                let max_step = self.cfg.max_step_ticks;
                 for j in &mut self.joints {
                     let target = f64::from(j.target);
+                    if (target - j.goal).abs() > max_step {
+                        j.catching_up = true;
+                    }
                     if j.catching_up {
                         j.goal = toward(j.goal, target, step);
                         if (j.goal - target).abs() < 0.5 {

@@ -497,3 +497,17 @@ fn targets_faster_than_the_configured_rate_shrink_the_read_budget() {
     d.cycle(t + 0.002);
     assert!(reads(&bus) - before <= 2, "{}", reads(&bus) - before);
 }
+
+#[test]
+fn a_glitch_in_the_targets_is_ramped_not_jumped() {
+    let (mut d, bus) = start_with(FakeBus::phantomx(500), Transport::Direct);
+    d.set_targets(&targets(500));
+    let (t, _) = run(&mut d, 0.0, 3);
+    // Following directly now; a 300-tick step is no motion a servo can make in 20 ms.
+    d.set_targets(&targets(800));
+    d.cycle(t + DT);
+    let g = bus.lock().unwrap().servo(1).u16(reg::GOAL_POSITION);
+    assert!((500..=507).contains(&g), "{g}");
+    let (_, _) = run(&mut d, t + DT, 100);
+    assert_eq!(bus.lock().unwrap().servo(1).u16(reg::GOAL_POSITION), 800);
+}
