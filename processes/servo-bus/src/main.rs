@@ -376,9 +376,13 @@ fn run(
             last_cycle_s = now_s;
         }
         CallbackProgression::Continue
-    })?;
+    });
 
-    eprintln!("[servo-bus] {shutdown:?}: sitting down, then torque off");
+    // Whatever ended the loop (a signal, or a failing WaitSet), the robot sits down first.
+    match &shutdown {
+        Ok(how) => eprintln!("[servo-bus] {how:?}: sitting down, then torque off"),
+        Err(e) => eprintln!("[servo-bus] the loop failed ({e}): sitting down, then torque off"),
+    }
     driver.sit_down();
     // The WaitSet returns at once after a signal, so the sit-down is timed by sleeping; it is
     // bounded, and torque goes off at the end whatever happened.
@@ -400,6 +404,7 @@ fn run(
          errors, {} bytes skipped",
         c.requests, c.timeouts, c.checksum_errors, c.framing_errors, c.bytes_skipped
     );
+    shutdown.context("the servo bus loop failed")?;
     Ok(())
 }
 
