@@ -190,3 +190,19 @@ fn reach_reproduces_the_robot_files_workspace_rows() {
         }
     }
 }
+
+#[test]
+fn every_subcommand_has_help() {
+    for (args, mentions) in [
+        (vec!["--help"], "--smoothing"),
+        (vec!["run", "--help"], "--domain"),
+        (vec!["solve", "--help"], "--frame"),
+        (vec!["fk", "--help"], "COXA"),
+        (vec!["reach", "--help"], "--margin-ticks"),
+    ] {
+        let out = ik(&args);
+        assert!(out.status.success(), "{args:?}");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains(mentions), "{args:?}: {text}");
+    }
+}
