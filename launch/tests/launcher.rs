@@ -28,7 +28,8 @@ fn crashing_child_is_restarted_per_policy_while_the_others_keep_running() {
 [[process]]
 name = "steady"
 command = "hexapod-launch-testchild"
-args = ["--mark", "{steady}", "sleep"]
+args = ["--mark", "{steady}", "--ready-file", "${{run_dir}}/steady.ready", "sleep"]
+ready = {{ file = "${{run_dir}}/steady.ready" }}
 
 [[process]]
 name = "crashy"
@@ -73,7 +74,8 @@ fn required_process_failing_for_good_stops_the_set_with_an_error() {
 [[process]]
 name = "sleeper"
 command = "hexapod-launch-testchild"
-args = ["sleep"]
+args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
+ready = { file = "${run_dir}/sleeper.ready" }
 
 [[process]]
 name = "vital"
@@ -186,7 +188,8 @@ stop_timeout_s = 0.5
 [[process]]
 name = "sleeper"
 command = "hexapod-launch-testchild"
-args = ["sleep"]
+args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
+ready = { file = "${run_dir}/sleeper.ready" }
 
 [[process]]
 name = "shell"
@@ -199,6 +202,7 @@ args = ["-c", "(trap '' TERM; sleep 300) & echo grandchild $!; wait"]
     let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
     l.wait_for("crasher: killed by SIGABRT; no restarts left", LIMIT);
     l.wait_for("grandchild ", LIMIT);
+    l.wait_for("ignoring SIGTERM", LIMIT);
     assert!(!shm_files(&d).is_empty(), "the set uses shared memory");
     let grandchild: i32 = l
         .lines_of("shell")
@@ -363,7 +367,13 @@ fn duration_stops_the_set() {
     let f = Files::new();
     let file = f.write(
         "set.toml",
-        "[[process]]\nname = \"sleeper\"\ncommand = \"hexapod-launch-testchild\"\nargs = [\"sleep\"]\n",
+        r#"
+[[process]]
+name = "sleeper"
+command = "hexapod-launch-testchild"
+args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
+ready = { file = "${run_dir}/sleeper.ready" }
+"#,
     );
     let d = domain("duration");
     let mut l = Launch::start(
@@ -391,7 +401,8 @@ summary = ["sh", "-c", "echo SUMMARY for $HEXAPOD_DOMAIN in ${run_dir}"]
 [[process]]
 name = "sleeper"
 command = "hexapod-launch-testchild"
-args = ["sleep"]
+args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
+ready = { file = "${run_dir}/sleeper.ready" }
 
 [[process]]
 name = "script"

@@ -20,6 +20,9 @@ struct Args {
     /// Append `<pid> <mode>` to this file at start (to count starts).
     #[arg(long, global = true)]
     mark: Option<PathBuf>,
+    /// `sleep`: create this file once SIGTERM/SIGINT are handled (readiness for the launcher).
+    #[arg(long, global = true)]
+    ready_file: Option<PathBuf>,
     /// Domain (else HEXAPOD_DOMAIN).
     #[arg(long, global = true)]
     domain: Option<String>,
@@ -96,7 +99,13 @@ fn main() -> anyhow::Result<()> {
         Mode::Sleep { for_ms } => {
             let ipc = Ipc::open("testchild-sleep", &domain)?;
             let start = Instant::now();
+            let mut first = true;
             while ipc.node().wait(Duration::from_millis(20)).is_ok() {
+                // iceoryx2 handles the stop signals from the first wait on.
+                if first && let Some(path) = &args.ready_file {
+                    std::fs::write(path, "ready\n")?;
+                }
+                first = false;
                 if for_ms.is_some_and(|ms| start.elapsed() >= Duration::from_millis(ms)) {
                     break;
                 }
