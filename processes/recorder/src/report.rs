@@ -524,6 +524,14 @@ fn faults(rec: &Recording, t0: u64) -> Vec<String> {
     for (topic, n) in gaps {
         out.push(format!("{n} messages missing on {topic} (sequence gaps)"));
     }
+    for (topic, info) in &rec.topics {
+        if info.undecodable > 0 {
+            out.push(format!(
+                "{} messages on {topic} do not decode as {} (written by another version?)",
+                info.undecodable, info.schema
+            ));
+        }
+    }
     if let Some(why) = &rec.stopped_early {
         out.push(format!(
             "the file ends early ({why}): read up to its last complete chunk"

@@ -341,3 +341,52 @@ fn report_of_a_file_that_is_not_mcap_is_a_clear_error() {
         p.output()
     );
 }
+
+#[test]
+fn messages_that_do_not_decode_are_counted_not_fatal() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("foreign.mcap");
+    {
+        let file = std::io::BufWriter::new(std::fs::File::create(&path).expect("create"));
+        let mut w = mcap::Writer::new(file).expect("writer");
+        let schema = w
+            .add_schema("hexapod::FootTargets", "jsonschema", b"{}")
+            .expect("schema");
+        let ch = w
+            .add_channel(schema, services::GAIT_FEET, "json", &Default::default())
+            .expect("channel");
+        let good = serde_json::to_vec(&FootTargets {
+            header: hdr(1, BASE, 0),
+            ..FootTargets::default()
+        })
+        .expect("json");
+        for (i, data) in [&good[..], b"{\"not\": \"feet\"}", b"garbage"]
+            .into_iter()
+            .enumerate()
+        {
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: i as u32,
+                log_time: BASE + i as u64,
+                publish_time: 0,
+            };
+            w.write_to_known_channel(&header, data).expect("write");
+        }
+        w.finish().expect("finish");
+    }
+    let r = report_of(&path);
+    assert_eq!(
+        r.topics
+            .iter()
+            .find(|t| t.topic == services::GAIT_FEET)
+            .map(|t| t.count),
+        Some(3)
+    );
+    assert!(
+        r.faults
+            .iter()
+            .any(|f| f.starts_with("2 messages on hexapod/gait/feet do not decode")),
+        "{:?}",
+        r.faults
+    );
+}
