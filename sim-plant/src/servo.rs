@@ -12,7 +12,9 @@
 //! kick that the thesis measured as a response delay).
 //!
 //! What the identified model leaves out, and the robot shows, is modelled on top:
-//! - The encoder: the error is taken against the present position in whole ticks.
+//! - The encoder: present position is reported in whole ticks. (The error itself is taken on the
+//!   continuous horn position: on the rounded one a loaded servo hunts between two ticks, which
+//!   would shake the simulated body at the micrometre level and show as accelerometer noise.)
 //! - Compliance under load: an external torque `tau` on the horn shifts the equilibrium by
 //!   `tau / K`, with `K` the holding stiffness (stall torque reached at `full_torque_error_ticks`,
 //!   the AX-12A's default compliance slope of 32), so a loaded servo stands a little off its goal
@@ -144,7 +146,7 @@ impl Servo {
             self.error_bits &= !servo_error::OVERLOAD;
             self.integral = 0.0;
             self.derivative = 0.0;
-            self.last_error_ticks = f64::from(self.goal_tick) - self.position_ticks.round();
+            self.last_error_ticks = f64::from(self.goal_tick) - self.position_ticks;
             self.strained_s = 0.0;
         }
         self.torque_enabled = on;
@@ -156,7 +158,7 @@ impl Servo {
         self.speed_deg_s = 0.0;
         self.integral = 0.0;
         self.derivative = 0.0;
-        self.last_error_ticks = f64::from(self.goal_tick) - self.position_ticks.round();
+        self.last_error_ticks = f64::from(self.goal_tick) - self.position_ticks;
         self.strained_s = 0.0;
     }
 
@@ -178,7 +180,7 @@ impl Servo {
         // how far the load would push the horn against the servo's stiffness, degrees
         let load_shift_deg = ext / k_deg;
         let speed = if self.torque_enabled {
-            let error_ticks = f64::from(self.goal_tick) - self.position_ticks.round();
+            let error_ticks = f64::from(self.goal_tick) - self.position_ticks;
             let error_deg = error_ticks * params.deg_per_tick;
             let ts = params.ts_s;
             self.derivative = (1.0 - params.n * ts) * self.derivative

@@ -326,3 +326,74 @@ fn bad_input_is_ignored_and_the_same_seed_gives_the_same_run() {
     a.step(0.01);
     assert_ne!(s1.accel_m_s2, a.imu_sample().accel_m_s2);
 }
+
+#[test]
+fn the_fused_yaw_drifts_at_the_rate_of_thesis_table_4_2() {
+    let d = RobotDescription::phantomx();
+    let mut config = PlantConfig::without_noise();
+    config.imu.drift = true;
+    let mut p = Plant::new(&d, config);
+    p.apply_joint_targets(&stance_targets(&p));
+    p.step(1.0);
+    let yaw0 = p.imu_sample().rpy_rad[2];
+    for _ in 0..20 {
+        p.step(10.0);
+    }
+    let yaw1 = p.imu_sample().rpy_rad[2];
+    // no magnetometer in the fusion (as the thesis's DMP): the yaw integrates the residual gyro
+    // bias, -3.51e-3 deg/s; roll and pitch are held by the accelerometer
+    let rate = (yaw1 - yaw0).to_degrees() / 200.0;
+    assert!((rate + 3.51e-3).abs() < 0.3e-3, "yaw drift {rate} deg/s");
+    assert!(
+        p.truth().rpy_rad[2].abs() < 1e-6,
+        "the body itself did not turn"
+    );
+    let imu = p.imu_sample();
+    assert!(
+        imu.rpy_rad[0].abs() < 0.05f64.to_radians() && imu.rpy_rad[1].abs() < 0.05f64.to_radians()
+    );
+    // standing still: the accelerometer reads gravity up, the gyro only the bias
+    assert!((imu.accel_m_s2[2] - 9.81).abs() < 1e-6, "{imu:?}");
+    assert!(
+        (imu.gyro_rad_s[2] - (-3.51e-3f64).to_radians()).abs() < 1e-9,
+        "{imu:?}"
+    );
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+    /// Any goals, speeds, floor commands and step sizes: finite outputs, no panic.
+    #[test]
+    fn any_input_keeps_the_plant_finite(
+        goals in proptest::collection::vec(proptest::array::uniform18(0u16..=1100), 1..6),
+        speeds in proptest::array::uniform18(0u16..=1100),
+        roll in -2.0f64..2.0,
+        pitch in -2.0f64..2.0,
+        command in 0u8..5,
+        dt in proptest::prop_oneof![0.0f64..0.5, proptest::strategy::Just(f64::NAN), proptest::strategy::Just(-1.0)],
+    ) {
+        let (_d, mut p) = plant();
+        p.control(&SimControl {
+            command,
+            floor_rpy_rad: [roll, pitch, 0.0],
+            duration_s: 0.3,
+            ..SimControl::default()
+        });
+        for g in &goals {
+            p.apply_joint_targets(&JointTargets {
+                goal_ticks: *g,
+                moving_speed: speeds,
+                ..JointTargets::default()
+            });
+            p.step(dt);
+            p.step(0.2);
+        }
+        let t = p.truth();
+        let imu = p.imu_sample();
+        proptest::prop_assert!(t.position_m.iter().chain(&t.orientation_xyzw).all(|v| v.is_finite()));
+        proptest::prop_assert!(t.feet_world_m.iter().flatten().all(|v| v.is_finite()));
+        proptest::prop_assert!(imu.accel_m_s2.iter().chain(&imu.gyro_rad_s).chain(&imu.orientation_xyzw).all(|v| v.is_finite()));
+        let s = p.servo_states();
+        proptest::prop_assert!(s.present_ticks.iter().all(|t| *t <= 1023));
+    }
+}
