@@ -1,6 +1,6 @@
 //! The real binary end to end over a pseudo-terminal: `hexapod-servo-bus run` finds the fake
 //! servos, follows JointTargets published on its domain, publishes ServoStates, holds when the
-//! targets stop, and on SIGINT sits down (back to the start pose) and disables torque.
+//! targets stop, and on SIGINT or SIGTERM sits down (back to the start pose) and disables torque.
 
 // Helpers outside #[test] fns panic on purpose: a failed set-up is a failed test.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
@@ -30,8 +30,17 @@ impl Drop for ChildGuard {
 
 #[test]
 fn binary_follows_targets_holds_and_sits_down_on_sigint() {
+    follow_hold_and_stop("sbproci", nix::sys::signal::Signal::SIGINT);
+}
+
+#[test]
+fn binary_sits_down_on_sigterm_too() {
+    follow_hold_and_stop("sbproct", nix::sys::signal::Signal::SIGTERM);
+}
+
+fn follow_hold_and_stop(tag: &str, sig: nix::sys::signal::Signal) {
     let peer = PtyPeer::start(FakeBus::phantomx(500));
-    let domain = format!("t{}_{}", std::process::id(), "sbproc");
+    let domain = format!("t{}_{}", std::process::id(), tag);
     let child = Command::new(env!("CARGO_BIN_EXE_hexapod-servo-bus"))
         .args([
             "run",
@@ -82,11 +91,7 @@ fn binary_follows_targets_holds_and_sits_down_on_sigint() {
     assert_eq!(s.present_ticks, [540; 18]);
 
     let mut child = guard.0.take().unwrap();
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(child.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), sig).unwrap();
     let limit = Instant::now() + Duration::from_secs(10);
     let status = loop {
         if let Some(st) = child.try_wait().unwrap() {
@@ -94,7 +99,7 @@ fn binary_follows_targets_holds_and_sits_down_on_sigint() {
         }
         if Instant::now() > limit {
             let _ = child.kill();
-            panic!("hexapod-servo-bus did not stop within 10 s of SIGINT");
+            panic!("hexapod-servo-bus did not stop within 10 s of {sig}");
         }
         std::thread::sleep(Duration::from_millis(20));
     };
