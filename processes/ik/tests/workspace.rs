@@ -228,3 +228,45 @@ fn workspace_rows_match_the_ik_reach_with_the_stated_margins() {
         }
     }
 }
+
+/// The workspace keeps the legs away from the stretched (singular) pose: inside it, 1 mm of foot
+/// motion, outward or down, never needs more than 10 ticks (3 deg) on any servo, so a foot
+/// trajectory inside the workspace never turns into a servo jump. (Outside it, near full stretch,
+/// the same millimetre can take 40 ticks.)
+#[test]
+fn small_foot_motions_inside_the_workspace_are_small_servo_motions() {
+    let desc = RobotDescription::phantomx();
+    let mut ik = Ik::new(&desc, IkOptions::default());
+    let kin = Kinematics::new(&desc);
+    let rows = &desc.workspace.rows;
+    let (d_lo, d_hi) = (rows[0][0], rows[rows.len() - 1][0]);
+    let (b_lo, b_hi) = desc.bearing_limits_rad();
+    let mut worst = 0;
+    for leg in 0..LEGS {
+        for b in [b_lo, 0.0, b_hi] {
+            let mut depth = d_lo;
+            while depth <= d_hi - 0.001 {
+                let (inner, outer) = desc.workspace_at(depth);
+                let (inner2, outer2) = desc.workspace_at(depth + 0.001);
+                let mut r = inner.max(inner2);
+                while r <= outer.min(outer2) - 0.001 {
+                    let at = |r: f64, d: f64| kin.leg_to_body(leg, [r * b.cos(), r * b.sin(), -d]);
+                    let here = ik.solve_leg(leg, at(r, depth)).ticks;
+                    let out = ik.solve_leg(leg, at(r + 0.001, depth)).ticks;
+                    let down = ik.solve_leg(leg, at(r, depth + 0.001)).ticks;
+                    for j in 0..3 {
+                        worst = worst
+                            .max(here[j].abs_diff(out[j]))
+                            .max(here[j].abs_diff(down[j]));
+                    }
+                    r += 0.001;
+                }
+                depth += 0.001;
+            }
+        }
+    }
+    assert!(
+        worst <= 10,
+        "1 mm of foot motion moved a servo {worst} ticks"
+    );
+}
