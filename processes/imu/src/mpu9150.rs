@@ -398,7 +398,7 @@ impl<I2C: I2c> Mpu9150<I2C> {
         ];
         // The AK8975 die sits rotated in the package: its X is the accelerometer's Y, its Y the
         // accelerometer's X, and its Z points the other way (MPU-9150 product specification,
-        // orientation of axes).
+        // orientation of axes; Linux `inv_mpu_magn_set_orient` applies the same swap for the 9150).
         Ok(Some([m[1], m[0], -m[2]]))
     }
 }
