@@ -41,7 +41,7 @@ struct Args {
     /// see each other; give one to attach tools (hexapod-replay, iox2) by a known name.
     #[arg(long, env = "HEXAPOD_DOMAIN")]
     domain: Option<String>,
-    /// Stop the set after this many seconds.
+    /// Stop the set this many seconds after the launch (then exit 0, summary included).
     #[arg(long, value_name = "SECONDS")]
     duration: Option<f64>,
     /// Print the resolved set (commands, variables expanded) and exit without starting anything.

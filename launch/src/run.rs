@@ -28,7 +28,7 @@ use iceoryx2::service::messaging_pattern::MessagingPattern;
 use nix::errno::Errno;
 use nix::sys::signal::{Signal, killpg};
 use nix::sys::signalfd::{SigSet, SignalFd};
-use nix::sys::wait::{WaitPidFlag, WaitStatus, waitpid};
+use nix::sys::wait::{Id, WaitPidFlag, WaitStatus, waitid, waitpid};
 use nix::unistd::Pid;
 
 use crate::cleanup;
@@ -484,17 +484,25 @@ impl Shell<'_> {
     /// Reaps every child that has ended; returns the events for the supervisor.
     fn reap(&mut self, events: &mut Vec<Event>) {
         loop {
-            let (pid, how) = match waitpid(Pid::from_raw(-1), Some(WaitPidFlag::WNOHANG)) {
+            // Peek first (WNOWAIT): while the ended child is not yet reaped its pid, and so its
+            // process group id, cannot be reused, so the group kill below cannot hit a stranger.
+            let peek = waitid(
+                Id::All,
+                WaitPidFlag::WEXITED | WaitPidFlag::WNOHANG | WaitPidFlag::WNOWAIT,
+            );
+            let (pid, how) = match peek {
                 Ok(WaitStatus::Exited(pid, code)) => (pid, ExitKind::Code(code)),
                 Ok(WaitStatus::Signaled(pid, sig, _)) => (pid, ExitKind::Signal(sig as i32)),
                 Ok(WaitStatus::StillAlive) | Err(Errno::ECHILD) => return,
-                Ok(_) => continue,
                 Err(Errno::EINTR) => continue,
-                Err(_) => return,
+                Ok(_) | Err(_) => return,
             };
             let raw = pid.as_raw();
             // Whatever it left in its group goes with it.
-            let _ = killpg(pid, Signal::SIGKILL);
+            if self.by_pid.contains_key(&raw) {
+                let _ = killpg(pid, Signal::SIGKILL);
+            }
+            let _ = waitpid(pid, Some(WaitPidFlag::WNOHANG));
             let Some(idx) = self.by_pid.remove(&raw) else {
                 continue; // an orphaned grandchild, reaped as subreaper
             };
