@@ -3,7 +3,9 @@
 //!
 //! Per mode: rule violations (workspace, neighbours, lift rules, IK status, joint speed, stance
 //! slip), the share of periods the body was halted or slowed, the mean speed and yaw rate
-//! achieved against the mean commanded, and swings per second.
+//! achieved against the mean of the raw sticks (which ask for more than the caps allow, and
+//! reverse every sample in some segments), the share of the limited command's path and turn the
+//! body really got (what slowing and halting cost), and swings per second.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -61,15 +63,43 @@ fn main() {
         cfg.rate_hz
     );
     println!(
-        "{:<16} {:>10} {:>8} {:>8} {:>12} {:>12} {:>10}",
-        "mode", "violations", "halted%", "slowed%", "speed ach.", "yaw ach.", "swings/s"
+        "{:<22} {:>10} {:>8} {:>8} {:>12} {:>12} {:>8} {:>8} {:>9}",
+        "mode",
+        "violations",
+        "halted%",
+        "slowed%",
+        "speed m/s",
+        "yaw rad/s",
+        "path%",
+        "turn%",
+        "swings/s"
     );
-    for mode in [
+    let variants: Vec<(String, GaitMode, GaitConfig)> = std::env::args()
+        .skip(1)
+        .map(|a| {
+            // "LOOKAHEAD:FRACTION" variants of the combined queue, for tuning
+            let mut it = a.split(':').map(|x| x.parse::<f64>().unwrap_or(0.0));
+            let la = it.next().unwrap_or(20.0);
+            let fr = it.next().unwrap_or(0.5);
+            let c = GaitConfig {
+                combined_lookahead_s: la,
+                combined_end_fraction: fr,
+                ..cfg.clone()
+            };
+            (format!("Combined {la}:{fr}"), GaitMode::Combined, c)
+        })
+        .collect();
+    let mut rows: Vec<(String, GaitMode, GaitConfig)> = [
         GaitMode::FurthestBehind,
         GaitMode::TimeToBoundary,
         GaitMode::Combined,
         GaitMode::BalanceWalk,
-    ] {
+    ]
+    .into_iter()
+    .map(|m| (format!("{m:?}"), m, cfg.clone()))
+    .collect();
+    rows.extend(variants);
+    for (name, mode, cfg) in rows {
         let mut rng = SmallRng::seed_from_u64(7);
         let mut total = common::RunFigures::default();
         let mut violations = 0;
@@ -88,11 +118,15 @@ fn main() {
             total.achieved_speed_sum += f.achieved_speed_sum;
             total.commanded_yaw_sum += f.commanded_yaw_sum;
             total.achieved_yaw_sum += f.achieved_yaw_sum;
+            total.wanted_path_m += f.wanted_path_m;
+            total.moved_path_m += f.moved_path_m;
+            total.wanted_turn_rad += f.wanted_turn_rad;
+            total.moved_turn_rad += f.moved_turn_rad;
         }
         let n = total.steps as f64;
         println!(
-            "{:<16} {:>10} {:>8.2} {:>8.2} {:>5.3}/{:<6.3} {:>5.3}/{:<6.3} {:>10.2}",
-            format!("{mode:?}"),
+            "{:<22} {:>10} {:>8.2} {:>8.2} {:>5.3}/{:<6.3} {:>5.3}/{:<6.3} {:>8.1} {:>8.1} {:>9.2}",
+            name,
             violations,
             100.0 * total.halted as f64 / n,
             100.0 * total.slowed as f64 / n,
@@ -100,6 +134,8 @@ fn main() {
             total.commanded_speed_sum / n,
             total.achieved_yaw_sum / n,
             total.commanded_yaw_sum / n,
+            100.0 * total.moved_path_m / total.wanted_path_m.max(1e-9),
+            100.0 * total.moved_turn_rad / total.wanted_turn_rad.max(1e-9),
             total.lifts as f64 / (n / cfg.rate_hz),
         );
     }

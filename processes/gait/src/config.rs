@@ -89,6 +89,11 @@ pub struct GaitConfig {
     pub urgency_weight_m: f64,
     /// Combined queue: a leg counts as about to leave when its time to the boundary is below this.
     pub urgency_time_s: f64,
+    /// Combined queue (and BalanceWalk): a leg is lifted only when its time to the boundary is
+    /// below this, seconds (mode 1 lifts whenever the quota allows, mode 2 at `lift_lookahead_s`).
+    pub combined_lookahead_s: f64,
+    /// Combined queue: eq. 3.12's `s` as a fraction of the stand time (mode 1: 0.5, mode 2: 1).
+    pub combined_end_fraction: f64,
     /// A leg is only lifted when its swing would move it at least this far, metres.
     pub min_step_m: f64,
     /// Balancing gain per control period at [`GaitConfig::balance_reference_hz`] (thesis: 0.2).
@@ -130,6 +135,8 @@ impl Default for GaitConfig {
             lift_lookahead_s: 0.4,
             urgency_weight_m: 0.3,
             urgency_time_s: 0.8,
+            combined_lookahead_s: 0.5,
+            combined_end_fraction: 0.9,
             min_step_m: 0.008,
             balance_gain: 0.2,
             balance_walk_gain: 0.05,
@@ -162,7 +169,19 @@ impl GaitConfig {
                 format!("{} Hz is outside 20..=1000 Hz", self.rate_hz),
             );
         }
-        let checks: [(&'static str, f64, f64, f64); 22] = [
+        let checks: [(&'static str, f64, f64, f64); 24] = [
+            (
+                "combined_lookahead_s",
+                self.combined_lookahead_s,
+                0.0,
+                1000.0,
+            ),
+            (
+                "combined_end_fraction",
+                self.combined_end_fraction,
+                0.0,
+                1.0,
+            ),
             ("lift_duration_s", self.lift_duration_s, 0.05, 5.0),
             ("lift_height_m", self.lift_height_m, 0.005, 0.08),
             ("max_speed_m_s", self.max_speed_m_s, 0.0, 1.0),

@@ -29,7 +29,7 @@ use crate::swing::Swing;
 use crate::workspace::Workspace;
 
 /// Counters of what the controller did, for diagnostics and for comparing modes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct GaitStats {
     /// Periods run.
     pub steps: u64,
@@ -49,6 +49,14 @@ pub struct GaitStats {
     pub workspace_corrections: u64,
     /// IMU samples not used (status not OK, or not finite) in a balancing mode.
     pub imu_ignored: u64,
+    /// Distance the limited command asked the body to travel, metres (before slowing).
+    pub wanted_path_m: f64,
+    /// Distance the body was moved, metres.
+    pub moved_path_m: f64,
+    /// Turn the limited command asked for, rad (before slowing).
+    pub wanted_turn_rad: f64,
+    /// Turn the body was given, rad.
+    pub moved_turn_rad: f64,
 }
 
 /// The gait planner. See the module docs for what one step does.
@@ -125,8 +133,9 @@ impl Gait {
             for leg in 0..LEGS {
                 let (r, _) = desc.stance_at(leg, h);
                 for depth in [h, h - cfg.lift_height_m] {
-                    foot_speed_m_s = foot_speed_m_s
-                        .min(crate::workspace::foot_speed_at_m_s(desc, r, depth, joint_rate));
+                    foot_speed_m_s = foot_speed_m_s.min(crate::workspace::foot_speed_at_m_s(
+                        desc, r, depth, joint_rate,
+                    ));
                 }
             }
             h += 0.005;
@@ -362,6 +371,10 @@ impl Gait {
                 self.feet[leg] = self.moved(self.feet[leg], v, w, h, floor);
             }
         }
+        self.stats.wanted_path_m += v_wanted[0].hypot(v_wanted[1]) * dt;
+        self.stats.moved_path_m += v[0].hypot(v[1]) * dt;
+        self.stats.wanted_turn_rad += w_wanted.abs() * dt;
+        self.stats.moved_turn_rad += w.abs() * dt;
         self.velocity = v;
         self.yaw_rate = w;
         self.height_m = h;
@@ -612,8 +625,8 @@ impl Gait {
                 continue;
             }
             let mut t_free = t_quota;
-            for other in 0..LEGS {
-                if in_air[other] && conflicts(leg, other) {
+            for (other, up) in in_air.iter().enumerate() {
+                if *up && conflicts(leg, other) {
                     t_free = t_free.max(remaining(other));
                 }
             }
@@ -685,6 +698,9 @@ impl Gait {
                 }
                 GaitMode::Combined | GaitMode::BalanceWalk | GaitMode::BalanceStand => {
                     let t = self.time_to_exit(leg, v, w);
+                    if t > self.cfg.combined_lookahead_s {
+                        continue;
+                    }
                     let urgency = (1.0 - t / self.cfg.urgency_time_s).max(0.0);
                     dist() + self.cfg.urgency_weight_m * urgency
                 }
@@ -736,10 +752,10 @@ impl Gait {
     /// Equation 3.12's `s`: half the stand time at the current quota (mode 2: all of it).
     fn end_time_s(&self) -> f64 {
         let stand = stand_time_s(self.quota, self.cfg.lift_duration_s);
-        if self.mode == GaitMode::TimeToBoundary {
-            stand
-        } else {
-            0.5 * stand
+        match self.mode {
+            GaitMode::FurthestBehind => 0.5 * stand,
+            GaitMode::TimeToBoundary => stand,
+            _ => self.cfg.combined_end_fraction * stand,
         }
     }
 
@@ -834,7 +850,11 @@ impl Gait {
         let n_speed = f64::from(M) * worst / self.joint_step_rad;
         let n_min = self.cfg.lift_duration_s * self.cfg.rate_hz;
         let n = n_speed.max(n_min).ceil();
-        if n.is_finite() { n.clamp(2.0, 1e6) as u32 } else { 2 }
+        if n.is_finite() {
+            n.clamp(2.0, 1e6) as u32
+        } else {
+            2
+        }
     }
 
     /// The ground under a swing's start and end now (body z), from the height and floor estimate.

@@ -44,7 +44,7 @@ fn assert_clean(v: &common::Violations, what: &str) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
 
     #[test]
     fn random_sticks_never_violate_anything(

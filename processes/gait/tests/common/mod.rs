@@ -56,6 +56,10 @@ pub struct RunFigures {
     pub achieved_speed_sum: f64,
     pub commanded_yaw_sum: f64,
     pub achieved_yaw_sum: f64,
+    pub wanted_path_m: f64,
+    pub moved_path_m: f64,
+    pub wanted_turn_rad: f64,
+    pub moved_turn_rad: f64,
 }
 
 /// Checks consecutive outputs of one gait.
@@ -262,6 +266,11 @@ pub fn run(
             last = Some(out);
         }
     }
-    fig.lifts = gait.stats().lifts;
+    let st = gait.stats();
+    fig.lifts = st.lifts;
+    fig.wanted_path_m = st.wanted_path_m;
+    fig.moved_path_m = st.moved_path_m;
+    fig.wanted_turn_rad = st.wanted_turn_rad;
+    fig.moved_turn_rad = st.moved_turn_rad;
     (checker.v, fig, gait)
 }
