@@ -135,3 +135,31 @@ fn the_robotis_dynamixel_sdk_can_ping_read_and_write_the_servos() {
     assert!(out.contains("all checks passed"), "{out}");
     assert!(out.contains("ok: ping 18: model 12"), "{out}");
 }
+
+#[test]
+fn the_wire_face_publishes_truth_and_imu_on_a_tilted_floor() {
+    use hexapod_types::ipc::Ipc;
+    use hexapod_types::{BodyTruth, ImuSample, services};
+    let (_child, _path) = start_wire("truth", &["--floor-pitch-deg", "4", "--no-noise"]);
+    let ipc = Ipc::open("test", &common::unique_domain("truth")).expect("node");
+    let truth = ipc
+        .subscriber::<BodyTruth>(services::SIM_TRUTH)
+        .expect("truth subscriber");
+    let imu = ipc
+        .subscriber::<ImuSample>(services::IMU_SAMPLE)
+        .expect("imu subscriber");
+    let end = Instant::now() + Duration::from_secs(20);
+    let (mut t, mut i) = (None, None);
+    while Instant::now() < end && (t.is_none() || i.is_none()) {
+        std::thread::sleep(Duration::from_millis(20));
+        t = truth.latest().expect("receive").or(t);
+        i = imu.latest().expect("receive").or(i);
+    }
+    let t = t.expect("truth published");
+    let i = i.expect("IMU published");
+    let pitch = 4f64.to_radians();
+    assert!((t.floor_rpy_rad[1] - pitch).abs() < 1e-9, "{t:?}");
+    assert!((t.rpy_rad[1] - pitch).abs() < 0.5f64.to_radians(), "{t:?}");
+    assert!((i.rpy_rad[1] - pitch).abs() < 1f64.to_radians(), "{i:?}");
+    assert!(i.header.seq > 0 && t.header.seq > 0);
+}
