@@ -182,7 +182,8 @@ pub mod imu_status {
     pub const OK: u8 = 0;
     /// Still estimating the gyroscope bias; orientation is not yet trustworthy.
     pub const CALIBRATING: u8 = 1;
-    /// A read failed and was retried; this sample repeats the last good raw values.
+    /// A read failed and was retried (the sample is fresh if the retry worked, else it repeats
+    /// the last good raw values).
     pub const RETRIED: u8 = 2;
     /// The sensor stopped answering and was initialised again.
     pub const REINITIALISED: u8 = 3;
