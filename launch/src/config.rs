@@ -120,7 +120,8 @@ pub struct ProcessEntry {
     /// When it exits successfully, the set stops in order (default false).
     #[serde(default)]
     pub ends_set: bool,
-    /// Gets the terminal: stdin, and the terminal's foreground (keyboard teleop). Default false.
+    /// Owns the terminal: stdin, the foreground (so keys and Ctrl-C reach it) and, when the
+    /// launcher's stdout is a terminal, its own unprefixed output (keyboard teleop). Default false.
     #[serde(default)]
     pub terminal: bool,
 }

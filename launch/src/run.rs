@@ -415,9 +415,15 @@ impl Shell<'_> {
             } else {
                 Stdio::null()
             })
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
             .process_group(0);
+        // A terminal process's screen is its interface (a status line redrawn with `\r`):
+        // it writes to the terminal itself, unprefixed, when there is one.
+        let own_screen = p.terminal && std::io::stdout().is_terminal();
+        if own_screen {
+            cmd.stdout(Stdio::inherit()).stderr(Stdio::inherit());
+        } else {
+            cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
+        }
         let mut child = cmd
             .spawn()
             .map_err(|e| format!("{}: {e}", p.program.display()))?;
@@ -430,6 +436,9 @@ impl Shell<'_> {
                 p.program.display(),
                 shell_words(&p.args)
             );
+            if own_screen {
+                let _ = writeln!(f, "--- its output goes to the terminal, not into this log");
+            }
         }
         let sink = Sink {
             prefix: self.prefixes[idx].clone(),

@@ -638,8 +638,8 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
     assert!(moved.contains("hexapod-record -o /tmp/x/"), "{moved}");
 }
 
-/// A `terminal = true` process owns the terminal's foreground (the keyboard remote reads keys);
-/// the others do not. Run under `script` (util-linux) to have a terminal.
+/// A `terminal = true` process owns the terminal's foreground (the keyboard remote reads keys)
+/// and writes to it directly; the others do not. Run under `script` (util-linux) to have a terminal.
 #[test]
 fn terminal_process_gets_the_foreground_and_the_others_do_not() {
     let f = Files::new();
@@ -694,9 +694,9 @@ ends_set = true
             .find(|l| l.starts_with("foreground:"))
             .map(str::to_string)
     };
-    assert_eq!(
-        said("keyboard").as_deref(),
-        Some("foreground: true"),
+    // The terminal process writes to the terminal itself: unprefixed.
+    assert!(
+        text.lines().any(|l| l.trim() == "foreground: true"),
         "{text}"
     );
     assert_eq!(
