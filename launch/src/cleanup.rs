@@ -2,7 +2,7 @@
 //!
 //! iceoryx2 keeps liveness in file locks: a process that crashed (or was SIGKILLed) leaves its
 //! node's resources behind, and they stay until someone removes them. The launcher does, with
-//! iceoryx2's own API ([`DeadNodeView::try_remove_stale_resources`]), at start, after every
+//! iceoryx2's own API ([`iceoryx2::node::DeadNodeView::try_remove_stale_resources`]), at start, after every
 //! child that ended badly, and at the end. Only nodes iceoryx2 reports as dead are touched, so
 //! this is safe while other processes of the domain run.
 //!

@@ -53,7 +53,7 @@ enum Mode {
     },
     /// Block SIGTERM and SIGINT and sleep forever: only SIGKILL ends it.
     Stubborn,
-    /// Publish MotionCommands with velocity_m_s[0] = VALUE on SERVICE at 50 Hz until stopped;
+    /// Publish MotionCommands with `velocity_m_s[0]` = VALUE on SERVICE at 50 Hz until stopped;
     /// --abort-after-ms crashes it while it holds its iceoryx2 resources.
     Publish {
         service: String,
