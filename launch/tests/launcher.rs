@@ -580,6 +580,7 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
         "hexapod-sim-plant services".to_string(),
         format!("hexapod-remote script {}", scenario.display()),
         "summary: hexapod-report ".to_string(),
+        "/run.mcap -o ".to_string(),
     ] {
         assert!(sim.contains(&want), "sim.toml lacks `{want}`:\n{sim}");
     }
