@@ -330,13 +330,17 @@ impl Gait {
         let h_target = (self.height_m + hr * dt).clamp(self.height_range.0, self.height_range.1);
         let floor_target = self.floor_target(imu, h_target);
 
-        // 4. landings
+        // 4. swings move on (slower than planned if the servos could not follow, e.g. when the
+        // ground under the landing moved), and those that reached their end land
         for leg in 0..LEGS {
+            let pace = self.swing_pace(leg);
             if let Some(s) = self.swings[leg].as_mut()
-                && s.advance()
+                && s.advance_by(pace)
             {
                 self.feet[leg] = self.swing_point(leg);
                 self.swings[leg] = None;
+            } else {
+                self.keep_landing_inside(leg);
             }
         }
         self.quota = quota(v[0].hypot(v[1]), w);
@@ -394,7 +398,6 @@ impl Gait {
         });
         for leg in 0..LEGS {
             if self.swings[leg].is_some() {
-                self.keep_landing_inside(leg);
                 self.feet[leg] = self.swing_point(leg);
             }
             if !self.ws.contains(leg, self.feet[leg]) {
@@ -518,7 +521,7 @@ impl Gait {
         let step_max = self.joint_step_rad;
         // Swings are planned within `step_max`; what the body's rising or tilting adds to them
         // may use the servos' headroom, never more.
-        let swing_max = step_max / self.cfg.servo_speed_fraction;
+        let swing_max = 0.95 * step_max / self.cfg.servo_speed_fraction;
         let now: [Option<[f64; 3]>; LEGS] =
             std::array::from_fn(|leg| self.angles(leg, self.feet[leg]));
         let ok = |s: f64| {
@@ -606,9 +609,7 @@ impl Gait {
         }
         let remaining = |leg: usize| {
             // the foot is down one period after the end is published
-            self.swings[leg].map_or(0.0, |s| {
-                f64::from((s.samples + 1).saturating_sub(s.done)) * self.dt
-            })
+            self.swings[leg].map_or(0.0, |s| s.remaining_periods() * self.dt)
         };
         let air_count = in_air.iter().filter(|a| **a).count();
         let t_quota = if air_count >= usize::from(self.quota) {
@@ -855,6 +856,41 @@ impl Gait {
         } else {
             2
         }
+    }
+
+    /// How far (in planned periods, 0..=1) a swing may move on this period without any joint
+    /// turning faster than the servos allow.
+    fn swing_pace(&self, leg: usize) -> f64 {
+        let Some(sw) = self.swings[leg] else {
+            return 1.0;
+        };
+        let Some(now) = self.angles(leg, self.feet[leg]) else {
+            return 1.0;
+        };
+        let limit = 0.95 * self.joint_step_rad / self.cfg.servo_speed_fraction;
+        let ground = self.swing_ground(leg, &sw);
+        let frame = self.ws.frame(leg);
+        let ok = |dp: f64| {
+            let mut t = sw;
+            t.advance_by(dp);
+            let [r, b, z] = t.point(ground);
+            let xy = frame.from_polar(r, b);
+            self.angles(leg, [xy[0], xy[1], z])
+                .is_none_or(|a| (0..3).all(|j| (a[j] - now[j]).abs() <= limit))
+        };
+        if ok(1.0) {
+            return 1.0;
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..8 {
+            let mid = 0.5 * (lo + hi);
+            if ok(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
     }
 
     /// The ground under a swing's start and end now (body z), from the height and floor estimate.

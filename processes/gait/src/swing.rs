@@ -27,8 +27,9 @@ pub struct Swing {
     pub b2: f64,
     /// Control periods the swing lasts.
     pub samples: u32,
-    /// Periods done so far (0 at lift-off).
-    pub done: u32,
+    /// Periods done so far (0 at lift-off); fractional when a period moved it on by less than
+    /// one, because the servos could not have followed.
+    pub done: f64,
     /// Ground height under the start and the end at lift-off (body z), so a body that rises or
     /// tilts during the swing carries the trajectory along.
     pub ground_at_liftoff: [f64; 2],
@@ -43,22 +44,34 @@ impl Swing {
             b1: lift_m,
             b2: lift_m + (start[2] - end[2]),
             samples: samples.max(1),
-            done: 0,
+            done: 0.0,
             ground_at_liftoff: [start[2], end[2]],
         }
     }
 
     /// The ellipse parameter now, 0..=pi.
     pub fn theta(&self) -> f64 {
-        PI * f64::from(self.done.min(self.samples)) / f64::from(self.samples)
+        let n = f64::from(self.samples);
+        PI * self.done.clamp(0.0, n) / n
     }
 
     /// Moves on one period; true once the end has been reached in an earlier period, so the
     /// foot touches down with no swing motion left (a landing that also took a stance step in
     /// the same period would add the two speeds).
     pub fn advance(&mut self) -> bool {
-        self.done = (self.done + 1).min(self.samples + 1);
-        self.done > self.samples
+        self.advance_by(1.0)
+    }
+
+    /// Moves on by `periods` (0..=1) of the plan; true once the foot is down.
+    pub fn advance_by(&mut self, periods: f64) -> bool {
+        let n = f64::from(self.samples);
+        self.done = (self.done + periods.clamp(0.0, 1.0)).min(n + 1.0);
+        self.done > n + 0.5
+    }
+
+    /// Periods left until the foot is down, at the planned pace.
+    pub fn remaining_periods(&self) -> f64 {
+        (f64::from(self.samples) + 1.0 - self.done).max(0.0)
     }
 
     /// `(radius, bearing, z)` at parameter `theta`, with the ground now at `ground_now` under the
