@@ -1,0 +1,142 @@
+//! The `hexapod-gait` binary: argument errors, and a real run in its own domain (commands in,
+//! foot targets out with the command's origin, a stale command means stop and one fault).
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hexapod_types::ipc::Ipc;
+use hexapod_types::{
+    Diagnostics, FootTargets, MotionCommand, feet_flags, read_fixed_text, services,
+};
+
+const BIN: &str = env!("CARGO_BIN_EXE_hexapod-gait");
+
+/// Stops the child on every path out of the test (SIGTERM, then SIGKILL).
+struct Running(Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .arg("-TERM")
+            .arg(self.0.id().to_string())
+            .status();
+        let until = Instant::now() + Duration::from_secs(3);
+        while Instant::now() < until {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn out_of_range_rate_is_a_clear_error() {
+    let out = Command::new(BIN)
+        .args(["--rate", "10"])
+        .output()
+        .expect("run the binary");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--rate") && err.contains("20..=1000"), "{err}");
+}
+
+#[test]
+fn help_names_the_options() {
+    let out = Command::new(BIN).arg("--help").output().expect("run");
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for opt in ["--domain", "--robot", "--rate"] {
+        assert!(text.contains(opt), "{text}");
+    }
+}
+
+#[test]
+fn a_missing_robot_file_is_named() {
+    let out = Command::new(BIN)
+        .args(["--robot", "/nonexistent/robot.toml"])
+        .output()
+        .expect("run");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/robot.toml"), "{err}");
+}
+
+#[test]
+fn walks_on_commands_and_stops_when_they_go_stale() {
+    let domain = format!("t{}_{}", std::process::id(), "gaitbin");
+    let child = Command::new(BIN)
+        .args(["--domain", &domain, "--rate", "100"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn hexapod-gait");
+    let _running = Running(child);
+    let ipc = Ipc::open("gaittest", &domain).expect("ipc");
+    let mut cmd_pub = ipc
+        .publisher::<MotionCommand>(services::MOTION_COMMAND)
+        .expect("publisher");
+    let feet = ipc
+        .subscriber::<FootTargets>(services::GAIT_FEET)
+        .expect("subscriber");
+    let diag = ipc
+        .subscriber::<Diagnostics>(&services::diag("gait"))
+        .expect("diag subscriber");
+    let cmd = MotionCommand {
+        velocity_m_s: [0.05, 0.0],
+        ..MotionCommand::default()
+    };
+    // Walk for a while: commands at 20 Hz with a known origin.
+    // (At least 2.5 s, so diagnostics tell how many faults there were before the silence.)
+    let start = Instant::now();
+    let mut walked = false;
+    let mut origin_seen = false;
+    let mut faults_before = None;
+    while start.elapsed() < Duration::from_secs(10)
+        && !(walked
+            && origin_seen
+            && faults_before.is_some()
+            && start.elapsed() > Duration::from_millis(2500))
+    {
+        cmd_pub.publish(cmd, 4242).expect("publish");
+        std::thread::sleep(Duration::from_millis(50));
+        feet.drain(|f| {
+            origin_seen |= f.header.origin_ns == 4242;
+            walked |= f.body_velocity_m_s[0] > 0.04;
+        })
+        .expect("receive");
+        diag.drain(|d| faults_before = Some(d.faults))
+            .expect("receive diagnostics");
+    }
+    let faults_before = faults_before.expect("the gait publishes diagnostics");
+    assert!(origin_seen, "the command's origin is carried");
+    assert!(walked, "the body walks at the commanded speed");
+    // Go silent: after 500 ms the gait stops on its own and says so once.
+    let silent = Instant::now();
+    let mut stopped = false;
+    let mut fault = String::new();
+    let mut faults_after = faults_before;
+    while silent.elapsed() < Duration::from_secs(4) {
+        std::thread::sleep(Duration::from_millis(50));
+        feet.drain(|f| {
+            if f.flags & feet_flags::STOPPED != 0 {
+                stopped = true;
+                assert!(
+                    silent.elapsed() >= Duration::from_millis(450),
+                    "stopped too early"
+                );
+            }
+        })
+        .expect("receive");
+        diag.drain(|d| {
+            fault = read_fixed_text(&d.last_fault);
+            faults_after = d.faults;
+        })
+        .expect("receive diagnostics");
+    }
+    assert!(stopped, "a stale command stops the robot");
+    assert!(fault.contains("no motion command"), "{fault:?}");
+    assert_eq!(faults_after, faults_before + 1, "said once");
+}
