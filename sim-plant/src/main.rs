@@ -204,6 +204,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         c.rate_hz
     );
     let mut clock = Clock::new();
+    let mut watch = Watch::default();
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_joints) {
@@ -225,6 +226,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
             }
             if id.has_event_from(&tick) {
                 clock.advance(&mut plant);
+                watch.check(&plant, |text| ipc.fault(text));
                 let origin = plant.origin_ns();
                 let published = servo_pub
                     .publish(plant.servo_states(), origin)
@@ -239,6 +241,34 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         .context("running the plant loop")?;
     eprintln!("[sim-plant] stopped ({shutdown:?})");
     Ok(())
+}
+
+/// Turns the plant's events into faults a person reads: a servo overloading, the robot falling.
+#[derive(Debug, Default)]
+struct Watch {
+    overloaded: [bool; hexapod_types::JOINTS],
+    fallen: bool,
+}
+
+impl Watch {
+    fn check(&mut self, plant: &Plant, mut fault: impl FnMut(&str)) {
+        let states = plant.servo_states();
+        for (i, was) in self.overloaded.iter_mut().enumerate() {
+            let now = states.error_bits[i] & hexapod_types::servo_error::OVERLOAD != 0;
+            if now && !*was {
+                fault(&format!(
+                    "{} overload: limp until torque is enabled",
+                    plant.description().joint_label(i)
+                ));
+            }
+            *was = now;
+        }
+        let fallen = plant.truth().fallen != 0;
+        if fallen && !self.fallen {
+            fault("the robot fell (send RESET on hexapod/sim/control)");
+        }
+        self.fallen = fallen;
+    }
 }
 
 /// The plant, its bus and its clock, shared by the serial thread and the publishing loop.
@@ -377,6 +407,7 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         }
     );
     let _ = std::io::stdout().flush();
+    let mut watch = Watch::default();
     let result = ipc.run(&waitset, |id| {
         if id.has_event_from(&on_control) {
             let mut s = lock(&shared);
@@ -391,6 +422,7 @@ fn wire_face(args: &WireArgs) -> Result<()> {
                 let mut s = lock(&shared);
                 let Shared { plant, clock, .. } = &mut *s;
                 clock.advance(plant);
+                watch.check(plant, |text| ipc.fault(text));
                 (plant.imu_sample(), plant.truth(), plant.origin_ns())
             };
             let published = imu_pub
