@@ -13,7 +13,9 @@
 //! - stance feet move by eq. 3.1, walking and turning combined ([`motion::stance_update`]);
 //! - leg queues: mode 1 (eq. 4.2, s1 = 3 s, s2 = 1 s), mode 2 (time to the workspace boundary by
 //!   virtual steps), and the combined queue (eq. 4.2 plus an urgency bonus for legs about to
-//!   leave their workspace), all under the quota of Table 4.1 and the lift rules ([`quota`]);
+//!   leave their workspace, lifting only legs near their boundary), all under the quota of
+//!   Table 4.1 and the lift rules ([`quota`]); Combined is the default, the best-behaved in the
+//!   randomized comparison (`examples/compare_modes.rs`, figures in the crate's README);
 //! - swings on the upper half of an ellipse to the end position of eq. 3.12 ([`swing`]);
 //! - each leg's workspace: radii per depth, bearing interval and the neighbour constraint
 //!   ([`workspace`]), with stance feet kept where they can still lift;
@@ -26,10 +28,13 @@
 //! - the command is limited to what the legs can follow: speed and yaw caps, the rotation limit
 //!   while walking and turning, the stance feet's speed under the servos' bound, and
 //!   acceleration limits (flag `COMMAND_LIMITED`);
-//! - no stance foot ever leaves its workspace: the body is slowed or halted instead (flags
-//!   `SLOWED`, `HALTED`) until a leg can lift; every target is checked before it is published;
+//! - no stance foot ever leaves its workspace: the body is slowed ahead of time when a foot would
+//!   reach its boundary before it may lift, and slowed or halted exactly at the boundary (flags
+//!   `SLOWED`, `HALTED`); every target is checked before it is published;
 //! - no foot moves further in one period than the servos can carry it (AX-12A saturation through
-//!   the leg's Jacobian, [`Gait::foot_speed_bound_m_s`]); long swings are stretched in time.
+//!   the leg's Jacobian for commands, [`Gait::foot_speed_bound_m_s`], and per joint and period
+//!   for the stance motion and the swings, [`Gait::joint_step_bound_rad`]); long swings are
+//!   stretched in time.
 //!
 //! Bad input: non-finite command values are treated as a stop and counted, unknown modes are
 //! ignored and counted, unusable IMU samples are skipped ([`GaitStats`]). Nothing panics.

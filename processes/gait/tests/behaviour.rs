@@ -570,3 +570,39 @@ fn bad_configs_and_descriptions_are_refused_with_their_name() {
     let e = Gait::new(&bad, GaitConfig::default()).unwrap_err();
     assert!(e.to_string().contains("default stance of leg"), "{e}");
 }
+
+#[test]
+fn steady_walks_in_every_direction_keep_the_limited_speed() {
+    let desc = RobotDescription::phantomx();
+    let cases: [([f64; 2], f64); 7] = [
+        ([0.1, 0.0], 0.0),
+        ([-0.1, 0.0], 0.0),
+        ([0.0, 0.1], 0.0),
+        ([0.07, 0.07], 0.0),
+        ([0.0, 0.0], 0.5),
+        ([0.1, 0.0], 0.3),
+        ([0.15, 0.0], 0.0),
+    ];
+    for (v, w) in cases {
+        let mut g = Gait::new(&desc, GaitConfig::default()).expect("gait");
+        let mut checker = common::Checker::new(&desc, 50.0);
+        for _ in 0..200 {
+            checker.check(&g.step(&walk(v, w), None));
+        }
+        let before = *g.stats();
+        let mut halted = 0;
+        for _ in 0..800 {
+            let out = g.step(&walk(v, w), None);
+            checker.check(&out);
+            halted += u32::from(out.flags & feet_flags::HALTED != 0);
+        }
+        let st = g.stats();
+        let kept = (st.moved_path_m - before.moved_path_m + st.moved_turn_rad
+            - before.moved_turn_rad)
+            / (st.wanted_path_m - before.wanted_path_m + st.wanted_turn_rad
+                - before.wanted_turn_rad);
+        assert!(kept > 0.98, "{v:?} {w}: kept {kept}");
+        assert_eq!(halted, 0, "{v:?} {w}");
+        assert_eq!(checker.v.total(), 0, "{v:?} {w}: {:?}", checker.v);
+    }
+}
