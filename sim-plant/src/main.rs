@@ -205,6 +205,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
     );
     let mut clock = Clock::new();
     let mut watch = Watch::default();
+    let mut last_imu_s = -1.0;
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_joints) {
@@ -228,10 +229,16 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
                 clock.advance(&mut plant);
                 watch.check(&plant, |text| ipc.fault(text));
                 let origin = plant.origin_ns();
-                let published = servo_pub
+                let mut published = servo_pub
                     .publish(plant.servo_states(), origin)
-                    .and_then(|_| imu_pub.publish(plant.imu_sample(), origin))
-                    .and_then(|_| truth_pub.publish(plant.truth(), origin));
+                    .and_then(|_| truth_pub.publish(plant.truth(), origin))
+                    .map(|_| ());
+                // one IMU sample per model sample: a wake-up that ran none repeats nothing
+                if plant.sim_time_s() > last_imu_s {
+                    last_imu_s = plant.sim_time_s();
+                    published =
+                        published.and(imu_pub.publish(plant.imu_sample(), origin).map(|_| ()));
+                }
                 if let Err(e) = published {
                     ipc.fault(&format!("publish: {e}"));
                 }
@@ -408,6 +415,7 @@ fn wire_face(args: &WireArgs) -> Result<()> {
     );
     let _ = std::io::stdout().flush();
     let mut watch = Watch::default();
+    let mut last_imu_s = -1.0;
     let result = ipc.run(&waitset, |id| {
         if id.has_event_from(&on_control) {
             let mut s = lock(&shared);
@@ -423,11 +431,19 @@ fn wire_face(args: &WireArgs) -> Result<()> {
                 let Shared { plant, clock, .. } = &mut *s;
                 clock.advance(plant);
                 watch.check(plant, |text| ipc.fault(text));
-                (plant.imu_sample(), plant.truth(), plant.origin_ns())
+                // one IMU sample per model sample: a wake-up that ran none repeats nothing
+                let fresh = plant.sim_time_s() > last_imu_s;
+                last_imu_s = plant.sim_time_s();
+                (
+                    fresh.then(|| plant.imu_sample()),
+                    plant.truth(),
+                    plant.origin_ns(),
+                )
             };
-            let published = imu_pub
-                .publish(imu, origin)
-                .and_then(|_| truth_pub.publish(truth, origin));
+            let mut published = truth_pub.publish(truth, origin).map(|_| ());
+            if let Some(imu) = imu {
+                published = published.and(imu_pub.publish(imu, origin).map(|_| ()));
+            }
             if let Err(e) = published {
                 ipc.fault(&format!("publish: {e}"));
             }
