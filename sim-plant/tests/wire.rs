@@ -256,3 +256,32 @@ fn the_arbotix_relay_sync_reads_and_answers_writes_itself() {
     let s = b.one(BROADCAST, 0x84, &[25, 1, 1, 2]);
     assert_eq!(s.params, vec![0, 1]);
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+    /// Any bytes, in any chunks, relay or not: no panic, and every answer is a well-formed status
+    /// packet from one of the robot's IDs (or the relay's).
+    #[test]
+    fn any_bytes_get_only_well_formed_answers(
+        chunks in proptest::collection::vec(proptest::collection::vec(proptest::num::u8::ANY, 0..40), 1..8),
+        valid_ping in proptest::bool::ANY,
+        arbotix in proptest::bool::ANY,
+    ) {
+        let mut b = Bus::new(arbotix);
+        for c in &chunks {
+            let mut bytes = c.clone();
+            if valid_ping {
+                bytes.extend(packet(13, READ, &[0, 2]));
+            }
+            b.now_s += 0.001;
+            let replies = b.wire.receive(&mut b.plant, &bytes, b.now_s);
+            for r in replies {
+                let parsed = parse_statuses(&r.bytes);
+                proptest::prop_assert_eq!(parsed.len(), 1);
+                let id = parsed[0].id;
+                proptest::prop_assert!(IDS.contains(&id) || id == 253 || id == BROADCAST, "{}", id);
+                proptest::prop_assert!(parsed[0].error < 0x80);
+            }
+        }
+    }
+}
