@@ -98,30 +98,6 @@ impl Swing {
     pub fn point(&self, ground_now: [f64; 2]) -> [f64; 3] {
         self.point_at(self.theta(), ground_now)
     }
-
-    /// The periods a swing needs so the foot never moves faster than `max_speed_m_s`: the foot's
-    /// speed is at most `pi / T * max(L / 2, b1, b2)` for a ground path of length `L`.
-    pub fn samples_needed(
-        start: [f64; 3],
-        end: [f64; 3],
-        lift_m: f64,
-        min_duration_s: f64,
-        max_speed_m_s: f64,
-        rate_hz: f64,
-    ) -> u32 {
-        let dr = end[0] - start[0];
-        let arc = start[0].max(end[0]) * (end[1] - start[1]);
-        let path = dr.hypot(arc);
-        let b2 = lift_m + (start[2] - end[2]);
-        let reach = (0.5 * path).max(lift_m).max(b2.abs());
-        let t = (PI * reach / max_speed_m_s).max(min_duration_s);
-        let n = (t * rate_hz).ceil();
-        if n.is_finite() && n >= 2.0 {
-            n.min(1e6) as u32
-        } else {
-            2
-        }
-    }
 }
 
 #[cfg(test)]
@@ -192,12 +168,18 @@ mod tests {
     }
 
     #[test]
-    fn long_swings_are_stretched_for_the_servos() {
-        let short = Swing::samples_needed(START, START, 0.03, 0.3, 0.4, 50.0);
-        assert_eq!(short, 15, "a 30 mm lift at 0.4 m/s fits in 0.3 s");
-        let long =
-            Swing::samples_needed([0.2, -0.6, -0.09], [0.2, 0.6, -0.09], 0.03, 0.3, 0.4, 50.0);
-        // path 0.24 m -> pi * 0.12 / 0.4 = 0.942 s -> 48 periods
-        assert_eq!(long, 48);
+    fn a_slowed_pace_moves_part_of_a_period() {
+        let mut a = Swing::new(START, END, 0.03, 10);
+        let mut b = a;
+        a.advance();
+        b.advance_by(0.5);
+        b.advance_by(0.5);
+        assert!((a.theta() - b.theta()).abs() < 1e-12);
+        assert!((a.remaining_periods() - 10.0).abs() < 1e-12);
+        b.advance_by(0.0);
+        assert!(
+            (a.theta() - b.theta()).abs() < 1e-12,
+            "pace 0 holds the foot"
+        );
     }
 }

@@ -606,3 +606,24 @@ fn steady_walks_in_every_direction_keep_the_limited_speed() {
         assert_eq!(checker.v.total(), 0, "{v:?} {w}: {:?}", checker.v);
     }
 }
+
+#[test]
+fn sit_stops_and_lowers_the_body_to_the_bottom_of_the_table() {
+    let mut g = gait();
+    let sit = MotionCommand {
+        velocity_m_s: [0.1, 0.0],
+        flags: motion_flags::SIT,
+        ..MotionCommand::default()
+    };
+    let mut out = g.step(&sit, None);
+    assert_ne!(out.flags & feet_flags::STOPPED, 0);
+    for _ in 0..200 {
+        out = g.step(&sit, None);
+    }
+    assert_eq!(out.body_velocity_m_s, [0.0, 0.0]);
+    assert!(
+        (out.body_height_m - 0.06).abs() < 1e-9,
+        "{}",
+        out.body_height_m
+    );
+}
