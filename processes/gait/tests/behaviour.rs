@@ -627,3 +627,54 @@ fn sit_stops_and_lowers_the_body_to_the_bottom_of_the_table() {
         out.body_height_m
     );
 }
+
+#[test]
+fn mode_2_lifts_the_leg_closest_in_time_to_its_boundary_first() {
+    let desc = RobotDescription::phantomx();
+    let mut g = Gait::new(&desc, GaitConfig::default()).expect("gait");
+    let cmd = MotionCommand {
+        velocity_m_s: [0.03, 0.05],
+        yaw_rate_rad_s: 0.1,
+        mode: GaitMode::TimeToBoundary as u8,
+        ..MotionCommand::default()
+    };
+    // time until a stance foot leaves the region it may stand in, by eq. 3.1 in 5 ms steps
+    let time_to_exit = |g: &Gait, leg: usize, v: [f64; 2], w: f64| {
+        let p = g.feet()[leg];
+        let mut xy = [p[0], p[1]];
+        for k in 0..1000 {
+            xy = stance_update(xy, v, w, 0.005);
+            if !g.workspace().stance_contains(leg, [xy[0], xy[1], p[2]]) {
+                return f64::from(k) * 0.005;
+            }
+        }
+        5.0
+    };
+    let mut checked = 0;
+    let mut prev_v = ([0.0; 2], 0.0);
+    for _ in 0..1500 {
+        let was = g.in_air();
+        let t: Vec<f64> = (0..LEGS)
+            .map(|l| time_to_exit(&g, l, prev_v.0, prev_v.1))
+            .collect();
+        let out = g.step(&cmd, None);
+        let lifted: Vec<usize> = (0..LEGS)
+            .filter(|l| out.phase[*l] == phase::SWING && !was[*l])
+            .collect();
+        if !lifted.is_empty() && !was.iter().any(|a| *a) && prev_v.0[0] > 0.0 {
+            // nothing was in the air, so nothing blocked the most urgent leg: it must be lifted
+            let urgent = (0..LEGS)
+                .min_by(|a, b| t[*a].total_cmp(&t[*b]))
+                .expect("six legs");
+            let t_lifted = lifted.iter().map(|l| t[*l]).fold(f64::INFINITY, f64::min);
+            assert!(
+                t_lifted <= t[urgent] + 0.03,
+                "lifted {lifted:?} ({t_lifted}), {urgent} had {}",
+                t[urgent]
+            );
+            checked += 1;
+        }
+        prev_v = (out.body_velocity_m_s, out.body_yaw_rate_rad_s);
+    }
+    assert!(checked >= 1, "{checked}");
+}
