@@ -9,9 +9,11 @@
 //! the body plate, each leg as a line strip, feet coloured by ground contact, and the floor plane
 //! tilted as the simulator tilts it. Output is rate-limited (by message stamps, not a clock).
 
+use core::fmt::Write as _;
 use hexapod_types::messages::{BodyTruth, LEGS};
 use hexapod_types::robot::LEG_NAMES;
 use hexapod_types::{JointTargets, RobotDescription, ServoStates};
+
 use serde_json::{Value, json};
 
 use crate::fk::{LegModel, LegPoints};
@@ -56,6 +58,7 @@ pub struct Scene {
     imu_xyzw: Option<[f64; 4]>,
     body_height_m: f64,
     seen_servo_state: bool,
+    segment_frames: [[String; 4]; LEGS],
 }
 
 impl Scene {
@@ -75,6 +78,9 @@ impl Scene {
             imu_xyzw: None,
             body_height_m: desc.stance.default_height_m,
             seen_servo_state: false,
+            segment_frames: core::array::from_fn(|leg| {
+                SEGMENT_FRAMES.map(|seg| format!("{}_{seg}", LEG_NAMES[leg]))
+            }),
         }
     }
 
@@ -130,54 +136,61 @@ impl Scene {
     }
 
     fn legs_output(&self, stamp: u64, legs: &[LegPoints; LEGS]) -> Vec<FoxgloveMessage> {
-        let mut transforms = Vec::with_capacity(1 + LEGS * 4);
+        let mut tf = String::with_capacity(6 * 1024);
+        tf.push_str(r#"{"transforms":["#);
         if self.truth.is_none() {
             // Without ground truth the body frame moves with the leg updates.
-            transforms.push(self.world_body_value(stamp));
+            self.world_body_into(&mut tf, stamp);
+            tf.push(',');
         }
         for (leg, points) in legs.iter().enumerate() {
-            for (seg, name) in SEGMENT_FRAMES.iter().enumerate() {
+            for (seg, name) in self.segment_frames[leg].iter().enumerate() {
                 let from = points[seg.min(2)];
                 let to = points[(seg + 1).min(3)];
-                let origin = points[seg];
-                let q = along(from, to);
-                transforms.push(transform(
+                if leg + seg > 0 {
+                    tf.push(',');
+                }
+                transform_into(
+                    &mut tf,
                     stamp,
                     BODY_FRAME,
-                    &format!("{}_{name}", LEG_NAMES[leg]),
-                    origin,
-                    q,
-                ));
+                    name,
+                    points[seg],
+                    along(from, to),
+                );
             }
         }
-        let tf = json!({ "transforms": transforms });
+        tf.push_str("]}");
         vec![
             FoxgloveMessage {
                 topic: TF_TOPIC,
                 schema: FRAME_TRANSFORMS_SCHEMA,
                 stamp_ns: stamp,
-                json: tf.to_string().into_bytes(),
+                json: tf.into_bytes(),
             },
             FoxgloveMessage {
                 topic: SCENE_TOPIC,
                 schema: SCENE_UPDATE_SCHEMA,
                 stamp_ns: stamp,
-                json: self.scene(stamp, legs).to_string().into_bytes(),
+                json: self.scene(stamp, legs).into_bytes(),
             },
         ]
     }
 
     fn world_body_tf(&self, stamp: u64) -> FoxgloveMessage {
-        let tf = json!({ "transforms": [self.world_body_value(stamp)] });
+        let mut tf = String::with_capacity(256);
+        tf.push_str(r#"{"transforms":["#);
+        self.world_body_into(&mut tf, stamp);
+        tf.push_str("]}");
         FoxgloveMessage {
             topic: TF_TOPIC,
             schema: FRAME_TRANSFORMS_SCHEMA,
             stamp_ns: stamp,
-            json: tf.to_string().into_bytes(),
+            json: tf.into_bytes(),
         }
     }
 
-    fn world_body_value(&self, stamp: u64) -> Value {
+    fn world_body_into(&self, out: &mut String, stamp: u64) {
         let (pos, q) = match &self.truth {
             Some(t) => (t.position_m, normalised(t.orientation_xyzw)),
             None => (
@@ -185,66 +198,103 @@ impl Scene {
                 normalised(self.imu_xyzw.unwrap_or([0.0, 0.0, 0.0, 1.0])),
             ),
         };
-        transform(stamp, WORLD_FRAME, BODY_FRAME, pos, q)
+        transform_into(out, stamp, WORLD_FRAME, BODY_FRAME, pos, q);
     }
 
-    fn scene(&self, stamp: u64, legs: &[LegPoints; LEGS]) -> Value {
-        let ts = time(stamp);
+    /// The scene as JSON, written directly (no intermediate `Value` tree: this runs at the
+    /// scene rate and is most of the recorder's cost).
+    fn scene(&self, stamp: u64, legs: &[LegPoints; LEGS]) -> String {
+        const IDENTITY: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+        const EMPTY: &str =
+            r#""metadata":[],"arrows":[],"cylinders":[],"triangles":[],"texts":[],"models":[]"#;
+        let mut o = String::with_capacity(4 * 1024);
         let contact = self.truth.map(|t| t.contact);
-        let line_points =
-            |pts: &[[f64; 3]]| -> Vec<Value> { pts.iter().map(|p| point(*p)).collect() };
-        let leg_lines: Vec<Value> = legs
-            .iter()
-            .enumerate()
-            .map(|(leg, pts)| {
-                let color = if leg < 3 { rgba(0.2, 0.6, 1.0, 1.0) } else { rgba(1.0, 0.5, 0.1, 1.0) };
-                json!({
-                    "type": 0, "pose": identity_pose(), "thickness": 0.008, "scale_invariant": false,
-                    "points": line_points(pts), "color": color, "colors": [], "indices": []
-                })
-            })
-            .collect();
+        let line = |o: &mut String,
+                    kind: u8,
+                    thickness: f64,
+                    pts: &mut dyn Iterator<Item = [f64; 3]>,
+                    color: [f64; 4]| {
+            let _ = write!(o, r#"{{"type":{kind},"pose":"#);
+            pose_into(o, [0.0; 3], IDENTITY);
+            o.push_str(r#","thickness":"#);
+            num(o, thickness);
+            o.push_str(r#","scale_invariant":false,"points":["#);
+            for (i, p) in pts.enumerate() {
+                if i > 0 {
+                    o.push(',');
+                }
+                xyz_into(o, p);
+            }
+            o.push_str(r#"],"color":"#);
+            rgba_into(o, color);
+            o.push_str(r#","colors":[],"indices":[]}"#);
+        };
+        o.push_str(r#"{"deletions":[],"entities":[{"timestamp":"#);
+        time_into(&mut o, stamp);
+        let _ = write!(
+            o,
+            r#","frame_id":"{BODY_FRAME}","id":"hexapod","lifetime":"#
+        );
+        time_into(&mut o, 0);
+        let _ = write!(o, r#","frame_locked":true,{EMPTY},"cubes":[{{"pose":"#);
+        pose_into(&mut o, [0.0; 3], IDENTITY);
+        o.push_str(r#","size":"#);
+        xyz_into(&mut o, [0.22, 0.11, 0.03]);
+        o.push_str(r#","color":"#);
+        rgba_into(&mut o, [0.3, 0.3, 0.35, 0.8]);
+        o.push_str(r#"}],"spheres":["#);
+        for (leg, pts) in legs.iter().enumerate() {
+            if leg > 0 {
+                o.push(',');
+            }
+            let color = match contact.map(|c| c[leg] != 0) {
+                Some(true) => [0.1, 0.9, 0.2, 1.0],
+                Some(false) => [0.9, 0.1, 0.1, 1.0],
+                None => [0.8, 0.8, 0.8, 1.0],
+            };
+            o.push_str(r#"{"pose":"#);
+            pose_into(&mut o, pts[3], IDENTITY);
+            o.push_str(r#","size":"#);
+            xyz_into(&mut o, [0.018; 3]);
+            o.push_str(r#","color":"#);
+            rgba_into(&mut o, color);
+            o.push('}');
+        }
+        o.push_str(r#"],"lines":["#);
+        for (leg, pts) in legs.iter().enumerate() {
+            let color = if leg < 3 {
+                [0.2, 0.6, 1.0, 1.0]
+            } else {
+                [1.0, 0.5, 0.1, 1.0]
+            };
+            line(&mut o, 0, 0.008, &mut pts.iter().copied(), color);
+            o.push(',');
+        }
         // The body plate: through the coxa joints, front left round to front right.
         let ring = [0usize, 1, 2, 5, 4, 3];
-        let plate: Vec<[f64; 3]> = ring.iter().map(|&l| legs[l][0]).collect();
-        let feet: Vec<Value> = legs
-            .iter()
-            .enumerate()
-            .map(|(leg, pts)| {
-                let on = contact.map(|c| c[leg] != 0);
-                let color = match on {
-                    Some(true) => rgba(0.1, 0.9, 0.2, 1.0),
-                    Some(false) => rgba(0.9, 0.1, 0.1, 1.0),
-                    None => rgba(0.8, 0.8, 0.8, 1.0),
-                };
-                json!({"pose": pose(pts[3], [0.0, 0.0, 0.0, 1.0]), "size": vec3([0.018; 3]), "color": color})
-            })
-            .collect();
+        line(
+            &mut o,
+            1,
+            0.006,
+            &mut ring.iter().map(|&l| legs[l][0]),
+            [0.9, 0.9, 0.9, 1.0],
+        );
+        o.push_str(r#"]},{"timestamp":"#);
+        time_into(&mut o, stamp);
+        let _ = write!(o, r#","frame_id":"{WORLD_FRAME}","id":"floor","lifetime":"#);
+        time_into(&mut o, 0);
+        let _ = write!(
+            o,
+            r#","frame_locked":false,{EMPTY},"spheres":[],"lines":[],"cubes":[{{"pose":"#
+        );
         let floor_rpy = self.truth.map(|t| t.floor_rpy_rad).unwrap_or([0.0; 3]);
-        let robot = json!({
-            "timestamp": ts, "frame_id": BODY_FRAME, "id": "hexapod", "lifetime": time(0),
-            "frame_locked": true, "metadata": [],
-            "arrows": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
-            "cubes": [{
-                "pose": pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
-                "size": vec3([0.22, 0.11, 0.03]), "color": rgba(0.3, 0.3, 0.35, 0.8)
-            }],
-            "spheres": feet,
-            "lines": leg_lines.into_iter().chain([json!({
-                "type": 1, "pose": identity_pose(), "thickness": 0.006, "scale_invariant": false,
-                "points": line_points(&plate), "color": rgba(0.9, 0.9, 0.9, 1.0), "colors": [], "indices": []
-            })]).collect::<Vec<_>>(),
-        });
-        let floor = json!({
-            "timestamp": ts, "frame_id": WORLD_FRAME, "id": "floor", "lifetime": time(0),
-            "frame_locked": false, "metadata": [],
-            "arrows": [], "cylinders": [], "triangles": [], "texts": [], "models": [], "spheres": [], "lines": [],
-            "cubes": [{
-                "pose": pose([0.0, 0.0, -0.001], quat_from_rpy(floor_rpy)),
-                "size": vec3([3.0, 3.0, 0.002]), "color": rgba(0.55, 0.55, 0.5, 0.6)
-            }],
-        });
-        json!({ "deletions": [], "entities": [robot, floor] })
+        pose_into(&mut o, [0.0, 0.0, -0.001], quat_from_rpy(floor_rpy));
+        o.push_str(r#","size":"#);
+        xyz_into(&mut o, [3.0, 3.0, 0.002]);
+        o.push_str(r#","color":"#);
+        rgba_into(&mut o, [0.55, 0.55, 0.5, 0.6]);
+        o.push_str("}]}]}");
+        o
     }
 }
 
@@ -256,13 +306,20 @@ fn due(last: Option<u64>, stamp: u64, min_period_ns: u64) -> bool {
     }
 }
 
-fn time(ns: u64) -> Value {
-    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+fn time_into(out: &mut String, ns: u64) {
+    let _ = write!(
+        out,
+        r#"{{"sec":{},"nsec":{}}}"#,
+        ns / 1_000_000_000,
+        ns % 1_000_000_000
+    );
 }
 
-fn point(p: [f64; 3]) -> Value {
-    let [x, y, z] = p.map(|v| round_to(v, 1e5));
-    json!({"x": x, "y": y, "z": z})
+/// A JSON number: Rust prints the shortest text that reads back as the same f64, never with an
+/// exponent; a non-finite value (not JSON) is written as 0.
+fn num(out: &mut String, v: f64) {
+    let v = if v.is_finite() { v } else { 0.0 };
+    let _ = write!(out, "{v}");
 }
 
 /// `v` rounded to `1 / scale`: the view needs 10 um and 1e-6 of a quaternion, and shortest
@@ -275,32 +332,57 @@ fn round_to(v: f64, scale: f64) -> f64 {
     }
 }
 
-fn vec3(p: [f64; 3]) -> Value {
-    point(p)
+fn fields_into(out: &mut String, names: &[&str], values: &[f64]) {
+    out.push('{');
+    for (i, (n, v)) in names.iter().zip(values).enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        let _ = write!(out, r#""{n}":"#);
+        num(out, *v);
+    }
+    out.push('}');
 }
 
-fn quat(q: [f64; 4]) -> Value {
-    let [x, y, z, w] = q.map(|v| round_to(v, 1e6));
-    json!({"x": x, "y": y, "z": z, "w": w})
+fn xyz_into(out: &mut String, p: [f64; 3]) {
+    fields_into(out, &["x", "y", "z"], &p.map(|v| round_to(v, 1e5)));
 }
 
-fn rgba(r: f64, g: f64, b: f64, a: f64) -> Value {
-    json!({"r": r, "g": g, "b": b, "a": a})
+fn quat_into(out: &mut String, q: [f64; 4]) {
+    fields_into(out, &["x", "y", "z", "w"], &q.map(|v| round_to(v, 1e6)));
 }
 
-fn pose(p: [f64; 3], q: [f64; 4]) -> Value {
-    json!({"position": point(p), "orientation": quat(q)})
+fn rgba_into(out: &mut String, c: [f64; 4]) {
+    fields_into(out, &["r", "g", "b", "a"], &c);
 }
 
-fn identity_pose() -> Value {
-    pose([0.0; 3], [0.0, 0.0, 0.0, 1.0])
+fn pose_into(out: &mut String, p: [f64; 3], q: [f64; 4]) {
+    out.push_str(r#"{"position":"#);
+    xyz_into(out, p);
+    out.push_str(r#","orientation":"#);
+    quat_into(out, q);
+    out.push('}');
 }
 
-fn transform(stamp: u64, parent: &str, child: &str, t: [f64; 3], q: [f64; 4]) -> Value {
-    json!({
-        "timestamp": time(stamp), "parent_frame_id": parent, "child_frame_id": child,
-        "translation": point(t), "rotation": quat(q)
-    })
+/// One `foxglove.FrameTransform`; frame names are this module's own (no escaping needed).
+fn transform_into(
+    out: &mut String,
+    stamp: u64,
+    parent: &str,
+    child: &str,
+    t: [f64; 3],
+    q: [f64; 4],
+) {
+    out.push_str(r#"{"timestamp":"#);
+    time_into(out, stamp);
+    let _ = write!(
+        out,
+        r#","parent_frame_id":"{parent}","child_frame_id":"{child}","translation":"#
+    );
+    xyz_into(out, t);
+    out.push_str(r#","rotation":"#);
+    quat_into(out, q);
+    out.push('}');
 }
 
 /// A unit quaternion (identity for a zero or non-finite input).

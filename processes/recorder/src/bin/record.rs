@@ -15,10 +15,12 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hexapod_recorder::live::{AnySubscriber, discover};
 use hexapod_recorder::{Kind, RecordError, Recorder, RecorderOptions, TopicFilter};
+use hexapod_types::ipc::Svc;
 use hexapod_types::ipc::{Ipc, Shutdown, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{RobotDescription, services};
-use iceoryx2::prelude::CallbackProgression;
+use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
+use std::sync::mpsc::Receiver;
 
 /// Record every hexapod service of a domain to an MCAP file (opens in Foxglove, 3D included).
 #[derive(Debug, Parser)]
@@ -149,6 +151,7 @@ fn run(args: Args) -> Result<()> {
     );
     let _ = std::io::stdout().flush();
 
+    let scans = spawn_discovery(domain.clone(), Duration::from_millis(args.rescan_ms))?;
     let mut progress = Progress::new(args.progress_s);
     let shutdown = loop {
         let ws = ipc.waitset()?;
@@ -184,8 +187,13 @@ fn run(args: Args) -> Result<()> {
                 progress.tick(&recorder);
             }
             if id.has_event_from(&rescan_tick) {
-                match discover(&domain, "hexapod/") {
-                    Ok(list) => {
+                // The discovery thread's latest scan, if one arrived (cheap: no scanning here).
+                let mut latest = None;
+                while let Ok(scan) = scans.try_recv() {
+                    latest = Some(scan);
+                }
+                match latest {
+                    Some(Ok(list)) => {
                         found = list
                             .into_iter()
                             .filter(|(n, _)| !known.contains(n) && filter.matches(n))
@@ -194,7 +202,8 @@ fn run(args: Args) -> Result<()> {
                             return CallbackProgression::Stop;
                         }
                     }
-                    Err(e) => ipc.fault(&format!("service discovery failed: {e}")),
+                    Some(Err(e)) => ipc.fault(&format!("service discovery failed: {e}")),
+                    None => {}
                 }
             }
             CallbackProgression::Continue
@@ -232,6 +241,40 @@ fn run(args: Args) -> Result<()> {
         files.join(", ")
     );
     Ok(())
+}
+
+/// One discovery scan: the services found, or why scanning failed.
+type Scan = Result<Vec<(String, Kind)>, String>;
+
+/// Scans the domain's services on a thread of its own, on its own WaitSet interval: a scan reads
+/// every service's static config (tens of milliseconds in a debug build), which must not stall
+/// the recording loop. The loop picks the latest scan up on its rescan tick.
+fn spawn_discovery(domain: String, every: Duration) -> Result<Receiver<Scan>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name("discovery".into())
+        .spawn(move || {
+            let Ok(ws) = WaitSetBuilder::new().create::<Svc>() else {
+                let _ = tx.send(Err("cannot create the discovery WaitSet".to_string()));
+                return;
+            };
+            let Ok(tick) = ws.attach_interval(every) else {
+                let _ = tx.send(Err("cannot attach the discovery interval".to_string()));
+                return;
+            };
+            // Ends on SIGINT/SIGTERM like the main loop, or when the main loop is gone.
+            let _ = ws.wait_and_process(|id| {
+                if id.has_event_from(&tick) {
+                    let scan = discover(&domain, "hexapod/").map_err(|e| e.to_string());
+                    if tx.send(scan).is_err() {
+                        return CallbackProgression::Stop;
+                    }
+                }
+                CallbackProgression::Continue
+            });
+        })
+        .context("starting the discovery thread")?;
+    Ok(rx)
 }
 
 fn open_new(
