@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use hexapod_gait::{Gait, GaitConfig};
+use hexapod_gait::{Gait, GaitConfig, GaitStats};
 use hexapod_types::ipc::{Ipc, resolve_domain};
 use hexapod_types::time::{carried_origin, monotonic_ns};
 use hexapod_types::{
@@ -91,7 +91,9 @@ fn main() -> Result<()> {
                 .imu
                 .filter(|(_, at)| now.saturating_sub(*at) <= IMU_TIMEOUT_NS)
                 .map(|(s, _)| s);
+            let before = *gait.stats();
             let out = gait.step(&cmd, imu_now.as_ref());
+            shell.report(&before, gait.stats(), &cmd, &ipc);
             if let Err(e) = feet.publish(out, origin) {
                 ipc.fault(&format!("publish feet: {e}"));
             }
@@ -110,6 +112,8 @@ struct Shell {
     command: Option<(MotionCommand, u64)>,
     imu: Option<(ImuSample, u64)>,
     silent: bool,
+    reported_mode: Option<u8>,
+    reported_bad: bool,
 }
 
 impl Shell {
@@ -122,6 +126,26 @@ impl Shell {
         if !self.silent {
             self.silent = true;
             ipc.fault("no motion command for 500 ms: stopping");
+        }
+    }
+
+    /// Says once (per new value, per burst) what the library ignored.
+    fn report(&mut self, before: &GaitStats, after: &GaitStats, cmd: &MotionCommand, ipc: &Ipc) {
+        if after.unknown_modes > before.unknown_modes {
+            if self.reported_mode != Some(cmd.mode) {
+                self.reported_mode = Some(cmd.mode);
+                ipc.fault(&format!("unknown gait mode {} ignored", cmd.mode));
+            }
+        } else if cmd.mode != 0 {
+            self.reported_mode = None;
+        }
+        if after.bad_commands > before.bad_commands {
+            if !self.reported_bad {
+                self.reported_bad = true;
+                ipc.fault("non-finite motion command: stopping");
+            }
+        } else {
+            self.reported_bad = false;
         }
     }
 
