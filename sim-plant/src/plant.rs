@@ -47,6 +47,9 @@ pub struct PlantConfig {
     pub full_torque_error_ticks: f64,
     /// How long a servo strains at its torque limit without moving before it reports overload, s.
     pub overload_time_s: f64,
+    /// Extra response delay of a servo with a moving speed of 100 set, s (thesis Figure 4.7: 50 ms
+    /// in all, 10 ms of which the identified model has without a limit).
+    pub speed_limit_delay_s: f64,
     /// The body's underside below the body origin (coxa axes' femur-joint plane), metres.
     pub belly_m: f64,
     /// The body's top above the body origin, metres.
@@ -70,6 +73,7 @@ impl Default for PlantConfig {
             stall_torque_nm: 1.5,
             full_torque_error_ticks: 32.0,
             overload_time_s: 0.5,
+            speed_limit_delay_s: 0.04,
             belly_m: 0.025,
             top_m: 0.035,
             torque_enabled_at_start: true,
@@ -132,6 +136,8 @@ impl Plant {
             config.full_torque_error_ticks = d.full_torque_error_ticks;
         }
         config.overload_time_s = finite_or(config.overload_time_s, d.overload_time_s).max(0.0);
+        config.speed_limit_delay_s =
+            finite_or(config.speed_limit_delay_s, d.speed_limit_delay_s).clamp(0.0, 1.0);
         config.belly_m = finite_or(config.belly_m, d.belly_m);
         config.top_m = finite_or(config.top_m, d.top_m);
         let m = &desc.servo.model;
@@ -148,6 +154,7 @@ impl Plant {
             overload_time_s: config.overload_time_s,
             stall_speed_fraction: 0.05,
             max_tick: desc.servo.ticks - 1,
+            speed_limit_delay_s: config.speed_limit_delay_s,
         };
         let mut kin = LegKinematics::new(desc);
         let stance_ticks = default_stance_ticks(desc, &mut kin);
@@ -277,11 +284,11 @@ impl Plant {
         &self.external_torque_nm
     }
 
-    /// Sets a servo's goal position register (clamped to the servo's tick range).
+    /// Sets a servo's goal position register (clamped to the servo's tick range); with a moving
+    /// speed set, the servo acts on it after its speed-limit delay.
     pub fn set_goal_tick(&mut self, index: usize, tick: u16) {
-        let max = self.params.max_tick;
         if let Some(s) = self.servos.get_mut(index) {
-            s.goal_tick = tick.min(max);
+            s.command_goal(&self.params, tick);
         }
     }
 
@@ -310,8 +317,9 @@ impl Plant {
     /// into the plant's outputs.
     pub fn apply_joint_targets(&mut self, targets: &JointTargets) {
         for i in 0..JOINTS {
-            self.set_goal_tick(i, targets.goal_ticks[i]);
+            // the speed first: the AX-12A takes both from one SYNC_WRITE
             self.set_moving_speed(i, targets.moving_speed[i]);
+            self.set_goal_tick(i, targets.goal_ticks[i]);
         }
         self.origin_ns = carried_origin(&targets.header);
     }

@@ -19,6 +19,10 @@
 //!   `tau / K`, with `K` the holding stiffness (stall torque reached at `full_torque_error_ticks`,
 //!   the AX-12A's default compliance slope of 32), so a loaded servo stands a little off its goal
 //!   (thesis Figures 4.2 and 4.3).
+//! - The response delay with a speed limit (thesis Figure 4.7: 10 ms without a limit, which the
+//!   derivative kick already gives, up to 50 ms at a limit of 11.1 rpm, register 100): a goal sent
+//!   while a moving speed is set takes effect `speed_limit_delay_s * min(1, 100 / speed)` later.
+//!   Goals are queued, so a stream of goals is delayed, not starved.
 //! - The mechanical stops of the robot description: the horn cannot pass them.
 //! - The AX-12A's overload: when the torque the servo would need exceeds its torque limit while it
 //!   does not move (pushing against a stop, or a load it cannot hold) for `overload_time_s`, it sets
@@ -57,6 +61,8 @@ pub struct ServoParams {
     pub stall_speed_fraction: f64,
     /// Last valid tick (1023).
     pub max_tick: u16,
+    /// Extra response delay at a moving speed of 100 (11.1 rpm), s; shorter at higher speeds.
+    pub speed_limit_delay_s: f64,
 }
 
 impl ServoParams {
@@ -86,7 +92,13 @@ pub struct Servo {
     motor_torque_nm: f64,
     error_bits: u8,
     stops: [u16; 2],
+    /// Goals received but not yet acted on (speed-limit delay): tick and time left, oldest first.
+    pending: [(u16, f64); PENDING],
+    pending_len: usize,
 }
+
+/// Goals that can wait for the speed-limit delay at once (50 ms of a 200 Hz stream).
+const PENDING: usize = 10;
 
 impl Servo {
     /// A servo at rest at `tick`, holding it (torque as given), between the mechanical `stops`.
@@ -106,6 +118,48 @@ impl Servo {
             motor_torque_nm: 0.0,
             error_bits: 0,
             stops,
+            pending: [(0, 0.0); PENDING],
+            pending_len: 0,
+        }
+    }
+
+    /// A goal from the bus: acted on at once, or after the speed-limit delay when a moving speed
+    /// is set.
+    pub fn command_goal(&mut self, params: &ServoParams, tick: u16) {
+        let tick = tick.min(params.max_tick);
+        let delay = if self.moving_speed == 0 {
+            0.0
+        } else {
+            params.speed_limit_delay_s * (100.0 / f64::from(self.moving_speed)).min(1.0)
+        };
+        if delay.is_nan() || delay <= 0.0 {
+            self.pending_len = 0;
+            self.goal_tick = tick;
+            return;
+        }
+        if self.pending_len == PENDING {
+            // the oldest has waited long enough
+            self.goal_tick = self.pending[0].0;
+            self.pending.copy_within(1.., 0);
+            self.pending_len -= 1;
+        }
+        self.pending[self.pending_len] = (tick, delay);
+        self.pending_len += 1;
+    }
+
+    fn take_due_goals(&mut self, ts: f64) {
+        // a goal whose delay has run out at the start of this sample is acted on in it
+        let mut due = 0;
+        for k in 0..self.pending_len {
+            if self.pending[k].1 <= 1e-9 {
+                self.goal_tick = self.pending[k].0;
+                due = k + 1;
+            }
+            self.pending[k].1 -= ts;
+        }
+        if due > 0 {
+            self.pending.copy_within(due..self.pending_len, 0);
+            self.pending_len -= due;
         }
     }
 
@@ -154,6 +208,7 @@ impl Servo {
 
     /// Puts the horn at `tick` at rest with the goal there too (start-up, reset).
     pub fn place(&mut self, tick: f64) {
+        self.pending_len = 0;
         self.position_ticks = tick.clamp(f64::from(self.stops[0]), f64::from(self.stops[1]));
         self.speed_deg_s = 0.0;
         self.integral = 0.0;
@@ -171,6 +226,9 @@ impl Servo {
     /// One model sample of `params.ts_s` with an external torque on the horn (N m, positive
     /// towards larger ticks).
     pub fn tick(&mut self, params: &ServoParams, external_torque_nm: f64) {
+        if self.pending_len > 0 {
+            self.take_due_goals(params.ts_s);
+        }
         let k_deg = params.stiffness_nm_per_deg();
         let ext = if external_torque_nm.is_finite() {
             external_torque_nm

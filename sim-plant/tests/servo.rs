@@ -21,6 +21,7 @@ fn params() -> ServoParams {
         overload_time_s: 0.5,
         stall_speed_fraction: 0.05,
         max_tick: 1023,
+        speed_limit_delay_s: 0.04,
     }
 }
 
@@ -138,4 +139,36 @@ fn an_impossible_load_overloads_and_the_servo_goes_limp() {
     assert_eq!(s.error_bits(), 0);
     let x = response(&mut s, &p, 512, 300, 0.0);
     assert!((x[x.len() - 1] - 512.0).abs() <= 1.0);
+}
+
+#[test]
+fn a_speed_limit_delays_the_response_as_in_figure_4_7() {
+    let p = params();
+    // at 11.1 rpm (register 100) the servo waits 40 ms more before acting on a goal
+    let mut s = Servo::new(512, [0, 1023], true);
+    s.moving_speed = 100;
+    s.command_goal(&p, 612);
+    let mut x = Vec::new();
+    for _ in 0..10 {
+        s.tick(&p, 0.0);
+        x.push(s.position_ticks());
+    }
+    assert!(
+        x[..4].iter().all(|v| *v == 512.0),
+        "no response for 40 ms: {x:?}"
+    );
+    assert!(x[9] > 513.0, "then it moves: {x:?}");
+    // without a limit the goal is acted on in the first sample (the 10 ms is the model's own)
+    let mut s = Servo::new(512, [0, 1023], true);
+    s.command_goal(&p, 612);
+    assert_eq!(s.goal_tick, 612);
+    // a stream of goals is delayed, not starved: every 20 ms a new goal, 40 ms late each
+    let mut s = Servo::new(512, [0, 1023], true);
+    s.moving_speed = 200;
+    for k in 1..=20u16 {
+        s.command_goal(&p, 512 + 5 * k);
+        s.tick(&p, 0.0);
+        s.tick(&p, 0.0);
+    }
+    assert!(s.goal_tick >= 512 + 5 * 19, "{}", s.goal_tick);
 }
