@@ -264,6 +264,7 @@ impl Gait {
         self.stats.steps += 1;
         let mut flags = 0u8;
 
+        // 1. mode and flags; bad numbers are a stop
         if cmd.mode != 0 {
             match GaitMode::from_u8(cmd.mode) {
                 Some(m) => self.mode = m,
@@ -384,8 +385,8 @@ impl Gait {
         self.height_m = h;
         self.floor = floor;
         self.update_defaults();
-        // Lift after the stance motion: a leg starts its swing from where the stance left it,
-        // a point the scale above has already kept inside.
+        // 6. lifts, after the stance motion: a leg starts its swing from where the stance left
+        // it, a point the scale above has already kept inside.
         self.plan_lifts(v_wanted, w_wanted);
 
         // 7. swings, and the last check
