@@ -138,11 +138,25 @@ impl Master {
     }
 }
 
-/// A child process killed (and reaped) when the guard goes out of scope, pass or fail.
+/// A child process stopped (and reaped) when the guard goes out of scope, pass or fail: SIGTERM
+/// first, so it removes its iceoryx2 resources and its pty symlink, SIGKILL after 3 s.
 pub struct ChildGuard(pub Child);
 
 impl Drop for ChildGuard {
     fn drop(&mut self) {
+        if let Ok(pid) = i32::try_from(self.0.id()) {
+            let _ = nix::sys::signal::kill(
+                nix::unistd::Pid::from_raw(pid),
+                nix::sys::signal::Signal::SIGTERM,
+            );
+        }
+        let end = Instant::now() + Duration::from_secs(3);
+        while Instant::now() < end {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
