@@ -121,7 +121,10 @@ fn finite_or(v: f64, fallback: f64) -> f64 {
 
 impl Plant {
     /// The robot `desc` standing at its default stance (the description's stance table at
-    /// `stance.default_height_m`, bearing from the table) on the floor of `config`.
+    /// `stance.default_height_m`, bearing from the table, solved by `hexapod_ik` and rounded to
+    /// whole ticks), its servos already deflected by the body's weight, body parallel to the floor
+    /// of `config` above the world origin. Non-finite or out-of-range config values fall back to
+    /// the defaults.
     pub fn new(desc: &RobotDescription, config: PlantConfig) -> Self {
         let d = PlantConfig::default();
         let mut config = config;
