@@ -426,3 +426,39 @@ fn full_file_is_a_clear_error_and_keeps_what_was_flushed() {
         .expect("the error says how many messages are safe");
     assert!(r.messages.len() as u64 >= safe.min(1));
 }
+
+#[test]
+fn a_service_of_another_type_is_a_fault_not_the_end_of_the_recording() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = unique_domain("wrongtype");
+    let path = dir.path().join("wrongtype.mcap");
+    let ipc = Ipc::open("tester", &domain).expect("node");
+    // Someone publishes IMU samples under the foot-target service's name.
+    let _odd = ipc
+        .publisher::<hexapod_types::ImuSample>(services::GAIT_FEET)
+        .expect("pub");
+    let mut p = ipc
+        .publisher::<JointTargets>(services::IK_JOINTS)
+        .expect("pub");
+    let mut rec = Proc::spawn(&mut recorder(&domain, &path));
+    rec.wait_for_line("hexapod-record: recording", LIMIT);
+    let mut sent = Vec::new();
+    for i in 0..10 {
+        let mut j = joints(i);
+        j.header = p.publish(j, 0).expect("send");
+        sent.push(AnyMessage::from(j));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    rec.signal(Signal::SIGINT);
+    assert!(rec.wait(LIMIT).success(), "{}", rec.output());
+    assert!(
+        rec.output().contains("not recording hexapod/gait/feet"),
+        "{}",
+        rec.output()
+    );
+    assert_same(
+        services::IK_JOINTS,
+        read_topics(&path).get(services::IK_JOINTS),
+        &sent,
+    );
+}

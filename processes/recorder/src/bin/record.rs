@@ -19,7 +19,7 @@ use hexapod_types::ipc::Svc;
 use hexapod_types::ipc::{Ipc, Shutdown, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{RobotDescription, services};
-use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
+use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use std::sync::mpsc::Receiver;
 
 /// Record every hexapod service of a domain to an MCAP file (opens in Foxglove, 3D included).
@@ -134,7 +134,7 @@ fn run(args: Args) -> Result<()> {
         .filter_map(|(name, _)| Kind::for_service(name).map(|k| (name.to_string(), k)))
         .collect();
     wanted.extend(discover(&domain, "hexapod/")?);
-    open_new(&ipc, &filter, &mut subs, &mut known, wanted)?;
+    open_new(&ipc, &filter, &mut subs, &mut known, wanted);
     let actual = recorder
         .current_path()
         .map(|p| p.display().to_string())
@@ -216,7 +216,7 @@ fn run(args: Args) -> Result<()> {
             break end;
         }
         let names: Vec<String> = found.iter().map(|(n, _)| n.clone()).collect();
-        open_new(&ipc, &filter, &mut subs, &mut known, found)?;
+        open_new(&ipc, &filter, &mut subs, &mut known, found);
         // Printed once subscribed: from here on nothing published on it is missed.
         for name in names {
             eprintln!("[recorder] new service {name}");
@@ -254,7 +254,13 @@ fn spawn_discovery(domain: String, every: Duration) -> Result<Receiver<Scan>> {
     std::thread::Builder::new()
         .name("discovery".into())
         .spawn(move || {
-            let Ok(ws) = WaitSetBuilder::new().create::<Svc>() else {
+            // Signals stay with the main loop's WaitSet: iceoryx2 keeps the last signal in one
+            // process-wide slot that the first reader clears, so a second handling WaitSet
+            // could swallow the SIGINT meant to finish the file.
+            let Ok(ws) = WaitSetBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<Svc>()
+            else {
                 let _ = tx.send(Err("cannot create the discovery WaitSet".to_string()));
                 return;
             };
@@ -262,7 +268,7 @@ fn spawn_discovery(domain: String, every: Duration) -> Result<Receiver<Scan>> {
                 let _ = tx.send(Err("cannot attach the discovery interval".to_string()));
                 return;
             };
-            // Ends on SIGINT/SIGTERM like the main loop, or when the main loop is gone.
+            // Ends when the main loop is gone (or with the process).
             let _ = ws.wait_and_process(|id| {
                 if id.has_event_from(&tick) {
                     let scan = discover(&domain, "hexapod/").map_err(|e| e.to_string());
@@ -283,17 +289,19 @@ fn open_new(
     subs: &mut Vec<AnySubscriber>,
     known: &mut BTreeSet<String>,
     wanted: Vec<(String, Kind)>,
-) -> Result<()> {
+) {
     for (name, kind) in wanted {
         if known.contains(&name) || !filter.matches(&name) {
             continue;
         }
-        let sub = AnySubscriber::open(ipc, kind, &name)
-            .with_context(|| format!("subscribing to {name}"))?;
-        subs.push(sub);
+        // One service that cannot be opened (another type under the same name, no subscriber
+        // slot left) is a fault, not the end of the recording of all the others.
+        match AnySubscriber::open(ipc, kind, &name) {
+            Ok(sub) => subs.push(sub),
+            Err(e) => ipc.fault(&format!("not recording {name}: {e}")),
+        }
         known.insert(name);
     }
-    Ok(())
 }
 
 fn drain_into(s: &AnySubscriber, recorder: &mut Recorder) -> Result<()> {
