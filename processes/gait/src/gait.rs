@@ -319,17 +319,22 @@ impl Gait {
             self.stats.command_limited += 1;
         }
 
-        // 3. height and floor targets for this period
+        // 3. height and floor targets for this period; while balancing with the height left
+        // alone, the body moves up or down to give the legs room for the floor's slope
         let hr_max = self.desc.stance.height_rate_m_s;
+        let floor_wanted = self.floor_wanted(imu);
+        let balancing = matches!(self.mode, GaitMode::BalanceStand | GaitMode::BalanceWalk);
         let hr = if sit {
             -hr_max
-        } else if finite {
+        } else if !finite {
+            0.0
+        } else if cmd.height_rate_m_s != 0.0 || !balancing {
             cmd.height_rate_m_s.clamp(-hr_max, hr_max)
         } else {
-            0.0
+            self.room_direction(floor_wanted) * hr_max
         };
         let h_target = (self.height_m + hr * dt).clamp(self.height_range.0, self.height_range.1);
-        let floor_target = self.floor_target(imu, h_target);
+        let floor_target = self.clamp_floor(floor_wanted, h_target);
 
         // 4. swings move on (slower than planned if the servos could not follow, e.g. when the
         // ground under the landing moved), and those that reached their end land
@@ -455,16 +460,16 @@ impl Gait {
     }
 
     /// The floor estimate wanted for this period: balancing modes level the body from the IMU,
-    /// the others let the estimate relax to level; either way the default stance must stay at a
-    /// depth the workspace allows.
-    fn floor_target(&mut self, imu: Option<&ImuSample>, height: f64) -> [f64; 2] {
+    /// the others let the estimate relax to level ([`Gait::clamp_floor`] then keeps the default
+    /// stance at depths the workspace allows).
+    fn floor_wanted(&mut self, imu: Option<&ImuSample>) -> [f64; 2] {
         let max_step = self.cfg.max_floor_rate_rad_s * self.dt;
         let gain = match self.mode {
             GaitMode::BalanceStand => Some(self.balance_gain),
             GaitMode::BalanceWalk => Some(self.balance_walk_gain),
             _ => None,
         };
-        let target = match (gain, imu) {
+        match (gain, imu) {
             (Some(g), Some(s)) => {
                 let usable = (s.status == imu_status::OK || s.status == imu_status::RETRIED)
                     && s.rpy_rad[0].is_finite()
@@ -484,16 +489,43 @@ impl Gait {
             }
             (Some(_), None) => self.floor,
             (None, _) => relax_step(self.floor, max_step),
-        };
-        self.clamp_floor(target, height)
+        }
     }
 
-    /// Scales the floor estimate's slope down until every default stance foot stands at a depth
-    /// from which it can lift.
-    fn clamp_floor(&self, floor: [f64; 2], height: f64) -> [f64; 2] {
+    /// Where feet stand on the floor plane: the default stance (where swings land) and the stance
+    /// feet now, body `(x, y)`.
+    fn standing_points(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        let stance_feet = (0..LEGS)
+            .filter(|l| self.swings[*l].is_none())
+            .map(|l| [self.feet[l][0], self.feet[l][1]]);
+        self.defaults.iter().copied().chain(stance_feet)
+    }
+
+    /// +1 when the floor estimate wants some standing foot higher than a stance foot may be (and
+    /// none lower than it may be): raising the body makes room; -1 the other way; 0 otherwise.
+    fn room_direction(&self, floor: [f64; 2]) -> f64 {
         let (d_lo, d_hi) = self.ws.stance_depth_range();
+        let (mut up, mut down) = (false, false);
+        for d in self.standing_points() {
+            let depth = self.height_m - floor_offset(d[0], d[1], floor);
+            up |= depth < d_lo;
+            down |= depth > d_hi;
+        }
+        match (up, down) {
+            (true, false) => 1.0,
+            (false, true) => -1.0,
+            _ => 0.0,
+        }
+    }
+
+    /// Scales the floor estimate's slope down until every default stance foot, and every foot
+    /// standing now, is at a depth from which it can lift.
+    fn clamp_floor(&self, floor: [f64; 2], height: f64) -> [f64; 2] {
+        // a micrometre inside, so rounding never puts a foot just outside
+        let (d_lo, d_hi) = self.ws.stance_depth_range();
+        let (d_lo, d_hi) = (d_lo + 1e-6, d_hi - 1e-6);
         let mut k: f64 = 1.0;
-        for d in &self.defaults {
+        for d in self.standing_points() {
             let off = floor_offset(d[0], d[1], floor);
             // depth = height - off must stay in [d_lo, d_hi]
             if off > 0.0 && height - off < d_lo {

@@ -678,3 +678,25 @@ fn mode_2_lifts_the_leg_closest_in_time_to_its_boundary_first() {
     }
     assert!(checked >= 1, "{checked}");
 }
+
+#[test]
+fn balancing_raises_the_body_to_give_the_legs_room_for_a_steeper_floor() {
+    let desc = RobotDescription::phantomx();
+    let mut g = gait();
+    let mut checker = common::Checker::new(&desc, 50.0);
+    // 8 degrees of roll: more than the legs can take at the default 90 mm height
+    let floor = [0.14, 0.0];
+    let cmd = MotionCommand {
+        mode: GaitMode::BalanceStand as u8,
+        ..MotionCommand::default()
+    };
+    let mut out = g.step(&cmd, None);
+    for _ in 0..250 {
+        out = g.step(&cmd, Some(&imu(floor, &out)));
+        checker.check(&out);
+    }
+    assert_eq!(checker.v.total(), 0, "{:?}", checker.v);
+    assert!(out.body_height_m > 0.095, "raised to {}", out.body_height_m);
+    let tilt = floor[0] - out.floor_roll_pitch_rad[0];
+    assert!(tilt.abs() < 0.005, "body still rolled by {tilt}");
+}
