@@ -1,8 +1,9 @@
 //! Benchmark of one control period of the gait (`cargo bench -p hexapod-gait`): walking and
-//! turning with swings in flight, the common hot path, and the worst case of a full reversal.
+//! turning with swings in flight, the common hot path, a full reversal every period, and
+//! walking while balancing on a slope.
 
 use hexapod_gait::{Gait, GaitConfig};
-use hexapod_types::{GaitMode, MotionCommand, RobotDescription};
+use hexapod_types::{GaitMode, ImuSample, MotionCommand, RobotDescription};
 
 fn main() {
     divan::main();
@@ -46,4 +47,20 @@ fn step_reversing_every_sample(bencher: divan::Bencher) {
         let c = if flip { &back } else { &cmd };
         divan::black_box(g.step(divan::black_box(c), None))
     });
+}
+
+#[divan::bench]
+fn step_balance_walk_on_a_slope(bencher: divan::Bencher) {
+    let (mut g, cmd) = walking(GaitMode::BalanceWalk);
+    let floor = [0.08, -0.05];
+    let mut imu = ImuSample::default();
+    for _ in 0..200 {
+        let out = g.step(&cmd, Some(&imu));
+        imu.rpy_rad = [
+            floor[0] - out.floor_roll_pitch_rad[0],
+            floor[1] - out.floor_roll_pitch_rad[1],
+            0.0,
+        ];
+    }
+    bencher.bench_local(|| divan::black_box(g.step(divan::black_box(&cmd), Some(&imu))));
 }
