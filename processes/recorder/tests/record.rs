@@ -462,3 +462,40 @@ fn a_service_of_another_type_is_a_fault_not_the_end_of_the_recording() {
         &sent,
     );
 }
+
+#[test]
+fn sigterm_finishes_the_file_like_sigint() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = unique_domain("term");
+    let path = dir.path().join("term.mcap");
+    let ipc = Ipc::open("tester", &domain).expect("node");
+    let mut p = ipc
+        .publisher::<FootTargets>(services::GAIT_FEET)
+        .expect("pub");
+    let mut rec = Proc::spawn(&mut recorder(&domain, &path));
+    rec.wait_for_line("hexapod-record: recording", LIMIT);
+    let mut sent = Vec::new();
+    for i in 0..5 {
+        let mut f = feet(i);
+        f.header = p.publish(f, 0).expect("send");
+        sent.push(AnyMessage::from(f));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    rec.signal(Signal::SIGTERM);
+    assert!(rec.wait(LIMIT).success(), "{}", rec.output());
+    assert!(
+        rec.output().contains("Terminated: wrote"),
+        "{}",
+        rec.output()
+    );
+    let bytes = std::fs::read(&path).expect("read");
+    assert!(
+        matches!(mcap::Summary::read(&bytes), Ok(Some(_))),
+        "finished with a summary"
+    );
+    assert_same(
+        services::GAIT_FEET,
+        read_topics(&path).get(services::GAIT_FEET),
+        &sent,
+    );
+}
