@@ -76,10 +76,27 @@ pub struct Geometry {
     pub tibia_offset_deg: f64,
 }
 
+/// The unit of the position error that enters the identified servo model.
+///
+/// The thesis gives equation 4.1's gains without the error's unit. Read in degrees, the model's
+/// time constant near the goal is 1/P = 0.24 s, five to ten times slower than an AX-12A settles
+/// with its default compliance slope of 32 ticks; read in the servo's own ticks (the unit of the
+/// positions the identification was fitted to) it is 0.07 s. The PhantomX file uses ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ErrorUnit {
+    /// Error in ticks, output in deg/s.
+    Tick,
+    /// Error in degrees, output in deg/s.
+    Degree,
+}
+
 /// The identified servo model (thesis Table A.1, equation 4.1).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoModel {
+    /// The unit of the position error the gains apply to.
+    pub error_unit: ErrorUnit,
     /// Proportional gain.
     pub p: f64,
     /// Integral gain.

@@ -8,6 +8,7 @@
 //! No clock and no I/O: time comes in through `step`, so the plant runs as fast as the CPU allows
 //! in-process and in real time in the binary.
 
+use hexapod_types::robot::ErrorUnit;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use hexapod_types::{
@@ -152,6 +153,10 @@ impl Plant {
             saturation_deg_s: m.saturation_deg_s,
             ts_s: m.sample_time_s,
             deg_per_tick: desc.servo.range_deg / f64::from(desc.servo.ticks),
+            error_per_tick: match m.error_unit {
+                ErrorUnit::Tick => 1.0,
+                ErrorUnit::Degree => desc.servo.range_deg / f64::from(desc.servo.ticks),
+            },
             stall_torque_nm: config.stall_torque_nm,
             full_torque_error_ticks: config.full_torque_error_ticks,
             overload_time_s: config.overload_time_s,

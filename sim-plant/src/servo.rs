@@ -1,6 +1,7 @@
 //! One AX-12A as the thesis identified it, plus the behaviour the thesis saw on the robot.
 //!
-//! The dynamics are equation 4.1 with Table A.1: a discrete PID from position error (degrees) to
+//! The dynamics are equation 4.1 with Table A.1: a discrete PID from position error (in the
+//! description's `error_unit`, ticks for the PhantomX) to
 //! speed (degrees per second), saturated at 336.88 deg/s (or at the moving-speed register when one is
 //! set), integrated over Ts = 0.01 s. Equation 4.1 is taken literally:
 //!
@@ -37,7 +38,7 @@ pub const SPEED_UNIT_DEG_S: f64 = 0.111 * 6.0;
 /// Parameters shared by all servos of the plant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServoParams {
-    /// Proportional gain, (deg/s) per deg.
+    /// Proportional gain, (deg/s) per error unit.
     pub p: f64,
     /// Integral gain of equation 4.1.
     pub i: f64,
@@ -51,6 +52,9 @@ pub struct ServoParams {
     pub ts_s: f64,
     /// Degrees per tick.
     pub deg_per_tick: f64,
+    /// Model error units per tick: 1 when the gains apply to ticks, `deg_per_tick` for degrees
+    /// (see `hexapod_types::robot::ErrorUnit`).
+    pub error_per_tick: f64,
     /// Torque at full output, N m (AX-12A: 1.5 N m at 12 V).
     pub stall_torque_nm: f64,
     /// Position error, ticks, at which the servo gives its stall torque (compliance slope).
@@ -237,28 +241,33 @@ impl Servo {
         };
         // how far the load would push the horn against the servo's stiffness, degrees
         let load_shift_deg = ext / k_deg;
+        let load_shift_model = load_shift_deg / params.deg_per_tick * params.error_per_tick;
         let speed = if self.torque_enabled {
             let error_ticks = f64::from(self.goal_tick) - self.position_ticks;
             let error_deg = error_ticks * params.deg_per_tick;
+            let error_model = error_ticks * params.error_per_tick;
             let ts = params.ts_s;
             self.derivative = (1.0 - params.n * ts) * self.derivative
-                + params.d * params.n * (error_ticks - self.last_error_ticks) * params.deg_per_tick;
+                + params.d
+                    * params.n
+                    * (error_ticks - self.last_error_ticks)
+                    * params.error_per_tick;
             self.last_error_ticks = error_ticks;
             let limit = self.speed_limit_deg_s(params);
-            let u = params.p * error_deg + self.integral + self.derivative;
+            let u = params.p * error_model + self.integral + self.derivative;
             let u_sat = u.clamp(-limit, limit);
             // integrate only while not saturated, so a long saturated move does not wind up
             if u == u_sat {
-                self.integral = (self.integral - params.i * ts * error_deg).clamp(-limit, limit);
+                self.integral = (self.integral - params.i * ts * error_model).clamp(-limit, limit);
             }
             let torque_max =
                 params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0;
             self.motor_torque_nm = (k_deg * error_deg).clamp(-torque_max, torque_max);
-            u_sat + params.p * load_shift_deg
+            u_sat + params.p * load_shift_model
         } else {
             self.motor_torque_nm = 0.0;
             // limp: the load back-drives the gear train
-            (params.p * load_shift_deg).clamp(-params.saturation_deg_s, params.saturation_deg_s)
+            (params.p * load_shift_model).clamp(-params.saturation_deg_s, params.saturation_deg_s)
         };
         let step_ticks = speed * params.ts_s / params.deg_per_tick;
         let (lo, hi) = (f64::from(self.stops[0]), f64::from(self.stops[1]));

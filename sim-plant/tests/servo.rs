@@ -16,6 +16,8 @@ fn params() -> ServoParams {
         saturation_deg_s: m.saturation_deg_s,
         ts_s: m.sample_time_s,
         deg_per_tick: 300.0 / 1024.0,
+        // the PhantomX description's reading: the gains apply to the error in ticks
+        error_per_tick: 1.0,
         stall_torque_nm: 1.5,
         full_torque_error_ticks: 32.0,
         overload_time_s: 0.5,
@@ -56,12 +58,14 @@ fn a_large_step_rises_at_the_saturation_speed_then_settles_exponentially() {
         (speed - 336.88).abs() / 336.88 < 0.03,
         "rise speed {speed} deg/s"
     );
-    // near the goal the error shrinks smoothly, and the filtered derivative (D < 0) adds -D * de/dt:
-    // u = P e - D u, so the loop gain is P / (1 + D) = 5.11 /s. Saturation ends at an error of
-    // sat / 5.11 (65.9 deg); from there the approach is exponential with time constant 1 / 5.11 s,
-    // so reaching 2 ticks takes ln(65.9 deg / 2 ticks) / 5.11 = 0.92 s more
-    let gain = p.p / (1.0 + p.d);
-    let sat_error_ticks = p.saturation_deg_s / gain / dpt;
+    // near the goal the error shrinks smoothly, and the filtered derivative (D < 0) adds D * de/dt
+    // with de/dt = -u * e / dpt (e: error units per tick): u = P e_m / (1 + D e / dpt). In ticks
+    // that is 11.1 deg/s per tick, so saturation ends at an error of 30 ticks, and from there the
+    // error decays at 37.9 /s (a 26 ms time constant, an AX-12A's with its compliance slope of 32):
+    // reaching 2 ticks takes ln(30 / 2) / 37.9 = 0.07 s more
+    let out_per_tick = p.p * p.error_per_tick / (1.0 + p.d * p.error_per_tick / dpt);
+    let sat_error_ticks = p.saturation_deg_s / out_per_tick;
+    let gain = out_per_tick / dpt;
     let t_sat_end = x
         .iter()
         .position(|v| 812.0 - v <= sat_error_ticks)
@@ -73,8 +77,10 @@ fn a_large_step_rises_at_the_saturation_speed_then_settles_exponentially() {
         (approach_s - expected).abs() < 0.1,
         "approach {approach_s} s, expected {expected} s"
     );
-    // and it stays there without overshoot
-    assert!(x.iter().all(|v| *v <= 812.5));
+    // the identified negative D, read in ticks, leaves the loop a little underdamped: the overshoot
+    // stays under 3 % of the step and is gone when the servo has settled
+    let peak = x.iter().copied().fold(f64::MIN, f64::max);
+    assert!(peak - 812.0 < 0.03 * 600.0, "overshoot to {peak}");
     assert_eq!(s.present_tick(), 812);
     assert!(!s.moving());
 }
