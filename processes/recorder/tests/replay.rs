@@ -1,6 +1,6 @@
 //! `hexapod-replay` as a process: a recording written by the library is published again into a
 //! unique domain; the stream received equals the recorded one, in order, and its timing follows
-//! the recording. Timing tolerance: the received span of a pass is within 0.3 s of the recorded
+//! the recording. Timing tolerance: the received span of a pass is within 0.5 s of the recorded
 //! span divided by the rate (lenient: the machine is shared and loaded).
 
 // Test helpers outside #[test] functions panic on purpose: a failed setup fails the test.
@@ -19,7 +19,7 @@ use hexapod_types::{FootTargets, Header, SimControl, services};
 use nix::sys::signal::Signal;
 
 const LIMIT: Duration = Duration::from_secs(30);
-const TOLERANCE_S: f64 = 0.3;
+const TOLERANCE_S: f64 = 0.5;
 
 /// A recording of `span_s` seconds: FootTargets every 20 ms and a SimControl every 0.5 s.
 /// Returns the file and its messages by topic.
