@@ -237,3 +237,27 @@ fn replay_refuses_a_bad_rate_and_a_missing_file() {
     assert_eq!(p.wait(LIMIT).code(), Some(1));
     assert!(p.output().contains("positive number"), "{}", p.output());
 }
+
+#[test]
+fn replay_restamp_gives_fresh_headers_and_keeps_the_origin() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, want) = synthetic(dir.path(), 0.2);
+    let domain = unique_domain("replays");
+    let n = want[services::GAIT_FEET].len();
+    let before = monotonic_ns();
+    let (got, mut proc) = run_replay(&domain, &[path.to_str().expect("path"), "--restamp"], |g| {
+        g.get(services::GAIT_FEET).map_or(0, Vec::len) >= n
+    });
+    assert!(proc.wait(LIMIT).success(), "{}", proc.output());
+    let feet = messages(&got, services::GAIT_FEET);
+    assert_eq!(feet.len(), n);
+    for (i, (m, w)) in feet.iter().zip(&want[services::GAIT_FEET]).enumerate() {
+        let (h, wh) = (m.header(), w.header());
+        assert_eq!(h.seq, i as u64 + 1, "fresh sequence numbers");
+        assert!(h.stamp_ns >= before, "stamped at replay time");
+        assert_eq!(h.origin_ns, wh.origin_ns, "the recorded origin is carried");
+        if let (AnyMessage::FootTargets(a), AnyMessage::FootTargets(b)) = (m, w) {
+            assert_eq!(a.feet_m, b.feet_m, "payload unchanged");
+        }
+    }
+}
