@@ -23,7 +23,7 @@ pub const JOINT_NAMES: [&str; 3] = ["coxa", "femur", "tibia"];
 #[derive(Debug, thiserror::Error)]
 pub enum DescriptionError {
     /// The file could not be read.
-    #[error("cannot read robot description {path}: {source}")]
+    #[error("cannot read robot description {path}")]
     Io {
         /// The path given.
         path: String,
