@@ -2,6 +2,8 @@
 //! file order, from a complete file or from one cut short by a kill (streamed, no summary needed).
 
 use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -87,31 +89,88 @@ impl Recording {
 }
 
 /// Reads `path`; topics not selected by `filter` are counted but not decoded.
+///
+/// The file is streamed (only the decoded messages are kept in memory, not the file), so a
+/// recording larger than the decoded messages still reads.
 pub fn read_recording(path: &Path, filter: &TopicFilter) -> Result<Recording, ReadError> {
-    let bytes = std::fs::read(path).map_err(|error| ReadError::Io {
+    let io = |error| ReadError::Io {
         path: path.to_path_buf(),
         error,
-    })?;
-    let mut r = read_bytes(&bytes, filter).map_err(|detail| ReadError::NotMcap {
+    };
+    let not_mcap = |detail: String| ReadError::NotMcap {
         path: path.to_path_buf(),
         detail,
-    })?;
-    r.path = path.to_path_buf();
-    Ok(r)
+    };
+    let mut file = File::open(path).map_err(io)?;
+    let mut head = Vec::with_capacity(64 * 1024);
+    (&mut file)
+        .take(64 * 1024)
+        .read_to_end(&mut head)
+        .map_err(io)?;
+    if !head.starts_with(mcap::MAGIC) {
+        return Err(not_mcap(NO_MAGIC.into()));
+    }
+    let has_summary = has_summary(&mut file).map_err(io)?;
+    file.seek(SeekFrom::Start(0)).map_err(io)?;
+    let options = mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true);
+    let stream = mcap::io::MessageReader::new_with_options(
+        BufReader::with_capacity(256 * 1024, file),
+        options,
+    );
+    let mut rec = Recording {
+        path: path.to_path_buf(),
+        has_summary,
+        // The metadata record comes before the first chunk: the file's head holds it.
+        metadata: read_metadata(&head),
+        ..Recording::default()
+    };
+    ingest(&mut rec, stream, filter);
+    Ok(rec)
 }
 
 /// Reads a recording from memory.
 pub fn read_bytes(bytes: &[u8], filter: &TopicFilter) -> Result<Recording, String> {
     if !bytes.starts_with(mcap::MAGIC) {
-        return Err("it does not start with the MCAP magic bytes".into());
+        return Err(NO_MAGIC.into());
     }
     let stream =
         mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
             .map_err(|e| e.to_string())?;
     let mut rec = Recording {
         has_summary: matches!(mcap::Summary::read(bytes), Ok(Some(_))),
+        metadata: read_metadata(bytes),
         ..Recording::default()
     };
+    ingest(&mut rec, stream, filter);
+    Ok(rec)
+}
+
+const NO_MAGIC: &str = "it does not start with the MCAP magic bytes";
+
+/// Whether the file ends with a footer that points at a summary (false after a kill).
+fn has_summary(file: &mut File) -> std::io::Result<bool> {
+    // Footer record: opcode, length (8), summary_start (8), summary_offset_start (8), crc (4);
+    // then the closing magic.
+    const TAIL: usize = 1 + 8 + 8 + 8 + 4 + 8;
+    let len = file.seek(SeekFrom::End(0))?;
+    if len < (TAIL + mcap::MAGIC.len()) as u64 {
+        return Ok(false);
+    }
+    file.seek(SeekFrom::End(-(TAIL as i64)))?;
+    let mut tail = [0u8; TAIL];
+    file.read_exact(&mut tail)?;
+    let summary_start = u64::from_le_bytes([
+        tail[9], tail[10], tail[11], tail[12], tail[13], tail[14], tail[15], tail[16],
+    ]);
+    Ok(tail.ends_with(mcap::MAGIC) && tail[0] == mcap::records::op::FOOTER && summary_start != 0)
+}
+
+/// Decodes every message of `stream` into `rec`, stopping at the first error (a cut-off tail).
+fn ingest<'a>(
+    rec: &mut Recording,
+    stream: impl Iterator<Item = mcap::McapResult<mcap::Message<'a>>>,
+    filter: &TopicFilter,
+) {
     let mut topic_names: BTreeMap<String, Arc<str>> = BTreeMap::new();
     for item in stream {
         let m = match item {
@@ -160,8 +219,6 @@ pub fn read_bytes(bytes: &[u8], filter: &TopicFilter) -> Result<Recording, Strin
             Err(_) => info.undecodable += 1,
         }
     }
-    rec.metadata = read_metadata(bytes);
-    Ok(rec)
 }
 
 /// The `hexapod` metadata record, found by scanning (works without a summary).

@@ -112,6 +112,11 @@ fn flushed_messages_are_readable_before_finish_and_metadata_is_kept() {
     assert!(!r.has_summary);
     assert_eq!(r.messages.len(), 50);
     assert_eq!(r.metadata.get("domain").map(String::as_str), Some("robot1"));
+    // The same through the streaming file reader.
+    let r = read_recording(&path, &TopicFilter::all()).expect("read");
+    assert!(!r.has_summary);
+    assert_eq!(r.messages.len(), 50);
+    assert_eq!(r.metadata.get("domain").map(String::as_str), Some("robot1"));
     drop(rec); // not finished: a crash, as far as the file knows
 }
 
