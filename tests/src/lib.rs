@@ -4,14 +4,39 @@
 //! This is the thesis's model-in-the-loop run in Rust: the very code the processes run, stepped in
 //! the same order the process chain runs it (scenario command -> gait tick -> IK -> plant), with
 //! the plant's IMU sample fed back to the gait. It gives the same servo commands as the
-//! multi-process run up to the timing of command changes (see `tests/equivalence.rs`), and the
+//! multi-process run for the same command sequence (see `tests/equivalence.rs`), and the
 //! locomotion checks of `tests/locomotion.rs` stand on it.
+//!
+//! - [`run_scenario`] plays a scenario file; [`Trace::summary`] turns the run into the very
+//!   [`hexapod_recorder::report::Report`] that `hexapod-report` prints after a launcher sim run
+//!   (the harness's messages become an in-memory [`Recording`], stamped in simulated time).
+//! - [`checks`] holds the per-tick safety rules (fall, lift rules, workspace, IK status) shared by
+//!   the random-stick test and the `hexapod-soak` binary; [`sticks`] the seeded random remote.
+//! - [`sim_run`] runs the real `hexapod-launch launch/sim.toml` for the cross-process tests.
+
+pub mod checks;
+pub mod sim_run;
+pub mod sticks;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
 
 use hexapod_gait::{Gait, GaitConfig};
 use hexapod_ik::{Ik, IkOptions};
+use hexapod_recorder::read::TopicInfo;
+use hexapod_recorder::report::{Report, analyse};
+use hexapod_recorder::{AnyMessage, Recorded, Recording};
 use hexapod_remote::scenario::Scenario;
 use hexapod_sim_plant::{Plant, PlantConfig};
-use hexapod_types::{BodyTruth, FootTargets, JointTargets, MotionCommand, RobotDescription};
+use hexapod_types::{
+    BodyTruth, FootTargets, Header, ImuSample, JointTargets, MotionCommand, RobotDescription,
+    ServoStates, SimControl, services,
+};
+
+/// Where the harness's simulated clock starts, as a CLOCK_MONOTONIC-like stamp: not zero, so no
+/// message looks "never stamped".
+pub const SIM_EPOCH_NS: u64 = 1_000_000_000;
 
 /// How to run the loop.
 #[derive(Debug, Clone)]
@@ -31,19 +56,27 @@ impl Default for HarnessConfig {
     }
 }
 
-/// Everything one run produced, one entry per control tick.
+/// Everything one run produced, one entry per control tick (except `events`).
 #[derive(Debug, Default, Clone)]
 pub struct Trace {
     /// Simulated time of each tick, seconds.
     pub t_s: Vec<f64>,
     /// The command the gait saw.
     pub commands: Vec<MotionCommand>,
+    /// The IMU sample the gait saw (the plant's, before the tick).
+    pub imu: Vec<ImuSample>,
     /// The gait's output.
     pub feet: Vec<FootTargets>,
     /// The IK's output.
     pub joints: Vec<JointTargets>,
+    /// The servos' state after the tick.
+    pub servo: Vec<ServoStates>,
     /// The plant's ground truth after the tick.
     pub truth: Vec<BodyTruth>,
+    /// Simulator events with the simulated time they were applied at (before that tick).
+    pub events: Vec<(f64, SimControl)>,
+    /// Control period, seconds.
+    pub period_s: f64,
 }
 
 /// The three libraries wired as the process chain wires them.
@@ -92,7 +125,17 @@ impl ClosedLoop {
     /// One control tick: gait (with the plant's IMU), IK, plant for one period.
     pub fn step(&mut self, cmd: &MotionCommand) -> (FootTargets, JointTargets, BodyTruth) {
         let imu = self.plant.imu_sample();
-        let mut feet = self.gait.step(cmd, Some(&imu));
+        self.step_with_imu(cmd, Some(&imu))
+    }
+
+    /// One control tick with the IMU sample given by the caller (a recorded one, or none), the
+    /// plant still stepped: for replaying what a process saw.
+    pub fn step_with_imu(
+        &mut self,
+        cmd: &MotionCommand,
+        imu: Option<&ImuSample>,
+    ) -> (FootTargets, JointTargets, BodyTruth) {
+        let mut feet = self.gait.step(cmd, imu);
         self.tick += 1;
         feet.header.seq = self.tick;
         let mut joints = self.ik.solve(&feet);
@@ -105,6 +148,16 @@ impl ClosedLoop {
     /// The plant, for events and inspection.
     pub fn plant_mut(&mut self) -> &mut Plant {
         &mut self.plant
+    }
+
+    /// The plant, for inspection.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The gait, for inspection (mode, statistics, workspace).
+    pub fn gait(&self) -> &Gait {
+        &self.gait
     }
 
     /// The control period, seconds.
@@ -120,22 +173,156 @@ pub fn run_scenario(
     config: &HarnessConfig,
 ) -> Result<Trace, HarnessError> {
     let mut lp = ClosedLoop::new(desc, config)?;
-    let mut trace = Trace::default();
+    let mut trace = Trace {
+        period_s: lp.period_s(),
+        ..Trace::default()
+    };
     let ticks = (scenario.duration_s() / lp.period_s()).ceil() as u64;
     let mut t_prev = -1.0;
     for k in 0..ticks {
         let t = k as f64 * lp.period_s();
         for ev in scenario.events_between(t_prev, t) {
             lp.plant_mut().control(&ev);
+            trace.events.push((t, ev));
         }
         t_prev = t;
         let cmd = scenario.command_at(t);
-        let (feet, joints, truth) = lp.step(&cmd);
+        let imu = lp.plant().imu_sample();
+        let (feet, joints, truth) = lp.step_with_imu(&cmd, Some(&imu));
         trace.t_s.push(t);
         trace.commands.push(cmd);
+        trace.imu.push(imu);
         trace.feet.push(feet);
         trace.joints.push(joints);
+        trace.servo.push(lp.plant().servo_states());
         trace.truth.push(truth);
     }
     Ok(trace)
+}
+
+impl Trace {
+    /// The run as a recording, the messages on their services' topics as the recorder would have
+    /// written them: stamps are simulated time from [`SIM_EPOCH_NS`]; the command, IMU sample,
+    /// foot and joint targets of a tick at its time, the servo state and ground truth one period
+    /// later (after the plant step). Origins are left 0: in one process there is no transport
+    /// latency to show. `name` becomes the recording's path (`in-process:NAME`).
+    pub fn recording(&self, name: &str) -> Recording {
+        let period_ns = (self.period_s * 1e9).round() as u64;
+        let at = |t: f64| SIM_EPOCH_NS + (t * 1e9).round() as u64;
+        let mut rec = Recording {
+            path: PathBuf::from(format!("in-process:{name}")),
+            has_summary: true,
+            ..Recording::default()
+        };
+        let mut topic_names: BTreeMap<&'static str, Arc<str>> = BTreeMap::new();
+        let mut seqs: BTreeMap<&'static str, u64> = BTreeMap::new();
+        let mut push = |rec: &mut Recording, topic: &'static str, ns: u64, mut m: AnyMessage| {
+            let seq = seqs.entry(topic).or_insert(0);
+            *seq += 1;
+            let header = Header {
+                seq: *seq,
+                stamp_ns: ns,
+                origin_ns: 0,
+            };
+            match &mut m {
+                AnyMessage::RemoteFrame(x) => x.header = header,
+                AnyMessage::MotionCommand(x) => x.header = header,
+                AnyMessage::ImuSample(x) => x.header = header,
+                AnyMessage::FootTargets(x) => x.header = header,
+                AnyMessage::JointTargets(x) => x.header = header,
+                AnyMessage::ServoStates(x) => x.header = header,
+                AnyMessage::BodyTruth(x) => x.header = header,
+                AnyMessage::SimControl(x) => x.header = header,
+                AnyMessage::Diagnostics(x) => x.header = header,
+            }
+            let info = rec
+                .topics
+                .entry(topic.to_string())
+                .or_insert_with(|| TopicInfo {
+                    schema: m.kind().type_name().to_string(),
+                    first_ns: ns,
+                    ..TopicInfo::default()
+                });
+            info.count += 1;
+            info.first_ns = info.first_ns.min(ns);
+            info.last_ns = info.last_ns.max(ns);
+            let name = topic_names
+                .entry(topic)
+                .or_insert_with(|| Arc::from(topic))
+                .clone();
+            rec.messages.push(Recorded {
+                topic: name,
+                log_time_ns: ns,
+                message: m,
+            });
+        };
+        let mut events = self.events.iter().peekable();
+        for k in 0..self.t_s.len() {
+            let t = at(self.t_s[k]);
+            while let Some((te, ev)) = events.next_if(|(te, _)| at(*te) <= t) {
+                push(&mut rec, services::SIM_CONTROL, at(*te), (*ev).into());
+            }
+            if let Some(c) = self.commands.get(k) {
+                push(&mut rec, services::MOTION_COMMAND, t, (*c).into());
+            }
+            if let Some(s) = self.imu.get(k) {
+                push(&mut rec, services::IMU_SAMPLE, t, (*s).into());
+            }
+            if let Some(f) = self.feet.get(k) {
+                push(&mut rec, services::GAIT_FEET, t, (*f).into());
+            }
+            if let Some(j) = self.joints.get(k) {
+                push(&mut rec, services::IK_JOINTS, t, (*j).into());
+            }
+            if let Some(s) = self.servo.get(k) {
+                push(&mut rec, services::SERVO_STATE, t + period_ns, (*s).into());
+            }
+            if let Some(b) = self.truth.get(k) {
+                push(&mut rec, services::SIM_TRUTH, t + period_ns, (*b).into());
+            }
+        }
+        rec
+    }
+
+    /// The run summary, computed by the recorder's report code (the text `hexapod-report` prints
+    /// after a launcher run; loop timing and latency sections are empty in one process).
+    pub fn summary(&self, name: &str) -> Report {
+        analyse(&self.recording(name))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn summary_distance_is_the_trace_ground_truth_and_the_commanded_one_the_scenario() {
+        let desc = RobotDescription::phantomx();
+        let scenario = Scenario::from_toml_str(
+            "name = \"s\"\n[[segment]]\nduration_s = 2.0\n[[segment]]\nduration_s = 8.0\nvelocity_m_s = [0.05, 0.0]\n[[segment]]\nduration_s = 2.0\n",
+        )
+        .expect("scenario");
+        let trace = run_scenario(&desc, &scenario, &HarnessConfig::default()).expect("run");
+        let report = trace.summary("s");
+        let (a, b) = (trace.truth[0].position_m, trace.truth[trace.truth.len() - 1].position_m);
+        let truth_distance = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let m = &report.motion;
+        let achieved = m.achieved_distance_m.expect("distance");
+        assert!((achieved - truth_distance).abs() < 1e-12, "{achieved} against {truth_distance}");
+        // 8 s at 0.05 m/s straight ahead, whatever the harness did.
+        let commanded = m.commanded_distance_m.expect("commanded");
+        assert!((commanded - 0.4).abs() < 1e-9, "commanded {commanded}");
+        assert!(m.commanded_heading_deg.expect("heading").abs() < 1e-9);
+        // The body walked (most of) it and the path is at least the straight line.
+        assert!(achieved > 0.3, "walked {achieved}");
+        assert!(m.achieved_path_m.expect("path") >= achieved);
+        assert!(m.fell_at_s.is_none());
+        // The whole run is there: 12 s of messages, every tick's targets on their topics.
+        assert!((report.duration_s - 12.0).abs() <= 0.021, "{}", report.duration_s);
+        let n = |topic: &str| report.topics.iter().find(|t| t.topic == topic).map_or(0, |t| t.count);
+        assert_eq!(n(services::GAIT_FEET), trace.feet.len() as u64);
+        assert_eq!(n(services::IK_JOINTS), trace.joints.len() as u64);
+        assert!(report.faults.is_empty(), "{:?}", report.faults);
+        assert!(report.to_string().contains("in-process:s"));
+    }
 }

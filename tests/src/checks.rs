@@ -1,0 +1,133 @@
+//! The safety rules every control tick must keep, checked from the messages alone (DESIGN.md:
+//! "no leg kicks, folds, collisions or out-of-workspace targets under any stick input").
+//!
+//! Written against the robot description, not against the gait's own workspace code, so a bug
+//! in the gait's region cannot hide itself: a foot must lie inside its leg's depth range, between
+//! the inner and outer radius the description gives at its depth, and inside the description's
+//! bearing interval around the mount yaw; side neighbours' feet keep the description's margin
+//! along the body; the lift rules of the thesis (at most three legs in the air, never two side
+//! neighbours, never both front or both rear legs) hold; the IK solved every leg exactly; the
+//! body did not fall.
+
+use hexapod_types::{BodyTruth, FootTargets, JointTargets, LEGS, RobotDescription, phase};
+
+/// Pairs of legs that must never be in the air together: side neighbours LF-LM, LM-LR, RF-RM,
+/// RM-RR, both front LF-RF, both rear LR-RR.
+pub const NOT_TOGETHER: [(usize, usize); 6] = [(0, 1), (1, 2), (3, 4), (4, 5), (0, 3), (2, 5)];
+
+/// Side neighbours `(front, rear)` whose feet keep the description's margin along body x.
+pub const SIDE_NEIGHBOURS: [(usize, usize); 4] = [(0, 1), (1, 2), (3, 4), (4, 5)];
+
+/// Float dust allowed on the region's edges (a foot placed exactly on the boundary), metres or
+/// radians.
+pub const EDGE_EPS: f64 = 1e-9;
+
+/// The rules, built once from a robot description.
+#[derive(Debug, Clone)]
+pub struct Checker {
+    desc: RobotDescription,
+    depth_range: (f64, f64),
+    bearing: (f64, f64),
+}
+
+impl Checker {
+    /// The rules for `desc`.
+    pub fn new(desc: &RobotDescription) -> Self {
+        let rows = &desc.workspace.rows;
+        let depth_range = (
+            rows.first().map_or(0.0, |r| r[0]),
+            rows.last().map_or(0.0, |r| r[0]),
+        );
+        Self {
+            desc: desc.clone(),
+            depth_range,
+            bearing: desc.bearing_limits_rad(),
+        }
+    }
+
+    /// `(depth, radius, bearing)` of a body-frame foot position around `leg`'s coxa axis.
+    pub fn polar(&self, leg: usize, p: [f64; 3]) -> (f64, f64, f64) {
+        let (m, yaw) = self.desc.mount(leg);
+        let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
+        let (s, c) = yaw.sin_cos();
+        let lx = dx * c + dy * s;
+        let ly = -dx * s + dy * c;
+        (-p[2], lx.hypot(ly), ly.atan2(lx))
+    }
+
+    /// Why foot `p` of `leg` is outside the description's workspace, if it is.
+    pub fn outside_workspace(&self, leg: usize, p: [f64; 3]) -> Option<String> {
+        if !p.iter().all(|v| v.is_finite()) {
+            return Some(format!("non-finite foot {p:?}"));
+        }
+        let (depth, r, b) = self.polar(leg, p);
+        let (d_lo, d_hi) = self.depth_range;
+        if depth < d_lo - EDGE_EPS || depth > d_hi + EDGE_EPS {
+            return Some(format!(
+                "depth {depth:.4} m outside {d_lo:.3}..{d_hi:.3} m"
+            ));
+        }
+        let (inner, outer) = self.desc.workspace_at(depth);
+        if r < inner - EDGE_EPS || r > outer + EDGE_EPS {
+            return Some(format!(
+                "radius {r:.4} m outside {inner:.4}..{outer:.4} m at depth {depth:.4} m"
+            ));
+        }
+        let (b_lo, b_hi) = self.bearing;
+        if b < b_lo - EDGE_EPS || b > b_hi + EDGE_EPS {
+            return Some(format!(
+                "bearing {:.2} deg outside {:.1}..{:.1} deg",
+                b.to_degrees(),
+                b_lo.to_degrees(),
+                b_hi.to_degrees()
+            ));
+        }
+        None
+    }
+
+    /// Every rule for one tick; the first broken one as text.
+    pub fn check(
+        &self,
+        feet: &FootTargets,
+        joints: &JointTargets,
+        truth: &BodyTruth,
+    ) -> Result<(), String> {
+        if truth.fallen != 0 {
+            return Err("the body fell".into());
+        }
+        let air: Vec<usize> = (0..LEGS).filter(|l| feet.phase[*l] == phase::SWING).collect();
+        if air.len() > 3 {
+            return Err(format!("{} legs in the air: {air:?}", air.len()));
+        }
+        for (a, b) in NOT_TOGETHER {
+            if air.contains(&a) && air.contains(&b) {
+                return Err(format!(
+                    "{} and {} in the air together",
+                    self.desc.legs[a].name, self.desc.legs[b].name
+                ));
+            }
+        }
+        for leg in 0..LEGS {
+            if let Some(why) = self.outside_workspace(leg, feet.feet_m[leg]) {
+                return Err(format!("{} foot {why}", self.desc.legs[leg].name));
+            }
+        }
+        let margin = self.desc.workspace.neighbour_margin_m;
+        for (f, r) in SIDE_NEIGHBOURS {
+            let gap = feet.feet_m[f][0] - feet.feet_m[r][0];
+            if gap < margin - EDGE_EPS {
+                return Err(format!(
+                    "{} and {} feet {:.4} m apart along the body (margin {margin} m)",
+                    self.desc.legs[f].name, self.desc.legs[r].name, gap
+                ));
+            }
+        }
+        if let Some(leg) = joints.leg_status.iter().position(|s| *s != 0) {
+            return Err(format!(
+                "IK status {} on {} (the target needed correcting)",
+                joints.leg_status[leg], self.desc.legs[leg].name
+            ));
+        }
+        Ok(())
+    }
+}
