@@ -484,7 +484,7 @@ fn sigterm_finishes_the_file_like_sigint() {
     rec.signal(Signal::SIGTERM);
     assert!(rec.wait(LIMIT).success(), "{}", rec.output());
     assert!(
-        rec.output().contains("Terminated: wrote"),
+        rec.output().contains("finished: wrote 5 messages"),
         "{}",
         rec.output()
     );

@@ -153,7 +153,7 @@ fn run(args: Args) -> Result<()> {
 
     let scans = spawn_discovery(domain.clone(), Duration::from_millis(args.rescan_ms))?;
     let mut progress = Progress::new(args.progress_s);
-    let shutdown = loop {
+    loop {
         let ws = ipc.waitset()?;
         let mut guards = Vec::with_capacity(subs.len());
         for s in &subs {
@@ -213,7 +213,7 @@ fn run(args: Args) -> Result<()> {
             return Err(e);
         }
         if end != Shutdown::Stopped {
-            break end;
+            break;
         }
         let names: Vec<String> = found.iter().map(|(n, _)| n.clone()).collect();
         open_new(&ipc, &filter, &mut subs, &mut known, found);
@@ -221,7 +221,7 @@ fn run(args: Args) -> Result<()> {
         for name in names {
             eprintln!("[recorder] new service {name}");
         }
-    };
+    }
     // What arrived between the last wake-up and the signal.
     for s in &subs {
         drain_into(s, &mut recorder)?;
@@ -232,9 +232,10 @@ fn run(args: Args) -> Result<()> {
         .iter()
         .map(|p| p.display().to_string())
         .collect();
+    // iceoryx2 reports a signal that interrupts the wait as Interrupt whichever it was (SIGINT or
+    // SIGTERM), so the text does not name it.
     println!(
-        "hexapod-record: {:?}: wrote {} messages ({} from services), {:.2} MB to {}",
-        shutdown,
+        "hexapod-record: finished: wrote {} messages ({} from services), {:.2} MB to {}",
         stats.messages,
         stats.service_messages,
         stats.bytes as f64 / 1e6,
