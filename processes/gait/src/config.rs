@@ -102,6 +102,12 @@ pub struct GaitConfig {
     pub balance_walk_gain: f64,
     /// The control rate the balancing gains are meant for, Hz; at other rates the time constant is kept.
     pub balance_reference_hz: f64,
+    /// Time constant of the body following the floor estimate (servos, then the IMU a period
+    /// later), seconds; 0 leaves eq. 2.9 as the thesis wrote it. The IMU reads the tilt the body
+    /// has, while part of the estimate's last change is still on its way through the servos;
+    /// balancing corrects by the reading minus that part (a Smith predictor with a first-order
+    /// model), so the loop settles like eq. 2.9 without the lag, without overshoot.
+    pub balance_lag_s: f64,
     /// Largest floor angle the estimate may take, rad.
     pub max_floor_angle_rad: f64,
     /// Fastest change of the floor estimate, rad/s.
@@ -141,6 +147,7 @@ impl Default for GaitConfig {
             balance_gain: 0.2,
             balance_walk_gain: 0.05,
             balance_reference_hz: 50.0,
+            balance_lag_s: 0.08,
             max_floor_angle_rad: 0.25,
             max_floor_rate_rad_s: 0.5,
             servo_speed_fraction: 0.8,
@@ -169,7 +176,7 @@ impl GaitConfig {
                 format!("{} Hz is outside 20..=1000 Hz", self.rate_hz),
             );
         }
-        let checks: [(&'static str, f64, f64, f64); 24] = [
+        let checks: [(&'static str, f64, f64, f64); 25] = [
             (
                 "combined_lookahead_s",
                 self.combined_lookahead_s,
@@ -211,6 +218,7 @@ impl GaitConfig {
                 1.0,
                 1000.0,
             ),
+            ("balance_lag_s", self.balance_lag_s, 0.0, 1.0),
             ("max_floor_angle_rad", self.max_floor_angle_rad, 0.0, 0.6),
             ("max_floor_rate_rad_s", self.max_floor_rate_rad_s, 0.0, 10.0),
             ("servo_speed_fraction", self.servo_speed_fraction, 0.05, 1.0),

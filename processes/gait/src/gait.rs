@@ -26,7 +26,15 @@ use crate::config::{GaitConfig, GaitError};
 use crate::motion::{ahead_of, default_stance_xy, queue_distance, stance_update, stand_time_s};
 use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed, quota};
 use crate::swing::Swing;
-use crate::workspace::Workspace;
+use crate::workspace::{StandFault, Workspace};
+
+/// While balancing, the body starts rising or sinking when a standing foot comes this close to
+/// the depths it may stand at, metres (so the legs keep some room for noise and the next step).
+const ROOM_MARGIN_M: f64 = 0.005;
+/// The lowest swing worth making, metres (below it the foot would drag).
+const MIN_LIFT_M: f64 = 0.01;
+/// A lowered swing's top stays this far below the top of the workspace table, metres.
+const LIFT_TOP_MARGIN_M: f64 = 0.002;
 
 /// Counters of what the controller did, for diagnostics and for comparing modes.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -70,6 +78,8 @@ pub struct Gait {
     height_m: f64,
     height_range: (f64, f64),
     floor: [f64; 2],
+    floor_seen: [f64; 2],
+    floor_follow: f64,
     velocity: [f64; 2],
     yaw_rate: f64,
     feet: [[f64; 3]; LEGS],
@@ -154,6 +164,12 @@ impl Gait {
             .stance
             .default_height_m
             .clamp(height_range.0, height_range.1);
+        // the body's share of the estimate's change per period (first-order lag)
+        let floor_follow = if cfg.balance_lag_s > 0.0 {
+            1.0 - (-1.0 / (cfg.rate_hz * cfg.balance_lag_s)).exp()
+        } else {
+            1.0
+        };
         let mut g = Self {
             desc: desc.clone(),
             dt: 1.0 / cfg.rate_hz,
@@ -170,6 +186,8 @@ impl Gait {
             height_m,
             height_range,
             floor: [0.0; 2],
+            floor_seen: [0.0; 2],
+            floor_follow,
             velocity: [0.0; 2],
             yaw_rate: 0.0,
             feet: [[0.0; 3]; LEGS],
@@ -389,6 +407,10 @@ impl Gait {
         self.yaw_rate = w;
         self.height_m = h;
         self.floor = floor;
+        // what of the estimate the body has taken up by the next IMU reading
+        for (seen, f) in self.floor_seen.iter_mut().zip(floor) {
+            *seen += self.floor_follow * (f - *seen);
+        }
         self.update_defaults();
         // 6. lifts, after the stance motion: a leg starts its swing from where the stance left
         // it, a point the scale above has already kept inside.
@@ -475,9 +497,14 @@ impl Gait {
                     && s.rpy_rad[0].is_finite()
                     && s.rpy_rad[1].is_finite();
                 if usable {
+                    // the reading minus the part of the estimate still on its way to the body
+                    let in_flight = [
+                        self.floor[0] - self.floor_seen[0],
+                        self.floor[1] - self.floor_seen[1],
+                    ];
                     balance_step(
                         self.floor,
-                        [s.rpy_rad[0], s.rpy_rad[1]],
+                        [s.rpy_rad[0] - in_flight[0], s.rpy_rad[1] - in_flight[1]],
                         g,
                         max_step,
                         self.cfg.max_floor_angle_rad,
@@ -492,24 +519,52 @@ impl Gait {
         }
     }
 
-    /// Where feet stand on the floor plane: the default stance (where swings land) and the stance
-    /// feet now, body `(x, y)`.
-    fn standing_points(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
-        let stance_feet = (0..LEGS)
-            .filter(|l| self.swings[*l].is_none())
-            .map(|l| [self.feet[l][0], self.feet[l][1]]);
-        self.defaults.iter().copied().chain(stance_feet)
+    /// Whether standing feet must stay where they can lift by the full swing height. Balancing
+    /// in place (mode 6) uses the whole workspace instead: a 10 degree floor needs about 97 mm
+    /// between the middle legs' feet, more than the stance region's 90 mm of depth, while the
+    /// workspace has 120 mm; a foot up there steps with a lower swing ([`Gait::lift`]).
+    #[inline]
+    fn liftable(&self) -> bool {
+        self.mode != GaitMode::BalanceStand
     }
 
-    /// +1 when the floor estimate wants some standing foot higher than a stance foot may be (and
-    /// none lower than it may be): raising the body makes room; -1 the other way; 0 otherwise.
+    /// Where feet stand on the floor plane: the default stance (where swings land) and the stance
+    /// feet now, as `(leg, body (x, y), is the default)`.
+    fn standing_points(&self) -> impl Iterator<Item = (usize, [f64; 2], bool)> + '_ {
+        let stance_feet = (0..LEGS)
+            .filter(|l| self.swings[*l].is_none())
+            .map(|l| (l, [self.feet[l][0], self.feet[l][1]], false));
+        self.defaults
+            .iter()
+            .enumerate()
+            .map(|(l, d)| (l, *d, true))
+            .chain(stance_feet)
+    }
+
+    /// +1 when the floor estimate wants some standing foot higher than it may stand (or within
+    /// [`ROOM_MARGIN_M`] of that) and none too deep: raising the body makes room; -1 the other way;
+    /// 0 otherwise. The default stance counts with its radius too (a foot beyond the outer radius
+    /// at its depth is too deep); feet walking in BalanceWalk only with their depth, as they sweep
+    /// their whole region between two steps.
     fn room_direction(&self, floor: [f64; 2]) -> f64 {
-        let (d_lo, d_hi) = self.ws.stance_depth_range();
+        let liftable = self.liftable();
+        let walking = self.mode != GaitMode::BalanceStand;
+        let (d_lo, d_hi) = if liftable {
+            self.ws.stance_depth_range()
+        } else {
+            self.ws.depth_range()
+        };
         let (mut up, mut down) = (false, false);
-        for d in self.standing_points() {
-            let depth = self.height_m - floor_offset(d[0], d[1], floor);
-            up |= depth < d_lo;
-            down |= depth > d_hi;
+        for (leg, d, is_default) in self.standing_points() {
+            let z = -self.height_m + floor_offset(d[0], d[1], floor);
+            if walking && !is_default {
+                up |= -z < d_lo + ROOM_MARGIN_M;
+                down |= -z > d_hi - ROOM_MARGIN_M;
+                continue;
+            }
+            let p = |dz: f64| [d[0], d[1], z + dz];
+            up |= self.ws.stand_fault(leg, p(ROOM_MARGIN_M), liftable) == StandFault::TooHigh;
+            down |= self.ws.stand_fault(leg, p(-ROOM_MARGIN_M), liftable) == StandFault::TooDeep;
         }
         match (up, down) {
             (true, false) => 1.0,
@@ -519,26 +574,34 @@ impl Gait {
     }
 
     /// Scales the floor estimate's slope down until every default stance foot, and every foot
-    /// standing now, is at a depth from which it can lift.
+    /// standing now, is where it may stand ([`Workspace::stands`]: depth, radius and bearing).
     fn clamp_floor(&self, floor: [f64; 2], height: f64) -> [f64; 2] {
-        // a micrometre inside, so rounding never puts a foot just outside
-        let (d_lo, d_hi) = self.ws.stance_depth_range();
-        let (d_lo, d_hi) = (d_lo + 1e-6, d_hi - 1e-6);
-        let mut k: f64 = 1.0;
-        for d in self.standing_points() {
-            let off = floor_offset(d[0], d[1], floor);
-            // depth = height - off must stay in [d_lo, d_hi]
-            if off > 0.0 && height - off < d_lo {
-                k = k.min(((height - d_lo) / off).max(0.0));
-            } else if off < 0.0 && height - off > d_hi {
-                k = k.min(((height - d_hi) / off).max(0.0));
+        let liftable = self.liftable();
+        let scaled = |k: f64| floor.map(|a| (k * a.tan()).atan());
+        let fits = |f: [f64; 2]| {
+            self.standing_points().all(|(leg, d, _)| {
+                let z = -height + floor_offset(d[0], d[1], f);
+                self.ws.stands(leg, [d[0], d[1], z], liftable)
+            })
+        };
+        if fits(floor) {
+            return floor;
+        }
+        if !fits([0.0; 2]) {
+            // a foot is out of place even on a level plane (just after a change of mode): keep
+            // the estimate and let the stance motion bring it back ([`Gait::safe_scale`])
+            return self.floor;
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..14 {
+            let mid = 0.5 * (lo + hi);
+            if fits(scaled(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
             }
         }
-        if k >= 1.0 {
-            floor
-        } else {
-            floor.map(|a| (k * a.tan()).atan())
-        }
+        scaled(lo)
     }
 
     /// A stance foot after one period of motion (eq. 3.1) standing on the floor estimate.
@@ -557,6 +620,7 @@ impl Gait {
         let swing_max = 0.95 * step_max / self.cfg.servo_speed_fraction;
         let now: [Option<[f64; 3]>; LEGS] =
             std::array::from_fn(|leg| self.angles(leg, self.feet[leg]));
+        let liftable = self.liftable();
         let ok = |s: f64| {
             let vs = [v[0] * s, v[1] * s];
             let hs = self.height_m + s * (h - self.height_m);
@@ -569,14 +633,26 @@ impl Gait {
                     let ground = self.swing_ground_at(leg, sw, hs, fs);
                     let [r, b, z] = sw.point(ground);
                     let xy = self.ws.frame(leg).from_polar(r, b);
-                    return match (now[leg], self.angles(leg, [xy[0], xy[1], z])) {
+                    let q = [xy[0], xy[1], z];
+                    // the ground under a swing moves with the body; it must not carry the
+                    // swing out of the workspace (a high foot lifts by less than the full height)
+                    if !self.ws.contains(leg, q) && self.ws.contains(leg, self.feet[leg]) {
+                        return false;
+                    }
+                    return match (now[leg], self.angles(leg, q)) {
                         (Some(a), Some(b)) => (0..3).all(|j| (a[j] - b[j]).abs() <= swing_max),
                         _ => true,
                     };
                 }
                 let q = self.moved(self.feet[leg], vs, w * s, hs, fs);
-                if !self.ws.stance_contains(leg, q) {
-                    return false;
+                if !self.ws.stands(leg, q, liftable) {
+                    // a foot already outside (just after a change of mode) may move, as long
+                    // as it does not get further out
+                    let p = self.feet[leg];
+                    let before = self.ws.stand_excess(leg, p, liftable);
+                    if before == 0.0 || self.ws.stand_excess(leg, q, liftable) > before + 1e-12 {
+                        return false;
+                    }
                 }
                 match (now[leg], self.angles(leg, q)) {
                     (Some(a), Some(b)) => (0..3).all(|j| (a[j] - b[j]).abs() <= step_max),
@@ -687,20 +763,24 @@ impl Gait {
             if air_mask != 0 {
                 return;
             }
-            let mut best = None;
-            let mut best_d = self.cfg.min_step_m;
-            for leg in 0..LEGS {
-                let end = self.landing(leg, self.defaults[leg]);
-                let d = dist3(self.feet[leg], end);
-                if d >= best_d {
-                    best_d = d;
-                    best = Some((leg, end));
+            // (a foot standing too high for any swing stays, and the next furthest steps)
+            let mut tried = 0u8;
+            loop {
+                let mut best = None;
+                let mut best_d = self.cfg.min_step_m;
+                for leg in (0..LEGS).filter(|l| tried & (1 << l) == 0) {
+                    let end = self.landing(leg, self.defaults[leg]);
+                    let d = dist3(self.feet[leg], end);
+                    if d >= best_d {
+                        best_d = d;
+                        best = Some((leg, end));
+                    }
+                }
+                match best {
+                    Some((leg, end)) if !self.lift(leg, end) => tried |= 1 << leg,
+                    _ => return,
                 }
             }
-            if let Some((leg, end)) = best {
-                self.lift(leg, end);
-            }
-            return;
         }
         let room = usize::from(self.quota).saturating_sub(air_mask.count_ones() as usize);
         if room == 0 {
@@ -845,17 +925,36 @@ impl Gait {
         ]
     }
 
-    fn lift(&mut self, leg: usize, end: [f64; 3]) {
+    /// Starts a swing of `leg` to `end`; false (and no swing) when no swing of at least
+    /// [`MIN_LIFT_M`] fits in the workspace. The swing rises by the configured height, or less
+    /// when the foot stands so high (balancing in place on a steep floor) that the full height
+    /// would leave the workspace.
+    fn lift(&mut self, leg: usize, end: [f64; 3]) -> bool {
         let frame = self.ws.frame(leg);
         let p = self.feet[leg];
         let (r0, b0) = frame.polar([p[0], p[1]]);
         let (r1, b1) = frame.polar([end[0], end[1]]);
         let start = [r0, b0, p[2]];
         let goal = [r1, b1, end[2]];
-        let mut swing = Swing::new(start, goal, self.cfg.lift_height_m, 2);
+        let (d_top, _) = self.ws.depth_range();
+        // the top of the ellipse is the start raised by the lift height
+        let room = -p[2] - d_top - LIFT_TOP_MARGIN_M;
+        let mut lift_m = self.cfg.lift_height_m.min(room);
+        let swing = loop {
+            if lift_m < MIN_LIFT_M {
+                return false;
+            }
+            let s = Swing::new(start, goal, lift_m, 2);
+            if self.ws.swing_fits(leg, &s) {
+                break s;
+            }
+            lift_m -= 0.005;
+        };
+        let mut swing = swing;
         swing.samples = self.swing_samples(leg, &swing);
         self.swings[leg] = Some(swing);
         self.stats.lifts += 1;
+        true
     }
 
     /// Periods a swing needs: at least the lift duration, and long enough that no joint turns

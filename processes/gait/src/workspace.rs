@@ -150,6 +150,19 @@ impl PolarBox {
     }
 }
 
+/// Where a standing foot is, relative to the region it may stand in ([`Workspace::stand_fault`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StandFault {
+    /// Inside.
+    None,
+    /// Too high (above the table or inside the inner radius): a higher body would help.
+    TooHigh,
+    /// Too deep (below the table or beyond the outer radius): a lower body would help.
+    TooDeep,
+    /// Outside the bearing interval: the height does not help.
+    Bearing,
+}
+
 /// The six legs' workspaces, built once from the robot description.
 #[derive(Debug, Clone)]
 pub struct Workspace {
@@ -302,6 +315,93 @@ impl Workspace {
             && self
                 .stance_box(leg, depth)
                 .contains_local(self.frames[leg].local([p[0], p[1]]))
+    }
+
+    /// Whether a standing foot is where it may stand: in the stance region (`liftable`, it can
+    /// still lift by the full swing height) or anywhere in the workspace (balancing in place,
+    /// where a foot high up steps with a lower swing, [`Workspace::swing_fits`]).
+    #[inline]
+    pub fn stands(&self, leg: usize, p: [f64; 3], liftable: bool) -> bool {
+        if liftable {
+            self.stance_contains(leg, p)
+        } else {
+            self.contains(leg, p)
+        }
+    }
+
+    /// How far a standing foot is outside the region of [`Workspace::stands`], metres (0 inside):
+    /// the distances outside in depth, in radius and along the arc of the bearing, added. A foot
+    /// that is outside (after a change of mode) may move as long as this does not grow.
+    pub fn stand_excess(&self, leg: usize, p: [f64; 3], liftable: bool) -> f64 {
+        if self.stands(leg, p, liftable) {
+            return 0.0;
+        }
+        let depth = -p[2];
+        if !depth.is_finite() || !p[0].is_finite() || !p[1].is_finite() {
+            return f64::INFINITY;
+        }
+        let (d_lo, d_hi) = if liftable {
+            self.stance_depth_range()
+        } else {
+            self.depth_range()
+        };
+        let bx = if liftable {
+            self.stance_box(leg, depth)
+        } else {
+            self.point_box(leg, depth)
+        };
+        let (r, b) = self.frames[leg].polar([p[0], p[1]]);
+        let out = |v: f64, lo: f64, hi: f64| (lo - v).max(v - hi).max(0.0);
+        out(depth, d_lo, d_hi) + out(r, bx.r_lo, bx.r_hi) + r * out(b, bx.b_lo, bx.b_hi)
+    }
+
+    /// Which way the body's height would have to move a standing foot at `p` to bring it back
+    /// into the region of [`Workspace::stands`]. The tables shrink with depth (inner and outer
+    /// radius both fall), so a foot inside the inner radius or above the table is too high (the
+    /// body rises to lower it), one beyond the outer radius or below the table too deep.
+    pub fn stand_fault(&self, leg: usize, p: [f64; 3], liftable: bool) -> StandFault {
+        let depth = -p[2];
+        let (d_lo, d_hi) = if liftable {
+            self.stance_depth_range()
+        } else {
+            self.depth_range()
+        };
+        if depth < d_lo {
+            return StandFault::TooHigh;
+        }
+        if depth > d_hi {
+            return StandFault::TooDeep;
+        }
+        let bx = if liftable {
+            self.stance_box(leg, depth)
+        } else {
+            self.point_box(leg, depth)
+        };
+        let l = self.frames[leg].local([p[0], p[1]]);
+        let r2 = l[0] * l[0] + l[1] * l[1];
+        if r2 < bx.r_lo * bx.r_lo {
+            StandFault::TooHigh
+        } else if r2 > bx.r_hi * bx.r_hi {
+            StandFault::TooDeep
+        } else if bx.contains_local(l) {
+            StandFault::None
+        } else {
+            StandFault::Bearing
+        }
+    }
+
+    /// Whether a swing stays inside the workspace all the way (24 points of its ellipse, with the
+    /// ground as at lift-off).
+    pub fn swing_fits(&self, leg: usize, swing: &crate::swing::Swing) -> bool {
+        const M: u32 = 24;
+        let g = swing.ground_at_liftoff;
+        let f = &self.frames[leg];
+        (0..=M).all(|k| {
+            let th = std::f64::consts::PI * f64::from(k) / f64::from(M);
+            let [r, b, z] = swing.point_at(th, g);
+            let xy = f.from_polar(r, b);
+            self.contains(leg, [xy[0], xy[1], z])
+        })
     }
 
     /// The nearest point of the workspace (depth first, then radius and bearing).

@@ -319,8 +319,17 @@ fn imu(floor: [f64; 2], out: &FootTargets) -> ImuSample {
 
 #[test]
 fn balance_stand_levels_the_body_by_eq_2_9_in_half_a_second() {
-    let mut g = gait();
-    // within what the legs can reach at the default height (30 mm up, 60 mm down)
+    // The ideal body here follows the estimate at once, so the model of the servos' lag is off
+    // (with it, see `the_lag_model_removes_the_overshoot_of_a_lagging_body`).
+    let Ok(mut g) = Gait::new(
+        &RobotDescription::phantomx(),
+        GaitConfig {
+            balance_lag_s: 0.0,
+            ..GaitConfig::default()
+        },
+    ) else {
+        panic!("gait");
+    };
     let floor = [0.08, -0.04];
     let cmd = MotionCommand {
         mode: GaitMode::BalanceStand as u8,
@@ -366,20 +375,155 @@ fn a_floor_steeper_than_the_legs_reach_is_followed_as_far_as_they_reach() {
         ..MotionCommand::default()
     };
     let mut out = g.step(&cmd, None);
-    for _ in 0..200 {
+    for _ in 0..300 {
         out = g.step(&cmd, Some(&imu(floor, &out)));
         checker.check(&out);
     }
     assert_eq!(checker.v.total(), 0, "{:?}", checker.v);
     let est = out.floor_roll_pitch_rad[0];
-    assert!(est > 0.08 && est < 0.3, "{est}");
-    // the highest foot is at the shallowest depth a stance foot may have (30 mm + the lift)
-    let top = out
-        .feet_m
-        .iter()
-        .map(|p| p[2])
-        .fold(f64::NEG_INFINITY, f64::max);
-    assert!((top + 0.06).abs() < 1e-3, "{top}");
+    // more than the 10 degrees the balancing must take, less than the floor
+    assert!(est > 0.18 && est < 0.3, "{est}");
+    // as far as they reach: a little more slope would put a standing foot (or a default stance
+    // point a swing would land on) outside the workspace
+    let ws = g.workspace();
+    let steeper = (est + 0.005).tan();
+    let outside = (0..LEGS).any(|leg| {
+        let p = out.feet_m[leg];
+        let d = g.default_stance()[leg];
+        let z = |y: f64| -out.body_height_m + y * steeper;
+        !ws.contains(leg, [p[0], p[1], z(p[1])]) || !ws.contains(leg, [d[0], d[1], z(d[1])])
+    });
+    assert!(outside, "the estimate stopped at {est} with room left");
+}
+
+#[test]
+fn balance_stand_uses_the_whole_workspace_depth_for_a_10_degree_floor() {
+    let desc = RobotDescription::phantomx();
+    let mut g = gait();
+    let mut checker = common::Checker::new(&desc, 50.0);
+    let floor = [10f64.to_radians(), 0.0];
+    let cmd = MotionCommand {
+        mode: GaitMode::BalanceStand as u8,
+        ..MotionCommand::default()
+    };
+    let mut out = g.step(&cmd, None);
+    for _ in 0..100 {
+        out = g.step(&cmd, Some(&imu(floor, &out)));
+        checker.check(&out);
+    }
+    assert_eq!(checker.v.total(), 0, "{:?}", checker.v);
+    let tilt = floor[0] - out.floor_roll_pitch_rad[0];
+    assert!(tilt.abs() < 1e-3, "body still rolled by {tilt}");
+    // the uphill middle foot stands above the stance region (30 mm + the 30 mm lift below the
+    // coxa axis), which could not take the 97 mm between the middle feet
+    let (lo, _) = g.workspace().stance_depth_range();
+    assert!(-out.feet_m[1][2] < lo - 0.01, "{:?}", out.feet_m[1]);
+    assert!(out.feet_m[1][2] - out.feet_m[4][2] > 0.095);
+    // no steps were needed: the feet stood still while the body levelled
+    assert_eq!(g.stats().lifts, 0);
+}
+
+#[test]
+fn a_foot_standing_high_steps_with_a_lower_swing() {
+    // Balancing on a 10 degree floor, then lowering the body: the stance table moves the
+    // default stance outwards and the legs step there, the uphill ones from near the top of
+    // the workspace, where a 30 mm swing would leave it.
+    let desc = RobotDescription::phantomx();
+    let mut g = gait();
+    let mut checker = common::Checker::new(&desc, 50.0);
+    let floor = [10f64.to_radians(), 0.0];
+    let mut cmd = MotionCommand {
+        mode: GaitMode::BalanceStand as u8,
+        ..MotionCommand::default()
+    };
+    let mut out = g.step(&cmd, None);
+    for _ in 0..100 {
+        out = g.step(&cmd, Some(&imu(floor, &out)));
+    }
+    cmd.mode = 0;
+    cmd.height_rate_m_s = -0.02;
+    let mut start_z = [0.0; LEGS];
+    let mut rise = [0.0f64; LEGS];
+    let mut low_swings = 0;
+    let mut prev = out;
+    for k in 0..600 {
+        if k == 100 {
+            cmd.height_rate_m_s = 0.0;
+        }
+        out = g.step(&cmd, Some(&imu(floor, &out)));
+        checker.check(&out);
+        for leg in 0..LEGS {
+            let up = out.phase[leg] == phase::SWING;
+            if up && prev.phase[leg] != phase::SWING {
+                start_z[leg] = prev.feet_m[leg][2];
+                rise[leg] = 0.0;
+            }
+            if up {
+                rise[leg] = rise[leg].max(out.feet_m[leg][2] - start_z[leg]);
+            }
+            if !up && prev.phase[leg] == phase::SWING && rise[leg] < 0.029 {
+                low_swings += 1;
+                // (measured in the body frame, which sinks meanwhile)
+                assert!(rise[leg] >= 0.005, "leg {leg} rose only {}", rise[leg]);
+            }
+        }
+        prev = out;
+    }
+    assert_eq!(checker.v.total(), 0, "{:?}", checker.v);
+    assert!(g.stats().lifts >= 6, "{}", g.stats().lifts);
+    assert!(low_swings >= 1, "no swing was lowered");
+    assert_eq!(g.stats().workspace_corrections, 0);
+    // and the body is level again, standing at the new default stance
+    let tilt = floor[0] - out.floor_roll_pitch_rad[0];
+    assert!(tilt.abs() < 1e-3, "{tilt}");
+    assert!(max_dist_to_default(&g) < GaitConfig::default().min_step_m);
+}
+
+#[test]
+fn the_lag_model_removes_the_overshoot_of_a_lagging_body() {
+    // A body that takes up the estimate with the servos' lag (first order, 60 ms), read by the
+    // IMU a period later and used the period after (as in the closed loop with the sim-plant):
+    // plain eq. 2.9 overshoots; with the model of that lag it does not, and it still levels
+    // within the thesis's half second.
+    let step = 10f64.to_radians();
+    let run = |lag_s: f64| {
+        let cfg = GaitConfig {
+            balance_lag_s: lag_s,
+            ..GaitConfig::default()
+        };
+        let Ok(mut g) = Gait::new(&RobotDescription::phantomx(), cfg) else {
+            panic!("gait");
+        };
+        let cmd = MotionCommand {
+            mode: GaitMode::BalanceStand as u8,
+            ..MotionCommand::default()
+        };
+        let follow = 1.0 - (-0.02f64 / 0.06).exp();
+        let mut body_est = 0.0;
+        let mut readings = [step, step];
+        let mut level_at = None;
+        let mut overshoot: f64 = 0.0;
+        for k in 0..100 {
+            let s = ImuSample {
+                rpy_rad: [readings[0], 0.0, 0.0],
+                ..ImuSample::default()
+            };
+            let out = g.step(&cmd, Some(&s));
+            body_est += follow * (out.floor_roll_pitch_rad[0] - body_est);
+            let reading = step - body_est;
+            readings = [readings[1], reading];
+            if level_at.is_none() && reading.abs() < 0.05 * step {
+                level_at = Some(k);
+            }
+            overshoot = overshoot.max(-reading);
+        }
+        (level_at.unwrap_or(1000), overshoot / step)
+    };
+    let (_, plain) = run(0.0);
+    let (k, modelled) = run(0.08);
+    assert!(plain > 0.05, "eq. 2.9 alone overshot by {plain}");
+    assert!(modelled < 0.01, "with the lag model: {modelled}");
+    assert!(k <= 26, "levelled after {k} periods");
 }
 
 #[test]
@@ -681,17 +825,18 @@ fn mode_2_lifts_the_leg_closest_in_time_to_its_boundary_first() {
 
 #[test]
 fn balancing_raises_the_body_to_give_the_legs_room_for_a_steeper_floor() {
+    // BalanceWalk keeps every foot where it can lift by the full 30 mm, which at the default
+    // 90 mm height leaves 30 mm up and 60 mm down: an 8 degree roll needs a higher body.
     let desc = RobotDescription::phantomx();
     let mut g = gait();
     let mut checker = common::Checker::new(&desc, 50.0);
-    // 8 degrees of roll: more than the legs can take at the default 90 mm height
     let floor = [0.14, 0.0];
     let cmd = MotionCommand {
-        mode: GaitMode::BalanceStand as u8,
+        mode: GaitMode::BalanceWalk as u8,
         ..MotionCommand::default()
     };
     let mut out = g.step(&cmd, None);
-    for _ in 0..250 {
+    for _ in 0..600 {
         out = g.step(&cmd, Some(&imu(floor, &out)));
         checker.check(&out);
     }
@@ -699,4 +844,25 @@ fn balancing_raises_the_body_to_give_the_legs_room_for_a_steeper_floor() {
     assert!(out.body_height_m > 0.095, "raised to {}", out.body_height_m);
     let tilt = floor[0] - out.floor_roll_pitch_rad[0];
     assert!(tilt.abs() < 0.005, "body still rolled by {tilt}");
+}
+
+#[test]
+fn balancing_in_place_lowers_the_body_when_the_downhill_feet_reach_out_too_far() {
+    // On a 10 degree floor the downhill middle foot stands 139 mm deep at the default height,
+    // within 5 mm of where its radius leaves the workspace: the body sinks a little.
+    let mut g = gait();
+    let floor = [-10f64.to_radians(), 0.0];
+    let cmd = MotionCommand {
+        mode: GaitMode::BalanceStand as u8,
+        ..MotionCommand::default()
+    };
+    let mut out = g.step(&cmd, None);
+    for _ in 0..150 {
+        out = g.step(&cmd, Some(&imu(floor, &out)));
+    }
+    let h0 = RobotDescription::phantomx().stance.default_height_m;
+    assert!(out.body_height_m < h0 - 0.002, "{}", out.body_height_m);
+    assert!(out.body_height_m > h0 - 0.01, "{}", out.body_height_m);
+    let tilt = floor[0] - out.floor_roll_pitch_rad[0];
+    assert!(tilt.abs() < 1e-3, "{tilt}");
 }
