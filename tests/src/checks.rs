@@ -7,7 +7,8 @@
 //! bearing interval around the mount yaw; side neighbours' feet keep the description's margin
 //! along the body; the lift rules of the thesis (at most three legs in the air, never two side
 //! neighbours, never both front or both rear legs) hold; the IK solved every leg exactly; the
-//! body did not fall.
+//! body did not fall; and from one tick to the next no joint target jumps further than the
+//! servo model's saturation speed can carry it in one period (a kick).
 
 use hexapod_types::{BodyTruth, FootTargets, JointTargets, LEGS, RobotDescription, phase};
 
@@ -63,9 +64,7 @@ impl Checker {
         let (depth, r, b) = self.polar(leg, p);
         let (d_lo, d_hi) = self.depth_range;
         if depth < d_lo - EDGE_EPS || depth > d_hi + EDGE_EPS {
-            return Some(format!(
-                "depth {depth:.4} m outside {d_lo:.3}..{d_hi:.3} m"
-            ));
+            return Some(format!("depth {depth:.4} m outside {d_lo:.3}..{d_hi:.3} m"));
         }
         let (inner, outer) = self.desc.workspace_at(depth);
         if r < inner - EDGE_EPS || r > outer + EDGE_EPS {
@@ -85,6 +84,39 @@ impl Checker {
         None
     }
 
+    /// The most a joint target may move in one control period, rad: the servo model's
+    /// saturation speed (what an AX-12A can follow) times the period.
+    pub fn joint_step_limit_rad(&self, period_s: f64) -> f64 {
+        self.desc.servo.model.saturation_deg_s.to_radians() * period_s
+    }
+
+    /// Whether any joint target jumped further than the servos can follow from `prev` to `cur`
+    /// (a kick); the largest step as text.
+    pub fn check_step(
+        &self,
+        prev: &JointTargets,
+        cur: &JointTargets,
+        period_s: f64,
+    ) -> Result<(), String> {
+        let limit = self.joint_step_limit_rad(period_s);
+        let (i, step) = prev
+            .angles_rad
+            .iter()
+            .zip(&cur.angles_rad)
+            .map(|(a, b)| (b - a).abs())
+            .enumerate()
+            .fold((0, 0.0f64), |m, (i, d)| if d > m.1 { (i, d) } else { m });
+        if step > limit + EDGE_EPS || !step.is_finite() {
+            return Err(format!(
+                "{} target jumped {:.2} deg in one period (the servo follows {:.2} deg)",
+                self.desc.joint_label(i),
+                step.to_degrees(),
+                limit.to_degrees()
+            ));
+        }
+        Ok(())
+    }
+
     /// Every rule for one tick; the first broken one as text.
     pub fn check(
         &self,
@@ -95,7 +127,9 @@ impl Checker {
         if truth.fallen != 0 {
             return Err("the body fell".into());
         }
-        let air: Vec<usize> = (0..LEGS).filter(|l| feet.phase[*l] == phase::SWING).collect();
+        let air: Vec<usize> = (0..LEGS)
+            .filter(|l| feet.phase[*l] == phase::SWING)
+            .collect();
         if air.len() > 3 {
             return Err(format!("{} legs in the air: {air:?}", air.len()));
         }

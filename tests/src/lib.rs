@@ -304,11 +304,17 @@ mod tests {
         .expect("scenario");
         let trace = run_scenario(&desc, &scenario, &HarnessConfig::default()).expect("run");
         let report = trace.summary("s");
-        let (a, b) = (trace.truth[0].position_m, trace.truth[trace.truth.len() - 1].position_m);
+        let (a, b) = (
+            trace.truth[0].position_m,
+            trace.truth[trace.truth.len() - 1].position_m,
+        );
         let truth_distance = (b[0] - a[0]).hypot(b[1] - a[1]);
         let m = &report.motion;
         let achieved = m.achieved_distance_m.expect("distance");
-        assert!((achieved - truth_distance).abs() < 1e-12, "{achieved} against {truth_distance}");
+        assert!(
+            (achieved - truth_distance).abs() < 1e-12,
+            "{achieved} against {truth_distance}"
+        );
         // 8 s at 0.05 m/s straight ahead, whatever the harness did.
         let commanded = m.commanded_distance_m.expect("commanded");
         assert!((commanded - 0.4).abs() < 1e-9, "commanded {commanded}");
@@ -318,8 +324,18 @@ mod tests {
         assert!(m.achieved_path_m.expect("path") >= achieved);
         assert!(m.fell_at_s.is_none());
         // The whole run is there: 12 s of messages, every tick's targets on their topics.
-        assert!((report.duration_s - 12.0).abs() <= 0.021, "{}", report.duration_s);
-        let n = |topic: &str| report.topics.iter().find(|t| t.topic == topic).map_or(0, |t| t.count);
+        assert!(
+            (report.duration_s - 12.0).abs() <= 0.021,
+            "{}",
+            report.duration_s
+        );
+        let n = |topic: &str| {
+            report
+                .topics
+                .iter()
+                .find(|t| t.topic == topic)
+                .map_or(0, |t| t.count)
+        };
         assert_eq!(n(services::GAIT_FEET), trace.feet.len() as u64);
         assert_eq!(n(services::IK_JOINTS), trace.joints.len() as u64);
         assert!(report.faults.is_empty(), "{:?}", report.faults);

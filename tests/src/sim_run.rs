@@ -80,7 +80,13 @@ pub fn ensure_binaries() -> Result<PathBuf> {
     let dir = binary_dir()?;
     let root = workspace_root();
     let mut newest = SystemTime::UNIX_EPOCH;
-    for sub in ["shared-types", "processes", "sim-plant", "launch/src", "launch/robots"] {
+    for sub in [
+        "shared-types",
+        "processes",
+        "sim-plant",
+        "launch/src",
+        "launch/robots",
+    ] {
         newest_source(&root.join(sub), &mut newest);
     }
     for f in ["Cargo.toml", "Cargo.lock"] {
@@ -106,7 +112,9 @@ pub fn ensure_binaries() -> Result<PathBuf> {
             cmd.args(["-p", p]);
         }
         eprintln!("[sim_run] binaries missing or older than the sources: {cmd:?}");
-        let status = cmd.status().context("cannot run cargo to build the binaries")?;
+        let status = cmd
+            .status()
+            .context("cannot run cargo to build the binaries")?;
         if !status.success() {
             bail!("building the sim set's binaries failed ({status})");
         }

@@ -62,7 +62,13 @@ impl RandomSticks {
             b |= buttons::LT;
         }
         if self.unit() < self.mode_press_p {
-            const MODES: [u8; 5] = [buttons::R1, buttons::R2, buttons::R3, buttons::L4, buttons::L5];
+            const MODES: [u8; 5] = [
+                buttons::R1,
+                buttons::R2,
+                buttons::R3,
+                buttons::L4,
+                buttons::L5,
+            ];
             b |= MODES[(self.next_u64() % MODES.len() as u64) as usize];
         }
         CommanderFrame::new(rv, rh, lv, lh, b, 0)
@@ -73,4 +79,99 @@ impl RandomSticks {
         let f = self.frame();
         self.mapper.map(&f)
     }
+}
+
+/// What a random-stick run did, and the first rule it broke.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SoakResult {
+    /// Control ticks run.
+    pub ticks: u64,
+    /// Simulated seconds.
+    pub sim_s: f64,
+    /// Ground-truth path length walked, metres.
+    pub path_m: f64,
+    /// Total |yaw| turned, degrees.
+    pub turned_deg: f64,
+    /// Legs lifted (stance to swing transitions).
+    pub lifts: u64,
+    /// Ticks with three legs in the air.
+    pub ticks_three_in_air: u64,
+    /// Ticks spent in each gait mode (index = mode value).
+    pub mode_ticks: [u64; 8],
+    /// Ticks the gait limited the command, slowed or halted the body.
+    pub limited_ticks: u64,
+    /// The largest joint target step in one period, degrees.
+    pub max_joint_step_deg: f64,
+    /// The first broken rule: tick and text.
+    pub violation: Option<(u64, String)>,
+}
+
+/// Runs the closed loop for `sim_s` simulated seconds with a new random stick input every
+/// sample, checking every rule of [`crate::checks::Checker`] each tick; stops at the first
+/// broken rule.
+pub fn soak(
+    desc: &hexapod_types::RobotDescription,
+    config: &crate::HarnessConfig,
+    seed: u64,
+    sim_s: f64,
+) -> Result<SoakResult, crate::HarnessError> {
+    use hexapod_types::{feet_flags, phase};
+    let mut lp = crate::ClosedLoop::new(desc, config)?;
+    let checker = crate::checks::Checker::new(desc);
+    let mut sticks = RandomSticks::new(seed);
+    let period = lp.period_s();
+    let ticks = (sim_s / period).ceil() as u64;
+    let mut r = SoakResult::default();
+    let mut prev: Option<(
+        hexapod_types::FootTargets,
+        hexapod_types::JointTargets,
+        hexapod_types::BodyTruth,
+    )> = None;
+    for k in 0..ticks {
+        let cmd = sticks.command();
+        let (feet, joints, truth) = lp.step(&cmd);
+        r.ticks = k + 1;
+        let mut verdict = checker.check(&feet, &joints, &truth);
+        if let Some((pf, pj, pt)) = &prev {
+            if verdict.is_ok() {
+                verdict = checker.check_step(pj, &joints, period);
+            }
+            for leg in 0..hexapod_types::LEGS {
+                r.lifts +=
+                    u64::from(pf.phase[leg] == phase::STANCE && feet.phase[leg] == phase::SWING);
+            }
+            r.path_m += (truth.position_m[0] - pt.position_m[0])
+                .hypot(truth.position_m[1] - pt.position_m[1]);
+            let dyaw = truth.rpy_rad[2] - pt.rpy_rad[2];
+            let dyaw = (dyaw + core::f64::consts::PI).rem_euclid(core::f64::consts::TAU)
+                - core::f64::consts::PI;
+            r.turned_deg += dyaw.abs().to_degrees();
+            let step = pj
+                .angles_rad
+                .iter()
+                .zip(&joints.angles_rad)
+                .map(|(a, b)| (b - a).abs())
+                .fold(0.0, f64::max);
+            r.max_joint_step_deg = r.max_joint_step_deg.max(step.to_degrees());
+        }
+        r.ticks_three_in_air +=
+            u64::from(feet.phase.iter().filter(|p| **p == phase::SWING).count() == 3);
+        if let Some(slot) = r.mode_ticks.get_mut(usize::from(feet.mode)) {
+            *slot += 1;
+        }
+        r.limited_ticks += u64::from(
+            feet.flags & (feet_flags::COMMAND_LIMITED | feet_flags::SLOWED | feet_flags::HALTED)
+                != 0,
+        );
+        if let Err(why) = verdict {
+            r.violation = Some((
+                k,
+                format!("t = {:.2} s: {why}; command {cmd:?}", k as f64 * period),
+            ));
+            break;
+        }
+        prev = Some((feet, joints, truth));
+    }
+    r.sim_s = r.ticks as f64 * period;
+    Ok(r)
 }

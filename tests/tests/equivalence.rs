@@ -13,12 +13,19 @@
 //!   stamped into its output: the replay takes the newest sample published before the tick and,
 //!   when that does not reproduce the output (it arrived in the same instant as the tick and was
 //!   read after it), the one before. Only the balancing modes read the IMU.
-//! - The whole in-process chain (gait + IK + the simulated plant in lockstep, the harness's
-//!   closed loop with its own IMU), driven by that command sequence: the joint targets equal the
-//!   recorded ones exactly while no balancing mode reads the IMU; while balancing they differ by
-//!   at most `BALANCE_TOLERANCE_TICKS`, because the plant process runs on its own 100 Hz clock and
-//!   the gait reads its newest sample (0-20 ms old, with its own noise draw), the harness's plant
-//!   the sample at exactly the tick.
+//! - The in-process chain (the harness's `ClosedLoop`: gait, IK and the plant in lockstep) on
+//!   those recorded inputs: every joint target equal to the recorded one, bit for bit.
+//! - The harness's closed loop with its own plant's IMU, on the recorded command sequence: the
+//!   joint targets equal the recorded ones exactly while no balancing mode reads the IMU. While
+//!   balancing, the harness's plant gives the gait the attitude of exactly the tick, the plant
+//!   process its newest sample on its own 100 Hz clock (0-20 ms old, plus wake-up jitter): up to
+//!   one control period apart. Right after a floor step the body turns at hundreds of degrees per
+//!   second for a moment, far faster than the floor estimate may follow (its rate limit,
+//!   0.5 rad/s = 0.57 degrees per period), so one period of offset is one rate-limited step of
+//!   the estimate. The tolerance is two such steps (1.15 degrees) on the floor estimate, that
+//!   angle times the farthest foot's distance from the body's centre on the feet (about 7 mm),
+//!   and that distance over the shorter of femur and tibia on the joints (about 21 ticks).
+//!   Measured over five runs: 0.22-0.57 degrees, 1.0-3.8 mm, 3-10 ticks.
 //! The scenario-clock view is printed as figures: how many control ticks late (or early) each
 //! segment change reached the gait compared with the scenario's own times.
 
@@ -37,9 +44,12 @@ use hexapod_types::{
     SimControl, motion_flags,
 };
 
-/// While balancing, the in-process joint targets may differ from the recorded ones by this many
-/// servo ticks (one tick = 0.29 degrees); see the module doc for why.
-const BALANCE_TOLERANCE_TICKS: i32 = 3;
+/// While balancing, the harness's floor estimate may lag or lead the process's by this many
+/// control periods of the estimate's rate limit (`GaitConfig::max_floor_rate_rad_s`): the two
+/// read the body's attitude up to one period apart, and after a floor step the body turns far
+/// faster than the estimate may follow, so each tick of offset is one full rate-limited step.
+const FLOOR_TOLERANCE_PERIODS: f64 = 2.0;
+
 /// The gait process's command timeout (hexapod-gait's `COMMAND_TIMEOUT`).
 const COMMAND_TIMEOUT_NS: u64 = 500_000_000;
 /// The gait process's IMU age limit (hexapod-gait's `IMU_TIMEOUT_NS`).
@@ -88,7 +98,11 @@ fn joints(rec: &Recording) -> BTreeMap<u64, JointTargets> {
 
 fn contiguous(feet: &[FootTargets]) {
     for w in feet.windows(2) {
-        assert_eq!(w[1].header.seq, w[0].header.seq + 1, "foot targets lost in the recording");
+        assert_eq!(
+            w[1].header.seq,
+            w[0].header.seq + 1,
+            "foot targets lost in the recording"
+        );
     }
 }
 
@@ -109,7 +123,9 @@ fn commands_seen(rec: &Recording, feet: &[FootTargets]) -> Vec<MotionCommand> {
         .messages
         .iter()
         .filter_map(|m| match m.message {
-            AnyMessage::MotionCommand(c) => Some((hexapod_types::time::carried_origin(&c.header), c)),
+            AnyMessage::MotionCommand(c) => {
+                Some((hexapod_types::time::carried_origin(&c.header), c))
+            }
             _ => None,
         })
         .collect();
@@ -119,7 +135,10 @@ fn commands_seen(rec: &Recording, feet: &[FootTargets]) -> Vec<MotionCommand> {
                 return stop_from(&MotionCommand::default());
             }
             let c = by_origin.get(&f.header.origin_ns).unwrap_or_else(|| {
-                panic!("foot targets seq {} carry origin {} of no recorded command", f.header.seq, f.header.origin_ns)
+                panic!(
+                    "foot targets seq {} carry origin {} of no recorded command",
+                    f.header.seq, f.header.origin_ns
+                )
             });
             if f.header.stamp_ns.saturating_sub(c.header.stamp_ns) > COMMAND_TIMEOUT_NS {
                 stop_from(c)
@@ -143,14 +162,18 @@ fn imu_samples(rec: &Recording) -> Vec<ImuSample> {
     v
 }
 
+/// How far back the IMU sample the gait read may lie: its loop may handle the tick before it
+/// gets to the IMU notifications that arrived meanwhile (a late wake-up, a loaded machine).
+const IMU_LOOKBACK: usize = 6;
+
 /// The IMU samples the gait may have read before the tick that published at `stamp`: the
-/// newest one first, then the one before; none when the newest is too old.
+/// newest one first, then older ones; none when the newest is too old.
 fn imu_candidates(imu: &[ImuSample], stamp: u64) -> Vec<Option<ImuSample>> {
     let n = imu.partition_point(|s| s.header.stamp_ns <= stamp);
     let mut out: Vec<Option<ImuSample>> = imu[..n]
         .iter()
         .rev()
-        .take(2)
+        .take(IMU_LOOKBACK)
         .filter(|s| stamp.saturating_sub(s.header.stamp_ns) <= IMU_TIMEOUT_NS)
         .map(|s| Some(*s))
         .collect();
@@ -164,7 +187,10 @@ fn without_header(mut f: FootTargets) -> FootTargets {
 }
 
 fn same_joints(a: &JointTargets, b: &JointTargets) -> bool {
-    a.angles_rad.iter().zip(&b.angles_rad).all(|(x, y)| x.to_bits() == y.to_bits())
+    a.angles_rad
+        .iter()
+        .zip(&b.angles_rad)
+        .all(|(x, y)| x.to_bits() == y.to_bits())
         && a.goal_ticks == b.goal_ticks
         && a.moving_speed == b.moving_speed
         && a.leg_status == b.leg_status
@@ -193,27 +219,58 @@ fn ik_library_gives_every_recorded_joint_target_exactly() {
         let rec = joints
             .get(&f.header.seq)
             .unwrap_or_else(|| panic!("no joint targets for foot targets seq {}", f.header.seq));
-        assert!(same_joints(&mine, rec), "seq {}: library {mine:?}\nrecorded {rec:?}", f.header.seq);
-        assert_eq!(rec.header.origin_ns, f.header.origin_ns, "the origin is carried");
+        assert!(
+            same_joints(&mine, rec),
+            "seq {}: library {mine:?}\nrecorded {rec:?}",
+            f.header.seq
+        );
+        assert_eq!(
+            rec.header.origin_ns,
+            hexapod_types::time::carried_origin(&f.header),
+            "the origin is carried"
+        );
     }
-    eprintln!("IK: {} of {} joint targets equal, bit for bit", feet.len(), feet.len());
+    eprintln!(
+        "IK: {} of {} joint targets equal, bit for bit",
+        feet.len(),
+        feet.len()
+    );
 }
 
-#[test]
-fn gait_library_gives_every_recorded_foot_target_exactly() {
-    let r = run();
-    let desc = RobotDescription::phantomx();
-    let feet = feet(&r.recording);
-    contiguous(&feet);
-    let cmds = commands_seen(&r.recording, &feet);
-    let imu = imu_samples(&r.recording);
-    let mut gait = Gait::new(&desc, GaitConfig::at_rate(50.0)).expect("gait");
-    pre_roll(&mut gait, &feet);
-    let (mut older_imu, mut balancing) = (0usize, 0usize);
+/// What replaying the gait process's inputs through the library gave.
+struct GaitReplay {
+    /// Per recorded tick, the IMU sample that reproduced the process's output.
+    imu_used: Vec<Option<ImuSample>>,
+    /// Ticks in a balancing mode (the only ones that read the IMU).
+    balancing: usize,
+    /// Ticks where the newest sample did not reproduce the output and an older one did.
+    older_imu: usize,
+    /// The oldest sample used, counted back from the newest (0 = the newest).
+    deepest: usize,
+}
+
+/// Replays the recorded command and IMU streams through `hexapod_gait` as the gait process saw
+/// them; the first tick whose output differs is an error.
+fn replay_gait(
+    desc: &RobotDescription,
+    rec: &Recording,
+    feet: &[FootTargets],
+) -> Result<GaitReplay, String> {
+    let cmds = commands_seen(rec, feet);
+    let imu = imu_samples(rec);
+    let mut gait = Gait::new(desc, GaitConfig::at_rate(50.0)).map_err(|e| e.to_string())?;
+    pre_roll(&mut gait, feet);
+    let mut out = GaitReplay {
+        imu_used: Vec::with_capacity(feet.len()),
+        balancing: 0,
+        older_imu: 0,
+        deepest: 0,
+    };
     for (f, cmd) in feet.iter().zip(&cmds) {
         let want = without_header(*f);
+        let cands = imu_candidates(&imu, f.header.stamp_ns);
         let mut hit = None;
-        for (i, cand) in imu_candidates(&imu, f.header.stamp_ns).iter().enumerate() {
+        for (i, cand) in cands.iter().enumerate() {
             let mut g = gait.clone();
             if g.step(cmd, cand.as_ref()) == want {
                 hit = Some((i, g));
@@ -225,25 +282,77 @@ fn gait_library_gives_every_recorded_foot_target_exactly() {
             }
         }
         let Some((i, g)) = hit else {
-            let mine = gait.clone().step(cmd, imu_candidates(&imu, f.header.stamp_ns)[0].as_ref());
-            panic!("seq {}: the library gives\n{mine:?}\nthe process gave\n{want:?}\nfor {cmd:?}", f.header.seq);
+            let mine = gait.clone().step(cmd, cands[0].as_ref());
+            return Err(format!(
+                "seq {}: the library gives\n{mine:?}\nthe process gave\n{want:?}\nfor {cmd:?}",
+                f.header.seq
+            ));
         };
         if matches!(g.mode(), GaitMode::BalanceStand | GaitMode::BalanceWalk) {
-            balancing += 1;
+            out.balancing += 1;
         }
-        older_imu += usize::from(i > 0);
+        out.older_imu += usize::from(i > 0);
+        out.deepest = out.deepest.max(i);
+        out.imu_used.push(cands[i]);
         gait = g;
     }
-    eprintln!(
-        "gait: {} of {} foot targets equal exactly; {balancing} balancing ticks, {older_imu} of them with the IMU sample before the newest",
-        feet.len(),
-        feet.len()
-    );
-    assert!(balancing >= 50, "the smoke scenario balances for 2 s ({balancing} ticks)");
+    Ok(out)
 }
 
 #[test]
-fn in_process_chain_gives_the_recorded_joint_targets() {
+fn gait_library_gives_every_recorded_foot_target_exactly() {
+    let r = run();
+    let desc = RobotDescription::phantomx();
+    let feet = feet(&r.recording);
+    contiguous(&feet);
+    let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "gait: {} of {} foot targets equal exactly; {} balancing ticks, {} of them with an IMU sample older than the newest (at most {} back)",
+        feet.len(),
+        feet.len(),
+        replay.balancing,
+        replay.older_imu,
+        replay.deepest
+    );
+    assert!(
+        replay.balancing >= 50,
+        "the smoke scenario balances for 2 s ({} ticks)",
+        replay.balancing
+    );
+}
+
+#[test]
+fn in_process_chain_on_the_recorded_inputs_gives_every_recorded_joint_target_exactly() {
+    let r = run();
+    let desc = RobotDescription::phantomx();
+    let feet = feet(&r.recording);
+    contiguous(&feet);
+    let joints = joints(&r.recording);
+    let cmds = commands_seen(&r.recording, &feet);
+    let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
+    let mut lp = ClosedLoop::new(&desc, &HarnessConfig::default()).expect("loop");
+    let first = feet.first().map_or(1, |f| f.header.seq);
+    for _ in 1..first {
+        lp.step_with_imu(&stop_from(&MotionCommand::default()), None);
+    }
+    for ((f, cmd), imu) in feet.iter().zip(&cmds).zip(&replay.imu_used) {
+        let (_, mine, _) = lp.step_with_imu(cmd, imu.as_ref());
+        let rec = &joints[&f.header.seq];
+        assert!(
+            same_joints(&mine, rec),
+            "seq {}: in-process {mine:?}\nrecorded {rec:?}",
+            f.header.seq
+        );
+    }
+    eprintln!(
+        "chain on recorded inputs: {} of {} joint targets equal bit for bit",
+        feet.len(),
+        feet.len()
+    );
+}
+
+#[test]
+fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     let r = run();
     let desc = RobotDescription::phantomx();
     let feet = feet(&r.recording);
@@ -264,14 +373,40 @@ fn in_process_chain_gives_the_recorded_joint_targets() {
     for _ in 1..first {
         lp.step(&stop_from(&MotionCommand::default()));
     }
+    // The tolerances, from the floor estimate's rate limit: a floor estimate that differs by
+    // `floor_tol` tilts a foot at `lever` from the body's centre by `lever * floor_tol`, which
+    // turns a joint by at most that over the shorter of femur and tibia.
+    let cfg = GaitConfig::at_rate(50.0);
+    let floor_tol = FLOOR_TOLERANCE_PERIODS * cfg.max_floor_rate_rad_s / cfg.rate_hz;
+    let lever = feet
+        .iter()
+        .flat_map(|f| {
+            f.feet_m
+                .iter()
+                .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+        })
+        .fold(0.0, f64::max);
+    let foot_tol = lever * floor_tol;
+    let tick_rad = desc.servo.range_deg.to_radians() / f64::from(desc.servo.ticks);
+    let segment = desc.geometry.femur_m.min(desc.geometry.tibia_m);
+    let tick_tol = (foot_tol / segment / tick_rad).ceil() as i32;
+    eprintln!(
+        "tolerances while balancing: floor {:.3} deg, feet {:.2} mm, joints {tick_tol} ticks",
+        floor_tol.to_degrees(),
+        foot_tol * 1e3
+    );
     let mut next_event = 0;
     let (mut exact, mut balance_ticks, mut worst) = (0usize, 0usize, 0i32);
+    let (mut worst_floor, mut worst_foot, mut over) = (0.0f64, 0.0f64, 0usize);
     for (f, cmd) in feet.iter().zip(&cmds) {
-        while let Some(e) = events.get(next_event).filter(|e| e.header.stamp_ns < f.header.stamp_ns) {
+        while let Some(e) = events
+            .get(next_event)
+            .filter(|e| e.header.stamp_ns < f.header.stamp_ns)
+        {
             lp.plant_mut().control(e);
             next_event += 1;
         }
-        let (_, mine, _) = lp.step(cmd);
+        let (mine_feet, mine, _) = lp.step(cmd);
         let rec = &joints[&f.header.seq];
         let diff = mine
             .goal_ticks
@@ -280,25 +415,47 @@ fn in_process_chain_gives_the_recorded_joint_targets() {
             .map(|(a, b)| (i32::from(*a) - i32::from(*b)).abs())
             .max()
             .unwrap_or(0);
-        let balancing = f.mode == GaitMode::BalanceStand as u8 || f.mode == GaitMode::BalanceWalk as u8;
+        let balancing =
+            f.mode == GaitMode::BalanceStand as u8 || f.mode == GaitMode::BalanceWalk as u8;
         if balancing {
             balance_ticks += 1;
             worst = worst.max(diff);
-            assert!(
-                diff <= BALANCE_TOLERANCE_TICKS,
-                "seq {} (balancing): {diff} ticks apart\nin-process {:?}\nrecorded   {:?}",
-                f.header.seq,
-                mine.goal_ticks,
-                rec.goal_ticks
-            );
+            let floor_diff = (0..2)
+                .map(|i| (mine_feet.floor_roll_pitch_rad[i] - f.floor_roll_pitch_rad[i]).abs())
+                .fold(0.0, f64::max);
+            worst_floor = worst_floor.max(floor_diff);
+            let foot_diff = (0..6)
+                .map(|l| {
+                    let (a, b) = (mine_feet.feet_m[l], f.feet_m[l]);
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+                })
+                .fold(0.0, f64::max);
+            worst_foot = worst_foot.max(foot_diff);
+            if diff > tick_tol || floor_diff > floor_tol || foot_diff > foot_tol {
+                eprintln!(
+                    "seq {} (balancing): {diff} ticks apart, floor estimates {:.3} deg, feet {:.2} mm\nin-process {:?}\nrecorded   {:?}",
+                    f.header.seq,
+                    floor_diff.to_degrees(),
+                    foot_diff * 1e3,
+                    mine.goal_ticks,
+                    rec.goal_ticks
+                );
+                over += 1;
+            }
         } else {
-            assert!(same_joints(&mine, rec), "seq {} (not balancing): in-process {mine:?}\nrecorded {rec:?}", f.header.seq);
+            assert!(
+                same_joints(&mine, rec),
+                "seq {} (not balancing): in-process {mine:?}\nrecorded {rec:?}",
+                f.header.seq
+            );
             exact += 1;
         }
     }
     assert_eq!(next_event, events.len(), "every floor event was applied");
     eprintln!(
-        "chain: {exact} joint targets equal bit for bit outside balancing; {balance_ticks} balancing ticks at most {worst} servo ticks apart (tolerance {BALANCE_TOLERANCE_TICKS})"
+        "chain: {exact} joint targets equal bit for bit outside balancing; {balance_ticks} balancing ticks at most {worst} servo ticks apart (tolerance {tick_tol}), floor estimates at most {:.3} deg apart, feet at most {:.2} mm",
+        worst_floor.to_degrees(),
+        worst_foot * 1e3
     );
     // The scenario-clock view, as figures: when each segment's command reached the gait.
     let scenario = Scenario::load(smoke_path()).expect("smoke.toml");
@@ -308,11 +465,42 @@ fn in_process_chain_gives_the_recorded_joint_targets() {
     for i in 1..scenario.segments.len() {
         let start = scenario.segment_start_s(i).expect("segment");
         let want = scenario.command_at(start);
-        let k = (start / 0.02).ceil() as i64;
+        let k = (0..)
+            .find(|k| scenario.segment_index_at(f64::from(*k) * 0.02) == Some(i))
+            .map_or(0, i64::from);
         if let Some(j) = cmds[j0..].iter().position(|c| {
-            c.velocity_m_s == want.velocity_m_s && c.yaw_rate_rad_s == want.yaw_rate_rad_s && c.mode == want.mode
+            c.velocity_m_s == want.velocity_m_s
+                && c.yaw_rate_rad_s == want.yaw_rate_rad_s
+                && c.mode == want.mode
         }) {
-            eprintln!("segment {i} at {start:.2} s: reached the gait {:+} ticks from the scenario's clock", j as i64 - k);
+            eprintln!(
+                "segment {i} at {start:.2} s: reached the gait {:+} ticks from the scenario's clock",
+                j as i64 - k
+            );
         }
     }
+    // The figure the tolerances stand on: how fast the body turned while balancing.
+    let truth: Vec<(u64, [f64; 3])> = r
+        .recording
+        .messages
+        .iter()
+        .filter_map(|m| match m.message {
+            AnyMessage::BodyTruth(t) => Some(((t.sim_time_s * 1e9) as u64, t.rpy_rad)),
+            _ => None,
+        })
+        .collect();
+    let peak_rate = truth
+        .windows(2)
+        .filter(|w| w[1].0 > w[0].0 + 5_000_000)
+        .map(|w| {
+            let dt = (w[1].0 - w[0].0) as f64 / 1e9;
+            ((w[1].1[0] - w[0].1[0])
+                .abs()
+                .max((w[1].1[1] - w[0].1[1]).abs())
+                / dt)
+                .to_degrees()
+        })
+        .fold(0.0, f64::max);
+    eprintln!("peak body roll/pitch rate in the run: {peak_rate:.1} deg/s");
+    assert_eq!(over, 0, "balancing ticks beyond the tolerance");
 }

@@ -35,11 +35,27 @@ fn run() -> &'static SimRun {
 #[test]
 fn sim_set_ends_by_itself_and_records_every_service() {
     let r = run();
-    eprintln!("sim set ran in {:.1} s, run folder {}", r.wall.as_secs_f64(), r.run_dir.display());
-    assert_eq!(r.status.code(), Some(0), "launcher exit status; output:\n{}", r.output);
+    eprintln!(
+        "sim set ran in {:.1} s, run folder {}",
+        r.wall.as_secs_f64(),
+        r.run_dir.display()
+    );
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "launcher exit status; output:\n{}",
+        r.output
+    );
     assert!(r.mcap.is_file(), "no recording at {}", r.mcap.display());
-    assert!(r.recording.has_summary, "the recorder did not finish the file");
-    assert!(r.recording.stopped_early.is_none(), "{:?}", r.recording.stopped_early);
+    assert!(
+        r.recording.has_summary,
+        "the recorder did not finish the file"
+    );
+    assert!(
+        r.recording.stopped_early.is_none(),
+        "{:?}",
+        r.recording.stopped_early
+    );
     // Every fixed service but the raw Commander frames (a script sends none); the smoke
     // scenario tilts the floor, so the sim control service is used too.
     for (service, _) in services::ALL {
@@ -58,7 +74,10 @@ fn sim_set_ends_by_itself_and_records_every_service() {
     let feet = r.recording.topics[services::GAIT_FEET].count;
     let joints = r.recording.topics[services::IK_JOINTS].count;
     assert_eq!(feet, joints, "IK answers every foot target");
-    assert!(feet >= 8 * 50, "{feet} foot targets for an 8 s scenario at 50 Hz");
+    assert!(
+        feet >= 8 * 50,
+        "{feet} foot targets for an 8 s scenario at 50 Hz"
+    );
     // The body moved: the scenario walks 3 s at 0.05 m/s.
     let truth: Vec<_> = r
         .recording
@@ -69,13 +88,23 @@ fn sim_set_ends_by_itself_and_records_every_service() {
         })
         .collect();
     let (first, last) = (truth.first().expect("truth"), truth.last().expect("truth"));
-    let moved = (last.position_m[0] - first.position_m[0]).hypot(last.position_m[1] - first.position_m[1]);
+    let moved =
+        (last.position_m[0] - first.position_m[0]).hypot(last.position_m[1] - first.position_m[1]);
     assert!(moved > 0.08, "the body moved only {moved:.3} m");
     assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
     // The launcher printed hexapod-report's summary and kept it in the run folder.
-    let summary = r.summary_txt.as_deref().expect("summary.txt in the run folder");
-    assert!(summary.contains("Run summary:") && summary.contains("walked"), "{summary}");
-    assert!(r.output.contains("Run summary:"), "the summary was not printed");
+    let summary = r
+        .summary_txt
+        .as_deref()
+        .expect("summary.txt in the run folder");
+    assert!(
+        summary.contains("Run summary:") && summary.contains("walked"),
+        "{summary}"
+    );
+    assert!(
+        r.output.contains("Run summary:"),
+        "the summary was not printed"
+    );
 }
 
 #[test]
@@ -90,16 +119,40 @@ fn harness_summary_matches_the_launcher_summary() {
     let (lm, im) = (&launched.motion, &inproc.motion);
     // Commanded: the same scenario; the real-time remote holds each command a few ms more or
     // less and sends its final stop for a 1 s grace, so within 2 %.
-    let (lc, ic) = (lm.commanded_distance_m.expect("cmd"), im.commanded_distance_m.expect("cmd"));
-    assert!((lc - ic).abs() <= 0.02 * ic, "commanded {lc:.4} m against {ic:.4} m");
-    let (lh, ih) = (lm.commanded_heading_deg.expect("cmd"), im.commanded_heading_deg.expect("cmd"));
-    assert!((lh - ih).abs() <= 1.0, "commanded heading {lh:.2} against {ih:.2} deg");
+    let (lc, ic) = (
+        lm.commanded_distance_m.expect("cmd"),
+        im.commanded_distance_m.expect("cmd"),
+    );
+    assert!(
+        (lc - ic).abs() <= 0.02 * ic,
+        "commanded {lc:.4} m against {ic:.4} m"
+    );
+    let (lh, ih) = (
+        lm.commanded_heading_deg.expect("cmd"),
+        im.commanded_heading_deg.expect("cmd"),
+    );
+    assert!(
+        (lh - ih).abs() <= 1.0,
+        "commanded heading {lh:.2} against {ih:.2} deg"
+    );
     // Achieved: the same controller and plant; command changes land on other ticks in real
     // time (see equivalence.rs), which moves the end pose by a few millimetres and a degree.
-    let (la, ia) = (lm.achieved_distance_m.expect("truth"), im.achieved_distance_m.expect("truth"));
-    assert!((la - ia).abs() <= 0.1 * ia, "walked {la:.4} m against {ia:.4} m in-process");
-    let (lah, iah) = (lm.achieved_heading_deg.expect("truth"), im.achieved_heading_deg.expect("truth"));
-    assert!((lah - iah).abs() <= 3.0, "turned {lah:.2} against {iah:.2} deg in-process");
+    let (la, ia) = (
+        lm.achieved_distance_m.expect("truth"),
+        im.achieved_distance_m.expect("truth"),
+    );
+    assert!(
+        (la - ia).abs() <= 0.1 * ia,
+        "walked {la:.4} m against {ia:.4} m in-process"
+    );
+    let (lah, iah) = (
+        lm.achieved_heading_deg.expect("truth"),
+        im.achieved_heading_deg.expect("truth"),
+    );
+    assert!(
+        (lah - iah).abs() <= 3.0,
+        "turned {lah:.2} against {iah:.2} deg in-process"
+    );
     assert_eq!((lm.fell_at_s, im.fell_at_s), (None, None));
     // The floor step: both level again, peaks within a degree.
     assert_eq!(launched.balance.len(), 1);
@@ -110,7 +163,10 @@ fn harness_summary_matches_the_launcher_summary() {
     }
     for i in 0..2 {
         let (a, b) = (lb.max_abs_roll_pitch_deg[i], ib.max_abs_roll_pitch_deg[i]);
-        assert!((a - b).abs() <= 1.0, "peak attitude {a:.2} against {b:.2} deg");
+        assert!(
+            (a - b).abs() <= 1.0,
+            "peak attitude {a:.2} against {b:.2} deg"
+        );
     }
     assert!(lb.time_to_level_s.is_some() && ib.time_to_level_s.is_some());
     // The same summary: the same sections.
@@ -118,7 +174,12 @@ fn harness_summary_matches_the_launcher_summary() {
         text.lines()
             .filter_map(|l| l.strip_prefix("  "))
             .filter_map(|l| l.split_whitespace().next().map(str::to_string))
-            .filter(|w| ["duration", "walked", "balance", "latency", "loops", "faults", "topics", "file"].contains(&w.as_str()))
+            .filter(|w| {
+                [
+                    "duration", "walked", "balance", "latency", "loops", "faults", "topics", "file",
+                ]
+                .contains(&w.as_str())
+            })
             .collect::<std::collections::BTreeSet<_>>()
             .into_iter()
             .collect()
