@@ -1,184 +1,345 @@
-//! Benchmark binary: one hop of the event-driven pipeline against a plain Unix-domain socket.
+//! Benchmark binary: one hop of the event-driven pipeline against a plain Unix-domain socket,
+//! the same message between the same two processes, in the same run.
 //!
-//! Two processes ping-pong a `FootTargets` (the stack's typical message) N times, first through
-//! the project's IPC layer (iceoryx2 publish + notify, the peer woken by a WaitSet), then through
-//! a `UnixStream` pair carrying the same bytes: what a hand-built stack would use. One-way latency
-//! is half the round trip. It prints medians, the 99th percentile, the maximum and the ratio, all
-//! measured in the same run so machine noise hits both alike.
+//! Two processes ping-pong a `FootTargets` (the stack's typical message, 152 bytes). Every round
+//! does three round trips, in rotating order, so machine noise hits all three alike:
+//! - `iceoryx2`: the project's IPC layer (`Publisher::publish` = shared-memory send + notify), the
+//!   peer woken by a WaitSet on the subscriber's listener, exactly as every process of the stack
+//!   waits; the answer comes back the same way.
+//! - `uds-waitset`: a `UnixStream` carrying the same bytes, the socket attached to the same
+//!   WaitSets (the peer's and the main side's): what a hand-built event-loop stack would do.
+//! - `uds-blocking`: a `UnixStream`, the peer's thread blocked in `read()` and the main side
+//!   blocked in `read()`: the cheapest possible socket hop.
 //!
-//! `cargo run --release -p hexapod-tests --bin hexapod-ipc-bench -- [--rounds N]`
+//! One-way latency is half the round trip. With `--pace-us` the rounds are spaced like the
+//! stack's 50 Hz control loop (20000), so both sides are asleep when a message arrives, as in the
+//! running stack; without it they ping-pong back to back. WaitSet attachments are made once, not
+//! per message (as in the processes).
+//!
+//! `cargo build --release -p hexapod-tests --bins && target/release/hexapod-ipc-bench [--rounds N] [--pace-us U]`
 
 use std::io::{Read, Write};
-use std::os::unix::net::UnixStream;
-use std::process::{Command, Stdio};
+use std::os::fd::AsRawFd;
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use hexapod_types::ipc::{Ipc, Svc};
-use hexapod_types::time::monotonic_ns;
 use hexapod_types::FootTargets;
-use iceoryx2::prelude::{CallbackProgression, WaitSet};
+use hexapod_types::ipc::{Ipc, Publisher, Subscriber, Svc};
+use hexapod_types::time::monotonic_ns;
+use iceoryx2::prelude::{
+    CallbackProgression, FileDescriptor, FileDescriptorBased, SynchronousMultiplexing, WaitSet,
+};
+use iceoryx2::waitset::WaitSetGuard;
 
 #[derive(Parser, Debug)]
-#[command(about = "iceoryx2 + event hop against a Unix-domain socket, same messages, same run")]
+#[command(
+    about = "iceoryx2 + event hop against a Unix-domain socket, same messages, same processes, same run"
+)]
 struct Args {
-    /// Round trips per transport.
+    /// Rounds (each one round trip per transport).
     #[arg(long, default_value_t = 5000)]
     rounds: usize,
-    /// Internal: run as the echoing peer on this domain.
+    /// Pause between rounds, microseconds (20000 = the 50 Hz control period).
+    #[arg(long, default_value_t = 0)]
+    pace_us: u64,
+    /// Internal: run as the echoing peer on this domain, connecting to this socket path.
     #[arg(long, hide = true)]
     peer: Option<String>,
-    /// Internal: the peer's socket fd number for the UDS part.
+    /// Internal: the socket path for the peer.
     #[arg(long, hide = true)]
-    uds_fd: Option<i32>,
+    socket: Option<PathBuf>,
 }
 
 const PING: &str = "hexapod/bench/ping";
 const PONG: &str = "hexapod/bench/pong";
+const MSG_LEN: usize = core::mem::size_of::<FootTargets>();
 
-fn wait_one(ws: &WaitSet<Svc>, ipc: &Ipc, sub: &hexapod_types::ipc::Subscriber<FootTargets>) -> Result<Option<FootTargets>> {
-    let guard = ws.attach_notification(sub.listener()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let mut got = None;
-    while got.is_none() {
+/// A borrowed socket descriptor a WaitSet can wait on.
+#[derive(Debug)]
+struct Readable(FileDescriptor);
+
+impl FileDescriptorBased for Readable {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.0
+    }
+}
+impl SynchronousMultiplexing for Readable {}
+
+fn readable(s: &UnixStream) -> Result<Readable> {
+    FileDescriptor::non_owning_new(s.as_raw_fd())
+        .map(Readable)
+        .ok_or_else(|| anyhow!("the socket has no usable descriptor"))
+}
+
+/// A message with real content (not zeros), so nothing special is sent.
+fn message() -> FootTargets {
+    let mut m = FootTargets::default();
+    for (i, f) in m.feet_m.iter_mut().enumerate() {
+        *f = [0.1 + i as f64 * 0.01, -0.05, -0.11];
+    }
+    m.body_velocity_m_s = [0.05, 0.0];
+    m.body_height_m = 0.11;
+    m
+}
+
+fn to_bytes(m: &FootTargets) -> [u8; MSG_LEN] {
+    // A fixed layout: the header and the body's numbers in order, enough to carry MSG_LEN bytes.
+    let mut b = [0u8; MSG_LEN];
+    let mut w = 0;
+    let mut put = |x: &[u8]| {
+        let n = x.len().min(MSG_LEN - w);
+        b[w..w + n].copy_from_slice(&x[..n]);
+        w += n;
+    };
+    put(&m.header.seq.to_le_bytes());
+    put(&m.header.stamp_ns.to_le_bytes());
+    put(&m.header.origin_ns.to_le_bytes());
+    for f in &m.feet_m {
+        for v in f {
+            put(&v.to_le_bytes());
+        }
+    }
+    put(&m.body_velocity_m_s[0].to_le_bytes());
+    b
+}
+
+/// Waits on `ws` until `guard` fires; runs `on` for it. False on a termination request.
+fn wait_for(
+    ws: &WaitSet<Svc>,
+    guard: &WaitSetGuard<Svc>,
+    mut on: impl FnMut() -> bool,
+) -> Result<bool> {
+    let mut done = false;
+    while !done {
         let r = ws
             .wait_and_process_once(|id| {
-                if id.has_event_from(&guard) {
-                    if let Ok(Some(m)) = sub.latest() {
-                        got = Some(m);
-                    }
+                if id.has_event_from(guard) && on() {
+                    done = true;
                 }
                 CallbackProgression::Continue
             })
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            .map_err(|e| anyhow!("{e:?}"))?;
         if !matches!(r, iceoryx2::waitset::WaitSetRunResult::AllEventsHandled) {
-            return Ok(None);
+            return Ok(false);
         }
     }
-    let _ = ipc;
-    Ok(got)
+    Ok(true)
 }
 
-fn peer(domain: &str, rounds: usize) -> Result<()> {
+fn peer(domain: &str, socket: &PathBuf) -> Result<()> {
     let ipc = Ipc::open("bench-peer", domain)?;
     let ping = ipc.subscriber::<FootTargets>(PING)?;
     let mut pong = ipc.publisher::<FootTargets>(PONG)?;
-    let ws = ipc.waitset()?;
-    for _ in 0..rounds + 1 {
-        match wait_one(&ws, &ipc, &ping)? {
-            Some(m) => {
-                pong.send_as_is(m)?;
+    let mut ev_sock = UnixStream::connect(socket).context("connecting the event-loop socket")?;
+    let mut blk_sock = UnixStream::connect(socket).context("connecting the blocking socket")?;
+    // The blocking echo: a thread of this same process, blocked in read().
+    let blocking = std::thread::spawn(move || {
+        let mut buf = [0u8; MSG_LEN];
+        while blk_sock.read_exact(&mut buf).is_ok() {
+            if blk_sock.write_all(&buf).is_err() {
+                break;
             }
-            None => return Ok(()),
         }
-    }
+    });
+    let ws = ipc.waitset()?;
+    let on_ping = ws
+        .attach_notification(ping.listener())
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let sock_fd = readable(&ev_sock)?;
+    let on_sock = ws
+        .attach_notification(&sock_fd)
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let mut buf = [0u8; MSG_LEN];
+    let mut closed = false;
+    ws.wait_and_process(|id| {
+        if id.has_event_from(&on_ping) {
+            let _ = ping.drain(|m| {
+                let _ = pong.send_as_is(m);
+            });
+        }
+        if id.has_event_from(&on_sock) {
+            match ev_sock.read_exact(&mut buf) {
+                Ok(()) => {
+                    if ev_sock.write_all(&buf).is_err() {
+                        closed = true;
+                    }
+                }
+                Err(_) => closed = true,
+            }
+        }
+        if closed {
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    })
+    .map_err(|e| anyhow!("{e:?}"))?;
+    let _ = blocking.join();
     Ok(())
 }
 
 fn percentiles(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    (at(0.5), at(0.99), v[v.len() - 1])
+    if v.is_empty() {
+        return (0.0, 0.0, 0.0);
+    }
+    let (m, p, x) = hexapod_recorder::report::percentiles(&mut v);
+    (m, p, x)
+}
+
+struct KillOnDrop(Child);
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
 
 fn main() -> Result<()> {
     let args = Args::parse();
     if let Some(domain) = &args.peer {
-        if let Some(fd) = args.uds_fd {
-            return uds_peer(fd, args.rounds);
-        }
-        return peer(domain, args.rounds);
+        let socket = args
+            .socket
+            .as_ref()
+            .context("--socket is required with --peer")?;
+        return peer(domain, socket);
     }
     if args.rounds == 0 {
         bail!("--rounds must be at least 1");
     }
     let exe = std::env::current_exe().context("locating this benchmark's executable")?;
     let domain = format!("bench{}", std::process::id());
+    let socket =
+        std::env::temp_dir().join(format!("hexapod-ipc-bench-{}.sock", std::process::id()));
+    let _ = std::fs::remove_file(&socket);
+    let listener = UnixListener::bind(&socket).context("binding the socket")?;
 
-    // iceoryx2 + event: the peer echoes every ping as a pong.
     let ipc = Ipc::open("bench", &domain)?;
-    let mut ping = ipc.publisher::<FootTargets>(PING)?;
-    let pong = ipc.subscriber::<FootTargets>(PONG)?;
-    let mut child = Command::new(&exe)
-        .args(["--peer", &domain, "--rounds", &args.rounds.to_string()])
+    let mut ping: Publisher<FootTargets> = ipc.publisher::<FootTargets>(PING)?;
+    let pong: Subscriber<FootTargets> = ipc.subscriber::<FootTargets>(PONG)?;
+    let child = Command::new(&exe)
+        .args(["--peer", &domain, "--socket"])
+        .arg(&socket)
         .stdin(Stdio::null())
         .spawn()
         .context("starting the echo peer")?;
+    let _child = KillOnDrop(child);
+    let (mut ev_sock, _) = listener
+        .accept()
+        .context("accepting the peer's event-loop socket")?;
+    let (mut blk_sock, _) = listener
+        .accept()
+        .context("accepting the peer's blocking socket")?;
+    let _ = std::fs::remove_file(&socket);
+
     let ws = ipc.waitset()?;
-    // Warm-up round: also waits until the peer is connected.
-    loop {
-        ping.publish(FootTargets::default(), 0)?;
-        let guard = ws.attach_notification(pong.listener()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let on_pong = ws
+        .attach_notification(pong.listener())
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let sock_fd = readable(&ev_sock)?;
+    let on_sock = ws
+        .attach_notification(&sock_fd)
+        .map_err(|e| anyhow!("{e:?}"))?;
+
+    // Warm-up: until the peer's subscriber is connected, a ping can go unanswered.
+    let mut connected = false;
+    for _ in 0..100 {
+        ping.publish(message(), 0)?;
         let mut got = false;
         ws.wait_and_process_once_with_timeout(
             |id| {
-                if id.has_event_from(&guard) && matches!(pong.latest(), Ok(Some(_))) {
+                if id.has_event_from(&on_pong) && matches!(pong.latest(), Ok(Some(_))) {
                     got = true;
                 }
                 CallbackProgression::Continue
             },
-            core::time::Duration::from_millis(100),
+            Duration::from_millis(100),
         )
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        .map_err(|e| anyhow!("{e:?}"))?;
         if got {
+            connected = true;
             break;
         }
     }
-    let mut iox = Vec::with_capacity(args.rounds);
-    for _ in 0..args.rounds {
-        let t0 = monotonic_ns();
-        ping.publish(FootTargets::default(), t0)?;
-        if wait_one(&ws, &ipc, &pong)?.is_none() {
-            bail!("interrupted");
-        }
-        iox.push((monotonic_ns() - t0) as f64 / 2e3);
+    if !connected {
+        bail!("the peer never answered on iceoryx2");
     }
-    let _ = child.wait();
+    // Drain late answers of the warm-up.
+    std::thread::sleep(Duration::from_millis(50));
+    let _ = pong.latest();
 
-    // Unix-domain socket: the same bytes, the peer blocked in read().
-    let (mine, theirs) = UnixStream::pair().context("creating a socket pair")?;
-    let fd = std::os::fd::AsRawFd::as_raw_fd(&theirs);
-    nix::fcntl::fcntl(&theirs, nix::fcntl::FcntlArg::F_SETFD(nix::fcntl::FdFlag::empty()))
-        .context("passing the socket to the peer")?;
-    let mut child = Command::new(&exe)
-        .args(["--peer", &domain, "--uds-fd", &fd.to_string(), "--rounds", &args.rounds.to_string()])
-        .spawn()
-        .context("starting the socket peer")?;
-    drop(theirs);
-    let mut s = mine;
-    let msg = [0u8; core::mem::size_of::<FootTargets>()];
-    let mut buf = msg;
-    let mut uds = Vec::with_capacity(args.rounds);
-    for i in 0..args.rounds + 1 {
-        let t0 = monotonic_ns();
-        s.write_all(&msg)?;
-        s.read_exact(&mut buf)?;
-        if i > 0 {
-            uds.push((monotonic_ns() - t0) as f64 / 2e3);
+    let msg = message();
+    let bytes = to_bytes(&msg);
+    let mut buf = [0u8; MSG_LEN];
+    let (mut iox, mut uev, mut ublk) = (Vec::new(), Vec::new(), Vec::new());
+    for round in 0..args.rounds {
+        for k in 0..3 {
+            match (round + k) % 3 {
+                0 => {
+                    let t0 = monotonic_ns();
+                    ping.publish(msg, t0)?;
+                    let ok = wait_for(&ws, &on_pong, || matches!(pong.latest(), Ok(Some(_))))?;
+                    if !ok {
+                        bail!("interrupted");
+                    }
+                    iox.push((monotonic_ns() - t0) as f64 / 2e3);
+                }
+                1 => {
+                    let t0 = monotonic_ns();
+                    ev_sock.write_all(&bytes)?;
+                    let mut err = None;
+                    let ok = wait_for(&ws, &on_sock, || match ev_sock.read_exact(&mut buf) {
+                        Ok(()) => true,
+                        Err(e) => {
+                            err = Some(e);
+                            true
+                        }
+                    })?;
+                    if let Some(e) = err {
+                        return Err(e).context("event-loop socket");
+                    }
+                    if !ok {
+                        bail!("interrupted");
+                    }
+                    uev.push((monotonic_ns() - t0) as f64 / 2e3);
+                }
+                _ => {
+                    let t0 = monotonic_ns();
+                    blk_sock.write_all(&bytes)?;
+                    blk_sock.read_exact(&mut buf)?;
+                    ublk.push((monotonic_ns() - t0) as f64 / 2e3);
+                }
+            }
+        }
+        if args.pace_us > 0 {
+            std::thread::sleep(Duration::from_micros(args.pace_us));
         }
     }
-    drop(s);
-    let _ = child.wait();
+    drop(ev_sock);
+    drop(blk_sock);
 
     let (im, ip, ix) = percentiles(iox);
-    let (um, up, ux) = percentiles(uds);
-    println!("one-way latency of a {}-byte FootTargets, {} round trips each (us):", msg.len(), args.rounds);
-    println!("  iceoryx2 + event (WaitSet wake-up): median {im:8.1}  p99 {ip:8.1}  max {ix:8.1}");
-    println!("  unix-domain socket (blocking read): median {um:8.1}  p99 {up:8.1}  max {ux:8.1}");
-    println!("  ratio of medians iceoryx2/uds: {:.2}", im / um);
-    Ok(())
-}
-
-fn uds_peer(fd: i32, rounds: usize) -> Result<()> {
-    use std::os::fd::FromRawFd;
-    // The parent cleared close-on-exec on this descriptor for us; we own it from here on.
-    #[allow(unsafe_code)]
-    let mut s = unsafe { UnixStream::from_raw_fd(fd) };
-    let mut buf = [0u8; core::mem::size_of::<FootTargets>()];
-    for _ in 0..rounds + 1 {
-        if s.read_exact(&mut buf).is_err() {
-            return Ok(());
+    let (em, ep, ex) = percentiles(uev);
+    let (bm, bp, bx) = percentiles(ublk);
+    println!(
+        "one-way latency of a {MSG_LEN}-byte FootTargets between the same two processes, {} rounds, {} (us):",
+        args.rounds,
+        if args.pace_us > 0 {
+            format!("one round every {} us + its own time", args.pace_us)
+        } else {
+            "back to back".to_string()
         }
-        s.write_all(&buf)?;
-    }
+    );
+    println!("  iceoryx2 + event (WaitSet wake-up): median {im:8.1}  p99 {ip:8.1}  max {ix:8.1}");
+    println!("  unix socket, same WaitSets        : median {em:8.1}  p99 {ep:8.1}  max {ex:8.1}");
+    println!("  unix socket, blocking read()      : median {bm:8.1}  p99 {bp:8.1}  max {bx:8.1}");
+    println!(
+        "  ratio of medians iceoryx2 / socket-in-WaitSet: {:.2}; iceoryx2 / blocking socket: {:.2}",
+        im / em,
+        im / bm
+    );
     Ok(())
 }
