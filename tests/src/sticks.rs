@@ -19,6 +19,9 @@ pub struct RandomSticks {
     mapper: Mapper,
     /// Chance per sample that one mode button is pressed.
     pub mode_press_p: f64,
+    /// Chance per sample that the sticks and triggers move (1: every sample).
+    pub change_p: f64,
+    held: (i8, i8, i8, i8, u8),
 }
 
 impl RandomSticks {
@@ -29,7 +32,15 @@ impl RandomSticks {
             mapper: Mapper::new(MappingConfig::default()),
             // about one mode change every 10 s at 50 Hz
             mode_press_p: 1.0 / 500.0,
+            change_p: 1.0,
+            held: (0, 0, 0, 0, 0),
         }
+    }
+
+    /// The same remote, its sticks moving with chance `p` per sample (held meanwhile).
+    pub fn with_change_p(mut self, p: f64) -> Self {
+        self.change_p = p;
+        self
     }
 
     fn next_u64(&mut self) -> u64 {
@@ -51,16 +62,19 @@ impl RandomSticks {
         i8::try_from(v).unwrap_or(0)
     }
 
-    /// The next frame: all four sticks new, triggers random, sometimes a mode button.
+    /// The next frame: all four sticks and the triggers new (with chance `change_p`, else
+    /// held), sometimes a mode button.
     pub fn frame(&mut self) -> CommanderFrame {
-        let (rv, rh, lv, lh) = (self.stick(), self.stick(), self.stick(), self.stick());
-        let mut b = 0u8;
-        let trig = self.next_u64() % 3;
-        if trig == 1 {
-            b |= buttons::RT;
-        } else if trig == 2 {
-            b |= buttons::LT;
+        if self.change_p >= 1.0 || self.unit() < self.change_p {
+            let (rv, rh, lv, lh) = (self.stick(), self.stick(), self.stick(), self.stick());
+            let trig = match self.next_u64() % 3 {
+                1 => buttons::RT,
+                2 => buttons::LT,
+                _ => 0,
+            };
+            self.held = (rv, rh, lv, lh, trig);
         }
+        let (rv, rh, lv, lh, mut b) = self.held;
         if self.unit() < self.mode_press_p {
             const MODES: [u8; 5] = [
                 buttons::R1,
@@ -106,19 +120,17 @@ pub struct SoakResult {
     pub violation: Option<(u64, String)>,
 }
 
-/// Runs the closed loop for `sim_s` simulated seconds with a new random stick input every
-/// sample, checking every rule of [`crate::checks::Checker`] each tick; stops at the first
+/// Runs the closed loop for `sim_s` simulated seconds with the random remote `sticks`, checking every rule of [`crate::checks::Checker`] each tick; stops at the first
 /// broken rule.
 pub fn soak(
     desc: &hexapod_types::RobotDescription,
     config: &crate::HarnessConfig,
-    seed: u64,
+    mut sticks: RandomSticks,
     sim_s: f64,
 ) -> Result<SoakResult, crate::HarnessError> {
     use hexapod_types::{feet_flags, phase};
     let mut lp = crate::ClosedLoop::new(desc, config)?;
     let checker = crate::checks::Checker::new(desc);
-    let mut sticks = RandomSticks::new(seed);
     let period = lp.period_s();
     let ticks = (sim_s / period).ceil() as u64;
     let mut r = SoakResult::default();
