@@ -26,6 +26,7 @@
 //!   angle times the farthest foot's distance from the body's centre on the feet (about 7 mm),
 //!   and that distance over the shorter of femur and tibia on the joints (about 21 ticks).
 //!   Measured over five runs: 0.22-0.57 degrees, 1.0-3.8 mm, 3-10 ticks.
+//!
 //! The scenario-clock view is printed as figures: how many control ticks late (or early) each
 //! segment change reached the gait compared with the scenario's own times.
 

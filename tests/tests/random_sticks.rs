@@ -15,18 +15,29 @@ use hexapod_types::{GaitMode, RobotDescription};
 fn run(seed: u64, change_p: f64, sim_s: f64) -> SoakResult {
     let desc = RobotDescription::phantomx();
     let sticks = RandomSticks::new(seed).with_change_p(change_p);
-    let r = soak(&desc, &HarnessConfig::default(), sticks, sim_s).expect("loop");
+    let r = soak(&desc, &HarnessConfig::default(), sticks, sim_s)
+        .unwrap_or_else(|e| panic!("cannot build the loop: {e}"));
     eprintln!("seed {seed:#x}, change_p {change_p}: {r:#?}");
     if let Some((tick, why)) = &r.violation {
         panic!("seed {seed:#x}, change_p {change_p}, tick {tick}: {why}");
     }
     assert!((r.sim_s - sim_s).abs() < 0.03, "ran {} s", r.sim_s);
     // Every walking mode and a balancing one were in force for a while.
-    for mode in [GaitMode::FurthestBehind, GaitMode::TimeToBoundary, GaitMode::Combined] {
-        assert!(r.mode_ticks[mode as usize] > 0, "{mode:?} never ran: {:?}", r.mode_ticks);
+    for mode in [
+        GaitMode::FurthestBehind,
+        GaitMode::TimeToBoundary,
+        GaitMode::Combined,
+    ] {
+        assert!(
+            r.mode_ticks[mode as usize] > 0,
+            "{mode:?} never ran: {:?}",
+            r.mode_ticks
+        );
     }
     assert!(
-        r.mode_ticks[GaitMode::BalanceStand as usize] + r.mode_ticks[GaitMode::BalanceWalk as usize] > 0,
+        r.mode_ticks[GaitMode::BalanceStand as usize]
+            + r.mode_ticks[GaitMode::BalanceWalk as usize]
+            > 0,
         "no balancing mode ran: {:?}",
         r.mode_ticks
     );
