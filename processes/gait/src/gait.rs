@@ -488,7 +488,9 @@ impl Gait {
         let max_step = self.cfg.max_floor_rate_rad_s * self.dt;
         let gain = match self.mode {
             GaitMode::BalanceStand => Some(self.balance_gain),
-            GaitMode::BalanceWalk => Some(self.balance_walk_gain),
+            // standing still in BalanceWalk, nothing disturbs the reading: level as mode 6 does
+            GaitMode::BalanceWalk if self.walking() => Some(self.balance_walk_gain),
+            GaitMode::BalanceWalk => Some(self.balance_gain),
             _ => None,
         };
         match (gain, imu) {
@@ -517,6 +519,13 @@ impl Gait {
             (Some(_), None) => self.floor,
             (None, _) => relax_step(self.floor, max_step),
         }
+    }
+
+    /// Whether the body moves or a leg is in the air (the IMU then reads the steps too).
+    fn walking(&self) -> bool {
+        self.velocity[0].hypot(self.velocity[1]) >= STILL_SPEED_M_S
+            || self.yaw_rate.abs() >= STILL_YAW_RAD_S
+            || self.swings.iter().any(Option::is_some)
     }
 
     /// Whether standing feet must stay where they can lift by the full swing height. Balancing
