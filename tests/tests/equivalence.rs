@@ -18,14 +18,15 @@
 //! - The harness's closed loop with its own plant's IMU, on the recorded command sequence: the
 //!   joint targets equal the recorded ones exactly while no balancing mode reads the IMU. While
 //!   balancing, the harness's plant gives the gait the attitude of exactly the tick, the plant
-//!   process its newest sample on its own 100 Hz clock (0-20 ms old, plus wake-up jitter): up to
-//!   one control period apart. Right after a floor step the body turns at hundreds of degrees per
-//!   second for a moment, far faster than the floor estimate may follow (its rate limit,
-//!   0.5 rad/s = 0.57 degrees per period), so one period of offset is one rate-limited step of
-//!   the estimate. The tolerance is two such steps (1.15 degrees) on the floor estimate, that
-//!   angle times the farthest foot's distance from the body's centre on the feet (about 7 mm),
-//!   and that distance over the shorter of femur and tibia on the joints (about 21 ticks).
-//!   Measured over five runs: 0.22-0.57 degrees, 1.0-3.8 mm, 3-10 ticks.
+//!   process its newest sample on its own 100 Hz clock: as old as measured in the run (typically
+//!   up to 20 ms), plus up to one period for the plant process applying the joints late. Right
+//!   after a floor step the body turns at hundreds of degrees per second for a moment, far faster
+//!   than the floor estimate may follow (its rate limit, 0.5 rad/s = 0.57 degrees per period), so
+//!   each period of offset is one rate-limited step of the estimate. The tolerance is that many
+//!   steps on the floor estimate (two at the usual 20 ms age: 1.15 degrees), that angle times the
+//!   farthest foot's distance from the body's centre on the feet (about 7 mm), and that distance
+//!   over the shorter of femur and tibia on the joints (about 21 ticks). Measured over five runs:
+//!   0.22-0.57 degrees, 1.0-3.8 mm, 3-10 ticks.
 //!
 //! The scenario-clock view is printed as figures: how many control ticks late (or early) each
 //! segment change reached the gait compared with the scenario's own times.
@@ -44,12 +45,6 @@ use hexapod_types::{
     FootTargets, GaitMode, Header, ImuSample, JointTargets, MotionCommand, RobotDescription,
     SimControl, motion_flags,
 };
-
-/// While balancing, the harness's floor estimate may lag or lead the process's by this many
-/// control periods of the estimate's rate limit (`GaitConfig::max_floor_rate_rad_s`): the two
-/// read the body's attitude up to one period apart, and after a floor step the body turns far
-/// faster than the estimate may follow, so each tick of offset is one full rate-limited step.
-const FLOOR_TOLERANCE_PERIODS: f64 = 2.0;
 
 /// The gait process's command timeout (hexapod-gait's `COMMAND_TIMEOUT`).
 const COMMAND_TIMEOUT_NS: u64 = 500_000_000;
@@ -163,19 +158,15 @@ fn imu_samples(rec: &Recording) -> Vec<ImuSample> {
     v
 }
 
-/// How far back the IMU sample the gait read may lie: its loop may handle the tick before it
-/// gets to the IMU notifications that arrived meanwhile (a late wake-up, a loaded machine).
-const IMU_LOOKBACK: usize = 6;
-
 /// The IMU samples the gait may have read before the tick that published at `stamp`: the
-/// newest one first, then older ones; none when the newest is too old.
+/// newest one first, then older ones back to the gait's own age limit (its loop may be
+/// descheduled between reading the IMU and publishing, more so on a loaded machine), and none.
 fn imu_candidates(imu: &[ImuSample], stamp: u64) -> Vec<Option<ImuSample>> {
     let n = imu.partition_point(|s| s.header.stamp_ns <= stamp);
     let mut out: Vec<Option<ImuSample>> = imu[..n]
         .iter()
         .rev()
-        .take(IMU_LOOKBACK)
-        .filter(|s| stamp.saturating_sub(s.header.stamp_ns) <= IMU_TIMEOUT_NS)
+        .take_while(|s| stamp.saturating_sub(s.header.stamp_ns) <= IMU_TIMEOUT_NS)
         .map(|s| Some(*s))
         .collect();
     out.push(None);
@@ -377,8 +368,23 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     // The tolerances, from the floor estimate's rate limit: a floor estimate that differs by
     // `floor_tol` tilts a foot at `lever` from the body's centre by `lever * floor_tol`, which
     // turns a joint by at most that over the shorter of femur and tibia.
+    // The harness's plant gives the attitude of exactly the tick; the process's sample was as old
+    // as measured here (plus up to one period for the plant process applying the joints late),
+    // and each period of offset is at most one rate-limited step of the floor estimate.
+    let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
     let cfg = GaitConfig::at_rate(50.0);
-    let floor_tol = FLOOR_TOLERANCE_PERIODS * cfg.max_floor_rate_rad_s / cfg.rate_hz;
+    let period_ns = 1e9 / cfg.rate_hz;
+    let max_age_ns = feet
+        .iter()
+        .zip(&replay.imu_used)
+        .filter(|(f, _)| {
+            f.mode == GaitMode::BalanceStand as u8 || f.mode == GaitMode::BalanceWalk as u8
+        })
+        .filter_map(|(f, s)| s.map(|s| f.header.stamp_ns.saturating_sub(s.header.stamp_ns)))
+        .max()
+        .unwrap_or(0);
+    let offset_periods = 1.0 + (max_age_ns as f64 / period_ns).ceil();
+    let floor_tol = offset_periods * cfg.max_floor_rate_rad_s / cfg.rate_hz;
     let lever = feet
         .iter()
         .flat_map(|f| {
@@ -392,7 +398,8 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     let segment = desc.geometry.femur_m.min(desc.geometry.tibia_m);
     let tick_tol = (foot_tol / segment / tick_rad).ceil() as i32;
     eprintln!(
-        "tolerances while balancing: floor {:.3} deg, feet {:.2} mm, joints {tick_tol} ticks",
+        "IMU samples up to {:.1} ms old at the balancing ticks: {offset_periods} periods; tolerances while balancing: floor {:.3} deg, feet {:.2} mm, joints {tick_tol} ticks",
+        max_age_ns as f64 / 1e6,
         floor_tol.to_degrees(),
         foot_tol * 1e3
     );
