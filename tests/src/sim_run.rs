@@ -146,12 +146,34 @@ pub struct SimRun {
     pub wall: Duration,
 }
 
+/// Removes the log folders `hexapod-tests-<pid>-<tag>` of earlier test processes that are gone.
+fn remove_old_logs(tmp: &Path) {
+    let Ok(entries) = std::fs::read_dir(tmp) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(pid) = name
+            .strip_prefix("hexapod-tests-")
+            .and_then(|r| r.split('-').next())
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
 /// Runs `hexapod-launch launch/sim.toml --var scenario=SCENARIO --duration CAP_S` with logs in
 /// a fresh folder and domain `t<pid>_<tag>`; kills the set after `limit` (SIGTERM, then SIGKILL
-/// 15 s later). The log folder is left under the system's temp folder for inspection.
+/// 15 s later). The log folder is left under the system's temp folder for inspection until a
+/// later run finds its test process gone.
 pub fn run_sim(scenario: &Path, tag: &str, cap_s: f64, limit: Duration) -> Result<SimRun> {
     let bin = ensure_binaries()?;
     let root = workspace_root();
+    remove_old_logs(&std::env::temp_dir());
     let logs = std::env::temp_dir().join(format!("hexapod-tests-{}-{tag}", std::process::id()));
     if logs.exists() {
         std::fs::remove_dir_all(&logs)
