@@ -125,6 +125,8 @@ struct Response {
     settled_deg: [f64; 2],
     /// How far roll or pitch passed its settled value against the step's direction, degrees.
     overshoot_deg: f64,
+    /// The controller's floor estimate at the end, roll and pitch, degrees (for the figures).
+    estimate_deg: [f64; 2],
 }
 
 /// Measures the response to a floor step at `t_step` over the following `window_s` seconds.
@@ -169,19 +171,23 @@ fn response(trace: &Trace, t_step: f64, window_s: f64) -> Response {
         max_after_deg,
         settled_deg: settled,
         overshoot_deg,
+        estimate_deg: trace.feet[k_end].floor_roll_pitch_rad.map(f64::to_degrees),
     }
 }
 
 fn assert_levels(name: &str, r: &Response) {
     println!(
         "{name}: tipped {:.2} deg, level (<= {LEVEL_DEG} deg) after {:.2} s, at most {:.2} deg \
-         after that, settled at roll {:+.2} pitch {:+.2} deg, overshoot {:.2} deg",
+         after that, settled at roll {:+.2} pitch {:+.2} deg, overshoot {:.2} deg (floor \
+         estimate roll {:+.2} pitch {:+.2} deg)",
         r.initial_deg,
         r.time_to_level_s,
         r.max_after_deg,
         r.settled_deg[0],
         r.settled_deg[1],
-        r.overshoot_deg
+        r.overshoot_deg,
+        r.estimate_deg[0],
+        r.estimate_deg[1]
     );
     assert!(
         r.initial_deg > 8.0,

@@ -1,6 +1,6 @@
 //! Benchmark of one control period of the gait (`cargo bench -p hexapod-gait`): walking and
-//! turning with swings in flight, the common hot path, a full reversal every period, and
-//! walking while balancing on a slope.
+//! turning with swings in flight, the common hot path, a full reversal every period, walking
+//! while balancing on a slope, and balancing in place on a 10 degree floor.
 
 use hexapod_gait::{Gait, GaitConfig};
 use hexapod_types::{GaitMode, ImuSample, MotionCommand, RobotDescription};
@@ -53,6 +53,29 @@ fn step_reversing_every_sample(bencher: divan::Bencher) {
 fn step_balance_walk_on_a_slope(bencher: divan::Bencher) {
     let (mut g, cmd) = walking(GaitMode::BalanceWalk);
     let floor = [0.08, -0.05];
+    let mut imu = ImuSample::default();
+    for _ in 0..200 {
+        let out = g.step(&cmd, Some(&imu));
+        imu.rpy_rad = [
+            floor[0] - out.floor_roll_pitch_rad[0],
+            floor[1] - out.floor_roll_pitch_rad[1],
+            0.0,
+        ];
+    }
+    bencher.bench_local(|| divan::black_box(g.step(divan::black_box(&cmd), Some(&imu))));
+}
+
+#[divan::bench]
+fn step_balance_stand_on_10_degrees(bencher: divan::Bencher) {
+    let desc = RobotDescription::phantomx();
+    let Ok(mut g) = Gait::new(&desc, GaitConfig::default()) else {
+        panic!("the built-in PhantomX description must give a gait");
+    };
+    let cmd = MotionCommand {
+        mode: GaitMode::BalanceStand as u8,
+        ..MotionCommand::default()
+    };
+    let floor = [10f64.to_radians(), 0.0];
     let mut imu = ImuSample::default();
     for _ in 0..200 {
         let out = g.step(&cmd, Some(&imu));

@@ -31,6 +31,8 @@ use crate::workspace::{StandFault, Workspace};
 /// While balancing, the body starts rising or sinking when a standing foot comes this close to
 /// the depths it may stand at, metres (so the legs keep some room for noise and the next step).
 const ROOM_MARGIN_M: f64 = 0.005;
+/// ... and, with both sides near their limits, stops when their room differs by less than this.
+const ROOM_TOLERANCE_M: f64 = 0.001;
 /// The lowest swing worth making, metres (below it the foot would drag).
 const MIN_LIFT_M: f64 = 0.01;
 /// A lowered swing's top stays this far below the top of the workspace table, metres.
@@ -349,7 +351,10 @@ impl Gait {
         } else if cmd.height_rate_m_s != 0.0 || !balancing {
             cmd.height_rate_m_s.clamp(-hr_max, hr_max)
         } else {
-            self.room_direction(floor_wanted) * hr_max
+            // judged on the slope the legs can take now: when the floor is steeper than that,
+            // the side that limits it shows which way the height gains slope
+            let reachable = self.clamp_floor(floor_wanted, self.height_m);
+            self.room_direction(reachable) * hr_max
         };
         let h_target = (self.height_m + hr * dt).clamp(self.height_range.0, self.height_range.1);
         let floor_target = self.clamp_floor(floor_wanted, h_target);
@@ -552,10 +557,58 @@ impl Gait {
 
     /// +1 when the floor estimate wants some standing foot higher than it may stand (or within
     /// [`ROOM_MARGIN_M`] of that) and none too deep: raising the body makes room; -1 the other way;
-    /// 0 otherwise. The default stance counts with its radius too (a foot beyond the outer radius
-    /// at its depth is too deep); feet walking in BalanceWalk only with their depth, as they sweep
-    /// their whole region between two steps.
+    /// when both, towards the side with more room (so the legs take the steepest slope they can,
+    /// with the same room up and down); 0 otherwise. The default stance counts with its radius
+    /// too (a foot beyond the outer radius at its depth is too deep); feet walking in BalanceWalk
+    /// only with their depth, as they sweep their whole region between two steps.
     fn room_direction(&self, floor: [f64; 2]) -> f64 {
+        let (mut up, mut down) = (false, false);
+        self.each_standing_depth(floor, |fault| {
+            up |= fault(ROOM_MARGIN_M) == StandFault::TooHigh;
+            down |= fault(-ROOM_MARGIN_M) == StandFault::TooDeep;
+        });
+        match (up, down) {
+            (true, false) => 1.0,
+            (false, true) => -1.0,
+            (false, false) => 0.0,
+            (true, true) => {
+                // the room on each side, to the millimetre, up to twice the margin
+                let (mut room_up, mut room_down) = (f64::INFINITY, f64::INFINITY);
+                let span = 2.0 * ROOM_MARGIN_M;
+                self.each_standing_depth(floor, |fault| {
+                    let room = |side: StandFault, sign: f64| {
+                        let (mut lo, mut hi) = (0.0, span);
+                        if fault(sign * hi) != side {
+                            return hi;
+                        }
+                        for _ in 0..5 {
+                            let mid = 0.5 * (lo + hi);
+                            if fault(sign * mid) == side {
+                                hi = mid;
+                            } else {
+                                lo = mid;
+                            }
+                        }
+                        lo
+                    };
+                    room_up = room_up.min(room(StandFault::TooHigh, 1.0));
+                    room_down = room_down.min(room(StandFault::TooDeep, -1.0));
+                });
+                if room_down > room_up + ROOM_TOLERANCE_M {
+                    1.0
+                } else if room_up > room_down + ROOM_TOLERANCE_M {
+                    -1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// Calls `f` for every standing point on the plane `floor` with a function that gives the
+    /// point's [`StandFault`] with the foot raised by `dz` (for the walking feet of BalanceWalk,
+    /// only their depth counts, see [`Gait::room_direction`]).
+    fn each_standing_depth(&self, floor: [f64; 2], mut f: impl FnMut(&dyn Fn(f64) -> StandFault)) {
         let liftable = self.liftable();
         let walking = self.mode != GaitMode::BalanceStand;
         let (d_lo, d_hi) = if liftable {
@@ -563,22 +616,22 @@ impl Gait {
         } else {
             self.ws.depth_range()
         };
-        let (mut up, mut down) = (false, false);
         for (leg, d, is_default) in self.standing_points() {
             let z = -self.height_m + floor_offset(d[0], d[1], floor);
             if walking && !is_default {
-                up |= -z < d_lo + ROOM_MARGIN_M;
-                down |= -z > d_hi - ROOM_MARGIN_M;
-                continue;
+                f(&|dz: f64| {
+                    let depth = -(z + dz);
+                    if depth < d_lo {
+                        StandFault::TooHigh
+                    } else if depth > d_hi {
+                        StandFault::TooDeep
+                    } else {
+                        StandFault::None
+                    }
+                });
+            } else {
+                f(&|dz: f64| self.ws.stand_fault(leg, [d[0], d[1], z + dz], liftable));
             }
-            let p = |dz: f64| [d[0], d[1], z + dz];
-            up |= self.ws.stand_fault(leg, p(ROOM_MARGIN_M), liftable) == StandFault::TooHigh;
-            down |= self.ws.stand_fault(leg, p(-ROOM_MARGIN_M), liftable) == StandFault::TooDeep;
-        }
-        match (up, down) {
-            (true, false) => 1.0,
-            (false, true) => -1.0,
-            _ => 0.0,
         }
     }
 

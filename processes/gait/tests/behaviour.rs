@@ -866,3 +866,58 @@ fn balancing_in_place_lowers_the_body_when_the_downhill_feet_reach_out_too_far()
     let tilt = floor[0] - out.floor_roll_pitch_rad[0];
     assert!(tilt.abs() < 1e-3, "{tilt}");
 }
+
+#[test]
+fn leaving_a_10_degree_balance_for_walking_brings_the_feet_back_where_they_can_lift() {
+    // Mode 6 on a 10 degree floor stands the uphill feet above the stance region; switching to
+    // a walking mode lets the estimate relax (Combined) or shrink to what walking allows
+    // (BalanceWalk) without a target leaving the workspace, and the robot walks.
+    let desc = RobotDescription::phantomx();
+    for mode in [GaitMode::Combined, GaitMode::BalanceWalk] {
+        let mut g = gait();
+        let mut checker = common::Checker::new(&desc, 50.0);
+        let floor = [10f64.to_radians(), 0.0];
+        let stand = MotionCommand {
+            mode: GaitMode::BalanceStand as u8,
+            ..MotionCommand::default()
+        };
+        let mut out = g.step(&stand, None);
+        for _ in 0..100 {
+            out = g.step(&stand, Some(&imu(floor, &out)));
+            checker.check(&out);
+        }
+        let (lo, _) = g.workspace().stance_depth_range();
+        assert!(out.feet_m.iter().any(|p| -p[2] < lo - 0.01));
+        let walk = MotionCommand {
+            mode: mode as u8,
+            velocity_m_s: [0.05, 0.0],
+            ..MotionCommand::default()
+        };
+        for _ in 0..500 {
+            out = g.step(&walk, Some(&imu(floor, &out)));
+            checker.check(&out);
+        }
+        assert_eq!(checker.v.total(), 0, "{mode:?}: {:?}", checker.v);
+        assert_eq!(g.stats().workspace_corrections, 0);
+        assert!(g.stats().lifts > 10, "{mode:?}: {} lifts", g.stats().lifts);
+        assert!(
+            out.body_velocity_m_s[0] > 0.045,
+            "{mode:?}: {:?}",
+            out.body_velocity_m_s
+        );
+        // every standing foot is where it can lift again
+        for leg in 0..LEGS {
+            if out.phase[leg] == phase::STANCE {
+                assert!(
+                    g.workspace().stance_contains(leg, out.feet_m[leg]),
+                    "{mode:?} {leg}"
+                );
+            }
+        }
+        let est = out.floor_roll_pitch_rad[0];
+        match mode {
+            GaitMode::Combined => assert_eq!(est, 0.0),
+            _ => assert!(est > 0.1 && est < floor[0], "{est}"),
+        }
+    }
+}
