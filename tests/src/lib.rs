@@ -284,6 +284,28 @@ impl Trace {
         rec
     }
 
+    /// Writes the run to an MCAP file with the recorder's own writer (the messages of
+    /// [`Trace::recording`], plus the Foxglove 3D view of `desc`), so a harness run opens in
+    /// Foxglove and `hexapod-report` like a launcher run. Replaces an existing file.
+    pub fn write_mcap(
+        &self,
+        path: &std::path::Path,
+        name: &str,
+        desc: &RobotDescription,
+    ) -> Result<(), hexapod_recorder::RecordError> {
+        let opts = hexapod_recorder::RecorderOptions {
+            robot: Some(desc.clone()),
+            overwrite: true,
+            sync_on_flush: false,
+            ..hexapod_recorder::RecorderOptions::default()
+        };
+        let mut rec = hexapod_recorder::Recorder::create(path, opts)?;
+        for m in self.recording(name).messages {
+            rec.write(&m.topic, &m.message, m.log_time_ns)?;
+        }
+        rec.finish().map(|_| ())
+    }
+
     /// The run summary, computed by the recorder's report code (the text `hexapod-report` prints
     /// after a launcher run; loop timing and latency sections are empty in one process).
     pub fn summary(&self, name: &str) -> Report {
@@ -340,5 +362,20 @@ mod tests {
         assert_eq!(n(services::IK_JOINTS), trace.joints.len() as u64);
         assert!(report.faults.is_empty(), "{:?}", report.faults);
         assert!(report.to_string().contains("in-process:s"));
+        // Written with the recorder's writer and read back, the file gives the same summary.
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("harness.mcap");
+        trace.write_mcap(&path, "s", &desc).expect("write");
+        let read = hexapod_recorder::read_recording(&path, &hexapod_recorder::TopicFilter::all())
+            .expect("read back");
+        let from_file = analyse(&read);
+        assert!(from_file.complete);
+        assert_eq!(from_file.motion, report.motion);
+        assert_eq!(from_file.balance, report.balance);
+        assert_eq!(from_file.faults, report.faults);
+        assert_eq!(from_file.duration_s, report.duration_s);
+        for t in &report.topics {
+            assert!(from_file.topics.contains(t), "{t:?} differs in the file");
+        }
     }
 }
