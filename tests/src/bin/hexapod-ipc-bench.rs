@@ -11,7 +11,7 @@
 //! - `uds-blocking`: a `UnixStream`, the peer's thread blocked in `read()` and the main side
 //!   blocked in `read()`: the cheapest possible socket hop.
 //!
-//! One-way latency is half the round trip. With `--pace-us` the rounds are spaced like the
+//! One-way latency is half the round trip. With `--pace-us` the round trips are spaced like the
 //! stack's 50 Hz control loop (20000), so both sides are asleep when a message arrives, as in the
 //! running stack; without it they ping-pong back to back. WaitSet attachments are made once, not
 //! per message (as in the processes).
@@ -43,7 +43,7 @@ struct Args {
     /// Rounds (each one round trip per transport).
     #[arg(long, default_value_t = 5000)]
     rounds: usize,
-    /// Pause between rounds, microseconds (20000 = the 50 Hz control period).
+    /// Pause before every round trip, microseconds (20000 = the 50 Hz control period).
     #[arg(long, default_value_t = 0)]
     pace_us: u64,
     /// Internal: run as the echoing peer on this domain, connecting to this socket path.
@@ -277,6 +277,10 @@ fn main() -> Result<()> {
     let (mut iox, mut uev, mut ublk) = (Vec::new(), Vec::new(), Vec::new());
     for round in 0..args.rounds {
         for k in 0..3 {
+            // Paced: every round trip starts from both processes asleep, as in the stack.
+            if args.pace_us > 0 {
+                std::thread::sleep(Duration::from_micros(args.pace_us));
+            }
             match (round + k) % 3 {
                 0 => {
                     let t0 = monotonic_ns();
@@ -314,10 +318,11 @@ fn main() -> Result<()> {
                 }
             }
         }
-        if args.pace_us > 0 {
-            std::thread::sleep(Duration::from_micros(args.pace_us));
-        }
     }
+    // Detach before the socket closes (the WaitSet still holds its descriptor), then close, which
+    // ends the peer.
+    drop(on_sock);
+    drop(on_pong);
     drop(ev_sock);
     drop(blk_sock);
 
@@ -328,7 +333,7 @@ fn main() -> Result<()> {
         "one-way latency of a {MSG_LEN}-byte FootTargets between the same two processes, {} rounds, {} (us):",
         args.rounds,
         if args.pace_us > 0 {
-            format!("one round every {} us + its own time", args.pace_us)
+            format!("{} us pause before every round trip", args.pace_us)
         } else {
             "back to back".to_string()
         }

@@ -579,6 +579,12 @@ fn main() -> Result<()> {
     let rec = read_recording(&mcap, &TopicFilter::all()).context("reading the recording")?;
     let seen = seen.lock().map(|s| s.clone()).unwrap_or_default();
     let written = written.lock().map(|w| w.clone()).unwrap_or_default();
+    println!(
+        "machine: {} CPUs online, load average (1 min) {load0} at the start of the window, {load1} at its end",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(0)
+    );
     analyse(
         &args, &rec, &seen, &written, win_start, win_end, &cpu0, &cpu1,
     );
