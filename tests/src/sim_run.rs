@@ -3,7 +3,11 @@
 //! hard time limit, and the recording read back.
 //!
 //! `cargo test --workspace` (CI, `scripts/test`) builds every binary first: each process crate
-//! has integration tests, and cargo builds a package's binaries before running them. Under
+//! has integration tests, and cargo builds the binaries of a package with integration tests
+//! before it runs any test (checked on a scratch workspace from a clean target folder: the bin
+//! of a package with a `tests/` file was in `target/debug` when another package's test ran,
+//! the bin of a package without one was not). A nested `cargo build` from a running test does
+//! not deadlock on cargo's lock (the outer cargo waits for the test without holding it). Under
 //! `cargo test -p hexapod-tests` alone they may be missing or stale, so [`ensure_binaries`] runs
 //! `cargo build --bins` for the packages involved when any binary is missing or older than a
 //! source file of the workspace.
