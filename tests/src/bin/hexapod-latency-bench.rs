@@ -694,6 +694,17 @@ fn analyse(
         ),
         "ms",
     );
+    row(
+        "origin -> JointTargets (every tick, as hexapod-report)",
+        stats(
+            joints
+                .iter()
+                .filter(|(h, _)| h.origin_ns != 0 && in_win(h.stamp_ns))
+                .map(|(h, _)| ms(h.stamp_ns - h.origin_ns))
+                .collect(),
+        ),
+        "ms",
+    );
     let feet_by_seq: HashMap<u64, u64> = feet.iter().map(|h| (h.seq, h.stamp_ns)).collect();
     let ik_hop: Vec<f64> = joints
         .iter()
