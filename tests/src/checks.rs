@@ -165,3 +165,86 @@ impl Checker {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ClosedLoop, HarnessConfig};
+    use hexapod_types::MotionCommand;
+
+    fn standing() -> (Checker, FootTargets, JointTargets, BodyTruth) {
+        let desc = RobotDescription::phantomx();
+        let mut lp = ClosedLoop::new(&desc, &HarnessConfig::default()).expect("loop");
+        let (f, j, t) = lp.step(&MotionCommand::default());
+        (Checker::new(&desc), f, j, t)
+    }
+
+    #[test]
+    fn the_default_stance_keeps_every_rule() {
+        let (c, f, j, t) = standing();
+        assert_eq!(c.check(&f, &j, &t), Ok(()));
+        assert_eq!(c.check_step(&j, &j, 0.02), Ok(()));
+    }
+
+    #[test]
+    fn each_broken_rule_is_caught_and_named() {
+        let (c, f, j, t) = standing();
+        let err = |f: &FootTargets, j: &JointTargets, t: &BodyTruth| {
+            c.check(f, j, t).expect_err("a broken rule")
+        };
+        // a foot pushed out along its leg, past the outer radius
+        let mut far = f;
+        let (m, yaw) = RobotDescription::phantomx().mount(4);
+        far.feet_m[4] = [
+            m[0] + 0.30 * yaw.cos(),
+            m[1] + 0.30 * yaw.sin(),
+            f.feet_m[4][2],
+        ];
+        assert!(
+            err(&far, &j, &t).contains("RM foot radius"),
+            "{}",
+            err(&far, &j, &t)
+        );
+        let mut deep = f;
+        deep.feet_m[0][2] = -1.0;
+        assert!(err(&deep, &j, &t).contains("depth"));
+        // a foot swung round past the bearing limit (same radius, 60 degrees off the mount yaw)
+        let mut side = f;
+        let (m0, yaw0) = RobotDescription::phantomx().mount(1);
+        let r = (f.feet_m[1][0] - m0[0]).hypot(f.feet_m[1][1] - m0[1]);
+        let b = yaw0 + 60f64.to_radians();
+        side.feet_m[1] = [m0[0] + r * b.cos(), m0[1] + r * b.sin(), f.feet_m[1][2]];
+        let e = err(&side, &j, &t);
+        assert!(e.contains("bearing") || e.contains("apart"), "{e}");
+        let air = |legs: &[usize]| {
+            let mut g = f;
+            for l in legs {
+                g.phase[*l] = phase::SWING;
+            }
+            g
+        };
+        assert!(err(&air(&[0, 4, 2, 3]), &j, &t).contains("4 legs"));
+        assert!(err(&air(&[0, 1]), &j, &t).contains("LF and LM"));
+        assert!(err(&air(&[4, 5]), &j, &t).contains("RM and RR"));
+        assert!(err(&air(&[0, 3]), &j, &t).contains("LF and RF"));
+        assert!(err(&air(&[2, 5]), &j, &t).contains("LR and RR"));
+        assert_eq!(
+            c.check(&air(&[0, 4, 2]), &j, &t),
+            Ok(()),
+            "a tripod may lift"
+        );
+        let mut bad_ik = j;
+        bad_ik.leg_status[2] = hexapod_types::leg_status::CLAMPED;
+        assert!(err(&f, &bad_ik, &t).contains("LR"));
+        let mut fell = t;
+        fell.fallen = 1;
+        assert!(err(&f, &j, &fell).contains("fell"));
+        let mut kick = j;
+        kick.angles_rad[7] += c.joint_step_limit_rad(0.02) * 1.5;
+        let e = c.check_step(&j, &kick, 0.02).expect_err("a kick");
+        assert!(e.contains("LR femur"), "{e}");
+        let mut fast = j;
+        fast.angles_rad[7] += c.joint_step_limit_rad(0.02) * 0.9;
+        assert_eq!(c.check_step(&j, &fast, 0.02), Ok(()));
+    }
+}
