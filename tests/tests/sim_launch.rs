@@ -154,7 +154,8 @@ fn harness_summary_matches_the_launcher_summary() {
         "turned {lah:.2} against {iah:.2} deg in-process"
     );
     assert_eq!((lm.fell_at_s, im.fell_at_s), (None, None));
-    // The floor step: both level again, peaks within a degree.
+    // The floor step: both level again; peaks within 1.5 degrees (measured 0.2-0.6 apart: the
+    // process's balance loop reads IMU samples up to a period or two older, equivalence.rs).
     assert_eq!(launched.balance.len(), 1);
     assert_eq!(inproc.balance.len(), 1);
     let (lb, ib) = (&launched.balance[0], &inproc.balance[0]);
