@@ -6,6 +6,11 @@
 //! the estimate, and the estimate moves by `gain` times that reading each period (the thesis's
 //! gain of 0.2, which settled in about half a second). The estimate is also what walking on a
 //! slope uses (BalanceWalk), through the stance feet's heights.
+//!
+//! The reading the gait corrects by is the IMU's minus the part of the estimate's last change the
+//! body has not taken up yet (a first-order model of the servos' lag, `balance_lag_s`; see the
+//! controller's `floor_wanted`), which keeps eq. 2.9 from overshooting behind that lag. Which
+//! slopes the legs can take (the workspace, and the body's height) is the controller's part.
 
 /// Height of the floor plane `(roll, pitch)` under body point `(x, y)`, relative to the centre.
 #[inline]

@@ -351,10 +351,7 @@ impl Gait {
         } else if cmd.height_rate_m_s != 0.0 || !balancing {
             cmd.height_rate_m_s.clamp(-hr_max, hr_max)
         } else {
-            // judged on the slope the legs can take now: when the floor is steeper than that,
-            // the side that limits it shows which way the height gains slope
-            let reachable = self.clamp_floor(floor_wanted, self.height_m);
-            self.room_direction(reachable) * hr_max
+            self.room_direction(floor_wanted) * hr_max
         };
         let h_target = (self.height_m + hr * dt).clamp(self.height_range.0, self.height_range.1);
         let floor_target = self.clamp_floor(floor_wanted, h_target);
@@ -572,7 +569,10 @@ impl Gait {
             (false, true) => -1.0,
             (false, false) => 0.0,
             (true, true) => {
-                // the room on each side, to the millimetre, up to twice the margin
+                // judged on the slope the legs can take now: when the floor is steeper than
+                // that, the side that limits it shows which way the height gains slope; the
+                // room on each side to a fraction of a millimetre, up to twice the margin
+                let floor = self.clamp_floor(floor, self.height_m);
                 let (mut room_up, mut room_down) = (f64::INFINITY, f64::INFINITY);
                 let span = 2.0 * ROOM_MARGIN_M;
                 self.each_standing_depth(floor, |fault| {

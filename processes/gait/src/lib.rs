@@ -22,7 +22,9 @@
 //! - with the sticks released (or on STOP), the legs go back to the default stance one at a time,
 //!   the furthest first;
 //! - balancing: mode 6 levels the body from the IMU by eq. 2.9 with gain 0.2 and keeps the floor
-//!   estimate; BalanceWalk walks on that estimate ([`balance`]).
+//!   estimate, its feet using the whole workspace depth (a 10 degree floor needs more than the
+//!   stance region has), the body's height moved to give the legs room, and a model of the
+//!   servos' lag against overshoot; BalanceWalk walks on that estimate ([`balance`]).
 //!
 //! What it fixes:
 //! - the command is limited to what the legs can follow: speed and yaw caps, the rotation limit
