@@ -19,14 +19,16 @@
 //!   joint targets equal the recorded ones exactly while no balancing mode reads the IMU. While
 //!   balancing, the harness's plant gives the gait the attitude of exactly the tick, the plant
 //!   process its newest sample on its own 100 Hz clock: as old as measured in the run (typically
-//!   up to 20 ms), plus up to one period for the plant process applying the joints late. Right
-//!   after a floor step the body turns at hundreds of degrees per second for a moment, far faster
-//!   than the floor estimate may follow (its rate limit, 0.5 rad/s = 0.57 degrees per period), so
-//!   each period of offset is one rate-limited step of the estimate. The tolerance is that many
-//!   steps on the floor estimate (two at the usual 20 ms age: 1.15 degrees), that angle times the
-//!   farthest foot's distance from the body's centre on the feet (about 7 mm), and that distance
-//!   over the shorter of femur and tibia on the joints (about 21 ticks). Measured over five runs:
-//!   0.22-0.57 degrees, 1.0-3.8 mm, 3-10 ticks.
+//!   up to 20 ms, more on a loaded machine), plus up to one period for the plant process
+//!   applying the joints late. Right after a floor step the body turns at hundreds of degrees
+//!   per second for a moment, far faster than the floor estimate may follow (its rate limit,
+//!   0.5 rad/s = 0.57 degrees per period), so each period of offset is one rate-limited step of
+//!   the estimate. The tolerance at each tick is that many steps, from the oldest sample of the
+//!   last 0.5 s (five time constants of the balance loop), on the floor estimate (two steps at the
+//!   usual 20 ms age: 1.15 degrees), that angle times the farthest foot's distance from the
+//!   body's centre on the feet (about 7 mm), and that distance over the shorter of femur and
+//!   tibia on the joints (about 21 ticks). Measured over seven runs: 0.11-0.57 degrees,
+//!   0.7-3.8 mm, 2-10 ticks.
 //!
 //! The scenario-clock view is printed as figures: how many control ticks late (or early) each
 //! segment change reached the gait compared with the scenario's own times.
@@ -365,26 +367,23 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     for _ in 1..first {
         lp.step(&stop_from(&MotionCommand::default()));
     }
-    // The tolerances, from the floor estimate's rate limit: a floor estimate that differs by
-    // `floor_tol` tilts a foot at `lever` from the body's centre by `lever * floor_tol`, which
-    // turns a joint by at most that over the shorter of femur and tibia.
-    // The harness's plant gives the attitude of exactly the tick; the process's sample was as old
-    // as measured here (plus up to one period for the plant process applying the joints late),
-    // and each period of offset is at most one rate-limited step of the floor estimate.
+    // The tolerances, from the floor estimate's rate limit. The harness's plant gives the
+    // attitude of exactly the tick; the process's sample was as old as measured here (plus up to
+    // one period for the plant process applying the joints late), and each period of offset is at
+    // most one rate-limited step of the floor estimate. The balance loop (gain 0.2 per period)
+    // forgets an offset with a time constant of about five periods, so each tick takes the
+    // oldest sample of the last `AGE_WINDOW` ticks (five time constants). A floor estimate that
+    // differs by `floor_tol` tilts a foot at `lever` from the body's centre by
+    // `lever * floor_tol`, which turns a joint by at most that over the shorter of femur and tibia.
+    const AGE_WINDOW: usize = 25;
     let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
     let cfg = GaitConfig::at_rate(50.0);
     let period_ns = 1e9 / cfg.rate_hz;
-    let max_age_ns = feet
+    let ages: Vec<u64> = feet
         .iter()
         .zip(&replay.imu_used)
-        .filter(|(f, _)| {
-            f.mode == GaitMode::BalanceStand as u8 || f.mode == GaitMode::BalanceWalk as u8
-        })
-        .filter_map(|(f, s)| s.map(|s| f.header.stamp_ns.saturating_sub(s.header.stamp_ns)))
-        .max()
-        .unwrap_or(0);
-    let offset_periods = 1.0 + (max_age_ns as f64 / period_ns).ceil();
-    let floor_tol = offset_periods * cfg.max_floor_rate_rad_s / cfg.rate_hz;
+        .map(|(f, s)| s.map_or(0, |s| f.header.stamp_ns.saturating_sub(s.header.stamp_ns)))
+        .collect();
     let lever = feet
         .iter()
         .flat_map(|f| {
@@ -393,20 +392,25 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
                 .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
         })
         .fold(0.0, f64::max);
-    let foot_tol = lever * floor_tol;
     let tick_rad = desc.servo.range_deg.to_radians() / f64::from(desc.servo.ticks);
     let segment = desc.geometry.femur_m.min(desc.geometry.tibia_m);
-    let tick_tol = (foot_tol / segment / tick_rad).ceil() as i32;
-    eprintln!(
-        "IMU samples up to {:.1} ms old at the balancing ticks: {offset_periods} periods; tolerances while balancing: floor {:.3} deg, feet {:.2} mm, joints {tick_tol} ticks",
-        max_age_ns as f64 / 1e6,
-        floor_tol.to_degrees(),
-        foot_tol * 1e3
-    );
+    // (floor rad, foot m, joint ticks) allowed at tick `k`
+    let tolerance = |k: usize| {
+        let age = ages[k.saturating_sub(AGE_WINDOW)..=k]
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0);
+        let periods = 1.0 + (age as f64 / period_ns).ceil();
+        let floor = periods * cfg.max_floor_rate_rad_s / cfg.rate_hz;
+        let foot = lever * floor;
+        (floor, foot, (foot / segment / tick_rad).ceil() as i32)
+    };
+    let (mut tol_lo, mut tol_hi) = (i32::MAX, 0i32);
     let mut next_event = 0;
     let (mut exact, mut balance_ticks, mut worst) = (0usize, 0usize, 0i32);
     let (mut worst_floor, mut worst_foot, mut over) = (0.0f64, 0.0f64, 0usize);
-    for (f, cmd) in feet.iter().zip(&cmds) {
+    for (k, (f, cmd)) in feet.iter().zip(&cmds).enumerate() {
         while let Some(e) = events
             .get(next_event)
             .filter(|e| e.header.stamp_ns < f.header.stamp_ns)
@@ -427,6 +431,9 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
             f.mode == GaitMode::BalanceStand as u8 || f.mode == GaitMode::BalanceWalk as u8;
         if balancing {
             balance_ticks += 1;
+            let (floor_tol, foot_tol, tick_tol) = tolerance(k);
+            tol_lo = tol_lo.min(tick_tol);
+            tol_hi = tol_hi.max(tick_tol);
             worst = worst.max(diff);
             let floor_diff = (0..2)
                 .map(|i| (mine_feet.floor_roll_pitch_rad[i] - f.floor_roll_pitch_rad[i]).abs())
@@ -441,10 +448,12 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
             worst_foot = worst_foot.max(foot_diff);
             if diff > tick_tol || floor_diff > floor_tol || foot_diff > foot_tol {
                 eprintln!(
-                    "seq {} (balancing): {diff} ticks apart, floor estimates {:.3} deg, feet {:.2} mm\nin-process {:?}\nrecorded   {:?}",
+                    "seq {} (balancing): {diff} ticks apart (tolerance {tick_tol}), floor estimates {:.3} deg ({:.3}), feet {:.2} mm ({:.2})\nin-process {:?}\nrecorded   {:?}",
                     f.header.seq,
                     floor_diff.to_degrees(),
+                    floor_tol.to_degrees(),
                     foot_diff * 1e3,
+                    foot_tol * 1e3,
                     mine.goal_ticks,
                     rec.goal_ticks
                 );
@@ -461,7 +470,8 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     }
     assert_eq!(next_event, events.len(), "every floor event was applied");
     eprintln!(
-        "chain: {exact} joint targets equal bit for bit outside balancing; {balance_ticks} balancing ticks at most {worst} servo ticks apart (tolerance {tick_tol}), floor estimates at most {:.3} deg apart, feet at most {:.2} mm",
+        "chain: {exact} joint targets equal bit for bit outside balancing; {balance_ticks} balancing ticks at most {worst} servo ticks apart (tolerance {tol_lo}-{tol_hi} ticks from the IMU ages, up to {:.1} ms), floor estimates at most {:.3} deg apart, feet at most {:.2} mm",
+        ages.iter().copied().max().unwrap_or(0) as f64 / 1e6,
         worst_floor.to_degrees(),
         worst_foot * 1e3
     );
