@@ -9,7 +9,8 @@
 //!
 //! - [`run_scenario`] plays a scenario file; [`Trace::summary`] turns the run into the very
 //!   [`hexapod_recorder::report::Report`] that `hexapod-report` prints after a launcher sim run
-//!   (the harness's messages become an in-memory [`Recording`], stamped in simulated time).
+//!   (the harness's messages become an in-memory [`Recording`], stamped in simulated time);
+//!   [`Trace::write_mcap`] writes them with the recorder's writer, for Foxglove or the report.
 //! - [`checks`] holds the per-tick safety rules (fall, lift rules, workspace, IK status) shared by
 //!   the random-stick test and the `hexapod-soak` binary; [`sticks`] the seeded random remote.
 //! - [`sim_run`] runs the real `hexapod-launch launch/sim.toml` for the cross-process tests.
