@@ -21,6 +21,10 @@ pub struct RandomSticks {
     pub mode_press_p: f64,
     /// Chance per sample that the sticks and triggers move (1: every sample).
     pub change_p: f64,
+    /// Largest random floor roll and pitch, degrees (0: the floor stays level).
+    pub floor_max_deg: f64,
+    /// Chance per sample of a floor step when `floor_max_deg` > 0.
+    pub floor_step_p: f64,
     held: (i8, i8, i8, i8, u8),
 }
 
@@ -33,8 +37,33 @@ impl RandomSticks {
             // about one mode change every 10 s at 50 Hz
             mode_press_p: 1.0 / 500.0,
             change_p: 1.0,
+            floor_max_deg: 0.0,
+            // about one floor step every 20 s at 50 Hz
+            floor_step_p: 1.0 / 1000.0,
             held: (0, 0, 0, 0, 0),
         }
+    }
+
+    /// The same remote on a floor that steps now and then to a random roll and pitch of up to
+    /// `max_deg` (the plant's `FLOOR_STEP`, thesis Figure 4.10).
+    pub fn with_floor_steps(mut self, max_deg: f64) -> Self {
+        self.floor_max_deg = max_deg;
+        self
+    }
+
+    /// A floor step due at this sample, if any (never when `floor_max_deg` is 0, so the stick
+    /// sequence of a seed does not depend on whether floor steps are asked for elsewhere).
+    pub fn floor_event(&mut self) -> Option<hexapod_types::SimControl> {
+        if self.floor_max_deg <= 0.0 || self.unit() >= self.floor_step_p {
+            return None;
+        }
+        let m = self.floor_max_deg;
+        let (roll, pitch) = ((2.0 * self.unit() - 1.0) * m, (2.0 * self.unit() - 1.0) * m);
+        Some(hexapod_types::SimControl {
+            floor_rpy_rad: [roll.to_radians(), pitch.to_radians(), 0.0],
+            command: hexapod_types::sim_command::FLOOR_STEP,
+            ..hexapod_types::SimControl::default()
+        })
     }
 
     /// The same remote, its sticks moving with chance `p` per sample (held meanwhile).
@@ -116,6 +145,8 @@ pub struct SoakResult {
     pub limited_ticks: u64,
     /// The largest joint target step in one period, degrees.
     pub max_joint_step_deg: f64,
+    /// Floor steps applied.
+    pub floor_steps: u64,
     /// The first broken rule: tick and text.
     pub violation: Option<(u64, String)>,
 }
@@ -140,6 +171,10 @@ pub fn soak(
         hexapod_types::BodyTruth,
     )> = None;
     for k in 0..ticks {
+        if let Some(ev) = sticks.floor_event() {
+            lp.plant_mut().control(&ev);
+            r.floor_steps += 1;
+        }
         let cmd = sticks.command();
         let (feet, joints, truth) = lp.step(&cmd);
         r.ticks = k + 1;

@@ -27,6 +27,10 @@ struct Args {
     /// Seed of the first run (the second uses seed + 1).
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// A third run on a floor stepping about every 20 s to a random roll and pitch of up to this
+    /// many degrees (0: no third run).
+    #[arg(long, default_value_t = 0.0, value_name = "DEG")]
+    floor_deg: f64,
     /// Robot description TOML (default: the built-in PhantomX AX Mark II).
     #[arg(long, value_name = "FILE")]
     robot: Option<std::path::PathBuf>,
@@ -44,6 +48,9 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<bool> {
+    if !(args.floor_deg.is_finite() && (0.0..=30.0).contains(&args.floor_deg)) {
+        anyhow::bail!("--floor-deg {}: give 0 to 30 degrees", args.floor_deg);
+    }
     if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 1e6) {
         anyhow::bail!(
             "--seconds {}: give a positive duration up to 1e6 s",
@@ -54,17 +61,28 @@ fn run(args: &Args) -> Result<bool> {
         .context("cannot load the robot description (check --robot)")?;
     let mut all_ok = true;
     // The case (a new input every sample) and spells of about half a second, so the body
-    // also walks, turns and changes height at full stick between jumps.
-    for (i, (label, change_p)) in [
-        ("sticks changing every sample", 1.0),
-        ("sticks held ~0.5 s", 1.0 / 25.0),
+    // also walks, turns and changes height at full stick between jumps; with --floor-deg a third
+    // run on a floor that steps.
+    for (i, (label, change_p, floor_deg)) in [
+        ("sticks changing every sample", 1.0, 0.0),
+        ("sticks held ~0.5 s", 1.0 / 25.0, 0.0),
+        (
+            "sticks held ~0.5 s, floor steps",
+            1.0 / 25.0,
+            args.floor_deg,
+        ),
     ]
     .into_iter()
     .enumerate()
     {
+        if i == 2 && floor_deg <= 0.0 {
+            continue;
+        }
         let seed = args.seed.wrapping_add(i as u64);
         let started = Instant::now();
-        let sticks = RandomSticks::new(seed).with_change_p(change_p);
+        let sticks = RandomSticks::new(seed)
+            .with_change_p(change_p)
+            .with_floor_steps(floor_deg);
         let r = soak(&desc, &HarnessConfig::default(), sticks, args.seconds)
             .context("cannot build the closed loop")?;
         let wall = started.elapsed().as_secs_f64();
@@ -75,8 +93,8 @@ fn run(args: &Args) -> Result<bool> {
             r.ticks
         );
         println!(
-            "  walked {:.1} m, turned {:.0} deg, {} lifts, {} ticks with three legs in the air, {} ticks limited/slowed/halted",
-            r.path_m, r.turned_deg, r.lifts, r.ticks_three_in_air, r.limited_ticks
+            "  walked {:.1} m, turned {:.0} deg, {} lifts, {} ticks with three legs in the air, {} ticks limited/slowed/halted, {} floor steps",
+            r.path_m, r.turned_deg, r.lifts, r.ticks_three_in_air, r.limited_ticks, r.floor_steps
         );
         println!(
             "  ticks per mode [furthest-behind, time-to-boundary, combined, balance-stand, balance-walk]: [{}, {}, {}, {}, {}]",
