@@ -697,8 +697,29 @@ impl Gait {
                     let xy = self.ws.frame(leg).from_polar(r, b);
                     let q = [xy[0], xy[1], z];
                     // the ground under a swing moves with the body; it must not carry the
-                    // swing out of the workspace (a high foot lifts by less than the full height)
+                    // swing out of the workspace now (a foot standing high lifts by less than
+                    // the full height, close to the top) ...
                     if !self.ws.contains(leg, q) && self.ws.contains(leg, self.feet[leg]) {
+                        return false;
+                    }
+                    // ... nor its top still to come, nor the landing (where it will stand)
+                    let at = |theta: f64, g: [f64; 2]| {
+                        let [r, b, z] = sw.point_at(theta, g);
+                        let xy = self.ws.frame(leg).from_polar(r, b);
+                        [xy[0], xy[1], z]
+                    };
+                    let ground_now = self.swing_ground(leg, sw);
+                    let half = std::f64::consts::FRAC_PI_2;
+                    if sw.theta() < half
+                        && !self.ws.contains(leg, at(half, ground))
+                        && self.ws.contains(leg, at(half, ground_now))
+                    {
+                        return false;
+                    }
+                    let pi = std::f64::consts::PI;
+                    if !self.ws.stands(leg, at(pi, ground), liftable)
+                        && self.ws.stands(leg, at(pi, ground_now), liftable)
+                    {
                         return false;
                     }
                     return match (now[leg], self.angles(leg, q)) {

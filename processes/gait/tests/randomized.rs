@@ -81,6 +81,46 @@ proptest! {
     }
 
     #[test]
+    fn leaving_balance_on_a_steep_floor_for_any_mode_keeps_every_rule(
+        then in mode(),
+        roll in -0.2f64..0.2, pitch in -0.2f64..0.2,
+        segments in prop::collection::vec(segment(), 2..8),
+    ) {
+        // mode 6 first, long enough to stand its feet above the stance region, then another
+        // mode with random sticks: the feet come back where they can lift without a violation
+        let desc = hexapod_types::RobotDescription::phantomx();
+        let Ok(mut gait) = hexapod_gait::Gait::new(&desc, GaitConfig::default()) else {
+            panic!("gait");
+        };
+        let mut checker = common::Checker::new(&desc, 50.0);
+        let floor = [roll, pitch];
+        let mut cmd = hexapod_types::MotionCommand {
+            mode: GaitMode::BalanceStand as u8,
+            ..hexapod_types::MotionCommand::default()
+        };
+        let mut out = gait.step(&cmd, None);
+        for _ in 0..100 {
+            out = gait.step(&cmd, Some(&common::imu_for(floor, &out)));
+            checker.check(&out);
+        }
+        cmd.mode = then as u8;
+        for seg in &segments {
+            for k in 0..seg.periods {
+                let sign = if seg.reverse_every_sample && k % 2 == 1 { -1.0 } else { 1.0 };
+                cmd.velocity_m_s = [seg.velocity[0] * sign, seg.velocity[1] * sign];
+                cmd.yaw_rate_rad_s = seg.yaw_rate * sign;
+                cmd.height_rate_m_s = seg.height_rate;
+                cmd.flags = if seg.stop { hexapod_types::motion_flags::STOP } else { 0 };
+                out = gait.step(&cmd, Some(&common::imu_for(floor, &out)));
+                checker.check(&out);
+                cmd.mode = 0;
+            }
+        }
+        assert_clean(&checker.v, &format!("BalanceStand then {then:?}"));
+        prop_assert_eq!(gait.stats().workspace_corrections, 0);
+    }
+
+    #[test]
     fn other_rates_keep_every_rule(
         rate in prop_oneof![Just(20.0), Just(100.0), Just(333.0)],
         segments in prop::collection::vec(segment(), 2..6),
