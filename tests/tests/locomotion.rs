@@ -3,6 +3,9 @@
 //! Each test plays a short scenario through the in-process harness and compares what the body
 //! did in the simulated world with what was commanded.
 
+// Helpers outside #[test] functions panic on a broken fixture, which is a test failure here.
+#![allow(clippy::expect_used)]
+
 use hexapod_remote::scenario::Scenario;
 use hexapod_tests::{HarnessConfig, Trace, run_scenario};
 use hexapod_types::{RobotDescription, phase};
@@ -24,7 +27,11 @@ fn wrap(a: f64) -> f64 {
 
 /// Index of the first tick at or after `t`.
 fn at(trace: &Trace, t: f64) -> usize {
-    trace.t_s.iter().position(|x| *x >= t).expect("time inside the run")
+    trace
+        .t_s
+        .iter()
+        .position(|x| *x >= t)
+        .expect("time inside the run")
 }
 
 fn no_fall_and_lift_rules(trace: &Trace) {
@@ -40,22 +47,24 @@ fn no_fall_and_lift_rules(trace: &Trace) {
         }
     }
     for j in &trace.joints {
-        assert!(j.leg_status.iter().all(|s| *s == 0), "IK had to correct a target: {:?}", j.leg_status);
+        assert!(
+            j.leg_status.iter().all(|s| *s == 0),
+            "IK had to correct a target: {:?}",
+            j.leg_status
+        );
     }
 }
 
 #[test]
 fn straight_walk_matches_commanded_speed_and_heading() {
-    let trace = run(
-        r#"
+    let trace = run(r#"
 name = "straight"
 [[segment]]
 duration_s = 3.0
 [[segment]]
 duration_s = 12.0
 velocity_m_s = [0.05, 0.0]
-"#,
-    );
+"#);
     no_fall_and_lift_rules(&trace);
     // Measure 10 s of steady walking after the start-up transient.
     let (a, b) = (at(&trace, 4.5), at(&trace, 14.5));
@@ -63,29 +72,38 @@ velocity_m_s = [0.05, 0.0]
     let pb = trace.truth[b].position_m;
     let dt = trace.t_s[b] - trace.t_s[a];
     let speed = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2)).sqrt() / dt;
-    assert!((speed - 0.05).abs() <= 0.05 * 0.05, "achieved {speed:.4} m/s for 0.05 commanded");
+    assert!(
+        (speed - 0.05).abs() <= 0.05 * 0.05,
+        "achieved {speed:.4} m/s for 0.05 commanded"
+    );
     let drift = wrap(yaw(trace.truth[b].orientation_xyzw) - yaw(trace.truth[a].orientation_xyzw));
-    assert!(drift.abs().to_degrees() < 2.0, "heading drifted {:.2} deg", drift.to_degrees());
+    assert!(
+        drift.abs().to_degrees() < 2.0,
+        "heading drifted {:.2} deg",
+        drift.to_degrees()
+    );
 }
 
 #[test]
 fn turning_on_the_spot_matches_commanded_yaw_rate() {
-    let trace = run(
-        r#"
+    let trace = run(r#"
 name = "turn"
 [[segment]]
 duration_s = 3.0
 [[segment]]
 duration_s = 12.0
 yaw_rate_rad_s = 0.3
-"#,
-    );
+"#);
     no_fall_and_lift_rules(&trace);
     let (a, b) = (at(&trace, 5.0), at(&trace, 14.5));
     let mut turned = 0.0;
     for k in a..b {
-        turned += wrap(yaw(trace.truth[k + 1].orientation_xyzw) - yaw(trace.truth[k].orientation_xyzw));
+        turned +=
+            wrap(yaw(trace.truth[k + 1].orientation_xyzw) - yaw(trace.truth[k].orientation_xyzw));
     }
     let rate = turned / (trace.t_s[b] - trace.t_s[a]);
-    assert!((rate - 0.3).abs() <= 0.3 * 0.05, "achieved {rate:.4} rad/s for 0.3 commanded");
+    assert!(
+        (rate - 0.3).abs() <= 0.3 * 0.05,
+        "achieved {rate:.4} rad/s for 0.3 commanded"
+    );
 }
