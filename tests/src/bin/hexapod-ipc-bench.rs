@@ -190,6 +190,20 @@ fn percentiles(mut v: Vec<f64>) -> (f64, f64, f64) {
     (m, p, x)
 }
 
+/// Removes what iceoryx2 left of this benchmark's own domain in /dev/shm (the node's management
+/// segment outlives a clean exit). The domain name holds this process's id, so nothing of anyone
+/// else matches.
+fn sweep_domain(domain: &str) {
+    let prefix = format!("hx_{domain}_");
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 struct KillOnDrop(Child);
 impl Drop for KillOnDrop {
     fn drop(&mut self) {
@@ -226,7 +240,7 @@ fn main() -> Result<()> {
         .stdin(Stdio::null())
         .spawn()
         .context("starting the echo peer")?;
-    let _child = KillOnDrop(child);
+    let mut child = KillOnDrop(child);
     let (mut ev_sock, _) = listener
         .accept()
         .context("accepting the peer's event-loop socket")?;
@@ -325,6 +339,19 @@ fn main() -> Result<()> {
     drop(on_pong);
     drop(ev_sock);
     drop(blk_sock);
+    // The peer ends on the closed sockets; give it time to clean up before KillOnDrop.
+    for _ in 0..100 {
+        if let Ok(Some(_)) = child.0.try_wait() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(child);
+    drop(ws);
+    drop(ping);
+    drop(pong);
+    drop(ipc);
+    sweep_domain(&domain);
 
     let (im, ip, ix) = percentiles(iox);
     let (em, ep, ex) = percentiles(uev);

@@ -141,6 +141,20 @@ impl Stack {
     }
 }
 
+/// Removes what iceoryx2 left of this benchmark's own domain in /dev/shm (the node's management
+/// segment outlives a clean exit). The domain name holds this process's id, so nothing of anyone
+/// else matches.
+fn sweep_domain(domain: &str) {
+    let prefix = format!("hx_{domain}_");
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 /// Waits (bench set-up only, bounded) until `cond` holds.
 fn wait_until(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool) -> Result<()> {
     let until = Instant::now() + timeout;
@@ -571,10 +585,12 @@ fn main() -> Result<()> {
     for n in ["remote", "gait", "ik"] {
         stack.stop(n, Signal::SIGINT, Duration::from_secs(5));
     }
-    stack.stop("servo-bus", Signal::SIGKILL, Duration::from_secs(2));
+    // SIGTERM: it sits down (over the relay, still running) and turns torque off, like on the robot.
+    stack.stop("servo-bus", Signal::SIGTERM, Duration::from_secs(8));
     stack.stop("sim-plant", Signal::SIGINT, Duration::from_secs(5));
     stack.stop("recorder", Signal::SIGINT, Duration::from_secs(10));
     drop(stack);
+    sweep_domain(&domain);
 
     let rec = read_recording(&mcap, &TopicFilter::all()).context("reading the recording")?;
     let seen = seen.lock().map(|s| s.clone()).unwrap_or_default();
