@@ -96,3 +96,74 @@ mod tests {
         assert_eq!(carried_origin(&h), 3);
     }
 }
+
+/// A UTC calendar date and time, for names of files and folders people sort by eye.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UtcDateTime {
+    /// Year.
+    pub year: i64,
+    /// Month, 1..=12.
+    pub month: u32,
+    /// Day of the month, 1..=31.
+    pub day: u32,
+    /// Hour, 0..=23.
+    pub hour: u32,
+    /// Minute, 0..=59.
+    pub minute: u32,
+    /// Second, 0..=59.
+    pub second: u32,
+}
+
+impl UtcDateTime {
+    /// The calendar date of `t` (times before 1970 give 1970-01-01 00:00:00).
+    ///
+    /// Written out rather than taken from a date crate: it is the one calendar computation the
+    /// stack needs (Howard Hinnant's civil-from-days), and it needs no time-zone database.
+    pub fn from_system_time(t: std::time::SystemTime) -> Self {
+        let secs = t
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()) as i64;
+        let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+        let z = days + 719_468;
+        let era = z.div_euclid(146_097);
+        let doe = z.rem_euclid(146_097);
+        let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+        let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+        let mp = (5 * doy + 2) / 153;
+        let day = (doy - (153 * mp + 2) / 5 + 1) as u32;
+        let month = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+        Self {
+            year: yoe + era * 400 + i64::from(month <= 2),
+            month,
+            day,
+            hour: (rem / 3600) as u32,
+            minute: (rem % 3600 / 60) as u32,
+            second: (rem % 60) as u32,
+        }
+    }
+}
+
+#[cfg(test)]
+mod calendar_tests {
+    use super::UtcDateTime;
+    use std::time::{Duration, UNIX_EPOCH};
+
+    #[test]
+    fn known_dates() {
+        let at = |s: u64| UtcDateTime::from_system_time(UNIX_EPOCH + Duration::from_secs(s));
+        let d = at(0);
+        assert_eq!((d.year, d.month, d.day, d.hour), (1970, 1, 1, 0));
+        // 2000-02-29 12:34:56, a leap day in a year divisible by 400
+        let d = at(951_827_696);
+        assert_eq!(
+            (d.year, d.month, d.day, d.hour, d.minute, d.second),
+            (2000, 2, 29, 12, 34, 56)
+        );
+        // 2026-12-13 23:59:59
+        let d = at(1_797_206_399);
+        assert_eq!(
+            (d.year, d.month, d.day, d.hour, d.minute, d.second),
+            (2026, 12, 13, 23, 59, 59)
+        );
+    }
+}

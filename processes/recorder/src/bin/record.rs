@@ -364,24 +364,11 @@ fn unix_ns() -> u128 {
         .unwrap_or(0)
 }
 
-/// `YYYYMMDD-HHMMSS` in UTC, for default file names (no time-zone database needed).
+/// `YYYYMMDD-HHMMSS` in UTC, for default file names.
 fn utc_stamp() -> String {
-    let secs = (unix_ns() / 1_000_000_000) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Howard Hinnant's civil-from-days.
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
+    let u = hexapod_types::time::UtcDateTime::from_system_time(std::time::SystemTime::now());
     format!(
-        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
+        "{:04}{:02}{:02}-{:02}{:02}{:02}",
+        u.year, u.month, u.day, u.hour, u.minute, u.second
     )
 }
