@@ -773,6 +773,7 @@ pub fn summarize(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::UNIX_EPOCH;
 
     #[test]
     fn utc_stamps_are_calendar_dates() {
