@@ -429,3 +429,47 @@ fn the_demo_scenarios_10_degree_roll_step_levels_within_0_6_s() {
         assert_levels(&format!("demo, roll step to {roll} deg at {t} s"), &r);
     }
 }
+
+/// Mode 6 levels a 10 degree roll step, then the robot walks on at 0.04 m/s in `mode`; every
+/// rule holds; returns the speed along the floor over the last 8 s and the tilt at the end.
+fn walk_on_after_balancing(mode: &str) -> (f64, f64) {
+    let trace = run(&format!(
+        r#"
+name = "balance then walk"
+[[segment]]
+duration_s = 3.0
+mode = "balance-stand"
+[[segment]]
+duration_s = 3.0
+[[segment]]
+duration_s = 10.0
+mode = "{mode}"
+velocity_m_s = [0.04, 0.0]
+[[event]]
+at_s = 3.0
+kind = "floor-step"
+roll_deg = 10.0
+"#
+    ));
+    no_fall_and_no_violation(&trace);
+    let (c, e) = (at(&trace, 8.0), at(&trace, 15.9));
+    let (pa, pb) = (trace.truth[c].position_m, trace.truth[e].position_m);
+    let path = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2) + (pb[2] - pa[2]).powi(2)).sqrt();
+    let speed = path / (trace.t_s[e] - trace.t_s[c]);
+    let tilt = tilt_deg(&trace.truth[e]);
+    println!("mode 6 on 10 deg, then {mode}: speed {speed:.4} m/s, tilt at the end {tilt:.2} deg");
+    (speed, tilt)
+}
+
+#[test]
+fn after_balancing_a_10_degree_floor_the_robot_walks_on() {
+    // Combined lets the estimate relax: the body tilts with the floor and walks at speed.
+    let (speed, tilt) = walk_on_after_balancing("combined");
+    assert!((speed - 0.04).abs() <= 0.004, "walked at {speed:.4} m/s");
+    assert!(tilt > 9.0, "{tilt:.2} deg");
+    // BalanceWalk reaches 9.5 degrees of roll: it keeps the body nearly level and walks on,
+    // slowly (its feet stand at the ends of their depth range), but it does not stall.
+    let (speed, tilt) = walk_on_after_balancing("balance-walk");
+    assert!(speed > 0.01, "walked at {speed:.4} m/s");
+    assert!(tilt < 2.0, "{tilt:.2} deg");
+}

@@ -378,7 +378,17 @@ impl Gait {
         let ahead = self.anticipate(v, w);
         let v = [v[0] * ahead, v[1] * ahead];
         let w = w * ahead;
-        let s_exact = self.safe_scale(v, w, h_target, floor_target);
+        let (mut h_target, mut floor_target) = (h_target, floor_target);
+        let mut s_exact = self.safe_scale(v, w, h_target, floor_target);
+        if s_exact <= 0.0 && (v[0] != 0.0 || v[1] != 0.0 || w != 0.0) {
+            // the body's height or tilt would take a foot out however little the body walks
+            // (at the limit of the legs' reach, where a noisy estimate pushes every period):
+            // hold them this period and walk, rather than halt for good
+            let s_hold = self.safe_scale(v, w, self.height_m, self.floor);
+            if s_hold > 0.0 {
+                (h_target, floor_target, s_exact) = (self.height_m, self.floor, s_hold);
+            }
+        }
         let s = ahead * s_exact;
         if s < 1.0 {
             if s <= 0.0 {
@@ -1137,14 +1147,45 @@ impl Gait {
         }
     }
 
+    /// The swing's point now. It follows the ground under it as the body rises or tilts, but
+    /// only as far as keeps it inside the workspace: near the top of the table the inner radius
+    /// grows quickly with height, so a swing carried up by a sinking body could otherwise clip
+    /// it between the points [`Gait::safe_scale`] looks at.
     fn swing_point(&self, leg: usize) -> [f64; 3] {
         let Some(s) = self.swings[leg] else {
             return self.feet[leg];
         };
+        let frame = self.ws.frame(leg);
+        let at = |g: [f64; 2]| {
+            let [r, b, z] = s.point(g);
+            let xy = frame.from_polar(r, b);
+            [xy[0], xy[1], z]
+        };
         let ground = self.swing_ground(leg, &s);
-        let [r, b, z] = s.point(ground);
-        let xy = self.ws.frame(leg).from_polar(r, b);
-        [xy[0], xy[1], z]
+        let p = at(ground);
+        if self.ws.contains(leg, p) {
+            return p;
+        }
+        let g0 = s.ground_at_liftoff;
+        if !self.ws.contains(leg, at(g0)) {
+            return p;
+        }
+        let part = |k: f64| {
+            [
+                g0[0] + k * (ground[0] - g0[0]),
+                g0[1] + k * (ground[1] - g0[1]),
+            ]
+        };
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..12 {
+            let mid = 0.5 * (lo + hi);
+            if self.ws.contains(leg, at(part(mid))) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        at(part(lo))
     }
 }
 
