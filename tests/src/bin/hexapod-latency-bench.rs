@@ -857,6 +857,25 @@ fn analyse(
         stats(periods.iter().map(|p| (p - nominal).abs() / 1e3).collect()),
         "us",
     );
+    // Lateness against the ideal grid: a fixed-rate timer keeps its average, so single periods
+    // alternate long and short around a late wake-up; how late each tick is against the best
+    // (earliest) phase of the window says that directly.
+    if let Some(first) = win_feet.first() {
+        let offsets: Vec<f64> = win_feet
+            .iter()
+            .map(|t| {
+                // the grid slot nearest to this tick, so a missed tick does not shift the rest
+                let dt = (t - first) as f64;
+                dt - (dt / nominal).round() * nominal
+            })
+            .collect();
+        let earliest = offsets.iter().copied().fold(f64::INFINITY, f64::min);
+        row(
+            "tick lateness against the ideal-rate grid (earliest tick = 0)",
+            stats(offsets.iter().map(|o| (o - earliest) / 1e3).collect()),
+            "us",
+        );
+    }
     if let (Some(first), Some(last)) = (win_feet.first(), win_feet.last()) {
         let ideal = (last - first) as f64 / nominal;
         println!(
