@@ -55,6 +55,12 @@ struct Args {
     /// Commander frames per second written into the remote's pty.
     #[arg(long, default_value_t = 30.0)]
     frame_hz: f64,
+    /// Each frame is sent up to this many ms late (uniform, pseudo-random): 30 Hz frames against
+    /// 50 Hz ticks would otherwise meet the tick at only three fixed phases, set by chance at
+    /// start-up, and the tick wait would depend on that chance. The real remote's clock is not
+    /// the gait's, so every phase occurs.
+    #[arg(long, default_value_t = 20.0)]
+    frame_dither_ms: f64,
     /// Folder of the stack's binaries [default: this program's folder].
     #[arg(long)]
     bin_dir: Option<PathBuf>,
@@ -397,8 +403,15 @@ fn ms(ns: u64) -> f64 {
 
 fn main() -> Result<()> {
     let args = Args::parse();
-    if !(args.duration > 0.0 && args.warmup >= 0.0 && args.frame_hz > 0.0) {
-        bail!("--duration and --frame-hz must be positive, --warmup not negative");
+    let valid = args.duration > 0.0
+        && args.warmup >= 0.0
+        && args.frame_hz > 0.0
+        && args.frame_dither_ms >= 0.0
+        && args.frame_dither_ms < 1e3 / args.frame_hz;
+    if !valid {
+        bail!(
+            "--duration and --frame-hz must be positive, --warmup not negative, --frame-dither-ms below the frame period"
+        );
     }
     let bin_dir = match &args.bin_dir {
         Some(d) => d.clone(),
@@ -542,11 +555,13 @@ fn main() -> Result<()> {
     let feeder = {
         let (written, stop) = (Arc::clone(&written), Arc::clone(&stop));
         let period = Duration::from_secs_f64(1.0 / args.frame_hz);
+        let dither = Duration::from_secs_f64(args.frame_dither_ms.clamp(0.0, 1e3) / 1e3);
         std::thread::Builder::new()
             .name("commander".into())
             .spawn(move || {
                 let start = Instant::now();
                 let mut i = 0u64;
+                let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
                 while !stop.load(Ordering::Relaxed) {
                     let f = commander_frame(i);
                     let t = monotonic_ns();
@@ -557,7 +572,12 @@ fn main() -> Result<()> {
                         w.push(t);
                     }
                     i += 1;
-                    let next = start + period * (i as u32);
+                    // xorshift: a fixed, reproducible sequence of offsets in [0, dither)
+                    rng ^= rng << 13;
+                    rng ^= rng >> 7;
+                    rng ^= rng << 17;
+                    let late = dither.mul_f64((rng >> 11) as f64 / (1u64 << 53) as f64);
+                    let next = start + period * (i as u32) + late;
                     if let Some(d) = next.checked_duration_since(Instant::now()) {
                         std::thread::sleep(d);
                     }
@@ -646,11 +666,12 @@ fn analyse(
     joints.sort_by_key(|(h, _)| h.stamp_ns);
 
     println!(
-        "hexapod-latency-bench: {:.0} s measured after {:.0} s warm-up, gait at {} Hz, Commander frames at {:.0} Hz",
+        "hexapod-latency-bench: {:.0} s measured after {:.0} s warm-up, gait at {} Hz, Commander frames at {:.0} Hz (each up to {:.0} ms late, pseudo-random)",
         ms(win_end - win_start) / 1e3,
         args.warmup,
         args.rate,
-        args.frame_hz
+        args.frame_hz,
+        args.frame_dither_ms
     );
     println!("all times CLOCK_MONOTONIC, in ms unless stated; n = samples in the window");
 
