@@ -4,16 +4,17 @@
 //! It starts the real chain in a fresh domain: `hexapod-record` (to a temporary MCAP),
 //! `hexapod-sim-plant wire --pty` (18 simulated AX-12A on a pseudo-terminal),
 //! `hexapod-servo-bus run --transport direct`, `hexapod-ik`, `hexapod-gait --rate 50` and
-//! `hexapod-remote serial` on a pseudo-terminal this program feeds Commander frames into (about
-//! 30 Hz, as the real remote sends, the stick moving a little every frame so every frame changes
-//! the command). Between the servo-bus and the sim-plant sits a byte relay of this program (a
+//! `hexapod-remote serial` on a pseudo-terminal this program feeds Commander frames into (30 Hz,
+//! as the real remote sends, each frame up to 20 ms late at random so it meets the gait's tick at
+//! every phase; the stick moves a little every frame so every frame changes the command). Between the servo-bus and the sim-plant sits a byte relay of this program (a
 //! second pty pair): it time-stamps every goal-position SYNC_WRITE the moment its bytes come out
 //! of the servo-bus's side of the pty, which is the "bytes leaving for the wire" moment no
 //! message carries, and checks its goals against the JointTargets that caused it.
 //!
 //! After the run it reads the MCAP and prints, for the measurement window (after a warm-up):
 //! per hop `stamp - origin` and stamp-to-stamp figures (median, p99, max), end to end from the
-//! frame's arrival to the SYNC_WRITE, the gait's tick jitter, each process's Diagnostics timing
+//! frame's arrival to the SYNC_WRITE, the gait's tick jitter (periods and lateness against the
+//! ideal grid), each process's Diagnostics timing
 //! and its CPU time per gait tick (from `/proc/<pid>/task/*/schedstat`).
 //!
 //! `cargo build --release -p hexapod-tests --bins` (and the stack's binaries), then
