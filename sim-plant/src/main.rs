@@ -186,15 +186,12 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_joints = waitset
         .attach_notification(joints.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
         .context("attaching the joint targets listener")?;
     let on_control = waitset
         .attach_notification(control.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
         .context("attaching the sim control listener")?;
     let tick = waitset
         .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
         .context("attaching the step interval")?;
     eprintln!(
         "[sim-plant] services, domain `{domain}`, robot `{}`, floor roll {} pitch {} deg, {} Hz",
@@ -382,11 +379,9 @@ fn wire_face(args: &WireArgs) -> Result<()> {
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_control = waitset
         .attach_notification(control.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
         .context("attaching the sim control listener")?;
     let tick = waitset
         .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
         .context("attaching the step interval")?;
     let ids = plant.description().servo_ids();
     let shared = Arc::new(Mutex::new(Shared {

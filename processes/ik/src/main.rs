@@ -185,7 +185,6 @@ fn run(args: &RunArgs) -> Result<()> {
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_feet = waitset
         .attach_notification(feet.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))
         .context("attaching the foot targets listener")?;
     eprintln!(
         "[ik] domain `{domain}`, robot `{}`, smoothing {}",
