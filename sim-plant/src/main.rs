@@ -163,6 +163,48 @@ impl Clock {
     }
 }
 
+/// What both faces publish about the world: ground truth every tick, and an IMU sample for
+/// each model sample the plant ran since the last one (a wake-up that ran none repeats nothing).
+struct WorldOut {
+    imu_pub: hexapod_types::ipc::Publisher<ImuSample>,
+    truth_pub: hexapod_types::ipc::Publisher<BodyTruth>,
+    last_imu_s: f64,
+}
+
+impl WorldOut {
+    fn open(ipc: &Ipc) -> Result<Self> {
+        Ok(Self {
+            imu_pub: ipc
+                .publisher::<ImuSample>(services::IMU_SAMPLE)
+                .context("opening the IMU publisher")?,
+            truth_pub: ipc
+                .publisher::<BodyTruth>(services::SIM_TRUTH)
+                .context("opening the truth publisher")?,
+            last_imu_s: -1.0,
+        })
+    }
+
+    /// The IMU sample due this tick, if the plant has run a model sample since the last one.
+    fn due_imu(&mut self, plant: &Plant) -> Option<ImuSample> {
+        let fresh = plant.sim_time_s() > self.last_imu_s;
+        self.last_imu_s = plant.sim_time_s();
+        fresh.then(|| plant.imu_sample())
+    }
+
+    fn publish(
+        &mut self,
+        truth: BodyTruth,
+        imu: Option<ImuSample>,
+        origin: u64,
+    ) -> Result<(), hexapod_types::ipc::IpcError> {
+        self.truth_pub.publish(truth, origin)?;
+        if let Some(imu) = imu {
+            self.imu_pub.publish(imu, origin)?;
+        }
+        Ok(())
+    }
+}
+
 fn services_face(args: &ServicesArgs) -> Result<()> {
     let c = &args.common;
     let mut plant = build_plant(c)?;
@@ -177,12 +219,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
     let mut servo_pub = ipc
         .publisher::<ServoStates>(services::SERVO_STATE)
         .context("opening the servo state publisher")?;
-    let mut imu_pub = ipc
-        .publisher::<ImuSample>(services::IMU_SAMPLE)
-        .context("opening the IMU publisher")?;
-    let mut truth_pub = ipc
-        .publisher::<BodyTruth>(services::SIM_TRUTH)
-        .context("opening the truth publisher")?;
+    let mut world = WorldOut::open(&ipc)?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_joints = waitset
         .attach_notification(joints.listener())
@@ -202,7 +239,6 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
     );
     let mut clock = Clock::new();
     let mut watch = Watch::default();
-    let mut last_imu_s = -1.0;
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_joints) {
@@ -226,16 +262,10 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
                 clock.advance(&mut plant);
                 watch.check(&plant, |text| ipc.fault(text));
                 let origin = plant.origin_ns();
-                let mut published = servo_pub
+                let imu = world.due_imu(&plant);
+                let published = servo_pub
                     .publish(plant.servo_states(), origin)
-                    .and_then(|_| truth_pub.publish(plant.truth(), origin))
-                    .map(|_| ());
-                // one IMU sample per model sample: a wake-up that ran none repeats nothing
-                if plant.sim_time_s() > last_imu_s {
-                    last_imu_s = plant.sim_time_s();
-                    published =
-                        published.and(imu_pub.publish(plant.imu_sample(), origin).map(|_| ()));
-                }
+                    .and_then(|_| world.publish(plant.truth(), imu, origin));
                 if let Err(e) = published {
                     ipc.fault(&format!("publish: {e}"));
                 }
@@ -370,12 +400,7 @@ fn wire_face(args: &WireArgs) -> Result<()> {
     let control = ipc
         .subscriber::<SimControl>(services::SIM_CONTROL)
         .context("subscribing to the sim control")?;
-    let mut imu_pub = ipc
-        .publisher::<ImuSample>(services::IMU_SAMPLE)
-        .context("opening the IMU publisher")?;
-    let mut truth_pub = ipc
-        .publisher::<BodyTruth>(services::SIM_TRUTH)
-        .context("opening the truth publisher")?;
+    let mut world = WorldOut::open(&ipc)?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_control = waitset
         .attach_notification(control.listener())
@@ -410,7 +435,6 @@ fn wire_face(args: &WireArgs) -> Result<()> {
     );
     let _ = std::io::stdout().flush();
     let mut watch = Watch::default();
-    let mut last_imu_s = -1.0;
     let result = ipc.run(&waitset, |id| {
         if id.has_event_from(&on_control) {
             let mut s = lock(&shared);
@@ -426,20 +450,9 @@ fn wire_face(args: &WireArgs) -> Result<()> {
                 let Shared { plant, clock, .. } = &mut *s;
                 clock.advance(plant);
                 watch.check(plant, |text| ipc.fault(text));
-                // one IMU sample per model sample: a wake-up that ran none repeats nothing
-                let fresh = plant.sim_time_s() > last_imu_s;
-                last_imu_s = plant.sim_time_s();
-                (
-                    fresh.then(|| plant.imu_sample()),
-                    plant.truth(),
-                    plant.origin_ns(),
-                )
+                (world.due_imu(plant), plant.truth(), plant.origin_ns())
             };
-            let mut published = truth_pub.publish(truth, origin).map(|_| ());
-            if let Some(imu) = imu {
-                published = published.and(imu_pub.publish(imu, origin).map(|_| ()));
-            }
-            if let Err(e) = published {
+            if let Err(e) = world.publish(truth, imu, origin) {
                 ipc.fault(&format!("publish: {e}"));
             }
         }
