@@ -176,6 +176,34 @@ pub struct MotionCommand {
     pub _pad: [u8; 6],
 }
 
+impl MotionCommand {
+    /// The stop every source sends (link lost, end of a script, a silent source): no motion,
+    /// legs back to stance, the current gait mode kept (mode 0). The one place a stop is built.
+    pub fn stop() -> MotionCommand {
+        MotionCommand {
+            flags: motion_flags::STOP,
+            ..MotionCommand::default()
+        }
+    }
+
+    /// A stop that keeps this command's mode and header, for a consumer that turns a stale
+    /// command into a stop (the header still names the input that caused it).
+    pub fn to_stop(&self) -> MotionCommand {
+        MotionCommand {
+            velocity_m_s: [0.0; 2],
+            yaw_rate_rad_s: 0.0,
+            height_rate_m_s: 0.0,
+            flags: motion_flags::STOP,
+            ..*self
+        }
+    }
+
+    /// True when the command asks for a stop (the STOP flag).
+    pub fn is_stop(&self) -> bool {
+        self.flags & motion_flags::STOP != 0
+    }
+}
+
 /// IMU sample status values of [`ImuSample::status`].
 pub mod imu_status {
     /// A fresh, fused sample.
@@ -212,6 +240,29 @@ pub struct ImuSample {
     pub temperature_c: f64,
     /// See [`imu_status`].
     pub status: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 7],
+}
+
+/// What a simulated MPU-9150 reads, in the sensor's own axes and SI units, before any
+/// calibration, mounting rotation or fusion: the sim-plant emulates the sensor and the real
+/// `hexapod-imu` (its `sim` source) turns these into [`ImuSample`]s exactly as it does the chip's.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::ImuRaw")]
+pub struct ImuRaw {
+    /// Common header; `origin_ns` is the simulated read's time.
+    pub header: Header,
+    /// Specific force in the sensor frame, m/s^2, with the sensor's bias and noise.
+    pub accel_m_s2: [f64; 3],
+    /// Angular rate in the sensor frame, rad/s, with the sensor's bias, drift and noise.
+    pub gyro_rad_s: [f64; 3],
+    /// Magnetic field in the sensor frame, microtesla (valid when `mag_fresh` is 1).
+    pub mag_ut: [f64; 3],
+    /// Die temperature, degrees Celsius.
+    pub temperature_c: f64,
+    /// 1 when the magnetometer has a new measurement in this sample (the AK8975 runs slower).
+    pub mag_fresh: u8,
     #[serde(skip)]
     pub _pad: [u8; 7],
 }
@@ -435,6 +486,7 @@ impl_message!(
     RemoteFrame,
     MotionCommand,
     ImuSample,
+    ImuRaw,
     FootTargets,
     JointTargets,
     ServoStates,
@@ -495,6 +547,7 @@ mod tests {
             (64, 8)
         );
         assert_eq!((size_of::<ImuSample>(), align_of::<ImuSample>()), (168, 8));
+        assert_eq!((size_of::<ImuRaw>(), align_of::<ImuRaw>()), (112, 8));
         assert_eq!(
             (size_of::<FootTargets>(), align_of::<FootTargets>()),
             (232, 8)
@@ -521,6 +574,7 @@ mod tests {
         assert_eq!(size_of::<RemoteFrame>(), 24 + 3 * 4 + 4 + 3 + 5);
         assert_eq!(size_of::<MotionCommand>(), 24 + 16 + 8 + 8 + 2 + 6);
         assert_eq!(size_of::<ImuSample>(), 24 + 72 + 32 + 24 + 8 + 1 + 7);
+        assert_eq!(size_of::<ImuRaw>(), 24 + 72 + 8 + 1 + 7);
         assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 7);
         assert_eq!(size_of::<Diagnostics>(), 24 + 32 + 16 + 4 + 4 + 32 + 32);
         assert_eq!(
@@ -545,6 +599,7 @@ mod tests {
             unsafe { RemoteFrame::type_name() },
             unsafe { MotionCommand::type_name() },
             unsafe { ImuSample::type_name() },
+            unsafe { ImuRaw::type_name() },
             unsafe { FootTargets::type_name() },
             unsafe { JointTargets::type_name() },
             unsafe { ServoStates::type_name() },
@@ -585,6 +640,38 @@ mod tests {
         let long = "é".repeat(40);
         write_fixed_text(&mut d.last_fault, &long);
         assert_eq!(read_fixed_text(&d.last_fault), "é".repeat(16));
+    }
+
+    #[test]
+    fn stops_carry_no_motion_and_keep_the_mode() {
+        let stop = MotionCommand::stop();
+        assert!(stop.is_stop());
+        assert_eq!(
+            (stop.velocity_m_s, stop.yaw_rate_rad_s, stop.mode),
+            ([0.0; 2], 0.0, 0)
+        );
+        let walk = MotionCommand {
+            header: Header {
+                seq: 7,
+                stamp_ns: 1,
+                origin_ns: 2,
+            },
+            velocity_m_s: [0.1, -0.05],
+            yaw_rate_rad_s: 0.4,
+            height_rate_m_s: 0.01,
+            mode: GaitMode::BalanceWalk as u8,
+            flags: motion_flags::SIT,
+            ..MotionCommand::default()
+        };
+        assert!(!walk.is_stop());
+        let s = walk.to_stop();
+        assert!(s.is_stop());
+        assert_eq!(
+            (s.velocity_m_s, s.yaw_rate_rad_s, s.height_rate_m_s),
+            ([0.0; 2], 0.0, 0.0)
+        );
+        assert_eq!((s.mode, s.header), (walk.mode, walk.header));
+        assert_eq!(s.flags & motion_flags::SIT, 0, "a stop is not a sit");
     }
 
     #[test]

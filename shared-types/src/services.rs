@@ -16,11 +16,13 @@ pub const SERVO_STATE: &str = "hexapod/servo/state";
 pub const SIM_TRUTH: &str = "hexapod/sim/truth";
 /// Simulator control ([`crate::SimControl`]), on change.
 pub const SIM_CONTROL: &str = "hexapod/sim/control";
+/// Raw readings of the simulated IMU ([`crate::ImuRaw`]), 100 Hz; `hexapod-imu --source sim` fuses them.
+pub const SIM_IMU_RAW: &str = "hexapod/sim/imu_raw";
 /// Prefix of the per-process diagnostics services ([`crate::Diagnostics`]), 1 Hz.
 pub const DIAG_PREFIX: &str = "hexapod/diag/";
 
 /// Every fixed service with its payload's type name, for tools that open them all (the recorder).
-pub const ALL: [(&str, &str); 8] = [
+pub const ALL: [(&str, &str); 9] = [
     (REMOTE_FRAME, "RemoteFrame"),
     (MOTION_COMMAND, "MotionCommand"),
     (IMU_SAMPLE, "ImuSample"),
@@ -29,6 +31,7 @@ pub const ALL: [(&str, &str); 8] = [
     (SERVO_STATE, "ServoStates"),
     (SIM_TRUTH, "BodyTruth"),
     (SIM_CONTROL, "SimControl"),
+    (SIM_IMU_RAW, "ImuRaw"),
 ];
 
 /// The diagnostics service of `process`.
