@@ -5,6 +5,8 @@
 //! - [`Ipc::publisher`] / [`Ipc::subscriber`] open a topic: the pub-sub service and the event
 //!   service of the same name. A publisher notifies after every send; a subscriber's listener is
 //!   what a WaitSet waits on, so nothing polls.
+//! - Dropping the [`Ipc`] leaves nothing of the process in /dev/shm or /tmp/iceoryx2 (see
+//!   [`remove_domain_counter`] for the one file iceoryx2 keeps on purpose).
 //! - [`Ipc::run`] runs the WaitSet loop, measures each wake-up, and publishes the process's
 //!   [`Diagnostics`] on `hexapod/diag/<process>` once a second. It returns on SIGINT/SIGTERM
 //!   (iceoryx2 reports them through the WaitSet), which is every process's clean shutdown path.
@@ -116,10 +118,87 @@ struct Counters {
 /// A process's connection to its domain.
 #[derive(Debug)]
 pub struct Ipc {
+    // Fields drop in order: the node (and with it the node's own files) before the janitor,
+    // which then sees whether the domain is empty.
     node: Node<Svc>,
+    _janitor: DomainJanitor,
     domain: String,
     process: String,
     counters: Rc<Counters>,
+}
+
+/// Removes the domain's node counter once the last node of the domain is gone.
+///
+/// iceoryx2 0.10 removes a node's own resources when the node drops and, by default
+/// (`global.node.cleanup_dead_nodes_on_creation` / `_on_destruction`), the resources of dead
+/// nodes of the same domain whenever a node is created or dropped. What stays is the domain's
+/// "global management segment" (`<prefix><hash>_node.<version>.global_mgmt`, 16 bytes in
+/// /dev/shm): a node counter created without ownership, so that it outlives every process.
+/// iceoryx2 only offers a hidden, `unsafe` test helper to remove it, whose condition is that no
+/// other process uses the domain. This checks that condition with [`Node::list`] and removes the
+/// file itself.
+#[derive(Debug)]
+struct DomainJanitor {
+    config: Config,
+}
+
+impl Drop for DomainJanitor {
+    fn drop(&mut self) {
+        let mut nodes = 0_usize;
+        // Any node listed (alive, dead but not removable by us, inaccessible) keeps the counter.
+        let listed = Node::<Svc>::list(&self.config, |_| {
+            nodes += 1;
+            CallbackProgression::Stop
+        });
+        if listed.is_ok() && nodes == 0 {
+            remove_domain_counter(&self.config);
+        }
+    }
+}
+
+/// Where POSIX shared memory lives on Linux (iceoryx2's `ipc` service keeps its segments there).
+const SHM_DIR: &str = "/dev/shm";
+
+/// Removes the domain's global management segment (see [`DomainJanitor`]); returns how many
+/// files it removed.
+///
+/// Safe to do while no node of the domain exists: the segment only holds the counter that is one
+/// part of new node ids, the others being the process id and the creation time in nanoseconds, so
+/// a counter that starts again at 0 (also in the short race with a node being created right now)
+/// cannot give two nodes the same id.
+pub fn remove_domain_counter(config: &Config) -> usize {
+    let prefix = config.global.prefix.as_bytes();
+    let suffix = config.global.node.global_mgmt_suffix.as_bytes();
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        if is_domain_counter(name.as_encoded_bytes(), prefix, suffix)
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// Whether `name` is the global management segment of the domain with `prefix`:
+/// `<prefix><hex hash>_node.<version><suffix>`. The hash right after the prefix keeps a domain
+/// `a` from matching the files of a domain `a_b` (prefix `hx_a_b_`).
+fn is_domain_counter(name: &[u8], prefix: &[u8], suffix: &[u8]) -> bool {
+    let Some(middle) = name
+        .strip_prefix(prefix)
+        .and_then(|rest| rest.strip_suffix(suffix))
+    else {
+        return false;
+    };
+    let Some(split) = middle.iter().position(|b| *b == b'_') else {
+        return false;
+    };
+    let (hash, rest) = middle.split_at(split);
+    !hash.is_empty() && hash.iter().all(u8::is_ascii_hexdigit) && rest.starts_with(b"_node.")
 }
 
 impl Ipc {
@@ -128,6 +207,8 @@ impl Ipc {
         let config = domain_config(domain)?;
         let name = NodeName::new(&format!("hexapod-{process}"))
             .map_err(iox(format!("node name for {process}")))?;
+        // Creating the node also removes what dead nodes of the domain left (iceoryx2's
+        // default `cleanup_dead_nodes_on_creation`), e.g. after a crash or a SIGKILL.
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
@@ -137,6 +218,7 @@ impl Ipc {
             )))?;
         Ok(Self {
             node,
+            _janitor: DomainJanitor { config },
             domain: domain.to_string(),
             process: process.to_string(),
             counters: Rc::default(),
@@ -491,6 +573,65 @@ mod tests {
         assert!(domain_config(&"x".repeat(33)).is_err());
         let c = domain_config("ok-1_a").expect("valid");
         assert_eq!(c.global.prefix.as_bytes(), b"hx_ok-1_a_");
+    }
+
+    /// The files of `domain` in /dev/shm and under /tmp/iceoryx2 (iceoryx2's default root).
+    fn files_of(domain: &str) -> Vec<String> {
+        fn walk(dir: &std::path::Path, prefix: &str, found: &mut Vec<String>) {
+            for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+                let path = e.path();
+                if path.is_dir() {
+                    walk(&path, prefix, found);
+                } else if e.file_name().to_string_lossy().starts_with(prefix) {
+                    found.push(path.display().to_string());
+                }
+            }
+        }
+        let prefix = format!("hx_{domain}_");
+        let mut found = Vec::new();
+        walk(std::path::Path::new(SHM_DIR), &prefix, &mut found);
+        walk(std::path::Path::new("/tmp/iceoryx2"), &prefix, &mut found);
+        found
+    }
+
+    #[test]
+    fn dropping_the_last_ipc_of_a_domain_leaves_no_file() {
+        let domain = unique_domain("clean");
+        {
+            let a = Ipc::open("a", &domain).expect("node a");
+            let b = Ipc::open("b", &domain).expect("node b");
+            let mut p = a
+                .publisher::<FootTargets>("hexapod/test/clean")
+                .expect("pub");
+            let s = b
+                .subscriber::<FootTargets>("hexapod/test/clean")
+                .expect("sub");
+            p.publish(FootTargets::default(), 0).expect("send");
+            assert!(s.latest().expect("receive").is_some());
+            drop((p, s));
+            drop(a);
+            // b still runs: the domain's counter must stay for it.
+            assert!(
+                files_of(&domain)
+                    .iter()
+                    .any(|f| f.ends_with(".global_mgmt")),
+                "{:?}",
+                files_of(&domain)
+            );
+        }
+        assert_eq!(files_of(&domain), Vec::<String>::new());
+    }
+
+    #[test]
+    fn only_the_domains_own_counter_matches() {
+        let (pre, suf) = (b"hx_a_".as_slice(), b".global_mgmt".as_slice());
+        let hash = "9204dd183d1c4d8e1ff592a30766ffa6765aa8b5";
+        let own = format!("hx_a_{hash}_node.0_10_0.global_mgmt");
+        let other = format!("hx_a_b_{hash}_node.0_10_0.global_mgmt");
+        let data = format!("hx_a_{hash}_1234.data");
+        assert!(is_domain_counter(own.as_bytes(), pre, suf));
+        assert!(!is_domain_counter(other.as_bytes(), pre, suf));
+        assert!(!is_domain_counter(data.as_bytes(), pre, suf));
     }
 
     #[test]
