@@ -26,7 +26,7 @@
 //! servo), READ relayed, WRITE answered by the board with error 0 (one byte at LEN 4, else only the
 //! first two bytes written), PING, REG_WRITE, ACTION and FACTORY RESET to servos dropped.
 
-use hexapod_servo_bus::protocol::{self, Decoded, Decoder, Instruction, ProtocolError, reg};
+use hexapod_dynamixel::{self as protocol, Decoded, Decoder, Instruction, ProtocolError, reg};
 use hexapod_types::{JOINTS, servo_error};
 
 use crate::plant::Plant;

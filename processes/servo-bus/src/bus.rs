@@ -19,7 +19,7 @@ use std::io;
 use std::time::{Duration, Instant};
 
 use crate::port::BytePort;
-use crate::protocol::{self, Decoded, Decoder, Packet, ProtocolError, SyncReadAnswer};
+use hexapod_dynamixel::{self as dxl, Decoded, Decoder, Packet, ProtocolError, SyncReadAnswer};
 
 /// How the bus is wired.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -180,7 +180,7 @@ impl<P: BytePort> Bus<P> {
             baud,
             reply_timeout: transport.default_reply_timeout(),
             decoder: Decoder::new(),
-            tx: Vec::with_capacity(protocol::MAX_PACKET_LEN),
+            tx: Vec::with_capacity(dxl::MAX_PACKET_LEN),
             rx: [0; 512],
             counters: BusCounters::default(),
         }
@@ -293,7 +293,7 @@ impl<P: BytePort> Bus<P> {
             ));
         }
         self.tx.clear();
-        protocol::ping(id, &mut self.tx)?;
+        dxl::ping(id, &mut self.tx)?;
         self.send()?;
         let t = self.reply_timeout;
         Ok(self.answer(id, Some(0), t)?.error())
@@ -305,7 +305,7 @@ impl<P: BytePort> Bus<P> {
             return Err(BusError::Unsupported("reads are 1 to 16 bytes"));
         }
         self.tx.clear();
-        protocol::read(id, address, length, &mut self.tx)?;
+        dxl::read(id, address, length, &mut self.tx)?;
         self.send()?;
         let t = self.reply_timeout;
         let p = self.answer(id, Some(usize::from(length)), t)?;
@@ -316,11 +316,11 @@ impl<P: BytePort> Bus<P> {
     pub fn write(&mut self, id: u8, address: u8, data: &[u8]) -> Result<(), BusError> {
         self.tx.clear();
         match self.transport {
-            Transport::Direct => protocol::write(id, address, data, &mut self.tx)?,
+            Transport::Direct => dxl::write(id, address, data, &mut self.tx)?,
             Transport::Arbotix => {
                 let len = u8::try_from(data.len())
                     .map_err(|_| ProtocolError::TooManyParams(data.len()))?;
-                protocol::sync_write(address, len, [(id, data)], &mut self.tx)?;
+                dxl::sync_write(address, len, [(id, data)], &mut self.tx)?;
             }
         }
         self.send()
@@ -334,7 +334,7 @@ impl<P: BytePort> Bus<P> {
         entries: impl IntoIterator<Item = (u8, &'e [u8])>,
     ) -> Result<(), BusError> {
         self.tx.clear();
-        protocol::sync_write(address, data_len, entries, &mut self.tx)?;
+        dxl::sync_write(address, data_len, entries, &mut self.tx)?;
         self.send()
     }
 
@@ -373,11 +373,11 @@ impl<P: BytePort> Bus<P> {
                     return Err(BusError::Unsupported("reads are 1 to 16 bytes"));
                 }
                 self.tx.clear();
-                protocol::sync_read_request(address, length, ids, &mut self.tx)?;
+                dxl::sync_read_request(address, length, ids, &mut self.tx)?;
                 self.send()?;
                 let t = self.reply_timeout;
                 let want = usize::from(length) * ids.len();
-                let p = match self.answer(protocol::BROADCAST_ID, Some(want), t) {
+                let p = match self.answer(dxl::BROADCAST_ID, Some(want), t) {
                     Ok(p) => p,
                     Err(BusError::Corrupt { .. }) => {
                         for (i, id) in ids.iter().enumerate() {
@@ -404,7 +404,7 @@ impl<P: BytePort> Bus<P> {
                     Err(_) => {
                         self.counters.unexpected += 1;
                         return Err(BusError::ShortAnswer {
-                            id: protocol::BROADCAST_ID,
+                            id: dxl::BROADCAST_ID,
                             want: usize::from(length) * ids.len(),
                             got: p.params().len(),
                         });
@@ -428,6 +428,6 @@ impl<P: BytePort> Bus<P> {
         if self.transport == Transport::Direct {
             self.ping(id)?;
         }
-        Ok(self.read(id, protocol::reg::MODEL_NUMBER, 2)?.u16_at(0))
+        Ok(self.read(id, dxl::reg::MODEL_NUMBER, 2)?.u16_at(0))
     }
 }

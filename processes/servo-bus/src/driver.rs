@@ -18,7 +18,7 @@ use hexapod_types::{JOINTS, JointTargets, RobotDescription, ServoStates, servo_e
 
 use crate::bus::{Bus, BusCounters, BusError, Reply, Transport};
 use crate::port::BytePort;
-use crate::protocol::reg;
+use hexapod_dynamixel::reg;
 use crate::timing::{self, BusTiming, STATE_BLOCK_LEN};
 
 /// Settings of the driver (the binary maps its arguments onto these).
@@ -577,10 +577,10 @@ impl<P: BytePort> Driver<P> {
             .collect();
         self.tx.clear();
         if with_speed {
-            crate::protocol::sync_write_goal_and_speed(&goals, &mut self.tx)?;
+            hexapod_dynamixel::sync_write_goal_and_speed(&goals, &mut self.tx)?;
         } else {
             let g: Vec<(u8, u16)> = goals.iter().map(|(i, g, _)| (*i, *g)).collect();
-            crate::protocol::sync_write_u16(reg::GOAL_POSITION, &g, &mut self.tx)?;
+            hexapod_dynamixel::sync_write_u16(reg::GOAL_POSITION, &g, &mut self.tx)?;
         }
         let tx = std::mem::take(&mut self.tx);
         let r = self.bus.send_raw(&tx);

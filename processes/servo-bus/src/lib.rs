@@ -1,8 +1,7 @@
 //! hexapod-servo-bus: servo ticks to Dynamixel Protocol 1.0 on the wire, servo states back.
 //!
-//! - [`protocol`]: the Protocol 1.0 codec for both ends of the wire (instruction and status
-//!   packets, checksum, SYNC_WRITE, the ArbotiX SYNC_READ, a streaming decoder that resyncs on
-//!   `FF FF`). The sim-plant's wire face uses it for the servo side.
+//! - The Protocol 1.0 codec is the crate `hexapod_dynamixel` (`dynamixel/`), below this one and
+//!   shared with the sim-plant's wire face.
 //! - [`port`]: the byte port trait the bus talks through, and its `serialport` implementation.
 //! - [`bus`]: the master end: requests and answers, direct or through the ArbotiX-M relay.
 //! - [`timing`]: wire time per exchange and the read budget of a control period.
@@ -14,13 +13,12 @@
 //! servo that stops answering is marked offline and retried; nothing on the line is fatal.
 //!
 //! Error policy: the library returns thiserror enums ([`bus::BusError`], [`driver::StartError`],
-//! [`protocol::ProtocolError`]); the binary adds context with anyhow and reports bus events
+//! [`hexapod_dynamixel::ProtocolError`]); the binary adds context with anyhow and reports bus events
 //! through `Ipc::fault`.
 
 pub mod bus;
 pub mod driver;
 pub mod port;
-pub mod protocol;
 pub mod timing;
 pub mod tools;
 

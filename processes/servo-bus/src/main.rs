@@ -9,7 +9,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use hexapod_servo_bus::driver::{Driver, DriverConfig, Event, WATCHDOG};
 use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
-use hexapod_servo_bus::{Bus, Serial, Transport, protocol, tools};
+use hexapod_dynamixel as dxl;
+use hexapod_servo_bus::{Bus, Serial, Transport, tools};
 use hexapod_types::ipc::{Ipc, resolve_domain};
 use hexapod_types::{JointTargets, RobotDescription, ServoStates, services};
 use iceoryx2::prelude::CallbackProgression;
@@ -185,7 +186,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             let mut bus = port.open()?;
             tools::write_register(&mut bus, id, addr, value)
                 .with_context(|| format!("writing {value} at {addr} of ID {id}"))?;
-            if id <= protocol::MAX_ID {
+            if id <= dxl::MAX_ID {
                 let width = tools::register_width(addr);
                 match tools::read_register(&mut bus, id, addr, width) {
                     Ok(d) => println!("ID {id} addr {addr} now reads {d:02X?}"),

@@ -8,7 +8,7 @@
 //! (`6 + N L`) at the host baud, plus the board's own READ of each servo on its 1 Mbps bus.
 
 use crate::bus::Transport;
-use crate::protocol;
+use hexapod_dynamixel as dxl;
 
 /// The servos' processing time before answering a READ at return delay 0, microseconds.
 pub const SERVO_READ_PROCESSING_US: f64 = 22.0;
@@ -38,7 +38,7 @@ pub struct BusTiming {
 /// half-duplex adapter (or the relay) has turned its line around before the answer starts, and
 /// no longer, since every microsecond is paid once per read.
 pub fn return_delay_register(servo_baud: u32) -> u8 {
-    let byte_us = protocol::wire_time_us(1, servo_baud.max(1));
+    let byte_us = dxl::wire_time_us(1, servo_baud.max(1));
     // Units of 2 us, rounded up, within the register's range.
     (byte_us / 2.0).ceil().clamp(0.0, 254.0) as u8
 }
@@ -59,8 +59,8 @@ impl BusTiming {
 
     /// Wire time of the SYNC_WRITE of goal positions (4 bytes each with moving speeds).
     pub fn goal_write_us(&self, servos: usize, with_speed: bool) -> f64 {
-        let len = protocol::sync_write_len(if with_speed { 4 } else { 2 }, servos);
-        protocol::wire_time_us(len, self.baud)
+        let len = dxl::sync_write_len(if with_speed { 4 } else { 2 }, servos);
+        dxl::wire_time_us(len, self.baud)
     }
 
     /// Time to read `length` bytes of `servos` servos.
@@ -71,18 +71,18 @@ impl BusTiming {
         let l = usize::from(length);
         match self.transport {
             Transport::Direct => {
-                let (req, ans) = protocol::read_len(l);
+                let (req, ans) = dxl::read_len(l);
                 servos as f64
-                    * (protocol::wire_time_us(req + ans, self.baud)
+                    * (dxl::wire_time_us(req + ans, self.baud)
                         + self.return_delay_us
                         + SERVO_READ_PROCESSING_US)
             }
             Transport::Arbotix => {
-                let (req, ans) = protocol::sync_read_len(l, servos);
-                let (sreq, sans) = protocol::read_len(l);
-                protocol::wire_time_us(req + ans, self.baud)
+                let (req, ans) = dxl::sync_read_len(l, servos);
+                let (sreq, sans) = dxl::read_len(l);
+                dxl::wire_time_us(req + ans, self.baud)
                     + servos as f64
-                        * (protocol::wire_time_us(sreq + sans, RELAY_SERVO_BAUD)
+                        * (dxl::wire_time_us(sreq + sans, RELAY_SERVO_BAUD)
                             + self.return_delay_us
                             + SERVO_READ_PROCESSING_US
                             + RELAY_OVERHEAD_PER_SERVO_US)
@@ -92,14 +92,14 @@ impl BusTiming {
 
     /// Time of one plain READ of `length` bytes of one servo (through the relay: forwarded).
     pub fn read_us_single(&self, length: u8) -> f64 {
-        let (req, ans) = protocol::read_len(usize::from(length));
+        let (req, ans) = dxl::read_len(usize::from(length));
         let servo_side = match self.transport {
             Transport::Direct => 0.0,
             Transport::Arbotix => {
-                protocol::wire_time_us(req + ans, RELAY_SERVO_BAUD) + RELAY_OVERHEAD_PER_SERVO_US
+                dxl::wire_time_us(req + ans, RELAY_SERVO_BAUD) + RELAY_OVERHEAD_PER_SERVO_US
             }
         };
-        protocol::wire_time_us(req + ans, self.baud)
+        dxl::wire_time_us(req + ans, self.baud)
             + servo_side
             + self.return_delay_us
             + SERVO_READ_PROCESSING_US

@@ -4,7 +4,7 @@
 
 use crate::bus::{Bus, BusError, Transport};
 use crate::port::BytePort;
-use crate::protocol::{self, reg};
+use hexapod_dynamixel::{self as dxl, reg};
 
 /// One servo found by [`scan`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -114,7 +114,7 @@ pub fn scan<P: BytePort>(
 ) -> Result<Vec<Found>, BusError> {
     let ids: Vec<u8> = ids
         .into_iter()
-        .filter(|id| *id <= protocol::MAX_ID)
+        .filter(|id| *id <= dxl::MAX_ID)
         .collect();
     let mut found = Vec::new();
     match bus.transport() {
@@ -146,7 +146,7 @@ pub fn scan<P: BytePort>(
             // The board itself is 253: not a servo.
             let ids: Vec<u8> = ids
                 .into_iter()
-                .filter(|id| *id != protocol::ARBOTIX_ID)
+                .filter(|id| *id != dxl::ARBOTIX_ID)
                 .collect();
             for batch in ids.chunks(60) {
                 if let Some(first) = batch.first() {
@@ -189,7 +189,7 @@ pub fn read_register<P: BytePort>(
     address: u8,
     length: u8,
 ) -> Result<Vec<u8>, ToolError> {
-    if id > protocol::MAX_ID {
+    if id > dxl::MAX_ID {
         return Err(ToolError::BadId(id));
     }
     if address >= reg::TABLE_END {
@@ -214,7 +214,7 @@ pub fn write_register<P: BytePort>(
     address: u8,
     value: u32,
 ) -> Result<(), ToolError> {
-    if id > protocol::MAX_ID && id != protocol::BROADCAST_ID {
+    if id > dxl::MAX_ID && id != dxl::BROADCAST_ID {
         return Err(ToolError::BadId(id));
     }
     if address >= reg::TABLE_END {
@@ -235,10 +235,10 @@ pub fn write_register<P: BytePort>(
     }
     let bytes = (value as u16).to_le_bytes();
     let data = &bytes[..usize::from(width)];
-    if id == protocol::BROADCAST_ID {
+    if id == dxl::BROADCAST_ID {
         // Broadcast as a SYNC_WRITE is not possible without IDs; a WRITE to 0xFE reaches all.
         let mut tx = Vec::new();
-        protocol::write(id, address, data, &mut tx).map_err(BusError::from)?;
+        dxl::write(id, address, data, &mut tx).map_err(BusError::from)?;
         bus.send_raw(&tx)?;
     } else {
         bus.write(id, address, data)?;
@@ -272,7 +272,7 @@ pub fn torque<P: BytePort>(bus: &mut Bus<P>, ids: &[u8], on: bool) -> Result<(),
         }
         if !present.is_empty() {
             let mut tx = Vec::new();
-            protocol::sync_write_u16(reg::GOAL_POSITION, &present, &mut tx)
+            dxl::sync_write_u16(reg::GOAL_POSITION, &present, &mut tx)
                 .map_err(BusError::from)?;
             bus.send_raw(&tx)?;
             let ids: Vec<u8> = present.iter().map(|(id, _)| *id).collect();
@@ -312,7 +312,7 @@ fn answers<P: BytePort>(bus: &mut Bus<P>, id: u8) -> Result<bool, BusError> {
 /// and after that `new` answers.
 pub fn set_id<P: BytePort>(bus: &mut Bus<P>, old: u8, new: u8) -> Result<(), ToolError> {
     for id in [old, new] {
-        if id > protocol::MAX_ID {
+        if id > dxl::MAX_ID {
             return Err(ToolError::BadId(id));
         }
     }

@@ -9,7 +9,7 @@
 mod common;
 
 use common::{FakeBus, FakePort};
-use hexapod_servo_bus::protocol::{inst, reg};
+use hexapod_dynamixel::{inst, reg};
 use hexapod_servo_bus::{Bus, Driver, DriverConfig, Event, Phase, StartError, Transport};
 use hexapod_types::{JointTargets, RobotDescription, servo_error};
 

@@ -12,7 +12,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{FakeBus, PtyPeer};
-use hexapod_servo_bus::protocol::reg;
+use hexapod_dynamixel::reg;
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{JointTargets, ServoStates, services};
 

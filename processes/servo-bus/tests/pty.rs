@@ -11,7 +11,7 @@ mod common;
 use std::time::Duration;
 
 use common::{FakeBus, PtyPeer};
-use hexapod_servo_bus::protocol::reg;
+use hexapod_dynamixel::reg;
 use hexapod_servo_bus::{Bus, Driver, DriverConfig, Event, Serial, Transport, tools};
 use hexapod_types::{JointTargets, RobotDescription, servo_error};
 

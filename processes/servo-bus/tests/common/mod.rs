@@ -15,7 +15,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use hexapod_servo_bus::BytePort;
-use hexapod_servo_bus::protocol::{self, Decoded, Decoder, Instruction, inst, reg};
+use hexapod_dynamixel::{self as dxl, Decoded, Decoder, Instruction, inst, reg};
 
 /// One emulated servo.
 #[derive(Debug, Clone)]
@@ -137,7 +137,7 @@ impl FakeBus {
         self.answers += 1;
         out.extend_from_slice(&self.garbage);
         let start = out.len();
-        protocol::status(id, error, params, out).expect("status");
+        dxl::status(id, error, params, out).expect("status");
         if self.corrupt_every > 0 && self.answers.is_multiple_of(self.corrupt_every) {
             let k = start + 5.min(out.len() - start - 1);
             out[k] ^= 0x5A;
@@ -167,7 +167,7 @@ impl FakeBus {
                     address,
                     length,
                     ids,
-                } if self.relay && p.id == protocol::BROADCAST_ID => {
+                } if self.relay && p.id == dxl::BROADCAST_ID => {
                     let mut data = Vec::new();
                     for id in ids {
                         *self.log.reads_by_id.entry(*id).or_default() += 1;
@@ -179,10 +179,10 @@ impl FakeBus {
                             _ => data.extend(std::iter::repeat_n(0xFF, length as usize)),
                         }
                     }
-                    self.answer(protocol::BROADCAST_ID, 0, &data, &mut out);
+                    self.answer(dxl::BROADCAST_ID, 0, &data, &mut out);
                 }
                 Instruction::Ping if self.relay => self.log.pings_to_relay += 1,
-                _ if p.id == protocol::BROADCAST_ID => {}
+                _ if p.id == dxl::BROADCAST_ID => {}
                 ins => {
                     let Some(s) = self.servos.get(&p.id).cloned() else {
                         continue;

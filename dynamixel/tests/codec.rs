@@ -1,8 +1,8 @@
 //! The codec against the ROBOTIS e-manual's worked examples, round trips both ways, and property
 //! tests of the streaming decoder on arbitrary bytes.
 
-use hexapod_servo_bus::protocol::{
-    self, Decoded, Decoder, Instruction, Packet, ProtocolError, SyncReadAnswer, inst, reg,
+use hexapod_dynamixel::{
+    self as dxl, Decoded, Decoder, Instruction, Packet, ProtocolError, SyncReadAnswer, inst, reg,
 };
 use proptest::prelude::*;
 
@@ -22,17 +22,17 @@ fn decode_all(bytes: &[u8]) -> (Vec<Packet>, Vec<ProtocolError>) {
 #[test]
 fn ping_and_its_status_match_the_manual() {
     let mut out = Vec::new();
-    protocol::ping(1, &mut out).unwrap();
+    dxl::ping(1, &mut out).unwrap();
     assert_eq!(out, [0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFB]);
     out.clear();
-    protocol::status(1, 0, &[], &mut out).unwrap();
+    dxl::status(1, 0, &[], &mut out).unwrap();
     assert_eq!(out, [0xFF, 0xFF, 0x01, 0x02, 0x00, 0xFC]);
 }
 
 #[test]
 fn read_temperature_matches_the_manual() {
     let mut out = Vec::new();
-    protocol::read(1, reg::PRESENT_TEMPERATURE, 1, &mut out).unwrap();
+    dxl::read(1, reg::PRESENT_TEMPERATURE, 1, &mut out).unwrap();
     assert_eq!(out, [0xFF, 0xFF, 0x01, 0x04, 0x02, 0x2B, 0x01, 0xCC]);
     let (req, _) = Packet::parse(&out).unwrap();
     assert_eq!(
@@ -44,7 +44,7 @@ fn read_temperature_matches_the_manual() {
     );
     out.clear();
     // The servo answers 32 degrees C.
-    protocol::status(1, 0, &[0x20], &mut out).unwrap();
+    dxl::status(1, 0, &[0x20], &mut out).unwrap();
     assert_eq!(out, [0xFF, 0xFF, 0x01, 0x03, 0x00, 0x20, 0xDB]);
 }
 
@@ -52,7 +52,7 @@ fn read_temperature_matches_the_manual() {
 fn sync_write_matches_the_manual() {
     // The manual's example: goal position and speed of IDs 0..3.
     let mut out = Vec::new();
-    protocol::sync_write_goal_and_speed(
+    dxl::sync_write_goal_and_speed(
         &[
             (0, 0x010, 0x150),
             (1, 0x220, 0x360),
@@ -83,12 +83,12 @@ fn sync_write_matches_the_manual() {
 fn sync_write_of_18_goal_positions_is_62_bytes() {
     let values: Vec<(u8, u16)> = (1..=18).map(|id| (id, 512)).collect();
     let mut out = Vec::new();
-    protocol::sync_write_u16(reg::GOAL_POSITION, &values, &mut out).unwrap();
+    dxl::sync_write_u16(reg::GOAL_POSITION, &values, &mut out).unwrap();
     assert_eq!(out.len(), 62);
-    assert_eq!(out.len(), protocol::sync_write_len(2, 18));
+    assert_eq!(out.len(), dxl::sync_write_len(2, 18));
     let speeds: Vec<(u8, u16, u16)> = (1..=18).map(|id| (id, 512, 100)).collect();
     out.clear();
-    protocol::sync_write_goal_and_speed(&speeds, &mut out).unwrap();
+    dxl::sync_write_goal_and_speed(&speeds, &mut out).unwrap();
     assert_eq!(out.len(), 98);
 }
 
@@ -96,22 +96,22 @@ fn sync_write_of_18_goal_positions_is_62_bytes() {
 fn builders_refuse_bad_input() {
     let mut out = Vec::new();
     assert_eq!(
-        protocol::ping(255, &mut out),
+        dxl::ping(255, &mut out),
         Err(ProtocolError::InvalidId(255))
     );
     assert!(matches!(
-        protocol::sync_write(30, 2, [(1u8, &[1u8][..])], &mut out),
+        dxl::sync_write(30, 2, [(1u8, &[1u8][..])], &mut out),
         Err(ProtocolError::DataLength { want: 2, got: 1 })
     ));
-    assert!(protocol::sync_write(30, 2, std::iter::empty(), &mut out).is_err());
-    assert!(protocol::sync_write(30, 2, [(254u8, &[1u8, 2][..])], &mut out).is_err());
-    assert!(protocol::write(1, 30, &[], &mut out).is_err());
-    assert!(protocol::write(1, 30, &[0; 253], &mut out).is_err());
-    assert!(protocol::read(1, 30, 0, &mut out).is_err());
+    assert!(dxl::sync_write(30, 2, std::iter::empty(), &mut out).is_err());
+    assert!(dxl::sync_write(30, 2, [(254u8, &[1u8, 2][..])], &mut out).is_err());
+    assert!(dxl::write(1, 30, &[], &mut out).is_err());
+    assert!(dxl::write(1, 30, &[0; 253], &mut out).is_err());
+    assert!(dxl::read(1, 30, 0, &mut out).is_err());
     // 85 servos x 2 bytes + 2 = 257 parameters: too many for one packet.
     let many: Vec<(u8, u16)> = (0..85).map(|id| (id, 0)).collect();
     assert!(matches!(
-        protocol::sync_write_u16(30, &many, &mut out),
+        dxl::sync_write_u16(30, &many, &mut out),
         Err(ProtocolError::TooManyParams(_))
     ));
     assert!(out.is_empty(), "nothing is written on error");
@@ -120,8 +120,8 @@ fn builders_refuse_bad_input() {
 #[test]
 fn arbotix_sync_read_request_and_answer_round_trip() {
     let mut out = Vec::new();
-    protocol::sync_read_request(reg::PRESENT_POSITION, 2, &[1, 2, 3], &mut out).unwrap();
-    assert_eq!(out.len(), protocol::sync_read_len(2, 3).0);
+    dxl::sync_read_request(reg::PRESENT_POSITION, 2, &[1, 2, 3], &mut out).unwrap();
+    assert_eq!(out.len(), dxl::sync_read_len(2, 3).0);
     assert_eq!(&out[..5], &[0xFF, 0xFF, 0xFE, 0x07, 0x84]);
     let (req, _) = Packet::parse(&out).unwrap();
     let Instruction::SyncRead {
@@ -135,8 +135,8 @@ fn arbotix_sync_read_request_and_answer_round_trip() {
     assert_eq!((address, length, ids), (36, 2, &[1u8, 2, 3][..]));
     // Servo 2 is silent: the relay fills its bytes with FF.
     out.clear();
-    protocol::encode_sync_read_answer(&[0x00, 0x02, 0xFF, 0xFF, 0x10, 0x01], &mut out).unwrap();
-    assert_eq!(out.len(), protocol::sync_read_len(2, 3).1);
+    dxl::encode_sync_read_answer(&[0x00, 0x02, 0xFF, 0xFF, 0x10, 0x01], &mut out).unwrap();
+    assert_eq!(out.len(), dxl::sync_read_len(2, 3).1);
     let (ans, _) = Packet::parse(&out).unwrap();
     let a = SyncReadAnswer::parse(&ans, 2, &[1, 2, 3]).unwrap();
     let got: Vec<_> = a.entries().collect();
@@ -154,7 +154,7 @@ fn arbotix_sync_read_request_and_answer_round_trip() {
 #[test]
 fn decoder_resyncs_after_garbage_and_a_corrupt_frame() {
     let mut good = Vec::new();
-    protocol::status(3, 0x20, &[0x00, 0x02], &mut good).unwrap();
+    dxl::status(3, 0x20, &[0x00, 0x02], &mut good).unwrap();
     let mut corrupt = good.clone();
     corrupt[5] ^= 0x40;
     let mut stream = vec![0x00, 0x13, 0xFF, 0x42];
@@ -174,7 +174,7 @@ fn decoder_resyncs_after_garbage_and_a_corrupt_frame() {
 fn decoder_finds_a_packet_hidden_inside_a_false_header() {
     // A false header whose LEN swallows the real packet that follows it.
     let mut good = Vec::new();
-    protocol::status(5, 0, &[0x77], &mut good).unwrap();
+    dxl::status(5, 0, &[0x77], &mut good).unwrap();
     let mut stream = vec![0xFF, 0xFF, 0x09, 0x08];
     stream.extend(&good);
     stream.extend([0u8; 6]);
@@ -186,8 +186,8 @@ fn decoder_finds_a_packet_hidden_inside_a_false_header() {
 #[test]
 fn decoder_takes_byte_by_byte_input() {
     let mut bytes = Vec::new();
-    protocol::status(7, 0, &[1, 2, 3, 4], &mut bytes).unwrap();
-    protocol::status(8, 4, &[], &mut bytes).unwrap();
+    dxl::status(7, 0, &[1, 2, 3, 4], &mut bytes).unwrap();
+    dxl::status(8, 4, &[], &mut bytes).unwrap();
     let mut d = Decoder::new();
     let mut ids = Vec::new();
     for b in &bytes {
@@ -227,8 +227,8 @@ fn unknown_instruction_and_bad_params_are_reported() {
 #[test]
 fn wire_times_at_both_bauds() {
     // 62 bytes of goal positions: 0.62 ms at 1 Mbps, 5.38 ms at 115200.
-    assert!((protocol::wire_time_us(62, 1_000_000) - 620.0).abs() < 1e-9);
-    assert!((protocol::wire_time_us(62, 115_200) - 5381.94).abs() < 0.01);
+    assert!((dxl::wire_time_us(62, 1_000_000) - 620.0).abs() < 1e-9);
+    assert!((dxl::wire_time_us(62, 115_200) - 5381.94).abs() < 0.01);
 }
 
 fn arb_packet() -> impl Strategy<Value = Packet> {
@@ -271,10 +271,10 @@ proptest! {
         for p in found {
             // Each packet's exact bytes, checksum included, were in the input.
             let wire = p.to_bytes();
-            prop_assert_eq!(protocol::checksum(&wire[2..wire.len() - 1]), wire[wire.len() - 1]);
+            prop_assert_eq!(dxl::checksum(&wire[2..wire.len() - 1]), wire[wire.len() - 1]);
             prop_assert!(bytes.windows(wire.len()).any(|w| w == &wire[..]), "{:?}", p);
         }
-        prop_assert!(d.buffered() <= protocol::MAX_PACKET_LEN);
+        prop_assert!(d.buffered() <= dxl::MAX_PACKET_LEN);
     }
 
     #[test]

@@ -1,29 +1,62 @@
-//! Dynamixel Protocol 1.0: the one codec of the stack, for both ends of the wire.
+//! hexapod-dynamixel: Dynamixel Protocol 1.0, the one codec of the stack, for both ends of the wire.
 //!
-//! The servo bus (the master) encodes instruction packets and decodes status packets; the
-//! sim-plant's wire face (the servos) decodes instruction packets and encodes status packets.
-//! Both use this module, so the two sides cannot drift apart. Everything here is pure: bytes in,
-//! bytes or packets out, no I/O, no clock, no panics on any input.
+//! The servo bus (the master, `hexapod-servo-bus`) encodes instruction packets and decodes status
+//! packets; the sim-plant's wire face (the servos) decodes instruction packets and encodes status
+//! packets. Both use this crate, so the two sides cannot drift apart, and neither process crate
+//! imports the other. Everything here is pure: bytes in, bytes or packets out; no serial port, no
+//! IPC, no clock, no panics on any input. The only dependency is `thiserror`.
 //!
-//! # Framing
+//! # What it offers
+//!
+//! | capability | items |
+//! |---|---|
+//! | framing constants | [`HEADER`], [`BROADCAST_ID`], [`MAX_ID`], [`ARBOTIX_ID`], [`MAX_PARAMS`], [`MAX_PACKET_LEN`], [`OVERHEAD`] |
+//! | instruction codes, AX-12A control table | [`inst`], [`reg`] |
+//! | checksum | [`checksum`], [`Packet::checksum`] |
+//! | one packet, either kind | [`Packet`]: [`new`](Packet::new), [`parse`](Packet::parse), [`encode`](Packet::encode), [`to_bytes`](Packet::to_bytes), [`params`](Packet::params), [`error`](Packet::error), [`instruction`](Packet::instruction) |
+//! | building instructions (master side) | [`ping`], [`read`], [`write`], [`sync_write`], [`sync_write_u16`], [`sync_write_goal_and_speed`], [`instruction`] |
+//! | answering (servo side) | [`status`], [`Instruction`], [`SyncWrite`] |
+//! | the ArbotiX-M relay's SYNC_READ | [`sync_read_request`], [`SyncReadAnswer`], [`encode_sync_read_answer`] |
+//! | a byte stream in any chunks | [`Decoder`], [`Decoded`], [`DecoderStats`] |
+//! | wire sizes and times | [`BITS_PER_BYTE`], [`wire_time_us`], [`read_len`], [`sync_write_len`], [`sync_read_len`] |
+//! | what is refused | [`ProtocolError`] (matchable, `Copy`) |
+//!
+//! # Framing and the checksum
 //!
 //! Instruction `FF FF ID LEN INST P1..Pn CHK`, status `FF FF ID LEN ERR P1..Pn CHK`, with
 //! `LEN = n + 2` and `CHK = !(ID + LEN + INST/ERR + sum(P)) & 0xFF`. Both share one layout, so one
 //! type, [`Packet`], carries either: `code` is the instruction of an instruction packet and the
 //! error byte of a status packet. [`Packet::instruction`] interprets it as an instruction (servo
-//! side), [`Packet::error`] as a status error (master side).
+//! side), [`Packet::error`] as a status error (master side; the bits are those of
+//! `hexapod_types::servo_error`).
+//!
+//! ```
+//! use hexapod_dynamixel::{self as dxl, Packet};
+//! // The e-manual's worked example `FF FF 01 05 03 0C 64 AA`: checksum DC.
+//! assert_eq!(dxl::checksum(&[0x01, 0x05, 0x03, 0x0C, 0x64, 0xAA]), 0xDC);
+//! let p = Packet::new(1, dxl::inst::WRITE, &[0x0C, 0x64, 0xAA]).unwrap();
+//! assert_eq!((p.checksum(), p.wire_len(), p.length_byte()), (0xDC, 9, 5));
+//! let (back, used) = Packet::parse(&p.to_bytes()).unwrap();
+//! assert_eq!((back, used), (p, 9));
+//! ```
 //!
 //! # Building packets (master side)
 //!
 //! ```
-//! use hexapod_servo_bus::protocol::{self, reg};
+//! use hexapod_dynamixel::{self as dxl, reg};
 //! let mut out = Vec::new();
-//! // The manual's worked example: WRITE to ID 1 from address 12 the bytes 0x64 0xAA.
-//! protocol::write(1, reg::MIN_VOLTAGE, &[0x64, 0xAA], &mut out).unwrap();
+//! // WRITE to ID 1 from address 12 the bytes 0x64 0xAA.
+//! dxl::write(1, reg::MIN_VOLTAGE, &[0x64, 0xAA], &mut out).unwrap();
 //! assert_eq!(out, [0xFF, 0xFF, 0x01, 0x05, 0x03, 0x0C, 0x64, 0xAA, 0xDC]);
 //! out.clear();
-//! // One SYNC_WRITE of goal positions for two servos.
-//! protocol::sync_write_u16(reg::GOAL_POSITION, &[(1, 512), (2, 600)], &mut out).unwrap();
+//! dxl::ping(1, &mut out).unwrap();
+//! dxl::read(1, reg::PRESENT_POSITION, 8, &mut out).unwrap();
+//! // One SYNC_WRITE of goal positions for two servos, and one with moving speeds too.
+//! dxl::sync_write_u16(reg::GOAL_POSITION, &[(1, 512), (2, 600)], &mut out).unwrap();
+//! dxl::sync_write_goal_and_speed(&[(1, 512, 100), (2, 600, 0)], &mut out).unwrap();
+//! // Any instruction by its code; bad arguments are typed errors, never panics.
+//! dxl::instruction(1, dxl::inst::ACTION, &[], &mut out).unwrap();
+//! assert_eq!(dxl::ping(255, &mut out), Err(dxl::ProtocolError::InvalidId(255)));
 //! ```
 //!
 //! # Decoding a byte stream (either side)
@@ -34,7 +67,7 @@
 //! Skipped bytes and bad frames are counted, never fatal.
 //!
 //! ```
-//! use hexapod_servo_bus::protocol::{Decoder, Decoded};
+//! use hexapod_dynamixel::{Decoded, Decoder};
 //! let mut d = Decoder::new();
 //! d.push(&[0x13, 0xFF, 0xFF, 0x01, 0x02]); // garbage, then half a status packet
 //! assert!(d.next_packet().is_none());
@@ -44,28 +77,31 @@
 //!     other => panic!("{other:?}"),
 //! }
 //! assert_eq!(d.stats().bytes_skipped, 1);
+//! assert_eq!(d.buffered(), 0);
 //! ```
 //!
 //! # Serving instructions (servo side)
 //!
 //! ```
-//! use hexapod_servo_bus::protocol::{self, Decoded, Decoder, Instruction, reg};
+//! use hexapod_dynamixel::{self as dxl, Decoded, Decoder, Instruction, reg};
 //! let mut wire = Vec::new();
-//! protocol::read(3, reg::PRESENT_POSITION, 2, &mut wire).unwrap(); // what the master sent
+//! dxl::read(3, reg::PRESENT_POSITION, 2, &mut wire).unwrap(); // what the master sent
+//! dxl::sync_write_u16(reg::GOAL_POSITION, &[(3, 700), (4, 300)], &mut wire).unwrap();
 //! let mut d = Decoder::new();
 //! d.push(&wire);
-//! let mut answer = Vec::new();
+//! let (mut answer, mut goal) = (Vec::new(), None);
 //! while let Some(Decoded::Packet(p)) = d.next_packet() {
 //!     match p.instruction() {
 //!         Ok(Instruction::Read { address, length }) if p.id == 3 => {
 //!             assert_eq!((address, length), (36, 2));
-//!             protocol::status(3, 0, &512u16.to_le_bytes(), &mut answer).unwrap();
+//!             dxl::status(3, 0, &512u16.to_le_bytes(), &mut answer).unwrap();
 //!         }
-//!         Ok(Instruction::SyncWrite(sw)) => { let _mine = sw.data_for(3); }
+//!         Ok(Instruction::SyncWrite(sw)) => goal = sw.data_for(3).map(|d| d.to_vec()),
 //!         _ => {}
 //!     }
 //! }
 //! assert_eq!(answer, [0xFF, 0xFF, 0x03, 0x04, 0x00, 0x00, 0x02, 0xF6]);
+//! assert_eq!(goal, Some(700u16.to_le_bytes().to_vec()));
 //! ```
 //!
 //! # The ArbotiX-M relay
@@ -74,6 +110,32 @@
 //! `[start, n, id1..idN]`) answered by one status packet from `0xFE` with `n` bytes per servo, `FF`
 //! bytes for a servo that did not answer: [`sync_read_request`] and [`SyncReadAnswer`]; the servo
 //! side of the relay is [`encode_sync_read_answer`].
+//!
+//! ```
+//! use hexapod_dynamixel::{self as dxl, Packet, SyncReadAnswer, reg};
+//! let mut req = Vec::new();
+//! dxl::sync_read_request(reg::PRESENT_POSITION, 2, &[1, 2], &mut req).unwrap();
+//! let mut ans = Vec::new(); // servo 1 at 512, servo 2 silent
+//! dxl::encode_sync_read_answer(&[0x00, 0x02, 0xFF, 0xFF], &mut ans).unwrap();
+//! let (p, _) = Packet::parse(&ans).unwrap();
+//! let a = SyncReadAnswer::parse(&p, 2, &[1, 2]).unwrap();
+//! let got: Vec<_> = a.entries().collect();
+//! assert_eq!(got, [(1, Some(&[0x00, 0x02][..])), (2, None)]);
+//! ```
+//!
+//! # Wire time
+//!
+//! Sizes of the exchanges and their time at a baud rate (8N1, 10 bits a byte), from which the
+//! servo bus computes its read budget before the first byte is sent.
+//!
+//! ```
+//! use hexapod_dynamixel as dxl;
+//! // 18 goal positions in one SYNC_WRITE: 62 bytes, 0.62 ms at 1 Mbps.
+//! assert_eq!(dxl::sync_write_len(2, 18), 62);
+//! assert!((dxl::wire_time_us(62, 1_000_000) - 620.0).abs() < 1e-9);
+//! assert_eq!(dxl::read_len(8), (8, 14));
+//! assert_eq!(dxl::sync_read_len(8, 18), (26, 150));
+//! ```
 //!
 //! # Why not rustypot
 //!
@@ -84,7 +146,7 @@
 //! some bad input (`assert_eq!` on the header, `unwrap` on sizes); its Protocol 1.0 SYNC_READ is
 //! `0x82`, not the ArbotiX's `0x84`; it allocates per packet; it has no servo side, which the
 //! sim-plant needs; and it brings clap, env_logger, log, signal-hook, num_enum and paste as
-//! non-optional dependencies. The codec is ~small and fully tested here, so owning it is cheaper
+//! non-optional dependencies. The codec is small and fully tested here, so owning it is cheaper
 //! than working around those.
 
 use core::fmt;
