@@ -1,8 +1,8 @@
 //! Orientation fusion: gyroscope, accelerometer and (optionally) magnetometer to a quaternion.
 //!
-//! One filter for the robot (`hexapod-imu run`) and the simulator (the sim-plant feeds its
-//! synthetic IMU through the same [`Fusion`]), so the controller sees the same estimator's
-//! behaviour in both. It wraps the `ahrs` crate's filters and adds what they lack:
+//! One filter for the robot (`hexapod-imu run`) and the simulation (`hexapod-imu sim` fuses the
+//! sim-plant's raw readings through the same [`Fusion`]), so the controller sees the same
+//! estimator's behaviour in both. It wraps the `ahrs` crate's filters and adds what they lack:
 //!
 //! - the first sample sets the orientation directly (tilt from the accelerometer, heading from the
 //!   magnetometer), so a robot that starts on a slope is not shown level for seconds;

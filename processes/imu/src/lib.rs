@@ -3,10 +3,12 @@
 //! - [`mpu9150`]: the chip's driver, generic over embedded-hal 1.0 `I2c` (no maintained crate
 //!   covers the MPU-9150 with its AK8975 magnetometer, so this one is ours).
 //! - [`fusion`]: gyro + accelerometer (+ magnetometer) to a quaternion, and the start-up gyro bias;
-//!   the sim-plant runs its synthetic IMU through the same [`fusion::Fusion`].
+//!   one filter for the chip and the simulation.
 //! - [`calibration`]: six-orientation min/max calibration and its TOML file.
 //! - [`pipeline`]: calibration, mounting rotation, bias and fusion per sample, and the
 //!   [`pipeline::Supervisor`] that retries reads and re-initialises a silent sensor.
+//! - [`sim`]: the `sim` source, the sim-plant's raw readings (`hexapod/sim/imu_raw`) through the
+//!   same pipeline, as an event core with its stale rule.
 //!
 //! The library has no clock and does no I/O of its own beyond the bus it is given and the
 //! calibration file; the binary `hexapod-imu` opens the bus and the iceoryx2 services.
@@ -16,3 +18,4 @@ pub mod calibration;
 pub mod fusion;
 pub mod mpu9150;
 pub mod pipeline;
+pub mod sim;

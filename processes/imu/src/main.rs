@@ -1,7 +1,8 @@
 //! `hexapod-imu`: the thin shell. It parses arguments, opens the I2C bus and the iceoryx2
 //! services, and drives the library from a WaitSet interval: `run` publishes
-//! `hexapod/imu/sample` at the sample rate, stamped at the read; `calibrate` records the six
-//! orientations and writes the calibration file.
+//! `hexapod/imu/sample` at the sample rate, stamped at the read; `sim` does the same from the
+//! sim-plant's raw readings (`hexapod/sim/imu_raw`) through `hexapod_imu::sim::SimSource`;
+//! `calibrate` records the six orientations and writes the calibration file.
 
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -12,13 +13,14 @@ use clap::{Parser, Subcommand};
 use hexapod_imu::calibration::{Calibration, Collector, ORIENTATIONS};
 use hexapod_imu::mpu9150::{Config, Mpu9150};
 use hexapod_imu::pipeline::{Notice, Pipeline, Supervisor};
+use hexapod_imu::sim::{SimConfig, SimNotice, SimSource};
 use hexapod_types::ipc::{DOMAIN_ENV, Ipc, Svc, resolve_domain};
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{ImuSample, RobotDescription, imu_status, services};
+use hexapod_types::{ImuRaw, ImuSample, RobotDescription, imu_status, services};
 use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
 use linux_embedded_hal::I2cdev;
 
-/// The MPU-9150 IMU: samples at 100 Hz with fused orientation, or calibration.
+/// The MPU-9150 IMU: samples at 100 Hz with fused orientation (from the chip or the simulator), or calibration.
 #[derive(Debug, Parser)]
 #[command(name = "hexapod-imu", version, about, long_about = None)]
 struct Cli {
@@ -44,6 +46,25 @@ enum Command {
         /// Seconds of stillness at start-up used to estimate the gyro bias.
         #[arg(long, default_value_t = 2.0)]
         bias_seconds: f64,
+    },
+    /// Fuse the simulated sensor's raw readings (hexapod/sim/imu_raw, from hexapod-sim-plant) and
+    /// publish hexapod/imu/sample, exactly as `run` does the chip's.
+    Sim {
+        /// Calibration file (default: uncalibrated, as the simulated chip is).
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// Robot description (for imu.mount_rpy_deg); default: the built-in PhantomX.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// Seconds of stillness at start-up used to estimate the gyro bias.
+        #[arg(long, default_value_t = 2.0)]
+        bias_seconds: f64,
+        /// The raw samples' rate, Hz (the sim-plant's model rate).
+        #[arg(long, default_value_t = 100)]
+        rate: u16,
+        /// Do not fuse the magnetometer (gyro and accelerometer only, as the thesis's DMP).
+        #[arg(long)]
+        no_mag: bool,
     },
     /// Record min/max over six orientations and write the calibration file.
     Calibrate {
@@ -92,7 +113,7 @@ fn main() -> std::process::ExitCode {
     match run_cli(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("hexapod-imu: {e:#}");
+            eprintln!("hexapod-imu: error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }
@@ -106,14 +127,38 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             robot,
             bias_seconds,
         } => {
-            let robot = RobotDescription::load_or_default(robot.as_deref())
-                .context("cannot load the robot description")?;
+            let robot = load_robot(robot.as_deref())?;
             let calibration = Calibration::load_or_default(calibration.as_deref())?;
             let driver = open_driver(&bus)?;
             let domain = resolve_domain(cli.domain.as_deref());
             let ipc = Ipc::open("imu", &domain)
                 .with_context(|| format!("cannot join domain `{domain}`"))?;
             run(&ipc, &bus, driver, calibration, &robot, bias_seconds)
+        }
+        Command::Sim {
+            calibration,
+            robot,
+            bias_seconds,
+            rate,
+            no_mag,
+        } => {
+            let robot = load_robot(robot.as_deref())?;
+            if rate == 0 {
+                anyhow::bail!(
+                    "--rate 0: give the raw samples' rate in Hz (the sim-plant's is 100)"
+                );
+            }
+            let config = SimConfig {
+                rate_hz: f64::from(rate),
+                calibration: Calibration::load_or_default(calibration.as_deref())?,
+                bias_seconds,
+                use_mag: !no_mag,
+                ..SimConfig::new(&robot)
+            };
+            let domain = resolve_domain(cli.domain.as_deref());
+            let ipc = Ipc::open("imu", &domain)
+                .with_context(|| format!("cannot join domain `{domain}`"))?;
+            run_sim(&ipc, config)
         }
         Command::Calibrate {
             bus,
@@ -125,6 +170,91 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             calibrate(&bus, driver, &output, seconds, sweep_seconds)
         }
     }
+}
+
+fn load_robot(path: Option<&Path>) -> anyhow::Result<RobotDescription> {
+    RobotDescription::load_or_default(path).with_context(|| match path {
+        Some(p) => format!(
+            "cannot load the robot description `{}` (check --robot)",
+            p.display()
+        ),
+        None => "cannot load the built-in robot description".to_string(),
+    })
+}
+
+/// The `sim` source: raw samples and an interval at the sample rate into [`SimSource`], its
+/// samples out on `hexapod/imu/sample`.
+fn run_sim(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
+    let raw = ipc
+        .subscriber::<ImuRaw>(services::SIM_IMU_RAW)
+        .with_context(|| format!("cannot subscribe to `{}`", services::SIM_IMU_RAW))?;
+    let mut samples = ipc
+        .publisher::<ImuSample>(services::IMU_SAMPLE)
+        .with_context(|| format!("cannot publish on `{}`", services::IMU_SAMPLE))?;
+    let waitset = ipc.waitset()?;
+    let on_raw = waitset
+        .attach_notification(raw.listener())
+        .context("cannot attach the raw sample listener")?;
+    let tick = waitset
+        .attach_interval(Duration::from_secs_f64(1.0 / config.rate_hz))
+        .context("cannot attach the sample interval")?;
+    eprintln!(
+        "[imu] sim: {} -> {}, {} Hz, magnetometer {}, mount rpy {:?} deg, domain `{}`; gyro bias \
+         over the first {:.1} s",
+        services::SIM_IMU_RAW,
+        services::IMU_SAMPLE,
+        config.rate_hz,
+        if config.use_mag { "on" } else { "off" },
+        config.mount_rpy_deg,
+        ipc.domain(),
+        config.bias_seconds
+    );
+    let mut source = SimSource::new(config, monotonic_ns());
+    let mut emit = |out: hexapod_imu::sim::SimOutput, ipc: &Ipc| {
+        if let Some((sample, origin)) = out.sample
+            && let Err(e) = samples.publish(sample, origin)
+        {
+            ipc.fault(&format!("cannot publish: {e}"));
+        }
+        match out.notice {
+            None => {}
+            Some(SimNotice::FirstSample) => eprintln!("[imu] raw samples arrive"),
+            Some(SimNotice::Calibrated { roll_pitch_rad: [r, p] }) => eprintln!(
+                "[imu] gyro bias known; roll {:+.2} pitch {:+.2} deg",
+                r.to_degrees(),
+                p.to_degrees()
+            ),
+            Some(SimNotice::NothingYet { waited_s }) => ipc.fault(&format!(
+                "no raw sample on `{}` for {waited_s:.1} s: is hexapod-sim-plant running in this domain?",
+                services::SIM_IMU_RAW
+            )),
+            Some(SimNotice::Stopped { silent_s }) => ipc.fault(&format!(
+                "raw samples stopped ({silent_s:.2} s without one): publishing FAULT samples"
+            )),
+            Some(SimNotice::Resumed { silent_s }) => {
+                eprintln!("[imu] raw samples back after {silent_s:.2} s")
+            }
+        }
+    };
+    ipc.run(&waitset, |id| {
+        if id.has_event_from(&on_raw) {
+            let now = monotonic_ns();
+            let mut outs = Vec::new();
+            if let Err(e) = raw.drain(|r| outs.push(source.on_raw(&r, now))) {
+                ipc.fault(&format!("cannot receive raw samples: {e}"));
+            }
+            for out in outs {
+                emit(out, ipc);
+            }
+        }
+        if id.has_event_from(&tick) {
+            let out = source.on_tick(monotonic_ns());
+            emit(out, ipc);
+        }
+        CallbackProgression::Continue
+    })?;
+    eprintln!("[imu] stopped");
+    Ok(())
 }
 
 fn open_driver(bus: &BusArgs) -> anyhow::Result<Mpu9150<I2cdev>> {
