@@ -4,6 +4,7 @@
 //! Everything that crosses a process boundary is defined here, once, so that separately built
 //! processes agree on it (iceoryx2 refuses to connect two differently compiled copies of a type).
 
+pub mod catalog;
 pub mod chain;
 pub mod ipc;
 pub mod messages;

@@ -40,8 +40,9 @@ pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
     fn header_mut(&mut self) -> &mut Header;
 }
 
+// The impls come from the table of the messages, so a new type cannot be left without one.
 macro_rules! impl_message {
-    ($($t:ty),* $(,)?) => {$(
+    ($($name:ident: $t:ty => $service:expr),* $(,)?) => {$(
         impl Message for $t {
             fn header(&self) -> &Header { &self.header }
             fn header_mut(&mut self) -> &mut Header { &mut self.header }
@@ -482,18 +483,7 @@ pub struct Diagnostics {
     pub last_fault: [u8; DIAG_TEXT],
 }
 
-impl_message!(
-    RemoteFrame,
-    MotionCommand,
-    ImuSample,
-    ImuRaw,
-    FootTargets,
-    JointTargets,
-    ServoStates,
-    BodyTruth,
-    SimControl,
-    Diagnostics
-);
+crate::for_each_message!(impl_message);
 
 /// Copies `text` into a fixed NUL-padded field, cutting it at a character boundary if too long.
 pub fn write_fixed_text(field: &mut [u8; DIAG_TEXT], text: &str) {

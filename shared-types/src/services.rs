@@ -21,18 +21,10 @@ pub const SIM_IMU_RAW: &str = "hexapod/sim/imu_raw";
 /// Prefix of the per-process diagnostics services ([`crate::Diagnostics`]), 1 Hz.
 pub const DIAG_PREFIX: &str = "hexapod/diag/";
 
-/// Every fixed service with its payload's type name, for tools that open them all (the recorder).
-pub const ALL: [(&str, &str); 9] = [
-    (REMOTE_FRAME, "RemoteFrame"),
-    (MOTION_COMMAND, "MotionCommand"),
-    (IMU_SAMPLE, "ImuSample"),
-    (GAIT_FEET, "FootTargets"),
-    (IK_JOINTS, "JointTargets"),
-    (SERVO_STATE, "ServoStates"),
-    (SIM_TRUTH, "BodyTruth"),
-    (SIM_CONTROL, "SimControl"),
-    (SIM_IMU_RAW, "ImuRaw"),
-];
+/// Every fixed service with its payload's type name (`("hexapod/gait/feet", "FootTargets")`), for
+/// tools that open them all (the recorder). Made from the table of the messages
+/// ([`crate::catalog`]): the per-process services (a prefix ending in `/`) are not in it.
+pub const ALL: [(&str, &str); crate::catalog::FIXED_SERVICES] = crate::catalog::fixed_services();
 
 /// The diagnostics service of `process`.
 pub fn diag(process: &str) -> String {
