@@ -1,0 +1,245 @@
+//! A child process under test: output collected from both streams, a hard time limit, and no
+//! process left behind when the test ends, pass or fail.
+
+use std::io::Read;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+
+/// How long a child gets to stop on SIGTERM before SIGKILL, when a test ends with it running.
+const STOP_GRACE: Duration = Duration::from_secs(5);
+
+/// A running child: stdout and stderr read by threads into buffers, killed (SIGKILL) by a
+/// watchdog once its time limit has passed, stopped (SIGTERM, then SIGKILL) and reaped on drop.
+#[derive(Debug)]
+pub struct Proc {
+    program: String,
+    pid: i32,
+    child: Arc<Mutex<Child>>,
+    out: Arc<Mutex<String>>,
+    err: Arc<Mutex<String>>,
+    readers: Vec<JoinHandle<()>>,
+    over_limit: Arc<AtomicBool>,
+    done: Arc<AtomicBool>,
+    limit: Duration,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A reader thread that panicked leaves its text usable.
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+fn reader(mut pipe: impl Read + Send + 'static, into: Arc<Mutex<String>>) -> JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 4096];
+        while let Ok(n) = pipe.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            lock(&into).push_str(&String::from_utf8_lossy(&buf[..n]));
+        }
+    })
+}
+
+impl Proc {
+    /// Starts `cmd` with stdout and stderr piped (stdin as `cmd` has it, closed by
+    /// [`crate::TestDomain::command`]); the child is killed once `limit` has passed.
+    pub fn spawn(mut cmd: Command, limit: Duration) -> Self {
+        let program = cmd.get_program().to_string_lossy().into_owned();
+        let mut child = cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {program}: {e}"));
+        let out = Arc::new(Mutex::new(String::new()));
+        let err = Arc::new(Mutex::new(String::new()));
+        let mut readers = Vec::new();
+        if let Some(p) = child.stdout.take() {
+            readers.push(reader(p, Arc::clone(&out)));
+        }
+        if let Some(p) = child.stderr.take() {
+            readers.push(reader(p, Arc::clone(&err)));
+        }
+        let pid = i32::try_from(child.id()).unwrap_or(i32::MAX);
+        let child = Arc::new(Mutex::new(child));
+        let over_limit = Arc::new(AtomicBool::new(false));
+        let done = Arc::new(AtomicBool::new(false));
+        {
+            let (child, over_limit, done) = (
+                Arc::clone(&child),
+                Arc::clone(&over_limit),
+                Arc::clone(&done),
+            );
+            let end = Instant::now() + limit;
+            std::thread::spawn(move || {
+                while !done.load(Ordering::Relaxed) {
+                    if Instant::now() >= end {
+                        let mut c = lock(&child);
+                        // Under the lock and only while not reaped: the pid is still ours.
+                        if matches!(c.try_wait(), Ok(None)) {
+                            over_limit.store(true, Ordering::Relaxed);
+                            let _ = c.kill();
+                        }
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            });
+        }
+        Self {
+            program,
+            pid,
+            child,
+            out,
+            err,
+            readers,
+            over_limit,
+            done,
+            limit,
+        }
+    }
+
+    /// The child's pid.
+    pub fn pid(&self) -> i32 {
+        self.pid
+    }
+
+    /// What the child wrote on stdout so far.
+    pub fn stdout(&self) -> String {
+        lock(&self.out).clone()
+    }
+
+    /// What the child wrote on stderr so far.
+    pub fn stderr(&self) -> String {
+        lock(&self.err).clone()
+    }
+
+    /// Both streams, stderr first (each in order; two pipes read apart do not interleave by
+    /// line), with a note when the time limit killed the child.
+    pub fn output(&self) -> String {
+        let note = if self.over_limit.load(Ordering::Relaxed) {
+            format!("(killed: ran past its time limit of {:?})\n", self.limit)
+        } else {
+            String::new()
+        };
+        format!(
+            "{note}--- {} stderr ---\n{}\n--- stdout ---\n{}",
+            self.program,
+            self.stderr(),
+            self.stdout()
+        )
+    }
+
+    /// Whether the child has exited (and its exit status), without waiting.
+    pub fn try_status(&self) -> Option<ExitStatus> {
+        lock(&self.child).try_wait().ok().flatten()
+    }
+
+    /// Waits until a line of either stream contains `text` and returns that line; panics with
+    /// the output after `limit`, or when the child exits without it.
+    pub fn wait_for_line(&self, text: &str, limit: Duration) -> String {
+        let start = Instant::now();
+        let find = |p: &Self| {
+            let (out, err) = (p.stdout(), p.stderr());
+            out.lines()
+                .chain(err.lines())
+                .find(|l| l.contains(text))
+                .map(str::to_string)
+        };
+        loop {
+            if let Some(line) = find(self) {
+                return line;
+            }
+            if let Some(status) = self.try_status() {
+                self.join_readers_briefly();
+                if let Some(line) = find(self) {
+                    return line;
+                }
+                panic!(
+                    "{} ended ({status}) without `{text}`:\n{}",
+                    self.program,
+                    self.output()
+                );
+            }
+            assert!(
+                start.elapsed() < limit,
+                "`{text}` did not appear within {limit:?}:\n{}",
+                self.output()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Sends `sig` to the child (nothing if it has already been reaped).
+    pub fn signal(&self, sig: Signal) {
+        // try_wait under the lock: a reaped child's pid may belong to another process by now.
+        let mut c = lock(&self.child);
+        if matches!(c.try_wait(), Ok(None)) {
+            let _ = kill(Pid::from_raw(self.pid), sig);
+        }
+    }
+
+    /// Waits for the child to exit and for its output to be read to the end; kills it and
+    /// panics with the output after `limit`.
+    pub fn wait(&mut self, limit: Duration) -> ExitStatus {
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.try_status() {
+                self.join_readers();
+                return status;
+            }
+            if start.elapsed() > limit {
+                let _ = lock(&self.child).kill();
+                panic!(
+                    "{} still running after {limit:?}:\n{}",
+                    self.program,
+                    self.output()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Whether the watchdog killed the child for running past its time limit.
+    pub fn killed_by_limit(&self) -> bool {
+        self.over_limit.load(Ordering::Relaxed)
+    }
+
+    fn join_readers(&mut self) {
+        for r in self.readers.drain(..) {
+            let _ = r.join();
+        }
+    }
+
+    /// After the exit, the readers need a moment to reach EOF; a grandchild holding the pipe
+    /// open must not hang the test, so this does not join.
+    fn join_readers_briefly(&self) {
+        let end = Instant::now() + Duration::from_millis(500);
+        while Instant::now() < end && self.readers.iter().any(|r| !r.is_finished()) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Relaxed);
+        let mut c = lock(&self.child);
+        if matches!(c.try_wait(), Ok(None)) {
+            // A test that ended with the child running (a failed assertion): let it stop
+            // cleanly (its iceoryx2 node removes its files), then make sure.
+            let _ = kill(Pid::from_raw(self.pid), Signal::SIGTERM);
+            let end = Instant::now() + STOP_GRACE;
+            while Instant::now() < end && matches!(c.try_wait(), Ok(None)) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
