@@ -50,6 +50,25 @@ macro_rules! impl_message {
     )*};
 }
 
+/// The name of `code` in a code-to-name table, `"unknown"` when it is not there.
+fn code_name(table: &[(u8, &'static str)], code: u8) -> &'static str {
+    table
+        .iter()
+        .find(|(c, _)| *c == code)
+        .map_or("unknown", |(_, n)| *n)
+}
+
+/// The names of the bits of `bits` that a bit-to-name table knows, lowest bit first.
+fn bit_names(
+    table: &'static [(u8, &'static str)],
+    bits: u8,
+) -> impl Iterator<Item = &'static str> + Clone {
+    table
+        .iter()
+        .filter(move |(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+}
+
 /// Commander button bits as the remote sends them (1 = pressed).
 pub mod buttons {
     /// Right button 1.
@@ -78,6 +97,14 @@ pub mod link {
     pub const LOST: u8 = 1;
     /// No frame was ever received since start.
     pub const WAITING: u8 = 2;
+
+    /// Every status with its name.
+    pub const NAMES: [(u8, &str); 3] = [(OK, "ok"), (LOST, "lost"), (WAITING, "waiting")];
+
+    /// The name of link status `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
 }
 
 /// One raw ArbotiX Commander frame, as decoded from the XBee link.
@@ -146,6 +173,33 @@ impl GaitMode {
     pub fn from_u8(v: u8) -> Option<GaitMode> {
         GaitMode::ALL.into_iter().find(|m| *m as u8 == v)
     }
+
+    /// The mode's name as scenario files, command lines and progress output spell it
+    /// (`"balance-walk"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            GaitMode::FurthestBehind => "furthest-behind",
+            GaitMode::TimeToBoundary => "time-to-boundary",
+            GaitMode::Combined => "combined",
+            GaitMode::BalanceStand => "balance-stand",
+            GaitMode::BalanceWalk => "balance-walk",
+        }
+    }
+
+    /// The mode named `name` (as [`GaitMode::name`] spells it), if any.
+    pub fn from_name(name: &str) -> Option<GaitMode> {
+        GaitMode::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// The name of wire value `v` of [`MotionCommand::mode`]: a mode's name, `"keep"` for 0
+    /// (keep the current mode), `"unknown"` for any other value.
+    pub fn wire_name(v: u8) -> &'static str {
+        match GaitMode::from_u8(v) {
+            Some(m) => m.name(),
+            None if v == 0 => "keep",
+            None => "unknown",
+        }
+    }
 }
 
 /// Bits of [`MotionCommand::flags`].
@@ -154,6 +208,14 @@ pub mod motion_flags {
     pub const STOP: u8 = 0x01;
     /// Sit down (lowest height) and then relax.
     pub const SIT: u8 = 0x02;
+
+    /// Every bit with its name.
+    pub const NAMES: [(u8, &str); 2] = [(STOP, "stop"), (SIT, "sit")];
+
+    /// The names of the bits set in `bits`, lowest first (unknown bits are left out).
+    pub fn names(bits: u8) -> impl Iterator<Item = &'static str> + Clone {
+        super::bit_names(&NAMES, bits)
+    }
 }
 
 /// What the robot is asked to do: the output of any remote, script or teleop.
@@ -218,6 +280,20 @@ pub mod imu_status {
     pub const REINITIALISED: u8 = 3;
     /// The sensor does not answer; values are stale.
     pub const FAULT: u8 = 4;
+
+    /// Every status with its name.
+    pub const NAMES: [(u8, &str); 5] = [
+        (OK, "ok"),
+        (CALIBRATING, "calibrating"),
+        (RETRIED, "retried"),
+        (REINITIALISED, "reinitialised"),
+        (FAULT, "fault"),
+    ];
+
+    /// The name of IMU status `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
 }
 
 /// One IMU sample: raw values in SI units and the fused orientation.
@@ -274,6 +350,14 @@ pub mod phase {
     pub const STANCE: u8 = 0;
     /// The foot is in the air on its swing trajectory.
     pub const SWING: u8 = 1;
+
+    /// Every phase with its name.
+    pub const NAMES: [(u8, &str); 2] = [(STANCE, "stance"), (SWING, "swing")];
+
+    /// The name of phase `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
 }
 
 /// Bits of [`FootTargets::flags`].
@@ -286,6 +370,19 @@ pub mod feet_flags {
     pub const COMMAND_LIMITED: u8 = 0x04;
     /// The remote asked for a stop (link loss); legs return to stance.
     pub const STOPPED: u8 = 0x08;
+
+    /// Every bit with its name.
+    pub const NAMES: [(u8, &str); 4] = [
+        (SLOWED, "slowed"),
+        (HALTED, "halted"),
+        (COMMAND_LIMITED, "command_limited"),
+        (STOPPED, "stopped"),
+    ];
+
+    /// The names of the bits set in `bits`, lowest first (unknown bits are left out).
+    pub fn names(bits: u8) -> impl Iterator<Item = &'static str> + Clone {
+        super::bit_names(&NAMES, bits)
+    }
 }
 
 /// The gait planner's output: where each foot should be, in the body frame.
@@ -327,6 +424,19 @@ pub mod leg_status {
     pub const KEPT_LAST: u8 = 2;
     /// Solved, but at least one tick was clamped to the servo's hard limits.
     pub const CLAMPED: u8 = 3;
+
+    /// Every status with its name.
+    pub const NAMES: [(u8, &str); 4] = [
+        (OK, "ok"),
+        (PROJECTED, "projected"),
+        (KEPT_LAST, "kept_last"),
+        (CLAMPED, "clamped"),
+    ];
+
+    /// The name of leg status `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
 }
 
 /// The IK's output: joint angles and servo ticks for all 18 servos.
@@ -364,6 +474,33 @@ pub mod servo_error {
     pub const OVERLOAD: u8 = 0x20;
     /// Unknown instruction.
     pub const INSTRUCTION: u8 = 0x40;
+
+    /// Every bit with its name, as messages spell it.
+    pub const NAMES: [(u8, &str); 7] = [
+        (VOLTAGE, "input voltage"),
+        (ANGLE_LIMIT, "angle limit"),
+        (OVERHEAT, "overheating"),
+        (RANGE, "range"),
+        (CHECKSUM, "checksum"),
+        (OVERLOAD, "overload"),
+        (INSTRUCTION, "instruction"),
+    ];
+
+    /// The names of the bits set in `bits`, lowest first (bit 7 has no meaning and is left out).
+    pub fn names(bits: u8) -> impl Iterator<Item = &'static str> + Clone {
+        super::bit_names(&NAMES, bits)
+    }
+
+    /// The bits of `bits` as one text for a message: `"overheating, overload"`, or
+    /// `"no error"` when none is set.
+    pub fn describe(bits: u8) -> String {
+        let names: Vec<&str> = names(bits).collect();
+        if names.is_empty() {
+            "no error".into()
+        } else {
+            names.join(", ")
+        }
+    }
 }
 
 /// The servos' reported state, from the servo bus or the sim-plant.
@@ -426,6 +563,18 @@ pub mod sim_command {
     pub const FLOOR_RAMP: u8 = 2;
     /// Put the robot back at the origin, standing, on a level floor.
     pub const RESET: u8 = 3;
+
+    /// Every command with its name.
+    pub const NAMES: [(u8, &str); 3] = [
+        (FLOOR_STEP, "floor_step"),
+        (FLOOR_RAMP, "floor_ramp"),
+        (RESET, "reset"),
+    ];
+
+    /// The name of simulator command `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
 }
 
 /// A request to the simulator: floor tilt, resets.
@@ -579,28 +728,7 @@ mod tests {
         );
     }
 
-    // `type_name` is an unsafe fn only because implementors promise the name is unique; reading it
-    // has no safety condition.
-    #[allow(unsafe_code)]
-    #[test]
-    fn type_names_are_explicit() {
-        use iceoryx2::prelude::ZeroCopySend;
-        let names = [
-            unsafe { RemoteFrame::type_name() },
-            unsafe { MotionCommand::type_name() },
-            unsafe { ImuSample::type_name() },
-            unsafe { ImuRaw::type_name() },
-            unsafe { FootTargets::type_name() },
-            unsafe { JointTargets::type_name() },
-            unsafe { ServoStates::type_name() },
-            unsafe { BodyTruth::type_name() },
-            unsafe { SimControl::type_name() },
-            unsafe { Diagnostics::type_name() },
-        ];
-        for n in names {
-            assert!(n.starts_with("hexapod::"), "{n}");
-        }
-    }
+    // The explicit type names are checked against the table of the messages (catalog.rs).
 
     #[test]
     fn body_truth_json_has_the_public_field_names() {
@@ -662,6 +790,74 @@ mod tests {
         );
         assert_eq!((s.mode, s.header), (walk.mode, walk.header));
         assert_eq!(s.flags & motion_flags::SIT, 0, "a stop is not a sit");
+    }
+
+    /// Every code-to-name table: each constant has its own name, unknown codes say so, and the
+    /// bit tables name exactly the bits that are set.
+    #[test]
+    fn code_tables_name_every_code_once() {
+        fn distinct(table: &[(u8, &str)]) {
+            for (i, (c, n)) in table.iter().enumerate() {
+                for (c2, n2) in &table[i + 1..] {
+                    assert!(c != c2 && n != n2, "{table:?}");
+                }
+            }
+        }
+        for t in [
+            &leg_status::NAMES[..],
+            &imu_status::NAMES,
+            &link::NAMES,
+            &phase::NAMES,
+            &sim_command::NAMES,
+            &servo_error::NAMES,
+            &feet_flags::NAMES,
+            &motion_flags::NAMES,
+        ] {
+            distinct(t);
+        }
+        assert_eq!(leg_status::name(leg_status::KEPT_LAST), "kept_last");
+        assert_eq!(leg_status::name(leg_status::CLAMPED), "clamped");
+        assert_eq!(leg_status::name(9), "unknown");
+        assert_eq!(imu_status::name(imu_status::FAULT), "fault");
+        assert_eq!(imu_status::name(imu_status::CALIBRATING), "calibrating");
+        assert_eq!(link::name(link::LOST), "lost");
+        assert_eq!(link::name(link::WAITING), "waiting");
+        assert_eq!(phase::name(phase::SWING), "swing");
+        assert_eq!(sim_command::name(sim_command::FLOOR_RAMP), "floor_ramp");
+        assert_eq!(sim_command::name(0), "unknown");
+        for (bit, _) in servo_error::NAMES {
+            assert_eq!(bit.count_ones(), 1);
+        }
+        let bits = servo_error::OVERLOAD | servo_error::OVERHEAT | 0x80;
+        assert_eq!(
+            servo_error::names(bits).collect::<Vec<_>>(),
+            ["overheating", "overload"]
+        );
+        assert_eq!(servo_error::describe(bits), "overheating, overload");
+        assert_eq!(servo_error::describe(0), "no error");
+        assert_eq!(servo_error::describe(servo_error::VOLTAGE), "input voltage");
+        assert_eq!(
+            feet_flags::names(feet_flags::HALTED | feet_flags::STOPPED).collect::<Vec<_>>(),
+            ["halted", "stopped"]
+        );
+        assert_eq!(feet_flags::names(0).count(), 0);
+        assert_eq!(
+            motion_flags::names(motion_flags::SIT).collect::<Vec<_>>(),
+            ["sit"]
+        );
+    }
+
+    #[test]
+    fn gait_mode_names_round_trip() {
+        for m in GaitMode::ALL {
+            assert_eq!(GaitMode::from_name(m.name()), Some(m));
+            assert_eq!(GaitMode::wire_name(m as u8), m.name());
+        }
+        assert_eq!(GaitMode::BalanceWalk.name(), "balance-walk");
+        assert_eq!(GaitMode::FurthestBehind.name(), "furthest-behind");
+        assert_eq!(GaitMode::wire_name(0), "keep");
+        assert_eq!(GaitMode::wire_name(4), "unknown");
+        assert_eq!(GaitMode::from_name("walk"), None);
     }
 
     #[test]
