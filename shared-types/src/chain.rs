@@ -174,6 +174,16 @@ impl KinematicChain {
             .into()
     }
 
+    /// A point of `leg`'s frame in the body frame (the mount alone, no joint). Panics if
+    /// `leg >= 6`.
+    pub fn leg_to_body(&self, leg: usize, p_leg: [f64; 3]) -> [f64; 3] {
+        self.legs[leg]
+            .mount
+            .transform_point(&Point3::from(p_leg))
+            .coords
+            .into()
+    }
+
     /// The six feet in the body frame for 18 goal or present ticks (`leg * 3 + joint` order).
     ///
     /// Each servo turns about its own axis by its ticks from the centre; the description's
@@ -235,6 +245,14 @@ mod tests {
                 0.0,
             ];
             assert!(dist(femur, out) < 1e-12, "leg {leg}: {femur:?}");
+        }
+        // The mount alone: LF's leg-frame x is 45 degrees left of body x.
+        let lf = c.leg_to_body(0, [2f64.sqrt() * 0.1, 0.0, -0.02]);
+        assert!(dist(lf, [0.22, 0.16, -0.02]) < 1e-12, "{lf:?}");
+        for leg in 0..LEGS {
+            let q = [0.2, -0.1, 0.3];
+            let via_leg = c.leg_to_body(leg, c.foot_leg(leg, q));
+            assert!(dist(via_leg, c.foot_body(leg, q)) < 1e-12, "leg {leg}");
         }
         // LM points along body +y and RM along -y, whatever the IK thinks.
         let lm = c.foot_body(1, [0.0; 3]);

@@ -2,11 +2,15 @@
 //! IK's ticks stay inside the description's hard limits, nothing is NaN, the status tells the
 //! truth (OK reaches the target, PROJECTED stays on its bearing and is the nearest reachable
 //! point, KEPT_LAST repeats the previous answer), and smoothing never sends 0.
+//!
+//! "Reaches" is measured with the shared-types [`KinematicChain`], not the IK's own FK, so the
+//! IK's equations are checked against an independent model of the robot.
 
 // Test code: a failed expectation in a helper is the test failing, with its message.
 #![allow(clippy::expect_used)]
 
-use hexapod_ik::{Ik, IkOptions, Kinematics, LegSolution};
+use hexapod_ik::{Ik, IkOptions, LegSolution};
+use hexapod_types::chain::KinematicChain;
 use hexapod_types::{FootTargets, JOINTS, LEGS, RobotDescription, leg_status};
 use proptest::prelude::*;
 
@@ -56,6 +60,56 @@ fn check_in_limits(
     Ok(())
 }
 
+/// The foot in the femur-tibia plane at coxa 0, `[out from the femur joint, up]`, by the chain.
+fn planar(
+    chain: &KinematicChain,
+    desc: &RobotDescription,
+    leg: usize,
+    femur: f64,
+    tibia: f64,
+) -> [f64; 2] {
+    let p = chain.foot_leg(leg, [0.0, femur, tibia]);
+    [p[0] - desc.geometry.coxa_m, p[2]]
+}
+
+/// Per leg, a 121 x 121 grid of femur and tibia angles over the limits (on the IK's knee branch:
+/// interior knee angle 0..180 deg) with the foot in the plane, leaving out feet behind the coxa
+/// axis (not a place the IK answers with). Computed once: the chain is not cheap in a debug build.
+fn limit_grids() -> &'static [Vec<([f64; 2], [f64; 2])>; LEGS] {
+    static GRIDS: std::sync::OnceLock<[Vec<([f64; 2], [f64; 2])>; LEGS]> =
+        std::sync::OnceLock::new();
+    GRIDS.get_or_init(|| {
+        let desc = RobotDescription::phantomx();
+        let chain = KinematicChain::new(&desc);
+        let tibia_offset_rad = desc.geometry.tibia_offset_deg.to_radians();
+        core::array::from_fn(|leg| {
+            let lim = |j| {
+                let [lo, hi] = desc.tick_limits(leg, j);
+                let a = desc.tick_to_angle(leg, j, f64::from(lo));
+                let b = desc.tick_to_angle(leg, j, f64::from(hi));
+                (a.min(b), a.max(b))
+            };
+            let (f_lo, f_hi) = lim(1);
+            let (t_lo, t_hi) = lim(2);
+            let t_lo = t_lo.max(tibia_offset_rad - core::f64::consts::PI);
+            let t_hi = t_hi.min(tibia_offset_rad);
+            let n = 120;
+            let mut grid = Vec::new();
+            for i in 0..=n {
+                for k in 0..=n {
+                    let f = f_lo + (f_hi - f_lo) * f64::from(i) / f64::from(n);
+                    let t = t_lo + (t_hi - t_lo) * f64::from(k) / f64::from(n);
+                    let p = planar(&chain, &desc, leg, f, t);
+                    if p[0] >= -desc.geometry.coxa_m {
+                        grid.push(([f, t], p));
+                    }
+                }
+            }
+            grid
+        })
+    })
+}
+
 fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
 }
@@ -94,13 +148,13 @@ proptest! {
     #[test]
     fn the_status_tells_the_truth(leg in 0usize..LEGS, p_leg in any_point()) {
         let desc = RobotDescription::phantomx();
-        let kin = Kinematics::new(&desc);
+        let chain = KinematicChain::new(&desc);
         let mut ik = Ik::new(&desc, IkOptions::default());
         let before = ik.last_solution(leg);
-        let target = kin.leg_to_body(leg, p_leg);
+        let target = chain.leg_to_body(leg, p_leg);
         let s = ik.solve_leg(leg, target);
         check_in_limits(&desc, leg, &s)?;
-        let reached = kin.fk_body(leg, s.angles_rad);
+        let reached = chain.foot_body(leg, s.angles_rad);
         match s.status {
             leg_status::OK => {
                 let d = (0..3).map(|i| (reached[i] - target[i]).powi(2)).sum::<f64>().sqrt();
@@ -116,7 +170,7 @@ proptest! {
                     let diff = hexapod_ik::kinematics::wrap_pi(coxa_bearing - target_bearing);
                     prop_assert!(diff.abs() < 1e-6, "bearing moved by {diff} rad");
                 }
-                let foot = kin.fk_leg_frame(leg, s.angles_rad);
+                let foot = chain.foot_leg(leg, s.angles_rad);
                 let (sb, cb) = (-s.angles_rad[0]).sin_cos();
                 prop_assert!((foot[1] * cb - foot[0] * sb).abs() < 1e-9, "foot off the plane: {foot:?}");
                 // Projecting is idempotent: the reached point is reachable and solves to itself.
@@ -125,7 +179,7 @@ proptest! {
                 for j in 0..3 {
                     prop_assert!(again.ticks[j].abs_diff(s.ticks[j]) <= 1, "{again:?} vs {s:?}");
                 }
-                let d = (0..3).map(|i| (kin.fk_body(leg, again.angles_rad)[i] - reached[i]).powi(2)).sum::<f64>().sqrt();
+                let d = (0..3).map(|i| (chain.foot_body(leg, again.angles_rad)[i] - reached[i]).powi(2)).sum::<f64>().sqrt();
                 prop_assert!(d < 1e-6, "re-solving the projected point moved it by {d} m");
             }
             leg_status::KEPT_LAST => {
@@ -151,38 +205,18 @@ proptest! {
         h in -0.35f64..0.35,
     ) {
         let desc = RobotDescription::phantomx();
-        let kin = Kinematics::new(&desc);
+        let chain = KinematicChain::new(&desc);
         let mut ik = Ik::new(&desc, IkOptions::default());
-        let target = kin.leg_to_body(leg, [radial, 0.0, h]);
+        let target = chain.leg_to_body(leg, [radial, 0.0, h]);
         let s = ik.solve_leg(leg, target);
         prop_assert!(s.status == leg_status::OK || s.status == leg_status::PROJECTED, "{s:?}");
-        let g = *kin.geometry();
-        let xi_target = [radial - g.coxa_m, h];
-        let got = kin.planar_fk(s.angles_rad[1], s.angles_rad[2]);
+        let coxa_m = desc.geometry.coxa_m;
+        let xi_target = [radial - coxa_m, h];
+        let got = planar(&chain, &desc, leg, s.angles_rad[1], s.angles_rad[2]);
         let best = dist2(got, xi_target);
-        let lim = |j| {
-            let [lo, hi] = desc.tick_limits(leg, j);
-            let a = desc.tick_to_angle(leg, j, f64::from(lo));
-            let b = desc.tick_to_angle(leg, j, f64::from(hi));
-            (a.min(b), a.max(b))
-        };
-        let (f_lo, f_hi) = lim(1);
-        let (t_lo, t_hi) = lim(2);
-        // The IK's branch: interior knee angle (tibia offset - tibia) within 0..180 deg.
-        let t_lo = t_lo.max(g.tibia_offset_rad - core::f64::consts::PI);
-        let t_hi = t_hi.min(g.tibia_offset_rad);
-        let n = 120;
-        for i in 0..=n {
-            for k in 0..=n {
-                let f = f_lo + (f_hi - f_lo) * f64::from(i) / f64::from(n);
-                let t = t_lo + (t_hi - t_lo) * f64::from(k) / f64::from(n);
-                let p = kin.planar_fk(f, t);
-                if p[0] < -g.coxa_m {
-                    continue; // behind the coxa axis: not a place the IK answers with
-                }
-                let d = dist2(p, xi_target);
-                prop_assert!(d >= best - 1e-12, "({f}, {t}) is closer: {} < {}", d.sqrt(), best.sqrt());
-            }
+        for &([f, t], p) in &limit_grids()[leg] {
+            let d = dist2(p, xi_target);
+            prop_assert!(d >= best - 1e-12, "({f}, {t}) is closer: {} < {}", d.sqrt(), best.sqrt());
         }
     }
 }
