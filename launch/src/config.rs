@@ -130,7 +130,8 @@ pub struct ProcessEntry {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file cannot be read.
-    #[error("cannot read launch file {path}: {source}")]
+    // The OS error is the source, which `{:#}` prints after the message.
+    #[error("cannot read launch file {path}")]
     Read {
         /// The file.
         path: PathBuf,
@@ -187,7 +188,7 @@ pub enum ConfigError {
         reason: String,
     },
     /// A variable could not be expanded; `key` says where.
-    #[error("`{key}`: {source}")]
+    #[error("`{key}`")]
     Var {
         /// Where the string came from.
         key: String,
@@ -195,7 +196,10 @@ pub enum ConfigError {
         source: vars::VarError,
     },
     /// The command of a process was found neither next to the launcher nor on PATH.
-    #[error("process `{process}`: command `{command}` not found next to {beside} or on PATH")]
+    #[error(
+        "process `{process}`: command `{command}` not found next to {beside} or on PATH \
+         (build the workspace's binaries with `cargo build --workspace --bins`, or give a path)"
+    )]
     CommandNotFound {
         /// The process.
         process: String,

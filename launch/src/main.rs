@@ -73,7 +73,7 @@ fn main() -> ExitCode {
     let signals = match Signals::install() {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("hexapod-launch: {e}");
+            eprintln!("hexapod-launch: error: {e}");
             return ExitCode::from(1);
         }
     };
@@ -113,7 +113,8 @@ fn launch(args: &Args, signals: &Signals) -> anyhow::Result<u8> {
         set: args.set.clone(),
         vars: args.vars.clone(),
     }
-    .apply(&mut merged)?;
+    .apply(&mut merged)
+    .with_context(|| format!("launch file {}", file.display()))?;
     let lookup = Lookup::from_env();
     let builtins = [
         ("domain", domain.clone()),
@@ -127,7 +128,8 @@ fn launch(args: &Args, signals: &Signals) -> anyhow::Result<u8> {
         ),
         ("launch_dir", launch_dir.display().to_string()),
     ];
-    let plan = config::resolve(merged, &builtins, &lookup, args.dry_run)?;
+    let plan = config::resolve(merged, &builtins, &lookup, args.dry_run)
+        .with_context(|| format!("launch file {}", file.display()))?;
 
     if args.dry_run {
         print!("{}", run::describe(&plan, &domain, &run_dir));

@@ -51,21 +51,23 @@ const SUMMARY_TIMEOUT: Duration = Duration::from_secs(120);
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// Signal setup failed.
+    // The causes are part of the messages, not `source`s: this error is printed both alone
+    // (`{}`, a child's log note) and in an anyhow chain (`{:#}`), which would print them twice.
     #[error("cannot set up signal handling: {0}")]
-    Signals(#[source] nix::Error),
+    Signals(nix::Error),
     /// A file of the run could not be written.
-    #[error("{what}: {source}")]
+    #[error("{what}: {error}")]
     Io {
         /// What we were doing.
         what: String,
         /// The OS error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> RunError {
     let what = what.into();
-    move |source| RunError::Io { what, source }
+    move |error| RunError::Io { what, error }
 }
 
 /// How to run a plan.
@@ -145,16 +147,16 @@ pub fn exec_trampoline() -> Option<u8> {
         }
     }
     let Some(program) = args.next() else {
-        eprintln!("hexapod-launch: {TRAMPOLINE_ARG} needs a program");
+        eprintln!("hexapod-launch: error: {TRAMPOLINE_ARG} needs a program");
         return Some(127);
     };
     if let Err(e) = SigSet::all().thread_unblock() {
-        eprintln!("hexapod-launch: cannot unblock signals: {e}");
+        eprintln!("hexapod-launch: error: cannot unblock signals for the child: {e}");
         return Some(127);
     }
     let err = Command::new(&program).args(args).exec();
     eprintln!(
-        "hexapod-launch: cannot run {}: {err}",
+        "hexapod-launch: error: cannot run {}: {err}",
         program.to_string_lossy()
     );
     Some(127)

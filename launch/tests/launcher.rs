@@ -125,7 +125,7 @@ ready = {{ service = "{service}" }}
         ),
     );
     let d = domain("replace");
-    let replacement = format!("talker={TESTCHILD} publish {service} --value 7");
+    let replacement = format!("talker={} publish {service} --value 7", *TESTCHILD);
     let mut l = Launch::start(
         &f,
         &[
@@ -442,7 +442,7 @@ fn next_process_waits_until_the_service_exists() {
 [[process]]
 name = "slow"
 command = "sh"
-args = ["-c", "sleep 0.5; exec {TESTCHILD} publish hexapod/test/slow"]
+args = ["-c", "sleep 0.5; exec {testchild} publish hexapod/test/slow"]
 ready = {{ service = "hexapod/test/slow" }}
 
 [[process]]
@@ -451,7 +451,8 @@ command = "hexapod-launch-testchild"
 args = ["check-service", "hexapod/test/slow"]
 required = true
 ends_set = true
-"#
+"#,
+            testchild = *TESTCHILD
         ),
     );
     let d = domain("ready");
@@ -672,6 +673,7 @@ ends_set = true
     let mut script = std::process::Command::new("script")
         .args(["-qefc", &line, "/dev/null"])
         .env("NO_COLOR", "1")
+        .env("PATH", path_with_testchild())
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

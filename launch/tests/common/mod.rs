@@ -1,24 +1,45 @@
-//! Running the real launcher binary in a test: a private folder and domain, output collected
-//! from both streams, a hard time limit, and no process left behind when a test fails.
+//! Running the real launcher binary in a test, on the workspace's test support
+//! (`hexapod-test-support`: a private domain whose files are removed at the end, output collected
+//! from both streams, a hard time limit, no process left behind when a test fails), plus what
+//! only the launcher's tests need: launch files in a folder, the pids the launcher reported, and
+//! a crashed publisher's leftovers.
 
 // Test support: a failed expectation is a failed test.
 #![allow(dead_code, clippy::expect_used, clippy::unwrap_used)]
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::process::{Command, ExitStatus};
+use std::sync::LazyLock;
+use std::time::Duration;
 
+pub use hexapod_test_support::TestDomain;
+use hexapod_test_support::{Proc, domain_files, example};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
 pub const LAUNCHER: &str = env!("CARGO_BIN_EXE_hexapod-launch");
-pub const TESTCHILD: &str = env!("CARGO_BIN_EXE_hexapod-launch-testchild");
 
-/// A unique domain for this test process and tag.
-pub fn domain(tag: &str) -> String {
-    format!("t{}_{tag}", std::process::id())
+/// The test child (an example of this package, built by `cargo test`).
+pub static TESTCHILD: LazyLock<String> =
+    LazyLock::new(|| example("hexapod-launch-testchild").display().to_string());
+
+/// A hard limit for one launcher run: past it the launcher is killed and the test fails.
+const HARD_LIMIT: Duration = Duration::from_secs(120);
+
+/// A private domain for this test; its iceoryx2 files are removed when it drops.
+pub fn domain(tag: &str) -> TestDomain {
+    TestDomain::new(tag)
+}
+
+/// `PATH` with the test child's folder first, so launch files can name `hexapod-launch-testchild`
+/// (the launcher looks next to itself, then on PATH).
+pub fn path_with_testchild() -> std::ffi::OsString {
+    let dir = Path::new(TESTCHILD.as_str())
+        .parent()
+        .expect("examples folder")
+        .to_path_buf();
+    let rest = std::env::var_os("PATH").unwrap_or_default();
+    std::env::join_paths(std::iter::once(dir).chain(std::env::split_paths(&rest))).expect("PATH")
 }
 
 /// A temporary folder with launch files in it.
@@ -50,66 +71,42 @@ impl Files {
 
 /// A running launcher.
 pub struct Launch {
-    child: Option<Child>,
-    out: Arc<Mutex<String>>,
-    err: Arc<Mutex<String>>,
-    status: Option<ExitStatus>,
-}
-
-fn collect(mut pipe: impl Read + Send + 'static, out: Arc<Mutex<String>>) {
-    std::thread::spawn(move || {
-        let mut buf = [0u8; 4096];
-        while let Ok(n) = pipe.read(&mut buf) {
-            if n == 0 {
-                break;
-            }
-            out.lock()
-                .expect("output lock")
-                .push_str(&String::from_utf8_lossy(&buf[..n]));
-        }
-    });
+    proc: Option<Proc>,
 }
 
 impl Launch {
     /// Starts `hexapod-launch ARGS` with logs under `files`.
     pub fn start(files: &Files, args: &[&str]) -> Self {
-        let mut child = Command::new(LAUNCHER)
-            .args(args)
+        let mut cmd = Command::new(LAUNCHER);
+        cmd.args(args)
             .arg("--logs")
             .arg(files.logs())
             .env_remove("HEXAPOD_DOMAIN")
             .env("NO_COLOR", "1")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start the launcher");
-        let out = Arc::new(Mutex::new(String::new()));
-        let err = Arc::new(Mutex::new(String::new()));
-        collect(child.stdout.take().expect("stdout"), Arc::clone(&out));
-        collect(child.stderr.take().expect("stderr"), Arc::clone(&err));
+            .env("PATH", path_with_testchild())
+            .stdin(std::process::Stdio::null());
         Self {
-            child: Some(child),
-            out,
-            err,
-            status: None,
+            proc: Some(Proc::spawn(cmd, HARD_LIMIT)),
         }
     }
 
-    /// Both streams, stderr (the launcher's notes and the children's stderr) first: each is
-    /// in order, but two pipes read apart do not interleave by line.
+    fn proc(&self) -> &Proc {
+        self.proc.as_ref().expect("running")
+    }
+
+    /// Both streams, stderr (the launcher's notes and the children's stderr) first.
     pub fn output(&self) -> String {
-        format!("{}\n--- stdout ---\n{}", self.notes(), self.stdout())
+        self.proc().output()
     }
 
     /// The launcher's stderr.
     pub fn notes(&self) -> String {
-        self.err.lock().expect("output lock").clone()
+        self.proc().stderr()
     }
 
     /// The launcher's stdout.
     pub fn stdout(&self) -> String {
-        self.out.lock().expect("output lock").clone()
+        self.proc().stdout()
     }
 
     /// The lines process `name` printed (either stream), prefix and padding removed.
@@ -126,30 +123,9 @@ impl Launch {
         self.lines_of(name).iter().any(|l| l.starts_with(text))
     }
 
-    /// Waits until the output contains `text`; panics (after cleanup) after `limit`.
+    /// Waits until a line of the output contains `text`; panics (after cleanup) after `limit`.
     pub fn wait_for(&mut self, text: &str, limit: Duration) {
-        let start = Instant::now();
-        while !self.output().contains(text) {
-            if start.elapsed() > limit {
-                panic!(
-                    "`{text}` did not appear within {limit:?}; output:\n{}",
-                    self.output()
-                );
-            }
-            if let Some(c) = self.child.as_mut()
-                && let Ok(Some(st)) = c.try_wait()
-            {
-                // Let the reader threads catch up before judging.
-                std::thread::sleep(Duration::from_millis(100));
-                if !self.output().contains(text) {
-                    panic!(
-                        "launcher ended ({st}) without `{text}`; output:\n{}",
-                        self.output()
-                    );
-                }
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        self.proc().wait_for_line(text, limit);
     }
 
     /// Counts occurrences of `text` in the output.
@@ -158,42 +134,28 @@ impl Launch {
     }
 
     pub fn signal(&self, sig: Signal) {
-        if let Some(c) = &self.child {
-            kill(Pid::from_raw(c.id() as i32), sig).expect("signal the launcher");
-        }
+        self.proc().signal(sig);
     }
 
     /// Waits for the launcher to exit; kills it and panics after `limit`.
     pub fn wait(&mut self, limit: Duration) -> ExitStatus {
-        let start = Instant::now();
-        let child = self.child.as_mut().expect("running");
-        loop {
-            if let Some(st) = child.try_wait().expect("try_wait") {
-                self.status = Some(st);
-                // The reader threads end at EOF; give them a moment.
-                std::thread::sleep(Duration::from_millis(100));
-                return st;
-            }
-            if start.elapsed() > limit {
-                panic!(
-                    "launcher still running after {limit:?}; output:\n{}",
-                    self.output()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        self.proc.as_mut().expect("running").wait(limit)
     }
 
     /// The pids the launcher reported starting (`started NAME (pid N)`).
     pub fn child_pids(&self) -> Vec<i32> {
-        self.output()
-            .lines()
-            .filter_map(|l| {
-                let rest = l.split("(pid ").nth(1)?;
-                rest.trim_end_matches(')').parse().ok()
-            })
-            .collect()
+        pids_in(&self.output())
     }
+}
+
+fn pids_in(output: &str) -> Vec<i32> {
+    output
+        .lines()
+        .filter_map(|l| {
+            let rest = l.split("(pid ").nth(1)?;
+            rest.trim_end_matches(')').parse().ok()
+        })
+        .collect()
 }
 
 /// Whether a process with that pid exists.
@@ -203,22 +165,14 @@ pub fn alive(pid: i32) -> bool {
 
 impl Drop for Launch {
     fn drop(&mut self) {
-        let pids = self.child_pids();
-        if let Some(mut c) = self.child.take()
-            && self.status.is_none()
-        {
-            // A failed test: ask the launcher to stop its set, then make sure.
-            let _ = kill(Pid::from_raw(c.id() as i32), Signal::SIGTERM);
-            let start = Instant::now();
-            while start.elapsed() < Duration::from_secs(8) {
-                if let Ok(Some(_)) = c.try_wait() {
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        let pids = self
+            .proc
+            .as_ref()
+            .map(|p| pids_in(&p.output()))
+            .unwrap_or_default();
+        // Stops the launcher first (SIGTERM: it stops its set; SIGKILL after a grace period)...
+        drop(self.proc.take());
+        // ...then whatever of its set survived a killed launcher.
         for pid in pids {
             if alive(pid) {
                 let _ = kill(Pid::from_raw(pid), Signal::SIGKILL);
@@ -230,28 +184,10 @@ impl Drop for Launch {
 /// The files of a domain: shared memory in /dev/shm and iceoryx2's node and service files
 /// under /tmp/iceoryx2, all named with the domain's prefix `hx_<domain>_`.
 pub fn shm_files(domain: &str) -> Vec<String> {
-    fn walk(dir: &Path, prefix: &str, found: &mut Vec<String>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries.filter_map(Result::ok) {
-            let path = e.path();
-            if path.is_dir() {
-                walk(&path, prefix, found);
-            } else if e
-                .file_name()
-                .to_str()
-                .is_some_and(|n| n.starts_with(prefix))
-            {
-                found.push(path.display().to_string());
-            }
-        }
-    }
-    let prefix = format!("hx_{domain}_");
-    let mut found = Vec::new();
-    walk(Path::new("/dev/shm"), &prefix, &mut found);
-    walk(Path::new("/tmp/iceoryx2"), &prefix, &mut found);
-    found
+    domain_files(domain)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect()
 }
 
 /// The only run folder under `logs` (not `latest`).
@@ -269,19 +205,13 @@ pub fn run_dir(logs: &Path) -> PathBuf {
 /// Starts a publisher outside any launcher and SIGKILLs it: its node's resources stay behind,
 /// as after a crashed run.
 pub fn leave_stale_resources(domain: &str) {
-    let mut child = std::process::Command::new(TESTCHILD)
-        .args(["--domain", domain, "publish", "hexapod/test/stale"])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .expect("testchild");
-    let mut line = String::new();
-    std::io::BufRead::read_line(
-        &mut std::io::BufReader::new(child.stdout.take().expect("stdout")),
-        &mut line,
-    )
-    .expect("first line");
+    let mut cmd = Command::new(TESTCHILD.as_str());
+    cmd.args(["--domain", domain, "publish", "hexapod/test/stale"]);
+    let p = Proc::spawn(cmd, HARD_LIMIT);
+    let line = p.wait_for_line("publishing", Duration::from_secs(20));
     assert!(line.starts_with("publishing"), "{line}");
-    child.kill().expect("SIGKILL");
-    child.wait().expect("reap");
+    p.signal(Signal::SIGKILL);
+    let mut p = p;
+    p.wait(Duration::from_secs(10));
     assert!(!shm_files(domain).is_empty(), "a killed node leaves files");
 }

@@ -1,5 +1,9 @@
 //! A small, controllable child for the launcher's own tests: it prints, exits, crashes, ignores
 //! SIGTERM, or publishes on a service, so the tests need none of the real processes.
+//!
+//! An example rather than a `[[bin]]`: `cargo test -p hexapod-launch` builds it with the tests,
+//! while release builds, `cargo install` and scripts/install-beaglebone never see it. The tests
+//! find it in `target/<profile>/examples/` (`hexapod_test_support::example`).
 
 use std::io::Write;
 use std::path::PathBuf;
