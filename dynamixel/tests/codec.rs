@@ -95,10 +95,7 @@ fn sync_write_of_18_goal_positions_is_62_bytes() {
 #[test]
 fn builders_refuse_bad_input() {
     let mut out = Vec::new();
-    assert_eq!(
-        dxl::ping(255, &mut out),
-        Err(ProtocolError::InvalidId(255))
-    );
+    assert_eq!(dxl::ping(255, &mut out), Err(ProtocolError::InvalidId(255)));
     assert!(matches!(
         dxl::sync_write(30, 2, [(1u8, &[1u8][..])], &mut out),
         Err(ProtocolError::DataLength { want: 2, got: 1 })

@@ -23,4 +23,3 @@ fn main() {
     }
     divan::main();
 }
-

@@ -125,7 +125,8 @@ pub struct Reply {
 }
 
 impl Reply {
-    fn new(error: u8, bytes: &[u8]) -> Self {
+    /// An answer with these error bits and data (at most [`MAX_READ`] bytes are kept).
+    pub fn new(error: u8, bytes: &[u8]) -> Self {
         let mut data = [0; 16];
         let n = bytes.len().min(16);
         data[..n].copy_from_slice(&bytes[..n]);

@@ -1,6 +1,7 @@
 //! The servo bus's behaviour: start-up, one cycle per JointTargets, fault handling, watchdog
-//! hold, sit-down. The driver owns a [`Bus`] over any [`BytePort`] and takes the time as an
-//! argument, so tests run it against a fake or a pseudo-terminal peer without a clock.
+//! hold, sit-down. The driver owns a [`ServoLink`] (the [`Bus`](crate::Bus) on the wire, an
+//! in-memory link in the unit tests) and takes the time as an argument, so it has no port and no
+//! clock of its own. [`crate::core`] turns the process's events into calls of this driver.
 //!
 //! A cycle ([`Driver::cycle`]): work out this period's goals (following the targets, catching up
 //! at a limited speed where a joint would otherwise jump, holding, or sitting down), send them in
@@ -16,9 +17,10 @@ use std::time::Duration;
 
 use hexapod_types::{JOINTS, JointTargets, RobotDescription, ServoStates, servo_error};
 
-use crate::bus::{Bus, BusCounters, BusError, Reply, Transport};
-use crate::port::BytePort;
 use hexapod_dynamixel::reg;
+
+use crate::bus::{BusCounters, BusError, Reply, Transport};
+use crate::link::ServoLink;
 use crate::timing::{self, BusTiming, STATE_BLOCK_LEN};
 
 /// Settings of the driver (the binary maps its arguments onto these).
@@ -183,10 +185,10 @@ struct Joint {
     seen: bool,
 }
 
-/// The servo bus's behaviour over one [`Bus`].
+/// The servo bus's behaviour over one [`ServoLink`].
 #[derive(Debug)]
-pub struct Driver<P: BytePort> {
-    bus: Bus<P>,
+pub struct Driver<L: ServoLink> {
+    bus: L,
     cfg: DriverConfig,
     timing: BusTiming,
     min_voltage_dv: u8,
@@ -206,7 +208,6 @@ pub struct Driver<P: BytePort> {
     error_cursor: usize,
     cycles: u64,
     low_cycles: u32,
-    tx: Vec<u8>,
     origin_ns: u64,
 }
 
@@ -223,11 +224,11 @@ pub fn signed_load(raw: u16) -> i16 {
     }
 }
 
-impl<P: BytePort> Driver<P> {
+impl<L: ServoLink> Driver<L> {
     /// Finds all 18 servos, checks model and voltage, configures them, enables torque holding the
     /// present pose. Fails naming each missing servo by its joint.
     pub fn start(
-        mut bus: Bus<P>,
+        mut bus: L,
         robot: &RobotDescription,
         cfg: DriverConfig,
     ) -> Result<Self, StartError> {
@@ -245,17 +246,8 @@ impl<P: BytePort> Driver<P> {
                 Transport::Arbotix => timing::RELAY_SERVO_BAUD,
             })
         });
-        let ones: Vec<(u8, [u8; 1])> = ids.iter().map(|id| (*id, [delay])).collect();
-        bus.sync_write(reg::RETURN_DELAY, 1, ones.iter().map(|(i, d)| (*i, &d[..])))?;
-        let levels: Vec<(u8, [u8; 1])> = ids
-            .iter()
-            .map(|id| (*id, [timing::STATUS_RETURN_LEVEL]))
-            .collect();
-        bus.sync_write(
-            reg::STATUS_RETURN_LEVEL,
-            1,
-            levels.iter().map(|(i, d)| (*i, &d[..])),
-        )?;
+        bus.write_byte_all(&ids, reg::RETURN_DELAY, delay)?;
+        bus.write_byte_all(&ids, reg::STATUS_RETURN_LEVEL, timing::STATUS_RETURN_LEVEL)?;
 
         // 2. Everyone there, and the right model.
         let mut model = [None::<u16>; JOINTS];
@@ -276,10 +268,11 @@ impl<P: BytePort> Driver<P> {
                 }
                 Transport::Arbotix => {
                     let want: Vec<u8> = missing.iter().map(|j| ids[*j]).collect();
-                    bus.read_many(&want, reg::MODEL_NUMBER, 2, |i, r| {
+                    bus.read_each(&want, reg::MODEL_NUMBER, 2, &mut |i, r| {
                         if let Ok(r) = r {
                             model[missing[i]] = Some(r.u16_at(0));
                         }
+                        true
                     })?;
                 }
             }
@@ -324,7 +317,6 @@ impl<P: BytePort> Driver<P> {
             error_cursor: 0,
             cycles: 0,
             low_cycles: 0,
-            tx: Vec::with_capacity(128),
             origin_ns: 0,
             cfg,
         };
@@ -406,8 +398,8 @@ impl<P: BytePort> Driver<P> {
         self.labels.get(index).map_or("?", String::as_str)
     }
 
-    /// The bus, for tests and tools.
-    pub fn bus_mut(&mut self) -> &mut Bus<P> {
+    /// The link, for tests and tools.
+    pub fn bus_mut(&mut self) -> &mut L {
         &mut self.bus
     }
 
@@ -575,24 +567,13 @@ impl<P: BytePort> Driver<P> {
                 (j.id, g, s)
             })
             .collect();
-        self.tx.clear();
-        if with_speed {
-            hexapod_dynamixel::sync_write_goal_and_speed(&goals, &mut self.tx)?;
-        } else {
-            let g: Vec<(u8, u16)> = goals.iter().map(|(i, g, _)| (*i, *g)).collect();
-            hexapod_dynamixel::sync_write_u16(reg::GOAL_POSITION, &g, &mut self.tx)?;
-        }
-        let tx = std::mem::take(&mut self.tx);
-        let r = self.bus.send_raw(&tx);
-        self.tx = tx;
-        r
+        self.bus.write_goals(&goals, with_speed)
     }
 
     fn set_torque_all(&mut self, on: bool) -> Result<(), BusError> {
-        let v = [u8::from(on)];
         let ids: Vec<u8> = self.joints.iter().map(|j| j.id).collect();
         self.bus
-            .sync_write(reg::TORQUE_ENABLE, 1, ids.iter().map(|id| (*id, &v[..])))?;
+            .write_byte_all(&ids, reg::TORQUE_ENABLE, u8::from(on))?;
         for j in &mut self.joints {
             j.torque_on = on;
         }
@@ -651,32 +632,15 @@ impl<P: BytePort> Driver<P> {
         }
         let ids: Vec<u8> = chosen.iter().map(|j| self.joints[*j].id).collect();
         let mut results: Vec<(usize, Option<Reply>)> = Vec::with_capacity(chosen.len());
-        match self.bus.transport() {
-            Transport::Direct => {
-                let mut timeouts = 0;
-                for (k, id) in ids.iter().enumerate() {
-                    match self.bus.read(*id, reg::PRESENT_POSITION, STATE_BLOCK_LEN) {
-                        Ok(r) => results.push((chosen[k], Some(r))),
-                        Err(BusError::Io(e)) => return Err(BusError::Io(e)),
-                        Err(e) => {
-                            results.push((chosen[k], None));
-                            if matches!(e, BusError::Timeout { .. }) {
-                                timeouts += 1;
-                            }
-                        }
-                    }
-                    if max_timeouts.is_some_and(|m| timeouts >= m) {
-                        break;
-                    }
+        let mut timeouts = 0;
+        self.bus
+            .read_each(&ids, reg::PRESENT_POSITION, STATE_BLOCK_LEN, &mut |k, r| {
+                if matches!(r, Err(BusError::Timeout { .. })) {
+                    timeouts += 1;
                 }
-            }
-            Transport::Arbotix => {
-                self.bus
-                    .read_many(&ids, reg::PRESENT_POSITION, STATE_BLOCK_LEN, |i, r| {
-                        results.push((chosen[i], r.ok()));
-                    })?;
-            }
-        }
+                results.push((chosen[k], r.ok()));
+                !max_timeouts.is_some_and(|m| timeouts >= m)
+            })?;
         let attempted = results.len();
         for (j, r) in results {
             let joint = &mut self.joints[j];
@@ -826,7 +790,11 @@ impl<P: BytePort> Driver<P> {
             ),
             Event::Online(j) => format!("{} answers again", self.label(*j)),
             Event::ErrorBits(j, bits) => {
-                format!("{} reports {}", self.label(*j), error_names(*bits))
+                format!(
+                    "{} reports {}",
+                    self.label(*j),
+                    servo_error::describe(*bits)
+                )
             }
             Event::ErrorCleared(j) => format!("{} error cleared", self.label(*j)),
             Event::LowVoltage(v) => format!("supply {v:.1} V is low: sitting down, then relaxing"),
@@ -836,29 +804,6 @@ impl<P: BytePort> Driver<P> {
             Event::Relaxed => "sat down, torque off".into(),
             Event::PortError(t) => format!("serial port error: {t}"),
         }
-    }
-}
-
-/// Names of the error bits set in `bits`, for messages.
-pub fn error_names(bits: u8) -> String {
-    const NAMES: [(u8, &str); 7] = [
-        (servo_error::VOLTAGE, "input voltage"),
-        (servo_error::ANGLE_LIMIT, "angle limit"),
-        (servo_error::OVERHEAT, "overheating"),
-        (servo_error::RANGE, "range"),
-        (servo_error::CHECKSUM, "checksum"),
-        (servo_error::OVERLOAD, "overload"),
-        (servo_error::INSTRUCTION, "instruction"),
-    ];
-    let names: Vec<&str> = NAMES
-        .iter()
-        .filter(|(b, _)| bits & b != 0)
-        .map(|(_, n)| *n)
-        .collect();
-    if names.is_empty() {
-        "no error".into()
-    } else {
-        names.join(", ")
     }
 }
 
@@ -889,11 +834,5 @@ mod tests {
         assert_eq!(toward(0.0, 10.0, 3.0), 3.0);
         assert_eq!(toward(9.0, 10.0, 3.0), 10.0);
         assert_eq!(toward(10.0, 0.0, 4.0), 6.0);
-    }
-
-    #[test]
-    fn error_names_list_every_bit() {
-        assert_eq!(error_names(0x21), "input voltage, overload");
-        assert_eq!(error_names(0), "no error");
     }
 }

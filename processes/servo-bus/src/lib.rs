@@ -5,7 +5,11 @@
 //! - [`port`]: the byte port trait the bus talks through, and its `serialport` implementation.
 //! - [`bus`]: the master end: requests and answers, direct or through the ArbotiX-M relay.
 //! - [`timing`]: wire time per exchange and the read budget of a control period.
-//! - [`driver`]: start-up, one cycle per JointTargets, faults, watchdog hold, sit-down.
+//! - [`core`]: the process as one event-driven core ([`core::ServoCore`]): targets, ticks,
+//!   the watchdog and shutdown in; states, faults and the end of a shutdown out.
+//! - [`driver`]: start-up, one bus cycle, faults, watchdog hold, sit-down, low voltage.
+//! - [`link`]: the servo-level bus operations the rules ask for ([`ServoLink`]), performed by
+//!   the [`Bus`] on the wire (or an in-memory link in the unit tests).
 //! - [`tools`]: the owner's tools (scan, read, write, torque, set-id).
 //!
 //! Inputs: `hexapod/ik/joints` (JointTargets). Output: `hexapod/servo/state` (ServoStates), one per
@@ -17,11 +21,17 @@
 //! through `Ipc::fault`.
 
 pub mod bus;
+pub mod core;
 pub mod driver;
+pub mod link;
+#[cfg(test)]
+mod mock;
 pub mod port;
 pub mod timing;
 pub mod tools;
 
+pub use crate::core::{Input, Output, Report, ServoCore};
 pub use bus::{Bus, BusError, Transport};
 pub use driver::{Driver, DriverConfig, Event, Phase, StartError};
+pub use link::ServoLink;
 pub use port::{BytePort, Serial};

@@ -1,18 +1,19 @@
 //! hexapod-servo-bus: the shell around the library. It only parses arguments, opens the port and
-//! the services, waits on a WaitSet and maps messages to [`Driver`] calls; the behaviour lives in
-//! the library (`driver`, `tools`).
+//! the services, turns WaitSet wake-ups into [`Input`]s for the [`ServoCore`], and publishes and
+//! prints what it returns; the behaviour lives in the library (`core`, `driver`, `tools`).
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use hexapod_servo_bus::driver::{Driver, DriverConfig, Event, WATCHDOG};
-use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
 use hexapod_dynamixel as dxl;
+use hexapod_servo_bus::core::{Input, Output, Report, ServoCore};
+use hexapod_servo_bus::driver::{DriverConfig, WATCHDOG};
+use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
 use hexapod_servo_bus::{Bus, Serial, Transport, tools};
 use hexapod_types::ipc::{Ipc, resolve_domain};
-use hexapod_types::{JointTargets, RobotDescription, ServoStates, services};
+use hexapod_types::{JointTargets, RobotDescription, ServoStates, services, servo_error};
 use iceoryx2::prelude::CallbackProgression;
 
 /// Dynamixel Protocol 1.0 servo bus for the hexapod: JointTargets in, ServoStates out, plus the
@@ -288,10 +289,7 @@ fn scan(port: &PortArgs, from: u8, to: u8) -> Result<()> {
             f64::from(f.voltage_dv) / 10.0,
             f.temperature_c,
             if f.error != 0 {
-                format!(
-                    "  error: {}",
-                    hexapod_servo_bus::driver::error_names(f.error)
-                )
+                format!("  error: {}", servo_error::describe(f.error))
             } else {
                 String::new()
             }
@@ -324,7 +322,14 @@ fn run(
         port.baud(),
         port.transport
     );
-    let mut driver = Driver::start(bus, &robot, cfg).context("starting the servo bus")?;
+    let mut core = ServoCore::start(bus, &robot, cfg).with_context(|| {
+        format!(
+            "starting the servo bus on {} at {} baud ({:?})",
+            port.port,
+            port.baud(),
+            port.transport
+        )
+    })?;
     eprintln!("[servo-bus] all 18 servos found, torque on, holding the present pose");
 
     let ipc = Ipc::open("servo-bus", &resolve_domain(domain.as_deref()))?;
@@ -333,48 +338,42 @@ fn run(
     let waitset = ipc.waitset()?;
     let on_joints = waitset
         .attach_deadline(joints.listener(), WATCHDOG)
-        .map_err(|e| anyhow::anyhow!("cannot attach the joint targets' deadline: {e:?}"))?;
+        .with_context(|| format!("cannot attach the deadline of {}", services::IK_JOINTS))?;
     let period = Duration::from_secs_f64(1.0 / rate);
     let tick = waitset
         .attach_interval(period)
-        .map_err(|e| anyhow::anyhow!("cannot attach the cycle interval: {e:?}"))?;
+        .context("cannot attach the cycle interval")?;
 
     let t0 = Instant::now();
-    let mut last_cycle_s = f64::NEG_INFINITY;
-    let mut line = LineReport::default();
-    let mut cycle = |driver: &mut Driver<Serial>, now_s: f64| {
-        let (s, events) = driver.cycle(now_s);
-        for e in &events {
-            report(&ipc, driver, e);
+    let mut emit = |out: Output| {
+        if let Some(s) = out.states
+            && let Err(e) = states.publish(s, s.header.origin_ns)
+        {
+            ipc.fault(&format!("cannot publish {}: {e}", services::SERVO_STATE));
         }
-        if let Err(e) = states.publish(s, s.header.origin_ns) {
-            ipc.fault(&format!("cannot publish servo states: {e}"));
+        for r in &out.reports {
+            match r {
+                Report::Fault(text) => ipc.fault(text),
+                Report::Info(text) => eprintln!("[servo-bus] {text}"),
+            }
         }
-        line.check(&ipc, driver, now_s);
+        out.finished
     };
     let shutdown = ipc.run(&waitset, |id| {
         let now_s = t0.elapsed().as_secs_f64();
         if id.has_event_from(&on_joints) {
             let mut latest = None;
             if let Err(e) = joints.drain(|t| latest = Some(t)) {
-                ipc.fault(&format!("cannot read joint targets: {e}"));
+                ipc.fault(&format!("cannot read {}: {e}", services::IK_JOINTS));
             }
-            if let Some(t) = latest {
-                if let Some(e) = driver.set_targets(&t) {
-                    report(&ipc, &driver, &e);
-                }
-                cycle(&mut driver, now_s);
-                last_cycle_s = now_s;
+            if let Some(targets) = &latest {
+                emit(core.handle(Input::Targets { targets, now_s }));
             }
-        } else if id.has_missed_deadline(&on_joints)
-            && let Some(e) = driver.watchdog_expired()
-        {
-            report(&ipc, &driver, &e);
+        } else if id.has_missed_deadline(&on_joints) {
+            emit(core.handle(Input::TargetsLate));
         }
-        // Without targets (waiting, holding, sitting) the interval keeps states flowing.
-        if id.has_event_from(&tick) && now_s - last_cycle_s > 1.5 * period.as_secs_f64() {
-            cycle(&mut driver, now_s);
-            last_cycle_s = now_s;
+        if id.has_event_from(&tick) {
+            emit(core.handle(Input::Tick { now_s }));
         }
         CallbackProgression::Continue
     });
@@ -384,66 +383,23 @@ fn run(
         Ok(how) => eprintln!("[servo-bus] {how:?}: sitting down, then torque off"),
         Err(e) => eprintln!("[servo-bus] the loop failed ({e}): sitting down, then torque off"),
     }
-    driver.sit_down();
-    // The WaitSet returns at once after a signal, so the sit-down is timed by sleeping; it is
-    // bounded, and torque goes off at the end whatever happened.
-    let until = Instant::now() + Duration::from_secs(6);
-    while !driver.is_relaxed() && Instant::now() < until {
-        let (_, events) = driver.cycle(t0.elapsed().as_secs_f64());
-        for e in &events {
-            eprintln!("[servo-bus] {}", driver.describe(e));
-        }
+    // The WaitSet returns at once after a signal, so the sit-down's ticks come from sleeping;
+    // the core bounds it (SIT_DOWN_TIMEOUT_S) and ends with torque off.
+    let mut finished = emit(core.handle(Input::Shutdown {
+        now_s: t0.elapsed().as_secs_f64(),
+    }));
+    while finished.is_none() {
         std::thread::sleep(period);
+        finished = emit(core.handle(Input::Tick {
+            now_s: t0.elapsed().as_secs_f64(),
+        }));
     }
-    if !driver.is_relaxed() {
-        eprintln!("[servo-bus] the sit-down did not finish in time: torque off now");
+    if let Some(f) = finished {
+        let summary = f.summary();
+        f.torque_off
+            .with_context(|| format!("disabling torque on {} ({summary})", port.port))?;
+        eprintln!("[servo-bus] torque off. {summary}");
     }
-    driver.relax_now().context("disabling torque")?;
-    let c = driver.counters();
-    eprintln!(
-        "[servo-bus] torque off. line: {} requests, {} timeouts, {} bad checksums, {} framing \
-         errors, {} bytes skipped",
-        c.requests, c.timeouts, c.checksum_errors, c.framing_errors, c.bytes_skipped
-    );
     shutdown.context("the servo bus loop failed")?;
     Ok(())
-}
-
-fn report(ipc: &Ipc, driver: &Driver<Serial>, e: &Event) {
-    let text = driver.describe(e);
-    match e {
-        Event::Online(_)
-        | Event::ErrorCleared(_)
-        | Event::Resume
-        | Event::VoltageRecovered(_)
-        | Event::Relaxed => eprintln!("[servo-bus] {text}"),
-        _ => ipc.fault(&text),
-    }
-}
-
-/// Reports line trouble (timeouts, bad frames) at most once a second, as a count.
-#[derive(Debug, Default)]
-struct LineReport {
-    last_s: f64,
-    timeouts: u64,
-    bad: u64,
-}
-
-impl LineReport {
-    fn check(&mut self, ipc: &Ipc, driver: &Driver<Serial>, now_s: f64) {
-        if now_s - self.last_s < 1.0 {
-            return;
-        }
-        self.last_s = now_s;
-        let c = driver.counters();
-        let bad = c.checksum_errors + c.framing_errors;
-        let (dt, db) = (c.timeouts - self.timeouts, bad - self.bad);
-        self.timeouts = c.timeouts;
-        self.bad = bad;
-        if dt + db > 0 {
-            ipc.fault(&format!(
-                "line: {dt} timeouts, {db} bad frames in the last second"
-            ));
-        }
-    }
 }

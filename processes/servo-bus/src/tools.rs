@@ -112,10 +112,7 @@ pub fn scan<P: BytePort>(
     ids: impl IntoIterator<Item = u8>,
     mut progress: impl FnMut(u8),
 ) -> Result<Vec<Found>, BusError> {
-    let ids: Vec<u8> = ids
-        .into_iter()
-        .filter(|id| *id <= dxl::MAX_ID)
-        .collect();
+    let ids: Vec<u8> = ids.into_iter().filter(|id| *id <= dxl::MAX_ID).collect();
     let mut found = Vec::new();
     match bus.transport() {
         Transport::Direct => {
@@ -272,8 +269,7 @@ pub fn torque<P: BytePort>(bus: &mut Bus<P>, ids: &[u8], on: bool) -> Result<(),
         }
         if !present.is_empty() {
             let mut tx = Vec::new();
-            dxl::sync_write_u16(reg::GOAL_POSITION, &present, &mut tx)
-                .map_err(BusError::from)?;
+            dxl::sync_write_u16(reg::GOAL_POSITION, &present, &mut tx).map_err(BusError::from)?;
             bus.send_raw(&tx)?;
             let ids: Vec<u8> = present.iter().map(|(id, _)| *id).collect();
             bus.sync_write(

@@ -22,7 +22,10 @@ fn robot() -> RobotDescription {
 fn start_with(
     bus: FakeBus,
     transport: Transport,
-) -> (Driver<FakePort>, std::sync::Arc<std::sync::Mutex<FakeBus>>) {
+) -> (
+    Driver<Bus<FakePort>>,
+    std::sync::Arc<std::sync::Mutex<FakeBus>>,
+) {
     let (port, shared) = FakePort::new(bus);
     let bus = Bus::new(port, transport, transport.default_baud());
     let d = Driver::start(bus, &robot(), DriverConfig::default()).expect("start");
@@ -37,7 +40,7 @@ fn targets(ticks: u16) -> JointTargets {
 }
 
 /// Runs `n` cycles from `t0`, returning the time after and every event.
-fn run(d: &mut Driver<FakePort>, t0: f64, n: usize) -> (f64, Vec<Event>) {
+fn run(d: &mut Driver<Bus<FakePort>>, t0: f64, n: usize) -> (f64, Vec<Event>) {
     let mut events = Vec::new();
     let mut t = t0;
     for _ in 0..n {

@@ -24,7 +24,7 @@ fn open(peer: &PtyPeer, transport: Transport) -> Bus<Serial> {
         .with_reply_timeout(Duration::from_millis(30))
 }
 
-fn start(peer: &PtyPeer, transport: Transport) -> Driver<Serial> {
+fn start(peer: &PtyPeer, transport: Transport) -> Driver<Bus<Serial>> {
     Driver::start(
         open(peer, transport),
         &RobotDescription::phantomx(),

@@ -14,8 +14,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use hexapod_servo_bus::BytePort;
 use hexapod_dynamixel::{self as dxl, Decoded, Decoder, Instruction, inst, reg};
+use hexapod_servo_bus::BytePort;
 
 /// One emulated servo.
 #[derive(Debug, Clone)]
