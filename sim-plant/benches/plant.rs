@@ -1,5 +1,5 @@
 //! How fast the whole plant runs: one simulated second (100 model samples of 18 servos, leg
-//! kinematics, contact fit, loads and IMU with fusion) per iteration, standing and walking.
+//! kinematics, contact fit, loads and the raw IMU reading) per iteration, standing and walking.
 //! Target (issue 4): well under 1 ms of CPU per simulated second.
 //!
 //! `cargo bench -p hexapod-sim-plant --bench plant`

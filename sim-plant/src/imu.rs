@@ -3,10 +3,16 @@
 //! From the body's true motion it makes what the chip reports: specific force (gravity and
 //! acceleration) and angular rate in the sensor frame, through the chip's 44 Hz low-pass (the
 //! DLPF setting the imu process uses), plus the AK8975's view of the Earth's field; each with white
-//! noise and a bias. The gyroscope's bias after calibration is the drift the thesis measured
-//! (Table 4.2: roll -3.91e-6, pitch -2.17e-6, yaw -3.51e-3 deg/s), so a fusion that integrates it
-//! drifts as the robot's did. The noise comes from a seeded RNG: a run is repeatable, and noise can
-//! be switched off for tests that compare against exact values.
+//! noise and a bias. Only the sensor: the fusion is `hexapod-imu`'s, which reads these values
+//! (published as `hexapod_types::ImuRaw`) as it reads the chip's.
+//!
+//! The gyroscope has a turn-on bias (the zero-rate offset), which the imu process's start-up
+//! estimate measures and removes, and on top of it a bias that builds up as the die warms
+//! ([`ImuParams::warm_up_s`]) to the drift the thesis measured after calibration (Table 4.2:
+//! roll -3.91e-6, pitch -2.17e-6, yaw -3.51e-3 deg/s). The start-up estimate cannot see that part,
+//! so a fusion without a magnetometer drifts in yaw as the robot's did. The noise comes from a
+//! seeded RNG: a run is repeatable, and noise can be switched off for tests that compare against
+//! exact values.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::{SeedableRng, rngs::SmallRng};
@@ -31,15 +37,22 @@ pub struct ImuParams {
     pub accel_bias_m_s2: f64,
     /// Spread of the magnetometer's hard-iron bias, microtesla.
     pub mag_bias_ut: f64,
-    /// Gyro bias after calibration, rad/s (Table 4.2's drift).
+    /// Spread of the gyroscope's turn-on bias (zero-rate offset), rad/s; removed by the imu
+    /// process's start-up estimate.
+    pub gyro_bias_rad_s: f64,
+    /// Gyro bias that builds up after start-up, rad/s (Table 4.2's drift after calibration).
     pub gyro_drift_rad_s: [f64; 3],
+    /// Time constant of that build-up (the die warming), seconds.
+    pub warm_up_s: f64,
     /// Earth's field in the world frame (x forward at start, z up), microtesla.
     pub earth_field_ut: [f64; 3],
     /// Low-pass corner of the chip, Hz.
     pub dlpf_hz: f64,
     /// Die temperature, degrees Celsius.
     pub temperature_c: f64,
-    /// Sensor frame relative to the body, roll, pitch, yaw (rad).
+    /// Sensor frame relative to the body, roll, pitch, yaw (rad): the rotation from the body
+    /// frame to the sensor frame, as the description's `imu.mount_rpy_deg` (the plant sets it
+    /// from the description).
     pub mount_rpy_rad: [f64; 3],
 }
 
@@ -53,11 +66,13 @@ impl Default for ImuParams {
             mag_noise_ut: 0.3,
             accel_bias_m_s2: 0.05,
             mag_bias_ut: 2.0,
+            gyro_bias_rad_s: 0.5f64.to_radians(),
             gyro_drift_rad_s: [
                 (-3.91e-6f64).to_radians(),
                 (-2.17e-6f64).to_radians(),
                 (-3.51e-3f64).to_radians(),
             ],
+            warm_up_s: 20.0,
             // southern Sweden (where the thesis robot walked): ~16 uT horizontal, ~48 uT down
             earth_field_ut: [16.0, 0.0, -48.0],
             dlpf_hz: 44.0,
@@ -78,6 +93,9 @@ pub struct ImuReading {
     pub mag_ut: [f64; 3],
     /// Die temperature, degrees Celsius.
     pub temperature_c: f64,
+    /// True when the magnetometer has a new measurement (the imu process starts the AK8975's
+    /// next single measurement after each read, and it takes 7.3 ms: one per 10 ms sample).
+    pub mag_fresh: bool,
 }
 
 /// The simulated sensor's state: motion history, filters, biases and the RNG.
@@ -87,7 +105,9 @@ pub struct ImuModel {
     mount: UnitQuaternion<f64>,
     rng: SmallRng,
     accel_bias: Vector3<f64>,
+    gyro_bias: Vector3<f64>,
     mag_bias: Vector3<f64>,
+    elapsed_s: f64,
     last_pos: [Vector3<f64>; 2],
     last_rot: UnitQuaternion<f64>,
     samples: u64,
@@ -111,10 +131,14 @@ impl ImuModel {
                 gauss(&mut rng) * s,
             )
         };
-        let (accel_bias, mag_bias) = if params.noise {
-            (normal3(params.accel_bias_m_s2), normal3(params.mag_bias_ut))
+        let (accel_bias, gyro_bias, mag_bias) = if params.noise {
+            (
+                normal3(params.accel_bias_m_s2),
+                normal3(params.gyro_bias_rad_s),
+                normal3(params.mag_bias_ut),
+            )
         } else {
-            (Vector3::zeros(), Vector3::zeros())
+            (Vector3::zeros(), Vector3::zeros(), Vector3::zeros())
         };
         let mount = UnitQuaternion::from_euler_angles(
             params.mount_rpy_rad[0],
@@ -129,7 +153,9 @@ impl ImuModel {
             mount,
             rng,
             accel_bias,
+            gyro_bias,
             mag_bias,
+            elapsed_s: 0.0,
             last_pos: [position; 2],
             last_rot: rotation,
             samples: 0,
@@ -158,6 +184,7 @@ impl ImuModel {
         self.last_pos = [position, self.last_pos[0]];
         self.last_rot = rotation;
         self.samples += 1;
+        self.elapsed_s += dt;
         let sensor = (rotation * self.mount).inverse();
         let specific = sensor * (accel_world + Vector3::new(0.0, 0.0, GRAVITY));
         let gyro = self.mount.inverse() * body_rate;
@@ -170,12 +197,13 @@ impl ImuModel {
         let mut gyro = self.gyro_filtered;
         let mut mag = sensor * Vector3::from(self.params.earth_field_ut);
         if self.params.drift {
-            gyro += Vector3::from(self.params.gyro_drift_rad_s);
+            let warm = 1.0 - (-self.elapsed_s / self.params.warm_up_s.max(1e-3)).exp();
+            gyro += Vector3::from(self.params.gyro_drift_rad_s) * warm;
         }
         let mut temperature_c = self.params.temperature_c;
         if self.params.noise {
             accel += self.accel_bias + self.noise3(self.params.accel_noise_m_s2);
-            gyro += self.noise3(self.params.gyro_noise_rad_s);
+            gyro += self.gyro_bias + self.noise3(self.params.gyro_noise_rad_s);
             mag += self.mag_bias + self.noise3(self.params.mag_noise_ut);
             temperature_c += gauss(&mut self.rng) * 0.05;
         }
@@ -184,6 +212,7 @@ impl ImuModel {
             gyro_rad_s: gyro.into(),
             mag_ut: mag.into(),
             temperature_c,
+            mag_fresh: true,
         }
     }
 
@@ -243,6 +272,33 @@ mod tests {
             r = imu.sample(p, rot, 0.01);
         }
         assert!((r.gyro_rad_s[2] - 0.5).abs() < 1e-6, "{r:?}");
+    }
+
+    #[test]
+    fn the_drift_builds_up_after_start_so_a_start_up_bias_estimate_misses_it() {
+        let params = ImuParams {
+            noise: false,
+            drift: true,
+            ..ImuParams::default()
+        };
+        let p = Vector3::new(0.0, 0.0, 0.09);
+        let q = UnitQuaternion::identity();
+        let mut imu = ImuModel::new(params.clone(), 1, p, q);
+        let mut early = 0.0;
+        for _ in 0..200 {
+            early += imu.sample(p, q, 0.01).gyro_rad_s[2] / 200.0;
+        }
+        let mut late = 0.0;
+        for _ in 0..20_000 {
+            late = imu.sample(p, q, 0.01).gyro_rad_s[2];
+        }
+        let drift = params.gyro_drift_rad_s[2];
+        // the first 2 s see about 5 % of it; 200 s later all of it
+        assert!(early.abs() < 0.06 * drift.abs(), "{early} vs {drift}");
+        assert!(
+            (late - drift).abs() < 1e-3 * drift.abs(),
+            "{late} vs {drift}"
+        );
     }
 
     #[test]

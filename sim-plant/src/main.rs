@@ -1,13 +1,14 @@
 //! `hexapod-sim-plant`: the simulated robot as a process. This file only parses arguments, opens
-//! services and the pseudo-terminal, keeps real time and moves bytes; the plant and the servos'
-//! protocol are in the `hexapod_sim_plant` library.
+//! services and the pseudo-terminal, turns wake-ups into events for the library's
+//! `events::SimCore` (which holds the real-time clock and every publishing rule) and publishes
+//! what it returns, and moves bytes between the pseudo-terminal and `wire::Wire`.
 //!
 //! - `hexapod-sim-plant services`: `hexapod/ik/joints` and `hexapod/sim/control` in;
-//!   `hexapod/servo/state`, `hexapod/imu/sample` (100 Hz) and `hexapod/sim/truth` out. Replaces
-//!   servo-bus and imu in a process set.
+//!   `hexapod/servo/state`, `hexapod/sim/imu_raw` (100 Hz) and `hexapod/sim/truth` out. Replaces
+//!   servo-bus in a process set; `hexapod-imu sim` turns the raw readings into IMU samples.
 //! - `hexapod-sim-plant wire --pty PATH`: 18 AX-12A on a pseudo-terminal (PATH becomes a symlink
 //!   to its slave side) for servo-bus or any Dynamixel tool; `hexapod/sim/control` in,
-//!   `hexapod/imu/sample` and `hexapod/sim/truth` out.
+//!   `hexapod/sim/imu_raw` and `hexapod/sim/truth` out.
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -18,12 +19,13 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
+use hexapod_sim_plant::events::{Event, Face, Output, SimCore};
 use hexapod_sim_plant::wire::{Wire, WireConfig};
 use hexapod_sim_plant::{Plant, PlantConfig};
-use hexapod_types::ipc::{Ipc, resolve_domain};
+use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
-    BodyTruth, ImuSample, JointTargets, RobotDescription, ServoStates, SimControl, services,
+    BodyTruth, ImuRaw, JointTargets, RobotDescription, ServoStates, SimControl, services,
 };
 use iceoryx2::prelude::CallbackProgression;
 
@@ -37,9 +39,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// On services: joint targets in; servo states, IMU samples and ground truth out.
+    /// On services: joint targets in; servo states, raw IMU readings and ground truth out.
     Services(ServicesArgs),
-    /// On the wire: 18 AX-12A (Dynamixel Protocol 1.0) on a pseudo-terminal; IMU and truth out.
+    /// On the wire: 18 AX-12A (Dynamixel Protocol 1.0) on a pseudo-terminal; raw IMU and truth out.
     Wire(WireArgs),
 }
 
@@ -142,84 +144,69 @@ fn build_plant(c: &Common) -> Result<Plant> {
     Ok(Plant::new(&desc, config))
 }
 
-/// Steps the plant up to now in real time (the time since the last call, capped so a stalled
-/// process does not run minutes of simulation at once).
-struct Clock {
-    last_ns: u64,
+/// What both faces publish: truth, raw IMU readings and (services face) servo states, in the
+/// order the core returns them; its faults reported.
+struct Out {
+    servo_pub: Option<Publisher<ServoStates>>,
+    truth_pub: Publisher<BodyTruth>,
+    raw_pub: Publisher<ImuRaw>,
 }
 
-impl Clock {
-    fn new() -> Self {
-        Self {
-            last_ns: monotonic_ns(),
-        }
-    }
-
-    fn advance(&mut self, plant: &mut Plant) {
-        let now = monotonic_ns();
-        let dt = now.saturating_sub(self.last_ns) as f64 * 1e-9;
-        self.last_ns = now;
-        plant.step(dt.min(1.0));
-    }
-}
-
-/// What both faces publish about the world: ground truth every tick, and an IMU sample for
-/// each model sample the plant ran since the last one (a wake-up that ran none repeats nothing).
-struct WorldOut {
-    imu_pub: hexapod_types::ipc::Publisher<ImuSample>,
-    truth_pub: hexapod_types::ipc::Publisher<BodyTruth>,
-    last_imu_s: f64,
-}
-
-impl WorldOut {
-    fn open(ipc: &Ipc) -> Result<Self> {
+impl Out {
+    fn open(ipc: &Ipc, face: Face) -> Result<Self> {
+        let servo_pub = match face {
+            Face::Services => Some(
+                ipc.publisher::<ServoStates>(services::SERVO_STATE)
+                    .with_context(|| {
+                        format!("opening the publisher on `{}`", services::SERVO_STATE)
+                    })?,
+            ),
+            Face::Wire => None,
+        };
         Ok(Self {
-            imu_pub: ipc
-                .publisher::<ImuSample>(services::IMU_SAMPLE)
-                .context("opening the IMU publisher")?,
+            servo_pub,
             truth_pub: ipc
                 .publisher::<BodyTruth>(services::SIM_TRUTH)
-                .context("opening the truth publisher")?,
-            last_imu_s: -1.0,
+                .with_context(|| format!("opening the publisher on `{}`", services::SIM_TRUTH))?,
+            raw_pub: ipc
+                .publisher::<ImuRaw>(services::SIM_IMU_RAW)
+                .with_context(|| format!("opening the publisher on `{}`", services::SIM_IMU_RAW))?,
         })
     }
 
-    /// The IMU sample due this tick, if the plant has run a model sample since the last one.
-    fn due_imu(&mut self, plant: &Plant) -> Option<ImuSample> {
-        let fresh = plant.sim_time_s() > self.last_imu_s;
-        self.last_imu_s = plant.sim_time_s();
-        fresh.then(|| plant.imu_sample())
-    }
-
-    fn publish(
-        &mut self,
-        truth: BodyTruth,
-        imu: Option<ImuSample>,
-        origin: u64,
-    ) -> Result<(), hexapod_types::ipc::IpcError> {
-        self.truth_pub.publish(truth, origin)?;
-        if let Some(imu) = imu {
-            self.imu_pub.publish(imu, origin)?;
+    fn publish(&mut self, ipc: &Ipc, out: Output) {
+        for f in &out.faults {
+            ipc.fault(f);
         }
-        Ok(())
+        let mut sent = Ok(());
+        if let (Some(p), Some((s, origin))) = (self.servo_pub.as_mut(), out.servo_states) {
+            sent = sent.and(p.publish(s, origin).map(drop));
+        }
+        if let Some((t, origin)) = out.truth {
+            sent = sent.and(self.truth_pub.publish(t, origin).map(drop));
+        }
+        for (raw, origin) in out.imu_raw {
+            sent = sent.and(self.raw_pub.publish(raw, origin).map(drop));
+        }
+        if let Err(e) = sent {
+            ipc.fault(&format!("publish: {e}"));
+        }
     }
 }
 
 fn services_face(args: &ServicesArgs) -> Result<()> {
     let c = &args.common;
-    let mut plant = build_plant(c)?;
+    let plant = build_plant(c)?;
     let domain = resolve_domain(c.domain.as_deref());
-    let ipc = Ipc::open("sim-plant", &domain).context("opening the IPC node")?;
+    let ipc = Ipc::open("sim-plant", &domain)
+        .with_context(|| format!("joining the domain `{domain}`"))?;
     let joints = ipc
         .subscriber::<JointTargets>(services::IK_JOINTS)
-        .context("subscribing to the joint targets")?;
+        .with_context(|| format!("subscribing to `{}`", services::IK_JOINTS))?;
     let control = ipc
         .subscriber::<SimControl>(services::SIM_CONTROL)
-        .context("subscribing to the sim control")?;
-    let mut servo_pub = ipc
-        .publisher::<ServoStates>(services::SERVO_STATE)
-        .context("opening the servo state publisher")?;
-    let mut world = WorldOut::open(&ipc)?;
+        .with_context(|| format!("subscribing to `{}`", services::SIM_CONTROL))?;
+    let mut out = Out::open(&ipc, Face::Services)?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_joints = waitset
         .attach_notification(joints.listener())
@@ -237,38 +224,30 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         c.floor_pitch_deg,
         c.rate_hz
     );
-    let mut clock = Clock::new();
-    let mut watch = Watch::default();
+    let mut core = SimCore::new(plant, Face::Services, monotonic_ns());
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_joints) {
-                // the plant follows the newest goals; older ones in the same wake-up are superseded
+                // the newest goals of a wake-up supersede older ones
                 match joints.latest() {
                     Ok(Some(t)) => {
-                        clock.advance(&mut plant);
-                        plant.apply_joint_targets(&t);
+                        out.publish(&ipc, core.handle(&Event::Joints(t), monotonic_ns()))
                     }
                     Ok(None) => {}
                     Err(e) => ipc.fault(&format!("receive joints: {e}")),
                 }
             }
             if id.has_event_from(&on_control) {
-                clock.advance(&mut plant);
-                if let Err(e) = control.drain(|c| plant.control(&c)) {
+                let mut events = Vec::new();
+                if let Err(e) = control.drain(|c| events.push(Event::Control(c))) {
                     ipc.fault(&format!("receive control: {e}"));
+                }
+                for e in &events {
+                    out.publish(&ipc, core.handle(e, monotonic_ns()));
                 }
             }
             if id.has_event_from(&tick) {
-                clock.advance(&mut plant);
-                watch.check(&plant, |text| ipc.fault(text));
-                let origin = plant.origin_ns();
-                let imu = world.due_imu(&plant);
-                let published = servo_pub
-                    .publish(plant.servo_states(), origin)
-                    .and_then(|_| world.publish(plant.truth(), imu, origin));
-                if let Err(e) = published {
-                    ipc.fault(&format!("publish: {e}"));
-                }
+                out.publish(&ipc, core.handle(&Event::Tick, monotonic_ns()));
             }
             CallbackProgression::Continue
         })
@@ -277,39 +256,10 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
     Ok(())
 }
 
-/// Turns the plant's events into faults a person reads: a servo overloading, the robot falling.
-#[derive(Debug, Default)]
-struct Watch {
-    overloaded: [bool; hexapod_types::JOINTS],
-    fallen: bool,
-}
-
-impl Watch {
-    fn check(&mut self, plant: &Plant, mut fault: impl FnMut(&str)) {
-        let states = plant.servo_states();
-        for (i, was) in self.overloaded.iter_mut().enumerate() {
-            let now = states.error_bits[i] & hexapod_types::servo_error::OVERLOAD != 0;
-            if now && !*was {
-                fault(&format!(
-                    "{} overload: limp until torque is enabled",
-                    plant.description().joint_label(i)
-                ));
-            }
-            *was = now;
-        }
-        let fallen = plant.truth().fallen != 0;
-        if fallen && !self.fallen {
-            fault("the robot fell (send RESET on hexapod/sim/control)");
-        }
-        self.fallen = fallen;
-    }
-}
-
-/// The plant, its bus and its clock, shared by the serial thread and the publishing loop.
+/// The core and its bus, shared by the serial thread and the publishing loop.
 struct Shared {
-    plant: Plant,
+    core: SimCore,
     wire: Wire,
-    clock: Clock,
 }
 
 fn lock(shared: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
@@ -362,9 +312,9 @@ fn serve_serial(
         };
         let replies = {
             let mut s = lock(&shared);
-            let Shared { plant, wire, clock } = &mut *s;
-            clock.advance(plant);
-            wire.receive(plant, &buf[..n], start.elapsed().as_secs_f64())
+            let Shared { core, wire } = &mut *s;
+            core.advance(monotonic_ns());
+            wire.receive(core.plant_mut(), &buf[..n], start.elapsed().as_secs_f64())
         };
         for r in replies {
             if r.delay_us > 0 {
@@ -396,11 +346,12 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         .context("the pseudo-terminal's slave has no device name")?;
     make_link(&args.pty, Path::new(&slave_name))?;
     let domain = resolve_domain(c.domain.as_deref());
-    let ipc = Ipc::open("sim-plant", &domain).context("opening the IPC node")?;
+    let ipc = Ipc::open("sim-plant", &domain)
+        .with_context(|| format!("joining the domain `{domain}`"))?;
     let control = ipc
         .subscriber::<SimControl>(services::SIM_CONTROL)
-        .context("subscribing to the sim control")?;
-    let mut world = WorldOut::open(&ipc)?;
+        .with_context(|| format!("subscribing to `{}`", services::SIM_CONTROL))?;
+    let mut out = Out::open(&ipc, Face::Wire)?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_control = waitset
         .attach_notification(control.listener())
@@ -410,9 +361,8 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         .context("attaching the step interval")?;
     let ids = plant.description().servo_ids();
     let shared = Arc::new(Mutex::new(Shared {
-        plant,
+        core: SimCore::new(plant, Face::Wire, monotonic_ns()),
         wire,
-        clock: Clock::new(),
     }));
     let stop = Arc::new(AtomicBool::new(false));
     let serial = {
@@ -434,27 +384,21 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         }
     );
     let _ = std::io::stdout().flush();
-    let mut watch = Watch::default();
     let result = ipc.run(&waitset, |id| {
         if id.has_event_from(&on_control) {
-            let mut s = lock(&shared);
-            let Shared { plant, clock, .. } = &mut *s;
-            clock.advance(plant);
-            if let Err(e) = control.drain(|c| plant.control(&c)) {
+            let mut events = Vec::new();
+            if let Err(e) = control.drain(|c| events.push(Event::Control(c))) {
                 ipc.fault(&format!("receive control: {e}"));
+            }
+            for e in &events {
+                let o = lock(&shared).core.handle(e, monotonic_ns());
+                out.publish(&ipc, o);
             }
         }
         if id.has_event_from(&tick) {
-            let (imu, truth, origin) = {
-                let mut s = lock(&shared);
-                let Shared { plant, clock, .. } = &mut *s;
-                clock.advance(plant);
-                watch.check(plant, |text| ipc.fault(text));
-                (world.due_imu(plant), plant.truth(), plant.origin_ns())
-            };
-            if let Err(e) = world.publish(truth, imu, origin) {
-                ipc.fault(&format!("publish: {e}"));
-            }
+            // publish outside the lock: the serial thread answers the servo bus meanwhile
+            let o = lock(&shared).core.handle(&Event::Tick, monotonic_ns());
+            out.publish(&ipc, o);
         }
         if serial.is_finished() {
             return CallbackProgression::Stop;

@@ -4,28 +4,43 @@
 //! One model sample runs, in order: the floor's ramp; every servo (with the load the body put on it
 //! in the previous sample); forward kinematics of the legs; the body's contacts and pose; the
 //! loads the body's weight puts on each stance leg's joints (vertical foot forces that balance the
-//! weight about the centre of mass, mapped to joint torques through the legs' geometry); the IMU.
+//! weight about the centre of mass, mapped to joint torques through the legs' geometry); the IMU's
+//! raw reading, kept for the caller (a model sample is one sensor read: 100 Hz).
 //! No clock and no I/O: time comes in through `step`, so the plant runs as fast as the CPU allows
 //! in-process and in real time in the binary.
+
+use std::collections::VecDeque;
 
 use hexapod_types::robot::ErrorUnit;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use hexapod_types::{
-    BodyTruth, Header, ImuSample, JOINTS, JointTargets, LEGS, RobotDescription, ServoStates,
-    SimControl, imu_status, sim_command, time::carried_origin,
+    BodyTruth, Header, ImuRaw, JOINTS, JointTargets, LEGS, RobotDescription, ServoStates,
+    SimControl, sim_command, time::carried_origin,
 };
-
-use hexapod_imu::fusion::Fusion;
 
 use crate::body::{Body, BodyInput, BodyParams, GRAVITY, HULL};
 use crate::floor::Floor;
-use crate::imu::{ImuModel, ImuParams};
+use crate::imu::{ImuModel, ImuParams, ImuReading};
 use crate::kinematics::{LegKinematics, LegPoints};
 use crate::servo::{Servo, ServoParams};
 
 /// The longest time one `step` call advances; a larger request (a stalled caller) is cut to it.
 pub const MAX_STEP_S: f64 = 10.0;
+
+/// How many raw IMU readings the plant keeps for [`Plant::take_imu_raw`] (1 s at 100 Hz, the
+/// most the process runs in one wake-up); a caller that falls further behind loses the oldest,
+/// as a reader of the chip would.
+pub const IMU_READINGS_KEPT: usize = 100;
+
+/// One raw IMU reading and the simulated time it was taken at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuRead {
+    /// Simulated time of the read, seconds since start.
+    pub sim_time_s: f64,
+    /// The reading, in the sensor frame; its header is the publisher's to fill.
+    pub raw: ImuRaw,
+}
 
 /// Everything about the plant that is not in the robot description.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,9 +72,6 @@ pub struct PlantConfig {
     pub top_m: f64,
     /// Whether the servos hold torque at start (the plant starts standing).
     pub torque_enabled_at_start: bool,
-    /// Feed the magnetometer to the fusion (off: gyro and accelerometer only, like the thesis's
-    /// DMP, whose yaw drifted as Table 4.2 shows).
-    pub fuse_magnetometer: bool,
 }
 
 impl Default for PlantConfig {
@@ -78,7 +90,6 @@ impl Default for PlantConfig {
             belly_m: 0.025,
             top_m: 0.035,
             torque_enabled_at_start: true,
-            fuse_magnetometer: false,
         }
     }
 }
@@ -108,8 +119,8 @@ pub struct Plant {
     floor: Floor,
     body: Body,
     imu: ImuModel,
-    fusion: Fusion,
-    imu_sample: ImuSample,
+    imu_reads: VecDeque<ImuRead>,
+    imu_last: ImuRead,
     sim_time_s: f64,
     samples: u64,
     pending_s: f64,
@@ -122,10 +133,11 @@ fn finite_or(v: f64, fallback: f64) -> f64 {
 
 impl Plant {
     /// The robot `desc` standing at its default stance (the description's stance table at
-    /// `stance.default_height_m`, bearing from the table, solved by `hexapod_ik` and rounded to
-    /// whole ticks), its servos already deflected by the body's weight, body parallel to the floor
-    /// of `config` above the world origin. Non-finite or out-of-range config values fall back to
-    /// the defaults.
+    /// `stance.default_height_m`, bearing from the table, solved on the kinematic chain and rounded
+    /// to whole ticks), its servos already deflected by the body's weight, body parallel to the
+    /// floor of `config` above the world origin. The IMU sits as the description's
+    /// `imu.mount_rpy_deg` says (`config.imu.mount_rpy_rad` is replaced by it). Non-finite or
+    /// out-of-range config values fall back to the defaults.
     pub fn new(desc: &RobotDescription, config: PlantConfig) -> Self {
         let d = PlantConfig::default();
         let mut config = config;
@@ -143,6 +155,7 @@ impl Plant {
         config.speed_limit_delay_s =
             finite_or(config.speed_limit_delay_s, d.speed_limit_delay_s).clamp(0.0, 1.0);
         config.belly_m = finite_or(config.belly_m, d.belly_m);
+        config.imu.mount_rpy_rad = desc.imu.mount_rpy_deg.map(f64::to_radians);
         config.top_m = finite_or(config.top_m, d.top_m);
         let m = &desc.servo.model;
         let params = ServoParams {
@@ -164,8 +177,8 @@ impl Plant {
             max_tick: desc.servo.ticks - 1,
             speed_limit_delay_s: config.speed_limit_delay_s,
         };
-        let mut kin = LegKinematics::new(desc);
-        let stance_ticks = default_stance_ticks(desc, &mut kin);
+        let kin = LegKinematics::new(desc);
+        let stance_ticks = default_stance_ticks(desc, &kin);
         let servos = core::array::from_fn(|i| {
             Servo::new(
                 stance_ticks[i],
@@ -198,8 +211,11 @@ impl Plant {
             floor,
             body: placeholder,
             imu,
-            fusion: Fusion::new(1.0 / m.sample_time_s),
-            imu_sample: ImuSample::default(),
+            imu_reads: VecDeque::with_capacity(IMU_READINGS_KEPT),
+            imu_last: ImuRead {
+                sim_time_s: 0.0,
+                raw: ImuRaw::default(),
+            },
             sim_time_s: 0.0,
             samples: 0,
             pending_s: 0.0,
@@ -246,7 +262,6 @@ impl Plant {
             self.body.position(),
             self.body.rotation(),
         );
-        self.fusion.reset();
         self.sample_imu();
     }
 
@@ -489,30 +504,25 @@ impl Plant {
     }
 
     fn sample_imu(&mut self) {
-        let r = self
-            .imu
-            .sample(self.body.position(), self.body.rotation(), self.params.ts_s);
-        // the imu process's own fusion, so the controller sees the same estimator as on the robot
-        let mag = self.config.fuse_magnetometer.then_some(r.mag_ut);
-        self.fusion.update(r.gyro_rad_s, r.accel_m_s2, mag);
-        let [x, y, z, w] = self.fusion.quaternion_xyzw();
-        let sensor = UnitQuaternion::new_normalize(nalgebra::Quaternion::new(w, x, y, z));
-        let q = sensor * self.imu.mount().inverse();
-        let (roll, pitch, yaw) = q.euler_angles();
-        self.imu_sample = ImuSample {
-            header: Header {
-                origin_ns: self.origin_ns,
-                ..Header::default()
+        let r: ImuReading =
+            self.imu
+                .sample(self.body.position(), self.body.rotation(), self.params.ts_s);
+        let read = ImuRead {
+            sim_time_s: self.sim_time_s,
+            raw: ImuRaw {
+                accel_m_s2: r.accel_m_s2,
+                gyro_rad_s: r.gyro_rad_s,
+                mag_ut: r.mag_ut,
+                temperature_c: r.temperature_c,
+                mag_fresh: u8::from(r.mag_fresh),
+                ..ImuRaw::default()
             },
-            accel_m_s2: r.accel_m_s2,
-            gyro_rad_s: r.gyro_rad_s,
-            mag_ut: r.mag_ut,
-            orientation_xyzw: [q.i, q.j, q.k, q.w],
-            rpy_rad: [roll, pitch, yaw],
-            temperature_c: r.temperature_c,
-            status: imu_status::OK,
-            _pad: [0; 7],
         };
+        if self.imu_reads.len() >= IMU_READINGS_KEPT {
+            self.imu_reads.pop_front();
+        }
+        self.imu_reads.push_back(read);
+        self.imu_last = read;
     }
 
     /// The servos' state as the bus would report it (header: `origin_ns` of the last targets).
@@ -539,9 +549,15 @@ impl Plant {
         s
     }
 
-    /// The latest IMU sample (one per model sample, 100 Hz).
-    pub fn imu_sample(&self) -> ImuSample {
-        self.imu_sample
+    /// The latest raw IMU reading (one per model sample, 100 Hz), in the sensor frame.
+    pub fn imu_raw(&self) -> ImuRaw {
+        self.imu_last.raw
+    }
+
+    /// The raw IMU readings taken since the last call, oldest first (at most
+    /// [`IMU_READINGS_KEPT`]): what a reader publishes or fuses, one per model sample.
+    pub fn take_imu_raw(&mut self) -> std::collections::vec_deque::Drain<'_, ImuRead> {
+        self.imu_reads.drain(..)
     }
 
     /// Ground truth: the body's pose, the floor, the feet, contacts and the fall flag.
@@ -568,9 +584,10 @@ impl Plant {
     }
 }
 
-/// Goal ticks of the default stance: the stance table at the default height, solved by the IK and
-/// rounded to whole ticks inside the limits.
-fn default_stance_ticks(desc: &RobotDescription, kin: &mut LegKinematics) -> [u16; JOINTS] {
+/// Goal ticks of the default stance: the stance table at the default height, solved on the
+/// kinematic chain (see [`LegKinematics::solve`] for why not by the IK) and rounded to whole ticks
+/// inside the limits.
+fn default_stance_ticks(desc: &RobotDescription, kin: &LegKinematics) -> [u16; JOINTS] {
     let h = desc.stance.default_height_m;
     let mut ticks = [desc.servo.center_tick; JOINTS];
     for leg in 0..LEGS {

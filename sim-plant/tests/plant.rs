@@ -103,12 +103,13 @@ fn a_floor_tilt_step_tilts_the_body_with_the_floor() {
     assert_eq!(t.floor_rpy_rad, [roll, pitch, 0.0]);
     assert_eq!(t.contact, [1; LEGS]);
     assert_eq!(t.fallen, 0);
-    // the IMU sees it too: the fusion converges to the tilt
+    // the IMU's accelerometer sees it too: gravity tilted in the sensor frame
     p.step(3.0);
-    let imu = p.imu_sample();
-    assert!((imu.rpy_rad[0] - roll).abs() < 1f64.to_radians(), "{imu:?}");
+    let imu = p.imu_raw();
+    let [ax, ay, az] = imu.accel_m_s2;
+    assert!((ay.atan2(az) - roll).abs() < 1f64.to_radians(), "{imu:?}");
     assert!(
-        (imu.rpy_rad[1] - pitch).abs() < 1f64.to_radians(),
+        ((-ax).atan2(ay.hypot(az)) - pitch).abs() < 1f64.to_radians(),
         "{imu:?}"
     );
     // and a ramp back to level is followed smoothly
@@ -318,45 +319,56 @@ fn bad_input_is_ignored_and_the_same_seed_gives_the_same_run() {
         p.apply_joint_targets(&t);
         p.step(1.0);
     }
-    assert_eq!(a.imu_sample(), b.imu_sample());
+    assert_eq!(a.imu_raw(), b.imu_raw());
     assert_eq!(a.truth(), b.truth());
     assert!(a.truth().position_m.iter().all(|v| v.is_finite()));
     // noise is there: two samples in a row differ
-    let s1 = a.imu_sample();
+    let s1 = a.imu_raw();
     a.step(0.01);
-    assert_ne!(s1.accel_m_s2, a.imu_sample().accel_m_s2);
+    assert_ne!(s1.accel_m_s2, a.imu_raw().accel_m_s2);
 }
 
 #[test]
 fn the_fused_yaw_drifts_at_the_rate_of_thesis_table_4_2() {
+    // the plant's raw readings through the real imu pipeline (its 2 s start-up bias estimate, no
+    // magnetometer, as the thesis's DMP): the drift that builds up after start-up is what stays
     let d = RobotDescription::phantomx();
     let mut config = PlantConfig::without_noise();
     config.imu.drift = true;
     let mut p = Plant::new(&d, config);
     p.apply_joint_targets(&stance_targets(&p));
-    p.step(1.0);
-    let yaw0 = p.imu_sample().rpy_rad[2];
-    for _ in 0..20 {
-        p.step(10.0);
-    }
-    let yaw1 = p.imu_sample().rpy_rad[2];
-    // no magnetometer in the fusion (as the thesis's DMP): the yaw integrates the residual gyro
-    // bias, -3.51e-3 deg/s; roll and pitch are held by the accelerometer
-    let rate = (yaw1 - yaw0).to_degrees() / 200.0;
+    let mut imu_config = hexapod_imu::sim::SimConfig::new(&d);
+    imu_config.use_mag = false;
+    let mut imu = hexapod_imu::sim::SimSource::new(imu_config, 0);
+    let mut run = |p: &mut Plant, seconds: u32| {
+        let mut last = None;
+        for _ in 0..seconds {
+            p.step(1.0);
+            for r in p.take_imu_raw() {
+                let t = (r.sim_time_s * 1e9) as u64;
+                last = imu.on_raw(&r.raw, t).sample.map(|s| s.0).or(last);
+            }
+        }
+        last.expect("samples")
+    };
+    let yaw0 = run(&mut p, 60).rpy_rad[2];
+    let s = run(&mut p, 200);
+    let rate = (s.rpy_rad[2] - yaw0).to_degrees() / 200.0;
     assert!((rate + 3.51e-3).abs() < 0.3e-3, "yaw drift {rate} deg/s");
     assert!(
         p.truth().rpy_rad[2].abs() < 1e-6,
         "the body itself did not turn"
     );
-    let imu = p.imu_sample();
     assert!(
-        imu.rpy_rad[0].abs() < 0.05f64.to_radians() && imu.rpy_rad[1].abs() < 0.05f64.to_radians()
+        s.rpy_rad[0].abs() < 0.05f64.to_radians() && s.rpy_rad[1].abs() < 0.05f64.to_radians(),
+        "{s:?}"
     );
-    // standing still: the accelerometer reads gravity up, the gyro only the bias
-    assert!((imu.accel_m_s2[2] - 9.81).abs() < 1e-6, "{imu:?}");
+    // standing still: the accelerometer reads gravity up, the gyro only the drift
+    let raw = p.imu_raw();
+    assert!((raw.accel_m_s2[2] - 9.81).abs() < 1e-6, "{raw:?}");
     assert!(
-        (imu.gyro_rad_s[2] - (-3.51e-3f64).to_radians()).abs() < 1e-9,
-        "{imu:?}"
+        (raw.gyro_rad_s[2] - (-3.51e-3f64).to_radians()).abs() < 1e-9,
+        "{raw:?}"
     );
 }
 
@@ -389,11 +401,30 @@ proptest::proptest! {
             p.step(0.2);
         }
         let t = p.truth();
-        let imu = p.imu_sample();
+        let imu = p.imu_raw();
         proptest::prop_assert!(t.position_m.iter().chain(&t.orientation_xyzw).all(|v| v.is_finite()));
         proptest::prop_assert!(t.feet_world_m.iter().flatten().all(|v| v.is_finite()));
-        proptest::prop_assert!(imu.accel_m_s2.iter().chain(&imu.gyro_rad_s).chain(&imu.orientation_xyzw).all(|v| v.is_finite()));
+        proptest::prop_assert!(imu.accel_m_s2.iter().chain(&imu.gyro_rad_s).chain(&imu.mag_ut).all(|v| v.is_finite()));
         let s = p.servo_states();
         proptest::prop_assert!(s.present_ticks.iter().all(|t| *t <= 1023));
+    }
+}
+
+#[test]
+fn the_stance_solved_on_the_chain_is_the_one_the_controllers_ik_commands() {
+    // two independent models (the chain's numeric inverse, the IK's closed form) agree on the
+    // default stance to the tick, so the robot does not move when the first targets arrive
+    let (d, p) = plant();
+    let stance = p.stance_ticks();
+    for leg in 0..LEGS {
+        let ik = leg_ticks(&d, leg, default_foot(&d, leg));
+        for j in 0..3 {
+            assert!(
+                stance[leg * 3 + j].abs_diff(ik[j]) <= 1,
+                "leg {leg} joint {j}: plant {} vs ik {}",
+                stance[leg * 3 + j],
+                ik[j]
+            );
+        }
     }
 }

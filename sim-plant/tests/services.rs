@@ -1,5 +1,5 @@
 //! The `services` subcommand end to end: joint targets and sim control in through iceoryx2,
-//! servo states, IMU samples and ground truth out, the origin stamp carried. Hard time limits; the
+//! servo states, raw IMU readings and ground truth out, the origin stamp carried. Hard time limits; the
 //! child is killed on drop; a domain of its own.
 
 mod common;
@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use common::{ChildGuard, unique_domain};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{
-    BodyTruth, ImuSample, JointTargets, RobotDescription, ServoStates, SimControl, services,
+    BodyTruth, ImuRaw, JointTargets, RobotDescription, ServoStates, SimControl, services,
     sim_command,
 };
 
@@ -35,8 +35,12 @@ fn services_face_follows_joint_targets_and_floor_steps_and_carries_the_origin() 
         .subscriber::<ServoStates>(services::SERVO_STATE)
         .expect("servo state subscriber");
     let imu = ipc
-        .subscriber::<ImuSample>(services::IMU_SAMPLE)
-        .expect("imu subscriber");
+        .subscriber::<ImuRaw>(services::SIM_IMU_RAW)
+        .expect("raw imu subscriber");
+    // the sim emulates the sensor, not the imu process: nothing of its own on the samples' service
+    let fused = ipc
+        .subscriber::<hexapod_types::ImuSample>(services::IMU_SAMPLE)
+        .expect("imu sample subscriber");
     let truth = ipc
         .subscriber::<BodyTruth>(services::SIM_TRUTH)
         .expect("truth subscriber");
@@ -60,7 +64,17 @@ fn services_face_follows_joint_targets_and_floor_steps_and_carries_the_origin() 
         states
             .drain(|s| last_state = Some(s))
             .expect("receive states");
-        imu.drain(|_| imu_seen += 1).expect("receive imu");
+        imu.drain(|r| {
+            let now = hexapod_types::time::monotonic_ns();
+            assert!(
+                r.header.origin_ns <= now && now - r.header.origin_ns < 5_000_000_000,
+                "a reading's origin is its read time: {:?}",
+                r.header
+            );
+            assert_eq!(r.mag_fresh, 1);
+            imu_seen += 1;
+        })
+        .expect("receive imu");
         truth
             .drain(|t| last_truth = Some(t))
             .expect("receive truth");
@@ -80,7 +94,12 @@ fn services_face_follows_joint_targets_and_floor_steps_and_carries_the_origin() 
         s.present_ticks[3].abs_diff(targets.goal_ticks[3]) <= 3,
         "LM coxa followed: {s:?}"
     );
-    assert!(imu_seen > 5, "IMU samples arrive");
+    assert!(imu_seen > 5, "raw IMU readings arrive");
+    assert_eq!(
+        fused.drain(|_| {}).expect("receive imu samples"),
+        0,
+        "no hexapod/imu/sample from the sim-plant"
+    );
     let t = last_truth.expect("truth arrives");
     assert_eq!(t.header.origin_ns, origin, "origin carried into BodyTruth");
     assert_eq!(t.fallen, 0);

@@ -137,17 +137,17 @@ fn the_robotis_dynamixel_sdk_can_ping_read_and_write_the_servos() {
 }
 
 #[test]
-fn the_wire_face_publishes_truth_and_imu_on_a_tilted_floor() {
+fn the_wire_face_publishes_truth_and_raw_imu_on_a_tilted_floor() {
     use hexapod_types::ipc::Ipc;
-    use hexapod_types::{BodyTruth, ImuSample, services};
+    use hexapod_types::{BodyTruth, ImuRaw, services};
     let (_child, _path) = start_wire("truth", &["--floor-pitch-deg", "4", "--no-noise"]);
     let ipc = Ipc::open("test", &common::unique_domain("truth")).expect("node");
     let truth = ipc
         .subscriber::<BodyTruth>(services::SIM_TRUTH)
         .expect("truth subscriber");
     let imu = ipc
-        .subscriber::<ImuSample>(services::IMU_SAMPLE)
-        .expect("imu subscriber");
+        .subscriber::<ImuRaw>(services::SIM_IMU_RAW)
+        .expect("raw imu subscriber");
     let end = Instant::now() + Duration::from_secs(20);
     let (mut t, mut i) = (None, None);
     while Instant::now() < end && (t.is_none() || i.is_none()) {
@@ -160,6 +160,10 @@ fn the_wire_face_publishes_truth_and_imu_on_a_tilted_floor() {
     let pitch = 4f64.to_radians();
     assert!((t.floor_rpy_rad[1] - pitch).abs() < 1e-9, "{t:?}");
     assert!((t.rpy_rad[1] - pitch).abs() < 0.5f64.to_radians(), "{t:?}");
-    assert!((i.rpy_rad[1] - pitch).abs() < 1f64.to_radians(), "{i:?}");
+    let [ax, ay, az] = i.accel_m_s2;
+    assert!(
+        ((-ax).atan2(ay.hypot(az)) - pitch).abs() < 1f64.to_radians(),
+        "{i:?}"
+    );
     assert!(i.header.seq > 0 && t.header.seq > 0);
 }

@@ -1,0 +1,414 @@
+//! The `hexapod-sim-plant` process's whole behaviour as an event core: joint targets, sim control
+//! and ticks come in, each with the time it was seen (CLOCK_MONOTONIC in the binary, anything in
+//! tests); what to publish and what to report come out. No clock, no I/O: the binary turns WaitSet
+//! wake-ups into [`Event`]s and publishes the [`Output`]; the tests below drive the same rules.
+//!
+//! The rules:
+//!
+//! - **Real time.** Every event first runs the plant up to its time: the time since the previous
+//!   event, in whole model samples (the plant keeps the remainder), so the simulation keeps pace
+//!   with the wall clock whatever the wake-up period. A wake-up after a stall runs at most
+//!   [`MAX_CATCH_UP_S`] of simulation: a process stopped for minutes (a debugger, a suspended
+//!   laptop) resumes where it was instead of running minutes of simulation in one go. Time that
+//!   goes backwards runs nothing.
+//! - **Joint targets** are applied after the plant has run up to their arrival (the newest of a
+//!   wake-up wins; the shell passes only that one). **Sim control** likewise, in arrival order.
+//! - **A tick** publishes: the ground truth; the servo states (services face only: on the wire
+//!   the servos answer for themselves); and every raw IMU reading the plant took since the
+//!   previous tick, each once, so the IMU is read at the model's 100 Hz whatever the tick rate
+//!   and a tick that ran no model sample repeats nothing. Each reading's origin stamp is its
+//!   simulated read mapped onto the event clock.
+//! - **Faults** a person should read: a servo going into overload, the robot falling (once each,
+//!   when it starts).
+
+use hexapod_types::{
+    BodyTruth, ImuRaw, JOINTS, JointTargets, ServoStates, SimControl, servo_error,
+};
+
+use crate::Plant;
+
+/// The most simulation one wake-up runs, seconds (see the module documentation).
+pub const MAX_CATCH_UP_S: f64 = 1.0;
+
+/// Which face the process shows: it decides whether servo states are published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Face {
+    /// On services: servo states are published on every tick.
+    Services,
+    /// On the wire: the servos answer on the pseudo-terminal; no servo states on services.
+    Wire,
+}
+
+/// Something that happened, at the time given to [`SimCore::handle`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Event {
+    /// The newest joint targets of a wake-up.
+    Joints(JointTargets),
+    /// One sim control message.
+    Control(SimControl),
+    /// The publishing interval fired.
+    Tick,
+}
+
+/// What one event produced, to publish in this order.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Output {
+    /// Servo states to publish, with the origin stamp to carry.
+    pub servo_states: Option<(ServoStates, u64)>,
+    /// Ground truth to publish, with the origin stamp to carry.
+    pub truth: Option<(BodyTruth, u64)>,
+    /// Raw IMU readings to publish, oldest first, each with its origin stamp (its read time).
+    pub imu_raw: Vec<(ImuRaw, u64)>,
+    /// Faults to report.
+    pub faults: Vec<String>,
+}
+
+/// The real-time rule: how much simulation a wake-up at `now_ns` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RealTime {
+    last_ns: u64,
+}
+
+impl RealTime {
+    /// A clock started at `now_ns`.
+    pub fn new(now_ns: u64) -> Self {
+        Self { last_ns: now_ns }
+    }
+
+    /// Seconds of simulation to run for a wake-up at `now_ns`: the time since the previous one,
+    /// at most [`MAX_CATCH_UP_S`], 0 if time went backwards.
+    pub fn elapsed_s(&mut self, now_ns: u64) -> f64 {
+        self.advance(now_ns).0
+    }
+
+    /// [`RealTime::elapsed_s`] and the nanoseconds the cap left out (time the simulation skips).
+    pub fn advance(&mut self, now_ns: u64) -> (f64, u64) {
+        let gap_ns = now_ns.saturating_sub(self.last_ns);
+        self.last_ns = self.last_ns.max(now_ns);
+        let max_ns = (MAX_CATCH_UP_S * 1e9) as u64;
+        (
+            gap_ns.min(max_ns) as f64 * 1e-9,
+            gap_ns.saturating_sub(max_ns),
+        )
+    }
+}
+
+/// Turns the plant's state changes into faults a person reads.
+#[derive(Debug, Clone, Default)]
+struct Watch {
+    overloaded: [bool; JOINTS],
+    fallen: bool,
+}
+
+impl Watch {
+    fn check(&mut self, plant: &Plant, faults: &mut Vec<String>) {
+        let states = plant.servo_states();
+        for (i, was) in self.overloaded.iter_mut().enumerate() {
+            let now = states.error_bits[i] & servo_error::OVERLOAD != 0;
+            if now && !*was {
+                faults.push(format!(
+                    "{} overload: limp until torque is enabled",
+                    plant.description().joint_label(i)
+                ));
+            }
+            *was = now;
+        }
+        let fallen = plant.truth().fallen != 0;
+        if fallen && !self.fallen {
+            faults.push("the robot fell (send RESET on hexapod/sim/control)".to_string());
+        }
+        self.fallen = fallen;
+    }
+}
+
+/// The plant with its real-time clock and publishing rules.
+#[derive(Debug, Clone)]
+pub struct SimCore {
+    plant: Plant,
+    face: Face,
+    clock: RealTime,
+    /// The event clock's time at simulated time 0 (moved on by time a stall skipped): maps a
+    /// reading's simulated time to its read time.
+    sim_epoch_ns: u64,
+    watch: Watch,
+}
+
+impl SimCore {
+    /// The core for `plant` showing `face`, started at `now_ns`. Readings the plant took before
+    /// (the one at standing up) are published with the first tick.
+    pub fn new(plant: Plant, face: Face, now_ns: u64) -> Self {
+        let sim_ns = (plant.sim_time_s() * 1e9).round() as u64;
+        Self {
+            plant,
+            face,
+            clock: RealTime::new(now_ns),
+            sim_epoch_ns: now_ns.saturating_sub(sim_ns),
+            watch: Watch::default(),
+        }
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The plant, for the wire face's bus (run [`SimCore::advance`] first).
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
+    }
+
+    /// Runs the plant up to `now_ns` (the real-time rule), for input that is not an [`Event`]
+    /// (bytes on the wire).
+    pub fn advance(&mut self, now_ns: u64) {
+        let (dt, skipped_ns) = self.clock.advance(now_ns);
+        self.sim_epoch_ns += skipped_ns;
+        self.plant.step(dt);
+    }
+
+    /// One event seen at `now_ns`.
+    pub fn handle(&mut self, event: &Event, now_ns: u64) -> Output {
+        self.advance(now_ns);
+        let mut out = Output::default();
+        match event {
+            Event::Joints(t) => self.plant.apply_joint_targets(t),
+            Event::Control(c) => self.plant.control(c),
+            Event::Tick => {
+                self.watch.check(&self.plant, &mut out.faults);
+                let origin = self.plant.origin_ns();
+                if self.face == Face::Services {
+                    out.servo_states = Some((self.plant.servo_states(), origin));
+                }
+                out.truth = Some((self.plant.truth(), origin));
+                let epoch = self.sim_epoch_ns;
+                out.imu_raw = self
+                    .plant
+                    .take_imu_raw()
+                    .map(|r| {
+                        let read_ns = epoch + (r.sim_time_s.max(0.0) * 1e9).round() as u64;
+                        (r.raw, read_ns.min(now_ns))
+                    })
+                    .collect();
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PlantConfig;
+    use hexapod_types::{RobotDescription, sim_command};
+
+    const MS: u64 = 1_000_000;
+    const T0: u64 = 5_000 * MS;
+
+    fn core(face: Face) -> SimCore {
+        let d = RobotDescription::phantomx();
+        let mut core = SimCore::new(Plant::new(&d, PlantConfig::without_noise()), face, T0);
+        // the reading taken at standing up
+        assert_eq!(core.handle(&Event::Tick, T0).imu_raw.len(), 1);
+        core
+    }
+
+    #[test]
+    fn the_clock_runs_the_time_since_the_last_wake_up_in_whole_samples() {
+        let mut c = RealTime::new(T0);
+        assert!((c.elapsed_s(T0 + 25 * MS) - 0.025).abs() < 1e-12);
+        assert_eq!(c.elapsed_s(T0 + 25 * MS), 0.0);
+        let mut core = core(Face::Services);
+        core.handle(&Event::Tick, T0 + 25 * MS);
+        assert!(
+            (core.plant().sim_time_s() - 0.02).abs() < 1e-9,
+            "two whole samples"
+        );
+        core.handle(&Event::Tick, T0 + 30 * MS);
+        assert!(
+            (core.plant().sim_time_s() - 0.03).abs() < 1e-9,
+            "the remainder kept"
+        );
+    }
+
+    #[test]
+    fn a_stalled_wake_up_of_several_seconds_runs_at_most_one_second() {
+        let mut c = RealTime::new(T0);
+        assert_eq!(c.elapsed_s(T0 + 7_000 * MS), MAX_CATCH_UP_S);
+        let mut core = core(Face::Services);
+        core.handle(&Event::Tick, T0 + 10 * MS);
+        let out = core.handle(&Event::Tick, T0 + 6_010 * MS);
+        assert!(
+            (core.plant().sim_time_s() - 1.01).abs() < 1e-9,
+            "{}",
+            core.plant().sim_time_s()
+        );
+        assert_eq!(out.imu_raw.len(), 100, "every reading of the capped second");
+        // and it goes on at real pace afterwards
+        core.handle(&Event::Tick, T0 + 6_020 * MS);
+        assert!((core.plant().sim_time_s() - 1.02).abs() < 1e-9);
+    }
+
+    #[test]
+    fn time_going_backwards_runs_nothing() {
+        let mut core = core(Face::Services);
+        core.handle(&Event::Tick, T0 + 100 * MS);
+        let t = core.plant().sim_time_s();
+        let out = core.handle(&Event::Tick, T0 + 50 * MS);
+        assert_eq!(core.plant().sim_time_s(), t);
+        assert!(out.imu_raw.is_empty());
+        core.handle(&Event::Tick, T0 + 110 * MS);
+        assert!((core.plant().sim_time_s() - t - 0.01).abs() < 1e-9);
+    }
+
+    #[test]
+    fn over_the_whole_range_of_wake_up_periods_the_imu_is_read_at_100_hz_each_reading_once() {
+        // 1 ms to 1 s (--rate-hz 1000 to 1), and odd periods that do not divide 10 ms
+        for period_ms in [1u64, 3, 7, 10, 13, 20, 33, 50, 100, 250, 999, 1000] {
+            let mut core = core(Face::Services);
+            let mut now = T0;
+            let mut times = Vec::new();
+            let mut ticks = 0;
+            while now < T0 + 10_000 * MS {
+                now += period_ms * MS;
+                let out = core.handle(&Event::Tick, now);
+                ticks += 1;
+                assert!(out.truth.is_some() && out.servo_states.is_some());
+                for (_, origin) in out.imu_raw {
+                    assert!(origin <= now && origin + period_ms * MS + 10 * MS >= now);
+                    times.push(origin);
+                }
+            }
+            let sim = core.plant().sim_time_s();
+            let real = (now - T0) as f64 * 1e-9;
+            assert!(
+                (sim - real).abs() <= 0.01 + 1e-9,
+                "period {period_ms} ms: sim {sim} vs real {real}"
+            );
+            assert_eq!(
+                times.len() as f64,
+                (sim / 0.01).round(),
+                "period {period_ms} ms: one reading per model sample"
+            );
+            assert!(
+                times.windows(2).all(|w| w[0] < w[1]),
+                "period {period_ms} ms: no reading twice, in order"
+            );
+            assert!(ticks > 0);
+        }
+    }
+
+    #[test]
+    fn a_tick_that_ran_no_model_sample_publishes_truth_but_no_reading() {
+        let mut core = core(Face::Services);
+        let out = core.handle(&Event::Tick, T0 + 4 * MS);
+        assert!(out.imu_raw.is_empty());
+        assert!(out.truth.is_some());
+        let out = core.handle(&Event::Tick, T0 + 11 * MS);
+        assert_eq!(out.imu_raw.len(), 1);
+        assert_eq!(out.imu_raw[0].1, T0 + 11 * MS - MS, "read at 10 ms");
+    }
+
+    #[test]
+    fn the_wire_face_publishes_no_servo_states() {
+        let mut core = core(Face::Wire);
+        let out = core.handle(&Event::Tick, T0 + 20 * MS);
+        assert_eq!(out.servo_states, None);
+        assert!(out.truth.is_some());
+        assert_eq!(out.imu_raw.len(), 2);
+    }
+
+    #[test]
+    fn joint_targets_apply_after_the_plant_ran_up_to_them_and_carry_their_origin() {
+        let mut core = core(Face::Services);
+        let mut t = JointTargets {
+            goal_ticks: core.plant().stance_ticks(),
+            ..JointTargets::default()
+        };
+        t.goal_ticks[3] -= 60;
+        t.header.origin_ns = 777;
+        core.handle(&Event::Joints(t), T0 + 200 * MS);
+        assert!((core.plant().sim_time_s() - 0.2).abs() < 1e-9, "ran first");
+        assert_eq!(
+            core.plant().servo(3).map(|s| s.goal_tick),
+            Some(t.goal_ticks[3])
+        );
+        let out = core.handle(&Event::Tick, T0 + 700 * MS);
+        let (states, origin) = out.servo_states.expect("states");
+        assert_eq!(origin, 777);
+        assert_eq!(out.truth.map(|t| t.1), Some(777));
+        assert!(
+            states.present_ticks[3].abs_diff(t.goal_ticks[3]) <= 3,
+            "{states:?}"
+        );
+    }
+
+    #[test]
+    fn sim_control_steps_the_floor_and_a_fall_is_reported_once() {
+        let mut core = core(Face::Services);
+        core.handle(
+            &Event::Control(SimControl {
+                command: sim_command::FLOOR_STEP,
+                floor_rpy_rad: [0.1, 0.0, 0.0],
+                ..SimControl::default()
+            }),
+            T0 + 10 * MS,
+        );
+        assert_eq!(core.plant().truth().floor_rpy_rad, [0.1, 0.0, 0.0]);
+        // the left legs fold up and in, as high as they go: it tips over to the left
+        let d = core.plant().description().clone();
+        let kin = crate::kinematics::LegKinematics::new(&d);
+        let mut t = JointTargets {
+            goal_ticks: core.plant().stance_ticks(),
+            ..JointTargets::default()
+        };
+        for leg in 0..3 {
+            let f = kin.foot_body(leg, [0.0; 3]);
+            let ([mx, my], _) = d.mount(leg);
+            let folded = [mx + (f[0] - mx) * 0.5, my + (f[1] - my) * 0.5, 0.06];
+            let a = kin.solve(leg, folded);
+            for (j, angle) in a.into_iter().enumerate() {
+                t.goal_ticks[leg * 3 + j] = d.angle_to_tick(leg, j, angle).round() as u16;
+            }
+        }
+        core.handle(&Event::Joints(t), T0 + 10 * MS);
+        let mut falls = 0;
+        for k in 1..=300 {
+            let out = core.handle(&Event::Tick, T0 + 10 * MS + k * 10 * MS);
+            falls += out.faults.iter().filter(|f| f.contains("fell")).count();
+        }
+        assert!(
+            core.plant().truth().fallen != 0,
+            "{:?}",
+            core.plant().truth()
+        );
+        assert_eq!(falls, 1, "told once");
+        core.handle(
+            &Event::Control(SimControl {
+                command: sim_command::RESET,
+                ..SimControl::default()
+            }),
+            T0 + 4_000 * MS,
+        );
+        assert_eq!(core.plant().truth().fallen, 0);
+    }
+
+    #[test]
+    fn an_overload_is_reported_once_when_it_starts() {
+        let mut core = core(Face::Services);
+        // LM coxa (index 3) pushed far beyond its stop: it strains, then overloads and goes limp
+        let mut t = JointTargets {
+            goal_ticks: core.plant().stance_ticks(),
+            ..JointTargets::default()
+        };
+        t.goal_ticks[3] = 1023;
+        core.handle(&Event::Joints(t), T0 + 10 * MS);
+        let mut reports = Vec::new();
+        for k in 1..=300 {
+            let out = core.handle(&Event::Tick, T0 + 10 * MS + k * 10 * MS);
+            reports.extend(out.faults);
+        }
+        let bits = core.plant().servo_states().error_bits[3];
+        assert_eq!(bits & servo_error::OVERLOAD, servo_error::OVERLOAD);
+        assert_eq!(reports.len(), 1, "{reports:?}");
+        assert!(reports[0].contains("overload"), "{reports:?}");
+    }
+}
