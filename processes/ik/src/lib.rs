@@ -16,6 +16,9 @@
 //!   one).
 //! - [`smoothing`]: moving speeds so a leg's servos arrive together (thesis section 2.2), off by
 //!   default.
+//! - [`IkCore`]: the process's event core (FootTargets in; JointTargets with the header carried,
+//!   and faults to report once per leg, out); [`reach`]: the workspace measurement behind
+//!   `hexapod-ik reach`.
 //!
 //! ```
 //! use hexapod_ik::{Ik, IkOptions};
@@ -32,18 +35,20 @@
 //! Error policy: the solver has no errors (every input has an answer and a status); [`IkError`]
 //! covers what a person types (leg names, options).
 
+pub mod core;
 pub mod ik;
 pub mod kinematics;
 pub mod reach;
 pub mod smoothing;
 
+pub use crate::core::{IkCore, IkOutput};
 pub use ik::{Ik, IkOptions, LegSolution};
 pub use kinematics::{Kinematics, LegGeometry};
 
 use hexapod_types::RobotDescription;
 
 /// What a caller can get wrong.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum IkError {
     /// The leg name is not one of the description's.
     #[error("unknown leg `{0}`: use one of LF, LM, LR, RF, RM, RR")]
@@ -51,6 +56,12 @@ pub enum IkError {
     /// The smoothing period is not a positive number of seconds.
     #[error("control period {0} s is not a positive number of seconds")]
     BadPeriod(f64),
+    /// A reach margin is negative or not a number.
+    #[error("reach margins must be finite and not negative")]
+    BadReachMargins,
+    /// The reach depths are not an increasing range below 1 m with a step of at least 1 mm.
+    #[error("depths must satisfy 0 < --from-m <= --to-m < 1 m with --step-m >= 0.001 m")]
+    BadReachDepths,
 }
 
 /// The index of the leg called `name` (case-insensitive) in `desc`.

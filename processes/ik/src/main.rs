@@ -1,5 +1,7 @@
 //! `hexapod-ik`: the IK process and its one-shot calibration tools. This file only parses
-//! arguments, opens services and prints; the work is in the `hexapod_ik` library.
+//! arguments, opens services and prints; the work, the process's rules included, is in the
+//! `hexapod_ik` library ([`hexapod_ik::IkCore`] for the process, [`hexapod_ik::reach`] for the
+//! workspace tool).
 //!
 //! - `hexapod-ik [run] [--smoothing]`: subscribes `hexapod/gait/feet`, answers every FootTargets
 //!   with one JointTargets on `hexapod/ik/joints` (the input's seq and origin stamp carried, a
@@ -12,11 +14,13 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use hexapod_ik::{Ik, IkOptions, leg_by_name};
+use hexapod_ik::reach::{ReachOptions, ReachRow, workspace_rows};
+use hexapod_ik::{Ik, IkCore, IkOptions, leg_by_name};
+use hexapod_types::chain::KinematicChain;
 use hexapod_types::ipc::{Ipc, resolve_domain};
 use hexapod_types::robot::JOINT_NAMES;
-use hexapod_types::time::{carried_origin, monotonic_ns};
-use hexapod_types::{FootTargets, Header, JointTargets, RobotDescription, leg_status, services};
+use hexapod_types::time::monotonic_ns;
+use hexapod_types::{FootTargets, JointTargets, RobotDescription, leg_status, services};
 use iceoryx2::prelude::CallbackProgression;
 
 /// Foot targets to joint angles and servo ticks (thesis section 3.5).
@@ -172,52 +176,34 @@ fn run(args: &RunArgs) -> Result<()> {
         smoothing: args.smoothing,
         period_s: args.period_s,
     };
-    options.validate().context("--period-s")?;
-    let mut ik = Ik::new(&desc, options);
+    let mut core = IkCore::new(&desc, options).context("--period-s")?;
     let domain = resolve_domain(args.domain.as_deref());
-    let ipc = Ipc::open("ik", &domain).context("opening the IPC node")?;
+    let ipc = Ipc::open("ik", &domain)
+        .with_context(|| format!("opening the IPC node in domain `{domain}`"))?;
     let feet = ipc
         .subscriber::<FootTargets>(services::GAIT_FEET)
-        .context("subscribing to the foot targets")?;
+        .with_context(|| format!("subscribing to {}", services::GAIT_FEET))?;
     let mut joints = ipc
         .publisher::<JointTargets>(services::IK_JOINTS)
-        .context("opening the joint targets publisher")?;
+        .with_context(|| format!("opening the publisher of {}", services::IK_JOINTS))?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_feet = waitset
         .attach_notification(feet.listener())
-        .context("attaching the foot targets listener")?;
+        .with_context(|| format!("attaching the listener of {}", services::GAIT_FEET))?;
     eprintln!(
         "[ik] domain `{domain}`, robot `{}`, smoothing {}",
         desc.name,
         if options.smoothing { "on" } else { "off" }
     );
-    let mut last_status = [leg_status::OK; 6];
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_feet) {
                 let drained = feet.drain(|targets| {
-                    let out = ik.solve(&targets);
-                    // The gait should only send reachable targets: anything else is a fault,
-                    // reported once when a leg enters that state, not once per sample.
-                    for (leg, status) in out.leg_status.iter().enumerate() {
-                        if *status != leg_status::OK && *status != last_status[leg] {
-                            ipc.fault(&format!(
-                                "{} target {}",
-                                desc.legs[leg].name,
-                                status_name(*status)
-                            ));
-                        }
-                        last_status[leg] = *status;
+                    let out = core.on_feet(&targets, monotonic_ns());
+                    for fault in &out.faults {
+                        ipc.fault(fault);
                     }
-                    // The input's seq is carried (one JointTargets per FootTargets, so a gap
-                    // downstream names the FootTargets that was lost), the stamp is ours.
-                    let mut out = out;
-                    out.header = Header {
-                        seq: targets.header.seq,
-                        stamp_ns: monotonic_ns(),
-                        origin_ns: carried_origin(&targets.header),
-                    };
-                    if let Err(e) = joints.send_as_is(out) {
+                    if let Err(e) = joints.send_as_is(out.joints) {
                         ipc.fault(&format!("publish failed: {e}"));
                     }
                 });
@@ -230,16 +216,6 @@ fn run(args: &RunArgs) -> Result<()> {
         .context("running the IK loop")?;
     eprintln!("[ik] stopped ({shutdown:?})");
     Ok(())
-}
-
-fn status_name(status: u8) -> &'static str {
-    match status {
-        leg_status::OK => "ok",
-        leg_status::PROJECTED => "projected",
-        leg_status::KEPT_LAST => "kept_last",
-        leg_status::CLAMPED => "clamped",
-        _ => "unknown",
-    }
 }
 
 fn solve(args: &SolveArgs) -> Result<()> {
@@ -271,12 +247,12 @@ fn solve(args: &SolveArgs) -> Result<()> {
             "angles_deg": angles_deg,
             "ticks": s.ticks,
             "foot_m": { "body": reached_body, "leg": reached_leg },
-            "status": status_name(s.status),
+            "status": leg_status::name(s.status),
         });
         println!("{v}");
         return Ok(());
     }
-    println!("{} ({})", desc.legs[leg].name, status_name(s.status));
+    println!("{} ({})", desc.legs[leg].name, leg_status::name(s.status));
     for j in 0..3 {
         println!(
             "  {:<5} {:>8.2} deg  tick {:>4}  (id {})",
@@ -324,9 +300,9 @@ fn fk(args: &FkArgs) -> Result<()> {
     }
     let angles: [f64; 3] =
         core::array::from_fn(|j| desc.tick_to_angle(leg, j, f64::from(ticks[j])));
-    let kin = hexapod_ik::Kinematics::new(&desc);
-    let body = kin.fk_body(leg, angles);
-    let leg_frame = kin.fk_leg_frame(leg, angles);
+    let chain = KinematicChain::new(&desc);
+    let body = chain.foot_body(leg, angles);
+    let leg_frame = chain.foot_leg(leg, angles);
     let angles_deg = angles.map(f64::to_degrees);
     if args.json {
         let v = serde_json::json!({
@@ -356,18 +332,16 @@ fn fk(args: &FkArgs) -> Result<()> {
 
 fn reach(args: &ReachArgs) -> Result<()> {
     let desc = load_robot(args.robot.as_ref())?;
-    let sane = |v: f64| v.is_finite() && v >= 0.0;
-    if !(sane(args.margin_ticks)
-        && sane(args.inner_margin_m)
-        && sane(args.outer_margin_m)
-        && sane(args.min_inner_m))
-    {
-        bail!("margins must be finite and not negative");
-    }
-    if !(args.from_m > 0.0 && args.to_m >= args.from_m && args.step_m >= 0.001 && args.to_m < 1.0) {
-        bail!("depths must satisfy 0 < --from-m <= --to-m < 1 m with --step-m >= 0.001 m");
-    }
-    let n = ((args.to_m - args.from_m) / args.step_m + 1e-9).floor() as usize;
+    let options = ReachOptions {
+        margin_ticks: args.margin_ticks,
+        inner_margin_m: args.inner_margin_m,
+        outer_margin_m: args.outer_margin_m,
+        min_inner_m: args.min_inner_m,
+        from_m: args.from_m,
+        to_m: args.to_m,
+        step_m: args.step_m,
+    };
+    let rows = workspace_rows(&desc, &options)?;
     println!(
         "# [depth m, inner m, outer m]: {} ticks inside the limits, +{} m inside, -{} m outside,",
         args.margin_ticks, args.inner_margin_m, args.outer_margin_m
@@ -377,22 +351,18 @@ fn reach(args: &ReachArgs) -> Result<()> {
         args.min_inner_m
     );
     println!("rows = [");
-    for i in 0..=n {
-        let depth = args.from_m + args.step_m * i as f64;
-        let Some((inner, outer)) = hexapod_ik::reach::radial_reach(&desc, depth, args.margin_ticks)
-        else {
-            eprintln!("depth {depth:.3} m: out of reach on some leg, row left out");
-            continue;
-        };
-        // Towards the middle, ignoring float dust (0.09350000001 is 0.0935, not 0.0940).
-        let inner =
-            ((inner + args.inner_margin_m).max(args.min_inner_m) * 2000.0 - 1e-6).ceil() / 2000.0;
-        let outer = ((outer - args.outer_margin_m) * 2000.0 + 1e-6).floor() / 2000.0;
-        if outer <= inner {
-            eprintln!("depth {depth:.3} m: the margins leave no room, row left out");
-            continue;
+    for row in rows {
+        match row {
+            ReachRow::Row([depth, inner, outer]) => {
+                println!("    [{depth:.3}, {inner:.4}, {outer:.4}],");
+            }
+            ReachRow::OutOfReach(depth) => {
+                eprintln!("depth {depth:.3} m: out of reach on some leg, row left out");
+            }
+            ReachRow::NoRoom(depth) => {
+                eprintln!("depth {depth:.3} m: the margins leave no room, row left out");
+            }
         }
-        println!("    [{depth:.3}, {inner:.4}, {outer:.4}],");
     }
     println!("]");
     Ok(())

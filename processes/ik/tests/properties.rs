@@ -72,12 +72,14 @@ fn planar(
     [p[0] - desc.geometry.coxa_m, p[2]]
 }
 
+/// `([femur, tibia] rad, [out from the femur joint, up] m)` pairs of one leg.
+type LimitGrid = Vec<([f64; 2], [f64; 2])>;
+
 /// Per leg, a 121 x 121 grid of femur and tibia angles over the limits (on the IK's knee branch:
 /// interior knee angle 0..180 deg) with the foot in the plane, leaving out feet behind the coxa
 /// axis (not a place the IK answers with). Computed once: the chain is not cheap in a debug build.
-fn limit_grids() -> &'static [Vec<([f64; 2], [f64; 2])>; LEGS] {
-    static GRIDS: std::sync::OnceLock<[Vec<([f64; 2], [f64; 2])>; LEGS]> =
-        std::sync::OnceLock::new();
+fn limit_grids() -> &'static [LimitGrid; LEGS] {
+    static GRIDS: std::sync::OnceLock<[LimitGrid; LEGS]> = std::sync::OnceLock::new();
     GRIDS.get_or_init(|| {
         let desc = RobotDescription::phantomx();
         let chain = KinematicChain::new(&desc);
