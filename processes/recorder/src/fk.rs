@@ -1,12 +1,15 @@
 //! Forward kinematics for drawing the legs: joint angles (or servo ticks) to the four points of
 //! each leg in the body frame.
 //!
-//! The geometry is `hexapod_ik::Kinematics` (the thesis's leg model, section 3.5, in the z-up leg
-//! frame), so the recorder draws exactly what the IK solved; this module adds the tick-to-angle
-//! step through the robot description and the all-legs shape the Foxglove scene and plots use.
+//! The geometry is shared-types' kinematic chain ([`hexapod_types::chain::KinematicChain`]: the
+//! robot description's mounts, segment lengths and joint directions as a chain of rigid
+//! transforms), the same model the sim-plant moves and the IK is tested against, so the 3D view
+//! shows what the servos were told, not what the IK's own equations believe. This module adds
+//! the tick-to-angle step through the robot description and the all-legs shape the Foxglove
+//! scene and plots use.
 
-use hexapod_ik::Kinematics;
 use hexapod_types::RobotDescription;
+use hexapod_types::chain::KinematicChain;
 use hexapod_types::messages::{JOINTS, LEGS};
 
 /// The points of one leg in the body frame: coxa joint, femur joint, tibia joint, foot (metres).
@@ -16,7 +19,7 @@ pub type LegPoints = [[f64; 3]; 4];
 #[derive(Debug, Clone)]
 pub struct LegModel {
     desc: RobotDescription,
-    kinematics: Kinematics,
+    chain: KinematicChain,
 }
 
 impl LegModel {
@@ -24,7 +27,7 @@ impl LegModel {
     pub fn new(desc: &RobotDescription) -> Self {
         Self {
             desc: desc.clone(),
-            kinematics: Kinematics::new(desc),
+            chain: KinematicChain::new(desc),
         }
     }
 
@@ -33,11 +36,10 @@ impl LegModel {
         &self.desc
     }
 
-    /// The four points of `leg` (0..6) in the body frame for joint angles relative to the servo
-    /// centres.
+    /// The four points of `leg` (0..6; a larger index draws the last leg) in the body frame for
+    /// joint angles relative to the servo centres.
     pub fn leg_points_body(&self, leg: usize, angles_rad: [f64; 3]) -> LegPoints {
-        self.kinematics
-            .leg_points_body(leg.min(LEGS - 1), angles_rad)
+        self.chain.leg_points_body(leg.min(LEGS - 1), angles_rad)
     }
 
     /// The points of every leg from 18 joint angles (`leg * 3 + joint`).
@@ -106,17 +108,191 @@ mod tests {
         }
     }
 
+    /// The points the 3D view drew before it moved to the shared chain (computed by the IK's
+    /// forward kinematics, `hexapod_ik::Kinematics::leg_points_body`, for these angles): the
+    /// switch must not move a drawn joint by more than a nanometre.
     #[test]
-    fn fk_inverts_the_ik() {
-        let d = RobotDescription::phantomx();
-        let m = LegModel::new(&d);
-        let k = Kinematics::new(&d);
-        for leg in 0..LEGS {
-            let foot_leg = [0.17, 0.04, -0.09];
-            let q = k.ik_leg_frame(foot_leg).expect("reachable");
-            let foot = m.leg_points_body(leg, q)[3];
-            let want = k.leg_to_body(leg, foot_leg);
-            assert!(close(foot, want, 1e-9), "{leg}: {foot:?} vs {want:?}");
+    fn the_view_draws_what_it_drew_with_the_iks_model() {
+        const BEFORE: [LegPoints; 12] = [
+            [
+                [0.12, 0.06, 0.0],
+                [0.166877930349828, 0.0847277100863924, 0.0],
+                [
+                    0.2232788152537519,
+                    0.11447869781371922,
+                    0.017024068588406816,
+                ],
+                [0.2863826983787056, 0.1477654601685161, -0.09522071474911609],
+            ],
+            [
+                [0.0, 0.1, 0.0],
+                [0.015662570953051, 0.15063283392365712, 0.0],
+                [
+                    0.034506893964546995,
+                    0.21155140727313423,
+                    0.017024068588406816,
+                ],
+                [
+                    0.05559078225658315,
+                    0.2797098863348143,
+                    -0.09522071474911609,
+                ],
+            ],
+            [
+                [-0.12, 0.06, 0.0],
+                [-0.1447277100863924, 0.10687793034982801, 0.0],
+                [
+                    -0.17447869781371922,
+                    0.1632788152537519,
+                    0.017024068588406816,
+                ],
+                [
+                    -0.2077654601685161,
+                    0.2263826983787056,
+                    -0.09522071474911609,
+                ],
+            ],
+            [
+                [0.12, -0.06, 0.0],
+                [0.1447277100863924, -0.10687793034982801, 0.0],
+                [
+                    0.17447869781371925,
+                    -0.16327881525375187,
+                    0.017024068588406816,
+                ],
+                [
+                    0.20776546016851613,
+                    -0.22638269837870562,
+                    -0.09522071474911609,
+                ],
+            ],
+            [
+                [0.0, -0.1, 0.0],
+                [-0.015662570953050993, -0.15063283392365712, 0.0],
+                [
+                    -0.03450689396454698,
+                    -0.21155140727313423,
+                    0.017024068588406816,
+                ],
+                [
+                    -0.05559078225658312,
+                    -0.2797098863348143,
+                    -0.09522071474911609,
+                ],
+            ],
+            [
+                [-0.12, -0.06, 0.0],
+                [-0.166877930349828, -0.0847277100863924, 0.0],
+                [
+                    -0.22327881525375187,
+                    -0.11447869781371925,
+                    0.017024068588406816,
+                ],
+                [
+                    -0.2863826983787056,
+                    -0.14776546016851613,
+                    -0.09522071474911609,
+                ],
+            ],
+            [
+                [0.12, 0.06, 0.0],
+                [0.13992419058159253, 0.10911238774146885, 0.0],
+                [
+                    0.15650121643164472,
+                    0.14997413907907536,
+                    -0.04910722443378685,
+                ],
+                [
+                    0.1744041359147207,
+                    0.19410416884146114,
+                    -0.17328864795257828,
+                ],
+            ],
+            [
+                [0.0, 0.1, 0.0],
+                [-0.020639172142358473, 0.1488162326821529, 0.0],
+                [
+                    -0.037811066213861926,
+                    0.18943158153460957,
+                    -0.04910722443378685,
+                ],
+                [
+                    -0.056356433743289296,
+                    0.23329550060307652,
+                    -0.17328864795257828,
+                ],
+            ],
+            [
+                [-0.12, 0.06, 0.0],
+                [-0.16911238774146883, 0.07992419058159252, 0.0],
+                [
+                    -0.20997413907907536,
+                    0.09650121643164472,
+                    -0.04910722443378685,
+                ],
+                [
+                    -0.25410416884146114,
+                    0.1144041359147207,
+                    -0.17328864795257828,
+                ],
+            ],
+            [
+                [0.12, -0.06, 0.0],
+                [0.16911238774146883, -0.07992419058159252, 0.0],
+                [
+                    0.20997413907907536,
+                    -0.0965012164316447,
+                    -0.04910722443378685,
+                ],
+                [
+                    0.25410416884146114,
+                    -0.11440413591472069,
+                    -0.17328864795257828,
+                ],
+            ],
+            [
+                [0.0, -0.1, 0.0],
+                [0.02063917214235848, -0.1488162326821529, 0.0],
+                [
+                    0.03781106621386194,
+                    -0.18943158153460957,
+                    -0.04910722443378685,
+                ],
+                [
+                    0.05635643374328931,
+                    -0.23329550060307652,
+                    -0.17328864795257828,
+                ],
+            ],
+            [
+                [-0.12, -0.06, 0.0],
+                [-0.13992419058159253, -0.10911238774146885, 0.0],
+                [
+                    -0.15650121643164472,
+                    -0.14997413907907536,
+                    -0.04910722443378685,
+                ],
+                [
+                    -0.1744041359147207,
+                    -0.19410416884146114,
+                    -0.17328864795257828,
+                ],
+            ],
+        ];
+        let m = LegModel::new(&RobotDescription::phantomx());
+        for (i, q) in [[0.3, -0.5, 0.7], [-0.4, 0.6, -0.2]]
+            .into_iter()
+            .enumerate()
+        {
+            for leg in 0..LEGS {
+                let now = m.leg_points_body(leg, q);
+                for (p, (a, b)) in now.iter().zip(&BEFORE[i * LEGS + leg]).enumerate() {
+                    assert!(
+                        close(*a, *b, 1e-9),
+                        "leg {leg} point {p} at {q:?}: {a:?} vs {b:?}"
+                    );
+                }
+            }
         }
     }
 
@@ -131,6 +307,27 @@ mod tests {
         assert_eq!(
             m.from_ticks(&[512; JOINTS])[0],
             m.leg_points_body(0, [0.0; 3])
+        );
+        // The description's tick-to-angle step and the chain's own tick path agree on the feet.
+        ticks[7] = 430;
+        ticks[17] = 700;
+        let chain = KinematicChain::new(&d);
+        for (leg, (a, b)) in m
+            .from_ticks(&ticks)
+            .iter()
+            .zip(chain.feet_from_ticks(&ticks))
+            .enumerate()
+        {
+            assert!(close(a[3], b, 1e-12), "leg {leg}: {:?} vs {b:?}", a[3]);
+        }
+    }
+
+    #[test]
+    fn an_index_past_the_last_leg_draws_the_last_leg() {
+        let m = LegModel::new(&RobotDescription::phantomx());
+        assert_eq!(
+            m.leg_points_body(9, [0.1; 3]),
+            m.leg_points_body(5, [0.1; 3])
         );
     }
 }

@@ -3,16 +3,16 @@
 //!
 //! iceoryx2 services are typed, MCAP channels are bytes: this module is the bridge. Each
 //! [`Kind`] knows its iceoryx2 type name (what service discovery reports), its JSON schema and
-//! how to decode its JSON back into the `#[repr(C)]` struct.
+//! how to decode its JSON back into the `#[repr(C)]` struct. The set is shared-types' table of
+//! the messages ([`hexapod_types::for_each_message!`]): a type added there is recorded,
+//! replayed and reported without a change here.
 
-use hexapod_types::{
-    BodyTruth, Diagnostics, FootTargets, Header, ImuSample, JointTargets, MotionCommand,
-    RemoteFrame, ServoStates, SimControl,
-};
+use hexapod_types::Header;
+use hexapod_types::catalog::{MESSAGES, MessageInfo};
 use serde_json::{Map, Value, json};
 
 macro_rules! kinds {
-    ($($name:ident),* $(,)?) => {
+    ($($name:ident: $ty:ty => $service:expr),* $(,)?) => {
         /// One of the message types of the contract.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
         pub enum Kind { $(
@@ -24,31 +24,37 @@ macro_rules! kinds {
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub enum AnyMessage { $(
             #[doc = concat!("A [`", stringify!($name), "`].")]
-            $name($name)
+            $name($ty)
         ),* }
 
         impl Kind {
             /// Every kind.
             pub const ALL: &'static [Kind] = &[$(Kind::$name),*];
 
+            /// The kind's entry in shared-types' table of the messages (name, type name, service).
+            pub fn info(self) -> &'static MessageInfo {
+                // `Kind` and `MESSAGES` are made from the same table, in the same order.
+                &MESSAGES[self as usize]
+            }
+
             /// The Rust type's name without the crate, e.g. `FootTargets` (as in `services::ALL`).
             pub fn short_name(self) -> &'static str {
-                match self { $(Kind::$name => stringify!($name)),* }
+                self.info().name
             }
 
             /// The iceoryx2 type name, e.g. `hexapod::FootTargets` (also the MCAP schema name).
             pub fn type_name(self) -> &'static str {
-                match self { $(Kind::$name => concat!("hexapod::", stringify!($name))),* }
+                self.info().type_name
             }
 
             /// Decodes one JSON message of this kind.
             pub fn decode_json(self, bytes: &[u8]) -> Result<AnyMessage, serde_json::Error> {
-                Ok(match self { $(Kind::$name => AnyMessage::$name(serde_json::from_slice(bytes)?)),* })
+                Ok(match self { $(Kind::$name => AnyMessage::$name(serde_json::from_slice::<$ty>(bytes)?)),* })
             }
 
             /// The default message of this kind, for tools and tests.
             pub fn default_message(self) -> AnyMessage {
-                match self { $(Kind::$name => AnyMessage::$name($name::default())),* }
+                match self { $(Kind::$name => AnyMessage::$name(<$ty>::default())),* }
             }
         }
 
@@ -61,6 +67,11 @@ macro_rules! kinds {
             /// The message's header.
             pub fn header(&self) -> &Header {
                 match self { $(AnyMessage::$name(m) => &m.header),* }
+            }
+
+            /// The message's header, for writing.
+            pub fn header_mut(&mut self) -> &mut Header {
+                match self { $(AnyMessage::$name(m) => &mut m.header),* }
             }
 
             /// The message as JSON (the recording's message encoding).
@@ -82,23 +93,13 @@ macro_rules! kinds {
             }
         }
 
-        $(impl From<$name> for AnyMessage {
-            fn from(m: $name) -> Self { AnyMessage::$name(m) }
+        $(impl From<$ty> for AnyMessage {
+            fn from(m: $ty) -> Self { AnyMessage::$name(m) }
         })*
     };
 }
 
-kinds!(
-    RemoteFrame,
-    MotionCommand,
-    ImuSample,
-    FootTargets,
-    JointTargets,
-    ServoStates,
-    BodyTruth,
-    SimControl,
-    Diagnostics,
-);
+hexapod_types::for_each_message!(kinds);
 
 impl Kind {
     /// The kind whose iceoryx2 type name is `type_name` (`hexapod::FootTargets`).
@@ -114,16 +115,14 @@ impl Kind {
         Kind::ALL.iter().copied().find(|k| k.short_name() == name)
     }
 
-    /// The kind a service carries: the fixed services by their table, `hexapod/diag/*` as
-    /// Diagnostics. Other services are found by the type name discovery reports.
+    /// The kind a service carries by the table of the messages: a fixed service's type, or
+    /// the per-process type of a prefix (`hexapod/diag/*` is Diagnostics). Other services are
+    /// found by the type name discovery reports.
     pub fn for_service(service: &str) -> Option<Kind> {
-        if service.starts_with(hexapod_types::services::DIAG_PREFIX) {
-            return Some(Kind::Diagnostics);
-        }
-        hexapod_types::services::ALL
+        Kind::ALL
             .iter()
-            .find(|(name, _)| *name == service)
-            .and_then(|(_, ty)| Kind::from_short_name(ty))
+            .copied()
+            .find(|k| k.info().carries(service))
     }
 
     /// The JSON schema (draft 2020-12) of this kind's JSON, derived from the shape serde gives
@@ -172,6 +171,7 @@ fn shape_schema(v: &Value) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hexapod_types::{BodyTruth, Diagnostics, FootTargets, ImuRaw};
 
     // `type_name` is unsafe only for implementors; reading it has no safety condition.
     #[allow(unsafe_code)]
@@ -192,6 +192,22 @@ mod tests {
             Some(Kind::ImuSample)
         );
         assert_eq!(Kind::from_type_name("other::Thing"), None);
+        assert_eq!(Kind::ImuRaw.type_name(), unsafe { ImuRaw::type_name() });
+    }
+
+    #[test]
+    fn kinds_are_the_table_of_the_messages_in_order() {
+        assert_eq!(Kind::ALL.len(), MESSAGES.len());
+        for (k, info) in Kind::ALL.iter().zip(MESSAGES) {
+            assert_eq!(k.info(), info);
+            assert_eq!(format!("{k:?}"), info.name);
+            assert_eq!(k.default_message().kind(), *k);
+        }
+        let raw = ImuRaw {
+            mag_fresh: 1,
+            ..ImuRaw::default()
+        };
+        assert_eq!(AnyMessage::from(raw).kind(), Kind::ImuRaw);
     }
 
     #[test]
@@ -203,6 +219,10 @@ mod tests {
         assert_eq!(
             Kind::for_service("hexapod/diag/gait"),
             Some(Kind::Diagnostics)
+        );
+        assert_eq!(
+            Kind::for_service(hexapod_types::services::SIM_IMU_RAW),
+            Some(Kind::ImuRaw)
         );
         assert_eq!(Kind::for_service("hexapod/unknown"), None);
     }
@@ -239,5 +259,26 @@ mod tests {
         let d = Kind::Diagnostics.json_schema();
         assert_eq!(d["properties"]["process"]["type"], "string");
         assert_eq!(d["properties"]["period_max_us"]["type"], "number");
+    }
+
+    #[test]
+    fn imu_raw_schema_names_every_reading() {
+        let s = Kind::ImuRaw.json_schema();
+        assert_eq!(s["title"], "hexapod::ImuRaw");
+        let p = &s["properties"];
+        for field in ["accel_m_s2", "gyro_rad_s", "mag_ut"] {
+            assert_eq!(p[field]["type"], "array", "{field}");
+            assert_eq!(p[field]["maxItems"], 3, "{field}");
+            assert_eq!(p[field]["items"]["type"], "number", "{field}");
+        }
+        assert_eq!(p["temperature_c"]["type"], "number");
+        assert_eq!(p["mag_fresh"]["type"], "integer");
+        assert_eq!(p["header"]["properties"]["origin_ns"]["type"], "integer");
+        assert!(p.get("_pad").is_none());
+        let required: Vec<&str> = s["required"]
+            .as_array()
+            .map(|r| r.iter().filter_map(Value::as_str).collect())
+            .unwrap_or_default();
+        assert_eq!(required.len(), 6, "{required:?}");
     }
 }

@@ -2,13 +2,10 @@
 //! of any [`Kind`] behind one type, and discovery of the services of a domain.
 //!
 //! iceoryx2 services are typed at compile time; a recorder opens services whose types it learns at
-//! run time (from discovery's type names). The closed set of kinds makes that a `match`.
+//! run time (from discovery's type names). The closed set of kinds (shared-types' table of the
+//! messages) makes that a `match`.
 
 use hexapod_types::ipc::{Ipc, IpcError, Publisher, Subscriber, Svc, domain_config};
-use hexapod_types::{
-    BodyTruth, Diagnostics, FootTargets, ImuSample, JointTargets, MotionCommand, RemoteFrame,
-    ServoStates, SimControl,
-};
 use iceoryx2::prelude::CallbackProgression;
 use iceoryx2::service::Service as _;
 use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
@@ -16,25 +13,25 @@ use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use crate::kinds::{AnyMessage, Kind};
 
 macro_rules! any_port {
-    ($($name:ident),* $(,)?) => {
+    ($($name:ident: $ty:ty => $service:expr),* $(,)?) => {
         /// A subscriber of any kind.
         #[derive(Debug)]
         pub enum AnySubscriber { $(
             #[doc = concat!("Of [`", stringify!($name), "`].")]
-            $name(Subscriber<$name>)
+            $name(Subscriber<$ty>)
         ),* }
 
         /// A publisher of any kind.
         #[derive(Debug)]
         pub enum AnyPublisher { $(
             #[doc = concat!("Of [`", stringify!($name), "`].")]
-            $name(Publisher<$name>)
+            $name(Publisher<$ty>)
         ),* }
 
         impl AnySubscriber {
             /// Opens a subscriber of `kind` on `service`.
             pub fn open(ipc: &Ipc, kind: Kind, service: &str) -> Result<Self, IpcError> {
-                Ok(match kind { $(Kind::$name => AnySubscriber::$name(ipc.subscriber::<$name>(service)?)),* })
+                Ok(match kind { $(Kind::$name => AnySubscriber::$name(ipc.subscriber::<$ty>(service)?)),* })
             }
 
             /// The listener to attach to a WaitSet.
@@ -56,7 +53,7 @@ macro_rules! any_port {
         impl AnyPublisher {
             /// Opens a publisher of `kind` on `service`.
             pub fn open(ipc: &Ipc, kind: Kind, service: &str) -> Result<Self, IpcError> {
-                Ok(match kind { $(Kind::$name => AnyPublisher::$name(ipc.publisher::<$name>(service)?)),* })
+                Ok(match kind { $(Kind::$name => AnyPublisher::$name(ipc.publisher::<$ty>(service)?)),* })
             }
 
             /// Sends `msg` with its recorded header (`restamp` false) or with a fresh sequence
@@ -86,17 +83,7 @@ macro_rules! any_port {
     };
 }
 
-any_port!(
-    RemoteFrame,
-    MotionCommand,
-    ImuSample,
-    FootTargets,
-    JointTargets,
-    ServoStates,
-    BodyTruth,
-    SimControl,
-    Diagnostics,
-);
+hexapod_types::for_each_message!(any_port);
 
 /// The publish-subscribe services of `domain` whose name starts with `prefix` and whose payload
 /// is one of the known kinds, sorted by name.

@@ -16,7 +16,7 @@ use common::{Proc, eventually, recorder, unique_domain};
 use hexapod_recorder::{AnyMessage, Kind};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{
-    Diagnostics, FootTargets, JointTargets, SimControl, services, write_fixed_text,
+    Diagnostics, FootTargets, ImuRaw, JointTargets, SimControl, services, write_fixed_text,
 };
 use nix::sys::signal::Signal;
 
@@ -103,7 +103,7 @@ fn diag(name: &str, i: u64) -> Diagnostics {
 
 type Expected = BTreeMap<String, Vec<AnyMessage>>;
 
-/// Records live services: three fixed ones, a diagnostics service that exists before the
+/// Records live services: four fixed ones (the sim's raw IMU among them), a diagnostics service that exists before the
 /// recorder starts, and one that appears while it runs. Returns what was published.
 fn record_live(tag: &str, dir: &std::path::Path) -> (std::path::PathBuf, Expected) {
     let domain = unique_domain(tag);
@@ -121,6 +121,7 @@ fn record_live(tag: &str, dir: &std::path::Path) -> (std::path::PathBuf, Expecte
     let mut p_early = ipc
         .publisher::<Diagnostics>(&services::diag("early"))
         .expect("pub");
+    let mut p_raw = ipc.publisher::<ImuRaw>(services::SIM_IMU_RAW).expect("pub");
     let mut rec = Proc::spawn(&mut recorder(&domain, &path));
     rec.wait_for_line("hexapod-record: recording", LIMIT);
     let mut expected: Expected = BTreeMap::new();
@@ -133,6 +134,18 @@ fn record_live(tag: &str, dir: &std::path::Path) -> (std::path::PathBuf, Expecte
         let mut j = joints(i);
         j.header = p_joints.publish(j, 1_000 + i).expect("send");
         push(services::IK_JOINTS, j.into());
+        if i % 4 == 0 {
+            let mut r = ImuRaw {
+                accel_m_s2: [0.2, -0.1, 9.8 + i as f64 * 1e-3],
+                gyro_rad_s: [0.01, -0.02, 0.003],
+                mag_ut: [20.0, -3.5, -41.0],
+                temperature_c: 31.25,
+                mag_fresh: u8::from(i % 8 == 0),
+                ..ImuRaw::default()
+            };
+            r.header = p_raw.publish(r, 2_000 + i).expect("send");
+            push(services::SIM_IMU_RAW, r.into());
+        }
         if i % 10 == 0 {
             let mut c = SimControl {
                 command: 1,
@@ -163,7 +176,7 @@ fn record_live(tag: &str, dir: &std::path::Path) -> (std::path::PathBuf, Expecte
     rec.signal(Signal::SIGINT);
     let status = rec.wait(LIMIT);
     assert!(status.success(), "recorder failed: {}", rec.output());
-    drop((p_feet, p_joints, p_ctl, p_early, p_late));
+    drop((p_feet, p_joints, p_ctl, p_early, p_raw, p_late));
     (path, expected)
 }
 
@@ -292,6 +305,7 @@ fn python_mcap_reader_validates_file_schemas_and_summary() {
         "hexapod::FootTargets",
         "hexapod::JointTargets",
         "hexapod::Diagnostics",
+        "hexapod::ImuRaw",
         "foxglove.SceneUpdate",
     ] {
         assert!(schemas.iter().any(|s| s == name), "{name} missing: {v}");

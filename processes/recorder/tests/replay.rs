@@ -12,17 +12,18 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use common::{Proc, unique_domain};
-use hexapod_recorder::{AnyMessage, Recorder, RecorderOptions};
+use hexapod_recorder::live::AnySubscriber;
+use hexapod_recorder::{AnyMessage, Kind, Recorder, RecorderOptions};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{FootTargets, Header, SimControl, services};
+use hexapod_types::{FootTargets, Header, ImuRaw, SimControl, services};
 use nix::sys::signal::Signal;
 
 const LIMIT: Duration = Duration::from_secs(30);
 const TOLERANCE_S: f64 = 0.5;
 
-/// A recording of `span_s` seconds: FootTargets every 20 ms and a SimControl every 0.5 s.
-/// Returns the file and its messages by topic.
+/// A recording of `span_s` seconds: FootTargets every 20 ms, raw IMU readings every 100 ms and
+/// a SimControl every 0.5 s. Returns the file and its messages by topic.
 fn synthetic(
     dir: &std::path::Path,
     span_s: f64,
@@ -49,6 +50,26 @@ fn synthetic(
         by.entry(services::GAIT_FEET.to_string())
             .or_default()
             .push(m);
+        if i % 5 == 0 {
+            let mut r = ImuRaw {
+                accel_m_s2: [0.1, -0.2, 9.7 + i as f64 * 1e-3],
+                gyro_rad_s: [1e-3, 0.0, -2e-3],
+                mag_ut: [21.0, -4.0, -40.0],
+                temperature_c: 30.0,
+                mag_fresh: u8::from(i % 10 == 0),
+                ..ImuRaw::default()
+            };
+            r.header = Header {
+                seq: i / 5 + 1,
+                stamp_ns: stamp,
+                origin_ns: stamp,
+            };
+            let m = AnyMessage::from(r);
+            rec.write(services::SIM_IMU_RAW, &m, 0).expect("write");
+            by.entry(services::SIM_IMU_RAW.to_string())
+                .or_default()
+                .push(m);
+        }
         if i % 25 == 0 {
             let mut c = SimControl {
                 command: 1,
@@ -78,12 +99,17 @@ type Received = BTreeMap<String, Vec<(u64, AnyMessage)>>;
 /// exits (then a last drain).
 fn run_replay(domain: &str, args: &[&str], enough: impl Fn(&Received) -> bool) -> (Received, Proc) {
     let ipc = Ipc::open("tester", domain).expect("node");
-    let feet = ipc
-        .subscriber::<FootTargets>(services::GAIT_FEET)
-        .expect("sub");
-    let ctl = ipc
-        .subscriber::<SimControl>(services::SIM_CONTROL)
-        .expect("sub");
+    let subs: Vec<AnySubscriber> = [
+        services::GAIT_FEET,
+        services::SIM_CONTROL,
+        services::SIM_IMU_RAW,
+    ]
+    .into_iter()
+    .map(|s| {
+        let kind = Kind::for_service(s).expect("a contract service");
+        AnySubscriber::open(&ipc, kind, s).expect("sub")
+    })
+    .collect();
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-replay"));
     cmd.args(["--domain", domain]).args(args);
     let mut proc = Proc::spawn(&mut cmd);
@@ -91,18 +117,10 @@ fn run_replay(domain: &str, args: &[&str], enough: impl Fn(&Received) -> bool) -
     let end = Instant::now() + LIMIT;
     loop {
         let now = monotonic_ns();
-        feet.drain(|m| {
-            got.entry(services::GAIT_FEET.into())
-                .or_default()
-                .push((now, m.into()))
-        })
-        .expect("rx");
-        ctl.drain(|m| {
-            got.entry(services::SIM_CONTROL.into())
-                .or_default()
-                .push((now, m.into()))
-        })
-        .expect("rx");
+        for sub in &subs {
+            sub.drain(|m| got.entry(sub.service().into()).or_default().push((now, m)))
+                .expect("rx");
+        }
         if enough(&got) {
             break;
         }
@@ -189,10 +207,12 @@ fn replay_topic_filter_sends_only_selected_topics() {
         messages(&got, services::SIM_CONTROL),
         want[services::SIM_CONTROL]
     );
-    assert!(
-        messages(&got, services::GAIT_FEET).is_empty(),
-        "filtered topic was sent"
-    );
+    for topic in [services::GAIT_FEET, services::SIM_IMU_RAW] {
+        assert!(
+            messages(&got, topic).is_empty(),
+            "filtered topic {topic} was sent"
+        );
+    }
 }
 
 #[test]

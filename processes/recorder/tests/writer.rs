@@ -1,12 +1,13 @@
-//! The MCAP writer through the library: splitting by duration and size, flushed data readable
-//! before the file is finished, metadata, and the topic filter.
+//! The MCAP writer through the library: every message type of the contract round trips, splitting
+//! by duration and size, flushed data readable before the file is finished, metadata, and the
+//! topic filter.
 
 // Test helpers outside #[test] functions panic on purpose: a failed setup fails the test.
 #![allow(clippy::expect_used)]
 
 use hexapod_recorder::read::read_bytes;
 use hexapod_recorder::writer::split_path;
-use hexapod_recorder::{AnyMessage, Recorder, RecorderOptions, TopicFilter, read_recording};
+use hexapod_recorder::{AnyMessage, Kind, Recorder, RecorderOptions, TopicFilter, read_recording};
 use hexapod_types::{Header, ImuSample, services};
 
 fn imu(i: u64) -> AnyMessage {
@@ -21,6 +22,53 @@ fn imu(i: u64) -> AnyMessage {
         origin_ns: 0,
     };
     s.into()
+}
+
+/// Every kind of shared-types' table of the messages, on its own service, is written with its
+/// schema and read back unchanged: a message type added to the table is recorded with no change
+/// to the recorder.
+#[test]
+fn every_message_type_of_the_contract_round_trips() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("all.mcap");
+    let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+    let mut sent: Vec<(String, AnyMessage)> = Vec::new();
+    for (i, kind) in Kind::ALL.iter().enumerate() {
+        let info = kind.info();
+        let topic = if info.per_process() {
+            services::diag("tester")
+        } else {
+            info.service.to_string()
+        };
+        assert_eq!(Kind::for_service(&topic), Some(*kind), "{topic}");
+        for n in 0..3u64 {
+            let mut m = kind.default_message();
+            *m.header_mut() = Header {
+                seq: n + 1,
+                stamp_ns: 1_000_000_000 + (i as u64 * 3 + n) * 1_000_000,
+                origin_ns: 999_000_000,
+            };
+            rec.write(&topic, &m, 0).expect("write");
+            sent.push((topic.clone(), m));
+        }
+    }
+    rec.finish().expect("finish");
+    let r = read_recording(&path, &TopicFilter::all()).expect("read");
+    let got: Vec<(String, AnyMessage)> = r
+        .messages
+        .iter()
+        .filter(|m| !m.topic.starts_with("foxglove/"))
+        .map(|m| (m.topic.to_string(), m.message))
+        .collect();
+    assert_eq!(got, sent);
+    for kind in Kind::ALL {
+        assert!(
+            r.topics.values().any(|t| t.schema == kind.type_name()),
+            "no {} channel: {:?}",
+            kind.type_name(),
+            r.topics
+        );
+    }
 }
 
 #[test]
