@@ -101,6 +101,20 @@ impl TestDomain {
     }
 }
 
+/// A test domain stands wherever a domain name does (`--domain`, `format!`).
+impl std::ops::Deref for TestDomain {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.name
+    }
+}
+
+impl std::fmt::Display for TestDomain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name)
+    }
+}
+
 impl Drop for TestDomain {
     fn drop(&mut self) {
         remove_domain_files(&self.name);
