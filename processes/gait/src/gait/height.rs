@@ -1,0 +1,356 @@
+//! Height and floor (step 3 of [`super::Gait::step`]): the body height and the floor estimate
+//! this period aims for, and which slopes the legs can take.
+//!
+//! The height follows the command at the description's height rate inside the stance table; a
+//! balancing mode with the height left alone moves the body up or down to give the legs room
+//! for the floor's slope ([`Gait::room_direction`]). The floor estimate levels the body from the
+//! IMU in the balancing modes and relaxes to level in the others ([`Gait::floor_wanted`]), and is
+//! then scaled down until every standing foot and default stance point can stand on it
+//! ([`Gait::clamp_floor`]). The stance stage may still take only part of these targets.
+
+use hexapod_types::{GaitMode, ImuSample, LEGS, imu_status};
+
+use super::Gait;
+use super::command::Request;
+use crate::balance::{balance_step, floor_offset, relax_step};
+use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S};
+use crate::workspace::StandFault;
+
+/// While balancing, the body starts rising or sinking when a standing foot comes this close to
+/// the depths it may stand at, metres (so the legs keep some room for noise and the next step).
+const ROOM_MARGIN_M: f64 = 0.005;
+/// ... and, with both sides near their limits, stops when their room differs by less than this.
+const ROOM_TOLERANCE_M: f64 = 0.001;
+
+impl Gait {
+    /// Step 3: the height and floor estimate this period aims for.
+    pub(super) fn height_and_floor_targets(
+        &mut self,
+        req: &Request,
+        imu: Option<&ImuSample>,
+    ) -> (f64, [f64; 2]) {
+        let hr_max = self.desc.stance.height_rate_m_s;
+        let floor_wanted = self.floor_wanted(imu);
+        let balancing = matches!(self.mode, GaitMode::BalanceStand | GaitMode::BalanceWalk);
+        let hr = if req.sit {
+            -hr_max
+        } else if !req.finite {
+            0.0
+        } else if req.height_rate != 0.0 || !balancing {
+            req.height_rate.clamp(-hr_max, hr_max)
+        } else {
+            self.room_direction(floor_wanted) * hr_max
+        };
+        let h_target =
+            (self.height_m + hr * self.dt).clamp(self.height_range.0, self.height_range.1);
+        let floor_target = self.clamp_floor(floor_wanted, h_target);
+        (h_target, floor_target)
+    }
+
+    /// The floor estimate wanted for this period: balancing modes level the body from the IMU,
+    /// the others let the estimate relax to level ([`Gait::clamp_floor`] then keeps the default
+    /// stance at depths the workspace allows).
+    fn floor_wanted(&mut self, imu: Option<&ImuSample>) -> [f64; 2] {
+        let max_step = self.cfg.max_floor_rate_rad_s * self.dt;
+        let gain = match self.mode {
+            GaitMode::BalanceStand => Some(self.balance_gain),
+            // standing still in BalanceWalk, nothing disturbs the reading: level as mode 6 does
+            GaitMode::BalanceWalk if self.walking() => Some(self.balance_walk_gain),
+            GaitMode::BalanceWalk => Some(self.balance_gain),
+            _ => None,
+        };
+        match (gain, imu) {
+            (Some(g), Some(s)) => {
+                let usable = (s.status == imu_status::OK || s.status == imu_status::RETRIED)
+                    && s.rpy_rad[0].is_finite()
+                    && s.rpy_rad[1].is_finite();
+                if usable {
+                    // the reading minus the part of the estimate still on its way to the body
+                    let in_flight = [
+                        self.floor[0] - self.floor_seen[0],
+                        self.floor[1] - self.floor_seen[1],
+                    ];
+                    balance_step(
+                        self.floor,
+                        [s.rpy_rad[0] - in_flight[0], s.rpy_rad[1] - in_flight[1]],
+                        g,
+                        max_step,
+                        self.cfg.max_floor_angle_rad,
+                    )
+                } else {
+                    self.stats.imu_ignored += 1;
+                    self.floor
+                }
+            }
+            (Some(_), None) => self.floor,
+            (None, _) => relax_step(self.floor, max_step),
+        }
+    }
+
+    /// Whether the body moves or a leg is in the air (the IMU then reads the steps too).
+    fn walking(&self) -> bool {
+        self.velocity[0].hypot(self.velocity[1]) >= STILL_SPEED_M_S
+            || self.yaw_rate.abs() >= STILL_YAW_RAD_S
+            || self.swings.iter().any(Option::is_some)
+    }
+
+    /// Whether standing feet must stay where they can lift by the full swing height. Balancing
+    /// in place (mode 6) uses the whole workspace instead: a 10 degree floor needs about 97 mm
+    /// between the middle legs' feet, more than the stance region's 90 mm of depth, while the
+    /// workspace has 120 mm; a foot up there steps with a lower swing ([`Gait::lift`]).
+    #[inline]
+    pub(super) fn liftable(&self) -> bool {
+        self.mode != GaitMode::BalanceStand
+    }
+
+    /// Where feet stand on the floor plane: the default stance (where swings land) and the stance
+    /// feet now, as `(leg, body (x, y), is the default)`.
+    fn standing_points(&self) -> impl Iterator<Item = (usize, [f64; 2], bool)> + '_ {
+        let stance_feet = (0..LEGS)
+            .filter(|l| self.swings[*l].is_none())
+            .map(|l| (l, [self.feet[l][0], self.feet[l][1]], false));
+        self.defaults
+            .iter()
+            .enumerate()
+            .map(|(l, d)| (l, *d, true))
+            .chain(stance_feet)
+    }
+
+    /// +1 when the floor estimate wants some standing foot higher than it may stand (or within
+    /// [`ROOM_MARGIN_M`] of that) and none too deep: raising the body makes room; -1 the other way;
+    /// when both, towards the side with more room (so the legs take the steepest slope they can,
+    /// with the same room up and down); 0 otherwise. The default stance counts with its radius
+    /// too (a foot beyond the outer radius at its depth is too deep); feet walking in BalanceWalk
+    /// only with their depth, as they sweep their whole region between two steps.
+    fn room_direction(&self, floor: [f64; 2]) -> f64 {
+        let (mut up, mut down) = (false, false);
+        self.each_standing_depth(floor, |fault| {
+            up |= fault(ROOM_MARGIN_M) == StandFault::TooHigh;
+            down |= fault(-ROOM_MARGIN_M) == StandFault::TooDeep;
+        });
+        match (up, down) {
+            (true, false) => 1.0,
+            (false, true) => -1.0,
+            (false, false) => 0.0,
+            (true, true) => {
+                // judged on the slope the legs can take now: when the floor is steeper than
+                // that, the side that limits it shows which way the height gains slope; the
+                // room on each side to a fraction of a millimetre, up to twice the margin
+                let floor = self.clamp_floor(floor, self.height_m);
+                let (mut room_up, mut room_down) = (f64::INFINITY, f64::INFINITY);
+                let span = 2.0 * ROOM_MARGIN_M;
+                self.each_standing_depth(floor, |fault| {
+                    let room = |side: StandFault, sign: f64| {
+                        let (mut lo, mut hi) = (0.0, span);
+                        if fault(sign * hi) != side {
+                            return hi;
+                        }
+                        for _ in 0..5 {
+                            let mid = 0.5 * (lo + hi);
+                            if fault(sign * mid) == side {
+                                hi = mid;
+                            } else {
+                                lo = mid;
+                            }
+                        }
+                        lo
+                    };
+                    room_up = room_up.min(room(StandFault::TooHigh, 1.0));
+                    room_down = room_down.min(room(StandFault::TooDeep, -1.0));
+                });
+                if room_down > room_up + ROOM_TOLERANCE_M {
+                    1.0
+                } else if room_up > room_down + ROOM_TOLERANCE_M {
+                    -1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// Calls `f` for every standing point on the plane `floor` with a function that gives the
+    /// point's [`StandFault`] with the foot raised by `dz` (for the walking feet of BalanceWalk,
+    /// only their depth counts, see [`Gait::room_direction`]).
+    fn each_standing_depth(&self, floor: [f64; 2], mut f: impl FnMut(&dyn Fn(f64) -> StandFault)) {
+        let liftable = self.liftable();
+        let walking = self.mode != GaitMode::BalanceStand;
+        let (d_lo, d_hi) = if liftable {
+            self.ws.stance_depth_range()
+        } else {
+            self.ws.depth_range()
+        };
+        for (leg, d, is_default) in self.standing_points() {
+            let z = -self.height_m + floor_offset(d[0], d[1], floor);
+            if walking && !is_default {
+                f(&|dz: f64| {
+                    let depth = -(z + dz);
+                    if depth < d_lo {
+                        StandFault::TooHigh
+                    } else if depth > d_hi {
+                        StandFault::TooDeep
+                    } else {
+                        StandFault::None
+                    }
+                });
+            } else {
+                f(&|dz: f64| self.ws.stand_fault(leg, [d[0], d[1], z + dz], liftable));
+            }
+        }
+    }
+
+    /// Scales the floor estimate's slope down until every default stance foot, and every foot
+    /// standing now, is where it may stand ([`Workspace::stands`]: depth, radius and bearing).
+    fn clamp_floor(&self, floor: [f64; 2], height: f64) -> [f64; 2] {
+        let liftable = self.liftable();
+        let scaled = |k: f64| floor.map(|a| (k * a.tan()).atan());
+        let fits = |f: [f64; 2]| {
+            self.standing_points().all(|(leg, d, _)| {
+                let z = -height + floor_offset(d[0], d[1], f);
+                self.ws.stands(leg, [d[0], d[1], z], liftable)
+            })
+        };
+        if fits(floor) {
+            return floor;
+        }
+        if !fits([0.0; 2]) {
+            // a foot is out of place even on a level plane (just after a change of mode): keep
+            // the estimate and let the stance motion bring it back ([`Gait::safe_scale`])
+            return self.floor;
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..14 {
+            let mid = 0.5 * (lo + hi);
+            if fits(scaled(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        scaled(lo)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::GaitConfig;
+    use hexapod_types::{MotionCommand, RobotDescription};
+
+    fn gait(mode: GaitMode) -> Gait {
+        let mut g = Gait::new(&RobotDescription::phantomx(), GaitConfig::default()).expect("gait");
+        g.mode = mode;
+        g
+    }
+
+    fn request(g: &mut Gait, height_rate: f64) -> Request {
+        g.read_command(&MotionCommand {
+            height_rate_m_s: height_rate,
+            ..MotionCommand::default()
+        })
+    }
+
+    fn level_imu(rpy: [f64; 2], status: u8) -> ImuSample {
+        ImuSample {
+            rpy_rad: [rpy[0], rpy[1], 0.0],
+            status,
+            ..ImuSample::default()
+        }
+    }
+
+    #[test]
+    fn the_height_follows_the_command_at_the_description_rate_inside_the_table() {
+        let mut g = gait(GaitMode::Combined);
+        let rate = g.desc.stance.height_rate_m_s;
+        let h0 = g.height_m;
+        let req = request(&mut g, 10.0);
+        let (h, _) = g.height_and_floor_targets(&req, None);
+        assert!((h - (h0 + rate * g.dt)).abs() < 1e-15, "{h} from {h0}");
+        let req = request(&mut g, -0.001);
+        let (h, _) = g.height_and_floor_targets(&req, None);
+        assert!((h - (h0 - 0.001 * g.dt)).abs() < 1e-15);
+        // at the top of the range it stays there
+        g.height_m = g.height_range.1;
+        let req = request(&mut g, 10.0);
+        assert_eq!(g.height_and_floor_targets(&req, None).0, g.height_range.1);
+        // sitting lowers at the full rate whatever the command's height rate
+        let sit = g.read_command(&MotionCommand {
+            flags: hexapod_types::motion_flags::SIT,
+            height_rate_m_s: 0.01,
+            ..MotionCommand::default()
+        });
+        let (h, _) = g.height_and_floor_targets(&sit, None);
+        assert!((h - (g.height_range.1 - rate * g.dt)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn outside_balancing_the_estimate_relaxes_to_level_at_its_rate() {
+        let mut g = gait(GaitMode::Combined);
+        g.floor = [0.05, -0.05];
+        let step = g.cfg.max_floor_rate_rad_s * g.dt;
+        // the IMU is not read outside the balancing modes
+        let f = g.floor_wanted(Some(&level_imu([0.3, 0.3], imu_status::OK)));
+        assert!((f[0] - (0.05 - step)).abs() < 1e-15 && (f[1] + 0.05 - step).abs() < 1e-15);
+    }
+
+    #[test]
+    fn balancing_moves_the_estimate_by_the_gain_and_skips_unusable_samples() {
+        let mut g = gait(GaitMode::BalanceStand);
+        // a 0.01 rad roll read, nothing in flight: the estimate moves by gain * 0.01
+        let f = g.floor_wanted(Some(&level_imu([0.01, 0.0], imu_status::OK)));
+        assert!((f[0] - g.balance_gain * 0.01).abs() < 1e-15, "{f:?}");
+        assert_eq!(f[1], 0.0);
+        // a large reading: at most the rate limit per period
+        let f = g.floor_wanted(Some(&level_imu([1.0, 0.0], imu_status::OK)));
+        assert!((f[0] - g.cfg.max_floor_rate_rad_s * g.dt).abs() < 1e-15);
+        // calibrating, not finite, or none: the estimate stays; the first two are counted
+        g.floor = [0.02, 0.01];
+        let bad = [
+            level_imu([0.1, 0.0], imu_status::CALIBRATING),
+            level_imu([f64::NAN, 0.0], imu_status::OK),
+        ];
+        for s in &bad {
+            assert_eq!(g.floor_wanted(Some(s)), [0.02, 0.01]);
+        }
+        assert_eq!(g.floor_wanted(None), [0.02, 0.01]);
+        assert_eq!(g.stats.imu_ignored, 2);
+    }
+
+    #[test]
+    fn the_floor_is_clamped_to_the_slope_every_standing_foot_can_take() {
+        let g = gait(GaitMode::Combined);
+        // a small slope fits as it is
+        let small = [0.02, -0.01];
+        assert_eq!(g.clamp_floor(small, g.height_m), small);
+        // 30 degrees does not: it is scaled down (same direction) until every point stands
+        let steep = [0.52, 0.0];
+        let f = g.clamp_floor(steep, g.height_m);
+        assert!(f[0] > 0.02 && f[0] < 0.52 && f[1] == 0.0, "{f:?}");
+        for (leg, d, _) in g.standing_points() {
+            let z = -g.height_m + floor_offset(d[0], d[1], f);
+            assert!(
+                g.ws.stands(leg, [d[0], d[1], z], true),
+                "leg {leg} at {f:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn balancing_raises_or_lowers_the_body_only_when_a_foot_runs_out_of_room() {
+        let mut g = gait(GaitMode::BalanceStand);
+        assert_eq!(g.room_direction([0.0; 2]), 0.0, "level: room everywhere");
+        // at the top of the height range, a steep roll wants the uphill feet higher than they
+        // may stand: raising the body (or, if the downhill feet are also out, the roomier side)
+        g.height_m = g.height_range.0;
+        g.update_defaults();
+        let d = g.room_direction([0.17, 0.0]);
+        assert!(
+            d != 0.0,
+            "a 10 degree roll at the lowest height needs the height to move"
+        );
+        // with the height command given, the command wins
+        let req = request(&mut g, -0.001);
+        let (h, _) = g.height_and_floor_targets(&req, None);
+        assert!(h <= g.height_m);
+    }
+}
