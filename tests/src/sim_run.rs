@@ -1,36 +1,39 @@
 //! One real run of `hexapod-launch launch/sim.toml` for the cross-process tests: the binaries
-//! found (and built when missing or older than the sources), a private log folder and domain, a
-//! hard time limit, and the recording read back.
+//! found, a private log folder and domain (its iceoryx2 files removed afterwards, also when the
+//! run fails), a hard time limit, and the recording read back.
 //!
-//! `cargo test --workspace` (CI, `scripts/test`) builds every binary first: each process crate
-//! has integration tests, and cargo builds the binaries of a package with integration tests
-//! before it runs any test (checked on a scratch workspace from a clean target folder: the bin
-//! of a package with a `tests/` file was in `target/debug` when another package's test ran,
-//! the bin of a package without one was not). A nested `cargo build` from a running test does
-//! not deadlock on cargo's lock (the outer cargo waits for the test without holding it). Under
-//! `cargo test -p hexapod-tests` alone they may be missing or stale, so [`ensure_binaries`] runs
-//! `cargo build --bins` for the packages involved when any binary is missing or older than a
-//! source file of the workspace.
+//! The binaries are other packages' (an integration test only gets `CARGO_BIN_EXE_*` for its own
+//! package's), so they are looked up where cargo put them, next to the running test
+//! (`hexapod_test_support::find_bin`), and never built from here: a nested `cargo build` inside a
+//! test decided on file times rebuilt at surprising moments, in the middle of a test run, with
+//! options that need not be the outer build's. `cargo test --workspace` builds them anyway (each
+//! process crate has integration tests, and cargo builds a package's binaries before running any
+//! test when the package has some); scripts/test runs `cargo build --workspace --bins` first to
+//! say so plainly, and `cargo test -p hexapod-tests` alone fails with the command to run when one
+//! is missing. A binary older than the running test executable may predate a change to its
+//! crate: that is printed as a note, not acted on.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use hexapod_recorder::{Recording, TopicFilter, read_recording};
+use hexapod_test_support::{TestDomain, binary_dir, find_bin};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
-/// The binaries `launch/sim.toml` runs, with their packages.
-pub const SIM_BINARIES: [(&str, &str); 7] = [
-    ("hexapod-launch", "hexapod-launch"),
-    ("hexapod-gait", "hexapod-gait"),
-    ("hexapod-ik", "hexapod-ik"),
-    ("hexapod-sim-plant", "hexapod-sim-plant"),
-    ("hexapod-remote", "hexapod-remote"),
-    ("hexapod-recorder", "hexapod-record"),
-    ("hexapod-recorder", "hexapod-report"),
+/// The binaries `launch/sim.toml` runs (and the launcher).
+pub const SIM_BINARIES: [&str; 8] = [
+    "hexapod-launch",
+    "hexapod-gait",
+    "hexapod-ik",
+    "hexapod-imu",
+    "hexapod-sim-plant",
+    "hexapod-remote",
+    "hexapod-record",
+    "hexapod-report",
 ];
 
 /// The workspace's root folder.
@@ -40,95 +43,27 @@ pub fn workspace_root() -> PathBuf {
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
 }
 
-/// The folder the workspace's binaries of this build profile are in (`target/debug` for a test
-/// binary in `target/debug/deps`, the binary's own folder otherwise).
-pub fn binary_dir() -> Result<PathBuf> {
-    let exe = std::env::current_exe().context("cannot find the running executable")?;
-    let dir = exe
-        .parent()
-        .context("the running executable has no folder")?
-        .to_path_buf();
-    Ok(if dir.file_name().is_some_and(|n| n == "deps") {
-        dir.parent().map_or(dir.clone(), Path::to_path_buf)
-    } else {
-        dir
-    })
-}
-
-fn newest_source(dir: &Path, newest: &mut SystemTime) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let path = e.path();
-        let name = e.file_name();
-        if name == "target" || name.to_string_lossy().starts_with('.') {
-            continue;
-        }
-        if path.is_dir() {
-            newest_source(&path, newest);
-        } else if path
-            .extension()
-            .is_some_and(|x| x == "rs" || x == "toml" || x == "lock")
-            && let Ok(m) = e.metadata().and_then(|m| m.modified())
-            && m > *newest
+/// Finds the sim set's binaries (see the module doc) and returns their folder; an error names
+/// the missing one and the command that builds it.
+pub fn find_binaries() -> Result<PathBuf> {
+    let exe_time = std::env::current_exe()
+        .and_then(std::fs::metadata)
+        .and_then(|m| m.modified())
+        .ok();
+    for name in SIM_BINARIES {
+        let path = find_bin(name)?;
+        let built = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
+        if let (Some(b), Some(e)) = (built, exe_time)
+            && b < e
         {
-            *newest = m;
+            eprintln!(
+                "[sim_run] note: {} is older than this test; if its crate changed since, \
+                 run `cargo build --workspace --bins`",
+                path.display()
+            );
         }
     }
-}
-
-/// Makes sure the sim set's binaries exist and are not older than the workspace's sources
-/// (building them with cargo otherwise); returns their folder.
-pub fn ensure_binaries() -> Result<PathBuf> {
-    let dir = binary_dir()?;
-    let root = workspace_root();
-    let mut newest = SystemTime::UNIX_EPOCH;
-    for sub in [
-        "shared-types",
-        "processes",
-        "sim-plant",
-        "launch/src",
-        "launch/robots",
-    ] {
-        newest_source(&root.join(sub), &mut newest);
-    }
-    for f in ["Cargo.toml", "Cargo.lock"] {
-        if let Ok(m) = std::fs::metadata(root.join(f)).and_then(|m| m.modified()) {
-            newest = newest.max(m);
-        }
-    }
-    let stale = SIM_BINARIES.iter().any(|(_, bin)| {
-        std::fs::metadata(dir.join(bin))
-            .and_then(|m| m.modified())
-            .map_or(true, |m| m < newest)
-    });
-    if stale {
-        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.current_dir(&root).arg("build").arg("--bins");
-        if dir.file_name().is_some_and(|n| n == "release") {
-            cmd.arg("--release");
-        }
-        let mut pkgs: Vec<&str> = SIM_BINARIES.iter().map(|(p, _)| *p).collect();
-        pkgs.dedup();
-        for p in pkgs {
-            cmd.args(["-p", p]);
-        }
-        eprintln!("[sim_run] binaries missing or older than the sources: {cmd:?}");
-        let status = cmd
-            .status()
-            .context("cannot run cargo to build the binaries")?;
-        if !status.success() {
-            bail!("building the sim set's binaries failed ({status})");
-        }
-    }
-    for (_, bin) in SIM_BINARIES {
-        if !dir.join(bin).is_file() {
-            bail!("{} is missing after the build", dir.join(bin).display());
-        }
-    }
-    Ok(dir)
+    Ok(binary_dir()?)
 }
 
 /// What one launcher run left.
@@ -171,11 +106,11 @@ fn remove_old_logs(tmp: &Path) {
 }
 
 /// Runs `hexapod-launch launch/sim.toml --var scenario=SCENARIO --duration CAP_S` with logs in
-/// a fresh folder and domain `t<pid>_<tag>`; kills the set after `limit` (SIGTERM, then SIGKILL
-/// 15 s later). The log folder is left under the system's temp folder for inspection until a
+/// a fresh folder and a private domain (a [`TestDomain`], removed when the run returns); stops
+/// the set after `limit` (SIGTERM to the launcher, which stops its processes; SIGKILL 15 s later). The log folder is left under the system's temp folder for inspection until a
 /// later run finds its test process gone.
 pub fn run_sim(scenario: &Path, tag: &str, cap_s: f64, limit: Duration) -> Result<SimRun> {
-    let bin = ensure_binaries()?;
+    let bin = find_binaries()?;
     let root = workspace_root();
     remove_old_logs(&std::env::temp_dir());
     let logs = std::env::temp_dir().join(format!("hexapod-tests-{}-{tag}", std::process::id()));
@@ -187,7 +122,7 @@ pub fn run_sim(scenario: &Path, tag: &str, cap_s: f64, limit: Duration) -> Resul
     let out_path = logs.join("launcher-output.txt");
     let out = File::create(&out_path).context("cannot create the output file")?;
     let err = out.try_clone().context("cannot share the output file")?;
-    let domain = format!("t{}_{tag}", std::process::id());
+    let domain = TestDomain::new(tag);
     let started = Instant::now();
     let mut child = Command::new(bin.join("hexapod-launch"))
         .current_dir(&root)
@@ -199,7 +134,7 @@ pub fn run_sim(scenario: &Path, tag: &str, cap_s: f64, limit: Duration) -> Resul
         .arg("--logs")
         .arg(&logs)
         .arg("--domain")
-        .arg(&domain)
+        .arg(domain.name())
         .env_remove("HEXAPOD_DOMAIN")
         .stdin(Stdio::null())
         .stdout(Stdio::from(out))

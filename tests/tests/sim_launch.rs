@@ -5,7 +5,8 @@
 //! the same scenario must give the same summary within stated tolerances.
 //!
 //! One launcher run serves every test of this file (`OnceLock`); the binaries come from the
-//! workspace's target folder, built first if missing or stale (`hexapod_tests::sim_run`).
+//! workspace's target folder, built by `cargo build --workspace --bins` (scripts/test) or by
+//! `cargo test --workspace` itself (`hexapod_tests::sim_run` says why they are not built here).
 
 use std::sync::OnceLock;
 use std::time::Duration;
