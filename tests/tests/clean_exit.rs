@@ -39,18 +39,28 @@ fn files_left_by(binary: &str, args: &[&str], process: &str) -> Vec<std::path::P
     }
     p.signal(Signal::SIGTERM);
     let status = p.wait(LIMIT);
-    assert!(status.success(), "{binary} on SIGTERM: {status}\n{}", p.output());
+    assert!(
+        status.success(),
+        "{binary} on SIGTERM: {status}\n{}",
+        p.output()
+    );
     domain.files()
 }
 
 #[test]
 fn ik_leaves_nothing_after_a_clean_exit() {
-    assert_eq!(files_left_by("hexapod-ik", &[], "ik"), Vec::<std::path::PathBuf>::new());
+    assert_eq!(
+        files_left_by("hexapod-ik", &[], "ik"),
+        Vec::<std::path::PathBuf>::new()
+    );
 }
 
 #[test]
 fn gait_leaves_nothing_after_a_clean_exit() {
-    assert_eq!(files_left_by("hexapod-gait", &[], "gait"), Vec::<std::path::PathBuf>::new());
+    assert_eq!(
+        files_left_by("hexapod-gait", &[], "gait"),
+        Vec::<std::path::PathBuf>::new()
+    );
 }
 
 #[test]

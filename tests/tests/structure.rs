@@ -27,7 +27,13 @@ fn metadata() -> serde_json::Value {
         .expect("workspace root");
     let out = Command::new(cargo)
         .current_dir(root)
-        .args(["metadata", "--format-version", "1", "--no-deps", "--offline"])
+        .args([
+            "metadata",
+            "--format-version",
+            "1",
+            "--no-deps",
+            "--offline",
+        ])
         .output()
         .expect("run cargo metadata");
     assert!(
@@ -70,7 +76,10 @@ fn every_process_crate_is_in_the_workspace() {
         .filter_map(|p| p["name"].as_str())
         .collect();
     for c in PROCESS_CRATES {
-        assert!(names.contains(&c), "{c} is not a workspace package: {names:?}");
+        assert!(
+            names.contains(&c),
+            "{c} is not a workspace package: {names:?}"
+        );
     }
 }
 
