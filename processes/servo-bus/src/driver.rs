@@ -639,7 +639,7 @@ impl<L: ServoLink> Driver<L> {
                     timeouts += 1;
                 }
                 results.push((chosen[k], r.ok()));
-                !max_timeouts.is_some_and(|m| timeouts >= m)
+                max_timeouts.is_none_or(|m| timeouts < m)
             })?;
         let attempted = results.len();
         for (j, r) in results {
