@@ -14,7 +14,9 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::PathBuf;
 
-use hexapod_types::messages::{feet_flags, leg_status, motion_flags, sim_command};
+use hexapod_types::messages::{
+    feet_flags, imu_status, leg_status, motion_flags, servo_error, sim_command,
+};
 use hexapod_types::{read_fixed_text, services};
 
 use crate::kinds::{AnyMessage, Kind};
@@ -459,6 +461,7 @@ fn faults(rec: &Recording, t0: u64) -> Vec<String> {
     let (mut projected, mut kept, mut clamped) = (0u64, 0u64, 0u64);
     let (mut slowed, mut halted) = (0u64, 0u64);
     let mut servo_errors = 0u64;
+    let mut error_bits_seen = 0u8;
     let mut offline = 0u64;
     let mut imu_faults = 0u64;
     for r in &rec.messages {
@@ -479,14 +482,17 @@ fn faults(rec: &Recording, t0: u64) -> Vec<String> {
             }
             AnyMessage::ServoStates(s) => {
                 servo_errors += u64::from(s.error_bits.iter().any(|b| *b != 0));
+                error_bits_seen |= s.error_bits.iter().fold(0, |acc, b| acc | b);
                 offline += u64::from(s.online.contains(&0));
             }
-            AnyMessage::ImuSample(s) => {
-                imu_faults += u64::from(s.status == hexapod_types::messages::imu_status::FAULT)
-            }
+            AnyMessage::ImuSample(s) => imu_faults += u64::from(s.status == imu_status::FAULT),
             _ => {}
         }
     }
+    let servo_errors_what = format!(
+        "servo states with error bits set ({})",
+        servo_error::describe(error_bits_seen)
+    );
     for (n, what) in [
         (
             projected,
@@ -502,7 +508,7 @@ fn faults(rec: &Recording, t0: u64) -> Vec<String> {
             halted,
             "control periods halted for a leg at its workspace edge (gait)",
         ),
-        (servo_errors, "servo states with error bits set"),
+        (servo_errors, servo_errors_what.as_str()),
         (offline, "servo states with a servo offline"),
         (imu_faults, "IMU samples with the sensor not answering"),
     ] {
@@ -677,6 +683,43 @@ mod tests {
         assert_eq!(percentiles(&mut v), (50.5, 99.0, 100.0));
         assert_eq!(percentiles(&mut []), (0.0, 0.0, 0.0));
         assert_eq!(percentiles(&mut [3.0]), (3.0, 3.0, 3.0));
+    }
+
+    #[test]
+    fn servo_errors_are_named_by_the_contracts_table() {
+        use crate::read::Recorded;
+        use hexapod_types::ServoStates;
+        let at = |ns: u64, bits: [u8; 2]| {
+            let mut s = ServoStates {
+                online: [1; 18],
+                ..ServoStates::default()
+            };
+            s.error_bits[4] = bits[0];
+            s.error_bits[11] = bits[1];
+            Recorded {
+                topic: services::SERVO_STATE.into(),
+                log_time_ns: ns,
+                message: s.into(),
+            }
+        };
+        let rec = Recording {
+            messages: vec![
+                at(1, [0, 0]),
+                at(2, [servo_error::OVERLOAD, 0]),
+                at(3, [0, servo_error::OVERHEAT]),
+            ],
+            ..Recording::default()
+        };
+        let f = faults(&rec, 0);
+        assert!(
+            f.contains(&"2 servo states with error bits set (overheating, overload)".to_string()),
+            "{f:?}"
+        );
+        let clean = Recording {
+            messages: vec![at(1, [0, 0])],
+            ..Recording::default()
+        };
+        assert!(faults(&clean, 0).is_empty(), "{:?}", faults(&clean, 0));
     }
 
     #[test]
