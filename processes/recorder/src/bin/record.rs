@@ -78,8 +78,15 @@ fn run(args: Args) -> Result<()> {
         None
     } else {
         Some(
-            RobotDescription::load_or_default(args.robot.as_deref())
-                .context("loading the robot description")?,
+            RobotDescription::load_or_default(args.robot.as_deref()).with_context(
+                || match &args.robot {
+                    Some(p) => format!(
+                        "loading the robot description {} (check --robot)",
+                        p.display()
+                    ),
+                    None => "loading the built-in robot description".to_string(),
+                },
+            )?,
         )
     };
     let path = match args.output {
@@ -125,7 +132,8 @@ fn run(args: Args) -> Result<()> {
         ..RecorderOptions::default()
     };
     let mut recorder = Recorder::create(&path, opts)?;
-    let ipc = Ipc::open("recorder", &domain).context("opening the iceoryx2 node")?;
+    let ipc = Ipc::open("recorder", &domain)
+        .with_context(|| format!("opening the iceoryx2 node `recorder` in domain `{domain}`"))?;
 
     let mut subs: Vec<AnySubscriber> = Vec::new();
     let mut known: BTreeSet<String> = BTreeSet::new();
@@ -164,10 +172,14 @@ fn run(args: Args) -> Result<()> {
         }
         let flush_tick = ws
             .attach_interval(Duration::from_millis(args.flush_ms))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            .map_err(|e| {
+                anyhow::anyhow!("cannot attach the flush interval to the WaitSet: {e:?}")
+            })?;
         let rescan_tick = ws
             .attach_interval(Duration::from_millis(args.rescan_ms))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            .map_err(|e| {
+                anyhow::anyhow!("cannot attach the rescan interval to the WaitSet: {e:?}")
+            })?;
         let mut failure: Option<anyhow::Error> = None;
         let mut found: Vec<(String, Kind)> = Vec::new();
         let end = ipc.run(&ws, |id| {

@@ -63,9 +63,11 @@ fn run(args: Args) -> Result<()> {
         eprintln!("hexapod-replay: note: the file ends early ({why}); replaying what is readable");
     }
     sort_for_replay(&mut rec.messages);
-    let schedule = Schedule::new(&rec.messages, args.rate)?;
+    let schedule = Schedule::new(&rec.messages, args.rate)
+        .with_context(|| format!("replaying {}", args.file.display()))?;
     let domain = resolve_domain(args.domain.as_deref());
-    let ipc = Ipc::open("replay", &domain).context("opening the iceoryx2 node")?;
+    let ipc = Ipc::open("replay", &domain)
+        .with_context(|| format!("opening the iceoryx2 node `replay` in domain `{domain}`"))?;
     let mut publishers: BTreeMap<String, AnyPublisher> = BTreeMap::new();
     for m in &rec.messages {
         if !publishers.contains_key(&*m.topic) {
@@ -85,9 +87,9 @@ fn run(args: Args) -> Result<()> {
 
     let ws = ipc.waitset()?;
     // The WaitSet needs an attachment to wait on; the tick also paces progress lines.
-    let tick = ws
-        .attach_interval(Duration::from_secs(5))
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let tick = ws.attach_interval(Duration::from_secs(5)).map_err(|e| {
+        anyhow::anyhow!("cannot attach the progress interval to the WaitSet: {e:?}")
+    })?;
     let mut stop = false;
     let wait_until = |deadline_ns: u64, sent: u64| -> Result<bool> {
         loop {
@@ -155,7 +157,10 @@ fn run(args: Args) -> Result<()> {
         late_max_ns as f64 / 1e6
     );
     if sent == 0 {
-        bail!("nothing was sent");
+        bail!(
+            "nothing was sent from {} (stopped before the first message was due)",
+            args.file.display()
+        );
     }
     Ok(())
 }

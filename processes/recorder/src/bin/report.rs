@@ -35,8 +35,16 @@ fn run(args: Args) -> Result<()> {
     let summary = report::analyse(&rec);
     println!("{summary}");
     if let Some(dir) = &args.output {
-        let desc = RobotDescription::load_or_default(args.robot.as_deref())
-            .context("loading the robot description")?;
+        let desc =
+            RobotDescription::load_or_default(args.robot.as_deref()).with_context(
+                || match &args.robot {
+                    Some(p) => format!(
+                        "loading the robot description {} (check --robot)",
+                        p.display()
+                    ),
+                    None => "loading the built-in robot description".to_string(),
+                },
+            )?;
         let plots = plots::draw_all(&rec, &desc, dir)?;
         for f in &plots.files {
             println!("  plot       {}", f.display());
