@@ -14,7 +14,7 @@
 //! | instruction codes, AX-12A control table | [`inst`], [`reg`] |
 //! | checksum | [`checksum`], [`Packet::checksum`] |
 //! | one packet, either kind | [`Packet`]: [`new`](Packet::new), [`parse`](Packet::parse), [`encode`](Packet::encode), [`to_bytes`](Packet::to_bytes), [`params`](Packet::params), [`error`](Packet::error), [`instruction`](Packet::instruction) |
-//! | building instructions (master side) | [`ping`], [`read`], [`write`], [`sync_write`], [`sync_write_u16`], [`sync_write_goal_and_speed`], [`instruction`] |
+//! | building instructions (master side) | [`ping`], [`read`], [`write()`], [`sync_write`], [`sync_write_u16`], [`sync_write_goal_and_speed`], [`instruction`] |
 //! | answering (servo side) | [`status`], [`Instruction`], [`SyncWrite`] |
 //! | the ArbotiX-M relay's SYNC_READ | [`sync_read_request`], [`SyncReadAnswer`], [`encode_sync_read_answer`] |
 //! | a byte stream in any chunks | [`Decoder`], [`Decoded`], [`DecoderStats`] |
