@@ -1,26 +1,29 @@
-//! Helpers for the tests that start the real `hexapod-remote` binary: a child that is killed
-//! when the test ends (pass or fail), a unique domain per test, and a hard time limit.
+//! Helpers for the tests that start the real `hexapod-remote` binary, on the workspace's test
+//! support: a child that is stopped when the test ends (pass or fail), a private domain per test
+//! whose iceoryx2 files are removed at the end, and a hard time limit.
 
 #![allow(dead_code, clippy::expect_used)]
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use hexapod_test_support::{STOP_GRACE, TestDomain, stop_child};
+
 /// The binary under test.
 pub const BIN: &str = env!("CARGO_BIN_EXE_hexapod-remote");
 
-/// A domain no other test (or run) uses.
-pub fn unique_domain(name: &str) -> String {
-    format!("t{}_{}", std::process::id(), name)
+/// A domain no other test (or run) uses; it stands where a `&str` domain does, and removes its
+/// files when it drops (declare it before the children that use it).
+pub fn unique_domain(name: &str) -> TestDomain {
+    TestDomain::new(name)
 }
 
-/// A child process killed and reaped on drop.
+/// A child process stopped (SIGTERM, then SIGKILL) and reaped on drop.
 pub struct ChildGuard(pub Child);
 
 impl Drop for ChildGuard {
     fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        stop_child(&mut self.0, STOP_GRACE);
     }
 }
 
