@@ -6,7 +6,8 @@
 //!   /dev/shm and /tmp/iceoryx2 are removed when it drops, also after a failed assertion;
 //!   [`TestDomain::wait_for_service`] waits until a process has opened a service;
 //! - [`Proc`]: a child process with its stdout and stderr collected, a hard time limit after
-//!   which it is killed, and SIGTERM-then-SIGKILL when the test ends, pass or fail.
+//!   which it is killed, and SIGTERM-then-SIGKILL when the test ends, pass or fail;
+//!   [`stop_child`] does the last part for a test that holds a `std::process::Child` itself.
 //!
 //! ```no_run
 //! use std::time::Duration;
@@ -14,7 +15,7 @@
 //!
 //! let domain = TestDomain::new("ik");
 //! // In hexapod-ik's own tests: `env!("CARGO_BIN_EXE_hexapod-ik")`.
-//! let mut ik = Proc::spawn(domain.command(bin("hexapod-ik")), Duration::from_secs(30));
+//! let mut ik = Proc::spawn(&mut domain.command(bin("hexapod-ik")), Duration::from_secs(30));
 //! domain.wait_for_service("hexapod/ik/joints", Duration::from_secs(10));
 //! ik.signal(nix::sys::signal::Signal::SIGTERM);
 //! assert!(ik.wait(Duration::from_secs(5)).success(), "{}", ik.output());
@@ -30,4 +31,4 @@ mod proc;
 
 pub use bins::{MissingBinary, bin, binary_dir, example, find_bin};
 pub use domain::{TEST_DOMAIN_MARK, TestDomain, domain_files, remove_domain_files};
-pub use proc::Proc;
+pub use proc::{ChildHandle, Proc, STOP_GRACE, stop_child};

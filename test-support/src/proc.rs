@@ -12,7 +12,35 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
 /// How long a child gets to stop on SIGTERM before SIGKILL, when a test ends with it running.
-const STOP_GRACE: Duration = Duration::from_secs(5);
+pub const STOP_GRACE: Duration = Duration::from_secs(5);
+
+/// Stops `child` if it still runs: SIGTERM, so that it removes its iceoryx2 node's files (and
+/// whatever else it cleans up on a clean exit), then SIGKILL after `grace`; always reaps it.
+/// For tests that hold a [`Child`] of their own (a custom stdin, a pseudo-terminal).
+pub fn stop_child(child: &mut Child, grace: Duration) {
+    if matches!(child.try_wait(), Ok(None)) {
+        if let Ok(pid) = i32::try_from(child.id()) {
+            let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
+        }
+        let end = Instant::now() + grace;
+        while Instant::now() < end && matches!(child.try_wait(), Ok(None)) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = child.kill();
+    }
+    let _ = child.wait();
+}
+
+/// A shareable view of a [`Proc`]'s exit status (`try_wait` without owning the child).
+#[derive(Debug, Clone)]
+pub struct ChildHandle(Arc<Mutex<Child>>);
+
+impl ChildHandle {
+    /// The exit status if the child has exited, without waiting (as [`Child::try_wait`]).
+    pub fn try_wait(&self) -> std::io::Result<Option<ExitStatus>> {
+        lock(&self.0).try_wait()
+    }
+}
 
 /// A running child: stdout and stderr read by threads into buffers, killed (SIGKILL) by a
 /// watchdog once its time limit has passed, stopped (SIGTERM, then SIGKILL) and reaped on drop.
@@ -49,7 +77,7 @@ fn reader(mut pipe: impl Read + Send + 'static, into: Arc<Mutex<String>>) -> Joi
 impl Proc {
     /// Starts `cmd` with stdout and stderr piped (stdin as `cmd` has it, closed by
     /// [`crate::TestDomain::command`]); the child is killed once `limit` has passed.
-    pub fn spawn(mut cmd: Command, limit: Duration) -> Self {
+    pub fn spawn(cmd: &mut Command, limit: Duration) -> Self {
         let program = cmd.get_program().to_string_lossy().into_owned();
         let mut child = cmd
             .stdout(Stdio::piped())
@@ -107,6 +135,11 @@ impl Proc {
     /// The child's pid.
     pub fn pid(&self) -> i32 {
         self.pid
+    }
+
+    /// A handle that tells whether the child has exited (for a loop that also reads services).
+    pub fn handle(&self) -> ChildHandle {
+        ChildHandle(Arc::clone(&self.child))
     }
 
     /// What the child wrote on stdout so far.
@@ -229,17 +262,8 @@ impl Proc {
 impl Drop for Proc {
     fn drop(&mut self) {
         self.done.store(true, Ordering::Relaxed);
-        let mut c = lock(&self.child);
-        if matches!(c.try_wait(), Ok(None)) {
-            // A test that ended with the child running (a failed assertion): let it stop
-            // cleanly (its iceoryx2 node removes its files), then make sure.
-            let _ = kill(Pid::from_raw(self.pid), Signal::SIGTERM);
-            let end = Instant::now() + STOP_GRACE;
-            while Instant::now() < end && matches!(c.try_wait(), Ok(None)) {
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        // A test that ended with the child running (a failed assertion): let it stop cleanly
+        // (its iceoryx2 node removes its files), then make sure.
+        stop_child(&mut lock(&self.child), STOP_GRACE);
     }
 }

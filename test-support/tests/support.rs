@@ -18,7 +18,10 @@ fn sh(script: &str) -> Command {
 
 #[test]
 fn both_streams_are_collected_and_the_exit_status_kept() {
-    let mut p = Proc::spawn(sh("echo out1; echo err1 >&2; echo out2; exit 3"), LIMIT);
+    let mut p = Proc::spawn(
+        &mut sh("echo out1; echo err1 >&2; echo out2; exit 3"),
+        LIMIT,
+    );
     let status = p.wait(LIMIT);
     assert_eq!(status.code(), Some(3));
     assert_eq!(p.stdout(), "out1\nout2\n");
@@ -28,7 +31,7 @@ fn both_streams_are_collected_and_the_exit_status_kept() {
 
 #[test]
 fn the_time_limit_kills_the_child() {
-    let mut p = Proc::spawn(sh("exec sleep 30"), Duration::from_millis(200));
+    let mut p = Proc::spawn(&mut sh("exec sleep 30"), Duration::from_millis(200));
     let status = p.wait(LIMIT);
     assert!(!status.success(), "{status}");
     assert!(p.killed_by_limit());
@@ -37,7 +40,7 @@ fn the_time_limit_kills_the_child() {
 
 #[test]
 fn a_running_child_is_stopped_and_reaped_when_the_test_ends() {
-    let p = Proc::spawn(sh("echo started; exec sleep 30"), LIMIT);
+    let p = Proc::spawn(&mut sh("echo started; exec sleep 30"), LIMIT);
     p.wait_for_line("started", LIMIT);
     let pid = p.pid();
     assert!(Path::new(&format!("/proc/{pid}")).exists());
@@ -48,7 +51,7 @@ fn a_running_child_is_stopped_and_reaped_when_the_test_ends() {
 
 #[test]
 fn waiting_for_a_line_that_never_comes_fails_with_the_output() {
-    let p = Proc::spawn(sh("echo something else"), LIMIT);
+    let p = Proc::spawn(&mut sh("echo something else"), LIMIT);
     let failure = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         p.wait_for_line("ready", LIMIT);
     }))

@@ -20,7 +20,7 @@ fn files_left_by(binary: &str, args: &[&str], process: &str) -> Vec<std::path::P
     let domain = TestDomain::new(process);
     let mut cmd = domain.command(bin(binary));
     cmd.args(args);
-    let mut p = Proc::spawn(cmd, Duration::from_secs(60));
+    let mut p = Proc::spawn(&mut cmd, Duration::from_secs(60));
     {
         // The probe's node drops before the process stops: the process is the domain's last.
         let probe = Ipc::open("probe", domain.name()).expect("probe node");

@@ -86,7 +86,7 @@ impl Launch {
             .env("PATH", path_with_testchild())
             .stdin(std::process::Stdio::null());
         Self {
-            proc: Some(Proc::spawn(cmd, HARD_LIMIT)),
+            proc: Some(Proc::spawn(&mut cmd, HARD_LIMIT)),
         }
     }
 
@@ -207,7 +207,7 @@ pub fn run_dir(logs: &Path) -> PathBuf {
 pub fn leave_stale_resources(domain: &str) {
     let mut cmd = Command::new(TESTCHILD.as_str());
     cmd.args(["--domain", domain, "publish", "hexapod/test/stale"]);
-    let p = Proc::spawn(cmd, HARD_LIMIT);
+    let p = Proc::spawn(&mut cmd, HARD_LIMIT);
     let line = p.wait_for_line("publishing", Duration::from_secs(20));
     assert!(line.starts_with("publishing"), "{line}");
     p.signal(Signal::SIGKILL);
