@@ -7,6 +7,17 @@
 //! each leg's phase, the body's velocity and height after limiting, the floor estimate, the lift
 //! quota and the active mode. The library has no clock and no I/O: [`Gait::step`] is one period.
 //!
+//! The process's whole behaviour is [`GaitCore`] ([`events`]): [`GaitCore::handle`] takes an
+//! [`Event`] (`Command { command, received_ns }`, `Imu { sample, received_ns }`,
+//! `CommandDeadline`, `Tick { now_ns }`) and returns an [`Output`] (the [`Publish`]ed targets with
+//! the origin to carry, and [`Notice`]s for the diagnostics). Its rules: a command older than
+//! 500 ms at a tick (or a missed command deadline) is a stop of that command, said once; an IMU
+//! sample older than 200 ms is not used; the targets carry the command's origin; a late tick is
+//! one nominal period of motion and is counted ([`CoreStats::late_ticks`]), never a longer step
+//! (every bound of the gait is per period, see [`events`]). The `hexapod-gait` binary only
+//! turns WaitSet wake-ups into these events; the `tests` crate's harness and equivalence test
+//! drive the same core.
+//!
 //! What it does:
 //! - default stance from the description's per-leg table, interpolated by height; the height
 //!   follows the height command at the description's rate inside the table ([`motion`]);
@@ -43,6 +54,7 @@
 
 pub mod balance;
 pub mod config;
+pub mod events;
 mod gait;
 pub mod motion;
 pub mod quota;
@@ -50,4 +62,8 @@ pub mod swing;
 pub mod workspace;
 
 pub use config::{GaitConfig, GaitError};
+pub use events::{
+    COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, Notice, Notices, Output,
+    Publish,
+};
 pub use gait::{Gait, GaitStats};

@@ -57,11 +57,23 @@ fn help_names_the_options() {
 fn a_missing_robot_file_is_named() {
     let out = Command::new(BIN)
         .args(["--robot", "/nonexistent/robot.toml"])
+        .env("RUST_BACKTRACE", "1")
         .output()
         .expect("run");
-    assert!(!out.status.success());
+    assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("/nonexistent/robot.toml"), "{err}");
+    // one line in the stack's error style, the file named, no anyhow report or backtrace
+    assert!(
+        err.starts_with(
+            "hexapod-gait: error: cannot load the robot description /nonexistent/robot.toml"
+        ),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        !err.contains("Caused by") && !err.contains("backtrace"),
+        "{err}"
+    );
 }
 
 #[test]
