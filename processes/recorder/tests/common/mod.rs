@@ -1,138 +1,54 @@
-//! Helpers for the recorder's process tests: unique domains, children that are killed when a
-//! test fails or runs over its time limit, reading their output lines with a deadline.
+//! Helpers for the recorder's process tests, on the workspace's test support: private domains
+//! whose iceoryx2 files are removed at the end, children with a hard time limit that are stopped
+//! when a test fails, their output lines waited for with a deadline.
 
 #![allow(dead_code, clippy::expect_used)]
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::mpsc::{Receiver, channel};
+use std::process::{Command, ExitStatus};
 use std::time::{Duration, Instant};
 
-/// A domain no other test (or test run) uses.
-pub fn unique_domain(tag: &str) -> String {
-    format!("t{}_{tag}", std::process::id())
+use hexapod_test_support::{ChildHandle, TestDomain};
+
+/// A hard limit for one child: past it the child is killed and the test fails.
+const HARD_LIMIT: Duration = Duration::from_secs(120);
+
+/// A domain no other test (or test run) uses; it stands where a `&str` domain does, and
+/// removes its files when it drops (declare it before the children that use it).
+pub fn unique_domain(tag: &str) -> TestDomain {
+    TestDomain::new(tag)
 }
 
-/// A child process that is killed on drop, with its stdout and stderr lines on channels.
+/// A child process ([`hexapod_test_support::Proc`]) with `child` to poll its exit.
 pub struct Proc {
-    pub child: Child,
-    pub stdout: Receiver<String>,
-    pub stderr: Receiver<String>,
-    pub out_seen: Vec<String>,
-    pub err_seen: Vec<String>,
+    inner: hexapod_test_support::Proc,
+    pub child: ChildHandle,
 }
 
 impl Proc {
     pub fn spawn(cmd: &mut Command) -> Proc {
-        let mut child = cmd
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .stdin(Stdio::null())
-            .spawn()
-            .expect("spawn child");
-        let (tx_out, stdout) = channel();
-        let (tx_err, stderr) = channel();
-        let out = child.stdout.take().expect("stdout");
-        let err = child.stderr.take().expect("stderr");
-        std::thread::spawn(move || {
-            for line in BufReader::new(out).lines().map_while(Result::ok) {
-                let _ = tx_out.send(line);
-            }
-        });
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                let _ = tx_err.send(line);
-            }
-        });
-        Proc {
-            child,
-            stdout,
-            stderr,
-            out_seen: Vec::new(),
-            err_seen: Vec::new(),
-        }
-    }
-
-    fn collect(&mut self) {
-        while let Ok(l) = self.stdout.try_recv() {
-            self.out_seen.push(l);
-        }
-        while let Ok(l) = self.stderr.try_recv() {
-            self.err_seen.push(l);
-        }
+        let inner = hexapod_test_support::Proc::spawn(cmd, HARD_LIMIT);
+        let child = inner.handle();
+        Proc { inner, child }
     }
 
     /// Waits until a line of stdout or stderr contains `needle`; panics after `limit`.
     pub fn wait_for_line(&mut self, needle: &str, limit: Duration) -> String {
-        let end = Instant::now() + limit;
-        loop {
-            self.collect();
-            if let Some(l) = self
-                .out_seen
-                .iter()
-                .chain(&self.err_seen)
-                .find(|l| l.contains(needle))
-            {
-                return l.clone();
-            }
-            if let Ok(Some(status)) = self.child.try_wait() {
-                std::thread::sleep(Duration::from_millis(50));
-                self.collect();
-                panic!(
-                    "child exited ({status}) before printing `{needle}`:\n{}",
-                    self.output()
-                );
-            }
-            assert!(
-                Instant::now() < end,
-                "no line with `{needle}` within {limit:?}:\n{}",
-                self.output()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        self.inner.wait_for_line(needle, limit)
     }
 
     /// Sends a signal.
     pub fn signal(&self, sig: nix::sys::signal::Signal) {
-        nix::sys::signal::kill(nix::unistd::Pid::from_raw(self.child.id() as i32), sig)
-            .expect("signal");
+        self.inner.signal(sig);
     }
 
     /// Waits for the exit; kills and panics after `limit`.
     pub fn wait(&mut self, limit: Duration) -> ExitStatus {
-        let end = Instant::now() + limit;
-        loop {
-            if let Some(status) = self.child.try_wait().expect("try_wait") {
-                std::thread::sleep(Duration::from_millis(50));
-                self.collect();
-                return status;
-            }
-            if Instant::now() > end {
-                let _ = self.child.kill();
-                self.collect();
-                panic!("child did not exit within {limit:?}:\n{}", self.output());
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        self.inner.wait(limit)
     }
 
     /// Everything the child printed so far.
     pub fn output(&mut self) -> String {
-        self.collect();
-        format!(
-            "stdout:\n{}\nstderr:\n{}",
-            self.out_seen.join("\n"),
-            self.err_seen.join("\n")
-        )
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
+        self.inner.output()
     }
 }
 
