@@ -139,30 +139,19 @@ impl Master {
 }
 
 /// A child process stopped (and reaped) when the guard goes out of scope, pass or fail: SIGTERM
-/// first, so it removes its iceoryx2 resources and its pty symlink, SIGKILL after 3 s.
+/// first, so it removes its iceoryx2 resources and its pty symlink, SIGKILL after 3 s
+/// (`hexapod_test_support::stop_child`).
 pub struct ChildGuard(pub Child);
 
 impl Drop for ChildGuard {
     fn drop(&mut self) {
-        if let Ok(pid) = i32::try_from(self.0.id()) {
-            let _ = nix::sys::signal::kill(
-                nix::unistd::Pid::from_raw(pid),
-                nix::sys::signal::Signal::SIGTERM,
-            );
-        }
-        let end = Instant::now() + Duration::from_secs(3);
-        while Instant::now() < end {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        hexapod_test_support::stop_child(&mut self.0, Duration::from_secs(3));
     }
 }
 
-/// A domain no other test (or run) uses.
+/// A domain no other test (or run) uses: `t<pid>_<name>`, the same for the same name (a test
+/// opens its probe in the domain `start_wire` gave the child), so not a
+/// `hexapod_test_support::TestDomain`, which is new on every call.
 pub fn unique_domain(name: &str) -> String {
     format!("t{}_{name}", std::process::id())
 }
