@@ -15,6 +15,9 @@
 
 pub mod commander;
 pub mod gate;
+pub mod keyboard_core;
 pub mod mapping;
 pub mod scenario;
+pub mod script_core;
+pub mod serial_core;
 pub mod teleop;

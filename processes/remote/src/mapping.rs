@@ -13,7 +13,7 @@
 
 use std::path::Path;
 
-use hexapod_types::{GaitMode, MotionCommand, RemoteFrame, buttons, link, motion_flags};
+use hexapod_types::{MotionCommand, RemoteFrame, buttons, link, motion_flags};
 use serde::Deserialize;
 
 use crate::commander::{CommanderFrame, Decoder};
@@ -299,11 +299,9 @@ impl Mapper {
 
     /// The stop command: zero rates, flag STOP, the selected mode kept.
     pub fn stop(&self) -> MotionCommand {
-        MotionCommand {
-            mode: self.mode,
-            flags: motion_flags::STOP,
-            ..MotionCommand::default()
-        }
+        let mut stop = MotionCommand::stop();
+        stop.mode = self.mode;
+        stop
     }
 
     /// Forgets the held buttons (after a link loss, a button still held counts as a new press).
@@ -415,21 +413,10 @@ impl CommanderLink {
     }
 }
 
-/// The name of a mode value, for progress output.
-pub fn mode_name(mode: u8) -> &'static str {
-    match GaitMode::from_u8(mode) {
-        Some(GaitMode::FurthestBehind) => "furthest-behind",
-        Some(GaitMode::TimeToBoundary) => "time-to-boundary",
-        Some(GaitMode::Combined) => "combined",
-        Some(GaitMode::BalanceStand) => "balance-stand",
-        Some(GaitMode::BalanceWalk) => "balance-walk",
-        None => "keep",
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hexapod_types::GaitMode;
 
     const MS: u64 = 1_000_000;
 

@@ -329,11 +329,11 @@ impl Scenario {
     pub fn command_at(&self, t_s: f64) -> MotionCommand {
         match self.segment_index_at(t_s) {
             Some(i) => segment_command(&self.segments[i]),
-            None => MotionCommand {
-                mode: self.segments.last().map(|s| s.mode.wire()).unwrap_or(0),
-                flags: motion_flags::STOP,
-                ..MotionCommand::default()
-            },
+            None => {
+                let mut stop = MotionCommand::stop();
+                stop.mode = self.segments.last().map_or(0, |s| s.mode.wire());
+                stop
+            }
         }
     }
 

@@ -1,10 +1,12 @@
-//! `keyboard` and `virtual-commander`: this terminal as a remote.
+//! `keyboard` and `virtual-commander`: this terminal as a remote, the shells around
+//! [`KeyboardCore`] and [`VirtualCommander`] (which hold the rules: the repeat, what ends a
+//! session, the last stop or centred frame).
 //!
 //! The terminal is put in raw mode (no echo, no line buffering, no signals from Ctrl-C) through
 //! nix termios and restored when the guard drops: on quit, on SIGTERM (iceoryx2 ends the WaitSet
 //! loop) and on error. Key bytes wake the WaitSet through the terminal's file descriptor; the
-//! library's [`Teleop`] turns them into virtual sticks and buttons.
-//! `keyboard` maps those through the same [`Mapper`] as the real Commander and publishes
+//! library's `Teleop` turns them into virtual sticks and buttons.
+//! `keyboard` maps those through the same `Mapper` as the real Commander and publishes
 //! MotionCommands; `virtual-commander` sends them as Commander frames at 30 Hz to a serial port.
 
 use std::io::Write;
@@ -12,12 +14,14 @@ use std::os::fd::{AsFd, AsRawFd};
 use std::time::Duration;
 
 use anyhow::Context;
-use hexapod_remote::gate::CommandGate;
-use hexapod_remote::mapping::{Mapper, MappingConfig, mode_name};
-use hexapod_remote::teleop::{KeyEffect, Teleop};
+use hexapod_remote::keyboard_core::{
+    COMMANDER_TICK_NS, CommanderAction, KEYBOARD_TICK_NS, KeyEvent, KeyboardAction, KeyboardCore,
+    VirtualCommander,
+};
+use hexapod_remote::mapping::MappingConfig;
 use hexapod_types::ipc::Ipc;
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{MotionCommand, motion_flags, services};
+use hexapod_types::{MotionCommand, services};
 use iceoryx2::prelude::CallbackProgression;
 use nix::sys::termios::{self, SetArg, SpecialCharacterIndices, Termios};
 
@@ -66,86 +70,74 @@ fn status(line: &str) {
     let _ = err.flush();
 }
 
-/// The shared loop: keys wake it, `tick` runs it at `period`; `on_tick` publishes or sends.
+/// The shared loop: keys wake it and a `period` interval ticks it; each wake-up becomes a
+/// [`KeyEvent`] for `on_event`, which carries out its core's actions and says when the session is
+/// over. A signal (or a failing loop) is a [`KeyEvent::Shutdown`], so the core always has the
+/// last word.
 fn key_loop(
     ipc: &Ipc,
     period: Duration,
-    mut on_tick: impl FnMut(&Teleop, u64) -> String,
+    mut on_event: impl FnMut(KeyEvent<'_>) -> bool,
 ) -> anyhow::Result<()> {
     let _raw = RawTerminal::enter()?;
     eprint!("{HELP}\r\n");
     let stdin = std::io::stdin();
     let keys = Readable::new(stdin.as_raw_fd()).context("stdin has no file descriptor")?;
-    let waitset = ipc.waitset()?;
+    let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_keys = waitset
         .attach_notification(&keys)
         .map_err(|e| anyhow::anyhow!("cannot wait on the terminal: {e:?}"))?;
     let tick = waitset
         .attach_interval(period)
         .map_err(|e| anyhow::anyhow!("cannot attach the tick: {e:?}"))?;
-    let mut teleop = Teleop::new();
-    let mut last_line = String::new();
-    ipc.run(&waitset, |id| {
-        let now = monotonic_ns();
+    let mut ended = false;
+    let result = ipc.run(&waitset, |id| {
+        let now_ns = monotonic_ns();
         if id.has_event_from(&on_keys) {
             let mut buf = [0u8; 64];
             let n = read_keys(&mut buf);
-            if n == 0 {
-                // Readable but empty: the terminal hung up.
-                return CallbackProgression::Stop;
-            }
-            for b in &buf[..n] {
-                if teleop.key(*b, now) == KeyEffect::Quit {
-                    return CallbackProgression::Stop;
-                }
-            }
+            ended = on_event(KeyEvent::Keys {
+                bytes: &buf[..n],
+                now_ns,
+            });
+        } else if id.has_event_from(&tick) {
+            ended = on_event(KeyEvent::Tick { now_ns });
         }
-        if id.has_event_from(&on_keys) || id.has_event_from(&tick) {
-            let line = on_tick(&teleop, now);
-            if line != last_line {
-                status(&line);
-                last_line = line;
-            }
+        if ended {
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
         }
-        CallbackProgression::Continue
-    })?;
+    });
+    if !ended {
+        on_event(KeyEvent::Shutdown {
+            now_ns: monotonic_ns(),
+        });
+    }
+    result?;
     Ok(())
 }
 
 pub fn run_keyboard(ipc: &Ipc, config: MappingConfig) -> anyhow::Result<()> {
-    let mut commands = ipc.publisher::<MotionCommand>(services::MOTION_COMMAND)?;
-    let mut mapper = Mapper::new(config);
-    // Ticks of 20 ms and a 45 ms repeat: unchanged commands every 60 ms at most (> 10 Hz).
-    let mut gate = CommandGate::new(45_000_000);
-    let result = key_loop(ipc, Duration::from_millis(20), |teleop, now| {
-        let cmd = mapper.map(&teleop.frame(now));
-        if gate.due(&cmd, now)
-            && let Err(e) = commands.publish(cmd, now)
-        {
-            ipc.fault(&format!("cannot publish command: {e}"));
-        }
-        format!(
-            "v [{:+.3}, {:+.3}] m/s  yaw {:+.2} rad/s  height {:+.3} m/s  mode {}{}",
-            cmd.velocity_m_s[0],
-            cmd.velocity_m_s[1],
-            cmd.yaw_rate_rad_s,
-            cmd.height_rate_m_s,
-            mode_name(cmd.mode),
-            if cmd.flags & motion_flags::SIT != 0 {
-                "  SIT"
-            } else {
-                ""
+    let mut commands = ipc
+        .publisher::<MotionCommand>(services::MOTION_COMMAND)
+        .with_context(|| format!("opening the publisher of {}", services::MOTION_COMMAND))?;
+    let mut core = KeyboardCore::new(config);
+    key_loop(ipc, Duration::from_nanos(KEYBOARD_TICK_NS), |event| {
+        let mut ended = false;
+        for action in core.on_event(event) {
+            match action {
+                KeyboardAction::PublishCommand { command, origin_ns } => {
+                    if let Err(e) = commands.publish(command, origin_ns) {
+                        ipc.fault(&format!("cannot publish command: {e}"));
+                    }
+                }
+                KeyboardAction::Status(line) => status(&line),
+                KeyboardAction::Exit => ended = true,
             }
-        )
-    });
-    // Whatever ended the loop, the robot is left with a stop.
-    let stop = MotionCommand {
-        flags: motion_flags::STOP,
-        mode: mapper.stop().mode,
-        ..MotionCommand::default()
-    };
-    let _ = commands.publish(stop, monotonic_ns());
-    result
+        }
+        ended
+    })
 }
 
 pub fn run_virtual_commander(ipc: &Ipc, port: &str, baud: u32) -> anyhow::Result<()> {
@@ -155,16 +147,30 @@ pub fn run_virtual_commander(ipc: &Ipc, port: &str, baud: u32) -> anyhow::Result
         .with_context(|| {
             format!("cannot open serial port `{port}` for the sending XBee (check --port)")
         })?;
+    let mut core = VirtualCommander::new();
     let mut sent = 0u64;
-    let result = key_loop(ipc, Duration::from_millis(33), |teleop, now| {
-        let frame = teleop.frame(now);
-        match std::io::Write::write_all(&mut serial, &frame.raw) {
-            Ok(()) => sent += 1,
-            Err(e) => ipc.fault(&format!("cannot write to {port}: {e}")),
+    let mut last_line = String::new();
+    key_loop(ipc, Duration::from_nanos(COMMANDER_TICK_NS), |event| {
+        let now_ns = match event {
+            KeyEvent::Keys { now_ns, .. }
+            | KeyEvent::Tick { now_ns }
+            | KeyEvent::Shutdown { now_ns } => now_ns,
+        };
+        let mut ended = false;
+        for action in core.on_event(event) {
+            match action {
+                CommanderAction::Send(frame) => match serial.write_all(&frame.raw) {
+                    Ok(()) => sent += 1,
+                    Err(e) => ipc.fault(&format!("cannot write to {port}: {e}")),
+                },
+                CommanderAction::Exit => ended = true,
+            }
         }
-        format!("{}  frames sent {sent}", teleop.status(now))
-    });
-    // Leave the receiver with centred sticks rather than the last deflection.
-    let _ = std::io::Write::write_all(&mut serial, &Teleop::new().frame(0).raw);
-    result
+        let line = format!("{}  frames sent {sent}", core.status(now_ns));
+        if !ended && line != last_line {
+            status(&line);
+            last_line = line;
+        }
+        ended
+    })
 }

@@ -1,6 +1,7 @@
 //! `hexapod-remote`: the thin shell around the library. It only parses arguments, opens the
-//! serial port, terminal and iceoryx2 services, waits on a WaitSet and maps what arrives to the
-//! library's state machines. Every subcommand publishes the same `MotionCommand` on
+//! serial port, terminal and iceoryx2 services, waits on a WaitSet, turns what arrives into events
+//! for the library's cores (`serial_core`, `script_core`, `keyboard_core`) and carries out what
+//! they return. Every subcommand publishes the same `MotionCommand` on
 //! `hexapod/motion/command`, so any of them replaces the Commander.
 
 mod fdwait;
@@ -12,6 +13,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use hexapod_remote::mapping::MappingConfig;
 use hexapod_types::ipc::{DOMAIN_ENV, Ipc, resolve_domain};
 
 /// Motion commands for the hexapod from the Commander remote, a scenario script or the keyboard.
@@ -74,7 +76,7 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             // The whole chain on one line, without a backtrace: a message a person can act on.
-            eprintln!("hexapod-remote: {e:#}");
+            eprintln!("hexapod-remote: error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }
@@ -84,8 +86,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     let domain = resolve_domain(cli.domain.as_deref());
     match cli.command {
         Command::Serial { port, baud, config } => {
-            let config =
-                hexapod_remote::mapping::MappingConfig::load_or_default(config.as_deref())?;
+            let config = load_config(config.as_deref())?;
             let ipc = open(&domain)?;
             serial::run(&ipc, &port, baud, config)
         }
@@ -100,8 +101,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             script::run(&ipc, scenario, grace_s, quiet)
         }
         Command::Keyboard { config } => {
-            let config =
-                hexapod_remote::mapping::MappingConfig::load_or_default(config.as_deref())?;
+            let config = load_config(config.as_deref())?;
             let ipc = open(&domain)?;
             keyboard::run_keyboard(&ipc, config)
         }
@@ -110,6 +110,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             keyboard::run_virtual_commander(&ipc, &port, baud)
         }
     }
+}
+
+fn load_config(path: Option<&std::path::Path>) -> anyhow::Result<MappingConfig> {
+    // The library's error names the file and the key; the context says which option to fix.
+    MappingConfig::load_or_default(path).context("loading the stick and button mapping (--config)")
 }
 
 fn open(domain: &str) -> anyhow::Result<Ipc> {

@@ -1,138 +1,125 @@
 //! `serial`: Commander frames from the XBee's serial port to RemoteFrame and MotionCommand.
 //!
-//! The port's file descriptor is attached to the WaitSet with a 10 ms deadline: bytes wake the
-//! loop as they arrive and are read without blocking; the deadline keeps the link watchdog and the
-//! 10 Hz minimum rate going when nothing arrives. If the port disappears (a USB XBee unplugged),
-//! the process keeps publishing the stop and LOST, and opens the port again every second.
+//! The shell around [`SerialCore`], which holds every rule (republishing, link loss, the port's
+//! reopen back-off, the last stop). This file opens and reads the port, waits on a WaitSet, turns
+//! what wakes it into events and carries out the core's actions.
+//!
+//! While the port is open its file descriptor is attached to the WaitSet with a 10 ms deadline:
+//! bytes wake the loop as they arrive and are read without blocking, and the deadline is the tick
+//! when nothing arrives. While it is closed a plain 10 ms interval is the tick.
 
+use std::collections::VecDeque;
 use std::io::Read;
 use std::os::fd::AsRawFd;
 use std::time::Duration;
 
 use anyhow::Context;
-use hexapod_remote::gate::CommandGate;
-use hexapod_remote::mapping::{CommanderLink, MappingConfig, mode_name};
+use hexapod_remote::mapping::MappingConfig;
+use hexapod_remote::serial_core::{SerialAction, SerialCore, SerialEvent, TICK_NS};
 use hexapod_types::ipc::{Ipc, Publisher, Shutdown};
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{MotionCommand, RemoteFrame, link, services};
+use hexapod_types::{MotionCommand, RemoteFrame, services};
 use iceoryx2::prelude::CallbackProgression;
 use serialport::TTYPort;
 
 use crate::fdwait::Readable;
 
-/// The longest the loop waits without input: the watchdog's and the repeat's resolution.
-const TICK: Duration = Duration::from_millis(10);
-/// Unchanged commands and frames are repeated after this long; with the tick's resolution the
-/// gap is at most 100 ms (>= 10 Hz).
-const REPEAT_NS: u64 = 90_000_000;
+const TICK: Duration = Duration::from_nanos(TICK_NS);
 
 struct Outputs {
     frames: Publisher<RemoteFrame>,
     commands: Publisher<MotionCommand>,
-    gate: CommandGate,
-    last_frame_pub_ns: u64,
-    last_link: u8,
 }
 
 impl Outputs {
-    /// Publishes what is due after an input or a tick at `now`.
-    fn publish(&mut self, ipc: &Ipc, remote: &mut CommanderLink, new_frames: usize, now: u64) {
-        let state = remote.poll(now);
-        let link_changed = state.frame.link != self.last_link;
-        if link_changed {
-            eprintln!(
-                "[remote] link {} (frames ok {}, bad {}, bytes skipped {})",
-                match state.frame.link {
-                    link::OK => "OK",
-                    link::LOST => "LOST: no valid frame, commanding stop",
-                    _ => "WAITING for the first frame",
-                },
-                state.frame.frames_ok,
-                state.frame.frames_bad,
-                state.frame.bytes_skipped
-            );
-            if state.frame.link == link::LOST {
-                ipc.fault("remote link lost");
+    /// Carries out the actions that need no port; queues the others (in order) on `pending`.
+    fn carry_out(
+        &mut self,
+        ipc: &Ipc,
+        actions: Vec<SerialAction>,
+        pending: &mut VecDeque<SerialAction>,
+    ) {
+        for action in actions {
+            match action {
+                SerialAction::PublishFrame { frame, origin_ns } => {
+                    if let Err(e) = self.frames.publish(frame, origin_ns) {
+                        ipc.fault(&format!("cannot publish frame: {e}"));
+                    }
+                }
+                SerialAction::PublishCommand { command, origin_ns } => {
+                    if let Err(e) = self.commands.publish(command, origin_ns) {
+                        ipc.fault(&format!("cannot publish command: {e}"));
+                    }
+                }
+                SerialAction::Notice(text) => eprintln!("[remote] {text}"),
+                SerialAction::Fault(text) => ipc.fault(&text),
+                other => pending.push_back(other),
             }
-            self.last_link = state.frame.link;
-        }
-        let origin = if state.frame.link == link::OK {
-            state.last_frame_ns
-        } else {
-            now
-        };
-        if new_frames > 0 || link_changed || now.saturating_sub(self.last_frame_pub_ns) >= REPEAT_NS
-        {
-            if let Err(e) = self.frames.publish(state.frame, origin) {
-                ipc.fault(&format!("cannot publish frame: {e}"));
-            }
-            self.last_frame_pub_ns = now;
-        }
-        if self.gate.due(&state.command, now)
-            && let Err(e) = self.commands.publish(state.command, origin)
-        {
-            ipc.fault(&format!("cannot publish command: {e}"));
         }
     }
 }
 
-/// Why a session with the port ended.
-enum Ended {
-    Shutdown,
-    PortLost,
-}
-
-pub fn run(ipc: &Ipc, port: &str, baud: u32, config: MappingConfig) -> anyhow::Result<()> {
+pub fn run(ipc: &Ipc, port_name: &str, baud: u32, config: MappingConfig) -> anyhow::Result<()> {
     let mut outputs = Outputs {
-        frames: ipc.publisher(services::REMOTE_FRAME)?,
-        commands: ipc.publisher(services::MOTION_COMMAND)?,
-        gate: CommandGate::new(REPEAT_NS),
-        last_frame_pub_ns: 0,
-        last_link: link::WAITING,
+        frames: ipc
+            .publisher(services::REMOTE_FRAME)
+            .with_context(|| format!("opening the publisher of {}", services::REMOTE_FRAME))?,
+        commands: ipc
+            .publisher(services::MOTION_COMMAND)
+            .with_context(|| format!("opening the publisher of {}", services::MOTION_COMMAND))?,
     };
-    let mut remote = CommanderLink::new(config);
     eprintln!(
-        "[remote] serial {port} at {baud} baud, domain `{}`; dead band {}, max {:.3} m/s, {:.2} rad/s, link timeout {} ms",
+        "[remote] serial {port_name} at {baud} baud, domain `{}`; dead band {}, max {:.3} m/s, {:.2} rad/s, link timeout {} ms",
         ipc.domain(),
         config.dead_band,
         config.max_speed_m_s,
         config.max_yaw_rate_rad_s,
         config.link_timeout_ms
     );
-    let mut first = true;
-    let mut last_open_error = String::new();
+    let mut core = SerialCore::new(port_name, config);
+    let mut pending: VecDeque<SerialAction> = core.start().into();
+    let mut port: Option<TTYPort> = None;
+    let mut open_error: Option<anyhow::Error> = None;
     loop {
-        let ended = match open_port(port, baud) {
-            Ok(p) => {
-                last_open_error.clear();
-                eprintln!("[remote] {port} open, waiting for Commander frames");
-                session(ipc, p, &mut remote, &mut outputs)?
-            }
-            Err(e) => {
-                if first {
-                    // A wrong path at start-up is a configuration error: say so and stop.
-                    return Err(e);
+        while let Some(action) = pending.pop_front() {
+            match action {
+                SerialAction::OpenPort => {
+                    let now_ns = monotonic_ns();
+                    let actions = match open_port(port_name, baud) {
+                        Ok(p) => {
+                            port = Some(p);
+                            core.on_event(SerialEvent::Opened { now_ns })
+                        }
+                        Err(e) => {
+                            let error = format!("{e:#}");
+                            open_error = Some(e);
+                            core.on_event(SerialEvent::OpenFailed {
+                                error: &error,
+                                now_ns,
+                            })
+                        }
+                    };
+                    outputs.carry_out(ipc, actions, &mut pending);
                 }
-                // Once per distinct error, not every second.
-                let text = format!("{e:#}");
-                if text != last_open_error {
-                    ipc.fault(&format!("{text}; retrying every second"));
-                    last_open_error = text;
+                SerialAction::ClosePort => port = None,
+                SerialAction::GiveUp => {
+                    return Err(open_error
+                        .take()
+                        .unwrap_or_else(|| anyhow::anyhow!("cannot open `{port_name}`")));
                 }
-                retry_pause(ipc, &mut remote, &mut outputs)?
+                SerialAction::Exit => return Ok(()),
+                other => outputs.carry_out(ipc, vec![other], &mut pending),
             }
+        }
+        let shutdown = match port.as_mut() {
+            Some(p) => session(ipc, p, &mut core, &mut outputs, &mut pending)?,
+            None => pause(ipc, &mut core, &mut outputs, &mut pending)?,
         };
-        first = false;
-        if let Ended::Shutdown = ended {
-            let stop = remote.poll(monotonic_ns());
-            let mut cmd = stop.command;
-            cmd.flags |= hexapod_types::motion_flags::STOP;
-            cmd.velocity_m_s = [0.0; 2];
-            cmd.yaw_rate_rad_s = 0.0;
-            cmd.height_rate_m_s = 0.0;
-            let _ = outputs.commands.publish(cmd, monotonic_ns());
-            eprintln!("[remote] stopped (last mode {})", mode_name(cmd.mode));
-            return Ok(());
+        if shutdown != Shutdown::Stopped {
+            let actions = core.on_event(SerialEvent::Shutdown {
+                now_ns: monotonic_ns(),
+            });
+            outputs.carry_out(ipc, actions, &mut pending);
         }
     }
 }
@@ -150,7 +137,8 @@ fn open_port(port: &str, baud: u32) -> anyhow::Result<TTYPort> {
         })
 }
 
-/// Reads everything the port has now, without blocking. `Err` means the port is gone.
+/// Reads everything the port has now, without blocking. `Err` means the port is gone (the bytes
+/// read before the error are in `buf`).
 fn read_available(port: &mut TTYPort, buf: &mut Vec<u8>) -> std::io::Result<()> {
     let mut chunk = [0u8; 256];
     // Bounded, so a babbling port cannot starve the watchdog.
@@ -174,68 +162,70 @@ fn read_available(port: &mut TTYPort, buf: &mut Vec<u8>) -> std::io::Result<()> 
     Ok(())
 }
 
+/// Waits on the open port until the core asks for a port action or a signal ends the loop.
 fn session(
     ipc: &Ipc,
-    mut port: TTYPort,
-    remote: &mut CommanderLink,
+    port: &mut TTYPort,
+    core: &mut SerialCore,
     outputs: &mut Outputs,
-) -> anyhow::Result<Ended> {
+    pending: &mut VecDeque<SerialAction>,
+) -> anyhow::Result<Shutdown> {
     let readable =
         Readable::new(port.as_raw_fd()).context("the serial port has no usable file descriptor")?;
-    let waitset = ipc.waitset()?;
+    let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_port = waitset
         .attach_deadline(&readable, TICK)
         .map_err(|e| anyhow::anyhow!("cannot wait on the serial port: {e:?}"))?;
-    let mut lost = false;
     let mut buf = Vec::with_capacity(1024);
     let shutdown = ipc.run(&waitset, |id| {
         if id.has_event_from(&on_port) || id.has_missed_deadline(&on_port) {
-            let now = monotonic_ns();
+            let now_ns = monotonic_ns();
             buf.clear();
-            if let Err(e) = read_available(&mut port, &mut buf) {
-                ipc.fault(&format!("serial port lost: {e}; commanding stop"));
-                lost = true;
+            let read = read_available(port, &mut buf);
+            let actions = core.on_event(SerialEvent::Chunk {
+                bytes: &buf,
+                now_ns,
+            });
+            outputs.carry_out(ipc, actions, pending);
+            if let Err(e) = read {
+                let error = e.to_string();
+                let actions = core.on_event(SerialEvent::PortError {
+                    error: &error,
+                    now_ns,
+                });
+                outputs.carry_out(ipc, actions, pending);
             }
-            let n = remote.feed(&buf, now);
-            if lost {
-                remote.port_lost();
-            }
-            outputs.publish(ipc, remote, n, now);
-            if lost {
+            if !pending.is_empty() {
                 return CallbackProgression::Stop;
             }
         }
         CallbackProgression::Continue
     })?;
-    Ok(match shutdown {
-        Shutdown::Stopped if lost => Ended::PortLost,
-        _ => Ended::Shutdown,
-    })
+    Ok(shutdown)
 }
 
-/// One second without a port: keep the stop going at >= 10 Hz, then try again.
-fn retry_pause(
+/// Ticks while the port is closed, until the core asks to open it or a signal ends the loop.
+fn pause(
     ipc: &Ipc,
-    remote: &mut CommanderLink,
+    core: &mut SerialCore,
     outputs: &mut Outputs,
-) -> anyhow::Result<Ended> {
-    let waitset = ipc.waitset()?;
+    pending: &mut VecDeque<SerialAction>,
+) -> anyhow::Result<Shutdown> {
+    let waitset = ipc.waitset().context("creating the WaitSet")?;
     let tick = waitset
         .attach_interval(TICK)
         .map_err(|e| anyhow::anyhow!("cannot attach the retry tick: {e:?}"))?;
-    let start = monotonic_ns();
     let shutdown = ipc.run(&waitset, |id| {
         if id.has_event_from(&tick) {
-            let now = monotonic_ns();
-            outputs.publish(ipc, remote, 0, now);
-            if now.saturating_sub(start) >= 1_000_000_000 {
+            let actions = core.on_event(SerialEvent::Tick {
+                now_ns: monotonic_ns(),
+            });
+            outputs.carry_out(ipc, actions, pending);
+            if !pending.is_empty() {
                 return CallbackProgression::Stop;
             }
         }
         CallbackProgression::Continue
     })?;
-    Ok(match shutdown {
-        Shutdown::Stopped => Ended::PortLost,
-        _ => Ended::Shutdown,
-    })
+    Ok(shutdown)
 }
