@@ -6,7 +6,8 @@
 //! are all made from this one list, so adding a message type is one line in
 //! [`for_each_message!`] (plus its struct in [`crate::messages`] and its service name in
 //! [`crate::services`]). [`MESSAGES`] is the same list as data, for code that looks types up at
-//! run time (by service, by iceoryx2 type name).
+//! run time (by service, by iceoryx2 type name), and every message type carries its own entry as
+//! [`crate::Message::INFO`] (`FootTargets::INFO.service` is `hexapod/gait/feet`).
 
 /// Calls `callback!` with the table of the messages, one entry per message type:
 ///
@@ -93,15 +94,23 @@ impl MessageInfo {
     }
 }
 
-macro_rules! message_infos {
-    ($($name:ident: $ty:ty => $service:expr),* $(,)?) => {
-        &[$(MessageInfo {
+/// The [`MessageInfo`] of one entry of the table (for [`MESSAGES`] and [`crate::Message::INFO`]).
+macro_rules! message_info {
+    ($name:ident: $ty:ty => $service:expr) => {
+        $crate::catalog::MessageInfo {
             name: stringify!($name),
             // The `#[type_name]` of every message follows this rule; a test below holds them to it.
             type_name: concat!("hexapod::", stringify!($name)),
             service: $service,
             size: core::mem::size_of::<$ty>(),
-        }),*]
+        }
+    };
+}
+pub(crate) use message_info;
+
+macro_rules! message_infos {
+    ($($name:ident: $ty:ty => $service:expr),* $(,)?) => {
+        &[$(message_info!($name: $ty => $service)),*]
     };
 }
 
@@ -155,6 +164,7 @@ mod tests {
                     assert_eq!(info.type_name, unsafe { <$ty as ZeroCopySend>::type_name() });
                     assert_eq!(info.size, core::mem::size_of::<$ty>());
                     assert_eq!(info.service, $service);
+                    assert_eq!(&<$ty as crate::Message>::INFO, info);
                     i += 1;
                 )*
                 assert_eq!(i, MESSAGES.len());

@@ -34,6 +34,9 @@ pub struct Header {
 
 /// Every message exposes its header, so the IPC layer can count gaps and carry stamps.
 pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
+    /// The type's entry in the table of the messages: its name, iceoryx2 type name and service.
+    const INFO: crate::catalog::MessageInfo;
+
     /// The header of the message.
     fn header(&self) -> &Header;
     /// The header of the message, for writing.
@@ -44,6 +47,8 @@ pub trait Message: ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
 macro_rules! impl_message {
     ($($name:ident: $t:ty => $service:expr),* $(,)?) => {$(
         impl Message for $t {
+            const INFO: crate::catalog::MessageInfo =
+                crate::catalog::message_info!($name: $t => $service);
             fn header(&self) -> &Header { &self.header }
             fn header_mut(&mut self) -> &mut Header { &mut self.header }
         }
