@@ -222,7 +222,7 @@ fn motion(rec: &Recording, t0: u64, t_end: u64) -> Motion {
         for (i, (ns, c)) in cmds.iter().enumerate() {
             let until = cmds.get(i + 1).map_or(t_end, |n| n.0);
             let dt = until.saturating_sub(*ns) as f64 / 1e9;
-            let stopped = c.flags & (motion_flags::STOP | motion_flags::SIT) != 0;
+            let stopped = c.is_stop() || c.flags & motion_flags::SIT != 0;
             let finite = |v: f64| if v.is_finite() && !stopped { v } else { 0.0 };
             let (vx, vy, w) = (
                 finite(c.velocity_m_s[0]),
