@@ -217,13 +217,13 @@ impl Proc {
         }
     }
 
-    /// Waits for the child to exit and for its output to be read to the end; kills it and
-    /// panics with the output after `limit`.
+    /// Waits for the child to exit and for its output to be read to the end (or 2 s, when a
+    /// grandchild keeps the pipes open); kills it and panics with the output after `limit`.
     pub fn wait(&mut self, limit: Duration) -> ExitStatus {
         let start = Instant::now();
         loop {
             if let Some(status) = self.try_status() {
-                self.join_readers();
+                self.join_readers_briefly();
                 return status;
             }
             if start.elapsed() > limit {
@@ -243,16 +243,10 @@ impl Proc {
         self.over_limit.load(Ordering::Relaxed)
     }
 
-    fn join_readers(&mut self) {
-        for r in self.readers.drain(..) {
-            let _ = r.join();
-        }
-    }
-
     /// After the exit, the readers need a moment to reach EOF; a grandchild holding the pipe
-    /// open must not hang the test, so this does not join.
+    /// open must not hang the test, so this waits at most 2 s and does not join.
     fn join_readers_briefly(&self) {
-        let end = Instant::now() + Duration::from_millis(500);
+        let end = Instant::now() + Duration::from_secs(2);
         while Instant::now() < end && self.readers.iter().any(|r| !r.is_finished()) {
             std::thread::sleep(Duration::from_millis(10));
         }

@@ -30,6 +30,29 @@ fn both_streams_are_collected_and_the_exit_status_kept() {
 }
 
 #[test]
+fn a_grandchild_holding_the_pipes_does_not_hang_the_wait() {
+    // `sh` exits at once; its background `sleep` keeps stdout and stderr open.
+    let mut p = Proc::spawn(&mut sh("sleep 600 & echo $!"), LIMIT);
+    let (tx, rx) = std::sync::mpsc::channel();
+    let waiter = std::thread::spawn(move || {
+        let status = p.wait(LIMIT);
+        let _ = tx.send(status);
+        p
+    });
+    // Far more than the bounded wait for the readers; a join on them would block for 600 s.
+    let status = rx
+        .recv_timeout(Duration::from_secs(60))
+        .expect("wait returns while a grandchild holds the pipes");
+    let p = waiter.join().expect("waiter");
+    assert!(status.success(), "{status}");
+    let grandchild: i32 = p.stdout().trim().parse().expect("the grandchild's pid");
+    let _ = nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(grandchild),
+        nix::sys::signal::Signal::SIGKILL,
+    );
+}
+
+#[test]
 fn the_time_limit_kills_the_child() {
     let mut p = Proc::spawn(&mut sh("exec sleep 30"), Duration::from_millis(200));
     let status = p.wait(LIMIT);
