@@ -206,3 +206,36 @@ fn every_subcommand_has_help() {
         assert!(text.contains(mentions), "{args:?}: {text}");
     }
 }
+
+/// Errors a person can make are one line in the house style, exit status 1, no backtrace (even
+/// with RUST_BACKTRACE set), naming what to fix.
+#[test]
+fn user_errors_use_the_one_error_style() {
+    for (args, names) in [
+        (
+            &["--robot", "/nonexistent/robot.toml"][..],
+            "/nonexistent/robot.toml",
+        ),
+        (&["reach", "--margin-ticks=-1"][..], "margins"),
+        (
+            &["reach", "--from-m", "0.2", "--to-m", "0.1"][..],
+            "--from-m",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_hexapod-ik"))
+            .args(args)
+            .env("RUST_BACKTRACE", "1")
+            .output()
+            .expect("run hexapod-ik");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(
+            stderr.starts_with("hexapod-ik: error: ") && stderr.contains(names),
+            "{args:?}: {stderr}"
+        );
+        assert!(
+            !stderr.contains("backtrace") && !stderr.contains("Caused by"),
+            "{args:?}: {stderr}"
+        );
+    }
+}

@@ -7,9 +7,15 @@
 //!   the [`scenario::Player`] that plays them against a clock the caller owns.
 //! - [`gate`]: when a command is due (on change and at a minimum rate).
 //! - [`teleop`]: keyboard keys as a virtual Commander (sticks and buttons).
+//! - The event cores of the subcommands, each the whole behaviour of one: [`serial_core`]
+//!   (republishing, link loss, the port's reopen back-off, the last stop), [`script_core`]
+//!   (playback timing, grace period, the stop when interrupted), [`keyboard_core`] (the keyboard's
+//!   repeat and last stop, the virtual Commander's frames). Events carry their time; the cores
+//!   return what to publish and what to do with the port.
 //!
 //! The library holds no clock and does no I/O beyond reading files: time comes in as arguments.
-//! The binary `hexapod-remote` wires the serial port, the terminal and the iceoryx2 services to it.
+//! The binary `hexapod-remote` wires the serial port, the terminal and the iceoryx2 services to
+//! the cores and carries out their actions.
 //! Error policy: library errors are thiserror enums that name the bad key or path; nothing here
 //! panics on input.
 
