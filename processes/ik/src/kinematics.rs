@@ -1,9 +1,11 @@
 //! Leg geometry without limits: frame changes, forward kinematics and the thesis's closed-form
 //! inverse kinematics (section 3.5, equations 3.2 to 3.10).
 //!
-//! This file knows nothing about ticks or servo limits; [`crate::ik`] adds those. It exists on its
-//! own because the sim-plant, the gait planner and the tests need the geometry without the IK's
-//! state (last good solution, smoothing).
+//! This file knows nothing about ticks or servo limits; [`crate::ik`] adds those. It is the IK's
+//! own view of the robot, kept apart from the IK's state (last good solution, smoothing). Its
+//! forward kinematics serves the IK's own unit tests; everything else (the plant, the recorder's
+//! 3D view, the IK's workspace and property tests) uses the independent
+//! [`hexapod_types::chain::KinematicChain`], and `tests/workspace.rs` checks that the two agree.
 //!
 //! Frames:
 //! - body: x forward, y left, z up, origin at the body centre in the plane of the femur joints;

@@ -226,9 +226,11 @@ fn solve(args: &SolveArgs) -> Result<()> {
         bail!("the foot position {point:?} is not finite: give three numbers in metres");
     }
     let mut ik = Ik::new(&desc, IkOptions::default());
-    let kin = ik.kinematics().clone();
+    // Frames and the reached point through the shared chain: what the tool prints is the robot
+    // model, not the IK's own view of it.
+    let chain = KinematicChain::new(&desc);
     let foot_body = match args.frame {
-        Frame::Leg => kin.leg_to_body(leg, point),
+        Frame::Leg => chain.leg_to_body(leg, point),
         Frame::Body => point,
     };
     let s = ik.solve_leg(leg, foot_body);
@@ -238,8 +240,8 @@ fn solve(args: &SolveArgs) -> Result<()> {
             desc.legs[leg].name
         );
     }
-    let reached_body = kin.fk_body(leg, s.angles_rad);
-    let reached_leg = kin.body_to_leg(leg, reached_body);
+    let reached_body = chain.foot_body(leg, s.angles_rad);
+    let reached_leg = chain.foot_leg(leg, s.angles_rad);
     let angles_deg = s.angles_rad.map(f64::to_degrees);
     if args.json {
         let v = serde_json::json!({
