@@ -190,30 +190,38 @@ fn percentiles(mut v: Vec<f64>) -> (f64, f64, f64) {
     (m, p, x)
 }
 
-/// Removes what iceoryx2 left of this benchmark's own domain in /dev/shm (the node's management
-/// segment outlives a clean exit). The domain name holds this process's id, so nothing of anyone
-/// else matches.
-fn sweep_domain(domain: &str) {
-    let prefix = format!("hx_{domain}_");
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
+/// The peer, stopped (SIGTERM, SIGKILL after 2 s) when the run ends, also on an error.
+struct StopOnDrop(Child);
+impl Drop for StopOnDrop {
+    fn drop(&mut self) {
+        hexapod_test_support::stop_child(&mut self.0, Duration::from_secs(2));
+    }
+}
+
+/// This run's own domain: it holds the process id, so nothing of anyone else's matches it.
+fn own_domain() -> String {
+    format!("bench{}", std::process::id())
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    let leader = args.peer.is_none();
+    let result = run(&args);
+    // Clean exits of both nodes leave nothing; a peer that had to be killed leaves its node's
+    // files, which the leader removes (once both processes are gone).
+    if leader {
+        hexapod_test_support::remove_domain_files(&own_domain());
+    }
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hexapod-ipc-bench: error: {e:#}");
+            std::process::ExitCode::from(1)
         }
     }
 }
 
-struct KillOnDrop(Child);
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn main() -> Result<()> {
-    let args = Args::parse();
+fn run(args: &Args) -> Result<()> {
     if let Some(domain) = &args.peer {
         let socket = args
             .socket
@@ -225,7 +233,7 @@ fn main() -> Result<()> {
         bail!("--rounds must be at least 1");
     }
     let exe = std::env::current_exe().context("locating this benchmark's executable")?;
-    let domain = format!("bench{}", std::process::id());
+    let domain = own_domain();
     let socket =
         std::env::temp_dir().join(format!("hexapod-ipc-bench-{}.sock", std::process::id()));
     let _ = std::fs::remove_file(&socket);
@@ -240,7 +248,7 @@ fn main() -> Result<()> {
         .stdin(Stdio::null())
         .spawn()
         .context("starting the echo peer")?;
-    let mut child = KillOnDrop(child);
+    let mut child = StopOnDrop(child);
     let (mut ev_sock, _) = listener
         .accept()
         .context("accepting the peer's event-loop socket")?;
@@ -339,7 +347,7 @@ fn main() -> Result<()> {
     drop(on_pong);
     drop(ev_sock);
     drop(blk_sock);
-    // The peer ends on the closed sockets; give it time to clean up before KillOnDrop.
+    // The peer ends on the closed sockets; give it time to clean up before StopOnDrop.
     for _ in 0..100 {
         if let Ok(Some(_)) = child.0.try_wait() {
             break;
@@ -351,7 +359,6 @@ fn main() -> Result<()> {
     drop(ping);
     drop(pong);
     drop(ipc);
-    sweep_domain(&domain);
 
     let (im, ip, ix) = percentiles(iox);
     let (em, ep, ex) = percentiles(uev);

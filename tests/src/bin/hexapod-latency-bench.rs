@@ -86,9 +86,9 @@ struct Stack {
 
 impl Drop for Stack {
     fn drop(&mut self) {
+        // SIGTERM first, so each process removes its iceoryx2 node's files.
         for (_, c) in self.children.iter_mut().rev() {
-            let _ = c.kill();
-            let _ = c.wait();
+            hexapod_test_support::stop_child(c, Duration::from_secs(2));
         }
     }
 }
@@ -145,20 +145,6 @@ impl Stack {
             }
         }
         Ok(())
-    }
-}
-
-/// Removes what iceoryx2 left of this benchmark's own domain in /dev/shm (the node's management
-/// segment outlives a clean exit). The domain name holds this process's id, so nothing of anyone
-/// else matches.
-fn sweep_domain(domain: &str) {
-    let prefix = format!("hx_{domain}_");
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
     }
 }
 
@@ -402,7 +388,26 @@ fn ms(ns: u64) -> f64 {
     ns as f64 / 1e6
 }
 
-fn main() -> Result<()> {
+/// This run's own domain: it holds the process id, so nothing of anyone else's matches it.
+fn own_domain() -> String {
+    format!("lat{}", std::process::id())
+}
+
+fn main() -> std::process::ExitCode {
+    let result = run();
+    // Clean exits leave nothing; a process that had to be killed leaves its node's files, which
+    // this removes once the whole stack is gone.
+    hexapod_test_support::remove_domain_files(&own_domain());
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hexapod-latency-bench: error: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
+fn run() -> Result<()> {
     let args = Args::parse();
     let valid = args.duration > 0.0
         && args.warmup >= 0.0
@@ -416,11 +421,7 @@ fn main() -> Result<()> {
     }
     let bin_dir = match &args.bin_dir {
         Some(d) => d.clone(),
-        None => std::env::current_exe()
-            .context("locating this program")?
-            .parent()
-            .context("this program has no folder")?
-            .to_path_buf(),
+        None => hexapod_test_support::binary_dir().context("locating this program's folder")?,
     };
     let exe = |n: &str| bin_dir.join(n);
     for n in [
@@ -439,7 +440,7 @@ fn main() -> Result<()> {
         }
     }
     let pid = std::process::id();
-    let domain = format!("lat{pid}");
+    let domain = own_domain();
     let dir = match &args.keep {
         Some(d) => d.clone(),
         None => std::env::temp_dir().join(format!("hexapod-latency-{pid}")),
@@ -611,7 +612,6 @@ fn main() -> Result<()> {
     stack.stop("sim-plant", Signal::SIGINT, Duration::from_secs(5));
     stack.stop("recorder", Signal::SIGINT, Duration::from_secs(10));
     drop(stack);
-    sweep_domain(&domain);
 
     let rec = read_recording(&mcap, &TopicFilter::all()).context("reading the recording")?;
     let seen = seen.lock().map(|s| s.clone()).unwrap_or_default();
