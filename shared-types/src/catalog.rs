@@ -4,7 +4,7 @@
 //! Tools that handle every message (the recorder's type-erased `Kind`, `AnyMessage`,
 //! `AnySubscriber` and `AnyPublisher`, [`crate::services::ALL`], the [`crate::Message`] impls)
 //! are all made from this one list, so adding a message type is one line in
-//! [`for_each_message!`] (plus its struct in [`crate::messages`] and its service name in
+//! [`for_each_message!`](crate::for_each_message) (plus its struct in [`crate::messages`] and its service name in
 //! [`crate::services`]). [`MESSAGES`] is the same list as data, for code that looks types up at
 //! run time (by service, by iceoryx2 type name), and every message type carries its own entry as
 //! [`crate::Message::INFO`] (`FootTargets::INFO.service` is `hexapod/gait/feet`).
@@ -114,7 +114,7 @@ macro_rules! message_infos {
     };
 }
 
-/// Every message type, in the order of [`for_each_message!`].
+/// Every message type, in the order of [`for_each_message!`](crate::for_each_message).
 pub const MESSAGES: &[MessageInfo] = crate::for_each_message!(message_infos);
 
 /// How many message types travel on one fixed service (the length of [`crate::services::ALL`]).

@@ -16,14 +16,14 @@ macro_rules! kinds {
         /// One of the message types of the contract.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
         pub enum Kind { $(
-            #[doc = concat!("[`", stringify!($name), "`]")]
+            #[doc = concat!("[`", stringify!($name), "`](hexapod_types::", stringify!($name), ")")]
             $name
         ),* }
 
         /// A message of any [`Kind`].
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub enum AnyMessage { $(
-            #[doc = concat!("A [`", stringify!($name), "`].")]
+            #[doc = concat!("A [`", stringify!($name), "`](hexapod_types::", stringify!($name), ").")]
             $name($ty)
         ),* }
 

@@ -17,14 +17,14 @@ macro_rules! any_port {
         /// A subscriber of any kind.
         #[derive(Debug)]
         pub enum AnySubscriber { $(
-            #[doc = concat!("Of [`", stringify!($name), "`].")]
+            #[doc = concat!("Of [`", stringify!($name), "`](hexapod_types::", stringify!($name), ").")]
             $name(Subscriber<$ty>)
         ),* }
 
         /// A publisher of any kind.
         #[derive(Debug)]
         pub enum AnyPublisher { $(
-            #[doc = concat!("Of [`", stringify!($name), "`].")]
+            #[doc = concat!("Of [`", stringify!($name), "`](hexapod_types::", stringify!($name), ").")]
             $name(Publisher<$ty>)
         ),* }
 
