@@ -11,6 +11,7 @@
 use divan::{Bencher, black_box};
 use hexapod_gait::{Gait, GaitConfig};
 use hexapod_ik::{Ik, IkOptions};
+use hexapod_imu::sim::{SimConfig, SimSource};
 use hexapod_sim_plant::{Plant, PlantConfig};
 use hexapod_types::{MotionCommand, RobotDescription};
 
@@ -51,9 +52,15 @@ fn closed_loop_tick(bencher: Bencher) {
     let mut plant = Plant::new(&d, PlantConfig::default());
     let cmd = walking();
     let period = 1.0 / GaitConfig::default().rate_hz;
-    let tick = |gait: &mut Gait, ik: &mut Ik, plant: &mut Plant| {
-        let imu = plant.imu_sample();
-        let feet = gait.step(&cmd, Some(&imu));
+    // the plant's raw readings fused by the imu process's sim source, as in the harness
+    let mut imu = SimSource::new(SimConfig::new(&d), 0);
+    let mut latest = None;
+    let mut tick = |gait: &mut Gait, ik: &mut Ik, plant: &mut Plant| {
+        for r in plant.take_imu_raw() {
+            let t_ns = (r.sim_time_s * 1e9) as u64;
+            latest = imu.on_raw(&r.raw, t_ns).sample.map(|s| s.0).or(latest);
+        }
+        let feet = gait.step(&cmd, latest.as_ref());
         let joints = ik.solve(&feet);
         plant.apply_joint_targets(&joints);
         plant.step(period);
