@@ -10,8 +10,8 @@
 //! process crate has integration tests, and cargo builds a package's binaries before running any
 //! test when the package has some); scripts/test runs `cargo build --workspace --bins` first to
 //! say so plainly, and `cargo test -p hexapod-tests` alone fails with the command to run when one
-//! is missing. A binary older than the running test executable may predate a change to its
-//! crate: that is printed as a note, not acted on.
+//! is missing. Whether a found binary is older than its sources is not guessed from file times:
+//! the command that built the tests decides what is fresh.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -46,22 +46,8 @@ pub fn workspace_root() -> PathBuf {
 /// Finds the sim set's binaries (see the module doc) and returns their folder; an error names
 /// the missing one and the command that builds it.
 pub fn find_binaries() -> Result<PathBuf> {
-    let exe_time = std::env::current_exe()
-        .and_then(std::fs::metadata)
-        .and_then(|m| m.modified())
-        .ok();
     for name in SIM_BINARIES {
-        let path = find_bin(name)?;
-        let built = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
-        if let (Some(b), Some(e)) = (built, exe_time)
-            && b < e
-        {
-            eprintln!(
-                "[sim_run] note: {} is older than this test; if its crate changed since, \
-                 run `cargo build --workspace --bins`",
-                path.display()
-            );
-        }
+        find_bin(name)?;
     }
     Ok(binary_dir()?)
 }
