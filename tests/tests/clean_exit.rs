@@ -5,6 +5,9 @@
 //! The check runs before the test's [`TestDomain`] drops, so it sees what the process left, not
 //! what the test support's cleanup would remove.
 
+// Test helpers: a failed step is a failed test.
+#![allow(clippy::expect_used)]
+
 use std::time::{Duration, Instant};
 
 use hexapod_test_support::{Proc, TestDomain, bin};

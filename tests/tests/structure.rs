@@ -6,6 +6,9 @@
 //! Read from `cargo metadata`, so a dependency added to any Cargo.toml is seen, whatever the code
 //! uses of it. Dev-dependencies are allowed: a test may check one process against another.
 
+// Test helpers: a failed step is a failed test.
+#![allow(clippy::expect_used)]
+
 use std::process::Command;
 
 /// The process crates: every package under processes/, the sim-plant and the launcher.
