@@ -23,8 +23,9 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use hexapod_gait::{Gait, GaitConfig};
+use hexapod_gait::{Event, Gait, GaitConfig, GaitCore};
 use hexapod_ik::{Ik, IkOptions};
+use hexapod_imu::sim::{SimConfig, SimSource};
 use hexapod_recorder::read::TopicInfo;
 use hexapod_recorder::report::{Report, analyse};
 use hexapod_recorder::{AnyMessage, Recorded, Recording};
@@ -83,9 +84,17 @@ pub struct Trace {
 /// The three libraries wired as the process chain wires them.
 #[derive(Debug)]
 pub struct ClosedLoop {
-    gait: Gait,
+    /// The gait process's own event core: the harness feeds it the events the process's
+    /// WaitSet would (a command and an IMU sample with their arrival times, the tick with its
+    /// time), so the stale-command and IMU-age rules run here exactly as in the binary.
+    core: GaitCore,
+    /// The IMU sample last given to the core (a sample is an event only when it is new).
+    imu_delivered: Option<ImuSample>,
     ik: Ik,
     plant: Plant,
+    /// The imu process's sim source, fusing the plant's raw readings as `hexapod-imu sim` does.
+    imu: SimSource,
+    imu_latest: Option<ImuSample>,
     period_s: f64,
     tick: u64,
 }
@@ -115,30 +124,96 @@ impl ClosedLoop {
             },
         );
         Ok(Self {
-            gait,
+            core: GaitCore::new(gait),
+            imu_delivered: None,
             ik,
             plant: Plant::new(desc, config.plant.clone()),
+            // as launch/sim.toml runs it: `hexapod-imu sim --no-mag --bias-seconds 0.5`
+            imu: SimSource::new(
+                SimConfig {
+                    use_mag: false,
+                    bias_seconds: 0.5,
+                    ..SimConfig::new(desc)
+                },
+                SIM_EPOCH_NS,
+            ),
+            imu_latest: None,
             period_s,
             tick: 0,
         })
     }
 
+    /// The IMU sample the gait sees now: the plant's raw readings since the last call through
+    /// the imu process's sim source (the newest sample; `None` before the first reading).
+    pub fn imu_sample(&mut self) -> Option<ImuSample> {
+        for r in self.plant.take_imu_raw() {
+            let t_ns = SIM_EPOCH_NS + (r.sim_time_s * 1e9).round() as u64;
+            if let Some((s, _)) = self.imu.on_raw(&r.raw, t_ns).sample {
+                self.imu_latest = Some(s);
+            }
+        }
+        self.imu_latest
+    }
+
     /// One control tick: gait (with the plant's IMU), IK, plant for one period.
     pub fn step(&mut self, cmd: &MotionCommand) -> (FootTargets, JointTargets, BodyTruth) {
-        let imu = self.plant.imu_sample();
-        self.step_with_imu(cmd, Some(&imu))
+        let imu = self.imu_sample();
+        self.step_with_imu(cmd, imu.as_ref())
     }
 
     /// One control tick with the IMU sample given by the caller (a recorded one, or none), the
-    /// plant still stepped: for replaying what a process saw.
+    /// plant still stepped: for replaying what a process saw. The command arrives at the tick's
+    /// time; the sample too when it differs from the last one given (else the core keeps the
+    /// last and ages it, as the process does when no new sample comes).
     pub fn step_with_imu(
         &mut self,
         cmd: &MotionCommand,
         imu: Option<&ImuSample>,
     ) -> (FootTargets, JointTargets, BodyTruth) {
-        let mut feet = self.gait.step(cmd, imu);
+        let now_ns = self.now_ns();
+        self.core.handle(Event::Command {
+            command: *cmd,
+            received_ns: now_ns,
+        });
+        self.step_without_command(imu)
+    }
+
+    /// One control tick without a command arriving (the command source silent): the core runs
+    /// its stale-command rule on the last command.
+    pub fn step_without_command(
+        &mut self,
+        imu: Option<&ImuSample>,
+    ) -> (FootTargets, JointTargets, BodyTruth) {
+        let now_ns = self.now_ns();
+        let event = imu
+            .filter(|s| self.imu_delivered.as_ref() != Some(*s))
+            .map(|s| Event::Imu {
+                sample: *s,
+                received_ns: now_ns,
+            });
+        if let Some(Event::Imu { sample, .. }) = event {
+            self.imu_delivered = Some(sample);
+        }
+        self.tick_with(event, now_ns)
+    }
+
+    /// One control tick at `now_ns` after handing the gait core `inputs` (commands, IMU samples,
+    /// deadlines with the times the process saw them: a recorded run's, for replaying it), then
+    /// the IK and one period of the plant. The core's notices are dropped (the process would
+    /// report them as faults; [`ClosedLoop::core`] has the counts).
+    pub fn tick_with(
+        &mut self,
+        inputs: impl IntoIterator<Item = Event>,
+        now_ns: u64,
+    ) -> (FootTargets, JointTargets, BodyTruth) {
+        for e in inputs {
+            self.core.handle(e);
+        }
+        let (publish, _) = self.core.on_tick(now_ns);
+        let mut feet = publish.targets;
         self.tick += 1;
         feet.header.seq = self.tick;
+        feet.header.origin_ns = publish.origin_ns;
         let mut joints = self.ik.solve(&feet);
         joints.header.seq = self.tick;
         self.plant.apply_joint_targets(&joints);
@@ -158,7 +233,18 @@ impl ClosedLoop {
 
     /// The gait, for inspection (mode, statistics, workspace).
     pub fn gait(&self) -> &Gait {
-        &self.gait
+        self.core.gait()
+    }
+
+    /// The gait's event core, for inspection (its rules' counters).
+    pub fn core(&self) -> &GaitCore {
+        &self.core
+    }
+
+    /// The simulated clock of the next tick, nanoseconds from [`SIM_EPOCH_NS`] (CLOCK_MONOTONIC
+    /// in the processes): one control period per tick.
+    pub fn now_ns(&self) -> u64 {
+        SIM_EPOCH_NS + self.tick * self.core.period_ns()
     }
 
     /// The control period, seconds.
@@ -188,11 +274,11 @@ pub fn run_scenario(
         }
         t_prev = t;
         let cmd = scenario.command_at(t);
-        let imu = lp.plant().imu_sample();
-        let (feet, joints, truth) = lp.step_with_imu(&cmd, Some(&imu));
+        let imu = lp.imu_sample();
+        let (feet, joints, truth) = lp.step_with_imu(&cmd, imu.as_ref());
         trace.t_s.push(t);
         trace.commands.push(cmd);
-        trace.imu.push(imu);
+        trace.imu.push(imu.unwrap_or_default());
         trace.feet.push(feet);
         trace.joints.push(joints);
         trace.servo.push(lp.plant().servo_states());
@@ -229,6 +315,7 @@ impl Trace {
                 AnyMessage::RemoteFrame(x) => x.header = header,
                 AnyMessage::MotionCommand(x) => x.header = header,
                 AnyMessage::ImuSample(x) => x.header = header,
+                AnyMessage::ImuRaw(x) => x.header = header,
                 AnyMessage::FootTargets(x) => x.header = header,
                 AnyMessage::JointTargets(x) => x.header = header,
                 AnyMessage::ServoStates(x) => x.header = header,

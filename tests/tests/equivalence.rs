@@ -8,14 +8,21 @@
 //! - IK: every recorded FootTargets through `hexapod_ik` equals the recorded JointTargets of the
 //!   same seq, bit for bit (the recording's JSON floats read back exactly).
 //! - Gait: each recorded FootTargets carries the origin stamp of the command it was computed
-//!   from, so the command sequence the gait process saw is known tick by tick; replayed through
-//!   `hexapod_gait` it gives the recorded foot targets exactly. The IMU sample it used is not
-//!   stamped into its output: the replay takes the newest sample published before the tick and,
-//!   when that does not reproduce the output (it arrived in the same instant as the tick and was
-//!   read after it), the one before. Only the balancing modes read the IMU.
-//! - The in-process chain (the harness's `ClosedLoop`: gait, IK and the plant in lockstep) on
-//!   those recorded inputs: every joint target equal to the recorded one, bit for bit.
-//! - The harness's closed loop with its own plant's IMU, on the recorded command sequence: the
+//!   from, so the commands the gait process received are known tick by tick. The replay hands
+//!   them, the IMU samples and the ticks to the very core the process runs
+//!   ([`hexapod_gait::GaitCore`]) as events, stamped with the recording's times (a message's
+//!   publish stamp as its arrival, a foot target's stamp as its tick), so the core's own
+//!   stale-command, IMU-age and origin rules decide what the library computes: nothing of them is
+//!   copied here. It gives the recorded foot targets and their origins exactly. The IMU sample
+//!   the process used is not stamped into its output: the replay gives the core the newest
+//!   sample published before the tick and, when that does not reproduce the output (it arrived
+//!   in the same instant as the tick and was read after it), the one before. Only the balancing
+//!   modes read the IMU.
+//! - The in-process chain (the harness's `ClosedLoop`: the same gait core, IK and the plant in
+//!   lockstep) on those recorded input events: every joint target equal to the recorded one, bit
+//!   for bit.
+//! - The harness's closed loop with its own plant's IMU, on the command sequence the core ran
+//!   (the recorded commands after its stale-command rule): the
 //!   joint targets equal the recorded ones exactly while no balancing mode reads the IMU. While
 //!   balancing, the harness's plant gives the gait the attitude of exactly the tick, the plant
 //!   process its newest sample on its own 100 Hz clock: as old as measured in the run (typically
@@ -37,7 +44,7 @@ use std::collections::BTreeMap;
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use hexapod_gait::{Gait, GaitConfig};
+use hexapod_gait::{Event, Gait, GaitConfig, GaitCore, IMU_TIMEOUT_NS};
 use hexapod_ik::{Ik, IkOptions};
 use hexapod_recorder::{AnyMessage, Recording};
 use hexapod_remote::scenario::Scenario;
@@ -47,11 +54,6 @@ use hexapod_types::{
     FootTargets, GaitMode, Header, ImuSample, JointTargets, MotionCommand, RobotDescription,
     SimControl, motion_flags,
 };
-
-/// The gait process's command timeout (hexapod-gait's `COMMAND_TIMEOUT`).
-const COMMAND_TIMEOUT_NS: u64 = 500_000_000;
-/// The gait process's IMU age limit (hexapod-gait's `IMU_TIMEOUT_NS`).
-const IMU_TIMEOUT_NS: u64 = 200_000_000;
 
 fn smoke_path() -> std::path::PathBuf {
     workspace_root().join("launch/scenarios/smoke.toml")
@@ -104,19 +106,10 @@ fn contiguous(feet: &[FootTargets]) {
     }
 }
 
-/// A stop that keeps the mode of the last command (hexapod-gait's `stop_from`).
-fn stop_from(c: &MotionCommand) -> MotionCommand {
-    MotionCommand {
-        velocity_m_s: [0.0; 2],
-        yaw_rate_rad_s: 0.0,
-        height_rate_m_s: 0.0,
-        flags: motion_flags::STOP,
-        ..*c
-    }
-}
-
-/// The command the gait process ran each recorded tick, from the origin its output carries.
-fn commands_seen(rec: &Recording, feet: &[FootTargets]) -> Vec<MotionCommand> {
+/// The command each recorded tick was computed from, found by the origin its output carries
+/// (`None` before any command reached the gait: its output then carries origin 0). Whether the
+/// gait ran it or a stop of it is the core's decision, not this function's.
+fn commands_received(rec: &Recording, feet: &[FootTargets]) -> Vec<Option<MotionCommand>> {
     let by_origin: BTreeMap<u64, MotionCommand> = rec
         .messages
         .iter()
@@ -130,7 +123,7 @@ fn commands_seen(rec: &Recording, feet: &[FootTargets]) -> Vec<MotionCommand> {
     feet.iter()
         .map(|f| {
             if f.header.origin_ns == 0 {
-                return stop_from(&MotionCommand::default());
+                return None;
             }
             let c = by_origin.get(&f.header.origin_ns).unwrap_or_else(|| {
                 panic!(
@@ -138,11 +131,7 @@ fn commands_seen(rec: &Recording, feet: &[FootTargets]) -> Vec<MotionCommand> {
                     f.header.seq, f.header.origin_ns
                 )
             });
-            if f.header.stamp_ns.saturating_sub(c.header.stamp_ns) > COMMAND_TIMEOUT_NS {
-                stop_from(c)
-            } else {
-                *c
-            }
+            Some(*c)
         })
         .collect()
 }
@@ -161,8 +150,9 @@ fn imu_samples(rec: &Recording) -> Vec<ImuSample> {
 }
 
 /// The IMU samples the gait may have read before the tick that published at `stamp`: the
-/// newest one first, then older ones back to the gait's own age limit (its loop may be
-/// descheduled between reading the IMU and publishing, more so on a loaded machine), and none.
+/// newest one first, then older ones back to the core's age limit (its loop may be descheduled
+/// between reading the IMU and publishing, more so on a loaded machine; an older one the core
+/// would not use), and none (no new sample: the core keeps what it had).
 fn imu_candidates(imu: &[ImuSample], stamp: u64) -> Vec<Option<ImuSample>> {
     let n = imu.partition_point(|s| s.header.stamp_ns <= stamp);
     let mut out: Vec<Option<ImuSample>> = imu[..n]
@@ -191,12 +181,19 @@ fn same_joints(a: &JointTargets, b: &JointTargets) -> bool {
 }
 
 /// The gait's ticks before the recorder listened: the gait starts before the remote, so they ran
-/// without a command (a stop at the default stance).
-fn pre_roll(gait: &mut Gait, feet: &[FootTargets]) {
-    let first = feet.first().map_or(1, |f| f.header.seq);
-    for _ in 1..first {
-        gait.step(&stop_from(&MotionCommand::default()), None);
-    }
+/// without a command. Their times, one period apart before the first recorded tick, matter to
+/// no rule (no command or sample is waiting to age).
+fn pre_roll_ticks(feet: &[FootTargets], period_ns: u64) -> Vec<u64> {
+    let Some(f) = feet.first() else {
+        return Vec::new();
+    };
+    (1..f.header.seq)
+        .map(|k| {
+            f.header
+                .stamp_ns
+                .saturating_sub((f.header.seq - k) * period_ns)
+        })
+        .collect()
 }
 
 #[test]
@@ -231,65 +228,119 @@ fn ik_library_gives_every_recorded_joint_target_exactly() {
     );
 }
 
-/// What replaying the gait process's inputs through the library gave.
+/// What replaying the gait process's inputs through its core gave.
 struct GaitReplay {
-    /// Per recorded tick, the IMU sample that reproduced the process's output.
+    /// Per recorded tick, the input events that reproduced the process's output (a command that
+    /// arrived since the previous tick, an IMU sample), to hand to the tick at its stamp.
+    inputs: Vec<Vec<Event>>,
+    /// Per recorded tick, the IMU sample the core used (young enough at the tick).
     imu_used: Vec<Option<ImuSample>>,
+    /// Per recorded tick, the command the core ran (the received one, or its stale stop).
+    commands: Vec<MotionCommand>,
+    /// Ticks before the first recorded one, at these times, with no input.
+    pre_roll: Vec<u64>,
     /// Ticks in a balancing mode (the only ones that read the IMU).
     balancing: usize,
     /// Ticks where the newest sample did not reproduce the output and an older one did.
     older_imu: usize,
     /// The oldest sample used, counted back from the newest (0 = the newest).
     deepest: usize,
+    /// Ticks the core ran as a stop because no command had come or the last one was stale.
+    stale_ticks: u64,
 }
 
-/// Replays the recorded command and IMU streams through `hexapod_gait` as the gait process saw
-/// them; the first tick whose output differs is an error.
+/// Replays the recorded command and IMU streams through the gait process's core as the process
+/// received them; the first tick whose output (targets or origin) differs is an error.
 fn replay_gait(
     desc: &RobotDescription,
     rec: &Recording,
     feet: &[FootTargets],
 ) -> Result<GaitReplay, String> {
-    let cmds = commands_seen(rec, feet);
+    let received = commands_received(rec, feet);
     let imu = imu_samples(rec);
-    let mut gait = Gait::new(desc, GaitConfig::at_rate(50.0)).map_err(|e| e.to_string())?;
-    pre_roll(&mut gait, feet);
+    let gait = Gait::new(desc, GaitConfig::at_rate(50.0)).map_err(|e| e.to_string())?;
+    let mut core = GaitCore::new(gait);
+    let pre_roll = pre_roll_ticks(feet, core.period_ns());
+    for &t in &pre_roll {
+        core.on_tick(t);
+    }
     let mut out = GaitReplay {
+        inputs: Vec::with_capacity(feet.len()),
         imu_used: Vec::with_capacity(feet.len()),
+        commands: Vec::with_capacity(feet.len()),
+        pre_roll,
         balancing: 0,
         older_imu: 0,
         deepest: 0,
+        stale_ticks: 0,
     };
-    for (f, cmd) in feet.iter().zip(&cmds) {
+    let mut last_command: Option<MotionCommand> = None;
+    for (f, cmd) in feet.iter().zip(&received) {
         let want = without_header(*f);
-        let cands = imu_candidates(&imu, f.header.stamp_ns);
+        let now_ns = f.header.stamp_ns;
+        // a command the gait had not received before this tick arrived at its publish stamp
+        let command = cmd
+            .filter(|c| last_command != Some(*c))
+            .map(|c| Event::Command {
+                command: c,
+                received_ns: c.header.stamp_ns,
+            });
+        let cands = imu_candidates(&imu, now_ns);
         let mut hit = None;
         for (i, cand) in cands.iter().enumerate() {
-            let mut g = gait.clone();
-            if g.step(cmd, cand.as_ref()) == want {
-                hit = Some((i, g));
+            let events: Vec<Event> = command
+                .into_iter()
+                .chain(cand.map(|s| Event::Imu {
+                    sample: s,
+                    received_ns: s.header.stamp_ns,
+                }))
+                .collect();
+            let mut c = core.clone();
+            for e in &events {
+                c.handle(*e);
+            }
+            let ran = c.effective_command(now_ns).0;
+            let used = c.usable_imu(now_ns);
+            let (p, _) = c.on_tick(now_ns);
+            if p.targets == want && p.origin_ns == f.header.origin_ns {
+                hit = Some((i, c, events, ran, used));
                 break;
             }
             // outside the balancing modes the IMU is not read: one try is the answer
-            if !matches!(g.mode(), GaitMode::BalanceStand | GaitMode::BalanceWalk) {
+            if !matches!(
+                c.gait().mode(),
+                GaitMode::BalanceStand | GaitMode::BalanceWalk
+            ) {
                 break;
             }
         }
-        let Some((i, g)) = hit else {
-            let mine = gait.clone().step(cmd, cands[0].as_ref());
+        let Some((i, c, events, ran, used)) = hit else {
+            let mut c = core.clone();
+            command.into_iter().for_each(|e| {
+                c.handle(e);
+            });
+            let ran = c.effective_command(now_ns).0;
+            let (p, _) = c.on_tick(now_ns);
             return Err(format!(
-                "seq {}: the library gives\n{mine:?}\nthe process gave\n{want:?}\nfor {cmd:?}",
-                f.header.seq
+                "seq {}: the library gives\n{:?} (origin {})\nthe process gave\n{want:?} (origin {})\nfor {ran:?}",
+                f.header.seq, p.targets, p.origin_ns, f.header.origin_ns
             ));
         };
-        if matches!(g.mode(), GaitMode::BalanceStand | GaitMode::BalanceWalk) {
+        if matches!(
+            c.gait().mode(),
+            GaitMode::BalanceStand | GaitMode::BalanceWalk
+        ) {
             out.balancing += 1;
         }
         out.older_imu += usize::from(i > 0);
         out.deepest = out.deepest.max(i);
-        out.imu_used.push(cands[i]);
-        gait = g;
+        out.inputs.push(events);
+        out.imu_used.push(used);
+        out.commands.push(ran);
+        last_command = *cmd;
+        core = c;
     }
+    out.stale_ticks = core.stats().stale_ticks;
     Ok(out)
 }
 
@@ -301,12 +352,13 @@ fn gait_library_gives_every_recorded_foot_target_exactly() {
     contiguous(&feet);
     let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
     eprintln!(
-        "gait: {} of {} foot targets equal exactly; {} balancing ticks, {} of them with an IMU sample older than the newest (at most {} back)",
+        "gait: {} of {} foot targets and origins equal exactly; {} balancing ticks, {} of them with an IMU sample older than the newest (at most {} back); {} ticks stopped by the core's stale-command rule or before any command",
         feet.len(),
         feet.len(),
         replay.balancing,
         replay.older_imu,
-        replay.deepest
+        replay.deepest,
+        replay.stale_ticks
     );
     assert!(
         replay.balancing >= 50,
@@ -322,15 +374,17 @@ fn in_process_chain_on_the_recorded_inputs_gives_every_recorded_joint_target_exa
     let feet = feet(&r.recording);
     contiguous(&feet);
     let joints = joints(&r.recording);
-    let cmds = commands_seen(&r.recording, &feet);
     let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
     let mut lp = ClosedLoop::new(&desc, &HarnessConfig::default()).expect("loop");
-    let first = feet.first().map_or(1, |f| f.header.seq);
-    for _ in 1..first {
-        lp.step_with_imu(&stop_from(&MotionCommand::default()), None);
+    for &t in &replay.pre_roll {
+        lp.tick_with([], t);
     }
-    for ((f, cmd), imu) in feet.iter().zip(&cmds).zip(&replay.imu_used) {
-        let (_, mine, _) = lp.step_with_imu(cmd, imu.as_ref());
+    for (f, inputs) in feet.iter().zip(&replay.inputs) {
+        let (mine_feet, mine, _) = lp.tick_with(inputs.iter().copied(), f.header.stamp_ns);
+        assert_eq!(
+            mine_feet.header.origin_ns, f.header.origin_ns,
+            "the origin is carried"
+        );
         let rec = &joints[&f.header.seq];
         assert!(
             same_joints(&mine, rec),
@@ -352,7 +406,8 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     let feet = feet(&r.recording);
     contiguous(&feet);
     let joints = joints(&r.recording);
-    let cmds = commands_seen(&r.recording, &feet);
+    let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
+    let cmds = &replay.commands;
     let events: Vec<SimControl> = r
         .recording
         .messages
@@ -363,9 +418,8 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
         })
         .collect();
     let mut lp = ClosedLoop::new(&desc, &HarnessConfig::default()).expect("loop");
-    let first = feet.first().map_or(1, |f| f.header.seq);
-    for _ in 1..first {
-        lp.step(&stop_from(&MotionCommand::default()));
+    for _ in &replay.pre_roll {
+        lp.step(&MotionCommand::stop());
     }
     // The tolerances, from the floor estimate's rate limit. The harness's plant gives the
     // attitude of exactly the tick; the process's sample was as old as measured here (plus up to
@@ -376,7 +430,6 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     // differs by `floor_tol` tilts a foot at `lever` from the body's centre by
     // `lever * floor_tol`, which turns a joint by at most that over the shorter of femur and tibia.
     const AGE_WINDOW: usize = 25;
-    let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
     let cfg = GaitConfig::at_rate(50.0);
     let period_ns = 1e9 / cfg.rate_hz;
     let ages: Vec<u64> = feet
@@ -410,7 +463,7 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
     let mut next_event = 0;
     let (mut exact, mut balance_ticks, mut worst) = (0usize, 0usize, 0i32);
     let (mut worst_floor, mut worst_foot, mut over) = (0.0f64, 0.0f64, 0usize);
-    for (k, (f, cmd)) in feet.iter().zip(&cmds).enumerate() {
+    for (k, (f, cmd)) in feet.iter().zip(cmds).enumerate() {
         while let Some(e) = events
             .get(next_event)
             .filter(|e| e.header.stamp_ns < f.header.stamp_ns)

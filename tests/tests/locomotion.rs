@@ -7,8 +7,8 @@
 #![allow(clippy::expect_used)]
 
 use hexapod_remote::scenario::Scenario;
-use hexapod_tests::{HarnessConfig, Trace, run_scenario};
-use hexapod_types::{RobotDescription, phase};
+use hexapod_tests::{ClosedLoop, HarnessConfig, Trace, run_scenario};
+use hexapod_types::{MotionCommand, RobotDescription, feet_flags, phase};
 
 fn run(toml: &str) -> Trace {
     let desc = RobotDescription::phantomx();
@@ -106,4 +106,48 @@ yaw_rate_rad_s = 0.3
         (rate - 0.3).abs() <= 0.3 * 0.05,
         "achieved {rate:.4} rad/s for 0.3 commanded"
     );
+}
+
+/// The gait process's stale-command rule, in the closed loop: the harness drives the process's
+/// own event core, so when the command source goes silent the walk stops on the first tick more
+/// than 500 ms after the last command (at 50 Hz the 26th silent tick, 520 ms), and the body
+/// comes to rest. `hexapod-gait`'s binary test pins the same rule through the process.
+#[test]
+fn a_silent_command_source_stops_the_walk_on_the_first_tick_past_500_ms() {
+    let desc = RobotDescription::phantomx();
+    let mut lp = ClosedLoop::new(&desc, &HarnessConfig::default()).expect("loop");
+    let walk = MotionCommand {
+        velocity_m_s: [0.05, 0.0],
+        ..MotionCommand::default()
+    };
+    for _ in 0..150 {
+        lp.step(&walk);
+    }
+    let last_command_ns = lp.now_ns() - lp.core().period_ns();
+    let mut first_stop = None;
+    for k in 1..=100u64 {
+        let imu = lp.imu_sample();
+        let now = lp.now_ns();
+        let (feet, _, truth) = lp.step_without_command(imu.as_ref());
+        assert_eq!(truth.fallen, 0);
+        if feet.flags & feet_flags::STOPPED != 0 {
+            first_stop.get_or_insert((k, now - last_command_ns));
+        } else {
+            assert!(first_stop.is_none(), "walked again at silent tick {k}");
+            assert!(
+                feet.body_velocity_m_s[0] > 0.04,
+                "still walking at tick {k}"
+            );
+        }
+    }
+    let (k, age_ns) = first_stop.expect("a silent source stops the walk");
+    assert_eq!((k, age_ns), (26, 520_000_000), "stopped at silent tick {k}");
+    assert_eq!(lp.core().stats().stale_ticks, 100 - 26 + 1);
+    // 1.5 s of stopping at 1.5 m/s^2 brings the body to rest
+    let speed = {
+        let imu = lp.imu_sample();
+        let (feet, _, _) = lp.step_without_command(imu.as_ref());
+        feet.body_velocity_m_s[0].hypot(feet.body_velocity_m_s[1])
+    };
+    assert_eq!(speed, 0.0);
 }

@@ -204,6 +204,14 @@ impl GaitCore {
         out
     }
 
+    /// [`Event::Tick`] for a caller that only ticks here (a harness that hands the inputs over
+    /// with [`GaitCore::handle`] first): the targets to publish, always, and the notices.
+    pub fn on_tick(&mut self, now_ns: u64) -> (Publish, Notices) {
+        let mut notices = Notices::default();
+        let publish = self.tick(now_ns, &mut notices);
+        (publish, notices)
+    }
+
     /// The controller.
     pub fn gait(&self) -> &Gait {
         &self.gait
@@ -559,6 +567,22 @@ mod tests {
         assert!(p.targets.flags & feet_flags::STOPPED != 0);
         assert_eq!(notices, [Notice::CommandStale]);
         assert_eq!(core.stats().late_ticks, 1);
+    }
+
+    #[test]
+    fn on_tick_is_the_tick_event() {
+        let mut a = core_at(50.0);
+        let mut b = core_at(50.0);
+        for core in [&mut a, &mut b] {
+            core.handle(command(walk(), T0));
+        }
+        let (p, n) = a.on_tick(T0 + 600 * MS);
+        let out = b.handle(Event::Tick {
+            now_ns: T0 + 600 * MS,
+        });
+        assert_eq!(out.publish, Some(p));
+        assert_eq!(out.notices, n);
+        assert_eq!(n.iter().collect::<Vec<_>>(), [Notice::CommandStale]);
     }
 
     #[test]

@@ -103,6 +103,7 @@ fn walks_on_commands_and_stops_when_they_go_stale() {
     // Walk for a while: commands at 20 Hz with a known origin.
     // (At least 2.5 s, so diagnostics tell how many faults there were before the silence.)
     let start = Instant::now();
+    let mut last_command_ns = 0;
     let mut walked = false;
     let mut origin_seen = false;
     let mut faults_before = None;
@@ -112,7 +113,7 @@ fn walks_on_commands_and_stops_when_they_go_stale() {
             && faults_before.is_some()
             && start.elapsed() > Duration::from_millis(2500))
     {
-        cmd_pub.publish(cmd, 4242).expect("publish");
+        last_command_ns = cmd_pub.publish(cmd, 4242).expect("publish").stamp_ns;
         std::thread::sleep(Duration::from_millis(50));
         feet.drain(|f| {
             origin_seen |= f.header.origin_ns == 4242;
@@ -125,20 +126,20 @@ fn walks_on_commands_and_stops_when_they_go_stale() {
     let faults_before = faults_before.expect("the gait publishes diagnostics");
     assert!(origin_seen, "the command's origin is carried");
     assert!(walked, "the body walks at the commanded speed");
-    // Go silent: after 500 ms the gait stops on its own and says so once.
+    // Go silent: more than 500 ms after the last command the gait stops on its own and says so
+    // once. Judged on the stamps, not the test's clock: a stop's tick came after its stamp and
+    // the command arrived after its own, so a stop stamped 500 ms or less after the last
+    // command would break the rule (`hexapod_gait::events`; the in-process harness pins the same
+    // rule tick for tick in the tests crate's locomotion test).
     let silent = Instant::now();
-    let mut stopped = false;
+    let mut first_stop_ns = None;
     let mut fault = String::new();
     let mut faults_after = faults_before;
     while silent.elapsed() < Duration::from_secs(4) {
         std::thread::sleep(Duration::from_millis(50));
         feet.drain(|f| {
             if f.flags & feet_flags::STOPPED != 0 {
-                stopped = true;
-                assert!(
-                    silent.elapsed() >= Duration::from_millis(450),
-                    "stopped too early"
-                );
+                first_stop_ns.get_or_insert(f.header.stamp_ns);
             }
         })
         .expect("receive");
@@ -148,7 +149,17 @@ fn walks_on_commands_and_stops_when_they_go_stale() {
         })
         .expect("receive diagnostics");
     }
-    assert!(stopped, "a stale command stops the robot");
+    let stop_ns = first_stop_ns.expect("a stale command stops the robot");
+    let after_ms = stop_ns.saturating_sub(last_command_ns) as f64 / 1e6;
+    assert!(
+        after_ms > 500.0,
+        "stopped {after_ms:.1} ms after the last command"
+    );
+    // (well before the 4 s of silence are up, however loaded the machine)
+    assert!(
+        after_ms < 2500.0,
+        "stopped only {after_ms:.1} ms after the last command"
+    );
     assert!(fault.contains("no motion command"), "{fault:?}");
     assert_eq!(faults_after, faults_before + 1, "said once");
 }

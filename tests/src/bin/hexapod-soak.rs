@@ -3,7 +3,7 @@
 //! with a seeded random Commander and checks every tick (`hexapod_tests::checks`): no fall, the
 //! lift rules, every foot inside the description's workspace, every IK solution exact, no joint
 //! target jumping faster than the servos follow. It exits 1 at the first broken rule, naming the
-//! seed and the tick.
+//! seed and the tick (and 1 with `hexapod-soak: error: ...` when it cannot run at all).
 //!
 //! `cargo run --release -p hexapod-tests --bin hexapod-soak -- [--seconds 3600] [--seed N]`
 //! (results in docs/SOAK.md).
@@ -41,8 +41,8 @@ fn main() -> ExitCode {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::FAILURE,
         Err(e) => {
-            eprintln!("hexapod-soak: {e:#}");
-            ExitCode::from(2)
+            eprintln!("hexapod-soak: error: {e:#}");
+            ExitCode::FAILURE
         }
     }
 }
@@ -57,8 +57,15 @@ fn run(args: &Args) -> Result<bool> {
             args.seconds
         );
     }
-    let desc = RobotDescription::load_or_default(args.robot.as_deref())
-        .context("cannot load the robot description (check --robot)")?;
+    let desc = match &args.robot {
+        Some(path) => RobotDescription::load(path).with_context(|| {
+            format!(
+                "cannot load the robot description {} (give a valid --robot file)",
+                path.display()
+            )
+        })?,
+        None => RobotDescription::phantomx(),
+    };
     let mut all_ok = true;
     // The case (a new input every sample) and spells of about half a second, so the body
     // also walks, turns and changes height at full stick between jumps; with --floor-deg a third

@@ -10,6 +10,7 @@
 //! `hexapod-tick-cost --what gait|ik --ticks N`
 
 use std::hint::black_box;
+use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, ValueEnum};
@@ -53,8 +54,17 @@ const IK_FRAMES: usize = 500;
 /// Ticks the gait runs before its targets are kept: from standing into a steady walk.
 const SETTLE_TICKS: usize = 100;
 
-fn main() -> Result<()> {
-    let args = Args::parse();
+fn main() -> ExitCode {
+    match run(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hexapod-tick-cost: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<()> {
     if args.ticks == 0 {
         bail!("--ticks must be at least 1");
     }
