@@ -1,6 +1,7 @@
 //! Benchmark of one control period of the gait (`cargo bench -p hexapod-gait`): walking and
 //! turning with swings in flight, the common hot path, a full reversal every period, walking
-//! while balancing on a slope, and balancing in place on a 10 degree floor.
+//! while balancing on a slope, balancing in place on a 10 degree floor, and the same walking
+//! period through the event core the process runs (command in, tick out).
 
 use hexapod_gait::{Gait, GaitConfig};
 use hexapod_types::{GaitMode, ImuSample, MotionCommand, RobotDescription};
@@ -86,4 +87,22 @@ fn step_balance_stand_on_10_degrees(bencher: divan::Bencher) {
         ];
     }
     bencher.bench_local(|| divan::black_box(g.step(divan::black_box(&cmd), Some(&imu))));
+}
+
+/// What the process runs per control period: the command arriving and the tick through the
+/// event core (its stale-command and IMU-age checks around the same step), walking in Combined.
+#[divan::bench]
+fn core_command_and_tick_walking(bencher: divan::Bencher) {
+    let (g, cmd) = walking(GaitMode::Combined);
+    let mut core = hexapod_gait::GaitCore::new(g);
+    let period = core.period_ns();
+    let mut now = 1_000_000_000u64;
+    bencher.bench_local(|| {
+        now += period;
+        core.handle(hexapod_gait::Event::Command {
+            command: cmd,
+            received_ns: now,
+        });
+        divan::black_box(core.handle(hexapod_gait::Event::Tick { now_ns: now }))
+    });
 }
