@@ -605,4 +605,86 @@ mod tests {
             "{out:?}"
         );
     }
+
+    #[derive(Debug, Clone)]
+    enum Step {
+        Frame(i8),
+        Noise(Vec<u8>),
+        Tick,
+        PortError,
+    }
+
+    fn step() -> impl proptest::strategy::Strategy<Value = (u64, Step)> {
+        use proptest::prelude::*;
+        (
+            0u64..=10,
+            prop_oneof![
+                4 => any::<i8>().prop_map(Step::Frame),
+                2 => proptest::collection::vec(any::<u8>(), 0..20).prop_map(Step::Noise),
+                6 => Just(Step::Tick),
+                1 => Just(Step::PortError),
+            ],
+        )
+    }
+
+    proptest::proptest! {
+        /// Whatever the port does (frames, noise, silence, errors, opens that fail or succeed),
+        /// with an event at least every 10 ms: a command goes out at least every 100 ms, every
+        /// command without a link is a stop, and an open is never asked for twice unanswered.
+        #[test]
+        fn any_event_sequence_keeps_the_stream_and_the_stop(
+            steps in proptest::collection::vec(step(), 1..400),
+            opens_fail in proptest::collection::vec(proptest::prelude::any::<bool>(), 64),
+        ) {
+            let mut core = opened(0);
+            let (mut t, mut last_cmd, mut opens) = (0u64, 0u64, 0usize);
+            let mut queue: Vec<SerialAction> = Vec::new();
+            for (dt_ms, step) in steps {
+                t += dt_ms * MS;
+                let bytes;
+                let event = match &step {
+                    Step::Frame(v) => {
+                        bytes = CommanderFrame::new(0, 0, (*v).min(126), 0, 0, 0).raw.to_vec();
+                        SerialEvent::Chunk { bytes: &bytes, now_ns: t }
+                    }
+                    Step::Noise(b) => SerialEvent::Chunk { bytes: b, now_ns: t },
+                    Step::Tick => SerialEvent::Tick { now_ns: t },
+                    Step::PortError if core.port_open() => SerialEvent::PortError { error: "EIO", now_ns: t },
+                    Step::PortError => SerialEvent::Tick { now_ns: t },
+                };
+                queue.extend(core.on_event(event));
+                // Answer the opens the core asks for, in order, as the binary does.
+                let mut i = 0;
+                while i < queue.len() {
+                    if queue[i] == SerialAction::OpenPort {
+                        let fail = opens_fail[opens % opens_fail.len()];
+                        opens += 1;
+                        let answer = if fail {
+                            core.on_event(SerialEvent::OpenFailed { error: "ENOENT", now_ns: t })
+                        } else {
+                            core.on_event(SerialEvent::Opened { now_ns: t })
+                        };
+                        proptest::prop_assert!(
+                            !answer.contains(&SerialAction::GiveUp),
+                            "a port that was open once is never given up"
+                        );
+                        proptest::prop_assert!(
+                            !queue[i + 1..].contains(&SerialAction::OpenPort),
+                            "an open asked for twice: {queue:?}"
+                        );
+                        queue.extend(answer);
+                    }
+                    i += 1;
+                }
+                for (c, _) in commands(&queue) {
+                    proptest::prop_assert!(t - last_cmd <= 100 * MS, "gap {} ms", (t - last_cmd) / MS);
+                    last_cmd = t;
+                    if core.link() != link::OK {
+                        proptest::prop_assert!(c.is_stop() && c.velocity_m_s == [0.0; 2], "{c:?}");
+                    }
+                }
+                queue.clear();
+            }
+        }
+    }
 }
