@@ -473,12 +473,14 @@ fn stale_resources_of_a_crashed_earlier_run_are_removed_at_start() {
         "set.toml",
         "[[process]]\nname = \"sleeper\"\ncommand = \"hexapod-launch-testchild\"\nargs = [\"sleep\", \"--for-ms\", \"200\"]\n",
     );
+    // Any other launcher starting meanwhile would sweep the abandoned domain first.
+    let _alone = only_launcher();
     let d = domain("stale");
     leave_stale_resources(&d);
     // A default (run<pid>) domain whose launcher is gone: pid numbers this large never exist.
     let abandoned = "run4999999";
     leave_stale_resources(abandoned);
-    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    let mut l = Launch::start_alone(&f, &[file.to_str().unwrap(), "--domain", &d]);
     let st = l.wait(LIMIT);
     let out = l.output();
     assert_eq!(st.code(), Some(0), "{out}");
@@ -665,6 +667,7 @@ ends_set = true
 "#,
     );
     let d = domain("tty");
+    let _shared = shared_launcher();
     let line = format!(
         "{LAUNCHER} {} --domain {d} --logs {}",
         file.display(),

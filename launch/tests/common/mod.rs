@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus};
-use std::sync::LazyLock;
+use std::sync::{LazyLock, PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::Duration;
 
 pub use hexapod_test_support::TestDomain;
@@ -25,6 +25,22 @@ pub static TESTCHILD: LazyLock<String> =
 
 /// A hard limit for one launcher run: past it the launcher is killed and the test fails.
 const HARD_LIMIT: Duration = Duration::from_secs(120);
+
+/// Every launcher sweeps the abandoned `run<pid>` domains of the machine at start, so a test
+/// that leaves such a domain for its own launcher to find must not run beside another launcher:
+/// launchers run under a shared hold of this lock, that test under an exclusive one.
+static LAUNCHERS: RwLock<()> = RwLock::new(());
+
+/// Held while a launcher of a test runs (taken by [`Launch::start`]).
+pub fn shared_launcher() -> RwLockReadGuard<'static, ()> {
+    LAUNCHERS.read().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// Held by a test whose launcher must be the only one running (start it with
+/// [`Launch::start_alone`]).
+pub fn only_launcher() -> RwLockWriteGuard<'static, ()> {
+    LAUNCHERS.write().unwrap_or_else(PoisonError::into_inner)
+}
 
 /// A private domain for this test; its iceoryx2 files are removed when it drops.
 pub fn domain(tag: &str) -> TestDomain {
@@ -72,11 +88,21 @@ impl Files {
 /// A running launcher.
 pub struct Launch {
     proc: Option<Proc>,
+    // Dropped after the launcher has stopped (see `Drop`).
+    _shared: Option<RwLockReadGuard<'static, ()>>,
 }
 
 impl Launch {
     /// Starts `hexapod-launch ARGS` with logs under `files`.
     pub fn start(files: &Files, args: &[&str]) -> Self {
+        let shared = shared_launcher();
+        let mut l = Self::start_alone(files, args);
+        l._shared = Some(shared);
+        l
+    }
+
+    /// Like [`Launch::start`], for a test that holds [`only_launcher`].
+    pub fn start_alone(files: &Files, args: &[&str]) -> Self {
         let mut cmd = Command::new(LAUNCHER);
         cmd.args(args)
             .arg("--logs")
@@ -87,6 +113,7 @@ impl Launch {
             .stdin(std::process::Stdio::null());
         Self {
             proc: Some(Proc::spawn(&mut cmd, HARD_LIMIT)),
+            _shared: None,
         }
     }
 
