@@ -3,7 +3,8 @@
 //! its own files and, being the domain's last, the domain's node counter (`hexapod_types::ipc`).
 //!
 //! The check runs before the test's [`TestDomain`] drops, so it sees what the process left, not
-//! what the test support's cleanup would remove.
+//! what the test support's cleanup would remove. The servo-bus needs a bus (its process tests
+//! run it on a pseudo-terminal); the launcher's own test checks a whole set.
 
 // Test helpers: a failed step is a failed test.
 #![allow(clippy::expect_used)]
@@ -83,4 +84,32 @@ fn recorder_leaves_nothing_after_a_clean_exit() {
         files_left_by("hexapod-record", &["-o", out], "recorder"),
         Vec::<std::path::PathBuf>::new()
     );
+}
+
+#[test]
+fn imu_sim_source_leaves_nothing_after_a_clean_exit() {
+    assert_eq!(
+        files_left_by("hexapod-imu", &["sim"], "imu"),
+        Vec::<std::path::PathBuf>::new()
+    );
+}
+
+#[test]
+fn remote_script_leaves_nothing_when_it_ends_by_itself() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scenario = dir.path().join("short.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"short\"\n[[segment]]\nduration_s = 0.3\nvelocity_m_s = [0.02, 0.0]\n",
+    )
+    .expect("write the scenario");
+    let domain = TestDomain::new("remote");
+    let mut cmd = domain.command(bin("hexapod-remote"));
+    cmd.arg("script")
+        .arg(&scenario)
+        .args(["--quiet", "--grace-s", "0.2"]);
+    let mut p = Proc::spawn(&mut cmd, Duration::from_secs(60));
+    let status = p.wait(LIMIT);
+    assert!(status.success(), "{status}\n{}", p.output());
+    assert_eq!(domain.files(), Vec::<std::path::PathBuf>::new());
 }
