@@ -27,13 +27,13 @@ fn crashing_child_is_restarted_per_policy_while_the_others_keep_running() {
             r#"
 [[process]]
 name = "steady"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["--mark", "{steady}", "--ready-file", "${{run_dir}}/steady.ready", "sleep"]
 ready = {{ file = "${{run_dir}}/steady.ready" }}
 
 [[process]]
 name = "crashy"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["--mark", "{crashy}", "crash", "--after-ms", "100"]
 restart = "on-failure"
 max_restarts = 2
@@ -73,13 +73,13 @@ fn required_process_failing_for_good_stops_the_set_with_an_error() {
         r#"
 [[process]]
 name = "sleeper"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
 ready = { file = "${run_dir}/sleeper.ready" }
 
 [[process]]
 name = "vital"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["print", "--lines", "1", "--exit", "4"]
 restart = "on-failure"
 max_restarts = 1
@@ -118,7 +118,7 @@ fn replaced_process_takes_over_its_services() {
             r#"
 [[process]]
 name = "talker"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["publish", "{service}", "--value", "1"]
 ready = {{ service = "{service}" }}
 "#
@@ -166,13 +166,13 @@ fn ctrl_c_leaves_no_process_and_no_shared_memory_behind() {
         r#"
 [[process]]
 name = "pub-a"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["publish", "hexapod/test/a"]
 ready = { service = "hexapod/test/a" }
 
 [[process]]
 name = "crasher"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["publish", "hexapod/test/b", "--abort-after-ms", "300"]
 ready = { service = "hexapod/test/b" }
 restart = "on-failure"
@@ -181,13 +181,13 @@ backoff_s = 0.05
 
 [[process]]
 name = "stubborn"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["stubborn"]
 stop_timeout_s = 0.5
 
 [[process]]
 name = "sleeper"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
 ready = { file = "${run_dir}/sleeper.ready" }
 
@@ -370,7 +370,7 @@ fn duration_stops_the_set() {
         r#"
 [[process]]
 name = "sleeper"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
 ready = { file = "${run_dir}/sleeper.ready" }
 "#,
@@ -400,13 +400,13 @@ summary = ["sh", "-c", "echo SUMMARY for $HEXAPOD_DOMAIN in ${run_dir}"]
 
 [[process]]
 name = "sleeper"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
 ready = { file = "${run_dir}/sleeper.ready" }
 
 [[process]]
 name = "script"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["sleep", "--for-ms", "300"]
 ends_set = true
 "#,
@@ -447,7 +447,7 @@ ready = {{ service = "hexapod/test/slow" }}
 
 [[process]]
 name = "checker"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["check-service", "hexapod/test/slow"]
 required = true
 ends_set = true
@@ -471,7 +471,7 @@ fn stale_resources_of_a_crashed_earlier_run_are_removed_at_start() {
     let f = Files::new();
     let file = f.write(
         "set.toml",
-        "[[process]]\nname = \"sleeper\"\ncommand = \"hexapod-launch-testchild\"\nargs = [\"sleep\", \"--for-ms\", \"200\"]\n",
+        "[[process]]\nname = \"sleeper\"\ncommand = \"launch-testchild\"\nargs = [\"sleep\", \"--for-ms\", \"200\"]\n",
     );
     // Any other launcher starting meanwhile would sweep the abandoned domain first.
     let _alone = only_launcher();
@@ -652,7 +652,7 @@ fn terminal_process_gets_the_foreground_and_the_others_do_not() {
         r#"
 [[process]]
 name = "other"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["foreground", "--tty"]
 # A file that never appears: the keyboard starts once `other` has answered and exited.
 ready = { file = "${run_dir}/never" }
@@ -660,7 +660,7 @@ ready_timeout_s = 20
 
 [[process]]
 name = "keyboard"
-command = "hexapod-launch-testchild"
+command = "launch-testchild"
 args = ["foreground"]
 terminal = true
 ends_set = true

@@ -74,8 +74,8 @@ pub fn example(name: &str) -> PathBuf {
         .join(name);
     assert!(
         path.is_file(),
-        "example `{name}` is not built ({}): `cargo test` builds it unless the run is narrowed \
-         with --test; `cargo build --examples -p <its package>` builds it alone",
+        "example `{name}` is not built ({}): `cargo test -p <its package>` builds it, one \
+         narrowed with --test does not; run `cargo build --example {name}` first",
         path.display()
     );
     path

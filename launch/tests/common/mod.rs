@@ -21,7 +21,7 @@ pub const LAUNCHER: &str = env!("CARGO_BIN_EXE_hexapod-launch");
 
 /// The test child (an example of this package, built by `cargo test`).
 pub static TESTCHILD: LazyLock<String> =
-    LazyLock::new(|| example("hexapod-launch-testchild").display().to_string());
+    LazyLock::new(|| example("launch-testchild").display().to_string());
 
 /// A hard limit for one launcher run: past it the launcher is killed and the test fails.
 const HARD_LIMIT: Duration = Duration::from_secs(120);
@@ -47,7 +47,7 @@ pub fn domain(tag: &str) -> TestDomain {
     TestDomain::new(tag)
 }
 
-/// `PATH` with the test child's folder first, so launch files can name `hexapod-launch-testchild`
+/// `PATH` with the test child's folder first, so launch files can name `launch-testchild`
 /// (the launcher looks next to itself, then on PATH).
 pub fn path_with_testchild() -> std::ffi::OsString {
     let dir = Path::new(TESTCHILD.as_str())

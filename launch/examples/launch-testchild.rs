@@ -3,7 +3,10 @@
 //!
 //! An example rather than a `[[bin]]`: `cargo test -p hexapod-launch` builds it with the tests,
 //! while release builds, `cargo install` and scripts/install-beaglebone never see it. The tests
-//! find it in `target/<profile>/examples/` (`hexapod_test_support::example`).
+//! find it in `target/<profile>/examples/` (`hexapod_test_support::example`) and put that folder
+//! on the launcher's PATH. Its name has no `hexapod-` prefix, so that neither a `hexapod-*` glob
+//! nor the binary of that name older builds left next to the launcher (which the launcher
+//! would find before PATH) is ever taken for it.
 
 use std::io::Write;
 use std::path::PathBuf;
