@@ -6,16 +6,17 @@
 //! child that ended badly, and at the end. Only nodes iceoryx2 reports as dead are touched, so
 //! this is safe while other processes of the domain run.
 //!
-//! One file outlives even clean runs: the domain's global management segment (a node counter,
-//! `hx_<domain>_<hash>_node.<version>.global_mgmt`). When no node of the domain is alive any
-//! more, the launcher deletes it too, so a finished run leaves nothing in `/dev/shm`.
+//! One file outlives the nodes: the domain's global management segment (a node counter,
+//! `hx_<domain>_<hash>_node.<version>.global_mgmt`). The last process of a domain to exit
+//! cleanly removes it (`hexapod_types::ipc`); after a crash, when no node of the domain is alive
+//! any more, the launcher removes it the same way, so a finished run leaves nothing in `/dev/shm`.
 //!
 //! Runs in launcher-made domains (`run<pid>`) whose launcher is gone are swept at start the same
 //! way: a crashed earlier run's leftovers do not pile up.
 
 use std::path::PathBuf;
 
-use hexapod_types::ipc::{IpcError, Svc, domain_config};
+use hexapod_types::ipc::{IpcError, Svc, domain_config, remove_domain_counter};
 use iceoryx2::prelude::*;
 
 /// Where POSIX shared memory lives on Linux.
@@ -103,12 +104,8 @@ pub fn leftover_files(domain: &str) -> Vec<PathBuf> {
 pub fn finish_domain(domain: &str) -> Result<(Report, Vec<PathBuf>), CleanupError> {
     let report = remove_dead_nodes(domain)?;
     if report.alive == 0 {
-        for f in leftover_files(domain) {
-            if f.to_str().is_some_and(|n| n.ends_with(".global_mgmt")) {
-                // Another launcher may race us on an abandoned domain: a vanished file is fine.
-                let _ = std::fs::remove_file(&f);
-            }
-        }
+        // Another launcher may race us on an abandoned domain: a vanished file is fine.
+        remove_domain_counter(&domain_config(domain)?);
     }
     Ok((report, leftover_files(domain)))
 }
