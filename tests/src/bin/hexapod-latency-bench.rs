@@ -253,7 +253,9 @@ impl SyncWriteScanner {
         self.chunks = self
             .chunks
             .iter()
-            .filter_map(|(o, t)| (*o >= consumed).then_some((*o - consumed, *t)))
+            // Filter first: the subtraction must not run for a consumed chunk (it overflows).
+            .filter(|(o, _)| *o >= consumed)
+            .map(|(o, t)| (*o - consumed, *t))
             .collect();
         // the chunk holding the new first byte
         if self.chunks.first().is_none_or(|(o, _)| *o > 0) && !self.buf.is_empty() {
