@@ -711,3 +711,14 @@ ends_set = true
         "{text}"
     );
 }
+
+/// The test support's domain guard removes what a SIGKILLed node left (iceoryx2's dead-node
+/// cleanup, then the prefix sweep): the path every test that kills a child relies on.
+#[test]
+fn a_killed_childs_files_go_with_its_test_domain() {
+    let d = domain("killed");
+    let name = d.to_string();
+    leave_stale_resources(&d);
+    drop(d);
+    assert_eq!(shm_files(&name), Vec::<String>::new());
+}
