@@ -1,43 +1,31 @@
 //! `hexapod-imu sim` end to end: raw samples of a tilted, still sensor published on
 //! `hexapod/sim/imu_raw` come back as fused `hexapod/imu/sample`s with the raw samples' origin
 //! stamps, and samples turn FAULT when the raw ones stop; a bad robot file is refused naming it.
-//! Hard time limits; the child is killed at the end; a domain of its own. (The rules themselves
-//! are unit-tested in `src/sim.rs`.)
+//! Hard time limits; the child is stopped at the end and its domain's files removed (through
+//! hexapod-test-support, even when a test fails). (The rules themselves are unit-tested in
+//! `src/sim.rs`.)
 
 // Test helpers: a failed set-up should fail the test loudly.
 #![allow(clippy::expect_used)]
 
-use std::process::{Child, Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
+
+use hexapod_test_support::{Proc, TestDomain};
 
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{ImuRaw, ImuSample, imu_status, services};
 
 const BIN: &str = env!("CARGO_BIN_EXE_hexapod-imu");
 
-/// Kills the child when the test ends, however it ends.
-struct Guard(Child);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 #[test]
 fn raw_samples_are_fused_with_their_origin_and_turn_fault_when_they_stop() {
-    let domain = format!("t{}_imusim", std::process::id());
-    let _child = Guard(
-        Command::new(BIN)
-            .args(["sim", "--bias-seconds", "0.2", "--domain", &domain])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start hexapod-imu sim"),
+    let domain = TestDomain::new("imusim");
+    let _child = Proc::spawn(
+        domain.command(BIN).args(["sim", "--bias-seconds", "0.2"]),
+        Duration::from_secs(60),
     );
-    let ipc = Ipc::open("test", &domain).expect("test node");
+    let ipc = Ipc::open("test", domain.name()).expect("test node");
     let mut raw = ipc
         .publisher::<ImuRaw>(services::SIM_IMU_RAW)
         .expect("raw publisher");
@@ -94,9 +82,10 @@ fn raw_samples_are_fused_with_their_origin_and_turn_fault_when_they_stop() {
 
 #[test]
 fn a_bad_robot_file_is_refused_naming_it() {
-    let out = Command::new(BIN)
+    let domain = TestDomain::new("imusimbad");
+    let out = domain
+        .command(BIN)
         .args(["sim", "--robot", "/nonexistent/robot.toml"])
-        .args(["--domain", &format!("t{}_imusimbad", std::process::id())])
         .stdin(Stdio::null())
         .output()
         .expect("run hexapod-imu sim");
