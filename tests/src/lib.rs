@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use hexapod_gait::{Event, Gait, GaitConfig, GaitCore};
-use hexapod_ik::{Ik, IkOptions};
+use hexapod_ik::{IkCore, IkOptions};
 use hexapod_imu::sim::{SimConfig, SimSource};
 use hexapod_recorder::read::TopicInfo;
 use hexapod_recorder::report::{Report, analyse};
@@ -90,7 +90,7 @@ pub struct ClosedLoop {
     core: GaitCore,
     /// The IMU sample last given to the core (a sample is an event only when it is new).
     imu_delivered: Option<ImuSample>,
-    ik: Ik,
+    ik: IkCore,
     plant: Plant,
     /// The imu process's sim source, fusing the plant's raw readings as `hexapod-imu sim` does.
     imu: SimSource,
@@ -105,6 +105,9 @@ pub enum HarnessError {
     /// The gait refused its configuration.
     #[error("gait: {0}")]
     Gait(String),
+    /// The IK refused its options.
+    #[error("ik: {0}")]
+    Ik(String),
 }
 
 impl ClosedLoop {
@@ -116,13 +119,14 @@ impl ClosedLoop {
         };
         let gait = Gait::new(desc, gait_config).map_err(|e| HarnessError::Gait(e.to_string()))?;
         let period_s = 1.0 / config.rate_hz;
-        let ik = Ik::new(
+        let ik = IkCore::new(
             desc,
             IkOptions {
                 period_s,
                 ..IkOptions::default()
             },
-        );
+        )
+        .map_err(|e| HarnessError::Ik(e.to_string()))?;
         Ok(Self {
             core: GaitCore::new(gait),
             imu_delivered: None,
@@ -214,8 +218,8 @@ impl ClosedLoop {
         self.tick += 1;
         feet.header.seq = self.tick;
         feet.header.origin_ns = publish.origin_ns;
-        let mut joints = self.ik.solve(&feet);
-        joints.header.seq = self.tick;
+        // The IK process's own core: seq and origin carried as the process carries them.
+        let joints = self.ik.on_feet(&feet, now_ns).joints;
         self.plant.apply_joint_targets(&joints);
         self.plant.step(self.period_s);
         (feet, joints, self.plant.truth())

@@ -5,7 +5,7 @@
 //! Real-time processes see a command change on whichever control tick comes after it arrives,
 //! and the IMU sample that happened to be newest, so the in-process run cannot simply replay the
 //! scenario's clock and expect equal ticks. The check is made where it can be exact:
-//! - IK: every recorded FootTargets through `hexapod_ik` equals the recorded JointTargets of the
+//! - IK: every recorded FootTargets through `hexapod_ik`'s process core equals the recorded JointTargets of the
 //!   same seq, bit for bit (the recording's JSON floats read back exactly).
 //! - Gait: each recorded FootTargets carries the origin stamp of the command it was computed
 //!   from, so the commands the gait process received are known tick by tick. The replay hands
@@ -45,7 +45,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use hexapod_gait::{Event, Gait, GaitConfig, GaitCore, IMU_TIMEOUT_NS};
-use hexapod_ik::{Ik, IkOptions};
+use hexapod_ik::{IkCore, IkOptions};
 use hexapod_recorder::{AnyMessage, Recording};
 use hexapod_remote::scenario::Scenario;
 use hexapod_tests::sim_run::{SimRun, run_sim, workspace_root};
@@ -204,9 +204,10 @@ fn ik_library_gives_every_recorded_joint_target_exactly() {
     let joints = joints(&r.recording);
     contiguous(&feet);
     assert!(feet.len() >= 400, "{} foot targets", feet.len());
-    let mut ik = Ik::new(&desc, IkOptions::default());
+    // The IK process's own core, fed each recorded FootTargets as the process was.
+    let mut ik = IkCore::new(&desc, IkOptions::default()).expect("default IK options");
     for f in &feet {
-        let mine = ik.solve(f);
+        let mine = ik.on_feet(f, f.header.stamp_ns).joints;
         let rec = joints
             .get(&f.header.seq)
             .unwrap_or_else(|| panic!("no joint targets for foot targets seq {}", f.header.seq));
