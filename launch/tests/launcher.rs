@@ -613,6 +613,21 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
     assert!(teleop.contains("hexapod-remote keyboard"), "{teleop}");
     assert!(teleop.contains("terminal"), "{teleop}");
 
+    // The sims emulate the IMU's sensor and the real imu process fuses it: it has to be up
+    // before the plant publishes its first raw reading (the start of its gyro bias estimate).
+    for (name, set) in [
+        ("sim.toml", &sim),
+        ("sim-wire.toml", &wire),
+        ("teleop.toml", &teleop),
+    ] {
+        let imu = set.find("hexapod-imu sim --no-mag --bias-seconds 0.5");
+        let plant = set.find("hexapod-sim-plant ");
+        assert!(
+            matches!((imu, plant), (Some(i), Some(p)) if i < p),
+            "{name} should start `hexapod-imu sim` before the plant:\n{set}"
+        );
+    }
+
     let bone = dry("beaglebone.toml", &[]);
     for want in [
         "hexapod-remote serial --port /dev/ttyS2 --baud 38400",

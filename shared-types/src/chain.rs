@@ -150,6 +150,30 @@ impl KinematicChain {
 
     /// Coxa joint, femur joint, tibia joint and foot in the body frame, metres (for drawing and
     /// collision checks). Panics if `leg >= 6`.
+    /// The leg's points as [`Self::leg_points_body`] gives them, and the foot's Jacobian: column
+    /// `j` is how the foot moves in the body frame per radian of joint angle `j` (metres per
+    /// radian), from the same frames, so it costs three cross products instead of three more
+    /// chain evaluations (the plant needs it every model sample to turn foot forces into joint
+    /// torques).
+    pub fn leg_points_and_foot_jacobian(
+        &self,
+        leg: usize,
+        angles_rad: [f64; 3],
+    ) -> ([[f64; 3]; 4], [[f64; 3]; 3]) {
+        let l = &self.legs[leg];
+        let frames = self.leg_frames(leg, angles_rad);
+        let foot = frames[3].translation.vector;
+        let columns = core::array::from_fn(|j| {
+            // A servo turns by `direction * angle` about `servo_axis` = `direction * axis`, which
+            // is a turn by `angle` about `axis`; the joint's own turn leaves that axis in place,
+            // so the frame's rotation carries it to the body frame.
+            let joint = &l.joints[j];
+            let axis = frames[j].rotation * (joint.servo_axis.into_inner() * joint.direction);
+            axis.cross(&(foot - frames[j].translation.vector)).into()
+        });
+        (frames.map(|f| f.translation.vector.into()), columns)
+    }
+
     pub fn leg_points_body(&self, leg: usize, angles_rad: [f64; 3]) -> [[f64; 3]; 4] {
         self.leg_frames(leg, angles_rad)
             .map(|f| f.translation.vector.into())
@@ -328,6 +352,35 @@ mod tests {
         let lm = c.foot_leg(1, [0.0, 0.3, 0.0]);
         let rm = c.foot_leg(4, [0.0, 0.3, 0.0]);
         assert!(dist(lm, rm) < 1e-12, "{lm:?} {rm:?}");
+    }
+
+    #[test]
+    fn the_foot_jacobian_is_the_chains_own_derivative() {
+        let c = KinematicChain::new(&desc());
+        const H: f64 = 1e-6;
+        for leg in 0..LEGS {
+            for q in [
+                [0.0; 3],
+                [0.4, -0.3, 0.5],
+                [-0.7, 0.6, -0.2],
+                [1.0, 0.9, 1.1],
+            ] {
+                let (points, jac) = c.leg_points_and_foot_jacobian(leg, q);
+                assert_eq!(points, c.leg_points_body(leg, q));
+                for (j, column) in jac.iter().enumerate() {
+                    let (mut up, mut down) = (q, q);
+                    up[j] += H;
+                    down[j] -= H;
+                    let diff = (Vector3::from(c.foot_body(leg, up))
+                        - Vector3::from(c.foot_body(leg, down)))
+                        / (2.0 * H);
+                    assert!(
+                        (diff - Vector3::from(*column)).norm() < 1e-6,
+                        "leg {leg} joint {j} at {q:?}: {column:?} against {diff:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

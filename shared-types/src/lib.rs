@@ -13,4 +13,4 @@ pub mod services;
 pub mod time;
 
 pub use messages::*;
-pub use robot::{DescriptionError, RobotDescription};
+pub use robot::{DescriptionError, RobotArgError, RobotDescription};

@@ -43,6 +43,20 @@ pub enum DescriptionError {
     },
 }
 
+/// A `--robot FILE` that was refused ([`RobotDescription::from_arg`]).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "cannot load the robot description {path} (give a valid --robot file, or none for the \
+     built-in PhantomX)"
+)]
+pub struct RobotArgError {
+    /// The file given.
+    pub path: String,
+    /// Why it was refused (names the key where a key is at fault).
+    #[source]
+    pub source: DescriptionError,
+}
+
 fn invalid(key: impl Into<String>, problem: impl Into<String>) -> DescriptionError {
     DescriptionError::Invalid {
         key: key.into(),
@@ -293,6 +307,16 @@ impl RobotDescription {
             Some(p) => Self::load(p),
             None => Ok(Self::phantomx()),
         }
+    }
+
+    /// What every binary's `--robot FILE` option gives: the file when one is named, else the
+    /// built-in PhantomX; a refused file is one message naming it and what to do, the same in
+    /// every process.
+    pub fn from_arg(path: Option<&Path>) -> Result<Self, RobotArgError> {
+        Self::load_or_default(path).map_err(|source| RobotArgError {
+            path: path.map(|p| p.display().to_string()).unwrap_or_default(),
+            source,
+        })
     }
 
     /// The index (0..6) of the leg called `name` (case-insensitive).

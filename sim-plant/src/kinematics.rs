@@ -45,6 +45,16 @@ impl LegKinematics {
         self.chain.foot_body(leg, angles_rad)
     }
 
+    /// The points of [`Self::points_body`] and the foot's Jacobian in the body frame (column `j`:
+    /// metres per radian of joint `j`), from one evaluation of the chain.
+    pub fn points_and_foot_jacobian(
+        &self,
+        leg: usize,
+        angles_rad: [f64; 3],
+    ) -> (LegPoints, [[f64; 3]; 3]) {
+        self.chain.leg_points_and_foot_jacobian(leg, angles_rad)
+    }
+
     /// Coxa joint, femur joint, tibia joint and foot of `leg` (0..6) in the body frame.
     pub fn points_body(&self, leg: usize, angles_rad: [f64; 3]) -> LegPoints {
         self.chain.leg_points_body(leg, angles_rad)

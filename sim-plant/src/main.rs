@@ -114,11 +114,7 @@ fn main() -> ExitCode {
 }
 
 fn build_plant(c: &Common) -> Result<Plant> {
-    let desc =
-        RobotDescription::load_or_default(c.robot.as_deref()).with_context(|| match &c.robot {
-            Some(p) => format!("loading the robot description {}", p.display()),
-            None => "loading the built-in robot description".to_string(),
-        })?;
+    let desc = RobotDescription::from_arg(c.robot.as_deref())?;
     for (name, v) in [
         ("--floor-roll-deg", c.floor_roll_deg),
         ("--floor-pitch-deg", c.floor_pitch_deg),

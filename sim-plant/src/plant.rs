@@ -116,6 +116,9 @@ pub struct Plant {
     external_torque_nm: [f64; JOINTS],
     masses: [f64; 4],
     legs: [LegPoints; LEGS],
+    /// Each foot's Jacobian at the present joint angles (body frame, per radian of each joint),
+    /// from the same chain evaluation as `legs`.
+    foot_jacobians: [[[f64; 3]; 3]; LEGS],
     floor: Floor,
     body: Body,
     imu: ImuModel,
@@ -208,6 +211,7 @@ impl Plant {
             external_torque_nm: [0.0; JOINTS],
             masses: [ms.body_kg, ms.coxa_kg, ms.femur_kg, ms.tibia_kg],
             legs: [[[0.0; 3]; 4]; LEGS],
+            foot_jacobians: [[[0.0; 3]; 3]; LEGS],
             floor,
             body: placeholder,
             imu,
@@ -418,8 +422,11 @@ impl Plant {
     fn update_legs(&mut self) -> ([Vector3<f64>; LEGS], Vector3<f64>) {
         let mut feet = [Vector3::zeros(); LEGS];
         for (leg, foot) in feet.iter_mut().enumerate() {
-            let pts = self.kin.points_body(leg, self.joint_angles(leg));
+            let (pts, jac) = self
+                .kin
+                .points_and_foot_jacobian(leg, self.joint_angles(leg));
             self.legs[leg] = pts;
+            self.foot_jacobians[leg] = jac;
             *foot = Vector3::from(pts[3]);
         }
         (feet, self.com_body())
@@ -485,19 +492,14 @@ impl Plant {
             return;
         }
         let up_body = rot.inverse() * Vector3::z();
-        const H: f64 = 1e-5;
+        // Joint torque = J^T force, with the foot Jacobian of this sample's chain evaluation.
         for (leg, f) in forces.iter().enumerate() {
             if *f <= 0.0 {
                 continue;
             }
             let force = up_body * (f * weight / sum);
-            let angles = self.joint_angles(leg);
-            let foot = Vector3::from(self.legs[leg][3]);
             for j in 0..3 {
-                let mut a = angles;
-                a[j] += H;
-                let moved = Vector3::from(self.kin.foot_body(leg, a));
-                let q = force.dot(&((moved - foot) / H));
+                let q = force.dot(&Vector3::from(self.foot_jacobians[leg][j]));
                 self.external_torque_nm[leg * 3 + j] = q * self.desc.direction(leg, j);
             }
         }

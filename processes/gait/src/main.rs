@@ -43,15 +43,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<()> {
-    let desc = match &args.robot {
-        Some(path) => RobotDescription::load(path).with_context(|| {
-            format!(
-                "cannot load the robot description {} (give a valid --robot file)",
-                path.display()
-            )
-        })?,
-        None => RobotDescription::phantomx(),
-    };
+    let desc = RobotDescription::from_arg(args.robot.as_deref())?;
     let cfg = GaitConfig::at_rate(f64::from(args.rate));
     let gait = Gait::new(&desc, cfg).context("cannot build the gait for this robot")?;
     let mut core = GaitCore::new(gait);

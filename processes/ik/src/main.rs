@@ -164,10 +164,7 @@ fn main() -> ExitCode {
 }
 
 fn load_robot(path: Option<&PathBuf>) -> Result<RobotDescription> {
-    RobotDescription::load_or_default(path.map(PathBuf::as_path)).with_context(|| match path {
-        Some(p) => format!("loading the robot description {}", p.display()),
-        None => "loading the built-in robot description".to_string(),
-    })
+    Ok(RobotDescription::from_arg(path.map(PathBuf::as_path))?)
 }
 
 fn run(args: &RunArgs) -> Result<()> {

@@ -173,13 +173,7 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn load_robot(path: Option<&Path>) -> anyhow::Result<RobotDescription> {
-    RobotDescription::load_or_default(path).with_context(|| match path {
-        Some(p) => format!(
-            "cannot load the robot description `{}` (check --robot)",
-            p.display()
-        ),
-        None => "cannot load the built-in robot description".to_string(),
-    })
+    Ok(RobotDescription::from_arg(path)?)
 }
 
 /// The `sim` source: raw samples and an interval at the sample rate into [`SimSource`], its

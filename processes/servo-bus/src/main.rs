@@ -229,7 +229,7 @@ fn dispatch(cli: Cli) -> Result<()> {
 }
 
 fn load_robot(path: Option<PathBuf>) -> Result<RobotDescription> {
-    RobotDescription::load_or_default(path.as_deref()).context("loading the robot description")
+    Ok(RobotDescription::from_arg(path.as_deref())?)
 }
 
 fn print_timing(rate: f64) {

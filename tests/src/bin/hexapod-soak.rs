@@ -57,15 +57,7 @@ fn run(args: &Args) -> Result<bool> {
             args.seconds
         );
     }
-    let desc = match &args.robot {
-        Some(path) => RobotDescription::load(path).with_context(|| {
-            format!(
-                "cannot load the robot description {} (give a valid --robot file)",
-                path.display()
-            )
-        })?,
-        None => RobotDescription::phantomx(),
-    };
+    let desc = RobotDescription::from_arg(args.robot.as_deref())?;
     let mut all_ok = true;
     // The case (a new input every sample) and spells of about half a second, so the body
     // also walks, turns and changes height at full stick between jumps; with --floor-deg a third

@@ -77,17 +77,7 @@ fn run(args: Args) -> Result<()> {
     let robot = if args.no_foxglove {
         None
     } else {
-        Some(
-            RobotDescription::load_or_default(args.robot.as_deref()).with_context(
-                || match &args.robot {
-                    Some(p) => format!(
-                        "loading the robot description {} (check --robot)",
-                        p.display()
-                    ),
-                    None => "loading the built-in robot description".to_string(),
-                },
-            )?,
-        )
+        Some(RobotDescription::from_arg(args.robot.as_deref())?)
     };
     let path = match args.output {
         Some(p) => p,

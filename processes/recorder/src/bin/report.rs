@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
 use hexapod_recorder::{TopicFilter, plots, read_recording, report};
 use hexapod_types::RobotDescription;
@@ -35,16 +35,7 @@ fn run(args: Args) -> Result<()> {
     let summary = report::analyse(&rec);
     println!("{summary}");
     if let Some(dir) = &args.output {
-        let desc =
-            RobotDescription::load_or_default(args.robot.as_deref()).with_context(
-                || match &args.robot {
-                    Some(p) => format!(
-                        "loading the robot description {} (check --robot)",
-                        p.display()
-                    ),
-                    None => "loading the built-in robot description".to_string(),
-                },
-            )?;
+        let desc = RobotDescription::from_arg(args.robot.as_deref())?;
         let plots = plots::draw_all(&rec, &desc, dir)?;
         for f in &plots.files {
             println!("  plot       {}", f.display());
