@@ -1,9 +1,12 @@
 //! The `hexapod-gait` binary: argument errors, and a real run in its own domain (commands in,
-//! foot targets out with the command's origin, a stale command means stop and one fault).
+//! foot targets out with the command's origin, a stale command means stop and one fault). Every
+//! run has a private domain, whose iceoryx2 files go with the test, and a hard time limit
+//! (hexapod-test-support).
 
-use std::process::{Child, Command, Stdio};
+use std::process::Output;
 use std::time::{Duration, Instant};
 
+use hexapod_test_support::{Proc, TestDomain};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{
     Diagnostics, FootTargets, MotionCommand, feet_flags, read_fixed_text, services,
@@ -11,33 +14,29 @@ use hexapod_types::{
 
 const BIN: &str = env!("CARGO_BIN_EXE_hexapod-gait");
 
-/// Stops the child on every path out of the test (SIGTERM, then SIGKILL).
-struct Running(Child);
+/// A hard limit for one child: past it, it is killed and the test fails with its output.
+const LIMIT: Duration = Duration::from_secs(60);
 
-impl Drop for Running {
-    fn drop(&mut self) {
-        let _ = Command::new("kill")
-            .arg("-TERM")
-            .arg(self.0.id().to_string())
-            .status();
-        let until = Instant::now() + Duration::from_secs(3);
-        while Instant::now() < until {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+/// Runs the binary with `args` to its end in a domain of its own, within [`LIMIT`].
+fn run(args: &[&str], backtrace: bool) -> Output {
+    let domain = TestDomain::new("gaitcli");
+    let mut cmd = domain.command(BIN);
+    cmd.args(args);
+    if backtrace {
+        cmd.env("RUST_BACKTRACE", "1");
+    }
+    let mut p = Proc::spawn(&mut cmd, LIMIT);
+    let status = p.wait(LIMIT);
+    Output {
+        status,
+        stdout: p.stdout().into_bytes(),
+        stderr: p.stderr().into_bytes(),
     }
 }
 
 #[test]
 fn out_of_range_rate_is_a_clear_error() {
-    let out = Command::new(BIN)
-        .args(["--rate", "10"])
-        .output()
-        .expect("run the binary");
+    let out = run(&["--rate", "10"], false);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--rate") && err.contains("20..=1000"), "{err}");
@@ -45,7 +44,7 @@ fn out_of_range_rate_is_a_clear_error() {
 
 #[test]
 fn help_names_the_options() {
-    let out = Command::new(BIN).arg("--help").output().expect("run");
+    let out = run(&["--help"], false);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for opt in ["--domain", "--robot", "--rate"] {
@@ -55,11 +54,7 @@ fn help_names_the_options() {
 
 #[test]
 fn a_missing_robot_file_is_named() {
-    let out = Command::new(BIN)
-        .args(["--robot", "/nonexistent/robot.toml"])
-        .env("RUST_BACKTRACE", "1")
-        .output()
-        .expect("run");
+    let out = run(&["--robot", "/nonexistent/robot.toml"], true);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     // one line in the stack's error style, the file named, no anyhow report or backtrace
@@ -78,14 +73,8 @@ fn a_missing_robot_file_is_named() {
 
 #[test]
 fn walks_on_commands_and_stops_when_they_go_stale() {
-    let domain = format!("t{}_{}", std::process::id(), "gaitbin");
-    let child = Command::new(BIN)
-        .args(["--domain", &domain, "--rate", "100"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn hexapod-gait");
-    let _running = Running(child);
+    let domain = TestDomain::new("gaitbin");
+    let _running = Proc::spawn(domain.command(BIN).args(["--rate", "100"]), LIMIT);
     let ipc = Ipc::open("gaittest", &domain).expect("ipc");
     let mut cmd_pub = ipc
         .publisher::<MotionCommand>(services::MOTION_COMMAND)

@@ -1,19 +1,39 @@
 //! The one-shot tools as a person uses them: `hexapod-ik solve` and `hexapod-ik fk`, their `--json`
-//! objects, and clear errors (non-zero exit, a message, never a panic) for bad input.
+//! objects, and clear errors (non-zero exit, a message, never a panic) for bad input. Each run has
+//! a private domain (the `run` cases open one before they fail) and a hard time limit
+//! (hexapod-test-support).
 
 // Test code: a failed expectation in a helper is the test failing, with its message.
 #![allow(clippy::expect_used)]
 
 use std::process::{Command, Output};
+use std::time::Duration;
 
+use hexapod_test_support::{Proc, TestDomain};
 use serde_json::Value;
 
+/// A one-shot run is killed, and the test fails with its output, past this.
+const LIMIT: Duration = Duration::from_secs(60);
+
+/// Runs `hexapod-ik` as `cmd` (made by [`TestDomain::command`]) to its end, within [`LIMIT`].
+fn output_of(cmd: &mut Command) -> Output {
+    let mut p = Proc::spawn(cmd, LIMIT);
+    let status = p.wait(LIMIT);
+    Output {
+        status,
+        stdout: p.stdout().into_bytes(),
+        stderr: p.stderr().into_bytes(),
+    }
+}
+
 fn ik(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hexapod-ik"))
-        .args(args)
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("run hexapod-ik")
+    let domain = TestDomain::new("ikcli");
+    output_of(
+        domain
+            .command(env!("CARGO_BIN_EXE_hexapod-ik"))
+            .args(args)
+            .env_remove("RUST_BACKTRACE"),
+    )
 }
 
 fn json(args: &[&str]) -> Value {
@@ -222,11 +242,13 @@ fn user_errors_use_the_one_error_style() {
             "--from-m",
         ),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_hexapod-ik"))
-            .args(args)
-            .env("RUST_BACKTRACE", "1")
-            .output()
-            .expect("run hexapod-ik");
+        let domain = TestDomain::new("ikcli");
+        let out = output_of(
+            domain
+                .command(env!("CARGO_BIN_EXE_hexapod-ik"))
+                .args(args)
+                .env("RUST_BACKTRACE", "1"),
+        );
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
         assert!(

@@ -1,58 +1,44 @@
 //! Two processes: this test publishes FootTargets on its own domain, the real `hexapod-ik` binary
 //! answers, and every answer must equal the library's result for the same input, with the input's
 //! seq and origin stamp carried. The child is always stopped (SIGTERM, then SIGKILL) and must
-//! exit cleanly on SIGTERM.
+//! exit cleanly on SIGTERM; its domain's iceoryx2 files go with the test (hexapod-test-support),
+//! pass or fail.
 
 // Test code: a failed expectation in a helper is the test failing, with its message.
 #![allow(clippy::expect_used)]
 
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hexapod_ik::{Ik, IkOptions, Kinematics};
+use hexapod_test_support::{Proc, TestDomain};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{
     Diagnostics, FootTargets, Header, JointTargets, LEGS, RobotDescription, leg_status, services,
 };
 use iceoryx2::prelude::CallbackProgression;
+use nix::sys::signal::Signal;
 
-/// The child process, stopped however the test ends.
-struct ChildGuard(Option<Child>);
+const BIN: &str = env!("CARGO_BIN_EXE_hexapod-ik");
 
-impl ChildGuard {
-    fn spawn(domain: &str, extra: &[&str]) -> Self {
-        let child = Command::new(env!("CARGO_BIN_EXE_hexapod-ik"))
-            .args(["--domain", domain])
-            .args(extra)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("spawn hexapod-ik");
-        Self(Some(child))
-    }
+/// A hard limit for the child: past it, it is killed and the test fails with its output.
+const LIMIT: Duration = Duration::from_secs(60);
 
-    /// SIGTERM, and the exit status within 5 s (SIGKILL after that).
-    fn stop(&mut self) -> Option<std::process::ExitStatus> {
-        let mut child = self.0.take()?;
-        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            if let Ok(Some(status)) = child.try_wait() {
-                return Some(status);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = child.kill();
-        let _ = child.wait();
-        None
-    }
+/// `hexapod-ik` in `domain` (stopped, SIGTERM then SIGKILL, however the test ends).
+fn spawn(domain: &TestDomain, extra: &[&str]) -> Proc {
+    Proc::spawn(domain.command(BIN).args(extra), LIMIT)
 }
 
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        self.stop();
+/// SIGTERM, and the exit status within 5 s (None, and SIGKILL when the Proc drops, after that).
+fn stop(child: &mut Proc) -> Option<std::process::ExitStatus> {
+    child.signal(Signal::SIGTERM);
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        if let Some(status) = child.try_status() {
+            return Some(status);
+        }
+        std::thread::sleep(Duration::from_millis(20));
     }
+    None
 }
 
 fn targets(desc: &RobotDescription) -> FootTargets {
@@ -145,13 +131,13 @@ fn diagnostics(domain: &str) -> Option<Diagnostics> {
 
 #[test]
 fn binary_answers_foot_targets_like_the_library() {
-    let domain = format!("t{}_{}", std::process::id(), "ikproc");
+    let domain = TestDomain::new("ikproc");
     let desc = RobotDescription::phantomx();
     let input = targets(&desc);
-    let mut child = ChildGuard::spawn(&domain, &[]);
+    let mut child = spawn(&domain, &[]);
     let answers = exchange(&domain, input, 3);
     let diag = diagnostics(&domain);
-    let status = child.stop();
+    let status = stop(&mut child);
     assert!(
         answers.len() >= 3,
         "hexapod-ik answered {} times in 10 s",
@@ -174,17 +160,21 @@ fn binary_answers_foot_targets_like_the_library() {
         assert_eq!(body, expected);
     }
     let status = status.expect("hexapod-ik stops within 5 s of SIGTERM");
-    assert!(status.success(), "hexapod-ik exited with {status}");
+    assert!(
+        status.success(),
+        "hexapod-ik exited with {status}: {}",
+        child.output()
+    );
 }
 
 #[test]
 fn binary_with_smoothing_sends_moving_speeds() {
-    let domain = format!("t{}_{}", std::process::id(), "iksmooth");
+    let domain = TestDomain::new("iksmooth");
     let desc = RobotDescription::phantomx();
     let input = targets(&desc);
-    let mut child = ChildGuard::spawn(&domain, &["--smoothing"]);
+    let mut child = spawn(&domain, &["--smoothing"]);
     let answers = exchange(&domain, input, 3);
-    child.stop();
+    stop(&mut child);
     assert!(
         answers.len() >= 3,
         "hexapod-ik answered {} times in 10 s",

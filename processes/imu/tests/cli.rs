@@ -1,38 +1,30 @@
 //! The real `hexapod-imu` binary without hardware: a wrong bus node is refused at once with a
 //! message that names it and says what to check, a bad calibration file names its key, and
 //! `--help` documents the hardware arguments. (Bus faults after start-up are the supervisor's job
-//! and are tested against a mock bus in `src/pipeline.rs`.)
+//! and are tested against a mock bus in `src/pipeline.rs`.) Each run has a private domain, whose
+//! iceoryx2 files go with the test, and a hard time limit (hexapod-test-support).
 
 // Test helpers outside #[test] functions: a failed set-up should fail the test loudly.
 #![allow(clippy::expect_used)]
 
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Output;
+use std::time::Duration;
+
+use hexapod_test_support::{Proc, TestDomain};
 
 const BIN: &str = env!("CARGO_BIN_EXE_hexapod-imu");
 
-/// Runs the binary with a hard time limit (it is killed after `limit`).
+/// Runs the binary in a domain of its own with a hard time limit (the test fails with its output
+/// when it is still running after `limit`).
 fn run(args: &[&str], limit: Duration) -> Output {
-    let mut child = Command::new(BIN)
-        .args(args)
-        .args(["--domain", &format!("t{}_imucli", std::process::id())])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start hexapod-imu");
-    let start = Instant::now();
-    loop {
-        if child.try_wait().expect("wait").is_some() {
-            break;
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
+    let domain = TestDomain::new("imucli");
+    let mut p = Proc::spawn(domain.command(BIN).args(args), limit);
+    let status = p.wait(limit);
+    Output {
+        status,
+        stdout: p.stdout().into_bytes(),
+        stderr: p.stderr().into_bytes(),
     }
-    child.wait_with_output().expect("output")
 }
 
 #[test]

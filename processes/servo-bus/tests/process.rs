@@ -1,32 +1,21 @@
 //! The real binary end to end over a pseudo-terminal: `hexapod-servo-bus run` finds the fake
 //! servos, follows JointTargets published on its domain, publishes ServoStates, holds when the
 //! targets stop, and on SIGINT or SIGTERM sits down (back to the start pose) and disables torque.
+//! The child has a private domain, whose iceoryx2 files go with the test, and a hard time limit
+//! (hexapod-test-support).
 
 // Helpers outside #[test] fns panic on purpose: a failed set-up is a failed test.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 mod common;
 
-use std::io::Read;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{FakeBus, PtyPeer};
 use hexapod_dynamixel::reg;
+use hexapod_test_support::{Proc, TestDomain};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{JointTargets, ServoStates, services};
-
-/// Kills the child if the test fails before it exits.
-struct ChildGuard(Option<Child>);
-
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        if let Some(c) = &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
 
 #[test]
 fn binary_follows_targets_holds_and_sits_down_on_sigint() {
@@ -40,21 +29,19 @@ fn binary_sits_down_on_sigterm_too() {
 
 fn follow_hold_and_stop(tag: &str, sig: nix::sys::signal::Signal) {
     let peer = PtyPeer::start(FakeBus::phantomx(500));
-    let domain = format!("t{}_{}", std::process::id(), tag);
-    let child = Command::new(env!("CARGO_BIN_EXE_hexapod-servo-bus"))
-        .args([
-            "run",
-            "--port",
-            &peer.slave_path,
-            "--reply-timeout-ms",
-            "30",
-        ])
-        .args(["--domain", &domain])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn hexapod-servo-bus");
-    let mut guard = ChildGuard(Some(child));
+    let domain = TestDomain::new(tag);
+    let mut child = Proc::spawn(
+        domain
+            .command(env!("CARGO_BIN_EXE_hexapod-servo-bus"))
+            .args([
+                "run",
+                "--port",
+                &peer.slave_path,
+                "--reply-timeout-ms",
+                "30",
+            ]),
+        Duration::from_secs(60),
+    );
     let ipc = Ipc::open("sbtest", &domain).unwrap();
     let mut joints = ipc.publisher::<JointTargets>(services::IK_JOINTS).unwrap();
     let states = ipc
@@ -77,8 +64,11 @@ fn follow_hold_and_stop(tag: &str, sig: nix::sys::signal::Signal) {
             followed = true;
             break;
         }
-        if let Some(status) = guard.0.as_mut().unwrap().try_wait().unwrap() {
-            panic!("hexapod-servo-bus exited early: {status}");
+        if let Some(status) = child.try_status() {
+            panic!(
+                "hexapod-servo-bus exited early: {status}\n{}",
+                child.output()
+            );
         }
     }
     assert!(followed, "the servos never reached the targets");
@@ -90,26 +80,10 @@ fn follow_hold_and_stop(tag: &str, sig: nix::sys::signal::Signal) {
         .expect("states still published while holding");
     assert_eq!(s.present_ticks, [540; 18]);
 
-    let mut child = guard.0.take().unwrap();
-    nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), sig).unwrap();
-    let limit = Instant::now() + Duration::from_secs(10);
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break st;
-        }
-        if Instant::now() > limit {
-            let _ = child.kill();
-            panic!("hexapod-servo-bus did not stop within 10 s of {sig}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let mut stderr = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut stderr)
-        .unwrap();
+    child.signal(sig);
+    // (panics with the output when it has not stopped within 10 s of the signal)
+    let status = child.wait(Duration::from_secs(10));
+    let stderr = child.stderr();
     assert!(status.success(), "{status}: {stderr}");
     assert!(stderr.contains("holding the last pose"), "{stderr}");
     let bus = peer.bus.lock().unwrap();
