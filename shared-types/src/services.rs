@@ -16,7 +16,7 @@ pub const SERVO_STATE: &str = "hexapod/servo/state";
 pub const SIM_TRUTH: &str = "hexapod/sim/truth";
 /// Simulator control ([`crate::SimControl`]), on change.
 pub const SIM_CONTROL: &str = "hexapod/sim/control";
-/// Raw readings of the simulated IMU ([`crate::ImuRaw`]), 100 Hz; `hexapod-imu --source sim` fuses them.
+/// Raw readings of the simulated IMU ([`crate::ImuRaw`]), 100 Hz; `hexapod-imu sim` fuses them.
 pub const SIM_IMU_RAW: &str = "hexapod/sim/imu_raw";
 /// Prefix of the per-process diagnostics services ([`crate::Diagnostics`]), 1 Hz.
 pub const DIAG_PREFIX: &str = "hexapod/diag/";

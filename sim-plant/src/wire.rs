@@ -3,7 +3,7 @@
 //! [`Wire`] is the servos' side of the bus, pure like the plant: bytes in (with the time they
 //! arrived), the servos' answers out (each with the servo's return delay), and the plant's servo
 //! registers changed through [`Plant`]'s setters. Packets are decoded and status packets encoded
-//! with `hexapod_servo_bus::protocol`, the stack's one codec, so this side and the servo-bus
+//! with `hexapod_dynamixel`, the stack's one codec, so this side and the servo-bus
 //! process cannot disagree about framing.
 //!
 //! Each servo has the AX-12A control table of `reference/hardware.md` (model number 12, ID from the

@@ -29,6 +29,21 @@ fn prefix_of(domain: &str) -> String {
     format!("hx_{domain}_")
 }
 
+/// Whether the file `name` belongs to the domain whose prefix is `prefix`: iceoryx2 follows the
+/// prefix with a long hash or id (40 hex digits for services and nodes, about 30 decimal digits
+/// for event files and ports, 24 for node monitors) or, for a node's own details file, `node.`;
+/// so domain `a` does not take the files of a domain `a_b` or `a_beef`.
+fn is_of_domain(name: &str, prefix: &str) -> bool {
+    let Some(rest) = name.strip_prefix(prefix) else {
+        return false;
+    };
+    if rest.starts_with("node.") {
+        return true;
+    }
+    let token = rest.split(['_', '.']).next().unwrap_or_default();
+    token.len() >= 20 && token.bytes().all(|b| b.is_ascii_hexdigit())
+}
+
 /// A domain no other test (or run) uses; its iceoryx2 files are removed when it drops.
 ///
 /// Declare it before the processes that use it, so that they drop (and are stopped) first.
@@ -129,7 +144,7 @@ fn walk(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
         let path = e.path();
         if e.file_type().is_ok_and(|t| t.is_dir()) {
             walk(&path, prefix, found);
-        } else if e.file_name().to_string_lossy().starts_with(prefix) {
+        } else if is_of_domain(&e.file_name().to_string_lossy(), prefix) {
             found.push(path);
         }
     }
@@ -171,4 +186,35 @@ pub fn remove_domain_files(domain: &str) -> Vec<PathBuf> {
         }
     }
     left
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{is_of_domain, prefix_of};
+
+    #[test]
+    fn a_domain_takes_its_own_files_and_not_those_of_a_longer_name() {
+        let a = prefix_of("a");
+        for own in [
+            "hx_a_0354a209029e7d094a819e2d4030ea331e6caaf0_237684839435472318318023542522.data",
+            "hx_a_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt",
+            "hx_a_158456676921196436058546374394.event",
+            "hx_a_1e452ba8ed1a8bff137b45f71c9be83a209343d1.service",
+            "hx_a_node.details",
+            "hx_a_225365730184742880416695.node_monitor_owner_lock",
+        ] {
+            assert!(is_of_domain(own, &a), "{own}");
+        }
+        for other in [
+            "hx_a_b_0354a209029e7d094a819e2d4030ea331e6caaf0_2376848394354723183.data",
+            "hx_a_beef_158456676921196436058546374394.event",
+            "hx_ab_1e452ba8ed1a8bff137b45f71c9be83a209343d1.service",
+            "hx_a_node_node.details",
+            "hx_a_node_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt",
+            "hx_a_",
+            "iox2_a_1e452ba8ed1a8bff137b45f71c9be83a209343d1.service",
+        ] {
+            assert!(!is_of_domain(other, &a), "{other}");
+        }
+    }
 }

@@ -683,6 +683,13 @@ mod tests {
                         proptest::prop_assert!(c.is_stop() && c.velocity_m_s == [0.0; 2], "{c:?}");
                     }
                 }
+                // Also when this event sent nothing: a core that fell silent fails here.
+                proptest::prop_assert!(
+                    t - last_cmd <= 100 * MS,
+                    "no command for {} ms at {} ms",
+                    (t - last_cmd) / MS,
+                    t / MS
+                );
                 queue.clear();
             }
         }

@@ -100,7 +100,10 @@ fn key_loop(
                 bytes: &buf[..n],
                 now_ns,
             });
-        } else if id.has_event_from(&tick) {
+        }
+        // Keys and the tick can wake the loop together: the tick is handled too, or a held key
+        // (autorepeat near the frame period) would eat the virtual Commander's frames.
+        if !ended && id.has_event_from(&tick) {
             ended = on_event(KeyEvent::Tick { now_ns });
         }
         if ended {
