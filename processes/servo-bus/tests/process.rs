@@ -1,6 +1,7 @@
 //! The real binary end to end over a pseudo-terminal: `hexapod-servo-bus run` finds the fake
 //! servos, follows JointTargets published on its domain, publishes ServoStates, holds when the
-//! targets stop, and on SIGINT or SIGTERM sits down (back to the start pose) and disables torque.
+//! targets stop, and on SIGINT or SIGTERM sits down (back to the start pose), disables torque and
+//! leaves nothing of its domain in /dev/shm.
 //! The child has a private domain, whose iceoryx2 files go with the test, and a hard time limit
 //! (hexapod-test-support).
 
@@ -80,6 +81,9 @@ fn follow_hold_and_stop(tag: &str, sig: nix::sys::signal::Signal) {
         .expect("states still published while holding");
     assert_eq!(s.present_ticks, [540; 18]);
 
+    // The test's node goes first, so the servo-bus is the domain's last node: a clean exit must
+    // then leave nothing of the domain behind (checked below, before the TestDomain's cleanup).
+    drop((joints, states, ipc));
     child.signal(sig);
     // (panics with the output when it has not stopped within 10 s of the signal)
     let status = child.wait(Duration::from_secs(10));
@@ -99,4 +103,9 @@ fn follow_hold_and_stop(tag: &str, sig: nix::sys::signal::Signal) {
             "ID {id} sat down to its start pose"
         );
     }
+    assert_eq!(
+        domain.files(),
+        Vec::<std::path::PathBuf>::new(),
+        "hexapod-servo-bus left files of its domain after a clean exit"
+    );
 }
