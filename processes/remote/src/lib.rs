@@ -1,6 +1,8 @@
 //! hexapod-remote: every source of motion commands.
 //!
 //! - [`commander`]: the ArbotiX Commander frame decoder (streaming, never blocks, never panics).
+//! - [`frame_filter`]: one false frame (past the 8-bit checksum) changes no button and makes no
+//!   stick jump: buttons need two consecutive frames that agree, sticks are rate-limited.
 //! - [`mapping`]: sticks and buttons to [`hexapod_types::MotionCommand`], the TOML mapping
 //!   config with PhantomX defaults, and the link-loss watchdog ([`mapping::CommanderLink`]).
 //! - [`scenario`]: timed motion commands and simulator events from `launch/scenarios/*.toml`, and
@@ -20,6 +22,7 @@
 //! panics on input.
 
 pub mod commander;
+pub mod frame_filter;
 pub mod gate;
 pub mod keyboard_core;
 pub mod mapping;

@@ -9,7 +9,9 @@
 //! [`CommanderLink`] is the whole remote as a pure state machine: bytes and the time they arrived
 //! in, [`RemoteFrame`] and [`MotionCommand`] out. With no valid frame for `link_timeout_ms`
 //! (500 ms by default) the command becomes a stop (flag STOP, zero rates) and the frame's link
-//! status LOST, so the robot never keeps walking on the last command it heard.
+//! status LOST, so the robot never keeps walking on the last command it heard. Between decoder and
+//! mapper, a [`FrameFilter`] keeps one false frame (one that passed the 8-bit checksum by chance)
+//! from changing a button or making a stick jump.
 
 use std::path::Path;
 
@@ -17,6 +19,7 @@ use hexapod_types::{MotionCommand, RemoteFrame, buttons, link, motion_flags};
 use serde::Deserialize;
 
 use crate::commander::{CommanderFrame, Decoder};
+use crate::frame_filter::FrameFilter;
 use crate::scenario::ModeName;
 
 /// Why a mapping configuration was refused.
@@ -314,6 +317,7 @@ impl Mapper {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkState {
     /// The latest raw frame with counters and link status (header default; `origin_ns` left 0).
+    /// Raw, as received: the log shows what the remote sent, the command what was made of it.
     pub frame: RemoteFrame,
     /// The command in force (header default).
     pub command: MotionCommand,
@@ -321,10 +325,11 @@ pub struct LinkState {
     pub last_frame_ns: u64,
 }
 
-/// The whole Commander remote: decoder, mapper and link watchdog.
+/// The whole Commander remote: decoder, frame filter, mapper and link watchdog.
 #[derive(Debug, Clone)]
 pub struct CommanderLink {
     decoder: Decoder,
+    filter: FrameFilter,
     mapper: Mapper,
     timeout_ns: u64,
     last_frame: Option<CommanderFrame>,
@@ -336,9 +341,16 @@ pub struct CommanderLink {
 impl CommanderLink {
     /// A link that has not heard a frame yet (status WAITING, command stop).
     pub fn new(config: MappingConfig) -> Self {
+        Self::with_filter(config, FrameFilter::new())
+    }
+
+    /// As [`CommanderLink::new`] with the given frame filter ([`FrameFilter::passthrough`] gives
+    /// the behaviour before the filter, for measuring it).
+    pub fn with_filter(config: MappingConfig, filter: FrameFilter) -> Self {
         let mapper = Mapper::new(config);
         Self {
             decoder: Decoder::new(),
+            filter,
             command: mapper.stop(),
             timeout_ns: u64::from(config.link_timeout_ms) * 1_000_000,
             mapper,
@@ -355,8 +367,10 @@ impl CommanderLink {
         for f in &frames {
             if self.link != link::OK {
                 self.mapper.release_all();
+                self.filter.reset();
             }
-            self.command = self.mapper.map(f);
+            let filtered = self.filter.filter(f);
+            self.command = self.mapper.map(&filtered);
             self.last_frame = Some(*f);
             self.last_frame_ns = now_ns;
             self.link = link::OK;
@@ -490,12 +504,14 @@ mod tests {
         assert_eq!(s.frame.link, link::WAITING);
         assert_eq!(s.command.flags, motion_flags::STOP);
         let walk = CommanderFrame::new(0, 0, 100, 0, buttons::R3, 0);
-        assert_eq!(l.feed(&walk.raw, 10 * MS), 1);
+        // Three frames: the frame filter takes the mode on the second, full stick on the third.
+        let three: Vec<u8> = [walk.raw; 3].concat();
+        assert_eq!(l.feed(&three, 10 * MS), 3);
         let s = l.poll(10 * MS);
         assert_eq!(s.frame.link, link::OK);
         assert!(s.command.velocity_m_s[0] > 0.09);
         assert_eq!(s.command.mode, 3);
-        assert_eq!(s.frame.frames_ok, 1);
+        assert_eq!(s.frame.frames_ok, 3);
         assert_eq!(s.last_frame_ns, 10 * MS);
         // Garbage does not keep the link alive.
         l.feed(&[0x00, 0x12, 0x34], 300 * MS);

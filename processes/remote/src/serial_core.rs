@@ -365,6 +365,11 @@ mod tests {
         CommanderFrame::new(0, 0, 100, 0, buttons::R3, 0)
     }
 
+    /// `n` walk frames back to back.
+    fn walks(n: usize) -> Vec<u8> {
+        (0..n).flat_map(|_| walk().raw).collect()
+    }
+
     #[test]
     fn a_first_open_that_fails_gives_up_and_then_nothing_happens() {
         let mut core = SerialCore::new("/dev/ttyNOPE", MappingConfig::default());
@@ -435,8 +440,9 @@ mod tests {
         let timeout = u64::from(MappingConfig::default().link_timeout_ms) * MS;
         let mut core = opened(0);
         let t0 = 1000 * MS;
+        // Three frames in one read: the frame filter has the mode and full stick by the third.
         let out = core.on_event(SerialEvent::Chunk {
-            bytes: &walk().raw,
+            bytes: &walks(3),
             now_ns: t0,
         });
         let (walking, origin) = commands(&out)[0];
@@ -560,8 +566,9 @@ mod tests {
     #[test]
     fn shutdown_sends_one_last_stop_that_keeps_the_mode_and_ends() {
         let mut core = opened(0);
+        // Two frames: a mode button counts from its second frame (the frame filter).
         core.on_event(SerialEvent::Chunk {
-            bytes: &walk().raw,
+            bytes: &walks(2),
             now_ns: 10 * MS,
         });
         let out = core.on_event(SerialEvent::Shutdown { now_ns: 20 * MS });
