@@ -375,13 +375,17 @@ pub mod feet_flags {
     pub const COMMAND_LIMITED: u8 = 0x04;
     /// The remote asked for a stop (link loss); legs return to stance.
     pub const STOPPED: u8 = 0x08;
+    /// The servos' states went silent (their bus or the plant is down): the gait holds the
+    /// last targets instead of walking on blind, until states come back.
+    pub const HOLDING: u8 = 0x10;
 
     /// Every bit with its name.
-    pub const NAMES: [(u8, &str); 4] = [
+    pub const NAMES: [(u8, &str); 5] = [
         (SLOWED, "slowed"),
         (HALTED, "halted"),
         (COMMAND_LIMITED, "command_limited"),
         (STOPPED, "stopped"),
+        (HOLDING, "holding"),
     ];
 
     /// The names of the bits set in `bits`, lowest first (unknown bits are left out).
