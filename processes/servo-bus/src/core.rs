@@ -412,6 +412,99 @@ mod tests {
         assert_eq!(c.driver().phase(), Phase::Waiting);
     }
 
+    // --- the servo's speed limit (defence in depth) ---
+
+    /// The goal of servo `id` in every goal write so far.
+    fn goal_track(c: &mut ServoCore<MockLink>, id: u8) -> Vec<u16> {
+        link(c)
+            .goal_writes
+            .iter()
+            .filter_map(|w| w.iter().find(|(i, _, _)| *i == id).map(|(_, g, _)| *g))
+            .collect()
+    }
+
+    #[test]
+    fn whatever_arrives_no_goal_moves_further_than_the_servo_can_in_the_time_since_the_last() {
+        let limit = crate::driver::slew_limit(&robot(), DriverConfig::default().rate_hz);
+        let id = robot().servo_ids()[1];
+        // periods 1..100 ms; targets 55 ticks apart every message (below the driver's 60, so
+        // followed directly), then jumping across the whole tick range (caught up to)
+        for ms in [1u32, 7, 13, 20, 33, 50, 100] {
+            let mut c = start_at(512, Transport::Direct);
+            let dt = f64::from(ms) * 1e-3;
+            let mut now_s = 0.0;
+            let mut times = vec![f64::NAN];
+            for k in 0..200u32 {
+                now_s += dt;
+                let ticks = match (k / 50, k % 2) {
+                    (0 | 2, 0) => 512,
+                    (0 | 2, _) => 567,
+                    _ if (k / 7) % 2 == 0 => 1023,
+                    _ => 0,
+                };
+                c.handle(Input::Targets {
+                    targets: &targets(ticks),
+                    now_s,
+                });
+                times.push(now_s);
+            }
+            let g = goal_track(&mut c, id);
+            assert_eq!(g.len(), times.len(), "one write at start, one per message");
+            let [lo, hi] = robot().tick_limits(0, 1);
+            for (k, w) in g.windows(2).enumerate() {
+                let bound = if k == 0 {
+                    limit.max_step(limit.nominal_period_s())
+                } else {
+                    limit.max_step(times[k + 1] - times[k])
+                };
+                assert!(
+                    w[0].abs_diff(w[1]) <= bound,
+                    "{ms} ms, write {k}: {} -> {} beyond {bound}",
+                    w[0],
+                    w[1]
+                );
+                assert!((lo..=hi).contains(&w[1]), "inside the joint's limits");
+            }
+        }
+    }
+
+    #[test]
+    fn a_step_upstream_beyond_the_servos_speed_is_cut_to_it_and_a_walk_is_not() {
+        let id = robot().servo_ids()[4];
+        let mut c = start_at(512, Transport::Direct);
+        let (t, _) = follow(&mut c, 512, 0.0, 3);
+        // 55 ticks in one message: below the driver's catch-up threshold (60, a bigger step is
+        // caught up to at 300 ticks/s), and so before this limit written in one go
+        follow(&mut c, 567, t, 3);
+        let g = goal_track(&mut c, id);
+        assert_eq!(&g[g.len() - 3..], [534, 556, 567], "22 ticks a period");
+        // a walk at the gait's 0.8 of the servo's speed (18 ticks a period) is followed exactly
+        let mut t = t + 3.0 * DT;
+        for k in 1..=10u16 {
+            t += DT;
+            c.handle(Input::Targets {
+                targets: &targets(567 - 18 * k),
+                now_s: t,
+            });
+            assert_eq!(goal_track(&mut c, id).last(), Some(&(567 - 18 * k)));
+        }
+    }
+
+    #[test]
+    fn the_first_goal_after_start_is_bounded_from_the_present_position() {
+        let id = robot().servo_ids()[1];
+        let mut c = start_at(400, Transport::Direct);
+        // long after start, and the driver's catch-up (300 ticks/s) would allow 30 ticks in the
+        // 0.1 s it grants: the servo's speed from where it stands allows one period's 22
+        let _ = c.handle(Input::Tick { now_s: 5.0 });
+        c.driver_mut().set_targets(&targets(700));
+        let (states, _) = c.driver_mut().cycle(5.1);
+        assert!(states.online[1] == 1);
+        let g = goal_track(&mut c, id);
+        assert_eq!(g.first(), Some(&400), "start-up: the present pose");
+        assert_eq!(g.last(), Some(&422), "{g:?}");
+    }
+
     // --- line reports ---
 
     #[test]

@@ -17,6 +17,7 @@ use std::time::Duration;
 
 use hexapod_types::{JOINTS, JointTargets, RobotDescription, ServoStates, servo_error};
 
+use hexapod_dynamixel::limit::{GoalLimiter, SlewLimit};
 use hexapod_dynamixel::reg;
 
 use crate::bus::{BusCounters, BusError, Reply, Transport};
@@ -209,6 +210,20 @@ pub struct Driver<L: ServoLink> {
     cycles: u64,
     low_cycles: u32,
     origin_ns: u64,
+    /// The servo's speed limit over every goal written in a cycle (defence in depth: whatever the
+    /// targets, no goal moves further than the servo can in the time since the last write).
+    limiter: GoalLimiter<JOINTS>,
+}
+
+/// The servos' speed limit from the robot description: `servo.model.saturation_deg_s` over the
+/// size of a tick, goals nominally every `1 / rate_hz`.
+pub fn slew_limit(robot: &RobotDescription, rate_hz: f64) -> SlewLimit {
+    SlewLimit::from_deg(
+        robot.servo.model.saturation_deg_s,
+        robot.rad_per_tick().to_degrees(),
+        1.0 / rate_hz.max(1.0),
+        robot.servo.ticks.saturating_sub(1),
+    )
 }
 
 /// The errors that stop a servo on the AX-12A's default shutdown mask.
@@ -318,6 +333,7 @@ impl<L: ServoLink> Driver<L> {
             cycles: 0,
             low_cycles: 0,
             origin_ns: 0,
+            limiter: GoalLimiter::new(slew_limit(robot, cfg.rate_hz), [0; JOINTS]),
             cfg,
         };
         for (j, joint) in d.joints.iter_mut().enumerate() {
@@ -355,7 +371,7 @@ impl<L: ServoLink> Driver<L> {
         for j in 0..JOINTS {
             let p = d.states.present_ticks[j];
             d.rest_pose[j] = p;
-            d.joints[j].goal = f64::from(p);
+            d.goal_at_present(j);
             d.joints[j].target = p;
             d.joints[j].online = true;
         }
@@ -476,7 +492,7 @@ impl<L: ServoLink> Driver<L> {
         }
         let mut events = Vec::new();
 
-        self.advance_goals(dt, &mut events);
+        self.advance_goals(now_s, dt, &mut events);
         if !matches!(self.phase, Phase::Relaxed(_))
             && let Err(e) = self.write_goals()
         {
@@ -511,7 +527,7 @@ impl<L: ServoLink> Driver<L> {
         (self.states, events)
     }
 
-    fn advance_goals(&mut self, dt: f64, events: &mut Vec<Event>) {
+    fn advance_goals(&mut self, now_s: f64, dt: f64, events: &mut Vec<Event>) {
         match self.phase {
             Phase::Waiting | Phase::Relaxed(_) => {}
             Phase::Following | Phase::Holding => {
@@ -531,16 +547,18 @@ impl<L: ServoLink> Driver<L> {
                         j.goal = target;
                     }
                 }
+                self.limit_goals(now_s);
             }
             Phase::Sitting(reason) => {
                 let step = self.cfg.sit_ticks_s * dt;
-                let mut done = true;
                 for (j, joint) in self.joints.iter_mut().enumerate() {
-                    let rest = f64::from(self.rest_pose[j]);
-                    joint.goal = toward(joint.goal, rest, step);
+                    joint.goal = toward(joint.goal, f64::from(self.rest_pose[j]), step);
                     joint.catching_up = true;
-                    done &= (joint.goal - rest).abs() < 0.5 || !joint.online;
                 }
+                self.limit_goals(now_s);
+                let done = self.joints.iter().zip(self.rest_pose).all(|(joint, rest)| {
+                    (joint.goal - f64::from(rest)).abs() < 0.5 || !joint.online
+                });
                 if done {
                     // Write the final goals before letting go.
                     let _ = self.write_goals();
@@ -554,6 +572,26 @@ impl<L: ServoLink> Driver<L> {
         }
     }
 
+    /// Bounds this cycle's goals by the servos' speed since the last write ([`SlewLimit`]); a
+    /// goal cut short goes on from where it was cut.
+    fn limit_goals(&mut self, now_s: f64) {
+        let wanted: [u16; JOINTS] = std::array::from_fn(|j| write_tick(self.joints[j].goal));
+        let allowed = self.limiter.limit(now_s, &wanted);
+        for (joint, (w, a)) in self.joints.iter_mut().zip(wanted.into_iter().zip(allowed)) {
+            if w != a {
+                joint.goal = f64::from(a);
+            }
+        }
+    }
+
+    /// Joint `j`'s goal is set to where the servo is (start-up, back online, torque restored):
+    /// the speed limit goes on from there.
+    fn goal_at_present(&mut self, j: usize) {
+        let p = self.states.present_ticks[j];
+        self.joints[j].goal = f64::from(p);
+        self.limiter.reset(j, p);
+    }
+
     fn write_goals(&mut self) -> Result<(), BusError> {
         let with_speed = self.phase == Phase::Following
             && self.joints.iter().any(|j| j.speed != 0 && !j.catching_up);
@@ -561,7 +599,7 @@ impl<L: ServoLink> Driver<L> {
             .joints
             .iter()
             .map(|j| {
-                let g = j.goal.round().clamp(0.0, 1023.0) as u16;
+                let g = write_tick(j.goal);
                 // A catching-up joint moves at the rate of its goal, not a commanded speed.
                 let s = if j.catching_up { 0 } else { j.speed };
                 (j.id, g, s)
@@ -688,7 +726,7 @@ impl<L: ServoLink> Driver<L> {
         if !was_online && joint.misses == 0 && joint.seen {
             // It answered: take its present pose as the goal, then torque on, so it does not jump.
             self.joints[j].online = true;
-            self.joints[j].goal = f64::from(self.states.present_ticks[j]);
+            self.goal_at_present(j);
             self.joints[j].catching_up = true;
             if self.torque_wanted() {
                 self.restore_torque(j, events);
@@ -706,7 +744,7 @@ impl<L: ServoLink> Driver<L> {
             if self.joints[j].torque_cut && self.torque_wanted() {
                 // The AX-12A set its torque limit to 0: restore it, then enable torque, from
                 // the present pose.
-                self.joints[j].goal = f64::from(self.states.present_ticks[j]);
+                self.goal_at_present(j);
                 self.joints[j].catching_up = true;
                 self.restore_torque(j, events);
             }
@@ -754,7 +792,7 @@ impl<L: ServoLink> Driver<L> {
                 if median >= self.resume_voltage_dv {
                     self.low_cycles = 0;
                     for j in 0..JOINTS {
-                        self.joints[j].goal = f64::from(self.states.present_ticks[j]);
+                        self.goal_at_present(j);
                         self.joints[j].target = self.states.present_ticks[j];
                         self.joints[j].catching_up = true;
                     }
@@ -813,6 +851,11 @@ fn toward(from: f64, to: f64, step: f64) -> f64 {
     } else {
         from + step.copysign(to - from)
     }
+}
+
+/// The register value of a goal.
+fn write_tick(goal: f64) -> u16 {
+    goal.round().clamp(0.0, 1023.0) as u16
 }
 
 /// The watchdog time: no targets for this long holds the last pose.

@@ -170,10 +170,17 @@ fn first_targets_are_reached_by_a_ramp_not_a_jump() {
         }
     }
     assert!(reached, "the ramp never reached the target: {last}");
-    // Caught up: now the targets are followed directly, even a big step.
-    d.set_targets(&targets(760));
+    // Caught up: now the targets are followed directly, a step the servo can make in a period
+    // (22 ticks at 50 Hz) at once; a bigger one (up to `max_step_ticks`, not caught up to) is cut
+    // to the servo's speed limit, period by period.
+    d.set_targets(&targets(722));
     d.cycle(t + DT);
-    assert_eq!(bus.lock().unwrap().servo(1).u16(reg::GOAL_POSITION), 760);
+    assert_eq!(bus.lock().unwrap().servo(1).u16(reg::GOAL_POSITION), 722);
+    d.set_targets(&targets(782));
+    for (k, want) in [744u16, 766, 782].into_iter().enumerate() {
+        d.cycle(t + DT * (2.0 + k as f64));
+        assert_eq!(bus.lock().unwrap().servo(1).u16(reg::GOAL_POSITION), want);
+    }
 }
 
 #[test]
