@@ -8,6 +8,8 @@
 //! - [`run`]: the shell that carries them out: spawns children in their own process groups,
 //!   prefixes and logs their output, reaps them, turns SIGINT/SIGTERM into a stop.
 //! - [`cleanup`]: removes iceoryx2 resources that dead processes of a domain left behind.
+//! - [`orphans`]: children never outlive the launcher (parent-death signal, a guard process,
+//!   the next start's sweep).
 //!
 //! Error policy: library functions return [`config::ConfigError`] / `std::io::Error` /
 //! [`cleanup::CleanupError`]; the binary adds context with anyhow. Nothing here panics on bad
@@ -15,6 +17,7 @@
 
 pub mod cleanup;
 pub mod config;
+pub mod orphans;
 pub mod run;
 pub mod supervisor;
 pub mod vars;

@@ -68,6 +68,9 @@ fn main() -> ExitCode {
     if let Some(code) = run::exec_trampoline() {
         return ExitCode::from(code);
     }
+    if let Some(code) = hexapod_launch::orphans::guard_main() {
+        return ExitCode::from(code);
+    }
     let args = Args::parse();
     // Before any thread exists, so every thread inherits the blocked mask.
     let signals = match Signals::install() {

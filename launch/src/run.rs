@@ -33,12 +33,16 @@ use nix::unistd::Pid;
 
 use crate::cleanup;
 use crate::config::{Plan, ProcessPlan, Readiness};
+use crate::orphans;
 use crate::supervisor::{Action, Event, ExitKind, Outcome, Policy, Supervisor};
 
 /// The first argument that makes the launcher's executable a trampoline (see [`exec_trampoline`]).
 pub const TRAMPOLINE_ARG: &str = "--hexapod-launch-exec";
 /// After [`TRAMPOLINE_ARG`]: take the terminal's foreground before running the program.
 const TRAMPOLINE_TERMINAL: &str = "--terminal";
+/// After [`TRAMPOLINE_ARG`] (and [`TRAMPOLINE_TERMINAL`]): `PID:SIGNAL`, arm the parent-death
+/// signal and run the program only if the launcher PID is still the parent.
+const TRAMPOLINE_PARENT_DEATH: &str = "--parent-death";
 
 /// The environment variable that tells children where the run's files go.
 pub const RUN_DIR_ENV: &str = "HEXAPOD_RUN_DIR";
@@ -125,13 +129,15 @@ impl Signals {
     }
 }
 
-/// If this process was started as a trampoline (`<launcher> --hexapod-launch-exec PROGRAM
-/// ARGS...`), unblocks every signal and replaces itself with PROGRAM; returns only if that
-/// fails (with the exit code to use), or `None` when this is not a trampoline.
+/// If this process was started as a trampoline (`<launcher> --hexapod-launch-exec [--terminal]
+/// [--parent-death PID:SIGNAL] PROGRAM ARGS...`), unblocks every signal and replaces itself
+/// with PROGRAM; returns only if that fails (with the exit code to use), or `None` when this is
+/// not a trampoline.
 ///
 /// Why: the launcher blocks its stop signals to read them from a signalfd, a blocked mask
 /// survives `exec`, and std's `Command` leaves it as it is; a child with SIGTERM blocked could
 /// never be stopped. Unblocking in `pre_exec` would need `unsafe`; a second `exec` does not.
+/// The same holds for the parent-death signal ([`orphans`]), set here before the `exec`.
 pub fn exec_trampoline() -> Option<u8> {
     let mut args = std::env::args_os().skip(1).peekable();
     if args.next()? != TRAMPOLINE_ARG {
@@ -144,6 +150,26 @@ pub fn exec_trampoline() -> Option<u8> {
         let stdin = std::io::stdin();
         if stdin.is_terminal() {
             let _ = nix::unistd::tcsetpgrp(&stdin, nix::unistd::getpgrp());
+        }
+    }
+    if args.peek().is_some_and(|a| a == TRAMPOLINE_PARENT_DEATH) {
+        args.next();
+        let guard = args.next().and_then(|a| parse_parent_death(a.to_str()?));
+        let Some((launcher, signal)) = guard else {
+            eprintln!("hexapod-launch: error: {TRAMPOLINE_PARENT_DEATH} needs PID:SIGNAL");
+            return Some(127);
+        };
+        // Armed while the signals are still blocked: if the launcher dies from here on, the
+        // signal waits and ends the program as soon as it unblocks them.
+        if let Err(e) = nix::sys::prctl::set_pdeathsig(signal) {
+            eprintln!("hexapod-launch: error: cannot set the parent-death signal: {e}");
+            return Some(127);
+        }
+        if !orphans::still_ours(launcher, nix::unistd::getppid().as_raw()) {
+            eprintln!(
+                "hexapod-launch: the launcher (pid {launcher}) is gone; not starting the program"
+            );
+            return Some(127);
         }
     }
     let Some(program) = args.next() else {
@@ -162,30 +188,60 @@ pub fn exec_trampoline() -> Option<u8> {
     Some(127)
 }
 
-/// A command for `program` that starts with no signal blocked (through [`exec_trampoline`]),
-/// owning the terminal's foreground if `terminal`.
-fn clean_command(program: &Path, terminal: bool) -> Command {
-    // /proc/self/exe still runs when the launcher's file has been replaced meanwhile (a rebuild
-    // during a long run), where the path current_exe() returns no longer exists.
+/// The value after [`TRAMPOLINE_PARENT_DEATH`]: the launcher's pid and the signal number.
+fn parent_death_value(launcher: i32, signal: Signal) -> String {
+    format!("{launcher}:{}", signal as i32)
+}
+
+fn parse_parent_death(s: &str) -> Option<(i32, Signal)> {
+    let (pid, sig) = s.split_once(':')?;
+    Some((
+        pid.parse().ok()?,
+        Signal::try_from(sig.parse::<i32>().ok()?).ok()?,
+    ))
+}
+
+/// The launcher's own executable. /proc/self/exe still runs when the launcher's file has been
+/// replaced meanwhile (a rebuild during a long run), where the path current_exe() returns no
+/// longer exists.
+fn own_exe() -> std::io::Result<PathBuf> {
     let me = Path::new("/proc/self/exe");
-    let me = if me.exists() {
+    if me.exists() {
         Ok(me.to_path_buf())
     } else {
         std::env::current_exe()
-    };
-    match me {
+    }
+}
+
+/// A command for `program` that starts with no signal blocked (through [`exec_trampoline`]),
+/// owning the terminal's foreground if `terminal`, getting `death_signal` when the launcher
+/// dies ([`orphans::parent_death_signal`]) and carrying the launcher's mark
+/// ([`orphans::LAUNCHER_ENV`]).
+fn clean_command(program: &Path, terminal: bool, death_signal: Signal) -> Command {
+    let mut c = match own_exe() {
         Ok(me) => {
             let mut c = Command::new(me);
             c.arg(TRAMPOLINE_ARG);
             if terminal {
                 c.arg(TRAMPOLINE_TERMINAL);
             }
+            // The kernel sends it when the forking *thread* ends: only the main thread, which
+            // lives as long as the launcher, may arm it (children are spawned there).
+            let pid = nix::unistd::getpid();
+            if nix::unistd::gettid() == pid {
+                c.arg(TRAMPOLINE_PARENT_DEATH)
+                    .arg(parent_death_value(pid.as_raw(), death_signal));
+            }
             c.arg(program);
             c
         }
         // Without our own path the child keeps the mask; it still runs, and SIGKILL still works.
         Err(_) => Command::new(program),
+    };
+    if let Some(me) = orphans::ProcId::current() {
+        c.env(orphans::LAUNCHER_ENV, me.marker());
     }
+    c
 }
 
 /// Today's UTC date and time as `YYYY-MM-DD_HH-MM-SS`, for run folder names.
@@ -394,7 +450,11 @@ impl Shell<'_> {
     fn spawn(&mut self, idx: usize) -> Result<i32, String> {
         let p: &ProcessPlan = &self.plan.processes[idx];
         let log = self.log_for(idx).map_err(|e| e.to_string())?;
-        let mut cmd = clean_command(&p.program, p.terminal);
+        let mut cmd = clean_command(
+            &p.program,
+            p.terminal,
+            orphans::parent_death_signal(p.stop_signal),
+        );
         cmd.args(&p.args)
             .envs(&p.env)
             .env(DOMAIN_ENV, &self.opts.domain)
@@ -563,6 +623,33 @@ fn prefixes(plan: &Plan) -> Vec<String> {
         .collect()
 }
 
+/// The guard of this launcher's children ([`orphans::Guard`]): held until the process ends, so
+/// it also covers the summary command.
+static GUARD: std::sync::OnceLock<orphans::Guard> = std::sync::OnceLock::new();
+
+/// Starts the guard, giving the orphans as long after SIGTERM as an orderly stop would have.
+fn start_guard(plan: &Plan) {
+    if GUARD.get().is_some() {
+        return;
+    }
+    let grace = plan
+        .processes
+        .iter()
+        .map(|p| p.stop_timeout)
+        .max()
+        .unwrap_or(orphans::SWEEP_GRACE);
+    let started = orphans::ProcId::current()
+        .ok_or_else(|| std::io::Error::other("cannot read /proc/self/stat"))
+        .and_then(|me| orphans::Guard::start(&own_exe()?, me, grace));
+    match started {
+        Ok(g) => {
+            let _ = GUARD.set(g);
+        }
+        // The parent-death signal and the next start's sweep still cover the children.
+        Err(e) => note(&format!("warning: cannot start the orphan guard: {e}")),
+    }
+}
+
 /// Runs the plan to its end: starts, supervises, stops; then cleans the domain.
 /// `signals` must have been installed before any thread was started.
 pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome, RunError> {
@@ -571,6 +658,17 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
     }
     // Orphaned grandchildren come to us to be reaped instead of to init.
     let _ = nix::sys::prctl::set_child_subreaper(true);
+    // Before the shared memory is cleaned: what they hold is released only once they are gone.
+    let orphans = orphans::find_orphans(orphans::Whose::AnyGone);
+    if !orphans.is_empty() {
+        let s = orphans::stop(&orphans, orphans::SWEEP_GRACE);
+        note(&format!(
+            "stopped {} process(es) that dead launchers left running ({} needed SIGKILL)",
+            orphans.len(),
+            s.killed
+        ));
+    }
+    start_guard(plan);
     for d in cleanup::sweep_abandoned_runs(&opts.domain) {
         note(&format!(
             "cleaned up the leftovers of abandoned run domain `{d}`"
@@ -714,7 +812,7 @@ pub fn summarize(
         ));
         return false;
     };
-    let child = clean_command(&program, false)
+    let child = clean_command(&program, false, Signal::SIGTERM)
         .args(args)
         .env(DOMAIN_ENV, &opts.domain)
         .env(RUN_DIR_ENV, &opts.run_dir)

@@ -3,6 +3,7 @@
 
 mod common;
 
+use std::os::unix::process::ExitStatusExt;
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -736,4 +737,151 @@ fn a_killed_childs_files_go_with_its_test_domain() {
     leave_stale_resources(&d);
     drop(d);
     assert_eq!(shm_files(&name), Vec::<String>::new());
+}
+
+/// A set for the orphan tests: a node, a publisher, a shell with a grandchild (which the
+/// parent-death signal does not reach) and a child that ignores SIGTERM.
+const ORPHAN_SET: &str = r#"
+[[process]]
+name = "sleeper"
+command = "launch-testchild"
+args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
+ready = { file = "${run_dir}/sleeper.ready" }
+stop_timeout_s = 0.5
+
+[[process]]
+name = "talker"
+command = "launch-testchild"
+args = ["publish", "hexapod/test/orphan"]
+ready = { service = "hexapod/test/orphan" }
+stop_timeout_s = 0.5
+
+[[process]]
+name = "shell"
+command = "sh"
+args = ["-c", "sleep 300 & echo grandchild $!; wait"]
+stop_timeout_s = 0.5
+
+[[process]]
+name = "stubborn"
+command = "launch-testchild"
+args = ["stubborn"]
+stop_timeout_s = 0.5
+"#;
+
+/// Starts [`ORPHAN_SET`] and waits until all four run; returns the launcher and the pids of
+/// the children and the grandchild. The caller holds [`only_launcher`]: another launcher
+/// starting meanwhile would sweep the orphans before the test looks.
+// Test setup: a failed expectation is a failed test.
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+fn start_orphan_set(f: &Files, d: &str) -> (Launch, Vec<i32>) {
+    let file = f.write("set.toml", ORPHAN_SET);
+    let mut l = Launch::start_alone(f, &[file.to_str().unwrap(), "--domain", d]);
+    l.wait_for("grandchild ", LIMIT);
+    l.wait_for("ignoring SIGTERM", LIMIT);
+    l.wait_for("started stubborn", LIMIT);
+    let grandchild: i32 = l
+        .lines_of("shell")
+        .iter()
+        .find_map(|s| s.strip_prefix("grandchild ")?.parse().ok())
+        .expect("grandchild pid");
+    let mut pids = l.child_pids();
+    assert_eq!(pids.len(), 4, "{}", l.output());
+    pids.push(grandchild);
+    for pid in &pids {
+        assert!(running(*pid), "pid {pid} runs before the kill");
+    }
+    assert_eq!(
+        domain_processes(d).len(),
+        5,
+        "four children and a grandchild carry the domain: {}",
+        l.output()
+    );
+    (l, pids)
+}
+
+/// Polls until none of `pids` runs or `limit` has passed; returns those still running.
+fn survivors(pids: &[i32], limit: Duration) -> Vec<i32> {
+    let start = Instant::now();
+    loop {
+        let left: Vec<i32> = pids.iter().copied().filter(|p| running(*p)).collect();
+        if left.is_empty() || start.elapsed() >= limit {
+            return left;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_sigkilled_launcher_leaves_no_process_of_its_domain() {
+    let f = Files::new();
+    let _alone = only_launcher();
+    let d = domain("orphans");
+    let (mut l, pids) = start_orphan_set(&f, &d);
+    let launcher = l.pid();
+    assert!(guard_of(launcher).is_some(), "the launcher has a guard");
+    l.signal(Signal::SIGKILL);
+    let st = l.wait(LIMIT);
+    assert_eq!(st.signal(), Some(9), "{}", l.output());
+    let left = survivors(&pids, Duration::from_secs(2));
+    let out = l.output();
+    assert_eq!(
+        left,
+        Vec::<i32>::new(),
+        "still running 2 s after the kill:\n{out}"
+    );
+    assert_eq!(domain_processes(&d), Vec::<i32>::new(), "{out}");
+    // The grandchild (no parent-death signal) and the stubborn child (ignores it) are the
+    // guard's: SIGTERM, then SIGKILL after the set's longest stop timeout.
+    let guard_line = out
+        .lines()
+        .find(|l| l.contains(&format!("guard: launcher pid {launcher} is gone; stopped ")))
+        .unwrap_or_else(|| panic!("the guard reports: {out}"));
+    assert!(guard_line.ends_with("(1 needed SIGKILL)"), "{out}");
+    assert_eq!(guard_of(launcher), None, "the guard has ended: {out}");
+}
+
+#[test]
+fn the_next_start_stops_what_a_launcher_and_its_guard_left() {
+    let f = Files::new();
+    let _alone = only_launcher();
+    let d = domain("orphans2");
+    let (mut l, pids) = start_orphan_set(&f, &d);
+    let guard = guard_of(l.pid()).expect("the launcher has a guard");
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(guard), Signal::SIGKILL).unwrap();
+    assert_eq!(survivors(&[guard], LIMIT), Vec::<i32>::new());
+    l.signal(Signal::SIGKILL);
+    l.wait(LIMIT);
+    let first = l.output();
+    // Without a guard the parent-death signal still ends the children that obey it; the
+    // grandchild and the stubborn child stay.
+    let [sleeper, talker, shell, stubborn, grandchild] = pids[..] else {
+        unreachable!()
+    };
+    assert_eq!(
+        survivors(&[sleeper, talker, shell], LIMIT),
+        Vec::<i32>::new(),
+        "{first}"
+    );
+    assert!(running(stubborn) && running(grandchild), "{first}");
+
+    let g = Files::new();
+    let next = g.write(
+        "set.toml",
+        "[[process]]\nname = \"brief\"\ncommand = \"true\"\n",
+    );
+    let d2 = domain("orphans2next");
+    let mut n = Launch::start_alone(&g, &[next.to_str().unwrap(), "--domain", &d2]);
+    assert_eq!(n.wait(LIMIT).code(), Some(0), "{}", n.output());
+    let out = n.output();
+    assert_eq!(
+        survivors(&[stubborn, grandchild], Duration::from_secs(1)),
+        Vec::<i32>::new(),
+        "{out}"
+    );
+    assert_eq!(domain_processes(&d), Vec::<i32>::new(), "{out}");
+    assert!(
+        out.contains("that dead launchers left running"),
+        "the next start says what it stopped: {out}"
+    );
 }

@@ -169,6 +169,11 @@ impl Launch {
         self.proc.as_mut().expect("running").wait(limit)
     }
 
+    /// The launcher's pid.
+    pub fn pid(&self) -> i32 {
+        self.proc().pid()
+    }
+
     /// The pids the launcher reported starting (`started NAME (pid N)`).
     pub fn child_pids(&self) -> Vec<i32> {
         pids_in(&self.output())
@@ -188,6 +193,57 @@ fn pids_in(output: &str) -> Vec<i32> {
 /// Whether a process with that pid exists.
 pub fn alive(pid: i32) -> bool {
     Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// Whether a process with that pid runs (exists and is not a zombie: an orphan's zombie waits
+/// for a parent that may never reap it).
+pub fn running(pid: i32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+        let state = s
+            .rfind(')')
+            .and_then(|i| s[i + 1..].trim_start().chars().next());
+        !matches!(state, Some('Z' | 'X') | None)
+    })
+}
+
+/// The running processes whose environment holds `KEY=VALUE` (of those this user may read).
+pub fn processes_with_env(key: &str, value: &str) -> Vec<i32> {
+    let entry = format!("{key}={value}");
+    std::fs::read_dir("/proc")
+        .expect("/proc")
+        .filter_map(Result::ok)
+        .filter_map(|e| e.file_name().to_str()?.parse::<i32>().ok())
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/environ"))
+                .is_ok_and(|env| env.split(|b| *b == 0).any(|kv| kv == entry.as_bytes()))
+        })
+        .filter(|pid| running(*pid))
+        .collect()
+}
+
+/// The running processes of a domain: every child and grandchild of its launcher carries it.
+pub fn domain_processes(domain: &str) -> Vec<i32> {
+    processes_with_env("HEXAPOD_DOMAIN", domain)
+}
+
+/// The orphan guard of the launcher with that pid (`hexapod-launch --hexapod-launch-guard
+/// PID:TICKS GRACE_MS`).
+pub fn guard_of(launcher: i32) -> Option<i32> {
+    let mark = format!("{launcher}:");
+    std::fs::read_dir("/proc")
+        .expect("/proc")
+        .filter_map(Result::ok)
+        .filter_map(|e| e.file_name().to_str()?.parse::<i32>().ok())
+        .find(|pid| {
+            let Ok(c) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+                return false;
+            };
+            let args: Vec<&[u8]> = c.split(|b| *b == 0).collect();
+            args.windows(2).any(|w| {
+                w[0] == hexapod_launch::orphans::GUARD_ARG.as_bytes()
+                    && w[1].starts_with(mark.as_bytes())
+            })
+        })
 }
 
 impl Drop for Launch {
