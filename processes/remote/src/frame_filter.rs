@@ -7,13 +7,14 @@
 //! make the body speed jump to anything. A false frame is a single frame, though, and the real
 //! remote sends a new one every 33 ms, so the filter asks the next frame for a second opinion:
 //!
-//! - **Buttons (and the ext byte) need two consecutive frames that agree**, bit by bit: a bit
-//!   takes the value it had in the latest frame only when the frame before had the same value.
-//!   A genuine press is accepted on its second frame (one frame period, ~33 ms, later than
-//!   before); a value seen in one frame only, the false one, never becomes a press or a release.
-//!   Every accepted value was sent by at least one genuine frame (of two in a row, at most one
-//!   is false). The Commander holds a button for as long as the thumb is on it, at least two or
-//!   three frames for the quickest tap, and the virtual Commander holds it 200 ms.
+//! - **Buttons (and the ext byte) need two consecutive frames that agree**: the buttons byte
+//!   takes the latest frame's value only when the frame before carried the same byte. A genuine
+//!   press is accepted on its second frame (one frame period, ~33 ms, later than before); a value
+//!   seen in one frame only, the false one, never becomes a press or a release. Of two frames in
+//!   a row at most one is false, so every accepted byte is one a genuine frame sent, whole: not
+//!   bit by bit, which could combine a genuine RT with a false frame's LT into a value no frame
+//!   sent. The Commander holds a button for as long as the thumb is on it, at least two or three
+//!   frames for the quickest tap, and the virtual Commander holds it 200 ms.
 //! - **Sticks follow at once, but never faster than [`STICK_STEP_MAX`] units per frame**: each
 //!   axis moves towards the frame's value by at most that much, so a genuine move is followed
 //!   with no added latency, and a false frame moves a stick by at most that much for one frame,
@@ -59,10 +60,9 @@ impl Default for FrameFilter {
     }
 }
 
-/// Each bit of `raw` where it agrees with `previous`, the bit of `held` elsewhere.
+/// `raw` if the frame before sent the same, else what is held.
 fn agreed(held: u8, previous: u8, raw: u8) -> u8 {
-    let agree = !(previous ^ raw);
-    (held & !agree) | (raw & agree)
+    if previous == raw { raw } else { held }
 }
 
 fn step_towards(from: i8, to: i8) -> i8 {
@@ -140,14 +140,38 @@ mod tests {
         assert_eq!(ff.filter(&f(0, 0, buttons::R1)).buttons(), 0, "first frame");
         assert_eq!(ff.filter(&f(0, 0, buttons::R1)).buttons(), buttons::R1);
         assert_eq!(ff.filter(&f(0, 0, buttons::R1)).buttons(), buttons::R1);
-        assert_eq!(ff.filter(&f(0, 0, 0)).buttons(), buttons::R1, "held one more");
+        assert_eq!(
+            ff.filter(&f(0, 0, 0)).buttons(),
+            buttons::R1,
+            "held one more"
+        );
         assert_eq!(ff.filter(&f(0, 0, 0)).buttons(), 0);
-        // Bit by bit: RT held throughout is never dropped while L6 comes and goes.
+        // RT held throughout is never dropped while L6 comes and goes.
         let rt = buttons::RT;
         ff.filter(&f(0, 0, rt));
         assert_eq!(ff.filter(&f(0, 0, rt)).buttons(), rt);
         assert_eq!(ff.filter(&f(0, 0, rt | buttons::L6)).buttons(), rt);
-        assert_eq!(ff.filter(&f(0, 0, rt | buttons::L6)).buttons(), rt | buttons::L6);
+        assert_eq!(
+            ff.filter(&f(0, 0, rt | buttons::L6)).buttons(),
+            rt | buttons::L6
+        );
+    }
+
+    #[test]
+    fn a_false_frame_cannot_combine_with_a_genuine_change_into_a_value_none_sent() {
+        // RT held, then the operator moves to LT; a false frame with both in between. Bit by bit,
+        // LT would agree (false, then genuine) while RT is still held: RT|LT, which no frame sent.
+        let mut ff = FrameFilter::new();
+        let (rt, lt) = (buttons::RT, buttons::LT);
+        ff.filter(&f(0, 0, rt));
+        assert_eq!(ff.filter(&f(0, 0, rt)).buttons(), rt);
+        assert_eq!(
+            ff.filter(&f(0, 0, rt | lt)).buttons(),
+            rt,
+            "the false frame"
+        );
+        assert_eq!(ff.filter(&f(0, 0, lt)).buttons(), rt);
+        assert_eq!(ff.filter(&f(0, 0, lt)).buttons(), lt);
     }
 
     #[test]
@@ -195,7 +219,11 @@ mod tests {
             let s = i16::from(full).signum() * STICK_STEP_MAX;
             assert_eq!(got[0] as i16, s, "{full}: moves at once");
             assert_eq!(got[1] as i16, 2 * s, "{full}");
-            assert_eq!((got[2], got[3]), (full, full), "{full}: reached in 3 frames");
+            assert_eq!(
+                (got[2], got[3]),
+                (full, full),
+                "{full}: reached in 3 frames"
+            );
         }
         // And back to centre (the spring) likewise.
         let mut ff = FrameFilter::new();
@@ -217,7 +245,11 @@ mod tests {
         ff.reset();
         assert!(ff.enabled());
         let out = ff.filter(&walk);
-        assert_eq!((out.left_v(), out.buttons()), (48, 0), "as after a fresh start");
+        assert_eq!(
+            (out.left_v(), out.buttons()),
+            (48, 0),
+            "as after a fresh start"
+        );
         assert_eq!(ff.filter(&walk).buttons(), buttons::R3);
     }
 

@@ -535,6 +535,41 @@ mod tests {
         );
     }
 
+    #[test]
+    fn through_the_link_a_press_counts_on_its_second_frame_and_a_lone_frame_changes_nothing() {
+        let mut l = CommanderLink::new(MappingConfig::default());
+        let idle = CommanderFrame::new(0, 0, 0, 0, 0, 0);
+        let r1 = CommanderFrame::new(0, 0, 0, 0, buttons::R1, 0);
+        l.feed(&idle.raw, 0);
+        l.feed(&r1.raw, 33 * MS);
+        assert_eq!(l.poll(33 * MS).command.mode, 0, "first frame of the press");
+        l.feed(&r1.raw, 66 * MS);
+        assert_eq!(l.poll(66 * MS).command.mode, 1, "second frame: taken");
+        for k in 3..6 {
+            l.feed(&idle.raw, k * 33 * MS);
+        }
+        // One false frame (valid checksum) pressing sit and a mode, sticks at the stops.
+        let lone = CommanderFrame::new(-128, 127, -128, 127, buttons::L6 | buttons::L4, 0);
+        l.feed(&lone.raw, 200 * MS);
+        let c = l.poll(200 * MS).command;
+        assert_eq!((c.mode, c.flags), (1, 0));
+        assert!(
+            c.velocity_m_s[0].abs() < 0.06 && c.yaw_rate_rad_s.abs() < 0.32,
+            "{c:?}"
+        );
+        l.feed(&idle.raw, 233 * MS);
+        let c = l.poll(233 * MS).command;
+        assert_eq!((c.mode, c.flags, c.velocity_m_s), (1, 0, [0.0; 2]));
+        // After a loss, a button still held is a new press, from its second frame again.
+        let sit = CommanderFrame::new(0, 0, 0, 0, buttons::L6, 0);
+        l.feed(&sit.raw, 300 * MS);
+        assert_eq!(l.poll(2000 * MS).frame.link, link::LOST);
+        l.feed(&sit.raw, 2000 * MS);
+        assert_eq!(l.poll(2000 * MS).command.flags, 0);
+        l.feed(&sit.raw, 2033 * MS);
+        assert_eq!(l.poll(2033 * MS).command.flags, motion_flags::SIT);
+    }
+
     proptest::proptest! {
         /// Whatever the sticks and buttons say, the command stays inside the configured limits
         /// (the gait never sees a speed the config does not allow).
