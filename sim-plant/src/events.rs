@@ -13,6 +13,12 @@
 //!   goes backwards runs nothing.
 //! - **Joint targets** are applied after the plant has run up to their arrival (the newest of a
 //!   wake-up wins; the shell passes only that one). **Sim control** likewise, in arrival order.
+//! - **The servos' speed limit** (defence in depth, as the servo-bus does on the robot): no goal
+//!   applied moves further from the last one than the servo can move in the time since
+//!   (`servo.model.saturation_deg_s`, [`hexapod_dynamixel::limit`], the time capped at two
+//!   [`JOINT_TARGETS_PERIOD_S`]); the first goals after start, and after a RESET, are bounded
+//!   from where the servos are. Whatever arrives from upstream (a restarted gait or ik), the
+//!   simulated robot moves no faster than the real one could be told to.
 //! - **A tick** publishes: the ground truth; the servo states (services face only: on the wire
 //!   the servos answer for themselves); and every raw IMU reading the plant took since the
 //!   previous tick, each once, so the IMU is read at the model's 100 Hz whatever the tick rate
@@ -22,10 +28,16 @@
 //!   when it starts).
 
 use hexapod_types::{
-    BodyTruth, ImuRaw, JOINTS, JointTargets, ServoStates, SimControl, servo_error,
+    BodyTruth, ImuRaw, JOINTS, JointTargets, ServoStates, SimControl, servo_error, sim_command,
 };
 
+use hexapod_dynamixel::limit::{GoalLimiter, SlewLimit};
+
 use crate::Plant;
+
+/// The nominal time between joint targets (the chain's 50 Hz), seconds: sets the cap of the
+/// servos' speed limit (two of these).
+pub const JOINT_TARGETS_PERIOD_S: f64 = 0.02;
 
 /// The most simulation one wake-up runs, seconds (see the module documentation).
 pub const MAX_CATCH_UP_S: f64 = 1.0;
@@ -131,6 +143,20 @@ pub struct SimCore {
     /// reading's simulated time to its read time.
     sim_epoch_ns: u64,
     watch: Watch,
+    /// The servos' speed limit, from their present positions at the first targets.
+    limit: SlewLimit,
+    limiter: Option<GoalLimiter<JOINTS>>,
+}
+
+/// The plant's servos' speed limit: the description's saturation speed over the size of a tick.
+pub fn slew_limit(plant: &Plant) -> SlewLimit {
+    let d = plant.description();
+    SlewLimit::from_deg(
+        d.servo.model.saturation_deg_s,
+        d.rad_per_tick().to_degrees(),
+        JOINT_TARGETS_PERIOD_S,
+        d.servo.ticks.saturating_sub(1),
+    )
 }
 
 impl SimCore {
@@ -139,6 +165,8 @@ impl SimCore {
     pub fn new(plant: Plant, face: Face, now_ns: u64) -> Self {
         let sim_ns = (plant.sim_time_s() * 1e9).round() as u64;
         Self {
+            limit: slew_limit(&plant),
+            limiter: None,
             plant,
             face,
             clock: RealTime::new(now_ns),
@@ -170,8 +198,27 @@ impl SimCore {
         self.advance(now_ns);
         let mut out = Output::default();
         match event {
-            Event::Joints(t) => self.plant.apply_joint_targets(t),
-            Event::Control(c) => self.plant.control(c),
+            Event::Joints(t) => {
+                let limiter = match &mut self.limiter {
+                    Some(l) => l,
+                    None => self.limiter.insert(GoalLimiter::new(
+                        self.limit,
+                        self.plant.servo_states().present_ticks,
+                    )),
+                };
+                let limited = JointTargets {
+                    goal_ticks: limiter.limit(now_ns as f64 * 1e-9, &t.goal_ticks),
+                    ..*t
+                };
+                self.plant.apply_joint_targets(&limited);
+            }
+            Event::Control(c) => {
+                if c.command == sim_command::RESET {
+                    // the servos stand at the stance again: bound the next goals from there
+                    self.limiter = None;
+                }
+                self.plant.control(c);
+            }
             Event::Tick => {
                 self.watch.check(&self.plant, &mut out.faults);
                 let origin = self.plant.origin_ns();
@@ -198,7 +245,7 @@ impl SimCore {
 mod tests {
     use super::*;
     use crate::PlantConfig;
-    use hexapod_types::{RobotDescription, sim_command};
+    use hexapod_types::RobotDescription;
 
     const MS: u64 = 1_000_000;
     const T0: u64 = 5_000 * MS;
@@ -327,10 +374,19 @@ mod tests {
         t.header.origin_ns = 777;
         core.handle(&Event::Joints(t), T0 + 200 * MS);
         assert!((core.plant().sim_time_s() - 0.2).abs() < 1e-9, "ran first");
+        // 60 ticks are more than an AX-12A turns in a period: 22 a period, from where it stands
+        let present = core.plant().servo_states().present_ticks[3];
+        let goal = |c: &SimCore| c.plant().servo(3).map(|s| s.goal_tick);
         assert_eq!(
-            core.plant().servo(3).map(|s| s.goal_tick),
-            Some(t.goal_ticks[3])
+            goal(&core),
+            Some(present - 22),
+            "the first goals from the present pose"
         );
+        core.handle(&Event::Joints(t), T0 + 220 * MS);
+        assert_eq!(goal(&core), Some(present - 44));
+        core.handle(&Event::Joints(t), T0 + 240 * MS);
+        assert_eq!(goal(&core), Some(t.goal_ticks[3]), "reached, not overshot");
+        assert_eq!(goal(&core).map(|g| present - g), Some(60));
         let out = core.handle(&Event::Tick, T0 + 700 * MS);
         let (states, origin) = out.servo_states.expect("states");
         assert_eq!(origin, 777);
@@ -339,6 +395,57 @@ mod tests {
             states.present_ticks[3].abs_diff(t.goal_ticks[3]) <= 3,
             "{states:?}"
         );
+    }
+
+    #[test]
+    fn whatever_the_targets_no_goal_moves_faster_than_the_servo_and_a_reset_starts_over() {
+        let mut core = core(Face::Services);
+        let limit = slew_limit(core.plant());
+        let mut last = core.plant().servo_states().present_ticks;
+        let mut now = T0;
+        // whole-range jumps every message, at periods from 1 to 100 ms
+        for (k, ms) in (1..=100u64).cycle().take(400).enumerate() {
+            let t = JointTargets {
+                goal_ticks: [if k % 3 == 0 { 0 } else { 1023 }; JOINTS],
+                ..JointTargets::default()
+            };
+            let dt = if k == 0 {
+                JOINT_TARGETS_PERIOD_S
+            } else {
+                ms as f64 * 1e-3
+            };
+            now += ms * MS;
+            core.handle(&Event::Joints(t), now);
+            for (i, was) in last.iter_mut().enumerate() {
+                let g = core.plant().servo(i).map_or(0, |s| s.goal_tick);
+                let bound = limit.max_step(dt);
+                assert!(
+                    g.abs_diff(*was) <= bound,
+                    "message {k}, joint {i}: {was} -> {g}"
+                );
+                *was = g;
+            }
+        }
+        core.handle(
+            &Event::Control(SimControl {
+                command: sim_command::RESET,
+                ..SimControl::default()
+            }),
+            now + 10 * MS,
+        );
+        let stance = core.plant().servo_states().present_ticks;
+        let t = JointTargets {
+            goal_ticks: [1023; JOINTS],
+            ..JointTargets::default()
+        };
+        core.handle(&Event::Joints(t), now + 5_000 * MS);
+        for (i, p) in stance.iter().enumerate() {
+            let g = core.plant().servo(i).map_or(0, |s| s.goal_tick);
+            assert!(
+                g.abs_diff(*p) <= 22,
+                "after RESET joint {i}: from {p} to {g}"
+            );
+        }
     }
 
     #[test]
@@ -369,9 +476,10 @@ mod tests {
                 t.goal_ticks[leg * 3 + j] = d.angle_to_tick(leg, j, angle).round() as u16;
             }
         }
-        core.handle(&Event::Joints(t), T0 + 10 * MS);
         let mut falls = 0;
         for k in 1..=300 {
+            // the goals go out with every tick: the servos' speed limit takes them there
+            core.handle(&Event::Joints(t), T0 + k * 10 * MS);
             let out = core.handle(&Event::Tick, T0 + 10 * MS + k * 10 * MS);
             falls += out.faults.iter().filter(|f| f.contains("fell")).count();
         }
@@ -400,9 +508,9 @@ mod tests {
             ..JointTargets::default()
         };
         t.goal_ticks[3] = 1023;
-        core.handle(&Event::Joints(t), T0 + 10 * MS);
         let mut reports = Vec::new();
         for k in 1..=300 {
+            core.handle(&Event::Joints(t), T0 + k * 10 * MS);
             let out = core.handle(&Event::Tick, T0 + 10 * MS + k * 10 * MS);
             reports.extend(out.faults);
         }
