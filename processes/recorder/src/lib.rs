@@ -24,6 +24,7 @@ pub mod plots;
 pub mod read;
 pub mod replay;
 pub mod report;
+pub mod stats;
 mod sync;
 pub mod topics;
 pub mod writer;

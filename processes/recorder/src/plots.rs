@@ -23,9 +23,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::fk::LegModel;
-use crate::kinds::{AnyMessage, Kind};
-use crate::read::Recording;
-use crate::report::{LATENCY_TOPICS, latencies_ms};
+use crate::kinds::AnyMessage;
+use crate::read::{Recorded, Recording};
+use crate::report::LATENCY_TOPICS;
+use crate::stats::{Envelope, Quantiles, Thinned};
 
 /// Why a plot could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -188,20 +189,15 @@ fn histogram(
     area: &Area<'_>,
     title: &str,
     x_desc: &str,
-    values: &[f64],
+    values: &Quantiles,
     color: RGBColor,
     text: bool,
 ) -> Result<(), String> {
-    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
+    if values.is_empty() {
         return Ok(());
     }
-    v.sort_by(f64::total_cmp);
     // Up to the 99.9th percentile, so one outlier does not squash the shape; the rest is the last bin.
-    let (mut lo, mut hi) = (
-        v[0],
-        v[((v.len() as f64 * 0.999) as usize).min(v.len() - 1)],
-    );
+    let (mut lo, mut hi) = (values.min(), values.quantile(0.999));
     if hi - lo < 1e-9 * lo.abs().max(1.0) {
         // All (nearly) equal: centre one bar in a window around the value.
         let half = (lo.abs() * 0.1).max(1e-3);
@@ -210,9 +206,9 @@ fn histogram(
     let bins = 40usize;
     let w = (hi - lo) / bins as f64;
     let mut counts = vec![0u32; bins];
-    for x in &v {
+    for (x, n) in values.counts() {
         let i = (((x - lo) / w) as usize).min(bins - 1);
-        counts[i] += 1;
+        counts[i] = counts[i].saturating_add(u32::try_from(n).unwrap_or(u32::MAX));
     }
     let top = f64::from(counts.iter().copied().max().unwrap_or(1)) * 1.1;
     let mut builder = ChartBuilder::on(area);
@@ -261,284 +257,328 @@ fn secs(t0: u64, ns: u64) -> f64 {
     ns.saturating_sub(t0) as f64 / 1e9
 }
 
-/// Draws every figure the recording has data for into `dir`.
+/// Draws every figure an in-memory recording has data for into `dir` (through [`PlotData`]).
 pub fn draw_all(rec: &Recording, desc: &RobotDescription, dir: &Path) -> Result<Plots, PlotError> {
-    std::fs::create_dir_all(dir).map_err(|error| PlotError::Dir {
-        path: dir.to_path_buf(),
-        error,
-    })?;
-    let text = font_available();
-    let mut plots = Plots {
-        with_text: text,
-        ..Plots::default()
-    };
-    let t0 = rec
-        .messages
-        .iter()
-        .map(|m| m.log_time_ns)
-        .min()
-        .unwrap_or(0);
-    let model = LegModel::new(desc);
+    let mut data = PlotData::new(desc);
+    for m in &rec.messages {
+        data.push(m);
+    }
+    data.draw(dir)
+}
 
-    // Foot trajectories.
-    let commanded: Vec<(u64, [[f64; 3]; LEGS])> = rec
-        .messages
-        .iter()
-        .filter_map(|r| match &r.message {
-            AnyMessage::FootTargets(f) => Some((r.log_time_ns, f.feet_m)),
-            _ => None,
-        })
-        .collect();
-    let achieved: Vec<(u64, [[f64; 3]; LEGS])> = rec
-        .messages
-        .iter()
-        .filter_map(|r| match &r.message {
-            AnyMessage::ServoStates(s) => Some((
-                r.log_time_ns,
-                model.from_ticks(&s.present_ticks).map(|p| p[3]),
-            )),
-            _ => None,
-        })
-        .collect();
-    if commanded.is_empty() && achieved.is_empty() {
-        plots
-            .skipped
-            .push("feet.png: no FootTargets or ServoStates".into());
-    } else {
-        let path = dir.join("feet.png");
-        let root = figure(&path, (1500, 900))?;
-        let e = draw_err(&path);
-        // Rows: left legs on top, right legs below; columns front to rear.
-        for (idx, area) in root.split_evenly((2, 3)).iter().enumerate() {
-            let series = vec![
-                Series {
-                    label: "commanded".into(),
-                    color: BLUE,
-                    points: commanded
-                        .iter()
-                        .map(|(_, f)| (f[idx][0], f[idx][2]))
-                        .collect(),
-                },
-                Series {
-                    label: "achieved (servo ticks, FK)".into(),
-                    color: RED,
-                    points: achieved
-                        .iter()
-                        .map(|(_, f)| (f[idx][0], f[idx][2]))
-                        .collect(),
-                },
-            ];
-            line_chart(
-                area,
-                &format!("{} foot, side view", LEG_NAMES[idx]),
-                "x forward (m)",
-                "z up (m)",
-                &series,
-                text,
-            )
-            .map_err(&e)?;
-        }
-        root.present().map_err(|x| e(x.to_string()))?;
-        plots.files.push(path.clone());
+/// Publish intervals of these topics are the loop timing histograms.
+const LOOP_TOPICS: [&str; 5] = [
+    services::GAIT_FEET,
+    services::IK_JOINTS,
+    services::SERVO_STATE,
+    services::IMU_SAMPLE,
+    services::SIM_TRUTH,
+];
 
-        let path = dir.join("feet_lf.png");
-        let root = figure(&path, (1400, 800))?;
-        let e = draw_err(&path);
-        let areas = root.split_evenly((2, 1));
-        for (axis, (area, name)) in areas.iter().zip(["x forward", "z up"]).enumerate() {
-            let k = if axis == 0 { 0 } else { 2 };
-            let series = vec![
-                Series {
-                    label: "commanded".into(),
-                    color: BLUE,
-                    points: commanded
-                        .iter()
-                        .map(|(ns, f)| (secs(t0, *ns), f[0][k]))
-                        .collect(),
-                },
-                Series {
-                    label: "achieved".into(),
-                    color: RED,
-                    points: achieved
-                        .iter()
-                        .map(|(ns, f)| (secs(t0, *ns), f[0][k]))
-                        .collect(),
-                },
-            ];
-            line_chart(
-                area,
-                &format!("LF foot {name}, body frame"),
-                "time (s)",
-                "m",
-                &series,
-                text,
-            )
-            .map_err(&e)?;
+/// The figures' data gathered message by message, in memory that does not grow with the
+/// recording's length: time series as [`Envelope`]s (each bucket's lowest and highest sample,
+/// so spikes stay visible), the feet's side views as [`Thinned`] paths, histograms as
+/// [`Quantiles`]. A recording of a few minutes keeps every sample.
+#[derive(Debug, Clone)]
+pub struct PlotData {
+    model: LegModel,
+    t0: Option<u64>,
+    /// Per leg, the (x, z) side view: commanded, achieved.
+    side: [[Thinned; LEGS]; 2],
+    /// The front-left foot's x and z against time: commanded, achieved.
+    lf: [[Envelope; 2]; 2],
+    has_truth: bool,
+    /// Body roll and pitch from the truth, floor roll and pitch, body roll and pitch from the IMU.
+    attitude: [Envelope; 6],
+    last_stamp: [u64; LOOP_TOPICS.len()],
+    intervals: [Quantiles; LOOP_TOPICS.len()],
+    exec: std::collections::BTreeMap<String, Quantiles>,
+    latency: [Envelope; 3],
+}
+
+impl PlotData {
+    /// Empty figures; achieved feet are computed with `desc`'s kinematics.
+    pub fn new(desc: &RobotDescription) -> Self {
+        Self {
+            model: LegModel::new(desc),
+            t0: None,
+            side: Default::default(),
+            lf: Default::default(),
+            has_truth: false,
+            attitude: Default::default(),
+            last_stamp: [0; LOOP_TOPICS.len()],
+            intervals: Default::default(),
+            exec: Default::default(),
+            latency: Default::default(),
         }
-        root.present().map_err(|x| e(x.to_string()))?;
-        plots.files.push(path.clone());
     }
 
-    // Balance.
-    let has_truth = rec.of_kind(Kind::BodyTruth).next().is_some();
-    let attitude: Vec<(f64, [f64; 2], Option<[f64; 2]>)> = rec
-        .messages
-        .iter()
-        .filter_map(|r| match &r.message {
-            AnyMessage::BodyTruth(t) => Some((
-                secs(t0, r.log_time_ns),
-                [t.rpy_rad[0], t.rpy_rad[1]],
-                Some([t.floor_rpy_rad[0], t.floor_rpy_rad[1]]),
-            )),
-            AnyMessage::ImuSample(s) if !has_truth => {
-                Some((secs(t0, r.log_time_ns), [s.rpy_rad[0], s.rpy_rad[1]], None))
-            }
-            _ => None,
-        })
-        .collect();
-    if attitude.is_empty() {
-        plots
-            .skipped
-            .push("balance.png: no BodyTruth or ImuSample".into());
-    } else {
-        let path = dir.join("balance.png");
-        let root = figure(&path, (1400, 700))?;
-        let e = draw_err(&path);
+    /// Takes one message, in file order.
+    pub fn push(&mut self, r: &Recorded) {
+        let ns = r.log_time_ns;
+        self.t0 = Some(self.t0.map_or(ns, |t| t.min(ns)));
         let deg = |v: f64| v.to_degrees();
-        let mut series = vec![
-            Series {
-                label: "body roll".into(),
-                color: RED,
-                points: attitude.iter().map(|(t, rp, _)| (*t, deg(rp[0]))).collect(),
-            },
-            Series {
-                label: "body pitch".into(),
-                color: BLUE,
-                points: attitude.iter().map(|(t, rp, _)| (*t, deg(rp[1]))).collect(),
-            },
-        ];
-        if has_truth {
-            series.push(Series {
-                label: "floor roll".into(),
-                color: RGBColor(240, 160, 160),
-                points: attitude
-                    .iter()
-                    .filter_map(|(t, _, f)| f.map(|f| (*t, deg(f[0]))))
-                    .collect(),
-            });
-            series.push(Series {
-                label: "floor pitch".into(),
-                color: RGBColor(150, 170, 240),
-                points: attitude
-                    .iter()
-                    .filter_map(|(t, _, f)| f.map(|f| (*t, deg(f[1]))))
-                    .collect(),
-            });
-        }
-        let source = if has_truth { "ground truth" } else { "IMU" };
-        line_chart(
-            &root,
-            &format!("Body roll and pitch ({source})"),
-            "time (s)",
-            "degrees",
-            &series,
-            text,
-        )
-        .map_err(&e)?;
-        root.present().map_err(|x| e(x.to_string()))?;
-        plots.files.push(path.clone());
-    }
-
-    // Loop timing.
-    let loop_topics = [
-        services::GAIT_FEET,
-        services::IK_JOINTS,
-        services::SERVO_STATE,
-        services::IMU_SAMPLE,
-        services::SIM_TRUTH,
-    ];
-    let mut hists: Vec<(String, Vec<f64>, RGBColor)> = Vec::new();
-    for topic in loop_topics {
-        let stamps: Vec<u64> = rec
-            .of_topic(topic)
-            .map(|r| r.message.header().stamp_ns)
-            .filter(|s| *s != 0)
-            .collect();
-        let intervals: Vec<f64> = stamps
-            .windows(2)
-            .filter(|w| w[1] > w[0])
-            .map(|w| (w[1] - w[0]) as f64 / 1e6)
-            .collect();
-        if !intervals.is_empty() {
-            hists.push((format!("{topic}: publish interval"), intervals, BLUE));
-        }
-    }
-    let mut diag: std::collections::BTreeMap<String, Vec<f64>> = std::collections::BTreeMap::new();
-    for r in rec.of_kind(Kind::Diagnostics) {
-        if let AnyMessage::Diagnostics(d) = &r.message {
-            diag.entry(hexapod_types::read_fixed_text(&d.process))
-                .or_default()
-                .push(f64::from(d.exec_median_us) / 1e3);
-        }
-    }
-    for (process, v) in diag {
-        hists.push((
-            format!("{process}: handling time (median per s)"),
-            v,
-            RGBColor(0, 140, 70),
-        ));
-    }
-    if hists.is_empty() {
-        plots
-            .skipped
-            .push("loop_timing.png: no loop topics or diagnostics".into());
-    } else {
-        let path = dir.join("loop_timing.png");
-        let cols = 3usize;
-        let rows = hists.len().div_ceil(cols);
-        let root = figure(&path, (1500, 330 * rows as u32))?;
-        let e = draw_err(&path);
-        for (area, (title, v, color)) in root.split_evenly((rows, cols)).iter().zip(&hists) {
-            histogram(area, title, "ms", v, *color, text).map_err(&e)?;
-        }
-        root.present().map_err(|x| e(x.to_string()))?;
-        plots.files.push(path.clone());
-    }
-
-    // Latency.
-    let colors = [BLUE, RED, RGBColor(0, 140, 70)];
-    let series: Vec<Series> = LATENCY_TOPICS
-        .iter()
-        .zip(colors)
-        .map(|(topic, color)| Series {
-            label: topic.to_string(),
-            color,
-            points: latencies_ms(rec, topic)
+        match &r.message {
+            AnyMessage::FootTargets(f) => self.feet(0, ns, &f.feet_m),
+            AnyMessage::ServoStates(s) => {
+                let feet = self.model.from_ticks(&s.present_ticks).map(|p| p[3]);
+                self.feet(1, ns, &feet);
+            }
+            AnyMessage::BodyTruth(t) => {
+                self.has_truth = true;
+                for (k, v) in [
+                    t.rpy_rad[0],
+                    t.rpy_rad[1],
+                    t.floor_rpy_rad[0],
+                    t.floor_rpy_rad[1],
+                ]
                 .into_iter()
-                .map(|(ns, l)| (secs(t0, ns), l))
-                .collect(),
-        })
-        .filter(|s| !s.points.is_empty())
-        .collect();
-    if series.is_empty() {
-        plots
-            .skipped
-            .push("latency.png: no messages with origin stamps".into());
-    } else {
-        let path = dir.join("latency.png");
-        let root = figure(&path, (1400, 700))?;
-        let e = draw_err(&path);
-        line_chart(
-            &root,
-            "End-to-end latency (stamp - origin)",
-            "time (s)",
-            "ms",
-            &series,
-            text,
-        )
-        .map_err(&e)?;
-        root.present().map_err(|x| e(x.to_string()))?;
-        plots.files.push(path.clone());
+                .enumerate()
+                {
+                    self.attitude[k].push(ns, deg(v));
+                }
+            }
+            AnyMessage::ImuSample(s) => {
+                self.attitude[4].push(ns, deg(s.rpy_rad[0]));
+                self.attitude[5].push(ns, deg(s.rpy_rad[1]));
+            }
+            AnyMessage::Diagnostics(d) => {
+                let process = hexapod_types::read_fixed_text(&d.process);
+                let q = match self.exec.get_mut(&process) {
+                    Some(q) => q,
+                    None => self.exec.entry(process).or_default(),
+                };
+                q.push(f64::from(d.exec_median_us) / 1e3);
+            }
+            _ => {}
+        }
+        let h = r.message.header();
+        if let Some(i) = LOOP_TOPICS.iter().position(|t| *t == &*r.topic)
+            && h.stamp_ns != 0
+        {
+            let prev = std::mem::replace(&mut self.last_stamp[i], h.stamp_ns);
+            if prev != 0 && h.stamp_ns > prev {
+                self.intervals[i].push((h.stamp_ns - prev) as f64 / 1e6);
+            }
+        }
+        if let Some(i) = LATENCY_TOPICS.iter().position(|t| *t == &*r.topic)
+            && h.origin_ns != 0
+            && h.stamp_ns >= h.origin_ns
+        {
+            self.latency[i].push(ns, (h.stamp_ns - h.origin_ns) as f64 / 1e6);
+        }
     }
-    Ok(plots)
+
+    fn feet(&mut self, which: usize, ns: u64, feet: &[[f64; 3]; LEGS]) {
+        for (leg, f) in feet.iter().enumerate() {
+            self.side[which][leg].push((f[0], f[2]));
+        }
+        self.lf[which][0].push(ns, feet[0][0]);
+        self.lf[which][1].push(ns, feet[0][2]);
+    }
+
+    /// Draws every figure there is data for into `dir`.
+    pub fn draw(&self, dir: &Path) -> Result<Plots, PlotError> {
+        std::fs::create_dir_all(dir).map_err(|error| PlotError::Dir {
+            path: dir.to_path_buf(),
+            error,
+        })?;
+        let text = font_available();
+        let mut plots = Plots {
+            with_text: text,
+            ..Plots::default()
+        };
+        let t0 = self.t0.unwrap_or(0);
+        let timed = |e: &Envelope| -> Vec<(f64, f64)> {
+            e.points()
+                .into_iter()
+                .map(|(ns, y)| (secs(t0, ns), y))
+                .collect()
+        };
+
+        // Foot trajectories.
+        if self.lf[0][0].is_empty() && self.lf[1][0].is_empty() {
+            plots
+                .skipped
+                .push("feet.png: no FootTargets or ServoStates".into());
+        } else {
+            let path = dir.join("feet.png");
+            let root = figure(&path, (1500, 900))?;
+            let e = draw_err(&path);
+            // Rows: left legs on top, right legs below; columns front to rear.
+            for (idx, area) in root.split_evenly((2, 3)).iter().enumerate() {
+                let series = vec![
+                    Series {
+                        label: "commanded".into(),
+                        color: BLUE,
+                        points: self.side[0][idx].points().to_vec(),
+                    },
+                    Series {
+                        label: "achieved (servo ticks, FK)".into(),
+                        color: RED,
+                        points: self.side[1][idx].points().to_vec(),
+                    },
+                ];
+                line_chart(
+                    area,
+                    &format!("{} foot, side view", LEG_NAMES[idx]),
+                    "x forward (m)",
+                    "z up (m)",
+                    &series,
+                    text,
+                )
+                .map_err(&e)?;
+            }
+            root.present().map_err(|x| e(x.to_string()))?;
+            plots.files.push(path.clone());
+
+            let path = dir.join("feet_lf.png");
+            let root = figure(&path, (1400, 800))?;
+            let e = draw_err(&path);
+            let areas = root.split_evenly((2, 1));
+            for (axis, (area, name)) in areas.iter().zip(["x forward", "z up"]).enumerate() {
+                let series = vec![
+                    Series {
+                        label: "commanded".into(),
+                        color: BLUE,
+                        points: timed(&self.lf[0][axis]),
+                    },
+                    Series {
+                        label: "achieved".into(),
+                        color: RED,
+                        points: timed(&self.lf[1][axis]),
+                    },
+                ];
+                line_chart(
+                    area,
+                    &format!("LF foot {name}, body frame"),
+                    "time (s)",
+                    "m",
+                    &series,
+                    text,
+                )
+                .map_err(&e)?;
+            }
+            root.present().map_err(|x| e(x.to_string()))?;
+            plots.files.push(path.clone());
+        }
+
+        // Balance.
+        let body = if self.has_truth { 0 } else { 4 };
+        if self.attitude[body].is_empty() {
+            plots
+                .skipped
+                .push("balance.png: no BodyTruth or ImuSample".into());
+        } else {
+            let path = dir.join("balance.png");
+            let root = figure(&path, (1400, 700))?;
+            let e = draw_err(&path);
+            let mut series = vec![
+                Series {
+                    label: "body roll".into(),
+                    color: RED,
+                    points: timed(&self.attitude[body]),
+                },
+                Series {
+                    label: "body pitch".into(),
+                    color: BLUE,
+                    points: timed(&self.attitude[body + 1]),
+                },
+            ];
+            if self.has_truth {
+                series.push(Series {
+                    label: "floor roll".into(),
+                    color: RGBColor(240, 160, 160),
+                    points: timed(&self.attitude[2]),
+                });
+                series.push(Series {
+                    label: "floor pitch".into(),
+                    color: RGBColor(150, 170, 240),
+                    points: timed(&self.attitude[3]),
+                });
+            }
+            let source = if self.has_truth {
+                "ground truth"
+            } else {
+                "IMU"
+            };
+            line_chart(
+                &root,
+                &format!("Body roll and pitch ({source})"),
+                "time (s)",
+                "degrees",
+                &series,
+                text,
+            )
+            .map_err(&e)?;
+            root.present().map_err(|x| e(x.to_string()))?;
+            plots.files.push(path.clone());
+        }
+
+        // Loop timing.
+        let mut hists: Vec<(String, &Quantiles, RGBColor)> = Vec::new();
+        for (topic, q) in LOOP_TOPICS.iter().zip(&self.intervals) {
+            if !q.is_empty() {
+                hists.push((format!("{topic}: publish interval"), q, BLUE));
+            }
+        }
+        for (process, q) in &self.exec {
+            hists.push((
+                format!("{process}: handling time (median per s)"),
+                q,
+                RGBColor(0, 140, 70),
+            ));
+        }
+        if hists.is_empty() {
+            plots
+                .skipped
+                .push("loop_timing.png: no loop topics or diagnostics".into());
+        } else {
+            let path = dir.join("loop_timing.png");
+            let cols = 3usize;
+            let rows = hists.len().div_ceil(cols);
+            let root = figure(&path, (1500, 330 * rows as u32))?;
+            let e = draw_err(&path);
+            for (area, (title, q, color)) in root.split_evenly((rows, cols)).iter().zip(&hists) {
+                histogram(area, title, "ms", q, *color, text).map_err(&e)?;
+            }
+            root.present().map_err(|x| e(x.to_string()))?;
+            plots.files.push(path.clone());
+        }
+
+        // Latency.
+        let colors = [BLUE, RED, RGBColor(0, 140, 70)];
+        let series: Vec<Series> = LATENCY_TOPICS
+            .iter()
+            .zip(colors)
+            .zip(&self.latency)
+            .map(|((topic, color), env)| Series {
+                label: topic.to_string(),
+                color,
+                points: timed(env),
+            })
+            .filter(|s| !s.points.is_empty())
+            .collect();
+        if series.is_empty() {
+            plots
+                .skipped
+                .push("latency.png: no messages with origin stamps".into());
+        } else {
+            let path = dir.join("latency.png");
+            let root = figure(&path, (1400, 700))?;
+            let e = draw_err(&path);
+            line_chart(
+                &root,
+                "End-to-end latency (stamp - origin)",
+                "time (s)",
+                "ms",
+                &series,
+                text,
+            )
+            .map_err(&e)?;
+            root.present().map_err(|x| e(x.to_string()))?;
+            plots.files.push(path.clone());
+        }
+        Ok(plots)
+    }
 }

@@ -88,44 +88,198 @@ impl Recording {
     }
 }
 
-/// Reads `path`; topics not selected by `filter` are counted but not decoded.
+/// Reads `path` into memory; topics not selected by `filter` are counted but not decoded.
 ///
-/// The file is streamed (only the decoded messages are kept in memory, not the file), so a
-/// recording larger than the decoded messages still reads.
+/// Built on [`RecordingStream`]: the file is streamed, but every decoded message is kept. For a
+/// long recording use the stream itself (the report and the replay do), whose memory does not
+/// grow with the file.
 pub fn read_recording(path: &Path, filter: &TopicFilter) -> Result<Recording, ReadError> {
-    let io = |error| ReadError::Io {
-        path: path.to_path_buf(),
-        error,
-    };
-    let not_mcap = |detail: String| ReadError::NotMcap {
-        path: path.to_path_buf(),
-        detail,
-    };
-    let mut file = File::open(path).map_err(io)?;
-    let mut head = Vec::with_capacity(64 * 1024);
-    (&mut file)
-        .take(64 * 1024)
-        .read_to_end(&mut head)
-        .map_err(io)?;
-    if !head.starts_with(mcap::MAGIC) {
-        return Err(not_mcap(NO_MAGIC.into()));
+    let mut stream = RecordingStream::open(path, filter)?;
+    let messages: Vec<Recorded> = stream.by_ref().collect();
+    Ok(stream.into_recording(messages))
+}
+
+/// A recording read message by message: memory is one chunk of the file and the per-topic
+/// counts, whatever the file's length. Iterating yields the decoded messages of the selected
+/// topics in file order; it ends at the end of the file or at the first unreadable record (a
+/// tail cut off by a kill), whose reason is then [`RecordingStream::stopped_early`].
+pub struct RecordingStream {
+    path: PathBuf,
+    has_summary: bool,
+    metadata: BTreeMap<String, String>,
+    inner: mcap::io::MessageReader<BufReader<File>>,
+    filter: TopicFilter,
+    topics: BTreeMap<String, TopicInfo>,
+    topic_names: BTreeMap<String, Arc<str>>,
+    stopped_early: Option<String>,
+    done: bool,
+}
+
+impl RecordingStream {
+    /// Opens `path`: checks the magic, whether the file has its summary, and reads the `hexapod`
+    /// metadata from the file's head; nothing else is read yet.
+    pub fn open(path: &Path, filter: &TopicFilter) -> Result<Self, ReadError> {
+        let io = |error| ReadError::Io {
+            path: path.to_path_buf(),
+            error,
+        };
+        let mut file = File::open(path).map_err(io)?;
+        let mut head = Vec::with_capacity(64 * 1024);
+        (&mut file)
+            .take(64 * 1024)
+            .read_to_end(&mut head)
+            .map_err(io)?;
+        if !head.starts_with(mcap::MAGIC) {
+            return Err(ReadError::NotMcap {
+                path: path.to_path_buf(),
+                detail: NO_MAGIC.into(),
+            });
+        }
+        let has_summary = has_summary(&mut file).map_err(io)?;
+        file.seek(SeekFrom::Start(0)).map_err(io)?;
+        let options = mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true);
+        Ok(Self {
+            path: path.to_path_buf(),
+            has_summary,
+            // The metadata record comes before the first chunk: the file's head holds it.
+            metadata: read_metadata(&head),
+            inner: mcap::io::MessageReader::new_with_options(
+                BufReader::with_capacity(256 * 1024, file),
+                options,
+            ),
+            filter: filter.clone(),
+            topics: BTreeMap::new(),
+            topic_names: BTreeMap::new(),
+            stopped_early: None,
+            done: false,
+        })
     }
-    let has_summary = has_summary(&mut file).map_err(io)?;
-    file.seek(SeekFrom::Start(0)).map_err(io)?;
-    let options = mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true);
-    let stream = mcap::io::MessageReader::new_with_options(
-        BufReader::with_capacity(256 * 1024, file),
-        options,
-    );
-    let mut rec = Recording {
-        path: path.to_path_buf(),
-        has_summary,
-        // The metadata record comes before the first chunk: the file's head holds it.
-        metadata: read_metadata(&head),
-        ..Recording::default()
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Whether the file has its summary (false after a kill: read by streaming).
+    pub fn has_summary(&self) -> bool {
+        self.has_summary
+    }
+
+    /// The `hexapod` metadata record, if any.
+    pub fn metadata(&self) -> &BTreeMap<String, String> {
+        &self.metadata
+    }
+
+    /// Every topic seen so far with its counts (Foxglove topics included).
+    pub fn topics(&self) -> &BTreeMap<String, TopicInfo> {
+        &self.topics
+    }
+
+    /// Why reading stopped before the end of the file, once it did.
+    pub fn stopped_early(&self) -> Option<&str> {
+        self.stopped_early.as_deref()
+    }
+
+    /// The stream's facts around `messages` (what [`read_recording`] returns).
+    pub fn into_recording(self, messages: Vec<Recorded>) -> Recording {
+        Recording {
+            path: self.path,
+            messages,
+            topics: self.topics,
+            has_summary: self.has_summary,
+            stopped_early: self.stopped_early,
+            metadata: self.metadata,
+        }
+    }
+}
+
+impl std::fmt::Debug for RecordingStream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordingStream")
+            .field("path", &self.path)
+            .field("has_summary", &self.has_summary)
+            .field("topics", &self.topics.len())
+            .field("stopped_early", &self.stopped_early)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Iterator for RecordingStream {
+    type Item = Recorded;
+
+    fn next(&mut self) -> Option<Recorded> {
+        while !self.done {
+            let m = match self.inner.next() {
+                Some(Ok(m)) => m,
+                Some(Err(e)) => {
+                    self.stopped_early = Some(e.to_string());
+                    self.done = true;
+                    break;
+                }
+                None => {
+                    self.done = true;
+                    break;
+                }
+            };
+            if let Some(r) = take(&mut self.topics, &mut self.topic_names, &self.filter, &m) {
+                return Some(r);
+            }
+        }
+        None
+    }
+}
+
+/// Counts `m` in `topics` and decodes it if its topic is selected and its schema is a kind.
+fn take(
+    topics: &mut BTreeMap<String, TopicInfo>,
+    topic_names: &mut BTreeMap<String, Arc<str>>,
+    filter: &TopicFilter,
+    m: &mcap::Message<'_>,
+) -> Option<Recorded> {
+    let topic = m.channel.topic.as_str();
+    let schema = m
+        .channel
+        .schema
+        .as_ref()
+        .map(|s| s.name.as_str())
+        .unwrap_or_default();
+    let info = match topics.get_mut(topic) {
+        Some(info) => info,
+        None => topics
+            .entry(topic.to_string())
+            .or_insert_with(|| TopicInfo {
+                schema: schema.to_string(),
+                first_ns: m.log_time,
+                ..TopicInfo::default()
+            }),
     };
-    ingest(&mut rec, stream, filter);
-    Ok(rec)
+    info.count += 1;
+    info.first_ns = info.first_ns.min(m.log_time);
+    info.last_ns = info.last_ns.max(m.log_time);
+    let kind = Kind::from_type_name(schema)?;
+    if !filter.matches(topic) {
+        return None;
+    }
+    match kind.decode_json(&m.data) {
+        Ok(message) => {
+            let name = match topic_names.get(topic) {
+                Some(n) => n.clone(),
+                None => topic_names
+                    .entry(topic.to_string())
+                    .or_insert_with(|| Arc::from(topic))
+                    .clone(),
+            };
+            Some(Recorded {
+                topic: name,
+                log_time_ns: m.log_time,
+                message,
+            })
+        }
+        Err(_) => {
+            info.undecodable += 1;
+            None
+        }
+    }
 }
 
 /// Reads a recording from memory.
@@ -173,50 +327,16 @@ fn ingest<'a>(
 ) {
     let mut topic_names: BTreeMap<String, Arc<str>> = BTreeMap::new();
     for item in stream {
-        let m = match item {
-            Ok(m) => m,
+        match item {
+            Ok(m) => {
+                if let Some(r) = take(&mut rec.topics, &mut topic_names, filter, &m) {
+                    rec.messages.push(r);
+                }
+            }
             Err(e) => {
                 rec.stopped_early = Some(e.to_string());
                 break;
             }
-        };
-        let topic = m.channel.topic.as_str();
-        let schema = m
-            .channel
-            .schema
-            .as_ref()
-            .map(|s| s.name.clone())
-            .unwrap_or_default();
-        let info = rec
-            .topics
-            .entry(topic.to_string())
-            .or_insert_with(|| TopicInfo {
-                schema: schema.clone(),
-                first_ns: m.log_time,
-                ..TopicInfo::default()
-            });
-        info.count += 1;
-        info.first_ns = info.first_ns.min(m.log_time);
-        info.last_ns = info.last_ns.max(m.log_time);
-        let Some(kind) = Kind::from_type_name(&schema) else {
-            continue;
-        };
-        if !filter.matches(topic) {
-            continue;
-        }
-        match kind.decode_json(&m.data) {
-            Ok(message) => {
-                let name = topic_names
-                    .entry(topic.to_string())
-                    .or_insert_with(|| Arc::from(topic))
-                    .clone();
-                rec.messages.push(Recorded {
-                    topic: name,
-                    log_time_ns: m.log_time,
-                    message,
-                });
-            }
-            Err(_) => info.undecodable += 1,
         }
     }
 }

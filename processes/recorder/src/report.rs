@@ -1,7 +1,9 @@
 //! The run summary: what a person wants to know after a run, read from a recording.
 //!
-//! [`analyse`] turns a [`Recording`] into a [`Report`] (plain numbers, tested on synthetic
-//! files); its `Display` is the text the launcher prints at the end of a sim run.
+//! [`Analyser`] takes a recording message by message (streamed from the file by
+//! [`analyse_file`], or from memory by [`analyse`]) in memory that does not grow with its length
+//! and gives a [`Report`] (plain numbers, tested on synthetic files); its `Display` is the text
+//! the launcher prints at the end of a sim run.
 //!
 //! - Motion: distance and heading achieved (ground truth) against those commanded (the
 //!   MotionCommands integrated with each held until the next, STOP/SIT counting as zero).
@@ -10,17 +12,20 @@
 //! - Latency per hop from the origin stamps (`stamp_ns - origin_ns`).
 //! - Each process's loop timing from its Diagnostics; faults; message counts per topic.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use hexapod_types::messages::{
     feet_flags, imu_status, leg_status, motion_flags, servo_error, sim_command,
 };
-use hexapod_types::{read_fixed_text, services};
+use hexapod_types::{Diagnostics, MotionCommand, SimControl, read_fixed_text, services};
 
-use crate::kinds::{AnyMessage, Kind};
-use crate::read::Recording;
+use crate::TopicFilter;
+use crate::kinds::AnyMessage;
+use crate::read::{ReadError, Recorded, Recording, RecordingStream, TopicInfo};
+use crate::stats::Quantiles;
 
 /// Level means within this of zero roll and pitch.
 pub const LEVEL_TOLERANCE_DEG: f64 = 1.0;
@@ -133,40 +138,488 @@ pub struct Report {
     pub topics: Vec<TopicCount>,
 }
 
-/// Reads the recording into a report.
+/// Reads an in-memory recording into a report (the same numbers [`Analyser`] gives when the
+/// file is streamed).
 pub fn analyse(rec: &Recording) -> Report {
-    let t0 = rec
-        .messages
-        .iter()
-        .map(|m| m.log_time_ns)
-        .min()
-        .unwrap_or(0);
-    let t_end = rec
-        .messages
-        .iter()
-        .map(|m| m.log_time_ns)
-        .max()
-        .unwrap_or(0);
-    let secs = |ns: u64| ns.saturating_sub(t0) as f64 / 1e9;
-    Report {
-        path: rec.path.clone(),
-        complete: rec.has_summary,
-        stopped_early: rec.stopped_early.clone(),
-        duration_s: secs(t_end),
-        motion: motion(rec, t0, t_end),
-        balance: balance(rec, t0, t_end),
-        latency: latency(rec),
-        loops: loops(rec),
-        faults: faults(rec, t0),
-        topics: rec
-            .topics
+    let mut a = Analyser::default();
+    for m in &rec.messages {
+        a.push(m);
+    }
+    a.finish(
+        &rec.path,
+        rec.has_summary,
+        rec.stopped_early.clone(),
+        &rec.topics,
+    )
+}
+
+/// Streams `path` into a report: memory does not grow with the file's length.
+pub fn analyse_file(path: &Path) -> Result<Report, ReadError> {
+    let mut stream = RecordingStream::open(path, &TopicFilter::all())?;
+    let mut a = Analyser::default();
+    for m in stream.by_ref() {
+        a.push(&m);
+    }
+    Ok(a.finish(
+        path,
+        stream.has_summary(),
+        stream.stopped_early().map(str::to_string),
+        stream.topics(),
+    ))
+}
+
+/// How far (log time) a floor event may come after attitude samples it covers in the file, and
+/// still have them counted in its window: the samples wait this long before they are judged.
+pub const REORDER_LAG_NS: u64 = 5_000_000_000;
+
+/// Distinct process fault texts listed; more are counted in one line.
+pub const MAX_FAULT_TEXTS: usize = 256;
+
+/// The run summary computed message by message, in memory bounded by the number of topics,
+/// processes, floor events and distinct fault texts (not by the recording's length).
+///
+/// Every number equals the in-memory computation except the latency and loop medians and p99
+/// beyond [`crate::stats::EXACT_CAP`] samples per hop or process, which are then within 2^-13
+/// (0.012 %) of the exact value ([`Quantiles`]); and a floor event that arrives in the file
+/// more than [`REORDER_LAG_NS`] after the attitude samples of its window does not see them.
+#[derive(Debug, Clone, Default)]
+pub struct Analyser {
+    t0: Option<u64>,
+    t_end: u64,
+    truth_first: Option<[f64; 3]>,
+    truth_prev: Option<([f64; 3], f64)>,
+    path_m: f64,
+    heading_rad: f64,
+    fell_ns: Option<u64>,
+    cmd_pending: Option<(u64, MotionCommand)>,
+    cmd_pose: [f64; 3],
+    any_cmd: bool,
+    has_truth: bool,
+    events: Vec<EventAcc>,
+    attitude: VecDeque<Attitude>,
+    latency: [Quantiles; 3],
+    loops: BTreeMap<String, LoopAcc>,
+    fault_first: BTreeMap<(String, String), u64>,
+    fault_texts_over: u64,
+    projected: u64,
+    kept: u64,
+    clamped: u64,
+    slowed: u64,
+    halted: u64,
+    servo_errors: u64,
+    error_bits_seen: u8,
+    offline: u64,
+    imu_faults: u64,
+    last_seq: BTreeMap<Arc<str>, u64>,
+    gaps: BTreeMap<Arc<str>, u64>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Attitude {
+    ns: u64,
+    rp: [f64; 2],
+    truth: bool,
+}
+
+#[derive(Debug, Clone)]
+struct EventAcc {
+    at: u64,
+    done: u64,
+    command: SimControl,
+    ramp_s: f64,
+    truth: LevelAcc,
+    imu: LevelAcc,
+}
+
+/// The body's attitude over one event's window, for one source.
+#[derive(Debug, Clone, Copy, Default)]
+struct LevelAcc {
+    max: [f64; 2],
+    after_any: bool,
+    /// Whether the latest sample after the tilt finished was out of tolerance.
+    bad: bool,
+    /// The first sample back in tolerance after the latest bad one.
+    level_ns: Option<u64>,
+    any_bad: bool,
+}
+
+impl LevelAcc {
+    fn add(&mut self, ns: u64, rp: [f64; 2], done: u64) {
+        self.max[0] = self.max[0].max(rp[0].abs());
+        self.max[1] = self.max[1].max(rp[1].abs());
+        if ns < done {
+            return;
+        }
+        self.after_any = true;
+        let tol = LEVEL_TOLERANCE_DEG.to_radians();
+        if rp[0].abs() > tol || rp[1].abs() > tol {
+            self.bad = true;
+            self.any_bad = true;
+            self.level_ns = None;
+        } else if self.bad {
+            self.bad = false;
+            self.level_ns = Some(ns);
+        }
+    }
+
+    fn time_to_level_s(&self, done: u64) -> Option<f64> {
+        if !self.any_bad {
+            return self.after_any.then_some(0.0);
+        }
+        self.level_ns.map(|ns| ns.saturating_sub(done) as f64 / 1e9)
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+struct LoopAcc {
+    reports: usize,
+    period_median: Quantiles,
+    exec_median: Quantiles,
+    period_max: f64,
+    exec_max: f64,
+    wakeups: f64,
+    last: Diagnostics,
+}
+
+impl Analyser {
+    /// Takes one message, in file order.
+    pub fn push(&mut self, r: &Recorded) {
+        let ns = r.log_time_ns;
+        self.t0 = Some(self.t0.map_or(ns, |t| t.min(ns)));
+        self.t_end = self.t_end.max(ns);
+        match &r.message {
+            AnyMessage::BodyTruth(t) => {
+                self.has_truth = true;
+                let pos = t.position_m;
+                self.truth_first.get_or_insert(pos);
+                if let Some((p, yaw)) = self.truth_prev {
+                    self.path_m += (pos[0] - p[0]).hypot(pos[1] - p[1]);
+                    self.heading_rad += wrap(t.rpy_rad[2] - yaw);
+                }
+                self.truth_prev = Some((pos, t.rpy_rad[2]));
+                if t.fallen != 0 && self.fell_ns.is_none() {
+                    self.fell_ns = Some(ns);
+                }
+                self.attitude.push_back(Attitude {
+                    ns,
+                    rp: [t.rpy_rad[0], t.rpy_rad[1]],
+                    truth: true,
+                });
+            }
+            AnyMessage::ImuSample(s) => {
+                self.imu_faults += u64::from(s.status == imu_status::FAULT);
+                self.attitude.push_back(Attitude {
+                    ns,
+                    rp: [s.rpy_rad[0], s.rpy_rad[1]],
+                    truth: false,
+                });
+            }
+            AnyMessage::MotionCommand(c) => {
+                if let Some((at, prev)) = self.cmd_pending.replace((ns, *c)) {
+                    self.integrate(at, &prev, ns);
+                }
+                self.any_cmd = true;
+            }
+            AnyMessage::SimControl(c)
+                if c.command == sim_command::FLOOR_STEP || c.command == sim_command::FLOOR_RAMP =>
+            {
+                let ramp_s = if c.command == sim_command::FLOOR_RAMP && c.duration_s.is_finite() {
+                    c.duration_s.max(0.0)
+                } else {
+                    0.0
+                };
+                self.events.push(EventAcc {
+                    at: ns,
+                    done: ns.saturating_add((ramp_s * 1e9) as u64),
+                    command: *c,
+                    ramp_s,
+                    truth: LevelAcc::default(),
+                    imu: LevelAcc::default(),
+                });
+            }
+            AnyMessage::Diagnostics(d) => self.diagnostics(r, d),
+            AnyMessage::JointTargets(j) => {
+                for s in j.leg_status {
+                    match s {
+                        leg_status::PROJECTED => self.projected += 1,
+                        leg_status::KEPT_LAST => self.kept += 1,
+                        leg_status::CLAMPED => self.clamped += 1,
+                        _ => {}
+                    }
+                }
+            }
+            AnyMessage::FootTargets(f) => {
+                self.slowed += u64::from(f.flags & feet_flags::SLOWED != 0);
+                self.halted += u64::from(f.flags & feet_flags::HALTED != 0);
+            }
+            AnyMessage::ServoStates(s) => {
+                self.servo_errors += u64::from(s.error_bits.iter().any(|b| *b != 0));
+                self.error_bits_seen |= s.error_bits.iter().fold(0, |acc, b| acc | b);
+                self.offline += u64::from(s.online.contains(&0));
+            }
+            _ => {}
+        }
+        if let Some(i) = LATENCY_TOPICS.iter().position(|t| *t == &*r.topic) {
+            let h = r.message.header();
+            if h.origin_ns != 0 && h.stamp_ns >= h.origin_ns {
+                self.latency[i].push((h.stamp_ns - h.origin_ns) as f64 / 1e6);
+            }
+        }
+        let seq = r.message.header().seq;
+        match self.last_seq.get_mut(&r.topic) {
+            Some(prev) => {
+                if seq > *prev + 1 {
+                    *self.gaps.entry(r.topic.clone()).or_default() += seq - *prev - 1;
+                }
+                *prev = seq;
+            }
+            None => {
+                self.last_seq.insert(r.topic.clone(), seq);
+            }
+        }
+        // Attitude samples are judged once no floor event can still come for them.
+        while let Some(a) = self.attitude.front() {
+            if a.ns.saturating_add(REORDER_LAG_NS) >= self.t_end {
+                break;
+            }
+            let a = *a;
+            self.attitude.pop_front();
+            self.judge(a);
+        }
+    }
+
+    fn judge(&mut self, a: Attitude) {
+        let i = self.events.partition_point(|e| e.at <= a.ns);
+        let Some(e) = i.checked_sub(1).and_then(|i| self.events.get_mut(i)) else {
+            return;
+        };
+        let done = e.done;
+        if a.truth {
+            e.truth.add(a.ns, a.rp, done);
+        } else {
+            e.imu.add(a.ns, a.rp, done);
+        }
+    }
+
+    fn integrate(&mut self, at: u64, c: &MotionCommand, until: u64) {
+        let [x, y, th] = &mut self.cmd_pose;
+        let dt = until.saturating_sub(at) as f64 / 1e9;
+        let stopped = c.is_stop() || c.flags & motion_flags::SIT != 0;
+        let finite = |v: f64| if v.is_finite() && !stopped { v } else { 0.0 };
+        let (vx, vy, w) = (
+            finite(c.velocity_m_s[0]),
+            finite(c.velocity_m_s[1]),
+            finite(c.yaw_rate_rad_s),
+        );
+        let th1 = *th + w * dt;
+        if w.abs() < 1e-9 {
+            *x += (vx * th.cos() - vy * th.sin()) * dt;
+            *y += (vx * th.sin() + vy * th.cos()) * dt;
+        } else {
+            // Exact for a constant body velocity and yaw rate.
+            let (ds, dc) = (th1.sin() - th.sin(), th1.cos() - th.cos());
+            *x += (vx * ds + vy * dc) / w;
+            *y += (-vx * dc + vy * ds) / w;
+        }
+        *th = th1;
+    }
+
+    fn diagnostics(&mut self, r: &Recorded, d: &Diagnostics) {
+        let process = read_fixed_text(&d.process);
+        let text = read_fixed_text(&d.last_fault);
+        if d.faults > 0 && !text.is_empty() {
+            let key = (process.clone(), text);
+            if !self.fault_first.contains_key(&key) {
+                if self.fault_first.len() < MAX_FAULT_TEXTS {
+                    self.fault_first.insert(key, r.log_time_ns);
+                } else {
+                    self.fault_texts_over += 1;
+                }
+            }
+        }
+        let name = if process.is_empty() {
+            r.topic
+                .strip_prefix(services::DIAG_PREFIX)
+                .unwrap_or(&r.topic)
+                .to_string()
+        } else {
+            process
+        };
+        let l = self.loops.entry(name).or_default();
+        l.reports += 1;
+        l.period_median.push(f64::from(d.period_median_us));
+        l.exec_median.push(f64::from(d.exec_median_us));
+        l.period_max = l.period_max.max(f64::from(d.period_max_us));
+        l.exec_max = l.exec_max.max(f64::from(d.exec_max_us));
+        l.wakeups += f64::from(d.wakeups);
+        l.last = *d;
+    }
+
+    /// The report, with the file's facts the stream gathered.
+    pub fn finish(
+        mut self,
+        path: &Path,
+        complete: bool,
+        stopped_early: Option<String>,
+        topics: &BTreeMap<String, TopicInfo>,
+    ) -> Report {
+        while let Some(a) = self.attitude.pop_front() {
+            self.judge(a);
+        }
+        let t0 = self.t0.unwrap_or(0);
+        let t_end = self.t_end;
+        let secs = |ns: u64| ns.saturating_sub(t0) as f64 / 1e9;
+        let mut motion = Motion::default();
+        if let (Some(first), Some((last, _))) = (self.truth_first, self.truth_prev) {
+            let d = [last[0] - first[0], last[1] - first[1]];
+            motion.achieved_distance_m = Some(d[0].hypot(d[1]));
+            motion.achieved_path_m = Some(self.path_m);
+            motion.achieved_heading_deg = Some(self.heading_rad.to_degrees());
+            motion.fell_at_s = self.fell_ns.map(secs);
+        }
+        if let Some((at, c)) = self.cmd_pending.take() {
+            self.integrate(at, &c, t_end);
+        }
+        if self.any_cmd {
+            let [x, y, th] = self.cmd_pose;
+            motion.commanded_distance_m = Some(x.hypot(y));
+            motion.commanded_heading_deg = Some(th.to_degrees());
+        }
+        let has_truth = self.has_truth;
+        let balance = self
+            .events
             .iter()
-            .map(|(topic, info)| TopicCount {
-                topic: topic.clone(),
-                count: info.count,
-                rate_hz: rate(info.count, info.first_ns, info.last_ns),
+            .map(|e| {
+                let acc = if has_truth { &e.truth } else { &e.imu };
+                TiltEvent {
+                    at_s: secs(e.at),
+                    duration_s: e.ramp_s,
+                    floor_roll_pitch_deg: [
+                        e.command.floor_rpy_rad[0].to_degrees(),
+                        e.command.floor_rpy_rad[1].to_degrees(),
+                    ],
+                    max_abs_roll_pitch_deg: [acc.max[0].to_degrees(), acc.max[1].to_degrees()],
+                    time_to_level_s: acc.time_to_level_s(e.done),
+                    source: if has_truth { "truth" } else { "imu" },
+                }
             })
-            .collect(),
+            .collect();
+        let latency = LATENCY_TOPICS
+            .iter()
+            .zip(&self.latency)
+            .filter(|(_, q)| !q.is_empty())
+            .map(|(topic, q)| {
+                let (median_ms, p99_ms, max_ms) = q.median_p99_max();
+                Hop {
+                    topic: topic.to_string(),
+                    count: q.len() as usize,
+                    median_ms,
+                    p99_ms,
+                    max_ms,
+                }
+            })
+            .collect();
+        let loops = std::mem::take(&mut self.loops)
+            .into_iter()
+            .map(|(process, l)| LoopTiming {
+                reports: l.reports,
+                period_median_us: l.period_median.median_p99_max().0,
+                period_max_us: l.period_max,
+                exec_median_us: l.exec_median.median_p99_max().0,
+                exec_max_us: l.exec_max,
+                wakeups_per_s: l.wakeups / l.reports.max(1) as f64,
+                dropped: l.last.msgs_dropped,
+                faults: l.last.faults,
+                process,
+            })
+            .collect();
+        let faults = self.fault_lines(&secs, topics, stopped_early.as_deref());
+        Report {
+            path: path.to_path_buf(),
+            complete,
+            stopped_early,
+            duration_s: secs(t_end),
+            motion,
+            balance,
+            latency,
+            loops,
+            faults,
+            topics: topics
+                .iter()
+                .map(|(topic, info)| TopicCount {
+                    topic: topic.clone(),
+                    count: info.count,
+                    rate_hz: rate(info.count, info.first_ns, info.last_ns),
+                })
+                .collect(),
+        }
+    }
+
+    fn fault_lines(
+        &self,
+        secs: &dyn Fn(u64) -> f64,
+        topics: &BTreeMap<String, TopicInfo>,
+        stopped_early: Option<&str>,
+    ) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut first: Vec<_> = self.fault_first.iter().collect();
+        first.sort_by_key(|(_, ns)| **ns);
+        for ((process, text), ns) in first {
+            out.push(format!("{:.1} s  {process}: {text}", secs(*ns)));
+        }
+        if self.fault_texts_over > 0 {
+            out.push(format!(
+                "{} more reports of other fault texts (only the first {MAX_FAULT_TEXTS} are listed)",
+                self.fault_texts_over
+            ));
+        }
+        if let Some(ns) = self.fell_ns {
+            out.push(format!("{:.1} s  the robot fell", secs(ns)));
+        }
+        let servo_errors_what = format!(
+            "servo states with error bits set ({})",
+            servo_error::describe(self.error_bits_seen)
+        );
+        for (n, what) in [
+            (
+                self.projected,
+                "leg targets projected onto the reachable space (IK)",
+            ),
+            (self.kept, "leg targets unsolvable, last solution kept (IK)"),
+            (self.clamped, "leg solutions clamped to tick limits (IK)"),
+            (
+                self.slowed,
+                "control periods slowed for a leg near its workspace edge (gait)",
+            ),
+            (
+                self.halted,
+                "control periods halted for a leg at its workspace edge (gait)",
+            ),
+            (self.servo_errors, servo_errors_what.as_str()),
+            (self.offline, "servo states with a servo offline"),
+            (self.imu_faults, "IMU samples with the sensor not answering"),
+        ] {
+            if n > 0 {
+                out.push(format!("{n} {what}"));
+            }
+        }
+        for (topic, n) in &self.gaps {
+            out.push(format!("{n} messages missing on {topic} (sequence gaps)"));
+        }
+        for (topic, info) in topics {
+            if info.undecodable > 0 {
+                out.push(format!(
+                    "{} messages on {topic} do not decode as {} (written by another version?)",
+                    info.undecodable, info.schema
+                ));
+            }
+        }
+        if let Some(why) = stopped_early {
+            out.push(format!(
+                "the file ends early ({why}): read up to its last complete chunk"
+            ));
+        }
+        out
     }
 }
 
@@ -179,153 +632,9 @@ fn rate(count: u64, first_ns: u64, last_ns: u64) -> f64 {
     }
 }
 
-fn motion(rec: &Recording, t0: u64, t_end: u64) -> Motion {
-    let mut m = Motion::default();
-    let truths: Vec<_> = rec
-        .messages
-        .iter()
-        .filter_map(|r| match &r.message {
-            AnyMessage::BodyTruth(t) => Some((r.log_time_ns, t)),
-            _ => None,
-        })
-        .collect();
-    if let (Some((_, first)), Some((_, last))) = (truths.first(), truths.last()) {
-        let d = [
-            last.position_m[0] - first.position_m[0],
-            last.position_m[1] - first.position_m[1],
-        ];
-        m.achieved_distance_m = Some(d[0].hypot(d[1]));
-        let mut path = 0.0;
-        let mut heading = 0.0;
-        for w in truths.windows(2) {
-            let (a, b) = (w[0].1, w[1].1);
-            path += (b.position_m[0] - a.position_m[0]).hypot(b.position_m[1] - a.position_m[1]);
-            heading += wrap(b.rpy_rad[2] - a.rpy_rad[2]);
-        }
-        m.achieved_path_m = Some(path);
-        m.achieved_heading_deg = Some(heading.to_degrees());
-        m.fell_at_s = truths
-            .iter()
-            .find(|(_, t)| t.fallen != 0)
-            .map(|(ns, _)| ns.saturating_sub(t0) as f64 / 1e9);
-    }
-    let cmds: Vec<_> = rec
-        .messages
-        .iter()
-        .filter_map(|r| match &r.message {
-            AnyMessage::MotionCommand(c) => Some((r.log_time_ns, c)),
-            _ => None,
-        })
-        .collect();
-    if !cmds.is_empty() {
-        let (mut x, mut y, mut th) = (0.0f64, 0.0f64, 0.0f64);
-        for (i, (ns, c)) in cmds.iter().enumerate() {
-            let until = cmds.get(i + 1).map_or(t_end, |n| n.0);
-            let dt = until.saturating_sub(*ns) as f64 / 1e9;
-            let stopped = c.is_stop() || c.flags & motion_flags::SIT != 0;
-            let finite = |v: f64| if v.is_finite() && !stopped { v } else { 0.0 };
-            let (vx, vy, w) = (
-                finite(c.velocity_m_s[0]),
-                finite(c.velocity_m_s[1]),
-                finite(c.yaw_rate_rad_s),
-            );
-            let th1 = th + w * dt;
-            if w.abs() < 1e-9 {
-                x += (vx * th.cos() - vy * th.sin()) * dt;
-                y += (vx * th.sin() + vy * th.cos()) * dt;
-            } else {
-                // Exact for a constant body velocity and yaw rate.
-                let (ds, dc) = (th1.sin() - th.sin(), th1.cos() - th.cos());
-                x += (vx * ds + vy * dc) / w;
-                y += (-vx * dc + vy * ds) / w;
-            }
-            th = th1;
-        }
-        m.commanded_distance_m = Some(x.hypot(y));
-        m.commanded_heading_deg = Some(th.to_degrees());
-    }
-    m
-}
-
 fn wrap(a: f64) -> f64 {
     let tau = core::f64::consts::TAU;
     (a + core::f64::consts::PI).rem_euclid(tau) - core::f64::consts::PI
-}
-
-fn balance(rec: &Recording, t0: u64, t_end: u64) -> Vec<TiltEvent> {
-    let events: Vec<_> = rec
-        .messages
-        .iter()
-        .filter_map(|r| match &r.message {
-            AnyMessage::SimControl(c)
-                if c.command == sim_command::FLOOR_STEP || c.command == sim_command::FLOOR_RAMP =>
-            {
-                Some((r.log_time_ns, *c))
-            }
-            _ => None,
-        })
-        .collect();
-    if events.is_empty() {
-        return Vec::new();
-    }
-    let has_truth = rec.of_kind(Kind::BodyTruth).next().is_some();
-    let attitude: Vec<(u64, [f64; 2])> = rec
-        .messages
-        .iter()
-        .filter_map(|r| match &r.message {
-            AnyMessage::BodyTruth(t) => Some((r.log_time_ns, [t.rpy_rad[0], t.rpy_rad[1]])),
-            AnyMessage::ImuSample(s) if !has_truth => {
-                Some((r.log_time_ns, [s.rpy_rad[0], s.rpy_rad[1]]))
-            }
-            _ => None,
-        })
-        .collect();
-    let tol = LEVEL_TOLERANCE_DEG.to_radians();
-    events
-        .iter()
-        .enumerate()
-        .map(|(i, (at, c))| {
-            let next = events.get(i + 1).map_or(t_end.saturating_add(1), |e| e.0);
-            let ramp_s = if c.command == sim_command::FLOOR_RAMP && c.duration_s.is_finite() {
-                c.duration_s.max(0.0)
-            } else {
-                0.0
-            };
-            let done = at.saturating_add((ramp_s * 1e9) as u64);
-            let window: Vec<_> = attitude
-                .iter()
-                .filter(|(ns, _)| *ns >= *at && *ns < next)
-                .collect();
-            let mut max = [0.0f64; 2];
-            for (_, rp) in &window {
-                max[0] = max[0].max(rp[0].abs());
-                max[1] = max[1].max(rp[1].abs());
-            }
-            // The last sample out of tolerance after the tilt finished; level from the next one.
-            let after: Vec<_> = window.iter().filter(|(ns, _)| *ns >= done).collect();
-            let last_bad = after
-                .iter()
-                .rposition(|(_, rp)| rp[0].abs() > tol || rp[1].abs() > tol);
-            let time_to_level_s = match last_bad {
-                None if after.is_empty() => None,
-                None => Some(0.0),
-                Some(k) => after
-                    .get(k + 1)
-                    .map(|(ns, _)| ns.saturating_sub(done) as f64 / 1e9),
-            };
-            TiltEvent {
-                at_s: at.saturating_sub(t0) as f64 / 1e9,
-                duration_s: ramp_s,
-                floor_roll_pitch_deg: [
-                    c.floor_rpy_rad[0].to_degrees(),
-                    c.floor_rpy_rad[1].to_degrees(),
-                ],
-                max_abs_roll_pitch_deg: [max[0].to_degrees(), max[1].to_degrees()],
-                time_to_level_s,
-                source: if has_truth { "truth" } else { "imu" },
-            }
-        })
-        .collect()
 }
 
 /// Median, 99th percentile and maximum of `v` (sorted in place); zeros when empty.
@@ -360,190 +669,6 @@ pub fn latencies_ms(rec: &Recording, topic: &str) -> Vec<(u64, f64)> {
                 .then(|| (r.log_time_ns, (h.stamp_ns - h.origin_ns) as f64 / 1e6))
         })
         .collect()
-}
-
-fn latency(rec: &Recording) -> Vec<Hop> {
-    LATENCY_TOPICS
-        .iter()
-        .filter_map(|topic| {
-            let mut v: Vec<f64> = latencies_ms(rec, topic)
-                .into_iter()
-                .map(|(_, l)| l)
-                .collect();
-            if v.is_empty() {
-                return None;
-            }
-            let (median_ms, p99_ms, max_ms) = percentiles(&mut v);
-            Some(Hop {
-                topic: topic.to_string(),
-                count: v.len(),
-                median_ms,
-                p99_ms,
-                max_ms,
-            })
-        })
-        .collect()
-}
-
-fn loops(rec: &Recording) -> Vec<LoopTiming> {
-    let mut by: BTreeMap<String, Vec<(u64, hexapod_types::Diagnostics)>> = BTreeMap::new();
-    for r in rec.of_kind(Kind::Diagnostics) {
-        if let AnyMessage::Diagnostics(d) = &r.message {
-            let mut name = read_fixed_text(&d.process);
-            if name.is_empty() {
-                name = r
-                    .topic
-                    .strip_prefix(services::DIAG_PREFIX)
-                    .unwrap_or(&r.topic)
-                    .to_string();
-            }
-            by.entry(name).or_default().push((r.log_time_ns, *d));
-        }
-    }
-    by.into_iter()
-        .map(|(process, ds)| {
-            let mut pm: Vec<f64> = ds
-                .iter()
-                .map(|(_, d)| f64::from(d.period_median_us))
-                .collect();
-            let mut em: Vec<f64> = ds
-                .iter()
-                .map(|(_, d)| f64::from(d.exec_median_us))
-                .collect();
-            let last = ds.last().map(|(_, d)| *d).unwrap_or_default();
-            LoopTiming {
-                reports: ds.len(),
-                period_median_us: percentiles(&mut pm).0,
-                period_max_us: ds
-                    .iter()
-                    .map(|(_, d)| f64::from(d.period_max_us))
-                    .fold(0.0, f64::max),
-                exec_median_us: percentiles(&mut em).0,
-                exec_max_us: ds
-                    .iter()
-                    .map(|(_, d)| f64::from(d.exec_max_us))
-                    .fold(0.0, f64::max),
-                wakeups_per_s: ds.iter().map(|(_, d)| f64::from(d.wakeups)).sum::<f64>()
-                    / ds.len().max(1) as f64,
-                dropped: last.msgs_dropped,
-                faults: last.faults,
-                process,
-            }
-        })
-        .collect()
-}
-
-fn faults(rec: &Recording, t0: u64) -> Vec<String> {
-    let mut out = Vec::new();
-    let secs = |ns: u64| ns.saturating_sub(t0) as f64 / 1e9;
-    // Process faults: each distinct latest-fault text, first seen.
-    let mut seen: BTreeMap<(String, String), u64> = BTreeMap::new();
-    for r in rec.of_kind(Kind::Diagnostics) {
-        if let AnyMessage::Diagnostics(d) = &r.message {
-            let text = read_fixed_text(&d.last_fault);
-            if d.faults > 0 && !text.is_empty() {
-                seen.entry((read_fixed_text(&d.process), text))
-                    .or_insert(r.log_time_ns);
-            }
-        }
-    }
-    let mut first: Vec<_> = seen.into_iter().collect();
-    first.sort_by_key(|(_, ns)| *ns);
-    for ((process, text), ns) in first {
-        out.push(format!("{:.1} s  {process}: {text}", secs(ns)));
-    }
-    if let Some((ns, _)) = rec.messages.iter().find_map(|r| match &r.message {
-        AnyMessage::BodyTruth(t) if t.fallen != 0 => Some((r.log_time_ns, ())),
-        _ => None,
-    }) {
-        out.push(format!("{:.1} s  the robot fell", secs(ns)));
-    }
-    let (mut projected, mut kept, mut clamped) = (0u64, 0u64, 0u64);
-    let (mut slowed, mut halted) = (0u64, 0u64);
-    let mut servo_errors = 0u64;
-    let mut error_bits_seen = 0u8;
-    let mut offline = 0u64;
-    let mut imu_faults = 0u64;
-    for r in &rec.messages {
-        match &r.message {
-            AnyMessage::JointTargets(j) => {
-                for s in j.leg_status {
-                    match s {
-                        leg_status::PROJECTED => projected += 1,
-                        leg_status::KEPT_LAST => kept += 1,
-                        leg_status::CLAMPED => clamped += 1,
-                        _ => {}
-                    }
-                }
-            }
-            AnyMessage::FootTargets(f) => {
-                slowed += u64::from(f.flags & feet_flags::SLOWED != 0);
-                halted += u64::from(f.flags & feet_flags::HALTED != 0);
-            }
-            AnyMessage::ServoStates(s) => {
-                servo_errors += u64::from(s.error_bits.iter().any(|b| *b != 0));
-                error_bits_seen |= s.error_bits.iter().fold(0, |acc, b| acc | b);
-                offline += u64::from(s.online.contains(&0));
-            }
-            AnyMessage::ImuSample(s) => imu_faults += u64::from(s.status == imu_status::FAULT),
-            _ => {}
-        }
-    }
-    let servo_errors_what = format!(
-        "servo states with error bits set ({})",
-        servo_error::describe(error_bits_seen)
-    );
-    for (n, what) in [
-        (
-            projected,
-            "leg targets projected onto the reachable space (IK)",
-        ),
-        (kept, "leg targets unsolvable, last solution kept (IK)"),
-        (clamped, "leg solutions clamped to tick limits (IK)"),
-        (
-            slowed,
-            "control periods slowed for a leg near its workspace edge (gait)",
-        ),
-        (
-            halted,
-            "control periods halted for a leg at its workspace edge (gait)",
-        ),
-        (servo_errors, servo_errors_what.as_str()),
-        (offline, "servo states with a servo offline"),
-        (imu_faults, "IMU samples with the sensor not answering"),
-    ] {
-        if n > 0 {
-            out.push(format!("{n} {what}"));
-        }
-    }
-    // Messages lost in transit, from the publishers' sequence numbers.
-    let mut last: BTreeMap<&str, u64> = BTreeMap::new();
-    let mut gaps: BTreeMap<&str, u64> = BTreeMap::new();
-    for r in &rec.messages {
-        let seq = r.message.header().seq;
-        if let Some(prev) = last.insert(&r.topic, seq)
-            && seq > prev + 1
-        {
-            *gaps.entry(&r.topic).or_default() += seq - prev - 1;
-        }
-    }
-    for (topic, n) in gaps {
-        out.push(format!("{n} messages missing on {topic} (sequence gaps)"));
-    }
-    for (topic, info) in &rec.topics {
-        if info.undecodable > 0 {
-            out.push(format!(
-                "{} messages on {topic} do not decode as {} (written by another version?)",
-                info.undecodable, info.schema
-            ));
-        }
-    }
-    if let Some(why) = &rec.stopped_early {
-        out.push(format!(
-            "the file ends early ({why}): read up to its last complete chunk"
-        ));
-    }
-    out
 }
 
 fn opt(v: Option<f64>, unit: &str, digits: usize) -> String {
@@ -710,7 +835,7 @@ mod tests {
             ],
             ..Recording::default()
         };
-        let f = faults(&rec, 0);
+        let f = analyse(&rec).faults;
         assert!(
             f.contains(&"2 servo states with error bits set (overheating, overload)".to_string()),
             "{f:?}"
@@ -719,7 +844,11 @@ mod tests {
             messages: vec![at(1, [0, 0])],
             ..Recording::default()
         };
-        assert!(faults(&clean, 0).is_empty(), "{:?}", faults(&clean, 0));
+        assert!(
+            analyse(&clean).faults.is_empty(),
+            "{:?}",
+            analyse(&clean).faults
+        );
     }
 
     #[test]

@@ -1,8 +1,10 @@
 //! `hexapod-replay FILE`: publishes a recording's services onto iceoryx2 again with their
 //! original timing, so a process can be run against recorded inputs.
 //!
-//! The shell only: it reads the file with the library, asks the library's `Schedule` when each
-//! message is due, waits on a WaitSet until then (SIGINT/SIGTERM end it) and sends.
+//! The shell only: it streams the file with the library (`RecordingStream`, put in log-time
+//! order by `Reorder` within a bounded look-ahead, so memory does not grow with the file), asks
+//! the library's `Schedule` when each message is due, waits on a WaitSet until then
+//! (SIGINT/SIGTERM end it) and sends. A loop reads the file again for each pass.
 
 use std::collections::BTreeMap;
 use std::io::Write as _;
@@ -12,8 +14,9 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hexapod_recorder::live::AnyPublisher;
-use hexapod_recorder::replay::{Schedule, sort_for_replay};
-use hexapod_recorder::{TopicFilter, read_recording};
+use hexapod_recorder::read::RecordingStream;
+use hexapod_recorder::replay::{REORDER_LAG_NS, Reorder, ReplayError, Schedule};
+use hexapod_recorder::{Recorded, TopicFilter};
 use hexapod_types::ipc::{Ipc, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use iceoryx2::prelude::CallbackProgression;
@@ -58,30 +61,49 @@ fn main() {
 
 fn run(args: Args) -> Result<()> {
     let filter = TopicFilter::new(&args.topics);
-    let mut rec = read_recording(&args.file, &filter)?;
-    if let Some(why) = &rec.stopped_early {
-        eprintln!("hexapod-replay: note: the file ends early ({why}); replaying what is readable");
-    }
-    sort_for_replay(&mut rec.messages);
-    let schedule = Schedule::new(&rec.messages, args.rate)
+    Schedule::starting_at(0, args.rate)
         .with_context(|| format!("replaying {}", args.file.display()))?;
+    let open = || -> Result<(RecordingStream, Reorder)> {
+        let mut stream = RecordingStream::open(&args.file, &filter)?;
+        // The first look-ahead: its messages give the pass's start and the first publishers.
+        let mut reorder = Reorder::default();
+        let mut oldest = u64::MAX;
+        for m in stream.by_ref() {
+            let newest = m.log_time_ns;
+            oldest = oldest.min(newest);
+            reorder.push(m);
+            if newest.saturating_sub(oldest) >= REORDER_LAG_NS {
+                break;
+            }
+        }
+        Ok((stream, reorder))
+    };
+    let (mut stream, mut reorder) = open()?;
+    if reorder.is_empty() {
+        return Err(ReplayError::Empty)
+            .with_context(|| format!("replaying {}", args.file.display()));
+    }
     let domain = resolve_domain(args.domain.as_deref());
     let ipc = Ipc::open("replay", &domain)
         .with_context(|| format!("opening the iceoryx2 node `replay` in domain `{domain}`"))?;
     let mut publishers: BTreeMap<String, AnyPublisher> = BTreeMap::new();
-    for m in &rec.messages {
-        if !publishers.contains_key(&*m.topic) {
-            let p = AnyPublisher::open(&ipc, m.message.kind(), &m.topic)
-                .with_context(|| format!("publishing on {}", m.topic))?;
-            publishers.insert(m.topic.to_string(), p);
-        }
+    let open_publisher =
+        |publishers: &mut BTreeMap<String, AnyPublisher>, m: &Recorded| -> Result<()> {
+            if !publishers.contains_key(&*m.topic) {
+                let p = AnyPublisher::open(&ipc, m.message.kind(), &m.topic)
+                    .with_context(|| format!("publishing on {}", m.topic))?;
+                publishers.insert(m.topic.to_string(), p);
+            }
+            Ok(())
+        };
+    for m in reorder.held() {
+        open_publisher(&mut publishers, m)?;
     }
     println!(
-        "hexapod-replay: {} messages on {} topics, {:.1} s at rate {} into domain `{domain}`",
-        rec.messages.len(),
+        "hexapod-replay: streaming {} at rate {} into domain `{domain}` ({} topics in its first second)",
+        args.file.display(),
+        args.rate,
         publishers.len(),
-        schedule.pass_ns() as f64 / 1e9,
-        args.rate
     );
     let _ = std::io::stdout().flush();
 
@@ -90,7 +112,6 @@ fn run(args: Args) -> Result<()> {
     let tick = ws.attach_interval(Duration::from_secs(5)).map_err(|e| {
         anyhow::anyhow!("cannot attach the progress interval to the WaitSet: {e:?}")
     })?;
-    let mut stop = false;
     let wait_until = |deadline_ns: u64, sent: u64| -> Result<bool> {
         loop {
             let now = monotonic_ns();
@@ -121,29 +142,60 @@ fn run(args: Args) -> Result<()> {
     }
     let mut sent = 0u64;
     let mut late_max_ns = 0u64;
-    let period_ns = rec
-        .messages
-        .len()
-        .checked_sub(1)
-        .map_or(0, |n| schedule.pass_ns() / n.max(1) as u64);
+    let mut stop = false;
+    let mut first_pass = true;
     'passes: loop {
-        let start = monotonic_ns();
-        for m in &rec.messages {
-            let due = start + schedule.offset_ns(m.log_time_ns);
+        let mut schedule: Option<Schedule> = None;
+        let mut start = monotonic_ns();
+        let mut in_pass = 0u64;
+        loop {
+            let next = match reorder.pop_ready() {
+                Some(m) => Some(m),
+                None => match stream.next() {
+                    Some(m) => {
+                        reorder.push(m);
+                        continue;
+                    }
+                    None => reorder.pop(),
+                },
+            };
+            let Some(m) = next else { break };
+            let s = match &mut schedule {
+                Some(s) => s,
+                None => {
+                    start = monotonic_ns();
+                    schedule.insert(Schedule::starting_at(m.log_time_ns, args.rate)?)
+                }
+            };
+            s.extend_to(m.log_time_ns);
+            let due = start + s.offset_ns(m.log_time_ns);
             if !wait_until(due, sent)? {
                 stop = true;
                 break 'passes;
             }
             late_max_ns = late_max_ns.max(monotonic_ns().saturating_sub(due));
+            open_publisher(&mut publishers, &m)?;
             if let Some(p) = publishers.get_mut(&*m.topic) {
                 p.send(&m.message, args.restamp)
                     .with_context(|| format!("sending on {}", m.topic))?;
                 sent += 1;
+                in_pass += 1;
             }
         }
+        if first_pass && let Some(why) = stream.stopped_early() {
+            eprintln!(
+                "hexapod-replay: note: the file ends early ({why}); replayed what is readable"
+            );
+        }
+        first_pass = false;
         if !args.looping {
             break;
         }
+        // The next pass starts one mean message period after this one's last message.
+        let period_ns = schedule
+            .as_ref()
+            .map_or(0, |s| s.pass_ns() / in_pass.saturating_sub(1).max(1));
+        (stream, reorder) = open()?;
         if !wait_until(monotonic_ns() + period_ns, sent)? {
             stop = true;
             break;

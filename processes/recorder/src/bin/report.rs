@@ -1,12 +1,15 @@
 //! `hexapod-report FILE [-o DIR]`: the run summary of a recording, and with `-o` its PNG plots.
 //!
-//! The shell only: reading, analysis and drawing are the library's (`report`, `plots`).
+//! The shell only: reading, analysis and drawing are the library's (`read::RecordingStream`,
+//! `report::Analyser`, `plots::PlotData`). The file is read once, message by message, into
+//! accumulators whose memory does not grow with the recording's length.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Parser;
-use hexapod_recorder::{TopicFilter, plots, read_recording, report};
+use hexapod_recorder::read::RecordingStream;
+use hexapod_recorder::{TopicFilter, plots, report};
 use hexapod_types::RobotDescription;
 
 /// Print a recording's run summary; with -o also draw PNG plots into a folder.
@@ -31,12 +34,29 @@ fn main() {
 }
 
 fn run(args: Args) -> Result<()> {
-    let rec = read_recording(&args.file, &TopicFilter::all())?;
-    let summary = report::analyse(&rec);
+    let mut data = match &args.output {
+        Some(_) => Some(plots::PlotData::new(&RobotDescription::from_arg(
+            args.robot.as_deref(),
+        )?)),
+        None => None,
+    };
+    let mut stream = RecordingStream::open(&args.file, &TopicFilter::all())?;
+    let mut analyser = report::Analyser::default();
+    for m in stream.by_ref() {
+        analyser.push(&m);
+        if let Some(d) = &mut data {
+            d.push(&m);
+        }
+    }
+    let summary = analyser.finish(
+        &args.file,
+        stream.has_summary(),
+        stream.stopped_early().map(str::to_string),
+        stream.topics(),
+    );
     println!("{summary}");
-    if let Some(dir) = &args.output {
-        let desc = RobotDescription::from_arg(args.robot.as_deref())?;
-        let plots = plots::draw_all(&rec, &desc, dir)?;
+    if let (Some(dir), Some(data)) = (&args.output, &data) {
+        let plots = data.draw(dir)?;
         for f in &plots.files {
             println!("  plot       {}", f.display());
         }
