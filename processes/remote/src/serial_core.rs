@@ -12,6 +12,8 @@
 //!   the gait's stale-command rule needs a stream, not only changes);
 //! - link loss: no valid frame for more than the mapping's `link_timeout_ms` gives link LOST and
 //!   the stop (from [`CommanderLink`]); a vanished port gives them at once;
+//! - one false frame (past the 8-bit checksum) changes no mode, sit or height and makes no stick
+//!   jump: [`CommanderLink`] filters every frame ([`crate::frame_filter`]) before mapping it;
 //! - the port: a read error closes it and asks for it again at once (a replugged USB XBee comes
 //!   straight back); a failed open is retried after a back-off of 250 ms doubling up to 2 s, with
 //!   the stop and LOST published meanwhile and each distinct open error reported once. The very
