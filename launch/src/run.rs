@@ -8,6 +8,10 @@
 //! - The launcher is a child subreaper and reaps with `waitpid(-1)`: every child and every
 //!   orphaned grandchild is reaped, so a crashed child never lingers as a zombie that iceoryx2
 //!   would still count as alive.
+//! - Children get their stop signal when the launcher dies (armed by the trampoline), carry
+//!   the launcher's mark, and a guard process stops what is left once it is gone
+//!   ([`orphans`]); children are spawned from the main thread only, the one the parent-death
+//!   signal is tied to.
 //! - Each output line is printed as `[name] line` (stdout to stdout, stderr to stderr) and
 //!   appended to `<run_dir>/<name>.log` by one thread per pipe.
 
@@ -640,7 +644,15 @@ fn start_guard(plan: &Plan) {
         .unwrap_or(orphans::SWEEP_GRACE);
     let started = orphans::ProcId::current()
         .ok_or_else(|| std::io::Error::other("cannot read /proc/self/stat"))
-        .and_then(|me| orphans::Guard::start(&own_exe()?, me, grace));
+        .and_then(|me| {
+            // Its real path if there is one (at start there is): `ps` then shows the guard as
+            // hexapod-launch, where /proc/self/exe would name it `exe`.
+            let exe = std::env::current_exe()
+                .ok()
+                .filter(|p| p.exists())
+                .map_or_else(own_exe, Ok)?;
+            orphans::Guard::start(&exe, me, grace)
+        });
     match started {
         Ok(g) => {
             let _ = GUARD.set(g);
