@@ -390,3 +390,69 @@ fn messages_that_do_not_decode_are_counted_not_fatal() {
         r.faults
     );
 }
+
+/// The report streamed from the file equals the one computed on the recording in memory; on a
+/// long file (beyond the exact quantile cap, a floor event written 0.3 s after samples of its
+/// window) only the latency percentiles may differ, within the buckets' precision.
+#[test]
+fn the_streamed_report_equals_the_in_memory_one() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = straight_walk(dir.path());
+    let streamed = hexapod_recorder::report::analyse_file(&path).expect("stream");
+    assert_eq!(streamed, report_of(&path));
+
+    let path = dir.path().join("long.mcap");
+    let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+    let n = 3 * hexapod_recorder::stats::EXACT_CAP as u64;
+    let mut s = 99u64;
+    for i in 0..n {
+        let stamp = BASE + i * 20 * MS;
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let latency = 1_000_000 + (s >> 40) % 30_000_000;
+        let f = FootTargets {
+            header: hdr(i + 1, stamp, stamp - latency),
+            ..FootTargets::default()
+        };
+        rec.write(services::GAIT_FEET, &f.into(), 0).expect("write");
+        let mut b = BodyTruth {
+            position_m: [1e-3 * i as f64, 0.0, 0.09],
+            ..BodyTruth::default()
+        };
+        b.rpy_rad[0] = if i > 1_000 && i < 1_050 { 0.1 } else { 0.0 };
+        b.header = hdr(i + 1, stamp, 0);
+        rec.write(services::SIM_TRUTH, &b.into(), 0).expect("write");
+        if i == 1_015 {
+            // Logged at sample 1_000's time, but written 15 samples (0.3 s) later.
+            let mut c = SimControl {
+                command: sim_command::FLOOR_STEP,
+                ..SimControl::default()
+            };
+            c.floor_rpy_rad[0] = 0.1;
+            c.header = hdr(1, BASE + 1_000 * 20 * MS, 0);
+            rec.write(services::SIM_CONTROL, &c.into(), 0)
+                .expect("write");
+        }
+    }
+    rec.finish().expect("finish");
+    let mut streamed = hexapod_recorder::report::analyse_file(&path).expect("stream");
+    let memory = report_of(&path);
+    assert_eq!(streamed.balance.len(), 1);
+    let b = &streamed.balance[0];
+    assert!(
+        close(b.max_abs_roll_pitch_deg[0], 0.1f64.to_degrees(), 1e-9),
+        "{b:?}"
+    );
+    assert!(
+        close(b.time_to_level_s.expect("levels"), 1.0, 1e-9),
+        "{b:?}"
+    );
+    let (s, m) = (&streamed.latency[0], &memory.latency[0]);
+    assert_eq!((s.count, s.max_ms), (m.count, m.max_ms));
+    for (a, e) in [(s.median_ms, m.median_ms), (s.p99_ms, m.p99_ms)] {
+        assert!((a - e).abs() <= e * 2f64.powi(-12), "{a} against {e}");
+    }
+    streamed.latency = memory.latency.clone();
+    assert_eq!(streamed, memory);
+}
