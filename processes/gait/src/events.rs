@@ -28,11 +28,30 @@
 //!   [`CoreStats::missed_periods`]): the robot then walks slower than commanded in real time,
 //!   never faster than its servos. The tick's time still decides the command's and the IMU
 //!   sample's age, so a late tick sees a stale command as stale.
+//! - **Start from the legs** ([`Event::ServoStates`]): until the gait has started, its ticks
+//!   publish nothing; the first servo states with all 18 servos online start it from the feet
+//!   they give (the shared forward kinematics, [`KinematicChain::feet_from_ticks`]), taken up
+//!   by [`Gait::take_up`] (the body height from the feet's mean depth, then the feet settled
+//!   and stepped to the stance within the per-period joint bound; a pose within the servos'
+//!   compliance of the gait's own is kept as it is). With no such states
+//!   [`STARTUP_WAIT_NS`] (500 ms) after the first tick, the gait starts from its default stance
+//!   and says so once ([`Notice::StartedWithoutServoStates`]). [`GaitCore::on_tick`], for a
+//!   caller without servo states (the in-process harness), starts from the default stance at
+//!   once.
+//! - **Hold while the servos are silent**: once servo states have come, a tick more than
+//!   [`SERVO_STATES_TIMEOUT_NS`] (100 ms, five periods at the default 50 Hz) after the latest
+//!   one holds: it publishes the last targets again with [`feet_flags::HOLDING`] (the body's
+//!   motion set to zero, no walking on blind), said once per silence
+//!   ([`Notice::ServoStatesSilent`]). The first servo states after the silence end the hold;
+//!   with all 18 online, the gait resumes from where they say the feet are (the same take-up as
+//!   at the start). The timeout is a time, not a count of the gait's periods: the states come at
+//!   the bus's rate, whatever the gait's.
 
 use std::fmt;
 
+use hexapod_types::chain::KinematicChain;
 use hexapod_types::time::carried_origin;
-use hexapod_types::{FootTargets, ImuSample, MotionCommand};
+use hexapod_types::{FootTargets, ImuSample, MotionCommand, ServoStates, feet_flags};
 
 use crate::gait::{Gait, GaitStats};
 
@@ -42,6 +61,12 @@ pub const COMMAND_TIMEOUT_NS: u64 = 500_000_000;
 pub const IMU_TIMEOUT_NS: u64 = 200_000_000;
 /// A tick that comes more than this many control periods after the previous one is late.
 pub const LATE_TICK_PERIODS: f64 = 1.5;
+/// How long after its first tick the gait waits for servo states before it starts from its
+/// default stance, nanoseconds.
+pub const STARTUP_WAIT_NS: u64 = 500_000_000;
+/// Servo states older than this at a tick (after they had been coming) mean the servos' bus or
+/// the plant is down: the gait holds, nanoseconds.
+pub const SERVO_STATES_TIMEOUT_NS: u64 = 100_000_000;
 
 /// What happens to the gait process, in the order it happens.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +83,13 @@ pub enum Event {
         /// The sample as received.
         sample: ImuSample,
         /// When it arrived, nanoseconds.
+        received_ns: u64,
+    },
+    /// Servo states arrived at `received_ns` (the servo bus's or the plant's).
+    ServoStates {
+        /// The states as received.
+        states: ServoStates,
+        /// When they arrived, nanoseconds.
         received_ns: u64,
     },
     /// No command came for [`COMMAND_TIMEOUT_NS`] (the shell's WaitSet deadline on the command
@@ -79,6 +111,11 @@ pub enum Notice {
     UnknownMode(u8),
     /// A command had a non-finite number: stopping.
     NonFiniteCommand,
+    /// No servo states with all servos online came in the start-up wait: started from the
+    /// default stance.
+    StartedWithoutServoStates,
+    /// The servo states went silent: holding the targets.
+    ServoStatesSilent,
 }
 
 impl fmt::Display for Notice {
@@ -91,6 +128,16 @@ impl fmt::Display for Notice {
             ),
             Self::UnknownMode(m) => write!(f, "unknown gait mode {m} ignored"),
             Self::NonFiniteCommand => write!(f, "non-finite motion command: stopping"),
+            Self::StartedWithoutServoStates => write!(
+                f,
+                "no servo states in {} ms: started from the default stance",
+                STARTUP_WAIT_NS / 1_000_000
+            ),
+            Self::ServoStatesSilent => write!(
+                f,
+                "no servo states for {} ms: holding",
+                SERVO_STATES_TIMEOUT_NS / 1_000_000
+            ),
         }
     }
 }
@@ -98,7 +145,7 @@ impl fmt::Display for Notice {
 /// The notices of one event: at most one of each kind, no allocation.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Notices {
-    items: [Option<Notice>; 3],
+    items: [Option<Notice>; 5],
 }
 
 impl Notices {
@@ -150,6 +197,12 @@ pub struct CoreStats {
     pub late_ticks: u64,
     /// Control periods the late ticks skipped (a tick 3 periods after the previous: 2).
     pub missed_periods: u64,
+    /// Ticks before the gait started (waiting for servo states), which published nothing.
+    pub waiting_ticks: u64,
+    /// Ticks that held the targets while the servo states were silent.
+    pub held_ticks: u64,
+    /// Servo states received.
+    pub servo_states: u64,
 }
 
 /// The gait process as an event-driven core. See the module docs for its rules.
@@ -163,6 +216,11 @@ pub struct GaitCore {
     reported_mode: Option<u8>,
     reported_bad: bool,
     last_tick_ns: Option<u64>,
+    chain: KinematicChain,
+    started: bool,
+    first_tick_ns: Option<u64>,
+    states_at: Option<u64>,
+    holding: bool,
     stats: CoreStats,
 }
 
@@ -171,7 +229,6 @@ impl GaitCore {
     pub fn new(gait: Gait) -> Self {
         let period_ns = (1e9 / gait.config().rate_hz).round() as u64;
         Self {
-            gait,
             period_ns,
             command: None,
             imu: None,
@@ -179,6 +236,12 @@ impl GaitCore {
             reported_mode: None,
             reported_bad: false,
             last_tick_ns: None,
+            chain: KinematicChain::new(gait.description()),
+            gait,
+            started: false,
+            first_tick_ns: None,
+            states_at: None,
+            holding: false,
             stats: CoreStats::default(),
         }
     }
@@ -198,18 +261,72 @@ impl GaitCore {
                 sample,
                 received_ns,
             } => self.imu = Some((sample, received_ns)),
+            Event::ServoStates {
+                states,
+                received_ns,
+            } => self.servo_states(&states, received_ns),
             Event::CommandDeadline => self.silence(&mut out.notices),
-            Event::Tick { now_ns } => out.publish = Some(self.tick(now_ns, &mut out.notices)),
+            Event::Tick { now_ns } => {
+                self.count_tick(now_ns);
+                if self.started || self.start_wait_over(now_ns, &mut out.notices) {
+                    out.publish = Some(self.tick(now_ns, &mut out.notices));
+                } else {
+                    self.stats.waiting_ticks += 1;
+                }
+            }
         }
         out
     }
 
-    /// [`Event::Tick`] for a caller that only ticks here (a harness that hands the inputs over
-    /// with [`GaitCore::handle`] first): the targets to publish, always, and the notices.
+    /// [`Event::Tick`] for a caller that only ticks here and has no servo states to wait for
+    /// (a harness that hands the inputs over with [`GaitCore::handle`] first): a gait not yet
+    /// started starts from its default stance at once; the targets to publish, always, and the
+    /// notices.
     pub fn on_tick(&mut self, now_ns: u64) -> (Publish, Notices) {
         let mut notices = Notices::default();
+        self.count_tick(now_ns);
+        self.started = true;
         let publish = self.tick(now_ns, &mut notices);
         (publish, notices)
+    }
+
+    /// Whether the gait has started (from the servos' pose or its default stance).
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// Whether the gait holds because the servo states went silent.
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// The start-up wait at a tick: true (and started, said once) when it is over.
+    fn start_wait_over(&mut self, now_ns: u64, notices: &mut Notices) -> bool {
+        let first = *self.first_tick_ns.get_or_insert(now_ns);
+        if now_ns.saturating_sub(first) >= STARTUP_WAIT_NS {
+            self.started = true;
+            notices.push(Notice::StartedWithoutServoStates);
+        }
+        self.started
+    }
+
+    /// Servo states: they keep the hold away; before the start, or in a hold, the pose they
+    /// give is taken up when every servo is online.
+    fn servo_states(&mut self, states: &ServoStates, received_ns: u64) {
+        self.stats.servo_states += 1;
+        self.states_at = Some(received_ns);
+        let all_online = states.online.iter().all(|o| *o != 0);
+        if self.holding {
+            // the downstream answers again: resume (from the servos' pose if it is known)
+            self.holding = false;
+        } else if self.started || !all_online {
+            return;
+        }
+        if all_online {
+            let feet = self.chain.feet_from_ticks(&states.present_ticks);
+            self.gait.take_up(&feet);
+            self.started = true;
+        }
     }
 
     /// The controller.
@@ -255,7 +372,8 @@ impl GaitCore {
         }
     }
 
-    fn tick(&mut self, now_ns: u64, notices: &mut Notices) -> Publish {
+    /// Counts a tick and whether it came late.
+    fn count_tick(&mut self, now_ns: u64) {
         self.stats.ticks += 1;
         if let Some(prev) = self.last_tick_ns {
             let gap = now_ns.saturating_sub(prev) as f64 / self.period_ns as f64;
@@ -265,7 +383,25 @@ impl GaitCore {
             }
         }
         self.last_tick_ns = Some(now_ns);
+    }
+
+    /// One tick of a started gait: a hold while the servo states are silent, else one period.
+    fn tick(&mut self, now_ns: u64, notices: &mut Notices) -> Publish {
         let (cmd, origin_ns) = self.effective_command(now_ns);
+        let silent = self
+            .states_at
+            .is_some_and(|at| now_ns.saturating_sub(at) > SERVO_STATES_TIMEOUT_NS);
+        if silent && !self.holding {
+            self.holding = true;
+            notices.push(Notice::ServoStatesSilent);
+        }
+        if self.holding {
+            self.stats.held_ticks += 1;
+            return Publish {
+                targets: self.gait.hold(feet_flags::HOLDING),
+                origin_ns,
+            };
+        }
         match self.command {
             Some((_, at)) if self.stale(at, now_ns) => {
                 self.stats.stale_ticks += 1;
@@ -322,10 +458,13 @@ mod tests {
     /// Not zero, so no time looks "never stamped".
     const T0: u64 = 10_000 * MS;
 
+    /// A started core (these rules are a started gait's; the start is `restart_tests`'s).
     fn core_at(rate_hz: f64) -> GaitCore {
         let g =
             Gait::new(&RobotDescription::phantomx(), GaitConfig::at_rate(rate_hz)).expect("gait");
-        GaitCore::new(g)
+        let mut core = GaitCore::new(g);
+        core.started = true;
+        core
     }
 
     fn walk() -> MotionCommand {
@@ -569,6 +708,7 @@ mod tests {
         assert_eq!(core.stats().late_ticks, 1);
     }
 
+    /// ... for a started gait (before the start, `on_tick` does not wait for servo states).
     #[test]
     fn on_tick_is_the_tick_event() {
         let mut a = core_at(50.0);
@@ -597,5 +737,453 @@ mod tests {
         assert!(p.targets.flags & feet_flags::STOPPED != 0);
         assert!(notices.is_empty());
         assert_eq!(core.stats().stale_ticks, 0);
+    }
+}
+
+/// The start from the servos' pose and the hold while they are silent, over their ranges: every
+/// published foot step within the servos' per-period bound.
+#[cfg(test)]
+mod restart_tests {
+    use super::*;
+    use crate::GaitConfig;
+    use crate::workspace::leg_angles;
+    use hexapod_types::{JOINTS, LEGS, RobotDescription, feet_flags};
+
+    const MS: u64 = 1_000_000;
+    const T0: u64 = 10_000 * MS;
+
+    fn core_at(rate_hz: f64) -> GaitCore {
+        let g =
+            Gait::new(&RobotDescription::phantomx(), GaitConfig::at_rate(rate_hz)).expect("gait");
+        GaitCore::new(g)
+    }
+
+    /// A cheap seeded generator (xorshift), so the poses are the same on every run.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn within(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+    }
+
+    /// The ticks servos at `feet` report: the IK's goal ticks for them.
+    fn ticks_for(core: &GaitCore, feet: &[[f64; 3]; LEGS]) -> [u16; JOINTS] {
+        let mut ik =
+            hexapod_ik::Ik::new(core.gait().description(), hexapod_ik::IkOptions::default());
+        let mut ticks = [0; JOINTS];
+        for (leg, p) in feet.iter().enumerate() {
+            ticks[leg * 3..leg * 3 + 3].copy_from_slice(&ik.solve_leg(leg, *p).ticks);
+        }
+        ticks
+    }
+
+    fn states(ticks: [u16; JOINTS]) -> ServoStates {
+        ServoStates {
+            present_ticks: ticks,
+            online: [1; JOINTS],
+            ..ServoStates::default()
+        }
+    }
+
+    fn servo_event(ticks: [u16; JOINTS], at: u64) -> Event {
+        Event::ServoStates {
+            states: states(ticks),
+            received_ns: at,
+        }
+    }
+
+    /// The largest joint turn (planar leg model) between two sets of feet, rad.
+    fn largest_turn(core: &GaitCore, a: &[[f64; 3]; LEGS], b: &[[f64; 3]; LEGS]) -> f64 {
+        let g = core.gait();
+        let mut worst: f64 = 0.0;
+        for leg in 0..LEGS {
+            let x = leg_angles(g.description(), g.workspace(), leg, a[leg]).expect("reachable");
+            let y = leg_angles(g.description(), g.workspace(), leg, b[leg]).expect("reachable");
+            for j in 0..3 {
+                worst = worst.max((x[j] - y[j]).abs());
+            }
+        }
+        worst
+    }
+
+    /// The servos' own per-period bound: their saturation speed over the rate (the gait plans
+    /// at `servo_speed_fraction` of it and lets swings use headroom up to 95 % of it).
+    fn servo_bound(core: &GaitCore) -> f64 {
+        let g = core.gait();
+        g.description().servo.model.saturation_deg_s.to_radians() / g.config().rate_hz
+    }
+
+    fn command(velocity: [f64; 2], yaw: f64, at: u64) -> Event {
+        Event::Command {
+            command: MotionCommand {
+                velocity_m_s: velocity,
+                yaw_rate_rad_s: yaw,
+                ..MotionCommand::default()
+            },
+            received_ns: at,
+        }
+    }
+
+    /// A random pose with every foot anywhere in its workspace.
+    fn random_pose(core: &GaitCore, rng: &mut Rng) -> [[f64; 3]; LEGS] {
+        let ws = core.gait().workspace();
+        std::array::from_fn(|leg| {
+            loop {
+                let (d_lo, d_hi) = ws.depth_range();
+                let depth = rng.within(d_lo, d_hi);
+                let bx = ws.point_box(leg, depth);
+                let r = rng.within(bx.r_lo, bx.r_hi);
+                let b = rng.within(bx.b_lo, bx.b_hi);
+                let xy = ws.frame(leg).from_polar(r, b);
+                let p = [xy[0], xy[1], -depth];
+                if ws.contains(leg, p) {
+                    break p;
+                }
+            }
+        })
+    }
+
+    /// Runs `core` from the servos' pose `ticks` for `periods` ticks under `cmd` (the servos
+    /// following perfectly: states from each published target), checking every step; returns
+    /// the last targets.
+    fn run_checked(
+        core: &mut GaitCore,
+        ticks: [u16; JOINTS],
+        periods: u64,
+        cmd: ([f64; 2], f64),
+        label: &str,
+    ) -> FootTargets {
+        let p = core.period_ns();
+        let bound = servo_bound(core) * (1.0 + 1e-9);
+        let plan = core.gait().joint_step_bound_rad() * (1.0 + 1e-9);
+        let mut prev = core.chain.feet_from_ticks(&ticks);
+        let mut last = FootTargets::default();
+        let t0 = core.last_tick_ns.map_or(T0, |t| t + p);
+        core.handle(servo_event(ticks, t0));
+        for k in 0..periods {
+            let t = t0 + k * p;
+            core.handle(command(cmd.0, cmd.1, t));
+            let settling = core.gait().settling();
+            let out = core.handle(Event::Tick { now_ns: t });
+            let f = out.publish.expect("started: every tick publishes").targets;
+            let turn = largest_turn(core, &prev, &f.feet_m);
+            let limit = if settling { plan } else { bound };
+            assert!(
+                turn <= limit,
+                "{label}, period {k} (settling {settling}): a joint turns {:.2} deg, bound {:.2}",
+                turn.to_degrees(),
+                limit.to_degrees()
+            );
+            for (leg, q) in f.feet_m.iter().enumerate() {
+                assert!(
+                    core.gait().workspace().contains(leg, *q),
+                    "{label}, period {k}: leg {leg} at {q:?}"
+                );
+            }
+            prev = f.feet_m;
+            last = f;
+            core.handle(servo_event(ticks_for(core, &f.feet_m), t + p / 2));
+        }
+        assert_eq!(core.gait().stats().workspace_corrections, 0, "{label}");
+        last
+    }
+
+    #[test]
+    fn before_the_first_servo_states_nothing_is_published_and_their_pose_starts_the_gait() {
+        let mut core = core_at(50.0);
+        let p = core.period_ns();
+        for k in 0..5 {
+            let out = core.handle(Event::Tick { now_ns: T0 + k * p });
+            assert_eq!(out.publish, None, "tick {k}: not started");
+        }
+        assert_eq!(core.stats().waiting_ticks, 5);
+        // states with one servo offline do not tell where the legs are: still waiting
+        let pose = random_pose(&core, &mut Rng(7));
+        let ticks = ticks_for(&core, &pose);
+        let mut offline = states(ticks);
+        offline.online[4] = 0;
+        core.handle(Event::ServoStates {
+            states: offline,
+            received_ns: T0 + 5 * p,
+        });
+        assert!(!core.started());
+        assert!(
+            core.handle(Event::Tick { now_ns: T0 + 6 * p })
+                .publish
+                .is_none()
+        );
+        // all 18 online: started from their pose, the first targets one bounded step from it
+        core.handle(servo_event(ticks, T0 + 6 * p));
+        assert!(core.started());
+        assert_eq!(core.gait().stats().taken_up, 1);
+        let out = core.handle(Event::Tick { now_ns: T0 + 7 * p });
+        let f = out.publish.expect("started").targets;
+        assert!(out.notices.is_empty(), "{:?}", out.notices);
+        let from = core.chain.feet_from_ticks(&ticks);
+        let turn = largest_turn(&core, &from, &f.feet_m);
+        assert!(turn <= core.gait().joint_step_bound_rad() * (1.0 + 1e-9));
+        // the body height is the feet's mean depth (inside the height range)
+        let mean = -from.iter().map(|q| q[2]).sum::<f64>() / 6.0;
+        let (lo, hi) = core.gait().description().height_range_m();
+        assert!(
+            (f.body_height_m - mean).abs() < 1e-12 || mean < lo || mean > hi,
+            "{} against {mean}",
+            f.body_height_m
+        );
+    }
+
+    #[test]
+    fn without_servo_states_the_gait_starts_from_its_default_stance_after_half_a_second() {
+        for rate in [20.0, 50.0, 333.0] {
+            let mut core = core_at(rate);
+            let mut fresh = core_at(rate);
+            let p = core.period_ns();
+            let mut said = Vec::new();
+            let mut first = None;
+            for k in 0..(STARTUP_WAIT_NS / p + 3) {
+                let out = core.handle(Event::Tick { now_ns: T0 + k * p });
+                said.extend(out.notices.iter());
+                if let Some(f) = out.publish {
+                    first.get_or_insert((k, f));
+                }
+            }
+            let (k, f) = first.expect("started after the wait");
+            assert_eq!(k * p, STARTUP_WAIT_NS.div_ceil(p) * p, "{rate} Hz");
+            assert_eq!(said, [Notice::StartedWithoutServoStates], "{rate} Hz: once");
+            // the default stance, as a fresh gait (and on_tick, which does not wait) has it
+            let (g, notices) = fresh.on_tick(T0 + k * p);
+            assert_eq!(f.targets, g.targets, "{rate} Hz");
+            assert!(notices.is_empty());
+            assert_eq!(core.gait().stats().taken_up, 0);
+            // servo states after the start change nothing
+            core.handle(servo_event([512; JOINTS], T0 + (k + 3) * p));
+            assert_eq!(core.gait().stats().taken_up, 0);
+        }
+    }
+
+    /// Servos at the default stance, each lagging a few ticks (a servo holding weight): the
+    /// gait keeps its own state, exactly as if it had started without them.
+    #[test]
+    fn a_pose_within_the_servos_compliance_of_the_stance_is_the_gait_own() {
+        let mut core = core_at(50.0);
+        let mut blind = core_at(50.0);
+        let stance = *core.gait().feet();
+        let mut ticks = ticks_for(&core, &stance);
+        for (i, t) in ticks.iter_mut().enumerate() {
+            *t = t.wrapping_add_signed([-9, 0, 9, 5, -5][i % 5]);
+        }
+        core.handle(servo_event(ticks, T0));
+        assert!(core.started());
+        assert_eq!(core.gait().stats().taken_up, 0);
+        for k in 0..50 {
+            let t = T0 + k * core.period_ns();
+            core.handle(command([0.08, 0.0], 0.2, t));
+            blind.handle(command([0.08, 0.0], 0.2, t));
+            let a = core.handle(Event::Tick { now_ns: t }).publish;
+            let (b, _) = blind.on_tick(t);
+            assert_eq!(a, Some(b), "tick {k}");
+            core.handle(servo_event(ticks, t + 1));
+        }
+        // ... while 30 ticks off on one joint is a pose to take up
+        let mut far = ticks_for(&core, &stance);
+        far[4] += 30;
+        let mut core = core_at(50.0);
+        core.handle(servo_event(far, T0));
+        assert_eq!(core.gait().stats().taken_up, 1);
+    }
+
+    #[test]
+    fn feet_anywhere_in_the_workspace_at_start_step_home_within_the_servos_bound() {
+        let mut rng = Rng(0x5eed_1234_abcd);
+        for rate in [50.0, 100.0] {
+            for case in 0..12 {
+                let mut core = core_at(rate);
+                let pose = random_pose(&core, &mut rng);
+                let ticks = ticks_for(&core, &pose);
+                let periods = (12.0 * rate) as u64;
+                let label = format!("{rate} Hz, pose {case}");
+                let last = run_checked(&mut core, ticks, periods, ([0.0; 2], 0.0), &label);
+                assert!(core.gait().stats().taken_up == 1, "{label}");
+                assert!(!core.gait().settling(), "{label}: settled");
+                // standing: every foot back on the default stance at the body's height
+                let home = core.gait().default_stance();
+                for leg in 0..LEGS {
+                    let f = last.feet_m[leg];
+                    let d = (f[0] - home[leg][0]).hypot(f[1] - home[leg][1]);
+                    assert!(
+                        d <= core.gait().config().min_step_m + 1e-9,
+                        "{label}: leg {leg} {:.1} mm from its stance",
+                        d * 1e3
+                    );
+                    assert!(
+                        (f[2] + last.body_height_m).abs() < 1e-9,
+                        "{label}: on the plane"
+                    );
+                }
+            }
+        }
+    }
+
+    /// A walking gait killed mid-walk (legs in the air, far from the stance) and a new one
+    /// started from its pose: the new one walks on from there, every step within the bound.
+    #[test]
+    fn a_restart_mid_walk_goes_on_from_the_pose_within_the_bound() {
+        for (v, w) in [([0.12, 0.0], 0.0), ([0.0, 0.1], 0.4), ([-0.08, 0.05], -0.6)] {
+            let mut old = core_at(50.0);
+            let p = old.period_ns();
+            let mut last = None;
+            for k in 0..150 {
+                let t = T0 + k * p;
+                old.handle(command(v, w, t));
+                last = old.handle(Event::Tick { now_ns: t }).publish;
+            }
+            let killed = last.expect("published").targets;
+            assert!(
+                killed.phase.contains(&hexapod_types::phase::SWING),
+                "{v:?}: a leg in the air"
+            );
+            let mut new = core_at(50.0);
+            let ticks = ticks_for(&new, &killed.feet_m);
+            let label = format!("restart walking {v:?} {w}");
+            run_checked(&mut new, ticks, 400, (v, w), &label);
+            assert_eq!(new.gait().stats().taken_up, 1, "{label}");
+            assert!(new.gait().stats().moved_path_m > 0.5 * v[0].hypot(v[1]) * 6.0);
+            // and then, stopped, the feet go home as after any walk
+            let here = ticks_for(&new, new.gait().feet());
+            let last = run_checked(&mut new, here, 600, ([0.0; 2], 0.0), &label);
+            assert!(last.body_velocity_m_s == [0.0; 2], "{label}");
+        }
+    }
+
+    /// Servo states stop for 1..=8 periods at 50 Hz and 1..=12 at 100 Hz: up to 100 ms of silence
+    /// changes nothing; from the first tick past it the gait holds (same feet, HOLDING, no
+    /// motion, said once) until states come back.
+    #[test]
+    fn silent_servo_states_hold_the_targets_after_100_ms() {
+        for rate in [50.0, 100.0] {
+            let n_max = if rate == 50.0 { 8 } else { 12 };
+            for silent in 1..=n_max {
+                let mut core = core_at(rate);
+                let mut reference = core_at(rate);
+                let p = core.period_ns();
+                let stance = *core.gait().feet();
+                let ticks = ticks_for(&core, &stance);
+                core.handle(servo_event(ticks, T0));
+                reference.handle(servo_event(ticks, T0));
+                let mut said = Vec::new();
+                let mut before = None;
+                for k in 0..(60 + silent) {
+                    let t = T0 + k * p;
+                    for c in [&mut core, &mut reference] {
+                        c.handle(command([0.1, 0.0], 0.0, t));
+                    }
+                    // states at every tick, stopping after tick 40 for `silent` periods (core)
+                    let quiet = k > 40 && k <= 40 + silent;
+                    let a = core.handle(Event::Tick { now_ns: t });
+                    let b = reference.handle(Event::Tick { now_ns: t });
+                    said.extend(a.notices.iter());
+                    let a = a.publish.expect("started").targets;
+                    let b = b.publish.expect("started").targets;
+                    // the latest states before tick k > 40 came just after tick 40, until the
+                    // ones just after tick 41 + silent
+                    let age = (k.saturating_sub(40) * p).saturating_sub(1);
+                    let held_now = k > 40 && age > SERVO_STATES_TIMEOUT_NS && k <= 41 + silent;
+                    if !held_now {
+                        if k <= 40 || core.stats().held_ticks == 0 {
+                            assert_eq!(a, b, "{rate} Hz, {silent} silent, tick {k}");
+                        }
+                    } else {
+                        let held: FootTargets = before.expect("a tick before");
+                        assert_eq!(a.feet_m, held.feet_m, "{rate} Hz, tick {k}: held");
+                        assert_eq!(a.flags, feet_flags::HOLDING);
+                        assert_eq!(a.body_velocity_m_s, [0.0; 2]);
+                    }
+                    before = Some(a);
+                    let s = servo_event(ticks_for(&core, &a.feet_m), t + 1);
+                    if !quiet {
+                        core.handle(s);
+                    }
+                    reference.handle(servo_event(ticks_for(&reference, &b.feet_m), t + 1));
+                }
+                // ticks 41..=41 + silent see the states of tick 40, (k - 40) periods old
+                let holds = (41..=41 + silent)
+                    .filter(|k| (k - 40) * p - 1 > SERVO_STATES_TIMEOUT_NS)
+                    .count() as u64;
+                assert_eq!(core.stats().held_ticks, holds, "{rate} Hz, {silent} silent");
+                let expected: Vec<Notice> = if holds > 0 {
+                    vec![Notice::ServoStatesSilent]
+                } else {
+                    vec![]
+                };
+                assert_eq!(said, expected, "{rate} Hz, {silent} silent");
+                assert!(!core.holding(), "resumed");
+            }
+        }
+    }
+
+    /// States back after a hold: at the held pose the gait goes on with its own state (a swing
+    /// in the air resumes); from another pose (the servos moved meanwhile) it takes that up,
+    /// every step within the bound.
+    #[test]
+    fn states_resuming_after_a_hold_resume_from_where_the_servos_are() {
+        let mut core = core_at(50.0);
+        let p = core.period_ns();
+        let ticks = ticks_for(&core, core.gait().feet());
+        core.handle(servo_event(ticks, T0));
+        let mut t = T0;
+        let mut last = None;
+        for _ in 0..100 {
+            core.handle(command([0.1, 0.0], 0.0, t));
+            let f = core
+                .handle(Event::Tick { now_ns: t })
+                .publish
+                .expect("started");
+            core.handle(servo_event(ticks_for(&core, &f.targets.feet_m), t + 1));
+            last = Some(f.targets);
+            t += p;
+        }
+        // silence for a second: held from the first tick more than 100 ms after the last states
+        let mut held: Option<FootTargets> = None;
+        let resume_at = t + 50 * p;
+        while t < resume_at {
+            core.handle(command([0.1, 0.0], 0.0, t));
+            let f = core
+                .handle(Event::Tick { now_ns: t })
+                .publish
+                .expect("held");
+            if core.holding() {
+                let h = *held.get_or_insert(last.expect("a tick before"));
+                assert_eq!(f.targets.feet_m, h.feet_m);
+            }
+            last = Some(f.targets);
+            t += p;
+        }
+        assert!(core.holding());
+        let held = held.expect("held");
+        // back at the held pose: the gait's own state goes on
+        let mut same = core.clone();
+        same.handle(servo_event(ticks_for(&same, &held.feet_m), t));
+        assert!(!same.holding());
+        assert_eq!(same.gait().stats().taken_up, 0);
+        let f = same
+            .handle(Event::Tick { now_ns: t })
+            .publish
+            .expect("resumed");
+        assert_eq!(f.targets.flags & feet_flags::HOLDING, 0);
+        let turn = largest_turn(&same, &held.feet_m, &f.targets.feet_m);
+        assert!(turn <= servo_bound(&same));
+        // the servos elsewhere (a pose far from the held one): taken up, within the bound
+        let far = random_pose(&core, &mut Rng(99));
+        let ticks = ticks_for(&core, &far);
+        core.handle(servo_event(ticks, t));
+        assert!(!core.holding());
+        assert_eq!(core.gait().stats().taken_up, 1);
+        run_checked(&mut core, ticks, 300, ([0.1, 0.0], 0.0), "resumed far");
     }
 }

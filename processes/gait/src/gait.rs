@@ -28,11 +28,14 @@ mod command;
 mod height;
 mod lifts;
 mod stance;
+mod start;
 mod swings;
 
 use hexapod_types::{
     FootTargets, GaitMode, ImuSample, LEGS, MotionCommand, RobotDescription, feet_flags, phase,
 };
+
+pub use start::START_TOLERANCE_RAD;
 
 use crate::balance::gain_at_rate;
 use crate::config::{GaitConfig, GaitError};
@@ -70,6 +73,10 @@ pub struct GaitStats {
     pub wanted_turn_rad: f64,
     /// Turn the body was given, rad.
     pub moved_turn_rad: f64,
+    /// Poses taken up from the servos ([`Gait::take_up`]).
+    pub taken_up: u64,
+    /// Periods spent settling a taken-up pose onto the plane.
+    pub settle_periods: u64,
 }
 
 /// The gait planner. See the module docs for what one step does.
@@ -89,6 +96,8 @@ pub struct Gait {
     yaw_rate: f64,
     feet: [[f64; 3]; LEGS],
     swings: [Option<Swing>; LEGS],
+    /// While settling a taken-up pose: each foot's goal on the plane ([`start`]).
+    settle: Option<[[f64; 3]; LEGS]>,
     defaults: [[f64; 2]; LEGS],
     foot_speed_m_s: f64,
     joint_step_rad: f64,
@@ -197,6 +206,7 @@ impl Gait {
             yaw_rate: 0.0,
             feet: [[0.0; 3]; LEGS],
             swings: [None; LEGS],
+            settle: None,
             defaults: [[0.0; 2]; LEGS],
             foot_speed_m_s,
             reach_radius_m,
@@ -290,6 +300,10 @@ impl Gait {
         let req = self.read_command(cmd);
         if req.stop || req.sit {
             flags |= feet_flags::STOPPED;
+        }
+        // a pose taken up from the servos settles first; the command waits
+        if let Some(goal) = self.settle {
+            return self.settle_step(goal, flags);
         }
 
         // 2. what the legs can follow

@@ -64,6 +64,6 @@ pub mod workspace;
 pub use config::{GaitConfig, GaitError};
 pub use events::{
     COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, Notice, Notices, Output,
-    Publish,
+    Publish, SERVO_STATES_TIMEOUT_NS, STARTUP_WAIT_NS,
 };
-pub use gait::{Gait, GaitStats};
+pub use gait::{Gait, GaitStats, START_TOLERANCE_RAD};

@@ -1,8 +1,9 @@
 //! hexapod-gait binary, a thin shell around [`hexapod_gait::GaitCore`]: it parses arguments, loads
-//! the robot, opens the services, turns WaitSet wake-ups into core [`Event`]s (a command or an IMU
-//! sample with its arrival time, the command deadline, the control tick with its time) and
-//! publishes what the core returns. Every rule (the stale-command stop, the IMU age, origin
-//! carrying, what is reported) is the core's, tested in the library.
+//! the robot, opens the services, turns WaitSet wake-ups into core [`Event`]s (a command, an IMU
+//! sample or the servo states with its arrival time, the command deadline, the control tick with
+//! its time) and publishes what the core returns. Every rule (the stale-command stop, the IMU
+//! age, the start from the servos' pose, the hold while they are silent, origin carrying, what is
+//! reported) is the core's, tested in the library.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,7 +14,9 @@ use clap::Parser;
 use hexapod_gait::{COMMAND_TIMEOUT_NS, Event, Gait, GaitConfig, GaitCore, Output};
 use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{FootTargets, ImuSample, MotionCommand, RobotDescription, services};
+use hexapod_types::{
+    FootTargets, ImuSample, MotionCommand, RobotDescription, ServoStates, services,
+};
 use iceoryx2::prelude::CallbackProgression;
 
 /// The hexapod's gait planner: motion commands in, foot targets out at a fixed rate.
@@ -56,6 +59,9 @@ fn run(args: &Args) -> Result<()> {
     let imu = ipc
         .subscriber::<ImuSample>(services::IMU_SAMPLE)
         .with_context(|| format!("cannot subscribe to `{}`", services::IMU_SAMPLE))?;
+    let servos = ipc
+        .subscriber::<ServoStates>(services::SERVO_STATE)
+        .with_context(|| format!("cannot subscribe to `{}`", services::SERVO_STATE))?;
     let mut feet = ipc
         .publisher::<FootTargets>(services::GAIT_FEET)
         .with_context(|| format!("cannot publish `{}`", services::GAIT_FEET))?;
@@ -73,6 +79,9 @@ fn run(args: &Args) -> Result<()> {
     let on_imu = waitset
         .attach_notification(imu.listener())
         .map_err(|e| anyhow!("cannot attach the IMU listener: {e:?}"))?;
+    let on_servos = waitset
+        .attach_notification(servos.listener())
+        .map_err(|e| anyhow!("cannot attach the servo state listener: {e:?}"))?;
 
     let end = ipc.run(&waitset, |id| {
         if id.has_event_from(&on_command) {
@@ -104,6 +113,20 @@ fn run(args: &Args) -> Result<()> {
                 ),
                 Ok(None) => {}
                 Err(e) => ipc.fault(&format!("IMU receive: {e}")),
+            }
+        }
+        if id.has_event_from(&on_servos) {
+            match servos.latest() {
+                Ok(Some(states)) => emit(
+                    &ipc,
+                    &mut feet,
+                    core.handle(Event::ServoStates {
+                        states,
+                        received_ns: monotonic_ns(),
+                    }),
+                ),
+                Ok(None) => {}
+                Err(e) => ipc.fault(&format!("servo state receive: {e}")),
             }
         }
         if id.has_event_from(&tick) {

@@ -1,0 +1,179 @@
+//! Taking up the legs where they are: a gait that starts (or resumes after a hold) while the
+//! servos already hold a pose must move on from that pose, never jump to its own idea of it.
+//!
+//! [`Gait::take_up`] is given the feet the servos report (through the shared forward
+//! kinematics). When every joint of that pose is within [`START_TOLERANCE_RAD`] (and within one
+//! period's bound) of the gait's own targets, the pose *is* the gait's: the difference is what a
+//! servo holding the robot's weight lags behind its goal (its compliance), and the gait keeps its
+//! state (at a first start, its default stance; after a hold, its swings go on). Otherwise the
+//! gait takes the pose up:
+//! - the body height is the feet's mean depth, kept inside the gait's height range (a foot in
+//!   the air shifts it by its height over six, a few millimetres, which the settling evens
+//!   out); the gait then stays at that height, as the operator had it, rather than going back
+//!   to the description's default height;
+//! - the floor estimate starts level, the body at rest, no leg in the air;
+//! - **settling**: every foot moves towards its own point on that plane, or the nearest point
+//!   of the stance region there (with the swings' end margins) if that is outside: a foot that
+//!   stands where no swing fits (close in, or far out at the edge of the reach) could never
+//!   step home, so it is brought to where it can along the ground; straight in its leg's cylindrical coordinates (radius,
+//!   bearing, depth: the workspace's own, so the way stays inside where both ends are), no joint
+//!   turning more than [`Gait::joint_step_bound_rad`] per period; the command is read for its
+//!   mode only;
+//! - then the gait runs as always, and its stop behaviour (the legs back to the default stance
+//!   one at a time, by swings within the servos' limits) brings the feet to its stance.
+
+use hexapod_types::{FootTargets, LEGS, RobotDescription, phase};
+
+use super::Gait;
+
+/// A pose whose every joint is within this angle of the gait's targets is the gait's own, rad
+/// (4 degrees, 14 AX-12A ticks: a servo holding a leg's share of the robot lags by up to about
+/// 10 ticks at the compliance slope of 32).
+pub const START_TOLERANCE_RAD: f64 = 4.0 * std::f64::consts::PI / 180.0;
+
+impl Gait {
+    /// The robot description the gait was built for.
+    pub fn description(&self) -> &RobotDescription {
+        &self.desc
+    }
+
+    /// Whether the feet are still being settled onto the plane after [`Gait::take_up`].
+    pub fn settling(&self) -> bool {
+        self.settle.is_some()
+    }
+
+    /// Whether `feet` is where the gait has its feet, as far as servos can tell: every joint
+    /// within [`START_TOLERANCE_RAD`] and one period's bound of the gait's targets.
+    pub fn is_at(&self, feet: &[[f64; 3]; LEGS]) -> bool {
+        let tol = START_TOLERANCE_RAD.min(self.joint_step_rad);
+        (0..LEGS).all(|leg| {
+            match (
+                self.angles(leg, self.feet[leg]),
+                self.angles(leg, feet[leg]),
+            ) {
+                (Some(a), Some(b)) => (0..3).all(|j| (a[j] - b[j]).abs() <= tol),
+                _ => false,
+            }
+        })
+    }
+
+    /// Takes up the pose `feet` (body frame, from the servos) as the module docs say. Returns
+    /// whether it did (false: the pose is the gait's own, or not finite, and nothing changed).
+    pub fn take_up(&mut self, feet: &[[f64; 3]; LEGS]) -> bool {
+        if !feet.iter().flatten().all(|v| v.is_finite()) || self.is_at(feet) {
+            return false;
+        }
+        let mean_depth = -feet.iter().map(|p| p[2]).sum::<f64>() / LEGS as f64;
+        let h = mean_depth.clamp(self.height_range.0, self.height_range.1);
+        self.height_m = h;
+        self.floor = [0.0; 2];
+        self.floor_seen = [0.0; 2];
+        self.velocity = [0.0; 2];
+        self.yaw_rate = 0.0;
+        self.swings = [None; LEGS];
+        self.quota = 1;
+        self.feet = *feet;
+        self.update_defaults();
+        self.settle = Some(std::array::from_fn(|leg| {
+            let on_plane = [feet[leg][0], feet[leg][1], -h];
+            if self.ws.stance_contains(leg, on_plane) {
+                return on_plane;
+            }
+            let frame = self.ws.frame(leg);
+            let (r, b) = frame.polar([on_plane[0], on_plane[1]]);
+            let (r, b) = self
+                .ws
+                .stance_box(leg, h)
+                .shrunk(self.cfg.end_margin_m, self.cfg.end_margin_rad)
+                .clamp(r, b);
+            let xy = frame.from_polar(r, b);
+            [xy[0], xy[1], -h]
+        }));
+        self.stats.taken_up += 1;
+        true
+    }
+
+    /// Holds: the body's motion is dropped (a resumed gait accelerates from rest) and the targets
+    /// are the last ones again, flagged `flags`.
+    pub fn hold(&mut self, flags: u8) -> FootTargets {
+        self.velocity = [0.0; 2];
+        self.yaw_rate = 0.0;
+        self.targets(flags)
+    }
+
+    /// The targets of the gait's state now.
+    pub(super) fn targets(&self, flags: u8) -> FootTargets {
+        FootTargets {
+            feet_m: self.feet,
+            body_velocity_m_s: self.velocity,
+            body_yaw_rate_rad_s: self.yaw_rate,
+            body_height_m: self.height_m,
+            floor_roll_pitch_rad: self.floor,
+            phase: self.swings.map(|s| {
+                if s.is_some() {
+                    phase::SWING
+                } else {
+                    phase::STANCE
+                }
+            }),
+            legs_allowed_in_air: self.quota,
+            mode: self.mode as u8,
+            flags,
+            ..FootTargets::default()
+        }
+    }
+
+    /// One period of settling: every foot a step towards its goal, no joint turning more than
+    /// the per-period bound. Ends the settling when all feet are there.
+    pub(super) fn settle_step(&mut self, goal: [[f64; 3]; LEGS], flags: u8) -> FootTargets {
+        self.stats.settle_periods += 1;
+        let mut done = true;
+        for (leg, q) in goal.iter().enumerate() {
+            let p = self.feet[leg];
+            let frame = *self.ws.frame(leg);
+            let (r0, b0) = frame.polar([p[0], p[1]]);
+            let (r1, b1) = frame.polar([q[0], q[1]]);
+            let at = |s: f64| -> [f64; 3] {
+                if s >= 1.0 {
+                    return *q;
+                }
+                let xy = frame.from_polar(r0 + s * (r1 - r0), b0 + s * (b1 - b0));
+                let x = [xy[0], xy[1], p[2] + s * (q[2] - p[2])];
+                // a foot that was inside is kept inside (a hair within the edges)
+                if self.ws.contains(leg, p) && !self.ws.contains(leg, x) {
+                    self.ws.clamp(leg, x)
+                } else {
+                    x
+                }
+            };
+            let fits = |s: f64| match (self.angles(leg, p), self.angles(leg, at(s))) {
+                (Some(a), Some(b)) => (0..3).all(|j| (a[j] - b[j]).abs() <= self.joint_step_rad),
+                // outside the planar model's reach: the nominal foot speed instead
+                _ => s * dist(p, *q) <= self.foot_speed_m_s * self.dt,
+            };
+            if fits(1.0) {
+                self.feet[leg] = *q;
+                continue;
+            }
+            done = false;
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..20 {
+                let mid = 0.5 * (lo + hi);
+                if fits(mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            self.feet[leg] = at(lo);
+        }
+        if done {
+            self.settle = None;
+        }
+        self.targets(flags)
+    }
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
