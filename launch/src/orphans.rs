@@ -16,8 +16,9 @@
 //!    one small guard ([`Guard`]: its own executable with [`GUARD_ARG`]) that reads a pipe only
 //!    the launcher writes to; the kernel closes it however the launcher ends, and the guard
 //!    then stops every process carrying the launcher's mark ([`LAUNCHER_ENV`], inherited by
-//!    grandchildren too): its stop signal already came, so SIGTERM, and SIGKILL after the
-//!    longest stop timeout of the set, the time an orderly stop would have given.
+//!    grandchildren too): SIGTERM to those the parent-death signal did not reach
+//!    ([`ARMED_ENV`]), and SIGKILL to all still running after the longest stop timeout of the
+//!    set, the time an orderly stop would have given.
 //! 3. **The next start.** If the guard was killed as well (`kill -9` of both), the next launcher
 //!    finds processes whose mark names a launcher that is no longer running ([`find_orphans`])
 //!    and stops them the same way before it cleans the shared memory ([`stop`]).
@@ -35,6 +36,10 @@ use nix::unistd::Pid;
 
 /// The environment variable every child carries: its launcher as `<pid>:<start ticks>`.
 pub const LAUNCHER_ENV: &str = "HEXAPOD_LAUNCHER";
+/// Set by the trampoline to the pid of the child it armed with the parent-death signal; what
+/// that child starts inherits it with a pid not its own, so it tells the guard which processes
+/// already have their stop signal (and must not get a SIGTERM on top of, say, a SIGINT).
+pub const ARMED_ENV: &str = "HEXAPOD_LAUNCH_ARMED";
 /// The first argument that makes the launcher's executable a guard (see [`guard_main`]).
 pub const GUARD_ARG: &str = "--hexapod-launch-guard";
 /// How long a start-up sweep gives orphans after SIGTERM: the default `stop_timeout_s`.
@@ -118,14 +123,34 @@ pub fn parse_stat(stat: &str) -> Option<(char, u64)> {
     Some((state, start))
 }
 
-/// The launcher named in a process's environment (`/proc/<pid>/environ`: `\0`-separated).
-pub fn marker_in_environ(environ: &[u8]) -> Option<ProcId> {
-    let key = format!("{LAUNCHER_ENV}=");
+/// The value of `key` in a process's environment (`/proc/<pid>/environ`: `\0`-separated).
+fn env_value<'a>(environ: &'a [u8], key: &str) -> Option<&'a str> {
     environ
         .split(|b| *b == 0)
-        .find_map(|kv| kv.strip_prefix(key.as_bytes()))
+        .find_map(|kv| kv.strip_prefix(key.as_bytes())?.strip_prefix(b"="))
         .and_then(|v| std::str::from_utf8(v).ok())
-        .and_then(ProcId::parse_marker)
+}
+
+/// The launcher named in a process's environment.
+pub fn marker_in_environ(environ: &[u8]) -> Option<ProcId> {
+    env_value(environ, LAUNCHER_ENV).and_then(ProcId::parse_marker)
+}
+
+/// Whether the process `pid` with that environment is the one the trampoline armed (not
+/// something it started, which inherited the variable).
+pub fn armed(environ: &[u8], pid: i32) -> bool {
+    env_value(environ, ARMED_ENV).and_then(|v| v.parse::<i32>().ok()) == Some(pid)
+}
+
+/// A process a launcher left behind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Orphan {
+    /// The process.
+    pub proc: ProcId,
+    /// Its launcher.
+    pub launcher: ProcId,
+    /// Whether it had the parent-death signal (its stop signal came when the launcher died).
+    pub armed: bool,
 }
 
 /// Which launchers' processes to take.
@@ -137,28 +162,28 @@ pub enum Whose {
     AnyGone,
 }
 
-/// From `(process, its launcher)` pairs, the orphans: never `me`, never a process whose
-/// launcher `running` says is alive.
+/// From the marked processes, the orphans: never `me`, never a process whose launcher
+/// `running` says is alive.
 pub fn select_orphans(
-    candidates: &[(ProcId, ProcId)],
+    candidates: &[Orphan],
     me: i32,
     whose: Whose,
     running: impl Fn(&ProcId) -> bool,
-) -> Vec<ProcId> {
+) -> Vec<Orphan> {
     candidates
         .iter()
-        .filter(|(p, _)| p.pid != me)
-        .filter(|(_, l)| match whose {
-            Whose::Of(ours) => *l == ours,
+        .filter(|o| o.proc.pid != me)
+        .filter(|o| match whose {
+            Whose::Of(ours) => o.launcher == ours,
             Whose::AnyGone => true,
         })
-        .filter(|(_, l)| !running(l))
-        .map(|(p, _)| *p)
+        .filter(|o| !running(&o.launcher))
+        .copied()
         .collect()
 }
 
-/// Every process (of those we may read) carrying a launcher mark, with the launcher it names.
-fn marked_processes() -> Vec<(ProcId, ProcId)> {
+/// Every process (of those we may read) carrying a launcher mark.
+fn marked_processes() -> Vec<Orphan> {
     let Ok(dir) = std::fs::read_dir("/proc") else {
         return Vec::new();
     };
@@ -167,14 +192,17 @@ fn marked_processes() -> Vec<(ProcId, ProcId)> {
         .filter_map(|pid| {
             // Other users' processes cannot be read, and could not be ours anyway.
             let environ = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
-            let launcher = marker_in_environ(&environ)?;
-            Some((ProcId::of(pid)?, launcher))
+            Some(Orphan {
+                launcher: marker_in_environ(&environ)?,
+                proc: ProcId::of(pid)?,
+                armed: armed(&environ, pid),
+            })
         })
         .collect()
 }
 
 /// The running processes whose launcher is gone (see [`Whose`]).
-pub fn find_orphans(whose: Whose) -> Vec<ProcId> {
+pub fn find_orphans(whose: Whose) -> Vec<Orphan> {
     select_orphans(
         &marked_processes(),
         std::process::id() as i32,
@@ -186,15 +214,23 @@ pub fn find_orphans(whose: Whose) -> Vec<ProcId> {
 /// What [`stop`] did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Stopped {
-    /// Orphans that ended after SIGTERM.
+    /// Orphans that ended within the grace time.
     pub terminated: usize,
     /// Orphans that needed SIGKILL.
     pub killed: usize,
 }
 
-/// SIGTERM to each orphan, SIGKILL to those still running after `grace`; returns once all are
-/// gone (or a second after the SIGKILL).
-pub fn stop(orphans: &[ProcId], grace: Duration) -> Stopped {
+/// Whether [`stop`] sends an orphan SIGTERM first: not when it is armed and its launcher died
+/// just now (`fresh`: the guard), since it already has its own stop signal and is on its way
+/// (a SIGTERM on top could cut short what its SIGINT lets it finish); always in the start-up
+/// sweep, where that signal came long ago.
+pub fn needs_sigterm(orphan: &Orphan, fresh: bool) -> bool {
+    !(fresh && orphan.armed)
+}
+
+/// SIGTERM to each orphan that [`needs_sigterm`], SIGKILL to all still running after `grace`;
+/// returns once all are gone (or a second after the SIGKILL).
+pub fn stop(orphans: &[Orphan], fresh: bool, grace: Duration) -> Stopped {
     let mut report = Stopped::default();
     let signal = |p: &ProcId, s: Signal| {
         // Checked just before: a pid that has been reused since is left alone.
@@ -202,9 +238,10 @@ pub fn stop(orphans: &[ProcId], grace: Duration) -> Stopped {
             let _ = kill(Pid::from_raw(p.pid), s);
         }
     };
-    for p in orphans {
-        signal(p, Signal::SIGTERM);
+    for o in orphans.iter().filter(|o| needs_sigterm(o, fresh)) {
+        signal(&o.proc, Signal::SIGTERM);
     }
+    let orphans: Vec<ProcId> = orphans.iter().map(|o| o.proc).collect();
     let wait_until = |deadline: Instant| loop {
         let left: Vec<ProcId> = orphans.iter().filter(|p| p.is_running()).copied().collect();
         if left.is_empty() || Instant::now() >= deadline {
@@ -284,7 +321,7 @@ pub fn guard_main() -> Option<u8> {
     }
     let orphans = find_orphans(Whose::Of(launcher));
     if !orphans.is_empty() {
-        let s = stop(&orphans, Duration::from_millis(grace));
+        let s = stop(&orphans, true, Duration::from_millis(grace));
         // The launcher's terminal may be gone too.
         let _ = std::io::Write::write_all(
             &mut std::io::stderr(),
@@ -347,9 +384,17 @@ mod tests {
         for bad in ["", "812", "x:1", "0:5", "-3:5", "812:"] {
             assert_eq!(ProcId::parse_marker(bad), None, "{bad}");
         }
-        let env = format!("PATH=/bin\0HEXAPOD_LAUNCHERX=1:1\0{LAUNCHER_ENV}=812:99001\0A=b");
+        let env = format!(
+            "PATH=/bin\0HEXAPOD_LAUNCHERX=1:1\0{LAUNCHER_ENV}=812:99001\0{ARMED_ENV}=815\0A=b"
+        );
         assert_eq!(marker_in_environ(env.as_bytes()), Some(l));
         assert_eq!(marker_in_environ(b"PATH=/bin\0HOME=/root\0"), None);
+        assert!(armed(env.as_bytes(), 815), "the child the trampoline armed");
+        assert!(
+            !armed(env.as_bytes(), 816),
+            "what it started inherits the variable"
+        );
+        assert!(!armed(b"PATH=/bin\0", 815));
     }
 
     #[test]
@@ -358,26 +403,55 @@ mod tests {
         let live = id(100, 7);
         let dead = id(200, 7);
         let reused = id(100, 9); // pid 100 now is `live`, a later process
+        let o = |pid, launcher| Orphan {
+            proc: id(pid, 8),
+            launcher,
+            armed: false,
+        };
         let c = [
-            (id(101, 8), live),
-            (id(201, 8), dead),
-            (id(202, 8), dead),
-            (id(102, 10), reused),
-            (id(300, 8), dead), // the sweeping launcher itself, started by a dead one
+            o(101, live),
+            o(201, dead),
+            o(202, dead),
+            o(102, reused),
+            o(300, dead), // the sweeping launcher itself, started by a dead one
         ];
         let running = |l: &ProcId| *l == live;
+        let pids = |v: Vec<Orphan>| v.iter().map(|o| o.proc.pid).collect::<Vec<_>>();
         assert_eq!(
-            select_orphans(&c, 300, Whose::AnyGone, running),
-            vec![id(201, 8), id(202, 8), id(102, 10)]
+            pids(select_orphans(&c, 300, Whose::AnyGone, running)),
+            vec![201, 202, 102]
         );
         assert_eq!(
-            select_orphans(&c, 300, Whose::Of(dead), running),
-            vec![id(201, 8), id(202, 8)]
+            pids(select_orphans(&c, 300, Whose::Of(dead), running)),
+            vec![201, 202]
         );
         assert_eq!(
-            select_orphans(&c, 300, Whose::Of(live), running),
-            Vec::<ProcId>::new(),
+            pids(select_orphans(&c, 300, Whose::Of(live), running)),
+            Vec::<i32>::new(),
             "a live launcher's children are never taken"
+        );
+    }
+
+    #[test]
+    fn the_guard_adds_no_sigterm_to_a_child_that_has_its_stop_signal() {
+        let id = ProcId {
+            pid: 5,
+            start_ticks: 1,
+        };
+        let child = Orphan {
+            proc: id,
+            launcher: id,
+            armed: true,
+        };
+        let grandchild = Orphan {
+            armed: false,
+            ..child
+        };
+        assert!(!needs_sigterm(&child, true), "its SIGINT is on its way");
+        assert!(needs_sigterm(&grandchild, true), "nothing reached it");
+        assert!(
+            needs_sigterm(&child, false),
+            "the sweep: that signal came long ago"
         );
     }
 }

@@ -156,7 +156,8 @@ pub fn exec_trampoline() -> Option<u8> {
             let _ = nix::unistd::tcsetpgrp(&stdin, nix::unistd::getpgrp());
         }
     }
-    if args.peek().is_some_and(|a| a == TRAMPOLINE_PARENT_DEATH) {
+    let armed = args.peek().is_some_and(|a| a == TRAMPOLINE_PARENT_DEATH);
+    if armed {
         args.next();
         let guard = args.next().and_then(|a| parse_parent_death(a.to_str()?));
         let Some((launcher, signal)) = guard else {
@@ -184,7 +185,11 @@ pub fn exec_trampoline() -> Option<u8> {
         eprintln!("hexapod-launch: error: cannot unblock signals for the child: {e}");
         return Some(127);
     }
-    let err = Command::new(&program).args(args).exec();
+    let mut cmd = Command::new(&program);
+    if armed {
+        cmd.env(orphans::ARMED_ENV, std::process::id().to_string());
+    }
+    let err = cmd.args(args).exec();
     eprintln!(
         "hexapod-launch: error: cannot run {}: {err}",
         program.to_string_lossy()
@@ -673,7 +678,7 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
     // Before the shared memory is cleaned: what they hold is released only once they are gone.
     let orphans = orphans::find_orphans(orphans::Whose::AnyGone);
     if !orphans.is_empty() {
-        let s = orphans::stop(&orphans, orphans::SWEEP_GRACE);
+        let s = orphans::stop(&orphans, false, orphans::SWEEP_GRACE);
         note(&format!(
             "stopped {} process(es) that dead launchers left running ({} needed SIGKILL)",
             orphans.len(),
