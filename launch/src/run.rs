@@ -165,7 +165,7 @@ pub fn exec_trampoline() -> Option<u8> {
             return Some(127);
         };
         // Armed while the signals are still blocked: if the launcher dies from here on, the
-        // signal waits and ends the program as soon as it unblocks them.
+        // signal stays pending and ends this process when they are unblocked, before the exec.
         if let Err(e) = nix::sys::prctl::set_pdeathsig(signal) {
             eprintln!("hexapod-launch: error: cannot set the parent-death signal: {e}");
             return Some(127);
@@ -899,6 +899,15 @@ mod tests {
         assert_eq!(utc_stamp(t), "2000-02-29_01-02-03");
         let t = UNIX_EPOCH + Duration::from_secs(1_798_761_599); // 2026-12-31 23:59:59
         assert_eq!(utc_stamp(t), "2026-12-31_23-59-59");
+    }
+
+    #[test]
+    fn the_parent_death_argument_round_trips() {
+        let v = parent_death_value(4242, Signal::SIGINT);
+        assert_eq!(parse_parent_death(&v), Some((4242, Signal::SIGINT)));
+        for bad in ["4242", "4242:", "x:2", "4242:999", "4242:SIGINT"] {
+            assert_eq!(parse_parent_death(bad), None, "{bad}");
+        }
     }
 
     #[test]
