@@ -9,7 +9,7 @@
 //!   same seq, bit for bit (the recording's JSON floats read back exactly).
 //! - Gait: each recorded FootTargets carries the origin stamp of the command it was computed
 //!   from, so the commands the gait process received are known tick by tick. The replay hands
-//!   them, the IMU samples and the ticks to the very core the process runs
+//!   them, the IMU samples, the servo states and the ticks to the very core the process runs
 //!   ([`hexapod_gait::GaitCore`]) as events, stamped with the recording's times (a message's
 //!   publish stamp as its arrival, a foot target's stamp as its tick), so the core's own
 //!   stale-command, IMU-age and origin rules decide what the library computes: nothing of them is
@@ -52,7 +52,7 @@ use hexapod_tests::sim_run::{SimRun, run_sim, workspace_root};
 use hexapod_tests::{ClosedLoop, HarnessConfig};
 use hexapod_types::{
     FootTargets, GaitMode, Header, ImuSample, JointTargets, MotionCommand, RobotDescription,
-    SimControl, motion_flags,
+    ServoStates, SimControl, motion_flags,
 };
 
 fn smoke_path() -> std::path::PathBuf {
@@ -134,6 +134,21 @@ fn commands_received(rec: &Recording, feet: &[FootTargets]) -> Vec<Option<Motion
             Some(*c)
         })
         .collect()
+}
+
+/// The recorded servo states, by publish stamp (the gait takes them as they arrive: its start
+/// and its hold while they are silent are its core's rules).
+fn servo_states(rec: &Recording) -> Vec<ServoStates> {
+    let mut v: Vec<ServoStates> = rec
+        .messages
+        .iter()
+        .filter_map(|m| match m.message {
+            AnyMessage::ServoStates(s) => Some(s),
+            _ => None,
+        })
+        .collect();
+    v.sort_by_key(|s| s.header.stamp_ns);
+    v
 }
 
 fn imu_samples(rec: &Recording) -> Vec<ImuSample> {
@@ -259,6 +274,8 @@ fn replay_gait(
 ) -> Result<GaitReplay, String> {
     let received = commands_received(rec, feet);
     let imu = imu_samples(rec);
+    let servos = servo_states(rec);
+    let mut servos_fed = 0;
     let gait = Gait::new(desc, GaitConfig::at_rate(50.0)).map_err(|e| e.to_string())?;
     let mut core = GaitCore::new(gait);
     let pre_roll = pre_roll_ticks(feet, core.period_ns());
@@ -286,11 +303,23 @@ fn replay_gait(
                 command: c,
                 received_ns: c.header.stamp_ns,
             });
+        // the servo states published since the previous tick, as they arrived
+        let n = servos.partition_point(|s| s.header.stamp_ns <= now_ns);
+        let states: Vec<Event> = servos[servos_fed.min(n)..n]
+            .iter()
+            .map(|s| Event::ServoStates {
+                states: *s,
+                received_ns: s.header.stamp_ns,
+            })
+            .collect();
+        servos_fed = n;
         let cands = imu_candidates(&imu, now_ns);
         let mut hit = None;
         for (i, cand) in cands.iter().enumerate() {
-            let events: Vec<Event> = command
-                .into_iter()
+            let events: Vec<Event> = states
+                .iter()
+                .copied()
+                .chain(command)
                 .chain(cand.map(|s| Event::Imu {
                     sample: s,
                     received_ns: s.header.stamp_ns,
@@ -317,7 +346,7 @@ fn replay_gait(
         }
         let Some((i, c, events, ran, used)) = hit else {
             let mut c = core.clone();
-            command.into_iter().for_each(|e| {
+            states.iter().copied().chain(command).for_each(|e| {
                 c.handle(e);
             });
             let ran = c.effective_command(now_ns).0;

@@ -1013,9 +1013,8 @@ mod restart_tests {
                 assert!(!core.gait().settling(), "{label}: settled");
                 // standing: every foot back on the default stance at the body's height
                 let home = core.gait().default_stance();
-                for leg in 0..LEGS {
-                    let f = last.feet_m[leg];
-                    let d = (f[0] - home[leg][0]).hypot(f[1] - home[leg][1]);
+                for (leg, (f, h)) in last.feet_m.iter().zip(home).enumerate() {
+                    let d = (f[0] - h[0]).hypot(f[1] - h[1]);
                     assert!(
                         d <= core.gait().config().min_step_m + 1e-9,
                         "{label}: leg {leg} {:.1} mm from its stance",

@@ -1,5 +1,6 @@
-//! The `hexapod-gait` binary: argument errors, and a real run in its own domain (commands in,
-//! foot targets out with the command's origin, a stale command means stop and one fault). Every
+//! The `hexapod-gait` binary: argument errors, and real runs in their own domains (commands in,
+//! foot targets out with the command's origin, a stale command means stop and one fault; servo
+//! states in: the start from their pose, the hold while they are silent). Every
 //! run has a private domain, whose iceoryx2 files go with the test, and a hard time limit
 //! (hexapod-test-support).
 
@@ -7,9 +8,11 @@ use std::process::Output;
 use std::time::{Duration, Instant};
 
 use hexapod_test_support::{Proc, TestDomain};
+use hexapod_types::chain::KinematicChain;
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{
-    Diagnostics, FootTargets, MotionCommand, feet_flags, read_fixed_text, services,
+    Diagnostics, FootTargets, MotionCommand, RobotDescription, ServoStates, feet_flags,
+    read_fixed_text, services,
 };
 
 const BIN: &str = env!("CARGO_BIN_EXE_hexapod-gait");
@@ -151,4 +154,65 @@ fn walks_on_commands_and_stops_when_they_go_stale() {
     );
     assert!(fault.contains("no motion command"), "{fault:?}");
     assert_eq!(faults_after, faults_before + 1, "said once");
+}
+
+/// The binary turns servo states into the core's events: it starts from their pose (its first
+/// targets a bounded step from the feet they give), holds while they are silent (flagged) and
+/// resumes when they come back. The rules themselves are pinned in the library
+/// (`hexapod_gait::events`); this checks the wiring.
+#[test]
+fn starts_from_the_servo_states_and_holds_while_they_are_silent() {
+    let domain = TestDomain::new("gaitservo");
+    let ipc = Ipc::open("gaittest", &domain).expect("ipc");
+    let mut states_pub = ipc
+        .publisher::<ServoStates>(services::SERVO_STATE)
+        .expect("publisher");
+    let feet = ipc
+        .subscriber::<FootTargets>(services::GAIT_FEET)
+        .expect("subscriber");
+    let _running = Proc::spawn(&mut domain.command(BIN), LIMIT);
+    // every servo centred: the feet 209 mm out and 111 mm down, far from the stance
+    let states = ServoStates {
+        present_ticks: [512; 18],
+        online: [1; 18],
+        ..ServoStates::default()
+    };
+    let pose = KinematicChain::new(&RobotDescription::phantomx()).feet_from_ticks(&[512; 18]);
+    let mut first: Option<FootTargets> = None;
+    let start = Instant::now();
+    while first.is_none() && start.elapsed() < Duration::from_secs(20) {
+        states_pub.publish(states, 0).expect("publish");
+        std::thread::sleep(Duration::from_millis(20));
+        feet.drain(|f| {
+            first.get_or_insert(f);
+        })
+        .expect("receive");
+    }
+    let first = first.expect("the gait publishes once servo states come");
+    for (leg, (a, b)) in first.feet_m.iter().zip(&pose).enumerate() {
+        let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+        assert!(
+            d < 0.02,
+            "leg {leg}: first target {a:?}, the servos' foot {b:?}"
+        );
+    }
+    // silence: the gait holds, flagged
+    let quiet = Instant::now();
+    let mut held = false;
+    while !held && quiet.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+        feet.drain(|f| held |= f.flags & feet_flags::HOLDING != 0)
+            .expect("receive");
+    }
+    assert!(held, "silent servo states hold the gait");
+    // states again: the hold ends
+    let back = Instant::now();
+    let mut resumed = false;
+    while !resumed && back.elapsed() < Duration::from_secs(10) {
+        states_pub.publish(states, 0).expect("publish");
+        std::thread::sleep(Duration::from_millis(20));
+        feet.drain(|f| resumed |= f.flags & feet_flags::HOLDING == 0)
+            .expect("receive");
+    }
+    assert!(resumed, "servo states back end the hold");
 }
