@@ -87,9 +87,13 @@ impl SlewLimit {
 
     /// The goal to write `dt_s` after `from`, towards `target`.
     pub fn step(&self, from: u16, target: u16, dt_s: f64) -> u16 {
+        self.step_by(from, target, self.max_step(dt_s))
+    }
+
+    /// [`SlewLimit::step`] with the step already worked out (one per set of goals).
+    fn step_by(&self, from: u16, target: u16, max: u16) -> u16 {
         let from = from.min(self.max_tick);
         let target = target.min(self.max_tick);
-        let max = self.max_step(dt_s);
         if target >= from {
             from.saturating_add(max).min(target)
         } else {
@@ -134,8 +138,9 @@ impl<const N: usize> GoalLimiter<N> {
             // Time going backwards, or a NaN, grants nothing (and is not remembered).
             Some(t) => now_s - t,
         };
+        let max = self.limit.max_step(dt);
         for (last, target) in self.last.iter_mut().zip(targets) {
-            *last = self.limit.step(*last, *target, dt);
+            *last = self.limit.step_by(*last, *target, max);
         }
         if now_s.is_finite() && self.last_s.is_none_or(|t| now_s >= t) {
             self.last_s = Some(now_s);

@@ -9,6 +9,7 @@
 use std::time::Duration;
 
 use divan::{Bencher, black_box};
+use hexapod_dynamixel::limit::{GoalLimiter, SlewLimit};
 use hexapod_servo_bus::bus::{BusCounters, BusError, Reply};
 use hexapod_servo_bus::core::{Input, ServoCore};
 use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
@@ -133,4 +134,24 @@ fn core_cycle_direct(b: Bencher) {
 #[divan::bench]
 fn core_cycle_arbotix(b: Bencher) {
     core_cycle(b, Transport::Arbotix);
+}
+
+/// The servos' speed limit alone over 18 goals, every one cut (part of each core cycle above).
+#[divan::bench]
+fn goal_limit_18(b: Bencher) {
+    let d = RobotDescription::phantomx();
+    let limit = SlewLimit::from_deg(
+        d.servo.model.saturation_deg_s,
+        d.rad_per_tick().to_degrees(),
+        0.02,
+        1023,
+    );
+    let mut limiter = GoalLimiter::new(limit, [512u16; JOINTS]);
+    let (mut now_s, mut k) = (0.0, 0u64);
+    b.bench_local(|| {
+        now_s += 0.02;
+        k += 1;
+        let t = if k.is_multiple_of(2) { 300 } else { 700 };
+        black_box(limiter.limit(now_s, black_box(&[t; JOINTS])))
+    });
 }
