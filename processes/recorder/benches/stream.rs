@@ -251,7 +251,11 @@ fn one_second(sec: u64) -> Vec<(&'static str, AnyMessage)> {
                 header: hdr(sec / 60 + 1, 0),
                 ..hexapod_types::SimControl::default()
             };
-            s.floor_rpy_rad[0] = if (sec / 60) % 2 == 0 { 0.1 } else { 0.0 };
+            s.floor_rpy_rad[0] = if (sec / 60).is_multiple_of(2) {
+                0.1
+            } else {
+                0.0
+            };
             out.push((services::SIM_CONTROL, s.into()));
         }
     }

@@ -7,9 +7,11 @@
 //!   Foxglove's `foxglove.FrameTransforms` and `foxglove.SceneUpdate` ([`foxglove`]), so the 3D
 //!   panel shows the robot walking. Flushes bound the loss on a kill; a write error leaves the
 //!   file valid up to the last flush.
-//! - [`read::read_recording`] decodes a file (complete or cut short) into typed messages.
-//! - [`replay::Schedule`] times a replay; [`report`] turns a recording into the run summary
-//!   and [`plots`] into PNG figures.
+//! - [`read::RecordingStream`] decodes a file (complete or cut short) message by message, in
+//!   memory that does not grow with the file; [`read::read_recording`] collects it for tests.
+//! - [`replay::Schedule`] times a replay and [`replay::Reorder`] orders a streamed one;
+//!   [`report::Analyser`] turns a recording into the run summary and [`plots::PlotData`] into
+//!   PNG figures, both in one pass with the bounded accumulators of [`stats`].
 //! - [`live`] is the iceoryx2 face the binaries share: type-erased subscribers and publishers
 //!   over the closed set of message kinds, and service discovery.
 //!

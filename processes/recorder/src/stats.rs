@@ -268,14 +268,14 @@ impl Default for Thinned {
 impl Thinned {
     /// Adds one point (kept if it is a multiple of the current stride).
     pub fn push(&mut self, p: (f64, f64)) {
-        if self.seen % self.stride == 0 {
+        if self.seen.is_multiple_of(self.stride) {
             self.points.push(p);
             if self.points.len() >= THINNED_CAP {
                 // Keep the points whose index is a multiple of the doubled stride.
-                let mut i = 0;
+                let mut i = 0u64;
                 self.points.retain(|_| {
                     i += 1;
-                    (i - 1) % 2 == 0
+                    (i - 1u64).is_multiple_of(2)
                 });
                 self.stride *= 2;
             }
