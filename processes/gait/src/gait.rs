@@ -4,7 +4,8 @@
 //! [`Gait::step`] reads top-down, one call per stage; each stage is its own module with its own
 //! unit tests:
 //! 1. the mode from the command (0 keeps it, unknown values are counted and ignored) and what
-//!    the command asks for ([`command`]);
+//!    the command asks for ([`command`]); while a pose taken up from the servos settles onto the
+//!    plane, that settling is the whole period ([`start`]);
 //! 2. the command, limited to what the legs can follow: speed and yaw-rate caps, the rotation
 //!    limit while walking and turning, the stance feet's speed, then acceleration limits
 //!    ([`command`]);

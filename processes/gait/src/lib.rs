@@ -9,8 +9,13 @@
 //!
 //! The process's whole behaviour is [`GaitCore`] ([`events`]): [`GaitCore::handle`] takes an
 //! [`Event`] (`Command { command, received_ns }`, `Imu { sample, received_ns }`,
-//! `CommandDeadline`, `Tick { now_ns }`) and returns an [`Output`] (the [`Publish`]ed targets with
-//! the origin to carry, and [`Notice`]s for the diagnostics). Its rules: a command older than
+//! `ServoStates { states, received_ns }`, `CommandDeadline`, `Tick { now_ns }`) and returns an
+//! [`Output`] (the [`Publish`]ed targets with the origin to carry, and [`Notice`]s for the
+//! diagnostics). Its rules: the gait starts from the feet the first servo states give (or from
+//! its default stance after [`STARTUP_WAIT_NS`] without them) and moves them to its stance
+//! within its per-period bounds ([`Gait::take_up`]); it holds its targets while the servo states
+//! are silent for over [`SERVO_STATES_TIMEOUT_NS`] and resumes from where they say the feet are;
+//! a command older than
 //! 500 ms at a tick (or a missed command deadline) is a stop of that command, said once; an IMU
 //! sample older than 200 ms is not used; the targets carry the command's origin; a late tick is
 //! one nominal period of motion and is counted ([`CoreStats::late_ticks`]), never a longer step
