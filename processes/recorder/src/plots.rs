@@ -582,3 +582,47 @@ impl PlotData {
         Ok(plots)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hexapod_types::{FootTargets, Header};
+    use std::sync::Arc;
+
+    #[test]
+    fn plot_data_of_an_hour_is_capped() {
+        let mut d = PlotData::new(&RobotDescription::phantomx());
+        let topic: Arc<str> = Arc::from(services::GAIT_FEET);
+        for i in 0..180_000u64 {
+            let stamp = 1_000_000_000 + i * 20_000_000;
+            let mut f = FootTargets {
+                header: Header {
+                    seq: i + 1,
+                    stamp_ns: stamp,
+                    origin_ns: stamp - 1_000_000 - (i % 50) * 10_000,
+                },
+                ..FootTargets::default()
+            };
+            f.feet_m[0] = [0.1 + 0.01 * (i as f64 * 0.1).sin(), 0.15, -0.09];
+            d.push(&Recorded {
+                topic: topic.clone(),
+                log_time_ns: stamp,
+                message: f.into(),
+            });
+        }
+        let side = d.side[0][0].points().len();
+        assert!(side <= crate::stats::THINNED_CAP, "{side}");
+        let lf = d.lf[0][0].points().len();
+        assert!(lf <= 2 * crate::stats::ENVELOPE_BUCKETS, "{lf}");
+        let lat = d.latency[0].points();
+        assert!(lat.len() <= 2 * crate::stats::ENVELOPE_BUCKETS);
+        // The envelope keeps the extremes of the latency (1.0 and 1.49 ms).
+        let hi = lat.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        let lo = lat.iter().map(|p| p.1).fold(f64::MAX, f64::min);
+        assert!(
+            (hi - 1.49).abs() < 1e-9 && (lo - 1.0).abs() < 1e-9,
+            "{lo} {hi}"
+        );
+        assert_eq!(d.intervals[0].len(), 179_999);
+    }
+}
