@@ -113,9 +113,24 @@ pub struct TopicCount {
     pub rate_hz: f64,
 }
 
+/// One file of a run that spans several (a recorder restarted: `run.mcap`, `run-1.mcap`, ...).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilePart {
+    /// The file.
+    pub path: PathBuf,
+    /// Its first and last message, seconds from the start of the run.
+    pub first_s: f64,
+    /// See `first_s`.
+    pub last_s: f64,
+    /// Whether the file had its summary.
+    pub complete: bool,
+}
+
 /// The run summary.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Report {
+    /// The files of a run read as one, in order, when there is more than one (else empty).
+    pub files: Vec<FilePart>,
     /// The file.
     pub path: PathBuf,
     /// Whether the file had its summary (false: cut short, read as a stream).
@@ -166,6 +181,74 @@ pub fn analyse_file(path: &Path) -> Result<Report, ReadError> {
         stream.stopped_early().map(str::to_string),
         stream.topics(),
     ))
+}
+
+/// Streams several files of one run (in the order given) into one report, calling `each` with
+/// every message (for the plots); with more than one file the report lists them and the gaps
+/// between them. Memory does not grow with the files' length.
+pub fn analyse_files(
+    paths: &[PathBuf],
+    mut each: impl FnMut(&Recorded),
+) -> Result<Report, ReadError> {
+    let mut a = Analyser::default();
+    let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
+    let mut spans: Vec<(PathBuf, u64, u64, bool)> = Vec::new();
+    let mut complete = true;
+    let mut stopped_early: Option<String> = None;
+    for path in paths {
+        let mut stream = RecordingStream::open(path, &TopicFilter::all())?;
+        for m in stream.by_ref() {
+            a.push(&m);
+            each(&m);
+        }
+        complete &= stream.has_summary();
+        if let Some(why) = stream.stopped_early()
+            && stopped_early.is_none()
+        {
+            stopped_early = Some(if paths.len() > 1 {
+                format!("{}: {why}", path.display())
+            } else {
+                why.to_string()
+            });
+        }
+        let first = stream.topics().values().map(|t| t.first_ns).min();
+        let last = stream.topics().values().map(|t| t.last_ns).max();
+        spans.push((
+            path.clone(),
+            first.unwrap_or(0),
+            last.unwrap_or(0),
+            stream.has_summary(),
+        ));
+        for (topic, info) in stream.topics() {
+            match topics.get_mut(topic) {
+                Some(t) => {
+                    t.count += info.count;
+                    t.undecodable += info.undecodable;
+                    t.first_ns = t.first_ns.min(info.first_ns);
+                    t.last_ns = t.last_ns.max(info.last_ns);
+                }
+                None => {
+                    topics.insert(topic.clone(), info.clone());
+                }
+            }
+        }
+    }
+    let t0 = a.t0.unwrap_or(0);
+    let first_path = paths.first().cloned().unwrap_or_default();
+    let mut report = a.finish(&first_path, complete, stopped_early, &topics);
+    if spans.len() > 1 {
+        let secs = |ns: u64| ns.saturating_sub(t0) as f64 / 1e9;
+        report.files = spans
+            .into_iter()
+            .map(|(path, first, last, complete)| FilePart {
+                path,
+                first_s: secs(first),
+                last_s: secs(last),
+                complete,
+            })
+            .collect();
+    }
+    Ok(report)
 }
 
 /// How far (log time) a floor event may come after attitude samples it covers in the file, and
@@ -535,6 +618,7 @@ impl Analyser {
             .collect();
         let faults = self.fault_lines(&secs, topics, stopped_early.as_deref());
         Report {
+            files: Vec::new(),
             path: path.to_path_buf(),
             complete,
             stopped_early,
@@ -684,6 +768,33 @@ impl fmt::Display for Report {
         };
         writeln!(f, "Run summary: {} ({state})", self.path.display())?;
         writeln!(f, "  duration   {:.1} s of messages", self.duration_s)?;
+        if self.files.len() > 1 {
+            writeln!(
+                f,
+                "  files      {} files, {} gaps (the recorder restarted)",
+                self.files.len(),
+                self.files.len() - 1
+            )?;
+            for (i, p) in self.files.iter().enumerate() {
+                if let Some(prev) = i.checked_sub(1).and_then(|k| self.files.get(k)) {
+                    writeln!(
+                        f,
+                        "             gap {:.2} s ({:.1} s to {:.1} s)",
+                        p.first_s - prev.last_s,
+                        prev.last_s,
+                        p.first_s
+                    )?;
+                }
+                writeln!(
+                    f,
+                    "             {} {:.1} s to {:.1} s ({})",
+                    p.path.display(),
+                    p.first_s,
+                    p.last_s,
+                    if p.complete { "complete" } else { "no summary" }
+                )?;
+            }
+        }
         let m = &self.motion;
         let pct = match (m.achieved_distance_m, m.commanded_distance_m) {
             (Some(a), Some(c)) if c > 1e-6 => format!(", {:.0}% of commanded", 100.0 * a / c),

@@ -456,3 +456,62 @@ fn the_streamed_report_equals_the_in_memory_one() {
     streamed.latency = memory.latency.clone();
     assert_eq!(streamed, memory);
 }
+
+/// Two files of one run (a restarted recorder's `run.mcap` and `run-1.mcap`, 0.4 s apart) read
+/// as one: counts add up, the sequence gap is the messages the gap lost, the files and the gap
+/// are named; the binary takes both.
+#[test]
+fn the_files_of_a_restarted_recorder_are_one_report() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let write = |name: &str, from: u64, to: u64| {
+        let path = dir.path().join(name);
+        let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+        for i in from..to {
+            let stamp = BASE + i * 20 * MS;
+            let mut b = BodyTruth {
+                position_m: [1e-3 * i as f64, 0.0, 0.09],
+                ..BodyTruth::default()
+            };
+            b.header = hdr(i + 1, stamp, 0);
+            rec.write(services::SIM_TRUTH, &b.into(), 0).expect("write");
+        }
+        rec.finish().expect("finish");
+        path
+    };
+    // 0 .. 9.98 s, then 10.4 .. 20 s: 20 messages lost in the gap.
+    let files = vec![write("run.mcap", 0, 500), write("run-1.mcap", 520, 1001)];
+    let mut seen = 0;
+    let r = hexapod_recorder::report::analyse_files(&files, |_| seen += 1).expect("read");
+    assert_eq!(seen, 981);
+    assert!(close(r.duration_s, 20.0, 1e-9), "{}", r.duration_s);
+    assert!(close(
+        r.motion.achieved_distance_m.expect("truth"),
+        1.0,
+        1e-9
+    ));
+    assert_eq!(r.files.len(), 2);
+    assert!(close(r.files[0].last_s, 9.98, 1e-9) && close(r.files[1].first_s, 10.4, 1e-9));
+    assert!(
+        r.faults.contains(&format!(
+            "20 messages missing on {} (sequence gaps)",
+            services::SIM_TRUTH
+        )),
+        "{:?}",
+        r.faults
+    );
+    let text = r.to_string();
+    assert!(
+        text.contains("2 files, 1 gaps") && text.contains("gap 0.42 s"),
+        "{text}"
+    );
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-report"));
+    cmd.args(&files);
+    let mut p = Proc::spawn(&mut cmd);
+    assert!(p.wait(Duration::from_secs(30)).success(), "{}", p.output());
+    assert!(
+        p.output()
+            .contains("run-1.mcap 10.4 s to 20.0 s (complete)"),
+        "{}",
+        p.output()
+    );
+}

@@ -1,23 +1,24 @@
-//! `hexapod-report FILE [-o DIR]`: the run summary of a recording, and with `-o` its PNG plots.
+//! `hexapod-report FILE... [-o DIR]`: the run summary of a recording, and with `-o` its PNG plots.
 //!
-//! The shell only: reading, analysis and drawing are the library's (`read::RecordingStream`,
-//! `report::Analyser`, `plots::PlotData`). The file is read once, message by message, into
+//! The shell only: reading, analysis and drawing are the library's (`report::analyse_files`
+//! over `read::RecordingStream`, `report::Analyser`, `plots::PlotData`). The file is read once, message by message, into
 //! accumulators whose memory does not grow with the recording's length.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Parser;
-use hexapod_recorder::read::RecordingStream;
-use hexapod_recorder::{TopicFilter, plots, report};
+use hexapod_recorder::{plots, report};
 use hexapod_types::RobotDescription;
 
 /// Print a recording's run summary; with -o also draw PNG plots into a folder.
 #[derive(Debug, Parser)]
 #[command(name = "hexapod-report", version)]
 struct Args {
-    /// The recording (.mcap, complete or cut short by a kill).
-    file: PathBuf,
+    /// The recording (.mcap, complete or cut short by a kill); several files of one run (a
+    /// restarted recorder's `run.mcap run-1.mcap ...`) are read in order as one.
+    #[arg(required = true, num_args = 1..)]
+    files: Vec<PathBuf>,
     /// Write PNG plots into this folder (created if missing).
     #[arg(short = 'o', long = "output", value_name = "DIR")]
     output: Option<PathBuf>,
@@ -40,20 +41,11 @@ fn run(args: Args) -> Result<()> {
         )?)),
         None => None,
     };
-    let mut stream = RecordingStream::open(&args.file, &TopicFilter::all())?;
-    let mut analyser = report::Analyser::default();
-    for m in stream.by_ref() {
-        analyser.push(&m);
+    let summary = report::analyse_files(&args.files, |m| {
         if let Some(d) = &mut data {
-            d.push(&m);
+            d.push(m);
         }
-    }
-    let summary = analyser.finish(
-        &args.file,
-        stream.has_summary(),
-        stream.stopped_early().map(str::to_string),
-        stream.topics(),
-    );
+    })?;
     println!("{summary}");
     if let (Some(dir), Some(data)) = (&args.output, &data) {
         let plots = data.draw(dir)?;
