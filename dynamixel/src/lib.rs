@@ -166,9 +166,9 @@ pub const MAX_PACKET_LEN: usize = 2 + 1 + 1 + 1 + MAX_PARAMS + 1;
 /// Bytes of a packet besides its parameters.
 pub const OVERHEAD: usize = 6;
 
-/// Instruction codes.
 pub mod limit;
 
+/// Instruction codes.
 pub mod inst {
     /// Is anyone there? Answered even at status return level 0.
     pub const PING: u8 = 0x01;
