@@ -20,6 +20,7 @@
 //! | a byte stream in any chunks | [`Decoder`], [`Decoded`], [`DecoderStats`] |
 //! | wire sizes and times | [`BITS_PER_BYTE`], [`wire_time_us`], [`read_len`], [`sync_write_len`], [`sync_read_len`] |
 //! | what is refused | [`ProtocolError`] (matchable, `Copy`) |
+//! | goals never faster than the servo turns | [`limit::SlewLimit`], [`limit::GoalLimiter`] |
 //!
 //! # Framing and the checksum
 //!
