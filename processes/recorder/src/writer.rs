@@ -154,6 +154,49 @@ pub fn split_path(base: &Path, index: u32) -> PathBuf {
     base.with_file_name(format!("{stem}_{index:03}.{ext}"))
 }
 
+/// The files one recorder run wrote to `path`: `path` itself, then the `NAME-N.ext` that a
+/// restarted recorder chose with [`unused_path`] (its file was taken), in the order of N; only the
+/// non-empty ones that exist. What `hexapod-report --all-parts` reads as one run.
+pub fn run_parts(path: &Path) -> Vec<PathBuf> {
+    let present = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0);
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mcap".into());
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let head = format!("{stem}-");
+    let tail = format!(".{ext}");
+    let mut numbered: Vec<(u32, PathBuf)> = std::fs::read_dir(&dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let n = name
+                .strip_prefix(&head)?
+                .strip_suffix(&tail)?
+                .parse()
+                .ok()?;
+            Some((n, path.with_file_name(name)))
+        })
+        .filter(|(_, p)| present(p))
+        .collect();
+    numbered.sort_by_key(|(n, _)| *n);
+    let mut parts: Vec<PathBuf> = present(path)
+        .then(|| path.to_path_buf())
+        .into_iter()
+        .collect();
+    parts.extend(numbered.into_iter().map(|(_, p)| p));
+    parts
+}
+
 /// `path` if nothing non-empty is there, else the first free `NAME-N.ext`.
 pub fn unused_path(path: &Path) -> PathBuf {
     let taken = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.len() > 0);

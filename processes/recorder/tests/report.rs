@@ -514,4 +514,22 @@ fn the_files_of_a_restarted_recorder_are_one_report() {
         "{}",
         p.output()
     );
+    // What the launcher's summary runs: the first file only, the rest found next to it.
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-report"));
+    cmd.arg("--all-parts").arg(&files[0]);
+    let mut p = Proc::spawn(&mut cmd);
+    assert!(p.wait(Duration::from_secs(30)).success(), "{}", p.output());
+    assert!(
+        p.output().contains("2 files, 1 gaps")
+            && p.output()
+                .contains("run-1.mcap 10.4 s to 20.0 s (complete)"),
+        "{}",
+        p.output()
+    );
+    // Without it, the first file alone.
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-report"));
+    cmd.arg(&files[0]);
+    let mut p = Proc::spawn(&mut cmd);
+    assert!(p.wait(Duration::from_secs(30)).success(), "{}", p.output());
+    assert!(!p.output().contains("run-1.mcap"), "{}", p.output());
 }

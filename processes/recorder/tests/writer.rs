@@ -6,7 +6,7 @@
 #![allow(clippy::expect_used)]
 
 use hexapod_recorder::read::read_bytes;
-use hexapod_recorder::writer::split_path;
+use hexapod_recorder::writer::{run_parts, split_path, unused_path};
 use hexapod_recorder::{AnyMessage, Kind, Recorder, RecorderOptions, TopicFilter, read_recording};
 use hexapod_types::{Header, ImuSample, services};
 
@@ -242,4 +242,32 @@ fn an_existing_recording_is_never_overwritten_by_default() {
     )
     .expect("create");
     assert_eq!(replaced.current_path(), Some(path.as_path()));
+}
+
+#[test]
+fn the_parts_of_a_restarted_recorder_are_found_in_their_order() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = dir.path().join("run.mcap");
+    assert!(run_parts(&run).is_empty(), "nothing written yet");
+    // What the recorder does on each (re)start: the first free name.
+    let mut written = Vec::new();
+    for _ in 0..12 {
+        let p = unused_path(&run);
+        std::fs::write(&p, b"x").expect("write");
+        written.push(p);
+    }
+    // Neighbours that are not parts of this run: another stem, an empty file, a split file.
+    for other in ["run2.mcap", "run-x.mcap", "run_000.mcap", "other-1.mcap"] {
+        std::fs::write(dir.path().join(other), b"x").expect("write");
+    }
+    std::fs::write(dir.path().join("run-13.mcap"), b"").expect("write");
+    assert_eq!(
+        run_parts(&run),
+        written,
+        "run, run-1 .. run-11 in numeric order"
+    );
+    assert_eq!(
+        written[10].file_name().and_then(|n| n.to_str()),
+        Some("run-10.mcap")
+    );
 }

@@ -22,6 +22,10 @@ struct Args {
     /// Write PNG plots into this folder (created if missing).
     #[arg(short = 'o', long = "output", value_name = "DIR")]
     output: Option<PathBuf>,
+    /// Also read what a restarted recorder wrote next to each FILE (`run.mcap` brings in
+    /// `run-1.mcap`, `run-2.mcap`, ...), so one run is one report; the launcher's summary uses it.
+    #[arg(long)]
+    all_parts: bool,
     /// Robot description for forward kinematics (default: the built-in PhantomX Mark II).
     #[arg(long, value_name = "FILE")]
     robot: Option<PathBuf>,
@@ -41,7 +45,21 @@ fn run(args: Args) -> Result<()> {
         )?)),
         None => None,
     };
-    let summary = report::analyse_files(&args.files, |m| {
+    let files: Vec<PathBuf> = if args.all_parts {
+        let mut all = Vec::new();
+        for f in &args.files {
+            let parts = hexapod_recorder::writer::run_parts(f);
+            // A missing FILE stays in the list, so the reader names it in its error.
+            if parts.is_empty() {
+                all.push(f.clone());
+            }
+            all.extend(parts);
+        }
+        all
+    } else {
+        args.files.clone()
+    };
+    let summary = report::analyse_files(&files, |m| {
         if let Some(d) = &mut data {
             d.push(m);
         }
