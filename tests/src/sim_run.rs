@@ -96,6 +96,18 @@ fn remove_old_logs(tmp: &Path) {
 /// the set after `limit` (SIGTERM to the launcher, which stops its processes; SIGKILL 15 s later). The log folder is left under the system's temp folder for inspection until a
 /// later run finds its test process gone.
 pub fn run_sim(scenario: &Path, tag: &str, cap_s: f64, limit: Duration) -> Result<SimRun> {
+    run_sim_with(scenario, tag, cap_s, limit, |_, _| {})
+}
+
+/// [`run_sim`], calling `during(elapsed, domain)` about every 100 ms while the set runs (to kill
+/// a process of the set mid-run, say).
+pub fn run_sim_with(
+    scenario: &Path,
+    tag: &str,
+    cap_s: f64,
+    limit: Duration,
+    mut during: impl FnMut(Duration, &str),
+) -> Result<SimRun> {
     let bin = find_binaries()?;
     let root = workspace_root();
     remove_old_logs(&std::env::temp_dir());
@@ -133,6 +145,7 @@ pub fn run_sim(scenario: &Path, tag: &str, cap_s: f64, limit: Duration) -> Resul
         if let Some(s) = child.try_wait().context("cannot wait for the launcher")? {
             break s;
         }
+        during(started.elapsed(), domain.name());
         let now = Instant::now();
         match termed {
             None if now.duration_since(started) > limit => {
