@@ -82,3 +82,73 @@ fn a_killed_recorder_is_restarted_and_the_summary_tells_both_files_and_the_gap()
         "gap {gap_s} s (the launcher restarts in 0.5 s):\n{summary}"
     );
 }
+
+/// The largest per-message step of any servo goal on `hexapod/ik/joints`, over the messages whose
+/// stamp is in `from_ns..to_ns`.
+fn largest_goal_step(recording: &hexapod_recorder::Recording, from_ns: u64, to_ns: u64) -> u16 {
+    let joints: Vec<hexapod_types::JointTargets> = recording
+        .messages
+        .iter()
+        .filter_map(|m| match m.message {
+            hexapod_recorder::AnyMessage::JointTargets(j) => Some(j),
+            _ => None,
+        })
+        .collect();
+    joints
+        .windows(2)
+        .filter(|w| (from_ns..to_ns).contains(&w[1].header.stamp_ns))
+        .flat_map(|w| {
+            w[0].goal_ticks
+                .iter()
+                .zip(&w[1].goal_ticks)
+                .map(|(a, b)| a.abs_diff(*b))
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+#[test]
+fn a_gait_killed_mid_walk_takes_up_the_legs_where_they_are() {
+    let scenario = workspace_root().join("launch/scenarios/smoke.toml");
+    let mut killed_ns = None;
+    let run = run_sim_with(
+        &scenario,
+        "gaitkill",
+        12.0,
+        Duration::from_secs(90),
+        |elapsed, domain| {
+            // The remote starts last, about a second in: 3.5 s is in the walk segment.
+            if killed_ns.is_none() && elapsed > Duration::from_millis(3500) {
+                let pids = pids_of("hexapod-gait", domain);
+                if let [pid] = pids[..] {
+                    kill(Pid::from_raw(pid), Signal::SIGKILL).expect("SIGKILL the gait");
+                    killed_ns = Some(hexapod_types::time::monotonic_ns());
+                }
+            }
+        },
+    )
+    .expect("the sim set runs");
+    let killed_ns = killed_ns.expect("a gait to kill");
+    assert!(
+        run.output.contains("gait: killed by SIGKILL"),
+        "the launcher did not see the kill:\n{}",
+        run.output
+    );
+    let before = largest_goal_step(&run.recording, 0, killed_ns);
+    let after = largest_goal_step(&run.recording, killed_ns, killed_ns + 3_000_000_000);
+    eprintln!("largest goal step: {before} ticks before the kill, {after} within 3 s after");
+    assert!(
+        before > 5,
+        "the robot was not walking before the kill ({before} ticks)"
+    );
+    assert!(after > 0, "no joint targets after the restart");
+    assert!(
+        after <= before + 5,
+        "the restarted gait jumped the goals by {after} ticks (the run's largest before: {before})"
+    );
+    let truth_fell =
+        run.recording.messages.iter().any(
+            |m| matches!(m.message, hexapod_recorder::AnyMessage::BodyTruth(t) if t.fallen != 0),
+        );
+    assert!(!truth_fell, "the robot fell");
+}
