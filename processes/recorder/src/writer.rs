@@ -141,24 +141,9 @@ impl core::fmt::Debug for Recorder {
     }
 }
 
-/// The path of file `index` of a split recording: `run.mcap` -> `run_000.mcap`.
-pub fn split_path(base: &Path, index: u32) -> PathBuf {
-    let stem = base
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let ext = base
-        .extension()
-        .map(|e| e.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "mcap".into());
-    base.with_file_name(format!("{stem}_{index:03}.{ext}"))
-}
-
-/// The files one recorder run wrote to `path`: `path` itself, then the `NAME-N.ext` that a
-/// restarted recorder chose with [`unused_path`] (its file was taken), in the order of N; only the
-/// non-empty ones that exist. What `hexapod-report --all-parts` reads as one run.
-pub fn run_parts(path: &Path) -> Vec<PathBuf> {
-    let present = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0);
+/// A recording path's stem and extension (`mcap` when it has none), from which the names of its
+/// split files and of a restarted recorder's files are made.
+fn stem_and_ext(path: &Path) -> (String, String) {
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -167,6 +152,21 @@ pub fn run_parts(path: &Path) -> Vec<PathBuf> {
         .extension()
         .map(|e| e.to_string_lossy().into_owned())
         .unwrap_or_else(|| "mcap".into());
+    (stem, ext)
+}
+
+/// The path of file `index` of a split recording: `run.mcap` -> `run_000.mcap`.
+pub fn split_path(base: &Path, index: u32) -> PathBuf {
+    let (stem, ext) = stem_and_ext(base);
+    base.with_file_name(format!("{stem}_{index:03}.{ext}"))
+}
+
+/// The files one recorder run wrote to `path`: `path` itself, then the `NAME-N.ext` that a
+/// restarted recorder chose with [`unused_path`] (its file was taken), in the order of N; only the
+/// non-empty ones that exist. What `hexapod-report --all-parts` reads as one run.
+pub fn run_parts(path: &Path) -> Vec<PathBuf> {
+    let present = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0);
+    let (stem, ext) = stem_and_ext(path);
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -203,14 +203,7 @@ pub fn unused_path(path: &Path) -> PathBuf {
     if !taken(path) {
         return path.to_path_buf();
     }
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "mcap".into());
+    let (stem, ext) = stem_and_ext(path);
     (1u32..)
         .map(|n| path.with_file_name(format!("{stem}-{n}.{ext}")))
         .find(|p| !taken(p))
