@@ -42,6 +42,7 @@ macro_rules! for_each_message {
             ServoStates: $crate::ServoStates => $crate::services::SERVO_STATE,
             BodyTruth: $crate::BodyTruth => $crate::services::SIM_TRUTH,
             SimControl: $crate::SimControl => $crate::services::SIM_CONTROL,
+            LaunchEvent: $crate::LaunchEvent => $crate::services::LAUNCH_EVENTS,
             Diagnostics: $crate::Diagnostics => $crate::services::DIAG_PREFIX,
         }
     };
@@ -203,6 +204,10 @@ mod tests {
             Some(services::GAIT_FEET)
         );
         assert_eq!(MessageInfo::by_name("BodyTruth").map(|m| m.size), Some(288));
+        assert_eq!(
+            MessageInfo::by_service(services::LAUNCH_EVENTS).map(|m| m.name),
+            Some("LaunchEvent")
+        );
         assert_eq!(MessageInfo::by_type_name("other::Thing"), None);
     }
 

@@ -641,6 +641,74 @@ pub struct Diagnostics {
     pub last_fault: [u8; DIAG_TEXT],
 }
 
+/// Kinds of [`LaunchEvent::kind`]: what happened to a process of the set, as the launcher saw it.
+pub mod launch_event {
+    /// The launcher started it (`pid`; `restarts` is how many restarts came before).
+    pub const STARTED: u8 = 1;
+    /// Its readiness condition holds (a publisher on its service, its file, its delay).
+    pub const READY: u8 = 2;
+    /// Its readiness condition did not hold within its timeout; the launcher went on.
+    pub const NOT_READY: u8 = 3;
+    /// It exited by itself with `exit_code`.
+    pub const EXITED: u8 = 4;
+    /// A signal it was not sent by the launcher's stop ended it (`signal`).
+    pub const KILLED: u8 = 5;
+    /// It is started again after `backoff_s`; `restarts` is this restart's number (1 = first).
+    pub const RESTART_SCHEDULED: u8 = 6;
+    /// It failed and no restart is left (or it cannot be started at all): the launcher gave up
+    /// on it. `exit_code` / `signal` say how it last ended, `restarts` how many were used.
+    pub const GAVE_UP: u8 = 7;
+    /// It ended after the launcher's stop signal (or SIGKILL): the set is stopping.
+    pub const STOPPED: u8 = 8;
+
+    /// Every kind with its name.
+    pub const NAMES: [(u8, &str); 8] = [
+        (STARTED, "started"),
+        (READY, "ready"),
+        (NOT_READY, "not_ready"),
+        (EXITED, "exited"),
+        (KILLED, "killed"),
+        (RESTART_SCHEDULED, "restart_scheduled"),
+        (GAVE_UP, "gave_up"),
+        (STOPPED, "stopped"),
+    ];
+
+    /// The name of launch event kind `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
+}
+
+/// One happening of the launcher's process set (`hexapod-launch` publishes it on
+/// `hexapod/launch/events`), so a recording tells its own story: who started, crashed, was
+/// restarted and when. Text fields are NUL padded like [`Diagnostics`]'s.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::LaunchEvent")]
+pub struct LaunchEvent {
+    /// Common header; `stamp_ns` is when the launcher saw it happen (CLOCK_MONOTONIC).
+    pub header: Header,
+    /// [`launch_event::RESTART_SCHEDULED`]: the delay before the restart, seconds (else 0).
+    pub backoff_s: f64,
+    /// The process's pid (0 when it has none: a restart scheduled, a start that failed).
+    pub pid: i32,
+    /// How it ended, when `signal` is 0 ([`launch_event::EXITED`], `GAVE_UP`, `STOPPED`).
+    pub exit_code: i32,
+    /// The signal that ended it, 0 when it exited with `exit_code` (or has not ended).
+    pub signal: i32,
+    /// Restarts so far; for [`launch_event::RESTART_SCHEDULED`] the number of this restart.
+    pub restarts: u32,
+    /// The restarts its policy allows over the run.
+    pub max_restarts: u32,
+    /// See [`launch_event`].
+    pub kind: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 3],
+    /// The process's name in the launch file, NUL padded.
+    #[serde(with = "fixed_text")]
+    pub process: [u8; DIAG_TEXT],
+}
+
 crate::for_each_message!(impl_message);
 
 /// Copies `text` into a fixed NUL-padded field, cutting it at a character boundary if too long.
@@ -714,6 +782,10 @@ mod tests {
             (size_of::<Diagnostics>(), align_of::<Diagnostics>()),
             (144, 8)
         );
+        assert_eq!(
+            (size_of::<LaunchEvent>(), align_of::<LaunchEvent>()),
+            (88, 8)
+        );
     }
 
     /// No implicit padding: the declared fields add up to the size, so the byte image is defined.
@@ -725,6 +797,10 @@ mod tests {
         assert_eq!(size_of::<ImuRaw>(), 24 + 72 + 8 + 1 + 7);
         assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 7);
         assert_eq!(size_of::<Diagnostics>(), 24 + 32 + 16 + 4 + 4 + 32 + 32);
+        assert_eq!(
+            size_of::<LaunchEvent>(),
+            24 + 8 + 3 * 4 + 2 * 4 + 1 + 3 + 32
+        );
         assert_eq!(
             size_of::<FootTargets>(),
             24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7
@@ -767,6 +843,24 @@ mod tests {
         let long = "é".repeat(40);
         write_fixed_text(&mut d.last_fault, &long);
         assert_eq!(read_fixed_text(&d.last_fault), "é".repeat(16));
+    }
+
+    #[test]
+    fn launch_event_json_names_the_process_as_text() {
+        let mut e = LaunchEvent {
+            kind: launch_event::KILLED,
+            pid: 4242,
+            signal: 9,
+            restarts: 1,
+            max_restarts: 3,
+            ..LaunchEvent::default()
+        };
+        write_fixed_text(&mut e.process, "plant");
+        let json = serde_json::to_string(&e).expect("serialise");
+        assert!(json.contains("\"process\":\"plant\""), "{json}");
+        assert!(!json.contains("_pad"), "{json}");
+        let back: LaunchEvent = serde_json::from_str(&json).expect("parse");
+        assert_eq!(back, e);
     }
 
     #[test]
@@ -821,6 +915,7 @@ mod tests {
             &servo_error::NAMES,
             &feet_flags::NAMES,
             &motion_flags::NAMES,
+            &launch_event::NAMES,
         ] {
             distinct(t);
         }
@@ -834,6 +929,12 @@ mod tests {
         assert_eq!(phase::name(phase::SWING), "swing");
         assert_eq!(sim_command::name(sim_command::FLOOR_RAMP), "floor_ramp");
         assert_eq!(sim_command::name(0), "unknown");
+        assert_eq!(launch_event::name(launch_event::GAVE_UP), "gave_up");
+        assert_eq!(
+            launch_event::name(launch_event::RESTART_SCHEDULED),
+            "restart_scheduled"
+        );
+        assert_eq!(launch_event::name(0), "unknown");
         for (bit, _) in servo_error::NAMES {
             assert_eq!(bit.count_ones(), 1);
         }

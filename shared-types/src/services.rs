@@ -18,6 +18,11 @@ pub const SIM_TRUTH: &str = "hexapod/sim/truth";
 pub const SIM_CONTROL: &str = "hexapod/sim/control";
 /// Raw readings of the simulated IMU ([`crate::ImuRaw`]), 100 Hz; `hexapod-imu sim` fuses them.
 pub const SIM_IMU_RAW: &str = "hexapod/sim/imu_raw";
+/// The launcher's own events ([`crate::LaunchEvent`]: a process started, became ready, exited
+/// or was killed, a restart scheduled, given up, stopped), as they happen. `hexapod-launch`
+/// creates it with a history, so a subscriber that comes late (the recorder, a restarted
+/// recorder) still gets the events before it.
+pub const LAUNCH_EVENTS: &str = "hexapod/launch/events";
 /// Prefix of the per-process diagnostics services ([`crate::Diagnostics`]), 1 Hz.
 pub const DIAG_PREFIX: &str = "hexapod/diag/";
 
