@@ -106,6 +106,19 @@ pub fn run_sim_with(
     tag: &str,
     cap_s: f64,
     limit: Duration,
+    during: impl FnMut(Duration, &str),
+) -> Result<SimRun> {
+    run_set_with("launch/sim.toml", scenario, tag, cap_s, limit, during)
+}
+
+/// [`run_sim_with`] for another process set of the workspace's `launch/` folder (`set` relative
+/// to the workspace root, e.g. `launch/sim-wire.toml`) that takes a `scenario` variable.
+pub fn run_set_with(
+    set: &str,
+    scenario: &Path,
+    tag: &str,
+    cap_s: f64,
+    limit: Duration,
     mut during: impl FnMut(Duration, &str),
 ) -> Result<SimRun> {
     let bin = find_binaries()?;
@@ -124,7 +137,7 @@ pub fn run_sim_with(
     let started = Instant::now();
     let mut child = Command::new(bin.join("hexapod-launch"))
         .current_dir(&root)
-        .arg(root.join("launch/sim.toml"))
+        .arg(root.join(set))
         .arg("--var")
         .arg(format!("scenario={}", scenario.display()))
         .arg("--duration")

@@ -46,6 +46,13 @@
 //!   with all 18 online, the gait resumes from where they say the feet are (the same take-up as
 //!   at the start). The timeout is a time, not a count of the gait's periods: the states come at
 //!   the bus's rate, whatever the gait's.
+//! - **Hold while the ik is silent** ([`Event::Joints`]): the servo states keep coming from the
+//!   bus when the ik between them is dead, so they cannot tell. Once joint targets have come, a
+//!   tick more than [`JOINTS_TIMEOUT_NS`] (60 ms, three periods at 50 Hz) after the latest holds
+//!   the same way ([`Notice::JointsSilent`], once per silence): the gait walked on blind for at
+//!   most those periods, and the servos' goal limit covers that much. The held targets keep being
+//!   published, so a restarted ik answers them with the goals the servos already hold, and its
+//!   first joint targets end the hold; the gait's own state never moved, so nothing is taken up.
 
 use std::fmt;
 
@@ -67,6 +74,10 @@ pub const STARTUP_WAIT_NS: u64 = 500_000_000;
 /// Servo states older than this at a tick (after they had been coming) mean the servos' bus or
 /// the plant is down: the gait holds, nanoseconds.
 pub const SERVO_STATES_TIMEOUT_NS: u64 = 100_000_000;
+/// Joint targets older than this at a tick (after they had been coming) mean the ik is down:
+/// the gait holds, nanoseconds. The ik answers every foot target within its period, so three
+/// periods at the default rate; shorter would hold on a scheduling hiccup of a loaded core.
+pub const JOINTS_TIMEOUT_NS: u64 = 60_000_000;
 
 /// What happens to the gait process, in the order it happens.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,6 +101,12 @@ pub enum Event {
         /// The states as received.
         states: ServoStates,
         /// When they arrived, nanoseconds.
+        received_ns: u64,
+    },
+    /// Joint targets from the ik arrived at `received_ns` (that they come is what counts: the
+    /// ik is alive and answers the foot targets).
+    Joints {
+        /// When they arrived (or were found at a tick), nanoseconds.
         received_ns: u64,
     },
     /// No command came for [`COMMAND_TIMEOUT_NS`] (the shell's WaitSet deadline on the command
@@ -116,6 +133,8 @@ pub enum Notice {
     StartedWithoutServoStates,
     /// The servo states went silent: holding the targets.
     ServoStatesSilent,
+    /// The ik's joint targets went silent: holding the targets.
+    JointsSilent,
 }
 
 impl fmt::Display for Notice {
@@ -138,6 +157,11 @@ impl fmt::Display for Notice {
                 "no servo states for {} ms: holding",
                 SERVO_STATES_TIMEOUT_NS / 1_000_000
             ),
+            Self::JointsSilent => write!(
+                f,
+                "no joint targets from the ik for {} ms: holding",
+                JOINTS_TIMEOUT_NS / 1_000_000
+            ),
         }
     }
 }
@@ -145,7 +169,7 @@ impl fmt::Display for Notice {
 /// The notices of one event: at most one of each kind, no allocation.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Notices {
-    items: [Option<Notice>; 5],
+    items: [Option<Notice>; 6],
 }
 
 impl Notices {
@@ -199,7 +223,7 @@ pub struct CoreStats {
     pub missed_periods: u64,
     /// Ticks before the gait started (waiting for servo states), which published nothing.
     pub waiting_ticks: u64,
-    /// Ticks that held the targets while the servo states were silent.
+    /// Ticks that held the targets while the servo states or the ik's joint targets were silent.
     pub held_ticks: u64,
     /// Servo states received.
     pub servo_states: u64,
@@ -220,7 +244,11 @@ pub struct GaitCore {
     started: bool,
     first_tick_ns: Option<u64>,
     states_at: Option<u64>,
-    holding: bool,
+    joints_at: Option<u64>,
+    /// Holding because the servo states went silent (ended by their return, with a take-up).
+    held_for_states: bool,
+    /// Holding because the ik's joint targets went silent (ended by their return).
+    held_for_joints: bool,
     stats: CoreStats,
 }
 
@@ -241,7 +269,9 @@ impl GaitCore {
             started: false,
             first_tick_ns: None,
             states_at: None,
-            holding: false,
+            joints_at: None,
+            held_for_states: false,
+            held_for_joints: false,
             stats: CoreStats::default(),
         }
     }
@@ -265,6 +295,10 @@ impl GaitCore {
                 states,
                 received_ns,
             } => self.servo_states(&states, received_ns),
+            Event::Joints { received_ns } => {
+                self.joints_at = Some(received_ns);
+                self.held_for_joints = false;
+            }
             Event::CommandDeadline => self.silence(&mut out.notices),
             Event::Tick { now_ns } => {
                 self.count_tick(now_ns);
@@ -295,9 +329,9 @@ impl GaitCore {
         self.started
     }
 
-    /// Whether the gait holds because the servo states went silent.
+    /// Whether the gait holds because the servo states or the ik's joint targets went silent.
     pub fn holding(&self) -> bool {
-        self.holding
+        self.held_for_states || self.held_for_joints
     }
 
     /// The start-up wait at a tick: true (and started, said once) when it is over.
@@ -316,9 +350,9 @@ impl GaitCore {
         self.stats.servo_states += 1;
         self.states_at = Some(received_ns);
         let all_online = states.online.iter().all(|o| *o != 0);
-        if self.holding {
+        if self.held_for_states {
             // the downstream answers again: resume (from the servos' pose if it is known)
-            self.holding = false;
+            self.held_for_states = false;
         } else if self.started || !all_online {
             return;
         }
@@ -385,17 +419,21 @@ impl GaitCore {
         self.last_tick_ns = Some(now_ns);
     }
 
-    /// One tick of a started gait: a hold while the servo states are silent, else one period.
+    /// One tick of a started gait: a hold while the servo states or the ik are silent, else one
+    /// period.
     fn tick(&mut self, now_ns: u64, notices: &mut Notices) -> Publish {
         let (cmd, origin_ns) = self.effective_command(now_ns);
-        let silent = self
-            .states_at
-            .is_some_and(|at| now_ns.saturating_sub(at) > SERVO_STATES_TIMEOUT_NS);
-        if silent && !self.holding {
-            self.holding = true;
+        let older =
+            |at: Option<u64>, limit: u64| at.is_some_and(|at| now_ns.saturating_sub(at) > limit);
+        if older(self.states_at, SERVO_STATES_TIMEOUT_NS) && !self.held_for_states {
+            self.held_for_states = true;
             notices.push(Notice::ServoStatesSilent);
         }
-        if self.holding {
+        if older(self.joints_at, JOINTS_TIMEOUT_NS) && !self.held_for_joints {
+            self.held_for_joints = true;
+            notices.push(Notice::JointsSilent);
+        }
+        if self.holding() {
             self.stats.held_ticks += 1;
             return Publish {
                 targets: self.gait.hold(feet_flags::HOLDING),
@@ -1184,5 +1222,87 @@ mod restart_tests {
         assert!(!core.holding());
         assert_eq!(core.gait().stats().taken_up, 1);
         run_checked(&mut core, ticks, 300, ([0.1, 0.0], 0.0), "resumed far");
+    }
+
+    /// The ik dies while the bus goes on answering: at every rate a user can set (20 to 1000 Hz)
+    /// and for silences from under the timeout to a second, the gait walks on while the latest
+    /// joint targets are at most 60 ms old, holds (same feet, HOLDING, said once) from the first
+    /// tick past that although the servo states keep coming, and the first joint targets after
+    /// the silence end the hold with the gait's state where it stopped: the next targets are one
+    /// ordinary period on from the held ones.
+    #[test]
+    fn a_silent_ik_holds_the_targets_while_the_servo_states_go_on() {
+        for rate in [20.0, 50.0, 100.0, 500.0, 1000.0] {
+            for silent_ms in [10, 40, 60, 61, 100, 250, 1000] {
+                let label = format!("{rate} Hz, ik silent {silent_ms} ms");
+                let mut core = core_at(rate);
+                let p = core.period_ns();
+                let ticks = ticks_for(&core, core.gait().feet());
+                core.handle(servo_event(ticks, T0));
+                let walk_ticks = (2.0 * rate) as u64;
+                let quiet_from = T0 + walk_ticks * p;
+                let quiet_until = quiet_from + silent_ms * MS;
+                let end = quiet_until + 400 * MS;
+                let (mut t, mut last_joints) = (T0, T0);
+                let (mut said, mut held, mut expected_held) = (Vec::new(), 0u64, 0u64);
+                let mut prev: Option<FootTargets> = None;
+                let mut largest_walk_step: f64 = 0.0;
+                let mut after_resume = None;
+                while t < end {
+                    core.handle(command([0.1, 0.0], 0.0, t));
+                    let out = core.handle(Event::Tick { now_ns: t });
+                    said.extend(out.notices.iter());
+                    let f = out.publish.expect("started").targets;
+                    let should_hold = t.saturating_sub(last_joints) > JOINTS_TIMEOUT_NS;
+                    assert_eq!(core.holding(), should_hold, "{label}, t {}", t - T0);
+                    if let Some(b) = prev {
+                        let step = (0..LEGS)
+                            .map(|l| {
+                                (0..3)
+                                    .map(|i| (f.feet_m[l][i] - b.feet_m[l][i]).abs())
+                                    .fold(0.0, f64::max)
+                            })
+                            .fold(0.0, f64::max);
+                        if should_hold {
+                            expected_held += 1;
+                            assert_eq!(f.feet_m, b.feet_m, "{label}: held");
+                            assert_eq!(f.flags, feet_flags::HOLDING, "{label}");
+                        } else if t < quiet_from {
+                            largest_walk_step = largest_walk_step.max(step);
+                        } else if b.flags == feet_flags::HOLDING {
+                            after_resume = Some(step);
+                        }
+                    }
+                    if should_hold {
+                        held += 1;
+                    }
+                    prev = Some(f);
+                    // the bus answers every tick; the ik only outside its silence
+                    core.handle(servo_event(ticks_for(&core, &f.feet_m), t + 1));
+                    if !(quiet_from..quiet_until).contains(&t) {
+                        core.handle(Event::Joints { received_ns: t + 1 });
+                        last_joints = t + 1;
+                    }
+                    t += p;
+                }
+                assert_eq!(held, expected_held, "{label}");
+                assert_eq!(core.stats().held_ticks, held, "{label}");
+                let want: Vec<Notice> = if held > 0 {
+                    vec![Notice::JointsSilent]
+                } else {
+                    vec![]
+                };
+                assert_eq!(said, want, "{label}");
+                if silent_ms > 60 + (1000.0 / rate) as u64 {
+                    assert!(held > 0, "{label}: a silence past the timeout holds");
+                    let step = after_resume.expect("walked on after the hold");
+                    assert!(
+                        step <= largest_walk_step + 1e-9 && step > 0.0,
+                        "{label}: resumed with a step of {step} m (walking: {largest_walk_step})"
+                    );
+                }
+                assert!(!core.holding(), "{label}: resumed");
+            }
+        }
     }
 }

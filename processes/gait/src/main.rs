@@ -2,8 +2,12 @@
 //! the robot, opens the services, turns WaitSet wake-ups into core [`Event`]s (a command, an IMU
 //! sample or the servo states with its arrival time, the command deadline, the control tick with
 //! its time) and publishes what the core returns. Every rule (the stale-command stop, the IMU
-//! age, the start from the servos' pose, the hold while they are silent, origin carrying, what is
-//! reported) is the core's, tested in the library.
+//! age, the start from the servos' pose, the hold while they or the ik are silent, origin
+//! carrying, what is reported) is the core's, tested in the library.
+//!
+//! The ik's joint targets are only looked at on each tick, with no listener of their own: the
+//! hold needs to know that they came, not when to the microsecond, and a wake-up per answer
+//! would double the gait's wake-ups.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -15,7 +19,7 @@ use hexapod_gait::{COMMAND_TIMEOUT_NS, Event, Gait, GaitConfig, GaitCore, Output
 use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
-    FootTargets, ImuSample, MotionCommand, RobotDescription, ServoStates, services,
+    FootTargets, ImuSample, JointTargets, MotionCommand, RobotDescription, ServoStates, services,
 };
 use iceoryx2::prelude::CallbackProgression;
 
@@ -62,6 +66,9 @@ fn run(args: &Args) -> Result<()> {
     let servos = ipc
         .subscriber::<ServoStates>(services::SERVO_STATE)
         .with_context(|| format!("cannot subscribe to `{}`", services::SERVO_STATE))?;
+    let joints = ipc
+        .subscriber::<JointTargets>(services::IK_JOINTS)
+        .with_context(|| format!("cannot subscribe to `{}`", services::IK_JOINTS))?;
     let mut feet = ipc
         .publisher::<FootTargets>(services::GAIT_FEET)
         .with_context(|| format!("cannot publish `{}`", services::GAIT_FEET))?;
@@ -131,6 +138,17 @@ fn run(args: &Args) -> Result<()> {
         }
         if id.has_event_from(&tick) {
             let now_ns = monotonic_ns();
+            match joints.drain(|_| {}) {
+                Ok(0) => {}
+                Ok(_) => emit(
+                    &ipc,
+                    &mut feet,
+                    core.handle(Event::Joints {
+                        received_ns: now_ns,
+                    }),
+                ),
+                Err(e) => ipc.fault(&format!("joint targets receive: {e}")),
+            }
             emit(&ipc, &mut feet, core.handle(Event::Tick { now_ns }));
         }
         CallbackProgression::Continue
