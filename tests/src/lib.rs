@@ -315,18 +315,7 @@ impl Trace {
                 stamp_ns: ns,
                 origin_ns: 0,
             };
-            match &mut m {
-                AnyMessage::RemoteFrame(x) => x.header = header,
-                AnyMessage::MotionCommand(x) => x.header = header,
-                AnyMessage::ImuSample(x) => x.header = header,
-                AnyMessage::ImuRaw(x) => x.header = header,
-                AnyMessage::FootTargets(x) => x.header = header,
-                AnyMessage::JointTargets(x) => x.header = header,
-                AnyMessage::ServoStates(x) => x.header = header,
-                AnyMessage::BodyTruth(x) => x.header = header,
-                AnyMessage::SimControl(x) => x.header = header,
-                AnyMessage::Diagnostics(x) => x.header = header,
-            }
+            *m.header_mut() = header;
             let info = rec
                 .topics
                 .entry(topic.to_string())
