@@ -20,6 +20,8 @@ use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 
 use hexapod_types::LEGS;
 
+use crate::snapshot::{BodySnapshot, MotionSnapshot, quat_from_xyzw, quat_xyzw};
+
 /// Gravity, m/s^2.
 pub const GRAVITY: f64 = 9.81;
 /// Points of the body's hull (bottom and top plate corners at the mounts).
@@ -174,6 +176,53 @@ impl Body {
             motion: Motion::Resting,
             fallen: false,
         }
+    }
+
+    /// The body's whole dynamic state (pose, pins, feet, motion, the fall latch), as plain data.
+    pub(crate) fn to_snapshot(&self) -> BodySnapshot {
+        let v = |p: &Vector3<f64>| [p.x, p.y, p.z];
+        BodySnapshot {
+            rotation_xyzw: quat_xyzw(&self.rotation),
+            position_m: v(&self.position),
+            feet_pins_m: self.feet_pins.map(|p| p.as_ref().map(v)),
+            hull_pins_m: self.hull_pins.map(|p| p.as_ref().map(v)),
+            feet_world_m: self.feet_world.map(|p| v(&p)),
+            motion: match &self.motion {
+                Motion::Resting => MotionSnapshot::Resting,
+                Motion::Tipping { pivot, axis, rate } => MotionSnapshot::Tipping {
+                    pivot_m: v(pivot),
+                    axis: v(axis),
+                    rate_rad_s: *rate,
+                },
+                Motion::Dropping { speed } => MotionSnapshot::Dropping { speed_m_s: *speed },
+            },
+            fallen: self.fallen,
+        }
+    }
+
+    /// Puts the state of `s` back (checked by `crate::snapshot`: finite, unit rotation and
+    /// axis); the hull's outline stays this body's, from the description.
+    pub(crate) fn restore(&mut self, s: &BodySnapshot) {
+        let v = Vector3::from;
+        self.rotation = quat_from_xyzw(s.rotation_xyzw);
+        self.position = v(s.position_m);
+        self.feet_pins = s.feet_pins_m.map(|p| p.map(v));
+        self.hull_pins = s.hull_pins_m.map(|p| p.map(v));
+        self.feet_world = s.feet_world_m.map(v);
+        self.motion = match s.motion {
+            MotionSnapshot::Resting => Motion::Resting,
+            MotionSnapshot::Tipping {
+                pivot_m,
+                axis,
+                rate_rad_s,
+            } => Motion::Tipping {
+                pivot: v(pivot_m),
+                axis: Unit::new_unchecked(v(axis)),
+                rate: rate_rad_s,
+            },
+            MotionSnapshot::Dropping { speed_m_s } => Motion::Dropping { speed: speed_m_s },
+        };
+        self.fallen = s.fallen;
     }
 
     /// Body origin in the world, metres.

@@ -24,6 +24,10 @@
 //!   previous tick, each once, so the IMU is read at the model's 100 Hz whatever the tick rate
 //!   and a tick that ran no model sample repeats nothing. Each reading's origin stamp is its
 //!   simulated read mapped onto the event clock.
+//! - **Snapshots** (when [`SimCore::keep_snapshots`] is on, the binary's `--snapshot FILE`): every
+//!   tick also returns the plant's [`Snapshot`], taken after its readings were handed out (a
+//!   resumed plant does not publish them again), for the shell to write: a process killed loses
+//!   at most one publish period of its world.
 //! - **Faults** a person should read: a servo going into overload, the robot falling (once each,
 //!   when it starts).
 
@@ -34,6 +38,7 @@ use hexapod_types::{
 use hexapod_dynamixel::limit::{GoalLimiter, SlewLimit};
 
 use crate::Plant;
+use crate::snapshot::Snapshot;
 
 /// The nominal time between joint targets (the chain's 50 Hz), seconds: sets the cap of the
 /// servos' speed limit (two of these).
@@ -73,6 +78,8 @@ pub struct Output {
     pub imu_raw: Vec<(ImuRaw, u64)>,
     /// Faults to report.
     pub faults: Vec<String>,
+    /// The world after this tick, to keep (ticks only, when snapshots are kept).
+    pub snapshot: Option<Snapshot>,
 }
 
 /// The real-time rule: how much simulation a wake-up at `now_ns` runs.
@@ -146,6 +153,7 @@ pub struct SimCore {
     /// The servos' speed limit, from their present positions at the first targets.
     limit: SlewLimit,
     limiter: Option<GoalLimiter<JOINTS>>,
+    snapshots: bool,
 }
 
 /// The plant's servos' speed limit: the description's saturation speed over the size of a tick.
@@ -172,7 +180,13 @@ impl SimCore {
             clock: RealTime::new(now_ns),
             sim_epoch_ns: now_ns.saturating_sub(sim_ns),
             watch: Watch::default(),
+            snapshots: false,
         }
+    }
+
+    /// Whether every tick returns the plant's snapshot ([`Output::snapshot`]); off at start.
+    pub fn keep_snapshots(&mut self, on: bool) {
+        self.snapshots = on;
     }
 
     /// The plant.
@@ -235,6 +249,9 @@ impl SimCore {
                         (r.raw, read_ns.min(now_ns))
                     })
                     .collect();
+                if self.snapshots {
+                    out.snapshot = Some(self.plant.snapshot());
+                }
             }
         }
         out
@@ -497,6 +514,40 @@ mod tests {
             T0 + 4_000 * MS,
         );
         assert_eq!(core.plant().truth().fallen, 0);
+    }
+
+    #[test]
+    fn with_snapshots_kept_every_tick_and_only_a_tick_returns_the_world_after_it() {
+        let mut core = core(Face::Services);
+        assert_eq!(
+            core.handle(&Event::Tick, T0 + 10 * MS).snapshot,
+            None,
+            "off"
+        );
+        core.keep_snapshots(true);
+        let t = JointTargets {
+            goal_ticks: core.plant().stance_ticks(),
+            ..JointTargets::default()
+        };
+        assert_eq!(core.handle(&Event::Joints(t), T0 + 15 * MS).snapshot, None);
+        let out = core.handle(&Event::Tick, T0 + 30 * MS);
+        let snap = out.snapshot.expect("a tick's snapshot");
+        let (truth, _) = out.truth.expect("truth");
+        assert_eq!(snap.sim_time_s, truth.sim_time_s);
+        assert_eq!(snap.samples, 3);
+        assert_eq!(out.imu_raw.len(), 2);
+        assert!(
+            snap.imu_unread.is_empty(),
+            "the readings handed out are not in it"
+        );
+        // the world it holds is the one the core goes on with
+        let resumed = Plant::resume(
+            core.plant().description(),
+            core.plant().config().clone(),
+            &snap,
+        )
+        .expect("resume");
+        assert_eq!(resumed.truth(), core.plant().truth());
     }
 
     #[test]

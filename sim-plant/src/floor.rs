@@ -4,6 +4,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+use crate::snapshot::{FloorSnapshot, RampSnapshot};
+
 #[derive(Debug, Clone, PartialEq)]
 struct Ramp {
     from: [f64; 3],
@@ -79,6 +81,33 @@ impl Floor {
             self.ramp = None;
         }
         self.set(rpy);
+    }
+
+    /// The floor's attitude and its ongoing ramp, as plain data.
+    pub(crate) fn to_snapshot(&self) -> FloorSnapshot {
+        FloorSnapshot {
+            rpy_rad: self.rpy_rad,
+            ramp: self.ramp.as_ref().map(|r| RampSnapshot {
+                from_rpy_rad: r.from,
+                to_rpy_rad: r.to,
+                duration_s: r.duration_s,
+                elapsed_s: r.elapsed_s,
+            }),
+        }
+    }
+
+    /// The floor of a snapshot (checked by `crate::snapshot`: finite, a positive duration); the
+    /// rotation is made from the angles as every step makes it.
+    pub(crate) fn from_snapshot(s: &FloorSnapshot) -> Self {
+        let mut f = Self::new(s.rpy_rad);
+        f.set(s.rpy_rad);
+        f.ramp = s.ramp.as_ref().map(|r| Ramp {
+            from: r.from_rpy_rad,
+            to: r.to_rpy_rad,
+            duration_s: r.duration_s,
+            elapsed_s: r.elapsed_s,
+        });
+        f
     }
 
     fn set(&mut self, rpy: [f64; 3]) {

@@ -19,6 +19,7 @@ use rand::{SeedableRng, rngs::SmallRng};
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::body::GRAVITY;
+use crate::snapshot::{ImuSnapshot, quat_from_xyzw, quat_xyzw};
 
 /// Noise and bias of the simulated sensor (1-sigma values per sample).
 #[derive(Debug, Clone, PartialEq)]
@@ -216,6 +217,42 @@ impl ImuModel {
         }
     }
 
+    /// The sensor's state (biases, elapsed time, motion history, filters, sample count), as
+    /// plain data. The noise RNG is not in it: see [`ImuModel::restore`].
+    pub(crate) fn to_snapshot(&self) -> ImuSnapshot {
+        let v = |p: &Vector3<f64>| [p.x, p.y, p.z];
+        ImuSnapshot {
+            accel_bias_m_s2: v(&self.accel_bias),
+            gyro_bias_rad_s: v(&self.gyro_bias),
+            mag_bias_ut: v(&self.mag_bias),
+            elapsed_s: self.elapsed_s,
+            last_positions_m: self.last_pos.map(|p| v(&p)),
+            last_rotation_xyzw: quat_xyzw(&self.last_rot),
+            samples: self.samples,
+            accel_filtered_m_s2: v(&self.accel_filtered),
+            gyro_filtered_rad_s: v(&self.gyro_filtered),
+        }
+    }
+
+    /// Puts the state of `s` back (checked by `crate::snapshot`) and reseeds the noise from
+    /// `seed` and the sample count. The RNG's own state is not kept (rand's `SmallRng` has no
+    /// portable serialisation without its serde feature): a resumed sensor's white noise is
+    /// another, equally repeatable draw (the same snapshot gives the same noise), its biases and
+    /// everything else the very same.
+    pub(crate) fn restore(&mut self, s: &ImuSnapshot, seed: u64) {
+        let v = Vector3::from;
+        self.accel_bias = v(s.accel_bias_m_s2);
+        self.gyro_bias = v(s.gyro_bias_rad_s);
+        self.mag_bias = v(s.mag_bias_ut);
+        self.elapsed_s = s.elapsed_s;
+        self.last_pos = s.last_positions_m.map(v);
+        self.last_rot = quat_from_xyzw(s.last_rotation_xyzw);
+        self.samples = s.samples;
+        self.accel_filtered = v(s.accel_filtered_m_s2);
+        self.gyro_filtered = v(s.gyro_filtered_rad_s);
+        self.rng = SmallRng::seed_from_u64(resume_seed(seed, s.samples));
+    }
+
     fn noise3(&mut self, sigma: f64) -> Vector3<f64> {
         Vector3::new(
             gauss(&mut self.rng) * sigma,
@@ -223,6 +260,15 @@ impl ImuModel {
             gauss(&mut self.rng) * sigma,
         )
     }
+}
+
+/// The noise seed of a sensor resumed after `samples` readings: `seed` and the count mixed
+/// (SplitMix64's finaliser), so resumes at different points draw different noise.
+fn resume_seed(seed: u64, samples: u64) -> u64 {
+    let mut z = seed ^ samples.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 fn gauss(rng: &mut SmallRng) -> f64 {

@@ -42,6 +42,8 @@ pub mod imu;
 pub mod kinematics;
 pub mod plant;
 pub mod servo;
+pub mod snapshot;
 pub mod wire;
 
 pub use plant::{IMU_READINGS_KEPT, ImuRead, MAX_STEP_S, Plant, PlantConfig};
+pub use snapshot::{Snapshot, SnapshotError, SnapshotFile};

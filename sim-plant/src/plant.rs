@@ -24,6 +24,7 @@ use crate::floor::Floor;
 use crate::imu::{ImuModel, ImuParams, ImuReading};
 use crate::kinematics::{LegKinematics, LegPoints};
 use crate::servo::{Servo, ServoParams};
+use crate::snapshot::{FORMAT, ImuReadSnapshot, Snapshot, SnapshotError, VERSION, fingerprint};
 
 /// The longest time one `step` call advances; a larger request (a stalled caller) is cut to it.
 pub const MAX_STEP_S: f64 = 10.0;
@@ -128,6 +129,8 @@ pub struct Plant {
     samples: u64,
     pending_s: f64,
     origin_ns: u64,
+    /// Fingerprints of the description and of the configuration in force, for snapshots.
+    fingerprints: [String; 2],
 }
 
 fn finite_or(v: f64, fallback: f64) -> f64 {
@@ -224,6 +227,10 @@ impl Plant {
             samples: 0,
             pending_s: 0.0,
             origin_ns: 0,
+            fingerprints: [
+                fingerprint(&format!("{desc:?}")),
+                fingerprint(&format!("{config:?}")),
+            ],
             config,
         };
         plant.stand_up();
@@ -364,6 +371,97 @@ impl Plant {
             sim_command::RESET => self.reset(),
             _ => {}
         }
+    }
+
+    /// The whole dynamic state, to resume from with [`Plant::resume`].
+    pub fn snapshot(&self) -> Snapshot {
+        let read = |r: &ImuRead| ImuReadSnapshot {
+            sim_time_s: r.sim_time_s,
+            accel_m_s2: r.raw.accel_m_s2,
+            gyro_rad_s: r.raw.gyro_rad_s,
+            mag_ut: r.raw.mag_ut,
+            temperature_c: r.raw.temperature_c,
+            mag_fresh: r.raw.mag_fresh,
+        };
+        Snapshot {
+            format: FORMAT.to_string(),
+            version: VERSION,
+            robot_fingerprint: self.fingerprints[0].clone(),
+            config_fingerprint: self.fingerprints[1].clone(),
+            sim_time_s: self.sim_time_s,
+            samples: self.samples,
+            pending_s: self.pending_s,
+            origin_ns: self.origin_ns,
+            servos: core::array::from_fn(|i| self.servos[i].to_snapshot()),
+            external_torque_nm: self.external_torque_nm,
+            body: self.body.to_snapshot(),
+            floor: self.floor.to_snapshot(),
+            imu: self.imu.to_snapshot(),
+            imu_last: read(&self.imu_last),
+            imu_unread: self.imu_reads.iter().map(read).collect(),
+        }
+    }
+
+    /// The plant of `desc` and `config` in the world of `snapshot`: what [`Plant::new`] builds
+    /// from them, with every piece of dynamic state replaced by the snapshot's. Refused when the
+    /// snapshot is of another description or configuration, or holds a value no plant could
+    /// have. The IMU's noise is reseeded (see [`crate::snapshot`]).
+    pub fn resume(
+        desc: &RobotDescription,
+        config: PlantConfig,
+        snapshot: &Snapshot,
+    ) -> Result<Self, SnapshotError> {
+        let mut p = Self::new(desc, config);
+        let [robot, config] = &p.fingerprints;
+        if snapshot.robot_fingerprint != *robot {
+            return Err(SnapshotError::OtherRobot {
+                found: snapshot.robot_fingerprint.clone(),
+                expected: robot.clone(),
+            });
+        }
+        if snapshot.config_fingerprint != *config {
+            return Err(SnapshotError::OtherConfig {
+                found: snapshot.config_fingerprint.clone(),
+                expected: config.clone(),
+            });
+        }
+        snapshot.check(p.params.max_tick)?;
+        for (i, (servo, s)) in p.servos.iter().zip(&snapshot.servos).enumerate() {
+            let [lo, hi] = servo.stops();
+            if !(f64::from(lo)..=f64::from(hi)).contains(&s.position_ticks) {
+                return Err(SnapshotError::Invalid(format!(
+                    "servo {i}: position {} outside its stops {lo}..{hi}",
+                    s.position_ticks
+                )));
+            }
+        }
+        let read = |r: &ImuReadSnapshot| ImuRead {
+            sim_time_s: r.sim_time_s,
+            raw: ImuRaw {
+                accel_m_s2: r.accel_m_s2,
+                gyro_rad_s: r.gyro_rad_s,
+                mag_ut: r.mag_ut,
+                temperature_c: r.temperature_c,
+                mag_fresh: r.mag_fresh,
+                ..ImuRaw::default()
+            },
+        };
+        p.sim_time_s = snapshot.sim_time_s;
+        p.samples = snapshot.samples;
+        p.pending_s = snapshot.pending_s;
+        p.origin_ns = snapshot.origin_ns;
+        for (servo, s) in p.servos.iter_mut().zip(&snapshot.servos) {
+            servo.restore(s);
+        }
+        p.external_torque_nm = snapshot.external_torque_nm;
+        p.floor = Floor::from_snapshot(&snapshot.floor);
+        p.body.restore(&snapshot.body);
+        p.imu.restore(&snapshot.imu, p.config.seed);
+        p.imu_last = read(&snapshot.imu_last);
+        p.imu_reads = snapshot.imu_unread.iter().map(read).collect();
+        // the legs' points and Jacobians follow from the servos' positions, as after every sample
+        p.update_legs();
+        Ok(p)
     }
 
     /// Back at the origin, standing, on a level floor, servos holding the stance (time goes on).

@@ -32,6 +32,8 @@
 
 use hexapod_types::servo_error;
 
+use crate::snapshot::ServoSnapshot;
+
 /// Degrees per second of one moving-speed register unit (0.111 rpm).
 pub const SPEED_UNIT_DEG_S: f64 = 0.111 * 6.0;
 
@@ -102,7 +104,7 @@ pub struct Servo {
 }
 
 /// Goals that can wait for the speed-limit delay at once (50 ms of a 200 Hz stream).
-const PENDING: usize = 10;
+pub(crate) const PENDING: usize = 10;
 
 impl Servo {
     /// A servo at rest at `tick`, holding it (torque as given), between the mechanical `stops`.
@@ -303,5 +305,52 @@ impl Servo {
         } else {
             self.strained_s = 0.0;
         }
+    }
+}
+
+impl Servo {
+    /// The servo's whole dynamic state (registers, horn, controller, strain, queued goals).
+    pub(crate) fn to_snapshot(&self) -> ServoSnapshot {
+        ServoSnapshot {
+            goal_tick: self.goal_tick,
+            moving_speed: self.moving_speed,
+            torque_limit: self.torque_limit,
+            torque_enabled: self.torque_enabled,
+            position_ticks: self.position_ticks,
+            speed_deg_s: self.speed_deg_s,
+            integral: self.integral,
+            derivative: self.derivative,
+            last_error_ticks: self.last_error_ticks,
+            strained_s: self.strained_s,
+            motor_torque_nm: self.motor_torque_nm,
+            error_bits: self.error_bits,
+            pending_goals: self.pending[..self.pending_len].to_vec(),
+        }
+    }
+
+    /// Puts the state of `s` back (the stops stay this servo's, from the description); `s` has
+    /// been checked by `crate::snapshot` (at most [`PENDING`] queued goals).
+    pub(crate) fn restore(&mut self, s: &ServoSnapshot) {
+        self.goal_tick = s.goal_tick;
+        self.moving_speed = s.moving_speed;
+        self.torque_limit = s.torque_limit;
+        self.torque_enabled = s.torque_enabled;
+        self.position_ticks = s.position_ticks;
+        self.speed_deg_s = s.speed_deg_s;
+        self.integral = s.integral;
+        self.derivative = s.derivative;
+        self.last_error_ticks = s.last_error_ticks;
+        self.strained_s = s.strained_s;
+        self.motor_torque_nm = s.motor_torque_nm;
+        self.error_bits = s.error_bits;
+        self.pending = [(0, 0.0); PENDING];
+        let n = s.pending_goals.len().min(PENDING);
+        self.pending[..n].copy_from_slice(&s.pending_goals[..n]);
+        self.pending_len = n;
+    }
+
+    /// The mechanical stops, ticks.
+    pub(crate) fn stops(&self) -> [u16; 2] {
+        self.stops
     }
 }
