@@ -9,6 +9,8 @@
 //! - `hexapod-sim-plant wire --pty PATH`: 18 AX-12A on a pseudo-terminal (PATH becomes a symlink
 //!   to its slave side) for servo-bus or any Dynamixel tool; `hexapod/sim/control` in,
 //!   `hexapod/sim/imu_raw` and `hexapod/sim/truth` out.
+//! - `--snapshot FILE` (both faces): the world is written to FILE after every publish tick and,
+//!   when FILE holds one at start, resumed from it (`hexapod_sim_plant::snapshot`).
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -21,7 +23,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use hexapod_sim_plant::events::{Event, Face, Output, SimCore};
 use hexapod_sim_plant::wire::{Wire, WireConfig};
-use hexapod_sim_plant::{Plant, PlantConfig};
+use hexapod_sim_plant::{Plant, PlantConfig, Snapshot, SnapshotFile};
 use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
@@ -78,6 +80,12 @@ struct Common {
     /// How often the plant is stepped and its outputs published, Hz.
     #[arg(long, default_value_t = 100.0, value_name = "HZ")]
     rate_hz: f64,
+    /// Keep the world in FILE (written after every publish tick, atomically) and resume it from
+    /// there at start: a restarted plant goes on where it was killed. A missing FILE is a fresh
+    /// start; an unreadable one, or one of another robot or configuration, is reported and the
+    /// world starts fresh.
+    #[arg(long, value_name = "FILE")]
+    snapshot: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -113,7 +121,25 @@ fn main() -> ExitCode {
     }
 }
 
-fn build_plant(c: &Common) -> Result<Plant> {
+/// How the world started: fresh, resumed from the snapshot, or fresh because the snapshot was
+/// refused (the fault to report once the process is on its domain).
+enum Start {
+    Fresh,
+    Resumed,
+    Reset(String),
+}
+
+impl Start {
+    fn word(&self) -> &'static str {
+        match self {
+            Self::Fresh => "fresh",
+            Self::Resumed => "resumed",
+            Self::Reset(_) => "reset",
+        }
+    }
+}
+
+fn build_plant(c: &Common) -> Result<(Plant, Start)> {
     let desc = RobotDescription::from_arg(c.robot.as_deref())?;
     for (name, v) in [
         ("--floor-roll-deg", c.floor_roll_deg),
@@ -137,7 +163,78 @@ fn build_plant(c: &Common) -> Result<Plant> {
         c.floor_pitch_deg.to_radians(),
         0.0,
     ];
-    Ok(Plant::new(&desc, config))
+    let Some(path) = &c.snapshot else {
+        return Ok((Plant::new(&desc, config), Start::Fresh));
+    };
+    let file = SnapshotFile::new(path);
+    let resumed = file.load().and_then(|s| {
+        s.map(|s| Plant::resume(&desc, config.clone(), &s))
+            .transpose()
+    });
+    Ok(match resumed {
+        // the run's first start
+        Ok(None) => (Plant::new(&desc, config), Start::Fresh),
+        Ok(Some(plant)) => {
+            // The world was frozen while no process ran it: the outage's wall time is not
+            // simulated, the sim time goes on from the snapshot's.
+            eprintln!(
+                "[sim-plant] resuming the world of {} at sim time {:.3} s (the time it was \
+                 down is not simulated)",
+                path.display(),
+                plant.sim_time_s()
+            );
+            (plant, Start::Resumed)
+        }
+        Err(e) => (
+            Plant::new(&desc, config),
+            Start::Reset(format!(
+                "snapshot {} refused ({e}): world reset",
+                path.display()
+            )),
+        ),
+    })
+}
+
+/// Writes the core's snapshots; a failure (a full disk, a removed folder) is reported when it
+/// starts and when it clears, not every tick.
+struct Keeper {
+    file: SnapshotFile,
+    failing: bool,
+}
+
+impl Keeper {
+    fn keep(&mut self, ipc: &Ipc, snapshot: &Snapshot) {
+        match self.file.store(snapshot) {
+            Ok(()) if self.failing => {
+                self.failing = false;
+                eprintln!(
+                    "[sim-plant] snapshot {} written again",
+                    self.file.path().display()
+                );
+            }
+            Ok(()) => {}
+            Err(e) if !self.failing => {
+                self.failing = true;
+                ipc.fault(&format!(
+                    "snapshot: {e} (the world is not kept until this clears)"
+                ));
+            }
+            Err(_) => {}
+        }
+    }
+}
+
+/// Reports how the world started, once on the domain; keeps snapshots from now on if asked.
+fn started(ipc: &Ipc, start: &Start, c: &Common, core: &mut SimCore) -> Option<Keeper> {
+    if let Start::Reset(fault) = start {
+        ipc.fault(fault);
+    }
+    let path = c.snapshot.as_ref()?;
+    core.keep_snapshots(true);
+    Some(Keeper {
+        file: SnapshotFile::new(path),
+        failing: false,
+    })
 }
 
 /// What both faces publish: truth, raw IMU readings and (services face) servo states, in the
@@ -146,6 +243,7 @@ struct Out {
     servo_pub: Option<Publisher<ServoStates>>,
     truth_pub: Publisher<BodyTruth>,
     raw_pub: Publisher<ImuRaw>,
+    keeper: Option<Keeper>,
 }
 
 impl Out {
@@ -167,6 +265,7 @@ impl Out {
             raw_pub: ipc
                 .publisher::<ImuRaw>(services::SIM_IMU_RAW)
                 .with_context(|| format!("opening the publisher on `{}`", services::SIM_IMU_RAW))?,
+            keeper: None,
         })
     }
 
@@ -187,12 +286,16 @@ impl Out {
         if let Err(e) = sent {
             ipc.fault(&format!("publish: {e}"));
         }
+        // after the publishing: the snapshot holds the world these outputs showed
+        if let (Some(k), Some(s)) = (self.keeper.as_mut(), out.snapshot) {
+            k.keep(ipc, &s);
+        }
     }
 }
 
 fn services_face(args: &ServicesArgs) -> Result<()> {
     let c = &args.common;
-    let plant = build_plant(c)?;
+    let (plant, start) = build_plant(c)?;
     let domain = resolve_domain(c.domain.as_deref());
     let ipc = Ipc::open("sim-plant", &domain)
         .with_context(|| format!("joining the domain `{domain}`"))?;
@@ -214,13 +317,16 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
         .context("attaching the step interval")?;
     eprintln!(
-        "[sim-plant] services, domain `{domain}`, robot `{}`, floor roll {} pitch {} deg, {} Hz",
+        "[sim-plant] services, domain `{domain}`, robot `{}`, floor roll {} pitch {} deg, {} Hz, \
+         world {}",
         plant.description().name,
         c.floor_roll_deg,
         c.floor_pitch_deg,
-        c.rate_hz
+        c.rate_hz,
+        start.word()
     );
     let mut core = SimCore::new(plant, Face::Services, monotonic_ns());
+    out.keeper = started(&ipc, &start, c, &mut core);
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_joints) {
@@ -326,7 +432,7 @@ fn serve_serial(
 
 fn wire_face(args: &WireArgs) -> Result<()> {
     let c = &args.common;
-    let plant = build_plant(c)?;
+    let (plant, start) = build_plant(c)?;
     let wire = Wire::new(
         &plant,
         WireConfig {
@@ -356,10 +462,9 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
         .context("attaching the step interval")?;
     let ids = plant.description().servo_ids();
-    let shared = Arc::new(Mutex::new(Shared {
-        core: SimCore::new(plant, Face::Wire, monotonic_ns()),
-        wire,
-    }));
+    let mut core = SimCore::new(plant, Face::Wire, monotonic_ns());
+    out.keeper = started(&ipc, &start, c, &mut core);
+    let shared = Arc::new(Mutex::new(Shared { core, wire }));
     let stop = Arc::new(AtomicBool::new(false));
     let serial = {
         let (shared, stop) = (Arc::clone(&shared), Arc::clone(&stop));
@@ -370,14 +475,16 @@ fn wire_face(args: &WireArgs) -> Result<()> {
     };
     println!("{}", args.pty.display());
     println!(
-        "[sim-plant] wire: {} -> {slave_name}, {} AX-12A (IDs {ids:?}){}, domain `{domain}`",
+        "[sim-plant] wire: {} -> {slave_name}, {} AX-12A (IDs {ids:?}){}, domain `{domain}`, \
+         world {}",
         args.pty.display(),
         ids.len(),
         if args.arbotix {
             ", behind an ArbotiX relay (ID 253)"
         } else {
             ""
-        }
+        },
+        start.word()
     );
     let _ = std::io::stdout().flush();
     let result = ipc.run(&waitset, |id| {
