@@ -1,5 +1,5 @@
 //! A small, controllable child for the launcher's own tests: it prints, exits, crashes, ignores
-//! SIGTERM, or publishes on a service, so the tests need none of the real processes.
+//! SIGTERM, publishes or only subscribes on a service, so the tests need none of the real processes.
 //!
 //! An example rather than a `[[bin]]`: `cargo test -p hexapod-launch` builds it with the tests,
 //! while release builds, `cargo install` and scripts/install-beaglebone never see it. The tests
@@ -69,6 +69,9 @@ enum Mode {
         #[arg(long)]
         abort_after_ms: Option<u64>,
     },
+    /// Subscribe to MotionCommands on SERVICE (creating it, as a consumer that starts first
+    /// does) and read them until stopped; never publishes.
+    Subscribe { service: String },
     /// Exit 0 if the publish-subscribe SERVICE exists in the domain, else 3.
     CheckService { service: String },
     /// Print whether this process's group owns the terminal on stdin (teleop's keyboard needs
@@ -154,6 +157,16 @@ fn main() -> anyhow::Result<()> {
                 }
             }
             println!("publisher stopping");
+        }
+        Mode::Subscribe { service } => {
+            let ipc = Ipc::open("testchild-sub", &domain)?;
+            let subscriber = ipc.subscriber::<MotionCommand>(&service)?;
+            println!("subscribed to {service}");
+            let mut read = 0;
+            while ipc.node().wait(Duration::from_millis(20)).is_ok() {
+                read += subscriber.drain(|_| {})?;
+            }
+            println!("subscriber stopping after {read} messages");
         }
         Mode::CheckService { service } => {
             let config = hexapod_types::ipc::domain_config(&domain)?;

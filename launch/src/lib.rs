@@ -7,6 +7,8 @@
 //!   without processes.
 //! - [`run`]: the shell that carries them out: spawns children in their own process groups,
 //!   prefixes and logs their output, reaps them, turns SIGINT/SIGTERM into a stop.
+//! - [`events`]: the launcher's own events on `hexapod/launch/events` (a history for late
+//!   subscribers) and the publisher count that service readiness waits for.
 //! - [`cleanup`]: removes iceoryx2 resources that dead processes of a domain left behind.
 //! - [`orphans`]: children never outlive the launcher (parent-death signal, a guard process,
 //!   the next start's sweep).
@@ -17,6 +19,7 @@
 
 pub mod cleanup;
 pub mod config;
+pub mod events;
 pub mod orphans;
 pub mod run;
 pub mod supervisor;

@@ -37,6 +37,7 @@ use nix::unistd::Pid;
 
 use crate::cleanup;
 use crate::config::{Plan, ProcessPlan, Readiness};
+use crate::events::Events;
 use crate::orphans;
 use crate::supervisor::{Action, Event, ExitKind, Outcome, Policy, Supervisor};
 
@@ -52,6 +53,8 @@ const TRAMPOLINE_PARENT_DEATH: &str = "--parent-death";
 pub const RUN_DIR_ENV: &str = "HEXAPOD_RUN_DIR";
 /// How often service/file readiness is checked.
 const READY_POLL: Duration = Duration::from_millis(50);
+/// How long the launcher's event publisher stays after the set stopped, when someone reads it.
+const EVENTS_LINGER: Duration = Duration::from_millis(300);
 /// The longest the summary command may take.
 const SUMMARY_TIMEOUT: Duration = Duration::from_secs(120);
 
@@ -435,6 +438,10 @@ struct Shell<'a> {
     terminal_owner: Option<i32>,
     our_pgrp: Pid,
     ice_config: Option<Config>,
+    /// The launcher's node and event publisher; `None` when iceoryx2 could not be opened.
+    events: Option<Events>,
+    /// Processes whose service readiness could only be checked by existence (said once each).
+    existence_only: Vec<bool>,
 }
 
 impl Shell<'_> {
@@ -595,9 +602,36 @@ impl Shell<'_> {
         }
     }
 
-    fn ready_now(&self, idx: usize) -> bool {
+    /// Publishes one of the supervisor's events; a failure is said once and changes nothing.
+    fn publish(&mut self, event: hexapod_types::LaunchEvent) {
+        if let Some(e) = &mut self.events
+            && let Some(why) = e.publish(event)
+        {
+            note(&format!(
+                "warning: cannot publish on {}: {why}; the set runs on without the launcher's events",
+                hexapod_types::services::LAUNCH_EVENTS
+            ));
+        }
+    }
+
+    /// Whether process `idx`'s readiness condition holds. A service counts once it has a
+    /// publisher: a subscriber of another process creates the service too (the gait's creates
+    /// `hexapod/servo/state` before the plant runs), and that says nothing of the process.
+    fn ready_now(&mut self, idx: usize) -> bool {
         match &self.plan.processes[idx].ready {
             Readiness::Service(name) => {
+                let counted = self.events.as_ref().map(|e| e.publishers(name));
+                match counted {
+                    Some(Ok(n)) => return n.is_some_and(|n| n > 0),
+                    Some(Err(why)) if !self.existence_only[idx] => {
+                        self.existence_only[idx] = true;
+                        note(&format!(
+                            "{}: cannot count the publishers of {name} ({why}); its existence counts as ready",
+                            self.plan.processes[idx].name
+                        ));
+                    }
+                    Some(Err(_)) | None => {}
+                }
                 let (Some(config), Ok(name)) = (&self.ice_config, ServiceName::new(name)) else {
                     return false;
                 };
@@ -708,6 +742,24 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
         describe(plan, &opts.domain, &opts.run_dir),
     )
     .map_err(io("cannot write launch.txt"))?;
+    // After the cleanup (it counts the nodes alive), before the first child: the event service
+    // and its history exist before anyone can subscribe.
+    let events = match Events::open(&opts.domain) {
+        Ok((e, None)) => Some(e),
+        Ok((e, Some(why))) => {
+            note(&format!(
+                "warning: cannot publish on {}: {why}; the set runs on without the launcher's events",
+                hexapod_types::services::LAUNCH_EVENTS
+            ));
+            Some(e)
+        }
+        Err(why) => {
+            note(&format!(
+                "warning: cannot open the launcher's iceoryx2 node: {why}; no launch events, and service readiness only checks that the service exists"
+            ));
+            None
+        }
+    };
 
     let n = plan.processes.len();
     let mut shell = Shell {
@@ -721,6 +773,8 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
         terminal_owner: None,
         our_pgrp: nix::unistd::getpgrp(),
         ice_config: domain_config(&opts.domain).ok(),
+        events,
+        existence_only: vec![false; n],
     };
     let mut sup = Supervisor::new(
         plan.processes.iter().map(Policy::from).collect(),
@@ -740,6 +794,7 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
                 Action::Signal(i, sig) => shell.signal(i, sig),
                 Action::Kill(i) => shell.signal(i, Signal::SIGKILL),
                 Action::Note(text) => note(&text),
+                Action::Publish(event) => shell.publish(event),
             }
         }
         if let Some(o) = sup.outcome() {
@@ -795,6 +850,15 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
             Ok(WaitStatus::StillAlive) | Err(_) => break,
             Ok(_) => {}
         }
+    }
+    // A dropped publisher takes its unread samples with it: a reader still attached (a tool, a
+    // test; the recorder has gone by now) gets a moment for the last events. Then the node goes,
+    // before the domain is cleaned.
+    if let Some(events) = shell.events.take() {
+        if events.subscribers() > 0 {
+            std::thread::sleep(EVENTS_LINGER);
+        }
+        drop(events);
     }
     match cleanup::finish_domain(&opts.domain) {
         Ok((_, left)) if !left.is_empty() => note(&format!(

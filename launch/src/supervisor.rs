@@ -4,10 +4,14 @@
 //!
 //! The shell (`crate::run`) feeds [`Event`]s and the current time into [`Supervisor::step`] and
 //! carries out the [`Action`]s it returns; tests drive the same API with hand-made events.
+//! Every happening of the story (started, ready, exited, killed, restart scheduled, gave up,
+//! stopped) is also an [`Action::Publish`] of the [`LaunchEvent`] the shell sends on
+//! `hexapod/launch/events`.
 
 use std::fmt;
 use std::time::Duration;
 
+use hexapod_types::{LaunchEvent, launch_event, write_fixed_text};
 use nix::sys::signal::Signal;
 
 use crate::config::{ProcessPlan, Readiness, RestartPolicy};
@@ -143,6 +147,8 @@ pub enum Action {
     Kill(usize),
     /// Tell the user.
     Note(String),
+    /// Publish this event on `hexapod/launch/events` (header left to the publisher).
+    Publish(LaunchEvent),
 }
 
 /// Why the set ended.
@@ -214,6 +220,8 @@ struct Proc {
     ready: bool,
     restarts: u32,
     last_exit: Option<ExitKind>,
+    /// The pid of its latest start (0 before the first).
+    pid: i32,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -244,6 +252,7 @@ impl Supervisor {
                 ready: false,
                 restarts: 0,
                 last_exit: None,
+                pid: 0,
             })
             .collect();
         Self {
@@ -338,6 +347,30 @@ impl Supervisor {
         &self.procs[idx].policy.name
     }
 
+    /// The event of `kind` for process `idx` (which exists), with its pid and restart counts.
+    fn event(&self, idx: usize, kind: u8) -> LaunchEvent {
+        let p = &self.procs[idx];
+        let mut e = LaunchEvent {
+            kind,
+            pid: p.pid,
+            restarts: p.restarts,
+            max_restarts: p.policy.max_restarts,
+            ..LaunchEvent::default()
+        };
+        write_fixed_text(&mut e.process, &p.policy.name);
+        e
+    }
+
+    /// The event of `kind` saying how process `idx` ended.
+    fn ended(&self, idx: usize, kind: u8, how: ExitKind) -> LaunchEvent {
+        let mut e = self.event(idx, kind);
+        match how {
+            ExitKind::Code(c) => e.exit_code = c,
+            ExitKind::Signal(s) => e.signal = s,
+        }
+        e
+    }
+
     fn on_event(&mut self, now: Duration, e: &Event, out: &mut Vec<Action>) {
         match *e {
             Event::Spawned { idx, pid } => {
@@ -352,6 +385,12 @@ impl Supervisor {
                     ReadyKind::Delay(d) | ReadyKind::External(d) => Some(now + d),
                 };
                 p.state = State::Running { pid, ready_at };
+                p.pid = pid;
+                let ready = p.ready;
+                out.push(Action::Publish(self.event(idx, launch_event::STARTED)));
+                if ready {
+                    out.push(Action::Publish(self.event(idx, launch_event::READY)));
+                }
             }
             Event::SpawnFailed { idx, ref error } => {
                 if idx >= self.procs.len() {
@@ -361,14 +400,22 @@ impl Supervisor {
                     "{}: cannot start: {error}",
                     self.name(idx)
                 )));
+                self.procs[idx].pid = 0;
+                out.push(Action::Publish(self.ended(
+                    idx,
+                    launch_event::GAVE_UP,
+                    ExitKind::Code(127),
+                )));
                 // Starting again would fail the same way: this is final.
                 self.finish(idx, ExitKind::Code(127), out);
             }
             Event::Ready { idx } => {
                 if let Some(p) = self.procs.get_mut(idx)
                     && matches!(p.state, State::Running { .. })
+                    && !p.ready
                 {
                     p.ready = true;
+                    out.push(Action::Publish(self.event(idx, launch_event::READY)));
                 }
             }
             Event::Exited { idx, how } => self.on_exit(now, idx, how, out),
@@ -407,8 +454,15 @@ impl Supervisor {
         if matches!(self.phase, Phase::Stopping(_) | Phase::Done(_)) {
             p.state = State::Ended;
             out.push(Action::Note(format!("{}: stopped ({how})", p.policy.name)));
+            out.push(Action::Publish(self.ended(idx, launch_event::STOPPED, how)));
             return;
         }
+        let kind = match how {
+            ExitKind::Code(_) => launch_event::EXITED,
+            ExitKind::Signal(_) => launch_event::KILLED,
+        };
+        out.push(Action::Publish(self.ended(idx, kind, how)));
+        let p = &mut self.procs[idx];
         let ok = how.success();
         if ok && p.policy.ends_set {
             p.state = State::Ended;
@@ -433,6 +487,10 @@ impl Supervisor {
                 p.policy.max_restarts,
                 delay.as_secs_f64()
             )));
+            let mut e = self.event(idx, launch_event::RESTART_SCHEDULED);
+            e.pid = 0;
+            e.backoff_s = delay.as_secs_f64();
+            out.push(Action::Publish(e));
             return;
         }
         if wanted {
@@ -440,6 +498,7 @@ impl Supervisor {
                 "{}: {how}; no restarts left ({} used)",
                 p.policy.name, p.restarts
             )));
+            out.push(Action::Publish(self.ended(idx, launch_event::GAVE_UP, how)));
         } else {
             out.push(Action::Note(format!("{}: {how}", p.policy.name)));
         }
@@ -468,13 +527,17 @@ impl Supervisor {
                     ready_at: Some(t), ..
                 } if !p.ready && now >= t => {
                     p.ready = true;
-                    if let ReadyKind::External(d) = p.policy.ready {
+                    let kind = if let ReadyKind::External(d) = p.policy.ready {
                         out.push(Action::Note(format!(
                             "{}: not ready after {:.1} s; going on",
                             p.policy.name,
                             d.as_secs_f64()
                         )));
-                    }
+                        launch_event::NOT_READY
+                    } else {
+                        launch_event::READY
+                    };
+                    out.push(Action::Publish(self.event(i, kind)));
                 }
                 State::Backoff { until } if now >= until => {
                     if matches!(self.phase, Phase::Starting | Phase::Running) {
@@ -567,6 +630,8 @@ impl Supervisor {
                             KILL_GRACE.as_secs_f64()
                         )));
                         p.state = State::Ended;
+                        let e = self.ended(i, launch_event::GAVE_UP, ExitKind::Signal(9));
+                        out.push(Action::Publish(e));
                         continue;
                     }
                     return;
@@ -854,6 +919,138 @@ mod tests {
             }],
         );
         assert_eq!(sup.outcome(), Some(&Outcome::AllExited));
+    }
+
+    /// The published events of `actions` as (process, kind, pid, code, signal, restarts).
+    fn told(actions: &[Action]) -> Vec<(String, u8, i32, i32, i32, u32)> {
+        actions
+            .iter()
+            .filter_map(|a| match a {
+                Action::Publish(e) => Some((
+                    hexapod_types::read_fixed_text(&e.process),
+                    e.kind,
+                    e.pid,
+                    e.exit_code,
+                    e.signal,
+                    e.restarts,
+                )),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_happening_is_published_once() {
+        use launch_event::*;
+        let mut coder = policy("coder");
+        coder.restart = RestartPolicy::OnFailure;
+        coder.max_restarts = 1;
+        let mut victim = policy("victim");
+        victim.ready = ReadyKind::External(ms(1000));
+        let mut sup = Supervisor::new(vec![coder, victim, policy("calm")], None);
+        let mut all = Vec::new();
+        let mut go = |sup: &mut Supervisor, t: u64, e: &[Event]| {
+            let a = sup.step(ms(t), e);
+            all.extend(told(&a));
+            a
+        };
+        go(&mut sup, 0, &[]);
+        go(&mut sup, 0, &[Event::Spawned { idx: 0, pid: 10 }]);
+        go(&mut sup, 0, &[Event::Spawned { idx: 1, pid: 11 }]);
+        go(&mut sup, 50, &[Event::Ready { idx: 1 }]);
+        go(&mut sup, 60, &[Event::Ready { idx: 1 }]); // said once only
+        go(&mut sup, 60, &[Event::Spawned { idx: 2, pid: 12 }]);
+        let exit3 = |idx| Event::Exited {
+            idx,
+            how: ExitKind::Code(3),
+        };
+        let a = go(&mut sup, 100, &[exit3(0)]);
+        let scheduled: Vec<f64> = a
+            .iter()
+            .filter_map(|a| match a {
+                Action::Publish(e) if e.kind == RESTART_SCHEDULED => Some(e.backoff_s),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(scheduled, [0.5], "the policy's first backoff");
+        assert_eq!(spawns(&go(&mut sup, 600, &[])), [0]);
+        go(&mut sup, 600, &[Event::Spawned { idx: 0, pid: 20 }]);
+        go(&mut sup, 700, &[exit3(0)]);
+        let kill = Event::Exited {
+            idx: 1,
+            how: ExitKind::Signal(9),
+        };
+        go(&mut sup, 800, &[kill]);
+        go(&mut sup, 900, &[Event::StopRequested(Signal::SIGTERM)]);
+        go(
+            &mut sup,
+            950,
+            &[Event::Exited {
+                idx: 2,
+                how: ExitKind::Signal(15),
+            }],
+        );
+        assert!(sup.outcome().is_some());
+        let of = |name: &str| -> Vec<(u8, i32, i32, i32, u32)> {
+            all.iter()
+                .filter(|e| e.0 == name)
+                .map(|e| (e.1, e.2, e.3, e.4, e.5))
+                .collect()
+        };
+        assert_eq!(
+            of("coder"),
+            [
+                (STARTED, 10, 0, 0, 0),
+                (READY, 10, 0, 0, 0),
+                (EXITED, 10, 3, 0, 0),
+                (RESTART_SCHEDULED, 0, 0, 0, 1),
+                (STARTED, 20, 0, 0, 1),
+                (READY, 20, 0, 0, 1),
+                (EXITED, 20, 3, 0, 1),
+                (GAVE_UP, 20, 3, 0, 1),
+            ]
+        );
+        assert_eq!(
+            of("victim"),
+            [
+                (STARTED, 11, 0, 0, 0),
+                (READY, 11, 0, 0, 0),
+                (KILLED, 11, 0, 9, 0)
+            ]
+        );
+        assert_eq!(
+            of("calm"),
+            [
+                (STARTED, 12, 0, 0, 0),
+                (READY, 12, 0, 0, 0),
+                (STOPPED, 12, 0, 15, 0)
+            ]
+        );
+    }
+
+    #[test]
+    fn a_readiness_timeout_and_a_failed_start_are_published() {
+        let mut slow = policy("slow");
+        slow.ready = ReadyKind::External(ms(1000));
+        let mut sup = Supervisor::new(vec![slow, policy("missing")], None);
+        sup.step(ms(0), &[]);
+        sup.step(ms(0), &[Event::Spawned { idx: 0, pid: 5 }]);
+        let a = sup.step(ms(1000), &[]);
+        assert_eq!(
+            told(&a),
+            [("slow".into(), launch_event::NOT_READY, 5, 0, 0, 0)]
+        );
+        let a = sup.step(
+            ms(1000),
+            &[Event::SpawnFailed {
+                idx: 1,
+                error: "no such file".into(),
+            }],
+        );
+        assert_eq!(
+            told(&a),
+            [("missing".into(), launch_event::GAVE_UP, 0, 127, 0, 0)]
+        );
     }
 
     #[test]

@@ -7,8 +7,8 @@ use std::os::unix::process::ExitStatusExt;
 use std::time::{Duration, Instant};
 
 use common::*;
-use hexapod_types::MotionCommand;
 use hexapod_types::ipc::Ipc;
+use hexapod_types::{LaunchEvent, MotionCommand, launch_event, read_fixed_text, services};
 use nix::sys::signal::Signal;
 
 const LIMIT: Duration = Duration::from_secs(30);
@@ -884,4 +884,207 @@ fn the_next_start_stops_what_a_launcher_and_its_guard_left() {
         out.contains("that dead launchers left running"),
         "the next start says what it stopped: {out}"
     );
+}
+
+/// Reads `hexapod/launch/events` in domain `d` until the launcher has exited. The probe
+/// subscribes only once the launcher printed `after`, as the recorder does, so the first events
+/// come from the service's history.
+// Test setup: a failed expectation is a failed test.
+#[allow(clippy::expect_used)]
+fn launch_events(l: &mut Launch, d: &str, after: &str) -> Vec<LaunchEvent> {
+    l.wait_for(after, LIMIT);
+    let ipc = Ipc::open("probe", d).expect("probe node");
+    let sub = ipc
+        .subscriber::<LaunchEvent>(services::LAUNCH_EVENTS)
+        .expect("subscriber");
+    let mut got = Vec::new();
+    let start = Instant::now();
+    // Read while the launcher runs: its publisher takes unread events with it when it goes.
+    while l.try_status().is_none() && start.elapsed() < LIMIT {
+        sub.drain(|e| got.push(e)).expect("drain");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    got
+}
+
+/// The events of process `name`: (kind, pid, exit code, signal, restarts).
+fn of(events: &[LaunchEvent], name: &str) -> Vec<(u8, i32, i32, i32, u32)> {
+    events
+        .iter()
+        .filter(|e| read_fixed_text(&e.process) == name)
+        .map(|e| (e.kind, e.pid, e.exit_code, e.signal, e.restarts))
+        .collect()
+}
+
+/// The pid the launcher printed for the `n`th start (0-based) of `name`.
+fn started_pid(l: &Launch, name: &str, n: usize) -> i32 {
+    let tag = format!("started {name} (pid ");
+    l.notes()
+        .lines()
+        .filter_map(|line| line.split(&tag).nth(1)?.trim_end_matches(')').parse().ok())
+        .nth(n)
+        .unwrap_or_else(|| panic!("start {n} of {name}: {}", l.output()))
+}
+
+#[test]
+fn the_launcher_publishes_every_start_exit_restart_give_up_and_stop() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        r#"
+[[process]]
+name = "sleeper"
+command = "launch-testchild"
+args = ["--ready-file", "${run_dir}/sleeper.ready", "sleep"]
+ready = { file = "${run_dir}/sleeper.ready" }
+
+[[process]]
+name = "coder"
+command = "launch-testchild"
+args = ["print", "--lines", "1", "--exit", "3"]
+restart = "on-failure"
+max_restarts = 1
+backoff_s = 0.05
+
+[[process]]
+name = "victim"
+command = "sh"
+# `$$` is the launch file's literal `$`: the shell SIGKILLs itself.
+args = ["-c", "kill -KILL $$$$"]
+
+[[process]]
+name = "end"
+command = "launch-testchild"
+args = ["sleep", "--for-ms", "1000"]
+ends_set = true
+"#,
+    );
+    let d = domain("events");
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    let events = launch_events(&mut l, &d, "started sleeper");
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(0), "{out}");
+    let seqs: Vec<u64> = events.iter().map(|e| e.header.seq).collect();
+    let expected_seqs: Vec<u64> = (1..=events.len() as u64).collect();
+    assert_eq!(
+        seqs, expected_seqs,
+        "each event once, none lost: {events:?}"
+    );
+    use launch_event::*;
+    let sleeper = started_pid(&l, "sleeper", 0);
+    // The test child's sleep ends with exit 0 on the launcher's SIGTERM.
+    assert_eq!(
+        of(&events, "sleeper"),
+        [
+            (STARTED, sleeper, 0, 0, 0),
+            (READY, sleeper, 0, 0, 0),
+            (STOPPED, sleeper, 0, 0, 0)
+        ],
+        "{events:?}\n{out}"
+    );
+    let (c1, c2) = (started_pid(&l, "coder", 0), started_pid(&l, "coder", 1));
+    assert_ne!(c1, c2);
+    assert_eq!(
+        of(&events, "coder"),
+        [
+            (STARTED, c1, 0, 0, 0),
+            (READY, c1, 0, 0, 0),
+            (EXITED, c1, 3, 0, 0),
+            (RESTART_SCHEDULED, 0, 0, 0, 1),
+            (STARTED, c2, 0, 0, 1),
+            (READY, c2, 0, 0, 1),
+            (EXITED, c2, 3, 0, 1),
+            (GAVE_UP, c2, 3, 0, 1),
+        ],
+        "{events:?}\n{out}"
+    );
+    let backoff: Vec<f64> = events
+        .iter()
+        .filter(|e| e.kind == RESTART_SCHEDULED)
+        .map(|e| e.backoff_s)
+        .collect();
+    assert_eq!(backoff, [0.05], "the file's backoff_s");
+    let victim = started_pid(&l, "victim", 0);
+    assert_eq!(
+        of(&events, "victim"),
+        [
+            (STARTED, victim, 0, 0, 0),
+            (READY, victim, 0, 0, 0),
+            (KILLED, victim, 0, 9, 0)
+        ],
+        "{events:?}\n{out}"
+    );
+    let end = started_pid(&l, "end", 0);
+    assert_eq!(
+        of(&events, "end"),
+        [
+            (STARTED, end, 0, 0, 0),
+            (READY, end, 0, 0, 0),
+            (EXITED, end, 0, 0, 0)
+        ],
+        "{events:?}\n{out}"
+    );
+    assert_eq!(shm_files(&d), Vec::<String>::new(), "{out}");
+}
+
+/// A service is a process's readiness once it has a publisher: a consumer's subscriber creates
+/// the service too, and that says nothing of the process (the gait's subscriber creates
+/// `hexapod/servo/state` before the plant publishes).
+#[test]
+fn a_subscriber_alone_does_not_make_a_service_ready_a_publisher_does() {
+    let f = Files::new();
+    let file = f.write(
+        "set.toml",
+        r#"
+[[process]]
+name = "listener"
+command = "launch-testchild"
+args = ["subscribe", "hexapod/test/ready"]
+ready = { service = "hexapod/test/ready" }
+ready_timeout_s = 1.5
+
+[[process]]
+name = "talker"
+command = "launch-testchild"
+args = ["publish", "hexapod/test/ready"]
+ready = { service = "hexapod/test/ready" }
+ready_timeout_s = 20
+
+[[process]]
+name = "end"
+command = "launch-testchild"
+args = ["print", "--lines", "1"]
+ends_set = true
+"#,
+    );
+    let d = domain("readypub");
+    let mut l = Launch::start(&f, &[file.to_str().unwrap(), "--domain", &d]);
+    let events = launch_events(&mut l, &d, "started listener");
+    let st = l.wait(LIMIT);
+    let out = l.output();
+    assert_eq!(st.code(), Some(0), "{out}");
+    assert!(
+        l.said("listener", "subscribed to hexapod/test/ready"),
+        "{out}"
+    );
+    let notes = l.notes();
+    let pos = |s: &str| {
+        notes
+            .find(s)
+            .unwrap_or_else(|| panic!("`{s}` missing: {out}"))
+    };
+    assert!(
+        pos("listener: not ready after 1.5 s; going on") < pos("started talker"),
+        "the subscriber alone never made it ready: {out}"
+    );
+    assert!(!out.contains("talker: not ready"), "{out}");
+    let kinds = |name: &str| -> Vec<u8> { of(&events, name).iter().map(|e| e.0).collect() };
+    use launch_event::*;
+    assert_eq!(
+        kinds("listener"),
+        [STARTED, NOT_READY, STOPPED],
+        "{events:?}"
+    );
+    assert_eq!(kinds("talker"), [STARTED, READY, STOPPED], "{events:?}");
 }

@@ -169,6 +169,11 @@ impl Launch {
         self.proc.as_mut().expect("running").wait(limit)
     }
 
+    /// The launcher's exit status, if it has exited.
+    pub fn try_status(&self) -> Option<ExitStatus> {
+        self.proc().try_status()
+    }
+
     /// The launcher's pid.
     pub fn pid(&self) -> i32 {
         self.proc().pid()
