@@ -47,12 +47,15 @@
 //!   at the start). The timeout is a time, not a count of the gait's periods: the states come at
 //!   the bus's rate, whatever the gait's.
 //! - **Hold while the ik is silent** ([`Event::Joints`]): the servo states keep coming from the
-//!   bus when the ik between them is dead, so they cannot tell. Once joint targets have come, a
-//!   tick more than [`JOINTS_TIMEOUT_NS`] (60 ms, three periods at 50 Hz) after the latest holds
-//!   the same way ([`Notice::JointsSilent`], once per silence): the gait walked on blind for at
-//!   most those periods, and the servos' goal limit covers that much. The held targets keep being
-//!   published, so a restarted ik answers them with the goals the servos already hold, and its
-//!   first joint targets end the hold; the gait's own state never moved, so nothing is taken up.
+//!   bus when the ik between them is dead, so they cannot tell. The ik answers each foot target
+//!   within a millisecond; once it has answered, a tick at which published targets have gone
+//!   unanswered for more than [`JOINTS_ANSWER_NS`] (10 ms: at rates under 100 Hz, any target
+//!   still unanswered at the next tick) holds the same way ([`Notice::JointsSilent`], once per
+//!   silence). The gait walks on blind for at most that long, so the first joint targets of a
+//!   restarted ik are no further from the servos' goals than one ordinary period (or 10 ms) of
+//!   motion; an ik merely late by a period costs one held period. The held targets keep being
+//!   published, a restarted ik answers them, and its first answer ends the hold; the gait's own
+//!   state never moved, so nothing is taken up.
 
 use std::fmt;
 
@@ -74,10 +77,9 @@ pub const STARTUP_WAIT_NS: u64 = 500_000_000;
 /// Servo states older than this at a tick (after they had been coming) mean the servos' bus or
 /// the plant is down: the gait holds, nanoseconds.
 pub const SERVO_STATES_TIMEOUT_NS: u64 = 100_000_000;
-/// Joint targets older than this at a tick (after they had been coming) mean the ik is down:
-/// the gait holds, nanoseconds. The ik answers every foot target within its period, so three
-/// periods at the default rate; shorter would hold on a scheduling hiccup of a loaded core.
-pub const JOINTS_TIMEOUT_NS: u64 = 60_000_000;
+/// Published foot targets unanswered by joint targets for longer than this at a tick (once the
+/// ik has answered) mean the ik is down: the gait holds, nanoseconds.
+pub const JOINTS_ANSWER_NS: u64 = 10_000_000;
 
 /// What happens to the gait process, in the order it happens.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -159,8 +161,8 @@ impl fmt::Display for Notice {
             ),
             Self::JointsSilent => write!(
                 f,
-                "no joint targets from the ik for {} ms: holding",
-                JOINTS_TIMEOUT_NS / 1_000_000
+                "the ik did not answer the foot targets within {} ms: holding",
+                JOINTS_ANSWER_NS / 1_000_000
             ),
         }
     }
@@ -244,7 +246,10 @@ pub struct GaitCore {
     started: bool,
     first_tick_ns: Option<u64>,
     states_at: Option<u64>,
-    joints_at: Option<u64>,
+    /// The ik has answered since the start (the hold for it is armed).
+    ik_answered: bool,
+    /// The tick of the oldest published targets not answered yet.
+    unanswered_since: Option<u64>,
     /// Holding because the servo states went silent (ended by their return, with a take-up).
     held_for_states: bool,
     /// Holding because the ik's joint targets went silent (ended by their return).
@@ -269,7 +274,8 @@ impl GaitCore {
             started: false,
             first_tick_ns: None,
             states_at: None,
-            joints_at: None,
+            ik_answered: false,
+            unanswered_since: None,
             held_for_states: false,
             held_for_joints: false,
             stats: CoreStats::default(),
@@ -295,8 +301,9 @@ impl GaitCore {
                 states,
                 received_ns,
             } => self.servo_states(&states, received_ns),
-            Event::Joints { received_ns } => {
-                self.joints_at = Some(received_ns);
+            Event::Joints { .. } => {
+                self.ik_answered = true;
+                self.unanswered_since = None;
                 self.held_for_joints = false;
             }
             Event::CommandDeadline => self.silence(&mut out.notices),
@@ -420,8 +427,16 @@ impl GaitCore {
     }
 
     /// One tick of a started gait: a hold while the servo states or the ik are silent, else one
-    /// period.
+    /// period; what it publishes waits for the ik's answer.
     fn tick(&mut self, now_ns: u64, notices: &mut Notices) -> Publish {
+        let publish = self.tick_targets(now_ns, notices);
+        if self.ik_answered && self.unanswered_since.is_none() {
+            self.unanswered_since = Some(now_ns);
+        }
+        publish
+    }
+
+    fn tick_targets(&mut self, now_ns: u64, notices: &mut Notices) -> Publish {
         let (cmd, origin_ns) = self.effective_command(now_ns);
         let older =
             |at: Option<u64>, limit: u64| at.is_some_and(|at| now_ns.saturating_sub(at) > limit);
@@ -429,7 +444,7 @@ impl GaitCore {
             self.held_for_states = true;
             notices.push(Notice::ServoStatesSilent);
         }
-        if older(self.joints_at, JOINTS_TIMEOUT_NS) && !self.held_for_joints {
+        if older(self.unanswered_since, JOINTS_ANSWER_NS) && !self.held_for_joints {
             self.held_for_joints = true;
             notices.push(Notice::JointsSilent);
         }
@@ -1225,15 +1240,16 @@ mod restart_tests {
     }
 
     /// The ik dies while the bus goes on answering: at every rate a user can set (20 to 1000 Hz)
-    /// and for silences from under the timeout to a second, the gait walks on while the latest
-    /// joint targets are at most 60 ms old, holds (same feet, HOLDING, said once) from the first
-    /// tick past that although the servo states keep coming, and the first joint targets after
-    /// the silence end the hold with the gait's state where it stopped: the next targets are one
-    /// ordinary period on from the held ones.
+    /// and for silences from under the limit to a second, the gait walks on while its oldest
+    /// unanswered targets (those of the first tick after the ik's last answer) are at most 10 ms
+    /// old, holds (same feet, HOLDING, said once) from the first tick past that although the
+    /// servo states keep coming, and the first answer after the silence ends the hold with the
+    /// gait's state where it stopped: the next targets are one ordinary period on from the held
+    /// ones.
     #[test]
     fn a_silent_ik_holds_the_targets_while_the_servo_states_go_on() {
         for rate in [20.0, 50.0, 100.0, 500.0, 1000.0] {
-            for silent_ms in [10, 40, 60, 61, 100, 250, 1000] {
+            for silent_ms in [5, 10, 20, 30, 100, 250, 1000] {
                 let label = format!("{rate} Hz, ik silent {silent_ms} ms");
                 let mut core = core_at(rate);
                 let p = core.period_ns();
@@ -1243,7 +1259,8 @@ mod restart_tests {
                 let quiet_from = T0 + walk_ticks * p;
                 let quiet_until = quiet_from + silent_ms * MS;
                 let end = quiet_until + 400 * MS;
-                let (mut t, mut last_joints) = (T0, T0);
+                // the ik answers each tick's targets 1 ns after the tick
+                let (mut t, mut answered_tick) = (T0, T0);
                 let (mut said, mut held, mut expected_held) = (Vec::new(), 0u64, 0u64);
                 let mut prev: Option<FootTargets> = None;
                 let mut largest_walk_step: f64 = 0.0;
@@ -1253,7 +1270,8 @@ mod restart_tests {
                     let out = core.handle(Event::Tick { now_ns: t });
                     said.extend(out.notices.iter());
                     let f = out.publish.expect("started").targets;
-                    let should_hold = t.saturating_sub(last_joints) > JOINTS_TIMEOUT_NS;
+                    let oldest_unanswered = answered_tick + p;
+                    let should_hold = t.saturating_sub(oldest_unanswered) > JOINTS_ANSWER_NS;
                     assert_eq!(core.holding(), should_hold, "{label}, t {}", t - T0);
                     if let Some(b) = prev {
                         let step = (0..LEGS)
@@ -1281,7 +1299,7 @@ mod restart_tests {
                     core.handle(servo_event(ticks_for(&core, &f.feet_m), t + 1));
                     if !(quiet_from..quiet_until).contains(&t) {
                         core.handle(Event::Joints { received_ns: t + 1 });
-                        last_joints = t + 1;
+                        answered_tick = t;
                     }
                     t += p;
                 }
@@ -1293,8 +1311,10 @@ mod restart_tests {
                     vec![]
                 };
                 assert_eq!(said, want, "{label}");
-                if silent_ms > 60 + (1000.0 / rate) as u64 {
-                    assert!(held > 0, "{label}: a silence past the timeout holds");
+                if silent_ms >= 100 {
+                    assert!(held > 0, "{label}: a long silence holds");
+                }
+                if held > 0 {
                     let step = after_resume.expect("walked on after the hold");
                     assert!(
                         step <= largest_walk_step + 1e-9 && step > 0.0,

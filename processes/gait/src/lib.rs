@@ -15,7 +15,7 @@
 //! its default stance after [`STARTUP_WAIT_NS`] without them) and moves them to its stance
 //! within its per-period bounds ([`Gait::take_up`]); it holds its targets while the servo states
 //! are silent for over [`SERVO_STATES_TIMEOUT_NS`] and resumes from where they say the feet are,
-//! and while the ik's joint targets are silent for over [`JOINTS_TIMEOUT_NS`];
+//! and while the ik leaves its targets unanswered for over [`JOINTS_ANSWER_NS`];
 //! a command older than
 //! 500 ms at a tick (or a missed command deadline) is a stop of that command, said once; an IMU
 //! sample older than 200 ms is not used; the targets carry the command's origin; a late tick is
@@ -69,7 +69,7 @@ pub mod workspace;
 
 pub use config::{GaitConfig, GaitError};
 pub use events::{
-    COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, JOINTS_TIMEOUT_NS, Notice,
+    COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, JOINTS_ANSWER_NS, Notice,
     Notices, Output, Publish, SERVO_STATES_TIMEOUT_NS, STARTUP_WAIT_NS,
 };
 pub use gait::{Gait, GaitStats, START_TOLERANCE_RAD};
