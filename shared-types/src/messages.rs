@@ -521,6 +521,13 @@ pub struct ServoStates {
     pub header: Header,
     /// Present position, ticks.
     pub present_ticks: [u16; JOINTS],
+    /// The goal position each servo holds (its register as last written or read), ticks; 0 while
+    /// unknown (a bus that has neither written nor read it yet). A process that takes the robot
+    /// up after a restart starts from these, not from `present_ticks`: a servo under load sits
+    /// short of its goal by its compliance, and commanding where it sags would drop the body.
+    /// Absent from recordings made before it existed (read as all unknown).
+    #[serde(default)]
+    pub goal_ticks: [u16; JOINTS],
     /// Present load, signed, in the register's units (-1023..1023, positive = CCW).
     pub load: [i16; JOINTS],
     /// Present voltage, tenths of a volt.
@@ -534,7 +541,7 @@ pub struct ServoStates {
     /// 1 when torque is enabled.
     pub torque_enabled: [u8; JOINTS],
     #[serde(skip)]
-    pub _pad: [u8; 6],
+    pub _pad: [u8; 2],
 }
 
 /// The simulated world's ground truth.
@@ -774,7 +781,7 @@ mod tests {
         );
         assert_eq!(
             (size_of::<ServoStates>(), align_of::<ServoStates>()),
-            (192, 8)
+            (224, 8)
         );
         assert_eq!((size_of::<BodyTruth>(), align_of::<BodyTruth>()), (288, 8));
         assert_eq!((size_of::<SimControl>(), align_of::<SimControl>()), (64, 8));
@@ -806,7 +813,7 @@ mod tests {
             24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7
         );
         assert_eq!(size_of::<JointTargets>(), 24 + 18 * 8 + 36 + 36 + 6 + 2);
-        assert_eq!(size_of::<ServoStates>(), 24 + 36 + 36 + 18 * 5 + 6);
+        assert_eq!(size_of::<ServoStates>(), 24 + 36 + 36 + 36 + 18 * 5 + 2);
         assert_eq!(
             size_of::<BodyTruth>(),
             24 + 8 + 24 + 32 + 24 + 24 + 144 + 6 + 1 + 1

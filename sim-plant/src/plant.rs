@@ -308,6 +308,11 @@ impl Plant {
         self.sim_time_s
     }
 
+    /// Model samples run since start.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
     /// The servo at `index` (`leg * 3 + joint`).
     pub fn servo(&self, index: usize) -> Option<&Servo> {
         self.servos.get(index)
@@ -637,6 +642,7 @@ impl Plant {
         let stall = self.params.stall_torque_nm;
         for (i, servo) in self.servos.iter().enumerate() {
             s.present_ticks[i] = servo.present_tick();
+            s.goal_ticks[i] = servo.written_goal_tick();
             s.load[i] = (servo.motor_torque_nm() / stall * 1023.0)
                 .round()
                 .clamp(-1023.0, 1023.0) as i16;

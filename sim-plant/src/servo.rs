@@ -153,6 +153,15 @@ impl Servo {
         self.pending_len += 1;
     }
 
+    /// The goal the bus wrote last (the register a READ gives back), even while the servo still
+    /// waits out its speed-limit delay before acting on it.
+    pub fn written_goal_tick(&self) -> u16 {
+        match self.pending_len {
+            0 => self.goal_tick,
+            n => self.pending[n - 1].0,
+        }
+    }
+
     fn take_due_goals(&mut self, ts: f64) {
         // a goal whose delay has run out at the start of this sample is acted on in it
         let mut due = 0;

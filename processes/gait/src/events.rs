@@ -30,7 +30,9 @@
 //!   sample's age, so a late tick sees a stale command as stale.
 //! - **Start from the legs** ([`Event::ServoStates`]): until the gait has started, its ticks
 //!   publish nothing; the first servo states with all 18 servos online start it from the feet
-//!   they give (the shared forward kinematics, [`KinematicChain::feet_from_ticks`]), taken up
+//!   they give (the goals the servos hold when the states carry them, else their present
+//!   positions, [`take_up_ticks`]; the shared forward kinematics,
+//!   [`KinematicChain::feet_from_ticks`]), taken up
 //!   by [`Gait::take_up`] (the body height from the feet's mean depth, then the feet settled
 //!   and stepped to the stance within the per-period joint bound; a pose within the servos'
 //!   compliance of the gait's own is kept as it is). With no such states
@@ -80,6 +82,18 @@ pub const SERVO_STATES_TIMEOUT_NS: u64 = 100_000_000;
 /// Published foot targets unanswered by joint targets for longer than this at a tick (once the
 /// ik has answered) mean the ik is down: the gait holds, nanoseconds.
 pub const JOINTS_ANSWER_NS: u64 = 10_000_000;
+
+/// The ticks a take-up starts from: the goals the servos hold when the states know all 18 (a
+/// restarted gait then goes on from exactly what the servos were told, with no step), else
+/// where they are. A loaded servo sits short of its goal by its compliance (about 18 ticks at
+/// half load on an AX-12A); taking that up as the new goal would let the body sag by it at once.
+pub fn take_up_ticks(states: &ServoStates) -> &[u16; hexapod_types::JOINTS] {
+    if states.goal_ticks.iter().all(|g| *g != 0) {
+        &states.goal_ticks
+    } else {
+        &states.present_ticks
+    }
+}
 
 /// What happens to the gait process, in the order it happens.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -364,7 +378,7 @@ impl GaitCore {
             return;
         }
         if all_online {
-            let feet = self.chain.feet_from_ticks(&states.present_ticks);
+            let feet = self.chain.feet_from_ticks(take_up_ticks(states));
             self.gait.take_up(&feet);
             self.started = true;
         }
@@ -1323,6 +1337,65 @@ mod restart_tests {
                 }
                 assert!(!core.holding(), "{label}: resumed");
             }
+        }
+    }
+
+    /// A gait killed mid-walk while its servos sag under load (each present position up to 25
+    /// ticks short of its goal, in either direction): with the goals in the states, the new
+    /// gait's first targets are exactly those of a gait that found the servos at their goals (the
+    /// sag changes nothing); with the goals unknown (all 0, a bus that has not read them), exactly
+    /// those of one that found them where they sag.
+    #[test]
+    fn a_restart_takes_up_the_goals_the_servos_hold_not_where_they_sag() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let first_targets = |s: ServoStates, v: [f64; 2], w: f64| {
+            let mut new = core_at(50.0);
+            new.handle(Event::ServoStates {
+                states: s,
+                received_ns: T0,
+            });
+            assert!(new.started());
+            new.handle(command(v, w, T0));
+            new.handle(Event::Tick { now_ns: T0 })
+                .publish
+                .expect("started")
+                .targets
+        };
+        for (v, w) in [
+            ([0.1, 0.0], 0.0),
+            ([0.0, -0.08], 0.3),
+            ([-0.05, 0.05], -0.5),
+        ] {
+            let mut old = core_at(50.0);
+            let p = old.period_ns();
+            let mut last = None;
+            for k in 0..120 {
+                let t = T0 + k * p;
+                old.handle(command(v, w, t));
+                last = old.handle(Event::Tick { now_ns: t }).publish;
+            }
+            let killed = last.expect("published").targets;
+            let goals = ticks_for(&old, &killed.feet_m);
+            let sagged: [u16; JOINTS] = core::array::from_fn(|i| {
+                let sag = (rng.next() * 50.0 - 25.0).round() as i32;
+                (i32::from(goals[i]) + sag).clamp(0, 1023) as u16
+            });
+            assert_ne!(sagged, goals);
+            let mut known = states(sagged);
+            known.goal_ticks = goals;
+            assert_eq!(take_up_ticks(&known), &goals);
+            assert_eq!(take_up_ticks(&states(sagged)), &sagged);
+            let from_goals = first_targets(known, v, w);
+            assert_eq!(
+                from_goals.feet_m,
+                first_targets(states(goals), v, w).feet_m,
+                "{v:?}"
+            );
+            let from_present = first_targets(states(sagged), v, w);
+            assert_ne!(
+                from_present.feet_m, from_goals.feet_m,
+                "{v:?}: the sag matters without goals"
+            );
         }
     }
 }
