@@ -11,7 +11,8 @@
 //!   memory that does not grow with the file; [`read::read_recording`] collects it for tests.
 //! - [`replay::Schedule`] times a replay and [`replay::Reorder`] orders a streamed one;
 //!   [`report::Analyser`] turns a recording into the run summary and [`plots::PlotData`] into
-//!   PNG figures, both in one pass with the bounded accumulators of [`stats`].
+//!   PNG figures, both in one pass with the bounded accumulators of [`stats`]; [`story`] is
+//!   its "restarts" part (the launcher's events, the simulated world's resets).
 //! - [`live`] is the iceoryx2 face the binaries share: type-erased subscribers and publishers
 //!   over the closed set of message kinds, and service discovery.
 //!
@@ -27,6 +28,7 @@ pub mod read;
 pub mod replay;
 pub mod report;
 pub mod stats;
+pub mod story;
 mod sync;
 pub mod topics;
 pub mod writer;

@@ -11,6 +11,8 @@
 //!   next event, and how long after the tilt finished the body stayed within 1 degree of level.
 //! - Latency per hop from the origin stamps (`stamp_ns - origin_ns`).
 //! - Each process's loop timing from its Diagnostics; faults; message counts per topic.
+//! - Restarts: every process end that was not the plan, its restart or the give-up, from the
+//!   launcher's own events, and the simulated world's resets ([`crate::story`]).
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
@@ -26,6 +28,7 @@ use crate::TopicFilter;
 use crate::kinds::AnyMessage;
 use crate::read::{ReadError, Recorded, Recording, RecordingStream, TopicInfo};
 use crate::stats::Quantiles;
+use crate::story::{Story, StoryAcc};
 
 /// Level means within this of zero roll and pitch.
 pub const LEVEL_TOLERANCE_DEG: f64 = 1.0;
@@ -151,6 +154,8 @@ pub struct Report {
     pub faults: Vec<String>,
     /// Messages per topic.
     pub topics: Vec<TopicCount>,
+    /// Process ends, restarts, give-ups and the simulated world's resets.
+    pub story: Story,
 }
 
 /// Reads an in-memory recording into a report (the same numbers [`Analyser`] gives when the
@@ -295,6 +300,7 @@ pub struct Analyser {
     imu_faults: u64,
     last_seq: BTreeMap<Arc<str>, u64>,
     gaps: BTreeMap<Arc<str>, u64>,
+    story: StoryAcc,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -375,7 +381,11 @@ impl Analyser {
                 self.has_truth = true;
                 let pos = t.position_m;
                 self.truth_first.get_or_insert(pos);
-                if let Some((p, yaw)) = self.truth_prev {
+                // A reset's jump is not walked.
+                let walked = self.story.truth(ns, t);
+                if let Some((p, yaw)) = self.truth_prev
+                    && walked
+                {
                     self.path_m += (pos[0] - p[0]).hypot(pos[1] - p[1]);
                     self.heading_rad += wrap(t.rpy_rad[2] - yaw);
                 }
@@ -421,6 +431,7 @@ impl Analyser {
                 });
             }
             AnyMessage::Diagnostics(d) => self.diagnostics(r, d),
+            AnyMessage::LaunchEvent(e) => self.story.launch(ns, e),
             AnyMessage::JointTargets(j) => {
                 for s in j.leg_status {
                     match s {
@@ -616,7 +627,13 @@ impl Analyser {
                 process,
             })
             .collect();
-        let faults = self.fault_lines(&secs, topics, stopped_early.as_deref());
+        let story = std::mem::take(&mut self.story).finish(&secs);
+        let mut faults = self.fault_lines(&secs, topics, stopped_early.as_deref());
+        for (at_s, process) in &story.not_ready {
+            faults.push(format!(
+                "{at_s:.1} s  {process}: not ready within its timeout (the launcher went on)"
+            ));
+        }
         Report {
             files: Vec::new(),
             path: path.to_path_buf(),
@@ -628,6 +645,7 @@ impl Analyser {
             latency,
             loops,
             faults,
+            story,
             topics: topics
                 .iter()
                 .map(|(topic, info)| TopicCount {
@@ -881,6 +899,30 @@ impl fmt::Display for Report {
                     l.faults
                 )?;
             }
+        }
+        let story = self.story.lines();
+        if story.is_empty() {
+            let none = if self.story.launch_events == 0 {
+                "no restarts (no launcher events recorded)"
+            } else {
+                "no restarts"
+            };
+            writeln!(f, "  restarts   {none}")?;
+        }
+        for (i, (at_s, line)) in story.iter().enumerate() {
+            writeln!(
+                f,
+                "  {}  {at_s:.1} s  {line}",
+                if i == 0 { "restarts " } else { "         " }
+            )?;
+        }
+        if self.story.left_out > 0 {
+            writeln!(
+                f,
+                "             {} more restarts and resets (only the first {} are listed)",
+                self.story.left_out,
+                crate::story::MAX_LINES
+            )?;
         }
         if self.faults.is_empty() {
             writeln!(f, "  faults     none")?;

@@ -13,10 +13,10 @@ use std::time::Duration;
 use common::Proc;
 use hexapod_recorder::report::{Report, analyse};
 use hexapod_recorder::{AnyMessage, Recorder, RecorderOptions, TopicFilter, read_recording};
-use hexapod_types::messages::{motion_flags, sim_command};
+use hexapod_types::messages::{launch_event, motion_flags, sim_command};
 use hexapod_types::{
-    BodyTruth, Diagnostics, FootTargets, Header, JointTargets, MotionCommand, SimControl, services,
-    write_fixed_text,
+    BodyTruth, Diagnostics, FootTargets, Header, JointTargets, LaunchEvent, MotionCommand,
+    SimControl, services, write_fixed_text,
 };
 
 const BASE: u64 = 10_000_000_000;
@@ -532,4 +532,189 @@ fn the_files_of_a_restarted_recorder_are_one_report() {
     let mut p = Proc::spawn(&mut cmd);
     assert!(p.wait(Duration::from_secs(30)).success(), "{}", p.output());
     assert!(!p.output().contains("run-1.mcap"), "{}", p.output());
+}
+
+/// A launcher event: `kind` of `process` at `at_ms` after BASE, sequence number `seq`.
+fn launch(seq: u64, at_ms: u64, kind: u8, process: &str) -> LaunchEvent {
+    let mut e = LaunchEvent {
+        kind,
+        pid: 100 + seq as i32,
+        max_restarts: 2,
+        ..LaunchEvent::default()
+    };
+    e.header = hdr(seq, BASE + at_ms * MS, 0);
+    write_fixed_text(&mut e.process, process);
+    e
+}
+
+/// 12 s of a run told by its launcher: the plant SIGKILLed at 4 s and started again 0.5 s later
+/// (restart 1 of 2), its truth back at 4.6 s with the sim time carried on; the gait exiting
+/// with 3 at 7 s, restarted 0.2 s later (1 of 1), exiting with 3 again at 8 s and given up;
+/// the sim time back to 0 (and the body to the origin) at 10 s; the remote finishing (exit 0)
+/// and the others stopped at 12 s. Written as one file, or as a restarted recorder's two, the
+/// second beginning with the history the launcher's service gave it (events 3 to 8 again).
+fn told_run(dir: &Path, split: bool) -> Vec<PathBuf> {
+    let mut msgs: Vec<(u64, &str, AnyMessage)> = Vec::new();
+    let mut seq = 0;
+    let mut next = |at_ms: u64, kind: u8, process: &str, f: &dyn Fn(&mut LaunchEvent)| {
+        seq += 1;
+        let mut e = launch(seq, at_ms, kind, process);
+        f(&mut e);
+        (
+            e.header.stamp_ns,
+            services::LAUNCH_EVENTS,
+            AnyMessage::from(e),
+        )
+    };
+    use launch_event::*;
+    let none = |_: &mut LaunchEvent| {};
+    let events = vec![
+        next(0, STARTED, "plant", &none),
+        next(0, READY, "plant", &none),
+        next(4_000, KILLED, "plant", &|e| e.signal = 9),
+        next(4_000, RESTART_SCHEDULED, "plant", &|e| {
+            e.restarts = 1;
+            e.backoff_s = 0.5;
+        }),
+        next(4_500, STARTED, "plant", &|e| e.restarts = 1),
+        next(7_000, EXITED, "gait", &|e| e.exit_code = 3),
+        next(7_000, RESTART_SCHEDULED, "gait", &|e| {
+            (e.restarts, e.max_restarts) = (1, 1);
+        }),
+        next(7_200, STARTED, "gait", &|e| {
+            (e.restarts, e.max_restarts) = (1, 1);
+        }),
+        next(8_000, EXITED, "gait", &|e| {
+            (e.exit_code, e.restarts, e.max_restarts) = (3, 1, 1);
+        }),
+        next(8_000, GAVE_UP, "gait", &|e| {
+            (e.exit_code, e.restarts, e.max_restarts) = (3, 1, 1);
+        }),
+        next(12_000, EXITED, "remote", &none),
+        next(12_000, STOPPED, "plant", &|e| e.signal = 15),
+    ];
+    msgs.extend(events.iter().cloned());
+    let mut truth_seq = 0;
+    for i in 0..=600u64 {
+        let ms = i * 20;
+        if ms > 4_000 && ms < 4_600 {
+            continue; // the plant is down
+        }
+        if ms == 4_600 {
+            truth_seq = 0; // a new publisher numbers from 1
+        }
+        truth_seq += 1;
+        // The sim time and the walk carry on through the restart; at 10 s both start again.
+        let t = if ms >= 10_000 { ms - 10_000 } else { ms } as f64 / 1e3;
+        let mut b = BodyTruth {
+            sim_time_s: t,
+            position_m: [0.01 * t, 0.0, 0.09],
+            ..BodyTruth::default()
+        };
+        b.header = hdr(truth_seq, BASE + ms * MS, 0);
+        msgs.push((b.header.stamp_ns, services::SIM_TRUTH, b.into()));
+    }
+    msgs.sort_by_key(|m| m.0);
+    let write = |name: &str, msgs: &[(u64, &str, AnyMessage)]| {
+        let path = dir.join(name);
+        let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+        for (_, topic, m) in msgs {
+            rec.write(topic, m, 0).expect("write");
+        }
+        rec.finish().expect("finish");
+        path
+    };
+    if !split {
+        return vec![write("run.mcap", &msgs)];
+    }
+    // The first recorder dies at 7.5 s; the second hears the history, then the rest.
+    let cut = BASE + 7_500 * MS;
+    let first: Vec<_> = msgs.iter().filter(|m| m.0 < cut).cloned().collect();
+    let mut second: Vec<_> = events[2..8].to_vec();
+    second.extend(msgs.iter().filter(|m| m.0 >= cut + 300 * MS).cloned());
+    vec![write("run.mcap", &first), write("run-1.mcap", &second)]
+}
+
+/// The restarts part, from the inputs of [`told_run`].
+const TOLD: [&str; 5] = [
+    "  restarts   4.0 s  plant: killed by SIGKILL; restarted 0.50 s later (restart 1 of 2)",
+    "             4.6 s  the simulated world resumed after the plant's restart (plant)",
+    "             7.0 s  gait: exit code 3; restarted 0.20 s later (restart 1 of 1)",
+    "             8.0 s  gait: exit code 3; no restarts left: gave up",
+    "             10.0 s  the simulated world was reset at 10.0 s",
+];
+
+#[test]
+fn the_summary_names_every_restart_give_up_and_reset() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let one = told_run(dir.path(), false);
+    let r = report_of(&one[0]);
+    let text = r.to_string();
+    let lines: Vec<&str> = text.lines().filter(|l| l.contains(" s  ")).collect();
+    let start = lines
+        .iter()
+        .position(|l| l.starts_with("  restarts"))
+        .unwrap_or_else(|| panic!("no restarts part:\n{text}"));
+    assert_eq!(lines[start..start + TOLD.len()], TOLD, "{text}");
+    assert_eq!(r.story.launch_events, 12);
+    // The jump back to the origin at 10 s is a reset, not a walk: 0.0998 m up to the truth at
+    // 9.98 s, 0.02 m after.
+    assert!(
+        close(
+            r.motion.achieved_path_m.expect("truth"),
+            0.0998 + 0.02,
+            1e-9
+        ),
+        "{:?}",
+        r.motion
+    );
+    assert!(
+        !text.contains("remote:"),
+        "a planned end is no story: {text}"
+    );
+
+    // A restarted recorder's two files, the second with events the first had (the history):
+    // the same story, each event once.
+    let sub = dir.path().join("split");
+    std::fs::create_dir(&sub).expect("dir");
+    let two = told_run(&sub, true);
+    let r2 = hexapod_recorder::report::analyse_files(&two, |_| {}).expect("read");
+    assert_eq!(r2.story, r.story);
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-report"));
+    cmd.arg("--all-parts").arg(&two[0]);
+    let mut p = Proc::spawn(&mut cmd);
+    assert!(p.wait(Duration::from_secs(30)).success(), "{}", p.output());
+    let out = p.output();
+    for line in TOLD {
+        assert!(out.contains(line), "`{line}` missing:\n{out}");
+    }
+    assert!(out.contains("2 files, 1 gaps"), "{out}");
+}
+
+#[test]
+fn a_run_without_restarts_says_so() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = straight_walk(dir.path());
+    assert!(
+        report_of(&path)
+            .to_string()
+            .contains("  restarts   no restarts (no launcher events recorded)")
+    );
+    let path = dir.path().join("calm.mcap");
+    let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+    for (seq, kind) in [
+        launch_event::STARTED,
+        launch_event::READY,
+        launch_event::STOPPED,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let e = launch(seq as u64 + 1, seq as u64 * 100, kind, "gait");
+        rec.write(services::LAUNCH_EVENTS, &e.into(), 0)
+            .expect("write");
+    }
+    rec.finish().expect("finish");
+    let text = report_of(&path).to_string();
+    assert!(text.contains("  restarts   no restarts\n"), "{text}");
 }
