@@ -16,7 +16,8 @@ use common::{Proc, eventually, recorder, unique_domain};
 use hexapod_recorder::{AnyMessage, Kind};
 use hexapod_types::ipc::Ipc;
 use hexapod_types::{
-    Diagnostics, FootTargets, ImuRaw, JointTargets, SimControl, services, write_fixed_text,
+    Diagnostics, FootTargets, ImuRaw, JointTargets, LaunchEvent, SimControl, services,
+    write_fixed_text,
 };
 use nix::sys::signal::Signal;
 
@@ -122,6 +123,9 @@ fn record_live(tag: &str, dir: &std::path::Path) -> (std::path::PathBuf, Expecte
         .publisher::<Diagnostics>(&services::diag("early"))
         .expect("pub");
     let mut p_raw = ipc.publisher::<ImuRaw>(services::SIM_IMU_RAW).expect("pub");
+    let mut p_launch = ipc
+        .publisher::<LaunchEvent>(services::LAUNCH_EVENTS)
+        .expect("pub");
     let mut rec = Proc::spawn(&mut recorder(&domain, &path));
     rec.wait_for_line("hexapod-record: recording", LIMIT);
     let mut expected: Expected = BTreeMap::new();
@@ -157,6 +161,17 @@ fn record_live(tag: &str, dir: &std::path::Path) -> (std::path::PathBuf, Expecte
             let mut d = diag("early", i);
             d.header = p_early.publish(d, 0).expect("send");
             push(&services::diag("early"), d.into());
+            let mut e = LaunchEvent {
+                kind: hexapod_types::launch_event::KILLED,
+                pid: 4_000 + i as i32,
+                signal: 9,
+                restarts: 1,
+                max_restarts: 3,
+                ..LaunchEvent::default()
+            };
+            write_fixed_text(&mut e.process, "plant");
+            e.header = p_launch.publish(e, 0).expect("send");
+            push(services::LAUNCH_EVENTS, e.into());
         }
         std::thread::sleep(Duration::from_millis(2));
     }
