@@ -114,7 +114,8 @@ pub fn report<L: ServoLink>(driver: &Driver<L>, e: &Event) -> Report {
         | Event::ErrorBits(..)
         | Event::LowVoltage(_)
         | Event::Hold
-        | Event::PortError(_) => Report::Fault(text),
+        | Event::PortError(_)
+        | Event::GoalUnread { .. } => Report::Fault(text),
     }
 }
 

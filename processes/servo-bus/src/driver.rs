@@ -10,8 +10,18 @@
 //! events (faults, recoveries) of this cycle.
 //!
 //! Catching up: at start, after a watchdog hold, and for a servo that comes back, the goal
-//! moves from the servo's present position to the target at `catch_up_ticks_s` and only then
-//! follows the targets directly. So the robot never jumps, and normal walking is not slowed.
+//! moves from where the servo is to the target at `catch_up_ticks_s` and only then follows the
+//! targets directly. So the robot never jumps, and normal walking is not slowed.
+//!
+//! Where a servo "is" ([`Driver::start`], a servo back online): the goal it holds when its
+//! torque is on (its goal register, read once), else its present position. A loaded AX-12A sits
+//! up to ~20 ticks short of its goal (its compliance): a restarted bus that took the present
+//! position as the goal would let every loaded joint sag by that much at once. A servo whose
+//! torque was cut (overload, overheating) or turned off (low voltage) holds nothing and is
+//! taken from its present position.
+//!
+//! [`ServoStates::goal_ticks`] carries, per servo, the goal last written to it while it answered
+//! (after the speed limit), before the first write the goal register read, 0 while neither.
 
 use std::time::Duration;
 
@@ -167,6 +177,52 @@ pub enum Event {
     Relaxed,
     /// The port failed during a write or a read (the cycle went on).
     PortError(String),
+    /// The goal register of these joints could not be read (start-up, or back online): they
+    /// start from their present positions.
+    GoalUnread {
+        /// The joints' indices.
+        joints: Vec<usize>,
+        /// The first error.
+        error: String,
+    },
+}
+
+/// Where a joint's goal started (at start-up, or when its servo came back online).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GoalSource {
+    /// The goal the servo held (torque on): its goal register as read.
+    Held,
+    /// The servo's present position: torque off, or its goal register could not be read.
+    #[default]
+    Present,
+}
+
+/// The block read to take up a servo's goal: TORQUE_ENABLE (0x18) through GOAL_POSITION
+/// (0x1E..0x1F), so that one read per servo says both whether it holds torque and what goal.
+pub const HELD_BLOCK_LEN: u8 = reg::GOAL_POSITION + 2 - reg::TORQUE_ENABLE;
+
+/// What one read of [`HELD_BLOCK_LEN`] said about a servo.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Held {
+    /// Torque on, holding this goal.
+    Goal(u16),
+    /// Torque off: it holds nothing.
+    TorqueOff,
+    /// The read failed (or answered nonsense).
+    Unread(String),
+}
+
+impl Held {
+    fn from_reply(r: &Reply, max_tick: u16) -> Self {
+        let goal = r.u16_at(usize::from(reg::GOAL_POSITION - reg::TORQUE_ENABLE));
+        match r.u8_at(0) {
+            0 => Held::TorqueOff,
+            1 if goal <= max_tick => Held::Goal(goal),
+            t => Held::Unread(format!(
+                "torque enable {t}, goal {goal}: not a valid register"
+            )),
+        }
+    }
 }
 
 /// Per-servo bookkeeping.
@@ -213,6 +269,12 @@ pub struct Driver<L: ServoLink> {
     /// The servo's speed limit over every goal written in a cycle (defence in depth: whatever the
     /// targets, no goal moves further than the servo can in the time since the last write).
     limiter: GoalLimiter<JOINTS>,
+    /// The highest tick of the servo model.
+    max_tick: u16,
+    /// Where each joint's goal started at start-up.
+    start_sources: [GoalSource; JOINTS],
+    /// Events of the start-up, returned by the first cycle.
+    pending: Vec<Event>,
 }
 
 /// The servos' speed limit from the robot description: `servo.model.saturation_deg_s` over the
@@ -334,6 +396,9 @@ impl<L: ServoLink> Driver<L> {
             low_cycles: 0,
             origin_ns: 0,
             limiter: GoalLimiter::new(slew_limit(robot, cfg.rate_hz), [0; JOINTS]),
+            max_tick: robot.servo.ticks.saturating_sub(1),
+            start_sources: [GoalSource::Present; JOINTS],
+            pending: Vec::new(),
             cfg,
         };
         for (j, joint) in d.joints.iter_mut().enumerate() {
@@ -367,17 +432,39 @@ impl<L: ServoLink> Driver<L> {
             });
         }
 
-        // 4. Goals at the present pose, then torque on: nothing moves.
-        for j in 0..JOINTS {
-            let p = d.states.present_ticks[j];
-            d.rest_pose[j] = p;
-            d.goal_at_present(j);
-            d.joints[j].target = p;
+        // 4. Each goal where its servo is: the goal it holds when its torque is on (a restarted
+        //    bus goes on from what the servos were told, not from where they sag under load),
+        //    else its present position; then torque on: nothing moves. One read per servo.
+        let all: Vec<usize> = (0..JOINTS).collect();
+        let held = d.read_held(&all);
+        let mut unread = Vec::new();
+        let mut first_error = None;
+        for (j, h) in held.into_iter().enumerate() {
+            if let Held::Unread(e) = &h {
+                unread.push(j);
+                first_error.get_or_insert_with(|| e.clone());
+            }
+            let (start, source) = d.take_up(j, &h);
+            d.start_sources[j] = source;
+            d.rest_pose[j] = start;
+            d.joints[j].target = start;
             d.joints[j].online = true;
+        }
+        if let Some(error) = first_error {
+            d.pending.push(Event::GoalUnread {
+                joints: unread,
+                error,
+            });
         }
         d.write_goals()?;
         d.set_torque_all(true)?;
         Ok(d)
+    }
+
+    /// Where each joint's goal started at start-up: the goal its servo held, or its present
+    /// position.
+    pub fn start_sources(&self) -> [GoalSource; JOINTS] {
+        self.start_sources
     }
 
     /// The current phase.
@@ -395,7 +482,8 @@ impl<L: ServoLink> Driver<L> {
         self.bus.counters()
     }
 
-    /// The pose read at start-up, which the sit-down returns to.
+    /// The pose found at start-up (the goals held, else the present positions), which the
+    /// sit-down returns to.
     pub fn rest_pose(&self) -> [u16; JOINTS] {
         self.rest_pose
     }
@@ -490,7 +578,8 @@ impl<L: ServoLink> Driver<L> {
         if self.phase == Phase::Following && dt > 0.0 {
             self.cycle_ema_s = 0.9 * self.cycle_ema_s + 0.1 * dt;
         }
-        let mut events = Vec::new();
+        // The start-up's events come out with the first cycle's.
+        let mut events = std::mem::take(&mut self.pending);
 
         self.advance_goals(now_s, dt, &mut events);
         if !matches!(self.phase, Phase::Relaxed(_))
@@ -584,14 +673,64 @@ impl<L: ServoLink> Driver<L> {
         }
     }
 
-    /// Joint `j`'s goal is set to where the servo is (start-up, back online, torque restored):
-    /// the speed limit goes on from there.
-    fn goal_at_present(&mut self, j: usize) {
-        let p = self.states.present_ticks[j];
-        self.joints[j].goal = f64::from(p);
-        self.limiter.reset(j, p);
+    /// Joint `j`'s goal is set to `tick`: the speed limit goes on from there.
+    fn goal_from(&mut self, j: usize, tick: u16) {
+        self.joints[j].goal = f64::from(tick);
+        self.limiter.reset(j, tick);
     }
 
+    /// Joint `j`'s goal is set to where the servo is (torque restored after it was cut or turned
+    /// off: it held nothing, so where it stands is where it is).
+    fn goal_at_present(&mut self, j: usize) {
+        self.goal_from(j, self.states.present_ticks[j]);
+    }
+
+    /// Joint `j`'s goal from what a read of its held block said: the goal it holds (also
+    /// published as its goal register until the first write), else its present position.
+    fn take_up(&mut self, j: usize, held: &Held) -> (u16, GoalSource) {
+        match held {
+            Held::Goal(g) => {
+                self.goal_from(j, *g);
+                self.states.goal_ticks[j] = *g;
+                (*g, GoalSource::Held)
+            }
+            Held::TorqueOff | Held::Unread(_) => {
+                self.goal_at_present(j);
+                (self.states.present_ticks[j], GoalSource::Present)
+            }
+        }
+    }
+
+    /// Reads torque enable and goal of each of `chosen` (one read each; one SYNC_READ through
+    /// the relay). A failed read, or a port error, is [`Held::Unread`]: never fatal.
+    fn read_held(&mut self, chosen: &[usize]) -> Vec<Held> {
+        let ids: Vec<u8> = chosen.iter().map(|j| self.joints[*j].id).collect();
+        let max_tick = self.max_tick;
+        let mut held = vec![Held::Unread("not read".into()); chosen.len()];
+        let r = self
+            .bus
+            .read_each(&ids, reg::TORQUE_ENABLE, HELD_BLOCK_LEN, &mut |k, r| {
+                if let Some(h) = held.get_mut(k) {
+                    *h = match r {
+                        Ok(r) => Held::from_reply(&r, max_tick),
+                        Err(e) => Held::Unread(e.to_string()),
+                    };
+                }
+                true
+            });
+        if let Err(e) = r {
+            for h in &mut held {
+                if let Held::Unread(text) = h {
+                    *text = e.to_string();
+                }
+            }
+        }
+        held
+    }
+
+    /// Sends every joint's goal in one SYNC_WRITE; once sent, the goals of the servos that
+    /// answer are what [`ServoStates::goal_ticks`] carries (an offline servo's stays the last
+    /// one it was known to take).
     fn write_goals(&mut self) -> Result<(), BusError> {
         let with_speed = self.phase == Phase::Following
             && self.joints.iter().any(|j| j.speed != 0 && !j.catching_up);
@@ -605,7 +744,13 @@ impl<L: ServoLink> Driver<L> {
                 (j.id, g, s)
             })
             .collect();
-        self.bus.write_goals(&goals, with_speed)
+        self.bus.write_goals(&goals, with_speed)?;
+        for (j, (joint, (_, g, _))) in self.joints.iter().zip(goals).enumerate() {
+            if joint.online {
+                self.states.goal_ticks[j] = g;
+            }
+        }
+        Ok(())
     }
 
     fn set_torque_all(&mut self, on: bool) -> Result<(), BusError> {
@@ -724,9 +869,19 @@ impl<L: ServoLink> Driver<L> {
             return;
         }
         if !was_online && joint.misses == 0 && joint.seen {
-            // It answered: take its present pose as the goal, then torque on, so it does not jump.
+            // It answered: take up the goal it holds if its torque is on (it only stopped
+            // answering, and holds what was written to it: its present position is its sag),
+            // else (it reset, torque off) its present position; then torque on, so it does not
+            // jump. One read, only when a servo comes back.
             self.joints[j].online = true;
-            self.goal_at_present(j);
+            let held = self.read_held(&[j]).pop().unwrap_or(Held::TorqueOff);
+            if let Held::Unread(error) = &held {
+                events.push(Event::GoalUnread {
+                    joints: vec![j],
+                    error: error.clone(),
+                });
+            }
+            self.take_up(j, &held);
             self.joints[j].catching_up = true;
             if self.torque_wanted() {
                 self.restore_torque(j, events);
@@ -743,7 +898,8 @@ impl<L: ServoLink> Driver<L> {
         if was_error != 0 && now == 0 {
             if self.joints[j].torque_cut && self.torque_wanted() {
                 // The AX-12A set its torque limit to 0: restore it, then enable torque, from
-                // the present pose.
+                // the present pose. Not from its goal register: limp, it held nothing, and its
+                // torque enable still reads 1, so a read would wrongly say it holds its goal.
                 self.goal_at_present(j);
                 self.joints[j].catching_up = true;
                 self.restore_torque(j, events);
@@ -759,10 +915,11 @@ impl<L: ServoLink> Driver<L> {
 
     fn restore_torque(&mut self, j: usize, events: &mut Vec<Event>) {
         let id = self.joints[j].id;
-        let goal = (self.joints[j].goal.round().clamp(0.0, 1023.0) as u16).to_le_bytes();
+        let goal = write_tick(self.joints[j].goal);
         let r = self
             .bus
-            .write(id, reg::GOAL_POSITION, &goal)
+            .write(id, reg::GOAL_POSITION, &goal.to_le_bytes())
+            .inspect(|()| self.states.goal_ticks[j] = goal)
             .and_then(|()| {
                 self.bus
                     .write(id, reg::TORQUE_LIMIT, &1023u16.to_le_bytes())
@@ -791,6 +948,8 @@ impl<L: ServoLink> Driver<L> {
             Phase::Relaxed(SitReason::LowVoltage) => {
                 if median >= self.resume_voltage_dv {
                     self.low_cycles = 0;
+                    // Torque was off: the servos held nothing, so where they stand is where
+                    // they are (their goal registers are the sit-down's last goals).
                     for j in 0..JOINTS {
                         self.goal_at_present(j);
                         self.joints[j].target = self.states.present_ticks[j];
@@ -841,6 +1000,13 @@ impl<L: ServoLink> Driver<L> {
             Event::Resume => "joint targets again: catching up".into(),
             Event::Relaxed => "sat down, torque off".into(),
             Event::PortError(t) => format!("serial port error: {t}"),
+            Event::GoalUnread { joints, error } => {
+                let names: Vec<&str> = joints.iter().map(|j| self.label(*j)).collect();
+                format!(
+                    "goal register of {} not read ({error}): taken from the present position",
+                    names.join(", ")
+                )
+            }
         }
     }
 }

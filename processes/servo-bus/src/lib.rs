@@ -32,6 +32,6 @@ pub mod tools;
 
 pub use crate::core::{Input, Output, Report, ServoCore};
 pub use bus::{Bus, BusError, Transport};
-pub use driver::{Driver, DriverConfig, Event, Phase, StartError};
+pub use driver::{Driver, DriverConfig, Event, GoalSource, Phase, StartError};
 pub use link::ServoLink;
 pub use port::{BytePort, Serial};

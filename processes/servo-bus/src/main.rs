@@ -9,11 +9,11 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use hexapod_dynamixel as dxl;
 use hexapod_servo_bus::core::{Input, Output, Report, ServoCore};
-use hexapod_servo_bus::driver::{DriverConfig, WATCHDOG};
+use hexapod_servo_bus::driver::{DriverConfig, GoalSource, WATCHDOG};
 use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
 use hexapod_servo_bus::{Bus, Serial, Transport, tools};
 use hexapod_types::ipc::{Ipc, resolve_domain};
-use hexapod_types::{JointTargets, RobotDescription, ServoStates, services, servo_error};
+use hexapod_types::{JOINTS, JointTargets, RobotDescription, ServoStates, services, servo_error};
 use iceoryx2::prelude::CallbackProgression;
 
 /// Dynamixel Protocol 1.0 servo bus for the hexapod: JointTargets in, ServoStates out, plus the
@@ -330,7 +330,17 @@ fn run(
             port.transport
         )
     })?;
-    eprintln!("[servo-bus] all 18 servos found, torque on, holding the present pose");
+    let held = core
+        .driver()
+        .start_sources()
+        .iter()
+        .filter(|s| **s == GoalSource::Held)
+        .count();
+    eprintln!(
+        "[servo-bus] all 18 servos found, torque on: {held} go on from the goal they held, {} \
+         from where they stand",
+        JOINTS - held
+    );
 
     let ipc = Ipc::open("servo-bus", &resolve_domain(domain.as_deref()))?;
     let joints = ipc.subscriber::<JointTargets>(services::IK_JOINTS)?;

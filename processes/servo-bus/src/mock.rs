@@ -25,6 +25,8 @@ pub(crate) struct MockServo {
     pub torque_limit: u16,
     /// Answers nothing (unpowered, cable off).
     pub silent: bool,
+    /// A read that covers the goal register answers corrupted (the rest of the table reads).
+    pub goal_unreadable: bool,
 }
 
 impl MockServo {
@@ -55,6 +57,8 @@ pub(crate) struct MockLink {
     pub goal_writes: Vec<Vec<(u8, u16, u16)>>,
     /// Every state-block read, by ID, in order.
     pub state_reads: Vec<u8>,
+    /// Every read (single or of many), as `(id, address, length)`, in order.
+    pub reads: Vec<(u8, u8, u8)>,
     /// Servos move to their goal at once (an ideal servo), so present = last goal.
     pub follow: bool,
     /// Every operation fails as a dead port would.
@@ -75,6 +79,7 @@ impl MockLink {
             torque: false,
             torque_limit: 1023,
             silent: false,
+            goal_unreadable: false,
         };
         Self {
             transport,
@@ -82,6 +87,7 @@ impl MockLink {
             counters: BusCounters::default(),
             goal_writes: Vec::new(),
             state_reads: Vec::new(),
+            reads: Vec::new(),
             follow: true,
             port_dead: false,
         }
@@ -100,6 +106,7 @@ impl MockLink {
             torque: false,
             torque_limit: 1023,
             silent: true,
+            goal_unreadable: false,
         })
     }
 
@@ -120,6 +127,7 @@ impl MockLink {
 
     fn answer(&mut self, id: u8, address: u8, length: u8) -> Result<Reply, BusError> {
         self.counters.requests += 1;
+        self.reads.push((id, address, length));
         let timeout_ms = 6;
         let Some(s) = self.servos.get(&id).filter(|s| !s.silent) else {
             self.counters.timeouts += 1;
@@ -127,6 +135,11 @@ impl MockLink {
         };
         let t = s.table();
         let (a, n) = (usize::from(address), usize::from(length));
+        let goal = usize::from(reg::GOAL_POSITION);
+        if s.goal_unreadable && a < goal + 2 && goal < a + n {
+            self.counters.checksum_errors += 1;
+            return Err(BusError::Corrupt { id });
+        }
         match t.get(a..a + n) {
             Some(d) => Ok(Reply::new(s.error, d)),
             None => Err(BusError::ShortAnswer {
