@@ -279,8 +279,9 @@ mod tests {
 
     use super::*;
     use crate::bus::Transport;
-    use crate::driver::{Phase, SitReason};
+    use crate::driver::{HELD_BLOCK_LEN, Phase, SitReason};
     use crate::mock::MockLink;
+    use hexapod_dynamixel::reg;
 
     const DT: f64 = 0.02;
 
@@ -504,6 +505,304 @@ mod tests {
         let g = goal_track(&mut c, id);
         assert_eq!(g.first(), Some(&400), "start-up: the present pose");
         assert_eq!(g.last(), Some(&422), "{g:?}");
+    }
+
+    // --- restarts: the goals the servos hold ---
+
+    /// The robot's servos as a killed bus left them: torque on, each holding goal `goal(j)` and
+    /// sagging `sag(j)` ticks from it under load (the servos do not move by themselves here).
+    fn sagging(
+        transport: Transport,
+        goal: impl Fn(usize) -> u16,
+        sag: impl Fn(usize) -> i32,
+    ) -> MockLink {
+        let mut l = MockLink::robot(&robot(), transport, 512);
+        l.follow = false;
+        for (j, id) in robot().servo_ids().into_iter().enumerate() {
+            let s = l.servo(id);
+            s.torque = true;
+            s.goal = goal(j);
+            s.position = (i32::from(goal(j)) + sag(j)).clamp(0, 1023) as u16;
+        }
+        l
+    }
+
+    /// Goals across the range and sags of -25..=25 ticks (both signs, every size, over the
+    /// rounds).
+    fn held_goal(j: usize) -> u16 {
+        300 + 23 * j as u16
+    }
+
+    fn sag(round: usize) -> impl Fn(usize) -> i32 {
+        move |j| ((j * 7 + round * 11) % 51) as i32 - 25
+    }
+
+    /// The goals of the first write after start, by joint.
+    fn first_write(c: &mut ServoCore<MockLink>) -> [u16; JOINTS] {
+        let ids = robot().servo_ids();
+        let w = link(c).goal_writes.first().cloned().unwrap_or_default();
+        std::array::from_fn(|j| {
+            w.iter()
+                .find(|(i, _, _)| *i == ids[j])
+                .map_or(0, |(_, g, _)| *g)
+        })
+    }
+
+    #[test]
+    fn a_restart_goes_on_from_the_goals_the_servos_hold_not_where_they_sag() {
+        let goals: [u16; JOINTS] = std::array::from_fn(held_goal);
+        for transport in [Transport::Direct, Transport::Arbotix] {
+            for round in 0..5 {
+                let mut c = start_link(sagging(transport, held_goal, sag(round)));
+                assert_eq!(first_write(&mut c), goals, "{transport:?} round {round}");
+                assert_eq!(
+                    c.driver().start_sources(),
+                    [crate::driver::GoalSource::Held; JOINTS]
+                );
+                assert_eq!(c.driver().rest_pose(), goals, "the sit-down's pose too");
+                // Waiting, then targets at the held goals: the goals never move.
+                let out = c.handle(Input::Tick { now_s: 1.0 });
+                let s = out.states.unwrap_or_default();
+                assert_eq!(s.goal_ticks, goals, "{transport:?} round {round}");
+                assert_ne!(s.present_ticks, goals, "the servos do sag");
+                assert!(faults(&out.reports).is_empty(), "{:?}", out.reports);
+                let tg = JointTargets {
+                    goal_ticks: goals,
+                    ..JointTargets::default()
+                };
+                for k in 1..=10 {
+                    let out = c.handle(Input::Targets {
+                        targets: &tg,
+                        now_s: 1.0 + f64::from(k) * DT,
+                    });
+                    assert_eq!(out.states.unwrap_or_default().goal_ticks, goals);
+                }
+                assert!(
+                    link(&mut c)
+                        .goal_writes
+                        .iter()
+                        .all(|w| w.iter().zip(goals).all(|((_, g, _), want)| *g == want)),
+                    "{transport:?} round {round}: a goal moved"
+                );
+                // One read of the held block per servo, at start-up only.
+                let held_reads = link(&mut c)
+                    .reads
+                    .iter()
+                    .filter(|(_, a, n)| *a == reg::TORQUE_ENABLE && *n == HELD_BLOCK_LEN)
+                    .count();
+                assert_eq!(held_reads, JOINTS);
+            }
+        }
+    }
+
+    #[test]
+    fn servos_without_torque_start_from_where_they_stand() {
+        for round in 0..3 {
+            let mut l = sagging(Transport::Direct, held_goal, sag(round));
+            // Every third servo without torque (it holds nothing: its goal is a stale register).
+            let ids = robot().servo_ids();
+            for j in (round..JOINTS).step_by(3) {
+                l.servo(ids[j]).torque = false;
+            }
+            let present: [u16; JOINTS] = std::array::from_fn(|j| l.servos[&ids[j]].position);
+            let mut c = start_link(l);
+            let want: [u16; JOINTS] = std::array::from_fn(|j| {
+                if j % 3 == round % 3 {
+                    present[j]
+                } else {
+                    held_goal(j)
+                }
+            });
+            assert_eq!(first_write(&mut c), want, "round {round}");
+            let s = c
+                .handle(Input::Tick { now_s: 1.0 })
+                .states
+                .unwrap_or_default();
+            assert_eq!(s.goal_ticks, want, "round {round}");
+            for (j, src) in c.driver().start_sources().into_iter().enumerate() {
+                let held = j % 3 != round % 3;
+                assert_eq!(src == crate::driver::GoalSource::Held, held, "joint {j}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_goal_that_cannot_be_read_starts_from_present_and_is_reported_once() {
+        for transport in [Transport::Direct, Transport::Arbotix] {
+            let mut l = sagging(transport, held_goal, sag(1));
+            let ids = robot().servo_ids();
+            let bad = [4usize, 13];
+            for j in bad {
+                l.servo(ids[j]).goal_unreadable = true;
+            }
+            let present: [u16; JOINTS] = std::array::from_fn(|j| l.servos[&ids[j]].position);
+            let mut c = start_link(l);
+            let want: [u16; JOINTS] = std::array::from_fn(|j| {
+                if bad.contains(&j) {
+                    present[j]
+                } else {
+                    held_goal(j)
+                }
+            });
+            assert_eq!(first_write(&mut c), want, "{transport:?}");
+            assert_ne!(present[4], held_goal(4));
+            let mut reported = Vec::new();
+            for k in 1..=50 {
+                let out = c.handle(Input::Targets {
+                    targets: &JointTargets {
+                        goal_ticks: want,
+                        ..JointTargets::default()
+                    },
+                    now_s: f64::from(k) * DT,
+                });
+                assert_eq!(out.states.unwrap_or_default().goal_ticks, want);
+                reported.extend(
+                    faults(&out.reports)
+                        .into_iter()
+                        .filter(|t| t.contains("goal register"))
+                        .map(|t| (k, t.to_owned())),
+                );
+            }
+            assert_eq!(reported.len(), 1, "{transport:?}: {reported:?}");
+            let (k, text) = &reported[0];
+            assert_eq!(*k, 1, "with the first cycle");
+            for j in bad {
+                assert!(text.contains(&robot().joint_label(j)), "{text}");
+            }
+            assert!(text.contains("corrupted"), "{text}");
+        }
+    }
+
+    #[test]
+    fn goal_ticks_are_the_goals_written_even_when_the_speed_limit_cut_them_short() {
+        let mut c = start_at(512, Transport::Direct);
+        let (t, _) = follow(&mut c, 512, 0.0, 3);
+        // 55 ticks: followed directly (under the catch-up threshold), cut to 22 a period.
+        let tg = targets(567);
+        let mut seen = Vec::new();
+        for k in 1..=4 {
+            let out = c.handle(Input::Targets {
+                targets: &tg,
+                now_s: t + f64::from(k) * DT,
+            });
+            let s = out.states.unwrap_or_default();
+            let ids = robot().servo_ids();
+            let written = link(&mut c).goal_writes.last().cloned().unwrap_or_default();
+            for (j, id) in ids.iter().enumerate() {
+                let w = written.iter().find(|(i, _, _)| i == id).map(|w| w.1);
+                assert_eq!(Some(s.goal_ticks[j]), w, "cycle {k} joint {j}");
+            }
+            seen.push(s.goal_ticks[1]);
+        }
+        assert_eq!(
+            seen,
+            [534, 556, 567, 567],
+            "short of the target, then at it"
+        );
+    }
+
+    #[test]
+    fn an_offline_servo_keeps_the_goal_it_last_took_and_back_holding_torque_goes_on_from_it() {
+        let j = 7; // LR femur
+        let id = robot().servo_ids()[j];
+        let mut l = sagging(Transport::Direct, |_| 512, |_| 0);
+        l.follow = true;
+        let mut c = start_link(l);
+        let (t, _) = follow(&mut c, 540, 0.0, 20);
+        let held = link(&mut c).servos[&id].goal;
+        assert_eq!(held, 540);
+        link(&mut c).servo(id).silent = true;
+        let (t, r) = follow(&mut c, 540, t, 5);
+        assert!(faults(&r).iter().any(|t| t.contains("stopped answering")));
+        let (t, _) = follow(&mut c, 560, t, 5);
+        // Goals went on to the others; its goal_ticks stayed at what it last took.
+        let s = c
+            .handle(Input::Targets {
+                targets: &targets(560),
+                now_s: t + DT,
+            })
+            .states
+            .unwrap_or_default();
+        assert_eq!(s.goal_ticks[j], 540);
+        assert_eq!(s.goal_ticks[j + 1], 560);
+        // Back (it was only mute: the cycle's SYNC_WRITE reaches it before the read), holding
+        // its goal with torque, sagging 40 ticks under load.
+        link(&mut c).follow = false;
+        let servo = link(&mut c).servo(id);
+        servo.silent = false;
+        servo.position = 520;
+        let mut t = t + DT;
+        let mut back = None;
+        for _ in 0..12 {
+            t += DT;
+            let out = c.handle(Input::Targets {
+                targets: &targets(560),
+                now_s: t,
+            });
+            if infos(&out.reports)
+                .iter()
+                .any(|t| t.contains("answers again"))
+            {
+                back = out.states;
+                break;
+            }
+        }
+        let s = back.unwrap_or_else(|| panic!("the servo did not come back"));
+        // Its goal went on from the 560 it holds, not the 520 where it sags.
+        assert_eq!(s.present_ticks[j], 520);
+        assert_eq!(link(&mut c).servos[&id].goal, 560);
+        assert_eq!(s.goal_ticks[j], 560);
+        assert_eq!(s.torque_enabled[j], 1);
+        follow(&mut c, 560, t, 3);
+        assert_eq!(goal_track(&mut c, id).last(), Some(&560));
+        assert!(link(&mut c).servos[&id].goal == 560, "no step to the sag");
+    }
+
+    #[test]
+    fn a_servo_back_without_torque_or_with_its_torque_cut_goes_on_from_where_it_stands() {
+        let j = 10; // RF femur
+        let id = robot().servo_ids()[j];
+        // Back after a reset: torque off, its goal register stale.
+        let mut c = start_at(512, Transport::Direct);
+        let (t, _) = follow(&mut c, 512, 0.0, 5);
+        link(&mut c).servo(id).silent = true;
+        let (t, _) = follow(&mut c, 512, t, 5);
+        link(&mut c).follow = false;
+        let servo = link(&mut c).servo(id);
+        servo.silent = false;
+        servo.torque = false;
+        servo.goal = 512;
+        servo.position = 470;
+        let (t, r) = follow(&mut c, 512, t, 11);
+        assert!(infos(&r).iter().any(|t| t.contains("answers again")));
+        let s = c
+            .handle(Input::Targets {
+                targets: &targets(512),
+                now_s: t + DT,
+            })
+            .states
+            .unwrap_or_default();
+        assert!(link(&mut c).servos[&id].torque);
+        // Caught up from 470 (300 ticks/s, 6 a period), not from the stale 512.
+        assert!(s.goal_ticks[j] < 500, "{}", s.goal_ticks[j]);
+
+        // Torque cut by an overload: limp, its torque enable still 1 and its goal still 512.
+        let mut c = start_at(512, Transport::Direct);
+        let (t, _) = follow(&mut c, 512, 0.0, 5);
+        link(&mut c).follow = false;
+        link(&mut c).servo(id).error = servo_error::OVERLOAD;
+        let (t, _) = follow(&mut c, 512, t, 2);
+        let servo = link(&mut c).servo(id);
+        servo.error = 0;
+        servo.position = 470;
+        assert!(servo.torque && servo.goal == 512);
+        let (_, r) = follow(&mut c, 512, t, 1);
+        assert!(infos(&r).iter().any(|t| t.contains("error cleared")));
+        assert_eq!(
+            link(&mut c).servos[&id].goal,
+            470,
+            "torque back where it stands"
+        );
     }
 
     // --- line reports ---
