@@ -159,7 +159,7 @@ pub struct ServoCore<L: ServoLink> {
 
 impl<L: ServoLink> ServoCore<L> {
     /// Starts the driver on `link` (finds the servos, checks model and voltage, torque on where
-    /// they are; see [`Driver::start`]).
+    /// they are: the goals they hold, else their present positions; see [`Driver::start`]).
     pub fn start(link: L, robot: &RobotDescription, cfg: DriverConfig) -> Result<Self, StartError> {
         let period_s = 1.0 / cfg.rate_hz.max(1.0);
         Ok(Self::new(Driver::start(link, robot, cfg)?, period_s))

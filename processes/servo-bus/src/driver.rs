@@ -302,8 +302,9 @@ pub fn signed_load(raw: u16) -> i16 {
 }
 
 impl<L: ServoLink> Driver<L> {
-    /// Finds all 18 servos, checks model and voltage, configures them, enables torque holding the
-    /// present pose. Fails naming each missing servo by its joint.
+    /// Finds all 18 servos, checks model and voltage, configures them, enables torque holding
+    /// each where it is: the goal it holds when its torque is on, else its present position (see
+    /// the module docs). Fails naming each missing servo by its joint.
     pub fn start(
         mut bus: L,
         robot: &RobotDescription,
