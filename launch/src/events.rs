@@ -95,23 +95,33 @@ impl Events {
             .map_or(0, |f| f.dynamic_config().number_of_subscribers())
     }
 
-    /// How many publishers `service` has now: `Ok(None)` when the service does not exist,
-    /// an error when it carries a type the contract does not know (then only its existence can
-    /// be checked) or cannot be opened.
-    pub fn publishers(&self, service: &str) -> Result<Option<usize>, String> {
+    /// How many publishers `service` has now: `Ok(None)` when the service does not exist.
+    pub fn publishers(&self, service: &str) -> Result<Option<usize>, CountError> {
         publishers(&self.ipc, service)
     }
 }
 
+/// Why the publishers of a service could not be counted.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CountError {
+    /// It carries a type outside the contract's table: only its existence can be checked.
+    #[error("it carries `{0}`, not a type of the contract")]
+    Foreign(String),
+    /// iceoryx2 refused to read or open it (it may be being created right now).
+    #[error("{0}")]
+    Failed(String),
+}
+
 /// See [`Events::publishers`].
-fn publishers(ipc: &Ipc, service: &str) -> Result<Option<usize>, String> {
-    let name = ServiceName::new(service).map_err(|e| format!("{e:?}"))?;
+fn publishers(ipc: &Ipc, service: &str) -> Result<Option<usize>, CountError> {
+    let failed = |e: &dyn core::fmt::Debug| CountError::Failed(format!("{e:?}"));
+    let name = ServiceName::new(service).map_err(|e| failed(&e))?;
     let details = Svc::details(
         &name,
         ipc.node().config(),
         MessagingPattern::PublishSubscribe,
     )
-    .map_err(|e| format!("{e:?}"))?;
+    .map_err(|e| failed(&e))?;
     let Some(details) = details else {
         return Ok(None);
     };
@@ -123,7 +133,7 @@ fn publishers(ipc: &Ipc, service: &str) -> Result<Option<usize>, String> {
         ($($n:ident: $ty:ty => $s:expr),* $(,)?) => {
             match type_name.as_str() {
                 $(t if t == <$ty as Message>::INFO.type_name => count_of::<$ty>(ipc, &name),)*
-                other => Err(format!("`{service}` carries `{other}`, not a type of the contract")),
+                other => Err(CountError::Foreign(other.to_string())),
             }
         };
     }
@@ -131,7 +141,7 @@ fn publishers(ipc: &Ipc, service: &str) -> Result<Option<usize>, String> {
 }
 
 /// Opens (never creates) `name` as a service of `T` and counts its publishers.
-fn count_of<T: Message>(ipc: &Ipc, name: &ServiceName) -> Result<Option<usize>, String> {
+fn count_of<T: Message>(ipc: &Ipc, name: &ServiceName) -> Result<Option<usize>, CountError> {
     match ipc
         .node()
         .service_builder(name)
@@ -141,7 +151,7 @@ fn count_of<T: Message>(ipc: &Ipc, name: &ServiceName) -> Result<Option<usize>, 
         Ok(f) => Ok(Some(f.dynamic_config().number_of_publishers())),
         // Gone between the look-up and the open.
         Err(PublishSubscribeOpenError::DoesNotExist) => Ok(None),
-        Err(e) => Err(format!("{e:?}")),
+        Err(e) => Err(CountError::Failed(format!("{e:?}"))),
     }
 }
 
@@ -171,6 +181,18 @@ mod tests {
         drop(publisher);
         assert_eq!(events.publishers(service), Ok(Some(0)));
         drop(sub);
+        // A type outside the contract cannot be opened by the launcher: it says which.
+        let name = ServiceName::new("hexapod/test/foreign").expect("name");
+        let _foreign = other
+            .node()
+            .service_builder(&name)
+            .publish_subscribe::<u64>()
+            .create()
+            .expect("a service of u64");
+        assert_eq!(
+            events.publishers("hexapod/test/foreign"),
+            Err(CountError::Foreign("u64".into()))
+        );
     }
 
     /// A subscriber that connects after the events were published still gets them (the

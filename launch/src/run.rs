@@ -37,7 +37,7 @@ use nix::unistd::Pid;
 
 use crate::cleanup;
 use crate::config::{Plan, ProcessPlan, Readiness};
-use crate::events::Events;
+use crate::events::{CountError, Events};
 use crate::orphans;
 use crate::supervisor::{Action, Event, ExitKind, Outcome, Policy, Supervisor};
 
@@ -623,14 +623,16 @@ impl Shell<'_> {
                 let counted = self.events.as_ref().map(|e| e.publishers(name));
                 match counted {
                     Some(Ok(n)) => return n.is_some_and(|n| n > 0),
-                    Some(Err(why)) if !self.existence_only[idx] => {
+                    // Perhaps being created right now: asked again at the next poll.
+                    Some(Err(CountError::Failed(_))) => return false,
+                    Some(Err(why @ CountError::Foreign(_))) if !self.existence_only[idx] => {
                         self.existence_only[idx] = true;
                         note(&format!(
                             "{}: cannot count the publishers of {name} ({why}); its existence counts as ready",
                             self.plan.processes[idx].name
                         ));
                     }
-                    Some(Err(_)) | None => {}
+                    Some(Err(CountError::Foreign(_))) | None => {}
                 }
                 let (Some(config), Ok(name)) = (&self.ice_config, ServiceName::new(name)) else {
                     return false;
