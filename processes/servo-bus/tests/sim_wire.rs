@@ -1,6 +1,7 @@
 //! End to end against the sim-plant's wire face: `hexapod-sim-plant wire` serves 18 emulated
 //! AX-12A (or the ArbotiX relay in front of them) on a pseudo-terminal, `hexapod-servo-bus run`
-//! drives them from JointTargets, and the positions it reports follow the targets.
+//! drives them from JointTargets, and the positions it reports follow the targets; a servo-bus
+//! SIGKILLed while the servos hold torque and restarted goes on from the goals they hold.
 //!
 //! The sim-plant binary is another crate's: it is taken from the workspace's target directory
 //! (`hexapod_test_support::bin`, which says how to build it when it is missing; a dev-dependency
@@ -128,4 +129,159 @@ fn servo_bus_drives_the_sim_plant_wire_face_directly() {
 #[test]
 fn servo_bus_drives_the_sim_plant_wire_face_through_the_arbotix() {
     drive_through_the_wire("sbwirea", true);
+}
+
+/// The latest ServoStates stamped after `after_ns` with all 18 servos online, within `limit`.
+fn states_after(
+    states: &hexapod_types::ipc::Subscriber<ServoStates>,
+    after_ns: u64,
+    limit: Duration,
+    procs: &[&Proc],
+) -> ServoStates {
+    let end = Instant::now() + limit;
+    while Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(20));
+        if let Some(s) = states.latest().unwrap()
+            && s.header.stamp_ns > after_ns
+            && s.online == [1; JOINTS]
+        {
+            return s;
+        }
+        for c in procs {
+            if let Some(st) = c.try_status() {
+                panic!("a process exited early: {st}\n{}", c.output());
+            }
+        }
+    }
+    panic!("no ServoStates with all 18 online within {limit:?}");
+}
+
+/// Starts the wire face and a servo bus, moves every joint a little so the goals are the bus's
+/// own, SIGKILLs the bus (the servos keep torque and goals), starts another on the same pty and
+/// checks that it reports exactly the goals the first one wrote, says it took them up, and that
+/// the loaded servos do not give way by their sag.
+fn restart_through_the_wire(tag: &str, arbotix: bool) {
+    let domain = TestDomain::new(tag);
+    let dir = std::env::temp_dir().join(format!("hx_servo_bus_{domain}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pty = dir.join("pty");
+    let mut sim_args = vec!["wire", "--pty", pty.to_str().unwrap()];
+    if arbotix {
+        sim_args.push("--arbotix");
+    }
+    let mut sim = Proc::spawn(
+        domain.command(bin("hexapod-sim-plant")).args(&sim_args),
+        LIMIT,
+    );
+    sim.wait_for_line(pty.to_str().unwrap(), Duration::from_secs(30));
+    let transport = if arbotix { "arbotix" } else { "direct" };
+    let bus_cmd = || {
+        let mut c = domain.command(env!("CARGO_BIN_EXE_hexapod-servo-bus"));
+        c.args([
+            "run",
+            "--port",
+            pty.to_str().unwrap(),
+            "--transport",
+            transport,
+        ]);
+        c
+    };
+    let first = Proc::spawn(&mut bus_cmd(), LIMIT);
+
+    let ipc = Ipc::open("sbrestarttest", &domain).unwrap();
+    let mut joints = ipc.publisher::<JointTargets>(services::IK_JOINTS).unwrap();
+    let states = ipc
+        .subscriber::<ServoStates>(services::SERVO_STATE)
+        .unwrap();
+    let s0 = states_after(&states, 0, Duration::from_secs(30), &[&sim, &first]);
+    assert!(s0.goal_ticks.iter().all(|g| *g > 0), "{:?}", s0.goal_ticks);
+
+    // Every joint 12 ticks off its goal: the goals are then the first bus's writes.
+    let goal: [u16; JOINTS] = std::array::from_fn(|j| s0.goal_ticks[j] + 12);
+    let targets = JointTargets {
+        goal_ticks: goal,
+        ..JointTargets::default()
+    };
+    let end = Instant::now() + Duration::from_secs(20);
+    let mut written = false;
+    while !written && Instant::now() < end {
+        joints.publish(targets, 0).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        written = states
+            .latest()
+            .unwrap()
+            .is_some_and(|s| s.goal_ticks == goal);
+    }
+    assert!(written, "the first bus's goal_ticks never reached {goal:?}");
+    // Let the servos settle on the goals, still receiving them.
+    for _ in 0..50 {
+        joints.publish(targets, 0).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let before = states_after(&states, 0, Duration::from_secs(5), &[&sim, &first]);
+    let sag = (0..JOINTS)
+        .map(|j| i32::from(before.present_ticks[j]) - i32::from(before.goal_ticks[j]))
+        .max_by_key(|d| d.abs())
+        .unwrap_or(0);
+
+    // SIGKILL: no sit-down, torque and goals stay as they are.
+    first.signal(nix::sys::signal::Signal::SIGKILL);
+    let mut first = first;
+    first.wait(Duration::from_secs(10));
+    let killed_ns = hexapod_types::time::monotonic_ns();
+    let mut second = Proc::spawn(&mut bus_cmd(), LIMIT);
+    let line = second.wait_for_line("all 18 servos found", Duration::from_secs(30));
+    assert!(
+        line.contains("18 go on from the goal they held"),
+        "{line}\n{}",
+        second.output()
+    );
+    let after = states_after(
+        &states,
+        killed_ns,
+        Duration::from_secs(10),
+        &[&sim, &second],
+    );
+    assert_eq!(
+        after.goal_ticks, goal,
+        "the restarted bus's goals are the first one's (largest sag {sag} ticks)"
+    );
+    // Waiting for targets, the second bus holds them: nothing gives way.
+    std::thread::sleep(Duration::from_millis(600));
+    let later = states_after(
+        &states,
+        hexapod_types::time::monotonic_ns(),
+        Duration::from_secs(5),
+        &[&sim, &second],
+    );
+    assert_eq!(later.goal_ticks, goal);
+    for j in 0..JOINTS {
+        let moved = i32::from(later.present_ticks[j]) - i32::from(before.present_ticks[j]);
+        assert!(
+            moved.abs() <= 3,
+            "joint {j} moved {moved} ticks across the restart (largest sag {sag}): before \
+             {:?}, after {:?}",
+            before.present_ticks,
+            later.present_ticks
+        );
+    }
+    second.signal(nix::sys::signal::Signal::SIGINT);
+    assert!(
+        second.wait(Duration::from_secs(15)).success(),
+        "{}",
+        second.output()
+    );
+    sim.signal(nix::sys::signal::Signal::SIGTERM);
+    sim.wait(Duration::from_secs(15));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_servo_bus_killed_and_restarted_goes_on_from_the_goals_the_sim_servos_hold() {
+    restart_through_the_wire("sbrestart", false);
+}
+
+#[test]
+fn through_the_arbotix_a_restarted_servo_bus_goes_on_from_the_held_goals() {
+    restart_through_the_wire("sbrestarta", true);
 }
