@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use hexapod_dynamixel as dxl;
 use hexapod_servo_bus::core::{Input, Output, Report, ServoCore};
-use hexapod_servo_bus::driver::{DriverConfig, GoalSource, WATCHDOG};
+use hexapod_servo_bus::driver::{DriverConfig, GoalSource, HELD_BLOCK_LEN, WATCHDOG};
 use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
 use hexapod_servo_bus::{Bus, Serial, Transport, tools};
 use hexapod_types::ipc::{Ipc, resolve_domain};
@@ -242,12 +242,13 @@ fn print_timing(rate: f64) {
         println!(
             "{t:?} at {baud} baud: goal SYNC_WRITE {:.2} ms ({:.2} ms with speeds), state read of \
              18 servos {:.2} ms, full cycle {:.2} ms; at {rate} Hz {n} servos are read per cycle \
-             (each servo every {:.0} ms)",
+             (each servo every {:.0} ms); once at start-up, the held goals' read {:.2} ms",
             timing.goal_write_us(18, false) / 1e3,
             timing.goal_write_us(18, true) / 1e3,
             timing.read_us(18, STATE_BLOCK_LEN) / 1e3,
             timing.cycle_us(18, false) / 1e3,
             (18.0 / n as f64).ceil() * 1e3 / rate.max(1.0),
+            timing.read_us(18, HELD_BLOCK_LEN) / 1e3,
         );
     }
 }
