@@ -24,10 +24,13 @@
 //!   previous tick, each once, so the IMU is read at the model's 100 Hz whatever the tick rate
 //!   and a tick that ran no model sample repeats nothing. Each reading's origin stamp is its
 //!   simulated read mapped onto the event clock.
-//! - **Snapshots** (when [`SimCore::keep_snapshots`] is on, the binary's `--snapshot FILE`): every
+//! - **Snapshots** (when [`SimCore::keep_snapshots`] is on, the binary's `--snapshot FILE`): a
 //!   tick also returns the plant's [`Snapshot`], taken after its readings were handed out (a
-//!   resumed plant does not publish them again), for the shell to write: a process killed loses
-//!   at most one publish period of its world.
+//!   resumed plant does not publish them again), for the shell to write, whenever the world
+//!   changed since the last one: a model sample ran, or targets, sim control or the bus
+//!   ([`SimCore::plant_mut`]) reached the plant. A process killed loses at most one publish
+//!   period of its world; a tick faster than the model (`--rate-hz` above 100) that changed
+//!   nothing writes nothing.
 //! - **Faults** a person should read: a servo going into overload, the robot falling (once each,
 //!   when it starts).
 
@@ -154,6 +157,10 @@ pub struct SimCore {
     limit: SlewLimit,
     limiter: Option<GoalLimiter<JOINTS>>,
     snapshots: bool,
+    /// The sample count of the last snapshot (`None`: none yet) and whether an input reached the
+    /// plant since.
+    snapshot_samples: Option<u64>,
+    touched: bool,
 }
 
 /// The plant's servos' speed limit: the description's saturation speed over the size of a tick.
@@ -181,6 +188,8 @@ impl SimCore {
             sim_epoch_ns: now_ns.saturating_sub(sim_ns),
             watch: Watch::default(),
             snapshots: false,
+            snapshot_samples: None,
+            touched: false,
         }
     }
 
@@ -196,6 +205,7 @@ impl SimCore {
 
     /// The plant, for the wire face's bus (run [`SimCore::advance`] first).
     pub fn plant_mut(&mut self) -> &mut Plant {
+        self.touched = true;
         &mut self.plant
     }
 
@@ -211,6 +221,9 @@ impl SimCore {
     pub fn handle(&mut self, event: &Event, now_ns: u64) -> Output {
         self.advance(now_ns);
         let mut out = Output::default();
+        if !matches!(event, Event::Tick) {
+            self.touched = true;
+        }
         match event {
             Event::Joints(t) => {
                 let limiter = match &mut self.limiter {
@@ -249,8 +262,11 @@ impl SimCore {
                         (r.raw, read_ns.min(now_ns))
                     })
                     .collect();
-                if self.snapshots {
+                let samples = self.plant.samples();
+                if self.snapshots && (self.touched || self.snapshot_samples != Some(samples)) {
                     out.snapshot = Some(self.plant.snapshot());
+                    self.snapshot_samples = Some(samples);
+                    self.touched = false;
                 }
             }
         }
@@ -517,7 +533,7 @@ mod tests {
     }
 
     #[test]
-    fn with_snapshots_kept_every_tick_and_only_a_tick_returns_the_world_after_it() {
+    fn with_snapshots_kept_a_tick_returns_the_world_after_it_when_it_changed() {
         let mut core = core(Face::Services);
         assert_eq!(
             core.handle(&Event::Tick, T0 + 10 * MS).snapshot,
@@ -548,6 +564,25 @@ mod tests {
         )
         .expect("resume");
         assert_eq!(resumed.truth(), core.plant().truth());
+        // ticks faster than the model: a tick that changed nothing writes nothing
+        let out = core.handle(&Event::Tick, T0 + 31 * MS);
+        assert!(
+            out.truth.is_some() && out.snapshot.is_none(),
+            "no sample ran"
+        );
+        let out = core.handle(&Event::Tick, T0 + 40 * MS);
+        assert_eq!(out.snapshot.map(|s| s.samples), Some(4), "a sample ran");
+        core.handle(&Event::Joints(t), T0 + 41 * MS);
+        let out = core.handle(&Event::Tick, T0 + 42 * MS);
+        assert!(out.snapshot.is_some(), "new goals reached the plant");
+        assert!(core.handle(&Event::Tick, T0 + 43 * MS).snapshot.is_none());
+        core.plant_mut().set_torque_limit(0, 500);
+        let out = core.handle(&Event::Tick, T0 + 44 * MS);
+        assert_eq!(
+            out.snapshot.map(|s| s.servos[0].torque_limit),
+            Some(500),
+            "a register written on the bus"
+        );
     }
 
     #[test]

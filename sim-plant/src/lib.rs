@@ -32,6 +32,10 @@
 //! targets; the publisher stamps `seq` and `stamp_ns`. Bad input (non-finite times or angles,
 //! out-of-range ticks, unknown commands) is clamped or ignored, never a panic.
 //!
+//! A plant's whole dynamic state is a [`Snapshot`] ([`Plant::snapshot`], [`Plant::resume`]); the
+//! binary keeps one in a file ([`SnapshotFile`], `--snapshot FILE`) so that a restarted process
+//! resumes the world it had (see [`snapshot`]).
+//!
 //! The binary `hexapod-sim-plant` has two faces: `services` (iceoryx2 topics) and `wire` (Dynamixel
 //! Protocol 1.0 on a pseudo-terminal, see [`wire`]).
 

@@ -9,14 +9,15 @@
 //! - `hexapod-sim-plant wire --pty PATH`: 18 AX-12A on a pseudo-terminal (PATH becomes a symlink
 //!   to its slave side) for servo-bus or any Dynamixel tool; `hexapod/sim/control` in,
 //!   `hexapod/sim/imu_raw` and `hexapod/sim/truth` out.
-//! - `--snapshot FILE` (both faces): the world is written to FILE after every publish tick and,
+//! - `--snapshot FILE` (both faces): the world is written to FILE after publish ticks (the core
+//!   says which) and,
 //!   when FILE holds one at start, resumed from it (`hexapod_sim_plant::snapshot`).
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, mpsc};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
@@ -80,10 +81,10 @@ struct Common {
     /// How often the plant is stepped and its outputs published, Hz.
     #[arg(long, default_value_t = 100.0, value_name = "HZ")]
     rate_hz: f64,
-    /// Keep the world in FILE (written after every publish tick, atomically) and resume it from
-    /// there at start: a restarted plant goes on where it was killed. A missing FILE is a fresh
-    /// start; an unreadable one, or one of another robot or configuration, is reported and the
-    /// world starts fresh.
+    /// Keep the world in FILE (written atomically after every publish tick that changed it) and
+    /// resume it from there at start: a restarted plant goes on where it was killed, the time it
+    /// was down not simulated. A missing FILE is a fresh start; an unreadable one, or one of
+    /// another robot or configuration, is reported and the world starts fresh.
     #[arg(long, value_name = "FILE")]
     snapshot: Option<PathBuf>,
 }
@@ -195,46 +196,108 @@ fn build_plant(c: &Common) -> Result<(Plant, Start)> {
     })
 }
 
-/// Writes the core's snapshots; a failure (a full disk, a removed folder) is reported when it
-/// starts and when it clears, not every tick.
+/// Writes the core's snapshots on a thread of its own: a rename over the old file can wait for
+/// the disk (ext4 flushes the new file's data first), and the publishing loop must not wait with
+/// it. When the writer falls behind, only the newest snapshot waits (older ones are dropped). A
+/// failure (a full disk, a removed folder) comes back to the loop to report, when it starts and
+/// when it clears, not every tick.
 struct Keeper {
-    file: SnapshotFile,
-    failing: bool,
+    slot: Arc<Slot>,
+    notes: mpsc::Receiver<Result<(), String>>,
+    writer: Option<std::thread::JoinHandle<()>>,
+    path: PathBuf,
+}
+
+/// The newest snapshot not yet written, and whether the loop has ended.
+#[derive(Default)]
+struct Slot {
+    next: Mutex<(Option<Snapshot>, bool)>,
+    wake: Condvar,
+}
+
+fn lock_slot(slot: &Slot) -> MutexGuard<'_, (Option<Snapshot>, bool)> {
+    // the writer only swaps an Option under the lock: a poisoned one is still consistent
+    slot.next
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 impl Keeper {
-    fn keep(&mut self, ipc: &Ipc, snapshot: &Snapshot) {
-        match self.file.store(snapshot) {
-            Ok(()) if self.failing => {
-                self.failing = false;
-                eprintln!(
-                    "[sim-plant] snapshot {} written again",
-                    self.file.path().display()
-                );
-            }
-            Ok(()) => {}
-            Err(e) if !self.failing => {
-                self.failing = true;
-                ipc.fault(&format!(
+    fn start(path: &Path) -> Result<Self> {
+        let slot = Arc::new(Slot::default());
+        let (tx, notes) = mpsc::channel();
+        let file = SnapshotFile::new(path);
+        let writer = {
+            let slot = Arc::clone(&slot);
+            std::thread::Builder::new()
+                .name("snapshot".into())
+                .spawn(move || {
+                    let mut failing = false;
+                    loop {
+                        let next = {
+                            let mut g = lock_slot(&slot);
+                            while g.0.is_none() && !g.1 {
+                                g = slot
+                                    .wake
+                                    .wait(g)
+                                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                            }
+                            g.0.take()
+                        };
+                        // the loop has ended and the last snapshot is written
+                        let Some(snapshot) = next else { return };
+                        let result = file.store(&snapshot);
+                        if result.is_err() != failing {
+                            failing = result.is_err();
+                            let _ = tx.send(result.map_err(|e| e.to_string()));
+                        }
+                    }
+                })
+                .context("starting the snapshot writer")?
+        };
+        Ok(Self {
+            slot,
+            notes,
+            writer: Some(writer),
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn keep(&mut self, ipc: &Ipc, snapshot: Snapshot) {
+        lock_slot(&self.slot).0 = Some(snapshot);
+        self.slot.wake.notify_one();
+        while let Ok(note) = self.notes.try_recv() {
+            match note {
+                Err(e) => ipc.fault(&format!(
                     "snapshot: {e} (the world is not kept until this clears)"
-                ));
+                )),
+                Ok(()) => eprintln!("[sim-plant] snapshot {} written again", self.path.display()),
             }
-            Err(_) => {}
+        }
+    }
+}
+
+impl Drop for Keeper {
+    /// Writes what is pending (a clean stop keeps the last world too), then ends the writer.
+    fn drop(&mut self) {
+        lock_slot(&self.slot).1 = true;
+        self.slot.wake.notify_one();
+        if let Some(w) = self.writer.take() {
+            let _ = w.join();
         }
     }
 }
 
 /// Reports how the world started, once on the domain; keeps snapshots from now on if asked.
-fn started(ipc: &Ipc, start: &Start, c: &Common, core: &mut SimCore) -> Option<Keeper> {
+fn started(ipc: &Ipc, start: &Start, c: &Common, core: &mut SimCore) -> Result<Option<Keeper>> {
     if let Start::Reset(fault) = start {
         ipc.fault(fault);
     }
-    let path = c.snapshot.as_ref()?;
+    let Some(path) = c.snapshot.as_ref() else {
+        return Ok(None);
+    };
     core.keep_snapshots(true);
-    Some(Keeper {
-        file: SnapshotFile::new(path),
-        failing: false,
-    })
+    Keeper::start(path).map(Some)
 }
 
 /// What both faces publish: truth, raw IMU readings and (services face) servo states, in the
@@ -288,7 +351,7 @@ impl Out {
         }
         // after the publishing: the snapshot holds the world these outputs showed
         if let (Some(k), Some(s)) = (self.keeper.as_mut(), out.snapshot) {
-            k.keep(ipc, &s);
+            k.keep(ipc, s);
         }
     }
 }
@@ -326,7 +389,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         start.word()
     );
     let mut core = SimCore::new(plant, Face::Services, monotonic_ns());
-    out.keeper = started(&ipc, &start, c, &mut core);
+    out.keeper = started(&ipc, &start, c, &mut core)?;
     let shutdown = ipc
         .run(&waitset, |id| {
             if id.has_event_from(&on_joints) {
@@ -463,7 +526,7 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         .context("attaching the step interval")?;
     let ids = plant.description().servo_ids();
     let mut core = SimCore::new(plant, Face::Wire, monotonic_ns());
-    out.keeper = started(&ipc, &start, c, &mut core);
+    out.keeper = started(&ipc, &start, c, &mut core)?;
     let shared = Arc::new(Mutex::new(Shared { core, wire }));
     let stop = Arc::new(AtomicBool::new(false));
     let serial = {
