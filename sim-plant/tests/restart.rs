@@ -21,14 +21,25 @@ const LIMIT: Duration = Duration::from_secs(60);
 /// The plant's default publish period (`--rate-hz 100`).
 const PERIOD_S: f64 = 0.01;
 
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "hexapod-sim-plant-restart-{}-{tag}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
+/// A folder of the test's own, removed when the test ends, pass or fail.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!(
+            "hexapod-sim-plant-restart-{}-{tag}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        Self(dir)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 fn plant(domain: &TestDomain, snapshot: &Path) -> Proc {
@@ -65,8 +76,8 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 #[test]
 fn a_plant_killed_and_restarted_resumes_its_world_from_the_snapshot() {
     let domain = TestDomain::new("plant-restart");
-    let dir = temp_dir("resume");
-    let file = dir.join("plant-snapshot.json");
+    let dir = TempDir::new("resume");
+    let file = dir.0.join("plant-snapshot.json");
     let mut first = plant(&domain, &file);
     let ipc = Ipc::open("test", &domain).expect("test node");
     let truth = ipc
@@ -186,14 +197,13 @@ fn a_plant_killed_and_restarted_resumes_its_world_from_the_snapshot() {
     );
     assert!(!second.stderr().contains("panicked"), "{}", second.output());
     drop(second);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn a_malformed_snapshot_is_reported_and_the_world_starts_fresh() {
     let domain = TestDomain::new("plant-badsnap");
-    let dir = temp_dir("malformed");
-    let file = dir.join("plant-snapshot.json");
+    let dir = TempDir::new("malformed");
+    let file = dir.0.join("plant-snapshot.json");
     std::fs::write(
         &file,
         b"{\"format\":\"hexapod-sim-plant snapshot\",\"version\":1,\"sim",
@@ -224,5 +234,4 @@ fn a_malformed_snapshot_is_reported_and_the_world_starts_fresh() {
     assert!(p.try_status().is_none(), "still running:\n{}", p.output());
     assert!(!p.stderr().contains("panicked"), "{}", p.output());
     drop(p);
-    let _ = std::fs::remove_dir_all(&dir);
 }
