@@ -152,7 +152,9 @@ fn a_plant_killed_and_restarted_resumes_its_world_from_the_snapshot() {
     // down for two seconds: a world that went on meanwhile would be 2 s later
     std::thread::sleep(Duration::from_secs(2));
     let second = plant(&domain, &file);
-    let line = second.wait_for_line("resuming the world of", Duration::from_secs(20));
+    // the line's end: stderr is unbuffered, a line may arrive in pieces
+    let line = second.wait_for_line("is not simulated)", Duration::from_secs(20));
+    assert!(line.contains("resuming the world of"), "{line}");
     assert!(line.contains(&file.display().to_string()), "{line}");
     let t = next_truth(&truth, &second, Duration::from_secs(20));
     assert!(
@@ -210,8 +212,9 @@ fn a_malformed_snapshot_is_reported_and_the_world_starts_fresh() {
     )
     .expect("write");
     let p = plant(&domain, &file);
-    let line = p.wait_for_line("refused", Duration::from_secs(20));
-    assert!(line.contains("world reset"), "{line}");
+    // the fault line's end (the banner ends in `world reset` too)
+    let line = p.wait_for_line("): world reset", Duration::from_secs(20));
+    assert!(line.contains("refused"), "{line}");
     assert!(line.contains(&file.display().to_string()), "{line}");
     let ipc = Ipc::open("test", &domain).expect("test node");
     let truth = ipc
