@@ -206,7 +206,9 @@ fn pty_tools_scan_read_write_and_set_id() {
     fake.servos.retain(|id, _| *id <= 3);
     fake.servo(2).write_position(700);
     let peer = PtyPeer::start(fake);
-    let mut bus = open(&peer, Transport::Direct).with_reply_timeout(Duration::from_millis(5));
+    // 40 ms, not the adapter's few: the peer is a thread on a machine shared with builds, and a
+    // scheduling delay past the timeout made a present servo look absent (ID 3 missed at 5 ms).
+    let mut bus = open(&peer, Transport::Direct).with_reply_timeout(Duration::from_millis(40));
     let found = tools::scan(&mut bus, 0..=8, |_| {}).expect("scan");
     let ids: Vec<u8> = found.iter().map(|f| f.id).collect();
     assert_eq!(ids, [1, 2, 3]);
