@@ -875,19 +875,31 @@ mod tests {
         }
     }
 
-    fn temp_path(tag: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!(
-            "hexapod-sim-plant-snapshot-{}-{tag}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        dir
+    /// A folder of the test's own, removed when the test ends, pass or fail.
+    struct TempDir(PathBuf);
+
+    impl TempDir {
+        fn new(tag: &str) -> Self {
+            let dir = std::env::temp_dir().join(format!(
+                "hexapod-sim-plant-snapshot-{}-{tag}",
+                std::process::id()
+            ));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).expect("temp dir");
+            Self(dir)
+        }
+    }
+
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
     }
 
     #[test]
     fn the_file_is_replaced_whole_missing_is_none_and_malformed_is_an_error() {
-        let dir = temp_path("file");
+        let temp = TempDir::new("file");
+        let dir = &temp.0;
         let file = SnapshotFile::new(dir.join("plant-snapshot.json"));
         assert!(matches!(file.load(), Ok(None)), "missing: a first start");
         let (_, mut p, _) = plant_and_json();
@@ -896,20 +908,19 @@ mod tests {
         p.step(0.3);
         file.store(&p.snapshot()).expect("store over it");
         assert_eq!(file.load().expect("load"), Some(p.snapshot()));
-        let names: Vec<_> = std::fs::read_dir(&dir)
+        let names: Vec<_> = std::fs::read_dir(dir)
             .expect("list")
             .map(|e| e.expect("entry").file_name())
             .collect();
         assert_eq!(names, ["plant-snapshot.json"], "no temporary file left");
         std::fs::write(file.path(), b"{\"format\":").expect("spoil");
         assert!(matches!(file.load(), Err(SnapshotError::Malformed(_))));
-        let folder = SnapshotFile::new(&dir);
+        let folder = SnapshotFile::new(dir);
         assert!(matches!(folder.load(), Err(SnapshotError::Read { .. })));
         let nowhere = SnapshotFile::new(dir.join("no-such-folder").join("s.json"));
         assert!(matches!(
             nowhere.store(&p.snapshot()),
             Err(SnapshotError::Write { .. })
         ));
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
