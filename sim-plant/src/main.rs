@@ -186,13 +186,23 @@ fn build_plant(c: &Common) -> Result<(Plant, Start)> {
             );
             (plant, Start::Resumed)
         }
-        Err(e) => (
-            Plant::new(&desc, config),
-            Start::Reset(format!(
-                "snapshot {} refused ({e}): world reset",
-                path.display()
-            )),
-        ),
+        Err(e) => {
+            // put aside for a person to look at: the fresh world overwrites FILE at once
+            let mut aside = path.clone().into_os_string();
+            aside.push(".refused");
+            let aside = PathBuf::from(aside);
+            let kept = match std::fs::rename(path, &aside) {
+                Ok(()) => format!(", kept as {}", aside.display()),
+                Err(_) => String::new(),
+            };
+            (
+                Plant::new(&desc, config),
+                Start::Reset(format!(
+                    "snapshot {} refused ({e}{kept}): world reset",
+                    path.display()
+                )),
+            )
+        }
     })
 }
 

@@ -201,20 +201,26 @@ fn a_plant_killed_and_restarted_resumes_its_world_from_the_snapshot() {
     drop(second);
 }
 
+/// A snapshot cut short.
+const BAD: &[u8] = b"{\"format\":\"hexapod-sim-plant snapshot\",\"version\":1,\"sim";
+
 #[test]
 fn a_malformed_snapshot_is_reported_and_the_world_starts_fresh() {
     let domain = TestDomain::new("plant-badsnap");
     let dir = TempDir::new("malformed");
     let file = dir.0.join("plant-snapshot.json");
-    std::fs::write(
-        &file,
-        b"{\"format\":\"hexapod-sim-plant snapshot\",\"version\":1,\"sim",
-    )
-    .expect("write");
+    std::fs::write(&file, BAD).expect("write");
     let p = plant(&domain, &file);
     // the fault line's end (the banner ends in `world reset` too)
     let line = p.wait_for_line("): world reset", Duration::from_secs(20));
     assert!(line.contains("refused"), "{line}");
+    let aside = dir.0.join("plant-snapshot.json.refused");
+    assert!(line.contains(&aside.display().to_string()), "{line}");
+    assert_eq!(
+        std::fs::read(&aside).expect("the refused snapshot put aside"),
+        BAD,
+        "kept as it was"
+    );
     assert!(line.contains(&file.display().to_string()), "{line}");
     let ipc = Ipc::open("test", &domain).expect("test node");
     let truth = ipc
