@@ -633,7 +633,7 @@ mod tests {
             let ids = robot().servo_ids();
             let bad = [4usize, 13];
             for j in bad {
-                l.servo(ids[j]).goal_unreadable = true;
+                l.servo(ids[j]).goal_unreadable = u32::MAX;
             }
             let present: [u16; JOINTS] = std::array::from_fn(|j| l.servos[&ids[j]].position);
             let mut c = start_link(l);
@@ -670,6 +670,34 @@ mod tests {
                 assert!(text.contains(&robot().joint_label(j)), "{text}");
             }
             assert!(text.contains("corrupted"), "{text}");
+        }
+    }
+
+    #[test]
+    fn a_goal_read_that_fails_is_tried_again_up_to_the_start_attempts() {
+        let attempts = DriverConfig::default().start_attempts;
+        let j = 9; // RF coxa
+        let id = robot().servo_ids()[j];
+        for fails in 0..=attempts + 1 {
+            let mut l = sagging(Transport::Direct, held_goal, sag(2));
+            l.servo(id).goal_unreadable = fails;
+            let present = l.servos[&id].position;
+            assert_ne!(present, held_goal(j));
+            let mut c = start_link(l);
+            let out = c.handle(Input::Tick { now_s: 1.0 });
+            let reported = faults(&out.reports)
+                .iter()
+                .any(|t| t.contains("goal register") && t.contains("RF coxa"));
+            let read = fails < attempts;
+            assert_eq!(reported, !read, "{fails} failed reads");
+            let want = if read { held_goal(j) } else { present };
+            assert_eq!(first_write(&mut c)[j], want, "{fails} failed reads");
+            let tries = link(&mut c)
+                .reads
+                .iter()
+                .filter(|(i, a, _)| *i == id && *a == reg::TORQUE_ENABLE)
+                .count() as u32;
+            assert_eq!(tries, (fails + 1).min(attempts), "{fails} failed reads");
         }
     }
 

@@ -436,8 +436,20 @@ impl<L: ServoLink> Driver<L> {
         // 4. Each goal where its servo is: the goal it holds when its torque is on (a restarted
         //    bus goes on from what the servos were told, not from where they sag under load),
         //    else its present position; then torque on: nothing moves. One read per servo.
-        let all: Vec<usize> = (0..JOINTS).collect();
-        let held = d.read_held(&all);
+        //    A failed read is tried again, as the probe and the state reads are (a late answer
+        //    on a loaded host or a noisy line would otherwise cost that joint its sag).
+        let mut held = vec![Held::Unread("not read".into()); JOINTS];
+        for _ in 0..d.cfg.start_attempts.max(1) {
+            let want: Vec<usize> = (0..JOINTS)
+                .filter(|j| matches!(held[*j], Held::Unread(_)))
+                .collect();
+            if want.is_empty() {
+                break;
+            }
+            for (j, h) in want.iter().zip(d.read_held(&want)) {
+                held[*j] = h;
+            }
+        }
         let mut unread = Vec::new();
         let mut first_error = None;
         for (j, h) in held.into_iter().enumerate() {

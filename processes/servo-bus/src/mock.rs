@@ -25,8 +25,9 @@ pub(crate) struct MockServo {
     pub torque_limit: u16,
     /// Answers nothing (unpowered, cable off).
     pub silent: bool,
-    /// A read that covers the goal register answers corrupted (the rest of the table reads).
-    pub goal_unreadable: bool,
+    /// This many reads that cover the goal register answer corrupted (the rest of the table
+    /// reads; `u32::MAX`: all of them).
+    pub goal_unreadable: u32,
 }
 
 impl MockServo {
@@ -79,7 +80,7 @@ impl MockLink {
             torque: false,
             torque_limit: 1023,
             silent: false,
-            goal_unreadable: false,
+            goal_unreadable: 0,
         };
         Self {
             transport,
@@ -106,7 +107,7 @@ impl MockLink {
             torque: false,
             torque_limit: 1023,
             silent: true,
-            goal_unreadable: false,
+            goal_unreadable: 0,
         })
     }
 
@@ -129,17 +130,18 @@ impl MockLink {
         self.counters.requests += 1;
         self.reads.push((id, address, length));
         let timeout_ms = 6;
-        let Some(s) = self.servos.get(&id).filter(|s| !s.silent) else {
+        let Some(s) = self.servos.get_mut(&id).filter(|s| !s.silent) else {
             self.counters.timeouts += 1;
             return Err(BusError::Timeout { id, timeout_ms });
         };
-        let t = s.table();
         let (a, n) = (usize::from(address), usize::from(length));
         let goal = usize::from(reg::GOAL_POSITION);
-        if s.goal_unreadable && a < goal + 2 && goal < a + n {
+        if s.goal_unreadable > 0 && a < goal + 2 && goal < a + n {
+            s.goal_unreadable -= 1;
             self.counters.checksum_errors += 1;
             return Err(BusError::Corrupt { id });
         }
+        let t = s.table();
         match t.get(a..a + n) {
             Some(d) => Ok(Reply::new(s.error, d)),
             None => Err(BusError::ShortAnswer {

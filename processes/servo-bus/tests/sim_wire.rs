@@ -231,16 +231,17 @@ fn restart_through_the_wire(tag: &str, arbotix: bool) {
     let killed_ns = hexapod_types::time::monotonic_ns();
     let mut second = Proc::spawn(&mut bus_cmd(), LIMIT);
     let line = second.wait_for_line("all 18 servos found", Duration::from_secs(30));
-    assert!(
-        line.contains("18 go on from the goal they held"),
-        "{line}\n{}",
-        second.output()
-    );
     let after = states_after(
         &states,
         killed_ns,
         Duration::from_secs(10),
         &[&sim, &second],
+    );
+    // (After the first states: a fault of the start-up is printed with the first cycle.)
+    assert!(
+        line.contains("18 go on from the goal they held"),
+        "{line}\n{}",
+        second.output()
     );
     assert_eq!(
         after.goal_ticks, goal,
