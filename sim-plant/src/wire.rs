@@ -143,7 +143,7 @@ impl Wire {
             *t = factory_table(ids[i]);
             // the plant's registers (a resumed plant's are not the factory's)
             if let Some(s) = plant.servo(i) {
-                put_u16(t, reg::GOAL_POSITION, s.goal_tick);
+                put_u16(t, reg::GOAL_POSITION, s.written_goal_tick());
                 put_u16(t, reg::MOVING_SPEED, s.moving_speed);
                 put_u16(t, reg::TORQUE_LIMIT, s.torque_limit);
                 t[usize::from(reg::TORQUE_ENABLE)] = u8::from(s.torque_enabled());

@@ -46,7 +46,10 @@
 //!   motion set to zero, no walking on blind), said once per silence
 //!   ([`Notice::ServoStatesSilent`]). The first servo states after the silence end the hold;
 //!   with all 18 online, the gait resumes from where they say the feet are (the same take-up as
-//!   at the start). The timeout is a time, not a count of the gait's periods: the states come at
+//!   at the start), unless they carry the servos' goals and those are within
+//!   [`RESUME_TOLERANCE_RAD`] (15 degrees) of the gait's own targets: then the servos hold what
+//!   the gait sent, perhaps a few periods late, and it goes on with its own state (taking up a
+//!   late answer mid-swing would step back in time, a measured 83-tick goal step). The timeout is a time, not a count of the gait's periods: the states come at
 //!   the bus's rate, whatever the gait's.
 //! - **Hold while the ik is silent** ([`Event::Joints`]): the servo states keep coming from the
 //!   bus when the ik between them is dead, so they cannot tell. The ik answers each foot target
@@ -55,7 +58,8 @@
 //!   still unanswered at the next tick) holds the same way ([`Notice::JointsSilent`], once per
 //!   silence). The gait walks on blind for at most that long, so the first joint targets of a
 //!   restarted ik are no further from the servos' goals than one ordinary period (or 10 ms) of
-//!   motion; an ik merely late by a period costs one held period. The held targets keep being
+//!   motion; an ik merely late by a period costs one paused period ([`Gait::pause`]: the
+//!   targets again, the gait's own motion kept for the next period). The held targets keep being
 //!   published, a restarted ik answers them, and its first answer ends the hold; the gait's own
 //!   state never moved, so nothing is taken up.
 
@@ -82,17 +86,34 @@ pub const SERVO_STATES_TIMEOUT_NS: u64 = 100_000_000;
 /// Published foot targets unanswered by joint targets for longer than this at a tick (once the
 /// ik has answered) mean the ik is down: the gait holds, nanoseconds.
 pub const JOINTS_ANSWER_NS: u64 = 10_000_000;
+/// After a hold for silent servo states, states whose goals put every joint within this angle
+/// of the gait's own targets mean the servos hold what the gait sent (or what it sent a few
+/// periods before: a starved plant or bus answers late, a measured 33 ticks behind a swing),
+/// and the gait goes on with its own state, rad (15 degrees, 51 AX-12A ticks). Further off (a
+/// world reset, a bus that sat the robot down), it takes the pose up.
+pub const RESUME_TOLERANCE_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
 
-/// The ticks a take-up starts from: the goals the servos hold when the states know all 18 (a
+/// The ticks a take-up starts from: the goals the servos hold when the states know all 18 and
+/// their torque is on (a
 /// restarted gait then goes on from exactly what the servos were told, with no step), else
 /// where they are. A loaded servo sits short of its goal by its compliance (about 18 ticks at
 /// half load on an AX-12A); taking that up as the new goal would let the body sag by it at once.
 pub fn take_up_ticks(states: &ServoStates) -> &[u16; hexapod_types::JOINTS] {
-    if states.goal_ticks.iter().all(|g| *g != 0) {
+    if goals_held(states) {
         &states.goal_ticks
     } else {
         &states.present_ticks
     }
+}
+
+/// Whether the states know every servo's goal and every servo holds it (torque on: a servo
+/// without torque holds nothing, whatever its register says).
+fn goals_held(states: &ServoStates) -> bool {
+    states
+        .goal_ticks
+        .iter()
+        .zip(&states.torque_enabled)
+        .all(|(g, t)| *g != 0 && *t != 0)
 }
 
 /// What happens to the gait process, in the order it happens.
@@ -371,7 +392,8 @@ impl GaitCore {
         self.stats.servo_states += 1;
         self.states_at = Some(received_ns);
         let all_online = states.online.iter().all(|o| *o != 0);
-        if self.held_for_states {
+        let resuming = self.held_for_states;
+        if resuming {
             // the downstream answers again: resume (from the servos' pose if it is known)
             self.held_for_states = false;
         } else if self.started || !all_online {
@@ -379,7 +401,11 @@ impl GaitCore {
         }
         if all_online {
             let feet = self.chain.feet_from_ticks(take_up_ticks(states));
-            self.gait.take_up(&feet);
+            let holds_ours =
+                resuming && goals_held(states) && self.gait.is_near(&feet, RESUME_TOLERANCE_RAD);
+            if !holds_ours {
+                self.gait.take_up(&feet);
+            }
             self.started = true;
         }
     }
@@ -464,10 +490,14 @@ impl GaitCore {
         }
         if self.holding() {
             self.stats.held_ticks += 1;
-            return Publish {
-                targets: self.gait.hold(feet_flags::HOLDING),
-                origin_ns,
+            // silent servos may be a dead bus or plant: start again from rest; a silent ik is a
+            // pause (often of a period, an ik late on a loaded core)
+            let targets = if self.held_for_states {
+                self.gait.hold(feet_flags::HOLDING)
+            } else {
+                self.gait.pause(feet_flags::HOLDING)
             };
+            return Publish { targets, origin_ns };
         }
         match self.command {
             Some((_, at)) if self.stale(at, now_ns) => {
@@ -854,6 +884,7 @@ mod restart_tests {
         ServoStates {
             present_ticks: ticks,
             online: [1; JOINTS],
+            torque_enabled: [1; JOINTS],
             ..ServoStates::default()
         }
     }
@@ -1344,7 +1375,7 @@ mod restart_tests {
     /// ticks short of its goal, in either direction): with the goals in the states, the new
     /// gait's first targets are exactly those of a gait that found the servos at their goals (the
     /// sag changes nothing); with the goals unknown (all 0, a bus that has not read them), exactly
-    /// those of one that found them where they sag.
+    /// those of one that found them where they sag (and so with a servo limp).
     #[test]
     fn a_restart_takes_up_the_goals_the_servos_hold_not_where_they_sag() {
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
@@ -1385,6 +1416,10 @@ mod restart_tests {
             known.goal_ticks = goals;
             assert_eq!(take_up_ticks(&known), &goals);
             assert_eq!(take_up_ticks(&states(sagged)), &sagged);
+            // limp servos hold nothing, whatever their goal registers say
+            let mut limp = known;
+            limp.torque_enabled[7] = 0;
+            assert_eq!(take_up_ticks(&limp), &sagged);
             let from_goals = first_targets(known, v, w);
             assert_eq!(
                 from_goals.feet_m,
@@ -1397,5 +1432,95 @@ mod restart_tests {
                 "{v:?}: the sag matters without goals"
             );
         }
+    }
+
+    /// Servo states back after a hold, carrying goals a starved downstream applied 0 to 4 periods
+    /// late: the gait goes on with its own state (no take-up, the next targets one ordinary
+    /// period on from the held ones); goals far from its own (the world reset to a crouch
+    /// mid-walk) are taken up.
+    #[test]
+    fn states_back_with_late_goals_go_on_and_far_goals_are_taken_up() {
+        for lag in 0..=4usize {
+            for far in [false, true] {
+                let label = format!("goals {lag} periods late, far {far}");
+                let mut core = core_at(50.0);
+                let p = core.period_ns();
+                let mut t = T0;
+                let mut sent: Vec<FootTargets> = Vec::new();
+                let with_goals = |core: &GaitCore, feet: &[[f64; 3]; LEGS]| {
+                    let ticks = ticks_for(core, feet);
+                    let mut s = states(ticks);
+                    s.goal_ticks = ticks;
+                    s
+                };
+                let s0 = with_goals(&core, core.gait().feet());
+                core.handle(Event::ServoStates {
+                    states: s0,
+                    received_ns: t,
+                });
+                let mut largest: f64 = 0.0;
+                for _ in 0..150 {
+                    core.handle(command([0.1, 0.0], 0.0, t));
+                    let f = core
+                        .handle(Event::Tick { now_ns: t })
+                        .publish
+                        .expect("started");
+                    if let Some(b) = sent.last() {
+                        largest = largest.max(feet_step(&b.feet_m, &f.targets.feet_m));
+                    }
+                    sent.push(f.targets);
+                    let s = with_goals(&core, &sent[sent.len().saturating_sub(1 + lag)].feet_m);
+                    core.handle(Event::ServoStates {
+                        states: s,
+                        received_ns: t + 1,
+                    });
+                    t += p;
+                }
+                // 200 ms without states: a hold (after 100 ms of walking on)
+                for _ in 0..10 {
+                    core.handle(command([0.1, 0.0], 0.0, t));
+                    let f = core.handle(Event::Tick { now_ns: t }).publish.expect("on");
+                    sent.push(f.targets);
+                    t += p;
+                }
+                assert!(core.holding(), "{label}");
+                let held = *sent.last().expect("sent");
+                assert_eq!(held.flags, feet_flags::HOLDING, "{label}");
+                let taken = core.gait().stats().taken_up;
+                let back = if far {
+                    let mut crouch = *core.gait().feet();
+                    for foot in &mut crouch {
+                        foot[2] += 0.03;
+                    }
+                    with_goals(&core, &crouch)
+                } else {
+                    with_goals(&core, &sent[sent.len() - 1 - lag].feet_m)
+                };
+                core.handle(Event::ServoStates {
+                    states: back,
+                    received_ns: t,
+                });
+                assert!(!core.holding(), "{label}");
+                core.handle(command([0.1, 0.0], 0.0, t));
+                let next = core.handle(Event::Tick { now_ns: t }).publish.expect("on");
+                if far {
+                    assert_eq!(core.gait().stats().taken_up, taken + 1, "{label}");
+                } else {
+                    assert_eq!(core.gait().stats().taken_up, taken, "{label}: no take-up");
+                    let step = feet_step(&held.feet_m, &next.targets.feet_m);
+                    assert!(
+                        step <= largest + 1e-9,
+                        "{label}: resumed with a step of {step} m (walking: {largest} m)"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The largest coordinate change of any foot between two sets of targets, metres.
+    fn feet_step(a: &[[f64; 3]; LEGS], b: &[[f64; 3]; LEGS]) -> f64 {
+        (0..LEGS)
+            .flat_map(|l| (0..3).map(move |i| (a[l][i] - b[l][i]).abs()))
+            .fold(0.0, f64::max)
     }
 }

@@ -45,7 +45,13 @@ impl Gait {
     /// Whether `feet` is where the gait has its feet, as far as servos can tell: every joint
     /// within [`START_TOLERANCE_RAD`] and one period's bound of the gait's targets.
     pub fn is_at(&self, feet: &[[f64; 3]; LEGS]) -> bool {
-        let tol = START_TOLERANCE_RAD.min(self.joint_step_rad);
+        self.is_near(feet, START_TOLERANCE_RAD.min(self.joint_step_rad))
+    }
+
+    /// Whether every joint of `feet` is within `tol_rad` of the gait's targets (false for a
+    /// pose the legs cannot take).
+    pub fn is_near(&self, feet: &[[f64; 3]; LEGS], tol_rad: f64) -> bool {
+        let tol = tol_rad;
         (0..LEGS).all(|leg| {
             match (
                 self.angles(leg, self.feet[leg]),
@@ -91,6 +97,17 @@ impl Gait {
         }));
         self.stats.taken_up += 1;
         true
+    }
+
+    /// Pauses: the targets are the last ones again, flagged `flags`, with no body motion in
+    /// them, but the gait keeps its motion for the next period (a pause of a period or two, for
+    /// an ik late or restarting, costs no acceleration from rest).
+    pub fn pause(&self, flags: u8) -> FootTargets {
+        FootTargets {
+            body_velocity_m_s: [0.0; 2],
+            body_yaw_rate_rad_s: 0.0,
+            ..self.targets(flags)
+        }
     }
 
     /// Holds: the body's motion is dropped (a resumed gait accelerates from rest) and the targets
