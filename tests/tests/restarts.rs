@@ -1,12 +1,14 @@
 //! Restarts through the real launcher (issue 14): a recorder killed with SIGKILL mid-run is
-//! restarted, writes `run-1.mcap`, and the run's summary covers both files and names the gap.
+//! restarted, writes `run-1.mcap`, and the run's summary covers both files and names the gap;
+//! gait, ik, sim-plant and servo-bus killed mid-walk are restarted and take the robot up where it
+//! is, with no jump of the goals or of the body.
 
 // Test helpers: a failed step is a failed test.
 #![allow(clippy::expect_used)]
 
 use std::time::Duration;
 
-use hexapod_tests::sim_run::{run_sim_with, workspace_root};
+use hexapod_tests::sim_run::{run_set_with, run_sim_with, workspace_root};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
@@ -83,72 +85,258 @@ fn a_killed_recorder_is_restarted_and_the_summary_tells_both_files_and_the_gap()
     );
 }
 
-/// The largest per-message step of any servo goal on `hexapod/ik/joints`, over the messages whose
-/// stamp is in `from_ns..to_ns`.
-fn largest_goal_step(recording: &hexapod_recorder::Recording, from_ns: u64, to_ns: u64) -> u16 {
-    let joints: Vec<hexapod_types::JointTargets> = recording
+/// Which goals a test watches.
+#[derive(Clone, Copy, Debug)]
+enum Goals {
+    /// The ik's `hexapod/ik/joints`: the servos' goals where the plant applies them directly
+    /// (the services face).
+    Ik,
+    /// `ServoStates::goal_ticks`: the goals the servo-bus wrote to the servos (the wire set,
+    /// where the bus, not the ik, has the last word on each goal).
+    Servos,
+}
+
+/// The largest per-message step of any servo goal in `goals`, over the messages whose stamp is
+/// in `from_ns..to_ns`.
+fn largest_goal_step(
+    recording: &hexapod_recorder::Recording,
+    goals: Goals,
+    from_ns: u64,
+    to_ns: u64,
+) -> u16 {
+    let series: Vec<(u64, [u16; 18])> = recording
         .messages
         .iter()
-        .filter_map(|m| match m.message {
-            hexapod_recorder::AnyMessage::JointTargets(j) => Some(j),
+        .filter_map(|m| match (goals, m.message) {
+            (Goals::Ik, hexapod_recorder::AnyMessage::JointTargets(j)) => {
+                Some((j.header.stamp_ns, j.goal_ticks))
+            }
+            (Goals::Servos, hexapod_recorder::AnyMessage::ServoStates(s))
+                if s.goal_ticks.iter().all(|g| *g != 0) =>
+            {
+                Some((s.header.stamp_ns, s.goal_ticks))
+            }
             _ => None,
         })
         .collect();
-    joints
+    series
         .windows(2)
-        .filter(|w| (from_ns..to_ns).contains(&w[1].header.stamp_ns))
-        .flat_map(|w| {
-            w[0].goal_ticks
-                .iter()
-                .zip(&w[1].goal_ticks)
-                .map(|(a, b)| a.abs_diff(*b))
-        })
+        .filter(|w| (from_ns..to_ns).contains(&w[1].0))
+        .flat_map(|w| w[0].1.iter().zip(&w[1].1).map(|(a, b)| a.abs_diff(*b)))
         .max()
         .unwrap_or(0)
 }
 
-#[test]
-fn a_gait_killed_mid_walk_takes_up_the_legs_where_they_are() {
-    let scenario = workspace_root().join("launch/scenarios/smoke.toml");
-    let mut killed_ns = None;
-    let run = run_sim_with(
+/// A scenario that walks straight on at one speed for `walk_s` seconds after a second of standing,
+/// so every part of the walk after its start is like every other (the run's largest goal step
+/// before the first kill is the clean reference for the windows after each kill).
+fn steady_walk(dir: &std::path::Path, walk_s: f64) -> std::path::PathBuf {
+    let path = dir.join(format!("steady-walk-{}.toml", std::process::id()));
+    let text = format!(
+        "name = \"steady walk\"\n\
+         description = \"stand, then walk forward at 0.05 m/s\"\n\
+         [[segment]]\nlabel = \"stand\"\nduration_s = 1.0\nmode = \"combined\"\n\
+         [[segment]]\nlabel = \"walk\"\nduration_s = {walk_s}\nvelocity_m_s = [0.05, 0.0]\n"
+    );
+    std::fs::write(&path, text).expect("write the scenario");
+    path
+}
+
+/// A process to kill mid-walk: its program, when (after the remote's start: the walk starts a
+/// second later), and when it was.
+struct Kill {
+    program: &'static str,
+    /// The process's name in the set.
+    name: &'static str,
+    at: Duration,
+    done_ns: Option<u64>,
+}
+
+impl Kill {
+    fn new(program: &'static str, name: &'static str, at_ms: u64) -> Self {
+        Self {
+            program,
+            name,
+            at: Duration::from_millis(at_ms),
+            done_ns: None,
+        }
+    }
+}
+
+/// Runs `set` on a steady walk of `walk_s`, SIGKILLing each of `kills` at its time.
+fn run_killing(
+    set: &str,
+    tag: &str,
+    walk_s: f64,
+    kills: &mut [Kill],
+) -> hexapod_tests::sim_run::SimRun {
+    let scenario = steady_walk(&std::env::temp_dir(), walk_s);
+    let mut remote_at = None;
+    let run = run_set_with(
+        set,
         &scenario,
-        "gaitkill",
-        12.0,
-        Duration::from_secs(90),
+        tag,
+        walk_s + 12.0,
+        Duration::from_secs(120),
         |elapsed, domain| {
-            // The remote starts last, about a second in: 3.5 s is in the walk segment.
-            if killed_ns.is_none() && elapsed > Duration::from_millis(3500) {
-                let pids = pids_of("hexapod-gait", domain);
-                if let [pid] = pids[..] {
-                    kill(Pid::from_raw(pid), Signal::SIGKILL).expect("SIGKILL the gait");
-                    killed_ns = Some(hexapod_types::time::monotonic_ns());
+            // The times count from the remote's start (the scenario's), wherever the set's
+            // start-up put it.
+            if remote_at.is_none() && !pids_of("hexapod-remote", domain).is_empty() {
+                remote_at = Some(elapsed);
+            }
+            let Some(since) = remote_at.map(|r| elapsed.saturating_sub(r)) else {
+                return;
+            };
+            for k in kills.iter_mut() {
+                if k.done_ns.is_none() && since > k.at {
+                    let pids = pids_of(k.program, domain);
+                    if let [pid] = pids[..] {
+                        kill(Pid::from_raw(pid), Signal::SIGKILL).expect("SIGKILL");
+                        k.done_ns = Some(hexapod_types::time::monotonic_ns());
+                    }
                 }
             }
         },
-    )
-    .expect("the sim set runs");
-    let killed_ns = killed_ns.expect("a gait to kill");
-    assert!(
-        run.output.contains("gait: killed by SIGKILL"),
-        "the launcher did not see the kill:\n{}",
-        run.output
     );
-    let before = largest_goal_step(&run.recording, 0, killed_ns);
-    let after = largest_goal_step(&run.recording, killed_ns, killed_ns + 3_000_000_000);
-    eprintln!("largest goal step: {before} ticks before the kill, {after} within 3 s after");
+    let _ = std::fs::remove_file(&scenario);
+    let run = run.expect("the set runs");
+    for k in kills.iter() {
+        assert!(
+            k.done_ns.is_some(),
+            "no {} found to kill:\n{}",
+            k.program,
+            run.output
+        );
+    }
+    run
+}
+
+/// The body truth's samples, in the order recorded.
+fn truths(recording: &hexapod_recorder::Recording) -> Vec<hexapod_types::BodyTruth> {
+    recording
+        .messages
+        .iter()
+        .filter_map(|m| match m.message {
+            hexapod_recorder::AnyMessage::BodyTruth(t) => Some(t),
+            _ => None,
+        })
+        .collect()
+}
+
+fn distance(a: &hexapod_types::BodyTruth, b: &hexapod_types::BodyTruth) -> f64 {
+    (0..3)
+        .map(|i| (a.position_m[i] - b.position_m[i]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Checks the goal steps after each kill against the run's largest before the first, and that
+/// the robot never fell; returns the largest step before the first kill.
+fn assert_no_jump(run: &hexapod_tests::sim_run::SimRun, kills: &[Kill], goals: Goals) -> u16 {
+    let first = kills.iter().filter_map(|k| k.done_ns).min().expect("kills");
+    let before = largest_goal_step(&run.recording, goals, 0, first);
     assert!(
         before > 5,
-        "the robot was not walking before the kill ({before} ticks)"
+        "the robot was not walking before the first kill ({before} ticks)"
     );
-    assert!(after > 0, "no joint targets after the restart");
-    assert!(
-        after <= before + 5,
-        "the restarted gait jumped the goals by {after} ticks (the run's largest before: {before})"
-    );
-    let truth_fell =
+    for k in kills {
+        let at = k.done_ns.expect("killed");
+        assert!(
+            run.output
+                .contains(&format!("{}: killed by SIGKILL", k.name)),
+            "the launcher did not see the kill of {}:\n{}",
+            k.name,
+            run.output
+        );
+        let after = largest_goal_step(&run.recording, goals, at, at + 3_000_000_000);
+        eprintln!(
+            "{}: largest goal step ({goals:?}) {after} ticks within 3 s of the kill ({before} before)",
+            k.program
+        );
+        assert!(after > 0, "no joint targets after {} restarted", k.program);
+        assert!(
+            after <= before + 5,
+            "after {} was killed the goals jumped by {after} ticks (the run's largest before: {before})",
+            k.program
+        );
+    }
+    let fell =
         run.recording.messages.iter().any(
             |m| matches!(m.message, hexapod_recorder::AnyMessage::BodyTruth(t) if t.fallen != 0),
         );
-    assert!(!truth_fell, "the robot fell");
+    assert!(!fell, "the robot fell");
+    before
+}
+
+/// The chain of the default set, each process SIGKILLed mid-walk in turn (gait, ik, then the
+/// plant), 3.5 s apart: each is restarted by the launcher and takes up the robot where it is
+/// (no goal step beyond the run's largest before the first kill + 5 ticks), the plant resumes
+/// its world (the body's position continuous across its restart), nothing falls, and the summary
+/// names every restart.
+#[test]
+fn the_chain_killed_mid_walk_restarts_without_a_jump() {
+    let mut kills = [
+        Kill::new("hexapod-gait", "gait", 3000),
+        Kill::new("hexapod-ik", "ik", 6500),
+        Kill::new("hexapod-sim-plant", "plant", 10000),
+    ];
+    let run = run_killing("launch/sim.toml", "chainkill", 12.0, &mut kills);
+    assert_no_jump(&run, &kills, Goals::Ik);
+    // the plant's restart: the first truth of a new publisher (its seq starts again)
+    let truths = truths(&run.recording);
+    let restart = truths
+        .windows(2)
+        .position(|w| w[1].header.seq < w[0].header.seq)
+        .expect("truths of the restarted plant");
+    let (last, first) = (&truths[restart], &truths[restart + 1]);
+    let first_kill = kills[0].done_ns.expect("killed");
+    let clean = truths[..restart]
+        .windows(2)
+        .filter(|w| w[1].header.stamp_ns < first_kill)
+        .map(|w| distance(&w[0], &w[1]))
+        .fold(0.0, f64::max);
+    let across = distance(last, first);
+    eprintln!(
+        "body truth: {across:.5} m across the plant's restart (sim time {:.3} -> {:.3} s), \
+         largest step per sample before {clean:.5} m",
+        last.sim_time_s, first.sim_time_s
+    );
+    assert!(
+        across <= clean,
+        "the body jumped {across} m across the plant's restart (the clean walk's largest step: {clean} m)"
+    );
+    assert!(
+        first.sim_time_s >= last.sim_time_s - 0.011 && first.sim_time_s <= last.sim_time_s + 0.1,
+        "the sim time went from {} to {} s across the plant's restart",
+        last.sim_time_s,
+        first.sim_time_s
+    );
+    let summary = run.summary_txt.expect("summary.txt");
+    for name in ["gait", "ik", "plant"] {
+        assert!(
+            summary
+                .lines()
+                .any(|l| l.contains("restart") && l.contains(name)),
+            "the summary does not name the restart of {name}:\n{summary}"
+        );
+    }
+}
+
+/// The servo-bus of the wire set SIGKILLed mid-walk: the gait holds while the servo states are
+/// silent, the restarted bus goes on from the goals the servos hold (read once at its start),
+/// and the goals the servos get never jump. (The ik's targets may: a bus starved on a loaded
+/// host lags the gait by its speed limit, and the gait takes up the goals the servos really hold,
+/// so its first targets move towards them; the bus's limit spreads that over periods.)
+#[test]
+fn a_servo_bus_killed_mid_walk_restarts_without_a_jump() {
+    let mut kills = [Kill::new("hexapod-servo-bus", "servo-bus", 3000)];
+    let run = run_killing("launch/sim-wire.toml", "buskill", 7.0, &mut kills);
+    assert_no_jump(&run, &kills, Goals::Servos);
+    let summary = run.summary_txt.expect("summary.txt");
+    assert!(
+        summary
+            .lines()
+            .any(|l| l.contains("restart") && l.contains("servo-bus")),
+        "the summary does not name the restart of the servo-bus:\n{summary}"
+    );
 }
