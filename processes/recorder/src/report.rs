@@ -216,8 +216,18 @@ pub fn analyse_files(
                 why.to_string()
             });
         }
-        let first = stream.topics().values().map(|t| t.first_ns).min();
-        let last = stream.topics().values().map(|t| t.last_ns).max();
+        // A restarted recorder is handed the launcher's earlier events again (their service keeps
+        // a history for late subscribers), with their old stamps: they would open the file
+        // before the previous one ended. The file's span is that of everything else.
+        let live = || {
+            stream
+                .topics()
+                .iter()
+                .filter(|(topic, _)| topic.as_str() != hexapod_types::services::LAUNCH_EVENTS)
+                .map(|(_, t)| t)
+        };
+        let first = live().map(|t| t.first_ns).min();
+        let last = live().map(|t| t.last_ns).max();
         spans.push((
             path.clone(),
             first.unwrap_or(0),

@@ -457,8 +457,8 @@ fn the_streamed_report_equals_the_in_memory_one() {
     assert_eq!(streamed, memory);
 }
 
-/// Two files of one run (a restarted recorder's `run.mcap` and `run-1.mcap`, 0.4 s apart) read
-/// as one: counts add up, the sequence gap is the messages the gap lost, the files and the gap
+/// Two files of one run (a restarted recorder's `run.mcap` and `run-1.mcap`, 0.4 s apart, the
+/// second opening with the launcher's replayed history) read as one: counts add up, the sequence gap is the messages the gap lost, the files and the gap
 /// are named; the binary takes both.
 #[test]
 fn the_files_of_a_restarted_recorder_are_one_report() {
@@ -466,6 +466,14 @@ fn the_files_of_a_restarted_recorder_are_one_report() {
     let write = |name: &str, from: u64, to: u64| {
         let path = dir.path().join(name);
         let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+        if from > 0 {
+            // the launcher's events of the run so far, handed again to the restarted recorder
+            // with their old stamps: they do not open its file
+            let mut e = hexapod_types::LaunchEvent::default();
+            e.header = hdr(1, BASE + 100 * MS, 0);
+            rec.write(services::LAUNCH_EVENTS, &e.into(), 0)
+                .expect("write");
+        }
         for i in from..to {
             let stamp = BASE + i * 20 * MS;
             let mut b = BodyTruth {
@@ -482,7 +490,7 @@ fn the_files_of_a_restarted_recorder_are_one_report() {
     let files = vec![write("run.mcap", 0, 500), write("run-1.mcap", 520, 1001)];
     let mut seen = 0;
     let r = hexapod_recorder::report::analyse_files(&files, |_| seen += 1).expect("read");
-    assert_eq!(seen, 981);
+    assert_eq!(seen, 982);
     assert!(close(r.duration_s, 20.0, 1e-9), "{}", r.duration_s);
     assert!(close(
         r.motion.achieved_distance_m.expect("truth"),
