@@ -46,10 +46,14 @@
 //!   motion set to zero, no walking on blind), said once per silence
 //!   ([`Notice::ServoStatesSilent`]). The first servo states after the silence end the hold;
 //!   with all 18 online, the gait resumes from where they say the feet are (the same take-up as
-//!   at the start), unless they carry the servos' goals and those are within
-//!   [`RESUME_TOLERANCE_RAD`] (15 degrees) of the gait's own targets: then the servos hold what
-//!   the gait sent, perhaps a few periods late, and it goes on with its own state (taking up a
-//!   late answer mid-swing would step back in time, a measured 83-tick goal step). The timeout is a time, not a count of the gait's periods: the states come at
+//!   at the start), unless they carry the goals the servos hold: a plant or bus that died (or
+//!   starved) while the gait walked on for the timeout holds targets some periods old, so the
+//!   gait goes back to its own state of those targets when one of the last [`REWIND_S`]
+//!   (0.3 s) is within [`START_TOLERANCE_RAD`] of them ([`Gait::restore`]), and walks on from
+//!   exactly what the servos hold; goals within [`RESUME_TOLERANCE_RAD`] (15 degrees) of its
+//!   targets but none of its states go on with its own state; only further off does it take
+//!   them up (taking up an old pose mid-swing settles it onto the plane: a measured 81-tick goal
+//!   step after a plant's restart). The timeout is a time, not a count of the gait's periods: the states come at
 //!   the bus's rate, whatever the gait's.
 //! - **Hold while the ik is silent** ([`Event::Joints`]): the servo states keep coming from the
 //!   bus when the ik between them is dead, so they cannot tell. The ik answers each foot target
@@ -67,9 +71,11 @@ use std::fmt;
 
 use hexapod_types::chain::KinematicChain;
 use hexapod_types::time::carried_origin;
-use hexapod_types::{FootTargets, ImuSample, MotionCommand, ServoStates, feet_flags};
+use hexapod_types::{FootTargets, ImuSample, LEGS, MotionCommand, ServoStates, feet_flags};
 
-use crate::gait::{Gait, GaitStats};
+use std::collections::VecDeque;
+
+use crate::gait::{Gait, GaitState, GaitStats, START_TOLERANCE_RAD};
 
 /// A command older than this at a tick means its source is gone: stop, nanoseconds.
 pub const COMMAND_TIMEOUT_NS: u64 = 500_000_000;
@@ -92,6 +98,9 @@ pub const JOINTS_ANSWER_NS: u64 = 10_000_000;
 /// and the gait goes on with its own state, rad (15 degrees, 51 AX-12A ticks). Further off (a
 /// world reset, a bus that sat the robot down), it takes the pose up.
 pub const RESUME_TOLERANCE_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
+/// How far back the core keeps the gait's states to go back to, seconds: the servo states'
+/// timeout and then some, for a plant or bus that died (or starved) that long behind the gait.
+pub const REWIND_S: f64 = 0.3;
 
 /// The ticks a take-up starts from: the goals the servos hold when the states know all 18 and
 /// their torque is on (a
@@ -289,6 +298,9 @@ pub struct GaitCore {
     held_for_states: bool,
     /// Holding because the ik's joint targets went silent (ended by their return).
     held_for_joints: bool,
+    /// The gait's states after its last walking ticks, oldest first, at most `rewind_len`.
+    history: VecDeque<GaitState>,
+    rewind_len: usize,
     stats: CoreStats,
 }
 
@@ -296,7 +308,10 @@ impl GaitCore {
     /// A core around `gait` (its configuration's rate is the tick period).
     pub fn new(gait: Gait) -> Self {
         let period_ns = (1e9 / gait.config().rate_hz).round() as u64;
+        let rewind_len = (REWIND_S * gait.config().rate_hz).ceil() as usize + 1;
         Self {
+            history: VecDeque::with_capacity(rewind_len),
+            rewind_len,
             period_ns,
             command: None,
             imu: None,
@@ -401,12 +416,38 @@ impl GaitCore {
         }
         if all_online {
             let feet = self.chain.feet_from_ticks(take_up_ticks(states));
-            let holds_ours =
-                resuming && goals_held(states) && self.gait.is_near(&feet, RESUME_TOLERANCE_RAD);
-            if !holds_ours {
+            let held = resuming && goals_held(states);
+            if held && self.rewind_to(&feet) {
+                // the gait is back at the targets the servos hold
+            } else if !(held && self.gait.is_near(&feet, RESUME_TOLERANCE_RAD)) {
                 self.gait.take_up(&feet);
+                self.history.clear();
             }
             self.started = true;
+        }
+    }
+
+    /// Goes back to the kept state whose targets are closest to `feet` (the servos' goals), when
+    /// one is within [`START_TOLERANCE_RAD`]: a plant or bus that died (or starved) behind the
+    /// gait holds targets some periods old, and walking on from those is walking on without a
+    /// step. True when a state matched (the newest: nothing to do).
+    fn rewind_to(&mut self, feet: &[[f64; 3]; LEGS]) -> bool {
+        let best = self
+            .history
+            .iter()
+            .enumerate()
+            .filter_map(|(i, st)| Some((i, self.gait.joint_distance(st.feet(), feet)?)))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((i, d)) if d <= START_TOLERANCE_RAD => {
+                if i + 1 < self.history.len() {
+                    let state = self.history[i];
+                    self.gait.restore(&state);
+                    self.history.truncate(i + 1);
+                }
+                true
+            }
+            _ => false,
         }
     }
 
@@ -515,6 +556,10 @@ impl GaitCore {
         let targets = self.gait.step(&cmd, imu.as_ref());
         let after = *self.gait.stats();
         self.report(&before, &after, &cmd, notices);
+        if self.history.len() == self.rewind_len {
+            self.history.pop_front();
+        }
+        self.history.push_back(self.gait.state());
         Publish { targets, origin_ns }
     }
 
@@ -1434,19 +1479,20 @@ mod restart_tests {
         }
     }
 
-    /// Servo states back after a hold, carrying goals a starved downstream applied 0 to 4 periods
-    /// late: the gait goes on with its own state (no take-up, the next targets one ordinary
-    /// period on from the held ones); goals far from its own (the world reset to a crouch
-    /// mid-walk) are taken up.
+    /// Servo states back after a hold, carrying the goals of targets a dead or starved
+    /// downstream applied 0 to 12 periods before the gait's latest: the gait goes back to the
+    /// state that published them (the next targets one ordinary period on from what the servos
+    /// hold, no take-up); goals near but not among its recent targets go on; goals far from
+    /// them all (the world reset to a crouch mid-walk) are taken up.
     #[test]
-    fn states_back_with_late_goals_go_on_and_far_goals_are_taken_up() {
-        for lag in 0..=4usize {
+    fn states_back_with_late_goals_rewind_and_far_goals_are_taken_up() {
+        for lag in 0..=12usize {
             for far in [false, true] {
                 let label = format!("goals {lag} periods late, far {far}");
                 let mut core = core_at(50.0);
                 let p = core.period_ns();
                 let mut t = T0;
-                let mut sent: Vec<FootTargets> = Vec::new();
+                let mut walked: Vec<FootTargets> = Vec::new();
                 let with_goals = |core: &GaitCore, feet: &[[f64; 3]; LEGS]| {
                     let ticks = ticks_for(core, feet);
                     let mut s = states(ticks);
@@ -1459,34 +1505,32 @@ mod restart_tests {
                     received_ns: t,
                 });
                 let mut largest: f64 = 0.0;
-                for _ in 0..150 {
+                for k in 0..160 {
                     core.handle(command([0.1, 0.0], 0.0, t));
                     let f = core
                         .handle(Event::Tick { now_ns: t })
                         .publish
                         .expect("started");
-                    if let Some(b) = sent.last() {
+                    if f.targets.flags == feet_flags::HOLDING {
+                        t += p;
+                        continue;
+                    }
+                    if let Some(b) = walked.last() {
                         largest = largest.max(feet_step(&b.feet_m, &f.targets.feet_m));
                     }
-                    sent.push(f.targets);
-                    let s = with_goals(&core, &sent[sent.len().saturating_sub(1 + lag)].feet_m);
-                    core.handle(Event::ServoStates {
-                        states: s,
-                        received_ns: t + 1,
-                    });
-                    t += p;
-                }
-                // 200 ms without states: a hold (after 100 ms of walking on)
-                for _ in 0..10 {
-                    core.handle(command([0.1, 0.0], 0.0, t));
-                    let f = core.handle(Event::Tick { now_ns: t }).publish.expect("on");
-                    sent.push(f.targets);
+                    walked.push(f.targets);
+                    // the states stop after tick 150 (a dead plant): 5 more walked, then a hold
+                    if k < 150 {
+                        core.handle(Event::ServoStates {
+                            states: with_goals(&core, &f.targets.feet_m),
+                            received_ns: t + 1,
+                        });
+                    }
                     t += p;
                 }
                 assert!(core.holding(), "{label}");
-                let held = *sent.last().expect("sent");
-                assert_eq!(held.flags, feet_flags::HOLDING, "{label}");
-                let taken = core.gait().stats().taken_up;
+                let stats = *core.gait().stats();
+                let holding = walked[walked.len() - 1 - lag];
                 let back = if far {
                     let mut crouch = *core.gait().feet();
                     for foot in &mut crouch {
@@ -1494,7 +1538,7 @@ mod restart_tests {
                     }
                     with_goals(&core, &crouch)
                 } else {
-                    with_goals(&core, &sent[sent.len() - 1 - lag].feet_m)
+                    with_goals(&core, &holding.feet_m)
                 };
                 core.handle(Event::ServoStates {
                     states: back,
@@ -1503,14 +1547,18 @@ mod restart_tests {
                 assert!(!core.holding(), "{label}");
                 core.handle(command([0.1, 0.0], 0.0, t));
                 let next = core.handle(Event::Tick { now_ns: t }).publish.expect("on");
+                let after = core.gait().stats();
                 if far {
-                    assert_eq!(core.gait().stats().taken_up, taken + 1, "{label}");
+                    assert_eq!(after.taken_up, stats.taken_up + 1, "{label}");
+                    assert_eq!(after.rewound, stats.rewound, "{label}");
                 } else {
-                    assert_eq!(core.gait().stats().taken_up, taken, "{label}: no take-up");
-                    let step = feet_step(&held.feet_m, &next.targets.feet_m);
+                    assert_eq!(after.taken_up, stats.taken_up, "{label}: no take-up");
+                    let rewound = u64::from(lag > 0);
+                    assert_eq!(after.rewound, stats.rewound + rewound, "{label}");
+                    let step = feet_step(&holding.feet_m, &next.targets.feet_m);
                     assert!(
                         step <= largest + 1e-9,
-                        "{label}: resumed with a step of {step} m (walking: {largest} m)"
+                        "{label}: resumed with a step of {step} m from what the servos hold (walking: {largest} m)"
                     );
                 }
             }

@@ -36,7 +36,7 @@ use hexapod_types::{
     FootTargets, GaitMode, ImuSample, LEGS, MotionCommand, RobotDescription, feet_flags, phase,
 };
 
-pub use start::START_TOLERANCE_RAD;
+pub use start::{GaitState, START_TOLERANCE_RAD};
 
 use crate::balance::gain_at_rate;
 use crate::config::{GaitConfig, GaitError};
@@ -76,6 +76,9 @@ pub struct GaitStats {
     pub moved_turn_rad: f64,
     /// Poses taken up from the servos ([`Gait::take_up`]).
     pub taken_up: u64,
+    /// Times the core went back to an earlier state ([`Gait::restore`]): the servos turned out
+    /// to hold older targets than the latest.
+    pub rewound: u64,
     /// Periods spent settling a taken-up pose onto the plane.
     pub settle_periods: u64,
 }

@@ -22,7 +22,9 @@
 //! - then the gait runs as always, and its stop behaviour (the legs back to the default stance
 //!   one at a time, by swings within the servos' limits) brings the feet to its stance.
 
-use hexapod_types::{FootTargets, LEGS, RobotDescription, phase};
+use hexapod_types::{FootTargets, GaitMode, LEGS, RobotDescription, phase};
+
+use crate::swing::Swing;
 
 use super::Gait;
 
@@ -30,6 +32,30 @@ use super::Gait;
 /// (4 degrees, 14 AX-12A ticks: a servo holding a leg's share of the robot lags by up to about
 /// 10 ticks at the compliance slope of 32).
 pub const START_TOLERANCE_RAD: f64 = 4.0 * std::f64::consts::PI / 180.0;
+
+/// What a control period changes in a [`Gait`] (a plain copy, a few hundred bytes): a core that
+/// keeps the last ones can go back to the one whose targets the servos turn out to hold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaitState {
+    mode: GaitMode,
+    height_m: f64,
+    floor: [f64; 2],
+    floor_seen: [f64; 2],
+    velocity: [f64; 2],
+    yaw_rate: f64,
+    feet: [[f64; 3]; LEGS],
+    swings: [Option<Swing>; LEGS],
+    settle: Option<[[f64; 3]; LEGS]>,
+    defaults: [[f64; 2]; LEGS],
+    quota: u8,
+}
+
+impl GaitState {
+    /// The feet of the targets this state published.
+    pub fn feet(&self) -> &[[f64; 3]; LEGS] {
+        &self.feet
+    }
+}
 
 impl Gait {
     /// The robot description the gait was built for.
@@ -51,16 +77,56 @@ impl Gait {
     /// Whether every joint of `feet` is within `tol_rad` of the gait's targets (false for a
     /// pose the legs cannot take).
     pub fn is_near(&self, feet: &[[f64; 3]; LEGS], tol_rad: f64) -> bool {
-        let tol = tol_rad;
-        (0..LEGS).all(|leg| {
-            match (
-                self.angles(leg, self.feet[leg]),
-                self.angles(leg, feet[leg]),
-            ) {
-                (Some(a), Some(b)) => (0..3).all(|j| (a[j] - b[j]).abs() <= tol),
-                _ => false,
+        self.joint_distance(&self.feet, feet)
+            .is_some_and(|d| d <= tol_rad)
+    }
+
+    /// The largest joint angle between two poses (the gait's planar leg model), rad; `None` when
+    /// a foot of either is out of reach.
+    pub fn joint_distance(&self, a: &[[f64; 3]; LEGS], b: &[[f64; 3]; LEGS]) -> Option<f64> {
+        let mut worst: f64 = 0.0;
+        for leg in 0..LEGS {
+            let (x, y) = (self.angles(leg, a[leg])?, self.angles(leg, b[leg])?);
+            for j in 0..3 {
+                worst = worst.max((x[j] - y[j]).abs());
             }
-        })
+        }
+        Some(worst)
+    }
+
+    /// The gait's motion state (everything a period changes, not its counters), to go back to
+    /// with [`Gait::restore`].
+    pub fn state(&self) -> GaitState {
+        GaitState {
+            mode: self.mode,
+            height_m: self.height_m,
+            floor: self.floor,
+            floor_seen: self.floor_seen,
+            velocity: self.velocity,
+            yaw_rate: self.yaw_rate,
+            feet: self.feet,
+            swings: self.swings,
+            settle: self.settle,
+            defaults: self.defaults,
+            quota: self.quota,
+        }
+    }
+
+    /// Goes back to a state [`Gait::state`] gave (of this gait: the description and
+    /// configuration are not in it); the counters go on.
+    pub fn restore(&mut self, state: &GaitState) {
+        self.mode = state.mode;
+        self.height_m = state.height_m;
+        self.floor = state.floor;
+        self.floor_seen = state.floor_seen;
+        self.velocity = state.velocity;
+        self.yaw_rate = state.yaw_rate;
+        self.feet = state.feet;
+        self.swings = state.swings;
+        self.settle = state.settle;
+        self.defaults = state.defaults;
+        self.quota = state.quota;
+        self.stats.rewound += 1;
     }
 
     /// Takes up the pose `feet` (body frame, from the servos) as the module docs say. Returns
