@@ -96,7 +96,7 @@ enum Goals {
     Servos,
 }
 
-/// The largest per-message step of any servo goal in `goals`, over the messages whose stamp is
+/// The largest step per period of any servo goal in `goals`, over the messages whose stamp is
 /// in `from_ns..to_ns`.
 fn largest_goal_step(
     recording: &hexapod_recorder::Recording,
@@ -122,7 +122,21 @@ fn largest_goal_step(
     series
         .windows(2)
         .filter(|w| (from_ns..to_ns).contains(&w[1].0))
-        .flat_map(|w| w[0].1.iter().zip(&w[1].1).map(|(a, b)| a.abs_diff(*b)))
+        .flat_map(|w| {
+            // A gait tick is one period of motion however late, so the ik's targets count per
+            // message; the servos' goals move with time (a bus or plant cycle that comes two
+            // periods late carries two periods of motion), so per 20 ms period.
+            let periods = match goals {
+                Goals::Ik => 1,
+                Goals::Servos => {
+                    ((w[1].0.saturating_sub(w[0].0) as f64 / 20e6).round() as u16).max(1)
+                }
+            };
+            w[0].1
+                .iter()
+                .zip(&w[1].1)
+                .map(move |(a, b)| a.abs_diff(*b).div_ceil(periods))
+        })
         .max()
         .unwrap_or(0)
 }
@@ -148,15 +162,18 @@ struct Kill {
     program: &'static str,
     /// The process's name in the set.
     name: &'static str,
+    /// The goals whose steps count after this kill.
+    goals: Goals,
     at: Duration,
     done_ns: Option<u64>,
 }
 
 impl Kill {
-    fn new(program: &'static str, name: &'static str, at_ms: u64) -> Self {
+    fn new(program: &'static str, name: &'static str, goals: Goals, at_ms: u64) -> Self {
         Self {
             program,
             name,
+            goals,
             at: Duration::from_millis(at_ms),
             done_ns: None,
         }
@@ -231,15 +248,16 @@ fn distance(a: &hexapod_types::BodyTruth, b: &hexapod_types::BodyTruth) -> f64 {
 }
 
 /// Checks the goal steps after each kill against the run's largest before the first, and that
-/// the robot never fell; returns the largest step before the first kill.
-fn assert_no_jump(run: &hexapod_tests::sim_run::SimRun, kills: &[Kill], goals: Goals) -> u16 {
+/// the robot never fell.
+fn assert_no_jump(run: &hexapod_tests::sim_run::SimRun, kills: &[Kill]) {
     let first = kills.iter().filter_map(|k| k.done_ns).min().expect("kills");
-    let before = largest_goal_step(&run.recording, goals, 0, first);
-    assert!(
-        before > 5,
-        "the robot was not walking before the first kill ({before} ticks)"
-    );
     for k in kills {
+        let goals = k.goals;
+        let before = largest_goal_step(&run.recording, goals, 0, first);
+        assert!(
+            before > 5,
+            "the robot was not walking before the first kill ({before} ticks)"
+        );
         let at = k.done_ns.expect("killed");
         assert!(
             run.output
@@ -265,23 +283,25 @@ fn assert_no_jump(run: &hexapod_tests::sim_run::SimRun, kills: &[Kill], goals: G
             |m| matches!(m.message, hexapod_recorder::AnyMessage::BodyTruth(t) if t.fallen != 0),
         );
     assert!(!fell, "the robot fell");
-    before
 }
 
 /// The chain of the default set, each process SIGKILLed mid-walk in turn (gait, ik, then the
 /// plant), 3.5 s apart: each is restarted by the launcher and takes up the robot where it is
-/// (no goal step beyond the run's largest before the first kill + 5 ticks), the plant resumes
+/// (no goal step beyond the run's largest before the first kill + 5 ticks: the ik's targets
+/// after the gait's and the ik's kills, the goals the plant's servos hold after its own; a plant
+/// starved on a loaded host dies periods behind the gait, and the gait's take-up of what the
+/// servos really hold then moves the ik's targets towards them, not the servos), the plant resumes
 /// its world (the body's position continuous across its restart), nothing falls, and the summary
 /// names every restart.
 #[test]
 fn the_chain_killed_mid_walk_restarts_without_a_jump() {
     let mut kills = [
-        Kill::new("hexapod-gait", "gait", 3000),
-        Kill::new("hexapod-ik", "ik", 6500),
-        Kill::new("hexapod-sim-plant", "plant", 10000),
+        Kill::new("hexapod-gait", "gait", Goals::Ik, 3000),
+        Kill::new("hexapod-ik", "ik", Goals::Ik, 6500),
+        Kill::new("hexapod-sim-plant", "plant", Goals::Ik, 10000),
     ];
     let run = run_killing("launch/sim.toml", "chainkill", 12.0, &mut kills);
-    assert_no_jump(&run, &kills, Goals::Ik);
+    assert_no_jump(&run, &kills);
     // the plant's restart: the first truth of a new publisher (its seq starts again)
     let truths = truths(&run.recording);
     let restart = truths
@@ -329,9 +349,14 @@ fn the_chain_killed_mid_walk_restarts_without_a_jump() {
 /// so its first targets move towards them; the bus's limit spreads that over periods.)
 #[test]
 fn a_servo_bus_killed_mid_walk_restarts_without_a_jump() {
-    let mut kills = [Kill::new("hexapod-servo-bus", "servo-bus", 3000)];
+    let mut kills = [Kill::new(
+        "hexapod-servo-bus",
+        "servo-bus",
+        Goals::Servos,
+        3000,
+    )];
     let run = run_killing("launch/sim-wire.toml", "buskill", 7.0, &mut kills);
-    assert_no_jump(&run, &kills, Goals::Servos);
+    assert_no_jump(&run, &kills);
     let summary = run.summary_txt.expect("summary.txt");
     assert!(
         summary

@@ -50,7 +50,7 @@
 //!   starved) while the gait walked on for the timeout holds targets some periods old, so the
 //!   gait goes back to its own state of those targets when one of the last [`REWIND_S`]
 //!   (0.3 s) is within [`START_TOLERANCE_RAD`] of them ([`Gait::restore`]), and walks on from
-//!   exactly what the servos hold; goals within [`RESUME_TOLERANCE_RAD`] (15 degrees) of its
+//!   exactly what the servos hold; goals within [`RESUME_TOLERANCE_RAD`] (30 degrees) of its
 //!   targets but none of its states go on with its own state; only further off does it take
 //!   them up (taking up an old pose mid-swing settles it onto the plane: a measured 81-tick goal
 //!   step after a plant's restart). The timeout is a time, not a count of the gait's periods: the states come at
@@ -93,11 +93,13 @@ pub const SERVO_STATES_TIMEOUT_NS: u64 = 100_000_000;
 /// ik has answered) mean the ik is down: the gait holds, nanoseconds.
 pub const JOINTS_ANSWER_NS: u64 = 10_000_000;
 /// After a hold for silent servo states, states whose goals put every joint within this angle
-/// of the gait's own targets mean the servos hold what the gait sent (or what it sent a few
-/// periods before: a starved plant or bus answers late, a measured 33 ticks behind a swing),
-/// and the gait goes on with its own state, rad (15 degrees, 51 AX-12A ticks). Further off (a
-/// world reset, a bus that sat the robot down), it takes the pose up.
-pub const RESUME_TOLERANCE_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
+/// of the gait's own targets (and none of its kept states) mean the servos hold roughly what the
+/// gait sent: a plant resumed from a snapshot written a few periods before it died, its goals
+/// then slewing towards the gait's held targets (a measured 63 ticks, 18 degrees, behind), and
+/// the gait goes on with its own state, the servos' goal limit closing the rest, rad (30
+/// degrees, 102 AX-12A ticks). Further off (a world reset, a bus that sat the robot down), it
+/// takes the pose up.
+pub const RESUME_TOLERANCE_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
 /// How far back the core keeps the gait's states to go back to, seconds: the servo states'
 /// timeout and then some, for a plant or bus that died (or starved) that long behind the gait.
 pub const REWIND_S: f64 = 0.3;
@@ -1483,12 +1485,14 @@ mod restart_tests {
     /// downstream applied 0 to 12 periods before the gait's latest: the gait goes back to the
     /// state that published them (the next targets one ordinary period on from what the servos
     /// hold, no take-up); goals near but not among its recent targets go on; goals far from
-    /// them all (the world reset to a crouch mid-walk) are taken up.
+    /// them all (the robot sat down meanwhile) are taken up.
     #[test]
     fn states_back_with_late_goals_rewind_and_far_goals_are_taken_up() {
         for lag in 0..=12usize {
-            for far in [false, true] {
-                let label = format!("goals {lag} periods late, far {far}");
+            // 0: the goals of a published target; 1: near one (a goal limit between two); 2: far
+            for case in 0..3 {
+                let far = case == 2;
+                let label = format!("goals {lag} periods late, case {case}");
                 let mut core = core_at(50.0);
                 let p = core.period_ns();
                 let mut t = T0;
@@ -1532,11 +1536,22 @@ mod restart_tests {
                 let stats = *core.gait().stats();
                 let holding = walked[walked.len() - 1 - lag];
                 let back = if far {
+                    // sat down: the feet drawn in and up by the body's weight on limp legs
                     let mut crouch = *core.gait().feet();
                     for foot in &mut crouch {
-                        foot[2] += 0.03;
+                        foot[0] *= 0.85;
+                        foot[1] *= 0.85;
+                        foot[2] += 0.05;
                     }
                     with_goals(&core, &crouch)
+                } else if case == 1 {
+                    // every foot 8 mm off the targets: none of the kept states, well within 30
+                    // degrees of the gait's own
+                    let mut off = holding.feet_m;
+                    for foot in &mut off {
+                        foot[0] += 0.008;
+                    }
+                    with_goals(&core, &off)
                 } else {
                     with_goals(&core, &holding.feet_m)
                 };
@@ -1553,8 +1568,11 @@ mod restart_tests {
                     assert_eq!(after.rewound, stats.rewound, "{label}");
                 } else {
                     assert_eq!(after.taken_up, stats.taken_up, "{label}: no take-up");
-                    let rewound = u64::from(lag > 0);
+                    let rewound = u64::from(lag > 0 && case == 0);
                     assert_eq!(after.rewound, stats.rewound + rewound, "{label}");
+                    if case == 1 {
+                        continue;
+                    }
                     let step = feet_step(&holding.feet_m, &next.targets.feet_m);
                     assert!(
                         step <= largest + 1e-9,
