@@ -44,7 +44,9 @@
 //!   [`SERVO_STATES_TIMEOUT_NS`] (100 ms, five periods at the default 50 Hz) after the latest
 //!   one holds: it publishes the last targets again with [`feet_flags::HOLDING`] (the body's
 //!   motion set to zero, no walking on blind), said once per silence
-//!   ([`Notice::ServoStatesSilent`]). The first servo states after the silence end the hold;
+//!   ([`Notice::ServoStatesSilent`]); when the last states carried the servos' goals, the hold
+//!   goes back to the gait's state of those targets first (it holds what the servos hold, not
+//!   the periods it walked on blind). The first servo states after the silence end the hold;
 //!   with all 18 online, the gait resumes from where they say the feet are (the same take-up as
 //!   at the start), unless they carry the goals the servos hold: a plant or bus that died (or
 //!   starved) while the gait walked on for the timeout holds targets some periods old, so the
@@ -300,6 +302,8 @@ pub struct GaitCore {
     held_for_states: bool,
     /// Holding because the ik's joint targets went silent (ended by their return).
     held_for_joints: bool,
+    /// The goals the latest servo states said the servos hold (all 18 online, torque on).
+    last_goals: Option<[u16; hexapod_types::JOINTS]>,
     /// The gait's states after its last walking ticks, oldest first, at most `rewind_len`.
     history: VecDeque<GaitState>,
     rewind_len: usize,
@@ -313,6 +317,7 @@ impl GaitCore {
         let rewind_len = (REWIND_S * gait.config().rate_hz).ceil() as usize + 1;
         Self {
             history: VecDeque::with_capacity(rewind_len),
+            last_goals: None,
             rewind_len,
             period_ns,
             command: None,
@@ -409,6 +414,7 @@ impl GaitCore {
         self.stats.servo_states += 1;
         self.states_at = Some(received_ns);
         let all_online = states.online.iter().all(|o| *o != 0);
+        self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
         let resuming = self.held_for_states;
         if resuming {
             // the downstream answers again: resume (from the servos' pose if it is known)
@@ -526,6 +532,11 @@ impl GaitCore {
         if older(self.states_at, SERVO_STATES_TIMEOUT_NS) && !self.held_for_states {
             self.held_for_states = true;
             notices.push(Notice::ServoStatesSilent);
+            // hold what the servos last said they hold, not what the gait planned blind since
+            if let Some(goals) = self.last_goals {
+                let feet = self.chain.feet_from_ticks(&goals);
+                self.rewind_to(&feet);
+            }
         }
         if older(self.unanswered_since, JOINTS_ANSWER_NS) && !self.held_for_joints {
             self.held_for_joints = true;
@@ -1481,104 +1492,124 @@ mod restart_tests {
         }
     }
 
-    /// Servo states back after a hold, carrying the goals of targets a dead or starved
-    /// downstream applied 0 to 12 periods before the gait's latest: the gait goes back to the
-    /// state that published them (the next targets one ordinary period on from what the servos
-    /// hold, no take-up); goals near but not among its recent targets go on; goals far from
-    /// them all (the robot sat down meanwhile) are taken up.
+    /// The plant dies while the gait walks on blind until the states' timeout: the hold holds
+    /// the targets whose goals the last states carried (not the blind ones). States back with the
+    /// goals of those or of targets up to 8 periods older (a plant resumed from an older
+    /// snapshot) take the gait back to the state that published them, and it walks on one
+    /// ordinary period from what the servos hold; goals newer than the held ones (a bus that
+    /// wrote once more after its last states) or near them go on without a take-up; goals far
+    /// from them all (the robot sat down meanwhile) are taken up.
     #[test]
-    fn states_back_with_late_goals_rewind_and_far_goals_are_taken_up() {
-        for lag in 0..=12usize {
-            // 0: the goals of a published target; 1: near one (a goal limit between two); 2: far
-            for case in 0..3 {
-                let far = case == 2;
-                let label = format!("goals {lag} periods late, case {case}");
-                let mut core = core_at(50.0);
-                let p = core.period_ns();
-                let mut t = T0;
-                let mut walked: Vec<FootTargets> = Vec::new();
-                let with_goals = |core: &GaitCore, feet: &[[f64; 3]; LEGS]| {
-                    let ticks = ticks_for(core, feet);
-                    let mut s = states(ticks);
-                    s.goal_ticks = ticks;
-                    s
-                };
-                let s0 = with_goals(&core, core.gait().feet());
-                core.handle(Event::ServoStates {
-                    states: s0,
-                    received_ns: t,
-                });
-                let mut largest: f64 = 0.0;
-                for k in 0..160 {
-                    core.handle(command([0.1, 0.0], 0.0, t));
-                    let f = core
-                        .handle(Event::Tick { now_ns: t })
-                        .publish
-                        .expect("started");
-                    if f.targets.flags == feet_flags::HOLDING {
-                        t += p;
-                        continue;
-                    }
-                    if let Some(b) = walked.last() {
-                        largest = largest.max(feet_step(&b.feet_m, &f.targets.feet_m));
-                    }
-                    walked.push(f.targets);
-                    // the states stop after tick 150 (a dead plant): 5 more walked, then a hold
-                    if k < 150 {
-                        core.handle(Event::ServoStates {
-                            states: with_goals(&core, &f.targets.feet_m),
-                            received_ns: t + 1,
-                        });
-                    }
+    fn the_hold_holds_what_the_servos_hold_and_states_back_rewind_to_their_goals() {
+        // what the servos hold when the states come back: the goals of the targets j periods
+        // before the last reported; of the first blind ones; 8 mm off the last reported; far
+        #[derive(Debug, Clone, Copy)]
+        enum Back {
+            Older(usize),
+            Newer,
+            Near,
+            Far,
+        }
+        let cases = (0..=8)
+            .map(Back::Older)
+            .chain([Back::Newer, Back::Near, Back::Far]);
+        for back in cases {
+            let label = format!("{back:?}");
+            let mut core = core_at(50.0);
+            let p = core.period_ns();
+            let mut t = T0;
+            let mut walked: Vec<FootTargets> = Vec::new();
+            let with_goals = |core: &GaitCore, feet: &[[f64; 3]; LEGS]| {
+                let ticks = ticks_for(core, feet);
+                let mut s = states(ticks);
+                s.goal_ticks = ticks;
+                s
+            };
+            let s0 = with_goals(&core, core.gait().feet());
+            core.handle(Event::ServoStates {
+                states: s0,
+                received_ns: t,
+            });
+            let mut largest: f64 = 0.0;
+            let mut held = None;
+            for k in 0..170 {
+                core.handle(command([0.1, 0.0], 0.0, t));
+                let f = core
+                    .handle(Event::Tick { now_ns: t })
+                    .publish
+                    .expect("started");
+                if f.targets.flags == feet_flags::HOLDING {
+                    held.get_or_insert(f.targets);
                     t += p;
+                    continue;
                 }
-                assert!(core.holding(), "{label}");
-                let stats = *core.gait().stats();
-                let holding = walked[walked.len() - 1 - lag];
-                let back = if far {
+                if let Some(b) = walked.last() {
+                    largest = largest.max(feet_step(&b.feet_m, &f.targets.feet_m));
+                }
+                walked.push(f.targets);
+                // the plant dies after answering tick 149
+                if k < 150 {
+                    core.handle(Event::ServoStates {
+                        states: with_goals(&core, &f.targets.feet_m),
+                        received_ns: t + 1,
+                    });
+                }
+                t += p;
+            }
+            assert!(core.holding(), "{label}");
+            assert!(
+                walked.len() > 151,
+                "{label}: walked on blind for the timeout"
+            );
+            let reported = walked[149];
+            let held = held.expect("held");
+            assert_eq!(
+                held.feet_m, reported.feet_m,
+                "{label}: holds what the servos hold"
+            );
+            let stats = *core.gait().stats();
+            let servos = match back {
+                Back::Older(j) => walked[149 - j].feet_m,
+                Back::Newer => walked[150].feet_m,
+                Back::Near => {
+                    let mut off = reported.feet_m;
+                    for foot in &mut off {
+                        foot[0] += 0.008;
+                    }
+                    off
+                }
+                Back::Far => {
                     // sat down: the feet drawn in and up by the body's weight on limp legs
-                    let mut crouch = *core.gait().feet();
+                    let mut crouch = reported.feet_m;
                     for foot in &mut crouch {
                         foot[0] *= 0.85;
                         foot[1] *= 0.85;
                         foot[2] += 0.05;
                     }
-                    with_goals(&core, &crouch)
-                } else if case == 1 {
-                    // every foot 8 mm off the targets: none of the kept states, well within 30
-                    // degrees of the gait's own
-                    let mut off = holding.feet_m;
-                    for foot in &mut off {
-                        foot[0] += 0.008;
-                    }
-                    with_goals(&core, &off)
-                } else {
-                    with_goals(&core, &holding.feet_m)
-                };
-                core.handle(Event::ServoStates {
-                    states: back,
-                    received_ns: t,
-                });
-                assert!(!core.holding(), "{label}");
-                core.handle(command([0.1, 0.0], 0.0, t));
-                let next = core.handle(Event::Tick { now_ns: t }).publish.expect("on");
-                let after = core.gait().stats();
-                if far {
-                    assert_eq!(after.taken_up, stats.taken_up + 1, "{label}");
-                    assert_eq!(after.rewound, stats.rewound, "{label}");
-                } else {
-                    assert_eq!(after.taken_up, stats.taken_up, "{label}: no take-up");
-                    let rewound = u64::from(lag > 0 && case == 0);
-                    assert_eq!(after.rewound, stats.rewound + rewound, "{label}");
-                    if case == 1 {
-                        continue;
-                    }
-                    let step = feet_step(&holding.feet_m, &next.targets.feet_m);
-                    assert!(
-                        step <= largest + 1e-9,
-                        "{label}: resumed with a step of {step} m from what the servos hold (walking: {largest} m)"
-                    );
+                    crouch
                 }
+            };
+            core.handle(Event::ServoStates {
+                states: with_goals(&core, &servos),
+                received_ns: t,
+            });
+            assert!(!core.holding(), "{label}");
+            core.handle(command([0.1, 0.0], 0.0, t));
+            let next = core.handle(Event::Tick { now_ns: t }).publish.expect("on");
+            let after = core.gait().stats();
+            let (taken, rewound) = match back {
+                Back::Older(j) => (0, u64::from(j > 0)),
+                Back::Newer | Back::Near => (0, 0),
+                Back::Far => (1, 0),
+            };
+            assert_eq!(after.taken_up, stats.taken_up + taken, "{label}");
+            assert_eq!(after.rewound, stats.rewound + rewound, "{label}");
+            if matches!(back, Back::Older(_) | Back::Newer) {
+                let step = feet_step(&servos, &next.targets.feet_m);
+                assert!(
+                    step <= largest + 1e-9,
+                    "{label}: resumed with a step of {step} m from what the servos hold (walking: {largest} m)"
+                );
             }
         }
     }
