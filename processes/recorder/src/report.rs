@@ -216,18 +216,20 @@ pub fn analyse_files(
                 why.to_string()
             });
         }
-        // A restarted recorder is handed the launcher's earlier events again (their service keeps
-        // a history for late subscribers), with their old stamps: they would open the file
-        // before the previous one ended. The file's span is that of everything else.
-        let live = || {
-            stream
-                .topics()
-                .iter()
-                .filter(|(topic, _)| topic.as_str() != hexapod_types::services::LAUNCH_EVENTS)
-                .map(|(_, t)| t)
+        // A restarted recorder is handed the last message of every service again (iceoryx2
+        // keeps it for late subscribers; the launcher's events keep 32), with their old stamps:
+        // they would open the file before the previous one ended. The file's span starts when
+        // its recorder did (its metadata), or at its first message if that is later.
+        let started = stream
+            .metadata()
+            .get("monotonic_ns_at_start")
+            .and_then(|v| v.parse::<u64>().ok());
+        let first = stream.topics().values().map(|t| t.first_ns).min();
+        let last = stream.topics().values().map(|t| t.last_ns).max();
+        let first = match (first, started, last) {
+            (Some(f), Some(s), Some(l)) => Some(f.max(s.min(l))),
+            _ => first,
         };
-        let first = live().map(|t| t.first_ns).min();
-        let last = live().map(|t| t.last_ns).max();
         spans.push((
             path.clone(),
             first.unwrap_or(0),

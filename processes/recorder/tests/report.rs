@@ -465,14 +465,30 @@ fn the_files_of_a_restarted_recorder_are_one_report() {
     let dir = tempfile::tempdir().expect("tempdir");
     let write = |name: &str, from: u64, to: u64| {
         let path = dir.path().join(name);
-        let mut rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+        let opts = RecorderOptions {
+            metadata: [(
+                "monotonic_ns_at_start".to_string(),
+                (BASE + from * 20 * MS).to_string(),
+            )]
+            .into(),
+            ..RecorderOptions::default()
+        };
+        let mut rec = Recorder::create(&path, opts).expect("create");
         if from > 0 {
-            // the launcher's events of the run so far, handed again to the restarted recorder
-            // with their old stamps: they do not open its file
-            let mut e = hexapod_types::LaunchEvent::default();
-            e.header = hdr(1, BASE + 100 * MS, 0);
+            // the launcher's events of the run so far and the last truth, handed again to the
+            // restarted recorder with their old stamps: they do not open its file
+            let e = hexapod_types::LaunchEvent {
+                header: hdr(1, BASE + 100 * MS, 0),
+                ..hexapod_types::LaunchEvent::default()
+            };
             rec.write(services::LAUNCH_EVENTS, &e.into(), 0)
                 .expect("write");
+            let b = BodyTruth {
+                header: hdr(500, BASE + 499 * 20 * MS, 0),
+                position_m: [0.499, 0.0, 0.09],
+                ..BodyTruth::default()
+            };
+            rec.write(services::SIM_TRUTH, &b.into(), 0).expect("write");
         }
         for i in from..to {
             let stamp = BASE + i * 20 * MS;
@@ -490,7 +506,7 @@ fn the_files_of_a_restarted_recorder_are_one_report() {
     let files = vec![write("run.mcap", 0, 500), write("run-1.mcap", 520, 1001)];
     let mut seen = 0;
     let r = hexapod_recorder::report::analyse_files(&files, |_| seen += 1).expect("read");
-    assert_eq!(seen, 982);
+    assert_eq!(seen, 983);
     assert!(close(r.duration_s, 20.0, 1e-9), "{}", r.duration_s);
     assert!(close(
         r.motion.achieved_distance_m.expect("truth"),
