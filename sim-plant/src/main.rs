@@ -9,15 +9,15 @@
 //! - `hexapod-sim-plant wire --pty PATH`: 18 AX-12A on a pseudo-terminal (PATH becomes a symlink
 //!   to its slave side) for servo-bus or any Dynamixel tool; `hexapod/sim/control` in,
 //!   `hexapod/sim/imu_raw` and `hexapod/sim/truth` out.
-//! - `--snapshot FILE` (both faces): the world is written to FILE after publish ticks (the core
-//!   says which) and,
-//!   when FILE holds one at start, resumed from it (`hexapod_sim_plant::snapshot`).
+//! - `--snapshot FILE` (both faces): the world is written to FILE at ticks that change it (the
+//!   core says which), before their outputs are published, and, when FILE holds one at start,
+//!   resumed from it (`hexapod_sim_plant::snapshot`).
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard, mpsc};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
@@ -206,94 +206,39 @@ fn build_plant(c: &Common) -> Result<(Plant, Start)> {
     })
 }
 
-/// Writes the core's snapshots on a thread of its own: a rename over the old file can wait for
-/// the disk (ext4 flushes the new file's data first), and the publishing loop must not wait with
-/// it. When the writer falls behind, only the newest snapshot waits (older ones are dropped). A
-/// failure (a full disk, a removed folder) comes back to the loop to report, when it starts and
-/// when it clears, not every tick.
+/// Writes the core's snapshots, before the outputs of the same tick are published: whatever a
+/// reader saw of the world, the file holds that or later, so a plant killed at any moment
+/// resumes no earlier than the last truth it published (with the writes on a thread of their
+/// own, a loaded host let the file fall periods behind, and the resumed body stepped back by
+/// more than a sample's motion). A failure (a full disk, a removed folder) is reported when it
+/// starts and when it clears, not every tick.
 struct Keeper {
-    slot: Arc<Slot>,
-    notes: mpsc::Receiver<Result<(), String>>,
-    writer: Option<std::thread::JoinHandle<()>>,
-    path: PathBuf,
-}
-
-/// The newest snapshot not yet written, and whether the loop has ended.
-#[derive(Default)]
-struct Slot {
-    next: Mutex<(Option<Snapshot>, bool)>,
-    wake: Condvar,
-}
-
-fn lock_slot(slot: &Slot) -> MutexGuard<'_, (Option<Snapshot>, bool)> {
-    // the writer only swaps an Option under the lock: a poisoned one is still consistent
-    slot.next
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
+    file: SnapshotFile,
+    failing: bool,
 }
 
 impl Keeper {
     fn start(path: &Path) -> Result<Self> {
-        let slot = Arc::new(Slot::default());
-        let (tx, notes) = mpsc::channel();
-        let file = SnapshotFile::new(path);
-        let writer = {
-            let slot = Arc::clone(&slot);
-            std::thread::Builder::new()
-                .name("snapshot".into())
-                .spawn(move || {
-                    let mut failing = false;
-                    loop {
-                        let next = {
-                            let mut g = lock_slot(&slot);
-                            while g.0.is_none() && !g.1 {
-                                g = slot
-                                    .wake
-                                    .wait(g)
-                                    .unwrap_or_else(std::sync::PoisonError::into_inner);
-                            }
-                            g.0.take()
-                        };
-                        // the loop has ended and the last snapshot is written
-                        let Some(snapshot) = next else { return };
-                        let result = file.store(&snapshot);
-                        if result.is_err() != failing {
-                            failing = result.is_err();
-                            let _ = tx.send(result.map_err(|e| e.to_string()));
-                        }
-                    }
-                })
-                .context("starting the snapshot writer")?
-        };
         Ok(Self {
-            slot,
-            notes,
-            writer: Some(writer),
-            path: path.to_path_buf(),
+            file: SnapshotFile::new(path),
+            failing: false,
         })
     }
 
-    fn keep(&mut self, ipc: &Ipc, snapshot: Snapshot) {
-        lock_slot(&self.slot).0 = Some(snapshot);
-        self.slot.wake.notify_one();
-        while let Ok(note) = self.notes.try_recv() {
-            match note {
-                Err(e) => ipc.fault(&format!(
-                    "snapshot: {e} (the world is not kept until this clears)"
-                )),
-                Ok(()) => eprintln!("[sim-plant] snapshot {} written again", self.path.display()),
-            }
+    fn keep(&mut self, ipc: &Ipc, snapshot: &Snapshot) {
+        let result = self.file.store(snapshot);
+        if result.is_err() == self.failing {
+            return;
         }
-    }
-}
-
-impl Drop for Keeper {
-    /// Writes what is pending (a clean stop keeps the last world too), then ends the writer.
-    fn drop(&mut self) {
-        lock_slot(&self.slot).1 = true;
-        self.slot.wake.notify_one();
-        if let Some(w) = self.writer.take() {
-            let _ = w.join();
+        self.failing = result.is_err();
+        match result {
+            Err(e) => ipc.fault(&format!(
+                "snapshot: {e} (the world is not kept until this clears)"
+            )),
+            Ok(()) => eprintln!(
+                "[sim-plant] snapshot {} written again",
+                self.file.path().display()
+            ),
         }
     }
 }
@@ -343,6 +288,10 @@ impl Out {
     }
 
     fn publish(&mut self, ipc: &Ipc, out: Output) {
+        // first the snapshot: it holds the world these outputs show
+        if let (Some(k), Some(s)) = (self.keeper.as_mut(), out.snapshot.as_ref()) {
+            k.keep(ipc, s);
+        }
         for f in &out.faults {
             ipc.fault(f);
         }
@@ -358,10 +307,6 @@ impl Out {
         }
         if let Err(e) = sent {
             ipc.fault(&format!("publish: {e}"));
-        }
-        // after the publishing: the snapshot holds the world these outputs showed
-        if let (Some(k), Some(s)) = (self.keeper.as_mut(), out.snapshot) {
-            k.keep(ipc, s);
         }
     }
 }

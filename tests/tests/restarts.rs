@@ -91,9 +91,9 @@ enum Goals {
     /// The ik's `hexapod/ik/joints`: the servos' goals where the plant applies them directly
     /// (the services face).
     Ik,
-    /// `ServoStates::goal_ticks`: the goals the servo-bus wrote to the servos (the wire set,
-    /// where the bus, not the ik, has the last word on each goal).
-    Servos,
+    /// The ik's targets the servos received: those published while servo states came (a plant
+    /// or bus that is down applies none; the ones it missed are no step of the servos).
+    Applied,
 }
 
 /// The largest step per period of any servo goal in `goals`, over the messages whose stamp is
@@ -104,39 +104,39 @@ fn largest_goal_step(
     from_ns: u64,
     to_ns: u64,
 ) -> u16 {
+    // The servo states' silences: from the last states before a gap of over 100 ms to the first
+    // after it (a plant or bus down).
+    let states: Vec<u64> = recording
+        .messages
+        .iter()
+        .filter_map(|m| match m.message {
+            hexapod_recorder::AnyMessage::ServoStates(s) => Some(s.header.stamp_ns),
+            _ => None,
+        })
+        .collect();
+    let silences: Vec<(u64, u64)> = states
+        .windows(2)
+        .filter(|w| w[1] - w[0] > 100_000_000)
+        .map(|w| (w[0], w[1]))
+        .collect();
+    let applied = |t: u64| !silences.iter().any(|(a, b)| (*a..*b).contains(&t));
     let series: Vec<(u64, [u16; 18])> = recording
         .messages
         .iter()
-        .filter_map(|m| match (goals, m.message) {
-            (Goals::Ik, hexapod_recorder::AnyMessage::JointTargets(j)) => {
-                Some((j.header.stamp_ns, j.goal_ticks))
-            }
-            (Goals::Servos, hexapod_recorder::AnyMessage::ServoStates(s))
-                if s.goal_ticks.iter().all(|g| *g != 0) =>
+        .filter_map(|m| match m.message {
+            hexapod_recorder::AnyMessage::JointTargets(j)
+                if matches!(goals, Goals::Ik) || applied(j.header.stamp_ns) =>
             {
-                Some((s.header.stamp_ns, s.goal_ticks))
+                Some((j.header.stamp_ns, j.goal_ticks))
             }
             _ => None,
         })
         .collect();
+    // a gait tick is one period of motion however late: per message
     series
         .windows(2)
         .filter(|w| (from_ns..to_ns).contains(&w[1].0))
-        .flat_map(|w| {
-            // A gait tick is one period of motion however late, so the ik's targets count per
-            // message; the servos' goals move with time (a bus or plant cycle that comes two
-            // periods late carries two periods of motion), so per 20 ms period.
-            let periods = match goals {
-                Goals::Ik => 1,
-                Goals::Servos => {
-                    ((w[1].0.saturating_sub(w[0].0) as f64 / 20e6).round() as u16).max(1)
-                }
-            };
-            w[0].1
-                .iter()
-                .zip(&w[1].1)
-                .map(move |(a, b)| a.abs_diff(*b).div_ceil(periods))
-        })
+        .flat_map(|w| w[0].1.iter().zip(&w[1].1).map(|(a, b)| a.abs_diff(*b)))
         .max()
         .unwrap_or(0)
 }
@@ -144,8 +144,9 @@ fn largest_goal_step(
 /// A scenario that walks straight on at one speed for `walk_s` seconds after a second of standing,
 /// so every part of the walk after its start is like every other (the run's largest goal step
 /// before the first kill is the clean reference for the windows after each kill).
-fn steady_walk(dir: &std::path::Path, walk_s: f64) -> std::path::PathBuf {
-    let path = dir.join(format!("steady-walk-{}.toml", std::process::id()));
+fn steady_walk(dir: &std::path::Path, tag: &str, walk_s: f64) -> std::path::PathBuf {
+    // one file per test: the tests of this file run at once
+    let path = dir.join(format!("steady-walk-{}-{tag}.toml", std::process::id()));
     let text = format!(
         "name = \"steady walk\"\n\
          description = \"stand, then walk forward at 0.05 m/s\"\n\
@@ -187,7 +188,7 @@ fn run_killing(
     walk_s: f64,
     kills: &mut [Kill],
 ) -> hexapod_tests::sim_run::SimRun {
-    let scenario = steady_walk(&std::env::temp_dir(), walk_s);
+    let scenario = steady_walk(&std::env::temp_dir(), tag, walk_s);
     let mut remote_at = None;
     let run = run_set_with(
         set,
@@ -286,19 +287,18 @@ fn assert_no_jump(run: &hexapod_tests::sim_run::SimRun, kills: &[Kill]) {
 }
 
 /// The chain of the default set, each process SIGKILLed mid-walk in turn (gait, ik, then the
-/// plant), 3.5 s apart: each is restarted by the launcher and takes up the robot where it is
-/// (no goal step beyond the run's largest before the first kill + 5 ticks: the ik's targets
-/// after the gait's and the ik's kills, the goals the plant's servos hold after its own; a plant
-/// starved on a loaded host dies periods behind the gait, and the gait's take-up of what the
-/// servos really hold then moves the ik's targets towards them, not the servos), the plant resumes
-/// its world (the body's position continuous across its restart), nothing falls, and the summary
-/// names every restart.
+/// plant), 3.5 s apart: each is restarted by the launcher and takes up the robot where it is (no
+/// goal step beyond the run's largest before the first kill + 5 ticks: every ik target after
+/// the gait's and the ik's kills; after the plant's, the targets the plant received, since those
+/// published while it was down reach no servo), the plant resumes its world (the body's position
+/// continuous across its restart, the sim time going on), nothing falls, and the summary names
+/// every restart.
 #[test]
 fn the_chain_killed_mid_walk_restarts_without_a_jump() {
     let mut kills = [
         Kill::new("hexapod-gait", "gait", Goals::Ik, 3000),
         Kill::new("hexapod-ik", "ik", Goals::Ik, 6500),
-        Kill::new("hexapod-sim-plant", "plant", Goals::Ik, 10000),
+        Kill::new("hexapod-sim-plant", "plant", Goals::Applied, 10000),
     ];
     let run = run_killing("launch/sim.toml", "chainkill", 12.0, &mut kills);
     assert_no_jump(&run, &kills);
@@ -342,17 +342,16 @@ fn the_chain_killed_mid_walk_restarts_without_a_jump() {
     }
 }
 
-/// The servo-bus of the wire set SIGKILLed mid-walk: the gait holds while the servo states are
-/// silent, the restarted bus goes on from the goals the servos hold (read once at its start),
-/// and the goals the servos get never jump. (The ik's targets may: a bus starved on a loaded
-/// host lags the gait by its speed limit, and the gait takes up the goals the servos really hold,
-/// so its first targets move towards them; the bus's limit spreads that over periods.)
+/// The servo-bus of the wire set SIGKILLed mid-walk: the gait holds what the servos hold while
+/// the servo states are silent, the restarted bus goes on from the goals the servos hold (read
+/// once at its start), and the targets the servos receive never step further than in the walk
+/// before.
 #[test]
 fn a_servo_bus_killed_mid_walk_restarts_without_a_jump() {
     let mut kills = [Kill::new(
         "hexapod-servo-bus",
         "servo-bus",
-        Goals::Servos,
+        Goals::Applied,
         3000,
     )];
     let run = run_killing("launch/sim-wire.toml", "buskill", 7.0, &mut kills);
