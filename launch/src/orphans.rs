@@ -211,6 +211,9 @@ pub fn find_orphans(whose: Whose) -> Vec<Orphan> {
     )
 }
 
+/// How many times the guard looks for what its launcher left.
+const GUARD_ROUNDS: usize = 3;
+
 /// What [`stop`] did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Stopped {
@@ -319,9 +322,22 @@ pub fn guard_main() -> Option<u8> {
     while launcher.is_running() {
         std::thread::sleep(POLL);
     }
-    let orphans = find_orphans(Whose::Of(launcher));
-    if !orphans.is_empty() {
-        let s = stop(&orphans, true, Duration::from_millis(grace));
+    // A child dying of its parent-death signal may not be gone at the first look, and what it
+    // started is found only once it is (seen on a loaded host: a shell's background child
+    // outlived the first round): look again until a look finds nothing, a few times at most.
+    let mut total = Stopped::default();
+    for round in 0..GUARD_ROUNDS {
+        let orphans = find_orphans(Whose::Of(launcher));
+        if orphans.is_empty() {
+            break;
+        }
+        // after the first round nothing is fresh: whatever is left gets SIGTERM too
+        let s = stop(&orphans, round == 0, Duration::from_millis(grace));
+        total.terminated += s.terminated;
+        total.killed += s.killed;
+    }
+    if total.terminated + total.killed > 0 {
+        let s = total;
         // The launcher's terminal may be gone too.
         let _ = std::io::Write::write_all(
             &mut std::io::stderr(),

@@ -578,7 +578,7 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
     let sim = dry("sim.toml", &[]);
     for want in [
         "hexapod-record -o ".to_string(),
-        "/run.mcap\n".to_string(),
+        "/run.mcap --flush-ms 250\n".to_string(),
         "hexapod-gait --rate 50".to_string(),
         "hexapod-ik".to_string(),
         "hexapod-sim-plant services".to_string(),
