@@ -102,6 +102,11 @@ fn sim_set_ends_by_itself_and_records_every_service() {
         summary.contains("Run summary:") && summary.contains("walked"),
         "{summary}"
     );
+    // nothing restarted, and the floor step carried the body without resetting the world
+    assert!(
+        summary.contains("restarts   no restarts") && !summary.contains("was reset"),
+        "{summary}"
+    );
     assert!(
         r.output.contains("Run summary:"),
         "the summary was not printed"

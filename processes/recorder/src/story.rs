@@ -154,6 +154,7 @@ struct TruthAcc {
     position_m: [f64; 3],
     sim_time_s: f64,
     seq: u64,
+    floor_rpy_rad: [f64; 3],
 }
 
 /// Gathers the [`Story`] message by message.
@@ -249,12 +250,20 @@ impl StoryAcc {
             position_m: t.position_m,
             sim_time_s: t.sim_time_s,
             seq: t.header.seq,
+            floor_rpy_rad: t.floor_rpy_rad,
         };
         let Some(prev) = self.truth.replace(now) else {
             return true;
         };
         let d = [0, 1, 2].map(|i| now.position_m[i] - prev.position_m[i]);
-        let jump = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        // A floor step turns the floor about the world's origin and carries the standing body
+        // with it (0.09 m for a 10 degree step half a metre out): moved, not put there.
+        let floor_moved = now.floor_rpy_rad != prev.floor_rpy_rad;
+        let jump = if floor_moved {
+            0.0
+        } else {
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        };
         let back = now.sim_time_s < prev.sim_time_s;
         // A new publisher numbers from 1 again: the truth's process was started anew, and the
         // restart the launcher told of between the two truths was its.
@@ -427,6 +436,39 @@ mod tests {
                 "gait: exit code 3; restarted 0.25 s later (restart 1 of 1)",
                 "gait: exit code 3; no restarts left: gave up",
             ]
+        );
+    }
+
+    /// A floor step carries the body 9 cm with the floor (half a metre out, 10 degrees): no
+    /// reset, and it counts as motion; the same jump on a still floor, or the sim time going
+    /// back, is a reset.
+    #[test]
+    fn a_floor_step_moves_the_body_but_resets_nothing() {
+        let truth = |seq: u64, sim: f64, z: f64, roll_deg: f64| BodyTruth {
+            header: hexapod_types::Header {
+                seq,
+                ..hexapod_types::Header::default()
+            },
+            sim_time_s: sim,
+            position_m: [0.5, 0.0, z],
+            floor_rpy_rad: [roll_deg.to_radians(), 0.0, 0.0],
+            ..BodyTruth::default()
+        };
+        let mut a = StoryAcc::default();
+        assert!(a.truth(S, &truth(1, 1.0, 0.09, 0.0)));
+        assert!(a.truth(S + S / 100, &truth(2, 1.01, 0.18, 10.0)), "carried");
+        assert!(a.truth(S + S / 50, &truth(3, 1.02, 0.181, 10.0)));
+        assert!(!a.truth(2 * S, &truth(4, 1.03, 0.27, 10.0)), "put there");
+        assert!(
+            !a.truth(3 * S, &truth(5, 0.01, 0.27, 10.0)),
+            "time went back"
+        );
+        let s = a.finish(&|ns| ns as f64 / 1e9);
+        let lines: Vec<String> = s.lines().into_iter().map(|l| l.1).collect();
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        assert!(
+            lines.iter().all(|l| l.contains("was reset at")),
+            "{lines:?}"
         );
     }
 
