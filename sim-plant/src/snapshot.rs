@@ -875,31 +875,10 @@ mod tests {
         }
     }
 
-    /// A folder of the test's own, removed when the test ends, pass or fail.
-    struct TempDir(PathBuf);
-
-    impl TempDir {
-        fn new(tag: &str) -> Self {
-            let dir = std::env::temp_dir().join(format!(
-                "hexapod-sim-plant-snapshot-{}-{tag}",
-                std::process::id()
-            ));
-            let _ = std::fs::remove_dir_all(&dir);
-            std::fs::create_dir_all(&dir).expect("temp dir");
-            Self(dir)
-        }
-    }
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-
     #[test]
     fn the_file_is_replaced_whole_missing_is_none_and_malformed_is_an_error() {
-        let temp = TempDir::new("file");
-        let dir = &temp.0;
+        let temp = tempfile::tempdir().expect("temp dir");
+        let dir = temp.path();
         let file = SnapshotFile::new(dir.join("plant-snapshot.json"));
         assert!(matches!(file.load(), Ok(None)), "missing: a first start");
         let (_, mut p, _) = plant_and_json();

@@ -6,7 +6,7 @@
 // Test code: a failed step is a failed test.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use hexapod_sim_plant::{Plant, PlantConfig, SnapshotFile};
@@ -20,27 +20,6 @@ use nix::sys::signal::Signal;
 const LIMIT: Duration = Duration::from_secs(60);
 /// The plant's default publish period (`--rate-hz 100`).
 const PERIOD_S: f64 = 0.01;
-
-/// A folder of the test's own, removed when the test ends, pass or fail.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!(
-            "hexapod-sim-plant-restart-{}-{tag}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        Self(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 fn plant(domain: &TestDomain, snapshot: &Path) -> Proc {
     let mut cmd = domain.command(env!("CARGO_BIN_EXE_hexapod-sim-plant"));
@@ -76,8 +55,8 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 #[test]
 fn a_plant_killed_and_restarted_resumes_its_world_from_the_snapshot() {
     let domain = TestDomain::new("plant-restart");
-    let dir = TempDir::new("resume");
-    let file = dir.0.join("plant-snapshot.json");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let file = dir.path().join("plant-snapshot.json");
     let mut first = plant(&domain, &file);
     let ipc = Ipc::open("test", &domain).expect("test node");
     let truth = ipc
@@ -207,14 +186,14 @@ const BAD: &[u8] = b"{\"format\":\"hexapod-sim-plant snapshot\",\"version\":1,\"
 #[test]
 fn a_malformed_snapshot_is_reported_and_the_world_starts_fresh() {
     let domain = TestDomain::new("plant-badsnap");
-    let dir = TempDir::new("malformed");
-    let file = dir.0.join("plant-snapshot.json");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let file = dir.path().join("plant-snapshot.json");
     std::fs::write(&file, BAD).expect("write");
     let p = plant(&domain, &file);
     // the fault line's end (the banner ends in `world reset` too)
     let line = p.wait_for_line("): world reset", Duration::from_secs(20));
     assert!(line.contains("refused"), "{line}");
-    let aside = dir.0.join("plant-snapshot.json.refused");
+    let aside = dir.path().join("plant-snapshot.json.refused");
     assert!(line.contains(&aside.display().to_string()), "{line}");
     assert_eq!(
         std::fs::read(&aside).expect("the refused snapshot put aside"),
