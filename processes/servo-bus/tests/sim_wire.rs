@@ -110,15 +110,7 @@ fn drive_through_the_wire(tag: &str, arbotix: bool) {
         followed,
         "positions did not follow: goal {goal:?}, last reported {last:?}"
     );
-    bus.signal(nix::sys::signal::Signal::SIGINT);
-    assert!(
-        bus.wait(Duration::from_secs(15)).success(),
-        "{}",
-        bus.output()
-    );
-    sim.signal(nix::sys::signal::Signal::SIGTERM);
-    sim.wait(Duration::from_secs(15));
-    let _ = std::fs::remove_dir_all(&dir);
+    stop_bus_then_sim(&mut bus, &mut sim, &dir);
 }
 
 #[test]
@@ -266,15 +258,21 @@ fn restart_through_the_wire(tag: &str, arbotix: bool) {
             later.present_ticks
         );
     }
-    second.signal(nix::sys::signal::Signal::SIGINT);
+    stop_bus_then_sim(&mut second, &mut sim, &dir);
+}
+
+/// Stops the bus (SIGINT: it sits the robot down and exits cleanly), then the sim, and removes
+/// the test's folder.
+fn stop_bus_then_sim(bus: &mut Proc, sim: &mut Proc, dir: &Path) {
+    bus.signal(nix::sys::signal::Signal::SIGINT);
     assert!(
-        second.wait(Duration::from_secs(15)).success(),
+        bus.wait(Duration::from_secs(15)).success(),
         "{}",
-        second.output()
+        bus.output()
     );
     sim.signal(nix::sys::signal::Signal::SIGTERM);
     sim.wait(Duration::from_secs(15));
-    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
