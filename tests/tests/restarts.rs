@@ -309,16 +309,27 @@ fn the_chain_killed_mid_walk_restarts_without_a_jump() {
         .position(|w| w[1].header.seq < w[0].header.seq)
         .expect("truths of the restarted plant");
     let (last, first) = (&truths[restart], &truths[restart + 1]);
-    let first_kill = kills[0].done_ns.expect("killed");
-    let clean = truths[..restart]
+    // the clean walk: every sample of the steady walk outside the 3 s after each kill
+    let walk_from = kills[0]
+        .done_ns
+        .expect("killed")
+        .saturating_sub(1_500_000_000);
+    let disturbed = |ns: u64| {
+        kills
+            .iter()
+            .filter_map(|k| k.done_ns)
+            .any(|at| (at..at + 3_000_000_000).contains(&ns))
+    };
+    let clean = truths
         .windows(2)
-        .filter(|w| w[1].header.stamp_ns < first_kill)
+        .filter(|w| w[1].header.seq > w[0].header.seq)
+        .filter(|w| w[1].header.stamp_ns >= walk_from && !disturbed(w[1].header.stamp_ns))
         .map(|w| distance(&w[0], &w[1]))
         .fold(0.0, f64::max);
     let across = distance(last, first);
     eprintln!(
         "body truth: {across:.5} m across the plant's restart (sim time {:.3} -> {:.3} s), \
-         largest step per sample before {clean:.5} m",
+         largest step per sample of the clean walk {clean:.5} m",
         last.sim_time_s, first.sim_time_s
     );
     assert!(
