@@ -138,6 +138,20 @@ fn commands_received(rec: &Recording, feet: &[FootTargets]) -> Vec<Option<Motion
 
 /// The recorded servo states, by publish stamp (the gait takes them as they arrive: its start
 /// and its hold while they are silent are its core's rules).
+/// The publish stamps of the ik's joint targets, in order.
+fn joint_stamps(rec: &Recording) -> Vec<u64> {
+    let mut v: Vec<u64> = rec
+        .messages
+        .iter()
+        .filter_map(|m| match m.message {
+            AnyMessage::JointTargets(j) => Some(j.header.stamp_ns),
+            _ => None,
+        })
+        .collect();
+    v.sort_unstable();
+    v
+}
+
 fn servo_states(rec: &Recording) -> Vec<ServoStates> {
     let mut v: Vec<ServoStates> = rec
         .messages
@@ -276,6 +290,8 @@ fn replay_gait(
     let imu = imu_samples(rec);
     let servos = servo_states(rec);
     let mut servos_fed = 0;
+    let joints = joint_stamps(rec);
+    let mut joints_fed = 0;
     let gait = Gait::new(desc, GaitConfig::at_rate(50.0)).map_err(|e| e.to_string())?;
     let mut core = GaitCore::new(gait);
     let pre_roll = pre_roll_ticks(feet, core.period_ns());
@@ -313,6 +329,12 @@ fn replay_gait(
             })
             .collect();
         servos_fed = n;
+        // the ik's answers the process found at this tick (it looks only at ticks)
+        let n = joints.partition_point(|t| *t < now_ns);
+        let answered = (n > joints_fed).then_some(Event::Joints {
+            received_ns: now_ns,
+        });
+        joints_fed = n;
         let cands = imu_candidates(&imu, now_ns);
         let mut hit = None;
         for (i, cand) in cands.iter().enumerate() {
@@ -324,6 +346,7 @@ fn replay_gait(
                     sample: s,
                     received_ns: s.header.stamp_ns,
                 }))
+                .chain(answered)
                 .collect();
             let mut c = core.clone();
             for e in &events {
@@ -346,9 +369,14 @@ fn replay_gait(
         }
         let Some((i, c, events, ran, used)) = hit else {
             let mut c = core.clone();
-            states.iter().copied().chain(command).for_each(|e| {
-                c.handle(e);
-            });
+            states
+                .iter()
+                .copied()
+                .chain(command)
+                .chain(answered)
+                .for_each(|e| {
+                    c.handle(e);
+                });
             let ran = c.effective_command(now_ns).0;
             let (p, _) = c.on_tick(now_ns);
             return Err(format!(
