@@ -1,5 +1,6 @@
 //! A small, controllable child for the launcher's own tests: it prints, exits, crashes, ignores
-//! SIGTERM, publishes or only subscribes on a service, so the tests need none of the real processes.
+//! SIGTERM, publishes or only subscribes on a service, takes the terminal like a teleop, so the
+//! tests need none of the real processes.
 //!
 //! An example rather than a `[[bin]]`: `cargo test -p hexapod-launch` builds it with the tests,
 //! while release builds, `cargo install` and scripts/install-beaglebone never see it. The tests
@@ -8,7 +9,8 @@
 //! nor the binary of that name older builds left next to the launcher (which the launcher
 //! would find before PATH) is ever taken for it.
 
-use std::io::Write;
+use std::io::{Read, Write};
+use std::os::fd::AsFd;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -80,6 +82,15 @@ enum Mode {
         /// Ask about the controlling terminal (/dev/tty) instead of stdin.
         #[arg(long)]
         tty: bool,
+    },
+    /// Take the terminal on stdin like a teleop: raw mode, `screen: raw`, then a status line
+    /// redrawn with `\r` every 0.1 s until a key arrives (or --for-ms), `screen: done`, exit 0.
+    Screen {
+        #[arg(long, default_value_t = 20_000)]
+        for_ms: u64,
+        /// Exit without restoring the terminal's mode, as a crashed teleop would.
+        #[arg(long)]
+        leave_raw: bool,
     },
 }
 
@@ -184,6 +195,42 @@ fn main() -> anyhow::Result<()> {
             };
             let ours = nix::unistd::getpgrp();
             println!("foreground: {}", owner == Some(ours));
+        }
+        Mode::Screen { for_ms, leave_raw } => {
+            use nix::sys::termios::{self, SetArg, SpecialCharacterIndices};
+            let mut tty = std::fs::File::from(std::io::stdin().as_fd().try_clone_to_owned()?);
+            let saved = termios::tcgetattr(&tty)?;
+            let mut raw = saved.clone();
+            termios::cfmakeraw(&mut raw);
+            // A read returns after 0.1 s without a key: the status line's refresh.
+            raw.control_chars[SpecialCharacterIndices::VMIN as usize] = 0;
+            raw.control_chars[SpecialCharacterIndices::VTIME as usize] = 1;
+            termios::tcsetattr(&tty, SetArg::TCSANOW, &raw)?;
+            let mut out = std::io::stdout().lock();
+            write!(out, "screen: raw\r\n")?;
+            out.flush()?;
+            let start = Instant::now();
+            let mut key = [0u8; 1];
+            let mut n = 0u64;
+            let got = loop {
+                n += 1;
+                write!(out, "\rstatus {n} ")?;
+                out.flush()?;
+                if tty.read(&mut key)? == 1 {
+                    break Some(key[0]);
+                }
+                if start.elapsed() >= Duration::from_millis(for_ms) {
+                    break None;
+                }
+            };
+            match got {
+                Some(k) => write!(out, "\r\nscreen: done (key {})\r\n", k.escape_ascii())?,
+                None => write!(out, "\r\nscreen: done (no key)\r\n")?,
+            }
+            out.flush()?;
+            if !leave_raw {
+                termios::tcsetattr(&tty, SetArg::TCSANOW, &saved)?;
+            }
         }
     }
     Ok(())

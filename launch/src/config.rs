@@ -121,7 +121,8 @@ pub struct ProcessEntry {
     #[serde(default)]
     pub ends_set: bool,
     /// Owns the terminal: stdin, the foreground (so keys and Ctrl-C reach it) and, when the
-    /// launcher's stdout is a terminal, its own unprefixed output (keyboard teleop). Default false.
+    /// launcher's stdout is a terminal, its own unprefixed output (keyboard teleop); nothing else
+    /// is written on the terminal while it runs ([`crate::console`]). Default false.
     #[serde(default)]
     pub terminal: bool,
 }

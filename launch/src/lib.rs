@@ -7,6 +7,8 @@
 //!   without processes.
 //! - [`run`]: the shell that carries them out: spawns children in their own process groups,
 //!   prefixes and logs their output, reaps them, turns SIGINT/SIGTERM into a stop.
+//! - [`console`]: who writes on the terminal: nothing but the owner while a `terminal = true`
+//!   process has its screen there, then a short report of what happened meanwhile.
 //! - [`events`]: the launcher's own events on `hexapod/launch/events` (a history for late
 //!   subscribers) and the publisher count that service readiness waits for.
 //! - [`cleanup`]: removes iceoryx2 resources that dead processes of a domain left behind.
@@ -19,6 +21,7 @@
 
 pub mod cleanup;
 pub mod config;
+pub mod console;
 pub mod events;
 pub mod orphans;
 pub mod run;

@@ -139,16 +139,18 @@ fn launch(args: &Args, signals: &Signals) -> anyhow::Result<u8> {
         return Ok(0);
     }
     run::create_run_dir(&run_dir)?;
+    // Before the first message, so that launch.log has every one.
+    run::open_launch_log(&run_dir);
     for (i, dir) in plan.make_dirs.iter().enumerate() {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("`make_dirs[{i}]`: cannot create {}", dir.display()))?;
     }
-    eprintln!(
-        "[launch] {}: {} process(es), domain `{domain}`, logs in {}",
+    run::note(&format!(
+        "{}: {} process(es), domain `{domain}`, logs in {}",
         args.file.display(),
         plan.processes.len(),
         run_dir.display()
-    );
+    ));
     let opts = RunOptions {
         domain,
         run_dir,

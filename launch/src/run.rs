@@ -13,7 +13,9 @@
 //!   ([`orphans`]); children are spawned from the main thread only, the one the parent-death
 //!   signal is tied to.
 //! - Each output line is printed as `[name] line` (stdout to stdout, stderr to stderr) and
-//!   appended to `<run_dir>/<name>.log` by one thread per pipe.
+//!   appended to `<run_dir>/<name>.log` by one thread per pipe. All of the launcher's output
+//!   goes through [`console`], which keeps it off the terminal while a `terminal = true`
+//!   process has its screen there, and says afterwards what happened meanwhile.
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -37,6 +39,7 @@ use nix::unistd::Pid;
 
 use crate::cleanup;
 use crate::config::{Plan, ProcessPlan, Readiness};
+use crate::console::{self, Stream};
 use crate::events::{CountError, Events};
 use crate::orphans;
 use crate::supervisor::{Action, Event, ExitKind, Outcome, Policy, Supervisor};
@@ -393,18 +396,15 @@ impl Sink {
                         line.push(b'\n');
                     }
                     // One write per line, so lines of different writers on one terminal do
-                    // not interleave. Output failures (a closed terminal) must not stop the
-                    // pump: the child would block on a full pipe.
+                    // not interleave; none while another process owns the terminal. Output
+                    // failures (a closed terminal) must not stop the pump: the child would
+                    // block on a full pipe.
                     tagged.clear();
                     tagged.extend_from_slice(self.prefix.as_bytes());
                     tagged.extend_from_slice(&line);
-                    if to_stderr {
-                        let _ = std::io::stderr().lock().write_all(&tagged);
-                    } else {
-                        let mut o = std::io::stdout().lock();
-                        let _ = o.write_all(&tagged);
-                        let _ = o.flush();
-                    }
+                    let stream = if to_stderr { Stream::Err } else { Stream::Out };
+                    console::write(stream, &tagged);
+                    // Always, hold or not: the log is complete.
                     if let Ok(mut f) = self.log.lock() {
                         let _ = f.write_all(&line);
                     }
@@ -416,15 +416,23 @@ impl Sink {
 /// The launcher's own log file in the run folder, once there is one.
 static LAUNCH_LOG: std::sync::OnceLock<Mutex<File>> = std::sync::OnceLock::new();
 
-/// The launcher's own messages: on stderr and in `<run_dir>/launch.log`.
-fn note(text: &str) {
-    // One write, so it does not interleave with the children's lines.
-    let _ = std::io::stderr()
-        .lock()
-        .write_all(format!("[launch] {text}\n").as_bytes());
+/// Opens `<run_dir>/launch.log` for the launcher's messages (once; later calls keep it).
+pub fn open_launch_log(run_dir: &Path) {
+    if LAUNCH_LOG.get().is_some() {
+        return;
+    }
+    if let Ok(f) = File::create(run_dir.join("launch.log")) {
+        let _ = LAUNCH_LOG.set(Mutex::new(f));
+    }
+}
+
+/// The launcher's own messages: in `<run_dir>/launch.log` (every one, once it is open) and as
+/// `[launch] TEXT` on stderr, unless another process owns the terminal ([`console::note`]).
+pub fn note(text: &str) {
     if let Some(Ok(mut f)) = LAUNCH_LOG.get().map(Mutex::lock) {
         let _ = writeln!(f, "{} {text}", utc_stamp(SystemTime::now()));
     }
+    console::note(text);
 }
 
 struct Shell<'a> {
@@ -436,6 +444,8 @@ struct Shell<'a> {
     pumps: Vec<JoinHandle<()>>,
     prefixes: Vec<String>,
     terminal_owner: Option<i32>,
+    /// The process whose screen the terminal is (see [`console`]): its pid.
+    screen_owner: Option<i32>,
     our_pgrp: Pid,
     ice_config: Option<Config>,
     /// The launcher's node and event publisher; `None` when iceoryx2 could not be opened.
@@ -521,6 +531,11 @@ impl Shell<'_> {
         }
         // The Child handle is not needed: reaping is done with waitpid(-1).
         drop(child);
+        if own_screen {
+            // Before it can draw: from here on the others' lines stay off its screen.
+            console::hold(&p.name);
+            self.screen_owner = Some(pid);
+        }
         if p.terminal {
             self.give_terminal(pid);
         }
@@ -545,6 +560,17 @@ impl Shell<'_> {
     fn take_terminal_back(&mut self) {
         if self.terminal_owner.take().is_some() {
             let _ = nix::unistd::tcsetpgrp(std::io::stdin(), self.our_pgrp);
+        }
+    }
+
+    /// The screen owner is gone: the terminal is the launcher's again (its mode restored), and
+    /// the user hears once what happened meanwhile.
+    fn end_hold(&mut self) {
+        self.screen_owner = None;
+        if let Some(lines) = console::release(&self.opts.run_dir) {
+            for l in lines {
+                note(&l);
+            }
         }
     }
 
@@ -583,6 +609,9 @@ impl Shell<'_> {
             self.pids[idx] = None;
             if self.terminal_owner == Some(raw) {
                 self.take_terminal_back();
+            }
+            if self.screen_owner == Some(raw) {
+                self.end_hold();
             }
             if !how.success() {
                 self.remove_stale(&self.plan.processes[idx].name);
@@ -706,9 +735,9 @@ fn start_guard(plan: &Plan) {
 /// Runs the plan to its end: starts, supervises, stops; then cleans the domain.
 /// `signals` must have been installed before any thread was started.
 pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome, RunError> {
-    if let Ok(f) = File::create(opts.run_dir.join("launch.log")) {
-        let _ = LAUNCH_LOG.set(Mutex::new(f));
-    }
+    open_launch_log(&opts.run_dir);
+    // The user's mode, before any child can change it: put back when a screen owner ends.
+    console::save_terminal_mode();
     // Orphaned grandchildren come to us to be reaped instead of to init.
     let _ = nix::sys::prctl::set_child_subreaper(true);
     // Before the shared memory is cleaned: what they hold is released only once they are gone.
@@ -773,6 +802,7 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
         pumps: Vec::new(),
         prefixes: prefixes(plan),
         terminal_owner: None,
+        screen_owner: None,
         our_pgrp: nix::unistd::getpgrp(),
         ice_config: domain_config(&opts.domain).ok(),
         events,
@@ -796,7 +826,10 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
                 Action::Signal(i, sig) => shell.signal(i, sig),
                 Action::Kill(i) => shell.signal(i, Signal::SIGKILL),
                 Action::Note(text) => note(&text),
-                Action::Publish(event) => shell.publish(event),
+                Action::Publish(event) => {
+                    console::event(&event);
+                    shell.publish(event);
+                }
             }
         }
         if let Some(o) = sup.outcome() {
@@ -836,6 +869,8 @@ pub fn run(plan: &Plan, opts: &RunOptions, signals: &Signals) -> Result<Outcome,
         }
     };
     shell.take_terminal_back();
+    // An owner never reaped (given up on after SIGKILL) still gets its report.
+    shell.end_hold();
     note(&format!("set stopped: {outcome}"));
     // Give the pumps a moment to print the last lines of the processes.
     let deadline = Instant::now() + Duration::from_secs(2);
@@ -937,9 +972,7 @@ pub fn summarize(
     let _ = waiter.join();
     match result {
         Ok(out) => {
-            let mut stdout = std::io::stdout().lock();
-            let _ = stdout.write_all(&out.stdout);
-            let _ = stdout.flush();
+            console::write(Stream::Out, &out.stdout);
             let _ = std::fs::write(opts.run_dir.join("summary.txt"), &out.stdout);
             if !out.status.success() {
                 note(&format!("summary: {} ended with {}", cmd, out.status));

@@ -721,10 +721,19 @@ ends_set = true
         text.lines().any(|l| l.trim() == "foreground: true"),
         "{text}"
     );
+    // The other's line may come after the keyboard took the screen (its pump runs on its own):
+    // then it is kept off the terminal (tests/console.rs), and always in its log.
+    let other = std::fs::read_to_string(run_dir(&f.logs()).join("other.log")).unwrap();
+    let answer = said("other").or_else(|| {
+        other
+            .lines()
+            .find(|l| l.starts_with("foreground:"))
+            .map(str::to_string)
+    });
     assert_eq!(
-        said("other").as_deref(),
+        answer.as_deref(),
         Some("foreground: false"),
-        "{text}"
+        "{text}\n{other}"
     );
 }
 
