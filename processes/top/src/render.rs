@@ -1,0 +1,483 @@
+//! Drawing the dashboard with ratatui, into any backend: the terminal in the binary, a
+//! `TestBackend` in the tests, the benchmark and the README's capture.
+//!
+//! The layout is made for 80x24, the smallest terminal an ssh session gets, and grows with
+//! the terminal: a title line; the 18 servos as a grid (legs down, joints across; each cell
+//! temperature, load, voltage and error letters, or `off` with how long ago it last answered);
+//! a summary of the supply and the worst servo; the command against what the gait plans; the
+//! IMU; then the processes' loop timing, drops and faults beside the fault list.
+//!
+//! Every warning has a colour (yellow warn, red critical) and a text marker (`!`, `X`) next to
+//! it, so a monochrome terminal tells them too. Drawing never panics: a terminal too small
+//! only shows less (ratatui clips every line to its area).
+
+use std::fmt::Write as _;
+
+use hexapod_types::{
+    FootTargets, GaitMode, JOINTS, LEGS, feet_flags, imu_status, motion_flags, phase,
+};
+use ratatui::Frame;
+use ratatui::buffer::Buffer;
+use ratatui::layout::{Constraint, Layout};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::Paragraph;
+
+use crate::dashboard::{Dashboard, JOINT_NAMES, LEG_NAMES, ServoView, servo_name};
+use crate::rules::{self, Level};
+
+/// Width of one servo cell, characters (three cells and the leg's label fill 79 columns).
+pub const CELL_WIDTH: usize = 25;
+/// Width of the processes' pane; the fault list takes the rest.
+pub const PROCESS_PANE_WIDTH: u16 = 47;
+
+/// The style of a level: yellow for a warning, bold red for a critical value.
+pub fn level_style(level: Level) -> Style {
+    match level {
+        Level::Ok => Style::new(),
+        Level::Warn => Style::new().fg(Color::Yellow),
+        Level::Critical => Style::new().fg(Color::Red).add_modifier(Modifier::BOLD),
+    }
+}
+
+fn heading() -> Style {
+    Style::new().add_modifier(Modifier::BOLD)
+}
+
+/// Draws the whole dashboard into the frame.
+pub fn render(d: &Dashboard, frame: &mut Frame) {
+    let area = frame.area();
+    let [title, grid, summary, motion, imu, bottom] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Length(1 + LEGS as u16),
+        Constraint::Length(1),
+        Constraint::Length(3),
+        Constraint::Length(1),
+        Constraint::Min(0),
+    ])
+    .areas(area);
+    frame.render_widget(Paragraph::new(title_line(d, title.width)), title);
+    frame.render_widget(Paragraph::new(grid_lines(d)), grid);
+    frame.render_widget(Paragraph::new(summary_line(d)), summary);
+    frame.render_widget(Paragraph::new(motion_lines(d)), motion);
+    frame.render_widget(Paragraph::new(imu_line(d)), imu);
+    let [processes, faults] =
+        Layout::horizontal([Constraint::Length(PROCESS_PANE_WIDTH), Constraint::Min(0)])
+            .areas(bottom);
+    frame.render_widget(Paragraph::new(process_lines(d)), processes);
+    frame.render_widget(
+        Paragraph::new(fault_lines(d, usize::from(faults.height))),
+        faults,
+    );
+}
+
+/// The text of a buffer, one line per row (trailing spaces kept), for captures and tests.
+pub fn screen_text(buffer: &Buffer) -> String {
+    let area = buffer.area;
+    let mut out = String::with_capacity(usize::from(area.width + 1) * usize::from(area.height));
+    for y in area.top()..area.bottom() {
+        for x in area.left()..area.right() {
+            if let Some(cell) = buffer.cell((x, y)) {
+                out.push_str(cell.symbol());
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// An age as a short text: `0.4s`, `12s`, `5m`, `3h`.
+pub fn age_text(age_ns: u64) -> String {
+    let s = age_ns as f64 / 1e9;
+    if s < 10.0 {
+        format!("{s:.1}s")
+    } else if s < 120.0 {
+        format!("{s:.0}s")
+    } else if s < 7200.0 {
+        format!("{:.0}m", s / 60.0)
+    } else {
+        format!("{:.0}h", s / 3600.0)
+    }
+}
+
+fn title_line(d: &Dashboard, width: u16) -> Line<'static> {
+    let mut text = String::from(" hexapod-top");
+    if !d.label().is_empty() {
+        let _ = write!(text, " {}", d.label());
+    }
+    let _ = write!(
+        text,
+        "  up {}  states {:.0}/s feet {:.0}/s cmd {:.0}/s",
+        age_text(d.uptime_ns()),
+        d.servo_rate_hz(),
+        d.feet_rate_hz(),
+        d.command_rate_hz()
+    );
+    if d.restarts() > 0 {
+        let _ = write!(text, "  restarts {}", d.restarts());
+    }
+    // The quit key where there is room for it (the README lists every key).
+    const QUIT: &str = "  q quit";
+    if text.len() + QUIT.len() <= usize::from(width) {
+        text.push_str(QUIT);
+    }
+    Line::from(Span::styled(
+        text,
+        Style::new().add_modifier(Modifier::REVERSED),
+    ))
+}
+
+fn grid_lines(d: &Dashboard) -> Vec<Line<'static>> {
+    let mut header = String::from("leg ");
+    for name in JOINT_NAMES {
+        // The joint's name over the marker and temperature, then load, voltage, errors.
+        let _ = write!(
+            header,
+            " {name:<5} load  volt {:<w$}",
+            "err",
+            w = CELL_WIDTH - 18
+        );
+    }
+    let mut lines = vec![Line::from(Span::styled(header, heading()))];
+    for (leg, leg_name) in LEG_NAMES.iter().enumerate() {
+        let mut spans = vec![Span::styled(format!("{leg_name:<4}"), heading())];
+        for joint in 0..3 {
+            let index = leg * 3 + joint;
+            spans.extend(servo_cell(&d.servo(index), d.now_ns()));
+        }
+        lines.push(Line::from(spans));
+    }
+    lines
+}
+
+/// The spans of one servo cell, [`CELL_WIDTH`] characters: marker, temperature, load,
+/// voltage, error letters; or `off` and when it last answered.
+pub fn servo_cell(v: &ServoView, now_ns: u64) -> Vec<Span<'static>> {
+    let level = v.level();
+    let marker = Span::styled(format!("{} ", level.marker()), level_style(level));
+    if !v.answering {
+        let last = match v.last_answer_ns {
+            Some(t) => format!("last {} ago", age_text(now_ns.saturating_sub(t))),
+            None => "never answered".to_string(),
+        };
+        let text = format!("{:<w$}", format!("off  {last}"), w = CELL_WIDTH - 2);
+        return vec![marker, Span::styled(text, level_style(Level::Critical))];
+    }
+    let errors = if v.error_bits == 0 {
+        "ok".to_string()
+    } else {
+        rules::error_letters(v.error_bits)
+    };
+    vec![
+        marker,
+        Span::styled(
+            format!("{:>3}C", v.temperature_c),
+            level_style(v.temperature_level()),
+        ),
+        Span::raw(" "),
+        Span::styled(
+            format!("{:>3}%", rules::load_percent(v.load).min(999)),
+            level_style(v.load_level()),
+        ),
+        Span::raw(" "),
+        Span::styled(
+            format!("{:>4.1}V", f64::from(v.voltage_dv) / 10.0),
+            level_style(v.voltage_level()),
+        ),
+        Span::raw(" "),
+        Span::styled(format!("{errors:<7.7}"), level_style(v.error_level())),
+    ]
+}
+
+fn summary_line(d: &Dashboard) -> Line<'static> {
+    if !d.has_servo_states() {
+        return Line::from(Span::styled(
+            "X servos: no servo states yet (is servo-bus or sim-plant running?)",
+            level_style(Level::Critical),
+        ));
+    }
+    let views: Vec<(usize, ServoView)> = (0..JOINTS).map(|i| (i, d.servo(i))).collect();
+    let answering: Vec<&(usize, ServoView)> = views.iter().filter(|(_, v)| v.answering).collect();
+    let silent = JOINTS - answering.len();
+    let mut spans = Vec::new();
+    let lowest = answering.iter().min_by_key(|(_, v)| v.voltage_dv);
+    if let Some((i, v)) = lowest {
+        let level = v.voltage_level();
+        spans.push(Span::styled(
+            format!(
+                "{}supply {:.1} V ({})",
+                level.marker(),
+                f64::from(v.voltage_dv) / 10.0,
+                servo_name(*i)
+            ),
+            level_style(level),
+        ));
+    }
+    let hottest = answering.iter().max_by_key(|(_, v)| v.temperature_c);
+    if let Some((i, v)) = hottest {
+        let level = v.temperature_level();
+        spans.push(Span::styled(
+            format!(
+                "  {}hottest {} C ({})",
+                level.marker(),
+                v.temperature_c,
+                servo_name(*i)
+            ),
+            level_style(level),
+        ));
+    }
+    let level = if silent > 0 {
+        Level::Critical
+    } else {
+        Level::Ok
+    };
+    spans.push(Span::styled(
+        format!("  {}answering {}/{JOINTS}", level.marker(), JOINTS - silent),
+        level_style(level),
+    ));
+    Line::from(spans)
+}
+
+fn signed(v: f64, decimals: usize) -> String {
+    if v.is_finite() {
+        format!("{v:+.decimals$}")
+    } else {
+        "nan".to_string()
+    }
+}
+
+fn motion_lines(d: &Dashboard) -> Vec<Line<'static>> {
+    let mut lines = Vec::with_capacity(2);
+    match d.command() {
+        None => lines.push(Line::from(Span::styled(
+            "! cmd  none yet (no remote, script or teleop)",
+            level_style(Level::Warn),
+        ))),
+        Some((c, _)) => {
+            let mut spans = vec![Span::styled("  cmd", heading())];
+            spans.push(Span::raw(format!(
+                "  v {} {} m/s  yaw {} rad/s  {}",
+                signed(c.velocity_m_s[0], 3),
+                signed(c.velocity_m_s[1], 3),
+                signed(c.yaw_rate_rad_s, 2),
+                GaitMode::wire_name(c.mode)
+            )));
+            for name in motion_flags::names(c.flags) {
+                spans.push(Span::raw(format!("  {}", name.to_uppercase())));
+            }
+            if d.command_silent() {
+                spans.push(Span::styled("  X silent", level_style(Level::Critical)));
+            }
+            lines.push(Line::from(spans));
+        }
+    }
+    match d.feet() {
+        None => lines.push(Line::from(Span::styled(
+            "X gait none yet (is hexapod-gait running?)",
+            level_style(Level::Critical),
+        ))),
+        Some((f, _)) => {
+            let mut spans = vec![Span::styled("  gait", heading())];
+            spans.push(Span::raw(format!(
+                " v {} {} m/s  yaw {} rad/s  {}",
+                signed(f.body_velocity_m_s[0], 3),
+                signed(f.body_velocity_m_s[1], 3),
+                signed(f.body_yaw_rate_rad_s, 2),
+                GaitMode::wire_name(f.mode),
+            )));
+            if d.feet_silent() {
+                spans.push(Span::styled("  X silent", level_style(Level::Critical)));
+            }
+            lines.push(Line::from(spans));
+            lines.push(legs_line(f));
+        }
+    }
+    lines
+}
+
+/// The legs in the air (swing phase) and the lift quota, then the gait's flags, the worst
+/// first (HOLDING and HALTED: the robot does not walk; SLOWED, COMMAND_LIMITED: it walks less
+/// than asked).
+fn legs_line(f: &FootTargets) -> Line<'static> {
+    let air: Vec<&str> = (0..LEGS)
+        .filter(|&l| f.phase[l] == phase::SWING)
+        .map(|l| LEG_NAMES[l])
+        .collect();
+    let air = if air.is_empty() {
+        "-".to_string()
+    } else {
+        air.join(" ")
+    };
+    let mut spans = vec![
+        Span::styled("  legs", heading()),
+        Span::raw(format!(" in air {air}  quota {}", f.legs_allowed_in_air)),
+    ];
+    let mut flags: Vec<(Level, &str)> = feet_flags::NAMES
+        .iter()
+        .filter(|(bit, _)| f.flags & bit != 0)
+        .map(|(bit, name)| {
+            let level = match *bit {
+                feet_flags::HOLDING | feet_flags::HALTED => Level::Critical,
+                feet_flags::SLOWED | feet_flags::COMMAND_LIMITED => Level::Warn,
+                _ => Level::Ok,
+            };
+            (level, *name)
+        })
+        .collect();
+    flags.sort_by_key(|(level, _)| std::cmp::Reverse(*level));
+    for (level, name) in flags {
+        spans.push(Span::raw("  "));
+        spans.push(Span::styled(
+            format!("{}{}", level.marker(), name.to_uppercase()),
+            level_style(level),
+        ));
+    }
+    Line::from(spans)
+}
+
+fn imu_line(d: &Dashboard) -> Line<'static> {
+    match d.imu() {
+        None => Line::from(Span::styled(
+            "  imu  none",
+            Style::new().add_modifier(Modifier::DIM),
+        )),
+        Some((s, _)) => {
+            let status = imu_status::name(s.status);
+            let level = if d.imu_silent() || s.status == imu_status::FAULT {
+                Level::Critical
+            } else if s.status == imu_status::OK {
+                Level::Ok
+            } else {
+                Level::Warn
+            };
+            let deg = |r: f64| signed(r.to_degrees(), 1);
+            let silent = if d.imu_silent() { "  silent" } else { "" };
+            Line::from(vec![
+                Span::styled("  imu ", heading()),
+                Span::raw(format!(
+                    " roll {} pitch {} deg  ",
+                    deg(s.rpy_rad[0]),
+                    deg(s.rpy_rad[1])
+                )),
+                Span::styled(
+                    format!("{}{status}{silent}", level.marker()),
+                    level_style(level),
+                ),
+            ])
+        }
+    }
+}
+
+fn ms(us: f32, decimals: usize, width: usize) -> String {
+    if us.is_finite() && us >= 0.0 {
+        format!("{:>width$.decimals$}", f64::from(us) / 1e3)
+    } else {
+        format!("{:>width$}", "?")
+    }
+}
+
+fn process_lines(d: &Dashboard) -> Vec<Line<'static>> {
+    let mut lines = vec![Line::from(Span::styled(
+        "  process  per ms   max  exec   max drops  flt",
+        heading(),
+    ))];
+    let now = d.now_ns();
+    for (name, row) in d.processes() {
+        let level = row.level(now);
+        let g = &row.diag;
+        let name: String = name.chars().take(9).collect();
+        lines.push(Line::from(Span::styled(
+            format!(
+                "{} {name:<9} {} {} {} {} {:>5} {:>4}",
+                level.marker(),
+                ms(g.period_median_us, 1, 5),
+                ms(g.period_max_us, 1, 5),
+                ms(g.exec_median_us, 2, 5),
+                ms(g.exec_max_us, 2, 5),
+                g.msgs_dropped.min(99_999),
+                g.faults.min(9999)
+            ),
+            level_style(level),
+        )));
+    }
+    if lines.len() == 1 {
+        lines.push(Line::from(Span::styled(
+            "  no diagnostics yet",
+            Style::new().add_modifier(Modifier::DIM),
+        )));
+    }
+    lines
+}
+
+fn fault_lines(d: &Dashboard, height: usize) -> Vec<Line<'static>> {
+    let total = d.faults().count();
+    let header = if d.scroll() > 0 {
+        format!(
+            " faults {}-{} of {total} (Home: newest)",
+            d.scroll() + 1,
+            (d.scroll() + height.saturating_sub(1)).min(total)
+        )
+    } else if total == 0 {
+        " faults: none".to_string()
+    } else {
+        format!(" faults ({total}, newest first)")
+    };
+    let mut lines = vec![Line::from(Span::styled(header, heading()))];
+    let now = d.now_ns();
+    for f in d.faults().skip(d.scroll()).take(height.saturating_sub(1)) {
+        lines.push(Line::from(Span::styled(
+            format!(
+                "{}{:>5} {}: {}",
+                f.level.marker(),
+                age_text(now.saturating_sub(f.at_ns)),
+                f.source,
+                f.text
+            ),
+            level_style(f.level),
+        )));
+    }
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ages_are_short() {
+        assert_eq!(age_text(400_000_000), "0.4s");
+        assert_eq!(age_text(12_000_000_000), "12s");
+        assert_eq!(age_text(300_000_000_000), "5m");
+        assert_eq!(age_text(3 * 3_600_000_000_000), "3h");
+    }
+
+    #[test]
+    fn a_cell_is_as_wide_as_its_column() {
+        let v = ServoView {
+            temperature_c: 45,
+            load: -1023,
+            voltage_dv: 111,
+            error_bits: 0xff,
+            answering: true,
+            last_answer_ns: Some(0),
+        };
+        let width = |spans: &[Span]| {
+            spans
+                .iter()
+                .map(|s| s.content.chars().count())
+                .sum::<usize>()
+        };
+        assert_eq!(width(&servo_cell(&v, 0)), CELL_WIDTH);
+        let off = ServoView {
+            answering: false,
+            ..v
+        };
+        assert_eq!(width(&servo_cell(&off, 5_000_000_000)), CELL_WIDTH);
+        let never = ServoView {
+            answering: false,
+            last_answer_ns: None,
+            ..v
+        };
+        assert_eq!(width(&servo_cell(&never, 0)), CELL_WIDTH);
+    }
+}

@@ -1,0 +1,441 @@
+//! The dashboard's screen through ratatui's `TestBackend`: the grid and the values where the
+//! layout puts them at 80x24, each warning in its colour and with its text marker, the fault
+//! list's scrolling, and drawing at any size without a panic.
+
+// Test helpers: a failed step is a failed test.
+#![allow(clippy::expect_used)]
+
+use hexapod_top::dashboard::{Dashboard, FAULT_LIST_LEN};
+use hexapod_top::render::{CELL_WIDTH, PROCESS_PANE_WIDTH, render, screen_text};
+use hexapod_top::{demo, rules};
+use hexapod_types::{
+    FootTargets, GaitMode, JOINTS, MotionCommand, ServoStates, feet_flags, phase, servo_error,
+    write_fixed_text,
+};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+use ratatui::buffer::Buffer;
+use ratatui::style::{Color, Modifier};
+
+const S: u64 = 1_000_000_000;
+/// Rows of the layout at 80x24: title, grid header, six legs, summary, cmd, gait, legs, imu,
+/// then the processes and the faults.
+const GRID_HEADER_ROW: u16 = 1;
+const FIRST_LEG_ROW: u16 = 2;
+const SUMMARY_ROW: u16 = 8;
+const CMD_ROW: u16 = 9;
+const GAIT_ROW: u16 = 10;
+const LEGS_ROW: u16 = 11;
+const BOTTOM_ROW: u16 = 13;
+/// Columns of the grid: the leg's label is 4 wide, then one cell per joint.
+const LABEL_WIDTH: u16 = 4;
+
+fn draw(d: &Dashboard, width: u16, height: u16) -> Buffer {
+    let mut terminal = Terminal::new(TestBackend::new(width, height)).expect("terminal");
+    terminal.draw(|f| render(d, f)).expect("draw");
+    terminal.backend().buffer().clone()
+}
+
+fn row(buf: &Buffer, y: u16) -> String {
+    (0..buf.area.width)
+        .map(|x| buf.cell((x, y)).map_or(" ", |c| c.symbol()))
+        .collect()
+}
+
+fn text_at(buf: &Buffer, x: u16, y: u16, len: u16) -> String {
+    (x..x + len)
+        .map(|x| buf.cell((x, y)).map_or(" ", |c| c.symbol()))
+        .collect()
+}
+
+fn fg(buf: &Buffer, x: u16, y: u16) -> Color {
+    buf.cell((x, y)).expect("cell").fg
+}
+
+/// The screen position of servo `index`'s cell: its first column (the marker) and its row.
+fn cell_of(index: usize) -> (u16, u16) {
+    let (leg, joint) = ((index / 3) as u16, (index % 3) as u16);
+    (LABEL_WIDTH + joint * CELL_WIDTH as u16, FIRST_LEG_ROW + leg)
+}
+
+/// Offsets inside a cell: marker, temperature ("nnC"), load ("nnn%"), voltage, errors.
+const MARKER: u16 = 0;
+const TEMPERATURE: u16 = 2;
+const LOAD: u16 = 7;
+const VOLTAGE: u16 = 12;
+const ERRORS: u16 = 18;
+
+/// Servo states where every servo has its own temperature (30 + index), load (10 % x joint)
+/// and voltage, all answering, nothing near a threshold.
+fn distinct_states() -> ServoStates {
+    let mut s = ServoStates::default();
+    for i in 0..JOINTS {
+        s.temperature_c[i] = 30 + i as u8;
+        s.load[i] = [0, 102, -205][i % 3];
+        s.voltage_dv[i] = 110 + (i % 4) as u8;
+        s.online[i] = 1;
+    }
+    s
+}
+
+fn fed(states: &ServoStates) -> Dashboard {
+    let mut d = Dashboard::new();
+    d.on_servo_states(states, S);
+    d.tick(S);
+    d
+}
+
+#[test]
+fn the_grid_and_its_values_are_where_they_belong_at_80x24() {
+    let d = fed(&distinct_states());
+    let buf = draw(&d, 80, 24);
+    let header = row(&buf, GRID_HEADER_ROW);
+    assert!(header.starts_with("leg "), "{header}");
+    for (j, name) in ["coxa", "femur", "tibia"].iter().enumerate() {
+        let x = LABEL_WIDTH + j as u16 * CELL_WIDTH as u16 + 1;
+        assert_eq!(text_at(&buf, x, GRID_HEADER_ROW, name.len() as u16), *name);
+    }
+    for (leg, name) in ["LF", "LM", "LR", "RF", "RM", "RR"].iter().enumerate() {
+        assert_eq!(text_at(&buf, 0, FIRST_LEG_ROW + leg as u16, 2), *name);
+    }
+    for i in 0..JOINTS {
+        let (x, y) = cell_of(i);
+        assert_eq!(
+            text_at(&buf, x + TEMPERATURE, y, 4),
+            format!("{:>3}C", 30 + i),
+            "servo {i}"
+        );
+        assert_eq!(
+            text_at(&buf, x + LOAD, y, 4),
+            ["  0%", " 10%", " 20%"][i % 3],
+            "servo {i}: {}",
+            row(&buf, y)
+        );
+        let v = 110 + (i % 4);
+        assert_eq!(
+            text_at(&buf, x + VOLTAGE, y, 5),
+            format!("{}.{}V", v / 10, v % 10),
+            "servo {i}"
+        );
+        assert_eq!(text_at(&buf, x + ERRORS, y, 2), "ok");
+        assert_eq!(text_at(&buf, x + MARKER, y, 1), " ", "nothing to mark");
+        assert_eq!(fg(&buf, x + TEMPERATURE, y), Color::Reset);
+    }
+    let summary = row(&buf, SUMMARY_ROW);
+    assert!(summary.contains("supply 11.0 V (LF coxa)"), "{summary}");
+    assert!(summary.contains("hottest 47 C (RR tibia)"), "{summary}");
+    assert!(summary.contains("answering 18/18"), "{summary}");
+    // The grid fits: nothing of it is cut at 80 columns.
+    let last = row(&buf, FIRST_LEG_ROW + 5);
+    assert!(
+        last.trim_end().len() <= 80 && last.contains("47C"),
+        "{last}"
+    );
+}
+
+#[test]
+fn the_command_stands_against_what_the_gait_plans() {
+    let mut d = Dashboard::new();
+    let cmd = MotionCommand {
+        velocity_m_s: [0.08, -0.02],
+        yaw_rate_rad_s: 0.3,
+        mode: GaitMode::BalanceWalk as u8,
+        ..MotionCommand::default()
+    };
+    let mut feet = FootTargets {
+        body_velocity_m_s: [0.05, -0.01],
+        body_yaw_rate_rad_s: 0.25,
+        legs_allowed_in_air: 2,
+        mode: GaitMode::Combined as u8,
+        flags: feet_flags::HOLDING | feet_flags::SLOWED,
+        ..FootTargets::default()
+    };
+    feet.phase[1] = phase::SWING;
+    feet.phase[5] = phase::SWING;
+    d.on_command(&cmd, S);
+    d.on_feet(&feet, S);
+    d.tick(S);
+    let buf = draw(&d, 80, 24);
+    let c = row(&buf, CMD_ROW);
+    assert!(c.contains("cmd"), "{c}");
+    assert!(c.contains("+0.080 -0.020 m/s"), "{c}");
+    assert!(c.contains("yaw +0.30 rad/s"), "{c}");
+    assert!(c.contains("balance-walk"), "{c}");
+    let g = row(&buf, GAIT_ROW);
+    assert!(g.contains("gait"), "{g}");
+    assert!(g.contains("+0.050 -0.010 m/s"), "{g}");
+    assert!(g.contains("yaw +0.25 rad/s"), "{g}");
+    assert!(g.contains("combined"), "{g}");
+    let l = row(&buf, LEGS_ROW);
+    assert!(l.contains("in air LM RR  quota 2"), "{l}");
+    // The worst flag first, each with its marker and colour.
+    assert!(l.contains("XHOLDING  !SLOWED"), "{l}");
+    let x = l.find("XHOLDING").expect("holding") as u16;
+    assert_eq!(fg(&buf, x + 1, LEGS_ROW), Color::Red);
+    let x = l.find("!SLOWED").expect("slowed") as u16;
+    assert_eq!(fg(&buf, x + 1, LEGS_ROW), Color::Yellow);
+    // Silent for a second: both say so.
+    d.tick(2 * S);
+    let buf = draw(&d, 80, 24);
+    assert!(row(&buf, CMD_ROW).contains("X silent"));
+    assert!(row(&buf, GAIT_ROW).contains("X silent"));
+}
+
+#[test]
+fn a_hot_servo_is_yellow_then_red_and_marked() {
+    let mut s = distinct_states();
+    s.temperature_c[13] = rules::TEMPERATURE_WARN_C + 5;
+    let buf = draw(&fed(&s), 80, 24);
+    let (x, y) = cell_of(13);
+    assert_eq!(text_at(&buf, x + TEMPERATURE, y, 4), " 65C");
+    assert_eq!(fg(&buf, x + TEMPERATURE + 1, y), Color::Yellow);
+    assert_eq!(text_at(&buf, x + MARKER, y, 1), "!");
+    assert_eq!(fg(&buf, x + MARKER, y), Color::Yellow);
+    // Its neighbours are not marked.
+    let (nx, ny) = cell_of(12);
+    assert_eq!(text_at(&buf, nx + MARKER, ny, 1), " ");
+    assert!(row(&buf, SUMMARY_ROW).contains("!hottest 65 C (RM femur)"));
+
+    s.temperature_c[13] = rules::TEMPERATURE_CRITICAL_C;
+    let buf = draw(&fed(&s), 80, 24);
+    assert_eq!(fg(&buf, x + TEMPERATURE + 1, y), Color::Red);
+    assert_eq!(text_at(&buf, x + MARKER, y, 1), "X");
+    assert!(
+        buf.cell((x + TEMPERATURE + 1, y))
+            .expect("cell")
+            .modifier
+            .contains(Modifier::BOLD)
+    );
+}
+
+#[test]
+fn an_overloaded_servo_is_red_and_marked() {
+    let mut s = distinct_states();
+    s.error_bits[8] = servo_error::OVERLOAD;
+    s.load[8] = -1010;
+    let buf = draw(&fed(&s), 80, 24);
+    let (x, y) = cell_of(8);
+    assert_eq!(text_at(&buf, x + ERRORS, y, 2), "O ");
+    assert_eq!(fg(&buf, x + ERRORS, y), Color::Red);
+    assert_eq!(text_at(&buf, x + MARKER, y, 1), "X");
+    assert_eq!(fg(&buf, x + MARKER, y), Color::Red);
+    // 1010 of 1023 is 99 %, over the 80 % warning.
+    assert_eq!(text_at(&buf, x + LOAD, y, 4), " 99%");
+    assert_eq!(fg(&buf, x + LOAD + 1, y), Color::Yellow);
+    // The fault list tells it, in red.
+    let (fx, fy) = (PROCESS_PANE_WIDTH, BOTTOM_ROW + 1);
+    let entry = text_at(&buf, fx, fy, 80 - fx);
+    assert!(entry.contains("LR tibia: overload"), "{entry}");
+    assert_eq!(fg(&buf, fx, fy), Color::Red);
+}
+
+#[test]
+fn a_checksum_error_only_warns() {
+    let mut s = distinct_states();
+    s.error_bits[0] = servo_error::CHECKSUM;
+    let buf = draw(&fed(&s), 80, 24);
+    let (x, y) = cell_of(0);
+    assert_eq!(text_at(&buf, x + ERRORS, y, 1), "C");
+    assert_eq!(fg(&buf, x + ERRORS, y), Color::Yellow);
+    assert_eq!(text_at(&buf, x + MARKER, y, 1), "!");
+}
+
+#[test]
+fn a_silent_servo_is_red_and_says_when_it_last_answered() {
+    let mut d = Dashboard::new();
+    d.on_servo_states(&distinct_states(), S);
+    let mut s = distinct_states();
+    s.online[9] = 0;
+    d.on_servo_states(&s, 3 * S);
+    d.tick(3 * S);
+    let buf = draw(&d, 80, 24);
+    let (x, y) = cell_of(9);
+    let cell = text_at(&buf, x, y, CELL_WIDTH as u16);
+    assert!(cell.starts_with("X off  last 2.0s ago"), "{cell}");
+    assert_eq!(fg(&buf, x, y), Color::Red);
+    assert_eq!(fg(&buf, x + 2, y), Color::Red);
+    assert!(row(&buf, SUMMARY_ROW).contains("Xanswering 17/18"));
+    // The others still show their values.
+    let (ox, oy) = cell_of(10);
+    assert_eq!(text_at(&buf, ox + TEMPERATURE, oy, 4), " 40C");
+}
+
+#[test]
+fn every_servo_is_off_when_the_states_stop() {
+    let mut d = fed(&distinct_states());
+    d.tick(S + rules::STREAM_SILENT_NS + 1);
+    let buf = draw(&d, 80, 24);
+    for i in 0..JOINTS {
+        let (x, y) = cell_of(i);
+        assert_eq!(text_at(&buf, x, y, 5), "X off", "servo {i}");
+        assert_eq!(fg(&buf, x, y), Color::Red);
+    }
+    assert!(row(&buf, SUMMARY_ROW).contains("answering 0/18"));
+    let empty = draw(&Dashboard::new(), 80, 24);
+    let (x, y) = cell_of(0);
+    assert!(text_at(&empty, x, y, CELL_WIDTH as u16).contains("never answered"));
+    assert!(row(&empty, SUMMARY_ROW).contains("no servo states yet"));
+}
+
+#[test]
+fn a_low_voltage_is_yellow_then_red_and_marked() {
+    let mut s = distinct_states();
+    s.voltage_dv = [rules::VOLTAGE_WARN_DV - 1; JOINTS];
+    let buf = draw(&fed(&s), 80, 24);
+    let (x, y) = cell_of(5);
+    assert_eq!(text_at(&buf, x + VOLTAGE, y, 5), "10.4V");
+    assert_eq!(fg(&buf, x + VOLTAGE, y), Color::Yellow);
+    assert_eq!(text_at(&buf, x + MARKER, y, 1), "!");
+    let summary = row(&buf, SUMMARY_ROW);
+    assert!(summary.starts_with("!supply 10.4 V"), "{summary}");
+    assert_eq!(fg(&buf, 0, SUMMARY_ROW), Color::Yellow);
+
+    s.voltage_dv = [rules::VOLTAGE_CRITICAL_DV - 1; JOINTS];
+    let buf = draw(&fed(&s), 80, 24);
+    assert_eq!(text_at(&buf, x + VOLTAGE, y, 5), " 9.5V");
+    assert_eq!(fg(&buf, x + VOLTAGE + 1, y), Color::Red);
+    assert_eq!(text_at(&buf, x + MARKER, y, 1), "X");
+    assert!(row(&buf, SUMMARY_ROW).starts_with("Xsupply 9.5 V"));
+}
+
+#[test]
+fn processes_show_their_timing_drops_and_faults() {
+    let mut d = Dashboard::new();
+    let mut g = demo::diagnostics("gait", 20.0, 1);
+    d.on_diagnostics(&g, S);
+    g.header.seq = 2;
+    g.msgs_dropped = 7;
+    g.faults = 2;
+    write_fixed_text(&mut g.last_fault, "command stale");
+    d.on_diagnostics(&g, 2 * S);
+    d.on_diagnostics(&demo::diagnostics("ik", 20.0, 1), 2 * S);
+    d.tick(2 * S);
+    let buf = draw(&d, 80, 24);
+    let rows: Vec<String> = (BOTTOM_ROW..24)
+        .map(|y| text_at(&buf, 0, y, PROCESS_PANE_WIDTH))
+        .collect();
+    assert!(rows[0].contains("process"), "{rows:?}");
+    let gait = rows
+        .iter()
+        .position(|r| r.contains("gait"))
+        .expect("gait row");
+    // Median period 20.0 ms, max 26.0 ms, exec 0.04 / 0.18 ms, 7 drops, 2 faults.
+    let cols: Vec<&str> = rows[gait].split_whitespace().collect();
+    assert_eq!(
+        cols,
+        ["!", "gait", "20.0", "26.0", "0.04", "0.18", "7", "2"]
+    );
+    assert_eq!(fg(&buf, 0, BOTTOM_ROW + gait as u16), Color::Yellow);
+    let ik = rows.iter().position(|r| r.contains("ik")).expect("ik row");
+    assert!(rows[ik].starts_with("  ik "), "{}", rows[ik]);
+    let faults = text_at(
+        &buf,
+        PROCESS_PANE_WIDTH,
+        BOTTOM_ROW + 1,
+        80 - PROCESS_PANE_WIDTH,
+    );
+    assert!(faults.contains("gait: command stale"), "{faults}");
+    // Three seconds without a report: red X.
+    d.tick(2 * S + 3 * S + 1);
+    let buf = draw(&d, 80, 24);
+    let ik_row = text_at(&buf, 0, BOTTOM_ROW + ik as u16, PROCESS_PANE_WIDTH);
+    assert!(ik_row.starts_with("X ik"), "{ik_row}");
+    assert_eq!(fg(&buf, 0, BOTTOM_ROW + ik as u16), Color::Red);
+}
+
+#[test]
+fn the_fault_list_scrolls_newest_first_and_is_bounded() {
+    let mut d = Dashboard::new();
+    for k in 0..100u64 {
+        d.note(k * S, format!("n{k}"));
+    }
+    d.tick(100 * S);
+    let pane = |d: &Dashboard| -> Vec<String> {
+        let buf = draw(d, 80, 24);
+        (BOTTOM_ROW..24)
+            .map(|y| text_at(&buf, PROCESS_PANE_WIDTH, y, 80 - PROCESS_PANE_WIDTH))
+            .collect()
+    };
+    let p = pane(&d);
+    assert!(
+        p[0].contains(&format!("faults ({FAULT_LIST_LEN}, newest first)")),
+        "{p:?}"
+    );
+    assert!(p[1].contains("top: n99"), "{p:?}");
+    assert!(p[2].contains("top: n98"), "{p:?}");
+    assert!(p[1].contains("1.0s"), "its age: {p:?}");
+    let shown = 24 - BOTTOM_ROW as usize - 1;
+    assert!(
+        p[shown].contains(&format!("top: n{}", 100 - shown)),
+        "{p:?}"
+    );
+    d.scroll_faults(5);
+    let p = pane(&d);
+    assert!(
+        p[0].contains(&format!("faults 6-{} of 64", 5 + shown)),
+        "{p:?}"
+    );
+    assert!(p[1].contains("top: n94"), "{p:?}");
+    d.scroll_faults(1000);
+    let p = pane(&d);
+    // The oldest kept is the 64th newest: n36; nothing older is left.
+    assert!(p[1].contains("top: n36"), "{p:?}");
+    assert!(p.iter().all(|l| !l.contains("top: n35")), "{p:?}");
+}
+
+#[test]
+fn drawing_at_any_size_never_panics() {
+    let dashboards = [Dashboard::new(), demo::walking(2), demo::troubled()];
+    for d in &dashboards {
+        for (w, h) in [
+            (1, 1),
+            (2, 1),
+            (1, 2),
+            (20, 5),
+            (40, 10),
+            (79, 23),
+            (80, 24),
+            (81, 25),
+            (200, 60),
+            (500, 200),
+        ] {
+            let buf = draw(d, w, h);
+            assert_eq!((buf.area.width, buf.area.height), (w, h));
+        }
+    }
+}
+
+#[test]
+fn the_troubled_screen_tells_each_trouble_in_text() {
+    let buf = draw(&demo::troubled(), 80, 24);
+    // Monochrome: the markers alone tell the hot (!), the overloaded and the silent (X).
+    let (x, y) = cell_of(13);
+    assert_eq!(text_at(&buf, x, y, 1), "!");
+    let (x, y) = cell_of(8);
+    assert_eq!(text_at(&buf, x, y, 1), "X");
+    let (x, y) = cell_of(9);
+    assert_eq!(text_at(&buf, x, y, 5), "X off");
+    // The fault list's texts are cut at 80 columns; a wider terminal shows them whole.
+    let wide = screen_text(&draw(&demo::troubled(), 120, 30));
+    assert!(wide.contains("servo: RF coxa stopped answering"), "{wide}");
+    assert!(wide.contains("servo: LR tibia: overload"), "{wide}");
+    assert!(wide.contains("launch:plant: killed by signal 9"), "{wide}");
+    assert!(wide.contains("gait: leg LR kept its last target"), "{wide}");
+}
+
+/// The README's capture is this screen: regenerate it with
+/// `cargo run -p hexapod-top --example screen` when the layout changes.
+#[test]
+fn the_readme_shows_the_current_screen() {
+    let buf = draw(&demo::troubled(), 80, 24);
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"))
+        .expect("README.md");
+    let capture: String = screen_text(&buf)
+        .lines()
+        .map(|l| format!("{}\n", l.trim_end()))
+        .collect();
+    assert!(
+        readme.contains(&capture),
+        "README.md's capture is out of date; put this in its place:\n{capture}"
+    );
+}
