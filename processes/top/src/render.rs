@@ -4,8 +4,9 @@
 //! The layout is made for 80x24, the smallest terminal an ssh session gets, and grows with
 //! the terminal: a title line; the 18 servos as a grid (legs down, joints across; each cell
 //! temperature, load, voltage and error letters, or `off` with how long ago it last answered);
-//! a summary of the supply and the worst servo; the command against what the gait plans; the
-//! IMU; then the processes' loop timing, drops and faults beside the fault list.
+//! a summary of the supply and the worst servo; the command against what the gait plans, the
+//! legs in the air and the gait's flags; the IMU; then the processes' loop timing, drops and
+//! faults beside the fault list (its texts are cut at 80 columns; a wider terminal shows more).
 //!
 //! Every warning has a colour (yellow warn, red critical) and a text marker (`!`, `X`) next to
 //! it, so a monochrome terminal tells them too. Drawing never panics: a terminal too small
