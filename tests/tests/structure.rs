@@ -12,7 +12,7 @@
 use std::process::Command;
 
 /// The process crates: every package under processes/, the sim-plant and the launcher.
-const PROCESS_CRATES: [&str; 8] = [
+const PROCESS_CRATES: [&str; 9] = [
     "hexapod-ik",
     "hexapod-gait",
     "hexapod-remote",
@@ -21,6 +21,7 @@ const PROCESS_CRATES: [&str; 8] = [
     "hexapod-recorder",
     "hexapod-sim-plant",
     "hexapod-launch",
+    "hexapod-top",
 ];
 
 fn metadata() -> serde_json::Value {
