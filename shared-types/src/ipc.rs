@@ -556,6 +556,42 @@ pub fn median_max(v: &mut [f32]) -> (f32, f32) {
     (median, max)
 }
 
+/// Runs `scan` every `every` on a thread of its own (named `name`) and hands each result to the
+/// returned channel; a WaitSet that cannot be set up is one `Err` on it. For work too slow for a
+/// process's loop, such as listing a domain's services (each one's static config is read: tens
+/// of milliseconds in a debug build). The thread ends when the receiver is dropped. Its WaitSet
+/// handles no signals: iceoryx2 keeps the last signal in one process-wide slot that the first
+/// reader clears, and the loop's WaitSet must be the one that sees SIGINT.
+pub fn spawn_periodic<T: Send + 'static>(
+    name: &str,
+    every: Duration,
+    mut scan: impl FnMut() -> Result<T, String> + Send + 'static,
+) -> std::io::Result<std::sync::mpsc::Receiver<Result<T, String>>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name(name.to_string())
+        .spawn(move || {
+            let Ok(ws) = WaitSetBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<Svc>()
+            else {
+                let _ = tx.send(Err("cannot create a WaitSet for the scan".to_string()));
+                return;
+            };
+            let Ok(tick) = ws.attach_interval(every) else {
+                let _ = tx.send(Err("cannot attach the scan interval".to_string()));
+                return;
+            };
+            let _ = ws.wait_and_process(|id| {
+                if id.has_event_from(&tick) && tx.send(scan()).is_err() {
+                    return CallbackProgression::Stop;
+                }
+                CallbackProgression::Continue
+            });
+        })?;
+    Ok(rx)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -24,15 +24,14 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hexapod_top::Dashboard;
-use hexapod_types::ipc::{Ipc, IpcError, Subscriber, Svc, domain_config, resolve_domain};
+use hexapod_types::ipc::{
+    Ipc, IpcError, Subscriber, Svc, domain_config, resolve_domain, spawn_periodic,
+};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
     Diagnostics, FootTargets, ImuSample, LaunchEvent, Message, MotionCommand, ServoStates, services,
 };
-use iceoryx2::prelude::{
-    CallbackProgression, LogLevel, SignalHandlingMode, WaitSetBuilder, set_log_level,
-    set_log_level_from_env_or,
-};
+use iceoryx2::prelude::{CallbackProgression, LogLevel, set_log_level, set_log_level_from_env_or};
 use iceoryx2::service::Service as _;
 use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use ratatui::Terminal;
@@ -260,37 +259,14 @@ fn discover_diagnostics(domain: &str) -> Result<Vec<String>, IpcError> {
 /// One discovery scan: the services found, or why scanning failed.
 type Scan = Result<Vec<String>, String>;
 
-/// Scans the domain on a thread of its own (a scan reads every service's static config).
+/// Scans the domain on a thread of its own (`hexapod_types::ipc::spawn_periodic`): a scan reads
+/// every service's static config, which must not stall the loop; the loop picks the latest scan
+/// up on its own tick.
 fn spawn_discovery(domain: String, every: Duration) -> Result<Receiver<Scan>> {
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::Builder::new()
-        .name("discovery".into())
-        .spawn(move || {
-            // Signals stay with the main loop's WaitSet: iceoryx2 keeps the last signal in one
-            // process-wide slot that the first reader clears.
-            let Ok(ws) = WaitSetBuilder::new()
-                .signal_handling_mode(SignalHandlingMode::Disabled)
-                .create::<Svc>()
-            else {
-                let _ = tx.send(Err("cannot create the discovery WaitSet".to_string()));
-                return;
-            };
-            let Ok(tick) = ws.attach_interval(every) else {
-                let _ = tx.send(Err("cannot attach the discovery interval".to_string()));
-                return;
-            };
-            let _ = ws.wait_and_process(|id| {
-                if id.has_event_from(&tick) {
-                    let scan = discover_diagnostics(&domain).map_err(|e| e.to_string());
-                    if tx.send(scan).is_err() {
-                        return CallbackProgression::Stop;
-                    }
-                }
-                CallbackProgression::Continue
-            });
-        })
-        .context("starting the discovery thread")?;
-    Ok(rx)
+    spawn_periodic("discovery", every, move || {
+        discover_diagnostics(&domain).map_err(|e| e.to_string())
+    })
+    .context("starting the discovery thread")
 }
 
 /// What the keys read asked for.

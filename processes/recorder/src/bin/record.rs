@@ -15,11 +15,10 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hexapod_recorder::live::{AnySubscriber, discover};
 use hexapod_recorder::{Kind, RecordError, Recorder, RecorderOptions, TopicFilter};
-use hexapod_types::ipc::Svc;
-use hexapod_types::ipc::{Ipc, Shutdown, resolve_domain};
+use hexapod_types::ipc::{Ipc, Shutdown, resolve_domain, spawn_periodic};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{RobotDescription, services};
-use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
+use iceoryx2::prelude::CallbackProgression;
 use std::sync::mpsc::Receiver;
 
 /// Record every hexapod service of a domain to an MCAP file (opens in Foxglove, 3D included).
@@ -249,41 +248,14 @@ fn run(args: Args) -> Result<()> {
 /// One discovery scan: the services found, or why scanning failed.
 type Scan = Result<Vec<(String, Kind)>, String>;
 
-/// Scans the domain's services on a thread of its own, on its own WaitSet interval: a scan reads
-/// every service's static config (tens of milliseconds in a debug build), which must not stall
-/// the recording loop. The loop picks the latest scan up on its rescan tick.
+/// Scans the domain on a thread of its own (`hexapod_types::ipc::spawn_periodic`): a scan reads
+/// every service's static config, which must not stall the loop; the loop picks the latest scan
+/// up on its own tick.
 fn spawn_discovery(domain: String, every: Duration) -> Result<Receiver<Scan>> {
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::Builder::new()
-        .name("discovery".into())
-        .spawn(move || {
-            // Signals stay with the main loop's WaitSet: iceoryx2 keeps the last signal in one
-            // process-wide slot that the first reader clears, so a second handling WaitSet
-            // could swallow the SIGINT meant to finish the file.
-            let Ok(ws) = WaitSetBuilder::new()
-                .signal_handling_mode(SignalHandlingMode::Disabled)
-                .create::<Svc>()
-            else {
-                let _ = tx.send(Err("cannot create the discovery WaitSet".to_string()));
-                return;
-            };
-            let Ok(tick) = ws.attach_interval(every) else {
-                let _ = tx.send(Err("cannot attach the discovery interval".to_string()));
-                return;
-            };
-            // Ends when the main loop is gone (or with the process).
-            let _ = ws.wait_and_process(|id| {
-                if id.has_event_from(&tick) {
-                    let scan = discover(&domain, "hexapod/").map_err(|e| e.to_string());
-                    if tx.send(scan).is_err() {
-                        return CallbackProgression::Stop;
-                    }
-                }
-                CallbackProgression::Continue
-            });
-        })
-        .context("starting the discovery thread")?;
-    Ok(rx)
+    spawn_periodic("discovery", every, move || {
+        discover(&domain, "hexapod/").map_err(|e| e.to_string())
+    })
+    .context("starting the discovery thread")
 }
 
 fn open_new(
