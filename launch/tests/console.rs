@@ -7,106 +7,26 @@
 
 mod common;
 
-use std::fs::File;
-use std::io::{Read, Write};
-use std::os::fd::OwnedFd;
-use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::*;
-use nix::sys::signal::{Signal, kill};
+use hexapod_test_support::{OnPty, bare_newlines};
+use nix::sys::signal::Signal;
 use nix::sys::termios::{LocalFlags, tcgetattr};
-use nix::unistd::Pid;
 
 const LIMIT: Duration = Duration::from_secs(30);
 
-/// The launcher in a session of its own whose controlling terminal is a pty (`setsid -c`,
-/// util-linux), as in a terminal window; everything written on the pty is collected.
-struct OnPty {
-    child: Child,
-    screen: Arc<Mutex<Vec<u8>>>,
-    master: File,
-    /// Kept open to read the terminal's mode after the launcher ended.
-    slave: OwnedFd,
-}
-
-impl OnPty {
-    fn start(f: &Files, args: &[&str]) -> Self {
-        let pty = nix::pty::openpty(None, None).expect("openpty");
-        let fd = || Stdio::from(pty.slave.try_clone().expect("dup the pty's slave"));
-        let mut cmd = Command::new("setsid");
-        cmd.arg("-c")
-            .arg(LAUNCHER)
-            .args(args)
-            .arg("--logs")
-            .arg(f.logs())
-            .env_remove("HEXAPOD_DOMAIN")
-            .env("NO_COLOR", "1")
-            .env("PATH", path_with_testchild())
-            .stdin(fd())
-            .stdout(fd())
-            .stderr(fd());
-        let child = cmd
-            .spawn()
-            .expect("`setsid` (util-linux) runs the launcher on the pty");
-        // The command holds its copies of the slave until dropped.
-        drop(cmd);
-        let master = File::from(pty.master);
-        let mut reader = master.try_clone().expect("dup the pty's master");
-        let screen = Arc::new(Mutex::new(Vec::new()));
-        let into = Arc::clone(&screen);
-        std::thread::spawn(move || {
-            let mut chunk = [0u8; 4096];
-            while let Ok(n) = reader.read(&mut chunk) {
-                if n == 0 {
-                    break;
-                }
-                into.lock().unwrap().extend_from_slice(&chunk[..n]);
-            }
-        });
-        Self {
-            child,
-            screen,
-            master,
-            slave: pty.slave,
-        }
-    }
-
-    /// Everything the pty showed so far, as text.
-    fn text(&self) -> String {
-        String::from_utf8_lossy(&self.screen.lock().unwrap()).into_owned()
-    }
-
-    /// Waits until `pred` holds for the pty's text; panics with the text after `limit`.
-    fn wait_until(&self, what: &str, limit: Duration, pred: impl Fn(&str) -> bool) {
-        let start = Instant::now();
-        while !pred(&self.text()) {
-            assert!(
-                start.elapsed() < limit,
-                "waited {limit:?} for {what}; the pty shows:\n{}",
-                self.text()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn wait_exit(&mut self, limit: Duration) -> std::process::ExitStatus {
-        let start = Instant::now();
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return st;
-            }
-            assert!(start.elapsed() < limit, "the launcher did not end");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for OnPty {
-    fn drop(&mut self) {
-        hexapod_test_support::stop_child(&mut self.child, Duration::from_secs(10));
-    }
+/// The launcher on a pty of its own, as in a terminal window.
+fn on_pty(f: &Files, args: &[&str]) -> OnPty {
+    let mut cmd = Command::new(LAUNCHER);
+    cmd.args(args)
+        .arg("--logs")
+        .arg(f.logs())
+        .env_remove("HEXAPOD_DOMAIN")
+        .env("NO_COLOR", "1")
+        .env("PATH", path_with_testchild());
+    OnPty::spawn(&cmd, 24, 80)
 }
 
 /// Waits until `path` holds `text`.
@@ -164,22 +84,23 @@ backoff_s = 0.05
     );
     let d = domain("console");
     let _shared = shared_launcher();
-    let mut pty = OnPty::start(&f, &[file.to_str().unwrap(), "--domain", d.name()]);
-    pty.wait_until("the owner's raw mode", LIMIT, |t| t.contains("screen: raw"));
+    let mut pty = on_pty(&f, &[file.to_str().unwrap(), "--domain", d.name()]);
+    pty.wait_for("screen: raw", LIMIT);
     let run = run_dir(&f.logs());
     wait_for_file_text(
         &run.join("launch.log"),
         "crashy: killed by SIGABRT; no restarts left (1 used)",
         LIMIT,
     );
-    pty.master.write_all(b"q").unwrap();
+    pty.type_keys(b"q");
     let note = "[launch] while screen had the terminal";
     // Relaying is back after the note: a chatty line comes after it.
-    pty.wait_until("a chatty line after the launcher's note", LIMIT, |t| {
+    pty.wait_until("a chatty line after the launcher's note", LIMIT, |b| {
+        let t = String::from_utf8_lossy(b);
         t.find(note)
             .is_some_and(|i| !numbered(&t[i..], "[chatty]").is_empty())
     });
-    kill(Pid::from_raw(pty.child.id() as i32), Signal::SIGTERM).unwrap();
+    pty.signal(Signal::SIGTERM);
     let st = pty.wait_exit(LIMIT);
     let shown = pty.text();
     assert_eq!(st.code(), Some(143), "stopped by SIGTERM: {shown}");
@@ -216,17 +137,14 @@ backoff_s = 0.05
 
     // No line starts past column 0: the terminal got `\r\n` for every newline, also after the
     // owner left raw mode behind, and the launcher put the user's mode back.
-    let bytes = pty.screen.lock().unwrap().clone();
-    for (i, b) in bytes.iter().enumerate() {
-        if *b == b'\n' {
-            assert!(
-                i > 0 && bytes[i - 1] == b'\r',
-                "a bare newline at byte {i}: {:?}",
-                String::from_utf8_lossy(&bytes[i.saturating_sub(60)..i + 1])
-            );
-        }
+    let bytes = pty.bytes();
+    if let Some(&i) = bare_newlines(&bytes).first() {
+        panic!(
+            "a bare newline at byte {i}: {:?}",
+            String::from_utf8_lossy(&bytes[i.saturating_sub(60)..=i])
+        );
     }
-    let mode = tcgetattr(&pty.slave).unwrap();
+    let mode = tcgetattr(pty.slave()).unwrap();
     assert!(
         mode.local_flags
             .contains(LocalFlags::ICANON | LocalFlags::ECHO),

@@ -7,7 +7,9 @@
 //!   [`TestDomain::wait_for_service`] waits until a process has opened a service;
 //! - [`Proc`]: a child process with its stdout and stderr collected, a hard time limit after
 //!   which it is killed, and SIGTERM-then-SIGKILL when the test ends, pass or fail;
-//!   [`stop_child`] does the last part for a test that holds a `std::process::Child` itself.
+//!   [`stop_child`] does the last part for a test that holds a `std::process::Child` itself;
+//! - [`OnPty`]: a child on a pseudo-terminal of its own (keys typed, the screen's bytes kept),
+//!   and [`bare_newlines`], the staircase check.
 //!
 //! ```no_run
 //! use std::time::Duration;
@@ -28,7 +30,9 @@
 mod bins;
 mod domain;
 mod proc;
+mod pty;
 
 pub use bins::{MissingBinary, bin, binary_dir, example, find_bin};
 pub use domain::{TEST_DOMAIN_MARK, TestDomain, domain_files, remove_domain_files};
 pub use proc::{ChildHandle, Proc, STOP_GRACE, stop_child};
+pub use pty::{OnPty, bare_newlines};
