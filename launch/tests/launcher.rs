@@ -611,7 +611,7 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
     assert!(wire.contains("ready: file "), "{wire}");
 
     let teleop = dry("teleop.toml", &[]);
-    assert!(teleop.contains("hexapod-remote keyboard"), "{teleop}");
+    assert!(teleop.contains("hexapod-top --teleop"), "{teleop}");
     assert!(teleop.contains("terminal"), "{teleop}");
 
     // The sims emulate the IMU's sensor and the real imu process fuses it: it has to be up
@@ -642,6 +642,25 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
         );
     }
     assert!(!bone.contains("sim-plant"), "{bone}");
+    assert!(!bone.contains("hexapod-top"), "{bone}");
+
+    // The robot teleop set: the same hardware, the console instead of the XBee remote.
+    let bone_teleop = dry("beaglebone-teleop.toml", &[]);
+    for want in [
+        "hexapod-top --teleop",
+        "hexapod-imu run --bus /dev/i2c-2",
+        "hexapod-servo-bus run --port /dev/ttyS1 --transport arbotix --baud 115200",
+        "hexapod-record -o /var/log/hexapod/",
+        "terminal",
+    ] {
+        assert!(
+            bone_teleop.contains(want),
+            "beaglebone-teleop.toml lacks `{want}`:\n{bone_teleop}"
+        );
+    }
+    for unwanted in ["sim-plant", "hexapod-remote"] {
+        assert!(!bone_teleop.contains(unwanted), "{bone_teleop}");
+    }
     let moved = dry(
         "beaglebone.toml",
         &[
