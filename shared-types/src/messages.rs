@@ -577,14 +577,19 @@ pub mod sim_command {
     pub const FLOOR_STEP: u8 = 1;
     /// Move the floor's roll and pitch linearly to the target over `duration_s`.
     pub const FLOOR_RAMP: u8 = 2;
-    /// Put the robot back at the origin, standing, on a level floor.
+    /// Put the robot back at the origin, standing, on a level floor; every servo healthy again
+    /// (heals every [`SERVO_FAULT`]).
     pub const RESET: u8 = 3;
+    /// Break (or heal) the servo with Dynamixel ID [`SimControl::servo_id`] as
+    /// [`SimControl::fault`] says ([`super::servo_fault`]), on both faces of the sim.
+    pub const SERVO_FAULT: u8 = 4;
 
     /// Every command with its name.
-    pub const NAMES: [(u8, &str); 3] = [
+    pub const NAMES: [(u8, &str); 4] = [
         (FLOOR_STEP, "floor_step"),
         (FLOOR_RAMP, "floor_ramp"),
         (RESET, "reset"),
+        (SERVO_FAULT, "servo_fault"),
     ];
 
     /// The name of simulator command `code` (`"unknown"` for a value not listed above).
@@ -593,7 +598,42 @@ pub mod sim_command {
     }
 }
 
-/// A request to the simulator: floor tilt, resets.
+/// Faults of [`sim_command::SERVO_FAULT`] ([`SimControl::fault`]): what an AX-12A owner sees
+/// fail most. A new fault replaces the servo's previous one; [`sim_command::RESET`] heals all.
+pub mod servo_fault {
+    /// Heal: the servo answers again, its temperature is normal and its injected error bits are
+    /// clear. A servo whose torque an alarm shutdown cut gets it back as on an AX-12A: when a
+    /// master writes torque enable 1 (the wire face; the servo-bus does), or at once from where
+    /// it stands where the sim stands in for the bus too (the services face).
+    pub const NONE: u8 = 0;
+    /// The servo stops answering (a cable or ID fault): no status packet to anything addressed
+    /// to it, writes never reach it, `ServoStates::online` 0 with its other readings frozen. It
+    /// keeps holding the goal it had.
+    pub const SILENT: u8 = 1;
+    /// The servo cannot hold its load: the overload bit ([`super::servo_error::OVERLOAD`]) in its
+    /// status and `ServoStates::error_bits`, and its torque off (the AX-12A's default alarm
+    /// shutdown), so the joint goes limp under the body's weight.
+    pub const OVERLOAD: u8 = 2;
+    /// The servo is past its temperature limit (70 degrees C by default): it reports a hot
+    /// temperature, the overheating bit ([`super::servo_error::OVERHEAT`]), and turns its torque
+    /// off (alarm shutdown).
+    pub const OVERHEAT: u8 = 3;
+
+    /// Every fault with its name.
+    pub const NAMES: [(u8, &str); 4] = [
+        (NONE, "none"),
+        (SILENT, "silent"),
+        (OVERLOAD, "overload"),
+        (OVERHEAT, "overheat"),
+    ];
+
+    /// The name of servo fault `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
+}
+
+/// A request to the simulator: floor tilt, resets, servo faults.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("hexapod::SimControl")]
@@ -606,8 +646,17 @@ pub struct SimControl {
     pub duration_s: f64,
     /// See [`sim_command`].
     pub command: u8,
+    /// For [`sim_command::SERVO_FAULT`]: the Dynamixel ID of the servo (from the robot
+    /// description: 1..=18 on the PhantomX), not its array index. Absent from recordings made
+    /// before it existed (read as 0).
+    #[serde(default)]
+    pub servo_id: u8,
+    /// For [`sim_command::SERVO_FAULT`]: see [`servo_fault`]. Absent from recordings made
+    /// before it existed (read as 0).
+    #[serde(default)]
+    pub fault: u8,
     #[serde(skip)]
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 5],
 }
 
 /// Length of the fixed text fields of [`Diagnostics`].
@@ -802,7 +851,8 @@ mod tests {
         assert_eq!(size_of::<MotionCommand>(), 24 + 16 + 8 + 8 + 2 + 6);
         assert_eq!(size_of::<ImuSample>(), 24 + 72 + 32 + 24 + 8 + 1 + 7);
         assert_eq!(size_of::<ImuRaw>(), 24 + 72 + 8 + 1 + 7);
-        assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 7);
+        // command, servo_id, fault, then padding to the 8-byte alignment
+        assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 1 + 1 + 5);
         assert_eq!(size_of::<Diagnostics>(), 24 + 32 + 16 + 4 + 4 + 32 + 32);
         assert_eq!(
             size_of::<LaunchEvent>(),
@@ -850,6 +900,28 @@ mod tests {
         let long = "é".repeat(40);
         write_fixed_text(&mut d.last_fault, &long);
         assert_eq!(read_fixed_text(&d.last_fault), "é".repeat(16));
+    }
+
+    #[test]
+    fn sim_control_reads_recordings_without_the_servo_fault_fields() {
+        let c = SimControl {
+            command: sim_command::SERVO_FAULT,
+            servo_id: 7,
+            fault: servo_fault::OVERHEAT,
+            ..SimControl::default()
+        };
+        let json = serde_json::to_string(&c).expect("serialise");
+        assert!(
+            json.contains("\"servo_id\":7") && json.contains("\"fault\":3"),
+            "{json}"
+        );
+        assert!(!json.contains("_pad"), "{json}");
+        assert_eq!(serde_json::from_str::<SimControl>(&json).expect("parse"), c);
+        // as a recording made before the fields existed has it
+        let old = r#"{"header":{"seq":1,"stamp_ns":2,"origin_ns":0},"floor_rpy_rad":[0.1,0.0,0.0],"duration_s":0.0,"command":1}"#;
+        let back: SimControl = serde_json::from_str(old).expect("old recording");
+        assert_eq!((back.command, back.servo_id, back.fault), (1, 0, 0));
+        assert_eq!(back.floor_rpy_rad[0], 0.1);
     }
 
     #[test]
@@ -919,6 +991,7 @@ mod tests {
             &link::NAMES,
             &phase::NAMES,
             &sim_command::NAMES,
+            &servo_fault::NAMES,
             &servo_error::NAMES,
             &feet_flags::NAMES,
             &motion_flags::NAMES,
@@ -936,6 +1009,10 @@ mod tests {
         assert_eq!(phase::name(phase::SWING), "swing");
         assert_eq!(sim_command::name(sim_command::FLOOR_RAMP), "floor_ramp");
         assert_eq!(sim_command::name(0), "unknown");
+        assert_eq!(sim_command::name(sim_command::SERVO_FAULT), "servo_fault");
+        assert_eq!(servo_fault::name(servo_fault::NONE), "none");
+        assert_eq!(servo_fault::name(servo_fault::OVERHEAT), "overheat");
+        assert_eq!(servo_fault::name(9), "unknown");
         assert_eq!(launch_event::name(launch_event::GAVE_UP), "gave_up");
         assert_eq!(
             launch_event::name(launch_event::RESTART_SCHEDULED),
