@@ -3,8 +3,8 @@
 //! Both the `keyboard` subcommand (keys to MotionCommands in this process) and the
 //! `virtual-commander` subcommand (keys to Commander frames on an XBee, the thesis's computer
 //! remote) use this one state machine, so a key means the same thing in both. Its output is a
-//! [`CommanderFrame`]: `keyboard` runs it through the same [`crate::mapping::Mapper`] as the real
-//! remote, so dead band, limits and buttons behave as on the Commander.
+//! [`CommanderFrame`]: `keyboard` (and `hexapod-top --teleop`) runs it through the same
+//! [`crate::mapping::Mapper`] as the real remote, so dead band, limits and buttons behave as on the Commander.
 //!
 //! A terminal reports key presses but no releases, so sticks step and stay (w/s, a/d, q/e move
 //! them by a step; space centres everything), while buttons are held for a short time after each
@@ -88,6 +88,21 @@ impl Teleop {
             _ => return KeyEffect::Ignored,
         }
         KeyEffect::Changed
+    }
+
+    /// The left stick's vertical axis (forward +), stick units.
+    pub fn left_v(&self) -> i8 {
+        self.left_v
+    }
+
+    /// The left stick's horizontal axis (right +), stick units.
+    pub fn left_h(&self) -> i8 {
+        self.left_h
+    }
+
+    /// The right stick's horizontal axis (right +, a right turn), stick units.
+    pub fn right_h(&self) -> i8 {
+        self.right_h
     }
 
     /// The button bits held at `now_ns`.

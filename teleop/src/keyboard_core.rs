@@ -1,9 +1,11 @@
-//! The event cores of the `keyboard` and `virtual-commander` subcommands: key bytes and ticks in,
-//! commands or Commander frames out. No clock, no terminal: every event carries its time.
+//! The event cores of the keyboard teleop (`hexapod-remote keyboard`, `hexapod-top --teleop`) and
+//! of `hexapod-remote virtual-commander`: key bytes and ticks in, commands or Commander frames
+//! out. No clock, no terminal: every event carries its time.
 //!
 //! It exists so that what ends a keyboard session and what the robot is left with are unit tested
-//! here. The binary owns the raw terminal and the serial port; it turns WaitSet wake-ups into
-//! [`KeyEvent`]s and carries out the actions.
+//! here, once for every shell. The shells own the terminal (raw bytes, or crossterm key events
+//! translated to the same bytes) and the serial port; they turn WaitSet wake-ups into
+//! [`KeyEvent`]s and carry out the actions.
 //!
 //! Rules:
 //! - a quit key (Ctrl-C, Ctrl-D, Esc), a terminal that hangs up (readable but empty) or a signal
@@ -68,6 +70,24 @@ pub enum KeyboardAction {
     Exit,
 }
 
+/// What the keyboard teleop holds at one moment, for a screen to show.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeleopView {
+    /// The left stick's vertical axis (forward +), stick units (-100..100).
+    pub left_v: i8,
+    /// The left stick's horizontal axis (right +).
+    pub left_h: i8,
+    /// The right stick's horizontal axis (right +: a right turn).
+    pub right_h: i8,
+    /// The Commander button bits held ([`hexapod_types::buttons`]).
+    pub buttons: u8,
+    /// The command those map to, as last computed (header default): after the session ended,
+    /// the last stop.
+    pub command: MotionCommand,
+    /// True once the session has ended.
+    pub done: bool,
+}
+
 /// The `keyboard` subcommand's state.
 #[derive(Debug, Clone)]
 pub struct KeyboardCore {
@@ -75,6 +95,7 @@ pub struct KeyboardCore {
     mapper: Mapper,
     gate: CommandGate,
     last_status: String,
+    last_command: MotionCommand,
     done: bool,
 }
 
@@ -86,8 +107,26 @@ impl KeyboardCore {
             mapper: Mapper::new(config),
             gate: CommandGate::new(KEYBOARD_REPEAT_NS),
             last_status: String::new(),
+            last_command: MotionCommand::default(),
             done: false,
         }
+    }
+
+    /// The virtual sticks and buttons at `now_ns` and the command last computed.
+    pub fn view(&self, now_ns: u64) -> TeleopView {
+        TeleopView {
+            left_v: self.teleop.left_v(),
+            left_h: self.teleop.left_h(),
+            right_h: self.teleop.right_h(),
+            buttons: self.teleop.buttons(now_ns),
+            command: self.last_command,
+            done: self.done,
+        }
+    }
+
+    /// True once the session has ended (its last stop returned).
+    pub fn is_done(&self) -> bool {
+        self.done
     }
 
     /// Handles one event; after [`KeyboardAction::Exit`] every event gives nothing.
@@ -111,6 +150,7 @@ impl KeyboardCore {
             }
         };
         let command = self.mapper.map(&self.teleop.frame(now_ns));
+        self.last_command = command;
         if self.gate.due(&command, now_ns) {
             out.push(KeyboardAction::PublishCommand {
                 command,
@@ -139,8 +179,9 @@ impl KeyboardCore {
 
     fn finish(&mut self, out: &mut Vec<KeyboardAction>, now_ns: u64) {
         self.done = true;
+        self.last_command = self.mapper.stop();
         out.push(KeyboardAction::PublishCommand {
-            command: self.mapper.stop(),
+            command: self.last_command,
             origin_ns: now_ns,
         });
         out.push(KeyboardAction::Exit);
@@ -288,6 +329,30 @@ mod tests {
                     .is_empty()
             );
         }
+    }
+
+    #[test]
+    fn the_view_shows_the_sticks_the_buttons_and_the_command() {
+        let mut core = KeyboardCore::new(MappingConfig::default());
+        assert_eq!(core.view(0).command, MotionCommand::default());
+        core.on_event(KeyEvent::Keys {
+            bytes: b"wwaqr",
+            now_ns: 10 * MS,
+        });
+        let v = core.view(10 * MS);
+        assert_eq!((v.left_v, v.left_h, v.right_h), (40, -20, -20));
+        assert_eq!(v.buttons, hexapod_types::buttons::RT);
+        assert!(v.command.velocity_m_s[0] > 0.0 && v.command.velocity_m_s[1] > 0.0);
+        assert!(v.command.yaw_rate_rad_s > 0.0 && v.command.height_rate_m_s > 0.0);
+        assert!(!v.done);
+        // The button's hold ends; the command follows on the next tick.
+        let later = 10 * MS + crate::teleop::BUTTON_HOLD_NS;
+        assert_eq!(core.view(later).buttons, 0);
+        core.on_event(KeyEvent::Shutdown { now_ns: later });
+        let v = core.view(later);
+        assert!(v.done && core.is_done());
+        assert!(v.command.flags & motion_flags::STOP != 0);
+        assert_eq!(v.command.velocity_m_s, [0.0; 2]);
     }
 
     #[test]

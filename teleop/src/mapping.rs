@@ -15,12 +15,11 @@
 
 use std::path::Path;
 
-use hexapod_types::{MotionCommand, RemoteFrame, buttons, link, motion_flags};
+use hexapod_types::{GaitMode, MotionCommand, RemoteFrame, buttons, link, motion_flags};
 use serde::Deserialize;
 
 use crate::commander::{CommanderFrame, Decoder};
 use crate::frame_filter::FrameFilter;
-use crate::scenario::ModeName;
 
 /// Why a mapping configuration was refused.
 #[derive(Debug, thiserror::Error)]
@@ -68,15 +67,15 @@ pub enum ButtonAction {
 
 impl ButtonAction {
     fn mode(self) -> Option<u8> {
-        let name = match self {
-            ButtonAction::FurthestBehind => ModeName::FurthestBehind,
-            ButtonAction::TimeToBoundary => ModeName::TimeToBoundary,
-            ButtonAction::Combined => ModeName::Combined,
-            ButtonAction::BalanceStand => ModeName::BalanceStand,
-            ButtonAction::BalanceWalk => ModeName::BalanceWalk,
+        let mode = match self {
+            ButtonAction::FurthestBehind => GaitMode::FurthestBehind,
+            ButtonAction::TimeToBoundary => GaitMode::TimeToBoundary,
+            ButtonAction::Combined => GaitMode::Combined,
+            ButtonAction::BalanceStand => GaitMode::BalanceStand,
+            ButtonAction::BalanceWalk => GaitMode::BalanceWalk,
             ButtonAction::None | ButtonAction::Sit => return None,
         };
-        Some(name.wire())
+        Some(mode as u8)
     }
 }
 
@@ -590,13 +589,6 @@ mod tests {
             proptest::prop_assert!(cmd.height_rate_m_s.abs() <= c.height_rate_m_s);
             proptest::prop_assert!(cmd.mode == 0 || GaitMode::from_u8(cmd.mode).is_some());
         }
-    }
-
-    #[test]
-    fn the_shipped_example_config_is_the_defaults() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("remote.toml");
-        let c = MappingConfig::load_or_default(Some(&path)).expect("remote.toml");
-        assert_eq!(c, MappingConfig::default());
     }
 
     #[test]

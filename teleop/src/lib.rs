@@ -1,0 +1,29 @@
+//! hexapod-teleop: the Commander and keyboard teleop, a library below the processes.
+//!
+//! Two processes drive the robot from a person's hands: `hexapod-remote` (the Commander on its
+//! XBee, the keyboard on a raw terminal, the virtual Commander) and `hexapod-top --teleop` (the
+//! keyboard inside the dashboard). No process crate may depend on another
+//! (`tests/tests/structure.rs`), so what they share lives here, and a key, a stick or a button
+//! means the same thing in both:
+//!
+//! - [`commander`]: the ArbotiX Commander frame and its streaming decoder (never blocks, never
+//!   panics).
+//! - [`frame_filter`]: one false frame (past the 8-bit checksum) changes no button and makes no
+//!   stick jump: buttons need two consecutive frames that agree, sticks are rate-limited.
+//! - [`mapping`]: sticks and buttons to [`hexapod_types::MotionCommand`], the TOML mapping
+//!   config with PhantomX defaults, and the link-loss watchdog ([`mapping::CommanderLink`]).
+//! - [`gate`]: when a command is due (on change and at a minimum rate).
+//! - [`teleop`]: keyboard keys as a virtual Commander (sticks and buttons).
+//! - [`keyboard_core`]: the keyboard teleop's event core (key bytes and ticks in, commands out;
+//!   the repeat, what ends a session, the last stop) and the virtual Commander's.
+//!
+//! No clock, no terminal, no iceoryx2: time comes in as arguments, the shells do the I/O.
+//! Error policy: the only errors are the mapping file's ([`mapping::ConfigError`], naming the
+//! file or the key); nothing here panics on input.
+
+pub mod commander;
+pub mod frame_filter;
+pub mod gate;
+pub mod keyboard_core;
+pub mod mapping;
+pub mod teleop;
