@@ -556,6 +556,41 @@ pub fn median_max(v: &mut [f32]) -> (f32, f32) {
     (median, max)
 }
 
+/// The publish-subscribe services of `domain` whose name starts with `prefix` and whose payload
+/// `select` accepts, each with what `select` made of its iceoryx2 type name (`hexapod::Diagnostics`,
+/// [`crate::catalog::MessageInfo::type_name`]), sorted by name and without duplicates.
+///
+/// For tools that find services as they appear (the recorder takes every kind it knows,
+/// `hexapod-top` every `hexapod/diag/*` of [`Diagnostics`]). Each service's static config is read,
+/// which is slow (tens of milliseconds in a debug build): run it on [`spawn_periodic`]'s thread,
+/// not in a loop that must keep its period.
+pub fn discover<K: Ord>(
+    domain: &str,
+    prefix: &str,
+    mut select: impl FnMut(&str) -> Option<K>,
+) -> Result<Vec<(String, K)>, IpcError> {
+    use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
+    let config = domain_config(domain)?;
+    let mut found = Vec::new();
+    Svc::list(&config, |details| {
+        let cfg = &details.static_details;
+        let name = cfg.name().as_str();
+        if name.starts_with(prefix)
+            && let MessagingPattern::PublishSubscribe(ps) = cfg.messaging_pattern()
+            && let Some(k) = select(&ps.message_type_details().payload.type_name().to_string())
+        {
+            found.push((name.to_string(), k));
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox(format!(
+        "cannot list the services of domain `{domain}`"
+    )))?;
+    found.sort();
+    found.dedup();
+    Ok(found)
+}
+
 /// Runs `scan` every `every` on a thread of its own (named `name`) and hands each result to the
 /// returned channel; a WaitSet that cannot be set up is one `Err` on it. For work too slow for a
 /// process's loop, such as listing a domain's services (each one's static config is read: tens
@@ -668,6 +703,48 @@ mod tests {
         assert!(is_domain_counter(own.as_bytes(), pre, suf));
         assert!(!is_domain_counter(other.as_bytes(), pre, suf));
         assert!(!is_domain_counter(data.as_bytes(), pre, suf));
+    }
+
+    #[test]
+    fn discovery_finds_by_prefix_and_payload_type() {
+        let domain = unique_domain("disc");
+        let ipc = Ipc::open("test", &domain).expect("node");
+        let _a = ipc
+            .publisher::<Diagnostics>("hexapod/diag/alpha")
+            .expect("publisher");
+        let _b = ipc
+            .subscriber::<Diagnostics>("hexapod/diag/beta")
+            .expect("subscriber");
+        // Under the prefix but of another type; of the type but under another prefix.
+        let _c = ipc
+            .publisher::<FootTargets>("hexapod/diag/gamma")
+            .expect("publisher");
+        let _d = ipc
+            .publisher::<Diagnostics>("hexapod/other/delta")
+            .expect("publisher");
+        let diag = |t: &str| (t == Diagnostics::INFO.type_name).then_some(());
+        let names: Vec<String> = discover(&domain, services::DIAG_PREFIX, diag)
+            .expect("list")
+            .into_iter()
+            .map(|(n, ())| n)
+            .collect();
+        assert_eq!(names, ["hexapod/diag/alpha", "hexapod/diag/beta"]);
+        // What `select` makes of the type name comes back with each.
+        let all = discover(&domain, "hexapod/", |t| Some(t.to_string())).expect("list");
+        assert!(
+            all.contains(&(
+                "hexapod/diag/gamma".to_string(),
+                FootTargets::INFO.type_name.to_string()
+            )),
+            "{all:?}"
+        );
+        // The event services of the same names are not publish-subscribe: listed once each.
+        assert_eq!(all.len(), 4, "{all:?}");
+        assert!(matches!(
+            discover(&domain, "", diag),
+            Ok(v) if v.len() == 3
+        ));
+        assert!(discover("bad domain", "", diag).is_err());
     }
 
     #[test]

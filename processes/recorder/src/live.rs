@@ -5,10 +5,7 @@
 //! run time (from discovery's type names). The closed set of kinds (shared-types' table of the
 //! messages) makes that a `match`.
 
-use hexapod_types::ipc::{Ipc, IpcError, Publisher, Subscriber, Svc, domain_config};
-use iceoryx2::prelude::CallbackProgression;
-use iceoryx2::service::Service as _;
-use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
+use hexapod_types::ipc::{self, Ipc, IpcError, Publisher, Subscriber, Svc};
 
 use crate::kinds::{AnyMessage, Kind};
 
@@ -86,27 +83,7 @@ macro_rules! any_port {
 hexapod_types::for_each_message!(any_port);
 
 /// The publish-subscribe services of `domain` whose name starts with `prefix` and whose payload
-/// is one of the known kinds, sorted by name.
+/// is one of the known kinds, sorted by name ([`hexapod_types::ipc::discover`] over [`Kind`]).
 pub fn discover(domain: &str, prefix: &str) -> Result<Vec<(String, Kind)>, IpcError> {
-    let config = domain_config(domain)?;
-    let mut found = Vec::new();
-    Svc::list(&config, |details| {
-        let cfg = &details.static_details;
-        let name = cfg.name().as_str();
-        if name.starts_with(prefix)
-            && let MessagingPattern::PublishSubscribe(ps) = cfg.messaging_pattern()
-            && let Some(kind) =
-                Kind::from_type_name(&ps.message_type_details().payload.type_name().to_string())
-        {
-            found.push((name.to_string(), kind));
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| IpcError::Iceoryx {
-        what: format!("cannot list the services of domain `{domain}`"),
-        detail: format!("{e:?}"),
-    })?;
-    found.sort();
-    found.dedup();
-    Ok(found)
+    ipc::discover(domain, prefix, Kind::from_type_name)
 }

@@ -24,16 +24,12 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hexapod_top::Dashboard;
-use hexapod_types::ipc::{
-    Ipc, IpcError, Subscriber, Svc, domain_config, resolve_domain, spawn_periodic,
-};
+use hexapod_types::ipc::{Ipc, IpcError, Subscriber, discover, resolve_domain, spawn_periodic};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
     Diagnostics, FootTargets, ImuSample, LaunchEvent, Message, MotionCommand, ServoStates, services,
 };
 use iceoryx2::prelude::{CallbackProgression, LogLevel, set_log_level, set_log_level_from_env_or};
-use iceoryx2::service::Service as _;
-use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use ratatui::Terminal;
 use ratatui::backend::CrosstermBackend;
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
@@ -234,26 +230,11 @@ impl Streams {
 
 /// The `hexapod/diag/*` services of `domain` that carry [`Diagnostics`], sorted.
 fn discover_diagnostics(domain: &str) -> Result<Vec<String>, IpcError> {
-    let config = domain_config(domain)?;
-    let mut found = Vec::new();
-    Svc::list(&config, |details| {
-        let cfg = &details.static_details;
-        let name = cfg.name().as_str();
-        if name.starts_with(services::DIAG_PREFIX)
-            && let MessagingPattern::PublishSubscribe(ps) = cfg.messaging_pattern()
-            && *ps.message_type_details().payload.type_name() == Diagnostics::INFO.type_name
-        {
-            found.push(name.to_string());
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| IpcError::Iceoryx {
-        what: format!("cannot list the services of domain `{domain}`"),
-        detail: format!("{e:?}"),
-    })?;
-    found.sort();
-    found.dedup();
-    Ok(found)
+    let is_diag = |type_name: &str| (type_name == Diagnostics::INFO.type_name).then_some(());
+    Ok(discover(domain, services::DIAG_PREFIX, is_diag)?
+        .into_iter()
+        .map(|(name, ())| name)
+        .collect())
 }
 
 /// One discovery scan: the services found, or why scanning failed.
