@@ -13,12 +13,17 @@
 //!   goes backwards runs nothing.
 //! - **Joint targets** are applied after the plant has run up to their arrival (the newest of a
 //!   wake-up wins; the shell passes only that one). **Sim control** likewise, in arrival order.
+//!   A servo fault (`sim_command::SERVO_FAULT`, [`crate::fault`]) is told as a note (the shell
+//!   prints it); one the plant cannot apply (an ID the robot does not have, an unknown fault
+//!   code or command) is a fault and changes nothing.
 //! - **The servos' speed limit** (defence in depth, as the servo-bus does on the robot): no goal
 //!   applied moves further from the last one than the servo can move in the time since
 //!   (`servo.model.saturation_deg_s`, [`hexapod_dynamixel::limit`], the time capped at two
 //!   [`JOINT_TARGETS_PERIOD_S`]); the first goals after start, and after a RESET, are bounded
-//!   from where the servos are. Whatever arrives from upstream (a restarted gait or ik), the
-//!   simulated robot moves no faster than the real one could be told to.
+//!   from where the servos are, and a healed servo's from the goal it holds (where it stood when
+//!   it got its torque back, or the goal it kept while silent), as the servo-bus catches a servo
+//!   up. Whatever arrives from upstream (a restarted gait or ik), the simulated robot moves no
+//!   faster than the real one could be told to.
 //! - **A tick** publishes: the ground truth; the servo states (services face only: on the wire
 //!   the servos answer for themselves); and every raw IMU reading the plant took since the
 //!   previous tick, each once, so the IMU is read at the model's 100 Hz whatever the tick rate
@@ -31,11 +36,12 @@
 //!   ([`SimCore::plant_mut`]) reached the plant. A process killed loses at most one publish
 //!   period of its world; a tick faster than the model (`--rate-hz` above 100) that changed
 //!   nothing writes nothing.
-//! - **Faults** a person should read: a servo going into overload, the robot falling (once each,
-//!   when it starts).
+//! - **Faults** a person should read: a servo going into overload by the model (an injected one
+//!   is told as a note instead), the robot falling (once each, when it starts).
 
 use hexapod_types::{
-    BodyTruth, ImuRaw, JOINTS, JointTargets, ServoStates, SimControl, servo_error, sim_command,
+    BodyTruth, ImuRaw, JOINTS, JointTargets, ServoStates, SimControl, servo_error, servo_fault,
+    sim_command,
 };
 
 use hexapod_dynamixel::limit::{GoalLimiter, SlewLimit};
@@ -81,6 +87,8 @@ pub struct Output {
     pub imu_raw: Vec<(ImuRaw, u64)>,
     /// Faults to report.
     pub faults: Vec<String>,
+    /// What happened that is no fault of the process (an injected servo fault), for its log.
+    pub notes: Vec<String>,
     /// The world after this tick, to keep (ticks only, when snapshots are kept).
     pub snapshot: Option<Snapshot>,
 }
@@ -124,9 +132,10 @@ struct Watch {
 
 impl Watch {
     fn check(&mut self, plant: &Plant, faults: &mut Vec<String>) {
-        let states = plant.servo_states();
         for (i, was) in self.overloaded.iter_mut().enumerate() {
-            let now = states.error_bits[i] & servo_error::OVERLOAD != 0;
+            // the model's own overload (an injected one is told when it is injected)
+            let bits = plant.servo(i).map_or(0, |s| s.error_bits());
+            let now = bits & servo_error::OVERLOAD != 0;
             if now && !*was {
                 faults.push(format!(
                     "{} overload: limp until torque is enabled",
@@ -217,6 +226,33 @@ impl SimCore {
         self.plant.step(dt);
     }
 
+    /// After an applied servo fault: its note, and for a heal the speed limit taken up from the
+    /// goal the servo holds.
+    fn servo_fault(&mut self, c: &SimControl, out: &mut Output) {
+        let Some(i) = self.plant.servo_index(c.servo_id) else {
+            return;
+        };
+        let label = self.plant.description().joint_label(i);
+        let what = match c.fault {
+            servo_fault::SILENT => "silent: answers nothing, holds its goal".to_string(),
+            servo_fault::OVERLOAD => "overloaded: torque off, limp".to_string(),
+            servo_fault::OVERHEAT => format!(
+                "overheated: {} C, torque off, limp",
+                crate::fault::OVERHEAT_TEMPERATURE_C
+            ),
+            _ => "healed".to_string(),
+        };
+        out.notes.push(format!(
+            "sim event: servo ID {} ({label}) {what}",
+            c.servo_id
+        ));
+        if c.fault == servo_fault::NONE
+            && let (Some(l), Some(s)) = (&mut self.limiter, self.plant.servo(i))
+        {
+            l.reset(i, s.written_goal_tick());
+        }
+    }
+
     /// One event seen at `now_ns`.
     pub fn handle(&mut self, event: &Event, now_ns: u64) -> Output {
         self.advance(now_ns);
@@ -244,7 +280,13 @@ impl SimCore {
                     // the servos stand at the stance again: bound the next goals from there
                     self.limiter = None;
                 }
-                self.plant.control(c);
+                match self.plant.apply_control(c) {
+                    Ok(()) if c.command == sim_command::SERVO_FAULT => {
+                        self.servo_fault(c, &mut out)
+                    }
+                    Ok(()) => {}
+                    Err(e) => out.faults.push(e.to_string()),
+                }
             }
             Event::Tick => {
                 self.watch.check(&self.plant, &mut out.faults);
@@ -583,6 +625,94 @@ mod tests {
             Some(500),
             "a register written on the bus"
         );
+    }
+
+    fn servo_fault(id: u8, code: u8) -> Event {
+        Event::Control(SimControl {
+            command: sim_command::SERVO_FAULT,
+            servo_id: id,
+            fault: code,
+            ..SimControl::default()
+        })
+    }
+
+    #[test]
+    fn a_servo_fault_is_a_note_naming_the_servo_and_a_bad_one_a_fault_that_changes_nothing() {
+        let mut core = core(Face::Services);
+        let out = core.handle(&servo_fault(7, servo_fault::OVERHEAT), T0 + 10 * MS);
+        assert_eq!(out.faults, Vec::<String>::new());
+        assert_eq!(
+            out.notes,
+            ["sim event: servo ID 7 (LR coxa) overheated: 75 C, torque off, limp"]
+        );
+        // the injected shutdown is not reported again as the model's own overload
+        let out = core.handle(&Event::Tick, T0 + 20 * MS);
+        assert!(out.faults.is_empty() && out.notes.is_empty(), "{out:?}");
+        let (states, _) = out.servo_states.expect("states");
+        assert_eq!(states.temperature_c[6], 75);
+        for (event, expected) in [
+            (servo_fault(19, servo_fault::SILENT), "ID 19"),
+            (servo_fault(0, servo_fault::OVERLOAD), "ID 0"),
+            (servo_fault(7, 4), "code 4"),
+            (
+                Event::Control(SimControl {
+                    command: 0,
+                    ..SimControl::default()
+                }),
+                "sim command 0",
+            ),
+        ] {
+            let before = core.plant().servo_states();
+            let out = core.handle(&event, T0 + 30 * MS);
+            assert_eq!(out.faults.len(), 1, "{event:?}");
+            assert!(
+                out.faults[0].contains(expected) && out.faults[0].contains("ignored"),
+                "{:?}",
+                out.faults
+            );
+            assert!(out.notes.is_empty());
+            assert_eq!(core.plant().servo_states(), before, "{event:?}");
+        }
+        let out = core.handle(&servo_fault(7, servo_fault::NONE), T0 + 40 * MS);
+        assert_eq!(out.notes, ["sim event: servo ID 7 (LR coxa) healed"]);
+    }
+
+    #[test]
+    fn a_healed_servo_is_caught_up_from_the_goal_it_held_not_jumped_to_the_target() {
+        let mut core = core(Face::Services);
+        let stance = core.plant().stance_ticks();
+        let mut t = JointTargets {
+            goal_ticks: stance,
+            ..JointTargets::default()
+        };
+        let mut now = T0;
+        for _ in 0..5 {
+            now += 20 * MS;
+            core.handle(&Event::Joints(t), now);
+        }
+        // LM coxa (ID 13) goes silent; meanwhile its target moves 200 ticks away
+        core.handle(&servo_fault(13, servo_fault::SILENT), now + MS);
+        t.goal_ticks[3] = stance[3] - 200;
+        for _ in 0..50 {
+            now += 20 * MS;
+            core.handle(&Event::Joints(t), now);
+        }
+        let goal = |c: &SimCore| c.plant().servo(3).map_or(0, |s| s.goal_tick);
+        assert_eq!(goal(&core), stance[3], "it kept the goal it had");
+        core.handle(&servo_fault(13, servo_fault::NONE), now + MS);
+        now += 20 * MS;
+        core.handle(&Event::Joints(t), now);
+        let first = goal(&core);
+        assert!(
+            first < stance[3] && stance[3] - first <= 22,
+            "from its goal {}: {first}",
+            stance[3]
+        );
+        for _ in 0..10 {
+            now += 20 * MS;
+            core.handle(&Event::Joints(t), now);
+        }
+        assert_eq!(goal(&core), t.goal_ticks[3], "caught up");
     }
 
     #[test]

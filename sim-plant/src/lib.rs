@@ -26,7 +26,8 @@
 //! ```
 //!
 //! Inputs: [`hexapod_types::JointTargets`] (goal ticks and moving speeds), [`hexapod_types::SimControl`]
-//! (floor step, ramp, reset). Outputs: [`hexapod_types::ServoStates`], [`hexapod_types::ImuRaw`]
+//! (floor step, ramp, reset, and a servo made silent, overloaded or overheated and healed:
+//! [`fault`]). Outputs: [`hexapod_types::ServoStates`], [`hexapod_types::ImuRaw`]
 //! (sensor frame, 100 Hz, with the noise, bias and drift of thesis Table 4.2),
 //! [`hexapod_types::BodyTruth`]. Headers carry the origin stamp of the last applied
 //! targets; the publisher stamps `seq` and `stamp_ns`. Bad input (non-finite times or angles,
@@ -41,6 +42,7 @@
 
 pub mod body;
 pub mod events;
+pub mod fault;
 pub mod floor;
 pub mod imu;
 pub mod kinematics;

@@ -23,6 +23,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use hexapod_sim_plant::events::{Event, Face, Output, SimCore};
+use hexapod_sim_plant::fault::TorqueRecovery;
 use hexapod_sim_plant::wire::{Wire, WireConfig};
 use hexapod_sim_plant::{Plant, PlantConfig, Snapshot, SnapshotFile};
 use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
@@ -32,9 +33,27 @@ use hexapod_types::{
 };
 use iceoryx2::prelude::CallbackProgression;
 
+/// What `hexapod/sim/control` does, for `--help`.
+const SIM_CONTROL_HELP: &str = "\
+hexapod/sim/control (SimControl, both faces; a scenario's events send these):
+  floor_step (1)   the floor's roll and pitch set at once
+  floor_ramp (2)   the floor moved to them over duration_s
+  reset (3)        back at the origin, standing, level floor, every servo healthy
+  servo_fault (4)  the servo with Dynamixel ID servo_id (1..=18) broken or healed, by fault:
+                     0 none      heal: answers again, normal 35 C, bits clear; torque back at
+                                 once on services, on the wire when torque enable is written 1
+                     1 silent    answers nothing (no status packet, not even to PING), takes
+                                 no write, holds its last goal; services: online 0, readings
+                                 frozen
+                     2 overload  overload bit (0x20) in its status and error_bits, torque off
+                                 (alarm shutdown): the joint goes limp under the body
+                     3 overheat  present temperature 75 C (limit 70), overheating bit (0x04),
+                                 torque off
+                   An unknown ID or fault code is reported as a fault and ignored.";
+
 /// The simulated PhantomX: servos, body, floor and IMU.
 #[derive(Debug, Parser)]
-#[command(version, about)]
+#[command(version, about, after_help = SIM_CONTROL_HELP)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -43,8 +62,10 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// On services: joint targets in; servo states, raw IMU readings and ground truth out.
+    #[command(after_help = SIM_CONTROL_HELP)]
     Services(ServicesArgs),
     /// On the wire: 18 AX-12A (Dynamixel Protocol 1.0) on a pseudo-terminal; raw IMU and truth out.
+    #[command(after_help = SIM_CONTROL_HELP)]
     Wire(WireArgs),
 }
 
@@ -295,6 +316,9 @@ impl Out {
         for f in &out.faults {
             ipc.fault(f);
         }
+        for n in &out.notes {
+            eprintln!("[sim-plant] {n}");
+        }
         let mut sent = Ok(());
         if let (Some(p), Some((s, origin))) = (self.servo_pub.as_mut(), out.servo_states) {
             sent = sent.and(p.publish(s, origin).map(drop));
@@ -450,7 +474,9 @@ fn serve_serial(
 
 fn wire_face(args: &WireArgs) -> Result<()> {
     let c = &args.common;
-    let (plant, start) = build_plant(c)?;
+    let (mut plant, start) = build_plant(c)?;
+    // on the wire the master (the servo-bus) gives a servo its torque back after a shutdown
+    plant.set_torque_recovery(TorqueRecovery::Master);
     let wire = Wire::new(
         &plant,
         WireConfig {

@@ -19,6 +19,10 @@ use hexapod_types::{
     SimControl, sim_command, time::carried_origin,
 };
 
+use crate::fault::{
+    ControlError, Fault, OVERHEAT_TEMPERATURE_C, Reading, ServoFault, TorqueRecovery, ids_text,
+};
+
 use crate::body::{Body, BodyInput, BodyParams, GRAVITY, HULL};
 use crate::floor::Floor;
 use crate::imu::{ImuModel, ImuParams, ImuReading};
@@ -129,6 +133,11 @@ pub struct Plant {
     samples: u64,
     pending_s: f64,
     origin_ns: u64,
+    /// The servos' injected faults ([`crate::fault`]).
+    faults: [ServoFault; JOINTS],
+    /// Who gives a servo its torque back after an injected shutdown heals (not world state: the
+    /// face the process shows decides it).
+    torque_recovery: TorqueRecovery,
     /// Fingerprints of the description and of the configuration in force, for snapshots.
     fingerprints: [String; 2],
 }
@@ -227,6 +236,8 @@ impl Plant {
             samples: 0,
             pending_s: 0.0,
             origin_ns: 0,
+            faults: [ServoFault::default(); JOINTS],
+            torque_recovery: TorqueRecovery::default(),
             fingerprints: [
                 fingerprint(&format!("{desc:?}")),
                 fingerprint(&format!("{config:?}")),
@@ -323,33 +334,117 @@ impl Plant {
         &self.external_torque_nm
     }
 
+    /// The servo at `index` as a bus reaches it: `None` when there is none or it is silent (a
+    /// write to a silent servo never arrives).
+    fn reachable(&mut self, index: usize) -> Option<&mut Servo> {
+        if self.servo_silent(index) {
+            return None;
+        }
+        self.servos.get_mut(index)
+    }
+
     /// Sets a servo's goal position register (clamped to the servo's tick range); with a moving
-    /// speed set, the servo acts on it after its speed-limit delay.
+    /// speed set, the servo acts on it after its speed-limit delay. Not for a silent servo.
     pub fn set_goal_tick(&mut self, index: usize, tick: u16) {
+        if self.servo_silent(index) {
+            return;
+        }
         if let Some(s) = self.servos.get_mut(index) {
             s.command_goal(&self.params, tick);
         }
     }
 
-    /// Sets a servo's moving speed register (0 = no limit).
+    /// Sets a servo's moving speed register (0 = no limit). Not for a silent servo.
     pub fn set_moving_speed(&mut self, index: usize, speed: u16) {
-        if let Some(s) = self.servos.get_mut(index) {
+        if let Some(s) = self.reachable(index) {
             s.moving_speed = speed.min(1023);
         }
     }
 
-    /// Sets a servo's torque limit register (0..1023 of the stall torque).
+    /// Sets a servo's torque limit register (0..1023 of the stall torque). Not for a silent
+    /// servo.
     pub fn set_torque_limit(&mut self, index: usize, limit: u16) {
-        if let Some(s) = self.servos.get_mut(index) {
+        if let Some(s) = self.reachable(index) {
             s.torque_limit = limit.min(1023);
         }
     }
 
-    /// Turns a servo's torque on or off; on clears a latched overload.
+    /// Turns a servo's torque on or off; on clears a latched overload. Not for a silent servo;
+    /// while an injected overload or overheating lasts, the alarm keeps the torque off.
     pub fn set_torque_enabled(&mut self, index: usize, on: bool) {
-        if let Some(s) = self.servos.get_mut(index) {
-            s.set_torque_enabled(on);
+        let Some(f) = self.faults.get(index).copied() else {
+            return;
+        };
+        if f.fault == Fault::Silent || (on && f.fault.shuts_down()) {
+            return;
         }
+        self.faults[index].torque_cut = false;
+        self.servos[index].set_torque_enabled(on);
+    }
+
+    /// The index (`leg * 3 + joint`) of the servo with Dynamixel ID `id`.
+    pub fn servo_index(&self, id: u8) -> Option<usize> {
+        self.desc.servo_ids().iter().position(|i| *i == id)
+    }
+
+    /// The injected fault of the servo at `index` ([`Fault::None`] for no such servo).
+    pub fn servo_fault(&self, index: usize) -> Fault {
+        self.faults.get(index).map_or(Fault::None, |f| f.fault)
+    }
+
+    /// Whether the servo at `index` is silent (answers nothing, takes no write).
+    pub fn servo_silent(&self, index: usize) -> bool {
+        self.servo_fault(index) == Fault::Silent
+    }
+
+    /// The error bits the servo at `index` reports now: the model's latched overload and the
+    /// injected fault's bits.
+    pub fn servo_error_bits(&self, index: usize) -> u8 {
+        self.servos.get(index).map_or(0, Servo::error_bits) | self.servo_fault(index).error_bits()
+    }
+
+    /// Who gives a servo its torque back after an injected shutdown heals; the plant itself
+    /// unless told (the wire face sets [`TorqueRecovery::Master`]).
+    pub fn set_torque_recovery(&mut self, recovery: TorqueRecovery) {
+        self.torque_recovery = recovery;
+    }
+
+    /// See [`Plant::set_torque_recovery`].
+    pub fn torque_recovery(&self) -> TorqueRecovery {
+        self.torque_recovery
+    }
+
+    /// Breaks the servo at `index` with `fault`, or heals it with [`Fault::None`], as
+    /// [`crate::fault`] describes. A new fault replaces the previous one. No such servo: nothing.
+    pub fn set_servo_fault(&mut self, index: usize, fault: Fault) {
+        let Some(prev) = self.faults.get(index).copied() else {
+            return;
+        };
+        let mut next = ServoFault {
+            fault,
+            frozen: None,
+            torque_cut: prev.torque_cut,
+        };
+        match fault {
+            Fault::None => {
+                if prev.torque_cut && self.torque_recovery == TorqueRecovery::Plant {
+                    // as the servo-bus takes a recovered servo back: from where it stands
+                    let s = &mut self.servos[index];
+                    s.hold_where_it_stands();
+                    s.set_torque_enabled(true);
+                }
+                next.torque_cut = false;
+            }
+            Fault::Silent => {
+                next.frozen = prev.frozen.or_else(|| Some(self.live_reading(index)));
+            }
+            Fault::Overload | Fault::Overheat => {
+                let s = &mut self.servos[index];
+                next.torque_cut |= s.torque_enabled();
+                s.shut_down();
+            }
+        }
+        self.faults[index] = next;
     }
 
     /// Applies the IK's goal ticks and moving speeds to all 18 servos; its origin stamp is carried
@@ -368,14 +463,36 @@ impl Plant {
         self.origin_ns
     }
 
-    /// Floor tilt steps and ramps, and resets.
+    /// Floor tilt steps and ramps, resets and servo faults; a message that cannot be applied is
+    /// ignored ([`Plant::apply_control`] says why).
     pub fn control(&mut self, c: &SimControl) {
+        // refused input changes nothing; the process reports it through apply_control
+        let _ = self.apply_control(c);
+    }
+
+    /// [`Plant::control`], with the reason when the message was ignored: an unknown command, or
+    /// a servo fault for an ID the description does not have or with an unknown fault code.
+    pub fn apply_control(&mut self, c: &SimControl) -> Result<(), ControlError> {
         match c.command {
             sim_command::FLOOR_STEP => self.floor.step_to(c.floor_rpy_rad),
             sim_command::FLOOR_RAMP => self.floor.ramp_to(c.floor_rpy_rad, c.duration_s),
             sim_command::RESET => self.reset(),
-            _ => {}
+            sim_command::SERVO_FAULT => {
+                let index =
+                    self.servo_index(c.servo_id)
+                        .ok_or_else(|| ControlError::UnknownServo {
+                            id: c.servo_id,
+                            ids: ids_text(&self.desc.servo_ids()),
+                        })?;
+                let fault = Fault::from_code(c.fault).ok_or(ControlError::UnknownFault {
+                    id: c.servo_id,
+                    code: c.fault,
+                })?;
+                self.set_servo_fault(index, fault);
+            }
+            other => return Err(ControlError::UnknownCommand(other)),
         }
+        Ok(())
     }
 
     /// The whole dynamic state, to resume from with [`Plant::resume`].
@@ -404,6 +521,7 @@ impl Plant {
             imu: self.imu.to_snapshot(),
             imu_last: read(&self.imu_last),
             imu_unread: self.imu_reads.iter().map(read).collect(),
+            servo_faults: self.faults,
         }
     }
 
@@ -464,14 +582,17 @@ impl Plant {
         p.imu.restore(&snapshot.imu, p.config.seed);
         p.imu_last = read(&snapshot.imu_last);
         p.imu_reads = snapshot.imu_unread.iter().map(read).collect();
+        p.faults = snapshot.servo_faults;
         // the legs' points and Jacobians follow from the servos' positions, as after every sample
         p.update_legs();
         Ok(p)
     }
 
-    /// Back at the origin, standing, on a level floor, servos holding the stance (time goes on).
+    /// Back at the origin, standing, on a level floor, servos healthy and holding the stance
+    /// (time goes on).
     pub fn reset(&mut self) {
         self.floor = Floor::new([0.0; 3]);
+        self.faults = [ServoFault::default(); JOINTS];
         self.stand_up();
     }
 
@@ -630,8 +751,42 @@ impl Plant {
         self.imu_last = read;
     }
 
-    /// The servos' state as the bus would report it (header: `origin_ns` of the last targets).
+    /// The servos' state as a bus reports it (header: `origin_ns` of the last targets): a
+    /// silent servo offline, with the readings it had when it went silent.
     pub fn servo_states(&self) -> ServoStates {
+        let mut s = self.live_servo_states();
+        for (i, f) in self.faults.iter().enumerate() {
+            if let (Fault::Silent, Some(r)) = (f.fault, f.frozen) {
+                s.present_ticks[i] = r.present_tick;
+                s.goal_ticks[i] = r.goal_tick;
+                s.load[i] = r.load;
+                s.voltage_dv[i] = r.voltage_dv;
+                s.temperature_c[i] = r.temperature_c;
+                s.error_bits[i] = r.error_bits;
+                s.torque_enabled[i] = r.torque_enabled;
+                s.online[i] = 0;
+            }
+        }
+        s
+    }
+
+    /// What one servo's state is now (its column of [`Plant::live_servo_states`]).
+    fn live_reading(&self, i: usize) -> Reading {
+        let s = self.live_servo_states();
+        Reading {
+            present_tick: s.present_ticks[i],
+            goal_tick: s.goal_ticks[i],
+            load: s.load[i],
+            voltage_dv: s.voltage_dv[i],
+            temperature_c: s.temperature_c[i],
+            error_bits: s.error_bits[i],
+            torque_enabled: s.torque_enabled[i],
+        }
+    }
+
+    /// The servos' state as it is, silent ones included (what their control tables hold, for the
+    /// wire face): injected faults' temperatures and error bits in, every servo online.
+    pub fn live_servo_states(&self) -> ServoStates {
         let mut s = ServoStates {
             header: Header {
                 origin_ns: self.origin_ns,
@@ -647,8 +802,12 @@ impl Plant {
                 .round()
                 .clamp(-1023.0, 1023.0) as i16;
             s.voltage_dv[i] = (self.config.supply_voltage_v * 10.0).round() as u8;
-            s.temperature_c[i] = self.config.servo_temperature_c.round() as u8;
-            s.error_bits[i] = servo.error_bits();
+            s.temperature_c[i] = if self.faults[i].fault == Fault::Overheat {
+                OVERHEAT_TEMPERATURE_C
+            } else {
+                self.config.servo_temperature_c.round() as u8
+            };
+            s.error_bits[i] = self.servo_error_bits(i);
             s.online[i] = 1;
             s.torque_enabled[i] = u8::from(servo.torque_enabled());
         }

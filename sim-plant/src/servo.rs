@@ -221,6 +221,20 @@ impl Servo {
         self.torque_enabled = on;
     }
 
+    /// An alarm shutdown: torque off at once (the motor gives nothing from this instant).
+    pub(crate) fn shut_down(&mut self) {
+        self.torque_enabled = false;
+        self.motor_torque_nm = 0.0;
+        self.strained_s = 0.0;
+    }
+
+    /// Drops the queued goals and takes the horn's present position as the goal (a servo given
+    /// its torque back after a shutdown holds where it stands, as the servo-bus recovers one).
+    pub(crate) fn hold_where_it_stands(&mut self) {
+        self.pending_len = 0;
+        self.goal_tick = self.present_tick();
+    }
+
     /// Puts the horn at `tick` at rest with the goal there too (start-up, reset).
     pub fn place(&mut self, tick: f64) {
         self.pending_len = 0;

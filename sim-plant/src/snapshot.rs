@@ -5,7 +5,8 @@
 //! unrun remainder; each servo's registers, horn, controller, strain timer and queued goals; the
 //! loads on the joints; the body's pose, pins, feet, motion and fall latch; the floor and its ramp;
 //! the IMU model's biases, filters and motion history; the last and the unread raw readings; the
-//! origin stamp being carried. What follows from the robot description and the configuration (the
+//! origin stamp being carried; each servo's injected fault ([`crate::fault`]: a servo broken
+//! before a restart is broken after it), with the reading a silent one is frozen at. What follows from the robot description and the configuration (the
 //! kinematics, the servo parameters, the stance, the hull, the sensor's mount) is not in it: it is
 //! rebuilt from them, and the snapshot names them by fingerprint so that a snapshot of another
 //! robot or another configuration is refused ([`SnapshotError::OtherRobot`],
@@ -16,6 +17,9 @@
 //! resumed plant with the noise off continues exactly as the original would have. The IMU's noise
 //! RNG is reseeded from the seed and the sample count (see `ImuModel::restore`): with noise on,
 //! the resumed noise is another repeatable draw, everything else identical.
+//!
+//! The injected faults came after version 1 and did not need a new one: `servo_faults` is read as
+//! all healthy from a snapshot without it (the only world such a snapshot can hold).
 //!
 //! [`SnapshotFile`] keeps one on disk: written atomically (a temporary file in the same folder,
 //! then a rename, so a reader or a restart sees the old snapshot or the new one, never half of
@@ -31,6 +35,7 @@ use hexapod_types::{JOINTS, LEGS};
 
 use crate::IMU_READINGS_KEPT;
 use crate::body::HULL;
+use crate::fault::{Fault, ServoFault};
 use crate::servo::PENDING;
 
 /// The snapshot format's version; a snapshot of another version is refused.
@@ -135,6 +140,9 @@ pub struct Snapshot {
     pub imu_last: ImuReadSnapshot,
     /// Readings taken but not yet taken away by the reader, oldest first.
     pub imu_unread: Vec<ImuReadSnapshot>,
+    /// The servos' injected faults, `leg * 3 + joint` (all healthy when absent).
+    #[serde(default)]
+    pub servo_faults: [ServoFault; JOINTS],
 }
 
 /// One servo's whole state.
@@ -343,6 +351,22 @@ impl Snapshot {
                     "servo {i}: {} queued goals (at most {PENDING})",
                     s.pending_goals.len()
                 ));
+            }
+        }
+        for (i, f) in self.servo_faults.iter().enumerate() {
+            match (f.fault, f.frozen) {
+                (Fault::Silent, Some(r)) => {
+                    if r.present_tick > max_tick || r.goal_tick > max_tick || r.torque_enabled > 1 {
+                        return bad(&format!("servo {i}: its frozen reading is out of range"));
+                    }
+                }
+                (Fault::Silent, None) => {
+                    return bad(&format!("servo {i}: silent without a frozen reading"));
+                }
+                (_, Some(_)) => {
+                    return bad(&format!("servo {i}: a frozen reading but not silent"));
+                }
+                (_, None) => {}
             }
         }
         if !finite(&self.external_torque_nm) {

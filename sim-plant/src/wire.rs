@@ -18,13 +18,22 @@
 //!   until torque is enabled again), instruction (unknown instruction or bad parameters).
 //! - REG_WRITE / ACTION with the Registered flag; SYNC_WRITE; FACTORY RESET (keeps the ID, so the
 //!   robot's bus stays addressable: the only deliberate difference from a real servo).
+//! - Injected faults ([`crate::fault`]): a silent servo answers nothing (PING included, and no
+//!   checksum answer) and takes no write, unicast, broadcast or SYNC_WRITE, as if its cable were
+//!   cut; its table still follows the plant, so it reads true once it answers again. An
+//!   overloaded or overheated one answers with the bit set, its present temperature register
+//!   hot for overheating, and torque enable 0 after the alarm shutdown; it takes its torque back
+//!   only when torque enable is written 1 after the fault healed (the plant is told
+//!   [`crate::fault::TorqueRecovery::Master`] by the process).
 //! - A partial packet is dropped when the bus stays quiet for `partial_timeout_s` (the servo's
 //!   receiver starts over), and the decoder resynchronises on `FF FF` inside garbage.
 //!
 //! With `arbotix` set it answers as the ArbotiX-M `ros` relay firmware in front of the servos
 //! (ID 253 is the board, model 300): SYNC_READ 0x84 answered in one packet (0xFF bytes for an absent
 //! servo), READ relayed, WRITE answered by the board with error 0 (one byte at LEN 4, else only the
-//! first two bytes written), PING, REG_WRITE, ACTION and FACTORY RESET to servos dropped.
+//! first two bytes written), PING, REG_WRITE, ACTION and FACTORY RESET to servos dropped. A silent
+//! servo's part of a SYNC_READ is 0xFF bytes, as an absent one's; a READ relayed to it gets
+//! nothing; a WRITE to it is answered by the board (which cannot know) and not executed.
 
 use hexapod_dynamixel::{self as protocol, Decoded, Decoder, Instruction, ProtocolError, reg};
 use hexapod_types::{JOINTS, servo_error};
@@ -192,7 +201,7 @@ impl Wire {
                     self.stats.bad_packets += 1;
                     if let ProtocolError::Checksum { id, .. } = e {
                         self.refresh(plant);
-                        self.checksum_error(id, &mut replies);
+                        self.checksum_error(plant, id, &mut replies);
                     }
                 }
             }
@@ -207,9 +216,10 @@ impl Wire {
             .position(|t| t[usize::from(reg::ID)] == id)
     }
 
-    /// Copies the plant's present values into the RAM area.
+    /// Copies the plant's present values into the RAM area (a silent servo's too: what it would
+    /// say if it answered).
     pub fn refresh(&mut self, plant: &Plant) {
-        let states = plant.servo_states();
+        let states = plant.live_servo_states();
         for (i, t) in self.tables.iter_mut().enumerate() {
             let Some(s) = plant.servo(i) else { continue };
             put_u16(t, reg::PRESENT_POSITION, states.present_ticks[i]);
@@ -242,10 +252,7 @@ impl Wire {
         if t[usize::from(reg::PRESENT_TEMPERATURE)] > t[usize::from(reg::TEMPERATURE_LIMIT)] {
             e |= servo_error::OVERHEAT;
         }
-        if let Some(s) = plant.servo(i) {
-            e |= s.error_bits();
-        }
-        e
+        e | plant.servo_error_bits(i)
     }
 
     fn status_level(&self, i: usize) -> u8 {
@@ -271,12 +278,13 @@ impl Wire {
         }
     }
 
-    fn checksum_error(&mut self, id: u8, out: &mut Vec<Reply>) {
+    fn checksum_error(&mut self, plant: &Plant, id: u8, out: &mut Vec<Reply>) {
         if self.config.arbotix {
             // the relay drops damaged packets
             return;
         }
         if let Some(i) = self.index_of(id)
+            && !plant.servo_silent(i)
             && self.status_level(i) >= 2
         {
             let id = self.tables[i][usize::from(reg::ID)];
@@ -303,6 +311,9 @@ impl Wire {
         let Some(i) = self.index_of(p.id) else {
             return;
         };
+        if plant.servo_silent(i) {
+            return;
+        }
         self.unicast(plant, i, instruction, out);
     }
 
@@ -398,7 +409,7 @@ impl Wire {
             }
             Ok(Instruction::RegWrite { address, data }) => {
                 for i in 0..JOINTS {
-                    if self.check_write(i, address, data) == 0 {
+                    if !plant.servo_silent(i) && self.check_write(i, address, data) == 0 {
                         let mut r = Registered {
                             address,
                             len: data.len() as u8,
@@ -436,7 +447,7 @@ impl Wire {
                 for id in ids {
                     let a = usize::from(address);
                     match self.index_of(*id) {
-                        Some(i) if a + n <= TABLE_LEN => {
+                        Some(i) if a + n <= TABLE_LEN && !plant.servo_silent(i) => {
                             data.extend_from_slice(&self.tables[i][a..a + n]);
                         }
                         _ => data.extend(core::iter::repeat_n(0xFF, n)),
@@ -485,7 +496,9 @@ impl Wire {
             return;
         };
         match instruction {
-            Ok(Instruction::Read { .. }) => self.unicast(plant, i, instruction, out),
+            Ok(Instruction::Read { .. }) if !plant.servo_silent(i) => {
+                self.unicast(plant, i, instruction, out);
+            }
             Ok(Instruction::Write { address, data }) => {
                 let n = if data.len() == 1 {
                     1
@@ -544,8 +557,11 @@ impl Wire {
     }
 
     /// Writes `data` at `address` of servo `i` and applies it to the plant; returns the
-    /// instruction's error bits (range, angle limit).
+    /// instruction's error bits (range, angle limit). A silent servo never receives it.
     fn write(&mut self, plant: &mut Plant, i: usize, address: u8, data: &[u8]) -> u8 {
+        if plant.servo_silent(i) {
+            return 0;
+        }
         let bad = self.check_write(i, address, data);
         if bad != 0 {
             return bad;
@@ -595,6 +611,9 @@ impl Wire {
     }
 
     fn action(&mut self, plant: &mut Plant, i: usize) -> u8 {
+        if plant.servo_silent(i) {
+            return 0;
+        }
         match self.registered[i].take() {
             Some(r) => {
                 self.tables[i][usize::from(reg::REGISTERED)] = 0;
@@ -606,6 +625,9 @@ impl Wire {
     }
 
     fn factory_reset(&mut self, plant: &mut Plant, i: usize) {
+        if plant.servo_silent(i) {
+            return;
+        }
         let id = self.tables[i][usize::from(reg::ID)];
         let present = get_u16(&self.tables[i], reg::PRESENT_POSITION);
         self.tables[i] = factory_table(id);

@@ -131,3 +131,59 @@ fn services_face_follows_joint_targets_and_floor_steps_and_carries_the_origin() 
     let t = rolled.expect("the floor step shows in the truth");
     assert!((t.rpy_rad[0] - roll).abs() < 1f64.to_radians(), "{t:?}");
 }
+
+#[test]
+fn services_face_breaks_and_heals_a_servo_on_request() {
+    let domain = unique_domain("services-fault");
+    let _child = ChildGuard(
+        Command::new(env!("CARGO_BIN_EXE_hexapod-sim-plant"))
+            .args(["services", "--domain", &domain, "--no-noise"])
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("spawn hexapod-sim-plant services"),
+    );
+    let ipc = Ipc::open("test", &domain).expect("test node");
+    let mut control = ipc
+        .publisher::<SimControl>(services::SIM_CONTROL)
+        .expect("control publisher");
+    let states = ipc
+        .subscriber::<ServoStates>(services::SERVO_STATE)
+        .expect("servo state subscriber");
+    // LR coxa (ID 7, index 6) overheats, then heals; published until it shows
+    for (code, shows) in [
+        (
+            hexapod_types::servo_fault::OVERHEAT,
+            (|s: &ServoStates| s.temperature_c[6] == 75 && s.torque_enabled[6] == 0)
+                as fn(&ServoStates) -> bool,
+        ),
+        (hexapod_types::servo_fault::NONE, |s: &ServoStates| {
+            s.temperature_c[6] < 70 && s.error_bits[6] == 0 && s.torque_enabled[6] == 1
+        }),
+    ] {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let mut seen = None;
+        while Instant::now() < deadline && seen.is_none() {
+            control
+                .publish(
+                    SimControl {
+                        command: sim_command::SERVO_FAULT,
+                        servo_id: 7,
+                        fault: code,
+                        ..SimControl::default()
+                    },
+                    0,
+                )
+                .expect("publish control");
+            std::thread::sleep(Duration::from_millis(30));
+            states
+                .drain(|s| {
+                    if shows(&s) {
+                        seen = Some(s);
+                    }
+                })
+                .expect("receive states");
+        }
+        let s = seen.unwrap_or_else(|| panic!("fault {code} never showed in the servo states"));
+        assert_eq!(s.online, [1; 18]);
+    }
+}

@@ -167,3 +167,65 @@ fn the_wire_face_publishes_truth_and_raw_imu_on_a_tilted_floor() {
     );
     assert!(i.header.seq > 0 && t.header.seq > 0);
 }
+
+#[test]
+fn a_servo_broken_on_sim_control_goes_silent_or_shuts_down_on_the_pty_and_heals() {
+    use hexapod_types::ipc::Ipc;
+    use hexapod_types::{SimControl, services, servo_fault, sim_command};
+    let (_child, path) = start_wire("fault", &[]);
+    let ipc = Ipc::open("test", &common::unique_domain("fault")).expect("node");
+    let mut control = ipc
+        .publisher::<SimControl>(services::SIM_CONTROL)
+        .expect("control publisher");
+    let mut m = Master::open(&path);
+    let mut send = |id: u8, code: u8| {
+        control
+            .publish(
+                SimControl {
+                    command: sim_command::SERVO_FAULT,
+                    servo_id: id,
+                    fault: code,
+                    ..SimControl::default()
+                },
+                0,
+            )
+            .expect("publish control");
+    };
+    // until the plant has it (it subscribes at start): the ping's error byte shows it
+    let end = Instant::now() + Duration::from_secs(20);
+    let mut error = 0;
+    while Instant::now() < end && error != 0x20 {
+        send(13, servo_fault::OVERLOAD);
+        std::thread::sleep(Duration::from_millis(50));
+        error = m.request(13, PING, &[]).map_or(0, |s| s.error);
+    }
+    assert_eq!(error, 0x20, "overload bit in the status");
+    assert_eq!(
+        m.request(13, READ, &[24, 1]).map(|s| s.params),
+        Some(vec![0])
+    );
+    send(15, servo_fault::SILENT);
+    let end = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < end && m.request(15, PING, &[]).is_some() {
+        send(15, servo_fault::SILENT);
+    }
+    assert_eq!(m.request(15, PING, &[]), None, "silent");
+    assert_eq!(m.request(17, PING, &[]).map(|s| s.error), Some(0));
+    // healed: the bit clears; on the wire the torque waits for the master
+    send(13, servo_fault::NONE);
+    send(15, servo_fault::NONE);
+    let end = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < end && m.request(15, PING, &[]).is_none() {}
+    assert_eq!(m.request(15, PING, &[]).map(|s| s.error), Some(0));
+    assert_eq!(m.request(13, PING, &[]).map(|s| s.error), Some(0));
+    assert_eq!(
+        m.request(13, READ, &[24, 1]).map(|s| s.params),
+        Some(vec![0]),
+        "torque off until written"
+    );
+    assert_eq!(m.request(13, WRITE, &[24, 1]).map(|s| s.error), Some(0));
+    assert_eq!(
+        m.request(13, READ, &[24, 1]).map(|s| s.params),
+        Some(vec![1])
+    );
+}
