@@ -7,9 +7,20 @@
 //! bytes/s (JSON bytes before compression); divided by 365 this is how many times faster than
 //! real time the recorder can write.
 //!
-//! Run: `cargo bench -p hexapod-recorder`.
+//! The 3D view is measured twice in the same run: as the recorder writes it now (the `foxglove`
+//! crate's typed messages, protobuf: `second_with_foxglove`, `view_update_typed`) and as it wrote
+//! it before (JSON by hand, `baseline/json_scene.rs`: `second_with_json_view_baseline`,
+//! `view_update_json_baseline`), the baseline's messages written through
+//! `Recorder::write_encoded` beside the services, so both files hold the same messages.
+//!
+//! Run: `cargo bench -p hexapod-recorder --bench record`.
 
 #![allow(clippy::expect_used)]
+
+// The pre-typed view, for comparison only; not all of its API is used here.
+#[allow(dead_code)]
+#[path = "baseline/json_scene.rs"]
+mod json_scene;
 
 use divan::counter::{BytesCount, ItemsCount};
 use divan::{Bencher, black_box};
@@ -19,6 +30,7 @@ use hexapod_types::{
     BodyTruth, Diagnostics, FootTargets, Header, ImuSample, JointTargets, MotionCommand,
     ServoStates, services, write_fixed_text,
 };
+use hexapod_viz::{ChannelSpec, Scene};
 
 fn main() {
     divan::main();
@@ -160,6 +172,64 @@ fn second_with_foxglove(bencher: Bencher) {
     stream_second(bencher, true, false);
 }
 
+/// The same second with the 3D view as it was written before the typed messages: hand-written
+/// JSON, the old schemas.
+#[divan::bench(sample_count = 30)]
+fn second_with_json_view_baseline(bencher: Bencher) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let opts = RecorderOptions {
+        robot: None,
+        sync_on_flush: false,
+        ..RecorderOptions::default()
+    };
+    let mut rec = Recorder::create(dir.path().join("bench.mcap"), opts).expect("create");
+    let desc = hexapod_types::RobotDescription::phantomx();
+    let mut scene = json_scene::Scene::new(&desc, RecorderOptions::default().scene_rate_hz);
+    let spec = |topic: &str, schema: &str, value: serde_json::Value| ChannelSpec {
+        topic: topic.to_string(),
+        message_encoding: "json",
+        schema_name: schema.to_string(),
+        schema_encoding: "jsonschema".to_string(),
+        schema: serde_json::to_vec(&value).expect("schema").into(),
+        metadata: Default::default(),
+    };
+    let tf = spec(
+        json_scene::TF_TOPIC,
+        json_scene::FRAME_TRANSFORMS_SCHEMA,
+        json_scene::frame_transforms_schema(),
+    );
+    let sc = spec(
+        json_scene::SCENE_TOPIC,
+        json_scene::SCENE_UPDATE_SCHEMA,
+        json_scene::scene_update_schema(),
+    );
+    let seconds: Vec<_> = (0..8).map(one_second).collect();
+    let n = seconds[0].len();
+    let bytes = json_bytes(&seconds[0]);
+    let mut i = 0usize;
+    bencher
+        .counter(ItemsCount::new(n))
+        .counter(BytesCount::new(bytes))
+        .bench_local(|| {
+            let sec = &seconds[i % seconds.len()];
+            i += 1;
+            for (topic, m) in sec {
+                rec.write(topic, m, 0).expect("write");
+                for v in scene.update(m) {
+                    let spec = if v.topic == json_scene::TF_TOPIC {
+                        &tf
+                    } else {
+                        &sc
+                    };
+                    rec.write_encoded(spec, 0, v.stamp_ns, &v.json)
+                        .expect("write");
+                }
+            }
+            rec.flush().expect("flush");
+        });
+    black_box(rec.stats());
+}
+
 /// One simulated second without the Foxglove topics: the raw services alone.
 #[divan::bench(sample_count = 30)]
 fn second_services_only(bencher: Bencher) {
@@ -170,6 +240,54 @@ fn second_services_only(bencher: Bencher) {
 #[divan::bench(sample_count = 30)]
 fn second_with_foxglove_and_fsync(bencher: Bencher) {
     stream_second(bencher, true, true);
+}
+
+/// A servo state's leg update of the 3D view (transforms and scene) built and encoded as the
+/// recorder does now: the typed messages changed in place, then protobuf.
+#[divan::bench]
+fn view_update_typed(bencher: Bencher) {
+    let desc = hexapod_types::RobotDescription::phantomx();
+    let mut scene = Scene::new(&desc, 0.0);
+    let msgs = view_inputs();
+    let mut out = Vec::with_capacity(8192);
+    let mut i = 0usize;
+    bencher.bench_local(|| {
+        let m = &msgs[i % msgs.len()];
+        i += 1;
+        out.clear();
+        scene.update(m, |v| v.encode(&mut out));
+        black_box(out.len())
+    });
+}
+
+/// The same update as the recorder built it before: JSON written by hand.
+#[divan::bench]
+fn view_update_json_baseline(bencher: Bencher) {
+    let desc = hexapod_types::RobotDescription::phantomx();
+    let mut scene = json_scene::Scene::new(&desc, 0.0);
+    let msgs = view_inputs();
+    let mut i = 0usize;
+    bencher.bench_local(|| {
+        let m = &msgs[i % msgs.len()];
+        i += 1;
+        black_box(scene.update(m).iter().map(|v| v.json.len()).sum::<usize>())
+    });
+}
+
+/// Servo states of a walk after one ground truth (so the feet carry contacts), each a leg update.
+fn view_inputs() -> Vec<AnyMessage> {
+    let mut sec = one_second(0);
+    let truth = sec
+        .iter()
+        .position(|(_, m)| m.kind() == Kind::BodyTruth)
+        .expect("truth");
+    let mut msgs = vec![sec.swap_remove(truth).1];
+    msgs.extend(
+        sec.into_iter()
+            .map(|(_, m)| m)
+            .filter(|m| m.kind() == Kind::ServoStates),
+    );
+    msgs
 }
 
 /// JSON encoding alone, per message kind.

@@ -4,8 +4,9 @@
 //!   messages as JSON with a `jsonschema` schema per type ([`kinds::Kind::json_schema`]), zstd
 //!   chunks, indexes and summary; log and publish time are the message's `stamp_ns`
 //!   (CLOCK_MONOTONIC, the `hexapod` metadata record gives the wall-clock offset). It also writes
-//!   Foxglove's `foxglove.FrameTransforms` and `foxglove.SceneUpdate` ([`foxglove`]), so the 3D
-//!   panel shows the robot walking. Flushes bound the loss on a kill; a write error leaves the
+//!   Foxglove's `foxglove.FrameTransforms` and `foxglove.SceneUpdate` (protobuf, built by
+//!   `hexapod_viz::Scene`, the same code as the live view's), so the 3D panel shows the robot
+//!   walking. Flushes bound the loss on a kill; a write error leaves the
 //!   file valid up to the last flush.
 //! - [`read::RecordingStream`] decodes a file (complete or cut short) message by message, in
 //!   memory that does not grow with the file; [`read::read_recording`] collects it for tests.
@@ -19,9 +20,6 @@
 //! Binaries: `hexapod-record`, `hexapod-replay`, `hexapod-report` (each `--help`).
 //! Errors: thiserror enums here, anyhow with context in the binaries; bad input never panics.
 
-pub mod fk;
-pub mod foxglove;
-pub mod kinds;
 pub mod live;
 pub mod plots;
 pub mod read;
@@ -32,6 +30,10 @@ pub mod story;
 mod sync;
 pub mod topics;
 pub mod writer;
+
+// The messages' kinds and the legs' kinematics live below the processes (the live view needs
+// them too); their old paths stay.
+pub use hexapod_viz::{fk, kinds};
 
 pub use kinds::{AnyMessage, Kind};
 pub use read::{Recorded, Recording, read_recording};

@@ -1,6 +1,7 @@
 //! The MCAP writer of a recording: one channel per service, JSON messages with a `jsonschema`
-//! schema per type, zstd chunks, indexes and summary, the Foxglove 3D view beside the raw topics,
-//! periodic flushes that bound the loss on a kill, and splitting by size or duration.
+//! schema per type, zstd chunks, indexes and summary, the Foxglove 3D view beside the raw topics
+//! (protobuf, Foxglove's own schemas: see `hexapod_viz::channels`), periodic flushes that bound
+//! the loss on a kill, and splitting by size or duration.
 //!
 //! Losing nothing already written: chunks are assembled in memory and written whole, and
 //! [`Recorder::flush`] closes the open chunk, writes it and syncs the file, so after a kill -9 or
@@ -15,9 +16,9 @@ use std::io::{BufWriter, Seek};
 use std::path::{Path, PathBuf};
 
 use hexapod_types::RobotDescription;
+use hexapod_viz::{ChannelSpec, Scene, ViewChannel};
 
-use crate::foxglove::{self, FoxgloveMessage, Scene};
-use crate::kinds::{AnyMessage, Kind};
+use crate::kinds::AnyMessage;
 use crate::sync::Syncer;
 use crate::topics::TopicFilter;
 
@@ -109,7 +110,7 @@ struct OpenFile {
     writer: mcap::Writer<BufWriter<File>>,
     // A second handle on the same open file: syncs, reads the position, cuts the tail.
     file: File,
-    schemas: HashMap<&'static str, u16>,
+    schemas: HashMap<String, u16>,
     channels: HashMap<String, u16>,
     first_log_ns: Option<u64>,
     messages: u64,
@@ -128,6 +129,9 @@ pub struct Recorder {
     scene: Option<Scene>,
     stats: RecordStats,
     buf: Vec<u8>,
+    /// The 3D view's messages of one write, encoded back to back in `view_bytes`.
+    views: Vec<(ViewChannel, u64, core::ops::Range<usize>)>,
+    view_bytes: Vec<u8>,
     failed: bool,
     closed_bytes: u64,
 }
@@ -227,6 +231,8 @@ impl Recorder {
             scene,
             stats: RecordStats::default(),
             buf: Vec::with_capacity(4096),
+            views: Vec::with_capacity(2),
+            view_bytes: Vec::with_capacity(8192),
             failed: false,
             closed_bytes: 0,
         };
@@ -339,7 +345,7 @@ impl Recorder {
             let data = core::mem::take(&mut self.buf);
             let r = self.write_raw(
                 topic,
-                Source::Kind(kind),
+                || ChannelSpec::service(topic, kind),
                 msg.header().seq as u32,
                 log_time,
                 stamp,
@@ -349,34 +355,71 @@ impl Recorder {
             r?;
             self.stats.service_messages += 1;
         }
-        let fox = match &mut self.scene {
-            Some(scene) => scene.update(msg),
-            None => Vec::new(),
+        let Some(scene) = self.scene.as_mut() else {
+            return Ok(());
         };
-        for m in fox {
-            self.write_foxglove(&m)?;
+        self.views.clear();
+        self.view_bytes.clear();
+        let filter = &self.opts.filter;
+        let (views, bytes) = (&mut self.views, &mut self.view_bytes);
+        scene.update(msg, |v| {
+            if filter.matches(v.channel().topic()) {
+                let start = bytes.len();
+                v.encode(bytes);
+                views.push((v.channel(), v.stamp_ns(), start..bytes.len()));
+            }
+        });
+        let views = core::mem::take(&mut self.views);
+        let bytes = core::mem::take(&mut self.view_bytes);
+        let mut r = Ok(());
+        for (channel, stamp, range) in &views {
+            r = self.write_raw(
+                channel.topic(),
+                || ChannelSpec::view(*channel),
+                0,
+                *stamp,
+                *stamp,
+                &bytes[range.clone()],
+            );
+            if r.is_err() {
+                break;
+            }
         }
-        Ok(())
+        self.views = views;
+        self.view_bytes = bytes;
+        r
     }
 
-    fn write_foxglove(&mut self, m: &FoxgloveMessage) -> Result<(), RecordError> {
-        if !self.opts.filter.matches(m.topic) {
+    /// Writes one message already encoded for the channel `spec` describes (its log and publish
+    /// time `log_time_ns`), for tools and benchmarks that bring their own messages; the topic
+    /// filter applies. A topic's first message decides its channel.
+    pub fn write_encoded(
+        &mut self,
+        spec: &ChannelSpec,
+        sequence: u32,
+        log_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        if self.failed {
+            return Err(RecordError::Failed);
+        }
+        if !self.opts.filter.matches(&spec.topic) {
             return Ok(());
         }
         self.write_raw(
-            m.topic,
-            Source::Foxglove(m.schema),
-            0,
-            m.stamp_ns,
-            m.stamp_ns,
-            &m.json,
+            &spec.topic,
+            || spec.clone(),
+            sequence,
+            log_time_ns,
+            log_time_ns,
+            data,
         )
     }
 
     fn write_raw(
         &mut self,
         topic: &str,
-        source: Source,
+        spec: impl FnOnce() -> ChannelSpec,
         sequence: u32,
         log_time: u64,
         publish_time: u64,
@@ -393,21 +436,27 @@ impl Recorder {
             let channel = match f.channels.get(topic) {
                 Some(id) => *id,
                 None => {
-                    let (name, schema) = source.schema();
-                    let schema_id = match f.schemas.get(name) {
+                    // A topic's channel (and its schema, once per file) is made on its first
+                    // message only: the JSON schema of a kind is built from scratch.
+                    let spec = spec();
+                    let schema_id = match f.schemas.get(&spec.schema_name) {
                         Some(id) => *id,
                         None => {
-                            let text = serde_json::to_vec(&schema).unwrap_or_default();
-                            let id = f.writer.add_schema(name, "jsonschema", &text)?;
-                            f.schemas.insert(name, id);
+                            let id = f.writer.add_schema(
+                                &spec.schema_name,
+                                &spec.schema_encoding,
+                                &spec.schema,
+                            )?;
+                            f.schemas.insert(spec.schema_name.clone(), id);
                             id
                         }
                     };
-                    let mut meta = BTreeMap::new();
-                    if let Source::Kind(k) = source {
-                        meta.insert("iceoryx2_type".to_string(), k.type_name().to_string());
-                    }
-                    let id = f.writer.add_channel(schema_id, topic, "json", &meta)?;
+                    let id = f.writer.add_channel(
+                        schema_id,
+                        topic,
+                        spec.message_encoding,
+                        &spec.metadata,
+                    )?;
                     f.channels.insert(topic.to_string(), id);
                     id
                 }
@@ -554,24 +603,6 @@ impl Recorder {
         }
         self.finish_current()?;
         Ok(self.stats.clone())
-    }
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Source {
-    Kind(Kind),
-    Foxglove(&'static str),
-}
-
-impl Source {
-    fn schema(self) -> (&'static str, serde_json::Value) {
-        match self {
-            Source::Kind(k) => (k.type_name(), k.json_schema()),
-            Source::Foxglove(name) if name == foxglove::SCENE_UPDATE_SCHEMA => {
-                (name, foxglove::scene_update_schema())
-            }
-            Source::Foxglove(name) => (name, foxglove::frame_transforms_schema()),
-        }
     }
 }
 

@@ -1,6 +1,6 @@
 //! The recorder as a process: live services in a unique domain are recorded by the real
 //! `hexapod-record` binary and read back with the mcap crate and with the independent Python
-//! `mcap` reader; kill -9 loses nothing flushed; an unwritable path and a full file are clear
+//! `mcap` reader (the 3D view's protobuf decoded there from its own descriptors); kill -9 loses nothing flushed; an unwritable path and a full file are clear
 //! errors that keep what was written.
 
 // Test helpers outside #[test] functions panic on purpose: a failed setup fails the test.
@@ -223,10 +223,17 @@ fn live_services_round_trip_through_the_recorder() {
         );
     }
     for c in summary.channels.values() {
-        assert_eq!(c.message_encoding, "json", "{}", c.topic);
         let s = c.schema.as_ref().expect("every channel has a schema");
-        assert_eq!(s.encoding, "jsonschema", "{}", c.topic);
-        let _: serde_json::Value = serde_json::from_slice(&s.data).expect("schema is JSON");
+        if c.topic.starts_with("foxglove/") {
+            // The 3D view: protobuf with the FileDescriptorSet Foxglove's SDK ships.
+            assert_eq!(c.message_encoding, "protobuf", "{}", c.topic);
+            assert_eq!(s.encoding, "protobuf", "{}", c.topic);
+            assert!(!s.data.is_empty(), "{}", c.topic);
+        } else {
+            assert_eq!(c.message_encoding, "json", "{}", c.topic);
+            assert_eq!(s.encoding, "jsonschema", "{}", c.topic);
+            let _: serde_json::Value = serde_json::from_slice(&s.data).expect("schema is JSON");
+        }
     }
     // The 3D view is derived from the joint targets.
     assert!(
@@ -240,7 +247,7 @@ fn live_services_round_trip_through_the_recorder() {
 }
 
 const PY_CHECK: &str = r#"
-import json, sys
+import json, struct, sys
 from mcap.reader import make_reader
 
 def check(schema, value, where):
@@ -267,29 +274,138 @@ def check(schema, value, where):
     elif t == "boolean":
         assert isinstance(value, bool), where
 
+# Protobuf from its published wire format and descriptor.proto, with no protobuf library: the
+# schema (a FileDescriptorSet) is itself decoded, then each message by the descriptor it names.
+def varint(b, i):
+    v = s = 0
+    while True:
+        c = b[i]; i += 1
+        v |= (c & 0x7F) << s; s += 7
+        if c < 0x80:
+            return v, i
+
+def fields(b):
+    i, out = 0, []
+    while i < len(b):
+        key, i = varint(b, i)
+        num, wt = key >> 3, key & 7
+        if wt == 0:
+            v, i = varint(b, i)
+        elif wt == 1:
+            v = b[i:i + 8]; i += 8
+        elif wt == 2:
+            n, i = varint(b, i); v = b[i:i + n]; i += n
+        elif wt == 5:
+            v = b[i:i + 4]; i += 4
+        else:
+            raise ValueError(f"wire type {wt}")
+        assert i <= len(b), "truncated"
+        out.append((num, wt, v))
+    return out
+
+def descriptors(fds):
+    types = {}
+    def message(pkg, d):
+        name, flds, nested = None, [], []
+        for n, _, v in fields(d):
+            if n == 1: name = v.decode()
+            elif n == 2: flds.append(v)
+            elif n == 3: nested.append(v)
+        full = f"{pkg}.{name}"
+        spec = {}
+        for f in flds:
+            fd = {n: v for n, _, v in fields(f)}
+            spec[fd[3]] = (fd[1].decode(), fd.get(4, 1), fd[5], fd.get(6, b"").decode().lstrip("."))
+        types[full] = spec
+        for d2 in nested:
+            message(full, d2)
+    for n, _, f in fields(fds):
+        assert n == 1
+        fd = fields(f)
+        pkg = next((v.decode() for n2, _, v in fd if n2 == 2), "")
+        for n2, _, v in fd:
+            if n2 == 4:
+                message(pkg, v)
+    return types
+
+SCALAR = {1: ("<d", 1), 2: ("<f", 5), 6: ("<Q", 1), 7: ("<I", 5), 15: ("<i", 5), 16: ("<q", 1)}
+VARINT = {3, 4, 5, 8, 13, 14, 17, 18}
+
+def decode(types, name, b):
+    spec, out = types[name], {}
+    for num, wt, v in fields(b):
+        assert num in spec, f"{name}: field {num} is not in the schema"
+        fname, label, ftype, tname = spec[num]
+        if ftype in SCALAR and wt == 2:
+            fmt, _ = SCALAR[ftype]; size = struct.calcsize(fmt)
+            vals = [struct.unpack(fmt, v[k:k + size])[0] for k in range(0, len(v), size)]
+        elif ftype in VARINT and wt == 2:
+            vals, k = [], 0
+            while k < len(v):
+                x, k = varint(v, k); vals.append(x)
+        elif ftype in SCALAR:
+            fmt, want = SCALAR[ftype]
+            assert wt == want, f"{name}.{fname}: wire type {wt}"
+            vals = [struct.unpack(fmt, v)[0]]
+        elif ftype in VARINT:
+            assert wt == 0, f"{name}.{fname}: wire type {wt}"
+            vals = [v]
+        elif ftype == 9:
+            assert wt == 2; vals = [v.decode()]
+        elif ftype == 12:
+            assert wt == 2; vals = [bytes(v)]
+        elif ftype == 11:
+            assert wt == 2; vals = [decode(types, tname, v)]
+        else:
+            raise ValueError(f"{name}.{fname}: type {ftype}")
+        if label == 3:
+            out.setdefault(fname, []).extend(vals)
+        else:
+            out[fname] = vals[-1]
+    return out
+
 with open(sys.argv[1], "rb") as f:
     reader = make_reader(f, validate_crcs=True)
     summary = reader.get_summary()
     assert summary is not None, "no summary"
     assert summary.statistics is not None, "no statistics"
-    schemas = {}
+    schemas, protos = {}, {}
     for sid, s in summary.schemas.items():
-        assert s.encoding == "jsonschema", s.name
-        schemas[sid] = json.loads(s.data)
-        assert schemas[sid]["type"] == "object", s.name
+        if s.encoding == "protobuf":
+            protos[sid] = descriptors(s.data)
+            assert s.name in protos[sid], s.name
+        else:
+            assert s.encoding == "jsonschema", s.name
+            schemas[sid] = json.loads(s.data)
+            assert schemas[sid]["type"] == "object", s.name
     assert summary.chunk_indexes, "no chunk indexes"
     for ci in summary.chunk_indexes:
         assert ci.compression == "zstd", ci.compression
-    counts = {}
+    counts, frames, entities = {}, set(), set()
     for schema, channel, message in reader.iter_messages():
-        assert channel.message_encoding == "json"
-        value = json.loads(message.data)
-        check(schemas[schema.id], value, channel.topic)
+        if channel.message_encoding == "protobuf":
+            value = decode(protos[schema.id], schema.name, message.data)
+            for t in value.get("transforms", []):
+                frames.add((t["parent_frame_id"], t["child_frame_id"]))
+                q = t["rotation"]
+                norm = sum(q.get(k, 0.0) ** 2 for k in "xyzw")
+                assert abs(norm - 1) < 1e-9, f"{channel.topic}: rotation {q}"
+            for e in value.get("entities", []):
+                entities.add((e["id"], e["frame_id"]))
+        else:
+            assert channel.message_encoding == "json"
+            value = json.loads(message.data)
+            check(schemas[schema.id], value, channel.topic)
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
     assert sum(counts.values()) == summary.statistics.message_count
     for cid, n in summary.statistics.channel_message_counts.items():
         assert counts[summary.channels[cid].topic] == n
-    print(json.dumps({"topics": counts, "schemas": sorted(s.name for s in summary.schemas.values())}))
+    print(json.dumps({
+        "topics": counts,
+        "schemas": sorted(s.name for s in summary.schemas.values()),
+        "frames": sorted(frames),
+        "entities": sorted(entities),
+    }))
 "#;
 
 #[test]
@@ -321,10 +437,37 @@ fn python_mcap_reader_validates_file_schemas_and_summary() {
         "hexapod::JointTargets",
         "hexapod::Diagnostics",
         "hexapod::ImuRaw",
+        "foxglove.FrameTransforms",
         "foxglove.SceneUpdate",
     ] {
         assert!(schemas.iter().any(|s| s == name), "{name} missing: {v}");
     }
+    // The 3D view, decoded from its protobuf by its own descriptors: the joint targets drew the
+    // legs (no truth in this recording: `world -> body` comes with them), the robot and its floor.
+    let pairs = |key: &str| -> Vec<(String, String)> {
+        serde_json::from_value(v[key].clone()).expect("pairs of strings")
+    };
+    let frames = pairs("frames");
+    assert!(
+        frames.contains(&("world".into(), "body".into())),
+        "{frames:?}"
+    );
+    for leg in hexapod_types::robot::LEG_NAMES {
+        for seg in ["coxa", "femur", "tibia", "foot"] {
+            let child = format!("{leg}_{seg}");
+            assert!(
+                frames.contains(&("body".into(), child.clone())),
+                "{child}: {frames:?}"
+            );
+        }
+    }
+    assert_eq!(
+        pairs("entities"),
+        [
+            ("floor".to_string(), "world".to_string()),
+            ("hexapod".to_string(), "body".to_string())
+        ]
+    );
 }
 
 #[test]

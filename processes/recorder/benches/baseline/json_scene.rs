@@ -1,6 +1,10 @@
-//! The robot in 3D: Foxglove's well-known `foxglove.FrameTransforms` and `foxglove.SceneUpdate`
-//! messages built from the recorded stream, so a recording opened in Foxglove's 3D panel shows
-//! the hexapod walking on its floor.
+//! The baseline of `benches/record.rs`: the 3D view as the recorder built it before it moved to
+//! the `foxglove` crate's typed messages (`hexapod_viz::Scene`): JSON written by hand with
+//! `push_str`, kept here unchanged (but for its paths and its tests) so that both are measured in
+//! the same run. Not used by any binary.
+//!
+//! What it built: Foxglove's well-known `foxglove.FrameTransforms` and `foxglove.SceneUpdate`
+//! messages from the recorded stream.
 //!
 //! Frames: `world` -> `body` from [`BodyTruth`] (the simulator's ground truth) when present, else
 //! the IMU's orientation at the commanded body height; `body` -> `<leg>_coxa|femur|tibia|foot`
@@ -16,8 +20,8 @@ use hexapod_types::{JointTargets, RobotDescription, ServoStates};
 
 use serde_json::{Value, json};
 
-use crate::fk::{LegModel, LegPoints};
-use crate::kinds::AnyMessage;
+use hexapod_recorder::AnyMessage;
+use hexapod_recorder::fk::{LegModel, LegPoints};
 
 /// The MCAP topic of the frame transforms.
 pub const TF_TOPIC: &str = "foxglove/tf";
@@ -509,102 +513,4 @@ pub fn scene_update_schema() -> Value {
             }}
         }
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use hexapod_types::messages::JOINTS;
-
-    fn parse(m: &FoxgloveMessage) -> Value {
-        serde_json::from_slice(&m.json).expect("json")
-    }
-
-    #[test]
-    fn joints_give_transforms_for_every_segment_and_a_scene() {
-        let d = RobotDescription::phantomx();
-        let mut s = Scene::new(&d, 0.0);
-        let mut j = JointTargets::default();
-        j.header.stamp_ns = 3_500_000_000;
-        let out = s.update(&AnyMessage::JointTargets(j));
-        assert_eq!(out.len(), 2);
-        let tf = parse(&out[0]);
-        let t = tf["transforms"].as_array().expect("array");
-        // world->body (no truth yet) + 6 legs x 4 frames
-        assert_eq!(t.len(), 1 + 24);
-        assert_eq!(t[0]["child_frame_id"], "body");
-        assert_eq!(t[0]["timestamp"]["sec"], 3);
-        assert_eq!(t[0]["timestamp"]["nsec"], 500_000_000);
-        let foot = t
-            .iter()
-            .find(|v| v["child_frame_id"] == "RM_foot")
-            .expect("RM foot");
-        assert!((foot["translation"]["z"].as_f64().expect("z") + 0.1114).abs() < 1e-3);
-        let scene = parse(&out[1]);
-        let ents = scene["entities"].as_array().expect("entities");
-        assert_eq!(ents.len(), 2);
-        assert_eq!(ents[0]["lines"].as_array().map(Vec::len), Some(7));
-        assert_eq!(
-            ents[0]["lines"][0]["points"].as_array().map(Vec::len),
-            Some(4)
-        );
-    }
-
-    #[test]
-    fn servo_states_take_over_and_truth_moves_the_body() {
-        let d = RobotDescription::phantomx();
-        let mut s = Scene::new(&d, 0.0);
-        let mut st = ServoStates {
-            present_ticks: [512; JOINTS],
-            ..ServoStates::default()
-        };
-        st.header.stamp_ns = 10;
-        assert_eq!(s.update(&AnyMessage::ServoStates(st)).len(), 2);
-        // Once servo states are seen, joint targets no longer draw the legs.
-        assert!(
-            s.update(&AnyMessage::JointTargets(JointTargets::default()))
-                .is_empty()
-        );
-        let mut t = BodyTruth::default();
-        t.header.stamp_ns = 20;
-        t.position_m = [1.0, 2.0, 0.1];
-        t.orientation_xyzw = [0.0, 0.0, 0.0, 2.0];
-        t.contact = [1, 0, 1, 0, 1, 0];
-        let out = s.update(&AnyMessage::BodyTruth(t));
-        assert_eq!(out.len(), 1);
-        let tf = parse(&out[0]);
-        assert_eq!(tf["transforms"][0]["translation"]["x"], 1.0);
-        assert_eq!(tf["transforms"][0]["rotation"]["w"], 1.0);
-        st.header.stamp_ns = 30;
-        let out = s.update(&AnyMessage::ServoStates(st));
-        let tf = parse(&out[0]);
-        // With truth, leg updates carry only the body's own frames.
-        assert_eq!(tf["transforms"].as_array().map(Vec::len), Some(24));
-        let scene = parse(&out[1]);
-        assert_eq!(scene["entities"][0]["spheres"][1]["color"]["r"], 0.9);
-    }
-
-    #[test]
-    fn rate_limit_uses_stamps() {
-        let d = RobotDescription::phantomx();
-        let mut s = Scene::new(&d, 10.0);
-        let mut j = JointTargets::default();
-        let mut emitted = 0;
-        for i in 0..50u64 {
-            j.header.stamp_ns = i * 20_000_000; // 50 Hz for one second
-            if !s.update(&AnyMessage::JointTargets(j)).is_empty() {
-                emitted += 1;
-            }
-        }
-        assert_eq!(emitted, 10);
-    }
-
-    #[test]
-    fn quaternion_of_yaw_and_segment_direction() {
-        let q = quat_from_rpy([0.0, 0.0, core::f64::consts::FRAC_PI_2]);
-        assert!((q[2] - (0.5f64).sqrt()).abs() < 1e-12 && (q[3] - (0.5f64).sqrt()).abs() < 1e-12);
-        let q = along([0.0; 3], [0.0, 0.0, -1.0]);
-        // x axis pointing down: pitch +90 deg
-        assert!((q[1] - (0.5f64).sqrt()).abs() < 1e-12, "{q:?}");
-    }
 }

@@ -5,13 +5,13 @@
 
 #![allow(clippy::expect_used)]
 
-use hexapod_recorder::AnyMessage;
-use hexapod_recorder::foxglove::Scene;
 use hexapod_sim_plant::{Plant, PlantConfig};
 use hexapod_types::messages::sim_command;
 use hexapod_types::robot::LEG_NAMES;
 use hexapod_types::{RobotDescription, SimControl};
-use serde_json::Value;
+use hexapod_viz::foxglove::messages::{FrameTransform, FrameTransforms};
+use hexapod_viz::{AnyMessage, Scene, ViewChannel};
+use prost::Message as _;
 
 fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     let [x, y, z, w] = q;
@@ -29,49 +29,48 @@ fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     [0, 1, 2].map(|i| v[i] + 2.0 * w * c1[i] + 2.0 * c2[i])
 }
 
-fn xyz(v: &Value) -> [f64; 3] {
-    ["x", "y", "z"].map(|k| v[k].as_f64().expect("number"))
+fn xyz(t: &FrameTransform) -> [f64; 3] {
+    let v = t.translation.expect("translation");
+    [v.x, v.y, v.z]
 }
 
-fn quat(v: &Value) -> [f64; 4] {
-    ["x", "y", "z", "w"].map(|k| v[k].as_f64().expect("number"))
+fn quat(t: &FrameTransform) -> [f64; 4] {
+    let q = t.rotation.expect("rotation");
+    [q.x, q.y, q.z, q.w]
 }
 
 /// The largest distance between the view's feet and the plant's, metres.
 fn worst_foot_error(plant: &Plant, scene: &mut Scene) -> f64 {
     let truth = plant.truth();
-    let mut tfs = Vec::new();
+    let mut tfs: Vec<FrameTransform> = Vec::new();
     for m in [
         AnyMessage::from(truth),
         AnyMessage::from(plant.servo_states()),
     ] {
-        for out in scene.update(&m) {
-            if out.topic == hexapod_recorder::foxglove::TF_TOPIC {
-                let v: Value = serde_json::from_slice(&out.json).expect("json");
-                tfs.extend(
-                    v["transforms"]
-                        .as_array()
-                        .expect("transforms")
-                        .iter()
-                        .cloned(),
-                );
+        scene.update(&m, |v| {
+            if v.channel() == ViewChannel::Transforms {
+                // Read back from the protobuf the recording and the live view carry.
+                let mut bytes = Vec::new();
+                v.encode(&mut bytes);
+                let decoded = FrameTransforms::decode(bytes.as_slice()).expect("decodes");
+                tfs.extend(decoded.transforms);
             }
-        }
+        });
     }
     let body = tfs
         .iter()
-        .find(|t| t["child_frame_id"] == "body")
+        .find(|t| t.child_frame_id == "body")
         .expect("world -> body");
-    assert_eq!(body["parent_frame_id"], "world");
-    let (t, q) = (xyz(&body["translation"]), quat(&body["rotation"]));
+    assert_eq!(body.parent_frame_id, "world");
+    let (t, q) = (xyz(body), quat(body));
     let mut worst = 0.0f64;
     for (leg, name) in LEG_NAMES.iter().enumerate() {
         let foot = tfs
             .iter()
-            .find(|f| f["child_frame_id"] == format!("{name}_foot").as_str())
+            .find(|f| f.child_frame_id == format!("{name}_foot"))
             .expect("foot frame");
-        assert_eq!(foot["parent_frame_id"], "body");
-        let p = rotate(q, xyz(&foot["translation"]));
+        assert_eq!(foot.parent_frame_id, "body");
+        let p = rotate(q, xyz(foot));
         let world = [p[0] + t[0], p[1] + t[1], p[2] + t[2]];
         let want = truth.feet_world_m[leg];
         let d = ((world[0] - want[0]).powi(2)

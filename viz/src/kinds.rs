@@ -1,11 +1,11 @@
-//! The closed set of message types the recorder knows, so one type-erased value can carry any of
-//! them between the IPC face, the MCAP file and the report.
+//! The closed set of message types of the contract, so one type-erased value can carry any of
+//! them between the IPC face, the MCAP file, the live view and the report.
 //!
-//! iceoryx2 services are typed, MCAP channels are bytes: this module is the bridge. Each
+//! iceoryx2 services are typed, MCAP and Foxglove channels are bytes: this module is the bridge. Each
 //! [`Kind`] knows its iceoryx2 type name (what service discovery reports), its JSON schema and
 //! how to decode its JSON back into the `#[repr(C)]` struct. The set is shared-types' table of
 //! the messages ([`hexapod_types::for_each_message!`]): a type added there is recorded,
-//! replayed and reported without a change here.
+//! shown live, replayed and reported without a change here.
 
 use hexapod_types::Header;
 use hexapod_types::catalog::{MESSAGES, MessageInfo};

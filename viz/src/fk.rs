@@ -6,7 +6,7 @@
 //! transforms), the same model the sim-plant moves and the IK is tested against, so the 3D view
 //! shows what the servos were told, not what the IK's own equations believe. This module adds
 //! the tick-to-angle step through the robot description and the all-legs shape the Foxglove
-//! scene and plots use.
+//! scene and the recorder's plots use.
 
 use hexapod_types::RobotDescription;
 use hexapod_types::chain::KinematicChain;

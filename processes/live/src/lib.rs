@@ -1,0 +1,1 @@
+//! hexapod-live: the stack served live to Foxglove (work in progress).
