@@ -25,11 +25,18 @@
 //! # Events fire once, when the scenario's time passes `at_s`.
 //! [[event]]
 //! at_s = 50.0                        # required, 0 <= at_s <= the scenario's duration
-//! kind = "floor-step"                # "floor-step", "floor-ramp" or "reset"
+//! kind = "floor-step"                # "floor-step", "floor-ramp", "reset" or "servo-fault"
 //! roll_deg = 10.0                    # floor target, degrees; default 0 (floor events only)
 //! pitch_deg = 0.0
 //! yaw_deg = 0.0
 //! duration_s = 2.0                   # required for "floor-ramp" (> 0), refused otherwise
+//!
+//! # A servo broken (or healed) in the sim, on both of its faces (sim-plant/src/fault.rs).
+//! [[event]]
+//! at_s = 5.0
+//! kind = "servo-fault"
+//! servo = 7                          # required: the Dynamixel ID (the robot description's)
+//! fault = "silent"                   # required: "silent", "overload", "overheat" or "none" (heal)
 //! ```
 //!
 //! Mode names: `keep` (0, the controller keeps its mode), `furthest-behind` (thesis mode 1),
@@ -48,7 +55,7 @@
 
 use std::path::Path;
 
-use hexapod_types::{GaitMode, MotionCommand, SimControl, motion_flags, sim_command};
+use hexapod_types::{GaitMode, MotionCommand, SimControl, motion_flags, servo_fault, sim_command};
 use serde::Deserialize;
 
 /// The largest speed a scenario may command, m/s: far beyond what a PhantomX walks (~0.1 m/s),
@@ -154,7 +161,38 @@ pub enum EventKind {
     FloorRamp,
     /// [`sim_command::RESET`].
     Reset,
+    /// [`sim_command::SERVO_FAULT`].
+    ServoFault,
 }
+
+/// A servo fault as written in a scenario file (`fault = "silent"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultName {
+    /// [`servo_fault::NONE`]: heal.
+    None,
+    /// [`servo_fault::SILENT`].
+    Silent,
+    /// [`servo_fault::OVERLOAD`].
+    Overload,
+    /// [`servo_fault::OVERHEAT`].
+    Overheat,
+}
+
+impl FaultName {
+    /// The wire value of [`SimControl::fault`].
+    pub fn wire(self) -> u8 {
+        match self {
+            FaultName::None => servo_fault::NONE,
+            FaultName::Silent => servo_fault::SILENT,
+            FaultName::Overload => servo_fault::OVERLOAD,
+            FaultName::Overheat => servo_fault::OVERHEAT,
+        }
+    }
+}
+
+/// The largest Dynamixel ID a servo can have (254 is the broadcast ID).
+pub const MAX_SERVO_ID: i64 = 253;
 
 /// One timed segment as written in the file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -202,6 +240,13 @@ pub struct Event {
     /// Ramp duration (floor-ramp only), seconds.
     #[serde(default)]
     pub duration_s: Option<f64>,
+    /// The servo's Dynamixel ID (servo-fault only); wider than `u8` so that a value out of range
+    /// is refused by the validation, naming the key, rather than by the TOML reader.
+    #[serde(default)]
+    pub servo: Option<i64>,
+    /// The fault (servo-fault only).
+    #[serde(default)]
+    pub fault: Option<FaultName>,
 }
 
 impl Event {
@@ -211,6 +256,7 @@ impl Event {
             EventKind::FloorStep => sim_command::FLOOR_STEP,
             EventKind::FloorRamp => sim_command::FLOOR_RAMP,
             EventKind::Reset => sim_command::RESET,
+            EventKind::ServoFault => sim_command::SERVO_FAULT,
         };
         SimControl {
             floor_rpy_rad: [
@@ -220,8 +266,32 @@ impl Event {
             ],
             duration_s: self.duration_s.unwrap_or(0.0),
             command,
+            // validated: 1..=253 for a servo-fault, absent otherwise
+            servo_id: self.servo.and_then(|id| u8::try_from(id).ok()).unwrap_or(0),
+            fault: self.fault.map_or(servo_fault::NONE, FaultName::wire),
             ..SimControl::default()
         }
+    }
+}
+
+/// One simulator event as a person reads it in progress output: `floor-step to roll 10.0,
+/// pitch 0.0, yaw 0.0 deg`, `servo-fault: servo 7 silent`.
+pub fn describe_sim_control(c: &SimControl) -> String {
+    let [r, p, y] = c.floor_rpy_rad.map(f64::to_degrees);
+    match c.command {
+        sim_command::FLOOR_STEP => {
+            format!("floor-step to roll {r:.1}, pitch {p:.1}, yaw {y:.1} deg")
+        }
+        sim_command::FLOOR_RAMP => format!(
+            "floor-ramp to roll {r:.1}, pitch {p:.1}, yaw {y:.1} deg over {:.1} s",
+            c.duration_s
+        ),
+        sim_command::RESET => "reset".to_string(),
+        sim_command::SERVO_FAULT => match c.fault {
+            servo_fault::NONE => format!("servo-fault: servo {} healed", c.servo_id),
+            f => format!("servo-fault: servo {} {}", c.servo_id, servo_fault::name(f)),
+        },
+        other => format!("sim command {other} ({})", sim_command::name(other)),
     }
 }
 
@@ -497,14 +567,54 @@ fn validate_event(i: usize, e: &Event, duration_s: f64) -> Result<(), ScenarioEr
                 check_range(key(k), v, -MAX_FLOOR_DEG, MAX_FLOOR_DEG, "degrees")?;
             }
         }
-        EventKind::Reset => {
-            if e.roll_deg != 0.0 || e.pitch_deg != 0.0 || e.yaw_deg != 0.0 {
-                return Err(invalid(
-                    key("roll_deg"),
-                    "a reset puts the floor level: give no angles",
-                ));
+        EventKind::Reset | EventKind::ServoFault => {
+            let why = if e.kind == EventKind::Reset {
+                "a reset puts the floor level: give no angles"
+            } else {
+                "a servo-fault moves no floor: give no angles"
+            };
+            for (k, v) in [
+                ("roll_deg", e.roll_deg),
+                ("pitch_deg", e.pitch_deg),
+                ("yaw_deg", e.yaw_deg),
+            ] {
+                if v != 0.0 {
+                    return Err(invalid(key(k), why));
+                }
             }
         }
+    }
+    match (e.kind, e.servo, e.fault) {
+        (EventKind::ServoFault, Some(id), Some(_)) if (1..=MAX_SERVO_ID).contains(&id) => {}
+        (EventKind::ServoFault, Some(id), Some(_)) => {
+            return Err(invalid(
+                key("servo"),
+                format!(
+                    "{id} is not a servo's Dynamixel ID (1..={MAX_SERVO_ID}; 1..=18 on the \
+                     PhantomX)"
+                ),
+            ));
+        }
+        (EventKind::ServoFault, None, _) => {
+            return Err(invalid(
+                key("servo"),
+                "a servo-fault needs the servo's Dynamixel ID, e.g. servo = 7",
+            ));
+        }
+        (EventKind::ServoFault, Some(_), None) => {
+            return Err(invalid(
+                key("fault"),
+                "a servo-fault needs fault = \"silent\", \"overload\", \"overheat\" or \"none\" \
+                 (heal)",
+            ));
+        }
+        (_, Some(_), _) => {
+            return Err(invalid(key("servo"), "only a servo-fault names a servo"));
+        }
+        (_, None, Some(_)) => {
+            return Err(invalid(key("fault"), "only a servo-fault has a fault"));
+        }
+        (_, None, None) => {}
     }
     match (e.kind, e.duration_s) {
         (EventKind::FloorRamp, Some(d)) if d.is_finite() && d > 0.0 => Ok(()),
@@ -650,6 +760,114 @@ mod tests {
     }
 
     #[test]
+    fn servo_fault_events_become_servo_fault_controls_for_the_id_and_fault() {
+        let text = r#"
+            name = "f"
+            [[segment]]
+            duration_s = 10.0
+            [[event]]
+            at_s = 1.0
+            kind = "servo-fault"
+            servo = 7
+            fault = "silent"
+            [[event]]
+            at_s = 2.0
+            kind = "servo-fault"
+            servo = 18
+            fault = "overload"
+            [[event]]
+            at_s = 3.0
+            kind = "servo-fault"
+            servo = 1
+            fault = "overheat"
+            [[event]]
+            at_s = 4.0
+            kind = "servo-fault"
+            servo = 7
+            fault = "none"
+        "#;
+        let s = Scenario::from_toml_str(text).expect("valid");
+        let all = s.events_between(-1.0, 10.0);
+        let got: Vec<_> = all
+            .iter()
+            .map(|c| (c.command, c.servo_id, c.fault))
+            .collect();
+        let f = sim_command::SERVO_FAULT;
+        assert_eq!(
+            got,
+            [
+                (f, 7, servo_fault::SILENT),
+                (f, 18, servo_fault::OVERLOAD),
+                (f, 1, servo_fault::OVERHEAT),
+                (f, 7, servo_fault::NONE),
+            ]
+        );
+        assert!(all.iter().all(|c| c.floor_rpy_rad == [0.0; 3]));
+        assert_eq!(describe_sim_control(&all[0]), "servo-fault: servo 7 silent");
+        assert_eq!(describe_sim_control(&all[3]), "servo-fault: servo 7 healed");
+        // the other events carry no servo
+        let small = Scenario::from_toml_str(SMALL).expect("valid");
+        let ramp = small.events_between(1.99, 2.0);
+        assert_eq!((ramp[0].servo_id, ramp[0].fault), (0, 0));
+        assert_eq!(
+            describe_sim_control(&ramp[0]),
+            "floor-ramp to roll 10.0, pitch 0.0, yaw 0.0 deg over 1.5 s"
+        );
+    }
+
+    #[test]
+    fn bad_servo_fault_events_are_refused_naming_the_key() {
+        let seg = "name = \"x\"\n[[segment]]\nduration_s = 5.0\n[[event]]\nat_s = 1.0\n";
+        let fault = |rest: &str| refused(&format!("{seg}kind = \"servo-fault\"\n{rest}"));
+        for (rest, key, says) in [
+            ("fault = \"silent\"", "event[0].servo", "Dynamixel ID"),
+            (
+                "servo = 0\nfault = \"silent\"",
+                "event[0].servo",
+                "0 is not",
+            ),
+            (
+                "servo = 254\nfault = \"silent\"",
+                "event[0].servo",
+                "254 is not",
+            ),
+            (
+                "servo = -3\nfault = \"none\"",
+                "event[0].servo",
+                "-3 is not",
+            ),
+            ("servo = 7", "event[0].fault", "\"overheat\""),
+            (
+                "servo = 7\nfault = \"silent\"\nroll_deg = 5.0",
+                "event[0].roll_deg",
+                "no floor",
+            ),
+            (
+                "servo = 7\nfault = \"silent\"\nduration_s = 1.0",
+                "event[0].duration_s",
+                "only a floor-ramp",
+            ),
+        ] {
+            let e = fault(rest);
+            assert!(e.contains(key) && e.contains(says), "{rest}: {e}");
+        }
+        // an unknown fault name is refused by the reader, naming it and the names it knows
+        let e = fault("servo = 7\nfault = \"broken\"");
+        assert!(e.contains("broken") && e.contains("overheat"), "{e}");
+        // a servo or a fault on another kind of event
+        let e = refused(&format!("{seg}kind = \"floor-step\"\nservo = 7"));
+        assert!(
+            e.contains("event[0].servo") && e.contains("only a servo-fault"),
+            "{e}"
+        );
+        let e = refused(&format!("{seg}kind = \"reset\"\nfault = \"silent\""));
+        assert!(
+            e.contains("event[0].fault") && e.contains("only a servo-fault"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn the_player_sends_changes_at_once_repeats_and_fires_events() {
         let s = Scenario::from_toml_str(SMALL).expect("valid");
         let mut p = Player::new(s, 0.05);
@@ -726,6 +944,33 @@ mod tests {
                 n += 1;
             }
         }
-        assert!(n >= 4, "{n} scenarios");
+        assert!(n >= 5, "{n} scenarios");
+        // servo-faults: one servo through each fault in turn, healed in between and at the end
+        let f = Scenario::load(scenarios_dir().join("servo-faults.toml")).expect("servo-faults");
+        assert!(
+            (15.0..=30.0).contains(&f.duration_s()),
+            "{}",
+            f.duration_s()
+        );
+        let faults: Vec<_> = f
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::ServoFault)
+            .map(|e| e.fault)
+            .collect();
+        for name in [FaultName::Silent, FaultName::Overload, FaultName::Overheat] {
+            assert!(faults.contains(&Some(name)), "{name:?} in {faults:?}");
+        }
+        assert_eq!(
+            faults.last(),
+            Some(&Some(FaultName::None)),
+            "healed at the end"
+        );
+        assert!(
+            faults
+                .windows(2)
+                .all(|w| w[0] == Some(FaultName::None) || w[1] == Some(FaultName::None)),
+            "a heal between faults: {faults:?}"
+        );
     }
 }
