@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use hexapod_types::messages::{
-    feet_flags, imu_status, leg_status, motion_flags, servo_error, sim_command,
+    feet_flags, imu_status, leg_status, motion_flags, servo_error, servo_fault, sim_command,
 };
 use hexapod_types::{Diagnostics, MotionCommand, SimControl, read_fixed_text, services};
 
@@ -309,6 +309,11 @@ pub struct Analyser {
     servo_errors: u64,
     error_bits_seen: u8,
     offline: u64,
+    /// Servo faults the sim was told to inject (time, ID, fault), the first
+    /// [`MAX_FAULT_TEXTS`]: so the error bits and offline servos they cause read as what they
+    /// are; and how many more.
+    servo_faults: Vec<(u64, u8, u8)>,
+    servo_faults_over: u64,
     imu_faults: u64,
     last_seq: BTreeMap<Arc<str>, u64>,
     gaps: BTreeMap<Arc<str>, u64>,
@@ -441,6 +446,13 @@ impl Analyser {
                     truth: LevelAcc::default(),
                     imu: LevelAcc::default(),
                 });
+            }
+            AnyMessage::SimControl(c) if c.command == sim_command::SERVO_FAULT => {
+                if self.servo_faults.len() < MAX_FAULT_TEXTS {
+                    self.servo_faults.push((ns, c.servo_id, c.fault));
+                } else {
+                    self.servo_faults_over += 1;
+                }
             }
             AnyMessage::Diagnostics(d) => self.diagnostics(r, d),
             AnyMessage::LaunchEvent(e) => self.story.launch(ns, e),
@@ -676,10 +688,32 @@ impl Analyser {
         stopped_early: Option<&str>,
     ) -> Vec<String> {
         let mut out = Vec::new();
-        let mut first: Vec<_> = self.fault_first.iter().collect();
-        first.sort_by_key(|(_, ns)| **ns);
-        for ((process, text), ns) in first {
-            out.push(format!("{:.1} s  {process}: {text}", secs(*ns)));
+        let mut timed: Vec<(u64, String)> = self
+            .fault_first
+            .iter()
+            .map(|((process, text), ns)| (*ns, format!("{:.1} s  {process}: {text}", secs(*ns))))
+            .collect();
+        // the sim's injected servo faults, among the faults they explain
+        timed.extend(self.servo_faults.iter().map(|(ns, id, fault)| {
+            let what = match *fault {
+                servo_fault::NONE => "healed".to_string(),
+                servo_fault::SILENT => "made silent (injected)".to_string(),
+                servo_fault::OVERLOAD => "overloaded (injected)".to_string(),
+                servo_fault::OVERHEAT => "overheated (injected)".to_string(),
+                f => format!("given unknown fault {f} (ignored by the sim)"),
+            };
+            (
+                *ns,
+                format!("{:.1} s  sim event: servo ID {id} {what}", secs(*ns)),
+            )
+        }));
+        timed.sort_by_key(|(ns, _)| *ns);
+        out.extend(timed.into_iter().map(|(_, line)| line));
+        if self.servo_faults_over > 0 {
+            out.push(format!(
+                "{} more servo fault sim events (only the first {MAX_FAULT_TEXTS} are listed)",
+                self.servo_faults_over
+            ));
         }
         if self.fault_texts_over > 0 {
             out.push(format!(
@@ -973,6 +1007,51 @@ mod tests {
         assert_eq!(percentiles(&mut v), (50.5, 99.0, 100.0));
         assert_eq!(percentiles(&mut []), (0.0, 0.0, 0.0));
         assert_eq!(percentiles(&mut [3.0]), (3.0, 3.0, 3.0));
+    }
+
+    #[test]
+    fn injected_servo_faults_are_listed_in_time_order_among_the_faults() {
+        use crate::read::Recorded;
+        let sim = |ns: u64, id: u8, fault: u8| Recorded {
+            topic: services::SIM_CONTROL.into(),
+            log_time_ns: ns,
+            message: SimControl {
+                command: sim_command::SERVO_FAULT,
+                servo_id: id,
+                fault,
+                ..SimControl::default()
+            }
+            .into(),
+        };
+        let mut diag = Diagnostics {
+            faults: 1,
+            ..Diagnostics::default()
+        };
+        hexapod_types::write_fixed_text(&mut diag.process, "gait");
+        hexapod_types::write_fixed_text(&mut diag.last_fault, "servo ID 9 offline");
+        let rec = Recording {
+            messages: vec![
+                sim(1_000_000_000, 9, servo_fault::SILENT),
+                Recorded {
+                    topic: "hexapod/diag/gait".into(),
+                    log_time_ns: 2_000_000_000,
+                    message: diag.into(),
+                },
+                sim(4_000_000_000, 9, servo_fault::NONE),
+                sim(5_000_000_000, 9, servo_fault::OVERHEAT),
+            ],
+            ..Recording::default()
+        };
+        let f = analyse(&rec).faults;
+        assert_eq!(
+            f,
+            [
+                "0.0 s  sim event: servo ID 9 made silent (injected)",
+                "1.0 s  gait: servo ID 9 offline",
+                "3.0 s  sim event: servo ID 9 healed",
+                "4.0 s  sim event: servo ID 9 overheated (injected)",
+            ],
+        );
     }
 
     #[test]
