@@ -14,7 +14,7 @@
 //! - interrupted (SIGINT, SIGTERM): one stop ([`MotionCommand::stop`]), not the last segment's
 //!   command, is the last word.
 
-use hexapod_types::{GaitMode, MotionCommand, SimControl, sim_command};
+use hexapod_types::{GaitMode, MotionCommand, SimControl};
 
 use crate::scenario::{Player, Scenario};
 
@@ -138,15 +138,8 @@ impl ScriptCore {
         for event in step.events {
             if !self.quiet {
                 out.push(ScriptAction::Notice(format!(
-                    "{t:6.2} s  sim event {} floor rpy [{:.1}, {:.1}, {:.1}] deg",
-                    match event.command {
-                        sim_command::FLOOR_STEP => "floor-step",
-                        sim_command::FLOOR_RAMP => "floor-ramp",
-                        _ => "reset",
-                    },
-                    event.floor_rpy_rad[0].to_degrees(),
-                    event.floor_rpy_rad[1].to_degrees(),
-                    event.floor_rpy_rad[2].to_degrees()
+                    "{t:6.2} s  sim event: {}",
+                    crate::scenario::describe_sim_control(&event)
                 )));
             }
             out.push(ScriptAction::PublishSim {
@@ -195,7 +188,7 @@ impl ScriptCore {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hexapod_types::motion_flags;
+    use hexapod_types::{motion_flags, sim_command};
 
     const MS: u64 = 1_000_000;
 
