@@ -329,15 +329,14 @@ fn faults_on_a_face(face: Face) {
         .unwrap_or_else(|| panic!("a temperature in `{hot}`"));
     assert!(temp >= 70, "{hot}");
     // The other fifteen servos stay as they were: none red.
-    for leg in 0..6 {
+    for (leg, name) in LEGS.iter().enumerate() {
         for joint in 0..3 {
             if broken.iter().any(|&(l, j, _)| (l, j) == (leg, joint)) {
                 continue;
             }
             assert!(
-                !cell_is_red(&shown, LEGS[leg], joint),
-                "{face:?}: {} joint {joint} is red:\n{}",
-                LEGS[leg],
+                !cell_is_red(&shown, name, joint),
+                "{face:?}: {name} joint {joint} is red:\n{}",
                 shown.contents()
             );
         }
