@@ -2,7 +2,9 @@
 //! the stack's rates fed to the model (50 Hz servo states and foot targets, 22 Hz commands,
 //! 100 Hz IMU, eight processes' Diagnostics, see `demo`), then the screen drawn at 80x24 into
 //! a `TestBackend`. At the default 4 Hz the process does a quarter of the feeding per refresh,
-//! so this over-counts its work; the draw alone is measured too.
+//! so this over-counts its work; the draw alone is measured too, and with the teleop pane and
+//! the log pane. The log tail's poll (on its own thread in the binary) is measured over a run
+//! folder of eight logs.
 
 use hexapod_top::{Dashboard, demo, render};
 use ratatui::Terminal;
@@ -51,5 +53,54 @@ fn second_of_messages(bencher: divan::Bencher) {
     bencher.bench_local(|| {
         demo::feed_second(&mut d, second * S, second);
         second += 1;
+    });
+}
+
+/// Draw with the teleop pane (`--teleop`), at 80x24.
+#[divan::bench]
+fn draw_80x24_teleop(bencher: divan::Bencher) {
+    let d: Dashboard = demo::teleop();
+    let mut t = terminal();
+    bencher.bench_local(|| {
+        let _ = t.draw(|f| render::render(divan::black_box(&d), f));
+    });
+}
+
+/// Draw with the log pane in the lower part (`l`), at 80x24.
+#[divan::bench]
+fn draw_80x24_logs(bencher: divan::Bencher) {
+    let mut d: Dashboard = demo::teleop();
+    d.toggle_logs();
+    let mut t = terminal();
+    bencher.bench_local(|| {
+        let _ = t.draw(|f| render::render(divan::black_box(&d), f));
+    });
+}
+
+/// One poll of a run folder of eight logs: `idle` when nothing was written since the last
+/// (a listing and eight stats), else one new line in each.
+#[divan::bench(args = ["idle", "a_line_each"])]
+fn log_poll(bencher: divan::Bencher, case: &str) {
+    use std::io::Write;
+    let Ok(dir) = tempfile::tempdir() else {
+        return;
+    };
+    let names = [
+        "gait", "ik", "imu", "plant", "recorder", "launch", "console", "extra",
+    ];
+    let mut files: Vec<std::fs::File> = names
+        .iter()
+        .filter_map(|n| std::fs::File::create(dir.path().join(format!("{n}.log"))).ok())
+        .collect();
+    let mut tail = hexapod_top::logtail::LogTail::new(dir.path());
+    tail.poll();
+    let write = case != "idle";
+    bencher.bench_local(|| {
+        if write {
+            for f in &mut files {
+                let _ = f.write_all(b"2025-04-12T09:14:03Z a line of a log, about sixty bytes\n");
+            }
+        }
+        divan::black_box(tail.poll());
     });
 }

@@ -2,7 +2,7 @@
 //!
 //! [`Dashboard`] is the process's whole behaviour without a terminal or iceoryx2: the binary
 //! feeds it every message with the time it was read (`on_*`), calls [`Dashboard::tick`] with
-//! the time before each refresh, and draws it ([`crate::render`]). Tests and the benchmark feed
+//! the time before each refresh, and draws it ([`crate::render()`]). Tests and the benchmark feed
 //! it hand-made messages and times.
 //!
 //! It keeps the latest of each stream with its arrival time, when each servo last answered,
@@ -15,11 +15,13 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
+use hexapod_teleop::keyboard_core::TeleopView;
 use hexapod_types::{
     Diagnostics, FootTargets, ImuSample, JOINTS, LaunchEvent, MotionCommand, ServoStates,
     launch_event, read_fixed_text, servo_error,
 };
 
+use crate::logtail::LogLine;
 use crate::rules::{
     self, Level, PROCESS_SILENT_NS, RECENT_TROUBLE_NS, STREAM_SILENT_NS, is_silent,
 };
@@ -29,6 +31,9 @@ use crate::rules::{
 /// More than any terminal shows at once (a 24-line screen shows about ten), so scrolling back
 /// has something to show, and bounded, so a fault that repeats for hours costs no memory.
 pub const FAULT_LIST_LEN: usize = 64;
+
+/// Log lines kept for the log pane (the newest; a 200-row terminal shows no more).
+pub const LOG_LINES_KEPT: usize = 200;
 
 /// Processes tracked; Diagnostics from further names are ignored (a stack has about ten, so
 /// more is bad input, and the screen could not show them anyway).
@@ -191,6 +196,17 @@ pub struct Dashboard {
     restarts: u32,
     scroll: usize,
     label: String,
+    teleop: Option<TeleopView>,
+    logs: Option<Logs>,
+}
+
+/// The log pane's state: where the logs are read, the newest lines, and whether the pane has
+/// the whole lower part of the screen.
+#[derive(Debug, Clone)]
+struct Logs {
+    label: String,
+    lines: VecDeque<LogLine>,
+    full: bool,
 }
 
 impl Default for Dashboard {
@@ -220,6 +236,8 @@ impl Dashboard {
             restarts: 0,
             scroll: 0,
             label: String::new(),
+            teleop: None,
+            logs: None,
         }
     }
 
@@ -584,6 +602,65 @@ impl Dashboard {
         self.scroll
     }
 
+    /// The keyboard teleop's state, when the dashboard drives the robot (`--teleop`); `None`
+    /// removes the teleop pane.
+    pub fn set_teleop(&mut self, view: Option<TeleopView>) {
+        self.teleop = view;
+    }
+
+    /// The keyboard teleop's state, in teleop mode.
+    pub fn teleop(&self) -> Option<&TeleopView> {
+        self.teleop.as_ref()
+    }
+
+    /// Gives the dashboard a log pane, for the logs of `label` (the folder read).
+    pub fn enable_logs(&mut self, label: impl Into<String>) {
+        self.logs = Some(Logs {
+            label: label.into(),
+            lines: VecDeque::with_capacity(LOG_LINES_KEPT),
+            full: false,
+        });
+    }
+
+    /// The folder the log pane reads, when there is a log pane.
+    pub fn logs_label(&self) -> Option<&str> {
+        self.logs.as_ref().map(|l| l.label.as_str())
+    }
+
+    /// A line read from a log (ignored without a log pane); the oldest falls off after
+    /// [`LOG_LINES_KEPT`].
+    pub fn on_log_line(&mut self, line: LogLine) {
+        if let Some(logs) = &mut self.logs {
+            if logs.lines.len() == LOG_LINES_KEPT {
+                logs.lines.pop_front();
+            }
+            logs.lines.push_back(line);
+        }
+    }
+
+    /// The log lines kept, oldest first.
+    pub fn log_lines(&self) -> impl DoubleEndedIterator<Item = &LogLine> + ExactSizeIterator {
+        static NONE: VecDeque<LogLine> = VecDeque::new();
+        self.logs.as_ref().map_or(&NONE, |l| &l.lines).iter()
+    }
+
+    /// Whether the log pane takes the whole lower part of the screen (the `l` key).
+    pub fn logs_full(&self) -> bool {
+        self.logs.as_ref().is_some_and(|l| l.full)
+    }
+
+    /// Gives the log pane the whole lower part of the screen, or gives it back to the processes
+    /// and faults; false (and nothing changes) without a log pane.
+    pub fn toggle_logs(&mut self) -> bool {
+        match &mut self.logs {
+            Some(l) => {
+                l.full = !l.full;
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Scrolls the fault list's view by `delta` entries (positive: back to older ones),
     /// within the list.
     pub fn scroll_faults(&mut self, delta: isize) {
@@ -923,5 +1000,33 @@ mod tests {
         };
         d.on_diagnostics(&bad, u64::MAX);
         assert_eq!(servo_name(99), "?? coxa");
+    }
+
+    #[test]
+    fn the_log_pane_keeps_the_newest_lines_and_toggles_only_when_there_is_one() {
+        let line = |k: usize| LogLine {
+            source: "gait".to_string(),
+            text: format!("l{k}"),
+            marker: false,
+        };
+        let mut d = Dashboard::new();
+        d.on_log_line(line(0));
+        assert_eq!(d.log_lines().count(), 0, "no pane, nothing kept");
+        assert!(!d.toggle_logs() && !d.logs_full());
+        assert_eq!(d.logs_label(), None);
+        d.enable_logs("/run/x");
+        assert_eq!(d.logs_label(), Some("/run/x"));
+        for k in 0..LOG_LINES_KEPT + 5 {
+            d.on_log_line(line(k));
+        }
+        assert_eq!(d.log_lines().len(), LOG_LINES_KEPT);
+        assert_eq!(d.log_lines().next().map(|l| l.text.as_str()), Some("l5"));
+        let newest = format!("l{}", LOG_LINES_KEPT + 4);
+        assert_eq!(
+            d.log_lines().last().map(|l| l.text.as_str()),
+            Some(newest.as_str())
+        );
+        assert!(d.toggle_logs() && d.logs_full());
+        assert!(d.toggle_logs() && !d.logs_full());
     }
 }

@@ -13,6 +13,7 @@ use hexapod_types::{
 };
 
 use crate::dashboard::Dashboard;
+use crate::logtail::LogLine;
 
 /// The processes of the sim set that report Diagnostics, with their loop period (ms).
 pub const PROCESSES: [(&str, f32); 8] = [
@@ -192,5 +193,48 @@ pub fn troubled() -> Dashboard {
     for second in 58..60 {
         feed_second_with(&mut d, second * S, second, troubles, gait_fault);
     }
+    d
+}
+
+/// The README's teleop screen: `hexapod-top --teleop` in the launcher's run folder, the robot
+/// walking forward in the combined mode on keys `w w w w 3` (through the real keyboard core),
+/// a log pane with some lines of the processes' logs.
+pub fn teleop() -> Dashboard {
+    use hexapod_teleop::keyboard_core::{KeyEvent, KeyboardCore};
+    use hexapod_teleop::mapping::MappingConfig;
+    let mut d = walking(20);
+    d.enable_logs("/home/robot/runs/teleop-0412");
+    let mut core = KeyboardCore::new(MappingConfig::default());
+    let at = 20 * S;
+    core.on_event(KeyEvent::Keys {
+        bytes: b"wwww3",
+        now_ns: at,
+    });
+    let view = core.view(at);
+    d.on_command(&view.command, at);
+    d.set_teleop(Some(view));
+    let lines = [
+        ("launch", "2025-04-12T09:14:02Z started imu (pid 4102)"),
+        ("launch", "2025-04-12T09:14:02Z started plant (pid 4107)"),
+        ("launch", "2025-04-12T09:14:03Z started gait (pid 4113)"),
+        ("launch", "2025-04-12T09:14:03Z started ik (pid 4118)"),
+        ("launch", "2025-04-12T09:14:03Z started recorder (pid 4121)"),
+        (
+            "recorder",
+            "recording to /home/robot/runs/teleop-0412/run.mcap",
+        ),
+        ("launch", "2025-04-12T09:14:04Z started top (pid 4127)"),
+        ("recorder", "new service hexapod/motion/command"),
+        ("gait", "mode combined"),
+        ("recorder", "new service hexapod/diag/top"),
+    ];
+    for (source, text) in lines {
+        d.on_log_line(LogLine {
+            source: source.to_string(),
+            text: text.to_string(),
+            marker: false,
+        });
+    }
+    d.tick(at);
     d
 }

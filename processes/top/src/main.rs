@@ -1,7 +1,9 @@
 //! `hexapod-top`: the operator's console in a terminal (over ssh on the robot too).
 //!
 //! The shell only: arguments, the subscribers, one WaitSet loop, the terminal. Everything the
-//! screen says is decided by the library's [`Dashboard`] and drawn by [`hexapod_top::render`].
+//! screen says is decided by the library's [`Dashboard`] and drawn by [`hexapod_top::render`];
+//! what a key does is [`hexapod_top::keys`]; the teleop's rules are `hexapod_teleop`'s
+//! [`KeyboardCore`]; the log pane's reading is [`hexapod_top::logtail`].
 //!
 //! - It subscribes to the fixed services at start and to every `hexapod/diag/<process>` as it
 //!   appears (a discovery thread scans the domain once a second, as the recorder does, so a
@@ -9,22 +11,39 @@
 //! - It drains every subscriber on its refresh interval (`--rate`, a WaitSet interval; not a
 //!   wake-up per message, so 400 messages a second cost 4 wake-ups), ticks the dashboard with
 //!   the time and draws.
-//! - Keys are read without blocking on a short interval of their own: `q`, Esc and Ctrl-C quit;
-//!   Up/Down, PgUp/PgDn and Home scroll the fault list; `r` or Ctrl-L redraws the whole screen.
-//!   No mouse capture: ssh terminals keep their own selection.
+//! - Keys are read without blocking on an interval of their own (50 ms; in teleop mode the
+//!   teleop's tick, 20 ms). No mouse capture: ssh terminals keep their own selection.
+//! - `--teleop`: the keys drive the robot through the same [`KeyboardCore`] as
+//!   `hexapod-remote keyboard`: each key interval hands the core the keys read (as the bytes a
+//!   raw terminal sends) and then its tick, and the commands it returns are published on
+//!   `hexapod/motion/command` with the event's time as their origin, as that shell does.
+//!   Whatever ends the dashboard (a quit key through the core, SIGINT/SIGTERM, an error, a
+//!   terminal that hangs up, a panic's unwinding), the core's stop is the last command
+//!   published, before the terminal is restored. SIGHUP is blocked so that a hang-up takes
+//!   that way out too instead of killing the process on the spot.
+//! - `--logs DIR` (default `$HEXAPOD_RUN_DIR`, which the launcher gives its children): a thread
+//!   tails `DIR/*.log` at the refresh rate, so file reads never hold up the screen; the loop
+//!   picks the new lines up on its refresh.
 //! - The terminal is restored on every way out: a quit key, SIGINT/SIGTERM (the IPC loop
 //!   returns on them), an error (restored before the message is printed) and a panic (the hook
 //!   leaves raw mode and the alternate screen before the panic message).
 
 use std::collections::BTreeSet;
 use std::io::{Stdout, Write as _};
+use std::path::PathBuf;
 use std::sync::mpsc::Receiver;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
+use hexapod_teleop::keyboard_core::{KEYBOARD_TICK_NS, KeyEvent, KeyboardAction, KeyboardCore};
+use hexapod_teleop::mapping::MappingConfig;
 use hexapod_top::Dashboard;
-use hexapod_types::ipc::{Ipc, IpcError, Subscriber, discover, resolve_domain, spawn_periodic};
+use hexapod_top::keys::{self, KeyAction};
+use hexapod_top::logtail::{LogTail, TailPoll};
+use hexapod_types::ipc::{
+    Ipc, IpcError, Publisher, Subscriber, discover, resolve_domain, spawn_periodic,
+};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
     Diagnostics, FootTargets, ImuSample, LaunchEvent, Message, MotionCommand, ServoStates, services,
@@ -32,13 +51,14 @@ use hexapod_types::{
 use iceoryx2::prelude::{CallbackProgression, LogLevel, set_log_level, set_log_level_from_env_or};
 use ratatui::Terminal;
 use ratatui::backend::CrosstermBackend;
-use ratatui::crossterm::event::{self, Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+use ratatui::crossterm::event::{self, Event, KeyEventKind};
 use ratatui::crossterm::terminal::{
     EnterAlternateScreen, LeaveAlternateScreen, disable_raw_mode, enable_raw_mode,
 };
 use ratatui::crossterm::{cursor, execute};
 
-/// The hexapod's health at a glance: servos, command and gait, processes, faults (q quits).
+/// The hexapod's health at a glance: servos, command and gait, processes, faults (q quits);
+/// with --teleop it drives the robot from the keyboard too (Esc quits).
 #[derive(Debug, Parser)]
 #[command(name = "hexapod-top", version)]
 struct Args {
@@ -48,19 +68,47 @@ struct Args {
     /// Screen refreshes per second (0.5 to 30).
     #[arg(long, default_value_t = 4.0, value_name = "HZ")]
     rate: f64,
+    /// Drive the robot from this keyboard, as `hexapod-remote keyboard` does (w/s a/d move, q/e
+    /// turn, r/f body up/down, 1-6 modes and sit, space centres; Ctrl-C, Ctrl-D or Esc quit
+    /// with a stop), publishing on hexapod/motion/command.
+    #[arg(long)]
+    teleop: bool,
+    /// The teleop's stick and button mapping (TOML, the file `hexapod-remote keyboard --config`
+    /// takes; processes/remote/remote.toml has the defaults). Without it the PhantomX defaults.
+    #[arg(long, value_name = "FILE", requires = "teleop")]
+    mapping: Option<PathBuf>,
+    /// Show a log pane with the newest lines of DIR/*.log (the launcher's run folder: one
+    /// `<process>.log` per process and `launch.log`). Default: $HEXAPOD_RUN_DIR, which the
+    /// launcher sets for its children; neither: no log pane.
+    #[arg(long, value_name = "DIR", env = RUN_DIR_ENV)]
+    logs: Option<PathBuf>,
 }
 
-/// How often keys are looked at: a quit or a scroll answers within this, at the cost of one
-/// `poll` system call per interval (negligible next to a refresh).
+/// The variable in which the launcher tells its children their run folder
+/// (`hexapod_launch::run::RUN_DIR_ENV`; a process crate cannot import another).
+const RUN_DIR_ENV: &str = "HEXAPOD_RUN_DIR";
+/// How often keys are looked at without the teleop: a quit or a scroll answers within this, at
+/// the cost of one `poll` system call per interval (negligible next to a refresh).
 const KEY_POLL: Duration = Duration::from_millis(50);
 /// How often the domain is scanned for new `hexapod/diag/*` services.
 const RESCAN: Duration = Duration::from_secs(1);
-/// Entries a PgUp/PgDn scrolls the fault list by.
-const PAGE: isize = 10;
 
 fn main() {
+    // A terminal that hangs up (an ssh link that drops) sends SIGHUP, whose default action
+    // ends the process on the spot: no stop, no restored terminal. Blocked (before any thread
+    // starts, so every thread inherits it), the hang-up shows as the terminal failing instead,
+    // and the loop ends the way every error does, the teleop's stop first.
+    let mut hangup = nix::sys::signal::SigSet::empty();
+    hangup.add(nix::sys::signal::Signal::SIGHUP);
+    if let Err(e) = hangup.thread_block() {
+        let _ = writeln!(
+            std::io::stderr(),
+            "hexapod-top: warning: cannot block SIGHUP: {e}"
+        );
+    }
     if let Err(e) = run(Args::parse()) {
-        eprintln!("hexapod-top: error: {e:#}");
+        // Not `eprintln!`: it panics when stderr is a terminal that hung up.
+        let _ = writeln!(std::io::stderr(), "hexapod-top: error: {e:#}");
         std::process::exit(1);
     }
 }
@@ -69,6 +117,16 @@ fn run(args: Args) -> Result<()> {
     if !(args.rate.is_finite() && (0.5..=30.0).contains(&args.rate)) {
         bail!("--rate must be between 0.5 and 30 refreshes per second");
     }
+    let refresh_period = Duration::from_secs_f64(1.0 / args.rate);
+    // The library's error names the file and the key; the context says which option to fix.
+    let mapping = if args.teleop {
+        Some(
+            MappingConfig::load_or_default(args.mapping.as_deref())
+                .context("loading the teleop's stick and button mapping (--mapping)")?,
+        )
+    } else {
+        None
+    };
     let domain = resolve_domain(args.domain.as_deref());
     let ipc = Ipc::open("top", &domain)
         .with_context(|| format!("opening the iceoryx2 node `top` in domain `{domain}`"))?;
@@ -80,40 +138,104 @@ fn run(args: Args) -> Result<()> {
         Err(e) => dashboard.note(monotonic_ns(), format!("service discovery failed: {e}")),
     }
     let scans = spawn_discovery(domain.clone(), RESCAN)?;
+    let logs = match args.logs.filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => {
+            dashboard.enable_logs(dir.display().to_string());
+            Some(spawn_tail(LogTail::new(dir), refresh_period)?)
+        }
+        None => None,
+    };
+    let commands = match &mapping {
+        Some(_) => Some(
+            ipc.publisher::<MotionCommand>(services::MOTION_COMMAND)
+                .with_context(|| {
+                    format!("opening the publisher of {}", services::MOTION_COMMAND)
+                })?,
+        ),
+        None => None,
+    };
 
     let waitset = ipc.waitset()?;
     let refresh = waitset
-        .attach_interval(Duration::from_secs_f64(1.0 / args.rate))
+        .attach_interval(refresh_period)
         .map_err(|e| anyhow::anyhow!("cannot attach the refresh interval: {e:?}"))?;
-    let keys = waitset
-        .attach_interval(KEY_POLL)
+    // In teleop mode the keys are read on the teleop's own tick (the core's period), which
+    // also ticks the core: one interval, no busy loop.
+    let key_period = if mapping.is_some() {
+        Duration::from_nanos(KEYBOARD_TICK_NS)
+    } else {
+        KEY_POLL
+    };
+    let key_tick = waitset
+        .attach_interval(key_period)
         .map_err(|e| anyhow::anyhow!("cannot attach the key interval: {e:?}"))?;
 
     let mut screen = Screen::enter()?;
+    // After the screen, so that it drops (and publishes its stop) before the terminal is
+    // restored, on every way out of this function.
+    let mut teleop = mapping
+        .zip(commands)
+        .map(|(config, commands)| TeleopSession::new(KeyboardCore::new(config), commands));
     let mut failure: Option<anyhow::Error> = None;
     // The first screen at once, not after a refresh period.
     streams.drain(&mut dashboard);
     dashboard.tick(monotonic_ns());
+    show_teleop(&mut dashboard, teleop.as_ref());
     if let Err(e) = screen.draw(&dashboard) {
         failure = Some(e);
     }
+    let mut result = Ok(hexapod_types::ipc::Shutdown::Stopped);
     if failure.is_none() {
-        ipc.run(&waitset, |id| {
+        result = ipc.run(&waitset, |id| {
             let mut redraw = false;
-            if id.has_event_from(&keys) {
-                match read_keys(&mut dashboard) {
-                    Ok(KeyAction::Quit) => return CallbackProgression::Stop,
-                    Ok(KeyAction::Redraw) => redraw = true,
-                    Ok(KeyAction::Clear) => {
-                        if let Err(e) = screen.clear() {
-                            failure = Some(e);
-                            return CallbackProgression::Stop;
-                        }
-                        redraw = true;
-                    }
-                    Ok(KeyAction::None) => {}
+            if id.has_event_from(&key_tick) {
+                let now_ns = monotonic_ns();
+                let read = match read_keys(teleop.is_some()) {
+                    Ok(read) => read,
                     Err(e) => {
                         failure = Some(e);
+                        return CallbackProgression::Stop;
+                    }
+                };
+                redraw |= read.resized;
+                let mut bytes = Vec::new();
+                for action in read.actions {
+                    match action {
+                        KeyAction::Quit => return CallbackProgression::Stop,
+                        KeyAction::Clear => {
+                            if let Err(e) = screen.clear() {
+                                failure = Some(e);
+                                return CallbackProgression::Stop;
+                            }
+                            redraw = true;
+                        }
+                        KeyAction::Scroll(delta) => {
+                            dashboard.scroll_faults(delta);
+                            redraw = true;
+                        }
+                        KeyAction::ToggleLogs => redraw |= dashboard.toggle_logs(),
+                        KeyAction::Teleop(b) => bytes.push(b),
+                        KeyAction::None => {}
+                    }
+                }
+                if let Some(t) = &mut teleop {
+                    // The keys first, then the tick, as `hexapod-remote keyboard` does when
+                    // both wake it; no key read is no key event (an empty one means hang-up).
+                    let mut ended = false;
+                    if !bytes.is_empty() {
+                        ended = t.on_event(
+                            KeyEvent::Keys {
+                                bytes: &bytes,
+                                now_ns,
+                            },
+                            &mut dashboard,
+                        );
+                        redraw = true;
+                    }
+                    if !ended {
+                        ended = t.on_event(KeyEvent::Tick { now_ns }, &mut dashboard);
+                    }
+                    if ended {
                         return CallbackProgression::Stop;
                     }
                 }
@@ -130,22 +252,124 @@ fn run(args: Args) -> Result<()> {
                     }
                     None => {}
                 }
+                if let Some(logs) = &logs {
+                    take_log_lines(logs, &mut dashboard);
+                }
                 streams.drain(&mut dashboard);
                 dashboard.tick(monotonic_ns());
                 redraw = true;
             }
-            if redraw && let Err(e) = screen.draw(&dashboard) {
-                failure = Some(e);
-                return CallbackProgression::Stop;
+            if redraw {
+                show_teleop(&mut dashboard, teleop.as_ref());
+                if let Err(e) = screen.draw(&dashboard) {
+                    failure = Some(e);
+                    return CallbackProgression::Stop;
+                }
             }
             CallbackProgression::Continue
-        })?;
+        });
     }
-    // The terminal first, so that an error's message lands on the normal screen.
+    // The teleop's stop, whatever ended the loop (a quit key has had it already), then the
+    // terminal, so that an error's message lands on the normal screen.
+    if let Some(t) = &mut teleop {
+        t.on_event(
+            KeyEvent::Shutdown {
+                now_ns: monotonic_ns(),
+            },
+            &mut dashboard,
+        );
+    }
+    drop(teleop);
     drop(screen);
+    result?;
     match failure {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+/// The keyboard teleop inside the dashboard: [`KeyboardCore`] and the command publisher, as in
+/// `hexapod-remote keyboard`. Dropped before its session ended (an early return, a panic's
+/// unwinding), it still publishes the core's stop.
+struct TeleopSession {
+    core: KeyboardCore,
+    commands: Publisher<MotionCommand>,
+    /// The last publish error told to the dashboard (told again only when it changes).
+    last_error: Option<String>,
+}
+
+impl TeleopSession {
+    fn new(core: KeyboardCore, commands: Publisher<MotionCommand>) -> Self {
+        Self {
+            core,
+            commands,
+            last_error: None,
+        }
+    }
+
+    /// Hands `event` to the core and publishes what it returns; true when the session is over.
+    fn on_event(&mut self, event: KeyEvent<'_>, d: &mut Dashboard) -> bool {
+        let mut ended = false;
+        for action in self.core.on_event(event) {
+            match action {
+                KeyboardAction::PublishCommand { command, origin_ns } => {
+                    match self.commands.publish(command, origin_ns) {
+                        Ok(_) => self.last_error = None,
+                        Err(e) => {
+                            let text = format!("cannot publish the teleop's command: {e}");
+                            if self.last_error.as_ref() != Some(&text) {
+                                d.note(origin_ns, text.clone());
+                                self.last_error = Some(text);
+                            }
+                        }
+                    }
+                }
+                // The screen shows the core's view instead of its status line.
+                KeyboardAction::Status(_) => {}
+                KeyboardAction::Exit => ended = true,
+            }
+        }
+        ended
+    }
+}
+
+impl Drop for TeleopSession {
+    fn drop(&mut self) {
+        for action in self.core.on_event(KeyEvent::Shutdown {
+            now_ns: monotonic_ns(),
+        }) {
+            if let KeyboardAction::PublishCommand { command, origin_ns } = action {
+                let _ = self.commands.publish(command, origin_ns);
+            }
+        }
+    }
+}
+
+/// The teleop's state on the dashboard, for the next draw.
+fn show_teleop(d: &mut Dashboard, teleop: Option<&TeleopSession>) {
+    d.set_teleop(teleop.map(|t| t.core.view(monotonic_ns())));
+}
+
+/// Tails the logs on a thread of its own ([`spawn_periodic`]): reading files must never hold
+/// up the screen; the loop takes the lines on its refresh.
+fn spawn_tail(mut tail: LogTail, every: Duration) -> Result<Receiver<Result<TailPoll, String>>> {
+    spawn_periodic("logs", every, move || Ok(tail.poll())).context("starting the log thread")
+}
+
+/// The lines the log thread has read since the last refresh, onto the dashboard.
+fn take_log_lines(logs: &Receiver<Result<TailPoll, String>>, d: &mut Dashboard) {
+    while let Ok(poll) = logs.try_recv() {
+        match poll {
+            Ok(poll) => {
+                if let Some(e) = poll.error {
+                    d.note(monotonic_ns(), e);
+                }
+                for line in poll.lines {
+                    d.on_log_line(line);
+                }
+            }
+            Err(e) => d.note(monotonic_ns(), format!("log pane: {e}")),
+        }
     }
 }
 
@@ -250,59 +474,33 @@ fn spawn_discovery(domain: String, every: Duration) -> Result<Receiver<Scan>> {
     .context("starting the discovery thread")
 }
 
-/// What the keys read asked for.
-#[derive(Debug, PartialEq, Eq)]
-enum KeyAction {
-    None,
-    Redraw,
-    Clear,
-    Quit,
+/// The keys read in one go, and whether the terminal changed size.
+#[derive(Debug, Default)]
+struct KeysRead {
+    actions: Vec<KeyAction>,
+    resized: bool,
 }
 
-/// Reads every pending terminal event without blocking.
-fn read_keys(d: &mut Dashboard) -> Result<KeyAction> {
-    let mut action = KeyAction::None;
+/// Reads every pending terminal event without blocking; `teleop`: keys are meant for it.
+fn read_keys(teleop: bool) -> Result<KeysRead> {
+    let mut read = KeysRead::default();
     while event::poll(Duration::ZERO).context("reading the terminal")? {
         match event::read().context("reading the terminal")? {
-            Event::Key(key) if key.kind != KeyEventKind::Release => match on_key(key, d) {
-                KeyAction::Quit => return Ok(KeyAction::Quit),
-                KeyAction::Clear => action = KeyAction::Clear,
-                KeyAction::Redraw if action == KeyAction::None => action = KeyAction::Redraw,
-                _ => {}
-            },
-            Event::Resize(..) if action == KeyAction::None => action = KeyAction::Redraw,
+            Event::Key(key) if key.kind != KeyEventKind::Release => {
+                read.actions.push(keys::action(&key, teleop));
+            }
+            Event::Resize(..) => read.resized = true,
             _ => {}
         }
     }
-    Ok(action)
-}
-
-fn on_key(key: KeyEvent, d: &mut Dashboard) -> KeyAction {
-    let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
-    match key.code {
-        KeyCode::Char('q') | KeyCode::Char('Q') | KeyCode::Esc => KeyAction::Quit,
-        // Raw mode turns Ctrl-C into a key, not a SIGINT.
-        KeyCode::Char('c') if ctrl => KeyAction::Quit,
-        KeyCode::Char('l') if ctrl => KeyAction::Clear,
-        KeyCode::Char('r') => KeyAction::Clear,
-        KeyCode::Up | KeyCode::Char('k') => scrolled(d, -1),
-        KeyCode::Down | KeyCode::Char('j') => scrolled(d, 1),
-        KeyCode::PageUp => scrolled(d, -PAGE),
-        KeyCode::PageDown => scrolled(d, PAGE),
-        KeyCode::Home => scrolled(d, isize::MIN / 2),
-        _ => KeyAction::None,
-    }
-}
-
-fn scrolled(d: &mut Dashboard, delta: isize) -> KeyAction {
-    d.scroll_faults(delta);
-    KeyAction::Redraw
+    Ok(read)
 }
 
 /// The terminal in raw mode on the alternate screen, restored when dropped (and by the panic
 /// hook this installs).
 struct Screen {
-    terminal: Terminal<CrosstermBackend<Stdout>>,
+    /// Taken on drop (see there).
+    terminal: Option<Terminal<CrosstermBackend<Stdout>>>,
 }
 
 /// Leaves raw mode and the alternate screen and shows the cursor; every step is tried even if
@@ -333,7 +531,9 @@ impl Screen {
             return Err(e).context("cannot switch to the alternate screen");
         }
         match Terminal::new(CrosstermBackend::new(out)) {
-            Ok(terminal) => Ok(Self { terminal }),
+            Ok(terminal) => Ok(Self {
+                terminal: Some(terminal),
+            }),
             Err(e) => {
                 restore_terminal();
                 Err(e).context("cannot set the terminal up")
@@ -342,19 +542,33 @@ impl Screen {
     }
 
     fn draw(&mut self, d: &Dashboard) -> Result<()> {
-        self.terminal
+        let Some(terminal) = &mut self.terminal else {
+            return Ok(());
+        };
+        terminal
             .draw(|frame| hexapod_top::render(d, frame))
             .context("cannot draw on the terminal")?;
         Ok(())
     }
 
     fn clear(&mut self) -> Result<()> {
-        self.terminal.clear().context("cannot clear the terminal")
+        match &mut self.terminal {
+            Some(terminal) => terminal.clear().context("cannot clear the terminal"),
+            None => Ok(()),
+        }
     }
 }
 
 impl Drop for Screen {
     fn drop(&mut self) {
+        if let Some(mut terminal) = self.terminal.take()
+            && terminal.show_cursor().is_err()
+        {
+            // A terminal that hung up: ratatui's own drop would try again and report the
+            // failure with `eprintln!`, which panics when stderr is that dead terminal. Nothing
+            // is left to restore on it; its buffers go with the process.
+            std::mem::forget(terminal);
+        }
         restore_terminal();
     }
 }
@@ -363,59 +577,56 @@ impl Drop for Screen {
 mod tests {
     use super::*;
 
-    fn key(code: KeyCode, modifiers: KeyModifiers) -> KeyEvent {
-        KeyEvent::new(code, modifiers)
-    }
-
-    #[test]
-    fn quit_keys_quit_and_others_do_not() {
-        let mut d = Dashboard::new();
-        for k in [
-            key(KeyCode::Char('q'), KeyModifiers::NONE),
-            key(KeyCode::Esc, KeyModifiers::NONE),
-            key(KeyCode::Char('c'), KeyModifiers::CONTROL),
-        ] {
-            assert_eq!(on_key(k, &mut d), KeyAction::Quit, "{k:?}");
+    fn args(rate: f64) -> Args {
+        Args {
+            domain: Some("unused".into()),
+            rate,
+            teleop: false,
+            mapping: None,
+            logs: None,
         }
-        assert_eq!(
-            on_key(key(KeyCode::Char('c'), KeyModifiers::NONE), &mut d),
-            KeyAction::None
-        );
-        assert_eq!(
-            on_key(key(KeyCode::Char('w'), KeyModifiers::NONE), &mut d),
-            KeyAction::None
-        );
-        assert_eq!(
-            on_key(key(KeyCode::Char('l'), KeyModifiers::CONTROL), &mut d),
-            KeyAction::Clear
-        );
-    }
-
-    #[test]
-    fn scroll_keys_move_the_fault_list_within_it() {
-        let mut d = Dashboard::new();
-        for k in 0..30 {
-            d.note(k, format!("n{k}"));
-        }
-        assert_eq!(
-            on_key(key(KeyCode::PageDown, KeyModifiers::NONE), &mut d),
-            KeyAction::Redraw
-        );
-        assert_eq!(d.scroll(), 10);
-        on_key(key(KeyCode::Up, KeyModifiers::NONE), &mut d);
-        assert_eq!(d.scroll(), 9);
-        on_key(key(KeyCode::Home, KeyModifiers::NONE), &mut d);
-        assert_eq!(d.scroll(), 0);
     }
 
     #[test]
     fn rates_outside_the_range_are_refused() {
         for rate in [0.0, 0.4, 31.0, f64::NAN, f64::INFINITY, -1.0] {
-            let e = run(Args {
-                domain: Some("unused".into()),
-                rate,
-            });
-            assert!(e.is_err(), "{rate}");
+            assert!(run(args(rate)).is_err(), "{rate}");
         }
+    }
+
+    #[test]
+    fn a_bad_mapping_file_is_refused_before_the_screen_and_names_the_option() {
+        let e = run(Args {
+            teleop: true,
+            mapping: Some("/nonexistent/remote.toml".into()),
+            ..args(4.0)
+        });
+        let text = match e {
+            Err(e) => format!("{e:#}"),
+            Ok(()) => panic!("a missing mapping file was taken"),
+        };
+        assert!(
+            text.contains("--mapping") && text.contains("/nonexistent/remote.toml"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn the_mapping_needs_the_teleop() {
+        let e = Args::try_parse_from(["hexapod-top", "--mapping", "remote.toml"]);
+        assert!(e.is_err());
+        let a = Args::try_parse_from([
+            "hexapod-top",
+            "--teleop",
+            "--mapping",
+            "m.toml",
+            "--logs",
+            "/tmp/run",
+        ])
+        .map_err(|e| e.to_string());
+        assert!(
+            matches!(&a, Ok(a) if a.teleop && a.mapping.is_some() && a.logs.is_some()),
+            "{a:?}"
+        );
     }
 }

@@ -5,8 +5,15 @@
 //! the terminal: a title line; the 18 servos as a grid (legs down, joints across; each cell
 //! temperature, load, voltage and error letters, or `off` with how long ago it last answered);
 //! a summary of the supply and the worst servo; the command against what the gait plans, the
-//! legs in the air and the gait's flags; the IMU; then the processes' loop timing, drops and
-//! faults beside the fault list (its texts are cut at 80 columns; a wider terminal shows more).
+//! legs in the air and the gait's flags; the IMU; in teleop mode two rows for the teleop (the
+//! virtual sticks, the buttons held, the selected mode and what they command; the keys); then
+//! the processes' loop timing, drops and faults beside the fault list (its texts are cut at 80
+//! columns; a wider terminal shows more).
+//!
+//! The log pane (when there are logs to read) needs rows the 80x24 screen does not have: it
+//! takes the bottom rows once the terminal is tall enough for it beside the processes
+//! ([`LOG_PANE_TALL_ROWS`] rows below the fixed part), and `l` gives it the whole lower part at
+//! any size (the processes and faults come back with `l` again).
 //!
 //! Every warning has a colour (yellow warn, red critical) and a text marker (`!`, `X`) next to
 //! it, so a monochrome terminal tells them too. Drawing never panics: a terminal too small
@@ -26,11 +33,32 @@ use ratatui::widgets::Paragraph;
 
 use crate::dashboard::{Dashboard, JOINT_NAMES, LEG_NAMES, ServoView, servo_name};
 use crate::rules::{self, Level};
+use hexapod_teleop::keyboard_core::TeleopView;
+use hexapod_types::buttons;
 
 /// Width of one servo cell, characters (three cells and the leg's label fill 79 columns).
 pub const CELL_WIDTH: usize = 25;
 /// Width of the processes' pane; the fault list takes the rest.
 pub const PROCESS_PANE_WIDTH: u16 = 47;
+/// Rows above the processes and faults: title, the grid's header and six legs, the summary,
+/// cmd, gait and legs, the IMU.
+pub const FIXED_ROWS: u16 = 13;
+/// Rows of the teleop pane (its state, its keys), in teleop mode.
+pub const TELEOP_ROWS: u16 = 2;
+/// Rows the processes and faults keep when the log pane shares the lower part with them: the
+/// header and ten processes (a set has eight or so).
+pub const PROCESS_ROWS: u16 = 11;
+/// The log pane's smallest height beside the processes (a header and four lines).
+pub const LOG_PANE_MIN_ROWS: u16 = 5;
+/// Rows below the fixed part from which the log pane is shown beside the processes: 29 rows
+/// in all for the dashboard, 31 in teleop mode.
+pub const LOG_PANE_TALL_ROWS: u16 = PROCESS_ROWS + LOG_PANE_MIN_ROWS;
+/// Width of a log line's process name.
+const LOG_SOURCE_WIDTH: usize = 9;
+
+/// The teleop's key help, one row of 80 columns.
+pub const TELEOP_HELP: &str =
+    "  keys w/s a/d move  q/e turn  r/f up/down  1-6 mode/sit  space centre  Esc quit";
 
 /// The style of a level: yellow for a warning, bold red for a critical value.
 pub fn level_style(level: Level) -> Style {
@@ -48,12 +76,14 @@ fn heading() -> Style {
 /// Draws the whole dashboard into the frame.
 pub fn render(d: &Dashboard, frame: &mut Frame) {
     let area = frame.area();
-    let [title, grid, summary, motion, imu, bottom] = Layout::vertical([
+    let teleop_rows = if d.teleop().is_some() { TELEOP_ROWS } else { 0 };
+    let [title, grid, summary, motion, imu, teleop, bottom] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Length(1 + LEGS as u16),
         Constraint::Length(1),
         Constraint::Length(3),
         Constraint::Length(1),
+        Constraint::Length(teleop_rows),
         Constraint::Min(0),
     ])
     .areas(area);
@@ -62,14 +92,33 @@ pub fn render(d: &Dashboard, frame: &mut Frame) {
     frame.render_widget(Paragraph::new(summary_line(d)), summary);
     frame.render_widget(Paragraph::new(motion_lines(d)), motion);
     frame.render_widget(Paragraph::new(imu_line(d)), imu);
-    let [processes, faults] =
-        Layout::horizontal([Constraint::Length(PROCESS_PANE_WIDTH), Constraint::Min(0)])
-            .areas(bottom);
-    frame.render_widget(Paragraph::new(process_lines(d)), processes);
-    frame.render_widget(
-        Paragraph::new(fault_lines(d, usize::from(faults.height))),
-        faults,
-    );
+    if let Some(view) = d.teleop() {
+        frame.render_widget(Paragraph::new(teleop_lines(view)), teleop);
+    }
+    let (processes_area, logs_area) = if d.logs_label().is_none() {
+        (Some(bottom), None)
+    } else if d.logs_full() {
+        (None, Some(bottom))
+    } else if bottom.height >= LOG_PANE_TALL_ROWS {
+        let [top, rest] =
+            Layout::vertical([Constraint::Length(PROCESS_ROWS), Constraint::Min(0)]).areas(bottom);
+        (Some(top), Some(rest))
+    } else {
+        (Some(bottom), None)
+    };
+    if let Some(area) = processes_area {
+        let [processes, faults] =
+            Layout::horizontal([Constraint::Length(PROCESS_PANE_WIDTH), Constraint::Min(0)])
+                .areas(area);
+        frame.render_widget(Paragraph::new(process_lines(d)), processes);
+        frame.render_widget(
+            Paragraph::new(fault_lines(d, usize::from(faults.height))),
+            faults,
+        );
+    }
+    if let Some(area) = logs_area {
+        frame.render_widget(Paragraph::new(log_lines(d, usize::from(area.height))), area);
+    }
 }
 
 /// The text of a buffer, one line per row (trailing spaces kept), for captures and tests.
@@ -117,10 +166,23 @@ fn title_line(d: &Dashboard, width: u16) -> Line<'static> {
     if d.restarts() > 0 {
         let _ = write!(text, "  restarts {}", d.restarts());
     }
-    // The quit key where there is room for it (the README lists every key).
-    const QUIT: &str = "  q quit";
-    if text.len() + QUIT.len() <= usize::from(width) {
-        text.push_str(QUIT);
+    // The quit key (and the log pane's) where there is room (the README lists every key).
+    let quit = if d.teleop().is_some() {
+        "  Esc quit"
+    } else {
+        "  q quit"
+    };
+    for hint in [
+        quit,
+        if d.logs_label().is_some() {
+            "  l logs"
+        } else {
+            ""
+        },
+    ] {
+        if text.len() + hint.len() <= usize::from(width) {
+            text.push_str(hint);
+        }
     }
     Line::from(Span::styled(
         text,
@@ -240,10 +302,15 @@ fn summary_line(d: &Dashboard) -> Line<'static> {
 }
 
 fn signed(v: f64, decimals: usize) -> String {
-    if v.is_finite() {
-        format!("{v:+.decimals$}")
+    if !v.is_finite() {
+        return "nan".to_string();
+    }
+    let text = format!("{v:+.decimals$}");
+    // -0.0 (a stick's sign flipped at centre) or a value that rounds to zero: no minus sign.
+    if text.bytes().skip(1).all(|b| b == b'0' || b == b'.') {
+        format!("{:+.decimals$}", 0.0)
     } else {
-        "nan".to_string()
+        text
     }
 }
 
@@ -440,9 +507,110 @@ fn fault_lines(d: &Dashboard, height: usize) -> Vec<Line<'static>> {
     lines
 }
 
+/// The Commander buttons' names, in the order the teleop's keys press them (r f 1-6).
+const BUTTON_NAMES: [(u8, &str); 8] = [
+    (buttons::RT, "RT"),
+    (buttons::LT, "LT"),
+    (buttons::R1, "R1"),
+    (buttons::R2, "R2"),
+    (buttons::R3, "R3"),
+    (buttons::L4, "L4"),
+    (buttons::L5, "L5"),
+    (buttons::L6, "L6"),
+];
+
+/// The teleop's two rows: the selected mode (and SIT or the last STOP), the virtual sticks
+/// (left vertical/horizontal, right horizontal, in stick units) and the buttons held, what
+/// they command (velocity x y, yaw rate; the body's height follows RT/LT); then the keys.
+fn teleop_lines(v: &TeleopView) -> Vec<Line<'static>> {
+    let c = &v.command;
+    let held: Vec<&str> = BUTTON_NAMES
+        .iter()
+        .filter(|(bit, _)| v.buttons & bit != 0)
+        .map(|(_, name)| *name)
+        .collect();
+    let mut spans = vec![
+        Span::styled("  teleop", heading()),
+        Span::raw(format!(" {}", GaitMode::wire_name(c.mode))),
+    ];
+    for name in motion_flags::names(c.flags) {
+        // SIT while driving is worth a look; the STOP after the end is the normal last word.
+        let level = if v.done { Level::Ok } else { Level::Warn };
+        spans.push(Span::styled(
+            format!(" {}", name.to_uppercase()),
+            level_style(level),
+        ));
+    }
+    spans.push(Span::raw(format!(
+        "  L {:+}/{:+} R {:+}  {}  v {} {} yaw {}",
+        v.left_v,
+        v.left_h,
+        v.right_h,
+        if held.is_empty() {
+            "-".to_string()
+        } else {
+            held.join(" ")
+        },
+        signed(c.velocity_m_s[0], 3),
+        signed(c.velocity_m_s[1], 3),
+        signed(c.yaw_rate_rad_s, 2)
+    )));
+    vec![
+        Line::from(spans),
+        Line::from(Span::styled(
+            TELEOP_HELP,
+            Style::new().add_modifier(Modifier::DIM),
+        )),
+    ]
+}
+
+/// The log pane: a header, then the newest lines that fit, oldest first (as `tail` shows them),
+/// each with its process.
+fn log_lines(d: &Dashboard, height: usize) -> Vec<Line<'static>> {
+    let label = d.logs_label().unwrap_or_default();
+    let total = d.log_lines().len();
+    let header = if d.logs_full() {
+        format!(" logs {label}  (l: processes and faults)")
+    } else {
+        format!(" logs {label}")
+    };
+    let mut lines = vec![Line::from(Span::styled(header, heading()))];
+    if total == 0 {
+        lines.push(Line::from(Span::styled(
+            "  no log lines yet",
+            Style::new().add_modifier(Modifier::DIM),
+        )));
+        return lines;
+    }
+    let shown = height.saturating_sub(1).min(total);
+    for l in d.log_lines().skip(total - shown) {
+        let source: String = l.source.chars().take(LOG_SOURCE_WIDTH).collect();
+        let style = if l.marker {
+            Style::new().add_modifier(Modifier::DIM)
+        } else {
+            Style::new()
+        };
+        lines.push(Line::from(vec![
+            Span::styled(format!("{source:<LOG_SOURCE_WIDTH$} "), heading()),
+            Span::styled(l.text.clone(), style),
+        ]));
+    }
+    lines
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn signed_values_never_show_a_negative_zero() {
+        assert_eq!(signed(-0.0, 3), "+0.000");
+        assert_eq!(signed(-0.0004, 3), "+0.000");
+        assert_eq!(signed(-0.0006, 3), "-0.001");
+        assert_eq!(signed(0.25, 2), "+0.25");
+        assert_eq!(signed(-12.5, 1), "-12.5");
+        assert_eq!(signed(f64::NAN, 1), "nan");
+    }
 
     #[test]
     fn ages_are_short() {

@@ -1,12 +1,19 @@
 //! The dashboard's screen through ratatui's `TestBackend`: the grid and the values where the
 //! layout puts them at 80x24, each warning in its colour and with its text marker, the fault
-//! list's scrolling, and drawing at any size without a panic.
+//! list's scrolling, the teleop pane and the log pane and where they go, and drawing at any
+//! size without a panic.
 
 // Test helpers: a failed step is a failed test.
 #![allow(clippy::expect_used)]
 
+use hexapod_teleop::keyboard_core::{KeyEvent, KeyboardCore};
+use hexapod_teleop::mapping::MappingConfig;
 use hexapod_top::dashboard::{Dashboard, FAULT_LIST_LEN};
-use hexapod_top::render::{CELL_WIDTH, PROCESS_PANE_WIDTH, render, screen_text};
+use hexapod_top::logtail::LogLine;
+use hexapod_top::render::{
+    CELL_WIDTH, FIXED_ROWS, LOG_PANE_TALL_ROWS, PROCESS_PANE_WIDTH, TELEOP_HELP, TELEOP_ROWS,
+    render, screen_text,
+};
 use hexapod_top::{demo, rules};
 use hexapod_types::{
     FootTargets, GaitMode, JOINTS, MotionCommand, ServoStates, feet_flags, phase, servo_error,
@@ -383,9 +390,203 @@ fn the_fault_list_scrolls_newest_first_and_is_bounded() {
     assert!(p.iter().all(|l| !l.contains("top: n35")), "{p:?}");
 }
 
+/// A teleop view after `keys` at 1 s, through the real keyboard core.
+fn teleop_after(keys: &[u8]) -> hexapod_teleop::keyboard_core::TeleopView {
+    let mut core = KeyboardCore::new(MappingConfig::default());
+    core.on_event(KeyEvent::Keys {
+        bytes: keys,
+        now_ns: S,
+    });
+    core.view(S)
+}
+
+fn log_line(source: &str, text: &str) -> LogLine {
+    LogLine {
+        source: source.to_string(),
+        text: text.to_string(),
+        marker: false,
+    }
+}
+
+#[test]
+fn the_teleop_pane_shows_sticks_mode_command_and_keys_and_the_processes_still_fit() {
+    let mut d = demo::walking(3);
+    // Forward two steps, sidestep left one, turn right one, balance-walk (L5), RT held.
+    d.set_teleop(Some(teleop_after(b"wwaE5r")));
+    let buf = draw(&d, 80, 24);
+    let title = row(&buf, 0);
+    assert!(
+        title.contains("Esc quit") && !title.contains("q quit"),
+        "{title}"
+    );
+    let pane = row(&buf, FIXED_ROWS);
+    assert!(pane.starts_with("  teleop balance-walk"), "{pane}");
+    assert!(pane.contains("L +40/-20 R +20"), "{pane}");
+    assert!(pane.contains("  RT L5  "), "the buttons held: {pane}");
+    // Left stick up and left: forward and to the left (+y); right stick right: turn right.
+    let command = pane.split("  v ").nth(1).expect("the command");
+    let words: Vec<&str> = command.split_whitespace().collect();
+    assert_eq!(words.len(), 4, "whole at 80 columns: {pane}");
+    assert!(
+        words[0].starts_with("+0.0") && words[0] != "+0.000",
+        "{pane}"
+    );
+    assert!(
+        words[1].starts_with("+0.0") && words[1] != "+0.000",
+        "{pane}"
+    );
+    assert_eq!(words[2], "yaw");
+    assert!(words[3].starts_with("-0."), "{pane}");
+    assert_eq!(row(&buf, FIXED_ROWS + 1).trim_end(), TELEOP_HELP);
+    assert!(TELEOP_HELP.chars().count() <= 80);
+    for key in ["w/s", "a/d", "q/e", "r/f", "1-6", "space", "Esc quit"] {
+        assert!(TELEOP_HELP.contains(key), "{key}");
+    }
+    // The processes' pane moved down by the pane's rows, and every process of the set is there.
+    let bottom = FIXED_ROWS + TELEOP_ROWS;
+    assert!(
+        row(&buf, bottom).contains("process"),
+        "{}",
+        row(&buf, bottom)
+    );
+    for (name, _) in demo::PROCESSES {
+        assert!(
+            (bottom + 1..24).any(|y| text_at(&buf, 0, y, PROCESS_PANE_WIDTH).contains(name)),
+            "{name} is on the screen:\n{}",
+            screen_text(&buf)
+        );
+    }
+    // The grid and the command lines are where they always are.
+    assert!(row(&buf, CMD_ROW).contains("cmd"));
+    assert!(row(&buf, GRID_HEADER_ROW).starts_with("leg "));
+}
+
+#[test]
+fn the_teleop_pane_tells_sit_and_the_last_stop() {
+    let mut d = Dashboard::new();
+    // L6 toggles sitting.
+    d.set_teleop(Some(teleop_after(b"6")));
+    let pane = row(&draw(&d, 80, 24), FIXED_ROWS);
+    assert!(pane.contains("SIT"), "{pane}");
+    let x = pane.find("SIT").expect("sit") as u16;
+    assert_eq!(fg(&draw(&d, 80, 24), x, FIXED_ROWS), Color::Yellow);
+    let mut core = KeyboardCore::new(MappingConfig::default());
+    core.on_event(KeyEvent::Keys {
+        bytes: b"ww\x1b",
+        now_ns: S,
+    });
+    d.set_teleop(Some(core.view(S)));
+    let pane = row(&draw(&d, 80, 24), FIXED_ROWS);
+    assert!(
+        pane.contains("keep STOP") && pane.contains("v +0.000 +0.000"),
+        "{pane}"
+    );
+    // Without the teleop, no pane: the processes are where they were.
+    d.set_teleop(None);
+    let buf = draw(&d, 80, 24);
+    assert!(row(&buf, BOTTOM_ROW).contains("process"));
+    assert!(row(&buf, 0).contains("q quit"));
+}
+
+#[test]
+fn the_log_pane_needs_l_at_80x24_and_takes_the_bottom_rows_when_tall() {
+    let mut d = demo::walking(3);
+    let plain = screen_text(&draw(&d, 80, 24));
+    d.enable_logs("/run/x");
+    for k in 0..30 {
+        d.on_log_line(log_line("gait", &format!("line {k}")));
+    }
+    d.on_log_line(LogLine {
+        marker: true,
+        ..log_line("launch", "(log truncated: reading it again from its start)")
+    });
+    // 80x24: the processes and faults as before, the title says `l logs`.
+    let buf = draw(&d, 80, 24);
+    assert!(row(&buf, 0).contains("l logs"), "{}", row(&buf, 0));
+    assert_eq!(
+        screen_text(&buf).lines().skip(1).collect::<Vec<_>>(),
+        plain.lines().skip(1).collect::<Vec<_>>(),
+        "nothing but the title changed"
+    );
+    // `l`: the log pane has the lower part, newest last, each line with its process.
+    assert!(d.toggle_logs());
+    let buf = draw(&d, 80, 24);
+    let header = row(&buf, BOTTOM_ROW);
+    assert!(
+        header.contains("logs /run/x") && header.contains("l: processes"),
+        "{header}"
+    );
+    let last = row(&buf, 23);
+    assert!(last.starts_with("launch    (log truncated"), "{last}");
+    assert!(
+        buf.cell((10, 23))
+            .expect("cell")
+            .modifier
+            .contains(Modifier::DIM),
+        "a marker is dim"
+    );
+    assert!(
+        row(&buf, 22).starts_with("gait      line 29"),
+        "{}",
+        row(&buf, 22)
+    );
+    let shown = (BOTTOM_ROW + 1..24)
+        .filter(|&y| row(&buf, y).starts_with("gait"))
+        .count();
+    assert_eq!(
+        shown,
+        usize::from(24 - BOTTOM_ROW - 2),
+        "the newest that fit"
+    );
+    assert!(!screen_text(&buf).contains("process  per ms"));
+    // Tall enough: both, the processes on top with their usual rows, the logs below.
+    assert!(d.toggle_logs());
+    let rows = FIXED_ROWS + LOG_PANE_TALL_ROWS;
+    let buf = draw(&d, 80, rows);
+    assert!(row(&buf, BOTTOM_ROW).contains("process"));
+    let log_header = (0..rows)
+        .find(|&y| row(&buf, y).starts_with(" logs /run/x"))
+        .expect("the log pane");
+    assert!(
+        log_header > BOTTOM_ROW + 8,
+        "below the processes: {log_header}"
+    );
+    assert!(
+        row(&buf, rows - 1).starts_with("launch"),
+        "{}",
+        row(&buf, rows - 1)
+    );
+    // One row less: no room beside the processes, the pane waits for `l`.
+    let buf = draw(&d, 80, rows - 1);
+    assert!(!screen_text(&buf).contains(" logs /run/x"));
+}
+
+#[test]
+fn a_log_pane_with_nothing_yet_says_so_and_long_lines_are_clipped() {
+    let mut d = Dashboard::new();
+    d.enable_logs("/run/y");
+    d.toggle_logs();
+    assert!(screen_text(&draw(&d, 80, 24)).contains("no log lines yet"));
+    d.on_log_line(log_line("a-very-long-process-name", &"x".repeat(2000)));
+    let buf = draw(&d, 80, 24);
+    let last = row(&buf, BOTTOM_ROW + 1);
+    assert!(last.starts_with("a-very-lo x"), "{last}");
+    assert_eq!(last.chars().count(), 80);
+}
+
 #[test]
 fn drawing_at_any_size_never_panics() {
-    let dashboards = [Dashboard::new(), demo::walking(2), demo::troubled()];
+    let mut teleop = demo::teleop();
+    teleop.on_log_line(log_line("wide", &"日本語のログ".repeat(50)));
+    let mut full = demo::teleop();
+    full.toggle_logs();
+    let dashboards = [
+        Dashboard::new(),
+        demo::walking(2),
+        demo::troubled(),
+        teleop,
+        full,
+    ];
     for d in &dashboards {
         for (w, h) in [
             (1, 1),
@@ -423,19 +624,26 @@ fn the_troubled_screen_tells_each_trouble_in_text() {
     assert!(wide.contains("gait: leg LR kept its last target"), "{wide}");
 }
 
-/// The README's capture is this screen: regenerate it with
-/// `cargo run -p hexapod-top --example screen` when the layout changes.
+/// The README's captures are these screens: regenerate them with
+/// `cargo run -p hexapod-top --example screen [-- teleop | logs]` when the layout changes.
 #[test]
-fn the_readme_shows_the_current_screen() {
-    let buf = draw(&demo::troubled(), 80, 24);
+fn the_readme_shows_the_current_screens() {
     let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"))
         .expect("README.md");
-    let capture: String = screen_text(&buf)
-        .lines()
-        .map(|l| format!("{}\n", l.trim_end()))
-        .collect();
-    assert!(
-        readme.contains(&capture),
-        "README.md's capture is out of date; put this in its place:\n{capture}"
-    );
+    let mut logs = demo::teleop();
+    logs.toggle_logs();
+    for (name, d) in [
+        ("", demo::troubled()),
+        ("teleop", demo::teleop()),
+        ("logs", logs),
+    ] {
+        let capture: String = screen_text(&draw(&d, 80, 24))
+            .lines()
+            .map(|l| format!("{}\n", l.trim_end()))
+            .collect();
+        assert!(
+            readme.contains(&format!("```text\n{capture}```")),
+            "README.md's capture `{name}` is out of date; put this in its place:\n{capture}"
+        );
+    }
 }
