@@ -5,7 +5,10 @@
 //! the library's [`LiveCore`]; the server is the `foxglove` crate's.
 //!
 //! - The server listens first, so a taken port is an error at once (exit 1, with what to do),
-//!   before anything of the domain is opened. It runs on a tokio runtime of one worker thread.
+//!   before anything of the domain is opened; with `--wait-for-port` (the process sets) it says
+//!   so once, as a fault, and tries again every 2 s while the rest runs, so a second set on the
+//!   machine neither fails nor restarts for its view. It runs on a tokio runtime of one worker
+//!   thread.
 //! - It subscribes to the fixed services at start and to every `hexapod/*` service of a known
 //!   type as it appears (a discovery thread scans the domain once a second, as the recorder
 //!   does, so a slow scan never stalls the loop).
@@ -74,7 +77,14 @@ struct Args {
     #[arg(long, default_value_t = 1000, value_name = "MS",
           value_parser = clap::value_parser!(u64).range(50..=60000))]
     rescan_ms: u64,
+    /// If the port is taken, say so and try again every 2 s instead of exiting (for process
+    /// sets: another set on the machine may hold it).
+    #[arg(long)]
+    wait_for_port: bool,
 }
+
+/// How often `--wait-for-port` tries the port again.
+const BIND_RETRY: Duration = Duration::from_secs(2);
 
 fn main() {
     if let Err(e) = run(Args::parse()) {
@@ -110,35 +120,55 @@ fn run(args: Args) -> Result<()> {
         .enable_all()
         .build()
         .context("starting the WebSocket server's runtime")?;
-    let server = foxglove::WebSocketServer::new()
-        .name(format!("hexapod ({domain})"))
-        .bind(args.bind.ip().to_string(), args.bind.port())
-        .context(&ctx)
-        .message_backlog_size(args.client_backlog as usize)
-        .tokio_runtime(runtime.handle())
-        .start_blocking()
-        .map_err(|e| match e {
-            FoxgloveError::Bind(io) => anyhow::anyhow!(
-                "cannot listen on {}: {io} (another hexapod-live or Foxglove server may hold the \
-                 port: stop it, or choose another with --bind ADDR:PORT)",
-                args.bind
-            ),
-            other => anyhow::anyhow!("cannot start the WebSocket server: {other}"),
-        })?;
-    let url = format!("ws://{}:{}", args.bind.ip(), server.port());
+    let listen = || {
+        foxglove::WebSocketServer::new()
+            .name(format!("hexapod ({domain})"))
+            .bind(args.bind.ip().to_string(), args.bind.port())
+            .context(&ctx)
+            .message_backlog_size(args.client_backlog as usize)
+            .tokio_runtime(runtime.handle())
+            .start_blocking()
+    };
+    let bind_error = |e: FoxgloveError| match e {
+        FoxgloveError::Bind(io) => anyhow::anyhow!(
+            "cannot listen on {}: {io} (another hexapod-live or Foxglove server may hold the \
+             port: stop it, or choose another with --bind ADDR:PORT)",
+            args.bind
+        ),
+        other => anyhow::anyhow!("cannot start the WebSocket server: {other}"),
+    };
+    let mut server = match listen() {
+        Ok(s) => Some(s),
+        Err(e @ FoxgloveError::Bind(_)) if args.wait_for_port => {
+            let e = bind_error(e);
+            eprintln!("hexapod-live: {e:#}; trying again every {BIND_RETRY:?} (--wait-for-port)");
+            None
+        }
+        Err(e) => return Err(bind_error(e)),
+    };
 
     let ipc = Ipc::open("live", &domain)
         .with_context(|| format!("opening the iceoryx2 node `live` in domain `{domain}`"))?;
+    if server.is_none() {
+        // Short: a fault's text is cut at 32 bytes in the diagnostics.
+        ipc.fault(&format!("port taken: {}", args.bind));
+    }
     let mut subs: Vec<AnySubscriber> = Vec::new();
     let mut wanted = LiveCore::fixed_services();
     wanted.extend(discover(&domain, "hexapod/", Kind::from_type_name)?);
     open_new(&ipc, &mut core, &mut channels, &mut subs, &wanted);
-    println!(
-        "hexapod-live: serving {} channels of domain `{domain}` on {url} (Foxglove: Open \
-         connection > Foxglove WebSocket > {url})",
-        channels.len()
-    );
-    let _ = std::io::stdout().flush();
+    let serving = |server: &foxglove::WebSocketServerHandle, channels: &Channels| {
+        let url = format!("ws://{}:{}", args.bind.ip(), server.port());
+        println!(
+            "hexapod-live: serving {} channels of domain `{domain}` on {url} (Foxglove: Open \
+             connection > Foxglove WebSocket > {url})",
+            channels.len()
+        );
+        let _ = std::io::stdout().flush();
+    };
+    if let Some(s) = &server {
+        serving(s, &channels);
+    }
 
     let rescan = Duration::from_millis(args.rescan_ms);
     let scans = spawn_periodic("discovery", rescan, {
@@ -153,8 +183,27 @@ fn run(args: Args) -> Result<()> {
     let rescan_tick = waitset
         .attach_interval(rescan)
         .map_err(|e| anyhow::anyhow!("cannot attach the rescan interval: {e:?}"))?;
+    let retry_tick = if server.is_none() {
+        Some(
+            waitset
+                .attach_interval(BIND_RETRY)
+                .map_err(|e| anyhow::anyhow!("cannot attach the bind retry interval: {e:?}"))?,
+        )
+    } else {
+        None
+    };
     let mut clients = 0usize;
     ipc.run(&waitset, |id| {
+        if server.is_none() && retry_tick.as_ref().is_some_and(|t| id.has_event_from(t)) {
+            match listen() {
+                Ok(s) => {
+                    serving(&s, &channels);
+                    server = Some(s);
+                }
+                Err(FoxgloveError::Bind(_)) => {}
+                Err(e) => ipc.fault(&format!("{:#}", bind_error(e))),
+            }
+        }
         if id.has_event_from(&drain_tick) {
             for s in &subs {
                 let now = monotonic_ns();
@@ -162,7 +211,7 @@ fn run(args: Args) -> Result<()> {
                     ipc.fault(&format!("cannot read {}: {e}", s.service()));
                 }
             }
-            let n = server.client_count();
+            let n = server.as_ref().map_or(0, |s| s.client_count());
             if n != clients {
                 eprintln!("[live] {n} client(s) connected");
                 clients = n;
@@ -183,7 +232,9 @@ fn run(args: Args) -> Result<()> {
         CallbackProgression::Continue
     })?;
     // Dropping the stop's handle aborts the client tasks at once; the runtime then ends.
-    drop(server.stop());
+    if let Some(s) = server {
+        drop(s.stop());
+    }
     runtime.shutdown_timeout(Duration::from_secs(1));
     let s = core.stats();
     println!(

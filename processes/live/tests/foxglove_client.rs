@@ -319,6 +319,39 @@ fn a_taken_port_is_a_clear_error() {
 }
 
 #[test]
+fn with_wait_for_port_a_taken_port_is_waited_for() {
+    let domain = TestDomain::new("live-wait");
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
+    let addr = taken.local_addr().expect("its address");
+    let live = Proc::spawn(
+        domain.command(env!("CARGO_BIN_EXE_hexapod-live")).args([
+            "--bind",
+            &addr.to_string(),
+            "--wait-for-port",
+        ]),
+        LIMIT,
+    );
+    let said = live.wait_for_line("trying again", Duration::from_secs(20));
+    assert!(said.contains(&format!("cannot listen on {addr}")), "{said}");
+    // Running meanwhile: its own diagnostics count the fault.
+    domain.wait_for_service(&services::diag("live"), Duration::from_secs(20));
+    drop(taken);
+    let line = live.wait_for_line("hexapod-live: serving", Duration::from_secs(20));
+    assert!(line.contains(&format!("ws://{addr}")), "{line}");
+    // And it serves: an outside client reads its diagnostics, the fault among them.
+    let v = check(&format!("ws://{addr}"), &["hexapod/diag/live"], 1);
+    let d: Diagnostics =
+        serde_json::from_value(decoded(&v, "hexapod/diag/live")[0]["value"].clone())
+            .expect("Diagnostics");
+    assert_eq!(read_fixed_text(&d.process), "live");
+    assert!(d.faults >= 1, "{d:?}");
+    assert!(
+        read_fixed_text(&d.last_fault).contains("port taken"),
+        "{d:?}"
+    );
+}
+
+#[test]
 fn help_names_the_options() {
     let out = Command::new(env!("CARGO_BIN_EXE_hexapod-live"))
         .arg("--help")
