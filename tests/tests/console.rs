@@ -2,9 +2,10 @@
 //! would show it (the `vt100` crate parses the bytes into a screen of cells with colours):
 //!
 //! - the teleop set (`hexapod-launch launch/teleop.toml`) on an 80x24 pseudo-terminal, driven
-//!   with typed keys: the dashboard's servo grid and status are on the screen, no line starts
-//!   past column 0 for want of a carriage return (the staircase), and the recording shows that
-//!   the robot walked where the keys said;
+//!   with typed keys: the dashboard's servo grid and status are on the screen, the others'
+//!   output is in its log pane (not on the terminal), no line starts past column 0 for want of
+//!   a carriage return (the staircase), and the recording shows that the robot walked where the
+//!   keys said;
 //! - servos made hot, overloaded and silent by the sim's `servo_fault` event, on both faces of
 //!   the sim (the plant's services; the emulated AX-12A on a pty read by the real servo-bus):
 //!   the dashboard shows each in the critical colour, with its own marking.
@@ -123,7 +124,26 @@ fn the_teleop_set_on_a_terminal_shows_the_console_walks_on_keys_and_never_stairc
         assert_eq!(row.matches('C').count(), 3, "three temperatures: {row}");
         assert!(!row.contains(" off "), "{row}");
     }
-    std::thread::sleep(Duration::from_secs(6));
+    eprintln!("the console while walking:\n{text}");
+
+    // `l`: the others' output, kept off the terminal by the launcher, is in the log pane.
+    pty.type_keys(b"l");
+    let logs_shown = wait_screen(&pty, "the log pane", Duration::from_secs(10), |s| {
+        let t = s.contents();
+        let Some(pane) = t.split("\n logs ").nth(1) else {
+            return false;
+        };
+        // The launcher's own log and the set's processes, by their names in teleop.toml.
+        let names = [
+            "launch ", "record ", "ik ", "gait ", "imu ", "plant ", "live ",
+        ];
+        pane.lines()
+            .filter(|l| names.iter().any(|n| l.starts_with(n)))
+            .count()
+            >= 3
+    });
+    eprintln!("the log pane:\n{}", logs_shown.contents());
+    std::thread::sleep(Duration::from_secs(5));
 
     // Space centres the sticks, Esc quits: the set ends with the console, status 0.
     pty.type_keys(b" ");
