@@ -11,6 +11,8 @@
 //!   view's state (the latest truth, IMU, body height) up to date.
 //! - A message's log time is its stamp (CLOCK_MONOTONIC, as in the recording), or its arrival
 //!   time when it was never stamped.
+//! - [`DrainClock`]: the subscribers are drained on every tick while a client is connected, and
+//!   only every [`IDLE_DRAIN_NS`] while none is (the view's state needs only the latest values).
 
 use std::collections::BTreeSet;
 
@@ -54,6 +56,49 @@ pub struct LiveStats {
     pub bytes_sent: u64,
     /// Service messages not encoded because no client watched their topic.
     pub unwatched: u64,
+}
+
+/// How often the subscribers are drained while no client is connected: the view's state needs
+/// only the latest truth, IMU sample and body height, and a subscriber's buffer (64 messages)
+/// holds 0.64 s of a 100 Hz service, so nothing is lost meanwhile.
+pub const IDLE_DRAIN_NS: u64 = 500_000_000;
+
+/// Decides, on each drain tick, whether to drain: always while a client is connected (it sees
+/// the stream at the tick rate), at most every `idle_ns` while none is.
+#[derive(Debug, Clone)]
+pub struct DrainClock {
+    idle_ns: u64,
+    last_ns: Option<u64>,
+}
+
+impl DrainClock {
+    /// A clock that drains at least every `idle_ns` with no client.
+    pub fn new(idle_ns: u64) -> Self {
+        Self {
+            idle_ns,
+            last_ns: None,
+        }
+    }
+
+    /// Whether the tick at `now_ns` drains, with `clients` connected; a drain is remembered.
+    pub fn due(&mut self, now_ns: u64, clients: usize) -> bool {
+        let due = clients > 0
+            || match self.last_ns {
+                None => true,
+                // A clock going back (it never should) drains rather than waits.
+                Some(last) => now_ns < last || now_ns - last >= self.idle_ns,
+            };
+        if due {
+            self.last_ns = Some(now_ns);
+        }
+        due
+    }
+}
+
+impl Default for DrainClock {
+    fn default() -> Self {
+        Self::new(IDLE_DRAIN_NS)
+    }
 }
 
 /// The live view's state.
@@ -337,6 +382,28 @@ mod tests {
             );
         }
         assert_eq!(client.on("foxglove/scene").len(), 10);
+    }
+
+    #[test]
+    fn with_no_client_the_subscribers_are_drained_twice_a_second() {
+        let mut clock = DrainClock::default();
+        const MS: u64 = 1_000_000;
+        // 20 ms ticks for two seconds with nobody connected: the first tick, then every 500 ms.
+        let drained: Vec<u64> = (0..100u64)
+            .map(|i| 1_000 * MS + i * 20 * MS)
+            .filter(|&t| clock.due(t, 0))
+            .collect();
+        assert_eq!(
+            drained,
+            [1_000, 1_500, 2_000, 2_500].map(|ms| ms * MS).to_vec()
+        );
+        // A client connects: every tick drains, at once.
+        assert!(clock.due(2_520 * MS, 1) && clock.due(2_540 * MS, 2));
+        // It leaves: back to the idle period, counted from the last drain.
+        assert!(!clock.due(2_560 * MS, 0));
+        assert!(clock.due(3_040 * MS, 0));
+        // A clock going back drains.
+        assert!(clock.due(10 * MS, 0));
     }
 
     #[test]

@@ -19,4 +19,4 @@
 
 pub mod core;
 
-pub use core::{LiveConfig, LiveCore, LiveStats, Outlet};
+pub use core::{DrainClock, IDLE_DRAIN_NS, LiveConfig, LiveCore, LiveStats, Outlet};

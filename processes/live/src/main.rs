@@ -13,8 +13,9 @@
 //!   type as it appears (a discovery thread scans the domain once a second, as the recorder
 //!   does, so a slow scan never stalls the loop).
 //! - It drains every subscriber on an interval (`--drain-ms`, a WaitSet interval; not a wake-up
-//!   per message: 400 messages a second cost 50 wake-ups) and hands each message to the core,
-//!   which encodes it only if a client watches its topic.
+//!   per message: 500 messages a second cost 50 wake-ups), and with no client connected only
+//!   twice a second (the core's [`DrainClock`]); it hands each message to the core, which
+//!   encodes it only if a client watches its topic.
 //! - A client is never waited for: the server queues each client's messages (`--client-backlog`,
 //!   dropping the oldest when full; a client whose control queue fills is disconnected), so a
 //!   slow or dead client costs this process a queue and the control chain nothing: it is a
@@ -33,7 +34,7 @@ use std::time::Duration;
 use anyhow::{Context as _, Result, bail};
 use clap::Parser;
 use foxglove::{ChannelBuilder, Context, FoxgloveError, PartialMetadata, RawChannel, Schema};
-use hexapod_live::{LiveConfig, LiveCore, Outlet};
+use hexapod_live::{DrainClock, LiveConfig, LiveCore, Outlet};
 use hexapod_types::RobotDescription;
 use hexapod_types::ipc::{Ipc, discover, resolve_domain, spawn_periodic};
 use hexapod_types::time::monotonic_ns;
@@ -73,8 +74,9 @@ struct Args {
     #[arg(long, default_value_t = 1024, value_name = "N",
           value_parser = clap::value_parser!(u64).range(16..=65536))]
     client_backlog: u64,
-    /// How often to look for new services, milliseconds.
-    #[arg(long, default_value_t = 1000, value_name = "MS",
+    /// How often to look for new services, milliseconds (a scan reads every service's
+    /// configuration: a service that appears later is shown within this).
+    #[arg(long, default_value_t = 5000, value_name = "MS",
           value_parser = clap::value_parser!(u64).range(50..=60000))]
     rescan_ms: u64,
     /// If the port is taken, say so and try again every 2 s instead of exiting (for process
@@ -193,6 +195,7 @@ fn run(args: Args) -> Result<()> {
         None
     };
     let mut clients = 0usize;
+    let mut drain_clock = DrainClock::default();
     ipc.run(&waitset, |id| {
         if server.is_none() && retry_tick.as_ref().is_some_and(|t| id.has_event_from(t)) {
             match listen() {
@@ -205,16 +208,18 @@ fn run(args: Args) -> Result<()> {
             }
         }
         if id.has_event_from(&drain_tick) {
-            for s in &subs {
-                let now = monotonic_ns();
-                if let Err(e) = s.drain(|m| core.message(s.service(), &m, now, &mut channels)) {
-                    ipc.fault(&format!("cannot read {}: {e}", s.service()));
-                }
-            }
             let n = server.as_ref().map_or(0, |s| s.client_count());
             if n != clients {
                 eprintln!("[live] {n} client(s) connected");
                 clients = n;
+            }
+            if drain_clock.due(monotonic_ns(), n) {
+                for s in &subs {
+                    let now = monotonic_ns();
+                    if let Err(e) = s.drain(|m| core.message(s.service(), &m, now, &mut channels)) {
+                        ipc.fault(&format!("cannot read {}: {e}", s.service()));
+                    }
+                }
             }
         }
         if id.has_event_from(&rescan_tick) {

@@ -264,7 +264,8 @@ fn a_stalled_client_stops_neither_another_client_nor_the_plant() {
     // A small queue per client, so the stalled one's overflows at once.
     let set = Set::start("live-stall", &["--client-backlog", "16"]);
     let mut stalled = Proc::spawn(
-        node().args(["hold", &set.url, "--seconds", "8", "--stall"]),
+        // Held longer than the test takes on a loaded machine; it is killed below.
+        node().args(["hold", &set.url, "--seconds", "50", "--stall"]),
         LIMIT,
     );
     set.live
