@@ -10,8 +10,8 @@
 //!   machine neither fails nor restarts for its view. It runs on a tokio runtime of one worker
 //!   thread.
 //! - It subscribes to the fixed services at start and to every `hexapod/*` service of a known
-//!   type as it appears (a discovery thread scans the domain once a second, as the recorder
-//!   does, so a slow scan never stalls the loop).
+//!   type as it appears (a discovery thread scans the domain every `--rescan-ms`, 5 s, so a slow
+//!   scan never stalls the loop; the loop picks the latest scan up on its drain tick).
 //! - It drains every subscriber on an interval (`--drain-ms`, a WaitSet interval; not a wake-up
 //!   per message: 500 messages a second cost 50 wake-ups), and with no client connected only
 //!   twice a second (the core's [`DrainClock`]); it hands each message to the core, which
@@ -182,9 +182,6 @@ fn run(args: Args) -> Result<()> {
     let drain_tick = waitset
         .attach_interval(Duration::from_millis(args.drain_ms))
         .map_err(|e| anyhow::anyhow!("cannot attach the drain interval: {e:?}"))?;
-    let rescan_tick = waitset
-        .attach_interval(rescan)
-        .map_err(|e| anyhow::anyhow!("cannot attach the rescan interval: {e:?}"))?;
     let retry_tick = if server.is_none() {
         Some(
             waitset
@@ -208,6 +205,16 @@ fn run(args: Args) -> Result<()> {
             }
         }
         if id.has_event_from(&drain_tick) {
+            // The discovery thread's latest scan, if one arrived (cheap: no scanning here).
+            let mut latest = None;
+            while let Ok(scan) = scans.try_recv() {
+                latest = Some(scan);
+            }
+            match latest {
+                Some(Ok(found)) => open_new(&ipc, &mut core, &mut channels, &mut subs, &found),
+                Some(Err(e)) => ipc.fault(&format!("service discovery failed: {e}")),
+                None => {}
+            }
             let n = server.as_ref().map_or(0, |s| s.client_count());
             if n != clients {
                 eprintln!("[live] {n} client(s) connected");
@@ -220,18 +227,6 @@ fn run(args: Args) -> Result<()> {
                         ipc.fault(&format!("cannot read {}: {e}", s.service()));
                     }
                 }
-            }
-        }
-        if id.has_event_from(&rescan_tick) {
-            // The discovery thread's latest scan, if one arrived (cheap: no scanning here).
-            let mut latest = None;
-            while let Ok(scan) = scans.try_recv() {
-                latest = Some(scan);
-            }
-            match latest {
-                Some(Ok(found)) => open_new(&ipc, &mut core, &mut channels, &mut subs, &found),
-                Some(Err(e)) => ipc.fault(&format!("service discovery failed: {e}")),
-                None => {}
             }
         }
         CallbackProgression::Continue
