@@ -16,14 +16,24 @@
 //! - [`teleop`]: keyboard keys as a virtual Commander (sticks and buttons).
 //! - [`keyboard_core`]: the keyboard teleop's event core (key bytes and ticks in, commands out;
 //!   the repeat, what ends a session, the last stop) and the virtual Commander's.
+//! - [`input_event`]: Linux evdev `struct input_event` records (16 bytes on armv7, 24 on
+//!   x86-64) as a streaming decoder, the axis and button code names, the joystick test.
+//! - [`gamepad`]: a gamepad's axes and buttons to motion commands: the TOML mapping file with
+//!   Xbox-style PhantomX defaults, ranges, inversion, dead bands.
+//! - [`gamepad_core`]: the gamepad teleop's event core (`hexapod-remote gamepad`): evdev bytes,
+//!   ticks and device loss in, commands out; the stale-input, link-loss, hot-plug, arming and
+//!   last-stop rules.
 //!
 //! No clock, no terminal, no iceoryx2: time comes in as arguments, the shells do the I/O.
-//! Error policy: the only errors are the mapping file's ([`mapping::ConfigError`], naming the
+//! Error policy: the only errors are the mapping files' ([`mapping::ConfigError`], naming the
 //! file or the key); nothing here panics on input.
 
 pub mod commander;
 pub mod frame_filter;
+pub mod gamepad;
+pub mod gamepad_core;
 pub mod gate;
+pub mod input_event;
 pub mod keyboard_core;
 pub mod mapping;
 pub mod teleop;
