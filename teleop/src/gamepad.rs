@@ -171,7 +171,7 @@ pub struct GamepadMapping {
     pub stale_ms: u32,
     /// The axis of each role, in [`Role::ALL`] order.
     pub axes: [AxisSpec; 5],
-    /// Button code and action, one entry per code.
+    /// Button code and action, one entry per code, in code order.
     pub buttons: Vec<(u16, PadButton)>,
 }
 
@@ -217,12 +217,12 @@ impl Default for GamepadMapping {
             ],
             buttons: vec![
                 (0x130, PadButton::FurthestBehind), // BTN_SOUTH (A, cross): the Commander's R1
+                (0x131, PadButton::Stop),           // BTN_EAST (B, circle)
                 (0x133, PadButton::TimeToBoundary), // BTN_NORTH (= BTN_X): R2
                 (0x134, PadButton::Combined),       // BTN_WEST (= BTN_Y): R3
                 (0x136, PadButton::BalanceStand),   // BTN_TL (left bumper): L4
                 (0x137, PadButton::BalanceWalk),    // BTN_TR (right bumper): L5
                 (0x13a, PadButton::Sit),            // BTN_SELECT (back, view, share): L6
-                (0x131, PadButton::Stop),           // BTN_EAST (B, circle)
             ],
         }
     }
@@ -314,6 +314,8 @@ impl GamepadMapping {
                 }
                 m.buttons.push((code, action));
             }
+            // In code order, as the defaults: two mappings that say the same compare equal.
+            m.buttons.sort_by_key(|(code, _)| *code);
         }
         m.validate()?;
         Ok(m)

@@ -530,6 +530,11 @@ impl GamepadCore {
                 *raw = v;
             }
         }
+        // Seen at rest in any frame, not only in the last of a read: a read often carries
+        // several frames.
+        if self.link == link::OK && self.hold == Some(Hold::Arming) && !self.inputs().active() {
+            self.hold = None;
+        }
         let keys = std::mem::take(&mut self.pending_keys);
         for (code, down) in keys {
             let was_down = self.held.contains(&code);
@@ -594,6 +599,7 @@ impl GamepadCore {
         }
         let stale_ns = u64::from(self.mapping.stale_ms) * 1_000_000;
         let stale = self.link == link::OK
+            && self.hold.is_none()
             && inputs.walking()
             && now_ns.saturating_sub(self.last_input_ns) > stale_ns;
         if stale && !self.stale {
@@ -1185,8 +1191,13 @@ mod tests {
         send(&mut core, &[Ev::abs(ABS_Y, -32768)], 30 * MS);
         assert_eq!(core.link(), link::OK);
         assert!(core.command().is_stop(), "not yet seen at rest");
-        send(&mut core, &[Ev::abs(ABS_Y, 0)], 40 * MS);
-        send(&mut core, &[Ev::abs(ABS_Y, -32768)], 50 * MS);
+        // At rest in one frame and pushed in the next, both in one read: seen at rest.
+        let mut two = frame(&[Ev::abs(ABS_Y, 0)]);
+        two.extend(frame(&[Ev::abs(ABS_Y, -32768)]));
+        core.on_event(GamepadEvent::Bytes {
+            bytes: &two,
+            now_ns: 50 * MS,
+        });
         assert_eq!(core.command().velocity_m_s, [0.1, 0.0]);
         let out = core.on_event(GamepadEvent::DeviceGone {
             error: "end of stream",

@@ -12,6 +12,8 @@
 //! - [`gate`]: when a command is due (on change and at a minimum rate).
 //! - [`teleop`]: keyboard keys as a virtual Commander (sticks and buttons).
 //! - [`keyboard_core`]: the keyboard's repeat and last stop, the virtual Commander's frames.
+//! - [`input_event`], [`gamepad`], [`gamepad_core`]: a Linux gamepad (evdev records, the TOML
+//!   mapping, the event core with its stale-input, link-loss, hot-plug and arming rules).
 //!
 //! This crate's own:
 //!
@@ -28,7 +30,10 @@
 //! Error policy: library errors are thiserror enums that name the bad key or path; nothing here
 //! panics on input.
 
-pub use hexapod_teleop::{commander, frame_filter, gate, keyboard_core, mapping, teleop};
+pub use hexapod_teleop::{
+    commander, frame_filter, gamepad, gamepad_core, gate, input_event, keyboard_core, mapping,
+    teleop,
+};
 
 pub mod scenario;
 pub mod script_core;

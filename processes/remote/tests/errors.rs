@@ -31,6 +31,18 @@ fn user_errors_use_the_one_error_style() {
             ][..],
             "/nonexistent/remote.toml",
         ),
+        (
+            &["gamepad", "--mapping", "/nonexistent/gamepad.toml"][..],
+            "/nonexistent/gamepad.toml",
+        ),
+        (
+            &[
+                "gamepad",
+                "--device",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/gamepad.toml"),
+            ][..],
+            "neither an input device nor a FIFO",
+        ),
     ] {
         let domain = TestDomain::new("remoteerr");
         let mut p = Proc::spawn(

@@ -1,10 +1,11 @@
 //! `hexapod-remote`: the thin shell around the library. It only parses arguments, opens the
 //! serial port, terminal and iceoryx2 services, waits on a WaitSet, turns what arrives into events
-//! for the library's cores (`serial_core`, `script_core`, `keyboard_core`) and carries out what
+//! for the library's cores (`serial_core`, `script_core`, `keyboard_core`, `gamepad_core`) and carries out what
 //! they return. Every subcommand publishes the same `MotionCommand` on
 //! `hexapod/motion/command`, so any of them replaces the Commander.
 
 mod fdwait;
+mod gamepad;
 mod keyboard;
 mod script;
 mod serial;
@@ -13,10 +14,12 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use hexapod_remote::gamepad::GamepadMapping;
 use hexapod_remote::mapping::MappingConfig;
 use hexapod_types::ipc::{DOMAIN_ENV, Ipc, resolve_domain};
 
-/// Motion commands for the hexapod from the Commander remote, a scenario script or the keyboard.
+/// Motion commands for the hexapod from the Commander remote, a scenario script, the keyboard or
+/// a gamepad.
 #[derive(Debug, Parser)]
 #[command(name = "hexapod-remote", version, about, long_about = None)]
 struct Cli {
@@ -58,6 +61,32 @@ enum Command {
         /// Stick and button mapping, as for `serial`.
         #[arg(long)]
         config: Option<PathBuf>,
+    },
+    /// Drive the robot from a Linux gamepad (evdev): left stick walks, right stick turns,
+    /// triggers raise and lower the body, buttons select the modes, sit and stop.
+    ///
+    /// Default mapping (an Xbox-style pad; processes/remote/gamepad.toml): left stick
+    /// ABS_X/ABS_Y velocity, right stick ABS_RX yaw, RT (ABS_RZ) up, LT (ABS_Z) down;
+    /// BTN_SOUTH (A) furthest-behind, BTN_NORTH (X on xpad) time-to-boundary, BTN_WEST (Y)
+    /// combined, BTN_TL (LB) balance-stand, BTN_TR (RB) balance-walk, BTN_SELECT (back) sit,
+    /// BTN_EAST (B) stop (press again, sticks at rest, to drive). A stick deflected with no
+    /// input for stale_ms (1 s), an unplugged pad or a read error: stop; the pad is reopened
+    /// when it comes back. Sticks must be at rest once after the pad opens before they drive.
+    Gamepad {
+        /// The pad's event device (/dev/input/by-id/*-event-joystick or /dev/input/eventN), or
+        /// a FIFO carrying raw input_event records (tests, a replayed capture; the mapping
+        /// file's axis ranges apply there). Default: the first joystick found, looked for
+        /// again until one is plugged in.
+        #[arg(long)]
+        device: Option<PathBuf>,
+        /// Axis and button mapping (TOML; see processes/remote/gamepad.toml). Without it the
+        /// Xbox-style defaults apply.
+        #[arg(long)]
+        mapping: Option<PathBuf>,
+        /// List the input devices, which of them are joysticks and which one would be used,
+        /// then exit.
+        #[arg(long)]
+        list: bool,
     },
     /// Send Commander frames from this terminal's keyboard to an XBee on a serial port (the
     /// thesis's computer remote); the robot's `hexapod-remote serial` receives them.
@@ -104,6 +133,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let config = load_config(config.as_deref())?;
             let ipc = open(&domain)?;
             keyboard::run_keyboard(&ipc, config)
+        }
+        Command::Gamepad {
+            device,
+            mapping,
+            list,
+        } => {
+            if list {
+                return gamepad::list();
+            }
+            let mapping = GamepadMapping::load_or_default(mapping.as_deref())
+                .context("loading the gamepad mapping (--mapping)")?;
+            gamepad::check_device(device.as_deref())?;
+            let ipc = open(&domain)?;
+            gamepad::run(&ipc, device.as_deref(), mapping)
         }
         Command::VirtualCommander { port, baud } => {
             let ipc = open(&domain)?;
