@@ -768,6 +768,32 @@ mod tests {
         assert_eq!(none.normalise(-32768), 0.0);
     }
 
+    /// Both triggers on one axis (-32768 fully left, 32767 fully right): `up` on its upper half,
+    /// `down` inverted on its lower half, both from the file's range.
+    #[test]
+    fn two_roles_share_one_axis_through_file_ranges() {
+        let m = GamepadMapping::from_toml_str(
+            "[axes.up]\ncode = \"ABS_Z\"\nmin = 0\nmax = 32767\nrange = \"file\"\ndead_band = 0\n\
+             [axes.down]\ncode = \"ABS_Z\"\nmin = -32768\nmax = 0\ninvert = true\nrange = \"file\"\ndead_band = 0",
+        )
+        .expect("valid");
+        let device = [AxisRange {
+            code: 0x02,
+            min: -32768,
+            max: 32767,
+            flat: 0,
+        }];
+        let up = ResolvedAxis::resolve(Role::Up, m.axis(Role::Up), &device);
+        let down = ResolvedAxis::resolve(Role::Down, m.axis(Role::Down), &device);
+        for v in -32768..=32767 {
+            let (u, d) = (up.normalise(v), down.normalise(v));
+            assert!(u == 0.0 || d == 0.0, "{v}: never both");
+            assert_eq!(u > 0.0, v > 0, "{v}");
+            assert_eq!(d > 0.0, v < 0, "{v}");
+        }
+        assert_eq!((up.normalise(32767), down.normalise(-32768)), (1.0, 1.0));
+    }
+
     #[test]
     fn rates_are_limited_in_any_direction_and_height_is_the_pull_difference() {
         let m = GamepadMapping::default();

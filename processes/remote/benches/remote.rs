@@ -1,7 +1,11 @@
-//! Hot paths of the remote: decoding a second of Commander bytes, mapping a frame, and one
-//! scenario player tick. `cargo bench -p hexapod-remote`.
+//! Hot paths of the remote: decoding a second of Commander bytes, mapping a frame, one
+//! scenario player tick, and one gamepad report through the gamepad core (a pad sends a few
+//! hundred a second). `cargo bench -p hexapod-remote`.
 
 use hexapod_remote::commander::{CommanderFrame, Decoder};
+use hexapod_remote::gamepad::GamepadMapping;
+use hexapod_remote::gamepad_core::{DeviceSnapshot, GamepadCore, GamepadEvent};
+use hexapod_remote::input_event::{InputEvent, RecordLayout};
 use hexapod_remote::mapping::{CommanderLink, Mapper, MappingConfig};
 use hexapod_remote::scenario::{Player, Scenario};
 
@@ -63,5 +67,39 @@ fn player_tick(b: divan::Bencher) {
     b.bench_local(|| {
         t = (t + 0.01) % 60.0;
         p.tick(t)
+    });
+}
+
+/// One report of a pad with both sticks moving (four axes and its SYN_REPORT, native records)
+/// through the gamepad core: decode, commit, map, gate.
+#[divan::bench]
+fn gamepad_report(b: divan::Bencher) {
+    let mut core = GamepadCore::new(GamepadMapping::default(), RecordLayout::native());
+    core.start();
+    let snap = DeviceSnapshot::default();
+    core.on_event(GamepadEvent::Opened {
+        name: "bench",
+        snapshot: Some(&snap),
+        now_ns: 0,
+    });
+    // Two reports taken in turn, every one a change (encoded once, outside the measurement).
+    let reports: Vec<Vec<u8>> = [12000, 20000]
+        .map(|v| {
+            RecordLayout::native().encode_all(&[
+                InputEvent::abs(0x00, v),
+                InputEvent::abs(0x01, -v),
+                InputEvent::abs(0x03, v / 2),
+                InputEvent::abs(0x04, -v / 2),
+                InputEvent::syn(),
+            ])
+        })
+        .into();
+    let mut t = 0u64;
+    b.bench_local(|| {
+        t += 4_000_000;
+        core.on_event(GamepadEvent::Bytes {
+            bytes: divan::black_box(&reports[(t / 4_000_000 % 2) as usize]),
+            now_ns: t,
+        })
     });
 }
