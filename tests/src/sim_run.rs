@@ -25,8 +25,9 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
 /// The binaries `launch/sim.toml` runs (and the launcher).
-pub const SIM_BINARIES: [&str; 8] = [
+pub const SIM_BINARIES: [&str; 9] = [
     "hexapod-launch",
+    "hexapod-live",
     "hexapod-gait",
     "hexapod-ik",
     "hexapod-imu",

@@ -12,7 +12,7 @@
 use std::process::Command;
 
 /// The process crates: every package under processes/, the sim-plant and the launcher.
-const PROCESS_CRATES: [&str; 9] = [
+const PROCESS_CRATES: [&str; 10] = [
     "hexapod-ik",
     "hexapod-gait",
     "hexapod-remote",
@@ -22,6 +22,7 @@ const PROCESS_CRATES: [&str; 9] = [
     "hexapod-sim-plant",
     "hexapod-launch",
     "hexapod-top",
+    "hexapod-live",
 ];
 
 fn metadata() -> serde_json::Value {
