@@ -38,6 +38,7 @@ macro_rules! for_each_message {
             ImuSample: $crate::ImuSample => $crate::services::IMU_SAMPLE,
             ImuRaw: $crate::ImuRaw => $crate::services::SIM_IMU_RAW,
             FootTargets: $crate::FootTargets => $crate::services::GAIT_FEET,
+            Odometry: $crate::Odometry => $crate::services::GAIT_ODOMETRY,
             JointTargets: $crate::JointTargets => $crate::services::IK_JOINTS,
             ServoStates: $crate::ServoStates => $crate::services::SERVO_STATE,
             BodyTruth: $crate::BodyTruth => $crate::services::SIM_TRUTH,

@@ -423,6 +423,114 @@ pub struct FootTargets {
     pub _pad: [u8; 7],
 }
 
+/// Status values of [`Odometry::status`]: what the estimate of this tick stood on.
+pub mod odometry_status {
+    /// The legs (three or more stance feet that agree) and the IMU's yaw both went in.
+    pub const OK: u8 = 0;
+    /// The legs only: no usable IMU sample (none, too old, or not OK).
+    pub const LEGS_ONLY: u8 = 1;
+    /// Fewer than three feet stood on their footholds: the translation is carried on at the
+    /// last velocity, the IMU carries the heading.
+    pub const FEW_FEET: u8 = 2;
+    /// No new servo states since the previous tick: nothing measured this tick.
+    pub const STALE: u8 = 3;
+    /// Not estimating: before the first servo states, while the gait holds, settles a taken-up
+    /// pose or has just started again (the next states begin a new estimate).
+    pub const WAITING: u8 = 4;
+
+    /// Every status with its name.
+    pub const NAMES: [(u8, &str); 5] = [
+        (OK, "ok"),
+        (LEGS_ONLY, "legs_only"),
+        (FEW_FEET, "few_feet"),
+        (STALE, "stale"),
+        (WAITING, "waiting"),
+    ];
+
+    /// The name of odometry status `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
+}
+
+/// Bits of [`Odometry::flags`]: what the closed loop did this tick.
+pub mod odometry_flags {
+    /// The closed loop is switched on (`hexapod-gait` without `--no-closed-loop`).
+    pub const CLOSED_LOOP: u8 = 0x01;
+    /// The correction changed the command this tick.
+    pub const CORRECTING: u8 = 0x02;
+    /// The correction is at its bound.
+    pub const SATURATED: u8 = 0x04;
+    /// The correction did not integrate this tick (the planner slowed, halted or capped the
+    /// body, or the estimate stood on too little).
+    pub const FROZEN: u8 = 0x08;
+    /// A standing foot slipped (it was further from its foothold than the odometry allows) and
+    /// was anchored again where it is.
+    pub const FOOT_REJECTED: u8 = 0x10;
+
+    /// Every bit with its name.
+    pub const NAMES: [(u8, &str); 5] = [
+        (CLOSED_LOOP, "closed_loop"),
+        (CORRECTING, "correcting"),
+        (SATURATED, "saturated"),
+        (FROZEN, "frozen"),
+        (FOOT_REJECTED, "foot_rejected"),
+    ];
+
+    /// The names of the bits set in `bits`, lowest first (unknown bits are left out).
+    pub fn names(bits: u8) -> impl Iterator<Item = &'static str> + Clone {
+        super::bit_names(&NAMES, bits)
+    }
+}
+
+/// The gait's estimate of the body's motion over the ground, from leg odometry (the stance
+/// feet's present positions through forward kinematics) fused with the IMU's yaw: what the
+/// closed loop corrects the command with, published every control tick next to the foot
+/// targets (the sim's [`BodyTruth`] is never an input to it).
+///
+/// The odometry frame is the body's pose when the estimate began (the gait's start, or its
+/// last hold): x forward, y left, z up, yaw about z; it drifts as any odometry does.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::Odometry")]
+pub struct Odometry {
+    /// Common header; `origin_ns` carried from the servo states last taken in.
+    pub header: Header,
+    /// The body's velocity over the ground in its own frame, m/s (low-passed, about 0.2 s).
+    pub velocity_m_s: [f64; 2],
+    /// The body's yaw rate, rad/s (low-passed like the velocity).
+    pub yaw_rate_rad_s: f64,
+    /// The body's position in the odometry frame, metres.
+    pub position_m: [f64; 2],
+    /// The body's heading in the odometry frame, rad (-pi..pi): the legs' and the IMU's fused.
+    pub yaw_rad: f64,
+    /// The heading from the legs alone, rad (-pi..pi), for comparing the two sources.
+    pub leg_yaw_rad: f64,
+    /// The IMU yaw rate's bias the fusion implies (the fused heading's offset from the legs'
+    /// over the fusion's time constant), rad/s.
+    pub gyro_bias_rad_s: f64,
+    /// What the closed loop added to the commanded velocity this tick, m/s (body frame).
+    pub correction_velocity_m_s: [f64; 2],
+    /// What it added to the commanded yaw rate, rad/s.
+    pub correction_yaw_rate_rad_s: f64,
+    /// RMS distance of the standing feet from their footholds after this tick's fit, metres.
+    pub residual_m: f64,
+    /// `stamp_ns` of the servo states last taken in (0: none yet).
+    pub servo_stamp_ns: u64,
+    /// `stamp_ns` of the IMU sample last taken in (0: none).
+    pub imu_stamp_ns: u64,
+    /// Bit per leg (bit 0 = LF ... bit 5 = RR): the feet standing on their footholds.
+    pub stance_legs: u8,
+    /// Bit per leg: standing feet that slipped this tick (anchored again where they are).
+    pub rejected_legs: u8,
+    /// See [`odometry_status`].
+    pub status: u8,
+    /// Bits of [`odometry_flags`].
+    pub flags: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 4],
+}
+
 /// Per-leg status values of [`JointTargets::leg_status`].
 pub mod leg_status {
     /// Solved exactly.
@@ -842,6 +950,7 @@ mod tests {
             (size_of::<LaunchEvent>(), align_of::<LaunchEvent>()),
             (88, 8)
         );
+        assert_eq!((size_of::<Odometry>(), align_of::<Odometry>()), (144, 8));
     }
 
     /// No implicit padding: the declared fields add up to the size, so the byte image is defined.
@@ -863,6 +972,8 @@ mod tests {
             24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7
         );
         assert_eq!(size_of::<JointTargets>(), 24 + 18 * 8 + 36 + 36 + 6 + 2);
+        // twelve f64s (three pairs among them), the two stamps, four u8s, padding
+        assert_eq!(size_of::<Odometry>(), 24 + 12 * 8 + 2 * 8 + 4 + 4);
         assert_eq!(size_of::<ServoStates>(), 24 + 36 + 36 + 36 + 18 * 5 + 2);
         assert_eq!(
             size_of::<BodyTruth>(),

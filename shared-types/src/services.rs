@@ -8,6 +8,8 @@ pub const MOTION_COMMAND: &str = "hexapod/motion/command";
 pub const IMU_SAMPLE: &str = "hexapod/imu/sample";
 /// Foot targets ([`crate::FootTargets`]), at the control rate.
 pub const GAIT_FEET: &str = "hexapod/gait/feet";
+/// The gait's estimate of the body's motion ([`crate::Odometry`]), one per FootTargets.
+pub const GAIT_ODOMETRY: &str = "hexapod/gait/odometry";
 /// Joint targets ([`crate::JointTargets`]), one per FootTargets.
 pub const IK_JOINTS: &str = "hexapod/ik/joints";
 /// Servo states ([`crate::ServoStates`]), as the bus allows.

@@ -18,6 +18,7 @@
 pub mod checks;
 pub mod sim_run;
 pub mod sticks;
+pub mod tracking;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -32,8 +33,8 @@ use hexapod_recorder::{AnyMessage, Recorded, Recording};
 use hexapod_remote::scenario::Scenario;
 use hexapod_sim_plant::{Plant, PlantConfig};
 use hexapod_types::{
-    BodyTruth, FootTargets, Header, ImuSample, JointTargets, MotionCommand, RobotDescription,
-    ServoStates, SimControl, services,
+    BodyTruth, FootTargets, Header, ImuSample, JointTargets, MotionCommand, Odometry,
+    RobotDescription, ServoStates, SimControl, services,
 };
 
 /// Where the harness's simulated clock starts, as a CLOCK_MONOTONIC-like stamp: not zero, so no
@@ -47,6 +48,10 @@ pub struct HarnessConfig {
     pub rate_hz: f64,
     /// Plant options (noise, seed).
     pub plant: PlantConfig,
+    /// Whether the gait corrects its command by its estimate of the body's motion (the
+    /// process's default, `hexapod-gait` without `--no-closed-loop`); the estimate is made
+    /// either way.
+    pub closed_loop: bool,
 }
 
 impl Default for HarnessConfig {
@@ -54,6 +59,17 @@ impl Default for HarnessConfig {
         Self {
             rate_hz: 50.0,
             plant: PlantConfig::default(),
+            closed_loop: GaitConfig::default().closed_loop.enabled,
+        }
+    }
+}
+
+impl HarnessConfig {
+    /// The default loop with the closed loop switched on or off.
+    pub fn with_closed_loop(closed_loop: bool) -> Self {
+        Self {
+            closed_loop,
+            ..Self::default()
         }
     }
 }
@@ -69,6 +85,8 @@ pub struct Trace {
     pub imu: Vec<ImuSample>,
     /// The gait's output.
     pub feet: Vec<FootTargets>,
+    /// The gait's estimate of the body's motion, published with the targets.
+    pub odometry: Vec<Odometry>,
     /// The IK's output.
     pub joints: Vec<JointTargets>,
     /// The servos' state after the tick.
@@ -113,10 +131,11 @@ pub enum HarnessError {
 impl ClosedLoop {
     /// A loop for `desc`, the robot standing at its default stance.
     pub fn new(desc: &RobotDescription, config: &HarnessConfig) -> Result<Self, HarnessError> {
-        let gait_config = GaitConfig {
+        let mut gait_config = GaitConfig {
             rate_hz: config.rate_hz,
             ..GaitConfig::default()
         };
+        gait_config.closed_loop.enabled = config.closed_loop;
         let gait = Gait::new(desc, gait_config).map_err(|e| HarnessError::Gait(e.to_string()))?;
         let period_s = 1.0 / config.rate_hz;
         let ik = IkCore::new(
@@ -183,12 +202,18 @@ impl ClosedLoop {
     }
 
     /// One control tick without a command arriving (the command source silent): the core runs
-    /// its stale-command rule on the last command.
+    /// its stale-command rule on the last command. The plant's servo states (after the last
+    /// period) arrive at the tick's time, as the plant's publish reaches the process before its
+    /// next tick: the gait's estimate of the body's motion stands on them.
     pub fn step_without_command(
         &mut self,
         imu: Option<&ImuSample>,
     ) -> (FootTargets, JointTargets, BodyTruth) {
         let now_ns = self.now_ns();
+        let states = Event::ServoStates {
+            states: self.plant.servo_states(),
+            received_ns: now_ns,
+        };
         let event = imu
             .filter(|s| self.imu_delivered.as_ref() != Some(*s))
             .map(|s| Event::Imu {
@@ -198,7 +223,12 @@ impl ClosedLoop {
         if let Some(Event::Imu { sample, .. }) = event {
             self.imu_delivered = Some(sample);
         }
-        self.tick_with(event, now_ns)
+        self.tick_with([states].into_iter().chain(event), now_ns)
+    }
+
+    /// The gait's estimate published with the last targets.
+    pub fn odometry(&self) -> Option<&Odometry> {
+        self.core.odometry()
     }
 
     /// One control tick at `now_ns` after handing the gait core `inputs` (commands, IMU samples,
@@ -284,6 +314,7 @@ pub fn run_scenario(
         trace.commands.push(cmd);
         trace.imu.push(imu.unwrap_or_default());
         trace.feet.push(feet);
+        trace.odometry.push(lp.odometry().copied().unwrap_or_default());
         trace.joints.push(joints);
         trace.servo.push(lp.plant().servo_states());
         trace.truth.push(truth);
@@ -351,6 +382,9 @@ impl Trace {
             }
             if let Some(f) = self.feet.get(k) {
                 push(&mut rec, services::GAIT_FEET, t, (*f).into());
+            }
+            if let Some(o) = self.odometry.get(k) {
+                push(&mut rec, services::GAIT_ODOMETRY, t, (*o).into());
             }
             if let Some(j) = self.joints.get(k) {
                 push(&mut rec, services::IK_JOINTS, t, (*j).into());

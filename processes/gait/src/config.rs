@@ -7,6 +7,8 @@
 
 use hexapod_types::GaitMode;
 
+use crate::closed_loop::ClosedLoopConfig;
+
 /// Why a gait could not be built.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum GaitError {
@@ -120,6 +122,9 @@ pub struct GaitConfig {
     pub end_margin_rad: f64,
     /// The mode of a fresh controller.
     pub initial_mode: GaitMode,
+    /// The closed loop on body velocity and heading ([`crate::closed_loop`]) and its estimator
+    /// ([`crate::odometry`]); run by [`crate::GaitCore`], not by [`crate::Gait::step`].
+    pub closed_loop: ClosedLoopConfig,
 }
 
 impl Default for GaitConfig {
@@ -154,6 +159,7 @@ impl Default for GaitConfig {
             end_margin_m: 0.006,
             end_margin_rad: 0.035,
             initial_mode: GaitMode::DEFAULT,
+            closed_loop: ClosedLoopConfig::default(),
         }
     }
 }
@@ -239,6 +245,9 @@ impl GaitConfig {
                 "end_margin_rad",
                 format!("{} is outside 0..0.3 rad", self.end_margin_rad),
             );
+        }
+        if let Some((field, problem)) = self.closed_loop.invalid_field() {
+            return bad(field, problem);
         }
         if self.virtual_step_s > self.horizon_s {
             return bad(

@@ -73,11 +73,16 @@ use std::fmt;
 
 use hexapod_types::chain::KinematicChain;
 use hexapod_types::time::carried_origin;
-use hexapod_types::{FootTargets, ImuSample, LEGS, MotionCommand, ServoStates, feet_flags};
+use hexapod_types::{
+    FootTargets, ImuSample, LEGS, MotionCommand, Odometry, ServoStates, feet_flags, imu_status,
+    odometry_flags, phase,
+};
 
 use std::collections::VecDeque;
 
+use crate::closed_loop::Corrector;
 use crate::gait::{Gait, GaitState, GaitStats, START_TOLERANCE_RAD};
+use crate::odometry::{Estimator, Increment, Leg, TickInput};
 
 /// A command older than this at a tick means its source is gone: stop, nanoseconds.
 pub const COMMAND_TIMEOUT_NS: u64 = 500_000_000;
@@ -254,6 +259,9 @@ pub struct Publish {
 pub struct Output {
     /// On a tick: the targets to publish.
     pub publish: Option<Publish>,
+    /// On a tick that publishes targets: the estimate of the body's motion to publish next to
+    /// them (its header's `origin_ns` is the one to carry: the servo states' it stands on).
+    pub odometry: Option<Odometry>,
     /// Faults to report.
     pub notices: Notices,
 }
@@ -277,6 +285,12 @@ pub struct CoreStats {
     pub held_ticks: u64,
     /// Servo states received.
     pub servo_states: u64,
+    /// Ticks whose estimate measured the body's motion with the legs.
+    pub odometry_measured: u64,
+    /// Ticks at which the closed loop changed the command.
+    pub corrected_ticks: u64,
+    /// Standing feet that slipped (further from their footholds than the odometry allows).
+    pub feet_rejected: u64,
 }
 
 /// The gait process as an event-driven core. See the module docs for its rules.
@@ -307,6 +321,22 @@ pub struct GaitCore {
     /// The gait's states after its last walking ticks, oldest first, at most `rewind_len`.
     history: VecDeque<GaitState>,
     rewind_len: usize,
+    /// The body's motion from the legs and the IMU ([`crate::odometry`]), always run.
+    estimator: Estimator,
+    /// The closed loop on velocity and heading ([`crate::closed_loop`]), when enabled.
+    corrector: Corrector,
+    /// The newest servo states since the last tick, with their arrival (the estimator's input).
+    fresh_states: Option<(ServoStates, u64)>,
+    /// Arrival and header of the states the estimator last took in.
+    taken_states: Option<(u64, hexapod_types::Header)>,
+    /// An IMU sample arrived since the last tick.
+    fresh_imu: bool,
+    /// `stamp_ns` of the IMU sample the estimator last took in.
+    taken_imu_stamp_ns: u64,
+    /// Per leg, the control periods it has been in the air in the published targets.
+    swing_periods: [u32; LEGS],
+    /// The estimate published with the last targets.
+    odometry: Option<Odometry>,
     stats: CoreStats,
 }
 
@@ -315,6 +345,7 @@ impl GaitCore {
     pub fn new(gait: Gait) -> Self {
         let period_ns = (1e9 / gait.config().rate_hz).round() as u64;
         let rewind_len = (REWIND_S * gait.config().rate_hz).ceil() as usize + 1;
+        let gait_cl = gait.config().closed_loop;
         Self {
             history: VecDeque::with_capacity(rewind_len),
             last_goals: None,
@@ -335,6 +366,14 @@ impl GaitCore {
             unanswered_since: None,
             held_for_states: false,
             held_for_joints: false,
+            estimator: Estimator::new(gait_cl.odometry),
+            corrector: Corrector::new(gait_cl),
+            fresh_states: None,
+            taken_states: None,
+            fresh_imu: false,
+            taken_imu_stamp_ns: 0,
+            swing_periods: [0; LEGS],
+            odometry: None,
             stats: CoreStats::default(),
         }
     }
@@ -353,7 +392,10 @@ impl GaitCore {
             Event::Imu {
                 sample,
                 received_ns,
-            } => self.imu = Some((sample, received_ns)),
+            } => {
+                self.imu = Some((sample, received_ns));
+                self.fresh_imu = true;
+            }
             Event::ServoStates {
                 states,
                 received_ns,
@@ -368,6 +410,7 @@ impl GaitCore {
                 self.count_tick(now_ns);
                 if self.started || self.start_wait_over(now_ns, &mut out.notices) {
                     out.publish = Some(self.tick(now_ns, &mut out.notices));
+                    out.odometry = self.odometry;
                 } else {
                     self.stats.waiting_ticks += 1;
                 }
@@ -413,6 +456,7 @@ impl GaitCore {
     fn servo_states(&mut self, states: &ServoStates, received_ns: u64) {
         self.stats.servo_states += 1;
         self.states_at = Some(received_ns);
+        self.fresh_states = Some((*states, received_ns));
         let all_online = states.online.iter().all(|o| *o != 0);
         self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
         let resuming = self.held_for_states;
@@ -431,6 +475,8 @@ impl GaitCore {
                 self.gait.take_up(&feet);
                 self.history.clear();
             }
+            // a new estimate begins from these states
+            self.restart_closed_loop();
             self.started = true;
         }
     }
@@ -462,6 +508,116 @@ impl GaitCore {
     /// The controller.
     pub fn gait(&self) -> &Gait {
         &self.gait
+    }
+
+    /// The estimate published with the last targets (`None` before the first).
+    pub fn odometry(&self) -> Option<&Odometry> {
+        self.odometry.as_ref()
+    }
+
+    /// The estimator of the body's motion.
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
+    }
+
+    /// The closed loop's corrector.
+    pub fn corrector(&self) -> &Corrector {
+        &self.corrector
+    }
+
+    /// Forgets the estimate's last feet and the correction (a hold, a take-up, a rewind, a
+    /// settling pose: nothing is differenced or corrected across it).
+    fn restart_closed_loop(&mut self) {
+        self.estimator.restart();
+        self.corrector.reset();
+        self.swing_periods = [0; LEGS];
+    }
+
+    /// The estimator's tick: the newest servo states since the previous tick (the stance feet
+    /// the gait's phases allow, on servos that answer with torque on) and the IMU's yaw.
+    fn estimate(&mut self, imu: Option<&ImuSample>) -> Option<Increment> {
+        let states = self.fresh_states.take();
+        let fresh_imu = std::mem::take(&mut self.fresh_imu);
+        if self.gait.settling() {
+            self.restart_closed_loop();
+            return None;
+        }
+        let grace = self.estimator.config().swing_grace_periods;
+        let mut legs: [Leg; LEGS] = std::array::from_fn(|l| match self.swing_periods[l] {
+            0 => Leg::Stance,
+            n if n <= grace => Leg::Lifting,
+            _ => Leg::Air,
+        });
+        let feet = states.map(|(s, at)| {
+            for (l, leg) in legs.iter_mut().enumerate() {
+                let i = 3 * l;
+                if !(i..i + 3).all(|j| s.online[j] != 0 && s.torque_enabled[j] != 0) {
+                    *leg = Leg::Air;
+                }
+            }
+            let interval = self
+                .taken_states
+                .map_or(0.0, |(prev, _)| at.saturating_sub(prev) as f64 * 1e-9);
+            self.taken_states = Some((at, s.header));
+            (self.chain.feet_from_ticks(&s.present_ticks), interval)
+        });
+        let imu_ok = imu.filter(|s| {
+            (s.status == imu_status::OK || s.status == imu_status::RETRIED)
+                && s.rpy_rad[2].is_finite()
+        });
+        let imu_yaw_rad = imu_ok.filter(|_| fresh_imu).map(|s| {
+            self.taken_imu_stamp_ns = s.header.stamp_ns;
+            s.rpy_rad[2]
+        });
+        let inc = self.estimator.update(&TickInput {
+            dt_s: 1.0 / self.gait.config().rate_hz,
+            feet: feet.as_ref().map(|(f, i)| (f, *i)),
+            legs,
+            imu_yaw_rad,
+            imu_usable: imu_ok.is_some(),
+        });
+        if inc.measured {
+            self.stats.odometry_measured += 1;
+        }
+        if let Some(f) = self.estimator.last_fit() {
+            self.stats.feet_rejected += u64::from(f.slipped.count_ones());
+        }
+        Some(inc)
+    }
+
+    /// The estimate as published, after the tick's step.
+    fn odometry_message(&self) -> Odometry {
+        let e = &self.estimator;
+        let fit = e.last_fit();
+        let (dv, dw) = self.corrector.correction();
+        let rejected = fit.map_or(0, |f| f.slipped);
+        let mut flags = self.corrector.flags();
+        if rejected != 0 {
+            flags |= odometry_flags::FOOT_REJECTED;
+        }
+        let header = self.taken_states.map_or_else(hexapod_types::Header::default, |(_, h)| h);
+        Odometry {
+            header: hexapod_types::Header {
+                origin_ns: carried_origin(&header),
+                ..hexapod_types::Header::default()
+            },
+            velocity_m_s: e.velocity_m_s(),
+            yaw_rate_rad_s: e.yaw_rate_rad_s(),
+            position_m: e.position_m(),
+            yaw_rad: e.yaw_rad(),
+            leg_yaw_rad: e.leg_yaw_rad(),
+            gyro_bias_rad_s: e.implied_gyro_bias_rad_s(),
+            correction_velocity_m_s: dv,
+            correction_yaw_rate_rad_s: dw,
+            residual_m: fit.map_or(0.0, |f| f.residual_m),
+            servo_stamp_ns: header.stamp_ns,
+            imu_stamp_ns: self.taken_imu_stamp_ns,
+            stance_legs: fit.map_or(0, |f| f.used),
+            rejected_legs: rejected,
+            status: e.status(),
+            flags,
+            ..Odometry::default()
+        }
     }
 
     /// What the shell-level rules did so far.
@@ -544,6 +700,10 @@ impl GaitCore {
         }
         if self.holding() {
             self.stats.held_ticks += 1;
+            self.restart_closed_loop();
+            self.fresh_states = None;
+            self.fresh_imu = false;
+            self.odometry = Some(self.odometry_message());
             // silent servos may be a dead bus or plant: start again from rest; a silent ik is a
             // pause (often of a period, an ik late on a loaded core)
             let targets = if self.held_for_states {
@@ -566,7 +726,34 @@ impl GaitCore {
             self.stats.imu_stale_ticks += 1;
         }
         let before = *self.gait.stats();
-        let targets = self.gait.step(&cmd, imu.as_ref());
+        let inc = self.estimate(imu.as_ref());
+        let asked = self.corrector.command(&cmd, inc.as_ref(), &self.gait);
+        if self.corrector.flags() & odometry_flags::CORRECTING != 0 {
+            self.stats.corrected_ticks += 1;
+        }
+        let targets = self.gait.step(&asked, imu.as_ref());
+        {
+            let now = self.gait.stats();
+            let made = |moved: f64, wanted: f64| if wanted > 0.0 { moved / wanted } else { 1.0 };
+            self.corrector.after_step(
+                made(
+                    now.moved_path_m - before.moved_path_m,
+                    now.wanted_path_m - before.wanted_path_m,
+                ),
+                made(
+                    now.moved_turn_rad - before.moved_turn_rad,
+                    now.wanted_turn_rad - before.wanted_turn_rad,
+                ),
+            );
+        }
+        for (n, p) in self.swing_periods.iter_mut().zip(targets.phase) {
+            *n = if p == phase::SWING {
+                n.saturating_add(1)
+            } else {
+                0
+            };
+        }
+        self.odometry = Some(self.odometry_message());
         let after = *self.gait.stats();
         self.report(&before, &after, &cmd, notices);
         if self.history.len() == self.rewind_len {
@@ -907,9 +1094,13 @@ mod restart_tests {
     const MS: u64 = 1_000_000;
     const T0: u64 = 10_000 * MS;
 
+    /// A core with the closed loop off: these are the start and hold rules, which the closed
+    /// loop leaves alone (it is reset by them: `closed_loop_tests`), compared exactly between
+    /// cores fed different servo states.
     fn core_at(rate_hz: f64) -> GaitCore {
-        let g =
-            Gait::new(&RobotDescription::phantomx(), GaitConfig::at_rate(rate_hz)).expect("gait");
+        let mut cfg = GaitConfig::at_rate(rate_hz);
+        cfg.closed_loop.enabled = false;
+        let g = Gait::new(&RobotDescription::phantomx(), cfg).expect("gait");
         GaitCore::new(g)
     }
 
@@ -1619,5 +1810,277 @@ mod restart_tests {
         (0..LEGS)
             .flat_map(|l| (0..3).map(move |i| (a[l][i] - b[l][i]).abs()))
             .fold(0.0, f64::max)
+    }
+}
+
+/// The closed loop through the core: servo states and IMU samples in, the corrected walk out.
+#[cfg(test)]
+mod closed_loop_tests {
+    use super::*;
+    use crate::GaitConfig;
+    use hexapod_types::{JOINTS, RobotDescription, imu_status, odometry_status};
+
+    const MS: u64 = 1_000_000;
+    const T0: u64 = 10_000 * MS;
+
+    fn core(closed_loop: bool) -> GaitCore {
+        let mut cfg = GaitConfig::default();
+        cfg.closed_loop.enabled = closed_loop;
+        GaitCore::new(Gait::new(&RobotDescription::phantomx(), cfg).expect("gait"))
+    }
+
+    /// A body that makes `ratio` of the motion the targets ask for and turns by itself at
+    /// `drift_rad_s`, on feet that stay where they land: what its servos and IMU report.
+    struct Body {
+        ratio: f64,
+        drift_rad_s: f64,
+        pose: [f64; 3],
+        holds: [Option<[f64; 2]>; LEGS],
+        ik: hexapod_ik::Ik,
+    }
+
+    impl Body {
+        fn new(core: &GaitCore, ratio: f64, drift_rad_s: f64) -> Self {
+            Self {
+                ratio,
+                drift_rad_s,
+                pose: [0.0; 3],
+                holds: core.gait().feet().map(|p| Some([p[0], p[1]])),
+                ik: hexapod_ik::Ik::new(
+                    core.gait().description(),
+                    hexapod_ik::IkOptions::default(),
+                ),
+            }
+        }
+
+        /// One period of the targets `f`: the body moves, and where its feet are (body frame).
+        fn step(&mut self, f: &FootTargets) -> [u16; JOINTS] {
+            let dt = 0.02;
+            let [x, y, psi] = self.pose;
+            let (s, c) = psi.sin_cos();
+            let v = f.body_velocity_m_s;
+            let k = self.ratio;
+            self.pose = [
+                x + k * (c * v[0] - s * v[1]) * dt,
+                y + k * (s * v[0] + c * v[1]) * dt,
+                psi + (k * f.body_yaw_rate_rad_s + self.drift_rad_s) * dt,
+            ];
+            let [x, y, psi] = self.pose;
+            let (s, c) = psi.sin_cos();
+            let mut ticks = [0u16; JOINTS];
+            for leg in 0..LEGS {
+                let t = f.feet_m[leg];
+                let foot = if f.phase[leg] == phase::SWING {
+                    self.holds[leg] = None;
+                    t
+                } else {
+                    // a landing foot stays where its target put it in the world
+                    let w = *self.holds[leg].get_or_insert([
+                        x + c * t[0] - s * t[1],
+                        y + s * t[0] + c * t[1],
+                    ]);
+                    let (dx, dy) = (w[0] - x, w[1] - y);
+                    [c * dx + s * dy, -s * dx + c * dy, t[2]]
+                };
+                ticks[leg * 3..leg * 3 + 3].copy_from_slice(&self.ik.solve_leg(leg, foot).ticks);
+            }
+            ticks
+        }
+    }
+
+    /// Walks `cmd` for `ticks` periods on a [`Body`]; the body's pose over the second half, and
+    /// the estimates published.
+    fn walk(
+        closed_loop: bool,
+        ratio: f64,
+        drift: f64,
+        cmd: MotionCommand,
+        ticks: u64,
+    ) -> ([f64; 3], [f64; 3], Vec<Odometry>) {
+        let mut core = core(closed_loop);
+        let mut body = Body::new(&core, ratio, drift);
+        let p = core.period_ns();
+        let mut ticks_now = body.step(&core.gait().pause(0));
+        let mut half = [0.0; 3];
+        let mut published = Vec::new();
+        for k in 0..ticks {
+            let t = T0 + k * p;
+            let mut states = ServoStates {
+                present_ticks: ticks_now,
+                online: [1; JOINTS],
+                torque_enabled: [1; JOINTS],
+                ..ServoStates::default()
+            };
+            states.header.stamp_ns = t - 1;
+            core.handle(Event::ServoStates {
+                states,
+                received_ns: t - 1,
+            });
+            let mut sample = ImuSample {
+                status: imu_status::OK,
+                ..ImuSample::default()
+            };
+            sample.rpy_rad[2] = body.pose[2];
+            sample.header.stamp_ns = t - 1;
+            core.handle(Event::Imu {
+                sample,
+                received_ns: t - 1,
+            });
+            core.handle(Event::Command {
+                command: cmd,
+                received_ns: t,
+            });
+            let out = core.handle(Event::Tick { now_ns: t });
+            let f = out.publish.expect("started").targets;
+            let o = out.odometry.expect("an estimate with every targets");
+            published.push(o);
+            ticks_now = body.step(&f);
+            if k == ticks / 2 {
+                half = body.pose;
+            }
+        }
+        (half, body.pose, published)
+    }
+
+    fn per_second(a: [f64; 3], b: [f64; 3], seconds: f64) -> [f64; 3] {
+        [0, 1, 2].map(|i| (b[i] - a[i]) / seconds)
+    }
+
+    /// A body that makes 90 % of its motion: open-loop it walks at 90 % of the command,
+    /// closed-loop at the command (within 2 %), asking the planner for about a ninth more.
+    #[test]
+    fn a_body_that_falls_short_walks_at_the_command_closed_loop() {
+        let cmd = MotionCommand {
+            velocity_m_s: [0.06, 0.0],
+            ..MotionCommand::default()
+        };
+        let (a, b, _) = walk(false, 0.9, 0.0, cmd, 600);
+        let open = per_second(a, b, 6.0);
+        assert!((open[0] - 0.054).abs() < 0.002, "open loop {open:?}");
+        let (a, b, odo) = walk(true, 0.9, 0.0, cmd, 600);
+        let closed = per_second(a, b, 6.0);
+        assert!((closed[0] - 0.06).abs() < 0.06 * 0.02, "closed loop {closed:?}");
+        let last = odo.last().expect("published");
+        assert_eq!(last.status, odometry_status::OK);
+        assert_ne!(last.flags & odometry_flags::CLOSED_LOOP, 0);
+        assert!(
+            (last.correction_velocity_m_s[0] - 0.06 / 9.0).abs() < 0.003,
+            "{last:?}"
+        );
+        // the estimate's speed is the body's
+        assert!((last.velocity_m_s[0] - 0.06).abs() < 0.006, "{last:?}");
+    }
+
+    /// A body that turns by itself at 0.01 rad/s (0.57 degrees per second): open-loop its
+    /// heading goes with it, closed-loop it is held (within half a degree), by the IMU's yaw.
+    #[test]
+    fn the_heading_is_held_against_a_pull_to_one_side() {
+        let cmd = MotionCommand {
+            velocity_m_s: [0.05, 0.0],
+            ..MotionCommand::default()
+        };
+        let (_, b, _) = walk(false, 1.0, 0.01, cmd, 500);
+        assert!((b[2] - 0.1).abs() < 0.01, "open loop turned {} rad", b[2]);
+        let (a, b, odo) = walk(true, 1.0, 0.01, cmd, 500);
+        assert!(a[2].abs() < 0.5f64.to_radians(), "{a:?}");
+        assert!(b[2].abs() < 0.5f64.to_radians(), "{b:?}");
+        let last = odo.last().expect("published");
+        assert!((last.correction_yaw_rate_rad_s + 0.01).abs() < 0.003, "{last:?}");
+    }
+
+    /// Off, the estimate is made and published all the same, and the targets are those of a
+    /// core that never saw a servo state or an IMU sample.
+    #[test]
+    fn switched_off_the_walk_is_the_open_loop_one_and_the_estimate_is_still_published() {
+        let cmd = MotionCommand {
+            velocity_m_s: [0.05, 0.02],
+            yaw_rate_rad_s: 0.1,
+            ..MotionCommand::default()
+        };
+        let (_, b, odo) = walk(false, 0.9, 0.0, cmd, 200);
+        let mut blind = core(false);
+        let mut body = Body::new(&blind, 0.9, 0.0);
+        for k in 0..200u64 {
+            let t = T0 + k * blind.period_ns();
+            blind.handle(Event::Command {
+                command: cmd,
+                received_ns: t,
+            });
+            let (f, _) = blind.on_tick(t);
+            body.step(&f.targets);
+        }
+        assert_eq!(b, body.pose);
+        assert_eq!(odo.len(), 200);
+        assert!(odo.iter().all(|o| o.flags & odometry_flags::CLOSED_LOOP == 0));
+        assert!(odo.iter().all(|o| o.correction_velocity_m_s == [0.0; 2]));
+        assert_eq!(odo[0].status, odometry_status::WAITING);
+        // measured on three feet or more nearly always (a tripod's change can leave two)
+        let statuses: Vec<u8> = odo.iter().map(|o| o.status).collect();
+        let ok = statuses.iter().filter(|s| **s == odometry_status::OK).count();
+        assert!(ok > 180, "{statuses:?}");
+        assert!(
+            statuses[1..]
+                .iter()
+                .all(|s| *s == odometry_status::OK || *s == odometry_status::FEW_FEET),
+            "{statuses:?}"
+        );
+        // the estimate follows the body: 0.9 of (0.05, 0.02) m/s
+        let o = odo.last().expect("published");
+        assert!((o.velocity_m_s[0] - 0.045).abs() < 0.005, "{o:?}");
+    }
+
+    /// A hold (the servo states silent) resets the correction and starts the estimate anew from
+    /// the states that end it: no correction is carried across, nothing differenced over it.
+    #[test]
+    fn a_hold_resets_the_closed_loop() {
+        let mut core = core(true);
+        let p = core.period_ns();
+        let stance = *core.gait().feet();
+        let mut ik = hexapod_ik::Ik::new(core.gait().description(), hexapod_ik::IkOptions::default());
+        let mut ticks = [0u16; JOINTS];
+        for (leg, f) in stance.iter().enumerate() {
+            ticks[leg * 3..leg * 3 + 3].copy_from_slice(&ik.solve_leg(leg, *f).ticks);
+        }
+        let states = ServoStates {
+            present_ticks: ticks,
+            online: [1; JOINTS],
+            torque_enabled: [1; JOINTS],
+            ..ServoStates::default()
+        };
+        let cmd = MotionCommand {
+            velocity_m_s: [0.05, 0.0],
+            ..MotionCommand::default()
+        };
+        // the servos report a body that does not move at all: the correction grows
+        let mut t = T0;
+        for _ in 0..100 {
+            core.handle(Event::ServoStates {
+                states,
+                received_ns: t - 1,
+            });
+            core.handle(Event::Command {
+                command: cmd,
+                received_ns: t,
+            });
+            core.handle(Event::Tick { now_ns: t });
+            t += p;
+        }
+        assert!(core.corrector().correction().0[0] > 0.005);
+        // silent for 200 ms: held, the correction gone, the estimate waiting
+        for _ in 0..10 {
+            core.handle(Event::Command {
+                command: cmd,
+                received_ns: t,
+            });
+            let out = core.handle(Event::Tick { now_ns: t });
+            t += p;
+            if core.holding() {
+                let o = out.odometry.expect("published while holding too");
+                assert_eq!(o.status, odometry_status::WAITING);
+                assert_eq!(o.correction_velocity_m_s, [0.0; 2]);
+            }
+        }
+        assert!(core.holding());
+        assert_eq!(core.corrector().error(), ([0.0; 2], 0.0));
     }
 }

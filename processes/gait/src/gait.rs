@@ -265,6 +265,24 @@ impl Gait {
         &self.cfg
     }
 
+    /// The velocity and yaw rate of `(v, w)` the gait can follow: its speed and yaw caps, the
+    /// rotation limit while walking and turning, and the stance feet's speed under the servos'
+    /// bound (what step 2 makes of a command before its acceleration limits).
+    pub fn followable(&self, v: [f64; 2], w: f64) -> ([f64; 2], f64) {
+        let (v, w, _) = command::cap(&self.cfg, self.reach_radius_m, self.foot_speed_m_s, v, w);
+        (v, w)
+    }
+
+    /// The body's velocity the last period moved it at (after every limit), m/s, body frame.
+    pub fn velocity_m_s(&self) -> [f64; 2] {
+        self.velocity
+    }
+
+    /// The body's yaw rate the last period turned it at, rad/s.
+    pub fn yaw_rate_rad_s(&self) -> f64 {
+        self.yaw_rate
+    }
+
     /// The nominal foot speed, m/s: the servos' saturation speed (times `servo_speed_fraction`)
     /// through the leg's Jacobian in its slowest direction at the default stance. The command is
     /// limited so no stance foot needs more; the exact check is per joint and period.

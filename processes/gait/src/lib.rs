@@ -59,15 +59,19 @@
 //! ignored and counted, unusable IMU samples are skipped ([`GaitStats`]). Nothing panics.
 
 pub mod balance;
+pub mod closed_loop;
 pub mod config;
 pub mod events;
 mod gait;
 pub mod motion;
+pub mod odometry;
 pub mod quota;
 pub mod swing;
 pub mod workspace;
 
+pub use closed_loop::{ClosedLoopConfig, Corrector};
 pub use config::{GaitConfig, GaitError};
+pub use odometry::{Estimator, OdometryConfig};
 pub use events::{
     COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, JOINTS_ANSWER_NS, Notice,
     Notices, Output, Publish, RESUME_TOLERANCE_RAD, REWIND_S, SERVO_STATES_TIMEOUT_NS,

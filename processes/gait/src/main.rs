@@ -5,6 +5,9 @@
 //! age, the start from the servos' pose, the hold while they or the ik are silent, origin
 //! carrying, what is reported) is the core's, tested in the library.
 //!
+//! Every tick that publishes foot targets also publishes the estimate of the body's motion
+//! (`hexapod/gait/odometry`); `--no-closed-loop` keeps the estimate but walks open-loop.
+//!
 //! The ik's joint targets are only looked at on each tick, with no listener of their own: the
 //! hold needs to know that they came, not when to the microsecond, and a wake-up per answer
 //! would double the gait's wake-ups.
@@ -19,7 +22,8 @@ use hexapod_gait::{COMMAND_TIMEOUT_NS, Event, Gait, GaitConfig, GaitCore, Output
 use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
-    FootTargets, ImuSample, JointTargets, MotionCommand, RobotDescription, ServoStates, services,
+    FootTargets, ImuSample, JointTargets, MotionCommand, Odometry, RobotDescription, ServoStates,
+    services,
 };
 use iceoryx2::prelude::CallbackProgression;
 
@@ -37,6 +41,11 @@ struct Args {
     #[arg(long, value_name = "HZ", default_value_t = 50,
           value_parser = clap::value_parser!(u32).range(20..=1000))]
     rate: u32,
+    /// Walk open-loop: plan the commanded velocity and yaw rate as they come, without correcting
+    /// them by the estimate of the body's motion (the estimate is still published on
+    /// `hexapod/gait/odometry`).
+    #[arg(long)]
+    no_closed_loop: bool,
 }
 
 fn main() -> ExitCode {
@@ -51,7 +60,8 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<()> {
     let desc = RobotDescription::from_arg(args.robot.as_deref())?;
-    let cfg = GaitConfig::at_rate(f64::from(args.rate));
+    let mut cfg = GaitConfig::at_rate(f64::from(args.rate));
+    cfg.closed_loop.enabled = !args.no_closed_loop;
     let gait = Gait::new(&desc, cfg).context("cannot build the gait for this robot")?;
     let mut core = GaitCore::new(gait);
     let domain = resolve_domain(args.domain.as_deref());
@@ -69,9 +79,13 @@ fn run(args: &Args) -> Result<()> {
     let joints = ipc
         .subscriber::<JointTargets>(services::IK_JOINTS)
         .with_context(|| format!("cannot subscribe to `{}`", services::IK_JOINTS))?;
-    let mut feet = ipc
+    let feet = ipc
         .publisher::<FootTargets>(services::GAIT_FEET)
         .with_context(|| format!("cannot publish `{}`", services::GAIT_FEET))?;
+    let odometry = ipc
+        .publisher::<Odometry>(services::GAIT_ODOMETRY)
+        .with_context(|| format!("cannot publish `{}`", services::GAIT_ODOMETRY))?;
+    let mut out = Outputs { feet, odometry };
     let waitset = ipc.waitset().context("cannot create the WaitSet")?;
     let period = Duration::from_secs_f64(1.0 / f64::from(args.rate));
     let tick = waitset
@@ -95,7 +109,7 @@ fn run(args: &Args) -> Result<()> {
             match commands.latest() {
                 Ok(Some(command)) => emit(
                     &ipc,
-                    &mut feet,
+                    &mut out,
                     core.handle(Event::Command {
                         command,
                         received_ns: monotonic_ns(),
@@ -106,13 +120,13 @@ fn run(args: &Args) -> Result<()> {
             }
         }
         if id.has_missed_deadline(&on_command) {
-            emit(&ipc, &mut feet, core.handle(Event::CommandDeadline));
+            emit(&ipc, &mut out, core.handle(Event::CommandDeadline));
         }
         if id.has_event_from(&on_imu) {
             match imu.latest() {
                 Ok(Some(sample)) => emit(
                     &ipc,
-                    &mut feet,
+                    &mut out,
                     core.handle(Event::Imu {
                         sample,
                         received_ns: monotonic_ns(),
@@ -126,7 +140,7 @@ fn run(args: &Args) -> Result<()> {
             match servos.latest() {
                 Ok(Some(states)) => emit(
                     &ipc,
-                    &mut feet,
+                    &mut out,
                     core.handle(Event::ServoStates {
                         states,
                         received_ns: monotonic_ns(),
@@ -142,14 +156,14 @@ fn run(args: &Args) -> Result<()> {
                 Ok(0) => {}
                 Ok(_) => emit(
                     &ipc,
-                    &mut feet,
+                    &mut out,
                     core.handle(Event::Joints {
                         received_ns: now_ns,
                     }),
                 ),
                 Err(e) => ipc.fault(&format!("joint targets receive: {e}")),
             }
-            emit(&ipc, &mut feet, core.handle(Event::Tick { now_ns }));
+            emit(&ipc, &mut out, core.handle(Event::Tick { now_ns }));
         }
         CallbackProgression::Continue
     });
@@ -159,14 +173,26 @@ fn run(args: &Args) -> Result<()> {
     }
 }
 
-/// Publishes what the core returned and reports its notices as faults.
-fn emit(ipc: &Ipc, feet: &mut Publisher<FootTargets>, out: Output) {
+/// The gait's two publishers.
+struct Outputs {
+    feet: Publisher<FootTargets>,
+    odometry: Publisher<Odometry>,
+}
+
+/// Publishes what the core returned (the targets, then the estimate that goes with them) and
+/// reports its notices as faults.
+fn emit(ipc: &Ipc, to: &mut Outputs, out: Output) {
     for notice in out.notices.iter() {
         ipc.fault(&notice.to_string());
     }
     if let Some(p) = out.publish
-        && let Err(e) = feet.publish(p.targets, p.origin_ns)
+        && let Err(e) = to.feet.publish(p.targets, p.origin_ns)
     {
         ipc.fault(&format!("publish feet: {e}"));
+    }
+    if let Some(o) = out.odometry
+        && let Err(e) = to.odometry.publish(o, o.header.origin_ns)
+    {
+        ipc.fault(&format!("publish odometry: {e}"));
     }
 }
