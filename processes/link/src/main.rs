@@ -1,0 +1,277 @@
+//! hexapod-link binary, a thin shell: it parses the arguments, builds the allow-lists and the
+//! Zenoh session, runs iceoryx2's link over upstream's tunnel (wrapped one-way per service,
+//! [`hexapod_link::directional`]) and the latency probe ([`hexapod_link::probe`]) in one WaitSet
+//! loop. Wake-ups: the carrier's (data or offers from the peer: propagate), a short interval
+//! (propagate what this host published: the tunnel has no listener on local services), a
+//! slower one (discover: list the local services, match the peer's offers, open and close
+//! bridges; a directory scan, kept off the per-message path), the probe's interval.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, anyhow};
+use clap::Parser;
+use hexapod_link::allow::{AllowLists, LINK_ECHO, LINK_PROBE, Role};
+use hexapod_link::directional::Directional;
+use hexapod_link::probe::{LinkProbe, ProbeCore, ProbeEvent, ProbeOut};
+use hexapod_link::session::{Mode, SessionArgs, tunnel_config, zenoh_config};
+use hexapod_types::ipc::{Ipc, domain_config, resolve_domain};
+use hexapod_types::time::{carried_origin, monotonic_ns};
+use iceoryx2::prelude::*;
+use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
+use iceoryx2_link::Link;
+use iceoryx2_link_tunnel::Tunnel;
+
+/// The hexapod's link between hosts: the robot's services to a laptop and its commands back,
+/// over Zenoh (iceoryx2's own tunnel), each service one way only as the allow-lists say.
+///
+/// Run one on the robot (`--role robot`) and one on the laptop (`--role laptop`); on one LAN
+/// they find each other with no further configuration.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Which host this is: picks the default allow-lists (the robot sends servo states, IMU,
+    /// feet, odometry, joints, truth, diagnostics and launch events; it takes motion commands).
+    #[arg(long, value_enum)]
+    role: Role,
+    /// A sim runs on the robot's side: `hexapod/sim/control` crosses too (laptop to robot).
+    #[arg(long)]
+    sim: bool,
+    /// A TOML file with `outbound = [..]` and `inbound = [..]` (service-name patterns, `*` and
+    /// `?`), replacing the role's defaults.
+    #[arg(long, value_name = "FILE")]
+    lists: Option<PathBuf>,
+    /// Also send this service (pattern) to the peer. Repeatable.
+    #[arg(long = "allow-out", value_name = "PATTERN")]
+    allow_out: Vec<String>,
+    /// Also take this service (pattern) from the peer. Repeatable.
+    #[arg(long = "allow-in", value_name = "PATTERN")]
+    allow_in: Vec<String>,
+    /// Zenoh's mode [default: peer].
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
+    /// A Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 [default: Zenoh's, a random TCP
+    /// port on every interface]. Repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// A Zenoh endpoint to connect to, e.g. tcp/192.168.7.2:7447. Repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// Turn multicast scouting off (then `--connect` says where the peer is).
+    #[arg(long)]
+    no_multicast: bool,
+    /// A Zenoh configuration file (JSON5); the flags above override it.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+    /// How often what this host publishes is moved to the peer, milliseconds.
+    #[arg(long, value_name = "MS", default_value_t = 5,
+          value_parser = clap::value_parser!(u64).range(1..=1000))]
+    propagate_ms: u64,
+    /// How often services are discovered (bridges opened and closed), milliseconds.
+    #[arg(long, value_name = "MS", default_value_t = 250,
+          value_parser = clap::value_parser!(u64).range(10..=10_000))]
+    discover_ms: u64,
+    /// Latency probes per second (laptop role; 0: none).
+    #[arg(long, value_name = "HZ", default_value_t = 2,
+          value_parser = clap::value_parser!(u32).range(0..=1000))]
+    probe_hz: u32,
+    /// The iceoryx2 domain of this host's stack.
+    #[arg(long, env = "HEXAPOD_DOMAIN")]
+    domain: Option<String>,
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let domain = resolve_domain(args.domain.as_deref());
+
+    let mut lists = match &args.lists {
+        Some(path) => AllowLists::load(path)?,
+        None => AllowLists::for_role(args.role, args.sim),
+    };
+    lists.extend(&args.allow_out, &args.allow_in)?;
+    let matcher = lists.matcher();
+
+    let session = SessionArgs {
+        mode: args.mode,
+        listen: args.listen.clone(),
+        connect: args.connect.clone(),
+        no_multicast: args.no_multicast,
+        config_file: args.zenoh_config.clone(),
+    };
+    let zenoh = zenoh_config(&session)?;
+
+    let ipc = Ipc::open("link", &domain).context("cannot join the hexapod domain")?;
+    let config = tunnel_config(&domain_config(&domain)?);
+    let node = NodeBuilder::new()
+        .name(&NodeName::new("hexapod-link-tunnel").map_err(|e| anyhow!("node name: {e:?}"))?)
+        .config(&config)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("cannot create the tunnel's node: {e:?}"))?;
+    let carrier = ZenohCarrier::create(zenoh)
+        .map_err(|e| anyhow!("cannot open the zenoh session: {e:?} (check --listen/--connect)"))?;
+    let backend = Directional::new(Tunnel::new(carrier, &config), matcher.clone());
+    let counts = backend.counts();
+    let filter = matcher.clone();
+    let mut link = Link::new(node, backend).with_filter(move |name: &ServiceName| {
+        filter.direction(name.as_str()).is_some()
+    });
+    let wake = link
+        .listener()
+        .map_err(|e| anyhow!("cannot create the link's wake listener: {e:?}"))?;
+
+    // The probe: the laptop sends and reads echoes, the robot echoes.
+    let (probe_pub, echo_sub, probe_sub, echo_pub) = match args.role {
+        Role::Laptop => (
+            Some(ipc.publisher::<LinkProbe>(LINK_PROBE)?),
+            Some(ipc.subscriber::<LinkProbe>(LINK_ECHO)?),
+            None,
+            None,
+        ),
+        Role::Robot => (
+            None,
+            None,
+            Some(ipc.subscriber::<LinkProbe>(LINK_PROBE)?),
+            Some(ipc.publisher::<LinkProbe>(LINK_ECHO)?),
+        ),
+    };
+    let mut probe_pub = probe_pub;
+    let mut echo_pub = echo_pub;
+    let mut core = ProbeCore::new(args.role);
+
+    let waitset = ipc.waitset()?;
+    let wake_guard = waitset
+        .attach_notification(&wake)
+        .map_err(|e| anyhow!("cannot attach the link's wake: {e:?}"))?;
+    let propagate_tick = waitset
+        .attach_interval(Duration::from_millis(args.propagate_ms))
+        .map_err(|e| anyhow!("cannot attach the propagation interval: {e:?}"))?;
+    let discover_tick = waitset
+        .attach_interval(Duration::from_millis(args.discover_ms))
+        .map_err(|e| anyhow!("cannot attach the discovery interval: {e:?}"))?;
+    let probe_tick = match (&probe_pub, args.probe_hz) {
+        (Some(_), hz) if hz > 0 => Some(
+            waitset
+                .attach_interval(Duration::from_secs_f64(1.0 / f64::from(hz)))
+                .map_err(|e| anyhow!("cannot attach the probe interval: {e:?}"))?,
+        ),
+        _ => None,
+    };
+    let echo_guard = match &echo_sub {
+        Some(s) => Some(
+            waitset
+                .attach_notification(s.listener())
+                .map_err(|e| anyhow!("cannot attach the echo listener: {e:?}"))?,
+        ),
+        None => None,
+    };
+    let probe_guard = match &probe_sub {
+        Some(s) => Some(
+            waitset
+                .attach_notification(s.listener())
+                .map_err(|e| anyhow!("cannot attach the probe listener: {e:?}"))?,
+        ),
+        None => None,
+    };
+    let report_tick = waitset
+        .attach_interval(Duration::from_secs(10))
+        .map_err(|e| anyhow!("cannot attach the report interval: {e:?}"))?;
+
+    eprintln!(
+        "hexapod-link: role {:?}, domain `{domain}`; sends {:?}, takes {:?}",
+        args.role, lists.outbound, lists.inbound
+    );
+    if let Err(e) = link.discover() {
+        ipc.fault(&format!("discovery failed: {e}"));
+    }
+
+    let mut publish = |out: ProbeOut, ipc: &Ipc| {
+        let result = match out {
+            ProbeOut::Probe(p) => probe_pub.as_mut().map(|pb| pb.publish(p, 0)),
+            ProbeOut::Echo(e) => echo_pub
+                .as_mut()
+                .map(|pb| pb.publish(e, carried_origin(&e.header))),
+        };
+        if let Some(Err(e)) = result {
+            ipc.fault(&format!("cannot publish on {}: {e}", out.service()));
+        }
+    };
+
+    let shutdown = ipc.run(&waitset, |id| {
+        if id.has_event_from(&wake_guard) {
+            // Drain the wake so it does not fire again for what is handled now.
+            let _ = wake.try_wait(|_| {});
+        }
+        if id.has_event_from(&discover_tick)
+            && let Err(e) = link.discover()
+        {
+            ipc.fault(&format!("discovery failed: {e}"));
+        }
+        if let Some(g) = &probe_tick
+            && id.has_event_from(g)
+            && let Some(out) = core.handle(ProbeEvent::Tick {
+                now_ns: monotonic_ns(),
+            })
+        {
+            publish(out, &ipc);
+        }
+        if id.has_event_from(&report_tick) {
+            let rt = core.round_trips();
+            if rt.sent > 0 {
+                eprintln!(
+                    "hexapod-link: round trip median {:.0} us, max {:.0} us (one hop ~{:.0} us); \
+                     probes {} sent, {} answered",
+                    rt.median_us,
+                    rt.max_us,
+                    rt.one_way_us(),
+                    rt.sent,
+                    rt.answered
+                );
+            }
+            let refused = counts.refused.get();
+            if refused > 0 {
+                eprintln!("hexapod-link: {refused} samples came the wrong way and were dropped");
+            }
+        }
+        // Every wake-up moves what is pending, both ways (the interval alone bounds how long a
+        // local sample waits).
+        let _ = &propagate_tick;
+        if let Err(e) = link.propagate() {
+            ipc.fault(&format!("propagation failed: {e}"));
+        }
+        if let (Some(g), Some(s)) = (&probe_guard, &probe_sub)
+            && id.has_event_from(g)
+        {
+            let mut probes = Vec::new();
+            if let Err(e) = s.drain(|p| probes.push(p)) {
+                ipc.fault(&format!("cannot read probes: {e}"));
+            }
+            for probe in probes {
+                let at_ns = monotonic_ns();
+                if let Some(out) = core.handle(ProbeEvent::Probe { probe, at_ns }) {
+                    publish(out, &ipc);
+                }
+            }
+            // send the echo now rather than at the next interval
+            if let Err(e) = link.propagate() {
+                ipc.fault(&format!("propagation failed: {e}"));
+            }
+        }
+        if let (Some(g), Some(s)) = (&echo_guard, &echo_sub)
+            && id.has_event_from(g)
+        {
+            let mut echoes = Vec::new();
+            if let Err(e) = s.drain(|p| echoes.push(p)) {
+                ipc.fault(&format!("cannot read echoes: {e}"));
+            }
+            for echo in echoes {
+                core.handle(ProbeEvent::Echo {
+                    echo,
+                    at_ns: monotonic_ns(),
+                });
+            }
+        }
+        CallbackProgression::Continue
+    })?;
+    eprintln!("hexapod-link: stopped ({shutdown:?})");
+    Ok(())
+}
