@@ -51,7 +51,9 @@ pub enum AllowError {
         source: std::io::Error,
     },
     /// The lists file is not the expected TOML.
-    #[error("the allow-lists file {path} is not valid: {message} (expected `outbound = [..]` and `inbound = [..]`, lists of service-name patterns)")]
+    #[error(
+        "the allow-lists file {path} is not valid: {message} (expected `outbound = [..]` and `inbound = [..]`, lists of service-name patterns)"
+    )]
     Parse {
         /// The file.
         path: String,
@@ -59,7 +61,9 @@ pub enum AllowError {
         message: String,
     },
     /// A pattern that cannot name a hexapod service.
-    #[error("the pattern `{0}` is empty or not under `hexapod/`: only the stack's services may cross")]
+    #[error(
+        "the pattern `{0}` is empty or not under `hexapod/`: only the stack's services may cross"
+    )]
     BadPattern(String),
 }
 
@@ -199,16 +203,28 @@ mod tests {
     #[test]
     fn the_robot_takes_only_commands_and_sends_what_watching_needs() {
         let m = AllowLists::for_role(Role::Robot, false).matcher();
-        assert_eq!(m.direction(services::MOTION_COMMAND), Some(Direction::Inbound));
-        assert_eq!(m.direction(services::SERVO_STATE), Some(Direction::Outbound));
+        assert_eq!(
+            m.direction(services::MOTION_COMMAND),
+            Some(Direction::Inbound)
+        );
+        assert_eq!(
+            m.direction(services::SERVO_STATE),
+            Some(Direction::Outbound)
+        );
         assert_eq!(m.direction("hexapod/diag/gait"), Some(Direction::Outbound));
-        assert_eq!(m.direction(services::LAUNCH_EVENTS), Some(Direction::Outbound));
+        assert_eq!(
+            m.direction(services::LAUNCH_EVENTS),
+            Some(Direction::Outbound)
+        );
         // without a sim the robot refuses the sim's control; the raw frames stay home
         assert_eq!(m.direction(services::SIM_CONTROL), None);
         assert_eq!(m.direction(services::REMOTE_FRAME), None);
         assert_eq!(m.direction(services::SIM_IMU_RAW), None);
         let sim = AllowLists::for_role(Role::Robot, true).matcher();
-        assert_eq!(sim.direction(services::SIM_CONTROL), Some(Direction::Inbound));
+        assert_eq!(
+            sim.direction(services::SIM_CONTROL),
+            Some(Direction::Inbound)
+        );
     }
 
     #[test]
@@ -220,7 +236,10 @@ mod tests {
             assert_eq!(robot.inbound, laptop.outbound);
         }
         let m = AllowLists::for_role(Role::Laptop, false).matcher();
-        assert_eq!(m.direction(services::MOTION_COMMAND), Some(Direction::Outbound));
+        assert_eq!(
+            m.direction(services::MOTION_COMMAND),
+            Some(Direction::Outbound)
+        );
         assert_eq!(m.direction(services::IK_JOINTS), Some(Direction::Inbound));
     }
 

@@ -14,9 +14,7 @@ use std::rc::Rc;
 
 use iceoryx2::port::event_id::EventId;
 use iceoryx2::service::Service;
-use iceoryx2_link_backend::relay::{
-    EventRelay, PublishSubscribeRelay, RelayBuilder, RelayFactory,
-};
+use iceoryx2_link_backend::relay::{EventRelay, PublishSubscribeRelay, RelayBuilder, RelayFactory};
 use iceoryx2_link_backend::service_description::{EventDescription, PublishSubscribeDescription};
 use iceoryx2_link_backend::wire::publish_subscribe::{LoanFn, Sample, SampleMut};
 use iceoryx2_link_backend::{Announcement, Backend, OnRemote, Reactive, WakeHandle};

@@ -112,9 +112,8 @@ fn main() -> Result<()> {
     let backend = Directional::new(Tunnel::new(carrier, &config), matcher.clone());
     let counts = backend.counts();
     let filter = matcher.clone();
-    let mut link = Link::new(node, backend).with_filter(move |name: &ServiceName| {
-        filter.direction(name.as_str()).is_some()
-    });
+    let mut link = Link::new(node, backend)
+        .with_filter(move |name: &ServiceName| filter.direction(name.as_str()).is_some());
     let wake = link
         .listener()
         .map_err(|e| anyhow!("cannot create the link's wake listener: {e:?}"))?;

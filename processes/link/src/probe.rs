@@ -245,7 +245,10 @@ mod tests {
         // an echo "before" its probe was sent (another run's) is not a round trip
         laptop.handle(ProbeEvent::Echo { echo: p, at_ns: 50 });
         assert_eq!(laptop.round_trips().answered, 0);
-        laptop.handle(ProbeEvent::Echo { echo: p, at_ns: 300 });
+        laptop.handle(ProbeEvent::Echo {
+            echo: p,
+            at_ns: 300,
+        });
         assert_eq!(laptop.round_trips().answered, 1);
         assert_eq!(laptop.round_trips().max_us, 0.2);
     }

@@ -43,7 +43,9 @@ pub enum SessionError {
         message: String,
     },
     /// A setting (an endpoint most often) was refused by Zenoh.
-    #[error("zenoh refused `{key}` = {value}: {message} (endpoints look like tcp/192.168.7.2:7447)")]
+    #[error(
+        "zenoh refused `{key}` = {value}: {message} (endpoints look like tcp/192.168.7.2:7447)"
+    )]
     Setting {
         /// The configuration key.
         key: String,
