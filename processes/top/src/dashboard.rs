@@ -17,7 +17,7 @@ use std::collections::{BTreeMap, VecDeque};
 
 use hexapod_teleop::keyboard_core::TeleopView;
 use hexapod_types::{
-    Diagnostics, FootTargets, ImuSample, JOINTS, LaunchEvent, MotionCommand, ServoStates,
+    Diagnostics, FootTargets, ImuSample, JOINTS, LaunchEvent, MotionCommand, Odometry, ServoStates,
     launch_event, read_fixed_text, servo_error,
 };
 
@@ -188,6 +188,7 @@ pub struct Dashboard {
     command: Option<(MotionCommand, u64)>,
     command_rate: RateMeter,
     feet: Option<(FootTargets, u64)>,
+    odometry: Option<(Odometry, u64)>,
     feet_rate: RateMeter,
     imu: Option<(ImuSample, u64)>,
     processes: BTreeMap<String, ProcessRow>,
@@ -228,6 +229,7 @@ impl Dashboard {
             command: None,
             command_rate: RateMeter::default(),
             feet: None,
+            odometry: None,
             feet_rate: RateMeter::default(),
             imu: None,
             processes: BTreeMap::new(),
@@ -326,6 +328,12 @@ impl Dashboard {
         self.saw(received_ns);
         self.feet = Some((*feet, received_ns));
         self.feet_rate.arrived();
+    }
+
+    /// The gait's odometry estimate, read at `received_ns`.
+    pub fn on_odometry(&mut self, odometry: &Odometry, received_ns: u64) {
+        self.saw(received_ns);
+        self.odometry = Some((*odometry, received_ns));
     }
 
     /// An IMU sample, read at `received_ns`.
@@ -565,6 +573,16 @@ impl Dashboard {
     /// Foot targets per second over the last window.
     pub fn feet_rate_hz(&self) -> f64 {
         self.feet_rate.rate_hz
+    }
+
+    /// The latest odometry estimate and its arrival (none from a gait without the estimator).
+    pub fn odometry(&self) -> Option<&(Odometry, u64)> {
+        self.odometry.as_ref()
+    }
+
+    /// Whether the odometry estimate is silent now.
+    pub fn odometry_silent(&self) -> bool {
+        is_silent(self.odometry.map(|(_, t)| t), self.now_ns, STREAM_SILENT_NS)
     }
 
     /// The latest IMU sample and its arrival.

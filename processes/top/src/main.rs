@@ -46,7 +46,8 @@ use hexapod_types::ipc::{
 };
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
-    Diagnostics, FootTargets, ImuSample, LaunchEvent, Message, MotionCommand, ServoStates, services,
+    Diagnostics, FootTargets, ImuSample, LaunchEvent, Message, MotionCommand, Odometry,
+    ServoStates, services,
 };
 use iceoryx2::prelude::{CallbackProgression, LogLevel, set_log_level, set_log_level_from_env_or};
 use ratatui::Terminal;
@@ -379,6 +380,7 @@ struct Streams {
     command: Option<Subscriber<MotionCommand>>,
     feet: Option<Subscriber<FootTargets>>,
     imu: Option<Subscriber<ImuSample>>,
+    odometry: Option<Subscriber<Odometry>>,
     launch: Option<Subscriber<LaunchEvent>>,
     diags: Vec<Subscriber<Diagnostics>>,
     known: BTreeSet<String>,
@@ -403,6 +405,7 @@ impl Streams {
             command: open(ipc, services::MOTION_COMMAND, d),
             feet: open(ipc, services::GAIT_FEET, d),
             imu: open(ipc, services::IMU_SAMPLE, d),
+            odometry: open(ipc, services::GAIT_ODOMETRY, d),
             launch: open(ipc, services::LAUNCH_EVENTS, d),
             diags: Vec::new(),
             known: BTreeSet::new(),
@@ -439,6 +442,9 @@ impl Streams {
         }
         if let Some(s) = &self.imu {
             note(s.drain(|m| d.on_imu(&m, now)));
+        }
+        if let Some(s) = &self.odometry {
+            note(s.drain(|m| d.on_odometry(&m, now)));
         }
         if let Some(s) = &self.launch {
             note(s.drain(|m| d.on_launch_event(&m, now)));

@@ -22,7 +22,8 @@
 use std::fmt::Write as _;
 
 use hexapod_types::{
-    FootTargets, GaitMode, JOINTS, LEGS, feet_flags, imu_status, motion_flags, phase,
+    FootTargets, GaitMode, JOINTS, LEGS, feet_flags, imu_status, motion_flags, odometry_status,
+    phase,
 };
 use ratatui::Frame;
 use ratatui::buffer::Buffer;
@@ -403,12 +404,14 @@ fn legs_line(f: &FootTargets) -> Line<'static> {
     Line::from(spans)
 }
 
+/// The IMU's attitude, then the gait's odometry estimate when it publishes one (what the
+/// robot achieves, from its legs and the IMU, next to the command and the plan above).
 fn imu_line(d: &Dashboard) -> Line<'static> {
-    match d.imu() {
-        None => Line::from(Span::styled(
+    let mut spans = match d.imu() {
+        None => vec![Span::styled(
             "  imu  none",
             Style::new().add_modifier(Modifier::DIM),
-        )),
+        )],
         Some((s, _)) => {
             let status = imu_status::name(s.status);
             let level = if d.imu_silent() || s.status == imu_status::FAULT {
@@ -420,7 +423,7 @@ fn imu_line(d: &Dashboard) -> Line<'static> {
             };
             let deg = |r: f64| signed(r.to_degrees(), 1);
             let silent = if d.imu_silent() { "  silent" } else { "" };
-            Line::from(vec![
+            vec![
                 Span::styled("  imu ", heading()),
                 Span::raw(format!(
                     " roll {} pitch {} deg  ",
@@ -431,8 +434,39 @@ fn imu_line(d: &Dashboard) -> Line<'static> {
                     format!("{}{status}{silent}", level.marker()),
                     level_style(level),
                 ),
-            ])
+            ]
         }
+    };
+    if let Some((o, _)) = d.odometry() {
+        let level = odometry_level(o.status, d.odometry_silent());
+        let status = if d.odometry_silent() {
+            "silent"
+        } else {
+            odometry_status::name(o.status)
+        };
+        spans.push(Span::styled("   odom", heading()));
+        spans.push(Span::raw(format!(
+            " v {} {} yaw {} ",
+            signed(o.velocity_m_s[0], 3),
+            signed(o.velocity_m_s[1], 3),
+            signed(o.yaw_rate_rad_s, 2),
+        )));
+        spans.push(Span::styled(
+            format!("{}{status}", level.marker()),
+            level_style(level),
+        ));
+    }
+    Line::from(spans)
+}
+
+/// An estimate from the legs and the IMU is fine, and so is waiting (standing, holding); one
+/// source missing is a warning (the closed loop corrects on less); a silent estimate while the
+/// gait publishes it is critical.
+fn odometry_level(status: u8, silent: bool) -> Level {
+    match status {
+        _ if silent => Level::Critical,
+        odometry_status::OK | odometry_status::WAITING => Level::Ok,
+        _ => Level::Warn,
     }
 }
 

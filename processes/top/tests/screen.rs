@@ -16,8 +16,8 @@ use hexapod_top::render::{
 };
 use hexapod_top::{demo, rules};
 use hexapod_types::{
-    FootTargets, GaitMode, JOINTS, MotionCommand, ServoStates, feet_flags, phase, servo_error,
-    write_fixed_text,
+    FootTargets, GaitMode, ImuSample, JOINTS, MotionCommand, Odometry, ServoStates, feet_flags,
+    imu_status, odometry_status, phase, servo_error, write_fixed_text,
 };
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -33,6 +33,7 @@ const SUMMARY_ROW: u16 = 8;
 const CMD_ROW: u16 = 9;
 const GAIT_ROW: u16 = 10;
 const LEGS_ROW: u16 = 11;
+const IMU_ROW: u16 = 12;
 const BOTTOM_ROW: u16 = 13;
 /// Columns of the grid: the leg's label is 4 wide, then one cell per joint.
 const LABEL_WIDTH: u16 = 4;
@@ -186,6 +187,61 @@ fn the_command_stands_against_what_the_gait_plans() {
     let buf = draw(&d, 80, 24);
     assert!(row(&buf, CMD_ROW).contains("X silent"));
     assert!(row(&buf, GAIT_ROW).contains("X silent"));
+}
+
+#[test]
+fn the_odometry_estimate_is_on_the_imu_line_with_its_status() {
+    // Without an estimator nothing is said about one.
+    let mut d = Dashboard::new();
+    d.on_imu(
+        &ImuSample {
+            status: imu_status::OK,
+            ..ImuSample::default()
+        },
+        S,
+    );
+    d.tick(S);
+    assert!(!row(&draw(&d, 80, 24), IMU_ROW).contains("odom"));
+
+    // Each status: ok and waiting plain, one source short a warning, silent critical.
+    for (status, name, colour) in [
+        (odometry_status::OK, " ok", Color::Reset),
+        (odometry_status::WAITING, " waiting", Color::Reset),
+        (odometry_status::LEGS_ONLY, "!legs_only", Color::Yellow),
+        (odometry_status::FEW_FEET, "!few_feet", Color::Yellow),
+        (odometry_status::STALE, "!stale", Color::Yellow),
+    ] {
+        let odometry = Odometry {
+            velocity_m_s: [0.071, -0.004],
+            yaw_rate_rad_s: -0.12,
+            status,
+            ..Odometry::default()
+        };
+        d.on_odometry(&odometry, S);
+        d.tick(S);
+        let buf = draw(&d, 80, 24);
+        let line = row(&buf, IMU_ROW);
+        assert!(line.contains("imu"), "{line}");
+        assert!(
+            line.contains(&format!("odom v +0.071 -0.004 yaw -0.12 {name}")),
+            "{line}"
+        );
+        let x = line.rfind(name.trim()).expect("status") as u16;
+        assert_eq!(fg(&buf, x, IMU_ROW), colour, "{name}: {line}");
+    }
+    // The estimate stops (the IMU goes on): critical.
+    d.on_imu(
+        &ImuSample {
+            status: imu_status::OK,
+            ..ImuSample::default()
+        },
+        2 * S,
+    );
+    d.tick(2 * S);
+    let buf = draw(&d, 80, 24);
+    let line = row(&buf, IMU_ROW);
+    let x = line.find("Xsilent").unwrap_or_else(|| panic!("{line}")) as u16;
+    assert_eq!(fg(&buf, x, IMU_ROW), Color::Red);
 }
 
 #[test]
