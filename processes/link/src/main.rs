@@ -1,8 +1,9 @@
 //! hexapod-link binary, a thin shell: it parses the arguments, builds the allow-lists and the
 //! Zenoh session, runs iceoryx2's link over upstream's tunnel (wrapped one-way per service,
 //! [`hexapod_link::directional`]) and the latency probe ([`hexapod_link::probe`]) in one WaitSet
-//! loop. Wake-ups: the carrier's (data or offers from the peer: propagate), a short interval
-//! (propagate what this host published: the tunnel has no listener on local services), a
+//! loop. Wake-ups: the carrier's (data or offers from the peer: propagate), this host's outbound
+//! services' own events (propagate at once), an interval (propagate what wildcard-named services
+//! published, e.g. the diagnostics: the tunnel has no listener on local services), a
 //! slower one (discover: list the local services, match the peer's offers, open and close
 //! bridges; a directory scan, kept off the per-message path), the probe's interval.
 
@@ -54,8 +55,14 @@ struct Args {
     /// port on every interface]. Repeatable.
     #[arg(long, value_name = "ENDPOINT")]
     listen: Vec<String>,
-    /// A Zenoh endpoint to connect to, e.g. tcp/192.168.7.2:7447. Repeatable.
-    #[arg(long, value_name = "ENDPOINT")]
+    /// A Zenoh endpoint to connect to, e.g. tcp/192.168.7.2:7447 (the robot's link listens on
+    /// 7447 in robot.toml). Repeatable, or comma-separated in the environment variable.
+    #[arg(
+        long,
+        value_name = "ENDPOINT",
+        env = "HEXAPOD_LINK_CONNECT",
+        value_delimiter = ','
+    )]
     connect: Vec<String>,
     /// Turn multicast scouting off (then `--connect` says where the peer is).
     #[arg(long)]
@@ -117,6 +124,23 @@ fn main() -> Result<()> {
     let wake = link
         .listener()
         .map_err(|e| anyhow!("cannot create the link's wake listener: {e:?}"))?;
+    // The tunnel hears the peer (the carrier's wake) but not this host's publishers: listen on
+    // the event service of every outbound service named without a wildcard, so a local sample
+    // leaves at once (as upstream's CLI does with --listener); the interval covers the rest.
+    let mut local_wakes = Vec::new();
+    for name in lists.outbound.iter().filter(|p| !p.contains(['*', '?'])) {
+        let service = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        let listener = link
+            .node()
+            .service_builder(&service)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow!("cannot open the event service {name}: {e:?}"))?
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("cannot listen on {name}: {e:?}"))?;
+        local_wakes.push(listener);
+    }
 
     // The probe: the laptop sends and reads echoes, the robot echoes.
     let (probe_pub, echo_sub, probe_sub, echo_pub) = match args.role {
@@ -141,6 +165,14 @@ fn main() -> Result<()> {
     let wake_guard = waitset
         .attach_notification(&wake)
         .map_err(|e| anyhow!("cannot attach the link's wake: {e:?}"))?;
+    let mut local_guards = Vec::new();
+    for l in &local_wakes {
+        local_guards.push(
+            waitset
+                .attach_notification(l)
+                .map_err(|e| anyhow!("cannot attach a local listener: {e:?}"))?,
+        );
+    }
     let propagate_tick = waitset
         .attach_interval(Duration::from_millis(args.propagate_ms))
         .map_err(|e| anyhow!("cannot attach the propagation interval: {e:?}"))?;
@@ -199,6 +231,11 @@ fn main() -> Result<()> {
         if id.has_event_from(&wake_guard) {
             // Drain the wake so it does not fire again for what is handled now.
             let _ = wake.try_wait(|_| {});
+        }
+        for (g, l) in local_guards.iter().zip(&local_wakes) {
+            if id.has_event_from(g) {
+                let _ = l.try_wait(|_| {});
+            }
         }
         if id.has_event_from(&discover_tick)
             && let Err(e) = link.discover()
