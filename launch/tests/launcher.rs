@@ -635,6 +635,7 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
         "hexapod-imu run --bus /dev/i2c-2",
         "hexapod-servo-bus run --port /dev/ttyS1 --transport arbotix --baud 115200",
         "hexapod-record -o /var/log/hexapod/",
+        "hexapod-link --role robot --listen tcp/0.0.0.0:7447",
     ] {
         assert!(
             bone.contains(want),
@@ -643,6 +644,15 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
     }
     assert!(!bone.contains("sim-plant"), "{bone}");
     assert!(!bone.contains("hexapod-top"), "{bone}");
+
+    // The laptop next to the robot: its link, the live view and the console; no control chain.
+    let laptop = dry("laptop.toml", &[]);
+    for want in ["hexapod-link --role laptop", "hexapod-live --bind", "hexapod-top --teleop"] {
+        assert!(laptop.contains(want), "laptop.toml lacks `{want}`:\n{laptop}");
+    }
+    for unwanted in ["hexapod-gait", "hexapod-ik", "sim-plant", "servo-bus"] {
+        assert!(!laptop.contains(unwanted), "{laptop}");
+    }
 
     // The robot teleop set: the same hardware, the console instead of the XBee remote.
     let bone_teleop = dry("beaglebone-teleop.toml", &[]);
