@@ -52,6 +52,9 @@ pub struct HarnessConfig {
     /// process's default, `hexapod-gait` without `--no-closed-loop`); the estimate is made
     /// either way.
     pub closed_loop: bool,
+    /// The gait's tuning, when not its default (its `rate_hz` and `closed_loop.enabled` are
+    /// this config's all the same).
+    pub gait: Option<GaitConfig>,
 }
 
 impl Default for HarnessConfig {
@@ -60,6 +63,7 @@ impl Default for HarnessConfig {
             rate_hz: 50.0,
             plant: PlantConfig::default(),
             closed_loop: GaitConfig::default().closed_loop.enabled,
+            gait: None,
         }
     }
 }
@@ -133,7 +137,7 @@ impl ClosedLoop {
     pub fn new(desc: &RobotDescription, config: &HarnessConfig) -> Result<Self, HarnessError> {
         let mut gait_config = GaitConfig {
             rate_hz: config.rate_hz,
-            ..GaitConfig::default()
+            ..config.gait.clone().unwrap_or_default()
         };
         gait_config.closed_loop.enabled = config.closed_loop;
         let gait = Gait::new(desc, gait_config).map_err(|e| HarnessError::Gait(e.to_string()))?;
@@ -314,7 +318,9 @@ pub fn run_scenario(
         trace.commands.push(cmd);
         trace.imu.push(imu.unwrap_or_default());
         trace.feet.push(feet);
-        trace.odometry.push(lp.odometry().copied().unwrap_or_default());
+        trace
+            .odometry
+            .push(lp.odometry().copied().unwrap_or_default());
         trace.joints.push(joints);
         trace.servo.push(lp.plant().servo_states());
         trace.truth.push(truth);

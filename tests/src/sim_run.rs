@@ -112,6 +112,26 @@ pub fn run_sim_with(
     run_set_with("launch/sim.toml", scenario, tag, cap_s, limit, during)
 }
 
+/// [`run_sim`] with more arguments for the launcher (e.g. `--set` to change one process's
+/// arguments: `["--set", "gait.args=--rate 50 --no-closed-loop"]`).
+pub fn run_sim_args(
+    scenario: &Path,
+    tag: &str,
+    cap_s: f64,
+    limit: Duration,
+    launcher_args: &[&str],
+) -> Result<SimRun> {
+    run_set_args(
+        "launch/sim.toml",
+        scenario,
+        tag,
+        cap_s,
+        limit,
+        launcher_args,
+        |_, _| {},
+    )
+}
+
 /// [`run_sim_with`] for another process set of the workspace's `launch/` folder (`set` relative
 /// to the workspace root, e.g. `launch/sim-wire.toml`) that takes a `scenario` variable.
 pub fn run_set_with(
@@ -120,6 +140,19 @@ pub fn run_set_with(
     tag: &str,
     cap_s: f64,
     limit: Duration,
+    during: impl FnMut(Duration, &str),
+) -> Result<SimRun> {
+    run_set_args(set, scenario, tag, cap_s, limit, &[], during)
+}
+
+/// [`run_set_with`] with more arguments for the launcher.
+pub fn run_set_args(
+    set: &str,
+    scenario: &Path,
+    tag: &str,
+    cap_s: f64,
+    limit: Duration,
+    launcher_args: &[&str],
     mut during: impl FnMut(Duration, &str),
 ) -> Result<SimRun> {
     let bin = find_binaries()?;
@@ -147,6 +180,7 @@ pub fn run_set_with(
         .arg(&logs)
         .arg("--domain")
         .arg(domain.name())
+        .args(launcher_args)
         .env_remove("HEXAPOD_DOMAIN")
         .stdin(Stdio::null())
         .stdout(Stdio::from(out))

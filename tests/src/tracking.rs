@@ -5,7 +5,9 @@
 //! [`CASE_COMMAND_S`] and measures over the steady part ([`STEADY_FROM_S`] after the command
 //! started, to its end) what the body did in the world: its mean velocity in its own frame (the
 //! world displacement of every tick turned into the body's frame of that tick, so a curve is
-//! measured along itself), its turn, and for straight commands its heading drift. [`grid`] is
+//! measured along itself), its turn, and for straight commands its heading drift; each as the
+//! least-squares slope over the steady part (the body sways and its heading wobbles by about
+//! a degree within each stride, which two end points alone would take for drift). [`grid`] is
 //! the set of commands; [`Tracking`] the figures of one, with the bounds in
 //! [`Tracking::within_bounds`].
 
@@ -97,8 +99,8 @@ pub fn grid() -> Vec<Case> {
         (0.05, 0.0, -0.3),
         (0.08, 45.0, 0.2),
         (0.08, -135.0, -0.2),
-        (0.03, 90.0, 0.5),
-        (0.10, 0.0, 0.3),
+        (0.03, 90.0, 0.4),
+        (0.10, 0.0, 0.2),
     ] {
         cases.push(Case::walk(speed, heading, yaw));
     }
@@ -114,6 +116,12 @@ pub struct Tracking {
     pub velocity_m_s: [f64; 2],
     /// Its mean yaw rate, rad/s.
     pub yaw_rate_rad_s: f64,
+    /// The gait's estimate of that velocity (its published odometry), m/s.
+    pub estimated_velocity_m_s: [f64; 2],
+    /// The gait's estimate of that yaw rate, rad/s.
+    pub estimated_yaw_rate_rad_s: f64,
+    /// The yaw rate of the legs' heading alone (before the fusion with the IMU), rad/s.
+    pub leg_yaw_rate_rad_s: f64,
     /// The body's heading change over the steady part, scaled to 10 s, degrees.
     pub drift_deg_per_10s: f64,
     /// Whether the body fell.
@@ -138,6 +146,27 @@ impl Tracking {
         } else {
             1.0
         }
+    }
+
+    /// The gait's estimate of the speed over the commanded speed (1 for a turn on the spot).
+    pub fn estimated_speed_ratio(&self) -> f64 {
+        let want = self.case.speed_m_s();
+        if want > 0.0 {
+            self.estimated_velocity_m_s[0].hypot(self.estimated_velocity_m_s[1]) / want
+        } else {
+            1.0
+        }
+    }
+
+    /// How far the gait's estimate of the speed is from the truth, as a fraction of the truth
+    /// (0 for a turn on the spot).
+    pub fn estimate_error(&self) -> f64 {
+        let truth = self.velocity_m_s[0].hypot(self.velocity_m_s[1]);
+        if self.case.speed_m_s() == 0.0 || truth == 0.0 {
+            return 0.0;
+        }
+        let e = self.estimated_velocity_m_s;
+        (e[0] - self.velocity_m_s[0]).hypot(e[1] - self.velocity_m_s[1]) / truth
     }
 
     /// The angle between the achieved and the commanded direction, degrees (0 without one).
@@ -206,17 +235,37 @@ impl Tracking {
             100.0
         };
         format!(
-            "{:<32} plan {plan_v:5.1} % {plan_w:5.1} % {:?} speed {:6.1} %  dir {:+5.1} deg  yaw {:6.1} %  drift {:+5.2} deg/10s{}",
+            "{:<32} plan {plan_v:5.1} % {plan_w:5.1} % {:?} est {:6.1} % (err {:4.1} %) speed {:6.1} %  dir {:+5.1} deg  yaw {:6.1} %  drift {:+5.2} deg/10s (legs {:+5.2}){}",
             self.case.label(),
             self.limited_ticks,
+            100.0 * self.estimated_speed_ratio(),
+            100.0 * self.estimate_error(),
             100.0 * self.speed_ratio(),
             self.direction_error_deg(),
             100.0 * self.yaw_ratio(),
             self.drift_deg_per_10s,
+            (self.leg_yaw_rate_rad_s - self.yaw_rate_rad_s).to_degrees() * 10.0,
             self.within_bounds()
                 .map_or(String::new(), |w| format!("  [{w}]"))
         )
     }
+}
+
+/// The least-squares slope of `f` of the samples over their time.
+fn slope(samples: &[(f64, [f64; 2], f64)], f: impl Fn(&(f64, [f64; 2], f64)) -> f64) -> f64 {
+    let n = samples.len() as f64;
+    if n < 2.0 {
+        return 0.0;
+    }
+    let (mt, my) = samples
+        .iter()
+        .fold((0.0, 0.0), |(a, b), s| (a + s.0 / n, b + f(s) / n));
+    let (mut sty, mut stt) = (0.0, 0.0);
+    for s in samples {
+        sty += (s.0 - mt) * (f(s) - my);
+        stt += (s.0 - mt) * (s.0 - mt);
+    }
+    if stt > 0.0 { sty / stt } else { 0.0 }
 }
 
 fn wrap(a: f64) -> f64 {
@@ -239,7 +288,14 @@ pub fn run_case(
     let cmd = case.command();
     let (mut fell, mut worst) = (false, 0u8);
     let mut prev: Option<hexapod_types::BodyTruth> = None;
-    let (mut sum_body, mut turned, mut ticks) = ([0.0f64; 2], 0.0f64, 0usize);
+    // the body-frame path and the unwrapped heading over the steady part, tick by tick
+    let (mut path, mut heading) = ([0.0f64; 2], 0.0f64);
+    let mut samples: Vec<(f64, [f64; 2], f64)> = Vec::new();
+    // the same of the gait's own estimate (its odometry frame)
+    let (mut est_path, mut est_heading, mut leg_heading) = ([0.0f64; 2], 0.0f64, 0.0f64);
+    let mut leg_samples: Vec<(f64, [f64; 2], f64)> = Vec::new();
+    let mut est_samples: Vec<(f64, [f64; 2], f64)> = Vec::new();
+    let mut prev_odo: Option<hexapod_types::Odometry> = None;
     let mut limited = [0usize; 3];
     let mut stats_from = *lp.gait().stats();
     for k in 0..end {
@@ -272,14 +328,38 @@ pub fn run_case(
             let dyaw = wrap(truth.rpy_rad[2] - p.rpy_rad[2]);
             let yaw = p.rpy_rad[2] + 0.5 * dyaw;
             let (s, c) = yaw.sin_cos();
-            sum_body[0] += c * d[0] + s * d[1];
-            sum_body[1] += -s * d[0] + c * d[1];
-            turned += dyaw;
-            ticks += 1;
+            path[0] += c * d[0] + s * d[1];
+            path[1] += -s * d[0] + c * d[1];
+            heading += dyaw;
+            samples.push((k as f64 * period, path, heading));
         }
+        let odo = lp.odometry().copied();
+        if k >= steady_from
+            && let (Some(o), Some(p)) = (odo, prev_odo)
+        {
+            let d = [
+                o.position_m[0] - p.position_m[0],
+                o.position_m[1] - p.position_m[1],
+            ];
+            let (s, c) = p.yaw_rad.sin_cos();
+            est_path[0] += c * d[0] + s * d[1];
+            est_path[1] += -s * d[0] + c * d[1];
+            est_heading += wrap(o.yaw_rad - p.yaw_rad);
+            leg_heading += wrap(o.leg_yaw_rad - p.leg_yaw_rad);
+            est_samples.push((k as f64 * period, est_path, est_heading));
+            leg_samples.push((k as f64 * period, est_path, leg_heading));
+        }
+        prev_odo = odo;
         prev = Some(truth);
     }
-    let t = ticks as f64 * period;
+    // least-squares slopes: the body sways and its heading wobbles within each stride (by
+    // about a degree at a tripod's change), which the end points alone would take for drift
+    let velocity = [slope(&samples, |s| s.1[0]), slope(&samples, |s| s.1[1])];
+    let yaw_rate = slope(&samples, |s| s.2);
+    let est_velocity = [
+        slope(&est_samples, |s| s.1[0]),
+        slope(&est_samples, |s| s.1[1]),
+    ];
     let stats = lp.gait().stats();
     let planned_t = (end - steady_from) as f64 * period;
     Ok(Tracking {
@@ -287,9 +367,12 @@ pub fn run_case(
         planned_yaw_rate_rad_s: (stats.moved_turn_rad - stats_from.moved_turn_rad) / planned_t,
         limited_ticks: limited,
         case,
-        velocity_m_s: [sum_body[0] / t, sum_body[1] / t],
-        yaw_rate_rad_s: turned / t,
-        drift_deg_per_10s: turned.to_degrees() * 10.0 / t,
+        velocity_m_s: velocity,
+        estimated_velocity_m_s: est_velocity,
+        estimated_yaw_rate_rad_s: slope(&est_samples, |s| s.2),
+        leg_yaw_rate_rad_s: slope(&leg_samples, |s| s.2),
+        yaw_rate_rad_s: yaw_rate,
+        drift_deg_per_10s: yaw_rate.to_degrees() * 10.0,
         fell,
         worst_leg_status: worst,
     })

@@ -13,17 +13,24 @@
 //!   ([`hexapod_gait::GaitCore`]) as events, stamped with the recording's times (a message's
 //!   publish stamp as its arrival, a foot target's stamp as its tick), so the core's own
 //!   stale-command, IMU-age and origin rules decide what the library computes: nothing of them is
-//!   copied here. It gives the recorded foot targets and their origins exactly. The IMU sample
-//!   the process used is not stamped into its output: the replay gives the core the newest
-//!   sample published before the tick and, when that does not reproduce the output (it arrived
-//!   in the same instant as the tick and was read after it), the one before. Only the balancing
-//!   modes read the IMU.
+//!   copied here. It gives the recorded foot targets and their origins exactly. The gait's
+//!   closed loop stands on the servo states and the IMU sample it took in at each tick; its
+//!   published estimate (`hexapod/gait/odometry`, one per foot target, the same seq) names them
+//!   by their stamps, so the replay hands the core exactly those (servo states that arrived
+//!   while the tick ran wait for the next one). Without an estimate (a recording from before
+//!   it) the replay gives the newest sample published before the tick and, when that does not
+//!   reproduce the output (it arrived in the same instant as the tick and was read after it),
+//!   the one before; the balancing modes try older ones too.
 //! - The in-process chain (the harness's `ClosedLoop`: the same gait core, IK and the plant in
 //!   lockstep) on those recorded input events: every joint target equal to the recorded one, bit
 //!   for bit.
 //! - The harness's closed loop with its own plant's IMU, on the command sequence the core ran
-//!   (the recorded commands after its stale-command rule): the
-//!   joint targets equal the recorded ones exactly while no balancing mode reads the IMU. While
+//!   (the recorded commands after its stale-command rule), against a second run of the set with
+//!   the gait open-loop (`--no-closed-loop`): the
+//!   joint targets equal the recorded ones exactly while no balancing mode reads the IMU. (With
+//!   the gait's closed loop on, what the plant measures feeds back into the targets, and the
+//!   process plant's readings come on its own 100 Hz clock while the harness's come at the
+//!   ticks: the first three checks show the closed loop itself reproduced exactly.) While
 //!   balancing, the harness's plant gives the gait the attitude of exactly the tick, the plant
 //!   process its newest sample on its own 100 Hz clock: as old as measured in the run (typically
 //!   up to 20 ms, more on a loaded machine), plus up to one period for the plant process
@@ -48,11 +55,11 @@ use hexapod_gait::{Event, Gait, GaitConfig, GaitCore, IMU_TIMEOUT_NS};
 use hexapod_ik::{IkCore, IkOptions};
 use hexapod_recorder::{AnyMessage, Recording};
 use hexapod_remote::scenario::Scenario;
-use hexapod_tests::sim_run::{SimRun, run_sim, workspace_root};
+use hexapod_tests::sim_run::{SimRun, run_sim, run_sim_args, workspace_root};
 use hexapod_tests::{ClosedLoop, HarnessConfig};
 use hexapod_types::{
-    FootTargets, GaitMode, Header, ImuSample, JointTargets, MotionCommand, RobotDescription,
-    ServoStates, SimControl, motion_flags,
+    FootTargets, GaitMode, Header, ImuSample, JointTargets, MotionCommand, Odometry,
+    RobotDescription, ServoStates, SimControl, motion_flags, odometry_flags,
 };
 
 fn smoke_path() -> std::path::PathBuf {
@@ -61,10 +68,32 @@ fn smoke_path() -> std::path::PathBuf {
 
 fn run() -> &'static SimRun {
     static RUN: OnceLock<Result<SimRun, String>> = OnceLock::new();
-    match RUN.get_or_init(|| {
+    checked(RUN.get_or_init(|| {
         run_sim(&smoke_path(), "equiv", 30.0, Duration::from_secs(150))
             .map_err(|e| format!("{e:#}"))
-    }) {
+    }))
+}
+
+/// The same set with the gait open-loop (`hexapod-gait --no-closed-loop`): the harness's own
+/// plant can reproduce the processes exactly only where nothing it measures feeds back into the
+/// targets (the process plant's readings come on its own 100 Hz clock, the harness's at the
+/// ticks), so the closed-loop-harness comparison runs on this one.
+fn run_open_loop() -> &'static SimRun {
+    static RUN: OnceLock<Result<SimRun, String>> = OnceLock::new();
+    checked(RUN.get_or_init(|| {
+        run_sim_args(
+            &smoke_path(),
+            "equivopen",
+            30.0,
+            Duration::from_secs(150),
+            &["--set", "gait.args=--rate 50 --no-closed-loop"],
+        )
+        .map_err(|e| format!("{e:#}"))
+    }))
+}
+
+fn checked(run: &Result<SimRun, String>) -> &SimRun {
+    match run {
         Ok(r) => {
             assert_eq!(r.status.code(), Some(0), "launcher output:\n{}", r.output);
             r
@@ -150,6 +179,25 @@ fn joint_stamps(rec: &Recording) -> Vec<u64> {
         .collect();
     v.sort_unstable();
     v
+}
+
+/// The gait's published estimates by seq (one per foot target, published right after it, so
+/// the same seq: both publishers count the same ticks).
+fn odometry(rec: &Recording) -> BTreeMap<u64, Odometry> {
+    rec.messages
+        .iter()
+        .filter_map(|m| match m.message {
+            AnyMessage::Odometry(o) => Some((o.header.seq, o)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Whether the gait process ran its closed loop (its estimates say so).
+fn ran_closed_loop(rec: &Recording) -> bool {
+    odometry(rec)
+        .values()
+        .any(|o| o.flags & odometry_flags::CLOSED_LOOP != 0)
 }
 
 fn servo_states(rec: &Recording) -> Vec<ServoStates> {
@@ -292,7 +340,13 @@ fn replay_gait(
     let mut servos_fed = 0;
     let joints = joint_stamps(rec);
     let mut joints_fed = 0;
-    let gait = Gait::new(desc, GaitConfig::at_rate(50.0)).map_err(|e| e.to_string())?;
+    // the estimates say which servo states and IMU sample each tick took in (its closed loop
+    // stands on them), and whether the process ran the closed loop at all
+    let estimates = odometry(rec);
+    let mut imu_taken = 0u64;
+    let mut config = GaitConfig::at_rate(50.0);
+    config.closed_loop.enabled = ran_closed_loop(rec);
+    let gait = Gait::new(desc, config).map_err(|e| e.to_string())?;
     let mut core = GaitCore::new(gait);
     let pre_roll = pre_roll_ticks(feet, core.period_ns());
     for &t in &pre_roll {
@@ -319,8 +373,15 @@ fn replay_gait(
                 command: c,
                 received_ns: c.header.stamp_ns,
             });
-        // the servo states published since the previous tick, as they arrived
-        let n = servos.partition_point(|s| s.header.stamp_ns <= now_ns);
+        // the servo states published since the previous tick, as they arrived: up to the ones
+        // the tick's estimate took in (later ones came while the tick ran)
+        let estimate = estimates.get(&f.header.seq);
+        let upto = estimate
+            .map(|o| o.servo_stamp_ns)
+            .filter(|t| *t > 0)
+            .unwrap_or(now_ns)
+            .min(now_ns);
+        let n = servos.partition_point(|s| s.header.stamp_ns <= upto);
         let states: Vec<Event> = servos[servos_fed.min(n)..n]
             .iter()
             .map(|s| Event::ServoStates {
@@ -335,7 +396,20 @@ fn replay_gait(
             received_ns: now_ns,
         });
         joints_fed = n;
-        let cands = imu_candidates(&imu, now_ns);
+        // the IMU sample the estimate took in first (a new one when its stamp moved on, else
+        // none new), then the newest ones back to the age limit
+        let mut cands = imu_candidates(&imu, now_ns);
+        if let Some(o) = estimate {
+            let taken = if o.imu_stamp_ns != imu_taken {
+                imu.iter()
+                    .find(|s| s.header.stamp_ns == o.imu_stamp_ns)
+                    .copied()
+            } else {
+                None
+            };
+            cands.insert(0, taken);
+            imu_taken = o.imu_stamp_ns;
+        }
         let mut hit = None;
         for (i, cand) in cands.iter().enumerate() {
             let events: Vec<Event> = states
@@ -359,7 +433,8 @@ fn replay_gait(
                 hit = Some((i, c, events, ran, used));
                 break;
             }
-            // outside the balancing modes the IMU is not read: one try is the answer
+            // outside the balancing modes only the closed loop reads the IMU, and the estimate
+            // said which sample: one try is the answer
             if !matches!(
                 c.gait().mode(),
                 GaitMode::BalanceStand | GaitMode::BalanceWalk
@@ -390,6 +465,12 @@ fn replay_gait(
         ) {
             out.balancing += 1;
         }
+        // (with the estimates, candidate 0 is the sample they name, 1 the newest)
+        let i = if estimate.is_some() {
+            i.saturating_sub(1)
+        } else {
+            i
+        };
         out.older_imu += usize::from(i > 0);
         out.deepest = out.deepest.max(i);
         out.inputs.push(events);
@@ -433,7 +514,11 @@ fn in_process_chain_on_the_recorded_inputs_gives_every_recorded_joint_target_exa
     contiguous(&feet);
     let joints = joints(&r.recording);
     let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
-    let mut lp = ClosedLoop::new(&desc, &HarnessConfig::default()).expect("loop");
+    let mut lp = ClosedLoop::new(
+        &desc,
+        &HarnessConfig::with_closed_loop(ran_closed_loop(&r.recording)),
+    )
+    .expect("loop");
     for &t in &replay.pre_roll {
         lp.tick_with([], t);
     }
@@ -459,7 +544,8 @@ fn in_process_chain_on_the_recorded_inputs_gives_every_recorded_joint_target_exa
 
 #[test]
 fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
-    let r = run();
+    let r = run_open_loop();
+    assert!(!ran_closed_loop(&r.recording), "the gait ran open-loop");
     let desc = RobotDescription::phantomx();
     let feet = feet(&r.recording);
     contiguous(&feet);
@@ -475,7 +561,7 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
             _ => None,
         })
         .collect();
-    let mut lp = ClosedLoop::new(&desc, &HarnessConfig::default()).expect("loop");
+    let mut lp = ClosedLoop::new(&desc, &HarnessConfig::with_closed_loop(false)).expect("loop");
     for _ in &replay.pre_roll {
         lp.step(&MotionCommand::stop());
     }

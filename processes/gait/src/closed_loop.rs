@@ -1,43 +1,57 @@
-//! Closed-loop body velocity and heading: the command the planner is asked for, corrected so that
-//! what the body achieves (the [`crate::odometry`] estimate) follows what was commanded.
+//! Closed-loop yaw rate and heading (and, switched on, body velocity): the command the planner
+//! is asked for, corrected so that what the body achieves (the [`crate::odometry`] estimate)
+//! follows what was commanded.
 //!
-//! Why: open loop, the body falls short or overshoots by a few percent up to 16 % (servo lag,
-//! and the AX-12A's compliance under load: a servo sags about 18 ticks at 55 % load) and its
-//! heading drifts by up to 4 degrees per 10 s on diagonal walks (measured over the grid of
-//! `tests/tests/closed_loop.rs`, figures in the crate's README).
+//! Why: open loop, the body turns 4 to 11 % short of the commanded yaw rate and its heading
+//! drifts by up to 3.6 degrees per 10 s on straight walks (servo lag, and the AX-12A's
+//! compliance under load: a servo sags about 18 ticks at 55 % load); its speed is off by up to
+//! 13 % (measured over the grid of `tests/tests/closed_loop.rs`, figures in the crate's README).
 //!
 //! What it does, per control tick ([`Corrector::command`]):
-//! - **Reference**: the command as the gait can follow it ([`crate::Gait::followable`]: its speed,
-//!   yaw and foot-speed caps), ramped at the gait's own acceleration limits, so the start of a
-//!   walk (which the planner ramps too) is not counted as a shortfall.
+//! - **Reference**: the command as the gait can follow it ([`crate::Gait::followable`]: its
+//!   speed, yaw and foot-speed caps), ramped at the gait's own acceleration limits, and compared
+//!   with the estimate [`ClosedLoopConfig::reference_delay_periods`] later (the servos' lag), so
+//!   the start of a walk, which the planner ramps too, is not taken for a shortfall. A period in
+//!   which the planner slowed or halted the body counts in the reference at the fraction it
+//!   made ([`Corrector::after_step`]): its slowing is a safety rule, not a shortfall to make up.
 //! - **Tracking error**, integrated from displacements rather than differenced velocities (one
 //!   reading's velocity is noisy by the servo ticks' quantisation, displacements telescope):
-//!   `e_v = e_v + v_ref dt - dx` and `e_psi = e_psi + w_ref dt - dpsi`, in the body frame and
-//!   not turned with the body: the integral of the body-frame velocity error, so a constant
-//!   shortfall is corrected to zero in a turn too (a position error turned with the body would
-//!   leave a velocity error of `w x e` there). A tick without new servo states measures
-//!   nothing; its reference motion waits for the next reading, which covers both periods.
-//! - **Correction**: `dv = e_v / tau_v`, `dw = e_psi / tau_psi` (a proportional law on the
-//!   integrated error: an integral law on the velocity error, so a constant shortfall ratio is
-//!   corrected to zero velocity error). The planner is asked for the command plus the
-//!   correction (the command exactly, bit for bit, while the correction is zero); everything it
-//!   does with that (its caps and their flag, acceleration limits, workspace,
-//!   lift quota, slowing and halting, the goal slew limits, the stale-command stop, the holds)
-//!   stays as it was: the correction only changes what velocity and yaw rate it is asked for.
+//!   `e_psi = e_psi + w_ref dt - dpsi` and `e_v = e_v + v_ref dt - dx`, in the body frame and
+//!   not turned with the body: the integral of the body-frame error, so a constant shortfall is
+//!   corrected to zero in a turn too (a position error turned with the body would leave `w x e`).
+//!   A tick without new servo states measures no translation; its reference waits for the next
+//!   reading, which covers both periods.
+//! - **Correction**: `dw = e_psi / tau_psi`, `dv = e_v / tau_v` (a proportional law on the
+//!   integrated error, an integral law on the rate error: a constant shortfall ratio is
+//!   corrected to zero rate error). The planner is asked for the command plus the correction
+//!   (the command exactly, bit for bit, while the correction is zero); everything it does with
+//!   that (its caps and their flag, acceleration limits, workspace, lift quota, slowing and
+//!   halting, the goal slew limits, the stale-command stop, the holds) stays as it was: the
+//!   correction only changes what velocity and yaw rate it is asked for.
 //! - **Heading hold**: while the yaw command is zero the yaw reference is zero, so `e_psi` is the
 //!   heading lost since the yaw command became zero (it is cleared at that moment: the body
 //!   holds the heading it has when the stick comes back), and `dw` turns the body back to it.
+//!   The heading is the IMU's in all but name ([`crate::odometry`]: the legs' heading drifts
+//!   with the feet's slides), so the hold holds against what the gyro sees.
+//! - **The velocity** is corrected only with [`ClosedLoopConfig::correct_velocity`] (off by
+//!   default): against the simulator's ground truth the leg odometry's speed errs by 4 % on
+//!   average and up to 13 % (the sim's stance feet slide, which no leg can measure), more than
+//!   the open loop's speed error (4 % on average), and correcting by it made the speed worse on
+//!   average (5.3 % against 4.1 %, worst 25 % against 13.5 %) and pushed the fastest diagonal
+//!   walks over what the legs can step, into the planner's slowing.
 //! - **Bounds**: `|dv| <= fraction |v_ref| + max_velocity_correction_m_s` and
-//!   `|dw| <= fraction |w_ref| + max_yaw_correction_rad_s` (defaults 25 %, 5 mm/s, 0.05 rad/s).
-//!   The open loop's worst shortfall over the grid is 16 %; a quarter leaves room for that and
-//!   a margin, while an estimate gone wrong (a frozen servo reading, feet slipping together)
-//!   can change the speed by no more than a quarter of what was commanded (and the heading hold
-//!   turn the body at no more than 3 degrees per second) before the operator sees it.
-//! - **Anti-windup**: the error is clamped so its correction stays at the bound; it is not
-//!   integrated while the planner slowed or halted the body (and for
-//!   [`ClosedLoopConfig::freeze_periods`] after: the estimate lags the plan by the servos'
-//!   response), while the correction ran into the gait's caps, or while the estimate did not
-//!   measure (too few feet, no new servo states).
+//!   `|dw| <= fraction |w_ref| + max_yaw_correction_rad_s` (15 %, 5 mm/s, 0.05 rad/s). The open
+//!   loop's shortfalls over the grid are up to 11 % in yaw rate and 13.5 % in speed: 15 % covers
+//!   them, while an estimate gone wrong (a frozen servo reading, feet slipping together) changes
+//!   the motion by no more than that (and the heading hold turns the body at no more than 3
+//!   degrees per second) before the operator sees it; 25 % pushed the fastest diagonal walks into
+//!   the planner's slowing.
+//! - **Anti-windup**: the error is clamped so its correction stays at the bound; where the
+//!   gait's caps cut the corrected command, the error is set back to what got through
+//!   (back-calculation), so it neither grows against the caps nor has to unwind after them;
+//!   while the planner slows the body the correction backs off by the fraction it made (the
+//!   heading hold keeps its error: slowing is no reason to lose the heading); a reading on too
+//!   few feet integrates nothing.
 //! - **Reset** (nothing kept): on stop, sit, a non-finite command, released sticks, a mode
 //!   change, balancing in place, while a taken-up pose settles, and on the core's holds,
 //!   take-ups and rewinds ([`Corrector::reset`]).
@@ -57,6 +71,11 @@ const DELAY_MAX: usize = 15;
 pub struct ClosedLoopConfig {
     /// Whether the command is corrected (the estimate is made and published either way).
     pub enabled: bool,
+    /// Whether the velocity is corrected too, not only the yaw rate and the heading (off by
+    /// default: over the grid of `tests/tests/closed_loop.rs` the leg odometry's speed errs
+    /// against the sim's ground truth by more than the open loop's speed does, so correcting by
+    /// it made the speed worse on average; see the crate's README).
+    pub correct_velocity: bool,
     /// Time constant of the velocity correction, seconds (`dv = e_v / tau_v`).
     pub velocity_time_constant_s: f64,
     /// Time constant of the yaw-rate correction and the heading hold, seconds.
@@ -80,9 +99,10 @@ impl Default for ClosedLoopConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            velocity_time_constant_s: 0.5,
+            correct_velocity: false,
+            velocity_time_constant_s: 0.7,
             yaw_time_constant_s: 0.5,
-            max_correction_fraction: 0.25,
+            max_correction_fraction: 0.15,
             max_velocity_correction_m_s: 0.005,
             max_yaw_correction_rad_s: 0.05,
             reference_delay_periods: 2,
@@ -95,7 +115,7 @@ impl ClosedLoopConfig {
     /// The first field out of range, with what is wrong.
     pub fn invalid_field(&self) -> Option<(&'static str, String)> {
         let o = &self.odometry;
-        let checks: [(&'static str, f64, f64, f64); 11] = [
+        let checks: [(&'static str, f64, f64, f64); 10] = [
             (
                 "closed_loop.velocity_time_constant_s",
                 self.velocity_time_constant_s,
@@ -126,10 +146,19 @@ impl ClosedLoopConfig {
                 0.0,
                 1.0,
             ),
-            ("closed_loop.odometry.lift_off_m", o.lift_off_m, 0.0001, 0.02),
-            ("closed_loop.odometry.touch_down_m", o.touch_down_m, 0.0001, 0.02),
+            (
+                "closed_loop.odometry.lift_off_m",
+                o.lift_off_m,
+                0.0001,
+                0.02,
+            ),
+            (
+                "closed_loop.odometry.touch_down_m",
+                o.touch_down_m,
+                0.0001,
+                0.02,
+            ),
             ("closed_loop.odometry.slip_m", o.slip_m, 0.001, 0.1),
-            ("closed_loop.odometry.jump_m", o.jump_m, 0.0002, 0.05),
             (
                 "closed_loop.odometry.fusion_time_constant_s",
                 o.fusion_time_constant_s,
@@ -291,10 +320,12 @@ impl Corrector {
         // servo states measures no translation; the next reading covers both periods)
         match inc {
             Some(i) if i.measured => {
-                self.e_v = [
-                    self.e_v[0] + self.pending_v[0] - i.dx_m[0],
-                    self.e_v[1] + self.pending_v[1] - i.dx_m[1],
-                ];
+                if self.cfg.correct_velocity {
+                    self.e_v = [
+                        self.e_v[0] + self.pending_v[0] - i.dx_m[0],
+                        self.e_v[1] + self.pending_v[1] - i.dx_m[1],
+                    ];
+                }
                 self.pending_v = [0.0; 2];
             }
             // new states the legs could not measure by (too few feet): what they covered and
@@ -316,7 +347,8 @@ impl Corrector {
 
         // the correction, bounded, the error clamped to what the bound uses (anti-windup)
         let frac = self.cfg.max_correction_fraction;
-        let bound_v = frac * self.v_ref[0].hypot(self.v_ref[1]) + self.cfg.max_velocity_correction_m_s;
+        let bound_v =
+            frac * self.v_ref[0].hypot(self.v_ref[1]) + self.cfg.max_velocity_correction_m_s;
         let bound_w = frac * self.w_ref.abs() + self.cfg.max_yaw_correction_rad_s;
         let tau_v = self.cfg.velocity_time_constant_s;
         let tau_w = self.cfg.yaw_time_constant_s;
@@ -374,9 +406,24 @@ impl Corrector {
         let n = (self.cfg.reference_delay_periods as usize).min(DELAY_MAX);
         let slot = self.delay_at % (n + 1);
         let (v, w) = self.delay[slot];
-        let kv = if made_velocity.is_finite() { made_velocity.clamp(0.0, 1.0) } else { 1.0 };
-        let kw = if made_yaw.is_finite() { made_yaw.clamp(0.0, 1.0) } else { 1.0 };
+        let kv = if made_velocity.is_finite() {
+            made_velocity.clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let kw = if made_yaw.is_finite() {
+            made_yaw.clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         self.delay[slot] = ([v[0] * kv, v[1] * kv], w * kw);
+        // and the correction backs off by as much: at the edge of what the legs can step, more
+        // speed asked only makes the planner slow down further
+        // (the heading hold keeps what it holds: slowing is no reason to lose the heading)
+        self.e_v = [self.e_v[0] * kv, self.e_v[1] * kv];
+        if self.last_yaw_command != 0.0 {
+            self.e_yaw *= kw;
+        }
         self.delay_at = self.delay_at.wrapping_add(1);
         let dt = self.dt_s;
         let (v, w) = self.delay[self.delay_at % (n + 1)];
@@ -397,6 +444,14 @@ mod tests {
         Gait::new(&RobotDescription::phantomx(), GaitConfig::default()).expect("gait")
     }
 
+    /// The default tuning with the velocity corrected too (these tests are of both).
+    fn both() -> ClosedLoopConfig {
+        ClosedLoopConfig {
+            correct_velocity: true,
+            ..ClosedLoopConfig::default()
+        }
+    }
+
     fn walk(v: [f64; 2], w: f64) -> MotionCommand {
         MotionCommand {
             velocity_m_s: v,
@@ -415,7 +470,12 @@ mod tests {
     }
 
     /// One period: the command for `cmd`, the planner making all of it.
-    fn period(c: &mut Corrector, cmd: &MotionCommand, i: Option<&Increment>, g: &Gait) -> MotionCommand {
+    fn period(
+        c: &mut Corrector,
+        cmd: &MotionCommand,
+        i: Option<&Increment>,
+        g: &Gait,
+    ) -> MotionCommand {
         let asked = c.command(cmd, i, g);
         c.after_step(1.0, 1.0);
         asked
@@ -425,7 +485,7 @@ mod tests {
     /// the corrected command settles where the achieved motion is the command.
     fn run(ratio: [f64; 3], cmd: MotionCommand, ticks: usize) -> (Corrector, Gait, Vec<[f64; 3]>) {
         let mut g = gait();
-        let mut c = Corrector::new(ClosedLoopConfig::default());
+        let mut c = Corrector::new(both());
         let mut last: Option<Increment> = None;
         let mut achieved = Vec::new();
         for _ in 0..ticks {
@@ -466,7 +526,7 @@ mod tests {
     fn the_heading_is_held_while_the_yaw_command_is_zero() {
         // the body turns by itself at 0.01 rad/s while walking straight (a pull to one side)
         let mut g = gait();
-        let mut c = Corrector::new(ClosedLoopConfig::default());
+        let mut c = Corrector::new(both());
         let cmd = walk([0.05, 0.0], 0.0);
         let (mut last, mut heading) = (None::<Increment>, 0.0f64);
         for k in 0..1000 {
@@ -480,7 +540,11 @@ mod tests {
                 assert!(heading.abs() < 0.01, "tick {k}: heading {heading}");
             }
         }
-        assert!((c.correction().1 + 0.01).abs() < 0.002, "{:?}", c.correction());
+        assert!(
+            (c.correction().1 + 0.01).abs() < 0.002,
+            "{:?}",
+            c.correction()
+        );
     }
 
     #[test]
@@ -489,20 +553,24 @@ mod tests {
         let cmd = walk([0.08, 0.0], 0.0);
         let (c, _, _) = run([0.0, 0.0, 0.0], cmd, 300);
         let (dv, dw) = c.correction();
-        let bound = 0.25 * 0.08 + 0.005;
+        let d = ClosedLoopConfig::default();
+        let bound = d.max_correction_fraction * 0.08 + d.max_velocity_correction_m_s;
         assert!((dv[0] - bound).abs() < 1e-9, "{dv:?}");
         assert!(dw.abs() < 1e-12);
         assert_ne!(c.flags() & odometry_flags::SATURATED, 0);
         // the error held at what the bound needs: back on a good estimate, the correction
         // leaves the bound at once instead of unwinding a long integral
         let (e, _) = c.error();
-        assert!((e[0] - bound * 0.5).abs() < 1e-9, "{e:?}");
+        assert!(
+            (e[0] - bound * d.velocity_time_constant_s).abs() < 1e-9,
+            "{e:?}"
+        );
     }
 
     #[test]
     fn the_gaits_caps_stay_and_stop_the_integration() {
         let g = gait();
-        let mut c = Corrector::new(ClosedLoopConfig::default());
+        let mut c = Corrector::new(both());
         // far over the yaw cap on the spot, and the estimate says the body does not turn: the
         // cap lets no correction through, and the error stops growing against it
         let cmd = walk([0.0, 0.0], 3.0);
@@ -523,7 +591,7 @@ mod tests {
     #[test]
     fn stop_release_mode_change_and_disabled_pass_the_command_through_and_reset() {
         let g = gait();
-        let mut c = Corrector::new(ClosedLoopConfig::default());
+        let mut c = Corrector::new(both());
         let cmd = walk([0.05, 0.0], 0.0);
         for _ in 0..50 {
             period(&mut c, &cmd, Some(&inc([0.0; 2], 0.0)), &g);
@@ -554,7 +622,7 @@ mod tests {
         }
         let mut off = Corrector::new(ClosedLoopConfig {
             enabled: false,
-            ..ClosedLoopConfig::default()
+            ..both()
         });
         for _ in 0..50 {
             assert_eq!(off.command(&cmd, Some(&inc([0.0; 2], 0.0)), &g), cmd);
@@ -567,7 +635,7 @@ mod tests {
         let g = gait();
         let cfg = ClosedLoopConfig {
             reference_delay_periods: 0,
-            ..ClosedLoopConfig::default()
+            ..both()
         };
         let mut c = Corrector::new(cfg);
         let cmd = walk([0.05, 0.0], 0.0);
@@ -578,16 +646,17 @@ mod tests {
         c.command(&cmd, Some(&still), &g);
         let e0 = c.error().0[0];
         assert!((e0 - 0.008 * 0.02).abs() < 1e-12, "{e0}");
-        // the planner halts the body in this period: its reference is nothing
+        // the planner halts the body in this period: its reference is nothing, and the
+        // correction backs off all the way
         let mut halted = c.clone();
         halted.after_step(0.0, 0.0);
         halted.command(&cmd, Some(&still), &g);
-        assert_eq!(halted.error().0[0], e0);
-        // slowed to half: half of it
+        assert_eq!(halted.error().0[0], 0.0);
+        // slowed to half: half of it, on half the error
         let mut half = c.clone();
         half.after_step(0.5, 0.5);
         half.command(&cmd, Some(&still), &g);
-        assert!((half.error().0[0] - e0 - 0.5 * 0.016 * 0.02).abs() < 1e-12);
+        assert!((half.error().0[0] - 0.5 * e0 - 0.5 * 0.016 * 0.02).abs() < 1e-12);
         // a reading on too few feet: neither its motion nor the reference of its period count
         c.after_step(1.0, 1.0);
         let e1 = c.error();
@@ -611,20 +680,53 @@ mod tests {
         let g = gait();
         let mut c = Corrector::new(ClosedLoopConfig {
             reference_delay_periods: 0,
-            ..ClosedLoopConfig::default()
+            ..both()
         });
         // turning, the body lagging: a heading error builds up
         for _ in 0..20 {
-            period(&mut c, &walk([0.0, 0.0], 0.3), Some(&inc([0.0; 2], 0.0)), &g);
+            period(
+                &mut c,
+                &walk([0.0, 0.0], 0.3),
+                Some(&inc([0.0; 2], 0.0)),
+                &g,
+            );
         }
         assert!(c.error().1 > 0.0);
         let before = c.error().1;
-        period(&mut c, &walk([0.05, 0.0], 0.0), Some(&inc([0.0; 2], 0.0)), &g);
+        period(
+            &mut c,
+            &walk([0.05, 0.0], 0.0),
+            Some(&inc([0.0; 2], 0.0)),
+            &g,
+        );
         // the error of the turn is dropped; only the last turning period's reference (0.3 rad/s
         // for 20 ms, which this reading shows) is in it
         let ramp = 0.3 * 0.02;
         assert!(before > 2.0 * ramp, "{before}");
         assert!((c.error().1 - ramp).abs() < 1e-9, "{:?}", c.error());
+    }
+
+    /// By default only the yaw rate and the heading are corrected: a body that falls short keeps
+    /// its shortfall, a body that turns short gets its turn.
+    #[test]
+    fn by_default_the_velocity_is_left_as_commanded() {
+        let mut g = gait();
+        let mut c = Corrector::new(ClosedLoopConfig::default());
+        let cmd = walk([0.06, 0.0], 0.2);
+        let mut last: Option<Increment> = None;
+        for _ in 0..300 {
+            let asked = c.command(&cmd, last.as_ref(), &g);
+            let out = g.step(&asked, None);
+            c.after_step(1.0, 1.0);
+            let v = out.body_velocity_m_s;
+            last = Some(inc(
+                [0.9 * v[0] * 0.02, 0.9 * v[1] * 0.02],
+                0.9 * out.body_yaw_rate_rad_s * 0.02,
+            ));
+        }
+        let (dv, dw) = c.correction();
+        assert_eq!(dv, [0.0; 2]);
+        assert!((dw - 0.2 / 9.0).abs() < 0.005, "{dw}");
     }
 
     #[test]

@@ -82,7 +82,7 @@ use std::collections::VecDeque;
 
 use crate::closed_loop::Corrector;
 use crate::gait::{Gait, GaitState, GaitStats, START_TOLERANCE_RAD};
-use crate::odometry::{Estimator, Increment, Leg, TickInput};
+use crate::odometry::{Estimator, Increment, TickInput};
 
 /// A command older than this at a tick means its source is gone: stop, nanoseconds.
 pub const COMMAND_TIMEOUT_NS: u64 = 500_000_000;
@@ -543,17 +543,11 @@ impl GaitCore {
             return None;
         }
         let grace = self.estimator.config().swing_grace_periods;
-        let mut legs: [Leg; LEGS] = std::array::from_fn(|l| match self.swing_periods[l] {
-            0 => Leg::Stance,
-            n if n <= grace => Leg::Lifting,
-            _ => Leg::Air,
-        });
+        let mut may_stand: [bool; LEGS] = std::array::from_fn(|l| self.swing_periods[l] <= grace);
         let feet = states.map(|(s, at)| {
-            for (l, leg) in legs.iter_mut().enumerate() {
+            for (l, ok) in may_stand.iter_mut().enumerate() {
                 let i = 3 * l;
-                if !(i..i + 3).all(|j| s.online[j] != 0 && s.torque_enabled[j] != 0) {
-                    *leg = Leg::Air;
-                }
+                *ok &= (i..i + 3).all(|j| s.online[j] != 0 && s.torque_enabled[j] != 0);
             }
             let interval = self
                 .taken_states
@@ -572,7 +566,7 @@ impl GaitCore {
         let inc = self.estimator.update(&TickInput {
             dt_s: 1.0 / self.gait.config().rate_hz,
             feet: feet.as_ref().map(|(f, i)| (f, *i)),
-            legs,
+            may_stand,
             imu_yaw_rad,
             imu_usable: imu_ok.is_some(),
         });
@@ -595,7 +589,9 @@ impl GaitCore {
         if rejected != 0 {
             flags |= odometry_flags::FOOT_REJECTED;
         }
-        let header = self.taken_states.map_or_else(hexapod_types::Header::default, |(_, h)| h);
+        let header = self
+            .taken_states
+            .map_or_else(hexapod_types::Header::default, |(_, h)| h);
         Odometry {
             header: hexapod_types::Header {
                 origin_ns: carried_origin(&header),
@@ -1823,21 +1819,28 @@ mod closed_loop_tests {
     const MS: u64 = 1_000_000;
     const T0: u64 = 10_000 * MS;
 
+    /// A core with the closed loop on (the velocity corrected too) or off.
     fn core(closed_loop: bool) -> GaitCore {
         let mut cfg = GaitConfig::default();
         cfg.closed_loop.enabled = closed_loop;
+        cfg.closed_loop.correct_velocity = true;
         GaitCore::new(Gait::new(&RobotDescription::phantomx(), cfg).expect("gait"))
     }
 
     /// A body that makes `ratio` of the motion the targets ask for and turns by itself at
-    /// `drift_rad_s`, on feet that stay where they land: what its servos and IMU report.
+    /// `drift_rad_s`, on feet that stay where they land, its legs following their targets two
+    /// periods late (the servos' lag): what its servos and IMU report.
     struct Body {
         ratio: f64,
         drift_rad_s: f64,
         pose: [f64; 3],
         holds: [Option<[f64; 2]>; LEGS],
         ik: hexapod_ik::Ik,
+        late: VecDeque<FootTargets>,
     }
+
+    /// The servos' lag of [`Body`], periods.
+    const LAG: usize = 2;
 
     impl Body {
         fn new(core: &GaitCore, ratio: f64, drift_rad_s: f64) -> Self {
@@ -1850,11 +1853,17 @@ mod closed_loop_tests {
                     core.gait().description(),
                     hexapod_ik::IkOptions::default(),
                 ),
+                late: VecDeque::new(),
             }
         }
 
         /// One period of the targets `f`: the body moves, and where its feet are (body frame).
-        fn step(&mut self, f: &FootTargets) -> [u16; JOINTS] {
+        fn step(&mut self, targets: &FootTargets) -> [u16; JOINTS] {
+            self.late.push_back(*targets);
+            if self.late.len() > LAG + 1 {
+                self.late.pop_front();
+            }
+            let f = self.late.front().copied().unwrap_or(*targets);
             let dt = 0.02;
             let [x, y, psi] = self.pose;
             let (s, c) = psi.sin_cos();
@@ -1875,10 +1884,8 @@ mod closed_loop_tests {
                     t
                 } else {
                     // a landing foot stays where its target put it in the world
-                    let w = *self.holds[leg].get_or_insert([
-                        x + c * t[0] - s * t[1],
-                        y + s * t[0] + c * t[1],
-                    ]);
+                    let w = *self.holds[leg]
+                        .get_or_insert([x + c * t[0] - s * t[1], y + s * t[0] + c * t[1]]);
                     let (dx, dy) = (w[0] - x, w[1] - y);
                     [c * dx + s * dy, -s * dx + c * dy, t[2]]
                 };
@@ -1959,7 +1966,10 @@ mod closed_loop_tests {
         assert!((open[0] - 0.054).abs() < 0.002, "open loop {open:?}");
         let (a, b, odo) = walk(true, 0.9, 0.0, cmd, 600);
         let closed = per_second(a, b, 6.0);
-        assert!((closed[0] - 0.06).abs() < 0.06 * 0.02, "closed loop {closed:?}");
+        assert!(
+            (closed[0] - 0.06).abs() < 0.06 * 0.02,
+            "closed loop {closed:?}"
+        );
         let last = odo.last().expect("published");
         assert_eq!(last.status, odometry_status::OK);
         assert_ne!(last.flags & odometry_flags::CLOSED_LOOP, 0);
@@ -1985,7 +1995,10 @@ mod closed_loop_tests {
         assert!(a[2].abs() < 0.5f64.to_radians(), "{a:?}");
         assert!(b[2].abs() < 0.5f64.to_radians(), "{b:?}");
         let last = odo.last().expect("published");
-        assert!((last.correction_yaw_rate_rad_s + 0.01).abs() < 0.003, "{last:?}");
+        assert!(
+            (last.correction_yaw_rate_rad_s + 0.01).abs() < 0.003,
+            "{last:?}"
+        );
     }
 
     /// Off, the estimate is made and published all the same, and the targets are those of a
@@ -2000,6 +2013,7 @@ mod closed_loop_tests {
         let (_, b, odo) = walk(false, 0.9, 0.0, cmd, 200);
         let mut blind = core(false);
         let mut body = Body::new(&blind, 0.9, 0.0);
+        body.step(&blind.gait().pause(0));
         for k in 0..200u64 {
             let t = T0 + k * blind.period_ns();
             blind.handle(Event::Command {
@@ -2011,12 +2025,18 @@ mod closed_loop_tests {
         }
         assert_eq!(b, body.pose);
         assert_eq!(odo.len(), 200);
-        assert!(odo.iter().all(|o| o.flags & odometry_flags::CLOSED_LOOP == 0));
+        assert!(
+            odo.iter()
+                .all(|o| o.flags & odometry_flags::CLOSED_LOOP == 0)
+        );
         assert!(odo.iter().all(|o| o.correction_velocity_m_s == [0.0; 2]));
         assert_eq!(odo[0].status, odometry_status::WAITING);
         // measured on three feet or more nearly always (a tripod's change can leave two)
         let statuses: Vec<u8> = odo.iter().map(|o| o.status).collect();
-        let ok = statuses.iter().filter(|s| **s == odometry_status::OK).count();
+        let ok = statuses
+            .iter()
+            .filter(|s| **s == odometry_status::OK)
+            .count();
         assert!(ok > 180, "{statuses:?}");
         assert!(
             statuses[1..]
@@ -2036,7 +2056,8 @@ mod closed_loop_tests {
         let mut core = core(true);
         let p = core.period_ns();
         let stance = *core.gait().feet();
-        let mut ik = hexapod_ik::Ik::new(core.gait().description(), hexapod_ik::IkOptions::default());
+        let mut ik =
+            hexapod_ik::Ik::new(core.gait().description(), hexapod_ik::IkOptions::default());
         let mut ticks = [0u16; JOINTS];
         for (leg, f) in stance.iter().enumerate() {
             ticks[leg * 3..leg * 3 + 3].copy_from_slice(&ik.solve_leg(leg, *f).ticks);

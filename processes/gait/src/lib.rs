@@ -71,10 +71,10 @@ pub mod workspace;
 
 pub use closed_loop::{ClosedLoopConfig, Corrector};
 pub use config::{GaitConfig, GaitError};
-pub use odometry::{Estimator, OdometryConfig};
 pub use events::{
     COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, JOINTS_ANSWER_NS, Notice,
     Notices, Output, Publish, RESUME_TOLERANCE_RAD, REWIND_S, SERVO_STATES_TIMEOUT_NS,
     STARTUP_WAIT_NS, take_up_ticks,
 };
 pub use gait::{Gait, GaitState, GaitStats, START_TOLERANCE_RAD};
+pub use odometry::{Estimator, OdometryConfig};

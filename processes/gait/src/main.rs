@@ -46,6 +46,11 @@ struct Args {
     /// `hexapod/gait/odometry`).
     #[arg(long)]
     no_closed_loop: bool,
+    /// Correct the body's velocity by the leg odometry too, not only its yaw rate and heading
+    /// (off by default: against the simulator's truth the leg odometry's speed errs by more
+    /// than the open loop's; see the README's figures).
+    #[arg(long, conflicts_with = "no_closed_loop")]
+    velocity_loop: bool,
 }
 
 fn main() -> ExitCode {
@@ -62,6 +67,7 @@ fn run(args: &Args) -> Result<()> {
     let desc = RobotDescription::from_arg(args.robot.as_deref())?;
     let mut cfg = GaitConfig::at_rate(f64::from(args.rate));
     cfg.closed_loop.enabled = !args.no_closed_loop;
+    cfg.closed_loop.correct_velocity = args.velocity_loop;
     let gait = Gait::new(&desc, cfg).context("cannot build the gait for this robot")?;
     let mut core = GaitCore::new(gait);
     let domain = resolve_domain(args.domain.as_deref());

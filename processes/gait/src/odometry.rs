@@ -59,10 +59,6 @@ pub struct OdometryConfig {
     pub touch_down_m: f64,
     /// A standing foot further than this from its foothold has slipped, metres.
     pub slip_m: f64,
-    /// A standing foot that moved further than this against the others since the last reading
-    /// (with three others standing) is left out of the reading and stands where it is now:
-    /// a foot that starts its swing still low, or slides at once, metres.
-    pub jump_m: f64,
     /// A leg the gait lifted may still stand for this many control periods (the servos' lag).
     pub swing_grace_periods: u32,
     /// Time constant of the heading's fusion (legs against IMU), seconds.
@@ -77,9 +73,8 @@ impl Default for OdometryConfig {
             lift_off_m: 0.001,
             touch_down_m: 0.001,
             slip_m: 0.01,
-            jump_m: 0.002,
             swing_grace_periods: 2,
-            fusion_time_constant_s: 120.0,
+            fusion_time_constant_s: 600.0,
             velocity_time_constant_s: 0.2,
         }
     }
@@ -95,7 +90,7 @@ pub fn rigid_fit(
 ) -> Option<Isometry3<f64>> {
     let n = body.len().min(world.len()).min(weight.len());
     let wsum: f64 = weight[..n].iter().sum();
-    if n == 0 || !(wsum > 0.0) {
+    if n == 0 || wsum.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let (mut pc, mut qc) = (Vector3::zeros(), Vector3::zeros());
@@ -176,15 +171,12 @@ pub struct Fit {
 struct Footholds {
     pose: Isometry3<f64>,
     anchors: [Option<Vector3<f64>>; LEGS],
-    /// Each standing foot's distance from its foothold after the last reading.
-    last_residual: [Vector3<f64>; LEGS],
 }
 
-/// The body's pose on the `use_leg` feet's footholds, pulled faintly towards `prior`.
+/// The body's pose on the standing feet's footholds, pulled faintly towards `prior`.
 fn fit_on(
     feet: &[Vector3<f64>; LEGS],
     anchors: &[Option<Vector3<f64>>; LEGS],
-    use_leg: [bool; LEGS],
     prior: &Isometry3<f64>,
 ) -> Option<Isometry3<f64>> {
     let prior_points = [
@@ -198,7 +190,7 @@ fn fit_on(
     let mut weight = [0.0; LEGS + 4];
     let mut n = 0;
     for l in 0..LEGS {
-        if let (true, Some(a)) = (use_leg[l], anchors[l]) {
+        if let Some(a) = anchors[l] {
             body[n] = feet[l];
             world[n] = a;
             weight[n] = 1.0;
@@ -215,17 +207,11 @@ fn fit_on(
 }
 
 impl Footholds {
-    /// The body at `pose` over `feet`: every foot the gait has on the ground anchored where
-    /// it is.
-    fn start(pose: Isometry3<f64>, feet: &[Vector3<f64>; LEGS], legs: [Leg; LEGS]) -> Self {
-        let anchors = std::array::from_fn(|l| {
-            (legs[l] == Leg::Stance).then(|| (pose * Point3::from(feet[l])).coords)
-        });
-        Self {
-            pose,
-            anchors,
-            last_residual: [Vector3::zeros(); LEGS],
-        }
+    /// The body at `pose` over `feet`: every foot that may stand anchored where it is.
+    fn start(pose: Isometry3<f64>, feet: &[Vector3<f64>; LEGS], may_stand: [bool; LEGS]) -> Self {
+        let anchors =
+            std::array::from_fn(|l| may_stand[l].then(|| (pose * Point3::from(feet[l])).coords));
+        Self { pose, anchors }
     }
 
     /// One reading: lift-offs and touch-downs by the feet's geometry, the pose fitted after each,
@@ -233,78 +219,24 @@ impl Footholds {
     fn update(
         &mut self,
         feet: &[Vector3<f64>; LEGS],
-        legs: [Leg; LEGS],
+        may_stand: [bool; LEGS],
         cfg: &OdometryConfig,
     ) -> u8 {
-        for (a, leg) in self.anchors.iter_mut().zip(legs) {
-            if leg == Leg::Air {
+        for (a, ok) in self.anchors.iter_mut().zip(may_stand) {
+            if !ok {
                 *a = None;
             }
         }
         let prior = self.pose;
         let at = |pose: &Isometry3<f64>, l: usize| (pose * Point3::from(feet[l])).coords;
         let mut pose = prior;
-        // feet left out of this reading's fit for jumping against the others
-        let mut jumped = [false; LEGS];
         for _ in 0..3 * LEGS {
-            // the fit stands on the feet in stance; a lifted leg's foot (the servos' lag may
-            // hold it down a little longer) only while fewer than two of those stand
-            let standing: [bool; LEGS] =
-                std::array::from_fn(|l| self.anchors[l].is_some() && !jumped[l]);
-            let in_stance = (0..LEGS)
-                .filter(|l| standing[*l] && legs[*l] == Leg::Stance)
-                .count();
-            let fitted: [bool; LEGS] = std::array::from_fn(|l| {
-                standing[l] && (legs[l] == Leg::Stance || in_stance < 2)
-            });
-            if let Some(p) = fit_on(feet, &self.anchors, fitted, &prior) {
+            if let Some(p) = fit_on(feet, &self.anchors, &prior) {
                 pose = p;
             }
-            let n = fitted.iter().filter(|f| **f).count();
-            // the highest standing foot held above its foothold lifts ...
-            let highest = (0..LEGS)
-                .filter_map(|l| Some((at(&pose, l).z - self.anchors[l]?.z, l)))
-                .filter(|(h, _)| *h > cfg.lift_off_m)
-                .max_by(|a, b| a.0.total_cmp(&b.0));
-            if let Some((_, l)) = highest {
-                self.anchors[l] = None;
-                jumped[l] = false;
-                continue;
-            }
-            // a leg the gait has lifted stands no more once three legs in stance stand without
-            // it
-            if in_stance >= 3
-                && let Some(l) = (0..LEGS).find(|l| legs[*l] == Leg::Lifting && self.anchors[*l].is_some())
-            {
-                self.anchors[l] = None;
-                jumped[l] = false;
-                continue;
-            }
-            // ... a standing foot that moved against the others since the last reading (one that
-            // slides, or starts its swing still low) sits this reading out ...
-            if n > 3 {
-                let worst = (0..LEGS)
-                    .filter(|l| fitted[*l])
-                    .filter_map(|l| {
-                        let r = at(&pose, l) - self.anchors[l]?;
-                        Some(((r - self.last_residual[l]).norm(), l))
-                    })
-                    .max_by(|a, b| a.0.total_cmp(&b.0));
-                if let Some((d, l)) = worst
-                    && d > cfg.jump_m
-                {
-                    jumped[l] = true;
-                    continue;
-                }
-            }
-            // ... and the lowest free foot at the floor touches down, where a fit on two feet
-            // in stance or three feet says it is (a foothold placed on a poor fit would carry
-            // its error)
-            if in_stance < 2 && n < 3 {
-                break;
-            }
+            // the lowest free foot at the floor touches down ...
             let lowest = (0..LEGS)
-                .filter(|l| legs[*l] == Leg::Stance && self.anchors[*l].is_none())
+                .filter(|l| may_stand[*l] && self.anchors[*l].is_none())
                 .filter_map(|l| {
                     let w = at(&pose, l);
                     let floor = floor_height(&self.anchors, w.x, w.y)?;
@@ -312,33 +244,35 @@ impl Footholds {
                 })
                 .filter(|(h, _, _)| *h < cfg.touch_down_m)
                 .min_by(|a, b| a.0.total_cmp(&b.0));
-            match lowest {
-                Some((_, l, floor)) => {
-                    let mut w = at(&pose, l);
-                    w.z = floor;
-                    self.anchors[l] = Some(w);
-                    self.last_residual[l] = Vector3::zeros();
-                }
+            if let Some((_, l, floor)) = lowest {
+                let mut w = at(&pose, l);
+                w.z = floor;
+                self.anchors[l] = Some(w);
+                continue;
+            }
+            // ... else the highest standing foot held above its foothold lifts
+            let highest = (0..LEGS)
+                .filter_map(|l| Some((at(&pose, l).z - self.anchors[l]?.z, l)))
+                .filter(|(h, _)| *h > cfg.lift_off_m)
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            match highest {
+                Some((_, l)) => self.anchors[l] = None,
                 None => break,
             }
         }
         self.pose = pose;
-        // a foot that jumped, or strained further than the slip distance, has slipped: it
-        // stands where it is now (at its foothold's height, so a lifting foot still lifts)
+        // a foot further from its foothold than the slip distance has slipped: it stands where
+        // it is now
         let mut slipped = 0u8;
         for l in 0..LEGS {
             if let Some(a) = self.anchors[l] {
                 let mut w = at(&pose, l);
                 w.z = a.z;
-                if jumped[l] || (w - a).norm() > cfg.slip_m {
+                if (w - a).norm() > cfg.slip_m {
                     self.anchors[l] = Some(w);
                     slipped |= 1 << l;
                 }
             }
-        }
-        for l in 0..LEGS {
-            self.last_residual[l] = self.anchors[l]
-                .map_or_else(Vector3::zeros, |a| at(&pose, l) - a);
         }
         slipped
     }
@@ -351,9 +285,9 @@ impl Footholds {
 
     fn residual(&self, feet: &[Vector3<f64>; LEGS]) -> f64 {
         let (mut sum, mut n) = (0.0, 0usize);
-        for l in 0..LEGS {
-            if let Some(a) = self.anchors[l] {
-                sum += ((self.pose * Point3::from(feet[l])).coords - a).norm_squared();
+        for (foot, a) in feet.iter().zip(&self.anchors) {
+            if let Some(a) = a {
+                sum += ((self.pose * Point3::from(*foot)).coords - a).norm_squared();
                 n += 1;
             }
         }
@@ -366,20 +300,6 @@ fn yaw_of(pose: &Isometry3<f64>) -> f64 {
     pose.rotation.euler_angles().2
 }
 
-/// Where the gait has a leg, as the estimator reads it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Leg {
-    /// In stance in the published targets: its foot may stand (its geometry says whether it
-    /// does).
-    Stance,
-    /// Lifted by the gait for no more than [`OdometryConfig::swing_grace_periods`]: its foot
-    /// may still be on the ground (the servos lag), and keeps its foothold while fewer than
-    /// three feet in stance stand without it; it takes no new one.
-    Lifting,
-    /// In the air (or its servos do not answer): never standing.
-    Air,
-}
-
 /// What one control tick gives the estimator.
 #[derive(Debug, Clone, Copy)]
 pub struct TickInput<'a> {
@@ -388,8 +308,10 @@ pub struct TickInput<'a> {
     /// New feet from servo states that arrived since the previous tick (body frame, forward
     /// kinematics of the present ticks), with the time since the previous states, seconds.
     pub feet: Option<(&'a [[f64; 3]; LEGS], f64)>,
-    /// Where the gait has each leg.
-    pub legs: [Leg; LEGS],
+    /// The legs that may stand: their servos answer with torque on, and the gait has not had
+    /// them in the air for longer than [`OdometryConfig::swing_grace_periods`] (the servos lag
+    /// their targets, so a lifted leg's foot may still be down a period or two).
+    pub may_stand: [bool; LEGS],
     /// The yaw of a new usable IMU sample, rad (`None`: no new sample, or none usable).
     pub imu_yaw_rad: Option<f64>,
     /// Whether a usable IMU sample is at hand at all (a new one or a young one).
@@ -475,11 +397,11 @@ impl Estimator {
                     // level, its feet at z = 0 below it: the odometry frame's floor
                     let mean_z = feet.iter().map(|f| f.z).sum::<f64>() / LEGS as f64;
                     let pose = Isometry3::translation(0.0, 0.0, -mean_z);
-                    self.feet = Some(Footholds::start(pose, &feet, input.legs));
+                    self.feet = Some(Footholds::start(pose, &feet, input.may_stand));
                 }
                 (Some(fh), true) => {
                     let before = fh.pose;
-                    let slipped = fh.update(&feet, input.legs, &self.cfg);
+                    let slipped = fh.update(&feet, input.may_stand, &self.cfg);
                     let d = fh.pose.translation.vector - before.translation.vector;
                     let yaw0 = yaw_of(&before);
                     let (s, c) = yaw0.sin_cos();
@@ -653,13 +575,13 @@ mod tests {
         })
     }
 
-    const ALL: [Leg; LEGS] = [Leg::Stance; LEGS];
+    const ALL: [bool; LEGS] = [true; LEGS];
 
     fn tick<'a>(feet: &'a [[f64; 3]; LEGS], imu_yaw: Option<f64>) -> TickInput<'a> {
         TickInput {
             dt_s: 0.02,
             feet: Some((feet, 0.02)),
-            legs: ALL,
+            may_stand: ALL,
             imu_yaw_rad: imu_yaw,
             imu_usable: imu_yaw.is_some(),
         }
@@ -668,7 +590,10 @@ mod tests {
     #[test]
     fn the_rigid_fit_gives_back_a_known_transform() {
         let p = pose(0.3, -0.1, 0.7, 0.05);
-        let body: Vec<Vector3<f64>> = holds().iter().map(|h| h + Vector3::new(0.0, 0.0, -0.1)).collect();
+        let body: Vec<Vector3<f64>> = holds()
+            .iter()
+            .map(|h| h + Vector3::new(0.0, 0.0, -0.1))
+            .collect();
         let world: Vec<Vector3<f64>> = body.iter().map(|b| (p * Point3::from(*b)).coords).collect();
         let f = rigid_fit(&body, &world, &[1.0; 6]).expect("fit");
         assert!((f.translation.vector - p.translation.vector).norm() < 1e-12);
@@ -697,7 +622,10 @@ mod tests {
         let inc = last.expect("ran");
         let p = e.position_m();
         // 59 periods from the first reading: (0.059, 0.0295) m, 0.236 rad
-        assert!((p[0] - 0.059).abs() < 1e-7 && (p[1] - 0.0295).abs() < 1e-7, "{p:?}");
+        assert!(
+            (p[0] - 0.059).abs() < 1e-7 && (p[1] - 0.0295).abs() < 1e-7,
+            "{p:?}"
+        );
         assert!((e.yaw_rad() - 0.236).abs() < 1e-7, "{}", e.yaw_rad());
         // one period's motion in the body's frame of its start
         let (s, c) = (0.004f64 * 58.0).sin_cos();
@@ -729,7 +657,7 @@ mod tests {
         // a leg the gait has had in the air long is not looked at, even on the floor
         let feet = feet_at(&q, &world);
         let mut input = tick(&feet, None);
-        input.legs[4] = Leg::Air;
+        input.may_stand[4] = false;
         e.update(&input);
         assert_eq!(e.last_fit().map(|f| f.used), Some(0b10_1111));
     }
@@ -768,11 +696,14 @@ mod tests {
         let (yaw, pos) = (e.yaw_rad(), e.position_m());
         let feet = feet_at(&pose(0.03, 0.0, 0.12, 0.0), &world);
         let mut blind = tick(&feet, Some(imu + 0.01));
-        blind.legs = [Leg::Stance, Leg::Air, Leg::Air, Leg::Air, Leg::Air, Leg::Stance];
+        blind.may_stand = [true, false, false, false, false, true];
         let inc = e.update(&blind);
         assert_eq!(inc.status, odometry_status::FEW_FEET);
         assert!(!inc.measured);
-        assert!((e.yaw_rad() - yaw - 0.004 - 0.01).abs() < 1e-3, "the IMU's turn");
+        assert!(
+            (e.yaw_rad() - yaw - 0.004 - 0.01).abs() < 1e-3,
+            "the IMU's turn"
+        );
         let moved = (e.position_m()[0] - pos[0]).hypot(e.position_m()[1] - pos[1]);
         assert!((moved - 0.001).abs() < 2e-4, "the last velocity: {moved}");
         // no new states: stale, nothing moved
@@ -810,12 +741,21 @@ mod tests {
     fn a_restart_differences_nothing_across_the_gap_and_keeps_the_pose() {
         let mut e = Estimator::new(OdometryConfig::default());
         let world = holds();
-        e.update(&tick(&feet_at(&pose(0.0, 0.0, 0.0, 0.0), &world), Some(0.0)));
-        e.update(&tick(&feet_at(&pose(0.002, 0.0, 0.0, 0.0), &world), Some(0.0)));
+        e.update(&tick(
+            &feet_at(&pose(0.0, 0.0, 0.0, 0.0), &world),
+            Some(0.0),
+        ));
+        e.update(&tick(
+            &feet_at(&pose(0.002, 0.0, 0.0, 0.0), &world),
+            Some(0.0),
+        ));
         let p = e.position_m();
         assert!((p[0] - 0.002).abs() < 1e-8);
         e.restart();
-        let inc = e.update(&tick(&feet_at(&pose(0.05, 0.0, 0.3, 0.0), &world), Some(1.0)));
+        let inc = e.update(&tick(
+            &feet_at(&pose(0.05, 0.0, 0.3, 0.0), &world),
+            Some(1.0),
+        ));
         assert_eq!((inc.status, inc.dx_m), (odometry_status::WAITING, [0.0; 2]));
         assert_eq!(e.position_m(), p);
         assert!(inc.dyaw_rad.abs() < 1e-9, "the IMU's jump is not a turn");
