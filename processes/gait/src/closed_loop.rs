@@ -53,8 +53,13 @@
 //!   heading hold keeps its error: slowing is no reason to lose the heading); a reading on too
 //!   few feet integrates nothing.
 //! - **Reset** (nothing kept): on stop, sit, a non-finite command, released sticks, a mode
-//!   change, balancing in place, while a taken-up pose settles, and on the core's holds,
-//!   take-ups and rewinds ([`Corrector::reset`]).
+//!   change, while a taken-up pose settles, and on the core's holds, take-ups and rewinds
+//!   ([`Corrector::reset`]).
+//! - **Walking modes only** (FurthestBehind, TimeToBoundary, Combined): not in the balancing
+//!   modes. BalanceWalk on a steep floor walks at the end of the legs' reach, where a heading
+//!   correction's yaw halts it (measured: after balancing a 10 degree floor, 0.005 m/s of the
+//!   commanded 0.04 with the correction, more than 0.01 without, `tests/tests/balance.rs`);
+//!   balancing while walking is the third part.
 //!
 //! Pure code: the period, the estimate's increment and the gait's limits come in as arguments.
 
@@ -280,7 +285,7 @@ impl Corrector {
             || stopping
             || !sticks
             || mode != gait.mode()
-            || mode == GaitMode::BalanceStand
+            || matches!(mode, GaitMode::BalanceStand | GaitMode::BalanceWalk)
             || gait.settling()
         {
             self.reset();
@@ -606,6 +611,10 @@ mod tests {
             },
             MotionCommand {
                 mode: GaitMode::BalanceStand as u8,
+                ..cmd
+            },
+            MotionCommand {
+                mode: GaitMode::BalanceWalk as u8,
                 ..cmd
             },
             MotionCommand {
