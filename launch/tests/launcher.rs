@@ -647,8 +647,15 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
 
     // The laptop next to the robot: its link, the live view and the console; no control chain.
     let laptop = dry("laptop.toml", &[]);
-    for want in ["hexapod-link --role laptop", "hexapod-live --bind", "hexapod-top --teleop"] {
-        assert!(laptop.contains(want), "laptop.toml lacks `{want}`:\n{laptop}");
+    for want in [
+        "hexapod-link --role laptop",
+        "hexapod-live --bind",
+        "hexapod-top --teleop",
+    ] {
+        assert!(
+            laptop.contains(want),
+            "laptop.toml lacks `{want}`:\n{laptop}"
+        );
     }
     for unwanted in ["hexapod-gait", "hexapod-ik", "sim-plant", "servo-bus"] {
         assert!(!laptop.contains(unwanted), "{laptop}");
