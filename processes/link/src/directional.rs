@@ -9,7 +9,7 @@
 //! resolving, the bytes themselves) is upstream's, unchanged: the messages cross as the
 //! `#[repr(C)]` bytes they are, their headers (stamps, origins) untouched.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
 use iceoryx2::port::event_id::EventId;
@@ -30,6 +30,25 @@ pub struct Counts {
     pub received: Cell<u64>,
     /// Samples and notifications that came the wrong way and were dropped.
     pub refused: Cell<u64>,
+    /// Inbound services that received samples since [`Counts::take_fresh`] was last called.
+    /// The link relays a service's samples and its notifications on separate bridges, in no
+    /// set order, so a notification can land before its sample and a reader wakes to nothing;
+    /// the shell notifies these services again once the samples are in.
+    fresh: RefCell<Vec<String>>,
+}
+
+impl Counts {
+    /// The inbound services that received samples since the last call.
+    pub fn take_fresh(&self) -> Vec<String> {
+        std::mem::take(&mut *self.fresh.borrow_mut())
+    }
+
+    fn mark_fresh(&self, service: &str) {
+        let mut fresh = self.fresh.borrow_mut();
+        if !fresh.iter().any(|s| s == service) {
+            fresh.push(service.to_string());
+        }
+    }
 }
 
 fn bump(c: &Cell<u64>) {
@@ -121,6 +140,7 @@ impl<'a, F> Factory<'a, F> {
         Way {
             direction: self.matcher.direction(service),
             counts: Rc::clone(self.counts),
+            service: service.to_string(),
         }
     }
 }
@@ -132,6 +152,7 @@ struct Way {
     /// passes nothing).
     direction: Option<Direction>,
     counts: Rc<Counts>,
+    service: String,
 }
 
 impl<'f, S: Service, F: RelayFactory<S>> RelayFactory<S> for Factory<'f, F> {
@@ -236,6 +257,7 @@ impl<S: Service, R: PublishSubscribeRelay<S>> PublishSubscribeRelay<S> for OneWa
             let sample = self.inner.receive(loan)?;
             if sample.is_some() {
                 bump(&self.way.counts.received);
+                self.way.counts.mark_fresh(&self.way.service);
             }
             return Ok(sample);
         }

@@ -74,8 +74,9 @@ struct Args {
     #[arg(long, value_name = "MS", default_value_t = 5,
           value_parser = clap::value_parser!(u64).range(1..=1000))]
     propagate_ms: u64,
-    /// How often services are discovered (bridges opened and closed), milliseconds.
-    #[arg(long, value_name = "MS", default_value_t = 250,
+    /// How often services are discovered (bridges opened and closed), milliseconds. Nothing
+    /// moves while a cycle runs (a fault says when one takes 50 ms or more): keep it rare.
+    #[arg(long, value_name = "MS", default_value_t = 1000,
           value_parser = clap::value_parser!(u64).range(10..=10_000))]
     discover_ms: u64,
     /// Latency probes per second (laptop role; 0: none).
@@ -86,6 +87,8 @@ struct Args {
     #[arg(long, env = "HEXAPOD_DOMAIN")]
     domain: Option<String>,
 }
+
+type ZenohLink = Link<ipc::Service, Directional<Tunnel<ZenohCarrier>>>;
 
 fn main() -> Result<()> {
     let args = Args::parse();
@@ -119,7 +122,7 @@ fn main() -> Result<()> {
     let backend = Directional::new(Tunnel::new(carrier, &config), matcher.clone());
     let counts = backend.counts();
     let filter = matcher.clone();
-    let mut link = Link::new(node, backend)
+    let mut link: ZenohLink = Link::new(node, backend)
         .with_filter(move |name: &ServiceName| filter.direction(name.as_str()).is_some());
     let wake = link
         .listener()
@@ -141,6 +144,32 @@ fn main() -> Result<()> {
             .map_err(|e| anyhow!("cannot listen on {name}: {e:?}"))?;
         local_wakes.push(listener);
     }
+    // A notifier on every inbound service named in full: its readers are told again once the
+    // samples are in (see `Counts::take_fresh`).
+    let mut notifiers = Vec::new();
+    for name in lists.inbound.iter().filter(|p| !p.contains(['*', '?'])) {
+        let service = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        let notifier = link
+            .node()
+            .service_builder(&service)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow!("cannot open the event service {name}: {e:?}"))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("cannot notify on {name}: {e:?}"))?;
+        notifiers.push((name.clone(), notifier));
+    }
+    let propagate = |link: &mut ZenohLink, ipc: &Ipc| {
+        if let Err(e) = link.propagate() {
+            ipc.fault(&format!("propagation failed: {e}"));
+        }
+        for name in counts.take_fresh() {
+            if let Some((_, n)) = notifiers.iter().find(|(s, _)| *s == name) {
+                let _ = n.notify();
+            }
+        }
+    };
 
     // The probe: the laptop sends and reads echoes, the robot echoes.
     let (probe_pub, echo_sub, probe_sub, echo_pub) = match args.role {
@@ -237,10 +266,16 @@ fn main() -> Result<()> {
                 let _ = l.try_wait(|_| {});
             }
         }
-        if id.has_event_from(&discover_tick)
-            && let Err(e) = link.discover()
-        {
-            ipc.fault(&format!("discovery failed: {e}"));
+        if id.has_event_from(&discover_tick) {
+            let t0 = monotonic_ns();
+            if let Err(e) = link.discover() {
+                ipc.fault(&format!("discovery failed: {e}"));
+            }
+            // Nothing moves while discovery runs: say so when it holds the loop up.
+            let ms = (monotonic_ns() - t0) / 1_000_000;
+            if ms >= 50 {
+                ipc.fault(&format!("discovery held propagation up for {ms} ms"));
+            }
         }
         if let Some(g) = &probe_tick
             && id.has_event_from(g)
@@ -271,9 +306,7 @@ fn main() -> Result<()> {
         // Every wake-up moves what is pending, both ways (the interval alone bounds how long a
         // local sample waits).
         let _ = &propagate_tick;
-        if let Err(e) = link.propagate() {
-            ipc.fault(&format!("propagation failed: {e}"));
-        }
+        propagate(&mut link, &ipc);
         if let (Some(g), Some(s)) = (&probe_guard, &probe_sub)
             && id.has_event_from(g)
         {
@@ -288,9 +321,7 @@ fn main() -> Result<()> {
                 }
             }
             // send the echo now rather than at the next interval
-            if let Err(e) = link.propagate() {
-                ipc.fault(&format!("propagation failed: {e}"));
-            }
+            propagate(&mut link, &ipc);
         }
         if let (Some(g), Some(s)) = (&echo_guard, &echo_sub)
             && id.has_event_from(g)
