@@ -494,7 +494,7 @@ pub mod odometry_flags {
 #[repr(C)]
 #[type_name("hexapod::Odometry")]
 pub struct Odometry {
-    /// Common header; `origin_ns` carried from the servo states last taken in.
+    /// Common header; `origin_ns` carried from the newest servo states received.
     pub header: Header,
     /// The body's velocity over the ground in its own frame, m/s (low-passed, about 0.2 s).
     pub velocity_m_s: [f64; 2],
@@ -515,10 +515,14 @@ pub struct Odometry {
     pub correction_yaw_rate_rad_s: f64,
     /// RMS distance of the standing feet from their footholds after this tick's fit, metres.
     pub residual_m: f64,
-    /// `stamp_ns` of the servo states last taken in (0: none yet).
+    /// `stamp_ns` of the newest servo states the gait had received at this tick (0: none yet):
+    /// with `imu_stamp_ns`, what a replay hands the gait to reproduce the tick exactly.
     pub servo_stamp_ns: u64,
-    /// `stamp_ns` of the IMU sample last taken in (0: none).
+    /// `stamp_ns` of the newest IMU sample the gait had received at this tick (0: none).
     pub imu_stamp_ns: u64,
+    /// The control tick's time (CLOCK_MONOTONIC) this estimate and the foot targets published
+    /// with it were computed at: the time every age rule of the gait's core was judged at.
+    pub tick_ns: u64,
     /// Bit per leg (bit 0 = LF ... bit 5 = RR): the feet standing on their footholds.
     pub stance_legs: u8,
     /// Bit per leg: standing feet that slipped this tick (anchored again where they are).
@@ -950,7 +954,7 @@ mod tests {
             (size_of::<LaunchEvent>(), align_of::<LaunchEvent>()),
             (88, 8)
         );
-        assert_eq!((size_of::<Odometry>(), align_of::<Odometry>()), (144, 8));
+        assert_eq!((size_of::<Odometry>(), align_of::<Odometry>()), (152, 8));
     }
 
     /// No implicit padding: the declared fields add up to the size, so the byte image is defined.
@@ -972,8 +976,8 @@ mod tests {
             24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7
         );
         assert_eq!(size_of::<JointTargets>(), 24 + 18 * 8 + 36 + 36 + 6 + 2);
-        // twelve f64s (three pairs among them), the two stamps, four u8s, padding
-        assert_eq!(size_of::<Odometry>(), 24 + 12 * 8 + 2 * 8 + 4 + 4);
+        // twelve f64s (three pairs among them), three stamps, four u8s, padding
+        assert_eq!(size_of::<Odometry>(), 24 + 12 * 8 + 3 * 8 + 4 + 4);
         assert_eq!(size_of::<ServoStates>(), 24 + 36 + 36 + 36 + 18 * 5 + 2);
         assert_eq!(
             size_of::<BodyTruth>(),

@@ -20,7 +20,10 @@
 //!   while the tick ran wait for the next one). Without an estimate (a recording from before
 //!   it) the replay gives the newest sample published before the tick and, when that does not
 //!   reproduce the output (it arrived in the same instant as the tick and was read after it),
-//!   the one before; the balancing modes try older ones too.
+//!   the one before; the balancing modes try older ones too. The estimate also carries the
+//!   tick's own time (`tick_ns`), at which the core judged every age (the command's, the IMU
+//!   sample's, the ik's answers); the targets' publish stamp is later by the tick's work, which
+//!   under load decided a hold, and changed the closed loop's last bits.
 //! - The in-process chain (the harness's `ClosedLoop`: the same gait core, IK and the plant in
 //!   lockstep) on those recorded input events: every joint target equal to the recorded one, bit
 //!   for bit.
@@ -66,9 +69,15 @@ fn smoke_path() -> std::path::PathBuf {
     workspace_root().join("launch/scenarios/smoke.toml")
 }
 
+/// One launcher run at a time: the sets run in real time, and two at once on a small machine
+/// starve each other's processes (a late ik is a hold of the gait, which a replay at the
+/// targets' publish stamps may not see).
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn run() -> &'static SimRun {
     static RUN: OnceLock<Result<SimRun, String>> = OnceLock::new();
     checked(RUN.get_or_init(|| {
+        let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
         run_sim(&smoke_path(), "equiv", 30.0, Duration::from_secs(150))
             .map_err(|e| format!("{e:#}"))
     }))
@@ -81,6 +90,7 @@ fn run() -> &'static SimRun {
 fn run_open_loop() -> &'static SimRun {
     static RUN: OnceLock<Result<SimRun, String>> = OnceLock::new();
     checked(RUN.get_or_init(|| {
+        let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
         run_sim_args(
             &smoke_path(),
             "equivopen",
@@ -325,6 +335,8 @@ struct GaitReplay {
     deepest: usize,
     /// Ticks the core ran as a stop because no command had come or the last one was stale.
     stale_ticks: u64,
+    /// Per recorded tick, its time (the estimate's, else the targets' publish stamp).
+    ticks_ns: Vec<u64>,
 }
 
 /// Replays the recorded command and IMU streams through the gait process's core as the process
@@ -361,11 +373,15 @@ fn replay_gait(
         older_imu: 0,
         deepest: 0,
         stale_ticks: 0,
+        ticks_ns: Vec::with_capacity(feet.len()),
     };
     let mut last_command: Option<MotionCommand> = None;
     for (f, cmd) in feet.iter().zip(&received) {
         let want = without_header(*f);
-        let now_ns = f.header.stamp_ns;
+        let estimate = estimates.get(&f.header.seq);
+        // the tick's own time when its estimate says it (every age rule was judged at it), else
+        // the targets' publish stamp
+        let now_ns = estimate.map_or(f.header.stamp_ns, |o| o.tick_ns);
         // a command the gait had not received before this tick arrived at its publish stamp
         let command = cmd
             .filter(|c| last_command != Some(*c))
@@ -375,12 +391,7 @@ fn replay_gait(
             });
         // the servo states published since the previous tick, as they arrived: up to the ones
         // the tick's estimate took in (later ones came while the tick ran)
-        let estimate = estimates.get(&f.header.seq);
-        let upto = estimate
-            .map(|o| o.servo_stamp_ns)
-            .filter(|t| *t > 0)
-            .unwrap_or(now_ns)
-            .min(now_ns);
+        let upto = estimate.map_or(now_ns, |o| o.servo_stamp_ns).min(now_ns);
         let n = servos.partition_point(|s| s.header.stamp_ns <= upto);
         let states: Vec<Event> = servos[servos_fed.min(n)..n]
             .iter()
@@ -398,18 +409,21 @@ fn replay_gait(
         joints_fed = n;
         // the IMU sample the estimate took in first (a new one when its stamp moved on, else
         // none new), then the newest ones back to the age limit
-        let mut cands = imu_candidates(&imu, now_ns);
-        if let Some(o) = estimate {
-            let taken = if o.imu_stamp_ns != imu_taken {
-                imu.iter()
-                    .find(|s| s.header.stamp_ns == o.imu_stamp_ns)
-                    .copied()
-            } else {
-                None
-            };
-            cands.insert(0, taken);
-            imu_taken = o.imu_stamp_ns;
-        }
+        let cands = match estimate {
+            // exactly the sample the estimate names (a new one when its stamp moved on)
+            Some(o) => {
+                let taken = if o.imu_stamp_ns != imu_taken {
+                    imu.iter()
+                        .find(|s| s.header.stamp_ns == o.imu_stamp_ns)
+                        .copied()
+                } else {
+                    None
+                };
+                imu_taken = o.imu_stamp_ns;
+                vec![taken]
+            }
+            None => imu_candidates(&imu, now_ns),
+        };
         let mut hit = None;
         for (i, cand) in cands.iter().enumerate() {
             let events: Vec<Event> = states
@@ -444,19 +458,42 @@ fn replay_gait(
         }
         let Some((i, c, events, ran, used)) = hit else {
             let mut c = core.clone();
+            let first = cands.first().copied().flatten();
             states
                 .iter()
                 .copied()
                 .chain(command)
+                .chain(first.map(|s| Event::Imu {
+                    sample: s,
+                    received_ns: s.header.stamp_ns,
+                }))
                 .chain(answered)
                 .for_each(|e| {
                     c.handle(e);
                 });
             let ran = c.effective_command(now_ns).0;
             let (p, _) = c.on_tick(now_ns);
+            let near = |t: u64| t.abs_diff(now_ns) < 300_000_000;
+            let states_near: Vec<i64> = servos
+                .iter()
+                .map(|s| s.header.stamp_ns)
+                .filter(|t| near(*t))
+                .map(|t| (t as i64 - now_ns as i64) / 1000)
+                .collect();
+            let joints_near: Vec<i64> = joints
+                .iter()
+                .copied()
+                .filter(|t| near(*t))
+                .map(|t| (t as i64 - now_ns as i64) / 1000)
+                .collect();
             return Err(format!(
-                "seq {}: the library gives\n{:?} (origin {})\nthe process gave\n{want:?} (origin {})\nfor {ran:?}",
-                f.header.seq, p.targets, p.origin_ns, f.header.origin_ns
+                "seq {}: the library gives\n{:?} (origin {})\nthe process gave\n{want:?} (origin {})\nfor {ran:?}\nestimate {:?}\nprevious estimate {:?}\nservo states (us from the tick) {states_near:?}\njoints {joints_near:?}",
+                f.header.seq,
+                p.targets,
+                p.origin_ns,
+                f.header.origin_ns,
+                estimate,
+                estimates.get(&(f.header.seq - 1))
             ));
         };
         if matches!(
@@ -465,15 +502,10 @@ fn replay_gait(
         ) {
             out.balancing += 1;
         }
-        // (with the estimates, candidate 0 is the sample they name, 1 the newest)
-        let i = if estimate.is_some() {
-            i.saturating_sub(1)
-        } else {
-            i
-        };
         out.older_imu += usize::from(i > 0);
         out.deepest = out.deepest.max(i);
         out.inputs.push(events);
+        out.ticks_ns.push(now_ns);
         out.imu_used.push(used);
         out.commands.push(ran);
         last_command = *cmd;
@@ -486,12 +518,16 @@ fn replay_gait(
 #[test]
 fn gait_library_gives_every_recorded_foot_target_exactly() {
     let r = run();
+    assert!(
+        ran_closed_loop(&r.recording),
+        "the gait ran its closed loop"
+    );
     let desc = RobotDescription::phantomx();
     let feet = feet(&r.recording);
     contiguous(&feet);
     let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
     eprintln!(
-        "gait: {} of {} foot targets and origins equal exactly; {} balancing ticks, {} of them with an IMU sample older than the newest (at most {} back); {} ticks stopped by the core's stale-command rule or before any command",
+        "gait (closed loop): {} of {} foot targets and origins equal exactly; {} balancing ticks, {} of them with an IMU sample older than the newest (at most {} back); {} ticks stopped by the core's stale-command rule or before any command",
         feet.len(),
         feet.len(),
         replay.balancing,
@@ -509,21 +545,19 @@ fn gait_library_gives_every_recorded_foot_target_exactly() {
 #[test]
 fn in_process_chain_on_the_recorded_inputs_gives_every_recorded_joint_target_exactly() {
     let r = run();
+    let closed_loop = ran_closed_loop(&r.recording);
     let desc = RobotDescription::phantomx();
     let feet = feet(&r.recording);
     contiguous(&feet);
     let joints = joints(&r.recording);
     let replay = replay_gait(&desc, &r.recording, &feet).unwrap_or_else(|e| panic!("{e}"));
-    let mut lp = ClosedLoop::new(
-        &desc,
-        &HarnessConfig::with_closed_loop(ran_closed_loop(&r.recording)),
-    )
-    .expect("loop");
+    let mut lp =
+        ClosedLoop::new(&desc, &HarnessConfig::with_closed_loop(closed_loop)).expect("loop");
     for &t in &replay.pre_roll {
         lp.tick_with([], t);
     }
-    for (f, inputs) in feet.iter().zip(&replay.inputs) {
-        let (mine_feet, mine, _) = lp.tick_with(inputs.iter().copied(), f.header.stamp_ns);
+    for ((f, inputs), now_ns) in feet.iter().zip(&replay.inputs).zip(&replay.ticks_ns) {
+        let (mine_feet, mine, _) = lp.tick_with(inputs.iter().copied(), *now_ns);
         assert_eq!(
             mine_feet.header.origin_ns, f.header.origin_ns,
             "the origin is carried"
@@ -531,12 +565,12 @@ fn in_process_chain_on_the_recorded_inputs_gives_every_recorded_joint_target_exa
         let rec = &joints[&f.header.seq];
         assert!(
             same_joints(&mine, rec),
-            "seq {}: in-process {mine:?}\nrecorded {rec:?}",
+            "seq {} (closed loop {closed_loop}): in-process {mine:?}\nrecorded {rec:?}",
             f.header.seq
         );
     }
     eprintln!(
-        "chain on recorded inputs: {} of {} joint targets equal bit for bit",
+        "chain on recorded inputs (closed loop {closed_loop}): {} of {} joint targets equal bit for bit",
         feet.len(),
         feet.len()
     );

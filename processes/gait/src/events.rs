@@ -327,12 +327,12 @@ pub struct GaitCore {
     corrector: Corrector,
     /// The newest servo states since the last tick, with their arrival (the estimator's input).
     fresh_states: Option<(ServoStates, u64)>,
-    /// Arrival and header of the states the estimator last took in.
-    taken_states: Option<(u64, hexapod_types::Header)>,
+    /// Arrival of the states the estimator last took in.
+    taken_states: Option<u64>,
+    /// Header of the newest servo states received (what the estimate names as its input).
+    states_header: hexapod_types::Header,
     /// An IMU sample arrived since the last tick.
     fresh_imu: bool,
-    /// `stamp_ns` of the IMU sample the estimator last took in.
-    taken_imu_stamp_ns: u64,
     /// Per leg, the control periods it has been in the air in the published targets.
     swing_periods: [u32; LEGS],
     /// The estimate published with the last targets.
@@ -370,8 +370,8 @@ impl GaitCore {
             corrector: Corrector::new(gait_cl),
             fresh_states: None,
             taken_states: None,
+            states_header: hexapod_types::Header::default(),
             fresh_imu: false,
-            taken_imu_stamp_ns: 0,
             swing_periods: [0; LEGS],
             odometry: None,
             stats: CoreStats::default(),
@@ -457,6 +457,7 @@ impl GaitCore {
         self.stats.servo_states += 1;
         self.states_at = Some(received_ns);
         self.fresh_states = Some((*states, received_ns));
+        self.states_header = states.header;
         let all_online = states.online.iter().all(|o| *o != 0);
         self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
         let resuming = self.held_for_states;
@@ -551,18 +552,15 @@ impl GaitCore {
             }
             let interval = self
                 .taken_states
-                .map_or(0.0, |(prev, _)| at.saturating_sub(prev) as f64 * 1e-9);
-            self.taken_states = Some((at, s.header));
+                .map_or(0.0, |prev| at.saturating_sub(prev) as f64 * 1e-9);
+            self.taken_states = Some(at);
             (self.chain.feet_from_ticks(&s.present_ticks), interval)
         });
         let imu_ok = imu.filter(|s| {
             (s.status == imu_status::OK || s.status == imu_status::RETRIED)
                 && s.rpy_rad[2].is_finite()
         });
-        let imu_yaw_rad = imu_ok.filter(|_| fresh_imu).map(|s| {
-            self.taken_imu_stamp_ns = s.header.stamp_ns;
-            s.rpy_rad[2]
-        });
+        let imu_yaw_rad = imu_ok.filter(|_| fresh_imu).map(|s| s.rpy_rad[2]);
         let inc = self.estimator.update(&TickInput {
             dt_s: 1.0 / self.gait.config().rate_hz,
             feet: feet.as_ref().map(|(f, i)| (f, *i)),
@@ -579,8 +577,8 @@ impl GaitCore {
         Some(inc)
     }
 
-    /// The estimate as published, after the tick's step.
-    fn odometry_message(&self) -> Odometry {
+    /// The estimate as published, after the tick's step at `now_ns`.
+    fn odometry_message(&self, now_ns: u64) -> Odometry {
         let e = &self.estimator;
         let fit = e.last_fit();
         let (dv, dw) = self.corrector.correction();
@@ -589,9 +587,7 @@ impl GaitCore {
         if rejected != 0 {
             flags |= odometry_flags::FOOT_REJECTED;
         }
-        let header = self
-            .taken_states
-            .map_or_else(hexapod_types::Header::default, |(_, h)| h);
+        let header = self.states_header;
         Odometry {
             header: hexapod_types::Header {
                 origin_ns: carried_origin(&header),
@@ -607,7 +603,8 @@ impl GaitCore {
             correction_yaw_rate_rad_s: dw,
             residual_m: fit.map_or(0.0, |f| f.residual_m),
             servo_stamp_ns: header.stamp_ns,
-            imu_stamp_ns: self.taken_imu_stamp_ns,
+            imu_stamp_ns: self.imu.map_or(0, |(s, _)| s.header.stamp_ns),
+            tick_ns: now_ns,
             stance_legs: fit.map_or(0, |f| f.used),
             rejected_legs: rejected,
             status: e.status(),
@@ -699,7 +696,7 @@ impl GaitCore {
             self.restart_closed_loop();
             self.fresh_states = None;
             self.fresh_imu = false;
-            self.odometry = Some(self.odometry_message());
+            self.odometry = Some(self.odometry_message(now_ns));
             // silent servos may be a dead bus or plant: start again from rest; a silent ik is a
             // pause (often of a period, an ik late on a loaded core)
             let targets = if self.held_for_states {
@@ -728,20 +725,8 @@ impl GaitCore {
             self.stats.corrected_ticks += 1;
         }
         let targets = self.gait.step(&asked, imu.as_ref());
-        {
-            let now = self.gait.stats();
-            let made = |moved: f64, wanted: f64| if wanted > 0.0 { moved / wanted } else { 1.0 };
-            self.corrector.after_step(
-                made(
-                    now.moved_path_m - before.moved_path_m,
-                    now.wanted_path_m - before.wanted_path_m,
-                ),
-                made(
-                    now.moved_turn_rad - before.moved_turn_rad,
-                    now.wanted_turn_rad - before.wanted_turn_rad,
-                ),
-            );
-        }
+        let made = self.gait.made_fraction();
+        self.corrector.after_step(made, made);
         for (n, p) in self.swing_periods.iter_mut().zip(targets.phase) {
             *n = if p == phase::SWING {
                 n.saturating_add(1)
@@ -749,7 +734,7 @@ impl GaitCore {
                 0
             };
         }
-        self.odometry = Some(self.odometry_message());
+        self.odometry = Some(self.odometry_message(now_ns));
         let after = *self.gait.stats();
         self.report(&before, &after, &cmd, notices);
         if self.history.len() == self.rewind_len {

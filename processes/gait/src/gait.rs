@@ -109,6 +109,9 @@ pub struct Gait {
     balance_gain: f64,
     balance_walk_gain: f64,
     quota: u8,
+    /// The fraction of the limited command's motion the last period made (1 unless slowed or
+    /// halted).
+    made: f64,
     stats: GaitStats,
 }
 
@@ -215,6 +218,7 @@ impl Gait {
             foot_speed_m_s,
             reach_radius_m,
             quota: 1,
+            made: 1.0,
             stats: GaitStats::default(),
         };
         g.update_defaults();
@@ -271,6 +275,12 @@ impl Gait {
     pub fn followable(&self, v: [f64; 2], w: f64) -> ([f64; 2], f64) {
         let (v, w, _) = command::cap(&self.cfg, self.reach_radius_m, self.foot_speed_m_s, v, w);
         (v, w)
+    }
+
+    /// The fraction of the limited command's motion the last period moved the body by: 1, or
+    /// less when it was slowed or halted to keep a foot in its workspace (0).
+    pub fn made_fraction(&self) -> f64 {
+        self.made
     }
 
     /// The body's velocity the last period moved it at (after every limit), m/s, body frame.
@@ -344,6 +354,7 @@ impl Gait {
 
         // 5. stance feet, slowed or halted so none leaves its workspace or outruns the servos
         let made = self.move_stance(v, w, h_target, floor_target);
+        self.made = made;
         if made < 1.0 {
             if made <= 0.0 {
                 flags |= feet_flags::HALTED;
