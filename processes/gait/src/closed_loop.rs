@@ -35,10 +35,11 @@
 //!   with the feet's slides), so the hold holds against what the gyro sees.
 //! - **The velocity** is corrected only with [`ClosedLoopConfig::correct_velocity`] (off by
 //!   default): against the simulator's ground truth the leg odometry's speed errs by 4 % on
-//!   average and up to 13 % (the sim's stance feet slide, which no leg can measure), more than
-//!   the open loop's speed error (4 % on average), and correcting by it made the speed worse on
-//!   average (5.3 % against 4.1 %, worst 25 % against 13.5 %) and pushed the fastest diagonal
-//!   walks over what the legs can step, into the planner's slowing.
+//!   average and up to 10 % (the sim's stance feet slide, which no leg can measure), about as
+//!   much as the open loop's speed does (4.1 % on average), and correcting by it made the speed
+//!   worse on average (5.3 % against 4.1 %, worst 25 % against 13.5 %) and pushed the fastest
+//!   diagonal walks over what the legs can step, into the planner's slowing
+//!   (`docs/CLOSED_LOOP.md`).
 //! - **Bounds**: `|dv| <= fraction |v_ref| + max_velocity_correction_m_s` and
 //!   `|dw| <= fraction |w_ref| + max_yaw_correction_rad_s` (15 %, 5 mm/s, 0.05 rad/s). The open
 //!   loop's shortfalls over the grid are up to 11 % in yaw rate and 13.5 % in speed: 15 % covers

@@ -43,6 +43,14 @@
 //!   stance region has), the body's height moved to give the legs room, and a model of the
 //!   servos' lag against overshoot; BalanceWalk walks on that estimate ([`balance`]).
 //!
+//! - closed loop ([`odometry`], [`closed_loop`], run by [`GaitCore`]): every tick estimates the
+//!   body's motion from the legs (footholds of the standing feet, through forward kinematics of
+//!   the servos' present ticks) and the IMU's yaw, publishes it ([`Output::odometry`],
+//!   `hexapod/gait/odometry`), and corrects the yaw rate the planner is asked for so the body
+//!   turns at the commanded rate and holds its heading while the yaw command is zero; the
+//!   velocity too with `closed_loop.correct_velocity` (off by default: the figures are in the
+//!   crate's README). `--no-closed-loop` walks open-loop.
+//!
 //! What it fixes:
 //! - the command is limited to what the legs can follow: speed and yaw caps, the rotation limit
 //!   while walking and turning, the stance feet's speed under the servos' bound, and

@@ -27,9 +27,13 @@
 //! What the legs cannot see is a foot that slides while it stands, or one that strains against
 //! the others and slides later: the AX-12As' compliance lets each leg sag by its own load, the
 //! legs disagree by millimetres, and the feet slide. The simulated plant models exactly that (a
-//! stance foot is re-pinned when its leg disagrees by more than 1 cm), and over the grid of
-//! `tests/tests/closed_loop.rs` its stance feet slide by 5 to 25 % of the body's travel: that
-//! much of the body's motion no leg odometry can measure (the crate's README has the figures).
+//! stance foot is re-pinned when its leg disagrees by more than 1 cm), and its stance feet slide
+//! by 14 to 25 % of the body's travel: that much of the body's motion no leg odometry can
+//! measure. Over the grid of `tests/tests/closed_loop.rs` this estimate's speed is off the
+//! sim's ground truth by 4 % on average and up to 10 % (about as much as the open loop's speed;
+//! fed the servos' unrounded positions at the plant's own 100 Hz, measured while this was built,
+//! it was still off by 0.5 to 3.4 %), which is why the velocity loop is off by default
+//! ([`crate::closed_loop`], `docs/CLOSED_LOOP.md`).
 //!
 //! **Yaw: a complementary filter.** The heading follows the IMU's yaw increments (its fused
 //! attitude; without a magnetometer the integrated gyro) and is pulled towards the legs'
@@ -37,9 +41,10 @@
 //! ([`OdometryConfig::fusion_time_constant_s`]). The crossover is slow because the two sources'
 //! errors are so unlike: the gyro drifts by its bias (3.5e-3 deg/s after calibration, thesis
 //! Table 4.2; the imu process's start-up estimate leaves about 6e-3 deg/s), the legs' heading by
-//! the feet's slides (measured up to 0.5 deg/s on diagonal walks), so the gyro is the better
-//! heading at every time scale below minutes and the legs only take its bias out over them (a
-//! bias then leaves a constant offset `bias tau`, no drift). A Kalman filter on (heading, bias)
+//! the feet's slides (measured over the grid: up to 6 degrees per 10 s on straight walks, 16 in
+//! fast turns), so the gyro is the better heading at every time scale below minutes and the
+//! legs only take its bias out over ten minutes (a bias then leaves a constant offset
+//! `bias tau`, no drift). A Kalman filter on (heading, bias)
 //! would, with these noise levels, settle on the same fixed gain; a fixed gain says the same in
 //! one number. When the legs cannot tell, their heading follows the IMU's; without a usable IMU
 //! the legs alone give the heading.
