@@ -14,7 +14,7 @@
 //! Not reached, and so not asserted as the issue has it: the speed within 3 % of the command.
 //! Either way about half the walks are within it; the leg odometry's speed errs against the
 //! truth by about as much as the open loop's speed does (the simulated stance feet slide by
-//! 5 to 25 % of the body's travel, which no leg measures), so correcting the velocity by it
+//! 14 to 25 % of the body's travel, which no leg measures), so correcting the velocity by it
 //! (`closed_loop.correct_velocity`, off by default) made the speed worse on average. What is
 //! asserted instead is that the closed loop does not make the speed worse than the open loop
 //! (mean error within half a point of it). Each test prints its table (`-- --nocapture`); the
