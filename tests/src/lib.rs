@@ -445,7 +445,14 @@ mod tests {
             "name = \"s\"\n[[segment]]\nduration_s = 2.0\n[[segment]]\nduration_s = 8.0\nvelocity_m_s = [0.05, 0.0]\n[[segment]]\nduration_s = 2.0\n",
         )
         .expect("scenario");
-        let trace = run_scenario(&desc, &scenario, &HarnessConfig::default()).expect("run");
+        // Open loop: this checks the summary against the trace. With the closed loop on, this
+        // walk has 15 periods slowed near a leg's workspace edge, which is reported as a
+        // fault; the closed loop's own tests judge that (issue 15 note).
+        let config = HarnessConfig {
+            closed_loop: false,
+            ..HarnessConfig::default()
+        };
+        let trace = run_scenario(&desc, &scenario, &config).expect("run");
         let report = trace.summary("s");
         let (a, b) = (
             trace.truth[0].position_m,
