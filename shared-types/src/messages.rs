@@ -467,14 +467,20 @@ pub mod odometry_flags {
     /// A standing foot slipped (it was further from its foothold than the odometry allows) and
     /// was anchored again where it is.
     pub const FOOT_REJECTED: u8 = 0x10;
+    /// The ik's joint targets had come in since the previous tick (the gait's hold for a
+    /// silent ik counts from them). With the estimate's stamps, it says exactly what the tick
+    /// took in: whether the ik's answer was in the queue at the tick is a race on a loaded
+    /// machine, and a replay cannot tell it from the stamps.
+    pub const IK_ANSWERED: u8 = 0x20;
 
     /// Every bit with its name.
-    pub const NAMES: [(u8, &str); 5] = [
+    pub const NAMES: [(u8, &str); 6] = [
         (CLOSED_LOOP, "closed_loop"),
         (CORRECTING, "correcting"),
         (SATURATED, "saturated"),
         (FROZEN, "frozen"),
         (FOOT_REJECTED, "foot_rejected"),
+        (IK_ANSWERED, "ik_answered"),
     ];
 
     /// The names of the bits set in `bits`, lowest first (unknown bits are left out).

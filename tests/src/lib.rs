@@ -188,6 +188,26 @@ impl ClosedLoop {
         self.step_with_imu(cmd, imu.as_ref())
     }
 
+    /// One control tick as [`ClosedLoop::step`], with the ik's answer to the previous targets
+    /// found by the tick (`true`, as the harness's own ik always answers at once) or not
+    /// (`false`: a process's ik that was late on a loaded machine). Once an answer has come, a
+    /// tick without one pauses the gait for a period as the process's did (the gait core's hold
+    /// for a silent ik, [`hexapod_gait::JOINTS_ANSWER_NS`]); [`ClosedLoop::step`] hands no
+    /// answers, so that rule never arms.
+    pub fn step_answered(
+        &mut self,
+        cmd: &MotionCommand,
+        ik_answered: bool,
+    ) -> (FootTargets, JointTargets, BodyTruth) {
+        if ik_answered {
+            let now_ns = self.now_ns();
+            self.core.handle(Event::Joints {
+                received_ns: now_ns,
+            });
+        }
+        self.step(cmd)
+    }
+
     /// One control tick with the IMU sample given by the caller (a recorded one, or none), the
     /// plant still stepped: for replaying what a process saw. The command arrives at the tick's
     /// time; the sample too when it differs from the last one given (else the core keeps the

@@ -28,7 +28,9 @@
 //!   lockstep) on those recorded input events: every joint target equal to the recorded one, bit
 //!   for bit.
 //! - The harness's closed loop with its own plant's IMU, on the command sequence the core ran
-//!   (the recorded commands after its stale-command rule), against a second run of the set with
+//!   (the recorded commands after its stale-command rule), pausing where the process's gait
+//!   held (an ik answer late on a loaded machine paused it a period), against a second run of
+//!   the set with
 //!   the gait open-loop (`--no-closed-loop`): the
 //!   joint targets equal the recorded ones exactly while no balancing mode reads the IMU. (With
 //!   the gait's closed loop on, what the plant measures feeds back into the targets, and the
@@ -62,7 +64,7 @@ use hexapod_tests::sim_run::{SimRun, run_sim, run_sim_args, workspace_root};
 use hexapod_tests::{ClosedLoop, HarnessConfig};
 use hexapod_types::{
     FootTargets, GaitMode, Header, ImuSample, JointTargets, MotionCommand, Odometry,
-    RobotDescription, ServoStates, SimControl, motion_flags, odometry_flags,
+    RobotDescription, ServoStates, SimControl, feet_flags, motion_flags, odometry_flags,
 };
 
 fn smoke_path() -> std::path::PathBuf {
@@ -401,9 +403,14 @@ fn replay_gait(
             })
             .collect();
         servos_fed = n;
-        // the ik's answers the process found at this tick (it looks only at ticks)
+        // the ik's answers the process found at this tick (it looks only at ticks): its estimate
+        // says whether it found any (an answer stamped just before the tick may reach the queue
+        // after it on a loaded machine), else those published before the tick
         let n = joints.partition_point(|t| *t < now_ns);
-        let answered = (n > joints_fed).then_some(Event::Joints {
+        let found = estimate.map_or(n > joints_fed, |o| {
+            o.flags & odometry_flags::IK_ANSWERED != 0
+        });
+        let answered = found.then_some(Event::Joints {
             received_ns: now_ns,
         });
         joints_fed = n;
@@ -649,7 +656,11 @@ fn in_process_closed_loop_gives_the_recorded_joint_targets_within_tolerance() {
             lp.plant_mut().control(e);
             next_event += 1;
         }
-        let (mine_feet, mine, _) = lp.step(cmd);
+        // a tick the process's gait held (its ik's answer late on a loaded machine) is held here
+        // too; whether a missing answer held depends on how late the tick itself was, which the
+        // harness's exact periods do not repeat
+        let held = f.flags & feet_flags::HOLDING != 0;
+        let (mine_feet, mine, _) = lp.step_answered(cmd, !held);
         let rec = &joints[&f.header.seq];
         let diff = mine
             .goal_ticks

@@ -312,6 +312,8 @@ pub struct GaitCore {
     ik_answered: bool,
     /// The tick of the oldest published targets not answered yet.
     unanswered_since: Option<u64>,
+    /// Joint targets came in since the last tick ([`odometry_flags::IK_ANSWERED`]).
+    answered_since_tick: bool,
     /// Holding because the servo states went silent (ended by their return, with a take-up).
     held_for_states: bool,
     /// Holding because the ik's joint targets went silent (ended by their return).
@@ -364,6 +366,7 @@ impl GaitCore {
             states_at: None,
             ik_answered: false,
             unanswered_since: None,
+            answered_since_tick: false,
             held_for_states: false,
             held_for_joints: false,
             estimator: Estimator::new(gait_cl.odometry),
@@ -402,6 +405,7 @@ impl GaitCore {
             } => self.servo_states(&states, received_ns),
             Event::Joints { .. } => {
                 self.ik_answered = true;
+                self.answered_since_tick = true;
                 self.unanswered_since = None;
                 self.held_for_joints = false;
             }
@@ -414,6 +418,7 @@ impl GaitCore {
                 } else {
                     self.stats.waiting_ticks += 1;
                 }
+                self.answered_since_tick = false;
             }
         }
         out
@@ -586,6 +591,9 @@ impl GaitCore {
         let mut flags = self.corrector.flags();
         if rejected != 0 {
             flags |= odometry_flags::FOOT_REJECTED;
+        }
+        if self.answered_since_tick {
+            flags |= odometry_flags::IK_ANSWERED;
         }
         let header = self.states_header;
         Odometry {
@@ -1540,10 +1548,21 @@ mod restart_tests {
                 let mut prev: Option<FootTargets> = None;
                 let mut largest_walk_step: f64 = 0.0;
                 let mut after_resume = None;
+                let mut answered_since_tick = false;
                 while t < end {
                     core.handle(command([0.1, 0.0], 0.0, t));
                     let out = core.handle(Event::Tick { now_ns: t });
                     said.extend(out.notices.iter());
+                    // the estimate says whether this tick found an answer (a replay's only way
+                    // to know it), holding or not
+                    let o = out.odometry.expect("an estimate with every targets");
+                    assert_eq!(
+                        o.flags & odometry_flags::IK_ANSWERED != 0,
+                        answered_since_tick,
+                        "{label}, t {}",
+                        t - T0
+                    );
+                    answered_since_tick = false;
                     let f = out.publish.expect("started").targets;
                     let oldest_unanswered = answered_tick + p;
                     let should_hold = t.saturating_sub(oldest_unanswered) > JOINTS_ANSWER_NS;
@@ -1575,6 +1594,7 @@ mod restart_tests {
                     if !(quiet_from..quiet_until).contains(&t) {
                         core.handle(Event::Joints { received_ns: t + 1 });
                         answered_tick = t;
+                        answered_since_tick = true;
                     }
                     t += p;
                 }
