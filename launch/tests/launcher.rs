@@ -661,6 +661,25 @@ fn shipped_process_sets_resolve_with_their_documented_command_lines() {
         assert!(!laptop.contains(unwanted), "{laptop}");
     }
 
+    // The robot's side of the laptop demo in the sim: the chain and the robot's link, no remote
+    // (its commands come over the link), so nothing of its own ends the set.
+    let sim_robot = dry("sim-robot.toml", &[]);
+    for want in [
+        "hexapod-gait --rate 50",
+        "hexapod-ik",
+        "hexapod-sim-plant services",
+        "hexapod-imu sim --no-mag --bias-seconds 0.5",
+        "hexapod-link --role robot --sim --listen tcp/127.0.0.1:7447",
+    ] {
+        assert!(
+            sim_robot.contains(want),
+            "sim-robot.toml lacks `{want}`:\n{sim_robot}"
+        );
+    }
+    for unwanted in ["hexapod-remote", "hexapod-top", "ends the set"] {
+        assert!(!sim_robot.contains(unwanted), "{sim_robot}");
+    }
+
     // The robot teleop set: the same hardware, the console instead of the XBee remote.
     let bone_teleop = dry("beaglebone-teleop.toml", &[]);
     for want in [

@@ -12,7 +12,7 @@
 use std::process::Command;
 
 /// The process crates: every package under processes/, the sim-plant and the launcher.
-const PROCESS_CRATES: [&str; 10] = [
+const PROCESS_CRATES: [&str; 11] = [
     "hexapod-ik",
     "hexapod-gait",
     "hexapod-remote",
@@ -23,6 +23,7 @@ const PROCESS_CRATES: [&str; 10] = [
     "hexapod-launch",
     "hexapod-top",
     "hexapod-live",
+    "hexapod-link",
 ];
 
 fn metadata() -> serde_json::Value {
@@ -85,6 +86,19 @@ fn every_process_crate_is_in_the_workspace() {
             names.contains(&c),
             "{c} is not a workspace package: {names:?}"
         );
+    }
+    // and the other way: a new crate under processes/ is in the list (else the rule below would
+    // not see it)
+    for p in meta["packages"].as_array().expect("packages") {
+        let (name, manifest) = (p["name"].as_str(), p["manifest_path"].as_str());
+        if let (Some(name), Some(manifest)) = (name, manifest)
+            && manifest.contains("/processes/")
+        {
+            assert!(
+                PROCESS_CRATES.contains(&name),
+                "{name} ({manifest}) is a process crate missing from PROCESS_CRATES"
+            );
+        }
     }
 }
 
