@@ -50,17 +50,11 @@ use crate::input_event::{
     SYN_REPORT, code_name,
 };
 
-/// The longest the binary may wait without an event (its tick): the resolution of the stale
-/// rule, the back-off and the repeat.
-pub const TICK_NS: u64 = 10_000_000;
-/// Unchanged commands are repeated after this long; with the tick the gap is at most 100 ms.
-pub const REPEAT_NS: u64 = 90_000_000;
+use crate::reopen::{Failed, Reopen};
+pub use crate::reopen::{REOPEN_FIRST_NS, REOPEN_MAX_NS, REPEAT_NS, TICK_NS};
+
 /// Changes go out no sooner than this after the last command (at most 100 a second).
 pub const MIN_GAP_NS: u64 = 10_000_000;
-/// The first reopen after a failed open waits this long.
-pub const REOPEN_FIRST_NS: u64 = 250_000_000;
-/// The back-off doubles up to this.
-pub const REOPEN_MAX_NS: u64 = 2_000_000_000;
 
 /// What the binary could read from a real device by ioctl: its axes' ranges and the state now.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -155,14 +149,6 @@ pub enum GamepadAction {
     Exit,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Port {
-    Starting,
-    Open,
-    Opening,
-    Closed { reopen_at_ns: u64 },
-}
-
 /// Why the command is held at the stop while the pad is live.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Hold {
@@ -193,10 +179,7 @@ pub struct GamepadCore {
     last_link: u8,
     last_input_ns: u64,
     stale: bool,
-    port: Port,
-    ever_opened: bool,
-    open_failures: u32,
-    last_open_error: Option<String>,
+    device: Reopen,
     last_command: MotionCommand,
     done: bool,
 }
@@ -223,10 +206,7 @@ impl GamepadCore {
             last_link: link::WAITING,
             last_input_ns: 0,
             stale: false,
-            port: Port::Starting,
-            ever_opened: false,
-            open_failures: 0,
-            last_open_error: None,
+            device: Reopen::new(),
             last_command: MotionCommand::stop(),
             done: false,
         }
@@ -234,7 +214,7 @@ impl GamepadCore {
 
     /// The first actions: open the device.
     pub fn start(&mut self) -> Vec<GamepadAction> {
-        self.port = Port::Opening;
+        self.device.start();
         vec![GamepadAction::OpenDevice]
     }
 
@@ -245,15 +225,12 @@ impl GamepadCore {
 
     /// True while the device is open (the binary waits on it then, on its tick otherwise).
     pub fn device_open(&self) -> bool {
-        self.port == Port::Open
+        self.device.is_open()
     }
 
     /// When the next reopen is due, while the device is closed after a failed open.
     pub fn reopen_at_ns(&self) -> Option<u64> {
-        match self.port {
-            Port::Closed { reopen_at_ns } => Some(reopen_at_ns),
-            _ => None,
-        }
+        self.device.reopen_at_ns()
     }
 
     /// The hold in force, if any.
@@ -273,10 +250,7 @@ impl GamepadCore {
 
     /// The back-off before reopen attempt `failures + 1`, after `failures` failed opens in a row.
     pub fn reopen_delay_ns(failures: u32) -> u64 {
-        let doublings = failures.saturating_sub(1).min(16);
-        REOPEN_FIRST_NS
-            .saturating_mul(1 << doublings)
-            .min(REOPEN_MAX_NS)
+        Reopen::delay_ns(failures)
     }
 
     /// The inputs as of the last `SYN_REPORT`, scaled.
@@ -308,10 +282,7 @@ impl GamepadCore {
                 snapshot,
                 now_ns,
             } => {
-                self.port = Port::Open;
-                self.ever_opened = true;
-                self.open_failures = 0;
-                self.last_open_error = None;
+                self.device.opened();
                 self.opened(&mut out, name, snapshot, now_ns);
                 self.publish(&mut out, now_ns);
             }
@@ -320,21 +291,13 @@ impl GamepadCore {
                 missing,
                 now_ns,
             } => {
-                if !self.ever_opened && !missing {
-                    self.done = true;
-                    out.push(GamepadAction::GiveUp);
-                    return out;
-                }
-                self.open_failures = self.open_failures.saturating_add(1);
-                self.port = Port::Closed {
-                    reopen_at_ns: now_ns.saturating_add(Self::reopen_delay_ns(self.open_failures)),
-                };
-                if self.last_open_error.as_deref() != Some(error) {
-                    out.push(GamepadAction::Fault(format!(
-                        "{error}; retrying, at least every {} s",
-                        REOPEN_MAX_NS as f64 / 1e9
-                    )));
-                    self.last_open_error = Some(error.to_string());
+                match self.device.failed(error, missing, now_ns) {
+                    Failed::GiveUp => {
+                        self.done = true;
+                        out.push(GamepadAction::GiveUp);
+                        return out;
+                    }
+                    Failed::Retry { fault } => out.extend(fault.map(GamepadAction::Fault)),
                 }
                 self.publish(&mut out, now_ns);
             }
@@ -371,10 +334,7 @@ impl GamepadCore {
             }
             GamepadEvent::Tick { now_ns } => {
                 self.publish(&mut out, now_ns);
-                if let Port::Closed { reopen_at_ns } = self.port
-                    && now_ns >= reopen_at_ns
-                {
-                    self.port = Port::Opening;
+                if self.device.due(now_ns) {
                     out.push(GamepadAction::OpenDevice);
                 }
             }
@@ -387,7 +347,7 @@ impl GamepadCore {
                 self.decoder.reset();
                 self.publish(&mut out, now_ns);
                 out.push(GamepadAction::CloseDevice);
-                self.port = Port::Opening;
+                self.device.lost();
                 out.push(GamepadAction::OpenDevice);
             }
             GamepadEvent::Shutdown { now_ns } => {

@@ -23,6 +23,8 @@
 //! - [`gamepad_core`]: the gamepad teleop's event core (`hexapod-remote gamepad`): evdev bytes,
 //!   ticks and device loss in, commands out; the stale-input, link-loss, hot-plug, arming and
 //!   last-stop rules.
+//! - [`reopen`]: a device opened, lost and opened again (the Commander's serial port, a
+//!   gamepad): give up on a wrong name, back off from 250 ms to 2 s, say an error once.
 //!
 //! No clock, no terminal, no iceoryx2: time comes in as arguments, the shells do the I/O.
 //! Error policy: the only errors are the mapping files' ([`mapping::ConfigError`], naming the
@@ -36,4 +38,5 @@ pub mod gate;
 pub mod input_event;
 pub mod keyboard_core;
 pub mod mapping;
+pub mod reopen;
 pub mod teleop;

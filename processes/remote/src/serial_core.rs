@@ -25,16 +25,9 @@ use hexapod_types::{GaitMode, MotionCommand, RemoteFrame, link};
 use crate::gate::CommandGate;
 use crate::mapping::{CommanderLink, MappingConfig};
 
-/// The longest the binary may wait without an event (its tick): the resolution of the watchdog
-/// and of the repeat.
-pub const TICK_NS: u64 = 10_000_000;
-/// Unchanged frames and commands are repeated after this long; with the tick, the gap is at most
-/// 100 ms.
-pub const REPEAT_NS: u64 = 90_000_000;
-/// The first reopen after a failed open waits this long.
-pub const REOPEN_FIRST_NS: u64 = 250_000_000;
-/// The back-off doubles up to this.
-pub const REOPEN_MAX_NS: u64 = 2_000_000_000;
+// Unchanged frames are repeated on the same REPEAT_NS as the commands.
+use hexapod_teleop::reopen::{Failed, Reopen};
+pub use hexapod_teleop::reopen::{REOPEN_FIRST_NS, REOPEN_MAX_NS, REPEAT_NS, TICK_NS};
 
 /// Something that happened, with its time (ns, monotonic).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,19 +101,6 @@ pub enum SerialAction {
     Exit,
 }
 
-/// Where the port stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Port {
-    /// Before [`SerialCore::start`].
-    Starting,
-    /// Open; bytes come.
-    Open,
-    /// An open was asked for and its answer is pending.
-    Opening,
-    /// Closed; reopen at this time.
-    Closed { reopen_at_ns: u64 },
-}
-
 /// The `serial` subcommand's state.
 #[derive(Debug, Clone)]
 pub struct SerialCore {
@@ -129,11 +109,7 @@ pub struct SerialCore {
     gate: CommandGate,
     last_frame_pub_ns: Option<u64>,
     last_link: u8,
-    port: Port,
-    /// False until the first open succeeded: a failure before that is a wrong `--port`.
-    ever_opened: bool,
-    open_failures: u32,
-    last_open_error: Option<String>,
+    port: Reopen,
     done: bool,
 }
 
@@ -147,17 +123,14 @@ impl SerialCore {
             gate: CommandGate::new(REPEAT_NS),
             last_frame_pub_ns: None,
             last_link: link::WAITING,
-            port: Port::Starting,
-            ever_opened: false,
-            open_failures: 0,
-            last_open_error: None,
+            port: Reopen::new(),
             done: false,
         }
     }
 
     /// The first actions: open the port.
     pub fn start(&mut self) -> Vec<SerialAction> {
-        self.port = Port::Opening;
+        self.port.start();
         vec![SerialAction::OpenPort]
     }
 
@@ -168,23 +141,17 @@ impl SerialCore {
 
     /// True while the port is open (the binary waits on it then, on a plain tick otherwise).
     pub fn port_open(&self) -> bool {
-        self.port == Port::Open
+        self.port.is_open()
     }
 
     /// When the next reopen is due, while the port is closed after a failed open.
     pub fn reopen_at_ns(&self) -> Option<u64> {
-        match self.port {
-            Port::Closed { reopen_at_ns } => Some(reopen_at_ns),
-            _ => None,
-        }
+        self.port.reopen_at_ns()
     }
 
     /// The back-off before reopen attempt `failures + 1`, after `failures` failed opens in a row.
     pub fn reopen_delay_ns(failures: u32) -> u64 {
-        let doublings = failures.saturating_sub(1).min(16);
-        REOPEN_FIRST_NS
-            .saturating_mul(1 << doublings)
-            .min(REOPEN_MAX_NS)
+        Reopen::delay_ns(failures)
     }
 
     /// Handles one event; returns what to do, in order. After [`SerialAction::Exit`] or
@@ -196,10 +163,7 @@ impl SerialCore {
         }
         match event {
             SerialEvent::Opened { now_ns } => {
-                self.port = Port::Open;
-                self.ever_opened = true;
-                self.open_failures = 0;
-                self.last_open_error = None;
+                self.port.opened();
                 out.push(SerialAction::Notice(format!(
                     "{} open, waiting for Commander frames",
                     self.port_name
@@ -207,22 +171,14 @@ impl SerialCore {
                 self.publish(&mut out, 0, now_ns);
             }
             SerialEvent::OpenFailed { error, now_ns } => {
-                if !self.ever_opened {
-                    self.done = true;
-                    out.push(SerialAction::GiveUp);
-                    return out;
-                }
-                self.open_failures = self.open_failures.saturating_add(1);
-                let delay = Self::reopen_delay_ns(self.open_failures);
-                self.port = Port::Closed {
-                    reopen_at_ns: now_ns.saturating_add(delay),
-                };
-                if self.last_open_error.as_deref() != Some(error) {
-                    out.push(SerialAction::Fault(format!(
-                        "{error}; retrying, at least every {} s",
-                        REOPEN_MAX_NS as f64 / 1e9
-                    )));
-                    self.last_open_error = Some(error.to_string());
+                // a port that never opened is a wrong `--port`: no retrying that
+                match self.port.failed(error, false, now_ns) {
+                    Failed::GiveUp => {
+                        self.done = true;
+                        out.push(SerialAction::GiveUp);
+                        return out;
+                    }
+                    Failed::Retry { fault } => out.extend(fault.map(SerialAction::Fault)),
                 }
                 self.publish(&mut out, 0, now_ns);
             }
@@ -232,10 +188,7 @@ impl SerialCore {
             }
             SerialEvent::Tick { now_ns } => {
                 self.publish(&mut out, 0, now_ns);
-                if let Port::Closed { reopen_at_ns } = self.port
-                    && now_ns >= reopen_at_ns
-                {
-                    self.port = Port::Opening;
+                if self.port.due(now_ns) {
                     out.push(SerialAction::OpenPort);
                 }
             }
@@ -246,7 +199,7 @@ impl SerialCore {
                 self.link.port_lost();
                 self.publish(&mut out, 0, now_ns);
                 out.push(SerialAction::ClosePort);
-                self.port = Port::Opening;
+                self.port.lost();
                 out.push(SerialAction::OpenPort);
             }
             SerialEvent::Shutdown { now_ns } => {
