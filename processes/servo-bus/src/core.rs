@@ -112,6 +112,7 @@ pub fn report<L: ServoLink>(driver: &Driver<L>, e: &Event) -> Report {
         | Event::Relaxed => Report::Info(text),
         Event::Offline(_)
         | Event::ErrorBits(..)
+        | Event::OverloadRetry(..)
         | Event::LowVoltage(_)
         | Event::Hold
         | Event::PortError(_)
@@ -833,6 +834,98 @@ mod tests {
         );
     }
 
+    /// An overload bit that stays set after the alarm cut the torque (a servo that latches it
+    /// until torque is enabled, or a joint still pushing against something): torque on again
+    /// where the joint stands after 1 s, then 2, 4, 8, 16 and every 30 s while it lasts, on both
+    /// transports; never while overheating; once the bit clears, the servo is simply back.
+    #[test]
+    fn a_latched_overload_gets_its_torque_back_with_a_back_off_and_an_overheat_does_not() {
+        for transport in [Transport::Direct, Transport::Arbotix] {
+            for bits in [
+                servo_error::OVERLOAD,
+                servo_error::OVERLOAD | servo_error::OVERHEAT,
+            ] {
+                let label = format!("{transport:?}, bits {bits:#04x}");
+                let j = 4; // LM femur
+                let id = robot().servo_ids()[j];
+                let mut c = start_at(512, transport);
+                let (mut t, _) = follow(&mut c, 512, 0.0, 5);
+                link(&mut c).follow = false;
+                let servo = link(&mut c).servo(id);
+                servo.error = bits;
+                servo.torque = false; // the alarm shutdown
+                servo.position = 470;
+                let cut_at = t;
+                let mut retries = Vec::new();
+                while t < cut_at + 75.0 {
+                    let (t2, r) = follow(&mut c, 512, t, 1);
+                    t = t2;
+                    if faults(&r)
+                        .iter()
+                        .any(|f| f.contains("still reports overload"))
+                    {
+                        retries.push(t);
+                        let servo = link(&mut c).servo(id);
+                        assert!(servo.torque, "{label}: torque enabled");
+                        assert_eq!(servo.goal, 470, "{label}: where it stands");
+                        // the load is still too much: the alarm cuts it again
+                        servo.torque = false;
+                    }
+                }
+                if bits & servo_error::OVERHEAT != 0 {
+                    assert!(retries.is_empty(), "{label}: {retries:?}");
+                    assert!(!link(&mut c).servos[&id].torque, "{label}");
+                    continue;
+                }
+                let mut gaps = Vec::new();
+                let mut last = cut_at;
+                for r in &retries {
+                    gaps.push(r - last);
+                    last = *r;
+                }
+                let want = [1.0, 2.0, 4.0, 8.0, 16.0, 30.0];
+                assert!(gaps.len() >= want.len(), "{label}: {gaps:?}");
+                for (k, (g, w)) in gaps
+                    .iter()
+                    .zip(want.iter().chain(std::iter::repeat(&30.0)))
+                    .enumerate()
+                {
+                    // the bit is read within a cycle of being set (round-robin through the
+                    // relay: up to 18 cycles)
+                    assert!(
+                        *g >= *w - 1e-9 && *g <= *w + 19.0 * DT,
+                        "{label}: retry {k} after {g} s, want {w} s: {gaps:?}"
+                    );
+                }
+                // the bit clears: the servo is back and no retry follows
+                let servo = link(&mut c).servo(id);
+                servo.error = 0;
+                servo.torque = true;
+                let (t2, r) = follow(&mut c, 512, t, 40);
+                assert!(
+                    infos(&r).iter().any(|i| i.contains("error cleared")),
+                    "{label}"
+                );
+                assert!(
+                    !faults(&r).iter().any(|f| f.contains("still reports")),
+                    "{label}"
+                );
+                // healthy for 10 s, the back-off starts again from 1 s
+                let (t3, _) = follow(&mut c, 512, t2, (10.0 / DT) as usize);
+                link(&mut c).servo(id).error = servo_error::OVERLOAD;
+                link(&mut c).servo(id).torque = false;
+                let (t4, r) = follow(&mut c, 512, t3, (1.0 / DT) as usize + 20);
+                let _ = t4;
+                assert!(
+                    faults(&r)
+                        .iter()
+                        .any(|f| f.contains("still reports overload")),
+                    "{label}: first delay again"
+                );
+            }
+        }
+    }
+
     // --- line reports ---
 
     #[test]
@@ -1179,6 +1272,7 @@ mod tests {
         for (e, fault) in [
             (Event::Offline(0), true),
             (Event::ErrorBits(0, servo_error::OVERLOAD), true),
+            (Event::OverloadRetry(0, 1.0), true),
             (Event::LowVoltage(9.8), true),
             (Event::Hold, true),
             (Event::PortError("x".into()), true),

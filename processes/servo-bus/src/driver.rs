@@ -165,6 +165,10 @@ pub enum Event {
     ErrorBits(usize, u8),
     /// Joint `index`'s error cleared; torque re-enabled if it had been cut.
     ErrorCleared(usize),
+    /// Joint `index`'s overload bit stayed set with its torque cut for this many seconds: torque
+    /// enabled again from where it stands (the AX-12A clears a latched overload then; a load it
+    /// still cannot hold cuts it again).
+    OverloadRetry(usize, f64),
     /// The supply fell below the minimum: sitting down, then relaxing.
     LowVoltage(f64),
     /// The supply is back above the resume voltage: torque on again.
@@ -234,6 +238,13 @@ struct Joint {
     error: u8,
     /// Overload or overheating seen: the servo cut its torque (shutdown mask) until told again.
     torque_cut: bool,
+    /// When the overload that holds the torque cut was first seen, or last retried, seconds.
+    overload_since_s: Option<f64>,
+    /// Torque retries of a latched overload since the servo was last healthy for
+    /// [`OVERLOAD_RETRY_RESET_S`].
+    overload_retries: u32,
+    /// Since when the servo has read no error, seconds (resets the retries' back-off).
+    healthy_since_s: Option<f64>,
     torque_on: bool,
     goal: f64,
     target: u16,
@@ -290,6 +301,22 @@ pub fn slew_limit(robot: &RobotDescription, rate_hz: f64) -> SlewLimit {
 
 /// The errors that stop a servo on the AX-12A's default shutdown mask.
 const SHUTDOWN_BITS: u8 = servo_error::OVERLOAD | servo_error::OVERHEAT;
+
+/// The first torque retry of a servo whose overload bit stays set after its alarm shutdown,
+/// seconds after the overload was seen. Whether an AX-12A's overload bit clears by itself once the
+/// joint is limp, or only when torque is enabled again, differs between manuals and firmware; the
+/// bus recovers the servo either way: when the bit clears (at once), or by this retry.
+pub const OVERLOAD_RETRY_FIRST_S: f64 = 1.0;
+/// The retries' back-off doubles up to this, seconds: a joint pushing against something for
+/// good is tried twice a minute, not hammered.
+pub const OVERLOAD_RETRY_MAX_S: f64 = 30.0;
+/// Error-free this long, a servo's retries start from the first delay again, seconds.
+pub const OVERLOAD_RETRY_RESET_S: f64 = 10.0;
+
+/// The wait before torque retry `retries + 1` of a latched overload, seconds.
+pub fn overload_retry_delay_s(retries: u32) -> f64 {
+    (OVERLOAD_RETRY_FIRST_S * 2f64.powi(retries.min(16) as i32)).min(OVERLOAD_RETRY_MAX_S)
+}
 
 /// Converts the load register (bit 10 = clockwise) into the signed contract value (+ = CCW).
 pub fn signed_load(raw: u16) -> i16 {
@@ -617,6 +644,7 @@ impl<L: ServoLink> Driver<L> {
         }
         for (j, (was_online, was_error)) in before.into_iter().enumerate() {
             self.after_read(j, was_online, was_error, &mut events);
+            self.retry_overload(j, now_s, &mut events);
         }
         self.check_voltage(&mut events);
 
@@ -922,6 +950,43 @@ impl<L: ServoLink> Driver<L> {
         }
     }
 
+    /// A servo whose torque an overload cut and whose overload bit stays set gets its torque
+    /// back from where it stands after [`overload_retry_delay_s`]; not while overheating (that
+    /// bit clears by itself as it cools, and then the servo is recovered as any other), not while
+    /// the bus relaxes the robot.
+    fn retry_overload(&mut self, j: usize, now_s: f64, events: &mut Vec<Event>) {
+        let wanted = self.torque_wanted();
+        let joint = &mut self.joints[j];
+        if joint.error == 0 {
+            let since = *joint.healthy_since_s.get_or_insert(now_s);
+            if now_s - since >= OVERLOAD_RETRY_RESET_S {
+                joint.overload_retries = 0;
+            }
+            joint.overload_since_s = None;
+            return;
+        }
+        joint.healthy_since_s = None;
+        let latched = joint.online
+            && joint.torque_cut
+            && joint.error & servo_error::OVERLOAD != 0
+            && joint.error & servo_error::OVERHEAT == 0;
+        if !latched {
+            joint.overload_since_s = None;
+            return;
+        }
+        let since = *joint.overload_since_s.get_or_insert(now_s);
+        let waited = now_s - since;
+        if waited < overload_retry_delay_s(joint.overload_retries) || !wanted {
+            return;
+        }
+        joint.overload_retries = joint.overload_retries.saturating_add(1);
+        joint.overload_since_s = Some(now_s);
+        self.goal_at_present(j);
+        self.joints[j].catching_up = true;
+        self.restore_torque(j, events);
+        events.push(Event::OverloadRetry(j, waited));
+    }
+
     fn torque_wanted(&self) -> bool {
         !matches!(self.phase, Phase::Relaxed(_))
     }
@@ -1007,6 +1072,11 @@ impl<L: ServoLink> Driver<L> {
                 )
             }
             Event::ErrorCleared(j) => format!("{} error cleared", self.label(*j)),
+            Event::OverloadRetry(j, s) => format!(
+                "{} still reports overload {s:.1} s after its torque was cut: torque on again \
+                 where it stands",
+                self.label(*j)
+            ),
             Event::LowVoltage(v) => format!("supply {v:.1} V is low: sitting down, then relaxing"),
             Event::VoltageRecovered(v) => format!("supply {v:.1} V recovered: torque on"),
             Event::Hold => "no joint targets: holding the last pose".into(),
