@@ -534,11 +534,7 @@ impl ResolvedAxis {
             let x = (v - lo) / (hi - lo);
             if self.invert { 1.0 - x } else { x }
         };
-        let db = self.dead_band;
-        if x.abs() <= db {
-            return 0.0;
-        }
-        (x.signum() * (x.abs() - db) / (1.0 - db)).clamp(-1.0, 1.0)
+        crate::sticks::dead_band(x, self.dead_band, 1.0)
     }
 }
 
@@ -573,16 +569,11 @@ impl PadInputs {
     /// speed in any direction (a diagonal is not 1.41 times faster), the height from the pull
     /// of `up` less the pull of `down` (a held button counts as a full pull).
     pub fn rates(&self, m: &GamepadMapping) -> MotionCommand {
-        let [mut vx, mut vy, yaw, up, down] = self.axes;
-        let n = vx.hypot(vy);
-        if n > 1.0 {
-            vx /= n;
-            vy /= n;
-        }
+        let [vx, vy, yaw, up, down] = self.axes;
         let up = if self.up_held { 1.0 } else { up };
         let down = if self.down_held { 1.0 } else { down };
         MotionCommand {
-            velocity_m_s: [vx * m.max_speed_m_s, vy * m.max_speed_m_s],
+            velocity_m_s: crate::sticks::planar_velocity(vx, vy, m.max_speed_m_s),
             yaw_rate_rad_s: yaw * m.max_yaw_rate_rad_s,
             height_rate_m_s: (up - down) * m.height_rate_m_s,
             ..MotionCommand::default()

@@ -23,6 +23,7 @@
 //! - [`gamepad_core`]: the gamepad teleop's event core (`hexapod-remote gamepad`): evdev bytes,
 //!   ticks and device loss in, commands out; the stale-input, link-loss, hot-plug, arming and
 //!   last-stop rules.
+//! - [`sticks`]: the dead band and the diagonal limit every stick source shares.
 //! - [`reopen`]: a device opened, lost and opened again (the Commander's serial port, a
 //!   gamepad): give up on a wrong name, back off from 250 ms to 2 s, say an error once.
 //!
@@ -39,4 +40,5 @@ pub mod input_event;
 pub mod keyboard_core;
 pub mod mapping;
 pub mod reopen;
+pub mod sticks;
 pub mod teleop;

@@ -215,13 +215,11 @@ impl MappingConfig {
 
     /// A stick value scaled to -1..1 with the dead band removed.
     pub fn axis(&self, v: i8) -> f64 {
-        let db = f64::from(self.dead_band);
-        let full = f64::from(self.full_scale);
-        let x = f64::from(v);
-        if x.abs() <= db {
-            return 0.0;
-        }
-        (x.signum() * (x.abs() - db) / (full - db)).clamp(-1.0, 1.0)
+        crate::sticks::dead_band(
+            f64::from(v),
+            f64::from(self.dead_band),
+            f64::from(self.full_scale),
+        )
     }
 }
 
@@ -274,13 +272,11 @@ impl Mapper {
             }
         }
         // Stick up is forward (+x), stick right is -y (y is left) and a right turn (-yaw).
-        let mut vx = c.axis(f.left_v());
-        let mut vy = -c.axis(f.left_h());
-        let n = vx.hypot(vy);
-        if n > 1.0 {
-            vx /= n;
-            vy /= n;
-        }
+        let velocity = crate::sticks::planar_velocity(
+            c.axis(f.left_v()),
+            -c.axis(f.left_h()),
+            c.max_speed_m_s,
+        );
         let yaw = -c.axis(f.right_h());
         let up = f.buttons() & buttons::RT != 0;
         let down = f.buttons() & buttons::LT != 0;
@@ -290,7 +286,7 @@ impl Mapper {
             _ => 0.0,
         };
         MotionCommand {
-            velocity_m_s: [vx * c.max_speed_m_s, vy * c.max_speed_m_s],
+            velocity_m_s: velocity,
             yaw_rate_rad_s: yaw * c.max_yaw_rate_rad_s,
             height_rate_m_s: height,
             mode: self.mode,
