@@ -8,9 +8,8 @@
 
 mod common;
 
-use common::{BROADCAST, PING, READ, SYNC_WRITE, Status, WRITE, packet, parse_statuses};
+use common::{BROADCAST, PING, READ, SYNC_WRITE, WRITE, WireBus, packet};
 use hexapod_sim_plant::fault::{ControlError, Fault, TorqueRecovery};
-use hexapod_sim_plant::wire::{Wire, WireConfig};
 use hexapod_sim_plant::{Plant, PlantConfig, Snapshot};
 use hexapod_types::{
     JOINTS, JointTargets, RobotDescription, ServoStates, SimControl, servo_error, servo_fault,
@@ -329,75 +328,23 @@ fn a_resumed_plant_keeps_its_broken_servos_broken_and_heals_them_alike() {
 
 // --- the wire face: status packets and registers ---
 
-struct Bus {
-    plant: Plant,
-    wire: Wire,
-    now_s: f64,
+/// The plant behind the wire face, as the wire face's process runs it: the master takes torque
+/// back after an alarm shutdown heals.
+fn bus(arbotix: bool) -> WireBus {
+    let mut plant = plant();
+    plant.set_torque_recovery(TorqueRecovery::Master);
+    WireBus::new(plant, arbotix)
 }
 
-impl Bus {
-    fn new(arbotix: bool) -> Self {
-        let mut plant = plant();
-        // as the wire face's process runs it: the master takes torque back
-        plant.set_torque_recovery(TorqueRecovery::Master);
-        let wire = Wire::new(
-            &plant,
-            WireConfig {
-                arbotix,
-                ..WireConfig::default()
-            },
-        );
-        Self {
-            plant,
-            wire,
-            now_s: 0.0,
-        }
-    }
-
-    fn send_raw(&mut self, bytes: &[u8]) -> Vec<Status> {
-        self.now_s += 0.001;
-        let replies = self.wire.receive(&mut self.plant, bytes, self.now_s);
-        let all: Vec<u8> = replies.iter().flat_map(|r| r.bytes.clone()).collect();
-        parse_statuses(&all)
-    }
-
-    fn send(&mut self, id: u8, inst: u8, params: &[u8]) -> Vec<Status> {
-        self.send_raw(&packet(id, inst, params))
-    }
-
-    fn one(&mut self, id: u8, inst: u8, params: &[u8]) -> Status {
-        let mut s = self.send(id, inst, params);
-        assert_eq!(s.len(), 1, "one status from {id}: {s:?}");
-        s.remove(0)
-    }
-
-    fn read_u8(&mut self, id: u8, address: u8) -> u8 {
-        self.one(id, READ, &[address, 1]).params[0]
-    }
-
-    fn read_u16(&mut self, id: u8, address: u8) -> u16 {
-        let s = self.one(id, READ, &[address, 2]);
-        u16::from_le_bytes([s.params[0], s.params[1]])
-    }
-
-    fn write_u16(&mut self, id: u8, address: u8, v: u16) -> Status {
-        let [lo, hi] = v.to_le_bytes();
-        self.one(id, WRITE, &[address, lo, hi])
-    }
-
+impl WireBus {
     fn control(&mut self, id: u8, code: u8) {
         self.plant.apply_control(&fault(id, code)).expect("applied");
-    }
-
-    fn step(&mut self, dt: f64) {
-        self.plant.step(dt);
-        self.now_s += dt;
     }
 }
 
 #[test]
 fn on_the_wire_a_silent_servo_answers_nothing_and_takes_no_write() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     let goal = b.read_u16(COXA_ID, GOAL);
     b.control(COXA_ID, servo_fault::SILENT);
     assert!(b.send(COXA_ID, PING, &[]).is_empty(), "no answer to a ping");
@@ -430,7 +377,7 @@ fn on_the_wire_a_silent_servo_answers_nothing_and_takes_no_write() {
 
 #[test]
 fn behind_the_arbotix_a_silent_servo_reads_as_absent_and_its_writes_are_lost() {
-    let mut b = Bus::new(true);
+    let mut b = bus(true);
     b.control(2, servo_fault::SILENT);
     // SYNC_READ of present position for 1, the silent 2, and 4
     let s = b.one(BROADCAST, 0x84, &[PRESENT, 2, 1, 2, 4]);
@@ -450,7 +397,7 @@ fn behind_the_arbotix_a_silent_servo_reads_as_absent_and_its_writes_are_lost() {
 
 #[test]
 fn on_the_wire_an_overloaded_servo_shuts_down_and_takes_torque_back_when_told_after_the_heal() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     b.step(0.5);
     let standing = b.read_u16(FEMUR_ID, PRESENT);
     b.control(FEMUR_ID, servo_fault::OVERLOAD);
@@ -491,7 +438,7 @@ fn on_the_wire_an_overloaded_servo_shuts_down_and_takes_torque_back_when_told_af
 
 #[test]
 fn on_the_wire_an_overheated_servo_reads_hot_with_the_bit_and_torque_off() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     let normal = b.read_u8(FEMUR_ID, TEMPERATURE);
     assert!(normal < 70);
     assert_eq!(b.read_u8(FEMUR_ID, 11), 70, "the factory limit");
@@ -511,7 +458,7 @@ fn on_the_wire_an_overheated_servo_reads_hot_with_the_bit_and_torque_off() {
 #[test]
 fn the_two_faces_report_the_same_servo_alike_but_the_silent_one_only_offline_on_services() {
     // what the servo-bus would publish of a broken servo comes from the same plant state
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     b.control(FEMUR_ID, servo_fault::OVERHEAT);
     let states: ServoStates = b.plant.servo_states();
     let status = b.one(FEMUR_ID, READ, &[TEMPERATURE, 1]);

@@ -5,62 +5,17 @@
 mod common;
 
 use common::{
-    ACTION, BROADCAST, PING, READ, REG_WRITE, SYNC_WRITE, Status, WRITE, packet, parse_statuses,
+    ACTION, BROADCAST, PING, READ, REG_WRITE, SYNC_WRITE, WRITE, WireBus, packet, parse_statuses,
 };
-use hexapod_sim_plant::wire::{Wire, WireConfig};
 use hexapod_sim_plant::{Plant, PlantConfig};
 use hexapod_types::RobotDescription;
 
-struct Bus {
-    plant: Plant,
-    wire: Wire,
-    now_s: f64,
-}
-
-impl Bus {
-    fn new(arbotix: bool) -> Self {
-        let d = RobotDescription::phantomx();
-        let plant = Plant::new(&d, PlantConfig::without_noise());
-        let wire = Wire::new(
-            &plant,
-            WireConfig {
-                arbotix,
-                ..WireConfig::default()
-            },
-        );
-        Self {
-            plant,
-            wire,
-            now_s: 0.0,
-        }
-    }
-
-    fn send_raw(&mut self, bytes: &[u8]) -> Vec<Status> {
-        self.now_s += 0.001;
-        let replies = self.wire.receive(&mut self.plant, bytes, self.now_s);
-        let all: Vec<u8> = replies.iter().flat_map(|r| r.bytes.clone()).collect();
-        parse_statuses(&all)
-    }
-
-    fn send(&mut self, id: u8, inst: u8, params: &[u8]) -> Vec<Status> {
-        self.send_raw(&packet(id, inst, params))
-    }
-
-    fn one(&mut self, id: u8, inst: u8, params: &[u8]) -> Status {
-        let mut s = self.send(id, inst, params);
-        assert_eq!(s.len(), 1, "one status from {id}: {s:?}");
-        s.remove(0)
-    }
-
-    fn read_u16(&mut self, id: u8, address: u8) -> u16 {
-        let s = self.one(id, READ, &[address, 2]);
-        u16::from_le_bytes([s.params[0], s.params[1]])
-    }
-
-    fn step(&mut self, dt: f64) {
-        self.plant.step(dt);
-        self.now_s += dt;
-    }
+/// The plant without noise behind the wire face, so speeds can be checked exactly.
+fn bus(arbotix: bool) -> WireBus {
+    WireBus::new(
+        Plant::new(&RobotDescription::phantomx(), PlantConfig::without_noise()),
+        arbotix,
+    )
 }
 
 const IDS: [u8; 18] = [
@@ -69,7 +24,7 @@ const IDS: [u8; 18] = [
 
 #[test]
 fn all_18_answer_ping_with_their_id_and_report_model_12() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     for id in IDS {
         let s = b.one(id, PING, &[]);
         assert_eq!((s.id, s.error, s.params.len()), (id, 0, 0));
@@ -82,7 +37,7 @@ fn all_18_answer_ping_with_their_id_and_report_model_12() {
 
 #[test]
 fn absent_ids_and_broadcasts_stay_silent() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     for id in [0, 19, 100, 200, 253] {
         assert!(b.send(id, PING, &[]).is_empty(), "ID {id}");
         assert!(b.send(id, READ, &[0, 2]).is_empty(), "ID {id}");
@@ -97,7 +52,7 @@ fn absent_ids_and_broadcasts_stay_silent() {
 
 #[test]
 fn a_goal_moves_the_servo_at_the_models_saturation_speed() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     // LM coxa (ID 13, unloaded: its axis is vertical): torque on, then a goal 330 ticks (97 deg)
     // away. The model is saturated from about 70 ms (after the derivative kick) until the error
     // falls to sat / (P / (1 + D)) = 66 deg, about 130 ms.
@@ -131,7 +86,7 @@ fn a_goal_moves_the_servo_at_the_models_saturation_speed() {
 
 #[test]
 fn sync_write_moves_several_servos_and_answers_nothing() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     let ids = [13u8, 14, 1, 2];
     let before: Vec<u16> = ids.iter().map(|id| b.read_u16(*id, 36)).collect();
     let mut params = vec![30, 2];
@@ -149,7 +104,7 @@ fn sync_write_moves_several_servos_and_answers_nothing() {
 
 #[test]
 fn a_corrupted_checksum_is_answered_with_the_checksum_bit_and_not_executed() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     let mut bad = packet(13, WRITE, &[25, 1]);
     let last = bad.len() - 1;
     bad[last] ^= 0x5A;
@@ -170,7 +125,7 @@ fn a_corrupted_checksum_is_answered_with_the_checksum_bit_and_not_executed() {
 
 #[test]
 fn error_bits_angle_limits_range_and_instruction() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     // limits 400..600: a goal of 700 is refused with the angle limit bit
     assert_eq!(b.one(13, WRITE, &[6, 0x90, 0x01, 0x58, 0x02]).error, 0);
     let s = b.one(13, WRITE, &[30, 0xBC, 0x02]);
@@ -186,7 +141,7 @@ fn error_bits_angle_limits_range_and_instruction() {
 
 #[test]
 fn status_return_level_decides_what_is_answered() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     assert_eq!(b.one(15, WRITE, &[16, 1]).error, 0);
     assert!(
         b.send(15, WRITE, &[25, 1]).is_empty(),
@@ -208,7 +163,7 @@ fn status_return_level_decides_what_is_answered() {
 
 #[test]
 fn reg_write_waits_for_action() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     assert_eq!(b.one(13, REG_WRITE, &[25, 1]).error, 0);
     assert_eq!(b.one(13, READ, &[44, 1]).params, vec![1], "registered");
     assert_eq!(b.one(13, READ, &[25, 1]).params, vec![0]);
@@ -219,7 +174,7 @@ fn reg_write_waits_for_action() {
 
 #[test]
 fn overload_shows_in_the_status_until_torque_is_enabled_again() {
-    let mut b = Bus::new(false);
+    let mut b = bus(false);
     // LM coxa towards 1023, beyond its stop at 850
     b.one(13, WRITE, &[30, 0xFF, 0x03]);
     b.step(2.0);
@@ -234,7 +189,7 @@ fn overload_shows_in_the_status_until_torque_is_enabled_again() {
 
 #[test]
 fn the_arbotix_relay_sync_reads_and_answers_writes_itself() {
-    let mut b = Bus::new(true);
+    let mut b = bus(true);
     assert_eq!(b.one(253, PING, &[]).id, 253);
     assert_eq!(b.read_u16(253, 0), 300, "the board's model number");
     // SYNC_READ of present position for 1, 2 and the absent 30
@@ -267,7 +222,7 @@ proptest::proptest! {
         valid_ping in proptest::bool::ANY,
         arbotix in proptest::bool::ANY,
     ) {
-        let mut b = Bus::new(arbotix);
+        let mut b = bus(arbotix);
         for c in &chunks {
             let mut bytes = c.clone();
             if valid_ping {

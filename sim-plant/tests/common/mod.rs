@@ -185,3 +185,67 @@ pub fn start_wire(name: &str, extra: &[&str]) -> (ChildGuard, String) {
     assert_eq!(first, path, "the first line is the pty path");
     (guard, path)
 }
+
+/// The wire face through its library API with simulated time: a [`Wire`] in front of a
+/// [`Plant`], talked to with the protocol-only master above.
+pub struct WireBus {
+    pub plant: hexapod_sim_plant::Plant,
+    pub wire: hexapod_sim_plant::wire::Wire,
+    pub now_s: f64,
+}
+
+impl WireBus {
+    /// `plant` behind the wire face, directly on the bus or behind the ArbotiX's relay.
+    pub fn new(plant: hexapod_sim_plant::Plant, arbotix: bool) -> Self {
+        let wire = hexapod_sim_plant::wire::Wire::new(
+            &plant,
+            hexapod_sim_plant::wire::WireConfig {
+                arbotix,
+                ..hexapod_sim_plant::wire::WireConfig::default()
+            },
+        );
+        Self {
+            plant,
+            wire,
+            now_s: 0.0,
+        }
+    }
+
+    pub fn send_raw(&mut self, bytes: &[u8]) -> Vec<Status> {
+        self.now_s += 0.001;
+        let replies = self.wire.receive(&mut self.plant, bytes, self.now_s);
+        let all: Vec<u8> = replies.iter().flat_map(|r| r.bytes.clone()).collect();
+        parse_statuses(&all)
+    }
+
+    pub fn send(&mut self, id: u8, inst: u8, params: &[u8]) -> Vec<Status> {
+        self.send_raw(&packet(id, inst, params))
+    }
+
+    /// The one status `id` answers.
+    pub fn one(&mut self, id: u8, inst: u8, params: &[u8]) -> Status {
+        let mut s = self.send(id, inst, params);
+        assert_eq!(s.len(), 1, "one status from {id}: {s:?}");
+        s.remove(0)
+    }
+
+    pub fn read_u8(&mut self, id: u8, address: u8) -> u8 {
+        self.one(id, READ, &[address, 1]).params[0]
+    }
+
+    pub fn read_u16(&mut self, id: u8, address: u8) -> u16 {
+        let s = self.one(id, READ, &[address, 2]);
+        u16::from_le_bytes([s.params[0], s.params[1]])
+    }
+
+    pub fn write_u16(&mut self, id: u8, address: u8, v: u16) -> Status {
+        let [lo, hi] = v.to_le_bytes();
+        self.one(id, WRITE, &[address, lo, hi])
+    }
+
+    /// The plant steps `dt` and the bus's clock with it.
+    pub fn step(&mut self, dt: f64) {
+        self.plant.step(dt);
+        self.now_s += dt;
+    }
+}
