@@ -7,6 +7,13 @@
 //! control period for the tick that runs the stop. Nothing else on the robot acts on the link's
 //! loss; the stop targets still carry the origin of that last command, stamped on the laptop's
 //! clock, as it crossed.
+//!
+//! Twice: over loopback with explicit endpoints, and with each link in a network namespace of
+//! its own joined by a veth pair (a robot and a laptop on one LAN) with no endpoint given, found
+//! by multicast scouting: the defaults a user gets.
+
+// A setup step that fails is a failed test: it panics with the error.
+#![allow(clippy::unwrap_used)]
 
 mod common;
 
@@ -38,21 +45,51 @@ fn the_laptop_walks_the_robot_and_losing_the_link_stops_it_within_the_deadline()
     let robot = TestDomain::new("2h-robot");
     let laptop = TestDomain::new("2h-laptop");
     let port = common::free_port();
+    let robot_link = || common::robot_link(&robot, port, &["--sim"]);
+    let laptop_link = || common::laptop_link(&laptop, port, &["--sim"]);
+    walk_then_lose_the_link(&robot, &laptop, robot_link, laptop_link);
+}
+
+/// The same over a real network path with the defaults a user gets: each link in a network
+/// namespace of its own (a robot and a laptop on one LAN, a veth pair between them), with no
+/// endpoint given at all: they find each other by Zenoh's multicast scouting over the veth.
+/// Needs root (or CAP_NET_ADMIN) for `ip netns`; elsewhere it says so and checks nothing.
+#[test]
+fn over_a_lan_in_two_network_namespaces_the_default_links_find_each_other() {
+    let Some(lan) = common::Lan::create() else {
+        return;
+    };
+    let robot = TestDomain::new("2n-robot");
+    let laptop = TestDomain::new("2n-laptop");
+    let robot_link = || lan.robot_link(&robot, &["--sim"]);
+    let laptop_link = || lan.laptop_link(&laptop, &["--sim"]);
+    walk_then_lose_the_link(&robot, &laptop, robot_link, laptop_link);
+}
+
+/// The robot's sim in `robot` and its link; the laptop's link and scripted remote in `laptop`.
+/// The laptop walks the robot; then its link is killed and the robot must stop by the gait's own
+/// deadline.
+fn walk_then_lose_the_link(
+    robot: &TestDomain,
+    laptop: &TestDomain,
+    robot_link: impl FnOnce() -> Proc,
+    laptop_link: impl FnOnce() -> Proc,
+) {
     let scenario = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../launch/scenarios/smoke.toml"
     );
 
     let _imu = spawn(
-        &robot,
+        robot,
         "hexapod-imu",
         &["sim", "--no-mag", "--bias-seconds", "0.5"],
     );
-    let _plant = spawn(&robot, "hexapod-sim-plant", &["services"]);
-    let _ik = spawn(&robot, "hexapod-ik", &[]);
-    let _gait = spawn(&robot, "hexapod-gait", &[]);
-    let robot_link = common::robot_link(&robot, port, &["--sim"]);
-    let laptop_link = common::laptop_link(&laptop, port, &["--sim"]);
+    let _plant = spawn(robot, "hexapod-sim-plant", &["services"]);
+    let _ik = spawn(robot, "hexapod-ik", &[]);
+    let _gait = spawn(robot, "hexapod-gait", &[]);
+    let robot_link = robot_link();
+    let laptop_link = laptop_link();
 
     let r = Ipc::open("test-robot", robot.name()).unwrap();
     let feet = r.subscriber::<FootTargets>(services::GAIT_FEET).unwrap();
@@ -62,7 +99,7 @@ fn the_laptop_walks_the_robot_and_losing_the_link_stops_it_within_the_deadline()
 
     // The link is up when the robot's servo states appear on the laptop's side.
     laptop.wait_for_service(services::SERVO_STATE, Duration::from_secs(60));
-    let remote = spawn(&laptop, "hexapod-remote", &["script", scenario]);
+    let remote = spawn(laptop, "hexapod-remote", &["script", scenario]);
 
     // Walk: feet published with a forward body velocity, not stopped.
     let start = Instant::now();
