@@ -9,7 +9,9 @@
 //!   which it is killed, and SIGTERM-then-SIGKILL when the test ends, pass or fail;
 //!   [`stop_child`] does the last part for a test that holds a `std::process::Child` itself;
 //! - [`OnPty`]: a child on a pseudo-terminal of its own (keys typed, the screen's bytes kept),
-//!   and [`bare_newlines`], the staircase check.
+//!   and [`bare_newlines`], the staircase check;
+//! - [`traffic`]: the sim set's traffic at its rates, and a process's CPU time, for subscriber
+//!   benchmarks.
 //!
 //! ```no_run
 //! use std::time::Duration;
@@ -31,6 +33,7 @@ mod bins;
 mod domain;
 mod proc;
 mod pty;
+pub mod traffic;
 
 pub use bins::{MissingBinary, bin, binary_dir, example, find_bin};
 pub use domain::{TEST_DOMAIN_MARK, TestDomain, domain_files, remove_domain_files};

@@ -55,6 +55,12 @@ struct Args {
     /// Flush interval in milliseconds (at most 1000: a kill loses at most this much).
     #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(10..=1000))]
     flush_ms: u64,
+    /// Drain every subscriber on this interval, milliseconds, instead of waking on each message
+    /// (0: wake on each, as before). 20 ms is one control period at 50 Hz: ~50 wake-ups a second
+    /// instead of ~580 for the sim set; nothing is lost (each subscriber buffers 64 samples,
+    /// 640 ms of a 100 Hz service), and log times are the messages' own stamps, not the drain's.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(0..=100))]
+    drain_ms: u64,
     /// How often to look for new services, milliseconds.
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(50..=60000))]
     rescan_ms: u64,
@@ -153,12 +159,20 @@ fn run(args: Args) -> Result<()> {
     loop {
         let ws = ipc.waitset()?;
         let mut guards = Vec::with_capacity(subs.len());
-        for s in &subs {
-            guards.push(
-                ws.attach_notification(s.listener())
-                    .map_err(|e| anyhow::anyhow!("cannot wait on {}: {e:?}", s.service()))?,
-            );
+        if args.drain_ms == 0 {
+            for s in &subs {
+                guards.push(
+                    ws.attach_notification(s.listener())
+                        .map_err(|e| anyhow::anyhow!("cannot wait on {}: {e:?}", s.service()))?,
+                );
+            }
         }
+        let drain_tick = match args.drain_ms {
+            0 => None,
+            ms => Some(ws.attach_interval(Duration::from_millis(ms)).map_err(|e| {
+                anyhow::anyhow!("cannot attach the drain interval to the WaitSet: {e:?}")
+            })?),
+        };
         let flush_tick = ws
             .attach_interval(Duration::from_millis(args.flush_ms))
             .map_err(|e| {
@@ -178,6 +192,16 @@ fn run(args: Args) -> Result<()> {
                 {
                     failure = Some(e);
                     return CallbackProgression::Stop;
+                }
+            }
+            if let Some(t) = &drain_tick
+                && id.has_event_from(t)
+            {
+                for s in &subs {
+                    if let Err(e) = drain_into(s, &mut recorder) {
+                        failure = Some(e);
+                        return CallbackProgression::Stop;
+                    }
                 }
             }
             if id.has_event_from(&flush_tick) {
@@ -210,6 +234,7 @@ fn run(args: Args) -> Result<()> {
             CallbackProgression::Continue
         })?;
         drop(guards);
+        drop(drain_tick);
         if let Some(e) = failure {
             return Err(e);
         }
