@@ -51,6 +51,11 @@ fn main() {
     };
     let (mut each, each_file) = recorder(0);
     let (mut interval, interval_file) = recorder(20);
+    // Both subscribed to the contract's services before the first message, so both files can hold
+    // the same ones.
+    for p in [&each, &interval] {
+        p.wait_for_line("hexapod-record: recording", Duration::from_secs(30));
+    }
     // Warm up: every service discovered by both (their rescan is 1 s), the first messages through.
     traffic.run_for(Duration::from_secs(4));
 
