@@ -75,7 +75,7 @@ struct Args {
           value_parser = clap::value_parser!(u64).range(1..=1000))]
     propagate_ms: u64,
     /// How often services are discovered (bridges opened and closed), milliseconds. Nothing
-    /// moves while a cycle runs (a fault says when one takes 50 ms or more): keep it rare.
+    /// moves while a cycle runs (a fault says when one takes 200 ms or more): keep it rare.
     #[arg(long, value_name = "MS", default_value_t = 1000,
           value_parser = clap::value_parser!(u64).range(10..=10_000))]
     discover_ms: u64,
@@ -89,6 +89,12 @@ struct Args {
 }
 
 type ZenohLink = Link<ipc::Service, Directional<Tunnel<ZenohCarrier>>>;
+
+/// A discovery cycle this long is a fault: commands wait behind it, and at 200 ms they have used
+/// 40 % of the robot gait's 500 ms stale-command deadline. Shorter ones (50-100 ms in release on
+/// a busy machine) would fill an operator's fault list every second; the 10 s report line gives
+/// the slowest.
+const DISCOVERY_FAULT_MS: u64 = 200;
 
 fn main() -> Result<()> {
     let args = Args::parse();
@@ -256,6 +262,7 @@ fn main() -> Result<()> {
         }
     };
 
+    let mut slowest_discovery_ms = 0u64;
     let shutdown = ipc.run(&waitset, |id| {
         if id.has_event_from(&wake_guard) {
             // Drain the wake so it does not fire again for what is handled now.
@@ -271,9 +278,11 @@ fn main() -> Result<()> {
             if let Err(e) = link.discover() {
                 ipc.fault(&format!("discovery failed: {e}"));
             }
-            // Nothing moves while discovery runs: say so when it holds the loop up.
+            // Nothing moves while discovery runs: the slowest cycle goes in the 10 s report, and
+            // a cycle long enough to matter for the robot's safety stop is a fault.
             let ms = (monotonic_ns() - t0) / 1_000_000;
-            if ms >= 50 {
+            slowest_discovery_ms = slowest_discovery_ms.max(ms);
+            if ms >= DISCOVERY_FAULT_MS {
                 ipc.fault(&format!("discovery held propagation up for {ms} ms"));
             }
         }
@@ -297,6 +306,10 @@ fn main() -> Result<()> {
                     rt.sent,
                     rt.answered
                 );
+            }
+            if slowest_discovery_ms > 0 {
+                eprintln!("hexapod-link: slowest discovery cycle {slowest_discovery_ms} ms");
+                slowest_discovery_ms = 0;
             }
             let refused = counts.refused.get();
             if refused > 0 {
