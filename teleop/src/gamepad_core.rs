@@ -248,11 +248,6 @@ impl GamepadCore {
         self.last_command
     }
 
-    /// The back-off before reopen attempt `failures + 1`, after `failures` failed opens in a row.
-    pub fn reopen_delay_ns(failures: u32) -> u64 {
-        Reopen::delay_ns(failures)
-    }
-
     /// The inputs as of the last `SYN_REPORT`, scaled.
     pub fn inputs(&self) -> PadInputs {
         let mut inputs = PadInputs::default();
@@ -1118,7 +1113,7 @@ mod tests {
 
     #[test]
     fn the_back_off_doubles_from_250_ms_and_stays_at_2_s() {
-        let d = GamepadCore::reopen_delay_ns;
+        let d = Reopen::delay_ns;
         assert_eq!(
             [d(0), d(1), d(2), d(3), d(4), d(5), d(u32::MAX)].map(|v| v / MS),
             [250, 250, 500, 1000, 2000, 2000, 2000]

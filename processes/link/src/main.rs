@@ -137,14 +137,8 @@ fn main() -> Result<()> {
     // the event service of every outbound service named without a wildcard, so a local sample
     // leaves at once (as upstream's CLI does with --listener); the interval covers the rest.
     let mut local_wakes = Vec::new();
-    for name in lists.outbound.iter().filter(|p| !p.contains(['*', '?'])) {
-        let service = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
-        let listener = link
-            .node()
-            .service_builder(&service)
-            .event()
-            .open_or_create()
-            .map_err(|e| anyhow!("cannot open the event service {name}: {e:?}"))?
+    for name in named_in_full(&lists.outbound) {
+        let listener = event_service(&link, name)?
             .listener_builder()
             .create()
             .map_err(|e| anyhow!("cannot listen on {name}: {e:?}"))?;
@@ -153,14 +147,8 @@ fn main() -> Result<()> {
     // A notifier on every inbound service named in full: its readers are told again once the
     // samples are in (see `Counts::take_fresh`).
     let mut notifiers = Vec::new();
-    for name in lists.inbound.iter().filter(|p| !p.contains(['*', '?'])) {
-        let service = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
-        let notifier = link
-            .node()
-            .service_builder(&service)
-            .event()
-            .open_or_create()
-            .map_err(|e| anyhow!("cannot open the event service {name}: {e:?}"))?
+    for name in named_in_full(&lists.inbound) {
+        let notifier = event_service(&link, name)?
             .notifier_builder()
             .create()
             .map_err(|e| anyhow!("cannot notify on {name}: {e:?}"))?;
@@ -354,4 +342,23 @@ fn main() -> Result<()> {
     })?;
     eprintln!("hexapod-link: stopped ({shutdown:?})");
     Ok(())
+}
+
+/// The patterns of `list` that name one service (no wildcard): only those have an event service
+/// of their own to listen or notify on.
+fn named_in_full(list: &[String]) -> impl Iterator<Item = &String> {
+    list.iter().filter(|p| !p.contains(['*', '?']))
+}
+
+/// The event service of `name` in the link's domain, opened or created.
+fn event_service(
+    link: &ZenohLink,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+    let service = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+    link.node()
+        .service_builder(&service)
+        .event()
+        .open_or_create()
+        .map_err(|e| anyhow!("cannot open the event service {name}: {e:?}"))
 }

@@ -149,11 +149,6 @@ impl SerialCore {
         self.port.reopen_at_ns()
     }
 
-    /// The back-off before reopen attempt `failures + 1`, after `failures` failed opens in a row.
-    pub fn reopen_delay_ns(failures: u32) -> u64 {
-        Reopen::delay_ns(failures)
-    }
-
     /// Handles one event; returns what to do, in order. After [`SerialAction::Exit`] or
     /// [`SerialAction::GiveUp`] every event gives nothing.
     pub fn on_event(&mut self, event: SerialEvent<'_>) -> Vec<SerialAction> {
@@ -475,7 +470,7 @@ mod tests {
             all_faults.extend(faults(&out));
             assert_eq!(
                 core.reopen_at_ns(),
-                Some(failed_at + SerialCore::reopen_delay_ns(n + 1))
+                Some(failed_at + Reopen::delay_ns(n + 1))
             );
             loop {
                 t += 10 * MS;
@@ -511,7 +506,7 @@ mod tests {
 
     #[test]
     fn the_back_off_doubles_from_250_ms_and_stays_at_2_s() {
-        let d = SerialCore::reopen_delay_ns;
+        let d = Reopen::delay_ns;
         assert_eq!(
             [d(0), d(1), d(2), d(3), d(4), d(5), d(u32::MAX)].map(|v| v / MS),
             [250, 250, 500, 1000, 2000, 2000, 2000]

@@ -196,13 +196,10 @@ fn run(args: Args) -> Result<()> {
             }
             if let Some(t) = &drain_tick
                 && id.has_event_from(t)
+                && let Err(e) = drain_all(&subs, &mut recorder)
             {
-                for s in &subs {
-                    if let Err(e) = drain_into(s, &mut recorder) {
-                        failure = Some(e);
-                        return CallbackProgression::Stop;
-                    }
-                }
+                failure = Some(e);
+                return CallbackProgression::Stop;
             }
             if id.has_event_from(&flush_tick) {
                 if let Err(e) = recorder.flush() {
@@ -249,9 +246,7 @@ fn run(args: Args) -> Result<()> {
         }
     }
     // What arrived between the last wake-up and the signal.
-    for s in &subs {
-        drain_into(s, &mut recorder)?;
-    }
+    drain_all(&subs, &mut recorder)?;
     let stats = recorder.finish()?;
     let files: Vec<String> = stats
         .files
@@ -302,6 +297,10 @@ fn open_new(
         }
         known.insert(name);
     }
+}
+
+fn drain_all(subs: &[AnySubscriber], recorder: &mut Recorder) -> Result<()> {
+    subs.iter().try_for_each(|s| drain_into(s, recorder))
 }
 
 fn drain_into(s: &AnySubscriber, recorder: &mut Recorder) -> Result<()> {
