@@ -68,20 +68,44 @@ fn a_killed_recorder_is_restarted_and_the_summary_tells_both_files_and_the_gap()
         summary.contains("2 files, 1 gaps"),
         "the summary does not cover both files:\n{summary}"
     );
-    let gap_s: f64 = summary
+    // "gap 1.10 s (3.7 s to 4.8 s)" and "4.6 s  record: killed by SIGKILL; restarted 0.12 s later".
+    let numbers = |line: &str| -> Vec<f64> {
+        line.split(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .filter_map(|w| w.parse().ok())
+            .collect()
+    };
+    let gap = summary
         .lines()
-        .find_map(|l| {
-            l.trim()
-                .strip_prefix("gap ")?
-                .split(' ')
-                .next()?
-                .parse()
-                .ok()
-        })
+        .find(|l| l.trim().starts_with("gap "))
+        .map(numbers)
         .expect("a gap line");
+    let restart = summary
+        .lines()
+        .find(|l| l.contains("record: killed by SIGKILL; restarted"))
+        .map(numbers)
+        .expect("the recorder's restart in the summary");
+    let (Some(&[gap_s, from_s, to_s]), Some(&[death_s, delay_s])) =
+        (gap.get(..3), restart.get(..2))
+    else {
+        panic!("unreadable gap or restart lines:\n{summary}");
+    };
+    // The gap is the kill's: the first file ends before the death was seen and the second starts
+    // after the restart. What the first file lost is at most two flush intervals (0.5 s each: one
+    // in the loop, one handing the chunk over) plus the launcher's noticing; what the second misses
+    // is the new recorder's start. Bounds for a loaded 2-core machine, still well inside a run
+    // that recorded nothing for seconds or joined the wrong files.
     assert!(
-        gap_s > 0.0 && gap_s < 1.0,
-        "gap {gap_s} s (the launcher restarts in 0.5 s):\n{summary}"
+        gap_s > 0.0 && (to_s - from_s - gap_s).abs() < 0.1,
+        "gap {gap_s} s is not its own span:\n{summary}"
+    );
+    assert!(
+        from_s <= death_s + 0.05 && death_s - from_s < 1.5,
+        "the first file ends at {from_s} s, the recorder died at {death_s} s:\n{summary}"
+    );
+    assert!(
+        to_s + 0.05 >= death_s + delay_s && to_s - (death_s + delay_s) < 1.0,
+        "the second file starts at {to_s} s, the recorder restarted at {} s:\n{summary}",
+        death_s + delay_s
     );
 }
 
