@@ -207,6 +207,65 @@ impl GaitMode {
     }
 }
 
+/// Gaits carried in [`MotionCommand::gait`] and echoed in [`FootTargets::gait`]: how many legs
+/// may swing together. Which legs swing is still the mode's queue
+/// under the lift rules (with three in the air those rules leave only the two tripods).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum GaitChoice {
+    /// The thesis's Table 4.1: one, two or three legs by speed and yaw rate, seamlessly.
+    Free = 1,
+    /// Three legs at a time: the two tripods alternate, at any speed.
+    Tripod = 2,
+    /// Two legs at a time.
+    Ripple = 3,
+    /// One leg at a time.
+    Wave = 4,
+}
+
+impl GaitChoice {
+    /// The gait of a fresh controller.
+    pub const DEFAULT: GaitChoice = GaitChoice::Free;
+
+    /// Every gait, for tools that list them.
+    pub const ALL: [GaitChoice; 4] = [
+        GaitChoice::Free,
+        GaitChoice::Tripod,
+        GaitChoice::Ripple,
+        GaitChoice::Wave,
+    ];
+
+    /// The gait with wire value `v`, if any.
+    pub fn from_u8(v: u8) -> Option<GaitChoice> {
+        GaitChoice::ALL.into_iter().find(|m| *m as u8 == v)
+    }
+
+    /// The gait's name as scenario files and command lines spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            GaitChoice::Free => "free",
+            GaitChoice::Tripod => "tripod",
+            GaitChoice::Ripple => "ripple",
+            GaitChoice::Wave => "wave",
+        }
+    }
+
+    /// The gait named `name`, if any.
+    pub fn from_name(name: &str) -> Option<GaitChoice> {
+        GaitChoice::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// How many legs may be in the air together; `None` for the free gait (Table 4.1 decides).
+    pub fn legs_in_air(self) -> Option<u8> {
+        match self {
+            GaitChoice::Free => None,
+            GaitChoice::Tripod => Some(3),
+            GaitChoice::Ripple => Some(2),
+            GaitChoice::Wave => Some(1),
+        }
+    }
+}
+
 /// Bits of [`MotionCommand::flags`].
 pub mod motion_flags {
     /// The source lost its link (or stopped): zero velocity, legs back to stance.
@@ -236,12 +295,33 @@ pub struct MotionCommand {
     pub yaw_rate_rad_s: f64,
     /// Body height rate, m/s (positive raises the body).
     pub height_rate_m_s: f64,
+    /// The body's pose over its feet (Phoenix's body translate), metres, x forward and y left of
+    /// where the gait would hold it; absolute, not a rate: 0 is the neutral pose. The body height
+    /// is the rate above. The gait clamps it to its limits and moves to it at its own rate.
+    #[serde(default)]
+    pub body_offset_m: [f64; 2],
+    /// The body's attitude over its feet (Phoenix's body rotate), roll, pitch and yaw, rad;
+    /// absolute, 0 is level (or, balancing, level to gravity). Clamped and rate-limited as
+    /// `body_offset_m`.
+    #[serde(default)]
+    pub body_rpy_rad: [f64; 3],
+    /// With [`MotionCommand::single_leg`]: the lifted foot's offset from above its default
+    /// stance, metres (x forward, y left, z up of the lifted point), absolute.
+    #[serde(default)]
+    pub foot_offset_m: [f64; 3],
     /// Requested gait mode as a [`GaitMode`] value; 0 keeps the current mode.
     pub mode: u8,
     /// Bits of [`motion_flags`].
     pub flags: u8,
+    /// Requested gait as a [`GaitChoice`] value (how many legs swing together); 0 keeps it.
+    #[serde(default)]
+    pub gait: u8,
+    /// Single-leg mode (Phoenix's): 0 walks; 1 to 6 lift that leg (LF, LM, LR, RF, RM, RR) and
+    /// move its foot by [`MotionCommand::foot_offset_m`] while the other five hold the body.
+    #[serde(default)]
+    pub single_leg: u8,
     #[serde(skip)]
-    pub _pad: [u8; 6],
+    pub _pad: [u8; 4],
 }
 
 impl MotionCommand {
@@ -256,14 +336,31 @@ impl MotionCommand {
 
     /// A stop that keeps this command's mode and header, for a consumer that turns a stale
     /// command into a stop (the header still names the input that caused it).
+    /// The stop also takes the body back to its neutral pose and puts a single leg down: a
+    /// stale source may have left the body leaning, which is no safe state to wait in.
     pub fn to_stop(&self) -> MotionCommand {
         MotionCommand {
             velocity_m_s: [0.0; 2],
             yaw_rate_rad_s: 0.0,
             height_rate_m_s: 0.0,
+            body_offset_m: [0.0; 2],
+            body_rpy_rad: [0.0; 3],
+            foot_offset_m: [0.0; 3],
+            single_leg: 0,
             flags: motion_flags::STOP,
             ..*self
         }
+    }
+
+    /// Whether every number of the command is finite (a command that is not is a stop).
+    pub fn is_finite(&self) -> bool {
+        self.velocity_m_s
+            .iter()
+            .chain(&[self.yaw_rate_rad_s, self.height_rate_m_s])
+            .chain(&self.body_offset_m)
+            .chain(&self.body_rpy_rad)
+            .chain(&self.foot_offset_m)
+            .all(|v| v.is_finite())
     }
 
     /// True when the command asks for a stop (the STOP flag).
@@ -411,6 +508,12 @@ pub struct FootTargets {
     pub body_height_m: f64,
     /// The controller's estimate of the floor's roll and pitch, rad.
     pub floor_roll_pitch_rad: [f64; 2],
+    /// The body pose the gait holds now (the command's, once reached): offset over the feet, m.
+    #[serde(default)]
+    pub body_offset_m: [f64; 2],
+    /// ... and attitude over the feet, roll, pitch, yaw, rad.
+    #[serde(default)]
+    pub body_rpy_rad: [f64; 3],
     /// Per leg, see [`phase`].
     pub phase: [u8; LEGS],
     /// The lift quota in force (1, 2 or 3).
@@ -419,8 +522,14 @@ pub struct FootTargets {
     pub mode: u8,
     /// Bits of [`feet_flags`].
     pub flags: u8,
+    /// The active [`GaitChoice`] value.
+    #[serde(default)]
+    pub gait: u8,
+    /// The leg held up in single-leg mode, 1 to 6, or 0.
+    #[serde(default)]
+    pub single_leg: u8,
     #[serde(skip)]
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 5],
 }
 
 /// Status values of [`Odometry::status`]: what the estimate of this tick stood on.
@@ -934,13 +1043,13 @@ mod tests {
         );
         assert_eq!(
             (size_of::<MotionCommand>(), align_of::<MotionCommand>()),
-            (64, 8)
+            (128, 8)
         );
         assert_eq!((size_of::<ImuSample>(), align_of::<ImuSample>()), (168, 8));
         assert_eq!((size_of::<ImuRaw>(), align_of::<ImuRaw>()), (112, 8));
         assert_eq!(
             (size_of::<FootTargets>(), align_of::<FootTargets>()),
-            (232, 8)
+            (272, 8)
         );
         assert_eq!(
             (size_of::<JointTargets>(), align_of::<JointTargets>()),
@@ -967,7 +1076,7 @@ mod tests {
     #[test]
     fn no_hidden_padding() {
         assert_eq!(size_of::<RemoteFrame>(), 24 + 3 * 4 + 4 + 3 + 5);
-        assert_eq!(size_of::<MotionCommand>(), 24 + 16 + 8 + 8 + 2 + 6);
+        assert_eq!(size_of::<MotionCommand>(), 24 + 16 + 8 + 8 + 64 + 4 + 4);
         assert_eq!(size_of::<ImuSample>(), 24 + 72 + 32 + 24 + 8 + 1 + 7);
         assert_eq!(size_of::<ImuRaw>(), 24 + 72 + 8 + 1 + 7);
         // command, servo_id, fault, then padding to the 8-byte alignment
@@ -979,7 +1088,7 @@ mod tests {
         );
         assert_eq!(
             size_of::<FootTargets>(),
-            24 + 18 * 8 + 16 + 8 + 8 + 16 + 6 + 3 + 7
+            24 + 18 * 8 + 16 + 8 + 8 + 16 + 40 + 6 + 3 + 2 + 5
         );
         assert_eq!(size_of::<JointTargets>(), 24 + 18 * 8 + 36 + 36 + 6 + 2);
         // twelve f64s (three pairs among them), three stamps, four u8s, padding

@@ -25,7 +25,8 @@
 //! [axes.up]                  # triggers: 0 at min (at max when inverted), 1 at the other end
 //! code = "ABS_RZ"
 //! [buttons]                  # replaces the default buttons whole when present
-//! BTN_SOUTH = "furthest-behind"
+//! BTN_SOUTH = "control-mode"      # or next-gait, furthest-behind, time-to-boundary,
+//!                                # combined, balance-stand, balance-walk, sit, stop, up, down
 //! ```
 
 use std::collections::BTreeMap;
@@ -36,6 +37,7 @@ use serde::Deserialize;
 
 use crate::input_event::{ABS_MAX, ABS_NAMES, BUTTON_NAMES, KEY_MAX, code_name, parse_code};
 use crate::mapping::{ConfigError, MappingConfig};
+use crate::sticks::{Control, Selection, Sticks};
 
 /// What an axis drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -130,6 +132,11 @@ pub enum PadButton {
     Up,
     /// Lower the body while held.
     Down,
+    /// Cycle what the sticks do: walk, body translate, body rotate, single leg (the
+    /// Commander's R1).
+    ControlMode,
+    /// The next gait, or in single-leg mode the next leg (R2).
+    NextGait,
 }
 
 impl PadButton {
@@ -153,6 +160,8 @@ impl PadButton {
             PadButton::Stop => "stop",
             PadButton::Up => "up",
             PadButton::Down => "down",
+            PadButton::ControlMode => "control-mode",
+            PadButton::NextGait => "next-gait",
             other => other.mode().map_or("none", GaitMode::name),
         }
     }
@@ -216,13 +225,13 @@ impl Default for GamepadMapping {
                 axis(TRIGGER, 0x02), // down: ABS_Z, the left trigger
             ],
             buttons: vec![
-                (0x130, PadButton::FurthestBehind), // BTN_SOUTH (A, cross): the Commander's R1
-                (0x131, PadButton::Stop),           // BTN_EAST (B, circle)
-                (0x133, PadButton::TimeToBoundary), // BTN_NORTH (= BTN_X): R2
-                (0x134, PadButton::Combined),       // BTN_WEST (= BTN_Y): R3
-                (0x136, PadButton::BalanceStand),   // BTN_TL (left bumper): L4
-                (0x137, PadButton::BalanceWalk),    // BTN_TR (right bumper): L5
-                (0x13a, PadButton::Sit),            // BTN_SELECT (back, view, share): L6
+                (0x130, PadButton::ControlMode), // BTN_SOUTH (A, cross): the Commander's R1
+                (0x131, PadButton::Stop),        // BTN_EAST (B, circle)
+                (0x133, PadButton::NextGait),    // BTN_NORTH (= BTN_X): R2
+                (0x134, PadButton::Combined),    // BTN_WEST (= BTN_Y): R3
+                (0x136, PadButton::BalanceStand), // BTN_TL (left bumper): L4
+                (0x137, PadButton::BalanceWalk), // BTN_TR (right bumper): L5
+                (0x13a, PadButton::Sit),         // BTN_SELECT (back, view, share): L6
             ],
         }
     }
@@ -581,6 +590,37 @@ impl PadInputs {
     }
 }
 
+impl PadInputs {
+    /// The command of the selected control mode (header default, mode 0, no flags): walking is
+    /// [`PadInputs::rates`]; translate, rotate and single leg shape the sticks as the
+    /// Commander's do ([`crate::sticks::Sticks::shape`], the Commander's default limits); in
+    /// single-leg mode the triggers move the held foot up and down instead of the body.
+    pub fn command(&self, m: &GamepadMapping, selection: &Selection) -> MotionCommand {
+        let mut cmd = self.rates(m);
+        if selection.control == Control::Walk {
+            cmd.gait = selection.gait;
+            return cmd;
+        }
+        let [forward, left, turn, _, _] = self.axes;
+        let rise = cmd.height_rate_m_s / m.height_rate_m_s.max(f64::MIN_POSITIVE);
+        let mut out = MotionCommand {
+            height_rate_m_s: cmd.height_rate_m_s,
+            ..MotionCommand::default()
+        };
+        if selection.control == Control::SingleLeg {
+            out.height_rate_m_s = 0.0;
+        }
+        let sticks = Sticks {
+            forward,
+            left,
+            turn,
+            rise: rise.clamp(-1.0, 1.0),
+        };
+        selection.apply(&sticks, &MappingConfig::default().limits(), &mut out);
+        out
+    }
+}
+
 /// A command with `mode` and the sit flag, from `rates`.
 pub fn with_mode(rates: MotionCommand, mode: u8, sit: bool) -> MotionCommand {
     MotionCommand {
@@ -923,8 +963,8 @@ mod tests {
             "yaw ABS_RX (inverted)",
             "up ABS_RZ",
             "down ABS_Z",
-            "BTN_SOUTH furthest-behind",
-            "BTN_NORTH time-to-boundary",
+            "BTN_SOUTH control-mode",
+            "BTN_NORTH next-gait",
             "BTN_WEST combined",
             "BTN_TL balance-stand",
             "BTN_TR balance-walk",

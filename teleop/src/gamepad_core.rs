@@ -49,6 +49,7 @@ use crate::input_event::{
     ABS_NAMES, EV_ABS, EV_KEY, EV_SYN, InputEvent, RecordDecoder, RecordLayout, SYN_DROPPED,
     SYN_REPORT, code_name,
 };
+use crate::sticks::Selection;
 
 use crate::reopen::{Failed, Reopen};
 pub use crate::reopen::{REOPEN_FIRST_NS, REOPEN_MAX_NS, REPEAT_NS, TICK_NS};
@@ -174,6 +175,7 @@ pub struct GamepadCore {
     dropping: bool,
     mode: u8,
     sit: bool,
+    selection: Selection,
     hold: Option<Hold>,
     link: u8,
     last_link: u8,
@@ -201,6 +203,7 @@ impl GamepadCore {
             dropping: false,
             mode: 0,
             sit: false,
+            selection: Selection::default(),
             hold: None,
             link: link::WAITING,
             last_link: link::WAITING,
@@ -512,6 +515,13 @@ impl GamepadCore {
             return;
         }
         match action {
+            PadButton::ControlMode => {
+                let c = self.selection.cycle_control();
+                out.push(GamepadAction::Notice(format!("sticks: {}", c.name())));
+            }
+            PadButton::NextGait => {
+                out.push(GamepadAction::Notice(self.selection.next_gait_or_leg()));
+            }
             PadButton::Sit => {
                 self.sit = !self.sit;
                 out.push(GamepadAction::Notice(
@@ -542,6 +552,7 @@ impl GamepadCore {
     fn stop(&self) -> MotionCommand {
         MotionCommand {
             mode: self.mode,
+            gait: self.selection.gait,
             ..MotionCommand::stop()
         }
     }
@@ -568,7 +579,11 @@ impl GamepadCore {
         if self.link != link::OK || self.hold.is_some() || stale {
             self.stop()
         } else {
-            with_mode(inputs.rates(&self.mapping), self.mode, self.sit)
+            with_mode(
+                inputs.command(&self.mapping, &self.selection),
+                self.mode,
+                self.sit,
+            )
         }
     }
 
@@ -820,8 +835,6 @@ mod tests {
         let mut t = 100 * MS;
         let mut core = opened(0);
         for (code, mode) in [
-            (BTN_SOUTH, GaitMode::FurthestBehind),
-            (BTN_NORTH, GaitMode::TimeToBoundary),
             (BTN_WEST, GaitMode::Combined),
             (BTN_TL, GaitMode::BalanceStand),
             (BTN_TR, GaitMode::BalanceWalk),
@@ -843,8 +856,41 @@ mod tests {
         press(&mut core, BTN_SELECT, t + 200 * MS);
         assert_eq!(core.command().flags, 0);
         press(&mut core, BTN_SELECT, t + 300 * MS);
-        press(&mut core, BTN_SOUTH, t + 400 * MS);
-        assert_eq!((core.command().flags, core.command().mode), (0, 1));
+        press(&mut core, BTN_TL, t + 400 * MS);
+        assert_eq!((core.command().flags, core.command().mode), (0, 6));
+        // The mode button cycles what the sticks do, the gait button the gaits (the stick
+        // forward walks, then shifts the body, then tips it, then moves LF's foot)
+        t += 1000 * MS;
+        press(&mut core, BTN_WEST, t);
+        send(&mut core, &[Ev::abs(ABS_Y, -32768)], t + 50 * MS);
+        assert!(core.command().velocity_m_s[0] > 0.09);
+        press(&mut core, BTN_SOUTH, t + 100 * MS);
+        let c = core.command();
+        assert_eq!(c.velocity_m_s, [0.0; 2]);
+        assert!(c.body_offset_m[0] > 0.03, "{c:?}");
+        press(&mut core, BTN_SOUTH, t + 200 * MS);
+        let c = core.command();
+        assert_eq!(c.body_offset_m, [0.0; 2]);
+        assert!(c.body_rpy_rad[1] > 0.1, "{c:?}");
+        press(&mut core, BTN_SOUTH, t + 300 * MS);
+        let c = core.command();
+        assert_eq!((c.single_leg, c.body_rpy_rad), (1, [0.0; 3]));
+        assert!(c.foot_offset_m[0] > 0.04, "{c:?}");
+        press(&mut core, BTN_NORTH, t + 400 * MS);
+        assert_eq!(
+            core.command().single_leg,
+            2,
+            "the gait button picks the next leg"
+        );
+        press(&mut core, BTN_SOUTH, t + 500 * MS);
+        press(&mut core, BTN_NORTH, t + 600 * MS);
+        let c = core.command();
+        assert_eq!(
+            (c.single_leg, c.gait),
+            (0, hexapod_types::GaitChoice::Tripod as u8)
+        );
+        assert!(c.velocity_m_s[0] > 0.09, "walking again");
+        send(&mut core, &[Ev::abs(ABS_Y, 0)], t + 700 * MS);
         // Every other code from BTN_TRIGGER to BTN_THUMBR and a d-pad button: nothing.
         let before = core.command();
         t += 1000 * MS;
@@ -877,9 +923,9 @@ mod tests {
             &[Ev::abs(ABS_Y, -32768), Ev::abs(ABS_RZ, 255)],
             350 * MS,
         );
-        press(&mut core, BTN_SOUTH, 400 * MS);
+        press(&mut core, BTN_WEST, 400 * MS);
         assert!(core.command().is_stop());
-        assert_eq!(core.command().mode, 1, "a mode can be chosen while stopped");
+        assert_eq!(core.command().mode, 3, "a mode can be chosen while stopped");
         // Pressed again with the stick still pushed: still stopped, until it is at rest.
         press(&mut core, BTN_EAST, 500 * MS);
         assert_eq!(core.hold(), Some(Hold::Arming));

@@ -1,10 +1,13 @@
 //! From Commander frames to motion commands: stick mapping, buttons, and the link-loss watchdog.
 //!
-//! The mapping follows the thesis (section 3.9 and `reference/hardware.md`): the left stick is the
-//! body velocity in any direction, the right stick's horizontal axis the yaw rate, the two top
-//! buttons (RT, LT) raise and lower the body while held, and the other buttons select modes. Dead
-//! band, full-scale stick value and limits come from a TOML file ([`MappingConfig`]) with the
-//! PhantomX defaults built in.
+//! The mapping follows the thesis (section 3.9 and `reference/hardware.md`) and Phoenix: the two
+//! top buttons (RT, LT) raise and lower the body while held; R1 cycles what the sticks do
+//! ([`Control`], Phoenix's mode button): walk (left stick the body velocity in any direction,
+//! right stick's horizontal axis the yaw rate), body translate, body rotate, single leg; R2 picks
+//! the next gait (free, tripod, ripple, wave), or in single-leg mode the next leg; R3, L4 and L5
+//! select the gait modes combined, balance-stand and balance-walk, L6 sits. Dead band,
+//! full-scale stick value, limits and what each side button does come from a TOML file
+//! ([`MappingConfig`]) with the PhantomX defaults built in.
 //!
 //! [`CommanderLink`] is the whole remote as a pure state machine: bytes and the time they arrived
 //! in, [`RemoteFrame`] and [`MotionCommand`] out. With no valid frame for `link_timeout_ms`
@@ -20,6 +23,8 @@ use serde::Deserialize;
 
 use crate::commander::{CommanderFrame, Decoder};
 use crate::frame_filter::FrameFilter;
+pub use crate::sticks::Control;
+use crate::sticks::{Selection, StickLimits, Sticks};
 
 /// Why a mapping configuration was refused.
 #[derive(Debug, thiserror::Error)]
@@ -63,6 +68,12 @@ pub enum ButtonAction {
     BalanceWalk,
     /// Toggle sitting down.
     Sit,
+    /// Phoenix's mode button: cycle what the sticks do, walk, body translate, body rotate,
+    /// single leg, walk again ([`Control`]).
+    ControlMode,
+    /// The next gait: free, tripod, ripple, wave, free again; in single-leg mode, the next leg
+    /// (LF, LM, LR, RF, RM, RR).
+    NextGait,
 }
 
 impl ButtonAction {
@@ -73,7 +84,10 @@ impl ButtonAction {
             ButtonAction::Combined => GaitMode::Combined,
             ButtonAction::BalanceStand => GaitMode::BalanceStand,
             ButtonAction::BalanceWalk => GaitMode::BalanceWalk,
-            ButtonAction::None | ButtonAction::Sit => return None,
+            ButtonAction::None
+            | ButtonAction::Sit
+            | ButtonAction::ControlMode
+            | ButtonAction::NextGait => return None,
         };
         Some(mode as u8)
     }
@@ -99,9 +113,11 @@ pub struct ButtonMap {
 
 impl Default for ButtonMap {
     fn default() -> Self {
+        // Phoenix's layout for a PhantomX owner's thumbs: the mode and gait buttons on the
+        // right; the thesis's modes 1 and 2 stay one line of config away
         Self {
-            r1: ButtonAction::FurthestBehind,
-            r2: ButtonAction::TimeToBoundary,
+            r1: ButtonAction::ControlMode,
+            r2: ButtonAction::NextGait,
             r3: ButtonAction::Combined,
             l4: ButtonAction::BalanceStand,
             l5: ButtonAction::BalanceWalk,
@@ -118,11 +134,15 @@ impl Default for ButtonMap {
 /// max_speed_m_s = 0.1           # body speed at full left stick
 /// max_yaw_rate_rad_s = 0.6      # yaw rate at full right stick
 /// height_rate_m_s = 0.02        # while RT / LT is held (thesis: 20 mm/s)
+/// body_offset_m = 0.04          # body shift at full left stick (translate)
+/// body_tilt_deg = 10.0          # body roll and pitch at full left stick (rotate)
+/// body_yaw_deg = 15.0           # body yaw at full right stick (translate, rotate)
+/// foot_offset_m = 0.05          # the held foot's reach at full stick (single leg)
 /// link_timeout_ms = 500         # no valid frame for this long: stop
 /// [buttons]
-/// r1 = "furthest-behind"        # none, furthest-behind, time-to-boundary, combined,
-/// r2 = "time-to-boundary"       # balance-stand, balance-walk, sit
-/// r3 = "combined"
+/// r1 = "control-mode"           # none, control-mode, next-gait, furthest-behind,
+/// r2 = "next-gait"              # time-to-boundary, combined, balance-stand,
+/// r3 = "combined"               # balance-walk, sit
 /// l4 = "balance-stand"
 /// l5 = "balance-walk"
 /// l6 = "sit"
@@ -140,6 +160,14 @@ pub struct MappingConfig {
     pub max_yaw_rate_rad_s: f64,
     /// Height rate while RT or LT is held, m/s.
     pub height_rate_m_s: f64,
+    /// Body offset at full left stick in translate mode, metres.
+    pub body_offset_m: f64,
+    /// Body roll and pitch at full left stick in rotate mode, degrees.
+    pub body_tilt_deg: f64,
+    /// Body yaw at full right stick in translate and rotate modes, degrees.
+    pub body_yaw_deg: f64,
+    /// The held foot's offset at full stick in single-leg mode, metres.
+    pub foot_offset_m: f64,
     /// Link-loss timeout, milliseconds.
     pub link_timeout_ms: u32,
     /// Side buttons.
@@ -154,6 +182,12 @@ impl Default for MappingConfig {
             max_speed_m_s: 0.1,
             max_yaw_rate_rad_s: 0.6,
             height_rate_m_s: 0.02,
+            // the gait's own limits (40 mm, 15 and 20 degrees, 50 mm) or a little inside; the
+            // legs' reach may stop the body sooner, which the gait does on its own
+            body_offset_m: 0.04,
+            body_tilt_deg: 10.0,
+            body_yaw_deg: 15.0,
+            foot_offset_m: 0.05,
             link_timeout_ms: 500,
             buttons: ButtonMap::default(),
         }
@@ -199,6 +233,10 @@ impl MappingConfig {
             ("max_speed_m_s", self.max_speed_m_s, 1.0),
             ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 5.0),
             ("height_rate_m_s", self.height_rate_m_s, 0.2),
+            ("body_offset_m", self.body_offset_m, 0.1),
+            ("body_tilt_deg", self.body_tilt_deg, 30.0),
+            ("body_yaw_deg", self.body_yaw_deg, 45.0),
+            ("foot_offset_m", self.foot_offset_m, 0.1),
         ] {
             if !v.is_finite() || v < 0.0 || v > hi {
                 return Err(bad(key, format!("{v} is outside 0..={hi}")));
@@ -213,6 +251,18 @@ impl MappingConfig {
         Ok(())
     }
 
+    /// What full sticks command in each [`Control`] mode.
+    pub fn limits(&self) -> StickLimits {
+        StickLimits {
+            max_speed_m_s: self.max_speed_m_s,
+            max_yaw_rate_rad_s: self.max_yaw_rate_rad_s,
+            body_offset_m: self.body_offset_m,
+            body_tilt_rad: self.body_tilt_deg.to_radians(),
+            body_yaw_rad: self.body_yaw_deg.to_radians(),
+            foot_offset_m: self.foot_offset_m,
+        }
+    }
+
     /// A stick value scaled to -1..1 with the dead band removed.
     pub fn axis(&self, v: i8) -> f64 {
         crate::sticks::dead_band(
@@ -223,13 +273,15 @@ impl MappingConfig {
     }
 }
 
-/// Sticks and buttons to commands; remembers the selected mode and the sit toggle.
+/// Sticks and buttons to commands; remembers the selected mode, gait, control mode, leg and
+/// the sit toggle.
 #[derive(Debug, Clone)]
 pub struct Mapper {
     config: MappingConfig,
     mode: u8,
     sit: bool,
     last_buttons: u8,
+    selection: Selection,
 }
 
 impl Mapper {
@@ -240,7 +292,13 @@ impl Mapper {
             mode: 0,
             sit: false,
             last_buttons: 0,
+            selection: Selection::default(),
         }
+    }
+
+    /// What the sticks do now.
+    pub fn control(&self) -> Control {
+        self.selection.control
     }
 
     /// The configuration in use.
@@ -262,22 +320,24 @@ impl Mapper {
             (buttons::L6, c.buttons.l6),
         ];
         for (bit, action) in side {
-            if pressed & bit != 0 {
-                if let Some(m) = action.mode() {
-                    self.mode = m;
-                    self.sit = false;
-                } else if action == ButtonAction::Sit {
-                    self.sit = !self.sit;
+            if pressed & bit == 0 {
+                continue;
+            }
+            if let Some(m) = action.mode() {
+                self.mode = m;
+                self.sit = false;
+            }
+            match action {
+                ButtonAction::Sit => self.sit = !self.sit,
+                ButtonAction::ControlMode => {
+                    self.selection.cycle_control();
                 }
+                ButtonAction::NextGait => {
+                    self.selection.next_gait_or_leg();
+                }
+                _ => {}
             }
         }
-        // Stick up is forward (+x), stick right is -y (y is left) and a right turn (-yaw).
-        let velocity = crate::sticks::planar_velocity(
-            c.axis(f.left_v()),
-            -c.axis(f.left_h()),
-            c.max_speed_m_s,
-        );
-        let yaw = -c.axis(f.right_h());
         let up = f.buttons() & buttons::RT != 0;
         let down = f.buttons() & buttons::LT != 0;
         let height = match (up, down) {
@@ -285,20 +345,28 @@ impl Mapper {
             (false, true) => -c.height_rate_m_s,
             _ => 0.0,
         };
-        MotionCommand {
-            velocity_m_s: velocity,
-            yaw_rate_rad_s: yaw * c.max_yaw_rate_rad_s,
+        let mut cmd = MotionCommand {
             height_rate_m_s: height,
             mode: self.mode,
             flags: if self.sit { motion_flags::SIT } else { 0 },
             ..MotionCommand::default()
-        }
+        };
+        // Stick up is forward (+x), stick right is -y (y is left) and a right turn (-yaw).
+        let sticks = Sticks {
+            forward: c.axis(f.left_v()),
+            left: -c.axis(f.left_h()),
+            turn: -c.axis(f.right_h()),
+            rise: c.axis(f.right_v()),
+        };
+        self.selection.apply(&sticks, &c.limits(), &mut cmd);
+        cmd
     }
 
     /// The stop command: zero rates, flag STOP, the selected mode kept.
     pub fn stop(&self) -> MotionCommand {
         let mut stop = MotionCommand::stop();
         stop.mode = self.mode;
+        stop.gait = self.selection.gait;
         stop
     }
 
@@ -382,6 +450,11 @@ impl CommanderLink {
         self.state()
     }
 
+    /// What the sticks do now ([`Mapper::control`]).
+    pub fn control(&self) -> Control {
+        self.mapper.control()
+    }
+
     /// The port itself is gone: stop now rather than after the timeout.
     pub fn port_lost(&mut self) {
         if self.link != link::LOST {
@@ -425,6 +498,7 @@ impl CommanderLink {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hexapod_types::GaitChoice;
     use hexapod_types::GaitMode;
 
     const MS: u64 = 1_000_000;
@@ -480,8 +554,8 @@ mod tests {
         // The mode stays after release.
         let c = m.map(&CommanderFrame::new(0, 0, 0, 0, 0, 0));
         assert_eq!(c.mode, 6);
-        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::R1, 0));
-        assert_eq!(c.mode, 1);
+        let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::R3, 0));
+        assert_eq!(c.mode, GaitMode::Combined as u8);
         // Sit toggles on the press, not while held.
         let c = m.map(&CommanderFrame::new(0, 0, 0, 0, buttons::L6, 0));
         assert_eq!(c.flags, motion_flags::SIT);
@@ -534,12 +608,12 @@ mod tests {
     fn through_the_link_a_press_counts_on_its_second_frame_and_a_lone_frame_changes_nothing() {
         let mut l = CommanderLink::new(MappingConfig::default());
         let idle = CommanderFrame::new(0, 0, 0, 0, 0, 0);
-        let r1 = CommanderFrame::new(0, 0, 0, 0, buttons::R1, 0);
+        let r3 = CommanderFrame::new(0, 0, 0, 0, buttons::R3, 0);
         l.feed(&idle.raw, 0);
-        l.feed(&r1.raw, 33 * MS);
+        l.feed(&r3.raw, 33 * MS);
         assert_eq!(l.poll(33 * MS).command.mode, 0, "first frame of the press");
-        l.feed(&r1.raw, 66 * MS);
-        assert_eq!(l.poll(66 * MS).command.mode, 1, "second frame: taken");
+        l.feed(&r3.raw, 66 * MS);
+        assert_eq!(l.poll(66 * MS).command.mode, 3, "second frame: taken");
         for k in 3..6 {
             l.feed(&idle.raw, k * 33 * MS);
         }
@@ -547,14 +621,14 @@ mod tests {
         let lone = CommanderFrame::new(-128, 127, -128, 127, buttons::L6 | buttons::L4, 0);
         l.feed(&lone.raw, 200 * MS);
         let c = l.poll(200 * MS).command;
-        assert_eq!((c.mode, c.flags), (1, 0));
+        assert_eq!((c.mode, c.flags), (3, 0));
         assert!(
             c.velocity_m_s[0].abs() < 0.06 && c.yaw_rate_rad_s.abs() < 0.32,
             "{c:?}"
         );
         l.feed(&idle.raw, 233 * MS);
         let c = l.poll(233 * MS).command;
-        assert_eq!((c.mode, c.flags, c.velocity_m_s), (1, 0, [0.0; 2]));
+        assert_eq!((c.mode, c.flags, c.velocity_m_s), (3, 0, [0.0; 2]));
         // After a loss, a button still held is a new press, from its second frame again.
         let sit = CommanderFrame::new(0, 0, 0, 0, buttons::L6, 0);
         l.feed(&sit.raw, 300 * MS);
@@ -585,6 +659,100 @@ mod tests {
             proptest::prop_assert!(cmd.height_rate_m_s.abs() <= c.height_rate_m_s);
             proptest::prop_assert!(cmd.mode == 0 || GaitMode::from_u8(cmd.mode).is_some());
         }
+
+        /// Any sequence of frames, whatever control mode, gait and leg its presses select: every
+        /// number within the configured limits, the gait and leg valid, and the sticks drive one
+        /// thing at a time (no walking while the body is posed or a leg is held up).
+        #[test]
+        fn any_sequence_of_frames_stays_within_every_limit(
+            frames in proptest::collection::vec(
+                proptest::prelude::any::<(i8, i8, i8, i8, u8)>(), 1..60),
+        ) {
+            let c = MappingConfig::default();
+            let mut m = Mapper::new(c);
+            for (rv, rh, lv, lh, b) in frames {
+                let cmd = m.map(&CommanderFrame::new(rv, rh, lv, lh, b, 0));
+                let speed = cmd.velocity_m_s[0].hypot(cmd.velocity_m_s[1]);
+                let offset = cmd.body_offset_m[0].hypot(cmd.body_offset_m[1]);
+                proptest::prop_assert!(speed <= c.max_speed_m_s + 1e-12);
+                proptest::prop_assert!(offset <= c.body_offset_m + 1e-12);
+                let tilt = c.body_tilt_deg.to_radians() + 1e-12;
+                proptest::prop_assert!(cmd.body_rpy_rad[0].abs() <= tilt);
+                proptest::prop_assert!(cmd.body_rpy_rad[1].abs() <= tilt);
+                proptest::prop_assert!(
+                    cmd.body_rpy_rad[2].abs() <= c.body_yaw_deg.to_radians() + 1e-12
+                );
+                proptest::prop_assert!(
+                    cmd.foot_offset_m.iter().all(|v| v.abs() <= c.foot_offset_m + 1e-12)
+                );
+                proptest::prop_assert!(cmd.gait == 0 || GaitChoice::from_u8(cmd.gait).is_some());
+                proptest::prop_assert!(cmd.single_leg <= hexapod_types::LEGS as u8);
+                proptest::prop_assert!(cmd.is_finite());
+                let walking = speed > 0.0 || cmd.yaw_rate_rad_s != 0.0;
+                let posed = offset > 0.0 || cmd.body_rpy_rad.iter().any(|a| *a != 0.0);
+                let leg = cmd.single_leg != 0;
+                proptest::prop_assert!(
+                    u8::from(walking) + u8::from(posed) + u8::from(leg) <= 1,
+                    "{cmd:?}"
+                );
+                proptest::prop_assert_eq!(leg, m.control() == Control::SingleLeg);
+            }
+        }
+    }
+
+    #[test]
+    fn r1_cycles_the_sticks_through_walk_translate_rotate_and_single_leg() {
+        let c = MappingConfig::default();
+        let mut m = Mapper::new(c);
+        let press = |m: &mut Mapper, b: u8| {
+            m.map(&CommanderFrame::new(0, 0, 0, 0, b, 0));
+            m.map(&CommanderFrame::new(0, 0, 0, 0, 0, 0));
+        };
+        // full stick up and left, right stick full right and up, in each mode
+        let sticks = CommanderFrame::new(127, 127, 127, -128, 0, 0);
+        let cmd = m.map(&sticks);
+        assert_eq!(m.control(), Control::Walk);
+        assert!(cmd.velocity_m_s[0] > 0.0 && cmd.velocity_m_s[1] > 0.0 && cmd.yaw_rate_rad_s < 0.0);
+        press(&mut m, buttons::R1);
+        let cmd = m.map(&sticks);
+        assert_eq!(m.control(), Control::Translate);
+        assert_eq!(cmd.velocity_m_s, [0.0; 2]);
+        let o = cmd.body_offset_m;
+        assert!(o[0] > 0.0 && o[1] > 0.0 && (o[0].hypot(o[1]) - c.body_offset_m).abs() < 1e-12);
+        assert!((cmd.body_rpy_rad[2] + c.body_yaw_deg.to_radians()).abs() < 1e-12);
+        press(&mut m, buttons::R1);
+        let cmd = m.map(&sticks);
+        assert_eq!(m.control(), Control::Rotate);
+        let tilt = c.body_tilt_deg.to_radians();
+        // stick up: nose down (positive pitch); stick left: left side down (negative roll)
+        assert!((cmd.body_rpy_rad[1] - tilt).abs() < 1e-12);
+        assert!((cmd.body_rpy_rad[0] + tilt).abs() < 1e-12);
+        press(&mut m, buttons::R1);
+        let cmd = m.map(&sticks);
+        assert_eq!(m.control(), Control::SingleLeg);
+        assert_eq!(cmd.single_leg, 1, "LF first");
+        let f = cmd.foot_offset_m;
+        assert!(f[0] > 0.0 && f[1] > 0.0 && (f[2] - c.foot_offset_m).abs() < 1e-12);
+        // R2 in single-leg mode: the next leg, round all six
+        for want in [2, 3, 4, 5, 6, 1] {
+            press(&mut m, buttons::R2);
+            assert_eq!(m.map(&sticks).single_leg, want);
+        }
+        assert_eq!(m.map(&sticks).gait, 0, "R2 chose legs, not gaits");
+        press(&mut m, buttons::R1);
+        assert_eq!(m.control(), Control::Walk);
+        assert_eq!(m.map(&sticks).single_leg, 0);
+        // R2 walking: the gaits in turn, round to the free gait
+        for want in [
+            GaitChoice::Tripod,
+            GaitChoice::Ripple,
+            GaitChoice::Wave,
+            GaitChoice::Free,
+        ] {
+            press(&mut m, buttons::R2);
+            assert_eq!(m.map(&sticks).gait, want as u8);
+            assert_eq!(m.stop().gait, want as u8, "the stop keeps the gait");
+        }
     }
 
     #[test]
@@ -593,7 +761,7 @@ mod tests {
         assert_eq!(c, MappingConfig::default());
         let c = MappingConfig::from_toml_str("dead_band = 4\n[buttons]\nr1 = \"sit\"").expect("ok");
         assert_eq!((c.dead_band, c.buttons.r1), (4, ButtonAction::Sit));
-        assert_eq!(c.buttons.r2, ButtonAction::TimeToBoundary);
+        assert_eq!(c.buttons.r2, ButtonAction::NextGait);
         for (text, key) in [
             ("dead_zone = 3", "dead_zone"),
             ("full_scale = 5", "full_scale"),

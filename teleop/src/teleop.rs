@@ -14,9 +14,10 @@
 //! |---|---|
 //! | w / s | left stick up / down (forward / back) |
 //! | a / d | left stick left / right (sidestep) |
-//! | q / e | right stick left / right (turn left / right) |
+//! | q / e | right stick left / right (turn left / right; body yaw in translate and rotate) |
+//! | t / g | right stick up / down (the held foot up / down in single-leg mode) |
 //! | r / f | RT / LT held: body up / down |
-//! | 1 2 3 4 5 6 | side buttons R1 R2 R3 L4 L5 L6 (modes, sit) |
+//! | 1 2 3 4 5 6 | side buttons R1 R2 R3 L4 L5 L6 (R1 walk / translate / rotate / single leg, R2 next gait or leg, R3 L4 L5 modes, L6 sit) |
 //! | space | centre the sticks, release everything |
 //! | Ctrl-C, Ctrl-D, Esc | quit |
 
@@ -49,6 +50,7 @@ pub struct Teleop {
     left_v: i8,
     left_h: i8,
     right_h: i8,
+    right_v: i8,
     /// Per button bit, the time until which it is held.
     held_until_ns: [u64; 8],
 }
@@ -75,6 +77,8 @@ impl Teleop {
             b'd' => self.left_h = step(self.left_h, STICK_STEP),
             b'q' => self.right_h = step(self.right_h, -STICK_STEP),
             b'e' => self.right_h = step(self.right_h, STICK_STEP),
+            b't' => self.right_v = step(self.right_v, STICK_STEP),
+            b'g' => self.right_v = step(self.right_v, -STICK_STEP),
             b'r' => press(self, buttons::RT),
             b'f' => press(self, buttons::LT),
             b'1' => press(self, buttons::R1),
@@ -105,6 +109,11 @@ impl Teleop {
         self.right_h
     }
 
+    /// The right stick's vertical axis (up +), stick units.
+    pub fn right_v(&self) -> i8 {
+        self.right_v
+    }
+
     /// The button bits held at `now_ns`.
     pub fn buttons(&self, now_ns: u64) -> u8 {
         self.held_until_ns
@@ -117,7 +126,7 @@ impl Teleop {
     /// The Commander frame the virtual remote sends at `now_ns`.
     pub fn frame(&self, now_ns: u64) -> CommanderFrame {
         CommanderFrame::new(
-            0,
+            self.right_v,
             self.right_h,
             self.left_v,
             self.left_h,
@@ -129,9 +138,10 @@ impl Teleop {
     /// A one-line description of the state, for the terminal.
     pub fn status(&self, now_ns: u64) -> String {
         format!(
-            "left stick v {:+4} h {:+4}  right stick h {:+4}  buttons {:08b}",
+            "left stick v {:+4} h {:+4}  right stick v {:+4} h {:+4}  buttons {:08b}",
             self.left_v,
             self.left_h,
+            self.right_v,
             self.right_h,
             self.buttons(now_ns)
         )

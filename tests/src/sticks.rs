@@ -3,10 +3,14 @@
 //! ([`hexapod_remote::mapping::Mapper`]), exactly as frames from the XBee would be.
 //!
 //! The sit button is never pressed: sitting down ends on the floor, which the checks count as a
-//! fall. The generator is SplitMix64, so a seed names a run on every machine.
+//! fall. The buttons are mapped so that every press reaches something: R1 cycles what the
+//! sticks do (walk, body translate, body rotate, single leg), R2 the gait (or, in single-leg
+//! mode, the leg), R3, L4, L5 and L6 the modes furthest-behind, time-to-boundary, combined and
+//! balance-walk ([`RandomSticks::buttons`]). The generator is SplitMix64, so a seed names a run
+//! on every machine.
 
 use hexapod_remote::commander::CommanderFrame;
-use hexapod_remote::mapping::{Mapper, MappingConfig};
+use hexapod_remote::mapping::{ButtonAction, ButtonMap, Mapper, MappingConfig};
 use hexapod_types::{MotionCommand, buttons};
 
 /// The Commander's stick range (signed byte - 128, about +-102 on the stock remote).
@@ -29,11 +33,28 @@ pub struct RandomSticks {
 }
 
 impl RandomSticks {
-    /// A remote whose inputs are fixed by `seed`, with the PhantomX mapping.
+    /// The side buttons' actions: the PhantomX mapping's control-mode and next-gait on R1 and
+    /// R2, and a walking or balancing mode on each other button (never sit).
+    pub fn buttons() -> ButtonMap {
+        ButtonMap {
+            r1: ButtonAction::ControlMode,
+            r2: ButtonAction::NextGait,
+            r3: ButtonAction::FurthestBehind,
+            l4: ButtonAction::TimeToBoundary,
+            l5: ButtonAction::Combined,
+            l6: ButtonAction::BalanceWalk,
+        }
+    }
+
+    /// A remote whose inputs are fixed by `seed`, with the PhantomX mapping's sticks and limits
+    /// and [`RandomSticks::buttons`].
     pub fn new(seed: u64) -> Self {
         Self {
             state: seed,
-            mapper: Mapper::new(MappingConfig::default()),
+            mapper: Mapper::new(MappingConfig {
+                buttons: Self::buttons(),
+                ..MappingConfig::default()
+            }),
             // about one mode change every 10 s at 50 Hz
             mode_press_p: 1.0 / 500.0,
             change_p: 1.0,
@@ -105,12 +126,13 @@ impl RandomSticks {
         }
         let (rv, rh, lv, lh, mut b) = self.held;
         if self.unit() < self.mode_press_p {
-            const MODES: [u8; 5] = [
+            const MODES: [u8; 6] = [
                 buttons::R1,
                 buttons::R2,
                 buttons::R3,
                 buttons::L4,
                 buttons::L5,
+                buttons::L6,
             ];
             b |= MODES[(self.next_u64() % MODES.len() as u64) as usize];
         }
@@ -141,6 +163,12 @@ pub struct SoakResult {
     pub ticks_three_in_air: u64,
     /// Ticks spent in each gait mode (index = mode value).
     pub mode_ticks: [u64; 8],
+    /// Ticks spent in each gait (index = gait value).
+    pub gait_ticks: [u64; 5],
+    /// Ticks with the body posed over its feet (an offset or an angle not zero).
+    pub posed_ticks: u64,
+    /// Ticks with a leg held up in single-leg mode.
+    pub single_leg_ticks: u64,
     /// Ticks the gait limited the command, slowed or halted the body.
     pub limited_ticks: u64,
     /// The largest joint target step in one period, degrees.
@@ -206,6 +234,11 @@ pub fn soak(
         if let Some(slot) = r.mode_ticks.get_mut(usize::from(feet.mode)) {
             *slot += 1;
         }
+        if let Some(slot) = r.gait_ticks.get_mut(usize::from(feet.gait)) {
+            *slot += 1;
+        }
+        r.posed_ticks += u64::from(feet.body_offset_m != [0.0; 2] || feet.body_rpy_rad != [0.0; 3]);
+        r.single_leg_ticks += u64::from(feet.single_leg != 0);
         r.limited_ticks += u64::from(
             feet.flags & (feet_flags::COMMAND_LIMITED | feet_flags::SLOWED | feet_flags::HALTED)
                 != 0,

@@ -4,13 +4,14 @@
 //! CI runs five simulated minutes with the sticks changing every sample (the case: the
 //! gait's acceleration limits see pure noise) and five with them held for random spells of about
 //! half a second (so the body really walks, turns and changes height between jumps), mode
-//! buttons pressed now and then in both. In a debug build each takes about 8 s here, well under
+//! buttons pressed now and then in both: the gait modes, the gaits, and what the sticks do (walk,
+//! body translate and rotate, single leg). In a debug build each takes about 8 s here, well under
 //! a minute on a loaded 2-core machine. The simulated hour is `hexapod-soak` (release, results in
 //! docs/SOAK.md). Each run is seeded: a failure names the seed and the tick to replay.
 
 use hexapod_tests::HarnessConfig;
 use hexapod_tests::sticks::{RandomSticks, SoakResult, soak};
-use hexapod_types::{GaitMode, RobotDescription};
+use hexapod_types::{GaitChoice, GaitMode, RobotDescription};
 
 fn run(seed: u64, change_p: f64, sim_s: f64) -> SoakResult {
     let desc = RobotDescription::phantomx();
@@ -41,22 +42,33 @@ fn run(seed: u64, change_p: f64, sim_s: f64) -> SoakResult {
         "no balancing mode ran: {:?}",
         r.mode_ticks
     );
+    // Phoenix's modes and every gait were in force for a while.
+    assert!(r.posed_ticks > 0, "the body was never posed");
+    assert!(r.single_leg_ticks > 0, "no leg was ever held up");
+    for gait in GaitChoice::ALL {
+        assert!(
+            r.gait_ticks[gait as usize] > 0,
+            "{gait:?} never ran: {:?}",
+            r.gait_ticks
+        );
+    }
     r
 }
 
 #[test]
 fn sticks_changing_every_sample_for_five_simulated_minutes_break_no_rule() {
     let r = run(0x5EED_0001, 1.0, 300.0);
-    // Noise averages out under the acceleration limits, but the legs still step.
-    assert!(r.lifts > 300, "{} lifts", r.lifts);
+    // Noise averages out under the acceleration limits, but the legs still step (the sticks
+    // walk about a quarter of the time: R1 turns them to translate, rotate and single leg).
+    assert!(r.lifts > 150, "{} lifts", r.lifts);
     assert!(r.path_m > 2.0, "walked only {:.2} m", r.path_m);
 }
 
 #[test]
 fn sticks_jumping_every_half_second_for_five_simulated_minutes_break_no_rule() {
     let r = run(0x5EED_0002, 1.0 / 25.0, 300.0);
-    assert!(r.lifts > 1000, "{} lifts", r.lifts);
-    assert!(r.path_m > 10.0, "walked only {:.2} m", r.path_m);
+    assert!(r.lifts > 500, "{} lifts", r.lifts);
+    assert!(r.path_m > 6.0, "walked only {:.2} m", r.path_m);
     assert!(r.turned_deg > 1000.0, "turned only {:.0} deg", r.turned_deg);
     assert!(r.ticks_three_in_air > 0, "never three legs in the air");
 }

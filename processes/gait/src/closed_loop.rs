@@ -202,6 +202,8 @@ pub struct Corrector {
     last_yaw_command: f64,
     correction: ([f64; 2], f64),
     flags: u8,
+    /// The body pose's motion of the period ([`Corrector::body_posed`]), for the reference.
+    posed: ([f64; 2], f64),
 }
 
 impl Corrector {
@@ -222,7 +224,16 @@ impl Corrector {
             last_yaw_command: 0.0,
             correction: ([0.0; 2], 0.0),
             flags: Self::base_flags(&cfg),
+            posed: ([0.0; 2], 0.0),
         }
+    }
+
+    /// The body-frame velocity and yaw rate the change of the body's pose moved the body by this
+    /// period ([`crate::Gait::pose_motion`]), to be called before [`Corrector::after_step`]:
+    /// the estimate sees that motion too, and it is no shortfall nor excess of the walk (a yaw
+    /// pose while walking straight must not be turned back by the heading hold).
+    pub fn body_posed(&mut self, motion: ([f64; 2], f64)) {
+        self.posed = motion;
     }
 
     fn base_flags(cfg: &ClosedLoopConfig) -> u8 {
@@ -273,9 +284,7 @@ impl Corrector {
             self.flags = 0;
             return *cmd;
         }
-        let finite = cmd.velocity_m_s.iter().all(|v| v.is_finite())
-            && cmd.yaw_rate_rad_s.is_finite()
-            && cmd.height_rate_m_s.is_finite();
+        let finite = cmd.is_finite();
         let stopping = cmd.flags & (motion_flags::STOP | motion_flags::SIT) != 0;
         let mode = match cmd.mode {
             0 => gait.mode(),
@@ -406,6 +415,7 @@ impl Corrector {
     /// one then joins what the next estimate is compared with: the servo states that come
     /// before the next tick show this period's targets, the servos' lag more periods later.
     pub fn after_step(&mut self, made_velocity: f64, made_yaw: f64) {
+        let (pv, pw) = std::mem::take(&mut self.posed);
         if !self.active {
             return;
         }
@@ -422,7 +432,7 @@ impl Corrector {
         } else {
             1.0
         };
-        self.delay[slot] = ([v[0] * kv, v[1] * kv], w * kw);
+        self.delay[slot] = ([v[0] * kv + pv[0], v[1] * kv + pv[1]], w * kw + pw);
         // and the correction backs off by as much: at the edge of what the legs can step, more
         // speed asked only makes the planner slow down further
         // (the heading hold keeps what it holds: slowing is no reason to lose the heading)

@@ -5,7 +5,7 @@
 //! are the thesis's values where it gives them (s1 = 3, s2 = 1, balancing gain 0.2, lift height
 //! 30 mm) and measured choices where it does not (see the crate docs for the figures).
 
-use hexapod_types::GaitMode;
+use hexapod_types::{GaitChoice, GaitMode};
 
 use crate::closed_loop::ClosedLoopConfig;
 
@@ -122,6 +122,20 @@ pub struct GaitConfig {
     pub end_margin_rad: f64,
     /// The mode of a fresh controller.
     pub initial_mode: GaitMode,
+    /// The gait of a fresh controller.
+    pub initial_gait: GaitChoice,
+    /// Largest body offset over the feet a command may ask for, metres (its length).
+    pub body_offset_max_m: f64,
+    /// Largest body roll, pitch and yaw over the feet a command may ask for, rad.
+    pub body_rpy_max_rad: [f64; 3],
+    /// Fastest change of the body offset, m/s.
+    pub body_offset_rate_m_s: f64,
+    /// Fastest change of each body angle, rad/s.
+    pub body_rotate_rate_rad_s: f64,
+    /// Largest offset of a single leg's foot from above its default stance, metres (per axis).
+    pub foot_offset_max_m: f64,
+    /// Fastest motion of a single leg's foot, m/s.
+    pub foot_rate_m_s: f64,
     /// The closed loop on body velocity and heading ([`crate::closed_loop`]) and its estimator
     /// ([`crate::odometry`]); run by [`crate::GaitCore`], not by [`crate::Gait::step`].
     pub closed_loop: ClosedLoopConfig,
@@ -159,6 +173,15 @@ impl Default for GaitConfig {
             end_margin_m: 0.006,
             end_margin_rad: 0.035,
             initial_mode: GaitMode::DEFAULT,
+            initial_gait: GaitChoice::DEFAULT,
+            // Phoenix's sticks reach about this far on a PhantomX; the workspace may stop the
+            // body short of it (the legs' reach, not the limit, is then what holds it)
+            body_offset_max_m: 0.04,
+            body_rpy_max_rad: [15f64.to_radians(), 15f64.to_radians(), 20f64.to_radians()],
+            body_offset_rate_m_s: 0.05,
+            body_rotate_rate_rad_s: 0.5,
+            foot_offset_max_m: 0.05,
+            foot_rate_m_s: 0.08,
             closed_loop: ClosedLoopConfig::default(),
         }
     }
@@ -182,7 +205,25 @@ impl GaitConfig {
                 format!("{} Hz is outside 20..=1000 Hz", self.rate_hz),
             );
         }
-        let checks: [(&'static str, f64, f64, f64); 25] = [
+        let checks: [(&'static str, f64, f64, f64); 33] = [
+            ("body_offset_max_m", self.body_offset_max_m, 0.0, 0.1),
+            ("body_rpy_max_rad[0]", self.body_rpy_max_rad[0], 0.0, 0.6),
+            ("body_rpy_max_rad[1]", self.body_rpy_max_rad[1], 0.0, 0.6),
+            ("body_rpy_max_rad[2]", self.body_rpy_max_rad[2], 0.0, 0.8),
+            (
+                "body_offset_rate_m_s",
+                self.body_offset_rate_m_s,
+                0.001,
+                1.0,
+            ),
+            (
+                "body_rotate_rate_rad_s",
+                self.body_rotate_rate_rad_s,
+                0.01,
+                10.0,
+            ),
+            ("foot_offset_max_m", self.foot_offset_max_m, 0.0, 0.1),
+            ("foot_rate_m_s", self.foot_rate_m_s, 0.001, 1.0),
             (
                 "combined_lookahead_s",
                 self.combined_lookahead_s,

@@ -17,7 +17,8 @@
 //! - **Origin**: the targets carry [`carried_origin`] of the command they were computed from (the
 //!   stale command's too, so a log shows which input the stop followed); 0 before any command.
 //! - **Reports**: an unknown mode value is said once per value, a non-finite command once per
-//!   burst ([`Notice::UnknownMode`], [`Notice::NonFiniteCommand`]); the counts are in
+//!   burst ([`Notice::UnknownMode`], [`Notice::UnknownGait`], [`Notice::UnknownLeg`],
+//!   [`Notice::NonFiniteCommand`]); the counts are in
 //!   [`crate::GaitStats`].
 //! - **Late ticks**: every tick is one control period of motion, whatever time passed since the
 //!   previous one. The gait's every bound is per period (the most a joint may turn, a swing's
@@ -181,6 +182,10 @@ pub enum Notice {
     CommandStale,
     /// A command's mode value is no gait mode; it was ignored.
     UnknownMode(u8),
+    /// A command's gait value is no gait; it was ignored.
+    UnknownGait(u8),
+    /// A command's single-leg value is no leg; it was ignored (the body walks).
+    UnknownLeg(u8),
     /// A command had a non-finite number: stopping.
     NonFiniteCommand,
     /// No servo states with all servos online came in the start-up wait: started from the
@@ -201,6 +206,8 @@ impl fmt::Display for Notice {
                 COMMAND_TIMEOUT_NS / 1_000_000
             ),
             Self::UnknownMode(m) => write!(f, "unknown gait mode {m} ignored"),
+            Self::UnknownGait(g) => write!(f, "unknown gait {g} ignored"),
+            Self::UnknownLeg(l) => write!(f, "single leg {l} is no leg (1 to 6): ignored"),
             Self::NonFiniteCommand => write!(f, "non-finite motion command: stopping"),
             Self::StartedWithoutServoStates => write!(
                 f,
@@ -302,6 +309,8 @@ pub struct GaitCore {
     imu: Option<(ImuSample, u64)>,
     silent: bool,
     reported_mode: Option<u8>,
+    reported_gait: Option<u8>,
+    reported_leg: Option<u8>,
     reported_bad: bool,
     last_tick_ns: Option<u64>,
     chain: KinematicChain,
@@ -357,6 +366,8 @@ impl GaitCore {
             imu: None,
             silent: false,
             reported_mode: None,
+            reported_gait: None,
+            reported_leg: None,
             reported_bad: false,
             last_tick_ns: None,
             chain: KinematicChain::new(gait.description()),
@@ -734,6 +745,7 @@ impl GaitCore {
         }
         let targets = self.gait.step(&asked, imu.as_ref());
         let made = self.gait.made_fraction();
+        self.corrector.body_posed(self.gait.pose_motion());
         self.corrector.after_step(made, made);
         for (n, p) in self.swing_periods.iter_mut().zip(targets.phase) {
             *n = if p == phase::SWING {
@@ -760,14 +772,34 @@ impl GaitCore {
         cmd: &MotionCommand,
         notices: &mut Notices,
     ) {
-        if after.unknown_modes > before.unknown_modes {
-            if self.reported_mode != Some(cmd.mode) {
-                self.reported_mode = Some(cmd.mode);
-                notices.push(Notice::UnknownMode(cmd.mode));
+        let mut once = |reported: &mut Option<u8>, grew: bool, value: u8, notice: Notice| {
+            if grew {
+                if *reported != Some(value) {
+                    *reported = Some(value);
+                    notices.push(notice);
+                }
+            } else if value != 0 {
+                *reported = None;
             }
-        } else if cmd.mode != 0 {
-            self.reported_mode = None;
-        }
+        };
+        once(
+            &mut self.reported_mode,
+            after.unknown_modes > before.unknown_modes,
+            cmd.mode,
+            Notice::UnknownMode(cmd.mode),
+        );
+        once(
+            &mut self.reported_gait,
+            after.unknown_gaits > before.unknown_gaits,
+            cmd.gait,
+            Notice::UnknownGait(cmd.gait),
+        );
+        once(
+            &mut self.reported_leg,
+            after.unknown_legs > before.unknown_legs,
+            cmd.single_leg,
+            Notice::UnknownLeg(cmd.single_leg),
+        );
         if after.bad_commands > before.bad_commands {
             if !self.reported_bad {
                 self.reported_bad = true;
@@ -971,17 +1003,66 @@ mod tests {
         send(&mut core, nan);
         send(&mut core, walk());
         send(&mut core, nan);
+        // every number of the command counts, the body pose's and the held foot's too
+        send(&mut core, walk());
+        send(
+            &mut core,
+            MotionCommand {
+                body_rpy_rad: [0.0, f64::INFINITY, 0.0],
+                ..walk()
+            },
+        );
+        send(&mut core, walk());
+        send(
+            &mut core,
+            MotionCommand {
+                foot_offset_m: [0.0, 0.0, f64::NAN],
+                ..walk()
+            },
+        );
+        // gaits and legs that are none: once per value, as modes
+        let odd_gait = MotionCommand { gait: 9, ..walk() };
+        send(&mut core, odd_gait);
+        send(&mut core, odd_gait);
+        send(
+            &mut core,
+            MotionCommand {
+                single_leg: 7,
+                ..walk()
+            },
+        );
+        send(
+            &mut core,
+            MotionCommand {
+                single_leg: 7,
+                ..walk()
+            },
+        );
+        send(
+            &mut core,
+            MotionCommand {
+                single_leg: 255,
+                ..walk()
+            },
+        );
         assert_eq!(
             said,
             [
                 Notice::UnknownMode(42),
                 Notice::UnknownMode(43),
                 Notice::NonFiniteCommand,
-                Notice::NonFiniteCommand
+                Notice::NonFiniteCommand,
+                Notice::NonFiniteCommand,
+                Notice::NonFiniteCommand,
+                Notice::UnknownGait(9),
+                Notice::UnknownLeg(7),
+                Notice::UnknownLeg(255),
             ]
         );
+        assert_eq!(core.gait().stats().unknown_gaits, 2);
+        assert_eq!(core.gait().stats().unknown_legs, 3);
         assert_eq!(core.gait().stats().unknown_modes, 3);
-        assert_eq!(core.gait().stats().bad_commands, 3);
+        assert_eq!(core.gait().stats().bad_commands, 5);
         assert_eq!(
             Notice::CommandStale.to_string(),
             "no motion command for 500 ms: stopping"

@@ -8,15 +8,19 @@
 //!    plane, that settling is the whole period ([`start`]);
 //! 2. the command, limited to what the legs can follow: speed and yaw-rate caps, the rotation
 //!    limit while walking and turning, the stance feet's speed, then acceleration limits
-//!    ([`command`]);
+//!    ([`command`]); the body pose the command asks for, clamped, and this period's move
+//!    towards it ([`pose`]);
 //! 3. the body height (at the description's height rate, inside the stance table) and the floor
-//!    estimate (balancing modes) as targets for this period ([`height`]);
+//!    estimate (balancing modes) as targets for this period, and what is left of the legs'
+//!    reach for the body's roll and pitch ([`height`]);
 //! 4. swings that end land ([`swings`]);
-//! 5. the stance feet move by eq. 3.1 with their heights on the floor estimate, scaled down
+//! 5. the stance feet move by eq. 3.1 (the walking motion and the pose's change) with their
+//!    heights on the floor estimate, scaled down
 //!    (slowed, or halted) so that no stance foot leaves its workspace and none moves faster than
 //!    the servos can carry it ([`stance`]);
 //! 6. which legs lift: the queue of the mode (eq. 4.2, time to the boundary, or both), the quota
-//!    of Table 4.1 and the lift rules; with the sticks released the legs return to the default
+//!    of Table 4.1 (or the chosen gait's: tripod 3, ripple 2, wave 1) and the lift rules; in
+//!    single-leg mode the held leg follows the sticks instead ([`single_leg`]); with the sticks released the legs return to the default
 //!    stance one at a time, the furthest first ([`lifts`]);
 //! 7. swinging feet move along their ellipses; every target is checked against the workspace
 //!    ([`swings`]).
@@ -28,14 +32,18 @@
 mod command;
 mod height;
 mod lifts;
+mod pose;
+mod single_leg;
 mod stance;
 mod start;
 mod swings;
 
 use hexapod_types::{
-    FootTargets, GaitMode, ImuSample, LEGS, MotionCommand, RobotDescription, feet_flags, phase,
+    FootTargets, GaitChoice, GaitMode, ImuSample, LEGS, MotionCommand, RobotDescription,
+    feet_flags, phase,
 };
 
+pub use pose::BodyPose;
 pub use start::{GaitState, START_TOLERANCE_RAD};
 
 use crate::balance::gain_at_rate;
@@ -60,6 +68,10 @@ pub struct GaitStats {
     pub command_limited: u64,
     /// Commands with a mode value that is not a [`GaitMode`].
     pub unknown_modes: u64,
+    /// Commands with a gait value that is not a [`GaitChoice`].
+    pub unknown_gaits: u64,
+    /// Commands with a single-leg value that is no leg (above 6).
+    pub unknown_legs: u64,
     /// Commands with a non-finite number (treated as a stop).
     pub bad_commands: u64,
     /// Targets that had to be moved back into the workspace before publishing (should stay 0).
@@ -91,6 +103,13 @@ pub struct Gait {
     ws: Workspace,
     dt: f64,
     mode: GaitMode,
+    gait: GaitChoice,
+    /// The body pose over the feet the gait holds now ([`pose`]).
+    pose: BodyPose,
+    /// The body-frame velocity and yaw rate of the last period's change of pose.
+    pose_motion: ([f64; 2], f64),
+    /// The leg held up in single-leg mode ([`single_leg`]).
+    held: Option<usize>,
     height_m: f64,
     height_range: (f64, f64),
     floor: [f64; 2],
@@ -195,6 +214,10 @@ impl Gait {
             desc: desc.clone(),
             dt: 1.0 / cfg.rate_hz,
             mode: cfg.initial_mode,
+            gait: cfg.initial_gait,
+            pose: BodyPose::NEUTRAL,
+            pose_motion: ([0.0; 2], 0.0),
+            held: None,
             balance_gain: gain_at_rate(cfg.balance_gain, cfg.balance_reference_hz, cfg.rate_hz),
             balance_walk_gain: gain_at_rate(
                 cfg.balance_walk_gain,
@@ -234,6 +257,23 @@ impl Gait {
         self.mode
     }
 
+    /// The active gait (how many legs swing together).
+    pub fn gait_choice(&self) -> GaitChoice {
+        self.gait
+    }
+
+    /// The body pose over the feet the gait holds now.
+    pub fn pose(&self) -> &BodyPose {
+        &self.pose
+    }
+
+    /// The body-frame velocity and yaw rate of the last period's change of pose (zero once the
+    /// pose is reached): body motion a velocity estimate sees that the walking command did not
+    /// ask for.
+    pub fn pose_motion(&self) -> ([f64; 2], f64) {
+        self.pose_motion
+    }
+
     /// The body height, metres.
     pub fn height_m(&self) -> f64 {
         self.height_m
@@ -246,7 +286,13 @@ impl Gait {
 
     /// Which legs are in the air.
     pub fn in_air(&self) -> [bool; LEGS] {
-        self.swings.map(|s| s.is_some())
+        std::array::from_fn(|l| self.swings[l].is_some() || self.is_held(l))
+    }
+
+    /// The phase of every leg: swinging, or held up in single-leg mode, is [`phase::SWING`].
+    pub(super) fn phases(&self) -> [u8; LEGS] {
+        self.in_air()
+            .map(|up| if up { phase::SWING } else { phase::STANCE })
     }
 
     /// The floor estimate, roll and pitch, rad.
@@ -316,16 +362,22 @@ impl Gait {
         &self.defaults
     }
 
+    /// The default stances at the current height, moved under the body's pose.
     fn update_defaults(&mut self) {
         for leg in 0..LEGS {
-            self.defaults[leg] =
-                default_stance_xy(&self.desc, self.ws.frame(leg), leg, self.height_m);
+            self.defaults[leg] = self.pose.apply(default_stance_xy(
+                &self.desc,
+                self.ws.frame(leg),
+                leg,
+                self.height_m,
+            ));
         }
     }
 
     /// One control period: the seven stages of the module docs, in order.
     pub fn step(&mut self, cmd: &MotionCommand, imu: Option<&ImuSample>) -> FootTargets {
         self.stats.steps += 1;
+        self.pose_motion = ([0.0; 2], 0.0);
         let mut flags = 0u8;
 
         // 1. mode, flags and the sticks; bad numbers are a stop
@@ -345,15 +397,26 @@ impl Gait {
             self.stats.command_limited += 1;
         }
 
-        // 3. height and floor targets for this period
-        let (h_target, floor_target) = self.height_and_floor_targets(&req, imu);
+        // ... and the pose this period moves to
+        let pose_next = self.pose.towards(&req.pose, &self.cfg, self.dt);
+
+        // 3. height and floor targets for this period, and the attitude the legs leave room for
+        let (h_target, floor_target, tilt) =
+            self.height_and_floor_targets(&req, imu, pose_next.tilt());
+        let pose_next = BodyPose {
+            rpy_rad: [tilt[0], tilt[1], pose_next.rpy_rad[2]],
+            ..pose_next
+        };
 
         // 4. swings move on, those that reached their end land
         self.advance_swings();
-        self.quota = quota(v[0].hypot(v[1]), w);
+        self.quota = self
+            .gait
+            .legs_in_air()
+            .unwrap_or_else(|| quota(v[0].hypot(v[1]), w));
 
         // 5. stance feet, slowed or halted so none leaves its workspace or outruns the servos
-        let made = self.move_stance(v, w, h_target, floor_target);
+        let made = self.move_stance(v, w, pose_next, h_target, floor_target);
         self.made = made;
         if made < 1.0 {
             if made <= 0.0 {
@@ -370,14 +433,11 @@ impl Gait {
         // command asks for (before slowing), so a halted body still steps
         self.plan_lifts(v, w);
 
+        // 6b. the leg held up in single-leg mode follows its offset, or goes down
+        self.move_held(&req);
+
         // 7. swings, and the last check
-        let phase = self.swings.map(|s| {
-            if s.is_some() {
-                phase::SWING
-            } else {
-                phase::STANCE
-            }
-        });
+        let phase = self.phases();
         self.place_swings();
 
         FootTargets {
@@ -386,9 +446,13 @@ impl Gait {
             body_yaw_rate_rad_s: self.yaw_rate,
             body_height_m: self.height_m,
             floor_roll_pitch_rad: self.floor,
+            body_offset_m: self.pose.offset_m,
+            body_rpy_rad: self.pose.rpy_rad,
             phase,
             legs_allowed_in_air: self.quota,
             mode: self.mode as u8,
+            gait: self.gait as u8,
+            single_leg: self.held.map_or(0, |l| l as u8 + 1),
             flags,
             ..FootTargets::default()
         }

@@ -20,6 +20,11 @@
 //! yaw_rate_rad_s = 0.0               # positive turns left; default 0
 //! height_rate_m_s = 0.0              # positive raises the body; default 0
 //! mode = "combined"                  # a gait mode name (below); default "keep" (mode 0)
+//! gait = "tripod"                    # "free", "tripod", "ripple", "wave"; default "keep"
+//! body_offset_m = [0.02, 0.0]        # the body over its feet, absolute; default [0, 0]
+//! body_rpy_deg = [0.0, 5.0, 0.0]     # the body's roll, pitch, yaw over its feet; default 0
+//! single_leg = "LF"                  # hold this leg up (the body stands); default none
+//! foot_offset_m = [0.02, 0.0, 0.01]  # the held foot, from just above its home; default 0
 //! flags = ["stop"]                   # any of "stop", "sit"; default none
 //!
 //! # Events fire once, when the scenario's time passes `at_s`.
@@ -55,7 +60,10 @@
 
 use std::path::Path;
 
-use hexapod_types::{GaitMode, MotionCommand, SimControl, motion_flags, servo_fault, sim_command};
+use hexapod_types::robot::LEG_NAMES;
+use hexapod_types::{
+    GaitChoice, GaitMode, MotionCommand, SimControl, motion_flags, servo_fault, sim_command,
+};
 use serde::Deserialize;
 
 /// The largest speed a scenario may command, m/s: far beyond what a PhantomX walks (~0.1 m/s),
@@ -65,6 +73,11 @@ pub const MAX_SPEED_M_S: f64 = 1.0;
 pub const MAX_YAW_RATE_RAD_S: f64 = 5.0;
 /// The largest body height rate a scenario may command, m/s.
 pub const MAX_HEIGHT_RATE_M_S: f64 = 0.2;
+/// The largest body offset a segment may ask for, metres per axis (the gait holds it to its own,
+/// smaller limit; this refuses millimetres written as metres).
+pub const MAX_BODY_OFFSET_M: f64 = 0.1;
+/// The largest body angle a segment may ask for, degrees per axis (the gait's limit is smaller).
+pub const MAX_BODY_ANGLE_DEG: f64 = 45.0;
 /// The largest floor tilt an event may ask for, degrees.
 pub const MAX_FLOOR_DEG: f64 = 45.0;
 
@@ -215,9 +228,54 @@ pub struct Segment {
     /// The gait mode.
     #[serde(default)]
     pub mode: ModeName,
+    /// The gait (how many legs swing together).
+    #[serde(default)]
+    pub gait: GaitName,
+    /// The body's offset over its feet (x forward, y left), metres; absolute.
+    #[serde(default)]
+    pub body_offset_m: [f64; 2],
+    /// The body's roll, pitch and yaw over its feet, degrees; absolute.
+    #[serde(default)]
+    pub body_rpy_deg: [f64; 3],
+    /// Single-leg mode: the leg to hold up (`"LF"` .. `"RR"`), none to walk.
+    #[serde(default)]
+    pub single_leg: Option<String>,
+    /// The held foot's offset from just above its default stance (x, y, z), metres.
+    #[serde(default)]
+    pub foot_offset_m: [f64; 3],
     /// Command flags.
     #[serde(default)]
     pub flags: Vec<FlagName>,
+}
+
+/// A gait as written in a scenario file (`gait = "tripod"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GaitName {
+    /// Gait 0: the controller keeps its current gait.
+    #[default]
+    Keep,
+    /// [`GaitChoice::Free`].
+    Free,
+    /// [`GaitChoice::Tripod`].
+    Tripod,
+    /// [`GaitChoice::Ripple`].
+    Ripple,
+    /// [`GaitChoice::Wave`].
+    Wave,
+}
+
+impl GaitName {
+    /// The wire value of [`MotionCommand::gait`].
+    pub fn wire(self) -> u8 {
+        match self {
+            GaitName::Keep => 0,
+            GaitName::Free => GaitChoice::Free as u8,
+            GaitName::Tripod => GaitChoice::Tripod as u8,
+            GaitName::Ripple => GaitChoice::Ripple as u8,
+            GaitName::Wave => GaitChoice::Wave as u8,
+        }
+    }
 }
 
 /// One simulator event as written in the file.
@@ -491,7 +549,16 @@ fn segment_command(s: &Segment) -> MotionCommand {
         velocity_m_s: s.velocity_m_s,
         yaw_rate_rad_s: s.yaw_rate_rad_s,
         height_rate_m_s: s.height_rate_m_s,
+        body_offset_m: s.body_offset_m,
+        body_rpy_rad: s.body_rpy_deg.map(f64::to_radians),
+        foot_offset_m: s.foot_offset_m,
+        single_leg: s
+            .single_leg
+            .as_deref()
+            .and_then(|n| LEG_NAMES.iter().position(|l| *l == n))
+            .map_or(0, |i| i as u8 + 1),
         mode: s.mode.wire(),
+        gait: s.gait.wire(),
         flags: s.flags.iter().fold(0, |acc, f| acc | f.bit()),
         ..MotionCommand::default()
     }
@@ -545,6 +612,41 @@ fn validate_segment(i: usize, s: &Segment) -> Result<(), ScenarioError> {
         MAX_HEIGHT_RATE_M_S,
         "m/s",
     )?;
+    for (j, v) in s.body_offset_m.iter().enumerate() {
+        check_range(
+            format!("segment[{i}].body_offset_m[{j}]"),
+            *v,
+            -MAX_BODY_OFFSET_M,
+            MAX_BODY_OFFSET_M,
+            "m (metres, not millimetres)",
+        )?;
+    }
+    if let Some(name) = &s.single_leg
+        && !LEG_NAMES.contains(&name.as_str())
+    {
+        return Err(invalid(
+            key("single_leg"),
+            format!("`{name}` is no leg (one of {})", LEG_NAMES.join(", ")),
+        ));
+    }
+    for (j, v) in s.foot_offset_m.iter().enumerate() {
+        check_range(
+            format!("segment[{i}].foot_offset_m[{j}]"),
+            *v,
+            -MAX_BODY_OFFSET_M,
+            MAX_BODY_OFFSET_M,
+            "m (metres, not millimetres)",
+        )?;
+    }
+    for (j, v) in s.body_rpy_deg.iter().enumerate() {
+        check_range(
+            format!("segment[{i}].body_rpy_deg[{j}]"),
+            *v,
+            -MAX_BODY_ANGLE_DEG,
+            MAX_BODY_ANGLE_DEG,
+            "degrees",
+        )?;
+    }
     Ok(())
 }
 

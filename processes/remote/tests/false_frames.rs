@@ -4,16 +4,18 @@
 //! makes false frames now and then. This test feeds a fixed-seed stream through the whole remote
 //! (decoder, frame filter, mapping, as `CommanderLink` does for the `serial` subcommand): genuine
 //! frames every 33 ms from a simulated operator (sticks moving no faster than a thumb, RT / LT held
-//! now and then, one of the six side buttons (five modes and sit) pressed for four frames every
-//! three seconds), with bursts
+//! now and then, one of the six side buttons (what the sticks do, the gait, three modes and sit)
+//! pressed for four frames every three seconds), with bursts
 //! of uniformly random bytes between them, so the decoder falls out of sync and back in. Bytes are
 //! fed one at a time, so the command after every decoded frame is seen.
 //!
 //! It counts what no genuine frame asked for, comparing with the genuine frames alone mapped
 //! without noise (what the operator asked for): a change of the gait mode to another than the
 //! operator's, a sit while the operator's robot stands, a stand while it sits, a change of the
-//! height rate to a value none of the latest three genuine frames held, and a stick jump (a step of the commanded velocity or yaw rate larger than the filter's rate limit
-//! allows). Run with `--nocapture` to see the counts; the README quotes them.
+//! height rate to a value none of the latest three genuine frames held, a change of what the
+//! sticks do (walk, translate, rotate, single leg) or of the gait that the operator's did not
+//! make, and a stick jump (a step of the commanded velocity or yaw rate larger than the filter's
+//! rate limit allows, while the sticks keep their meaning). Run with `--nocapture` to see the counts; the README quotes them.
 
 use hexapod_remote::commander::CommanderFrame;
 use hexapod_remote::frame_filter::{FrameFilter, STICK_STEP_MAX};
@@ -59,6 +61,9 @@ struct Counts {
     max_yaw_step: f64,
     presses: u64,
     presses_missed: u64,
+    /// Changes of what the sticks do, or of the gait or the held leg, that the operator's
+    /// mapper did not make.
+    false_controls: u64,
 }
 
 fn run(filter: FrameFilter) -> Counts {
@@ -82,6 +87,7 @@ fn run(filter: FrameFilter) -> Counts {
     let mut asked = operator.map(&CommanderFrame::default());
     let mut asked_heights = [0.0f64; 3];
     let mut last = link.poll(0).command;
+    let mut last_control = link.control();
     let mut t = 0u64;
     let side = [
         buttons::R1,
@@ -110,7 +116,8 @@ fn run(filter: FrameFilter) -> Counts {
             press = 0;
         }
         if k % PRESS_EVERY == PRESS_FRAMES + 4
-            && (last.mode, last.flags) != (asked.mode, asked.flags)
+            && (last.mode, last.flags, last.gait, link.control())
+                != (asked.mode, asked.flags, asked.gait, operator.control())
         {
             c.presses_missed += 1;
         }
@@ -147,12 +154,22 @@ fn run(filter: FrameFilter) -> Counts {
             }
             let now = state.command;
             tally(&mut c, &last, &now, &asked, &asked_heights);
+            let control = link.control();
+            if (control, now.gait) != (last_control, last.gait)
+                && (control, now.gait) != (operator.control(), asked.gait)
+            {
+                c.false_controls += 1;
+            }
+            // a genuine press of R1 changes what the sticks mean: the command then jumps by
+            // design, once (its press is checked as the modes' are)
+            let same_meaning = control == last_control;
+            last_control = control;
             let dv = (now.velocity_m_s[0] - last.velocity_m_s[0])
                 .hypot(now.velocity_m_s[1] - last.velocity_m_s[1]);
             let dyaw = (now.yaw_rate_rad_s - last.yaw_rate_rad_s).abs();
             c.max_velocity_step = c.max_velocity_step.max(dv);
             c.max_yaw_step = c.max_yaw_step.max(dyaw);
-            if dv > velocity_bound || dyaw > yaw_bound {
+            if same_meaning && (dv > velocity_bound || dyaw > yaw_bound) {
                 c.stick_jumps += 1;
             }
             last = now;
@@ -193,8 +210,8 @@ fn per_million(n: u64, of: u64) -> f64 {
 fn show(name: &str, c: &Counts) {
     println!(
         "{name}: {} noise bytes, {} genuine frames, {} decoded ({} false); per 10^6 noise bytes: \
-         mode {:.1}, sit {:.1}, stand {:.1}, height {:.1}, stick jumps {:.1} (totals {} {} {} {} \
-         {}); largest step {:.3} m/s, {:.3} rad/s; {} presses, {} missed",
+         mode {:.1}, sit {:.1}, stand {:.1}, height {:.1}, stick jumps {:.1}, controls {:.1} \
+         (totals {} {} {} {} {} {}); largest step {:.3} m/s, {:.3} rad/s; {} presses, {} missed",
         c.noise_bytes,
         c.genuine_frames,
         c.decoded_frames,
@@ -204,11 +221,13 @@ fn show(name: &str, c: &Counts) {
         per_million(c.false_stands, c.noise_bytes),
         per_million(c.false_heights, c.noise_bytes),
         per_million(c.stick_jumps, c.noise_bytes),
+        per_million(c.false_controls, c.noise_bytes),
         c.false_modes,
         c.false_sits,
         c.false_stands,
         c.false_heights,
         c.stick_jumps,
+        c.false_controls,
         c.max_velocity_step,
         c.max_yaw_step,
         c.presses,
@@ -238,6 +257,7 @@ fn random_bytes_change_no_mode_no_sit_no_stand_and_make_no_stick_jump() {
         "{before:?}"
     );
     assert!(before.stick_jumps > 0, "{before:?}");
+    assert!(before.false_controls > 0, "{before:?}");
     // With the filter: nothing that no genuine frame asked for.
     assert_eq!(
         (
@@ -245,9 +265,10 @@ fn random_bytes_change_no_mode_no_sit_no_stand_and_make_no_stick_jump() {
             after.false_sits,
             after.false_stands,
             after.false_heights,
-            after.stick_jumps
+            after.stick_jumps,
+            after.false_controls
         ),
-        (0, 0, 0, 0, 0),
+        (0, 0, 0, 0, 0, 0),
         "{after:?}"
     );
     // And the genuine presses still get through the noise.

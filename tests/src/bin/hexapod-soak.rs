@@ -100,6 +100,15 @@ fn run(args: &Args) -> Result<bool> {
             r.mode_ticks[1], r.mode_ticks[2], r.mode_ticks[3], r.mode_ticks[6], r.mode_ticks[7]
         );
         println!(
+            "  ticks per gait [free, tripod, ripple, wave]: [{}, {}, {}, {}]; posed {}, a leg held up {}",
+            r.gait_ticks[1],
+            r.gait_ticks[2],
+            r.gait_ticks[3],
+            r.gait_ticks[4],
+            r.posed_ticks,
+            r.single_leg_ticks
+        );
+        println!(
             "  largest joint target step per period: {:.2} deg",
             r.max_joint_step_deg
         );

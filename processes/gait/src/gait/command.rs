@@ -7,9 +7,9 @@
 //! the change from last period's velocity and yaw rate). Either one limiting sets the period's
 //! `COMMAND_LIMITED` flag.
 
-use hexapod_types::{GaitMode, MotionCommand, motion_flags};
+use hexapod_types::{GaitChoice, GaitMode, MotionCommand, motion_flags};
 
-use super::Gait;
+use super::{BodyPose, Gait};
 use crate::config::GaitConfig;
 
 /// What one command asks for this period, read once at the top of the step.
@@ -27,6 +27,11 @@ pub(super) struct Request {
     pub yaw_rate: f64,
     /// The height rate as commanded (the height stage decides what to make of it).
     pub height_rate: f64,
+    /// The body pose asked for, inside the limits; neutral when stopping, sitting or not finite.
+    pub pose: BodyPose,
+    /// The leg single-leg mode asks to hold up (0-based), and its foot's offset; none when
+    /// stopping, sitting, not finite or for a value that is no leg.
+    pub single_leg: Option<(usize, [f64; 3])>,
 }
 
 impl Request {
@@ -37,8 +42,8 @@ impl Request {
 }
 
 impl Gait {
-    /// Step 1: takes the command's mode (0 keeps it, an unknown value is counted and ignored)
-    /// and reads what it asks for (a non-finite command is counted and becomes a stop).
+    /// Step 1: takes the command's mode and gait (0 keeps each, an unknown value is counted and
+    /// ignored) and reads what it asks for (a non-finite command is counted and becomes a stop).
     pub(super) fn read_command(&mut self, cmd: &MotionCommand) -> Request {
         if cmd.mode != 0 {
             match GaitMode::from_u8(cmd.mode) {
@@ -46,19 +51,44 @@ impl Gait {
                 None => self.stats.unknown_modes += 1,
             }
         }
+        if cmd.gait != 0 {
+            match GaitChoice::from_u8(cmd.gait) {
+                Some(g) => self.gait = g,
+                None => self.stats.unknown_gaits += 1,
+            }
+        }
         let stop = cmd.flags & motion_flags::STOP != 0;
         let sit = cmd.flags & motion_flags::SIT != 0;
-        let finite = cmd.velocity_m_s.iter().all(|v| v.is_finite())
-            && cmd.yaw_rate_rad_s.is_finite()
-            && cmd.height_rate_m_s.is_finite();
+        let finite = cmd.is_finite();
         if !finite {
             self.stats.bad_commands += 1;
         }
-        let sticks = finite && !stop && !sit && self.mode != GaitMode::BalanceStand;
+        let single_leg = match cmd.single_leg {
+            0 => None,
+            n if usize::from(n) <= hexapod_types::LEGS => Some(usize::from(n) - 1),
+            _ => {
+                self.stats.unknown_legs += 1;
+                None
+            }
+        }
+        .filter(|_| finite && !stop && !sit)
+        .map(|leg| (leg, cmd.foot_offset_m));
+        // the body stands while a leg is held up or about to be
+        let sticks = finite
+            && !stop
+            && !sit
+            && self.mode != GaitMode::BalanceStand
+            && single_leg.is_none()
+            && self.held.is_none();
         let (velocity, yaw_rate) = if sticks {
             (cmd.velocity_m_s, cmd.yaw_rate_rad_s)
         } else {
             ([0.0; 2], 0.0)
+        };
+        let pose = if finite && !stop && !sit {
+            BodyPose::commanded(cmd, &self.cfg)
+        } else {
+            BodyPose::NEUTRAL
         };
         Request {
             stop,
@@ -67,6 +97,8 @@ impl Gait {
             velocity,
             yaw_rate,
             height_rate: cmd.height_rate_m_s,
+            pose,
+            single_leg,
         }
     }
 

@@ -23,15 +23,19 @@ const ROOM_MARGIN_M: f64 = 0.005;
 const ROOM_TOLERANCE_M: f64 = 0.001;
 
 impl Gait {
-    /// Step 3: the height and floor estimate this period aims for.
+    /// Step 3: the height and the plane the feet stand on this period aims for, and the body's
+    /// roll and pitch over the feet the legs' reach leaves of `tilt` (the pose's wanted
+    /// attitude: the floor estimate has the first claim, see [`super::pose`]).
     pub(super) fn height_and_floor_targets(
         &mut self,
         req: &Request,
         imu: Option<&ImuSample>,
-    ) -> (f64, [f64; 2]) {
+        tilt: [f64; 2],
+    ) -> (f64, [f64; 2], [f64; 2]) {
         let hr_max = self.desc.stance.height_rate_m_s;
-        let floor_wanted = self.floor_wanted(imu);
+        let estimate = self.floor_wanted(imu);
         let balancing = matches!(self.mode, GaitMode::BalanceStand | GaitMode::BalanceWalk);
+        let plane_wanted = [estimate[0] - tilt[0], estimate[1] - tilt[1]];
         let hr = if req.sit {
             -hr_max
         } else if !req.finite {
@@ -39,19 +43,36 @@ impl Gait {
         } else if req.height_rate != 0.0 || !balancing {
             req.height_rate.clamp(-hr_max, hr_max)
         } else {
-            self.room_direction(floor_wanted) * hr_max
+            self.room_direction(plane_wanted) * hr_max
         };
         let h_target =
             (self.height_m + hr * self.dt).clamp(self.height_range.0, self.height_range.1);
-        let floor_target = self.clamp_floor(floor_wanted, h_target);
-        (h_target, floor_target)
+        let held = self.floor_estimate();
+        let estimate = self.clamp_floor(estimate, h_target, held);
+        let plane = self.clamp_floor(
+            [estimate[0] - tilt[0], estimate[1] - tilt[1]],
+            h_target,
+            self.floor,
+        );
+        let tilt = [estimate[0] - plane[0], estimate[1] - plane[1]];
+        (h_target, plane, tilt)
     }
 
-    /// The floor estimate wanted for this period: balancing modes level the body from the IMU,
-    /// the others let the estimate relax to level ([`Gait::clamp_floor`] then keeps the default
-    /// stance at depths the workspace allows).
+    /// The floor estimate: the plane the feet stand on plus the body's roll and pitch over them.
+    #[inline]
+    fn floor_estimate(&self) -> [f64; 2] {
+        [
+            self.floor[0] + self.pose.rpy_rad[0],
+            self.floor[1] + self.pose.rpy_rad[1],
+        ]
+    }
+
+    /// The floor estimate wanted for this period: balancing modes level the body from the IMU
+    /// (to the pose's attitude), the others let the estimate relax to level
+    /// ([`Gait::clamp_floor`] then keeps the default stance at depths the workspace allows).
     fn floor_wanted(&mut self, imu: Option<&ImuSample>) -> [f64; 2] {
         let max_step = self.cfg.max_floor_rate_rad_s * self.dt;
+        let estimate = self.floor_estimate();
         let gain = match self.mode {
             GaitMode::BalanceStand => Some(self.balance_gain),
             // standing still in BalanceWalk, nothing disturbs the reading: level as mode 6 does
@@ -65,25 +86,25 @@ impl Gait {
                     && s.rpy_rad[0].is_finite()
                     && s.rpy_rad[1].is_finite();
                 if usable {
-                    // the reading minus the part of the estimate still on its way to the body
-                    let in_flight = [
-                        self.floor[0] - self.floor_seen[0],
-                        self.floor[1] - self.floor_seen[1],
-                    ];
+                    // the reading minus the part of the plane still on its way to the body,
+                    // and minus the attitude the body is meant to have over its feet
+                    let off = |i: usize| {
+                        s.rpy_rad[i] - (self.floor[i] - self.floor_seen[i]) - self.pose.rpy_rad[i]
+                    };
                     balance_step(
-                        self.floor,
-                        [s.rpy_rad[0] - in_flight[0], s.rpy_rad[1] - in_flight[1]],
+                        estimate,
+                        [off(0), off(1)],
                         g,
                         max_step,
                         self.cfg.max_floor_angle_rad,
                     )
                 } else {
                     self.stats.imu_ignored += 1;
-                    self.floor
+                    estimate
                 }
             }
-            (Some(_), None) => self.floor,
-            (None, _) => relax_step(self.floor, max_step),
+            (Some(_), None) => estimate,
+            (None, _) => relax_step(estimate, max_step),
         }
     }
 
@@ -91,7 +112,7 @@ impl Gait {
     fn walking(&self) -> bool {
         self.velocity[0].hypot(self.velocity[1]) >= STILL_SPEED_M_S
             || self.yaw_rate.abs() >= STILL_YAW_RAD_S
-            || self.swings.iter().any(Option::is_some)
+            || self.in_air().iter().any(|up| *up)
     }
 
     /// Whether standing feet must stay where they can lift by the full swing height. Balancing
@@ -107,7 +128,7 @@ impl Gait {
     /// feet now, as `(leg, body (x, y), is the default)`.
     fn standing_points(&self) -> impl Iterator<Item = (usize, [f64; 2], bool)> + '_ {
         let stance_feet = (0..LEGS)
-            .filter(|l| self.swings[*l].is_none())
+            .filter(|l| self.swings[*l].is_none() && !self.is_held(*l))
             .map(|l| (l, [self.feet[l][0], self.feet[l][1]], false));
         self.defaults
             .iter()
@@ -136,7 +157,7 @@ impl Gait {
                 // judged on the slope the legs can take now: when the floor is steeper than
                 // that, the side that limits it shows which way the height gains slope; the
                 // room on each side to a fraction of a millimetre, up to twice the margin
-                let floor = self.clamp_floor(floor, self.height_m);
+                let floor = self.clamp_floor(floor, self.height_m, self.floor);
                 let (mut room_up, mut room_down) = (f64::INFINITY, f64::INFINITY);
                 let span = 2.0 * ROOM_MARGIN_M;
                 self.each_standing_depth(floor, |fault| {
@@ -199,9 +220,10 @@ impl Gait {
         }
     }
 
-    /// Scales the floor estimate's slope down until every default stance foot, and every foot
-    /// standing now, is where it may stand ([`Workspace::stands`]: depth, radius and bearing).
-    fn clamp_floor(&self, floor: [f64; 2], height: f64) -> [f64; 2] {
+    /// Scales a plane's slope down until every default stance foot, and every foot standing now,
+    /// is where it may stand on it ([`Workspace::stands`]: depth, radius and bearing); `held`
+    /// when a foot is out of place even on the level plane.
+    fn clamp_floor(&self, floor: [f64; 2], height: f64, held: [f64; 2]) -> [f64; 2] {
         let liftable = self.liftable();
         let scaled = |k: f64| floor.map(|a| (k * a.tan()).atan());
         let fits = |f: [f64; 2]| {
@@ -216,7 +238,7 @@ impl Gait {
         if !fits([0.0; 2]) {
             // a foot is out of place even on a level plane (just after a change of mode): keep
             // the estimate and let the stance motion bring it back ([`Gait::safe_scale`])
-            return self.floor;
+            return held;
         }
         let (mut lo, mut hi) = (0.0, 1.0);
         for _ in 0..14 {
@@ -264,22 +286,25 @@ mod tests {
         let rate = g.desc.stance.height_rate_m_s;
         let h0 = g.height_m;
         let req = request(&mut g, 10.0);
-        let (h, _) = g.height_and_floor_targets(&req, None);
+        let (h, _, _) = g.height_and_floor_targets(&req, None, [0.0; 2]);
         assert!((h - (h0 + rate * g.dt)).abs() < 1e-15, "{h} from {h0}");
         let req = request(&mut g, -0.001);
-        let (h, _) = g.height_and_floor_targets(&req, None);
+        let (h, _, _) = g.height_and_floor_targets(&req, None, [0.0; 2]);
         assert!((h - (h0 - 0.001 * g.dt)).abs() < 1e-15);
         // at the top of the range it stays there
         g.height_m = g.height_range.1;
         let req = request(&mut g, 10.0);
-        assert_eq!(g.height_and_floor_targets(&req, None).0, g.height_range.1);
+        assert_eq!(
+            g.height_and_floor_targets(&req, None, [0.0; 2]).0,
+            g.height_range.1
+        );
         // sitting lowers at the full rate whatever the command's height rate
         let sit = g.read_command(&MotionCommand {
             flags: hexapod_types::motion_flags::SIT,
             height_rate_m_s: 0.01,
             ..MotionCommand::default()
         });
-        let (h, _) = g.height_and_floor_targets(&sit, None);
+        let (h, _, _) = g.height_and_floor_targets(&sit, None, [0.0; 2]);
         assert!((h - (g.height_range.1 - rate * g.dt)).abs() < 1e-15);
     }
 
@@ -321,10 +346,10 @@ mod tests {
         let g = gait(GaitMode::Combined);
         // a small slope fits as it is
         let small = [0.02, -0.01];
-        assert_eq!(g.clamp_floor(small, g.height_m), small);
+        assert_eq!(g.clamp_floor(small, g.height_m, g.floor), small);
         // 30 degrees does not: it is scaled down (same direction) until every point stands
         let steep = [0.52, 0.0];
-        let f = g.clamp_floor(steep, g.height_m);
+        let f = g.clamp_floor(steep, g.height_m, g.floor);
         assert!(f[0] > 0.02 && f[0] < 0.52 && f[1] == 0.0, "{f:?}");
         for (leg, d, _) in g.standing_points() {
             let z = -g.height_m + floor_offset(d[0], d[1], f);
@@ -350,7 +375,7 @@ mod tests {
         );
         // with the height command given, the command wins
         let req = request(&mut g, -0.001);
-        let (h, _) = g.height_and_floor_targets(&req, None);
+        let (h, _, _) = g.height_and_floor_targets(&req, None, [0.0; 2]);
         assert!(h <= g.height_m);
     }
 }

@@ -9,13 +9,16 @@
 //! A swing ends ahead of the default stance by eq. 3.12 ([`Gait::end_position`]) and rises by
 //! the lift height, or less where the foot stands high ([`Gait::lift`]).
 
-use hexapod_types::{GaitMode, LEGS};
+use hexapod_types::{GaitChoice, GaitMode, LEGS};
 
 use super::Gait;
 use crate::balance::floor_offset;
 use crate::motion::{ahead_of, queue_distance, stand_time_s};
 use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed};
 use crate::swing::Swing;
+
+/// The two tripods: LF, LR, RM and LM, RF, RR (the only sets of three the lift rules allow).
+const TRIPODS: [[usize; 3]; 2] = [[0, 2, 4], [1, 3, 5]];
 
 /// The lowest swing worth making, metres (below it the foot would drag).
 const MIN_LIFT_M: f64 = 0.01;
@@ -26,6 +29,10 @@ impl Gait {
     /// Chooses legs to lift this period and plans their swings. `v` and `w` are the motion the
     /// command asks for (after limiting, before any slowing), so a halted body still steps.
     pub(super) fn plan_lifts(&mut self, v: [f64; 2], w: f64) {
+        if self.held.is_some() {
+            // a leg held up in single-leg mode: the other five hold the body
+            return;
+        }
         let moving = v[0].hypot(v[1]) >= STILL_SPEED_M_S || w.abs() >= STILL_YAW_RAD_S;
         let in_air = self.in_air();
         let air_mask = mask(&in_air);
@@ -94,6 +101,26 @@ impl Gait {
         }
         if eligible == 0 {
             return;
+        }
+        if self.gait == GaitChoice::Tripod {
+            // a tripod lifts whole: the legs of a tripod with a leg due go with it, each as far
+            // as its own step (a leg with less than the smallest step to make stays down)
+            for group in TRIPODS {
+                if group.iter().any(|l| eligible & (1 << l) != 0) {
+                    for &leg in &group {
+                        let p = self.feet[leg];
+                        let end = ahead_of(self.defaults[leg], v, w, s_nom, s_nom);
+                        if !in_air[leg]
+                            && eligible & (1 << leg) == 0
+                            && (end[0] - p[0]).hypot(end[1] - p[1]) >= self.cfg.min_step_m
+                        {
+                            eligible |= 1 << leg;
+                            score[leg] =
+                                queue_distance([p[0], p[1]], self.defaults[leg], v, w, s1, s2);
+                        }
+                    }
+                }
+            }
         }
         // Rank the candidates; the set to lift must hold the head of the queue if any allowed
         // set does, then as many legs as the quota and the lift rules allow, then the better

@@ -10,20 +10,22 @@
 
 use hexapod_types::LEGS;
 
-use super::Gait;
+use super::{BodyPose, Gait};
 use crate::balance::floor_offset;
 use crate::motion::stance_update;
 use crate::quota::lift_allowed;
 
 impl Gait {
-    /// Step 5: moves the stance feet by the limited motion `(v, w)` and towards this period's
-    /// height and floor targets, scaled as the module docs say, and keeps what was made as the
-    /// body's velocity, yaw rate, height and floor estimate. Returns the fraction of the
-    /// command's motion made (1: all of it; 0: halted).
+    /// Step 5: moves the stance feet by the limited motion `(v, w)` and the change to the pose
+    /// `pose_next` ([`super::pose`]), and towards this period's height and floor targets,
+    /// scaled as the module docs say, and keeps what was made as the body's velocity, yaw rate,
+    /// pose, height and floor estimate. Returns the fraction of the command's motion made (1:
+    /// all of it; 0: halted).
     pub(super) fn move_stance(
         &mut self,
         v: [f64; 2],
         w: f64,
+        pose_next: BodyPose,
         h_target: f64,
         floor_target: [f64; 2],
     ) -> f64 {
@@ -32,27 +34,32 @@ impl Gait {
         let ahead = self.anticipate(v, w);
         let v = [v[0] * ahead, v[1] * ahead];
         let w = w * ahead;
-        let (mut h_target, mut floor_target) = (h_target, floor_target);
-        let mut s_exact = self.safe_scale(v, w, h_target, floor_target);
+        let (pv, pw) = self.pose.motion_to(&pose_next, dt);
+        let (mut h_target, mut floor_target, mut pose_next) = (h_target, floor_target, pose_next);
+        let (tv, tw) = ([v[0] + pv[0], v[1] + pv[1]], w + pw);
+        let mut s_exact = self.safe_scale(tv, tw, h_target, floor_target);
         if s_exact <= 0.0 && (v[0] != 0.0 || v[1] != 0.0 || w != 0.0) {
-            // the body's height or tilt would take a foot out however little the body walks
-            // (at the limit of the legs' reach, where a noisy estimate pushes every period):
-            // hold them this period and walk, rather than halt for good
+            // the body's height, tilt or pose would take a foot out however little the body
+            // walks (at the limit of the legs' reach, where a noisy estimate pushes every
+            // period): hold them this period and walk, rather than halt for good
             let s_hold = self.safe_scale(v, w, self.height_m, self.floor);
             if s_hold > 0.0 {
-                (h_target, floor_target, s_exact) = (self.height_m, self.floor, s_hold);
+                (h_target, floor_target, pose_next, s_exact) =
+                    (self.height_m, self.floor, self.pose, s_hold);
             }
         }
-        let v = [v[0] * s_exact, v[1] * s_exact];
-        let w = w * s_exact;
+        let (pv, pw) = self.pose.motion_to(&pose_next, dt);
+        let (v, w) = ([v[0] * s_exact, v[1] * s_exact], w * s_exact);
+        let moved_v = [v[0] + s_exact * pv[0], v[1] + s_exact * pv[1]];
+        let moved_w = w + s_exact * pw;
         let h = self.height_m + s_exact * (h_target - self.height_m);
         let floor = [
             self.floor[0] + s_exact * (floor_target[0] - self.floor[0]),
             self.floor[1] + s_exact * (floor_target[1] - self.floor[1]),
         ];
         for leg in 0..LEGS {
-            if self.swings[leg].is_none() {
-                self.feet[leg] = self.moved(self.feet[leg], v, w, h, floor);
+            if self.swings[leg].is_none() && !self.is_held(leg) {
+                self.feet[leg] = self.moved(self.feet[leg], moved_v, moved_w, h, floor);
             }
         }
         self.stats.wanted_path_m += v_wanted[0].hypot(v_wanted[1]) * dt;
@@ -61,6 +68,8 @@ impl Gait {
         self.stats.moved_turn_rad += w.abs() * dt;
         self.velocity = v;
         self.yaw_rate = w;
+        self.pose_motion = ([s_exact * pv[0], s_exact * pv[1]], s_exact * pw);
+        self.pose = self.pose.lerp(&pose_next, s_exact);
         self.height_m = h;
         self.floor = floor;
         // what of the estimate the body has taken up by the next IMU reading
@@ -103,6 +112,10 @@ impl Gait {
                 self.floor[1] + s * (floor[1] - self.floor[1]),
             ];
             (0..LEGS).all(|leg| {
+                if self.is_held(leg) {
+                    // the held leg moves on its own ([`Gait::move_held`]), not with the body
+                    return true;
+                }
                 if let Some(sw) = &self.swings[leg] {
                     let ground = self.swing_ground_at(leg, sw, hs, fs);
                     let [r, b, z] = sw.point(ground);

@@ -22,11 +22,11 @@
 //! - then the gait runs as always, and its stop behaviour (the legs back to the default stance
 //!   one at a time, by swings within the servos' limits) brings the feet to its stance.
 
-use hexapod_types::{FootTargets, GaitMode, LEGS, RobotDescription, phase};
+use hexapod_types::{FootTargets, GaitChoice, GaitMode, LEGS, RobotDescription};
 
 use crate::swing::Swing;
 
-use super::Gait;
+use super::{BodyPose, Gait};
 
 /// A pose whose every joint is within this angle of the gait's targets is the gait's own, rad
 /// (4 degrees, 14 AX-12A ticks: a servo holding a leg's share of the robot lags by up to about
@@ -38,6 +38,9 @@ pub const START_TOLERANCE_RAD: f64 = 4.0 * std::f64::consts::PI / 180.0;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GaitState {
     mode: GaitMode,
+    gait: GaitChoice,
+    pose: BodyPose,
+    held: Option<usize>,
     height_m: f64,
     floor: [f64; 2],
     floor_seen: [f64; 2],
@@ -99,6 +102,9 @@ impl Gait {
     pub fn state(&self) -> GaitState {
         GaitState {
             mode: self.mode,
+            gait: self.gait,
+            pose: self.pose,
+            held: self.held,
             height_m: self.height_m,
             floor: self.floor,
             floor_seen: self.floor_seen,
@@ -116,6 +122,10 @@ impl Gait {
     /// configuration are not in it); the counters go on.
     pub fn restore(&mut self, state: &GaitState) {
         self.mode = state.mode;
+        self.gait = state.gait;
+        self.pose = state.pose;
+        self.held = state.held;
+        self.pose_motion = ([0.0; 2], 0.0);
         self.height_m = state.height_m;
         self.floor = state.floor;
         self.floor_seen = state.floor_seen;
@@ -142,6 +152,11 @@ impl Gait {
         self.floor_seen = [0.0; 2];
         self.velocity = [0.0; 2];
         self.yaw_rate = 0.0;
+        // what pose the servos hold the body in is not known: it starts neutral, and the
+        // command's pose is made from there
+        self.pose = BodyPose::NEUTRAL;
+        self.pose_motion = ([0.0; 2], 0.0);
+        self.held = None;
         self.swings = [None; LEGS];
         self.quota = 1;
         self.feet = *feet;
@@ -181,6 +196,7 @@ impl Gait {
     pub fn hold(&mut self, flags: u8) -> FootTargets {
         self.velocity = [0.0; 2];
         self.yaw_rate = 0.0;
+        self.pose_motion = ([0.0; 2], 0.0);
         self.targets(flags)
     }
 
@@ -192,13 +208,11 @@ impl Gait {
             body_yaw_rate_rad_s: self.yaw_rate,
             body_height_m: self.height_m,
             floor_roll_pitch_rad: self.floor,
-            phase: self.swings.map(|s| {
-                if s.is_some() {
-                    phase::SWING
-                } else {
-                    phase::STANCE
-                }
-            }),
+            body_offset_m: self.pose.offset_m,
+            body_rpy_rad: self.pose.rpy_rad,
+            gait: self.gait as u8,
+            single_leg: self.held.map_or(0, |l| l as u8 + 1),
+            phase: self.phases(),
             legs_allowed_in_air: self.quota,
             mode: self.mode as u8,
             flags,

@@ -27,9 +27,9 @@ use nix::sys::termios::{self, SetArg, SpecialCharacterIndices, Termios};
 
 use crate::fdwait::Readable;
 
-const HELP: &str = "w/s forward/back  a/d sidestep  q/e turn  r/f body up/down  \
-1-6 buttons R1 R2 R3 L4 L5 L6 (modes 1, 2, combined, balance, balance-walk, sit)  \
-space: centre  Ctrl-C: quit";
+const HELP: &str = "w/s forward/back  a/d sidestep  q/e turn  t/g foot up/down  \
+r/f body up/down  1 sticks: walk/translate/rotate/single leg  2 next gait (or leg)  \
+3 combined  4 balance  5 balance-walk  6 sit  space: centre  Ctrl-C: quit";
 
 /// Raw mode for the terminal while alive; the saved settings are restored on drop.
 struct RawTerminal {

@@ -56,7 +56,7 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Drive the robot from this terminal (w/a/s/d, q/e, r/f, 1-6, space; Ctrl-C quits).
+    /// Drive the robot from this terminal (w/a/s/d, q/e, t/g, r/f, 1-6, space; Ctrl-C quits).
     Keyboard {
         /// Stick and button mapping, as for `serial`.
         #[arg(long)]
@@ -67,8 +67,8 @@ enum Command {
     ///
     /// Default mapping (an Xbox-style pad; processes/remote/gamepad.toml): left stick
     /// ABS_X/ABS_Y velocity, right stick ABS_RX yaw, RT (ABS_RZ) up, LT (ABS_Z) down;
-    /// BTN_SOUTH (A) furthest-behind, BTN_NORTH (X on xpad) time-to-boundary, BTN_WEST (Y)
-    /// combined, BTN_TL (LB) balance-stand, BTN_TR (RB) balance-walk, BTN_SELECT (back) sit,
+    /// BTN_SOUTH (A) what the sticks do (walk, translate, rotate, single leg), BTN_NORTH (X on
+    /// xpad) next gait (or leg), BTN_WEST (Y) combined, BTN_TL (LB) balance-stand, BTN_TR (RB) balance-walk, BTN_SELECT (back) sit,
     /// BTN_EAST (B) stop (press again, sticks at rest, to drive). A stick deflected with no
     /// input for stale_ms (1 s), an unplugged pad or a read error: stop; the pad is reopened
     /// when it comes back. Sticks must be at rest once after the pad opens before they drive.
