@@ -79,6 +79,10 @@ pub struct TeleopView {
     pub left_h: i8,
     /// The right stick's horizontal axis (right +: a right turn).
     pub right_h: i8,
+    /// The right stick's vertical axis (up +: the held foot up in single-leg mode).
+    pub right_v: i8,
+    /// What the sticks do (the Commander's R1).
+    pub control: crate::mapping::Control,
     /// The Commander button bits held ([`hexapod_types::buttons`]).
     pub buttons: u8,
     /// The command those map to, as last computed (header default): after the session ended,
@@ -118,6 +122,8 @@ impl KeyboardCore {
             left_v: self.teleop.left_v(),
             left_h: self.teleop.left_h(),
             right_h: self.teleop.right_h(),
+            right_v: self.teleop.right_v(),
+            control: self.mapper.control(),
             buttons: self.teleop.buttons(now_ns),
             command: self.last_command,
             done: self.done,

@@ -349,6 +349,12 @@ pub fn run_scenario(
 }
 
 impl Trace {
+    /// The index of the first tick at or after `t_s` (a nanosecond early counts: the ticks'
+    /// times are sums of periods), if the run got there.
+    pub fn tick_at(&self, t_s: f64) -> Option<usize> {
+        self.t_s.iter().position(|x| *x >= t_s - 1e-9)
+    }
+
     /// The run as a recording, the messages on their services' topics as the recorder would have
     /// written them: stamps are simulated time from [`SIM_EPOCH_NS`]; the command, IMU sample,
     /// foot and joint targets of a tick at its time, the servo state and ground truth one period

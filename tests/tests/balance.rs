@@ -43,11 +43,7 @@ fn tilt_deg(t: &BodyTruth) -> f64 {
 
 /// Index of the first tick at or after `t`.
 fn at(trace: &Trace, t: f64) -> usize {
-    trace
-        .t_s
-        .iter()
-        .position(|x| *x >= t - 1e-9)
-        .expect("time inside the run")
+    trace.tick_at(t).expect("time inside the run")
 }
 
 /// No fall, the lift rules, every foot target inside the description's workspace (checked from

@@ -41,11 +41,7 @@ fn run(toml: &str) -> Trace {
 }
 
 fn at(trace: &Trace, t: f64) -> usize {
-    trace
-        .t_s
-        .iter()
-        .position(|x| *x >= t - 1e-9)
-        .expect("time inside the run")
+    trace.tick_at(t).expect("time inside the run")
 }
 
 /// The body's pose over its feet from the truth: the offset of the body from the centroid of

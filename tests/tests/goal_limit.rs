@@ -1,7 +1,7 @@
 //! The servo-side goal limit (`hexapod_dynamixel::limit`, applied by the servo-bus and the sim's
 //! services face) is defence in depth: it must never cut what the controller plans for a normal
 //! walk, or the robot would lag its plan and the gait's workspace checks would no longer hold.
-//! This runs the demo and the stick storm through the very gait and IK cores at several control
+//! This runs the demo, the stick storm and the body-control scenario through the very gait and IK cores at several control
 //! rates and checks every per-period goal step against the limit the servo-bus builds from the
 //! robot description for that rate.
 
@@ -52,7 +52,7 @@ fn largest_goal_step(scenario: &str, rate_hz: f64) -> (u16, u16) {
 
 #[test]
 fn the_servo_limit_never_cuts_a_planned_walk_at_any_control_rate() {
-    for scenario in ["demo.toml", "stick-storm.toml"] {
+    for scenario in ["demo.toml", "stick-storm.toml", "body.toml"] {
         for rate_hz in [20.0, 50.0, 100.0, 200.0, 500.0, 1000.0] {
             let (largest, limit) = largest_goal_step(scenario, rate_hz);
             eprintln!("{scenario} at {rate_hz} Hz: largest goal step {largest}, limit {limit}");

@@ -27,11 +27,7 @@ fn wrap(a: f64) -> f64 {
 
 /// Index of the first tick at or after `t`.
 fn at(trace: &Trace, t: f64) -> usize {
-    trace
-        .t_s
-        .iter()
-        .position(|x| *x >= t)
-        .expect("time inside the run")
+    trace.tick_at(t).expect("time inside the run")
 }
 
 fn no_fall_and_lift_rules(trace: &Trace) {

@@ -53,6 +53,12 @@ use crate::quota::quota;
 use crate::swing::Swing;
 use crate::workspace::Workspace;
 
+/// The distance between two points, metres.
+#[inline]
+fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
 /// Counters of what the controller did, for diagnostics and for comparing modes.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct GaitStats {

@@ -12,7 +12,7 @@
 //! keys end the session (Ctrl-C, Ctrl-D, Esc: they go to the core, which publishes its stop and
 //! says it is over) and Ctrl-L redraws. The dashboard's keys that are no teleop key stay:
 //! arrows, `j`/`k`, PgUp/PgDn and Home scroll the fault list, `l` switches the log pane. The
-//! teleop's keys (w s a d q e r f 1-6 space) never reach the dashboard.
+//! teleop's keys (w s a d q e t g r f 1-6 space) never reach the dashboard.
 
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 

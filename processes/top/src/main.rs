@@ -70,8 +70,9 @@ struct Args {
     #[arg(long, default_value_t = 4.0, value_name = "HZ")]
     rate: f64,
     /// Drive the robot from this keyboard, as `hexapod-remote keyboard` does (w/s a/d move, q/e
-    /// turn, r/f body up/down, 1-6 modes and sit, space centres; Ctrl-C, Ctrl-D or Esc quit
-    /// with a stop), publishing on hexapod/motion/command.
+    /// turn, t/g the held foot, r/f body up/down, 1 what the sticks do, 2 gait, 3-6 modes and
+    /// sit, space centres; Ctrl-C, Ctrl-D or Esc quit with a stop), publishing on
+    /// hexapod/motion/command.
     #[arg(long)]
     teleop: bool,
     /// The teleop's stick and button mapping (TOML, the file `hexapod-remote keyboard --config`

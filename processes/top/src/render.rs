@@ -22,8 +22,8 @@
 use std::fmt::Write as _;
 
 use hexapod_types::{
-    FootTargets, GaitMode, JOINTS, LEGS, feet_flags, imu_status, motion_flags, odometry_status,
-    phase,
+    FootTargets, GaitChoice, GaitMode, JOINTS, LEGS, feet_flags, imu_status, motion_flags,
+    odometry_status, phase,
 };
 use ratatui::Frame;
 use ratatui::buffer::Buffer;
@@ -59,7 +59,7 @@ const LOG_SOURCE_WIDTH: usize = 9;
 
 /// The teleop's key help, one row of 80 columns.
 pub const TELEOP_HELP: &str =
-    "  keys w/s a/d move  q/e turn  r/f up/down  1-6 mode/sit  space centre  Esc quit";
+    "  w/s a/d q/e t/g  r/f up/down  1 sticks 2 gait 3-6 mode  space centre  Esc quit";
 
 /// The style of a level: yellow for a warning, bold red for a critical value.
 pub fn level_style(level: Level) -> Style {
@@ -354,6 +354,26 @@ fn motion_lines(d: &Dashboard) -> Vec<Line<'static>> {
                 signed(f.body_yaw_rate_rad_s, 2),
                 GaitMode::wire_name(f.mode),
             )));
+            if let Some(g) = GaitChoice::from_u8(f.gait).filter(|g| *g != GaitChoice::Free) {
+                spans.push(Span::raw(format!("  {}", g.name())));
+            }
+            if f.body_offset_m != [0.0; 2] || f.body_rpy_rad != [0.0; 3] {
+                let [r, p, y] = f.body_rpy_rad.map(f64::to_degrees);
+                spans.push(Span::raw(format!(
+                    "  body {:+.0} {:+.0} mm {:+.1} {:+.1} {:+.1} deg",
+                    f.body_offset_m[0] * 1e3,
+                    f.body_offset_m[1] * 1e3,
+                    r,
+                    p,
+                    y
+                )));
+            }
+            if let Some(name) = usize::from(f.single_leg)
+                .checked_sub(1)
+                .and_then(|l| hexapod_types::robot::LEG_NAMES.get(l))
+            {
+                spans.push(Span::raw(format!("  {name} held up")));
+            }
             if d.feet_silent() {
                 spans.push(Span::styled("  X silent", level_style(Level::Critical)));
             }
@@ -567,6 +587,9 @@ fn teleop_lines(v: &TeleopView) -> Vec<Line<'static>> {
         Span::styled("  teleop", heading()),
         Span::raw(format!(" {}", GaitMode::wire_name(c.mode))),
     ];
+    if v.control != hexapod_teleop::mapping::Control::Walk {
+        spans.push(Span::raw(format!(" sticks {}", v.control.name())));
+    }
     for name in motion_flags::names(c.flags) {
         // SIT while driving is worth a look; the STOP after the end is the normal last word.
         let level = if v.done { Level::Ok } else { Level::Warn };
@@ -576,9 +599,10 @@ fn teleop_lines(v: &TeleopView) -> Vec<Line<'static>> {
         ));
     }
     spans.push(Span::raw(format!(
-        "  L {:+}/{:+} R {:+}  {}  v {} {} yaw {}",
+        "  L {:+}/{:+} R {:+}/{:+}  {}  v {} {} yaw {}",
         v.left_v,
         v.left_h,
+        v.right_v,
         v.right_h,
         if held.is_empty() {
             "-".to_string()

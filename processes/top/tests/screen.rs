@@ -477,7 +477,7 @@ fn the_teleop_pane_shows_sticks_mode_command_and_keys_and_the_processes_still_fi
     );
     let pane = row(&buf, FIXED_ROWS);
     assert!(pane.starts_with("  teleop balance-walk"), "{pane}");
-    assert!(pane.contains("L +40/-20 R +20"), "{pane}");
+    assert!(pane.contains("L +40/-20 R +0/+20"), "{pane}");
     assert!(pane.contains("  RT L5  "), "the buttons held: {pane}");
     // Left stick up and left: forward and to the left (+y); right stick right: turn right.
     let command = pane.split("  v ").nth(1).expect("the command");
@@ -495,7 +495,9 @@ fn the_teleop_pane_shows_sticks_mode_command_and_keys_and_the_processes_still_fi
     assert!(words[3].starts_with("-0."), "{pane}");
     assert_eq!(row(&buf, FIXED_ROWS + 1).trim_end(), TELEOP_HELP);
     assert!(TELEOP_HELP.chars().count() <= 80);
-    for key in ["w/s", "a/d", "q/e", "r/f", "1-6", "space", "Esc quit"] {
+    for key in [
+        "w/s", "a/d", "q/e", "t/g", "r/f", "1 sticks", "2 gait", "3-6", "space", "Esc quit",
+    ] {
         assert!(TELEOP_HELP.contains(key), "{key}");
     }
     // The processes' pane moved down by the pane's rows, and every process of the set is there.

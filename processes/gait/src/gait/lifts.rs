@@ -11,7 +11,7 @@
 
 use hexapod_types::{GaitChoice, GaitMode, LEGS};
 
-use super::Gait;
+use super::{Gait, dist3};
 use crate::balance::floor_offset;
 use crate::motion::{ahead_of, queue_distance, stand_time_s};
 use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed};
@@ -262,11 +262,6 @@ fn mask(legs: &[bool; LEGS]) -> u8 {
     legs.iter()
         .enumerate()
         .fold(0, |m, (i, a)| if *a { m | (1 << i) } else { m })
-}
-
-#[inline]
-fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 #[cfg(test)]

@@ -18,8 +18,8 @@
 
 use hexapod_types::LEGS;
 
-use super::Gait;
 use super::command::Request;
+use super::{Gait, dist3};
 
 /// A held foot this close to its landing point has landed, metres.
 const LANDED_M: f64 = 1e-4;
@@ -115,11 +115,6 @@ impl Gait {
         }
         at(lo)
     }
-}
-
-#[inline]
-fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 #[cfg(test)]

@@ -37,12 +37,13 @@ impl Gait {
         let (pv, pw) = self.pose.motion_to(&pose_next, dt);
         let (mut h_target, mut floor_target, mut pose_next) = (h_target, floor_target, pose_next);
         let (tv, tw) = ([v[0] + pv[0], v[1] + pv[1]], w + pw);
-        let mut s_exact = self.safe_scale(tv, tw, h_target, floor_target);
+        let posing = pose_next != self.pose;
+        let mut s_exact = self.safe_scale(tv, tw, h_target, floor_target, posing);
         if s_exact <= 0.0 && (v[0] != 0.0 || v[1] != 0.0 || w != 0.0) {
             // the body's height, tilt or pose would take a foot out however little the body
             // walks (at the limit of the legs' reach, where a noisy estimate pushes every
             // period): hold them this period and walk, rather than halt for good
-            let s_hold = self.safe_scale(v, w, self.height_m, self.floor);
+            let s_hold = self.safe_scale(v, w, self.height_m, self.floor, false);
             if s_hold > 0.0 {
                 (h_target, floor_target, pose_next, s_exact) =
                     (self.height_m, self.floor, self.pose, s_hold);
@@ -96,11 +97,25 @@ impl Gait {
 
     /// The largest fraction of this period's motion (velocity, yaw, height and floor changes
     /// together) that keeps every stance foot liftable and within the servos' speed.
-    pub(super) fn safe_scale(&self, v: [f64; 2], w: f64, h: f64, floor: [f64; 2]) -> f64 {
+    /// `posing`: the motion holds a change of the body's pose.
+    pub(super) fn safe_scale(
+        &self,
+        v: [f64; 2],
+        w: f64,
+        h: f64,
+        floor: [f64; 2],
+        posing: bool,
+    ) -> f64 {
         let step_max = self.joint_step_rad;
         // Swings are planned within `step_max`; what the body's rising or tilting adds to them
-        // may use the servos' headroom, never more.
-        let swing_max = 0.95 * step_max / self.cfg.servo_speed_fraction;
+        // may use the servos' headroom, never more. A change of pose is asked for, not a
+        // correction the floor forces: it keeps the swings within the planning bound (its
+        // tilting while a leg swings took the headroom to the servo-side limit at 200 Hz).
+        let swing_max = if posing {
+            step_max
+        } else {
+            0.95 * step_max / self.cfg.servo_speed_fraction
+        };
         let now: [Option<[f64; 3]>; LEGS] =
             std::array::from_fn(|leg| self.angles(leg, self.feet[leg]));
         let liftable = self.liftable();
@@ -296,7 +311,10 @@ mod tests {
     fn the_exact_scale_keeps_every_foot_inside_and_within_the_servos() {
         let g = gait();
         // a small motion from the default stance is made whole
-        assert_eq!(g.safe_scale([0.05, 0.0], 0.0, g.height_m, g.floor), 1.0);
+        assert_eq!(
+            g.safe_scale([0.05, 0.0], 0.0, g.height_m, g.floor, false),
+            1.0
+        );
         // a foot at the rear edge of its region cannot go further back: halted ...
         let mut g = gait();
         let xy = {
@@ -312,13 +330,16 @@ mod tests {
             frame.from_polar(r, rear + (b - rear) * 1e-6)
         };
         g.feet[1] = [xy[0], xy[1], g.feet[1][2]];
-        let s = g.safe_scale([0.1, 0.0], 0.0, g.height_m, g.floor);
+        let s = g.safe_scale([0.1, 0.0], 0.0, g.height_m, g.floor, false);
         assert_eq!(s, 0.0, "walking forward carries LM's foot further back");
         // ... and going the other way is free
-        assert_eq!(g.safe_scale([-0.05, 0.0], 0.0, g.height_m, g.floor), 1.0);
+        assert_eq!(
+            g.safe_scale([-0.05, 0.0], 0.0, g.height_m, g.floor, false),
+            1.0
+        );
         // a motion faster than the servos (0.5 m in one period) is cut to what they can follow
         let g = gait();
-        let s = g.safe_scale([25.0, 0.0], 0.0, g.height_m, g.floor);
+        let s = g.safe_scale([25.0, 0.0], 0.0, g.height_m, g.floor, false);
         assert!(s > 0.0 && s < 0.05, "{s}");
     }
 
