@@ -394,6 +394,62 @@ fn balance_walk_levels_a_6_degree_slope_walking_across_it() {
     balance_walk_on("across 6", 6.0, 0.0);
 }
 
+/// BalanceWalk walking at 0.05 m/s into a 10 degree floor step (uphill, downhill, across):
+/// it levels and keeps walking. Before the stance feet's time to their boundary followed the
+/// floor plane, walking down a 10 degree slope halted for good within a second of the step (the
+/// rear feet reached the top of the stance region's depths, which the box at their old depth
+/// did not show, so they were never due to lift: 0.000 m/s); across it walked 0.018 m/s.
+#[test]
+fn balance_walk_into_a_10_degree_step_levels_and_keeps_walking() {
+    for (name, roll, pitch, least) in [
+        ("downhill 10", 0.0, 10.0, 0.04),
+        ("uphill 10", 0.0, -10.0, 0.025),
+        ("across 10", 10.0, 0.0, 0.035),
+        ("across the other way 10", -10.0, 0.0, 0.035),
+    ] {
+        let trace = run(&format!(
+            r#"
+name = "balance walk 10"
+[[segment]]
+duration_s = 1.0
+mode = "balance-walk"
+[[segment]]
+label = "walk"
+duration_s = 14.0
+velocity_m_s = [0.05, 0.0]
+[[event]]
+at_s = 5.0
+kind = "floor-step"
+roll_deg = {roll}
+pitch_deg = {pitch}
+"#
+        ));
+        no_fall_and_no_violation(&trace);
+        let (a, b) = (at(&trace, 8.0), at(&trace, 14.9));
+        let (pa, pb) = (trace.truth[a].position_m, trace.truth[b].position_m);
+        let path =
+            ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2) + (pb[2] - pa[2]).powi(2)).sqrt();
+        let speed = path / (trace.t_s[b] - trace.t_s[a]);
+        let mean = moving_mean(&trace.truth[a..b], 50);
+        let worst_mean = mean
+            .iter()
+            .map(|m| m[0].abs().max(m[1].abs()))
+            .fold(0.0, f64::max);
+        let after = |t: f64| tilt_deg(&trace.truth[at(&trace, 5.0 + t)]);
+        println!(
+            "{name}: tilt {:.2} deg 0.5 s after the step, {:.2} after 1 s; then 1 s mean at \
+             most {worst_mean:.2} deg; speed {speed:.4} m/s for 0.05",
+            after(0.5),
+            after(1.0)
+        );
+        assert!(speed >= least, "{name}: walked at {speed:.4} m/s");
+        assert!(
+            worst_mean <= WALK_MEAN_DEG,
+            "{name}: the slope is not levelled out: {worst_mean:.2} deg"
+        );
+    }
+}
+
 #[test]
 fn the_demo_scenarios_10_degree_roll_step_levels_within_0_6_s() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../launch/scenarios/demo.toml");

@@ -203,22 +203,39 @@ impl Gait {
     }
 
     /// Time until a stance foot would leave its workspace at this motion (mode 2's virtual steps
-    /// of eq. 3.1, one every `virtual_step_s`), up to the horizon.
+    /// of eq. 3.1, one every `virtual_step_s`), up to the horizon. The foot keeps to the floor
+    /// plane as it goes: on a slope it rises or sinks, and leaving the stance region's depths
+    /// is leaving it too (a rear foot walking up the plane reaches the top of the region while
+    /// its box at the old depth still holds it, and would never be due to lift).
     pub(super) fn time_to_exit(&self, leg: usize, v: [f64; 2], w: f64) -> f64 {
         let p = self.feet[leg];
-        let bx = self.ws.stance_box(leg, -p[2]);
+        let above_plane = p[2] - floor_offset(p[0], p[1], self.floor);
+        let (d_lo, d_hi) = self.ws.stance_depth_range();
+        let depth_now = -p[2];
         let frame = self.ws.frame(leg);
+        let inside = |xy: [f64; 2]| {
+            let depth = -(above_plane + floor_offset(xy[0], xy[1], self.floor));
+            // a foot already outside the region's depths (just after a change of mode) only
+            // exits by going further out
+            let depth_ok = (depth >= d_lo - 1e-12 || depth >= depth_now)
+                && (depth <= d_hi + 1e-12 || depth <= depth_now);
+            depth_ok
+                && self
+                    .ws
+                    .stance_box(leg, depth)
+                    .contains_local(frame.local(xy))
+        };
         let step = self.cfg.virtual_step_s;
         let n = (self.cfg.horizon_s / step).ceil() as u32;
         let mut xy = [p[0], p[1]];
         for k in 1..=n {
             let next = stance_update(xy, v, w, step);
-            if !bx.contains_local(frame.local(next)) {
+            if !inside(next) {
                 // refine inside the last virtual step
                 let (mut lo, mut hi) = (0.0, step);
                 for _ in 0..5 {
                     let mid = 0.5 * (lo + hi);
-                    if bx.contains_local(frame.local(stance_update(xy, v, w, mid))) {
+                    if inside(stance_update(xy, v, w, mid)) {
                         lo = mid;
                     } else {
                         hi = mid;
@@ -352,6 +369,33 @@ mod tests {
         assert!(fast < slow && slow < g.cfg.horizon_s, "{fast} {slow}");
         // twice as soon at twice the speed (the refinement is to 1/32 of a virtual step)
         assert!((slow / fast - 2.0).abs() < 0.05, "{}", slow / fast);
+    }
+
+    #[test]
+    fn on_a_slope_a_foot_exits_where_the_plane_carries_it_out_of_the_region_s_depths() {
+        // the floor pitched 7 degrees nose down: walking forward carries the rear feet back and
+        // up the plane; LR standing at the top of the stance region's depths exits at once
+        let mut g = gait();
+        g.floor = [0.0, 7f64.to_radians()];
+        let (d_top, _) = g.ws.stance_depth_range();
+        let p = g.feet[2];
+        let z_here = floor_offset(p[0], p[1], g.floor);
+        // on the plane, just below the region's top
+        g.height_m = d_top + 1e-4 + z_here;
+        for leg in 0..LEGS {
+            let q = g.feet[leg];
+            g.feet[leg] = [q[0], q[1], -g.height_m + floor_offset(q[0], q[1], g.floor)];
+        }
+        assert!(g.ws.stance_contains(2, g.feet[2]), "{:?}", g.feet[2]);
+        let t = g.time_to_exit(2, [0.05, 0.0], 0.0);
+        // 0.1 mm of depth at 0.05 m/s * tan(7 deg) of rise: about 16 ms
+        assert!(t < 0.05, "LR exits after {t} s");
+        // on a level floor the same foot at the same depth has room to walk (which is all the
+        // box at its depth knew, on the slope too)
+        g.floor = [0.0; 2];
+        let q = g.feet[2];
+        g.feet[2] = [q[0], q[1], -(d_top + 1e-4)];
+        assert!(g.time_to_exit(2, [0.05, 0.0], 0.0) > 0.5);
     }
 
     #[test]
