@@ -354,25 +354,16 @@ fn motion_lines(d: &Dashboard) -> Vec<Line<'static>> {
                 signed(f.body_yaw_rate_rad_s, 2),
                 GaitMode::wire_name(f.mode),
             )));
-            if let Some(g) = GaitChoice::from_u8(f.gait).filter(|g| *g != GaitChoice::Free) {
-                spans.push(Span::raw(format!("  {}", g.name())));
-            }
+            // (80 columns: the pose's numbers are Foxglove's and the log's, here only that it
+            // is posed)
             if f.body_offset_m != [0.0; 2] || f.body_rpy_rad != [0.0; 3] {
-                let [r, p, y] = f.body_rpy_rad.map(f64::to_degrees);
-                spans.push(Span::raw(format!(
-                    "  body {:+.0} {:+.0} mm {:+.1} {:+.1} {:+.1} deg",
-                    f.body_offset_m[0] * 1e3,
-                    f.body_offset_m[1] * 1e3,
-                    r,
-                    p,
-                    y
-                )));
+                spans.push(Span::raw("  posed"));
             }
             if let Some(name) = usize::from(f.single_leg)
                 .checked_sub(1)
-                .and_then(|l| hexapod_types::robot::LEG_NAMES.get(l))
+                .and_then(|l| LEG_NAMES.get(l))
             {
-                spans.push(Span::raw(format!("  {name} held up")));
+                spans.push(Span::raw(format!("  {name} up")));
             }
             if d.feet_silent() {
                 spans.push(Span::styled("  X silent", level_style(Level::Critical)));
@@ -401,6 +392,9 @@ fn legs_line(f: &FootTargets) -> Line<'static> {
         Span::styled("  legs", heading()),
         Span::raw(format!(" in air {air}  quota {}", f.legs_allowed_in_air)),
     ];
+    if let Some(g) = GaitChoice::from_u8(f.gait).filter(|g| *g != GaitChoice::Free) {
+        spans.push(Span::raw(format!(" {}", g.name())));
+    }
     let mut flags: Vec<(Level, &str)> = feet_flags::NAMES
         .iter()
         .filter(|(bit, _)| f.flags & bit != 0)

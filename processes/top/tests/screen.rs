@@ -182,6 +182,22 @@ fn the_command_stands_against_what_the_gait_plans() {
     assert_eq!(fg(&buf, x + 1, LEGS_ROW), Color::Red);
     let x = l.find("!SLOWED").expect("slowed") as u16;
     assert_eq!(fg(&buf, x + 1, LEGS_ROW), Color::Yellow);
+    // A gait chosen, the body posed, a leg held up: said, on the same 80 columns.
+    let posed = FootTargets {
+        gait: hexapod_types::GaitChoice::Tripod as u8,
+        body_rpy_rad: [0.0, 0.05, 0.0],
+        single_leg: 2,
+        ..feet
+    };
+    d.on_feet(&posed, S);
+    let buf = draw(&d, 80, 24);
+    let g = row(&buf, GAIT_ROW);
+    assert!(g.trim_end().ends_with("combined  posed  LM up"), "{g}");
+    assert!(row(&buf, LEGS_ROW).contains("quota 2 tripod"));
+    d.on_feet(&feet, S);
+    let buf = draw(&d, 80, 24);
+    assert!(!row(&buf, GAIT_ROW).contains("posed"));
+    assert!(!row(&buf, LEGS_ROW).contains("tripod"));
     // Silent for a second: both say so.
     d.tick(2 * S);
     let buf = draw(&d, 80, 24);
