@@ -354,6 +354,12 @@ pub fn hold(owner: &str) {
     });
 }
 
+/// Drops a hold taken for an owner that never started (its spawn failed): nothing to report,
+/// the terminal mode untouched.
+pub fn unhold() {
+    state().hold = None;
+}
+
 /// Whether the terminal is held.
 pub fn held() -> bool {
     state().hold.is_some()

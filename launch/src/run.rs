@@ -496,12 +496,19 @@ impl Shell<'_> {
         let own_screen = p.terminal && std::io::stdout().is_terminal();
         if own_screen {
             cmd.stdout(Stdio::inherit()).stderr(Stdio::inherit());
+            // Before it exists, not after the spawn: the owner may draw at once, and a line of
+            // another process relayed between its start and the hold would land on its screen
+            // (seen on a loaded machine: `[chatty] line 1` after the owner's first line).
+            console::hold(&p.name);
         } else {
             cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
         }
-        let mut child = cmd
-            .spawn()
-            .map_err(|e| format!("{}: {e}", p.program.display()))?;
+        let mut child = cmd.spawn().map_err(|e| {
+            if own_screen {
+                console::unhold();
+            }
+            format!("{}: {e}", p.program.display())
+        })?;
         let pid = child.id() as i32;
         if let Ok(mut f) = log.lock() {
             let _ = writeln!(
@@ -532,8 +539,6 @@ impl Shell<'_> {
         // The Child handle is not needed: reaping is done with waitpid(-1).
         drop(child);
         if own_screen {
-            // Before it can draw: from here on the others' lines stay off its screen.
-            console::hold(&p.name);
             self.screen_owner = Some(pid);
         }
         if p.terminal {
