@@ -346,16 +346,9 @@ pitch_deg = {pitch_deg}
     let (a, b) = (at(&trace, 4.0), at(&trace, 15.9));
     let walking = &trace.truth[a..b];
     let worst = walking.iter().map(tilt_deg).fold(0.0, f64::max);
-    let mean = moving_mean(walking, 50);
-    let worst_mean = mean
-        .iter()
-        .map(|m| m[0].abs().max(m[1].abs()))
-        .fold(0.0, f64::max);
+    let worst_mean = worst_mean_tilt(walking);
     // speed along the floor, once the start is over
-    let (c, e) = (at(&trace, 6.0), at(&trace, 15.9));
-    let (pa, pb) = (trace.truth[c].position_m, trace.truth[e].position_m);
-    let path = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2) + (pb[2] - pa[2]).powi(2)).sqrt();
-    let speed = path / (trace.t_s[e] - trace.t_s[c]);
+    let speed = floor_speed(&trace, 6.0, 15.9);
     println!(
         "{name}: walking, tilt at most {worst:.2} deg, 1 s mean of roll and pitch at most \
          {worst_mean:.2} deg, speed {speed:.4} m/s for 0.04"
@@ -372,6 +365,22 @@ pitch_deg = {pitch_deg}
         (speed - 0.04).abs() <= 0.004,
         "{name}: walked at {speed:.4} m/s"
     );
+}
+
+/// The largest 1 s mean of roll or pitch over `truth`, degrees.
+fn worst_mean_tilt(truth: &[BodyTruth]) -> f64 {
+    moving_mean(truth, 50)
+        .iter()
+        .map(|m| m[0].abs().max(m[1].abs()))
+        .fold(0.0, f64::max)
+}
+
+/// The body's speed along the floor (the 3D distance, up or down a slope) from `t0` to `t1`, m/s.
+fn floor_speed(trace: &Trace, t0: f64, t1: f64) -> f64 {
+    let (a, b) = (at(trace, t0), at(trace, t1));
+    let (pa, pb) = (trace.truth[a].position_m, trace.truth[b].position_m);
+    let path = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2) + (pb[2] - pa[2]).powi(2)).sqrt();
+    path / (trace.t_s[b] - trace.t_s[a])
 }
 
 /// The largest tilt while walking in BalanceWalk on a 6 degree slope, degrees.
@@ -425,16 +434,8 @@ pitch_deg = {pitch}
 "#
         ));
         no_fall_and_no_violation(&trace);
-        let (a, b) = (at(&trace, 8.0), at(&trace, 14.9));
-        let (pa, pb) = (trace.truth[a].position_m, trace.truth[b].position_m);
-        let path =
-            ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2) + (pb[2] - pa[2]).powi(2)).sqrt();
-        let speed = path / (trace.t_s[b] - trace.t_s[a]);
-        let mean = moving_mean(&trace.truth[a..b], 50);
-        let worst_mean = mean
-            .iter()
-            .map(|m| m[0].abs().max(m[1].abs()))
-            .fold(0.0, f64::max);
+        let speed = floor_speed(&trace, 8.0, 14.9);
+        let worst_mean = worst_mean_tilt(&trace.truth[at(&trace, 8.0)..at(&trace, 14.9)]);
         let after = |t: f64| tilt_deg(&trace.truth[at(&trace, 5.0 + t)]);
         println!(
             "{name}: tilt {:.2} deg 0.5 s after the step, {:.2} after 1 s; then 1 s mean at \
