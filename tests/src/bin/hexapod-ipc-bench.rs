@@ -1,7 +1,7 @@
 //! Benchmark binary: one hop of the event-driven pipeline against a plain Unix-domain socket,
 //! the same message between the same two processes, in the same run.
 //!
-//! Two processes ping-pong a `FootTargets` (the stack's typical message, 232 bytes). Every round
+//! Two processes ping-pong a `FootTargets` (the stack's typical message, 272 bytes). Every round
 //! does three round trips, in rotating order, so machine noise hits all three alike:
 //! - `iceoryx2`: the project's IPC layer (`Publisher::publish` = shared-memory send + notify), the
 //!   peer woken by a WaitSet on the subscriber's listener, exactly as every process of the stack
