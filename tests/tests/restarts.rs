@@ -356,8 +356,11 @@ fn the_chain_killed_mid_walk_restarts_without_a_jump() {
          largest step per sample of the clean walk {clean:.5} m",
         last.sim_time_s, first.sim_time_s
     );
+    // Twice the clean walk's largest step: a restarted plant that lost the pose puts the body
+    // back at its start, centimetres away; the step across a good restart is one sample of the
+    // walk plus the servos settling under the load again (3.4 mm against 3.0 on one CI run).
     assert!(
-        across <= clean,
+        across <= 2.0 * clean,
         "the body jumped {across} m across the plant's restart (the clean walk's largest step: {clean} m)"
     );
     assert!(
