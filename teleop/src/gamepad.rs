@@ -588,9 +588,7 @@ impl PadInputs {
             ..MotionCommand::default()
         }
     }
-}
 
-impl PadInputs {
     /// The command of the selected control mode (header default, mode 0, no flags): walking is
     /// [`PadInputs::rates`]; translate, rotate and single leg shape the sticks as the
     /// Commander's do ([`crate::sticks::Sticks::shape`], the Commander's default limits); in
