@@ -68,6 +68,12 @@ struct Args {
     /// Keep the run folder (recording, process logs) here instead of a temporary one.
     #[arg(long)]
     keep: Option<PathBuf>,
+    /// Pin the robot set (recorder, imu, servo-bus, ik, gait, remote) to this one CPU with
+    /// `taskset`, as on the BeagleBone's single core; the sim-plant, which stands in for the
+    /// servos and the sensor, and this program's own threads go to the other CPUs, so the figure
+    /// is the set's own. Without it nothing is pinned.
+    #[arg(long, value_name = "CPU")]
+    pin: Option<usize>,
 }
 
 /// A goal-position SYNC_WRITE seen on the servo-bus's side of the pty.
@@ -82,6 +88,8 @@ struct SyncWrite {
 /// The children, killed if the bench fails half-way.
 struct Stack {
     children: Vec<(String, Child)>,
+    /// `--pin`: the robot set's CPU and the list of the others (for the sim-plant).
+    pin: Option<(String, String)>,
 }
 
 impl Drop for Stack {
@@ -105,7 +113,16 @@ impl Stack {
         let log = File::create(dir.join(format!("{name}.log")))
             .with_context(|| format!("creating {name}.log"))?;
         let err = log.try_clone().context("log file")?;
-        let child = Command::new(exe)
+        // taskset execs the program in its own process: the pid is the program's.
+        let mut cmd = match self.cpus_for(name) {
+            Some(cpus) => {
+                let mut c = Command::new("taskset");
+                c.arg("-c").arg(cpus).arg(exe);
+                c
+            }
+            None => Command::new(exe),
+        };
+        let child = cmd
             .args(args)
             .env("HEXAPOD_DOMAIN", domain)
             .env("RUST_LOG", "warn")
@@ -136,6 +153,18 @@ impl Stack {
         eprintln!("[bench] {name} did not stop within {timeout:?}: killed");
         let _ = c.kill();
         let _ = c.wait();
+    }
+
+    /// The `taskset -c` list for process `name`, if pinning: the sim-plant stands in for the
+    /// hardware and goes to the other CPUs, every other process to the robot's one.
+    fn cpus_for(&self, name: &str) -> Option<&str> {
+        self.pin.as_ref().map(|(robot, others)| {
+            if name == "sim-plant" {
+                others.as_str()
+            } else {
+                robot.as_str()
+            }
+        })
     }
 
     fn check_alive(&mut self) -> Result<()> {
@@ -340,6 +369,15 @@ fn commander_frame(i: u64) -> [u8; 8] {
 }
 
 /// The 1-minute load average, as text.
+/// Pins this process (and the threads it starts afterwards) to `cpus`.
+fn pin_self(cpus: &[usize]) -> Result<()> {
+    let mut set = nix::sched::CpuSet::new();
+    for c in cpus {
+        set.set(*c).context("a CPU number")?;
+    }
+    nix::sched::sched_setaffinity(Pid::from_raw(0), &set).context("pinning the bench's threads")
+}
+
 fn loadavg() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .ok()
@@ -428,6 +466,7 @@ fn run() -> Result<()> {
     let exe = |n: &str| bin_dir.join(n);
     for n in [
         "hexapod-record",
+        "hexapod-imu",
         "hexapod-sim-plant",
         "hexapod-servo-bus",
         "hexapod-ik",
@@ -454,8 +493,27 @@ fn run() -> Result<()> {
     let desc = RobotDescription::phantomx();
     let ids = desc.servo_ids();
 
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let pin = match args.pin {
+        None => None,
+        Some(cpu) if cpu >= cpus || cpus < 2 => bail!(
+            "--pin {cpu}: this machine has CPUs 0..{} and the sim-plant needs one besides the robot's",
+            cpus.saturating_sub(1)
+        ),
+        Some(cpu) => {
+            let others: Vec<String> = (0..cpus)
+                .filter(|c| *c != cpu)
+                .map(|c| c.to_string())
+                .collect();
+            // this program's relay and frame feeder stand in for hardware too
+            let set: Vec<usize> = (0..cpus).filter(|c| *c != cpu).collect();
+            pin_self(&set)?;
+            Some((cpu.to_string(), others.join(",")))
+        }
+    };
     let mut stack = Stack {
         children: Vec::new(),
+        pin,
     };
     let mut pids: BTreeMap<&str, u32> = BTreeMap::new();
     let mcap_s = mcap.to_string_lossy().to_string();
@@ -472,6 +530,18 @@ fn run() -> Result<()> {
     wait_until("the recorder's file", Duration::from_secs(10), || {
         mcap.exists()
     })?;
+    // As launch/sim-wire.toml runs it: the real imu process fusing the plant's raw readings,
+    // started before the plant so it hears the first one.
+    pids.insert(
+        "imu",
+        stack.spawn(
+            &dir,
+            "imu",
+            &exe("hexapod-imu"),
+            &["sim", "--no-mag", "--bias-seconds", "0.5"],
+            &domain,
+        )?,
+    );
     let plant_s = plant_pty.to_string_lossy().to_string();
     pids.insert(
         "sim-plant",
@@ -923,11 +993,15 @@ fn analyse(
         "wakeups/s",
         "period med us"
     );
+    let mut robot_ns = 0u64;
     for (name, c0) in cpu0 {
         let cpu = match (c0, cpu1.get(name).copied().flatten()) {
             (Some(a), Some(b)) => Some(b.saturating_sub(*a)),
             _ => None,
         };
+        if *name != "sim-plant" {
+            robot_ns += cpu.unwrap_or(0);
+        }
         let d = diags.get(*name);
         let med = |f: fn(&hexapod_types::Diagnostics) -> f64| -> f64 {
             d.map(|v| stats(v.iter().map(f).collect()).median)
@@ -953,4 +1027,12 @@ fn analyse(
             med(|x| f64::from(x.period_median_us)),
         );
     }
+    println!(
+        "  robot set (all but the sim-plant): {:.2} % of one core{}",
+        robot_ns as f64 * 100.0 / (win_end - win_start) as f64,
+        match args.pin {
+            Some(cpu) => format!(", every process pinned to CPU {cpu} (taskset)"),
+            None => ", not pinned".to_string(),
+        }
+    );
 }
