@@ -33,8 +33,10 @@
 
 use core::time::Duration;
 use std::cell::{Cell, RefCell};
+use std::fmt;
 use std::rc::Rc;
 
+use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -74,6 +76,15 @@ fn iox<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IpcErr
     let what = what.into();
     move |e| IpcError::Iceoryx {
         what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// [`iox`] for the per-message paths (send, receive, clear): the text is only formatted when
+/// there is an error, not on every call (it was 8 % of the recorder's CPU).
+fn iox_with<E: core::fmt::Debug>(what: impl FnOnce() -> String) -> impl FnOnce(E) -> IpcError {
+    move |e| IpcError::Iceoryx {
+        what: what(),
         detail: format!("{e:?}"),
     }
 }
@@ -298,17 +309,51 @@ impl Ipc {
 
     /// Opens a subscriber on `service` and its listener (attach [`Subscriber::listener`] to a WaitSet).
     pub fn subscriber<T: Message>(&self, service: &str) -> Result<Subscriber<T>, IpcError> {
+        let listener = self.listener(service)?;
+        self.subscriber_with(service, listener)
+    }
+
+    /// A subscriber without a listener, for a loop that reads it on its own schedule (on its
+    /// tick, on a drain interval) and never waits on it. Every listener of a service costs each
+    /// publish a notification (a datagram) and its owner a read to clear it, whether anybody
+    /// waits on it or not: a polled reader should not have one.
+    pub fn polled_subscriber<T: Message>(&self, service: &str) -> Result<Polled<T>, IpcError> {
+        self.subscriber_with(service, ())
+    }
+
+    /// A subscriber with a listener or without one (`listen`), decided at run time (the
+    /// recorder's `--drain-ms 0` waits on every service, its drain interval on none).
+    pub fn subscriber_listening<T: Message>(
+        &self,
+        service: &str,
+        listen: bool,
+    ) -> Result<Subscriber<T, Option<Listener<Svc>>>, IpcError> {
+        let listener = if listen {
+            Some(self.listener(service)?)
+        } else {
+            None
+        };
+        self.subscriber_with(service, listener)
+    }
+
+    fn listener(&self, service: &str) -> Result<Listener<Svc>, IpcError> {
+        self.event(service)?
+            .listener_builder()
+            .create()
+            .map_err(iox(format!("cannot create a listener on `{service}`")))
+    }
+
+    fn subscriber_with<T: Message, L: Wake>(
+        &self,
+        service: &str,
+        listener: L,
+    ) -> Result<Subscriber<T, L>, IpcError> {
         let port = self
             .pubsub::<T>(service)?
             .subscriber_builder()
             .buffer_size(64)
             .create()
             .map_err(iox(format!("cannot create a subscriber on `{service}`")))?;
-        let listener = self
-            .event(service)?
-            .listener_builder()
-            .create()
-            .map_err(iox(format!("cannot create a listener on `{service}`")))?;
         Ok(Subscriber {
             port,
             listener,
@@ -411,7 +456,7 @@ impl<T: Message> Publisher<T> {
     pub fn send_as_is(&mut self, msg: T) -> Result<(), IpcError> {
         self.port
             .send_copy(msg)
-            .map_err(iox(format!("cannot send on `{}`", self.service)))?;
+            .map_err(iox_with(|| format!("cannot send on `{}`", self.service)))?;
         // A failed notify only delays the consumer until its next wake-up: not a send failure.
         let _ = self.notifier.notify();
         if let Some(c) = &self.counters {
@@ -426,11 +471,42 @@ impl<T: Message> Publisher<T> {
     }
 }
 
-/// A subscriber with its listener; counts what it receives and the gaps in sequence numbers.
+/// How a subscriber is woken: by its listener ([`Subscriber`]), by nothing ([`Polled`]: its
+/// owner reads it on its own schedule), or either, decided at run time (`Option`).
+pub trait Wake: fmt::Debug {
+    /// Consumes the pending notifications, if there is a listener.
+    fn clear(&self, service: &str) -> Result<(), IpcError>;
+}
+
+impl Wake for Listener<Svc> {
+    fn clear(&self, service: &str) -> Result<(), IpcError> {
+        self.try_wait(|_| {}).map(drop).map_err(iox_with(|| {
+            format!("cannot read notifications of `{service}`")
+        }))
+    }
+}
+
+impl Wake for () {
+    fn clear(&self, _: &str) -> Result<(), IpcError> {
+        Ok(())
+    }
+}
+
+impl Wake for Option<Listener<Svc>> {
+    fn clear(&self, service: &str) -> Result<(), IpcError> {
+        self.as_ref().map_or(Ok(()), |l| l.clear(service))
+    }
+}
+
+/// A subscriber read without a listener ([`Ipc::polled_subscriber`]).
+pub type Polled<T> = Subscriber<T, ()>;
+
+/// A subscriber with its listener (or without, see [`Wake`]); counts what it receives and the
+/// gaps in sequence numbers.
 #[derive(Debug)]
-pub struct Subscriber<T: Message> {
+pub struct Subscriber<T: Message, L: Wake = Listener<Svc>> {
     port: iceoryx2::port::subscriber::Subscriber<Svc, T, ()>,
-    listener: iceoryx2::port::listener::Listener<Svc>,
+    listener: L,
     // A Cell so that receiving takes `&self`: the listener stays borrowed by a WaitSet guard
     // while the loop receives.
     last_seq: Cell<u64>,
@@ -440,23 +516,29 @@ pub struct Subscriber<T: Message> {
 
 impl<T: Message> Subscriber<T> {
     /// The listener to attach to a WaitSet (notification or deadline).
-    pub fn listener(&self) -> &iceoryx2::port::listener::Listener<Svc> {
+    pub fn listener(&self) -> &Listener<Svc> {
         &self.listener
     }
+}
 
+impl<T: Message> Subscriber<T, Option<Listener<Svc>>> {
+    /// The listener to attach to a WaitSet, if this subscriber has one.
+    pub fn listener(&self) -> Option<&Listener<Svc>> {
+        self.listener.as_ref()
+    }
+}
+
+impl<T: Message, L: Wake> Subscriber<T, L> {
     /// Consumes pending notifications and returns every message received since the last call,
     /// oldest first, through `f`. Returns how many arrived.
     pub fn drain(&self, mut f: impl FnMut(T)) -> Result<usize, IpcError> {
         // Consume the wake-ups first, so a message arriving during the receive loop wakes us again.
-        self.listener.try_wait(|_| {}).map_err(iox(format!(
-            "cannot read notifications of `{}`",
-            self.service
-        )))?;
+        self.listener.clear(&self.service)?;
         let mut n = 0;
         while let Some(sample) = self
             .port
             .receive()
-            .map_err(iox(format!("cannot receive on `{}`", self.service)))?
+            .map_err(iox_with(|| format!("cannot receive on `{}`", self.service)))?
         {
             let msg = *sample.payload();
             self.count(msg.header().seq);

@@ -10,6 +10,7 @@ pub mod ipc;
 pub mod messages;
 pub mod robot;
 pub mod services;
+pub mod ticker;
 pub mod time;
 
 pub use messages::*;

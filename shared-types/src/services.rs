@@ -33,6 +33,24 @@ pub const DIAG_PREFIX: &str = "hexapod/diag/";
 /// ([`crate::catalog`]): the per-process services (a prefix ending in `/`) are not in it.
 pub const ALL: [(&str, &str); crate::catalog::FIXED_SERVICES] = crate::catalog::fixed_services();
 
+/// The iceoryx2 node names of the project's own processes, each with a diagnostics service
+/// ([`diag`]): a recorder subscribes to those at start instead of waiting for discovery to find
+/// them.
+pub const PROCESSES: [&str; 12] = [
+    "gait",
+    "ik",
+    "imu",
+    "remote",
+    "servo-bus",
+    "sim-plant",
+    "recorder",
+    "live",
+    "link",
+    "top",
+    "launch",
+    "replay",
+];
+
 /// The diagnostics service of `process`.
 pub fn diag(process: &str) -> String {
     format!("{DIAG_PREFIX}{process}")

@@ -1,16 +1,17 @@
 //! hexapod-gait binary, a thin shell around [`hexapod_gait::GaitCore`]: it parses arguments, loads
-//! the robot, opens the services, turns WaitSet wake-ups into core [`Event`]s (a command, an IMU
-//! sample or the servo states with its arrival time, the command deadline, the control tick with
-//! its time) and publishes what the core returns. Every rule (the stale-command stop, the IMU
+//! the robot, opens the services, turns each control tick into core [`Event`]s (the newest
+//! command, IMU sample and servo states, the ik's answers, then the tick, all with the tick's
+//! time) and publishes what the core returns. Every rule (the stale-command stop, the IMU
 //! age, the start from the servos' pose, the hold while they or the ik are silent, origin
 //! carrying, what is reported) is the core's, tested in the library.
 //!
 //! Every tick that publishes foot targets also publishes the estimate of the body's motion
 //! (`hexapod/gait/odometry`); `--no-closed-loop` keeps the estimate but walks open-loop.
 //!
-//! The ik's joint targets are only looked at on each tick, with no listener of their own: the
-//! hold needs to know that they came, not when to the microsecond, and a wake-up per answer
-//! would double the gait's wake-ups.
+//! The process wakes only on its control tick (a `timerfd`, [`Ticker`], precise to the kernel's
+//! timers where the WaitSet's own interval is precise to the millisecond) and reads every input
+//! there: the commands, the IMU sample, the servo states and the ik's answers have no listener.
+//! The core only uses them on a tick, so waking on each would only cost wake-ups.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -18,8 +19,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use hexapod_gait::{COMMAND_TIMEOUT_NS, Event, Gait, GaitConfig, GaitCore, Output};
-use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
+use hexapod_gait::{Event, Gait, GaitConfig, GaitCore, Output};
+use hexapod_types::ipc::{Ipc, Polled, Publisher, resolve_domain};
+use hexapod_types::ticker::Ticker;
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
     FootTargets, ImuSample, JointTargets, MotionCommand, Odometry, RobotDescription, ServoStates,
@@ -73,18 +75,16 @@ fn run(args: &Args) -> Result<()> {
     let domain = resolve_domain(args.domain.as_deref());
     let ipc = Ipc::open("gait", &domain)
         .with_context(|| format!("cannot open the IPC domain `{domain}`"))?;
-    let commands = ipc
-        .subscriber::<MotionCommand>(services::MOTION_COMMAND)
-        .with_context(|| format!("cannot subscribe to `{}`", services::MOTION_COMMAND))?;
-    let imu = ipc
-        .subscriber::<ImuSample>(services::IMU_SAMPLE)
-        .with_context(|| format!("cannot subscribe to `{}`", services::IMU_SAMPLE))?;
-    let servos = ipc
-        .subscriber::<ServoStates>(services::SERVO_STATE)
-        .with_context(|| format!("cannot subscribe to `{}`", services::SERVO_STATE))?;
-    let joints = ipc
-        .subscriber::<JointTargets>(services::IK_JOINTS)
-        .with_context(|| format!("cannot subscribe to `{}`", services::IK_JOINTS))?;
+    // Every input is read on the tick, the only time the core uses it: one wake-up per period
+    // instead of one per command, IMU sample and servo state as well (230 a second at 50 Hz,
+    // docs/PERFORMANCE.md). None of them has a listener, so their publishers notify nobody for
+    // the gait. A sample's arrival time is then the tick that read it: the age rules (a command
+    // 500 ms, an IMU sample 200 ms, servo states 100 ms) count from at most one period later than
+    // the sample came, which is the resolution the gait acts at anyway.
+    let commands = polled::<MotionCommand>(&ipc, services::MOTION_COMMAND)?;
+    let imu = polled::<ImuSample>(&ipc, services::IMU_SAMPLE)?;
+    let servos = polled::<ServoStates>(&ipc, services::SERVO_STATE)?;
+    let joints = polled::<JointTargets>(&ipc, services::IK_JOINTS)?;
     let feet = ipc
         .publisher::<FootTargets>(services::GAIT_FEET)
         .with_context(|| format!("cannot publish `{}`", services::GAIT_FEET))?;
@@ -93,90 +93,77 @@ fn run(args: &Args) -> Result<()> {
         .with_context(|| format!("cannot publish `{}`", services::GAIT_ODOMETRY))?;
     let mut out = Outputs { feet, odometry };
     let waitset = ipc.waitset().context("cannot create the WaitSet")?;
-    let period = Duration::from_secs_f64(1.0 / f64::from(args.rate));
+    let ticker = Ticker::new(Duration::from_secs_f64(1.0 / f64::from(args.rate)))
+        .context("cannot start the control tick")?;
     let tick = waitset
-        .attach_interval(period)
-        .map_err(|e| anyhow!("cannot attach the control interval: {e:?}"))?;
-    let on_command = waitset
-        .attach_deadline(
-            commands.listener(),
-            Duration::from_nanos(COMMAND_TIMEOUT_NS),
-        )
-        .map_err(|e| anyhow!("cannot attach the command deadline: {e:?}"))?;
-    let on_imu = waitset
-        .attach_notification(imu.listener())
-        .map_err(|e| anyhow!("cannot attach the IMU listener: {e:?}"))?;
-    let on_servos = waitset
-        .attach_notification(servos.listener())
-        .map_err(|e| anyhow!("cannot attach the servo state listener: {e:?}"))?;
+        .attach_notification(&ticker)
+        .map_err(|e| anyhow!("cannot attach the control tick: {e:?}"))?;
 
     let end = ipc.run(&waitset, |id| {
-        if id.has_event_from(&on_command) {
-            match commands.latest() {
-                Ok(Some(command)) => emit(
-                    &ipc,
-                    &mut out,
-                    core.handle(Event::Command {
-                        command,
-                        received_ns: monotonic_ns(),
-                    }),
-                ),
-                Ok(None) => {}
-                Err(e) => ipc.fault(&format!("motion command receive: {e}")),
-            }
+        if !id.has_event_from(&tick) || ticker.take() == 0 {
+            return CallbackProgression::Continue;
         }
-        if id.has_missed_deadline(&on_command) {
-            emit(&ipc, &mut out, core.handle(Event::CommandDeadline));
+        let now_ns = monotonic_ns();
+        match commands.latest() {
+            Ok(Some(command)) => emit(
+                &ipc,
+                &mut out,
+                core.handle(Event::Command {
+                    command,
+                    received_ns: now_ns,
+                }),
+            ),
+            Ok(None) => {}
+            Err(e) => ipc.fault(&format!("motion command receive: {e}")),
         }
-        if id.has_event_from(&on_imu) {
-            match imu.latest() {
-                Ok(Some(sample)) => emit(
-                    &ipc,
-                    &mut out,
-                    core.handle(Event::Imu {
-                        sample,
-                        received_ns: monotonic_ns(),
-                    }),
-                ),
-                Ok(None) => {}
-                Err(e) => ipc.fault(&format!("IMU receive: {e}")),
-            }
+        match imu.latest() {
+            Ok(Some(sample)) => emit(
+                &ipc,
+                &mut out,
+                core.handle(Event::Imu {
+                    sample,
+                    received_ns: now_ns,
+                }),
+            ),
+            Ok(None) => {}
+            Err(e) => ipc.fault(&format!("IMU receive: {e}")),
         }
-        if id.has_event_from(&on_servos) {
-            match servos.latest() {
-                Ok(Some(states)) => emit(
-                    &ipc,
-                    &mut out,
-                    core.handle(Event::ServoStates {
-                        states,
-                        received_ns: monotonic_ns(),
-                    }),
-                ),
-                Ok(None) => {}
-                Err(e) => ipc.fault(&format!("servo state receive: {e}")),
-            }
+        match servos.latest() {
+            Ok(Some(states)) => emit(
+                &ipc,
+                &mut out,
+                core.handle(Event::ServoStates {
+                    states,
+                    received_ns: now_ns,
+                }),
+            ),
+            Ok(None) => {}
+            Err(e) => ipc.fault(&format!("servo state receive: {e}")),
         }
-        if id.has_event_from(&tick) {
-            let now_ns = monotonic_ns();
-            match joints.drain(|_| {}) {
-                Ok(0) => {}
-                Ok(_) => emit(
-                    &ipc,
-                    &mut out,
-                    core.handle(Event::Joints {
-                        received_ns: now_ns,
-                    }),
-                ),
-                Err(e) => ipc.fault(&format!("joint targets receive: {e}")),
-            }
-            emit(&ipc, &mut out, core.handle(Event::Tick { now_ns }));
+        match joints.drain(|_| {}) {
+            Ok(0) => {}
+            Ok(_) => emit(
+                &ipc,
+                &mut out,
+                core.handle(Event::Joints {
+                    received_ns: now_ns,
+                }),
+            ),
+            Err(e) => ipc.fault(&format!("joint targets receive: {e}")),
         }
+        emit(&ipc, &mut out, core.handle(Event::Tick { now_ns }));
         CallbackProgression::Continue
     });
     match end {
         Ok(_) => Ok(()),
         Err(e) => bail!("the gait loop failed: {e}"),
     }
+}
+
+/// A subscriber the tick reads, with the error naming the service.
+fn polled<T: hexapod_types::Message>(ipc: &Ipc, service: &str) -> Result<Polled<T>> {
+    ipc.polled_subscriber::<T>(service)
+        .with_context(|| format!("cannot subscribe to `{service}`"))
 }
 
 /// The gait's two publishers.

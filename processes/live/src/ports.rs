@@ -2,7 +2,7 @@
 //! at compile time, the live view learns their types at run time (discovery's type names), and
 //! the closed set of kinds (shared-types' table of the messages) makes that a `match`.
 
-use hexapod_types::ipc::{Ipc, IpcError, Subscriber};
+use hexapod_types::ipc::{Ipc, IpcError, Polled};
 use hexapod_viz::{AnyMessage, Kind};
 
 macro_rules! any_subscriber {
@@ -11,13 +11,15 @@ macro_rules! any_subscriber {
         #[derive(Debug)]
         pub enum AnySubscriber { $(
             #[doc = concat!("Of [`", stringify!($name), "`](hexapod_types::", stringify!($name), ").")]
-            $name(Subscriber<$ty>)
+            $name(Polled<$ty>)
         ),* }
 
         impl AnySubscriber {
-            /// Opens a subscriber of `kind` on `service`.
+            /// Opens a subscriber of `kind` on `service`, without a listener: the view drains on
+            /// its own interval, and a listener nobody waits on costs every publish a
+            /// notification.
             pub fn open(ipc: &Ipc, kind: Kind, service: &str) -> Result<Self, IpcError> {
-                Ok(match kind { $(Kind::$name => AnySubscriber::$name(ipc.subscriber::<$ty>(service)?)),* })
+                Ok(match kind { $(Kind::$name => AnySubscriber::$name(ipc.polled_subscriber::<$ty>(service)?)),* })
             }
 
             /// Every message received since the last call, oldest first.

@@ -6,6 +6,7 @@
 //! messages) makes that a `match`.
 
 use hexapod_types::ipc::{self, Ipc, IpcError, Publisher, Subscriber, Svc};
+use iceoryx2::port::listener::Listener;
 
 use crate::kinds::{AnyMessage, Kind};
 
@@ -15,7 +16,7 @@ macro_rules! any_port {
         #[derive(Debug)]
         pub enum AnySubscriber { $(
             #[doc = concat!("Of [`", stringify!($name), "`](hexapod_types::", stringify!($name), ").")]
-            $name(Subscriber<$ty>)
+            $name(Subscriber<$ty, Option<Listener<Svc>>>)
         ),* }
 
         /// A publisher of any kind.
@@ -26,13 +27,15 @@ macro_rules! any_port {
         ),* }
 
         impl AnySubscriber {
-            /// Opens a subscriber of `kind` on `service`.
-            pub fn open(ipc: &Ipc, kind: Kind, service: &str) -> Result<Self, IpcError> {
-                Ok(match kind { $(Kind::$name => AnySubscriber::$name(ipc.subscriber::<$ty>(service)?)),* })
+            /// Opens a subscriber of `kind` on `service`, with a listener to wait on (`listen`) or
+            /// without, for a reader that drains on its own interval (a listener nobody waits on
+            /// still costs every publish a notification).
+            pub fn open(ipc: &Ipc, kind: Kind, service: &str, listen: bool) -> Result<Self, IpcError> {
+                Ok(match kind { $(Kind::$name => AnySubscriber::$name(ipc.subscriber_listening::<$ty>(service, listen)?)),* })
             }
 
-            /// The listener to attach to a WaitSet.
-            pub fn listener(&self) -> &iceoryx2::port::listener::Listener<Svc> {
+            /// The listener to attach to a WaitSet, if opened with one.
+            pub fn listener(&self) -> Option<&Listener<Svc>> {
                 match self { $(AnySubscriber::$name(s) => s.listener()),* }
             }
 

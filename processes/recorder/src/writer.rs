@@ -69,6 +69,11 @@ pub struct RecorderOptions {
     pub metadata: BTreeMap<String, String>,
     /// zstd level.
     pub compression_level: u32,
+    /// zstd worker threads (0: compress on the writing thread). The mcap crate's default is
+    /// one per CPU; a live recording's ~500 messages a second make a chunk in seconds, and
+    /// handing each to a worker costs thread switches for nothing (on the BeagleBone's one core
+    /// even more so): 0 by default.
+    pub compression_threads: u32,
     /// `fsync` on every flush (a power cut then loses at most one flush interval).
     pub sync_on_flush: bool,
     /// Replace an existing file. Off by default: a recorder restarted with the same `-o` writes
@@ -86,6 +91,7 @@ impl Default for RecorderOptions {
             scene_rate_hz: 30.0,
             metadata: BTreeMap::new(),
             compression_level: 3,
+            compression_threads: 0,
             sync_on_flush: true,
             overwrite: false,
         }
@@ -273,6 +279,7 @@ impl Recorder {
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(self.opts.compression_level)
+            .compression_threads(self.opts.compression_threads)
             .profile("")
             .library(format!("hexapod-recorder {}", env!("CARGO_PKG_VERSION")))
             // Chunks are built in memory and written whole: a kill never leaves half a chunk.

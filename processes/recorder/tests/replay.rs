@@ -107,7 +107,7 @@ fn run_replay(domain: &str, args: &[&str], enough: impl Fn(&Received) -> bool) -
     .into_iter()
     .map(|s| {
         let kind = Kind::for_service(s).expect("a contract service");
-        AnySubscriber::open(&ipc, kind, s).expect("sub")
+        AnySubscriber::open(&ipc, kind, s, false).expect("sub")
     })
     .collect();
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hexapod-replay"));

@@ -74,6 +74,11 @@ struct Args {
     /// is the set's own. Without it nothing is pinned.
     #[arg(long, value_name = "CPU")]
     pin: Option<usize>,
+    /// How the servo-bus reaches the servos: `direct` (one READ per servo per cycle) or
+    /// `arbotix` (through the ArbotiX-M relay at 115200 baud, one SYNC_READ per cycle), as
+    /// launch/robot.toml runs the robot; the sim-plant answers as that relay.
+    #[arg(long, default_value = "direct", value_parser = ["direct", "arbotix"])]
+    transport: String,
 }
 
 /// A goal-position SYNC_WRITE seen on the servo-bus's side of the pty.
@@ -549,7 +554,11 @@ fn run() -> Result<()> {
             &dir,
             "sim-plant",
             &exe("hexapod-sim-plant"),
-            &["wire", "--pty", &plant_s],
+            &if args.transport == "arbotix" {
+                vec!["wire", "--pty", &plant_s, "--arbotix"]
+            } else {
+                vec!["wire", "--pty", &plant_s]
+            },
             &domain,
         )?,
     );
@@ -571,7 +580,7 @@ fn run() -> Result<()> {
                 "--port",
                 &bus_slave_name,
                 "--transport",
-                "direct",
+                &args.transport,
                 "--rate",
                 &args.rate.to_string(),
             ],
@@ -739,10 +748,11 @@ fn analyse(
     joints.sort_by_key(|(h, _)| h.stamp_ns);
 
     println!(
-        "hexapod-latency-bench: {:.0} s measured after {:.0} s warm-up, gait at {} Hz, Commander frames at {:.0} Hz (each up to {:.0} ms late, pseudo-random)",
+        "hexapod-latency-bench: {:.0} s measured after {:.0} s warm-up, gait at {} Hz, servo-bus {}, Commander frames at {:.0} Hz (each up to {:.0} ms late, pseudo-random)",
         ms(win_end - win_start) / 1e3,
         args.warmup,
         args.rate,
+        args.transport,
         args.frame_hz,
         args.frame_dither_ms
     );

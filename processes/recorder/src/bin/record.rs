@@ -61,8 +61,10 @@ struct Args {
     /// 640 ms of a 100 Hz service), and log times are the messages' own stamps, not the drain's.
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(0..=100))]
     drain_ms: u64,
-    /// How often to look for new services, milliseconds.
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(50..=60000))]
+    /// How often to look for new services, milliseconds. The fixed services and the stack's
+    /// own processes' diagnostics are subscribed at start; a scan reads every service's static
+    /// config (4 ms in release for a sim set, 0.1 % of a core at 1 s), so 5 s by default.
+    #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(50..=60000))]
     rescan_ms: u64,
     /// Seconds between progress lines on stderr (0: none).
     #[arg(long, default_value_t = 10.0)]
@@ -136,8 +138,18 @@ fn run(args: Args) -> Result<()> {
         .iter()
         .filter_map(|(name, _)| Kind::for_service(name).map(|k| (name.to_string(), k)))
         .collect();
+    // The stack's own diagnostics from the start, not from the first scan after each process
+    // appears; discovery is then for services nobody here knows of.
+    wanted.extend(
+        services::PROCESSES
+            .iter()
+            .map(|p| (services::diag(p), Kind::Diagnostics)),
+    );
     wanted.extend(discover(&domain, "hexapod/")?);
-    open_new(&ipc, &filter, &mut subs, &mut known, wanted);
+    // With a drain interval nothing waits on a subscriber: no listeners (each would cost every
+    // publish of the set a notification, and this loop a read to clear it).
+    let listen = args.drain_ms == 0;
+    open_new(&ipc, &filter, &mut subs, &mut known, wanted, listen);
     let actual = recorder
         .current_path()
         .map(|p| p.display().to_string())
@@ -161,8 +173,11 @@ fn run(args: Args) -> Result<()> {
         let mut guards = Vec::with_capacity(subs.len());
         if args.drain_ms == 0 {
             for s in &subs {
+                let Some(l) = s.listener() else {
+                    anyhow::bail!("{} was opened without a listener", s.service());
+                };
                 guards.push(
-                    ws.attach_notification(s.listener())
+                    ws.attach_notification(l)
                         .map_err(|e| anyhow::anyhow!("cannot wait on {}: {e:?}", s.service()))?,
                 );
             }
@@ -239,7 +254,7 @@ fn run(args: Args) -> Result<()> {
             break;
         }
         let names: Vec<String> = found.iter().map(|(n, _)| n.clone()).collect();
-        open_new(&ipc, &filter, &mut subs, &mut known, found);
+        open_new(&ipc, &filter, &mut subs, &mut known, found, listen);
         // Printed once subscribed: from here on nothing published on it is missed.
         for name in names {
             eprintln!("[recorder] new service {name}");
@@ -284,6 +299,7 @@ fn open_new(
     subs: &mut Vec<AnySubscriber>,
     known: &mut BTreeSet<String>,
     wanted: Vec<(String, Kind)>,
+    listen: bool,
 ) {
     for (name, kind) in wanted {
         if known.contains(&name) || !filter.matches(&name) {
@@ -291,7 +307,7 @@ fn open_new(
         }
         // One service that cannot be opened (another type under the same name, no subscriber
         // slot left) is a fault, not the end of the recording of all the others.
-        match AnySubscriber::open(ipc, kind, &name) {
+        match AnySubscriber::open(ipc, kind, &name, listen) {
             Ok(sub) => subs.push(sub),
             Err(e) => ipc.fault(&format!("not recording {name}: {e}")),
         }
