@@ -176,7 +176,7 @@ fn load_robot(path: Option<&Path>) -> anyhow::Result<RobotDescription> {
     Ok(RobotDescription::from_arg(path)?)
 }
 
-/// The `sim` source: raw samples and an interval at the sample rate into [`SimSource`], its
+/// The `sim` source: raw samples, and a deadline when they are late, into [`SimSource`], its
 /// samples out on `hexapod/imu/sample`.
 fn run_sim(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
     let raw = ipc
@@ -186,12 +186,17 @@ fn run_sim(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
         .publisher::<ImuSample>(services::IMU_SAMPLE)
         .with_context(|| format!("cannot publish on `{}`", services::IMU_SAMPLE))?;
     let waitset = ipc.waitset()?;
+    // The source's tick only matters once the raw samples are late (its waiting and stale
+    // rules): a deadline on the raw listener, half a period past the next sample's time, gives
+    // it then, and while samples flow the process wakes once per sample instead of twice.
+    // While they have stopped the deadline fires every 1.5 periods, and so come the FAULT
+    // samples.
     let on_raw = waitset
-        .attach_notification(raw.listener())
+        .attach_deadline(
+            raw.listener(),
+            Duration::from_secs_f64(1.5 / config.rate_hz),
+        )
         .context("cannot attach the raw sample listener")?;
-    let tick = waitset
-        .attach_interval(Duration::from_secs_f64(1.0 / config.rate_hz))
-        .context("cannot attach the sample interval")?;
     eprintln!(
         "[imu] sim: {} -> {}, {} Hz, magnetometer {}, mount rpy {:?} deg, domain `{}`; gyro bias \
          over the first {:.1} s",
@@ -241,7 +246,7 @@ fn run_sim(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
                 emit(out, ipc);
             }
         }
-        if id.has_event_from(&tick) {
+        if id.has_missed_deadline(&on_raw) {
             let out = source.on_tick(monotonic_ns());
             emit(out, ipc);
         }

@@ -201,8 +201,8 @@ impl SimSource {
         }
     }
 
-    /// A tick of the source's own interval at `now_ns` (the binary's WaitSet interval at the
-    /// sample rate): the stale and waiting rules.
+    /// A tick at `now_ns` without a raw sample (the binary's deadline on the raw samples, 1.5
+    /// sample periods; any rate works): the stale and waiting rules.
     pub fn on_tick(&mut self, now_ns: u64) -> SimOutput {
         match self.last_raw_ns {
             None => {

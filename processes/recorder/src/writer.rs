@@ -67,7 +67,8 @@ pub struct RecorderOptions {
     pub scene_rate_hz: f64,
     /// Metadata written as an MCAP metadata record named `hexapod` at the start of each file.
     pub metadata: BTreeMap<String, String>,
-    /// zstd level.
+    /// zstd level. 1 by default: on a live recording zstd was half the recorder's CPU at level
+    /// 3, and level 1 compresses these JSON messages almost as well (the README's figures).
     pub compression_level: u32,
     /// zstd worker threads (0: compress on the writing thread). The mcap crate's default is
     /// one per CPU; a live recording's ~500 messages a second make a chunk in seconds, and
@@ -90,7 +91,7 @@ impl Default for RecorderOptions {
             robot: Some(RobotDescription::phantomx()),
             scene_rate_hz: 30.0,
             metadata: BTreeMap::new(),
-            compression_level: 3,
+            compression_level: 1,
             compression_threads: 0,
             sync_on_flush: true,
             overwrite: false,

@@ -698,10 +698,7 @@ fn run() -> Result<()> {
     let seen = seen.lock().map(|s| s.clone()).unwrap_or_default();
     let written = written.lock().map(|w| w.clone()).unwrap_or_default();
     println!(
-        "machine: {} CPUs online, load average (1 min) {load0} at the start of the window, {load1} at its end",
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(0)
+        "machine: {cpus} CPUs online, load average (1 min) {load0} at the start of the window, {load1} at its end"
     );
     analyse(
         &args, &rec, &seen, &written, win_start, win_end, &cpu0, &cpu1,
