@@ -43,6 +43,8 @@ macro_rules! for_each_message {
             ServoStates: $crate::ServoStates => $crate::services::SERVO_STATE,
             BodyTruth: $crate::BodyTruth => $crate::services::SIM_TRUTH,
             SimControl: $crate::SimControl => $crate::services::SIM_CONTROL,
+            SimClock: $crate::SimClock => $crate::services::SIM_CLOCK,
+            ClockAck: $crate::ClockAck => $crate::services::SIM_ACK_PREFIX,
             LaunchEvent: $crate::LaunchEvent => $crate::services::LAUNCH_EVENTS,
             Diagnostics: $crate::Diagnostics => $crate::services::DIAG_PREFIX,
         }

@@ -6,6 +6,7 @@
 
 pub mod catalog;
 pub mod chain;
+pub mod clock;
 pub mod ipc;
 pub mod messages;
 pub mod robot;

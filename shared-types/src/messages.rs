@@ -886,6 +886,64 @@ pub struct SimControl {
     pub _pad: [u8; 5],
 }
 
+/// Phases of a simulated-time tick ([`SimClock::phase`], [`ClockAck::phase`]); see
+/// [`crate::clock`].
+pub mod clock_phase {
+    /// Before the first tick: who is there? Every follower answers with the phases it acks.
+    pub const HELLO: u8 = 0;
+    /// The tick's inputs: the remote plays up to the tick's time, the imu fuses the readings of
+    /// the last step, the recorder drains.
+    pub const INPUT: u8 = 1;
+    /// The control tick: the gait ticks at the tick's time (and the ik answers its targets).
+    pub const CONTROL: u8 = 2;
+
+    /// The bit of `phase` in [`super::ClockAck::phases`].
+    pub const fn bit(phase: u8) -> u8 {
+        1 << phase
+    }
+}
+
+/// The simulated clock of a process set in sim time (`hexapod/sim/clock`, published by the
+/// sim-plant, which steps the world once every follower has answered the phase; [`crate::clock`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::SimClock")]
+pub struct SimClock {
+    /// Common header (stamped with the simulated time).
+    pub header: Header,
+    /// The simulated time of the tick, CLOCK_MONOTONIC-like nanoseconds.
+    pub now_ns: u64,
+    /// The tick's number, 0 first.
+    pub tick: u64,
+    /// The control period, nanoseconds.
+    pub period_ns: u64,
+    /// See [`clock_phase`].
+    pub phase: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 7],
+}
+
+/// A follower's answer to a [`SimClock`] phase (`hexapod/sim/ack/<process>`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("hexapod::ClockAck")]
+pub struct ClockAck {
+    /// Common header.
+    pub header: Header,
+    /// The tick answered.
+    pub tick: u64,
+    /// What the phase published that the plant must wait for: for the gait's
+    /// [`clock_phase::CONTROL`], the sequence number of its foot targets (0: none published), so
+    /// the plant waits for the ik's joint targets of that number.
+    pub seq: u64,
+    /// The phase answered ([`clock_phase`]).
+    pub phase: u8,
+    /// For [`clock_phase::HELLO`]: the phases this follower answers ([`clock_phase::bit`]).
+    pub phases: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 6],
+}
+
 /// Length of the fixed text fields of [`Diagnostics`].
 pub const DIAG_TEXT: usize = 32;
 
@@ -1070,6 +1128,8 @@ mod tests {
             (88, 8)
         );
         assert_eq!((size_of::<Odometry>(), align_of::<Odometry>()), (152, 8));
+        assert_eq!((size_of::<SimClock>(), align_of::<SimClock>()), (56, 8));
+        assert_eq!((size_of::<ClockAck>(), align_of::<ClockAck>()), (48, 8));
     }
 
     /// No implicit padding: the declared fields add up to the size, so the byte image is defined.
@@ -1081,6 +1141,8 @@ mod tests {
         assert_eq!(size_of::<ImuRaw>(), 24 + 72 + 8 + 1 + 7);
         // command, servo_id, fault, then padding to the 8-byte alignment
         assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 1 + 1 + 5);
+        assert_eq!(size_of::<SimClock>(), 24 + 3 * 8 + 1 + 7);
+        assert_eq!(size_of::<ClockAck>(), 24 + 2 * 8 + 1 + 1 + 6);
         assert_eq!(size_of::<Diagnostics>(), 24 + 32 + 16 + 4 + 4 + 32 + 32);
         assert_eq!(
             size_of::<LaunchEvent>(),

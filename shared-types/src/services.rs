@@ -20,6 +20,12 @@ pub const SIM_TRUTH: &str = "hexapod/sim/truth";
 pub const SIM_CONTROL: &str = "hexapod/sim/control";
 /// Raw readings of the simulated IMU ([`crate::ImuRaw`]), 100 Hz; `hexapod-imu sim` fuses them.
 pub const SIM_IMU_RAW: &str = "hexapod/sim/imu_raw";
+/// The simulated clock of a set in sim time ([`crate::SimClock`]), one per phase of each tick,
+/// from the sim-plant ([`crate::clock`]).
+pub const SIM_CLOCK: &str = "hexapod/sim/clock";
+/// Prefix of the followers' answers to the simulated clock ([`crate::ClockAck`]), one service
+/// per process: `hexapod/sim/ack/gait`.
+pub const SIM_ACK_PREFIX: &str = "hexapod/sim/ack/";
 /// The launcher's own events ([`crate::LaunchEvent`]: a process started, became ready, exited
 /// or was killed, a restart scheduled, given up, stopped), as they happen. `hexapod-launch`
 /// creates it with a history, so a subscriber that comes late (the recorder, a restarted

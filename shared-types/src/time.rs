@@ -1,9 +1,40 @@
 //! Monotonic time stamps and header helpers.
 //!
 //! All stamps are CLOCK_MONOTONIC nanoseconds, which every process on one machine shares, so a
-//! stamp taken in one process can be subtracted from a stamp taken in another.
+//! stamp taken in one process can be subtracted from a stamp taken in another. A process that
+//! follows a set's simulated clock ([`crate::clock`]) stamps with the simulated time instead:
+//! [`now_ns`] is that time once [`set_sim_now`] has been called.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use crate::messages::Header;
+
+/// Where simulated time starts, as a CLOCK_MONOTONIC-like stamp: not zero, so no message looks
+/// "never stamped". The sim-plant's clock and the in-process harness both start here.
+pub const SIM_EPOCH_NS: u64 = 1_000_000_000;
+
+// The process's simulated time: one process follows one clock, and every publisher stamps with
+// it, so a process-wide value is what the stamps need (passing it to every publisher would be
+// the same value everywhere).
+static SIM_MODE: AtomicBool = AtomicBool::new(false);
+static SIM_NOW: AtomicU64 = AtomicU64::new(0);
+
+/// Switches this process's stamps to simulated time, now `ns` (called by a clock follower on
+/// each tick).
+pub fn set_sim_now(ns: u64) {
+    SIM_NOW.store(ns, Ordering::Relaxed);
+    SIM_MODE.store(true, Ordering::Relaxed);
+}
+
+/// The time stamps are taken at: the simulated time after [`set_sim_now`], else
+/// [`monotonic_ns`].
+pub fn now_ns() -> u64 {
+    if SIM_MODE.load(Ordering::Relaxed) {
+        SIM_NOW.load(Ordering::Relaxed)
+    } else {
+        monotonic_ns()
+    }
+}
 
 /// CLOCK_MONOTONIC now, in nanoseconds.
 pub fn monotonic_ns() -> u64 {
@@ -28,9 +59,10 @@ impl Sequencer {
         Self::default()
     }
 
-    /// The next header, stamped now, carrying `origin_ns` from the input that caused it.
+    /// The next header, stamped now ([`now_ns`]: simulated time in a process that follows a
+    /// simulated clock), carrying `origin_ns` from the input that caused it.
     pub fn next(&mut self, origin_ns: u64) -> Header {
-        self.next_at(monotonic_ns(), origin_ns)
+        self.next_at(now_ns(), origin_ns)
     }
 
     /// The next header with an explicit stamp (for simulated time and tests).

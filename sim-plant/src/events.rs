@@ -226,6 +226,15 @@ impl SimCore {
         self.plant.step(dt);
     }
 
+    /// Steps the plant by exactly `dt_s` and moves the real-time clock to `now_ns` without
+    /// running anything more: simulated time in lockstep, where the step is the control period
+    /// the in-process harness steps its plant by (`1 / rate`, not the nanoseconds between two
+    /// ticks, whose rounding would change the number of model samples some tick runs).
+    pub fn step_exact(&mut self, dt_s: f64, now_ns: u64) {
+        let _ = self.clock.advance(now_ns);
+        self.plant.step(dt_s);
+    }
+
     /// After an applied servo fault: its note, and for a heal the speed limit taken up from the
     /// goal the servo holds.
     fn servo_fault(&mut self, c: &SimControl, out: &mut Output) {

@@ -46,6 +46,7 @@ pub mod fault;
 pub mod floor;
 pub mod imu;
 pub mod kinematics;
+pub mod lockstep;
 pub mod plant;
 pub mod servo;
 pub mod snapshot;

@@ -24,12 +24,15 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use hexapod_sim_plant::events::{Event, Face, Output, SimCore};
 use hexapod_sim_plant::fault::TorqueRecovery;
+use hexapod_sim_plant::lockstep::{Lockstep, Stage};
 use hexapod_sim_plant::wire::{Wire, WireConfig};
 use hexapod_sim_plant::{Plant, PlantConfig, Snapshot, SnapshotFile};
+use hexapod_types::clock::ClockMode;
 use hexapod_types::ipc::{Ipc, Publisher, resolve_domain};
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
-    BodyTruth, ImuRaw, JointTargets, RobotDescription, ServoStates, SimControl, services,
+    BodyTruth, ClockAck, ImuRaw, JointTargets, RobotDescription, ServoStates, SimClock, SimControl,
+    services,
 };
 use iceoryx2::prelude::CallbackProgression;
 
@@ -69,7 +72,7 @@ enum Command {
     Wire(WireArgs),
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 struct Common {
     /// The process set's domain (iceoryx2 prefix).
     #[arg(long, env = "HEXAPOD_DOMAIN")]
@@ -114,6 +117,29 @@ struct Common {
 struct ServicesArgs {
     #[command(flatten)]
     common: Common,
+    /// real: the plant keeps pace with the wall clock. sim: it owns the set's simulated clock
+    /// (`hexapod/sim/clock`) and steps the world one control period at a time, once every
+    /// follower has answered, as fast as they allow (hexapod_types::clock). The snapshot is
+    /// not kept in sim time.
+    #[arg(
+        long,
+        env = "HEXAPOD_CLOCK",
+        default_value = "real",
+        value_name = "real|sim"
+    )]
+    clock: ClockMode,
+    /// In sim time, the processes (iceoryx2 node names) to wait for at every tick, comma
+    /// separated: those the set runs with `--clock sim`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "remote,imu,gait,recorder",
+        value_name = "NAMES"
+    )]
+    followers: Vec<String>,
+    /// In sim time, the gait's control rate, Hz (the period the world is stepped by).
+    #[arg(long, default_value_t = 50.0, value_name = "HZ")]
+    control_rate: f64,
 }
 
 #[derive(Debug, Args)]
@@ -336,6 +362,9 @@ impl Out {
 }
 
 fn services_face(args: &ServicesArgs) -> Result<()> {
+    if args.clock == ClockMode::Sim {
+        return lockstep_face(args);
+    }
     let c = &args.common;
     let (plant, start) = build_plant(c)?;
     let domain = resolve_domain(c.domain.as_deref());
@@ -397,6 +426,179 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         })
         .context("running the plant loop")?;
     eprintln!("[sim-plant] stopped ({shutdown:?})");
+    Ok(())
+}
+
+/// The services face in simulated time: the set in lockstep with this plant's clock (the
+/// stages' rules are `hexapod_sim_plant::lockstep`'s; the order of each tick is
+/// `hexapod_types::clock`'s).
+fn lockstep_face(args: &ServicesArgs) -> Result<()> {
+    let c = Common {
+        snapshot: None,
+        ..args.common.clone()
+    };
+    let mut lockstep = Lockstep::new(args.followers.iter().cloned(), args.control_rate)
+        .context("--followers / --control-rate")?;
+    let (plant, _) = build_plant(&c)?;
+    let domain = resolve_domain(c.domain.as_deref());
+    let ipc = Ipc::open("sim-plant", &domain)
+        .with_context(|| format!("joining the domain `{domain}`"))?;
+    let joints = ipc
+        .subscriber::<JointTargets>(services::IK_JOINTS)
+        .with_context(|| format!("subscribing to `{}`", services::IK_JOINTS))?;
+    let control = ipc
+        .polled_subscriber::<SimControl>(services::SIM_CONTROL)
+        .with_context(|| format!("subscribing to `{}`", services::SIM_CONTROL))?;
+    let mut acks = Vec::new();
+    for f in &args.followers {
+        let service = format!("{}{f}", services::SIM_ACK_PREFIX);
+        let sub = ipc
+            .subscriber::<ClockAck>(&service)
+            .with_context(|| format!("subscribing to `{service}`"))?;
+        acks.push((f.clone(), sub));
+    }
+    let mut clock = ipc
+        .publisher::<SimClock>(services::SIM_CLOCK)
+        .with_context(|| format!("publishing `{}`", services::SIM_CLOCK))?;
+    let mut out = Out::open(&ipc, Face::Services)?;
+    let waitset = ipc.waitset().context("creating the WaitSet")?;
+    let on_joints = waitset
+        .attach_notification(joints.listener())
+        .context("attaching the joint targets listener")?;
+    let mut on_acks = Vec::new();
+    for (_, a) in &acks {
+        on_acks.push(
+            waitset
+                .attach_notification(a.listener())
+                .context("attaching a follower's listener")?,
+        );
+    }
+    // Again every 200 ms of wall time while a stage waits: a follower that started (or
+    // restarted) after the clock was published gets it, and a stall is said.
+    let repeat = waitset
+        .attach_interval(Duration::from_millis(200))
+        .context("attaching the repeat interval")?;
+    eprintln!(
+        "[sim-plant] services in sim time, domain `{domain}`, robot `{}`, control at {} Hz,          followers {}",
+        plant.description().name,
+        args.control_rate,
+        args.followers.join(",")
+    );
+    hexapod_types::time::set_sim_now(lockstep.now_ns());
+    let mut core = SimCore::new(plant, Face::Services, lockstep.now_ns());
+    let mut latest_joints: Option<JointTargets> = None;
+    let mut first_tick: Option<std::time::Instant> = None;
+    let mut stalled_since: Option<std::time::Instant> = None;
+    let mut told_stall = false;
+    let mut send_clock = |ipc: &Ipc, l: &Lockstep| {
+        if let Err(e) = clock.publish(l.clock(), 0) {
+            ipc.fault(&format!("publish the clock: {e}"));
+        }
+    };
+    send_clock(&ipc, &lockstep);
+    let shutdown = ipc
+        .run(&waitset, |id| {
+            for ((name, sub), guard) in acks.iter().zip(&on_acks) {
+                if id.has_event_from(guard)
+                    && let Err(e) = sub.drain(|a| lockstep.on_ack(name, &a))
+                {
+                    ipc.fault(&format!("receive the answers of {name}: {e}"));
+                }
+            }
+            if id.has_event_from(&on_joints) {
+                match joints.drain(|j| {
+                    lockstep.on_joints(j.header.seq);
+                    latest_joints = Some(j);
+                }) {
+                    Ok(_) => {}
+                    Err(e) => ipc.fault(&format!("receive joints: {e}")),
+                }
+            }
+            let mut moved = false;
+            while lockstep.complete() {
+                moved = true;
+                let now = lockstep.now_ns();
+                match lockstep.stage() {
+                    // the readings of standing up, for the imu's first INPUT
+                    Stage::Hello => {
+                        first_tick = Some(std::time::Instant::now());
+                        let o = core.handle(&Event::Tick, now);
+                        out.publish(
+                            &ipc,
+                            Output {
+                                servo_states: None,
+                                ..o
+                            },
+                        );
+                    }
+                    // the remote's events, then the servo states the gait ticks on
+                    Stage::Input => {
+                        let mut events = Vec::new();
+                        if let Err(e) = control.drain(|c| events.push(Event::Control(c))) {
+                            ipc.fault(&format!("receive control: {e}"));
+                        }
+                        for e in &events {
+                            out.publish(&ipc, core.handle(e, now));
+                        }
+                        let o = core.handle(&Event::Tick, now);
+                        out.publish(
+                            &ipc,
+                            Output {
+                                truth: None,
+                                imu_raw: Vec::new(),
+                                ..o
+                            },
+                        );
+                    }
+                    // the joints of this tick, one period of the world, its truth and readings
+                    Stage::Control => {
+                        if let Some(j) = latest_joints.take() {
+                            out.publish(&ipc, core.handle(&Event::Joints(j), now));
+                        }
+                        let next = now + lockstep.clock().period_ns;
+                        hexapod_types::time::set_sim_now(next);
+                        core.step_exact(lockstep.period_s(), next);
+                        let o = core.handle(&Event::Tick, next);
+                        out.publish(
+                            &ipc,
+                            Output {
+                                servo_states: None,
+                                ..o
+                            },
+                        );
+                    }
+                }
+                lockstep.advance();
+                send_clock(&ipc, &lockstep);
+            }
+            if moved {
+                stalled_since = None;
+                told_stall = false;
+            } else if id.has_event_from(&repeat) {
+                let since = *stalled_since.get_or_insert_with(std::time::Instant::now);
+                if since.elapsed() > Duration::from_secs(2) && !told_stall {
+                    told_stall = true;
+                    ipc.fault(&format!(
+                        "sim time waits for {} at tick {}",
+                        lockstep.waiting().join(", "),
+                        lockstep.tick()
+                    ));
+                }
+                send_clock(&ipc, &lockstep);
+            }
+            CallbackProgression::Continue
+        })
+        .context("running the plant loop")?;
+    // The speed of the set, for hexapod-simtime-bench: simulated time over the wall time from
+    // the first tick (every follower there) to the stop.
+    let sim_s = (lockstep.now_ns() - hexapod_types::time::SIM_EPOCH_NS) as f64 * 1e-9;
+    let wall_s = first_tick.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    eprintln!(
+        "[sim-plant] stopped ({shutdown:?}) at tick {}: {sim_s:.2} s of simulated time in \
+         {wall_s:.3} s of wall time ({:.1} x real time)",
+        lockstep.tick(),
+        if wall_s > 0.0 { sim_s / wall_s } else { 0.0 }
+    );
     Ok(())
 }
 
@@ -473,6 +675,11 @@ fn serve_serial(
 }
 
 fn wire_face(args: &WireArgs) -> Result<()> {
+    if std::env::var(hexapod_types::clock::CLOCK_ENV).is_ok_and(|v| v == "sim") {
+        bail!(
+            "HEXAPOD_CLOCK=sim: simulated time runs with the services face (launch/sim.toml);              the wire face answers the servo-bus in real time"
+        );
+    }
     let c = &args.common;
     let (mut plant, start) = build_plant(c)?;
     // on the wire the master (the servo-bus) gives a servo its torque back after a shutdown

@@ -37,9 +37,9 @@ use hexapod_types::{
     RobotDescription, ServoStates, SimControl, services,
 };
 
-/// Where the harness's simulated clock starts, as a CLOCK_MONOTONIC-like stamp: not zero, so no
-/// message looks "never stamped".
-pub const SIM_EPOCH_NS: u64 = 1_000_000_000;
+/// Where the harness's simulated clock starts: the sim-plant's simulated clock starts there too
+/// (a set in sim time computes this harness's joint targets exactly, `tests/tests/sim_time.rs`).
+pub use hexapod_types::time::SIM_EPOCH_NS;
 
 /// How to run the loop.
 #[derive(Debug, Clone)]
@@ -324,8 +324,10 @@ pub fn run_scenario(
     };
     let ticks = (scenario.duration_s() / lp.period_s()).ceil() as u64;
     let mut t_prev = -1.0;
+    let period_ns = lp.core().period_ns();
     for k in 0..ticks {
-        let t = k as f64 * lp.period_s();
+        // the scenario's time as a process playing it reads its clock: whole nanoseconds
+        let t = (k * period_ns) as f64 / 1e9;
         for ev in scenario.events_between(t_prev, t) {
             lp.plant_mut().control(&ev);
             trace.events.push((t, ev));

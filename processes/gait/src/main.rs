@@ -20,12 +20,13 @@ use std::time::Duration;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use hexapod_gait::{Event, Gait, GaitConfig, GaitCore, Output};
+use hexapod_types::clock::{ClockFollower, ClockMode};
 use hexapod_types::ipc::{Ipc, Polled, Publisher, resolve_domain};
 use hexapod_types::ticker::Ticker;
 use hexapod_types::time::monotonic_ns;
 use hexapod_types::{
     FootTargets, ImuSample, JointTargets, MotionCommand, Odometry, RobotDescription, ServoStates,
-    services,
+    clock_phase, services,
 };
 use iceoryx2::prelude::CallbackProgression;
 
@@ -53,6 +54,15 @@ struct Args {
     /// than the open loop's; see the README's figures).
     #[arg(long, conflicts_with = "no_closed_loop")]
     velocity_loop: bool,
+    /// real: tick on this machine's clock. sim: tick on the sim-plant's simulated clock, in
+    /// lockstep with the set (hexapod_types::clock).
+    #[arg(
+        long,
+        env = "HEXAPOD_CLOCK",
+        default_value = "real",
+        value_name = "real|sim"
+    )]
+    clock: ClockMode,
 }
 
 fn main() -> ExitCode {
@@ -92,68 +102,109 @@ fn run(args: &Args) -> Result<()> {
         .publisher::<Odometry>(services::GAIT_ODOMETRY)
         .with_context(|| format!("cannot publish `{}`", services::GAIT_ODOMETRY))?;
     let mut out = Outputs { feet, odometry };
-    let waitset = ipc.waitset().context("cannot create the WaitSet")?;
-    let ticker = Ticker::new(Duration::from_secs_f64(1.0 / f64::from(args.rate)))
-        .context("cannot start the control tick")?;
-    let tick = waitset
-        .attach_notification(&ticker)
-        .map_err(|e| anyhow!("cannot attach the control tick: {e:?}"))?;
-
-    let end = ipc.run(&waitset, |id| {
-        if !id.has_event_from(&tick) || ticker.take() == 0 {
-            return CallbackProgression::Continue;
-        }
-        let now_ns = monotonic_ns();
+    // One control tick at `now_ns`: the newest inputs, then the tick; the foot targets'
+    // sequence number (0: none published).
+    let mut tick_at = |ipc: &Ipc, now_ns: u64| -> u64 {
         match commands.latest() {
             Ok(Some(command)) => emit(
-                &ipc,
+                ipc,
                 &mut out,
                 core.handle(Event::Command {
                     command,
                     received_ns: now_ns,
                 }),
             ),
-            Ok(None) => {}
-            Err(e) => ipc.fault(&format!("motion command receive: {e}")),
-        }
+            Ok(None) => 0,
+            Err(e) => {
+                ipc.fault(&format!("motion command receive: {e}"));
+                0
+            }
+        };
         match imu.latest() {
             Ok(Some(sample)) => emit(
-                &ipc,
+                ipc,
                 &mut out,
                 core.handle(Event::Imu {
                     sample,
                     received_ns: now_ns,
                 }),
             ),
-            Ok(None) => {}
-            Err(e) => ipc.fault(&format!("IMU receive: {e}")),
-        }
+            Ok(None) => 0,
+            Err(e) => {
+                ipc.fault(&format!("IMU receive: {e}"));
+                0
+            }
+        };
         match servos.latest() {
             Ok(Some(states)) => emit(
-                &ipc,
+                ipc,
                 &mut out,
                 core.handle(Event::ServoStates {
                     states,
                     received_ns: now_ns,
                 }),
             ),
-            Ok(None) => {}
-            Err(e) => ipc.fault(&format!("servo state receive: {e}")),
-        }
+            Ok(None) => 0,
+            Err(e) => {
+                ipc.fault(&format!("servo state receive: {e}"));
+                0
+            }
+        };
         match joints.drain(|_| {}) {
-            Ok(0) => {}
+            Ok(0) => 0,
             Ok(_) => emit(
-                &ipc,
+                ipc,
                 &mut out,
                 core.handle(Event::Joints {
                     received_ns: now_ns,
                 }),
             ),
-            Err(e) => ipc.fault(&format!("joint targets receive: {e}")),
+            Err(e) => {
+                ipc.fault(&format!("joint targets receive: {e}"));
+                0
+            }
+        };
+        emit(ipc, &mut out, core.handle(Event::Tick { now_ns }))
+    };
+    let waitset = ipc.waitset().context("cannot create the WaitSet")?;
+    let end = match args.clock {
+        ClockMode::Real => {
+            let ticker = Ticker::new(Duration::from_secs_f64(1.0 / f64::from(args.rate)))
+                .context("cannot start the control tick")?;
+            let tick = waitset
+                .attach_notification(&ticker)
+                .map_err(|e| anyhow!("cannot attach the control tick: {e:?}"))?;
+            ipc.run(&waitset, |id| {
+                if id.has_event_from(&tick) && ticker.take() > 0 {
+                    tick_at(&ipc, monotonic_ns());
+                }
+                CallbackProgression::Continue
+            })
         }
-        emit(&ipc, &mut out, core.handle(Event::Tick { now_ns }));
-        CallbackProgression::Continue
-    });
+        // The plant's clock: one tick per CONTROL phase, at its time.
+        ClockMode::Sim => {
+            let follower = ClockFollower::new(&ipc, clock_phase::bit(clock_phase::CONTROL))
+                .context("cannot follow the simulated clock")?;
+            let on_clock = waitset
+                .attach_notification(follower.listener())
+                .map_err(|e| anyhow!("cannot attach the clock: {e:?}"))?;
+            ipc.run(&waitset, |id| {
+                if id.has_event_from(&on_clock) {
+                    match follower.poll() {
+                        Ok(Some(c)) => {
+                            let seq = tick_at(&ipc, c.now_ns);
+                            if let Err(e) = follower.ack(&c, seq) {
+                                ipc.fault(&format!("clock answer: {e}"));
+                            }
+                        }
+                        Ok(None) => {}
+                        Err(e) => ipc.fault(&format!("clock receive: {e}")),
+                    }
+                }
+                CallbackProgression::Continue
+            })
+        }
+    };
     match end {
         Ok(_) => Ok(()),
         Err(e) => bail!("the gait loop failed: {e}"),
@@ -173,19 +224,22 @@ struct Outputs {
 }
 
 /// Publishes what the core returned (the targets, then the estimate that goes with them) and
-/// reports its notices as faults.
-fn emit(ipc: &Ipc, to: &mut Outputs, out: Output) {
+/// reports its notices as faults; returns the targets' sequence number (0: none published).
+fn emit(ipc: &Ipc, to: &mut Outputs, out: Output) -> u64 {
     for notice in out.notices.iter() {
         ipc.fault(&notice.to_string());
     }
-    if let Some(p) = out.publish
-        && let Err(e) = to.feet.publish(p.targets, p.origin_ns)
-    {
-        ipc.fault(&format!("publish feet: {e}"));
+    let mut seq = 0;
+    if let Some(p) = out.publish {
+        match to.feet.publish(p.targets, p.origin_ns) {
+            Ok(h) => seq = h.seq,
+            Err(e) => ipc.fault(&format!("publish feet: {e}")),
+        }
     }
     if let Some(o) = out.odometry
         && let Err(e) = to.odometry.publish(o, o.header.origin_ns)
     {
         ipc.fault(&format!("publish odometry: {e}"));
     }
+    seq
 }

@@ -17,6 +17,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use hexapod_ik::reach::{ReachOptions, ReachRow, workspace_rows};
 use hexapod_ik::{Ik, IkCore, IkOptions, leg_by_name};
 use hexapod_types::chain::KinematicChain;
+use hexapod_types::clock::ClockMode;
 use hexapod_types::ipc::{Ipc, resolve_domain};
 use hexapod_types::robot::JOINT_NAMES;
 use hexapod_types::time::monotonic_ns;
@@ -61,6 +62,16 @@ struct RunArgs {
     /// The control period smoothing plans for, seconds (the gait's period; 50 Hz by default).
     #[arg(long, default_value_t = 0.02, value_name = "S")]
     period_s: f64,
+    /// real: stamp the joint targets with this machine's clock. sim: with the foot targets'
+    /// own stamp, the simulated time of the gait's tick (a set in sim time,
+    /// hexapod_types::clock); the ik answers each foot target at once either way.
+    #[arg(
+        long,
+        env = "HEXAPOD_CLOCK",
+        default_value = "real",
+        value_name = "real|sim"
+    )]
+    clock: ClockMode,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -196,7 +207,11 @@ fn run(args: &RunArgs) -> Result<()> {
         .run(&waitset, |id| {
             if id.has_event_from(&on_feet) {
                 let drained = feet.drain(|targets| {
-                    let out = core.on_feet(&targets, monotonic_ns());
+                    let now_ns = match args.clock {
+                        ClockMode::Real => monotonic_ns(),
+                        ClockMode::Sim => targets.header.stamp_ns,
+                    };
+                    let out = core.on_feet(&targets, now_ns);
                     for fault in &out.faults {
                         ipc.fault(fault);
                     }

@@ -14,9 +14,10 @@ use hexapod_imu::calibration::{Calibration, Collector, ORIENTATIONS};
 use hexapod_imu::mpu9150::{Config, Mpu9150};
 use hexapod_imu::pipeline::{Notice, Pipeline, Supervisor};
 use hexapod_imu::sim::{SimConfig, SimNotice, SimSource};
+use hexapod_types::clock::{ClockFollower, ClockMode};
 use hexapod_types::ipc::{DOMAIN_ENV, Ipc, Svc, resolve_domain};
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{ImuRaw, ImuSample, RobotDescription, imu_status, services};
+use hexapod_types::{ImuRaw, ImuSample, RobotDescription, clock_phase, imu_status, services};
 use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
 use linux_embedded_hal::I2cdev;
 
@@ -65,6 +66,16 @@ enum Command {
         /// Do not fuse the magnetometer (gyro and accelerometer only, as the thesis's DMP).
         #[arg(long)]
         no_mag: bool,
+        /// real: fuse each raw sample as it arrives. sim: follow the sim-plant's simulated clock
+        /// (hexapod_types::clock): fuse the readings of the last step at each tick's INPUT
+        /// phase, each at its own simulated read time, then answer.
+        #[arg(
+            long,
+            env = "HEXAPOD_CLOCK",
+            default_value = "real",
+            value_name = "real|sim"
+        )]
+        clock: ClockMode,
     },
     /// Record min/max over six orientations and write the calibration file.
     Calibrate {
@@ -141,6 +152,7 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             bias_seconds,
             rate,
             no_mag,
+            clock,
         } => {
             let robot = load_robot(robot.as_deref())?;
             if rate == 0 {
@@ -158,7 +170,10 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             let domain = resolve_domain(cli.domain.as_deref());
             let ipc = Ipc::open("imu", &domain)
                 .with_context(|| format!("cannot join domain `{domain}`"))?;
-            run_sim(&ipc, config)
+            match clock {
+                ClockMode::Real => run_sim(&ipc, config),
+                ClockMode::Sim => run_sim_clocked(&ipc, config),
+            }
         }
         Command::Calibrate {
             bus,
@@ -249,6 +264,63 @@ fn run_sim(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
         if id.has_missed_deadline(&on_raw) {
             let out = source.on_tick(monotonic_ns());
             emit(out, ipc);
+        }
+        CallbackProgression::Continue
+    })?;
+    eprintln!("[imu] stopped");
+    Ok(())
+}
+
+/// The `sim` source in simulated time: at each INPUT phase the raw readings the plant published
+/// after its last step, each at its own read time (their origin stamp: simulated time), as the
+/// in-process harness fuses them; then the answer. No stale rule runs: in lockstep a reading
+/// cannot be late.
+fn run_sim_clocked(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
+    let raw = ipc
+        .polled_subscriber::<ImuRaw>(services::SIM_IMU_RAW)
+        .with_context(|| format!("cannot subscribe to `{}`", services::SIM_IMU_RAW))?;
+    let mut samples = ipc
+        .publisher::<ImuSample>(services::IMU_SAMPLE)
+        .with_context(|| format!("cannot publish on `{}`", services::IMU_SAMPLE))?;
+    let follower = ClockFollower::new(ipc, clock_phase::bit(clock_phase::INPUT))
+        .context("cannot follow the simulated clock")?;
+    let waitset = ipc.waitset()?;
+    let on_clock = waitset
+        .attach_notification(follower.listener())
+        .context("cannot attach the clock")?;
+    eprintln!(
+        "[imu] sim in simulated time: {} -> {}, {} Hz, domain `{}`",
+        services::SIM_IMU_RAW,
+        services::IMU_SAMPLE,
+        config.rate_hz,
+        ipc.domain()
+    );
+    let mut source = SimSource::new(config, hexapod_types::time::SIM_EPOCH_NS);
+    ipc.run(&waitset, |id| {
+        if !id.has_event_from(&on_clock) {
+            return CallbackProgression::Continue;
+        }
+        let c = match follower.poll() {
+            Ok(Some(c)) => c,
+            Ok(None) => return CallbackProgression::Continue,
+            Err(e) => {
+                ipc.fault(&format!("clock receive: {e}"));
+                return CallbackProgression::Continue;
+            }
+        };
+        let mut outs = Vec::new();
+        if let Err(e) = raw.drain(|r| outs.push(source.on_raw(&r, r.header.origin_ns))) {
+            ipc.fault(&format!("cannot receive raw samples: {e}"));
+        }
+        for out in outs {
+            if let Some((sample, origin)) = out.sample
+                && let Err(e) = samples.publish(sample, origin)
+            {
+                ipc.fault(&format!("cannot publish: {e}"));
+            }
+        }
+        if let Err(e) = follower.ack(&c, 0) {
+            ipc.fault(&format!("clock answer: {e}"));
         }
         CallbackProgression::Continue
     })?;

@@ -341,11 +341,22 @@ impl Recorder {
         msg: &AnyMessage,
         receive_ns: u64,
     ) -> Result<(), RecordError> {
+        let stamp = msg.header().stamp_ns;
+        let log_time = if stamp != 0 { stamp } else { receive_ns };
+        self.write_logged(topic, msg, log_time)
+    }
+
+    /// [`Recorder::write`] at an explicit log time (a set in simulated time logs what its clock
+    /// does not stamp, the launcher's events, at the simulated time it was drained at).
+    pub fn write_logged(
+        &mut self,
+        topic: &str,
+        msg: &AnyMessage,
+        log_time: u64,
+    ) -> Result<(), RecordError> {
         if self.failed {
             return Err(RecordError::Failed);
         }
-        let stamp = msg.header().stamp_ns;
-        let log_time = if stamp != 0 { stamp } else { receive_ns };
         if self.opts.filter.matches(topic) {
             self.buf.clear();
             msg.write_json(&mut self.buf);
@@ -356,7 +367,7 @@ impl Recorder {
                 || ChannelSpec::service(topic, kind),
                 msg.header().seq as u32,
                 log_time,
-                stamp,
+                msg.header().stamp_ns,
                 &data,
             );
             self.buf = data;

@@ -15,9 +15,10 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use hexapod_recorder::live::{AnySubscriber, discover};
 use hexapod_recorder::{Kind, RecordError, Recorder, RecorderOptions, TopicFilter};
+use hexapod_types::clock::{ClockFollower, ClockMode};
 use hexapod_types::ipc::{Ipc, Shutdown, resolve_domain, spawn_periodic};
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{RobotDescription, services};
+use hexapod_types::{RobotDescription, clock_phase, services};
 use iceoryx2::prelude::CallbackProgression;
 use std::sync::mpsc::Receiver;
 
@@ -66,6 +67,17 @@ struct Args {
     /// config (4 ms in release for a sim set, 0.1 % of a core at 1 s), so 5 s by default.
     #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(50..=60000))]
     rescan_ms: u64,
+    /// real: drain on the wall clock (--drain-ms). sim: follow the sim-plant's simulated clock
+    /// (hexapod_types::clock): drain every service at each tick's INPUT phase, then answer, so a
+    /// set running faster than real time loses nothing (the answers themselves,
+    /// `hexapod/sim/ack/*`, are not recorded; the clock is).
+    #[arg(
+        long,
+        env = "HEXAPOD_CLOCK",
+        default_value = "real",
+        value_name = "real|sim"
+    )]
+    clock: ClockMode,
     /// Seconds between progress lines on stderr (0: none).
     #[arg(long, default_value_t = 10.0)]
     progress_s: f64,
@@ -148,7 +160,14 @@ fn run(args: Args) -> Result<()> {
     wanted.extend(discover(&domain, "hexapod/")?);
     // With a drain interval nothing waits on a subscriber: no listeners (each would cost every
     // publish of the set a notification, and this loop a read to clear it).
-    let listen = args.drain_ms == 0;
+    let listen = args.drain_ms == 0 && args.clock == ClockMode::Real;
+    let follower = match args.clock {
+        ClockMode::Real => None,
+        ClockMode::Sim => Some(
+            ClockFollower::new(&ipc, clock_phase::bit(clock_phase::INPUT))
+                .context("following the simulated clock")?,
+        ),
+    };
     open_new(&ipc, &filter, &mut subs, &mut known, wanted, listen);
     let actual = recorder
         .current_path()
@@ -182,7 +201,15 @@ fn run(args: Args) -> Result<()> {
                 );
             }
         }
+        let on_clock = match &follower {
+            Some(f) => Some(
+                ws.attach_notification(f.listener())
+                    .map_err(|e| anyhow::anyhow!("cannot wait on the clock: {e:?}"))?,
+            ),
+            None => None,
+        };
         let drain_tick = match args.drain_ms {
+            _ if follower.is_some() => None,
             0 => None,
             ms => Some(ws.attach_interval(Duration::from_millis(ms)).map_err(|e| {
                 anyhow::anyhow!("cannot attach the drain interval to the WaitSet: {e:?}")
@@ -203,7 +230,7 @@ fn run(args: Args) -> Result<()> {
         let end = ipc.run(&ws, |id| {
             for (g, s) in guards.iter().zip(&subs) {
                 if id.has_event_from(g)
-                    && let Err(e) = drain_into(s, &mut recorder)
+                    && let Err(e) = drain_into(s, &mut recorder, None)
                 {
                     failure = Some(e);
                     return CallbackProgression::Stop;
@@ -211,10 +238,27 @@ fn run(args: Args) -> Result<()> {
             }
             if let Some(t) = &drain_tick
                 && id.has_event_from(t)
-                && let Err(e) = drain_all(&subs, &mut recorder)
+                && let Err(e) = drain_all(&subs, &mut recorder, None)
             {
                 failure = Some(e);
                 return CallbackProgression::Stop;
+            }
+            if let (Some(f), Some(g)) = (&follower, &on_clock)
+                && id.has_event_from(g)
+            {
+                match f.poll() {
+                    Ok(Some(c)) => {
+                        if let Err(e) = drain_all(&subs, &mut recorder, Some(c.now_ns)) {
+                            failure = Some(e);
+                            return CallbackProgression::Stop;
+                        }
+                        if let Err(e) = f.ack(&c, 0) {
+                            ipc.fault(&format!("clock answer: {e}"));
+                        }
+                    }
+                    Ok(None) => {}
+                    Err(e) => ipc.fault(&format!("clock receive: {e}")),
+                }
             }
             if id.has_event_from(&flush_tick) {
                 if let Err(e) = recorder.flush() {
@@ -247,6 +291,7 @@ fn run(args: Args) -> Result<()> {
         })?;
         drop(guards);
         drop(drain_tick);
+        drop(on_clock);
         if let Some(e) = failure {
             return Err(e);
         }
@@ -261,7 +306,8 @@ fn run(args: Args) -> Result<()> {
         }
     }
     // What arrived between the last wake-up and the signal.
-    drain_all(&subs, &mut recorder)?;
+    let sim_now = follower.as_ref().map(|_| hexapod_types::time::now_ns());
+    drain_all(&subs, &mut recorder, sim_now)?;
     let stats = recorder.finish()?;
     let files: Vec<String> = stats
         .files
@@ -302,7 +348,10 @@ fn open_new(
     listen: bool,
 ) {
     for (name, kind) in wanted {
-        if known.contains(&name) || !filter.matches(&name) {
+        if known.contains(&name)
+            || !filter.matches(&name)
+            || name.starts_with(services::SIM_ACK_PREFIX)
+        {
             continue;
         }
         // One service that cannot be opened (another type under the same name, no subscriber
@@ -315,16 +364,31 @@ fn open_new(
     }
 }
 
-fn drain_all(subs: &[AnySubscriber], recorder: &mut Recorder) -> Result<()> {
-    subs.iter().try_for_each(|s| drain_into(s, recorder))
+fn drain_all(subs: &[AnySubscriber], recorder: &mut Recorder, sim_now: Option<u64>) -> Result<()> {
+    subs.iter()
+        .try_for_each(|s| drain_into(s, recorder, sim_now))
 }
 
-fn drain_into(s: &AnySubscriber, recorder: &mut Recorder) -> Result<()> {
+/// How far a message's stamp may be from the simulated time it is drained at and still be
+/// taken as simulated time (a set in sim time runs a tick in about a millisecond, so a second
+/// is thousands of ticks; processes off the clock, the launcher, stamp with CLOCK_MONOTONIC,
+/// which is hours or days away).
+const SIM_STAMP_SLACK_NS: u64 = 10_000_000_000;
+
+fn drain_into(s: &AnySubscriber, recorder: &mut Recorder, sim_now: Option<u64>) -> Result<()> {
     let mut err: Option<RecordError> = None;
     let service = s.service().to_string();
     s.drain(|m| {
+        let written = match sim_now {
+            None => recorder.write(&service, &m, monotonic_ns()),
+            Some(now) => {
+                let stamp = m.header().stamp_ns;
+                let on_clock = stamp != 0 && stamp.abs_diff(now) <= SIM_STAMP_SLACK_NS;
+                recorder.write_logged(&service, &m, if on_clock { stamp } else { now })
+            }
+        };
         if err.is_none()
-            && let Err(e) = recorder.write(&service, &m, monotonic_ns())
+            && let Err(e) = written
         {
             err = Some(e);
         }

@@ -55,6 +55,15 @@ enum Command {
         /// Print only the summary, not each segment.
         #[arg(long)]
         quiet: bool,
+        /// real: play on this machine's clock. sim: play on the sim-plant's simulated clock, one
+        /// step at each tick's INPUT phase (hexapod_types::clock).
+        #[arg(
+            long,
+            env = "HEXAPOD_CLOCK",
+            default_value = "real",
+            value_name = "real|sim"
+        )]
+        clock: hexapod_types::clock::ClockMode,
     },
     /// Drive the robot from this terminal (w/a/s/d, q/e, t/g, r/f, 1-6, space; Ctrl-C quits).
     Keyboard {
@@ -123,11 +132,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             file,
             grace_s,
             quiet,
+            clock,
         } => {
             let scenario = hexapod_remote::scenario::Scenario::load(&file)
                 .with_context(|| format!("cannot play {}", file.display()))?;
             let ipc = open(&domain)?;
-            script::run(&ipc, scenario, grace_s, quiet)
+            script::run(&ipc, scenario, grace_s, quiet, clock)
         }
         Command::Keyboard { config } => {
             let config = load_config(config.as_deref())?;

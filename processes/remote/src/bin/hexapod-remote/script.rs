@@ -1,20 +1,29 @@
-//! `script FILE`: plays a scenario in real time through the processes.
+//! `script FILE`: plays a scenario through the processes, in real time or in simulated time.
 //!
 //! The shell around [`ScriptCore`], which holds the playback's rules (the clock from the first
 //! tick, the repeat, the grace period, the stop when interrupted): a 10 ms WaitSet interval
-//! becomes its ticks, CLOCK_MONOTONIC their times, and what it returns is published here.
+//! becomes its ticks, CLOCK_MONOTONIC their times, and what it returns is published here. With
+//! `--clock sim` the ticks are the simulated clock's INPUT phases instead, at their times, each
+//! answered once its events and command are out (hexapod_types::clock).
 
 use std::time::Duration;
 
 use anyhow::Context;
 use hexapod_remote::scenario::Scenario;
 use hexapod_remote::script_core::{ScriptAction, ScriptCore, ScriptEvent, TICK_NS};
+use hexapod_types::clock::{ClockFollower, ClockMode};
 use hexapod_types::ipc::{Ipc, Shutdown};
 use hexapod_types::time::monotonic_ns;
-use hexapod_types::{MotionCommand, SimControl, services};
+use hexapod_types::{MotionCommand, SimControl, clock_phase, services};
 use iceoryx2::prelude::CallbackProgression;
 
-pub fn run(ipc: &Ipc, scenario: Scenario, grace_s: f64, quiet: bool) -> anyhow::Result<()> {
+pub fn run(
+    ipc: &Ipc,
+    scenario: Scenario,
+    grace_s: f64,
+    quiet: bool,
+    clock: ClockMode,
+) -> anyhow::Result<()> {
     let mut commands = ipc
         .publisher::<MotionCommand>(services::MOTION_COMMAND)
         .with_context(|| format!("opening the publisher of {}", services::MOTION_COMMAND))?;
@@ -31,9 +40,6 @@ pub fn run(ipc: &Ipc, scenario: Scenario, grace_s: f64, quiet: bool) -> anyhow::
     );
     let mut core = ScriptCore::new(scenario, grace_s, quiet);
     let waitset = ipc.waitset().context("creating the WaitSet")?;
-    let tick = waitset
-        .attach_interval(Duration::from_nanos(TICK_NS))
-        .map_err(|e| anyhow::anyhow!("cannot attach the player's tick: {e:?}"))?;
     let (mut n_commands, mut n_events) = (0u64, 0u64);
     let mut played_s = None;
     let mut carry_out = |actions: Vec<ScriptAction>| {
@@ -65,19 +71,52 @@ pub fn run(ipc: &Ipc, scenario: Scenario, grace_s: f64, quiet: bool) -> anyhow::
         }
         end
     };
-    let shutdown = ipc.run(&waitset, |id| {
-        if id.has_event_from(&tick)
-            && carry_out(core.on_event(ScriptEvent::Tick {
-                now_ns: monotonic_ns(),
-            }))
-        {
-            return CallbackProgression::Stop;
+    let shutdown = match clock {
+        ClockMode::Real => {
+            let tick = waitset
+                .attach_interval(Duration::from_nanos(TICK_NS))
+                .map_err(|e| anyhow::anyhow!("cannot attach the player's tick: {e:?}"))?;
+            ipc.run(&waitset, |id| {
+                if id.has_event_from(&tick)
+                    && carry_out(core.on_event(ScriptEvent::Tick {
+                        now_ns: monotonic_ns(),
+                    }))
+                {
+                    return CallbackProgression::Stop;
+                }
+                CallbackProgression::Continue
+            })?
         }
-        CallbackProgression::Continue
-    })?;
+        ClockMode::Sim => {
+            let follower = ClockFollower::new(ipc, clock_phase::bit(clock_phase::INPUT))
+                .context("cannot follow the simulated clock")?;
+            let on_clock = waitset
+                .attach_notification(follower.listener())
+                .map_err(|e| anyhow::anyhow!("cannot attach the clock: {e:?}"))?;
+            ipc.run(&waitset, |id| {
+                if !id.has_event_from(&on_clock) {
+                    return CallbackProgression::Continue;
+                }
+                match follower.poll() {
+                    Ok(Some(c)) => {
+                        let end = carry_out(core.on_event(ScriptEvent::Tick { now_ns: c.now_ns }));
+                        if let Err(e) = follower.ack(&c, 0) {
+                            ipc.fault(&format!("clock answer: {e}"));
+                        }
+                        if end {
+                            return CallbackProgression::Stop;
+                        }
+                    }
+                    Ok(None) => {}
+                    Err(e) => ipc.fault(&format!("clock receive: {e}")),
+                }
+                CallbackProgression::Continue
+            })?
+        }
+    };
     if shutdown != Shutdown::Stopped {
         carry_out(core.on_event(ScriptEvent::Shutdown {
-            now_ns: monotonic_ns(),
+            now_ns: hexapod_types::time::now_ns(),
         }));
         return Ok(());
     }

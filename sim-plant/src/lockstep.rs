@@ -1,0 +1,329 @@
+//! The plant's side of simulated time ([`hexapod_types::clock`]): which phase of which tick the
+//! set is in, and when it is complete. No I/O: the binary publishes [`Lockstep::clock`], hands
+//! in the followers' answers and the ik's joint targets, and does each stage's work when
+//! [`Lockstep::advance`] enters it.
+//!
+//! Rules:
+//! - before the first tick the set is in [`Stage::Hello`] until every follower named at start
+//!   has said which phases it answers;
+//! - [`Stage::Input`] of tick `k` is complete when every follower of
+//!   [`clock_phase::INPUT`] has answered tick `k`'s INPUT;
+//! - [`Stage::Control`] is complete when every follower of [`clock_phase::CONTROL`] has answered,
+//!   and, when the gait's answer names foot targets (`seq` not 0), the ik's joint targets of that
+//!   sequence number have come (they may come before the gait's answer: the ik is quick);
+//! - a phase nobody follows is complete at once; answers to another tick or phase, and from
+//!   processes not named, change nothing.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use hexapod_types::time::SIM_EPOCH_NS;
+use hexapod_types::{ClockAck, SimClock, clock_phase};
+
+/// Where the set is in its tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Waiting for every follower to say hello.
+    Hello,
+    /// The tick's inputs (remote, imu, recorder).
+    Input,
+    /// The control tick (gait, then ik).
+    Control,
+}
+
+/// Why simulated time cannot run as asked.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LockstepError {
+    /// The control rate is not a number of Hz the gait runs at.
+    #[error("a control rate of {0} Hz is not between 20 and 1000")]
+    Rate(f64),
+    /// A follower's name is empty or given twice.
+    #[error("follower `{0}` is empty or named twice")]
+    Follower(String),
+}
+
+/// The lockstep state.
+#[derive(Debug, Clone)]
+pub struct Lockstep {
+    /// Each follower's phases, once it said hello.
+    followers: BTreeMap<String, Option<u8>>,
+    period_ns: u64,
+    period_s: f64,
+    tick: u64,
+    stage: Stage,
+    answered: BTreeSet<String>,
+    feet_seq: Option<u64>,
+    joints_seq: u64,
+}
+
+impl Lockstep {
+    /// Lockstep for a gait at `rate_hz`, with `followers` (their iceoryx2 node names: `remote`,
+    /// `imu`, `gait`, `recorder`).
+    pub fn new(
+        followers: impl IntoIterator<Item = String>,
+        rate_hz: f64,
+    ) -> Result<Self, LockstepError> {
+        if !(rate_hz.is_finite() && (20.0..=1000.0).contains(&rate_hz)) {
+            return Err(LockstepError::Rate(rate_hz));
+        }
+        let mut map = BTreeMap::new();
+        for f in followers {
+            if f.is_empty() || map.contains_key(&f) {
+                return Err(LockstepError::Follower(f));
+            }
+            map.insert(f, None);
+        }
+        Ok(Self {
+            followers: map,
+            // the gait's own period: whole nanoseconds of 1/rate, as its core counts
+            period_ns: (1e9 / rate_hz).round() as u64,
+            // the harness steps its plant by exactly this
+            period_s: 1.0 / rate_hz,
+            tick: 0,
+            stage: Stage::Hello,
+            answered: BTreeSet::new(),
+            feet_seq: None,
+            joints_seq: 0,
+        })
+    }
+
+    /// The stage the set is in.
+    pub fn stage(&self) -> Stage {
+        self.stage
+    }
+
+    /// The tick's number.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// The tick's simulated time.
+    pub fn now_ns(&self) -> u64 {
+        SIM_EPOCH_NS + self.tick * self.period_ns
+    }
+
+    /// The control period the world is stepped by, seconds.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// The clock message of the present stage (to publish on entering it, and again to a
+    /// follower that may have missed it).
+    pub fn clock(&self) -> SimClock {
+        SimClock {
+            now_ns: self.now_ns(),
+            tick: self.tick,
+            period_ns: self.period_ns,
+            phase: match self.stage {
+                Stage::Hello => clock_phase::HELLO,
+                Stage::Input => clock_phase::INPUT,
+                Stage::Control => clock_phase::CONTROL,
+            },
+            ..SimClock::default()
+        }
+    }
+
+    /// An answer from follower `from`.
+    pub fn on_ack(&mut self, from: &str, ack: &ClockAck) {
+        let Some(phases) = self.followers.get_mut(from) else {
+            return;
+        };
+        if ack.phase == clock_phase::HELLO {
+            *phases = Some(ack.phases);
+            return;
+        }
+        let current = self.clock();
+        if ack.tick != current.tick || ack.phase != current.phase || self.stage == Stage::Hello {
+            return;
+        }
+        self.answered.insert(from.to_string());
+        if ack.phase == clock_phase::CONTROL {
+            self.feet_seq = Some(self.feet_seq.unwrap_or(0).max(ack.seq));
+        }
+    }
+
+    /// Joint targets from the ik with sequence number `seq`.
+    pub fn on_joints(&mut self, seq: u64) {
+        self.joints_seq = seq;
+    }
+
+    /// The followers the present stage still waits for (`ik` for joint targets not come).
+    pub fn waiting(&self) -> Vec<String> {
+        let mut w: Vec<String> = match self.stage {
+            Stage::Hello => self
+                .followers
+                .iter()
+                .filter(|(_, p)| p.is_none())
+                .map(|(n, _)| n.clone())
+                .collect(),
+            _ => {
+                let phase = self.clock().phase;
+                self.followers
+                    .iter()
+                    .filter(|(n, p)| {
+                        p.is_some_and(|p| p & clock_phase::bit(phase) != 0)
+                            && !self.answered.contains(*n)
+                    })
+                    .map(|(n, _)| n.clone())
+                    .collect()
+            }
+        };
+        if self.stage == Stage::Control
+            && let Some(seq) = self.feet_seq
+            && seq != 0
+            && self.joints_seq != seq
+        {
+            w.push("ik".to_string());
+        }
+        w
+    }
+
+    /// Whether the present stage is complete.
+    pub fn complete(&self) -> bool {
+        self.waiting().is_empty()
+    }
+
+    /// Enters the next stage (Hello -> Input of tick 0 -> Control -> Input of the next tick)
+    /// and returns it. Called only when [`Lockstep::complete`].
+    pub fn advance(&mut self) -> Stage {
+        self.answered.clear();
+        self.stage = match self.stage {
+            Stage::Hello => Stage::Input,
+            Stage::Input => {
+                self.feet_seq = None;
+                Stage::Control
+            }
+            Stage::Control => {
+                self.tick += 1;
+                Stage::Input
+            }
+        };
+        self.stage
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ack(tick: u64, phase: u8, seq: u64) -> ClockAck {
+        ClockAck {
+            tick,
+            phase,
+            seq,
+            ..ClockAck::default()
+        }
+    }
+
+    fn hello(phases: u8) -> ClockAck {
+        ClockAck {
+            phase: clock_phase::HELLO,
+            phases,
+            ..ClockAck::default()
+        }
+    }
+
+    const IN: u8 = clock_phase::bit(clock_phase::INPUT);
+    const CTL: u8 = clock_phase::bit(clock_phase::CONTROL);
+
+    fn set() -> Lockstep {
+        let mut l =
+            Lockstep::new(["remote", "imu", "gait"].map(String::from), 50.0).expect("lockstep");
+        assert_eq!(l.stage(), Stage::Hello);
+        l.on_ack("remote", &hello(IN));
+        l.on_ack("imu", &hello(IN));
+        assert_eq!(l.waiting(), vec!["gait".to_string()]);
+        l.on_ack("gait", &hello(CTL));
+        assert!(l.complete());
+        assert_eq!(l.advance(), Stage::Input);
+        l
+    }
+
+    #[test]
+    fn bad_rates_and_followers_are_refused() {
+        for r in [0.0, 19.9, 1000.1, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                Lockstep::new(Vec::<String>::new(), r),
+                Err(LockstepError::Rate(_))
+            ));
+        }
+        assert!(Lockstep::new(Vec::<String>::new(), 20.0).is_ok());
+        assert!(Lockstep::new(Vec::<String>::new(), 1000.0).is_ok());
+        for names in [vec!["a", "a"], vec![""]] {
+            assert!(matches!(
+                Lockstep::new(names.into_iter().map(String::from), 50.0),
+                Err(LockstepError::Follower(_))
+            ));
+        }
+    }
+
+    #[test]
+    fn a_tick_waits_for_every_input_then_the_gait_then_its_joints() {
+        let mut l = set();
+        assert_eq!((l.tick(), l.clock().phase), (0, clock_phase::INPUT));
+        assert_eq!(l.now_ns(), SIM_EPOCH_NS);
+        l.on_ack("remote", &ack(0, clock_phase::INPUT, 0));
+        assert!(!l.complete(), "the imu has not answered");
+        // answers to another phase, another tick or from a stranger do not count
+        l.on_ack("imu", &ack(0, clock_phase::CONTROL, 0));
+        l.on_ack("imu", &ack(1, clock_phase::INPUT, 0));
+        l.on_ack("stranger", &ack(0, clock_phase::INPUT, 0));
+        assert_eq!(l.waiting(), vec!["imu".to_string()]);
+        l.on_ack("imu", &ack(0, clock_phase::INPUT, 0));
+        assert!(l.complete());
+        assert_eq!(l.advance(), Stage::Control);
+        assert_eq!(l.waiting(), vec!["gait".to_string()]);
+        // the ik's answer may come first
+        l.on_joints(7);
+        l.on_ack("gait", &ack(0, clock_phase::CONTROL, 8));
+        assert_eq!(
+            l.waiting(),
+            vec!["ik".to_string()],
+            "joints 7 are not the targets 8"
+        );
+        l.on_joints(8);
+        assert!(l.complete());
+        assert_eq!(l.advance(), Stage::Input);
+        assert_eq!(l.tick(), 1);
+        assert_eq!(l.now_ns(), SIM_EPOCH_NS + 20_000_000);
+        assert!(!l.complete(), "a new tick needs new answers");
+    }
+
+    #[test]
+    fn a_gait_that_published_nothing_is_not_waited_for_by_the_ik() {
+        let mut l = set();
+        l.on_ack("remote", &ack(0, clock_phase::INPUT, 0));
+        l.on_ack("imu", &ack(0, clock_phase::INPUT, 0));
+        l.advance();
+        l.on_ack("gait", &ack(0, clock_phase::CONTROL, 0));
+        assert!(l.complete());
+    }
+
+    #[test]
+    fn a_phase_nobody_follows_is_complete_at_once() {
+        let mut l = Lockstep::new(["gait".to_string()], 100.0).expect("lockstep");
+        l.on_ack("gait", &hello(CTL));
+        l.advance();
+        assert!(l.complete(), "nobody answers INPUT");
+        l.advance();
+        assert!(!l.complete());
+        assert_eq!(l.clock().period_ns, 10_000_000);
+    }
+
+    #[test]
+    fn the_clock_counts_whole_periods_at_every_rate() {
+        for rate in [20.0, 50.0, 100.0, 200.0, 500.0, 1000.0] {
+            let mut l = Lockstep::new(Vec::<String>::new(), rate).expect("lockstep");
+            for _ in 0..(2 * 1000 + 1) {
+                l.advance();
+            }
+            // Hello -> Input 0, then 1000 ticks of two stages
+            assert_eq!(l.tick(), 1000, "{rate} Hz");
+            assert_eq!(
+                l.now_ns() - SIM_EPOCH_NS,
+                1000 * (1e9 / rate).round() as u64,
+                "{rate} Hz"
+            );
+            assert_eq!(l.period_s(), 1.0 / rate);
+        }
+    }
+}
