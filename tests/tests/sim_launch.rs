@@ -57,10 +57,11 @@ fn sim_set_ends_by_itself_and_records_every_service() {
         "{:?}",
         r.recording.stopped_early
     );
-    // Every fixed service but the raw Commander frames (a script sends none); the smoke
-    // scenario tilts the floor, so the sim control service is used too.
+    // Every fixed service but the raw Commander frames (a script sends none) and the simulated
+    // clock (a set in real time has none); the smoke scenario tilts the floor, so the sim
+    // control service is used too.
     for (service, _) in services::ALL {
-        if service == services::REMOTE_FRAME {
+        if service == services::REMOTE_FRAME || service == services::SIM_CLOCK {
             continue;
         }
         let n = r.recording.topics.get(service).map_or(0, |t| t.count);
