@@ -34,7 +34,7 @@ fn a_follower_answers_hello_takes_each_phase_once_and_stamps_with_the_clock() {
     let acks = plant
         .subscriber::<ClockAck>(&format!("{}gait", services::SIM_ACK_PREFIX))
         .expect("acks");
-    let mut answers = || {
+    let answers = || {
         let mut v = Vec::new();
         acks.drain(|a| v.push((a.tick, a.phase, a.phases, a.seq)))
             .expect("receive");
