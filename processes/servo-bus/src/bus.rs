@@ -75,6 +75,9 @@ pub struct BusCounters {
     pub bytes_out: u64,
     /// Bytes read.
     pub bytes_in: u64,
+    /// Reads of the port that returned bytes (one per fragment of an answer that came in
+    /// pieces; see `Bus::answer`).
+    pub reads: u64,
 }
 
 /// Why one request failed.
@@ -276,7 +279,11 @@ impl<P: BytePort> Bus<P> {
             match self.port.read_some(&mut self.rx, left) {
                 Ok(n) => {
                     self.counters.bytes_in += n as u64;
+                    if n > 0 {
+                        self.counters.reads += 1;
+                    }
                     self.decoder.push(&self.rx[..n]);
+                    self.wait_for_the_rest(params, deadline);
                 }
                 Err(e) => {
                     self.counters.io_errors += 1;
@@ -284,6 +291,25 @@ impl<P: BytePort> Bus<P> {
                 }
             }
         }
+    }
+
+    /// After a fragment of an answer of `params` parameters: sleeps the wire time of the bytes
+    /// still missing (at most to `deadline`), so the rest is read in one go. A UART hands over
+    /// a long answer in pieces as it arrives (the relay's SYNC_READ answers for nine servos at
+    /// once, milliseconds at 115200 baud), and waking on each piece costs a poll, a read and
+    /// two context switches apiece; the bytes' own time on the wire is known. Bytes of something else in the buffer
+    /// (an echo, noise) only make the sleep shorter, never the answer later.
+    fn wait_for_the_rest(&self, params: Option<usize>, deadline: Instant) {
+        let (Some(n), have) = (params, self.decoder.buffered()) else {
+            return;
+        };
+        let want = dxl::OVERHEAD + n;
+        if have == 0 || have >= want {
+            return;
+        }
+        let rest = Duration::from_secs_f64(dxl::wire_time_us(want - have, self.baud) * 1e-6);
+        let left = deadline.saturating_duration_since(Instant::now());
+        std::thread::sleep(rest.min(left));
     }
 
     /// PING `id`; returns its error bits. Refused through the relay, which drops PING.
@@ -430,5 +456,79 @@ impl<P: BytePort> Bus<P> {
             self.ping(id)?;
         }
         Ok(self.read(id, dxl::reg::MODEL_NUMBER, 2)?.u16_at(0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A port whose answer arrives as a real line delivers it: a byte every `byte` after the
+    /// request, each read returning what has arrived (waiting for the next byte when none has,
+    /// as a poll does).
+    struct Dribble {
+        answer: Vec<u8>,
+        sent: Option<Instant>,
+        byte: Duration,
+        given: usize,
+    }
+
+    impl BytePort for Dribble {
+        fn write_all(&mut self, _: &[u8]) -> io::Result<()> {
+            self.sent = Some(Instant::now());
+            self.given = 0;
+            Ok(())
+        }
+
+        fn read_some(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+            let Some(sent) = self.sent else {
+                std::thread::sleep(timeout);
+                return Ok(0);
+            };
+            let arrived =
+                |now: Instant| ((now - sent).as_secs_f64() / self.byte.as_secs_f64()) as usize;
+            let until = Instant::now() + timeout;
+            while arrived(Instant::now()).min(self.answer.len()) <= self.given {
+                if Instant::now() >= until || self.given == self.answer.len() {
+                    return Ok(0);
+                }
+                std::thread::sleep(self.byte / 4);
+            }
+            let upto = arrived(Instant::now())
+                .min(self.answer.len())
+                .min(self.given + buf.len());
+            let n = upto - self.given;
+            buf[..n].copy_from_slice(&self.answer[self.given..upto]);
+            self.given = upto;
+            Ok(n)
+        }
+
+        fn discard_input(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn an_answer_that_arrives_byte_by_byte_is_read_in_a_few_reads_at_every_baud_rate() {
+        let params: Vec<u8> = (0..16).collect();
+        let mut answer = Vec::new();
+        dxl::status(1, 0, &params, &mut answer).expect("status");
+        for baud in [57_600, 115_200, 1_000_000] {
+            let byte = Duration::from_secs_f64(dxl::wire_time_us(1, baud) * 1e-6);
+            let port = Dribble {
+                answer: answer.clone(),
+                sent: None,
+                byte,
+                given: 0,
+            };
+            let mut bus = Bus::new(port, Transport::Direct, baud)
+                .with_reply_timeout(Duration::from_millis(200));
+            let reply = bus.read(1, 0x24, 16).expect("an answer");
+            assert_eq!(reply.data(), &params[..], "{baud} baud");
+            let reads = bus.counters().reads;
+            // 22 bytes: one read per byte without the wait; the first byte, then the rest
+            // (a third when a loaded machine woke the sleep early)
+            assert!(reads <= 3, "{reads} reads for one answer at {baud} baud");
+        }
     }
 }
