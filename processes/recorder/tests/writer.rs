@@ -36,7 +36,8 @@ fn every_message_type_of_the_contract_round_trips() {
     for (i, kind) in Kind::ALL.iter().enumerate() {
         let info = kind.info();
         let topic = if info.per_process() {
-            services::diag("tester")
+            // a service of process `tester` under the type's prefix (diagnostics, clock answers)
+            format!("{}tester", info.service)
         } else {
             info.service.to_string()
         };
