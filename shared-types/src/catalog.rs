@@ -222,10 +222,16 @@ mod tests {
             .map(|m| (m.service, m.name))
             .collect();
         assert_eq!(fixed, services::ALL);
+        let per_process: Vec<&str> = MESSAGES
+            .iter()
+            .filter(|m| m.per_process())
+            .map(|m| m.name)
+            .collect();
         assert_eq!(
-            FIXED_SERVICES,
-            MESSAGES.len() - 1,
-            "only Diagnostics is per process"
+            per_process,
+            ["ClockAck", "Diagnostics"],
+            "the per-process types: the clock's answers and the diagnostics"
         );
+        assert_eq!(FIXED_SERVICES, MESSAGES.len() - per_process.len());
     }
 }

@@ -896,6 +896,9 @@ pub mod clock_phase {
     pub const INPUT: u8 = 1;
     /// The control tick: the gait ticks at the tick's time (and the ik answers its targets).
     pub const CONTROL: u8 = 2;
+    /// The bus cycle (a set with the servo-bus on the plant's wire face): the servo-bus writes
+    /// the tick's joint targets to the servos and reads their states back.
+    pub const BUS: u8 = 3;
 
     /// The bit of `phase` in [`super::ClockAck::phases`].
     pub const fn bit(phase: u8) -> u8 {

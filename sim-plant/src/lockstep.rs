@@ -11,8 +11,10 @@
 //! - [`Stage::Control`] is complete when every follower of [`clock_phase::CONTROL`] has answered,
 //!   and, when the gait's answer names foot targets (`seq` not 0), the ik's joint targets of that
 //!   sequence number have come (they may come before the gait's answer: the ik is quick);
-//! - a phase nobody follows is complete at once; answers to another tick or phase, and from
-//!   processes not named, change nothing.
+//! - [`Stage::Bus`] (the servo-bus on the wire face) is complete when every follower of
+//!   [`clock_phase::BUS`] has answered: the joint targets are on the wire and the states read;
+//! - a phase nobody follows is complete at once (on the services face nobody follows BUS);
+//!   answers to another tick or phase, and from processes not named, change nothing.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -28,6 +30,8 @@ pub enum Stage {
     Input,
     /// The control tick (gait, then ik).
     Control,
+    /// The bus cycle (servo-bus).
+    Bus,
 }
 
 /// Why simulated time cannot run as asked.
@@ -117,6 +121,7 @@ impl Lockstep {
                 Stage::Hello => clock_phase::HELLO,
                 Stage::Input => clock_phase::INPUT,
                 Stage::Control => clock_phase::CONTROL,
+                Stage::Bus => clock_phase::BUS,
             },
             ..SimClock::default()
         }
@@ -182,8 +187,8 @@ impl Lockstep {
         self.waiting().is_empty()
     }
 
-    /// Enters the next stage (Hello -> Input of tick 0 -> Control -> Input of the next tick)
-    /// and returns it. Called only when [`Lockstep::complete`].
+    /// Enters the next stage (Hello -> Input of tick 0 -> Control -> Bus -> Input of the next
+    /// tick) and returns it. Called only when [`Lockstep::complete`].
     pub fn advance(&mut self) -> Stage {
         self.answered.clear();
         self.stage = match self.stage {
@@ -192,7 +197,8 @@ impl Lockstep {
                 self.feet_seq = None;
                 Stage::Control
             }
-            Stage::Control => {
+            Stage::Control => Stage::Bus,
+            Stage::Bus => {
                 self.tick += 1;
                 Stage::Input
             }
@@ -282,6 +288,8 @@ mod tests {
         );
         l.on_joints(8);
         assert!(l.complete());
+        assert_eq!(l.advance(), Stage::Bus);
+        assert!(l.complete(), "nobody follows the bus on the services face");
         assert_eq!(l.advance(), Stage::Input);
         assert_eq!(l.tick(), 1);
         assert_eq!(l.now_ns(), SIM_EPOCH_NS + 20_000_000);
@@ -299,6 +307,28 @@ mod tests {
     }
 
     #[test]
+    fn with_a_servo_bus_the_tick_waits_for_its_bus_cycle() {
+        let mut l = Lockstep::new(["gait", "servo-bus"].map(String::from), 50.0).expect("ls");
+        l.on_ack("gait", &hello(CTL));
+        l.on_ack("servo-bus", &hello(clock_phase::bit(clock_phase::BUS)));
+        l.advance();
+        assert!(l.complete(), "nobody answers INPUT");
+        l.advance();
+        l.on_ack("gait", &ack(0, clock_phase::CONTROL, 1));
+        l.on_joints(1);
+        assert!(l.complete());
+        assert_eq!(l.advance(), Stage::Bus);
+        assert_eq!(l.clock().phase, clock_phase::BUS);
+        assert_eq!(l.waiting(), vec!["servo-bus".to_string()]);
+        l.on_ack("servo-bus", &ack(0, clock_phase::CONTROL, 1));
+        assert!(!l.complete(), "an answer to another phase");
+        l.on_ack("servo-bus", &ack(0, clock_phase::BUS, 1));
+        assert!(l.complete());
+        assert_eq!(l.advance(), Stage::Input);
+        assert_eq!(l.tick(), 1);
+    }
+
+    #[test]
     fn a_phase_nobody_follows_is_complete_at_once() {
         let mut l = Lockstep::new(["gait".to_string()], 100.0).expect("lockstep");
         l.on_ack("gait", &hello(CTL));
@@ -313,10 +343,10 @@ mod tests {
     fn the_clock_counts_whole_periods_at_every_rate() {
         for rate in [20.0, 50.0, 100.0, 200.0, 500.0, 1000.0] {
             let mut l = Lockstep::new(Vec::<String>::new(), rate).expect("lockstep");
-            for _ in 0..(2 * 1000 + 1) {
+            for _ in 0..(3 * 1000 + 1) {
                 l.advance();
             }
-            // Hello -> Input 0, then 1000 ticks of two stages
+            // Hello -> Input 0, then 1000 ticks of three stages
             assert_eq!(l.tick(), 1000, "{rate} Hz");
             assert_eq!(
                 l.now_ns() - SIM_EPOCH_NS,

@@ -117,6 +117,13 @@ struct Common {
 struct ServicesArgs {
     #[command(flatten)]
     common: Common,
+    #[command(flatten)]
+    clock: ClockArgs,
+}
+
+/// Simulated time (both faces).
+#[derive(Debug, Clone, Args)]
+struct ClockArgs {
     /// real: the plant keeps pace with the wall clock. sim: it owns the set's simulated clock
     /// (`hexapod/sim/clock`) and steps the world one control period at a time, once every
     /// follower has answered, as fast as they allow (hexapod_types::clock). The snapshot is
@@ -129,7 +136,7 @@ struct ServicesArgs {
     )]
     clock: ClockMode,
     /// In sim time, the processes (iceoryx2 node names) to wait for at every tick, comma
-    /// separated: those the set runs with `--clock sim`.
+    /// separated: those the set runs with `--clock sim` (on the wire face add `servo-bus`).
     #[arg(
         long,
         value_delimiter = ',',
@@ -152,6 +159,8 @@ struct WireArgs {
     /// Answer as the ArbotiX-M relay (ID 253, SYNC_READ 0x84) in front of the servos.
     #[arg(long)]
     arbotix: bool,
+    #[command(flatten)]
+    clock: ClockArgs,
 }
 
 fn main() -> ExitCode {
@@ -362,7 +371,7 @@ impl Out {
 }
 
 fn services_face(args: &ServicesArgs) -> Result<()> {
-    if args.clock == ClockMode::Sim {
+    if args.clock.clock == ClockMode::Sim {
         return lockstep_face(args);
     }
     let c = &args.common;
@@ -429,20 +438,63 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
     Ok(())
 }
 
-/// The services face in simulated time: the set in lockstep with this plant's clock (the
-/// stages' rules are `hexapod_sim_plant::lockstep`'s; the order of each tick is
-/// `hexapod_types::clock`'s).
+/// The services face in simulated time: the plant's own core, the joint targets from the ik.
 fn lockstep_face(args: &ServicesArgs) -> Result<()> {
     let c = Common {
         snapshot: None,
         ..args.common.clone()
     };
-    let mut lockstep = Lockstep::new(args.followers.iter().cloned(), args.control_rate)
+    let k = &args.clock;
+    let lockstep = Lockstep::new(k.followers.iter().cloned(), k.control_rate)
         .context("--followers / --control-rate")?;
     let (plant, _) = build_plant(&c)?;
     let domain = resolve_domain(c.domain.as_deref());
     let ipc = Ipc::open("sim-plant", &domain)
         .with_context(|| format!("joining the domain `{domain}`"))?;
+    eprintln!(
+        "[sim-plant] services in sim time, domain `{domain}`, robot `{}`, control at {} Hz, \
+         followers {}",
+        plant.description().name,
+        k.control_rate,
+        k.followers.join(",")
+    );
+    let core = std::cell::RefCell::new(SimCore::new(plant, Face::Services, lockstep.now_ns()));
+    let out = Out::open(&ipc, Face::Services)?;
+    run_lockstep(&ipc, lockstep, &k.followers, &core, out, true, || false)
+}
+
+/// How the lockstep loop reaches the core: the services face owns it, the wire face shares it
+/// with its serial thread.
+trait CoreAccess {
+    fn with<R>(&self, f: impl FnOnce(&mut SimCore) -> R) -> R;
+}
+
+impl CoreAccess for std::cell::RefCell<SimCore> {
+    fn with<R>(&self, f: impl FnOnce(&mut SimCore) -> R) -> R {
+        f(&mut self.borrow_mut())
+    }
+}
+
+impl CoreAccess for Mutex<Shared> {
+    fn with<R>(&self, f: impl FnOnce(&mut SimCore) -> R) -> R {
+        f(&mut lock(self).core)
+    }
+}
+
+/// The lockstep loop of both faces (the stages' rules are `hexapod_sim_plant::lockstep`'s, the
+/// order of each tick `hexapod_types::clock`'s). `apply_joints`: the services face applies the
+/// ik's joint targets itself; on the wire the servo-bus writes them (its BUS phase), and the
+/// ik's targets only say which sequence number the bus carries. `done`: the wire face's serial
+/// thread ended.
+fn run_lockstep(
+    ipc: &Ipc,
+    mut lockstep: Lockstep,
+    followers: &[String],
+    core: &impl CoreAccess,
+    mut out: Out,
+    apply_joints: bool,
+    done: impl Fn() -> bool,
+) -> Result<()> {
     let joints = ipc
         .subscriber::<JointTargets>(services::IK_JOINTS)
         .with_context(|| format!("subscribing to `{}`", services::IK_JOINTS))?;
@@ -450,7 +502,7 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
         .polled_subscriber::<SimControl>(services::SIM_CONTROL)
         .with_context(|| format!("subscribing to `{}`", services::SIM_CONTROL))?;
     let mut acks = Vec::new();
-    for f in &args.followers {
+    for f in followers {
         let service = format!("{}{f}", services::SIM_ACK_PREFIX);
         let sub = ipc
             .subscriber::<ClockAck>(&service)
@@ -460,7 +512,6 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
     let mut clock = ipc
         .publisher::<SimClock>(services::SIM_CLOCK)
         .with_context(|| format!("publishing `{}`", services::SIM_CLOCK))?;
-    let mut out = Out::open(&ipc, Face::Services)?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_joints = waitset
         .attach_notification(joints.listener())
@@ -478,14 +529,7 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
     let repeat = waitset
         .attach_interval(Duration::from_millis(200))
         .context("attaching the repeat interval")?;
-    eprintln!(
-        "[sim-plant] services in sim time, domain `{domain}`, robot `{}`, control at {} Hz,          followers {}",
-        plant.description().name,
-        args.control_rate,
-        args.followers.join(",")
-    );
     hexapod_types::time::set_sim_now(lockstep.now_ns());
-    let mut core = SimCore::new(plant, Face::Services, lockstep.now_ns());
     let mut latest_joints: Option<JointTargets> = None;
     let mut first_tick: Option<std::time::Instant> = None;
     let mut stalled_since: Option<std::time::Instant> = None;
@@ -495,7 +539,7 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
             ipc.fault(&format!("publish the clock: {e}"));
         }
     };
-    send_clock(&ipc, &lockstep);
+    send_clock(ipc, &lockstep);
     let shutdown = ipc
         .run(&waitset, |id| {
             for ((name, sub), guard) in acks.iter().zip(&on_acks) {
@@ -505,14 +549,13 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
                     ipc.fault(&format!("receive the answers of {name}: {e}"));
                 }
             }
-            if id.has_event_from(&on_joints) {
-                match joints.drain(|j| {
+            if id.has_event_from(&on_joints)
+                && let Err(e) = joints.drain(|j| {
                     lockstep.on_joints(j.header.seq);
                     latest_joints = Some(j);
-                }) {
-                    Ok(_) => {}
-                    Err(e) => ipc.fault(&format!("receive joints: {e}")),
-                }
+                })
+            {
+                ipc.fault(&format!("receive joints: {e}"));
             }
             let mut moved = false;
             while lockstep.complete() {
@@ -522,9 +565,9 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
                     // the readings of standing up, for the imu's first INPUT
                     Stage::Hello => {
                         first_tick = Some(std::time::Instant::now());
-                        let o = core.handle(&Event::Tick, now);
+                        let o = core.with(|c| c.handle(&Event::Tick, now));
                         out.publish(
-                            &ipc,
+                            ipc,
                             Output {
                                 servo_states: None,
                                 ..o
@@ -538,11 +581,12 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
                             ipc.fault(&format!("receive control: {e}"));
                         }
                         for e in &events {
-                            out.publish(&ipc, core.handle(e, now));
+                            let o = core.with(|c| c.handle(e, now));
+                            out.publish(ipc, o);
                         }
-                        let o = core.handle(&Event::Tick, now);
+                        let o = core.with(|c| c.handle(&Event::Tick, now));
                         out.publish(
-                            &ipc,
+                            ipc,
                             Output {
                                 truth: None,
                                 imu_raw: Vec::new(),
@@ -550,17 +594,26 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
                             },
                         );
                     }
-                    // the joints of this tick, one period of the world, its truth and readings
+                    // the services face applies the tick's joints; on the wire the bus is next
                     Stage::Control => {
-                        if let Some(j) = latest_joints.take() {
-                            out.publish(&ipc, core.handle(&Event::Joints(j), now));
+                        if let Some(j) = latest_joints.take()
+                            && apply_joints
+                        {
+                            let o = core.with(|c| c.handle(&Event::Joints(j), now));
+                            out.publish(ipc, o);
                         }
+                    }
+                    // one period of the world, its truth and readings
+                    Stage::Bus => {
                         let next = now + lockstep.clock().period_ns;
                         hexapod_types::time::set_sim_now(next);
-                        core.step_exact(lockstep.period_s(), next);
-                        let o = core.handle(&Event::Tick, next);
+                        let period_s = lockstep.period_s();
+                        let o = core.with(|c| {
+                            c.step_exact(period_s, next);
+                            c.handle(&Event::Tick, next)
+                        });
                         out.publish(
-                            &ipc,
+                            ipc,
                             Output {
                                 servo_states: None,
                                 ..o
@@ -569,7 +622,10 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
                     }
                 }
                 lockstep.advance();
-                send_clock(&ipc, &lockstep);
+                send_clock(ipc, &lockstep);
+            }
+            if done() {
+                return CallbackProgression::Stop;
             }
             if moved {
                 stalled_since = None;
@@ -584,7 +640,7 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
                         lockstep.tick()
                     ));
                 }
-                send_clock(&ipc, &lockstep);
+                send_clock(ipc, &lockstep);
             }
             CallbackProgression::Continue
         })
@@ -640,6 +696,7 @@ fn serve_serial(
     mut master: serialport::TTYPort,
     shared: Arc<Mutex<Shared>>,
     stop: Arc<AtomicBool>,
+    sim: bool,
 ) -> Result<()> {
     let mut buf = [0u8; 512];
     let start = std::time::Instant::now();
@@ -659,7 +716,10 @@ fn serve_serial(
         let replies = {
             let mut s = lock(&shared);
             let Shared { core, wire } = &mut *s;
-            core.advance(monotonic_ns());
+            // in simulated time the world moves only at the lockstep's steps
+            if !sim {
+                core.advance(monotonic_ns());
+            }
             wire.receive(core.plant_mut(), &buf[..n], start.elapsed().as_secs_f64())
         };
         for r in replies {
@@ -675,12 +735,23 @@ fn serve_serial(
 }
 
 fn wire_face(args: &WireArgs) -> Result<()> {
-    if std::env::var(hexapod_types::clock::CLOCK_ENV).is_ok_and(|v| v == "sim") {
-        bail!(
-            "HEXAPOD_CLOCK=sim: simulated time runs with the services face (launch/sim.toml);              the wire face answers the servo-bus in real time"
-        );
+    let sim = args.clock.clock == ClockMode::Sim;
+    let lockstep = if sim {
+        Some(
+            Lockstep::new(
+                args.clock.followers.iter().cloned(),
+                args.clock.control_rate,
+            )
+            .context("--followers / --control-rate")?,
+        )
+    } else {
+        None
+    };
+    let mut common = args.common.clone();
+    if sim {
+        common.snapshot = None;
     }
-    let c = &args.common;
+    let c = &common;
     let (mut plant, start) = build_plant(c)?;
     // on the wire the master (the servo-bus) gives a servo its torque back after a shutdown
     plant.set_torque_recovery(TorqueRecovery::Master);
@@ -705,15 +776,11 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         .subscriber::<SimControl>(services::SIM_CONTROL)
         .with_context(|| format!("subscribing to `{}`", services::SIM_CONTROL))?;
     let mut out = Out::open(&ipc, Face::Wire)?;
-    let waitset = ipc.waitset().context("creating the WaitSet")?;
-    let on_control = waitset
-        .attach_notification(control.listener())
-        .context("attaching the sim control listener")?;
-    let tick = waitset
-        .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
-        .context("attaching the step interval")?;
     let ids = plant.description().servo_ids();
-    let mut core = SimCore::new(plant, Face::Wire, monotonic_ns());
+    let t0 = lockstep
+        .as_ref()
+        .map_or_else(monotonic_ns, Lockstep::now_ns);
+    let mut core = SimCore::new(plant, Face::Wire, t0);
     out.keeper = started(&ipc, &start, c, &mut core)?;
     let shared = Arc::new(Mutex::new(Shared { core, wire }));
     let stop = Arc::new(AtomicBool::new(false));
@@ -721,7 +788,7 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         let (shared, stop) = (Arc::clone(&shared), Arc::clone(&stop));
         std::thread::Builder::new()
             .name("wire".into())
-            .spawn(move || serve_serial(master, shared, stop))
+            .spawn(move || serve_serial(master, shared, stop, sim))
             .context("starting the serial thread")?
     };
     println!("{}", args.pty.display());
@@ -738,6 +805,38 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         start.word()
     );
     let _ = std::io::stdout().flush();
+    if let Some(lockstep) = lockstep {
+        drop(control);
+        eprintln!(
+            "[sim-plant] wire in sim time, control at {} Hz, followers {}",
+            args.clock.control_rate,
+            args.clock.followers.join(",")
+        );
+        let result = run_lockstep(
+            &ipc,
+            lockstep,
+            &args.clock.followers,
+            &*shared,
+            out,
+            false,
+            || serial.is_finished(),
+        );
+        stop.store(true, Ordering::Relaxed);
+        let serial_result = serial
+            .join()
+            .map_err(|_| anyhow::anyhow!("the serial thread panicked"));
+        let _ = std::fs::remove_file(&args.pty);
+        drop(slave);
+        result?;
+        return serial_result?;
+    }
+    let waitset = ipc.waitset().context("creating the WaitSet")?;
+    let on_control = waitset
+        .attach_notification(control.listener())
+        .context("attaching the sim control listener")?;
+    let tick = waitset
+        .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
+        .context("attaching the step interval")?;
     let result = ipc.run(&waitset, |id| {
         if id.has_event_from(&on_control) {
             let mut events = Vec::new();

@@ -12,9 +12,9 @@ use std::time::Duration;
 
 use hexapod_recorder::AnyMessage;
 use hexapod_remote::scenario::Scenario;
-use hexapod_tests::sim_run::{SimRun, run_sim_args, workspace_root};
+use hexapod_tests::sim_run::{SimRun, run_set_args, run_sim_args, workspace_root};
 use hexapod_tests::{HarnessConfig, run_scenario};
-use hexapod_types::{JointTargets, RobotDescription, services};
+use hexapod_types::{JointTargets, RobotDescription, ServoStates, services};
 
 fn joints_of(run: &SimRun) -> Vec<JointTargets> {
     let mut j: Vec<JointTargets> = run
@@ -105,4 +105,87 @@ fn the_smoke_scenario_in_sim_time_gives_the_harness_joint_targets_exactly() {
 #[test]
 fn the_demo_in_sim_time_gives_the_harness_joint_targets_exactly() {
     equal_to_the_harness("launch/scenarios/demo.toml", "simtime-demo");
+}
+
+/// The set with the real servo-bus on the plant's wire face (`launch/sim-wire.toml`) in sim
+/// time: one bus cycle per tick, every joint target written to the emulated servos before the
+/// world steps (the servo states the bus reads back at that tick carry exactly those goals), the
+/// states stamped with the tick's simulated time, and the robot walks the smoke scenario
+/// without a fall.
+#[test]
+fn the_wire_set_in_sim_time_writes_every_tick_s_targets_before_the_world_steps() {
+    let path = workspace_root().join("launch/scenarios/smoke.toml");
+    let run = run_set_args(
+        "launch/sim-wire.toml",
+        &path,
+        "simtime-wire",
+        120.0,
+        Duration::from_secs(120),
+        &["--var", "clock=sim", "--disable", "live"],
+        |_, _| {},
+    )
+    .expect("the wire set in sim time");
+    assert!(
+        run.status.success(),
+        "the set failed: {}\n{}",
+        run.status,
+        run.output
+    );
+    let joints = joints_of(&run);
+    let mut states: Vec<ServoStates> = run
+        .recording
+        .messages
+        .iter()
+        .filter(|m| &*m.topic == services::SERVO_STATE)
+        .filter_map(|m| match &m.message {
+            AnyMessage::ServoStates(s) => Some(*s),
+            _ => None,
+        })
+        .collect();
+    states.sort_by_key(|s| s.header.seq);
+    // the scenario is 8 s and a 1 s grace; the gait starts within its first ticks
+    assert!(joints.len() >= 8 * 50, "{} joint targets", joints.len());
+    let period_ns = 20_000_000;
+    let mut matched = 0;
+    for j in &joints {
+        // the bus cycle of the tick the targets were computed at
+        let tick = (j.header.stamp_ns - hexapod_types::time::SIM_EPOCH_NS) / period_ns;
+        let s = states
+            .iter()
+            .find(|s| s.header.stamp_ns == j.header.stamp_ns)
+            .unwrap_or_else(|| panic!("no servo states at tick {tick}"));
+        assert_eq!(
+            s.goal_ticks, j.goal_ticks,
+            "tick {tick}: the bus did not write the tick's targets before the world stepped"
+        );
+        matched += 1;
+    }
+    assert_eq!(matched, joints.len());
+    for s in &states {
+        assert_eq!(
+            (s.header.stamp_ns - hexapod_types::time::SIM_EPOCH_NS) % period_ns,
+            0,
+            "servo states stamped off the simulated clock"
+        );
+    }
+    let truth: Vec<_> = run
+        .recording
+        .messages
+        .iter()
+        .filter_map(|m| match &m.message {
+            AnyMessage::BodyTruth(t) => Some(*t),
+            _ => None,
+        })
+        .collect();
+    let (first, last) = (truth.first().expect("truth"), truth.last().expect("truth"));
+    let moved =
+        (last.position_m[0] - first.position_m[0]).hypot(last.position_m[1] - first.position_m[1]);
+    assert!(moved > 0.08, "the body moved only {moved:.3} m");
+    assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
+    eprintln!(
+        "wire set in sim time: {} ticks written, {:.1} s simulated in {:.1} s of wall time",
+        joints.len(),
+        joints.len() as f64 * 0.02,
+        run.wall.as_secs_f64()
+    );
 }

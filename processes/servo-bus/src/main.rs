@@ -12,8 +12,12 @@ use hexapod_servo_bus::core::{Input, Output, Report, ServoCore};
 use hexapod_servo_bus::driver::{DriverConfig, GoalSource, HELD_BLOCK_LEN, WATCHDOG};
 use hexapod_servo_bus::timing::{self, BusTiming, STATE_BLOCK_LEN};
 use hexapod_servo_bus::{Bus, Serial, Transport, tools};
+use hexapod_types::clock::{ClockFollower, ClockMode};
 use hexapod_types::ipc::{Ipc, resolve_domain};
-use hexapod_types::{JOINTS, JointTargets, RobotDescription, ServoStates, services, servo_error};
+use hexapod_types::time::SIM_EPOCH_NS;
+use hexapod_types::{
+    JOINTS, JointTargets, RobotDescription, ServoStates, clock_phase, services, servo_error,
+};
 use iceoryx2::prelude::CallbackProgression;
 
 /// Dynamixel Protocol 1.0 servo bus for the hexapod: JointTargets in, ServoStates out, plus the
@@ -76,6 +80,16 @@ enum Command {
         /// Return delay register to set (units of 2 us) [default: one byte time on the servo bus].
         #[arg(long)]
         return_delay: Option<u8>,
+        /// real: cycle on the joint targets and this machine's clock. sim: follow the
+        /// sim-plant's simulated clock (its wire face, hexapod_types::clock): one bus cycle at
+        /// each tick's BUS phase, with the tick's joint targets, then the answer.
+        #[arg(
+            long,
+            env = "HEXAPOD_CLOCK",
+            default_value = "real",
+            value_name = "real|sim"
+        )]
+        clock: ClockMode,
     },
     /// Ping IDs 0 to 253 and print ID, model, position, voltage and temperature of each servo.
     Scan {
@@ -157,7 +171,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             domain,
             rate,
             return_delay,
-        } => run(&port, robot, domain, rate, return_delay),
+            clock,
+        } => run(&port, robot, domain, rate, return_delay, clock),
         Command::Scan { port, from, to } => scan(&port, from, to),
         Command::Read {
             port,
@@ -306,6 +321,7 @@ fn run(
     domain: Option<String>,
     rate: f64,
     return_delay: Option<u8>,
+    clock: ClockMode,
 ) -> Result<()> {
     if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
         bail!("--rate {rate} must be between 0 and 1000 Hz");
@@ -347,14 +363,7 @@ fn run(
     let joints = ipc.subscriber::<JointTargets>(services::IK_JOINTS)?;
     let mut states = ipc.publisher::<ServoStates>(services::SERVO_STATE)?;
     let waitset = ipc.waitset()?;
-    let on_joints = waitset
-        .attach_deadline(joints.listener(), WATCHDOG)
-        .with_context(|| format!("cannot attach the deadline of {}", services::IK_JOINTS))?;
     let period = Duration::from_secs_f64(1.0 / rate);
-    let tick = waitset
-        .attach_interval(period)
-        .context("cannot attach the cycle interval")?;
-
     let t0 = Instant::now();
     let mut emit = |out: Output| {
         if let Some(s) = out.states
@@ -370,24 +379,83 @@ fn run(
         }
         out.finished
     };
-    let shutdown = ipc.run(&waitset, |id| {
-        let now_s = t0.elapsed().as_secs_f64();
-        if id.has_event_from(&on_joints) {
-            let mut latest = None;
-            if let Err(e) = joints.drain(|t| latest = Some(t)) {
-                ipc.fault(&format!("cannot read {}: {e}", services::IK_JOINTS));
-            }
-            if let Some(targets) = &latest {
-                emit(core.handle(Input::Targets { targets, now_s }));
-            }
-        } else if id.has_missed_deadline(&on_joints) {
-            emit(core.handle(Input::TargetsLate));
+    // In simulated time the core's clock is the plant's; after the loop (the sit-down) it goes
+    // on from the last tick.
+    let mut sim_s: Option<f64> = None;
+    let shutdown = match clock {
+        ClockMode::Real => {
+            let on_joints = waitset
+                .attach_deadline(joints.listener(), WATCHDOG)
+                .with_context(|| {
+                    format!("cannot attach the deadline of {}", services::IK_JOINTS)
+                })?;
+            let tick = waitset
+                .attach_interval(period)
+                .context("cannot attach the cycle interval")?;
+            ipc.run(&waitset, |id| {
+                let now_s = t0.elapsed().as_secs_f64();
+                if id.has_event_from(&on_joints) {
+                    let mut latest = None;
+                    if let Err(e) = joints.drain(|t| latest = Some(t)) {
+                        ipc.fault(&format!("cannot read {}: {e}", services::IK_JOINTS));
+                    }
+                    if let Some(targets) = &latest {
+                        emit(core.handle(Input::Targets { targets, now_s }));
+                    }
+                } else if id.has_missed_deadline(&on_joints) {
+                    emit(core.handle(Input::TargetsLate));
+                }
+                if id.has_event_from(&tick) {
+                    emit(core.handle(Input::Tick { now_s }));
+                }
+                CallbackProgression::Continue
+            })
         }
-        if id.has_event_from(&tick) {
-            emit(core.handle(Input::Tick { now_s }));
+        // One cycle per BUS phase: the tick's joint targets when the ik answered, else a tick
+        // (states keep flowing); a lockstep cannot be late, so no watchdog.
+        ClockMode::Sim => {
+            let follower = ClockFollower::new(&ipc, clock_phase::bit(clock_phase::BUS))
+                .context("cannot follow the simulated clock")?;
+            let on_clock = waitset
+                .attach_notification(follower.listener())
+                .map_err(|e| anyhow::anyhow!("cannot attach the clock: {e:?}"))?;
+            ipc.run(&waitset, |id| {
+                if !id.has_event_from(&on_clock) {
+                    return CallbackProgression::Continue;
+                }
+                let c = match follower.poll() {
+                    Ok(Some(c)) => c,
+                    Ok(None) => return CallbackProgression::Continue,
+                    Err(e) => {
+                        ipc.fault(&format!("clock receive: {e}"));
+                        return CallbackProgression::Continue;
+                    }
+                };
+                let now_s = c.now_ns.saturating_sub(SIM_EPOCH_NS) as f64 * 1e-9;
+                sim_s = Some(now_s);
+                let mut latest = None;
+                if let Err(e) = joints.drain(|t| latest = Some(t)) {
+                    ipc.fault(&format!("cannot read {}: {e}", services::IK_JOINTS));
+                }
+                let seq = latest.map_or(0, |t| t.header.seq);
+                emit(match &latest {
+                    Some(targets) => core.handle(Input::Targets { targets, now_s }),
+                    None => core.handle(Input::Tick { now_s }),
+                });
+                if let Err(e) = follower.ack(&c, seq) {
+                    ipc.fault(&format!("clock answer: {e}"));
+                }
+                CallbackProgression::Continue
+            })
         }
-        CallbackProgression::Continue
-    });
+    };
+    // The sit-down's clock: real time, or in simulated time on from the last tick (the world is
+    // frozen then, so the sit-down ends on its time bound without waiting for it).
+    let t_end = Instant::now();
+    let now_s = move || match sim_s {
+        Some(s) => s + 10.0 * t_end.elapsed().as_secs_f64(),
+        None => t0.elapsed().as_secs_f64(),
+    };
 
     // Whatever ended the loop (a signal, or a failing WaitSet), the robot sits down first.
     match &shutdown {
@@ -396,14 +464,10 @@ fn run(
     }
     // The WaitSet returns at once after a signal, so the sit-down's ticks come from sleeping;
     // the core bounds it (SIT_DOWN_TIMEOUT_S) and ends with torque off.
-    let mut finished = emit(core.handle(Input::Shutdown {
-        now_s: t0.elapsed().as_secs_f64(),
-    }));
+    let mut finished = emit(core.handle(Input::Shutdown { now_s: now_s() }));
     while finished.is_none() {
         std::thread::sleep(period);
-        finished = emit(core.handle(Input::Tick {
-            now_s: t0.elapsed().as_secs_f64(),
-        }));
+        finished = emit(core.handle(Input::Tick { now_s: now_s() }));
     }
     if let Some(f) = finished {
         let summary = f.summary();

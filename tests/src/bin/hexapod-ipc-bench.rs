@@ -10,6 +10,10 @@
 //!   WaitSets (the peer's and the main side's): what a hand-built event-loop stack would do.
 //! - `uds-blocking`: a `UnixStream`, the peer's thread blocked in `read()` and the main side
 //!   blocked in `read()`: the cheapest possible socket hop.
+//! - `iceoryx2-listener`: the project's IPC layer with both sides blocked in the listener's own
+//!   `timed_wait` instead of a WaitSet (one syscall per wake-up instead of `epoll_wait` and the
+//!   read): what a process with one input could do, keeping the WaitSet's semantics by hand (a
+//!   timeout for its diagnostics, a look at the termination flag after each wake-up).
 //!
 //! One-way latency is half the round trip. With `--pace-us` the round trips are spaced like the
 //! stack's 50 Hz control loop (20000), so both sides are asleep when a message arrives, as in the
@@ -56,6 +60,8 @@ struct Args {
 
 const PING: &str = "hexapod/bench/ping";
 const PONG: &str = "hexapod/bench/pong";
+const PING_LISTENER: &str = "hexapod/bench/ping-listener";
+const PONG_LISTENER: &str = "hexapod/bench/pong-listener";
 const MSG_LEN: usize = core::mem::size_of::<FootTargets>();
 
 /// A borrowed socket descriptor a WaitSet can wait on.
@@ -136,6 +142,25 @@ fn peer(domain: &str, socket: &PathBuf) -> Result<()> {
     let mut pong = ipc.publisher::<FootTargets>(PONG)?;
     let mut ev_sock = UnixStream::connect(socket).context("connecting the event-loop socket")?;
     let mut blk_sock = UnixStream::connect(socket).context("connecting the blocking socket")?;
+    // The listener echo: a thread with its own node, blocked in the listener's timed_wait.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let listening = {
+        let (stop, domain) = (std::sync::Arc::clone(&stop), domain.to_string());
+        std::thread::spawn(move || -> Result<()> {
+            let ipc = Ipc::open("bench-peer-listener", &domain)?;
+            let ping = ipc.subscriber::<FootTargets>(PING_LISTENER)?;
+            let mut pong = ipc.publisher::<FootTargets>(PONG_LISTENER)?;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                ping.listener()
+                    .timed_wait(|_| {}, Duration::from_millis(100))
+                    .map_err(|e| anyhow!("{e:?}"))?;
+                let _ = ping.drain(|m| {
+                    let _ = pong.send_as_is(m);
+                });
+            }
+            Ok(())
+        })
+    };
     // The blocking echo: a thread of this same process, blocked in read().
     let blocking = std::thread::spawn(move || {
         let mut buf = [0u8; MSG_LEN];
@@ -179,6 +204,8 @@ fn peer(domain: &str, socket: &PathBuf) -> Result<()> {
     })
     .map_err(|e| anyhow!("{e:?}"))?;
     let _ = blocking.join();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = listening.join();
     Ok(())
 }
 
@@ -242,6 +269,8 @@ fn run(args: &Args) -> Result<()> {
     let ipc = Ipc::open("bench", &domain)?;
     let mut ping: Publisher<FootTargets> = ipc.publisher::<FootTargets>(PING)?;
     let pong: Subscriber<FootTargets> = ipc.subscriber::<FootTargets>(PONG)?;
+    let mut ping_l: Publisher<FootTargets> = ipc.publisher::<FootTargets>(PING_LISTENER)?;
+    let pong_l: Subscriber<FootTargets> = ipc.subscriber::<FootTargets>(PONG_LISTENER)?;
     let child = Command::new(&exe)
         .args(["--peer", &domain, "--socket"])
         .arg(&socket)
@@ -289,21 +318,37 @@ fn run(args: &Args) -> Result<()> {
     if !connected {
         bail!("the peer never answered on iceoryx2");
     }
+    let mut connected = false;
+    for _ in 0..100 {
+        ping_l.publish(message(), 0)?;
+        pong_l
+            .listener()
+            .timed_wait(|_| {}, Duration::from_millis(100))
+            .map_err(|e| anyhow!("{e:?}"))?;
+        if matches!(pong_l.latest(), Ok(Some(_))) {
+            connected = true;
+            break;
+        }
+    }
+    if !connected {
+        bail!("the peer's listener thread never answered");
+    }
     // Drain late answers of the warm-up.
     std::thread::sleep(Duration::from_millis(50));
     let _ = pong.latest();
+    let _ = pong_l.latest();
 
     let msg = message();
     let bytes = to_bytes(&msg);
     let mut buf = [0u8; MSG_LEN];
-    let (mut iox, mut uev, mut ublk) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut iox, mut uev, mut ublk, mut ilst) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for round in 0..args.rounds {
-        for k in 0..3 {
+        for k in 0..4 {
             // Paced: every round trip starts from both processes asleep, as in the stack.
             if args.pace_us > 0 {
                 std::thread::sleep(Duration::from_micros(args.pace_us));
             }
-            match (round + k) % 3 {
+            match (round + k) % 4 {
                 0 => {
                     let t0 = monotonic_ns();
                     ping.publish(msg, t0)?;
@@ -332,11 +377,30 @@ fn run(args: &Args) -> Result<()> {
                     }
                     uev.push((monotonic_ns() - t0) as f64 / 2e3);
                 }
-                _ => {
+                2 => {
                     let t0 = monotonic_ns();
                     blk_sock.write_all(&bytes)?;
                     blk_sock.read_exact(&mut buf)?;
                     ublk.push((monotonic_ns() - t0) as f64 / 2e3);
+                }
+                _ => {
+                    let t0 = monotonic_ns();
+                    ping_l.publish(msg, t0)?;
+                    let mut got = false;
+                    for _ in 0..50 {
+                        pong_l
+                            .listener()
+                            .timed_wait(|_| {}, Duration::from_millis(100))
+                            .map_err(|e| anyhow!("{e:?}"))?;
+                        if matches!(pong_l.latest(), Ok(Some(_))) {
+                            got = true;
+                            break;
+                        }
+                    }
+                    if !got {
+                        bail!("no answer on the listener path within 5 s");
+                    }
+                    ilst.push((monotonic_ns() - t0) as f64 / 2e3);
                 }
             }
         }
@@ -358,11 +422,14 @@ fn run(args: &Args) -> Result<()> {
     drop(ws);
     drop(ping);
     drop(pong);
+    drop(ping_l);
+    drop(pong_l);
     drop(ipc);
 
     let (im, ip, ix) = percentiles(iox);
     let (em, ep, ex) = percentiles(uev);
     let (bm, bp, bx) = percentiles(ublk);
+    let (lm, lp, lx) = percentiles(ilst);
     println!(
         "one-way latency of a {MSG_LEN}-byte FootTargets between the same two processes, {} rounds, {} (us):",
         args.rounds,
@@ -375,10 +442,12 @@ fn run(args: &Args) -> Result<()> {
     println!("  iceoryx2 + event (WaitSet wake-up): median {im:8.1}  p99 {ip:8.1}  max {ix:8.1}");
     println!("  unix socket, same WaitSets        : median {em:8.1}  p99 {ep:8.1}  max {ex:8.1}");
     println!("  unix socket, blocking read()      : median {bm:8.1}  p99 {bp:8.1}  max {bx:8.1}");
+    println!("  iceoryx2, listener timed_wait     : median {lm:8.1}  p99 {lp:8.1}  max {lx:8.1}");
     println!(
-        "  ratio of medians iceoryx2 / socket-in-WaitSet: {:.2}; iceoryx2 / blocking socket: {:.2}",
+        "  ratio of medians iceoryx2 / socket-in-WaitSet: {:.2}; iceoryx2 / blocking socket: {:.2}; iceoryx2 WaitSet / listener timed_wait: {:.2}",
         im / em,
-        im / bm
+        im / bm,
+        im / lm
     );
     Ok(())
 }
