@@ -3,20 +3,25 @@
 //!
 //! Every process that ticks or stamps follows the clock when started with `--clock sim` (or
 //! `HEXAPOD_CLOCK=sim`; the launch sets pass `--var clock=sim` down). Each tick of the control
-//! period has two phases, each published on `hexapod/sim/clock` ([`SimClock`]) and answered by
-//! the followers of that phase on their own `hexapod/sim/ack/<process>` ([`ClockAck`]):
+//! period has up to three phases, each published on `hexapod/sim/clock` ([`SimClock`]) and
+//! answered by the followers of that phase on their own `hexapod/sim/ack/<process>`
+//! ([`ClockAck`]):
 //!
 //! 1. [`clock_phase::INPUT`]: the remote plays its scenario up to the tick's time (its
 //!    simulator events, then its command), the imu fuses the plant's readings of the last step,
 //!    the recorder drains every service; each answers when done.
-//! 2. The plant applies the simulator events and publishes the servo states, then
-//!    [`clock_phase::CONTROL`]: the gait ticks at the tick's time and answers with the sequence
-//!    number of the foot targets it published; the ik answers those with its joint targets.
-//! 3. The plant applies the joint targets, steps the world one control period and publishes its
-//!    truth and IMU readings; the next tick begins.
+//! 2. The plant applies the simulator events and (services face) publishes the servo states,
+//!    then [`clock_phase::CONTROL`]: the gait ticks at the tick's time and answers with the
+//!    sequence number of the foot targets it published; the ik answers those with its joint
+//!    targets, which the services face applies.
+//! 3. [`clock_phase::BUS`], on the wire face only: the servo-bus writes the tick's joint
+//!    targets to the emulated servos, reads their states back, publishes them and answers.
+//! 4. The plant steps the world exactly one control period and publishes its truth and IMU
+//!    readings; the next tick begins.
 //!
-//! This is the in-process harness's order (the `tests` crate's `ClosedLoop`), so a set in sim
-//! time computes the harness's joint targets exactly. Before the first tick the plant publishes
+//! On the services face this is the in-process harness's order (the `tests` crate's
+//! `ClosedLoop`), so a set in sim time computes the harness's joint targets exactly; on the wire
+//! face the gait ticks on the states the bus read before the last step. Before the first tick the plant publishes
 //! [`clock_phase::HELLO`] until every follower it was told of has answered with the phases it
 //! answers; a clock message it publishes again (to a follower that restarted, say) is answered
 //! again but not acted on twice ([`ClockFollower::poll`]).
