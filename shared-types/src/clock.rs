@@ -138,6 +138,22 @@ impl ClockFollower {
         Ok(None)
     }
 
+    /// [`Self::poll`] for a loop: a clock that cannot be read is reported as a fault of `ipc`'s
+    /// process (and nothing is handed out), so the loop goes on.
+    pub fn next(&self, ipc: &Ipc) -> Option<SimClock> {
+        self.poll().unwrap_or_else(|e| {
+            ipc.fault(&format!("clock receive: {e}"));
+            None
+        })
+    }
+
+    /// [`Self::ack`] for a loop: a failed answer is reported as a fault of `ipc`'s process.
+    pub fn answer(&self, ipc: &Ipc, clock: &SimClock, seq: u64) {
+        if let Err(e) = self.ack(clock, seq) {
+            ipc.fault(&format!("clock answer: {e}"));
+        }
+    }
+
     /// Answers `clock`'s phase: done, having published `seq` (see [`ClockAck::seq`]).
     pub fn ack(&self, clock: &SimClock, seq: u64) -> Result<(), IpcError> {
         let a = ClockAck {

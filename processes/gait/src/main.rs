@@ -105,65 +105,51 @@ fn run(args: &Args) -> Result<()> {
     // One control tick at `now_ns`: the newest inputs, then the tick; the foot targets'
     // sequence number (0: none published).
     let mut tick_at = |ipc: &Ipc, now_ns: u64| -> u64 {
-        match commands.latest() {
-            Ok(Some(command)) => emit(
+        if let Some(command) = received(ipc, commands.latest(), "motion command") {
+            emit(
                 ipc,
                 &mut out,
                 core.handle(Event::Command {
                     command,
                     received_ns: now_ns,
                 }),
-            ),
-            Ok(None) => 0,
-            Err(e) => {
-                ipc.fault(&format!("motion command receive: {e}"));
-                0
-            }
-        };
-        match imu.latest() {
-            Ok(Some(sample)) => emit(
+            );
+        }
+        if let Some(sample) = received(ipc, imu.latest(), "IMU") {
+            emit(
                 ipc,
                 &mut out,
                 core.handle(Event::Imu {
                     sample,
                     received_ns: now_ns,
                 }),
-            ),
-            Ok(None) => 0,
-            Err(e) => {
-                ipc.fault(&format!("IMU receive: {e}"));
-                0
-            }
-        };
-        match servos.latest() {
-            Ok(Some(states)) => emit(
+            );
+        }
+        if let Some(states) = received(ipc, servos.latest(), "servo state") {
+            emit(
                 ipc,
                 &mut out,
                 core.handle(Event::ServoStates {
                     states,
                     received_ns: now_ns,
                 }),
-            ),
-            Ok(None) => 0,
-            Err(e) => {
-                ipc.fault(&format!("servo state receive: {e}"));
-                0
-            }
-        };
-        match joints.drain(|_| {}) {
-            Ok(0) => 0,
-            Ok(_) => emit(
+            );
+        }
+        if received(
+            ipc,
+            joints.drain(|_| {}).map(|n| (n > 0).then_some(())),
+            "joint targets",
+        )
+        .is_some()
+        {
+            emit(
                 ipc,
                 &mut out,
                 core.handle(Event::Joints {
                     received_ns: now_ns,
                 }),
-            ),
-            Err(e) => {
-                ipc.fault(&format!("joint targets receive: {e}"));
-                0
-            }
-        };
+            );
+        }
         emit(ipc, &mut out, core.handle(Event::Tick { now_ns }))
     };
     let waitset = ipc.waitset().context("cannot create the WaitSet")?;
@@ -189,17 +175,11 @@ fn run(args: &Args) -> Result<()> {
                 .attach_notification(follower.listener())
                 .map_err(|e| anyhow!("cannot attach the clock: {e:?}"))?;
             ipc.run(&waitset, |id| {
-                if id.has_event_from(&on_clock) {
-                    match follower.poll() {
-                        Ok(Some(c)) => {
-                            let seq = tick_at(&ipc, c.now_ns);
-                            if let Err(e) = follower.ack(&c, seq) {
-                                ipc.fault(&format!("clock answer: {e}"));
-                            }
-                        }
-                        Ok(None) => {}
-                        Err(e) => ipc.fault(&format!("clock receive: {e}")),
-                    }
+                if id.has_event_from(&on_clock)
+                    && let Some(c) = follower.next(&ipc)
+                {
+                    let seq = tick_at(&ipc, c.now_ns);
+                    follower.answer(&ipc, &c, seq);
                 }
                 CallbackProgression::Continue
             })
@@ -209,6 +189,18 @@ fn run(args: &Args) -> Result<()> {
         Ok(_) => Ok(()),
         Err(e) => bail!("the gait loop failed: {e}"),
     }
+}
+
+/// What a receive gave, its error reported as a fault naming `what` (the tick goes on without).
+fn received<T>(
+    ipc: &Ipc,
+    r: Result<Option<T>, hexapod_types::ipc::IpcError>,
+    what: &str,
+) -> Option<T> {
+    r.unwrap_or_else(|e| {
+        ipc.fault(&format!("{what} receive: {e}"));
+        None
+    })
 }
 
 /// A subscriber the tick reads, with the error naming the service.

@@ -300,13 +300,8 @@ fn run_sim_clocked(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
         if !id.has_event_from(&on_clock) {
             return CallbackProgression::Continue;
         }
-        let c = match follower.poll() {
-            Ok(Some(c)) => c,
-            Ok(None) => return CallbackProgression::Continue,
-            Err(e) => {
-                ipc.fault(&format!("clock receive: {e}"));
-                return CallbackProgression::Continue;
-            }
+        let Some(c) = follower.next(ipc) else {
+            return CallbackProgression::Continue;
         };
         let mut outs = Vec::new();
         if let Err(e) = raw.drain(|r| outs.push(source.on_raw(&r, r.header.origin_ns))) {
@@ -319,9 +314,7 @@ fn run_sim_clocked(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
                 ipc.fault(&format!("cannot publish: {e}"));
             }
         }
-        if let Err(e) = follower.ack(&c, 0) {
-            ipc.fault(&format!("clock answer: {e}"));
-        }
+        follower.answer(ipc, &c, 0);
         CallbackProgression::Continue
     })?;
     eprintln!("[imu] stopped");

@@ -423,13 +423,8 @@ fn run(
                 if !id.has_event_from(&on_clock) {
                     return CallbackProgression::Continue;
                 }
-                let c = match follower.poll() {
-                    Ok(Some(c)) => c,
-                    Ok(None) => return CallbackProgression::Continue,
-                    Err(e) => {
-                        ipc.fault(&format!("clock receive: {e}"));
-                        return CallbackProgression::Continue;
-                    }
+                let Some(c) = follower.next(&ipc) else {
+                    return CallbackProgression::Continue;
                 };
                 let now_s = c.now_ns.saturating_sub(SIM_EPOCH_NS) as f64 * 1e-9;
                 sim_s = Some(now_s);
@@ -442,9 +437,7 @@ fn run(
                     Some(targets) => core.handle(Input::Targets { targets, now_s }),
                     None => core.handle(Input::Tick { now_s }),
                 });
-                if let Err(e) = follower.ack(&c, seq) {
-                    ipc.fault(&format!("clock answer: {e}"));
-                }
+                follower.answer(&ipc, &c, seq);
                 CallbackProgression::Continue
             })
         }

@@ -245,20 +245,13 @@ fn run(args: Args) -> Result<()> {
             }
             if let (Some(f), Some(g)) = (&follower, &on_clock)
                 && id.has_event_from(g)
+                && let Some(c) = f.next(&ipc)
             {
-                match f.poll() {
-                    Ok(Some(c)) => {
-                        if let Err(e) = drain_all(&subs, &mut recorder, Some(c.now_ns)) {
-                            failure = Some(e);
-                            return CallbackProgression::Stop;
-                        }
-                        if let Err(e) = f.ack(&c, 0) {
-                            ipc.fault(&format!("clock answer: {e}"));
-                        }
-                    }
-                    Ok(None) => {}
-                    Err(e) => ipc.fault(&format!("clock receive: {e}")),
+                if let Err(e) = drain_all(&subs, &mut recorder, Some(c.now_ns)) {
+                    failure = Some(e);
+                    return CallbackProgression::Stop;
                 }
+                f.answer(&ipc, &c, 0);
             }
             if id.has_event_from(&flush_tick) {
                 if let Err(e) = recorder.flush() {

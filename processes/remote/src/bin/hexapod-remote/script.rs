@@ -97,18 +97,12 @@ pub fn run(
                 if !id.has_event_from(&on_clock) {
                     return CallbackProgression::Continue;
                 }
-                match follower.poll() {
-                    Ok(Some(c)) => {
-                        let end = carry_out(core.on_event(ScriptEvent::Tick { now_ns: c.now_ns }));
-                        if let Err(e) = follower.ack(&c, 0) {
-                            ipc.fault(&format!("clock answer: {e}"));
-                        }
-                        if end {
-                            return CallbackProgression::Stop;
-                        }
+                if let Some(c) = follower.next(ipc) {
+                    let end = carry_out(core.on_event(ScriptEvent::Tick { now_ns: c.now_ns }));
+                    follower.answer(ipc, &c, 0);
+                    if end {
+                        return CallbackProgression::Stop;
                     }
-                    Ok(None) => {}
-                    Err(e) => ipc.fault(&format!("clock receive: {e}")),
                 }
                 CallbackProgression::Continue
             })?
