@@ -172,13 +172,19 @@ pub struct SimCore {
     touched: bool,
 }
 
-/// The plant's servos' speed limit: the description's saturation speed over the size of a tick.
+/// The plant's servos' speed limit: the description's saturation speed over the size of a tick,
+/// for joint targets every [`JOINT_TARGETS_PERIOD_S`].
 pub fn slew_limit(plant: &Plant) -> SlewLimit {
+    slew_limit_every(plant, JOINT_TARGETS_PERIOD_S)
+}
+
+/// [`slew_limit`] for joint targets every `period_s` (the gait's control period).
+pub fn slew_limit_every(plant: &Plant, period_s: f64) -> SlewLimit {
     let d = plant.description();
     SlewLimit::from_deg(
         d.servo.model.saturation_deg_s,
         d.rad_per_tick().to_degrees(),
-        JOINT_TARGETS_PERIOD_S,
+        period_s,
         d.servo.ticks.saturating_sub(1),
     )
 }
@@ -200,6 +206,14 @@ impl SimCore {
             snapshot_samples: None,
             touched: false,
         }
+    }
+
+    /// Joint targets come every `period_s` (the gait's control period; [`JOINT_TARGETS_PERIOD_S`]
+    /// unless set): the servos' speed limit allows up to two of these between two targets, so a
+    /// gait slower than 50 Hz is not cut where its own per-period bound allows the step.
+    pub fn set_targets_period(&mut self, period_s: f64) {
+        self.limit = slew_limit_every(&self.plant, period_s);
+        self.limiter = None;
     }
 
     /// Whether every tick returns the plant's snapshot ([`Output::snapshot`]); off at start.
@@ -479,6 +493,42 @@ mod tests {
             states.present_ticks[3].abs_diff(t.goal_ticks[3]) <= 3,
             "{states:?}"
         );
+    }
+
+    #[test]
+    fn the_speed_limit_follows_the_targets_period_at_every_gait_rate() {
+        for rate in [20.0, 25.0, 50.0, 100.0, 500.0] {
+            let period = 1.0 / rate;
+            let mut core = core(Face::Services);
+            core.set_targets_period(period);
+            let limit = slew_limit_every(core.plant(), period);
+            let start = core.plant().servo_states().present_ticks[3];
+            let mut now = T0;
+            let mut last = start;
+            for k in 1..=5u64 {
+                let t = JointTargets {
+                    goal_ticks: [0; JOINTS],
+                    ..JointTargets::default()
+                };
+                now += (period * 1e9).round() as u64;
+                core.handle(&Event::Joints(t), now);
+                let g = core.plant().servo(3).map_or(0, |s| s.goal_tick);
+                // a whole period's worth each time: what a gait at this rate may plan
+                assert_eq!(
+                    last - g,
+                    limit.max_step(period).min(last),
+                    "{rate} Hz, message {k}"
+                );
+                last = g;
+            }
+            // the 50 Hz limit would have cut a 20 Hz gait's period to two of its own
+            if rate < 25.0 {
+                assert!(
+                    limit.max_step(period) > slew_limit(core.plant()).max_step(period),
+                    "{rate} Hz"
+                );
+            }
+        }
     }
 
     #[test]

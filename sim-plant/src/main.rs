@@ -144,7 +144,9 @@ struct ClockArgs {
         value_name = "NAMES"
     )]
     followers: Vec<String>,
-    /// In sim time, the gait's control rate, Hz (the period the world is stepped by).
+    /// The gait's control rate, Hz, 20 to 1000: the joint targets' period, which the servos'
+    /// speed limit allows two of between targets; in sim time also the period the world is
+    /// stepped by.
     #[arg(long, default_value_t = 50.0, value_name = "HZ")]
     control_rate: f64,
 }
@@ -375,6 +377,10 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         return lockstep_face(args);
     }
     let c = &args.common;
+    let rate = args.clock.control_rate;
+    if !(rate.is_finite() && (20.0..=1000.0).contains(&rate)) {
+        bail!("--control-rate {rate}: give the gait's rate, 20 to 1000 Hz");
+    }
     let (plant, start) = build_plant(c)?;
     let domain = resolve_domain(c.domain.as_deref());
     let ipc = Ipc::open("sim-plant", &domain)
@@ -406,6 +412,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         start.word()
     );
     let mut core = SimCore::new(plant, Face::Services, monotonic_ns());
+    core.set_targets_period(1.0 / rate);
     out.keeper = started(&ipc, &start, c, &mut core)?;
     let shutdown = ipc
         .run(&waitset, |id| {
@@ -458,7 +465,9 @@ fn lockstep_face(args: &ServicesArgs) -> Result<()> {
         k.control_rate,
         k.followers.join(",")
     );
-    let core = std::cell::RefCell::new(SimCore::new(plant, Face::Services, lockstep.now_ns()));
+    let mut core = SimCore::new(plant, Face::Services, lockstep.now_ns());
+    core.set_targets_period(lockstep.period_s());
+    let core = std::cell::RefCell::new(core);
     let out = Out::open(&ipc, Face::Services)?;
     run_lockstep(&ipc, lockstep, &k.followers, &core, out, true, || false)
 }

@@ -33,14 +33,15 @@ fn joints_of(run: &SimRun) -> Vec<JointTargets> {
 
 /// The launched set in sim time and the harness on one scenario: every joint target of the
 /// harness's run, in order, equal to the process set's.
-fn equal_to_the_harness(scenario: &str, tag: &str) {
+fn equal_to_the_harness(scenario: &str, tag: &str, rate_hz: u32) {
     let path = workspace_root().join(scenario);
+    let rate = format!("gait_rate={rate_hz}");
     let run = run_sim_args(
         &path,
         tag,
         120.0,
         Duration::from_secs(120),
-        &["--var", "clock=sim", "--disable", "live"],
+        &["--var", "clock=sim", "--disable", "live", "--var", &rate],
     )
     .expect("the set in sim time");
     assert!(
@@ -53,7 +54,10 @@ fn equal_to_the_harness(scenario: &str, tag: &str) {
     let harness = run_scenario(
         &RobotDescription::phantomx(),
         &scenario,
-        &HarnessConfig::default(),
+        &HarnessConfig {
+            rate_hz: f64::from(rate_hz),
+            ..HarnessConfig::default()
+        },
     )
     .expect("harness");
     let launched = joints_of(&run);
@@ -80,7 +84,7 @@ fn equal_to_the_harness(scenario: &str, tag: &str) {
         );
     }
     // The whole scenario ran in simulated time: every stamp of the joint targets is a tick's.
-    let period_ns = 20_000_000;
+    let period_ns = (1e9 / f64::from(rate_hz)).round() as u64;
     for (k, p) in launched.iter().enumerate() {
         assert_eq!(
             p.header.stamp_ns,
@@ -92,19 +96,32 @@ fn equal_to_the_harness(scenario: &str, tag: &str) {
         "{}: {} ticks equal; the set ran {:.1} s of simulated time in {:.1} s of wall time",
         scenario.name,
         harness.joints.len(),
-        launched.len() as f64 * 0.02,
+        launched.len() as f64 / f64::from(rate_hz),
         run.wall.as_secs_f64()
     );
 }
 
 #[test]
 fn the_smoke_scenario_in_sim_time_gives_the_harness_joint_targets_exactly() {
-    equal_to_the_harness("launch/scenarios/smoke.toml", "simtime-smoke");
+    equal_to_the_harness("launch/scenarios/smoke.toml", "simtime-smoke", 50);
+}
+
+/// The lockstep at the gait's other rates, down to its slowest and up to where the sim runs
+/// several control ticks per model sample: the world stepped by each rate's own period.
+#[test]
+fn at_20_100_and_250_hz_the_set_in_sim_time_gives_the_harness_joint_targets_exactly() {
+    for rate in [100, 250, 20] {
+        equal_to_the_harness(
+            "launch/scenarios/smoke.toml",
+            &format!("simtime-smoke-{rate}"),
+            rate,
+        );
+    }
 }
 
 #[test]
 fn the_demo_in_sim_time_gives_the_harness_joint_targets_exactly() {
-    equal_to_the_harness("launch/scenarios/demo.toml", "simtime-demo");
+    equal_to_the_harness("launch/scenarios/demo.toml", "simtime-demo", 50);
 }
 
 /// The set with the real servo-bus on the plant's wire face (`launch/sim-wire.toml`) in sim
