@@ -151,40 +151,42 @@ impl Lockstep {
         self.joints_seq = seq;
     }
 
+    /// Whether `name` (answering `phases`) still owes the present stage an answer.
+    fn owes(&self, name: &str, phases: Option<u8>) -> bool {
+        match self.stage {
+            Stage::Hello => phases.is_none(),
+            _ => {
+                phases.is_some_and(|p| p & clock_phase::bit(self.clock().phase) != 0)
+                    && !self.answered.contains(name)
+            }
+        }
+    }
+
+    /// Whether the ik's joint targets for the gait's foot targets have not come yet.
+    fn ik_owes(&self) -> bool {
+        self.stage == Stage::Control
+            && self
+                .feet_seq
+                .is_some_and(|seq| seq != 0 && self.joints_seq != seq)
+    }
+
     /// The followers the present stage still waits for (`ik` for joint targets not come).
     pub fn waiting(&self) -> Vec<String> {
-        let mut w: Vec<String> = match self.stage {
-            Stage::Hello => self
-                .followers
-                .iter()
-                .filter(|(_, p)| p.is_none())
-                .map(|(n, _)| n.clone())
-                .collect(),
-            _ => {
-                let phase = self.clock().phase;
-                self.followers
-                    .iter()
-                    .filter(|(n, p)| {
-                        p.is_some_and(|p| p & clock_phase::bit(phase) != 0)
-                            && !self.answered.contains(*n)
-                    })
-                    .map(|(n, _)| n.clone())
-                    .collect()
-            }
-        };
-        if self.stage == Stage::Control
-            && let Some(seq) = self.feet_seq
-            && seq != 0
-            && self.joints_seq != seq
-        {
+        let mut w: Vec<String> = self
+            .followers
+            .iter()
+            .filter(|(n, p)| self.owes(n, **p))
+            .map(|(n, _)| n.clone())
+            .collect();
+        if self.ik_owes() {
             w.push("ik".to_string());
         }
         w
     }
 
-    /// Whether the present stage is complete.
+    /// Whether the present stage is complete (called on every wake-up: no allocation).
     pub fn complete(&self) -> bool {
-        self.waiting().is_empty()
+        !self.ik_owes() && !self.followers.iter().any(|(n, p)| self.owes(n, *p))
     }
 
     /// Enters the next stage (Hello -> Input of tick 0 -> Control -> Bus -> Input of the next

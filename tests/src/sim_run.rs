@@ -72,6 +72,30 @@ pub struct SimRun {
     pub wall: Duration,
 }
 
+impl SimRun {
+    /// The simulator's ground truth of the run, in recording order.
+    pub fn truth(&self) -> Vec<hexapod_types::BodyTruth> {
+        self.recording
+            .messages
+            .iter()
+            .filter_map(|m| match &m.message {
+                hexapod_recorder::AnyMessage::BodyTruth(t) => Some(*t),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// How far the body ended from where it started, metres (horizontal), and whether it fell
+    /// at any time; `None` without ground truth.
+    pub fn travel(&self) -> Option<(f64, bool)> {
+        let truth = self.truth();
+        let (first, last) = (truth.first()?, truth.last()?);
+        let moved = (last.position_m[0] - first.position_m[0])
+            .hypot(last.position_m[1] - first.position_m[1]);
+        Some((moved, truth.iter().any(|t| t.fallen != 0)))
+    }
+}
+
 /// Removes the log folders `hexapod-tests-<pid>-<tag>` of earlier test processes that are gone.
 fn remove_old_logs(tmp: &Path) {
     let Ok(entries) = std::fs::read_dir(tmp) else {

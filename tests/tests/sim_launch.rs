@@ -12,7 +12,6 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use hexapod_recorder::report::analyse;
-use hexapod_recorder::{AnyMessage, Kind};
 use hexapod_remote::scenario::Scenario;
 use hexapod_tests::sim_run::{SimRun, run_sim, workspace_root};
 use hexapod_tests::{HarnessConfig, run_scenario};
@@ -81,19 +80,9 @@ fn sim_set_ends_by_itself_and_records_every_service() {
         "{feet} foot targets for an 8 s scenario at 50 Hz"
     );
     // The body moved: the scenario walks 3 s at 0.05 m/s.
-    let truth: Vec<_> = r
-        .recording
-        .of_kind(Kind::BodyTruth)
-        .filter_map(|m| match &m.message {
-            AnyMessage::BodyTruth(t) => Some(*t),
-            _ => None,
-        })
-        .collect();
-    let (first, last) = (truth.first().expect("truth"), truth.last().expect("truth"));
-    let moved =
-        (last.position_m[0] - first.position_m[0]).hypot(last.position_m[1] - first.position_m[1]);
+    let (moved, fell) = r.travel().expect("ground truth in the recording");
     assert!(moved > 0.08, "the body moved only {moved:.3} m");
-    assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
+    assert!(!fell, "the robot fell");
     // The launcher printed hexapod-report's summary and kept it in the run folder.
     let summary = r
         .summary_txt

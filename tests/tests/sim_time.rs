@@ -185,20 +185,9 @@ fn the_wire_set_in_sim_time_writes_every_tick_s_targets_before_the_world_steps()
             "servo states stamped off the simulated clock"
         );
     }
-    let truth: Vec<_> = run
-        .recording
-        .messages
-        .iter()
-        .filter_map(|m| match &m.message {
-            AnyMessage::BodyTruth(t) => Some(*t),
-            _ => None,
-        })
-        .collect();
-    let (first, last) = (truth.first().expect("truth"), truth.last().expect("truth"));
-    let moved =
-        (last.position_m[0] - first.position_m[0]).hypot(last.position_m[1] - first.position_m[1]);
+    let (moved, fell) = run.travel().expect("ground truth in the recording");
     assert!(moved > 0.08, "the body moved only {moved:.3} m");
-    assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
+    assert!(!fell, "the robot fell");
     eprintln!(
         "wire set in sim time: {} ticks written, {:.1} s simulated in {:.1} s of wall time",
         joints.len(),
