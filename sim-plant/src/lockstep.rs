@@ -13,6 +13,11 @@
 //!   sequence number have come (they may come before the gait's answer: the ik is quick);
 //! - [`Stage::Bus`] (the servo-bus on the wire face) is complete when every follower of
 //!   [`clock_phase::BUS`] has answered: the joint targets are on the wire and the states read;
+//! - an ik that dies between the gait's targets and its answer never answers them (a restarted
+//!   ik only hears targets published after it): when nothing but those joint targets has been
+//!   awaited for [`IK_GIVE_UP_S`] of wall time, the tick goes on without them (the world steps
+//!   on the goals it has; the gait holds for its silent ik and publishes again, which the new
+//!   ik answers);
 //! - a phase nobody follows is complete at once (on the services face nobody follows BUS);
 //!   answers to another tick or phase, and from processes not named, change nothing.
 
@@ -20,6 +25,9 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use hexapod_types::time::SIM_EPOCH_NS;
 use hexapod_types::{ClockAck, SimClock, clock_phase};
+
+/// How long the lockstep waits for joint targets an ik may never send (wall time, seconds).
+pub const IK_GIVE_UP_S: f64 = 1.0;
 
 /// Where the set is in its tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,6 +152,17 @@ impl Lockstep {
         if ack.phase == clock_phase::CONTROL {
             self.feet_seq = Some(self.feet_seq.unwrap_or(0).max(ack.seq));
         }
+    }
+
+    /// The present stage has waited `stalled_s` of wall time: past [`IK_GIVE_UP_S`] with only
+    /// the ik's answer missing, the tick goes on without it. Returns whether it gave up.
+    pub fn on_stall(&mut self, stalled_s: f64) -> bool {
+        let only_ik = self.ik_owes() && !self.followers.iter().any(|(n, p)| self.owes(n, *p));
+        if only_ik && stalled_s >= IK_GIVE_UP_S {
+            self.feet_seq = Some(0);
+            return true;
+        }
+        false
     }
 
     /// Joint targets from the ik with sequence number `seq`.
@@ -296,6 +315,26 @@ mod tests {
         assert_eq!(l.tick(), 1);
         assert_eq!(l.now_ns(), SIM_EPOCH_NS + 20_000_000);
         assert!(!l.complete(), "a new tick needs new answers");
+    }
+
+    #[test]
+    fn joint_targets_a_dead_ik_never_sends_are_given_up_after_a_second_and_only_those() {
+        let mut l = set();
+        l.on_ack("remote", &ack(0, clock_phase::INPUT, 0));
+        // a stall in another stage, or of another follower, is waited out
+        assert!(!l.on_stall(5.0), "the imu still owes INPUT");
+        l.on_ack("imu", &ack(0, clock_phase::INPUT, 0));
+        l.advance();
+        assert!(!l.on_stall(5.0), "the gait still owes CONTROL");
+        l.on_ack("gait", &ack(0, clock_phase::CONTROL, 4));
+        assert_eq!(l.waiting(), vec!["ik".to_string()]);
+        assert!(!l.on_stall(0.99), "under a second");
+        assert!(!l.complete());
+        assert!(l.on_stall(1.0));
+        assert!(l.complete(), "the tick goes on without the joints");
+        l.advance();
+        l.advance();
+        assert_eq!(l.tick(), 1);
     }
 
     #[test]

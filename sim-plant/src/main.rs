@@ -641,6 +641,17 @@ fn run_lockstep(
                 told_stall = false;
             } else if id.has_event_from(&repeat) {
                 let since = *stalled_since.get_or_insert_with(std::time::Instant::now);
+                if lockstep.on_stall(since.elapsed().as_secs_f64()) {
+                    ipc.fault(&format!(
+                        "sim time: no joint targets from the ik for tick {} (restarted?): the \
+                         world steps on without them",
+                        lockstep.tick()
+                    ));
+                    // the stage is complete now: the next wake-up (at the latest the next
+                    // repeat) goes on
+                    stalled_since = None;
+                    return CallbackProgression::Continue;
+                }
                 if since.elapsed() > Duration::from_secs(2) && !told_stall {
                     told_stall = true;
                     ipc.fault(&format!(

@@ -96,6 +96,27 @@ impl SimRun {
     }
 }
 
+/// The pids of the processes running `program` in `domain` (from /proc: their command name and
+/// the `HEXAPOD_DOMAIN` the launcher gave them).
+pub fn pids_of(program: &str, domain: &str) -> Vec<i32> {
+    let want_env = format!("HEXAPOD_DOMAIN={domain}");
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<i32>().ok())
+        .filter(|pid| {
+            let comm = std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap_or_default();
+            let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+            // `comm` is cut at 15 characters.
+            program.starts_with(comm.trim_end())
+                && !comm.trim_end().is_empty()
+                && env.split(|b| *b == 0).any(|kv| kv == want_env.as_bytes())
+        })
+        .collect()
+}
+
 /// Removes the log folders `hexapod-tests-<pid>-<tag>` of earlier test processes that are gone.
 fn remove_old_logs(tmp: &Path) {
     let Ok(entries) = std::fs::read_dir(tmp) else {

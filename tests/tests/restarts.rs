@@ -8,30 +8,10 @@
 
 use std::time::Duration;
 
+use hexapod_tests::sim_run::pids_of;
 use hexapod_tests::sim_run::{run_set_with, run_sim_with, workspace_root};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-
-/// The pids of the processes running `program` in `domain` (from /proc: their command name and
-/// the `HEXAPOD_DOMAIN` the launcher gave them).
-fn pids_of(program: &str, domain: &str) -> Vec<i32> {
-    let want_env = format!("HEXAPOD_DOMAIN={domain}");
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return Vec::new();
-    };
-    entries
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<i32>().ok())
-        .filter(|pid| {
-            let comm = std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap_or_default();
-            let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
-            // `comm` is cut at 15 characters.
-            program.starts_with(comm.trim_end())
-                && !comm.trim_end().is_empty()
-                && env.split(|b| *b == 0).any(|kv| kv == want_env.as_bytes())
-        })
-        .collect()
-}
 
 #[test]
 fn a_killed_recorder_is_restarted_and_the_summary_tells_both_files_and_the_gap() {

@@ -12,9 +12,11 @@ use std::time::Duration;
 
 use hexapod_recorder::AnyMessage;
 use hexapod_remote::scenario::Scenario;
-use hexapod_tests::sim_run::{SimRun, run_set_args, run_sim_args, workspace_root};
+use hexapod_tests::sim_run::{SimRun, pids_of, run_set_args, run_sim_args, workspace_root};
 use hexapod_tests::{HarnessConfig, run_scenario};
 use hexapod_types::{JointTargets, RobotDescription, ServoStates, services};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
 
 fn joints_of(run: &SimRun) -> Vec<JointTargets> {
     let mut j: Vec<JointTargets> = run
@@ -194,4 +196,73 @@ fn the_wire_set_in_sim_time_writes_every_tick_s_targets_before_the_world_steps()
         joints.len() as f64 * 0.02,
         run.wall.as_secs_f64()
     );
+}
+
+/// Every follower the launcher restarts, SIGKILLed in turn in the middle of the demo in sim
+/// time: the plant's clock waits for the dead one, repeats the phase to its restart, and the set
+/// plays the demo to its end without a fall, the summary naming each restart.
+#[test]
+fn gait_ik_and_imu_killed_in_sim_time_are_waited_for_and_the_demo_ends() {
+    let path = workspace_root().join("launch/scenarios/demo.toml");
+    let mut kills: Vec<(&str, Duration, Option<i32>)> = vec![
+        ("hexapod-gait", Duration::from_millis(1500), None),
+        ("hexapod-ik", Duration::from_millis(2500), None),
+        ("hexapod-imu", Duration::from_millis(3500), None),
+    ];
+    let run = run_set_args(
+        "launch/sim.toml",
+        &path,
+        "simtime-kills",
+        120.0,
+        Duration::from_secs(120),
+        &["--var", "clock=sim", "--disable", "live"],
+        |elapsed, domain| {
+            for (program, at, killed) in kills.iter_mut() {
+                if killed.is_none()
+                    && elapsed >= *at
+                    && let Some(pid) = pids_of(program, domain).first()
+                {
+                    kill(Pid::from_raw(*pid), Signal::SIGKILL).expect("SIGKILL");
+                    *killed = Some(*pid);
+                }
+            }
+        },
+    )
+    .expect("the set in sim time");
+    assert!(
+        run.status.success(),
+        "the set failed: {}\n{}",
+        run.status,
+        run.output
+    );
+    for (program, _, killed) in &kills {
+        assert!(
+            killed.is_some(),
+            "{program} was not found to kill:\n{}",
+            run.output
+        );
+    }
+    let summary = run.summary_txt.as_deref().expect("summary.txt");
+    for name in ["gait", "ik", "imu"] {
+        assert!(
+            summary.contains(&format!("{name}: killed by SIGKILL; restarted")),
+            "{name}'s restart not in the summary:\n{summary}"
+        );
+    }
+    // the demo played to its end (61 s and the grace) in simulated time, and the robot stood
+    let plant_line = run
+        .output
+        .lines()
+        .find(|l| l.contains("of simulated time in"))
+        .expect("the plant's last line");
+    let sim_s: f64 = plant_line
+        .split_whitespace()
+        .zip(plant_line.split_whitespace().skip(3))
+        .find(|(_, w)| *w == "simulated")
+        .and_then(|(v, _)| v.parse().ok())
+        .expect("the simulated time");
+    assert!(sim_s >= 61.0, "only {sim_s} s simulated:\n{plant_line}");
+    let (moved, fell) = run.travel().expect("ground truth");
+    assert!(!fell, "the robot fell");
+    assert!(moved > 0.2, "the body moved only {moved:.3} m");
 }
