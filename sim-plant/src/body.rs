@@ -40,6 +40,13 @@ pub struct BodyParams {
     pub prior_weight: f64,
     /// Tilt from the floor beyond which the body has fallen over, rad.
     pub fallen_tilt_rad: f64,
+    /// Whether a stance foot grips where it is pinned: the joints of its leg are back-driven so
+    /// that the foot stays on its pin (the plant closes the chain after each fit). It slides
+    /// only while it carries none of the weight, or beyond `slip_tolerance_m`. Off by default:
+    /// without a friction limit a loaded foot is never dragged (a coxa pushed far off its goal
+    /// strains instead of sliding the foot), so the default keeps the fit's residual as a slide
+    /// of the foot that no joint shows (docs/CLOSED_LOOP.md measures both).
+    pub grip: bool,
 }
 
 impl Default for BodyParams {
@@ -49,6 +56,7 @@ impl Default for BodyParams {
             slip_tolerance_m: 0.01,
             prior_weight: 1e-3,
             fallen_tilt_rad: 60f64.to_radians(),
+            grip: false,
         }
     }
 }
@@ -238,6 +246,28 @@ impl Body {
     /// Feet in the world.
     pub fn feet_world(&self) -> &[Vector3<f64>; LEGS] {
         &self.feet_world
+    }
+
+    /// Each stance foot's pin in the world, for a floor of attitude `floor`.
+    pub fn pins_world(&self, floor: &UnitQuaternion<f64>) -> [Option<Vector3<f64>>; LEGS] {
+        self.feet_pins.map(|p| p.map(|p| floor * p))
+    }
+
+    /// Moves a stance foot's pin to `world` (the foot slid there), on a floor of attitude `floor`.
+    pub fn slide_pin(&mut self, leg: usize, world: &Vector3<f64>, floor: &UnitQuaternion<f64>) {
+        if let Some(pin) = self.feet_pins.get_mut(leg).and_then(Option::as_mut) {
+            let mut at = floor.inverse() * world;
+            at.z = 0.0;
+            *pin = at;
+        }
+    }
+
+    /// Puts the feet where the legs now put them (after the plant moved the joints), at the
+    /// body's present pose.
+    pub fn place_feet(&mut self, feet_body: &[Vector3<f64>; LEGS]) {
+        for (w, f) in self.feet_world.iter_mut().zip(feet_body) {
+            *w = self.rotation * f + self.position;
+        }
     }
 
     /// Whether each foot is in stance.

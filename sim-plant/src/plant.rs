@@ -109,6 +109,10 @@ impl PlantConfig {
     }
 }
 
+/// The most one sample's grip moves a joint, ticks: what the joint travels in a sample at the
+/// AX-12A's saturation speed (336.88 deg/s for 10 ms, 11.5 ticks).
+const MAX_BACK_DRIVE_TICKS: f64 = 11.5;
+
 /// The simulated robot.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -119,6 +123,8 @@ pub struct Plant {
     servos: [Servo; JOINTS],
     stance_ticks: [u16; JOINTS],
     external_torque_nm: [f64; JOINTS],
+    /// The share of the body's weight each stance foot carries, N (from the last sample).
+    foot_load_n: [f64; LEGS],
     masses: [f64; 4],
     legs: [LegPoints; LEGS],
     /// Each foot's Jacobian at the present joint angles (body frame, per radian of each joint),
@@ -221,6 +227,7 @@ impl Plant {
             servos,
             stance_ticks,
             external_torque_nm: [0.0; JOINTS],
+            foot_load_n: [0.0; LEGS],
             masses: [ms.body_kg, ms.coxa_kg, ms.femur_kg, ms.tibia_kg],
             legs: [[[0.0; 3]; 4]; LEGS],
             foot_jacobians: [[[0.0; 3]; 3]; LEGS],
@@ -583,8 +590,12 @@ impl Plant {
         p.imu_last = read(&snapshot.imu_last);
         p.imu_reads = snapshot.imu_unread.iter().map(read).collect();
         p.faults = snapshot.servo_faults;
-        // the legs' points and Jacobians follow from the servos' positions, as after every sample
+        // the legs' points and Jacobians follow from the servos' positions, as after every sample,
+        // and the feet's shares of the weight (the grip's friction) from the body; the torques
+        // stay the snapshot's
         p.update_legs();
+        p.update_loads();
+        p.external_torque_nm = snapshot.external_torque_nm;
         Ok(p)
     }
 
@@ -616,7 +627,7 @@ impl Plant {
         let ts = self.params.ts_s;
         self.floor.advance(ts);
         for (s, t) in self.servos.iter_mut().zip(self.external_torque_nm.iter()) {
-            s.tick(&self.params, *t);
+            s.advance(&self.params, *t);
         }
         let (feet, com) = self.update_legs();
         let floor = *self.floor.rotation();
@@ -629,6 +640,12 @@ impl Plant {
             &self.config.body,
             ts,
         );
+        if self.config.body.grip {
+            self.hold_pinned_feet(&floor);
+        }
+        for s in &mut self.servos {
+            s.finish_sample(&self.params);
+        }
         self.update_loads();
         self.samples += 1;
         self.sim_time_s = self.samples as f64 * ts;
@@ -656,6 +673,68 @@ impl Plant {
         (feet, self.com_body())
     }
 
+    /// Closes each stance leg's chain on its pin: the rigid fit leaves every foot a little off
+    /// its pin (each leg lags and sags by its own load), and a foot that grips the ground stays
+    /// put while its joints yield. One Newton step on the leg's Jacobian per sample: the offsets
+    /// are a sample's worth of disagreement, micrometres to a millimetre. The ground only
+    /// pushes: a foot held above its pin (being lifted) keeps its height and is held only along
+    /// the floor. A foot that carries none of the weight has no friction to hold it: it slides
+    /// with the fit instead (its pin follows it). There is no friction limit beyond that (see
+    /// `BodyParams::grip`).
+    fn hold_pinned_feet(&mut self, floor: &UnitQuaternion<f64>) {
+        let rot = self.body.rotation();
+        let pos = self.body.position();
+        let to_body = rot.inverse();
+        let normal = floor * Vector3::z();
+        let pins = self.body.pins_world(floor);
+        let mut moved = false;
+        for (leg, pin) in pins.iter().enumerate() {
+            let Some(pin) = pin else { continue };
+            let foot = rot * Vector3::from(self.legs[leg][3]) + pos;
+            let j = Matrix3::from_fn(|r, c| self.foot_jacobians[leg][c][r]);
+            let Some(j_inv) = j.try_inverse() else {
+                continue;
+            };
+            let mut off = pin - foot;
+            let up = off.dot(&normal);
+            if up < 0.0 {
+                off -= normal * up;
+            }
+            if off.norm() < 1e-9 || off.norm() > self.config.body.slip_tolerance_m {
+                continue;
+            }
+            let mut dq = j_inv * (to_body * off);
+            if self.foot_load_n[leg] <= 0.0 {
+                // only the floor's push holds it now
+                self.body.slide_pin(leg, &foot, floor);
+                dq = j_inv * (to_body * (normal * off.dot(&normal)));
+            }
+            if let Some(ticks) = self.back_drive_ticks(leg, &dq) {
+                for (k, t) in ticks.iter().enumerate() {
+                    self.servos[leg * 3 + k].back_drive(&self.params, *t);
+                }
+                moved = true;
+            }
+        }
+        if moved {
+            let (feet, _) = self.update_legs();
+            self.body.place_feet(&feet);
+        }
+    }
+
+    /// The ticks that move the joints of `leg` by `dq` (rad), or none when one sample's grip would
+    /// swing a joint further than it travels at full speed (near a singular pose; the re-pin of
+    /// a slipped foot takes that case).
+    fn back_drive_ticks(&self, leg: usize, dq: &Vector3<f64>) -> Option<[f64; 3]> {
+        let rad_per_tick = self.desc.rad_per_tick();
+        let ticks: [f64; 3] =
+            core::array::from_fn(|k| self.desc.direction(leg, k) * dq[k] / rad_per_tick);
+        ticks
+            .iter()
+            .all(|t| t.is_finite() && t.abs() <= MAX_BACK_DRIVE_TICKS)
+            .then_some(ticks)
+    }
+
     /// Centre of mass in the body frame: the body at its origin, each segment at its middle.
     fn com_body(&self) -> Vector3<f64> {
         let [mb, mc, mf, mt] = self.masses;
@@ -672,6 +751,7 @@ impl Plant {
     /// The body's weight shared among the stance feet, as torques on their joints.
     fn update_loads(&mut self) {
         self.external_torque_nm = [0.0; JOINTS];
+        self.foot_load_n = [0.0; LEGS];
         let contacts = self.body.contacts();
         let stance: usize = contacts.iter().filter(|c| **c).count();
         if stance == 0 {
@@ -721,7 +801,8 @@ impl Plant {
             if *f <= 0.0 {
                 continue;
             }
-            let force = up_body * (f * weight / sum);
+            self.foot_load_n[leg] = f * weight / sum;
+            let force = up_body * self.foot_load_n[leg];
             for j in 0..3 {
                 let q = force.dot(&Vector3::from(self.foot_jacobians[leg][j]));
                 self.external_torque_nm[leg * 3 + j] = q * self.desc.direction(leg, j);

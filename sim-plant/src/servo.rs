@@ -246,6 +246,28 @@ impl Servo {
         self.strained_s = 0.0;
     }
 
+    /// Moves the horn by `ticks` from outside within the sample [`Self::advance`] began: a foot
+    /// held by the ground back-drives the joints of its leg (the gear train yields to the closed
+    /// chain). The controller sees the new error on its next sample; the speed is the horn's net
+    /// motion, which the overload check of [`Self::finish_sample`] judges.
+    pub(crate) fn back_drive(&mut self, params: &ServoParams, ticks: f64) {
+        if ticks.is_finite() {
+            let (lo, hi) = (f64::from(self.stops[0]), f64::from(self.stops[1]));
+            let before = self.position_ticks;
+            self.position_ticks = (before + ticks).clamp(lo, hi);
+            self.speed_deg_s += (self.position_ticks - before) * params.deg_per_tick / params.ts_s;
+        }
+    }
+
+    fn demand_nm(&self, params: &ServoParams) -> f64 {
+        let error_deg = (f64::from(self.goal_tick) - self.position_ticks) * params.deg_per_tick;
+        (params.stiffness_nm_per_deg() * error_deg).abs()
+    }
+
+    fn torque_max_nm(&self, params: &ServoParams) -> f64 {
+        params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0
+    }
+
     /// Whether the servo is still travelling to its goal (the `moving` register).
     pub fn moving(&self) -> bool {
         self.speed_deg_s.abs() > 0.5
@@ -255,6 +277,19 @@ impl Servo {
     /// One model sample of `params.ts_s` with an external torque on the horn (N m, positive
     /// towards larger ticks).
     pub fn tick(&mut self, params: &ServoParams, external_torque_nm: f64) {
+        self.advance(params, external_torque_nm);
+        self.finish_sample(params);
+    }
+
+    /// The overload check that ends a sample, on the horn's net motion in it.
+    pub(crate) fn finish_sample(&mut self, params: &ServoParams) {
+        if self.torque_enabled {
+            self.check_overload(params);
+        }
+    }
+
+    /// The servo's own motion in one sample, before anything outside moves the horn.
+    pub(crate) fn advance(&mut self, params: &ServoParams, external_torque_nm: f64) {
         if self.pending_len > 0 {
             self.take_due_goals(params.ts_s);
         }
@@ -299,9 +334,6 @@ impl Servo {
         let before = self.position_ticks;
         self.position_ticks = (before + step_ticks).clamp(lo, hi);
         self.speed_deg_s = (self.position_ticks - before) * params.deg_per_tick / params.ts_s;
-        if self.torque_enabled {
-            self.check_overload(params, k_deg);
-        }
     }
 
     fn speed_limit_deg_s(&self, params: &ServoParams) -> f64 {
@@ -312,10 +344,9 @@ impl Servo {
         }
     }
 
-    fn check_overload(&mut self, params: &ServoParams, k_deg: f64) {
-        let error_deg = (f64::from(self.goal_tick) - self.position_ticks) * params.deg_per_tick;
-        let demand = (k_deg * error_deg).abs();
-        let torque_max = params.stall_torque_nm * f64::from(self.torque_limit.min(1023)) / 1023.0;
+    fn check_overload(&mut self, params: &ServoParams) {
+        let demand = self.demand_nm(params);
+        let torque_max = self.torque_max_nm(params);
         let still = self.speed_deg_s.abs() < params.stall_speed_fraction * params.saturation_deg_s;
         if demand > torque_max && still {
             self.strained_s += params.ts_s;

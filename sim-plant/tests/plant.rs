@@ -428,3 +428,61 @@ fn the_stance_solved_on_the_chain_is_the_one_the_controllers_ik_commands() {
         }
     }
 }
+
+fn gripping_plant(grip: bool) -> (RobotDescription, Plant) {
+    let d = RobotDescription::phantomx();
+    let mut config = PlantConfig::without_noise();
+    config.body.grip = grip;
+    let p = Plant::new(&d, config);
+    (d, p)
+}
+
+/// How far each foot moved over the floor between two truths, metres.
+fn foot_travel(a: &BodyTruth, b: &BodyTruth) -> [f64; LEGS] {
+    core::array::from_fn(|leg| {
+        let (p, q) = (a.feet_world_m[leg], b.feet_world_m[leg]);
+        (p[0] - q[0]).hypot(p[1] - q[1])
+    })
+}
+
+/// One leg turned against the five others, every foot standing: with gripping feet no foot
+/// moves over the floor and the leg's joints yield instead (its present position shows the
+/// disagreement); without, the fit's residual slides the feet.
+#[test]
+fn gripping_feet_stay_where_they_stand_and_the_joints_yield() {
+    for (coxa, turn) in [(3usize, 6i32), (3, -6), (0, 8), (15, -8)] {
+        let run = |grip: bool| {
+            let (_, mut p) = gripping_plant(grip);
+            p.step(0.3);
+            let start = p.truth();
+            let mut t = stance_targets(&p);
+            t.goal_ticks[coxa] = (i32::from(t.goal_ticks[coxa]) + turn) as u16;
+            p.apply_joint_targets(&t);
+            p.step(1.0);
+            let end = p.truth();
+            assert_eq!(end.contact, [1; LEGS], "every foot stands");
+            let present = p.servo_states().present_ticks[coxa];
+            (
+                foot_travel(&start, &end),
+                i32::from(present) - i32::from(t.goal_ticks[coxa]),
+            )
+        };
+        let (held, yield_ticks) = run(true);
+        let (slid, _) = run(false);
+        let worst_held = held.iter().copied().fold(0.0, f64::max);
+        let worst_slid = slid.iter().copied().fold(0.0, f64::max);
+        assert!(
+            worst_held < 1e-5,
+            "servo {coxa} {turn:+}: feet moved {held:?}"
+        );
+        assert!(
+            worst_slid > 2e-4,
+            "servo {coxa} {turn:+}: the old model slides: {slid:?}"
+        );
+        // the horn stands between where it was and its goal: the foot holds it back
+        assert!(
+            yield_ticks.signum() == -turn.signum() && yield_ticks.abs() >= 2,
+            "servo {coxa} {turn:+}: {yield_ticks} ticks from the goal"
+        );
+    }
+}

@@ -1,8 +1,8 @@
 //! Issue 15's closed-loop grid as a table, in release: every command of
 //! `hexapod_tests::tracking::grid` (speeds 0.02 to 0.12 m/s in 8 directions, yaw rates 0.1 to
 //! 0.8 rad/s both ways, walks with a turn; 10 s each) through the in-process harness open-loop,
-//! with the gait's default closed loop (yaw rate and heading) and with the velocity loop too,
-//! measured from the simulated ground truth over the steady part. Prints one row per command and
+//! with the gait's default closed loop (yaw rate and heading) and with the velocity loop too, each
+//! on the default plant and on the plant whose stance feet grip (`BodyParams::grip`), measured from the simulated ground truth over the steady part. Prints one row per command and
 //! a summary per variant (how many commands meet the issue's bounds, mean and worst errors), the
 //! figures of the gait's README. Not a timing benchmark: it runs the grid once.
 //!
@@ -33,9 +33,24 @@ fn main() {
         (
             "closed loop with the velocity (--velocity-loop)",
             HarnessConfig {
-                gait: Some(velocity),
+                gait: Some(velocity.clone()),
                 ..HarnessConfig::with_closed_loop(true)
             },
+        ),
+        (
+            "gripping feet: open loop",
+            gripping(HarnessConfig::with_closed_loop(false)),
+        ),
+        (
+            "gripping feet: closed loop (default)",
+            gripping(HarnessConfig::with_closed_loop(true)),
+        ),
+        (
+            "gripping feet: closed loop with the velocity",
+            gripping(HarnessConfig {
+                gait: Some(velocity),
+                ..HarnessConfig::with_closed_loop(true)
+            }),
         ),
     ];
     let mut summaries = Vec::new();
@@ -61,6 +76,12 @@ fn main() {
     for (name, s) in summaries {
         println!("{name}: {s}");
     }
+}
+
+/// `config` on the plant whose stance feet grip (`BodyParams::grip`): no slide of a loaded foot.
+fn gripping(mut config: HarnessConfig) -> HarnessConfig {
+    config.plant.body.grip = true;
+    config
 }
 
 /// The variant's figures against the issue's bounds.

@@ -20,6 +20,8 @@
 //! (mean error within half a point of it). Each test prints its table (`-- --nocapture`); the
 //! crate's README and the gait's README have the figures, and `cargo bench -p hexapod-tests
 //! --bench closed_loop_grid` prints the whole grid in release, the velocity loop included.
+//! On the plant whose feet grip (experimental, docs/CLOSED_LOOP.md) the velocity loop does
+//! reach the speed bound on nearly every walk: the last test asserts that.
 
 // Helpers outside #[test] functions panic on a broken fixture, which is a test failure here.
 #![allow(clippy::expect_used)]
@@ -160,4 +162,50 @@ fn turns_on_the_spot_and_walks_with_a_turn_keep_their_yaw_rate() {
         .filter(|p| (p.off.yaw_ratio() - 1.0).abs() > YAW_RATE_TOLERANCE)
         .count();
     assert!(short >= 2, "{short} open-loop turns out of 3 %");
+}
+
+/// On the plant whose stance feet grip (`BodyParams::grip`, off by default: see
+/// docs/CLOSED_LOOP.md), what the default plant's sliding feet hide: the leg odometry follows
+/// the truth, and the velocity loop (`--velocity-loop`) brings the speed within the 3 %
+/// on nearly every walk of the grid, turns included. Measured: 36 of 38 walks, mean error 0.9 %,
+/// odometry within 2.6 % of the truth on every walk; the default plant's feet give 14 of 38.
+#[test]
+fn with_gripping_feet_the_velocity_loop_holds_the_speed() {
+    use hexapod_tests::tracking::SPEED_TOLERANCE;
+    let desc = RobotDescription::phantomx();
+    let mut gait = GaitConfig::default();
+    gait.closed_loop.correct_velocity = true;
+    let mut config = HarnessConfig {
+        gait: Some(gait),
+        ..HarnessConfig::with_closed_loop(true)
+    };
+    config.plant.body.grip = true;
+    let walks: Vec<Tracking> = grid()
+        .into_iter()
+        .filter(|c| c.speed_m_s() > 0.0)
+        .map(|c| run_case(&desc, &config, c).expect("the loop builds"))
+        .collect();
+    assert_eq!(walks.len(), 38);
+    let mut within = 0;
+    let mut sum = 0.0;
+    for w in &walks {
+        eprintln!("  grip {}", w.row());
+        let label = w.case.label();
+        assert!(!w.fell, "{label}: fell");
+        assert!(
+            w.estimate_error() < 0.03,
+            "{label}: the legs' speed is {:.1} % off the truth",
+            100.0 * w.estimate_error()
+        );
+        let e = (w.speed_ratio() - 1.0).abs();
+        sum += e;
+        within += usize::from(e <= SPEED_TOLERANCE);
+    }
+    let mean = sum / walks.len() as f64;
+    eprintln!(
+        "gripping feet: {within}/38 within 3 %, mean {:.1} %",
+        100.0 * mean
+    );
+    assert!(within >= 35, "{within} of 38 walks within 3 %");
+    assert!(mean < 0.015, "mean speed error {:.1} %", 100.0 * mean);
 }
