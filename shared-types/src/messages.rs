@@ -475,14 +475,21 @@ pub mod feet_flags {
     /// The servos' states went silent (their bus or the plant is down): the gait holds the
     /// last targets instead of walking on blind, until states come back.
     pub const HOLDING: u8 = 0x10;
+    /// A leg's servo failed: that leg is parked and the other five walk
+    /// ([`super::FootTargets::parked_leg`]).
+    pub const LEG_PARKED: u8 = 0x20;
+    /// Servos of two or more legs failed: the body stands where it is.
+    pub const LEGS_FAULTY: u8 = 0x40;
 
     /// Every bit with its name.
-    pub const NAMES: [(u8, &str); 5] = [
+    pub const NAMES: [(u8, &str); 7] = [
         (SLOWED, "slowed"),
         (HALTED, "halted"),
         (COMMAND_LIMITED, "command_limited"),
         (STOPPED, "stopped"),
         (HOLDING, "holding"),
+        (LEG_PARKED, "leg_parked"),
+        (LEGS_FAULTY, "legs_faulty"),
     ];
 
     /// The names of the bits set in `bits`, lowest first (unknown bits are left out).
@@ -528,8 +535,11 @@ pub struct FootTargets {
     /// The leg held up in single-leg mode, 1 to 6, or 0.
     #[serde(default)]
     pub single_leg: u8,
+    /// The leg parked because a servo of it failed (the other five walk), 1 to 6, or 0.
+    #[serde(default)]
+    pub parked_leg: u8,
     #[serde(skip)]
-    pub _pad: [u8; 5],
+    pub _pad: [u8; 4],
 }
 
 /// Status values of [`Odometry::status`]: what the estimate of this tick stood on.

@@ -139,6 +139,43 @@ pub struct GaitConfig {
     /// The closed loop on body velocity and heading ([`crate::closed_loop`]) and its estimator
     /// ([`crate::odometry`]); run by [`crate::GaitCore`], not by [`crate::Gait::step`].
     pub closed_loop: ClosedLoopConfig,
+    /// Walking on five legs when a leg's servo fails ([`crate::Gait::set_leg_faults`]).
+    pub leg_fault: LegFaultConfig,
+}
+
+/// Tuning of the five-legged gait a leg fault switches to (issue 16).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegFaultConfig {
+    /// Fastest walk on five legs, m/s (the command is scaled down to it).
+    pub speed_m_s: f64,
+    /// Fastest turn on five legs, rad/s.
+    pub yaw_rate_rad_s: f64,
+    /// How far the body moves away from the parked leg, over the other five, metres.
+    pub shift_m: f64,
+    /// A leg lifts on five legs only if the body's centre stays this far inside the polygon of
+    /// the feet left standing, metres.
+    pub support_margin_m: f64,
+    /// How long a parked leg's servos must be healthy before it rejoins, seconds.
+    pub rejoin_after_s: f64,
+    /// How far the parked foot is pulled in towards its mount from its default stance, metres.
+    pub park_pull_in_m: f64,
+    /// How far the parked leg's two neighbours move their default stance towards the parked
+    /// leg's, as a fraction of the way (less where their stance region ends).
+    pub cover_fraction: f64,
+}
+
+impl Default for LegFaultConfig {
+    fn default() -> Self {
+        Self {
+            speed_m_s: 0.025,
+            yaw_rate_rad_s: 0.3,
+            shift_m: 0.035,
+            support_margin_m: 0.012,
+            rejoin_after_s: 1.0,
+            park_pull_in_m: 0.03,
+            cover_fraction: 0.35,
+        }
+    }
 }
 
 impl Default for GaitConfig {
@@ -183,6 +220,7 @@ impl Default for GaitConfig {
             foot_offset_max_m: 0.05,
             foot_rate_m_s: 0.08,
             closed_loop: ClosedLoopConfig::default(),
+            leg_fault: LegFaultConfig::default(),
         }
     }
 }
@@ -205,7 +243,15 @@ impl GaitConfig {
                 format!("{} Hz is outside 20..=1000 Hz", self.rate_hz),
             );
         }
-        let checks: [(&'static str, f64, f64, f64); 33] = [
+        let f = &self.leg_fault;
+        let checks: [(&'static str, f64, f64, f64); 40] = [
+            ("leg_fault.cover_fraction", f.cover_fraction, 0.0, 1.0),
+            ("leg_fault.speed_m_s", f.speed_m_s, 0.0, 1.0),
+            ("leg_fault.yaw_rate_rad_s", f.yaw_rate_rad_s, 0.0, 5.0),
+            ("leg_fault.shift_m", f.shift_m, 0.0, 0.1),
+            ("leg_fault.support_margin_m", f.support_margin_m, 0.0, 0.1),
+            ("leg_fault.rejoin_after_s", f.rejoin_after_s, 0.0, 600.0),
+            ("leg_fault.park_pull_in_m", f.park_pull_in_m, 0.0, 0.1),
             ("body_offset_max_m", self.body_offset_max_m, 0.0, 0.1),
             ("body_rpy_max_rad[0]", self.body_rpy_max_rad[0], 0.0, 0.6),
             ("body_rpy_max_rad[1]", self.body_rpy_max_rad[1], 0.0, 0.6),

@@ -195,6 +195,12 @@ pub enum Notice {
     ServoStatesSilent,
     /// The ik's joint targets went silent: holding the targets.
     JointsSilent,
+    /// A servo of this leg (0-based) failed: the leg is parked, the other five walk on.
+    LegParked(u8),
+    /// The parked leg (0-based) is healthy again and stands in the gait.
+    LegRejoined(u8),
+    /// Servos of this many legs failed: the body stands where it is.
+    LegsFaulty(u8),
 }
 
 impl fmt::Display for Notice {
@@ -224,8 +230,29 @@ impl fmt::Display for Notice {
                 "the ik did not answer the foot targets within {} ms: holding",
                 JOINTS_ANSWER_NS / 1_000_000
             ),
+            Self::LegParked(l) => write!(
+                f,
+                "a servo of leg {} failed: the leg is parked, walking on five legs",
+                leg_name(*l)
+            ),
+            Self::LegRejoined(l) => write!(
+                f,
+                "leg {}'s servos are healthy again: the leg rejoined the gait",
+                leg_name(*l)
+            ),
+            Self::LegsFaulty(n) => write!(
+                f,
+                "servos of {n} legs failed: standing where it is (five legs are the least it walks on)"
+            ),
         }
     }
+}
+
+fn leg_name(leg: u8) -> &'static str {
+    hexapod_types::robot::LEG_NAMES
+        .get(usize::from(leg))
+        .copied()
+        .unwrap_or("?")
 }
 
 /// The notices of one event: at most one of each kind, no allocation.
@@ -312,6 +339,10 @@ pub struct GaitCore {
     reported_gait: Option<u8>,
     reported_leg: Option<u8>,
     reported_bad: bool,
+    /// Whether two or more faulty legs were said.
+    reported_faulty: bool,
+    /// The leg parked last (for the rejoin notice).
+    last_parked: Option<usize>,
     last_tick_ns: Option<u64>,
     chain: KinematicChain,
     started: bool,
@@ -369,6 +400,8 @@ impl GaitCore {
             reported_gait: None,
             reported_leg: None,
             reported_bad: false,
+            reported_faulty: false,
+            last_parked: None,
             last_tick_ns: None,
             chain: KinematicChain::new(gait.description()),
             gait,
@@ -475,6 +508,7 @@ impl GaitCore {
         self.fresh_states = Some((*states, received_ns));
         self.states_header = states.header;
         let all_online = states.online.iter().all(|o| *o != 0);
+        self.gait.set_leg_faults(crate::leg_faults(states));
         self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
         let resuming = self.held_for_states;
         if resuming {
@@ -800,6 +834,22 @@ impl GaitCore {
             cmd.single_leg,
             Notice::UnknownLeg(cmd.single_leg),
         );
+        if after.parked > before.parked
+            && let Some(leg) = self.gait.parked_leg()
+        {
+            notices.push(Notice::LegParked(leg as u8));
+        }
+        if after.rejoined > before.rejoined
+            && let Some(leg) = self.last_parked
+        {
+            notices.push(Notice::LegRejoined(leg as u8));
+        }
+        self.last_parked = self.gait.parked_leg().or(self.last_parked);
+        let faulty = self.gait.leg_faults().iter().filter(|f| **f).count() as u8;
+        if faulty >= 2 && !self.reported_faulty {
+            notices.push(Notice::LegsFaulty(faulty));
+        }
+        self.reported_faulty = faulty >= 2;
         if after.bad_commands > before.bad_commands {
             if !self.reported_bad {
                 self.reported_bad = true;

@@ -30,6 +30,7 @@
 //! where a stage is a pure rule (the caps and acceleration limits) it is a free function.
 
 mod command;
+mod fault;
 mod height;
 mod lifts;
 mod pose;
@@ -43,6 +44,7 @@ use hexapod_types::{
     feet_flags, phase,
 };
 
+pub use fault::{FAULT_BITS, leg_faults, support_margin_m};
 pub use pose::BodyPose;
 pub use start::{GaitState, START_TOLERANCE_RAD};
 
@@ -99,6 +101,10 @@ pub struct GaitStats {
     pub rewound: u64,
     /// Periods spent settling a taken-up pose onto the plane.
     pub settle_periods: u64,
+    /// Legs parked for a servo fault ([`fault`]).
+    pub parked: u64,
+    /// Parked legs that rejoined the gait.
+    pub rejoined: u64,
 }
 
 /// The gait planner. See the module docs for what one step does.
@@ -116,6 +122,16 @@ pub struct Gait {
     pose_motion: ([f64; 2], f64),
     /// The leg held up in single-leg mode ([`single_leg`]).
     held: Option<usize>,
+    /// The legs whose servos failed, as last set ([`fault`]).
+    faulty: [bool; LEGS],
+    /// The leg parked for a fault ([`fault`]).
+    parked: Option<usize>,
+    /// Periods the parked leg's servos have been healthy.
+    healthy_periods: u32,
+    /// The parked leg is coming back.
+    rejoining: bool,
+    /// The body's offset on five legs ([`fault`]).
+    five_offset: [f64; 2],
     height_m: f64,
     height_range: (f64, f64),
     floor: [f64; 2],
@@ -224,6 +240,11 @@ impl Gait {
             pose: BodyPose::NEUTRAL,
             pose_motion: ([0.0; 2], 0.0),
             held: None,
+            faulty: [false; LEGS],
+            parked: None,
+            healthy_periods: 0,
+            rejoining: false,
+            five_offset: [0.0; 2],
             balance_gain: gain_at_rate(cfg.balance_gain, cfg.balance_reference_hz, cfg.rate_hz),
             balance_walk_gain: gain_at_rate(
                 cfg.balance_walk_gain,
@@ -378,6 +399,7 @@ impl Gait {
                 self.height_m,
             ));
         }
+        self.cover_parked();
     }
 
     /// One control period: the seven stages of the module docs, in order.
@@ -386,8 +408,16 @@ impl Gait {
         self.pose_motion = ([0.0; 2], 0.0);
         let mut flags = 0u8;
 
-        // 1. mode, flags and the sticks; bad numbers are a stop
-        let req = self.read_command(cmd);
+        // 1. mode, flags and the sticks; bad numbers are a stop; a failed leg is parked and the
+        // other five walk on
+        let mut req = self.read_command(cmd);
+        self.apply_leg_faults(&mut req);
+        if self.parked.is_some() {
+            flags |= feet_flags::LEG_PARKED;
+        }
+        if self.too_many_faults() {
+            flags |= feet_flags::LEGS_FAULTY;
+        }
         if req.stop || req.sit {
             flags |= feet_flags::STOPPED;
         }
@@ -416,10 +446,13 @@ impl Gait {
 
         // 4. swings move on, those that reached their end land
         self.advance_swings();
-        self.quota = self
-            .gait
-            .legs_in_air()
-            .unwrap_or_else(|| quota(v[0].hypot(v[1]), w));
+        self.quota = if self.parked.is_some() {
+            1
+        } else {
+            self.gait
+                .legs_in_air()
+                .unwrap_or_else(|| quota(v[0].hypot(v[1]), w))
+        };
 
         // 5. stance feet, slowed or halted so none leaves its workspace or outruns the servos
         let made = self.move_stance(v, w, pose_next, h_target, floor_target);
@@ -441,6 +474,8 @@ impl Gait {
 
         // 6b. the leg held up in single-leg mode follows its offset, or goes down
         self.move_held(&req);
+        // 6c. a parked leg goes to its park point, or rejoins
+        self.move_parked();
 
         // 7. swings, and the last check
         let phase = self.phases();
@@ -459,6 +494,7 @@ impl Gait {
             mode: self.mode as u8,
             gait: self.gait as u8,
             single_leg: self.held.map_or(0, |l| l as u8 + 1),
+            parked_leg: self.parked.map_or(0, |l| l as u8 + 1),
             flags,
             ..FootTargets::default()
         }

@@ -78,11 +78,13 @@ pub mod swing;
 pub mod workspace;
 
 pub use closed_loop::{ClosedLoopConfig, Corrector};
-pub use config::{GaitConfig, GaitError};
+pub use config::{GaitConfig, GaitError, LegFaultConfig};
 pub use events::{
     COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, JOINTS_ANSWER_NS, Notice,
     Notices, Output, Publish, RESUME_TOLERANCE_RAD, REWIND_S, SERVO_STATES_TIMEOUT_NS,
     STARTUP_WAIT_NS, take_up_ticks,
 };
-pub use gait::{Gait, GaitState, GaitStats, START_TOLERANCE_RAD};
+pub use gait::{
+    FAULT_BITS, Gait, GaitState, GaitStats, START_TOLERANCE_RAD, leg_faults, support_margin_m,
+};
 pub use odometry::{Estimator, OdometryConfig};

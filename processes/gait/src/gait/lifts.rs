@@ -33,12 +33,24 @@ impl Gait {
             // a leg held up in single-leg mode: the other five hold the body
             return;
         }
+        if self.fault_holds_lifts() {
+            // a failed leg waits to be parked, or too many failed: the swings land, none starts
+            return;
+        }
         let moving = v[0].hypot(v[1]) >= STILL_SPEED_M_S || w.abs() >= STILL_YAW_RAD_S;
+        if self.parked.is_some() && moving {
+            self.plan_five_legged_lift(v, w);
+            return;
+        }
         let in_air = self.in_air();
         let air_mask = mask(&in_air);
+        // on five legs the parked leg is up for good: it takes no room of the quota, and the
+        // support polygon stands in for the lift rules ([`super::fault`])
+        let parked_mask = self.parked.map_or(0u8, |p| 1 << p);
+        let swinging = air_mask & !parked_mask;
         if !moving {
             // sticks released: back to the default stance one leg at a time, the furthest first
-            if air_mask != 0 {
+            if swinging != 0 {
                 return;
             }
             // (a foot standing too high for any swing stays, and the next furthest steps)
@@ -46,7 +58,10 @@ impl Gait {
             loop {
                 let mut best = None;
                 let mut best_d = self.cfg.min_step_m;
-                for leg in (0..LEGS).filter(|l| tried & (1 << l) == 0) {
+                for leg in (0..LEGS).filter(|l| (tried | parked_mask) & (1 << l) == 0) {
+                    if !self.lift_set_allowed(air_mask | (1 << leg)) {
+                        continue;
+                    }
                     let end = self.landing(leg, self.defaults[leg]);
                     let d = dist3(self.feet[leg], end);
                     if d >= best_d {
@@ -60,7 +75,7 @@ impl Gait {
                 }
             }
         }
-        let room = usize::from(self.quota).saturating_sub(air_mask.count_ones() as usize);
+        let room = usize::from(self.quota).saturating_sub(swinging.count_ones() as usize);
         if room == 0 {
             return;
         }
@@ -102,7 +117,7 @@ impl Gait {
         if eligible == 0 {
             return;
         }
-        if self.gait == GaitChoice::Tripod {
+        if self.gait == GaitChoice::Tripod && parked_mask == 0 {
             // a tripod lifts whole: the legs of a tripod with a leg due go with it, each as far
             // as its own step (a leg with less than the smallest step to make stays down)
             for group in TRIPODS {
@@ -137,9 +152,7 @@ impl Gait {
             if set & !eligible != 0 || set.count_ones() as usize > room {
                 continue;
             }
-            let all = set | air_mask;
-            let legs: [bool; LEGS] = std::array::from_fn(|i| all & (1 << i) != 0);
-            if !lift_allowed(&legs) {
+            if !self.lift_set_allowed(set | air_mask) {
                 continue;
             }
             let w_sum: u32 = (0..LEGS)
@@ -158,6 +171,52 @@ impl Gait {
                     self.lift(leg, end);
                 }
             }
+        }
+    }
+
+    /// On five legs, walking: one leg at a time, the most urgent (nearest its boundary at the
+    /// present motion) that the support lets go for the whole of its swing ([`super::fault`]).
+    fn plan_five_legged_lift(&mut self, v: [f64; 2], w: f64) {
+        let Some(parked) = self.parked else { return };
+        let in_air = self.in_air();
+        if (0..LEGS).any(|l| l != parked && in_air[l]) {
+            return;
+        }
+        let s_nom = self.end_time_s();
+        let mut ranked = [(0usize, 0.0f64); LEGS];
+        let mut n = 0;
+        for leg in (0..LEGS).filter(|l| *l != parked) {
+            let p = self.feet[leg];
+            let end = ahead_of(self.defaults[leg], v, w, s_nom, s_nom);
+            if (end[0] - p[0]).hypot(end[1] - p[1]) >= self.cfg.min_step_m {
+                ranked[n] = (leg, self.time_to_exit(leg, v, w));
+                n += 1;
+            }
+        }
+        let ranked = &mut ranked[..n];
+        ranked.sort_by(|a, b| a.1.total_cmp(&b.1));
+        // how far the body can walk while the leg is up (it may be speeding up): a stretched
+        // swing takes up to half as long again
+        let travel =
+            self.cfg.leg_fault.speed_m_s.max(v[0].hypot(v[1])) * 1.5 * self.cfg.lift_duration_s;
+        for &(leg, _) in ranked.iter() {
+            if self.supported_without((1 << parked) | (1 << leg), travel) {
+                let end = self.end_position(leg, v, w);
+                if self.lift(leg, end) {
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Whether the legs of `all` (a mask) may be in the air together: the lift rules, or on five
+    /// legs the support polygon ([`super::fault`]).
+    fn lift_set_allowed(&self, all: u8) -> bool {
+        if self.parked.is_none() {
+            let legs: [bool; LEGS] = std::array::from_fn(|i| all & (1 << i) != 0);
+            lift_allowed(&legs)
+        } else {
+            self.supported_without(all, 0.0)
         }
     }
 

@@ -25,10 +25,10 @@ use super::{Gait, dist3};
 const LANDED_M: f64 = 1e-4;
 
 impl Gait {
-    /// Whether `leg` is held up in single-leg mode.
+    /// Whether `leg` is held up: in single-leg mode, or parked for a fault ([`super::fault`]).
     #[inline]
     pub(super) fn is_held(&self, leg: usize) -> bool {
-        self.held == Some(leg)
+        self.held == Some(leg) || self.parked == Some(leg)
     }
 
     /// The leg held up in single-leg mode, if any (0-based).
@@ -81,7 +81,7 @@ impl Gait {
 
     /// The held foot's next point on the straight line to `goal`: as far as the foot rate, the
     /// servos' bound and the workspace allow this period (a bisection on the fraction).
-    fn held_step(&self, leg: usize, goal: [f64; 3]) -> [f64; 3] {
+    pub(super) fn held_step(&self, leg: usize, goal: [f64; 3]) -> [f64; 3] {
         let p = self.feet[leg];
         let d = [goal[0] - p[0], goal[1] - p[1], goal[2] - p[2]];
         let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();

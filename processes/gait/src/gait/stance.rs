@@ -252,7 +252,12 @@ impl Gait {
     /// lift (a neighbour or the other front or rear leg is in the air, or the quota is full):
     /// the fraction of the motion at which it reaches the boundary just as it may lift.
     pub(super) fn anticipate(&self, v: [f64; 2], w: f64) -> f64 {
-        let in_air = self.in_air();
+        // a parked leg is no swing to wait for: on five legs the support decides
+        // ([`super::fault`]), and a foot it keeps down halts the body at its boundary
+        let mut in_air = self.in_air();
+        if let Some(p) = self.parked {
+            in_air[p] = false;
+        }
         if !in_air.iter().any(|a| *a) {
             return 1.0;
         }

@@ -41,6 +41,10 @@ pub struct GaitState {
     gait: GaitChoice,
     pose: BodyPose,
     held: Option<usize>,
+    parked: Option<usize>,
+    healthy_periods: u32,
+    rejoining: bool,
+    five_offset: [f64; 2],
     height_m: f64,
     floor: [f64; 2],
     floor_seen: [f64; 2],
@@ -105,6 +109,10 @@ impl Gait {
             gait: self.gait,
             pose: self.pose,
             held: self.held,
+            parked: self.parked,
+            healthy_periods: self.healthy_periods,
+            rejoining: self.rejoining,
+            five_offset: self.five_offset,
             height_m: self.height_m,
             floor: self.floor,
             floor_seen: self.floor_seen,
@@ -125,6 +133,10 @@ impl Gait {
         self.gait = state.gait;
         self.pose = state.pose;
         self.held = state.held;
+        self.parked = state.parked;
+        self.healthy_periods = state.healthy_periods;
+        self.rejoining = state.rejoining;
+        self.five_offset = state.five_offset;
         self.pose_motion = ([0.0; 2], 0.0);
         self.height_m = state.height_m;
         self.floor = state.floor;
@@ -157,6 +169,10 @@ impl Gait {
         self.pose = BodyPose::NEUTRAL;
         self.pose_motion = ([0.0; 2], 0.0);
         self.held = None;
+        // a faulty leg is parked again from rest, once the pose has settled
+        self.parked = None;
+        self.rejoining = false;
+        self.healthy_periods = 0;
         self.swings = [None; LEGS];
         self.quota = 1;
         self.feet = *feet;

@@ -1,0 +1,505 @@
+//! Leg faults (issue 16; steps 1b and 6c of [`super::Gait::step`]): a leg whose servo failed is
+//! parked and the other five walk on.
+//!
+//! Which legs are faulty comes from outside ([`Gait::set_leg_faults`]: the core reads it from
+//! the servo states, [`leg_faults`]). The rules, in order:
+//! - **Parking.** A faulty leg is taken out only from rest: the sticks are ignored, the body
+//!   comes to rest at its stopping deceleration, swings land and a leg held in single-leg mode
+//!   goes down. Then the leg goes up, as single-leg mode lifts one (five feet down, no other leg
+//!   in the air), to its park point: above its default stance, pulled in towards its mount. It
+//!   moves there at the single-leg foot rate, no joint faster than the servos, never out of its
+//!   workspace. A servo that does not move (silent, limp) leaves the foot where it can get.
+//! - **Five legs.** While a leg is parked its phase is SWING (the odometry leaves it out), the
+//!   body stands `shift_m` further from it over the other five (on top of the command's pose),
+//!   the command is scaled down to `speed_m_s` and `yaw_rate_rad_s`, and one leg swings at a
+//!   time. A leg lifts only if the body's centre stays `support_margin_m` inside the polygon of
+//!   the feet left standing (in place of the six-legged lift rules, whose neighbour rule would
+//!   keep the parked leg's neighbours down for good).
+//! - **Rejoining.** A parked leg whose servos have been healthy for `rejoin_after_s` comes back:
+//!   the body comes to rest, the swings land, the leg goes down to its landing point and the
+//!   six-legged gait goes on.
+//! - **Two or more faulty legs**: no gait is left that keeps the body up on what remains while
+//!   a leg swings, so the body stands where it is (sticks ignored), with a parked leg kept up.
+
+use hexapod_types::{JOINTS, LEGS, ServoStates, servo_error};
+
+use super::command::Request;
+use super::{Gait, dist3};
+
+/// Each leg's two neighbours on the ring LF, LM, LR, RR, RM, RF.
+const RING_NEIGHBOURS: [[usize; 2]; LEGS] = [[1, 3], [0, 2], [1, 5], [0, 4], [3, 5], [2, 4]];
+
+/// A parked foot this close to its landing point has landed, metres.
+const LANDED_M: f64 = 1e-4;
+
+/// The error bits that take a servo's leg out: it cannot hold its load (overload), it cut its
+/// torque for heat (overheating) or for its supply (input voltage).
+pub const FAULT_BITS: u8 = servo_error::OVERLOAD | servo_error::OVERHEAT | servo_error::VOLTAGE;
+
+/// Which legs have a servo that cannot carry its share: not answering (`online` 0), with an
+/// alarm bit of [`FAULT_BITS`], or with its torque off.
+pub fn leg_faults(states: &ServoStates) -> [bool; LEGS] {
+    let bad = |i: usize| {
+        states.online[i] == 0
+            || states.error_bits[i] & FAULT_BITS != 0
+            || states.torque_enabled[i] == 0
+    };
+    core::array::from_fn(|leg| (leg * 3..leg * 3 + 3).take_while(|i| *i < JOINTS).any(bad))
+}
+
+/// How far `point` is inside the convex polygon around `feet` (negative: outside), metres; minus
+/// infinity with fewer than three feet.
+pub fn support_margin_m(feet: &[[f64; 2]], point: [f64; 2]) -> f64 {
+    let mut pts = [[0.0; 2]; LEGS];
+    let n = feet.len().min(LEGS);
+    pts[..n].copy_from_slice(&feet[..n]);
+    let pts = &mut pts[..n];
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    // Andrew's monotone chain, counter-clockwise
+    let mut hull = [[0.0; 2]; 2 * LEGS];
+    let mut k = 0;
+    for &p in pts.iter() {
+        while k >= 2 && cross(hull[k - 2], hull[k - 1], p) <= 1e-12 {
+            k -= 1;
+        }
+        hull[k] = p;
+        k += 1;
+    }
+    let lower = k + 1;
+    for &p in pts.iter().rev().skip(1) {
+        while k >= lower && cross(hull[k - 2], hull[k - 1], p) <= 1e-12 {
+            k -= 1;
+        }
+        hull[k] = p;
+        k += 1;
+    }
+    let m = k.saturating_sub(1);
+    if m < 3 {
+        return f64::NEG_INFINITY;
+    }
+    (0..m)
+        .map(|i| {
+            let (a, b) = (hull[i], hull[(i + 1) % m]);
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            cross(a, b, point) / len
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+impl Gait {
+    /// The legs whose servos failed, from the latest servo states ([`leg_faults`]); the next
+    /// [`Gait::step`] acts on them.
+    pub fn set_leg_faults(&mut self, faulty: [bool; LEGS]) {
+        self.faulty = faulty;
+    }
+
+    /// The legs last set faulty.
+    pub fn leg_faults(&self) -> [bool; LEGS] {
+        self.faulty
+    }
+
+    /// The leg parked for a fault, if any (0-based).
+    pub fn parked_leg(&self) -> Option<usize> {
+        self.parked
+    }
+
+    /// Whether two or more legs are faulty: the body stands.
+    pub fn too_many_faults(&self) -> bool {
+        self.faulty.iter().filter(|f| **f).count() >= 2
+    }
+
+    /// Whether the faults keep every leg down: one waits to be parked, or two or more failed.
+    pub(super) fn fault_holds_lifts(&self) -> bool {
+        (self.parked.is_none() && self.faulty.iter().any(|f| *f)) || self.too_many_faults()
+    }
+
+    /// Whether the body is at rest with no leg swinging (a leg may be held or parked).
+    fn at_rest(&self) -> bool {
+        self.velocity == [0.0; 2] && self.yaw_rate == 0.0 && self.swings.iter().all(Option::is_none)
+    }
+
+    /// Step 1b: what the faults make of the request (see the module docs), and a faulty leg
+    /// parked once the body is at rest.
+    pub(super) fn apply_leg_faults(&mut self, req: &mut Request) {
+        let faulty = self.faulty.iter().filter(|f| **f).count();
+        let rest = |req: &mut Request| {
+            req.velocity = [0.0; 2];
+            req.yaw_rate = 0.0;
+        };
+        match self.parked {
+            None => {
+                if faulty == 0 {
+                    return;
+                }
+                req.single_leg = None;
+                rest(req);
+                let leg = self.faulty.iter().position(|f| *f);
+                if let (1, Some(leg), None) = (faulty, leg, self.held)
+                    && self.at_rest()
+                {
+                    self.parked = Some(leg);
+                    self.healthy_periods = 0;
+                    self.five_offset = self.shift_from(leg);
+                    self.stats.parked += 1;
+                }
+            }
+            Some(p) => {
+                req.single_leg = None;
+                self.healthy_periods = if self.faulty[p] {
+                    0
+                } else {
+                    self.healthy_periods.saturating_add(1)
+                };
+                let others = (0..LEGS).any(|l| l != p && self.faulty[l]);
+                let due =
+                    f64::from(self.healthy_periods) * self.dt >= self.cfg.leg_fault.rejoin_after_s;
+                self.rejoining = due && !others;
+                let shifted = (self.pose.offset_m[0] - self.five_offset[0])
+                    .hypot(self.pose.offset_m[1] - self.five_offset[1])
+                    < 1e-3;
+                if others || self.rejoining || !shifted {
+                    // (the body shifts over the five standing: walking starts once it has)
+                    rest(req);
+                } else {
+                    let c = &self.cfg.leg_fault;
+                    let speed = req.velocity[0].hypot(req.velocity[1]);
+                    if speed > c.speed_m_s {
+                        let k = c.speed_m_s / speed;
+                        req.velocity = req.velocity.map(|v| v * k);
+                    }
+                    req.yaw_rate = req.yaw_rate.clamp(-c.yaw_rate_rad_s, c.yaw_rate_rad_s);
+                }
+                // the body over the other five, away from the parked leg (the command's own
+                // offset is not made on five legs)
+                req.pose.offset_m = self.five_offset;
+            }
+        }
+    }
+
+    /// The body's offset away from `leg` by the five-legged shift.
+    fn shift_from(&self, leg: usize) -> [f64; 2] {
+        let (m, _) = self.desc.mount(leg);
+        let len = m[0].hypot(m[1]);
+        if len > 0.0 {
+            let s = self.cfg.leg_fault.shift_m / len;
+            [-m[0] * s, -m[1] * s]
+        } else {
+            [0.0; 2]
+        }
+    }
+
+    /// Step 6c: the parked foot moves to its park point, or (rejoining, the body at rest) down
+    /// to its landing point, where the leg stands again.
+    pub(super) fn move_parked(&mut self) {
+        let Some(p) = self.parked else { return };
+        let home = self.landing(p, self.defaults[p]);
+        if self.rejoining {
+            if !self.at_rest() {
+                return;
+            }
+            let q = self.held_step(p, home);
+            self.feet[p] = q;
+            if dist3(q, home) < LANDED_M {
+                self.feet[p] = home;
+                self.parked = None;
+                self.rejoining = false;
+                self.healthy_periods = 0;
+                self.stats.rejoined += 1;
+            }
+            return;
+        }
+        let (m, _) = self.desc.mount(p);
+        let (dx, dy) = (home[0] - m[0], home[1] - m[1]);
+        let r = dx.hypot(dy);
+        let k = if r > 0.0 {
+            (r - self.cfg.leg_fault.park_pull_in_m).max(0.0) / r
+        } else {
+            1.0
+        };
+        let goal = [
+            m[0] + dx * k,
+            m[1] + dy * k,
+            home[2] + self.cfg.lift_height_m,
+        ];
+        self.feet[p] = self.held_step(p, goal);
+    }
+
+    /// On five legs, the default stances of the parked leg's two neighbours on the ring of legs
+    /// move towards the parked leg's, by `cover_fraction` or as far as their stance region
+    /// allows: the feet left cover the corner the parked leg leaves, so the support polygon
+    /// still holds the body's centre when one of them lifts.
+    pub(super) fn cover_parked(&mut self) {
+        let Some(p) = self.parked else { return };
+        let target = self.defaults[p];
+        for n in RING_NEIGHBOURS[p] {
+            let d = self.defaults[n];
+            let at = |f: f64| [d[0] + f * (target[0] - d[0]), d[1] + f * (target[1] - d[1])];
+            let fits = |f: f64| {
+                let q = at(f);
+                self.ws
+                    .stance_box(n, self.height_m)
+                    .shrunk(self.cfg.end_margin_m, self.cfg.end_margin_rad)
+                    .contains_local(self.ws.frame(n).local(q))
+            };
+            let mut f = self.cfg.leg_fault.cover_fraction;
+            for _ in 0..12 {
+                if fits(f) {
+                    break;
+                }
+                f *= 0.5;
+            }
+            if fits(f) {
+                self.defaults[n] = at(f);
+            }
+        }
+    }
+
+    /// On five legs: whether lifting the legs of `in_air` (a mask, the parked leg in it) leaves
+    /// the body's centre inside the standing feet's polygon by the margin plus `travel_m` (how
+    /// far the body walks while they are up: a turn about the centre keeps its distance to the
+    /// edges, a walk does not).
+    pub(super) fn supported_without(&self, in_air: u8, travel_m: f64) -> bool {
+        let mut feet = [[0.0; 2]; LEGS];
+        let mut n = 0;
+        for leg in (0..LEGS).filter(|l| in_air & (1 << l) == 0) {
+            feet[n] = [self.feet[leg][0], self.feet[leg][1]];
+            n += 1;
+        }
+        support_margin_m(&feet[..n], [0.0; 2]) >= self.cfg.leg_fault.support_margin_m + travel_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::GaitConfig;
+    use hexapod_types::{MotionCommand, RobotDescription, feet_flags, phase};
+
+    fn gait() -> Gait {
+        Gait::new(&RobotDescription::phantomx(), GaitConfig::default()).expect("gait")
+    }
+
+    fn healthy() -> ServoStates {
+        ServoStates {
+            online: [1; JOINTS],
+            torque_enabled: [1; JOINTS],
+            ..ServoStates::default()
+        }
+    }
+
+    #[test]
+    fn every_servo_and_every_failure_marks_its_own_leg_only() {
+        assert_eq!(leg_faults(&healthy()), [false; LEGS]);
+        for i in 0..JOINTS {
+            let mut cases = Vec::new();
+            let mut s = healthy();
+            s.online[i] = 0;
+            cases.push(("silent", s));
+            let mut s = healthy();
+            s.torque_enabled[i] = 0;
+            cases.push(("torque off", s));
+            for bit in [
+                servo_error::OVERLOAD,
+                servo_error::OVERHEAT,
+                servo_error::VOLTAGE,
+            ] {
+                let mut s = healthy();
+                s.error_bits[i] = bit;
+                cases.push(("alarm", s));
+            }
+            for (what, s) in cases {
+                let want: [bool; LEGS] = core::array::from_fn(|l| l == i / 3);
+                assert_eq!(leg_faults(&s), want, "servo {i} {what}");
+            }
+            // the bits of a bad instruction are the master's fault, not the servo's
+            for bit in [
+                servo_error::ANGLE_LIMIT,
+                servo_error::RANGE,
+                servo_error::CHECKSUM,
+                servo_error::INSTRUCTION,
+            ] {
+                let mut s = healthy();
+                s.error_bits[i] = bit;
+                assert_eq!(leg_faults(&s), [false; LEGS], "servo {i} bit {bit:#x}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_support_margin_is_the_distance_to_the_nearest_edge() {
+        let square = [
+            [1.0, 1.0],
+            [-1.0, 1.0],
+            [-1.0, -1.0],
+            [1.0, -1.0],
+            [0.2, 0.1],
+        ];
+        assert!((support_margin_m(&square, [0.0, 0.0]) - 1.0).abs() < 1e-12);
+        assert!((support_margin_m(&square, [0.5, 0.0]) - 0.5).abs() < 1e-12);
+        assert!((support_margin_m(&square, [1.5, 0.0]) + 0.5).abs() < 1e-12);
+        assert_eq!(
+            support_margin_m(&square[..2], [0.0, 0.0]),
+            f64::NEG_INFINITY
+        );
+        // collinear feet hold nothing
+        let line = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
+        assert_eq!(support_margin_m(&line, [1.0, 0.0]), f64::NEG_INFINITY);
+    }
+
+    /// What a run of the gait did, period by period.
+    struct Run {
+        parked_at: Option<usize>,
+        walked_m: f64,
+        rejoined_at: Option<usize>,
+    }
+
+    /// Walks with `cmd`; `faulty` from period `from` to period `to`; checks every period's rules.
+    fn run(leg: usize, cmd: &MotionCommand, from: usize, to: usize, periods: usize) -> Run {
+        let mut g = gait();
+        let margin = g.config().leg_fault.support_margin_m;
+        let dt = 1.0 / g.config().rate_hz;
+        let mut r = Run {
+            parked_at: None,
+            walked_m: 0.0,
+            rejoined_at: None,
+        };
+        for k in 0..periods {
+            let mut f = [false; LEGS];
+            f[leg] = (from..to).contains(&k);
+            g.set_leg_faults(f);
+            let was_parked = g.parked_leg().is_some();
+            let out = g.step(cmd, None);
+            let up: Vec<usize> = (0..LEGS)
+                .filter(|l| out.phase[*l] == phase::SWING)
+                .collect();
+            match g.parked_leg() {
+                Some(p) => {
+                    assert_eq!(p, leg);
+                    assert_eq!(out.parked_leg, leg as u8 + 1);
+                    assert_ne!(out.flags & feet_flags::LEG_PARKED, 0);
+                    r.parked_at.get_or_insert(k);
+                    assert!(up.contains(&leg), "period {k}: the parked leg stands");
+                    assert!(up.len() <= 2, "period {k}: {up:?} in the air");
+                    if up.len() == 2 {
+                        let feet: Vec<[f64; 2]> = (0..LEGS)
+                            .filter(|l| !up.contains(l))
+                            .map(|l| [out.feet_m[l][0], out.feet_m[l][1]])
+                            .collect();
+                        let m = support_margin_m(&feet, [0.0; 2]);
+                        assert!(m >= margin - 1e-9, "period {k}: {up:?} up, margin {m}");
+                    }
+                    if !was_parked {
+                        assert_eq!(out.body_velocity_m_s, [0.0; 2], "parked while moving");
+                    }
+                    let v = out.body_velocity_m_s;
+                    assert!(v[0].hypot(v[1]) <= g.config().leg_fault.speed_m_s + 1e-12);
+                    r.walked_m += v[0].hypot(v[1]) * dt;
+                }
+                None => {
+                    if was_parked {
+                        r.rejoined_at = Some(k);
+                        assert!(up.is_empty(), "period {k}: rejoined with {up:?} up");
+                    }
+                    if r.parked_at.is_none() && (from..to).contains(&k) {
+                        assert!(up.len() <= 3);
+                    }
+                }
+            }
+            assert!(
+                g.feet()
+                    .iter()
+                    .enumerate()
+                    .all(|(l, p)| g.workspace().contains(l, *p)),
+                "period {k}: a foot outside its workspace"
+            );
+        }
+        assert_eq!(g.stats().workspace_corrections, 0);
+        r
+    }
+
+    #[test]
+    fn a_failed_leg_is_parked_from_rest_and_the_other_five_walk_on_then_it_rejoins() {
+        let walk = |v: [f64; 2], w: f64| MotionCommand {
+            velocity_m_s: v,
+            yaw_rate_rad_s: w,
+            ..MotionCommand::default()
+        };
+        let mut short = 0;
+        for leg in 0..LEGS {
+            let mut cmds: Vec<(MotionCommand, String)> = (0..8)
+                .map(|k| {
+                    let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+                    (
+                        walk([0.05 * a.cos(), 0.05 * a.sin()], 0.0),
+                        format!("at {} deg", k * 45),
+                    )
+                })
+                .collect();
+            for w in [0.3, -0.3] {
+                cmds.push((walk([0.0, 0.0], w), format!("turning at {w} rad/s")));
+                cmds.push((walk([0.04, 0.0], w), format!("walking and turning at {w}")));
+            }
+            for (cmd, what) in cmds {
+                // faulty from 2 s to 12 s at 50 Hz, then healthy for 4 s
+                let r = run(leg, &cmd, 100, 600, 800);
+                let parked = r
+                    .parked_at
+                    .unwrap_or_else(|| panic!("leg {leg} {what}: never parked"));
+                assert!(parked < 150, "leg {leg} {what}: parked at period {parked}");
+                let rejoined = r
+                    .rejoined_at
+                    .unwrap_or_else(|| panic!("leg {leg} {what}: never rejoined"));
+                // healthy for the rejoin time (1 s), then at rest (the other legs back at their
+                // default stance, one at a time) and down: within 3 s
+                assert!(
+                    (650..750 + 100).contains(&rejoined),
+                    "leg {leg} {what}: rejoined at {rejoined}"
+                );
+                if cmd.yaw_rate_rad_s == 0.0 {
+                    // ~9.8 s on five legs at up to 0.025 m/s: 0.245 m without a halt
+                    // ~9.8 s on five legs at up to 0.025 m/s is 0.245 m without a halt; walking
+                    // back and right with RM or RR parked halts about half the time (measured
+                    // 0.094-0.101 m), every other case walks at least 0.21 m
+                    assert!(
+                        r.walked_m > 0.08,
+                        "leg {leg} {what}: walked {} m",
+                        r.walked_m
+                    );
+                    short += usize::from(r.walked_m < 0.18);
+                }
+            }
+        }
+        assert!(short <= 2, "{short} walks of 48 halted on five legs");
+    }
+
+    #[test]
+    fn with_two_failed_legs_the_body_stands() {
+        let mut g = gait();
+        let cmd = MotionCommand {
+            velocity_m_s: [0.05, 0.0],
+            ..MotionCommand::default()
+        };
+        for _ in 0..50 {
+            g.step(&cmd, None);
+        }
+        let mut f = [false; LEGS];
+        f[0] = true;
+        f[4] = true;
+        g.set_leg_faults(f);
+        let mut out = g.step(&cmd, None);
+        for _ in 0..200 {
+            out = g.step(&cmd, None);
+        }
+        assert_eq!(out.body_velocity_m_s, [0.0; 2]);
+        assert!(
+            out.phase.iter().all(|p| *p == phase::STANCE),
+            "{:?}",
+            out.phase
+        );
+        assert_ne!(out.flags & feet_flags::LEGS_FAULTY, 0);
+        assert_eq!(g.parked_leg(), None);
+    }
+}
