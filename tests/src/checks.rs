@@ -6,7 +6,8 @@
 //! the inner and outer radius the description gives at its depth, and inside the description's
 //! bearing interval around the mount yaw; side neighbours' feet keep the description's margin
 //! along the body; the lift rules of the thesis (at most three legs in the air, never two side
-//! neighbours, never both front or both rear legs) hold; the IK solved every leg exactly; the
+//! neighbours, never both front or both rear legs) hold, or on five legs (a leg parked for a
+//! fault) at most one leg swings and the body's centre stays inside the feet standing; the IK solved every leg exactly; the
 //! body did not fall; and from one tick to the next no joint target jumps further than the
 //! servo model's saturation speed can carry it in one period (a kick).
 
@@ -130,6 +131,10 @@ impl Checker {
         let air: Vec<usize> = (0..LEGS)
             .filter(|l| feet.phase[*l] == phase::SWING)
             .collect();
+        if feet.parked_leg != 0 {
+            self.check_five_legs(feet, &air)?;
+            return self.check_places(feet, joints);
+        }
         if air.len() > 3 {
             return Err(format!("{} legs in the air: {air:?}", air.len()));
         }
@@ -141,6 +146,46 @@ impl Checker {
                 ));
             }
         }
+        self.check_places(feet, joints)
+    }
+
+    /// On five legs (a leg parked for a fault): the parked leg up, at most one other leg in the
+    /// air, and the body's centre inside the standing feet: inside one of the triangles of
+    /// three of them (the convex hull is their union), found here without the gait's polygon.
+    fn check_five_legs(&self, feet: &FootTargets, air: &[usize]) -> Result<(), String> {
+        let parked = usize::from(feet.parked_leg) - 1;
+        if parked >= LEGS || !air.contains(&parked) {
+            return Err(format!("parked leg {} is not up", feet.parked_leg));
+        }
+        if air.len() > 2 {
+            return Err(format!("on five legs, {air:?} in the air"));
+        }
+        let down: Vec<[f64; 2]> = (0..LEGS)
+            .filter(|l| !air.contains(l))
+            .map(|l| [feet.feet_m[l][0], feet.feet_m[l][1]])
+            .collect();
+        let inside = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+            let side = |p: [f64; 2], q: [f64; 2]| p[0] * q[1] - p[1] * q[0];
+            let (ab, bc, ca) = (
+                side([b[0] - a[0], b[1] - a[1]], [-a[0], -a[1]]),
+                side([c[0] - b[0], c[1] - b[1]], [-b[0], -b[1]]),
+                side([a[0] - c[0], a[1] - c[1]], [-c[0], -c[1]]),
+            );
+            (ab > 0.0 && bc > 0.0 && ca > 0.0) || (ab < 0.0 && bc < 0.0 && ca < 0.0)
+        };
+        let n = down.len();
+        let held = (0..n)
+            .any(|i| (i + 1..n).any(|j| (j + 1..n).any(|k| inside(down[i], down[j], down[k]))));
+        if !held {
+            return Err(format!(
+                "on five legs with {air:?} up, the body's centre is outside the feet standing"
+            ));
+        }
+        Ok(())
+    }
+
+    /// The workspace, the side neighbours' margin and the IK's status of one tick.
+    fn check_places(&self, feet: &FootTargets, joints: &JointTargets) -> Result<(), String> {
         for leg in 0..LEGS {
             if let Some(why) = self.outside_workspace(leg, feet.feet_m[leg]) {
                 return Err(format!("{} foot {why}", self.desc.legs[leg].name));

@@ -150,8 +150,10 @@ pub struct LegFaultConfig {
     pub speed_m_s: f64,
     /// Fastest turn on five legs, rad/s.
     pub yaw_rate_rad_s: f64,
-    /// How far the body moves away from the parked leg, over the other five, metres.
+    /// How far the body moves away from a parked front or rear leg, over the other five, metres.
     pub shift_m: f64,
+    /// ... and from a parked middle leg (its side is left with its front and rear feet only).
+    pub middle_shift_m: f64,
     /// A leg lifts on five legs only if the body's centre stays this far inside the polygon of
     /// the feet left standing, metres.
     pub support_margin_m: f64,
@@ -167,10 +169,11 @@ pub struct LegFaultConfig {
 impl Default for LegFaultConfig {
     fn default() -> Self {
         Self {
-            speed_m_s: 0.025,
+            speed_m_s: 0.035,
             yaw_rate_rad_s: 0.3,
             shift_m: 0.035,
-            support_margin_m: 0.012,
+            middle_shift_m: 0.035,
+            support_margin_m: 0.008,
             rejoin_after_s: 1.0,
             park_pull_in_m: 0.03,
             cover_fraction: 0.35,
@@ -244,7 +247,8 @@ impl GaitConfig {
             );
         }
         let f = &self.leg_fault;
-        let checks: [(&'static str, f64, f64, f64); 40] = [
+        let checks: [(&'static str, f64, f64, f64); 41] = [
+            ("leg_fault.middle_shift_m", f.middle_shift_m, 0.0, 0.1),
             ("leg_fault.cover_fraction", f.cover_fraction, 0.0, 1.0),
             ("leg_fault.speed_m_s", f.speed_m_s, 0.0, 1.0),
             ("leg_fault.yaw_rate_rad_s", f.yaw_rate_rad_s, 0.0, 5.0),

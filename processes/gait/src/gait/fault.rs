@@ -12,12 +12,14 @@
 //! - **Five legs.** While a leg is parked its phase is SWING (the odometry leaves it out), the
 //!   body stands `shift_m` further from it over the other five (on top of the command's pose),
 //!   the command is scaled down to `speed_m_s` and `yaw_rate_rad_s`, and one leg swings at a
-//!   time. A leg lifts only if the body's centre stays `support_margin_m` inside the polygon of
+//!   time. A leg lifts only if the body's centre is `support_margin_m` inside the polygon of
 //!   the feet left standing (in place of the six-legged lift rules, whose neighbour rule would
-//!   keep the parked leg's neighbours down for good).
+//!   keep the parked leg's neighbours down for good), and while it swings the body walks only
+//!   as far as keeps it there ([`Gait::safe_scale`]). The parked leg's neighbours, at a
+//!   corner, cover the corner it leaves ([`Gait::cover_parked`]).
 //! - **Rejoining.** A parked leg whose servos have been healthy for `rejoin_after_s` comes back:
-//!   the body comes to rest, the swings land, the leg goes down to its landing point and the
-//!   six-legged gait goes on.
+//!   the body comes to rest, the swings land (no new one starts), the leg goes down to its
+//!   landing point and the six-legged gait goes on.
 //! - **Two or more faulty legs**: no gait is left that keeps the body up on what remains while
 //!   a leg swings, so the body stands where it is (sticks ignored), with a parked leg kept up.
 
@@ -25,6 +27,9 @@ use hexapod_types::{JOINTS, LEGS, ServoStates, servo_error};
 
 use super::command::Request;
 use super::{Gait, dist3};
+
+/// LM and RM.
+const MIDDLE_LEGS: [usize; 2] = [1, 4];
 
 /// Each leg's two neighbours on the ring LF, LM, LR, RR, RM, RF.
 const RING_NEIGHBOURS: [[usize; 2]; LEGS] = [[1, 3], [0, 2], [1, 5], [0, 4], [3, 5], [2, 4]];
@@ -111,9 +116,12 @@ impl Gait {
         self.faulty.iter().filter(|f| **f).count() >= 2
     }
 
-    /// Whether the faults keep every leg down: one waits to be parked, or two or more failed.
+    /// Whether the faults keep every leg down: one waits to be parked or to rejoin (the swings
+    /// land, the body rests, then it goes up or down), or two or more failed.
     pub(super) fn fault_holds_lifts(&self) -> bool {
-        (self.parked.is_none() && self.faulty.iter().any(|f| *f)) || self.too_many_faults()
+        (self.parked.is_none() && self.faulty.iter().any(|f| *f))
+            || self.rejoining
+            || self.too_many_faults()
     }
 
     /// Whether the body is at rest with no leg swinging (a leg may be held or parked).
@@ -143,6 +151,7 @@ impl Gait {
                     self.parked = Some(leg);
                     self.healthy_periods = 0;
                     self.five_offset = self.shift_from(leg);
+                    self.shift_gap_m = f64::INFINITY;
                     self.stats.parked += 1;
                 }
             }
@@ -157,9 +166,11 @@ impl Gait {
                 let due =
                     f64::from(self.healthy_periods) * self.dt >= self.cfg.leg_fault.rejoin_after_s;
                 self.rejoining = due && !others;
-                let shifted = (self.pose.offset_m[0] - self.five_offset[0])
-                    .hypot(self.pose.offset_m[1] - self.five_offset[1])
-                    < 1e-3;
+                // shifted: there, or as near as the legs' reach lets the pose come
+                let gap = (self.pose.offset_m[0] - self.five_offset[0])
+                    .hypot(self.pose.offset_m[1] - self.five_offset[1]);
+                let shifted = gap < 1e-3 || gap >= self.shift_gap_m - 1e-6;
+                self.shift_gap_m = gap;
                 if others || self.rejoining || !shifted {
                     // (the body shifts over the five standing: walking starts once it has)
                     rest(req);
@@ -179,12 +190,17 @@ impl Gait {
         }
     }
 
-    /// The body's offset away from `leg` by the five-legged shift.
+    /// The body's offset away from `leg` by the five-legged shift (the middle legs' own).
     fn shift_from(&self, leg: usize) -> [f64; 2] {
         let (m, _) = self.desc.mount(leg);
         let len = m[0].hypot(m[1]);
+        let shift = if MIDDLE_LEGS.contains(&leg) {
+            self.cfg.leg_fault.middle_shift_m
+        } else {
+            self.cfg.leg_fault.shift_m
+        };
         if len > 0.0 {
-            let s = self.cfg.leg_fault.shift_m / len;
+            let s = shift / len;
             [-m[0] * s, -m[1] * s]
         } else {
             [0.0; 2]
@@ -228,15 +244,23 @@ impl Gait {
     }
 
     /// On five legs, the default stances of the parked leg's two neighbours on the ring of legs
-    /// move towards the parked leg's, by `cover_fraction` or as far as their stance region
-    /// allows: the feet left cover the corner the parked leg leaves, so the support polygon
-    /// still holds the body's centre when one of them lifts.
+    /// move by `cover_fraction` of their way to its own (or as far as their stance region
+    /// allows): towards a corner leg, covering the corner it leaves; away from a middle leg,
+    /// along the side. Either way the support polygon holds the body's centre further inside
+    /// when one of them lifts.
     pub(super) fn cover_parked(&mut self) {
         let Some(p) = self.parked else { return };
+        // a corner's neighbours close in on it; a middle leg's (the front and rear legs of its
+        // side) spread apart along the side, which widens the triangles the body leans on
+        // when one of them lifts
+        let towards = if MIDDLE_LEGS.contains(&p) { -1.0 } else { 1.0 };
         let target = self.defaults[p];
         for n in RING_NEIGHBOURS[p] {
             let d = self.defaults[n];
-            let at = |f: f64| [d[0] + f * (target[0] - d[0]), d[1] + f * (target[1] - d[1])];
+            let at = |f: f64| {
+                let k = towards * f;
+                [d[0] + k * (target[0] - d[0]), d[1] + k * (target[1] - d[1])]
+            };
             let fits = |f: f64| {
                 let q = at(f);
                 self.ws
@@ -257,10 +281,46 @@ impl Gait {
         }
     }
 
+    /// On five legs: how long until lifting `leg` would leave the body's centre short of the
+    /// support margin, walking on at `(v, w)` (linear in the feet's motion over 0.2 s;
+    /// infinite when the margin grows or holds, zero when it is short already).
+    pub(super) fn time_to_lose_support(
+        &self,
+        parked: usize,
+        leg: usize,
+        v: [f64; 2],
+        w: f64,
+    ) -> f64 {
+        const DT: f64 = 0.2;
+        let margin = |t: f64| {
+            let mut feet = [[0.0; 2]; LEGS];
+            let mut n = 0;
+            for l in (0..LEGS).filter(|l| *l != parked && *l != leg) {
+                let q = self.moved(
+                    self.feet[l],
+                    [v[0] * t, v[1] * t],
+                    w * t,
+                    self.height_m,
+                    self.floor,
+                );
+                feet[n] = [q[0], q[1]];
+                n += 1;
+            }
+            support_margin_m(&feet[..n], [0.0; 2])
+        };
+        let (now, then) = (margin(0.0), margin(DT));
+        let want = self.cfg.leg_fault.support_margin_m;
+        if now < want {
+            0.0
+        } else if then >= now {
+            f64::INFINITY
+        } else {
+            (now - want) / ((now - then) / DT)
+        }
+    }
+
     /// On five legs: whether lifting the legs of `in_air` (a mask, the parked leg in it) leaves
-    /// the body's centre inside the standing feet's polygon by the margin plus `travel_m` (how
-    /// far the body walks while they are up: a turn about the centre keeps its distance to the
-    /// edges, a walk does not).
+    /// the body's centre inside the standing feet's polygon by the margin plus `travel_m`.
     pub(super) fn supported_without(&self, in_air: u8, travel_m: f64) -> bool {
         let mut feet = [[0.0; 2]; LEGS];
         let mut n = 0;
@@ -453,9 +513,9 @@ mod tests {
                     .rejoined_at
                     .unwrap_or_else(|| panic!("leg {leg} {what}: never rejoined"));
                 // healthy for the rejoin time (1 s), then at rest (the other legs back at their
-                // default stance, one at a time) and down: within 3 s
+                // default stance, one at a time) and down: within 2 s
                 assert!(
-                    (650..750 + 100).contains(&rejoined),
+                    (650..750).contains(&rejoined),
                     "leg {leg} {what}: rejoined at {rejoined}"
                 );
                 if cmd.yaw_rate_rad_s == 0.0 {

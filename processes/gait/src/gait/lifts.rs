@@ -175,32 +175,35 @@ impl Gait {
     }
 
     /// On five legs, walking: one leg at a time, the most urgent (nearest its boundary at the
-    /// present motion) that the support lets go for the whole of its swing ([`super::fault`]).
+    /// present motion) that the support lets go ([`super::fault`]).
     fn plan_five_legged_lift(&mut self, v: [f64; 2], w: f64) {
         let Some(parked) = self.parked else { return };
         let in_air = self.in_air();
         if (0..LEGS).any(|l| l != parked && in_air[l]) {
             return;
         }
-        let s_nom = self.end_time_s();
         let mut ranked = [(0usize, 0.0f64); LEGS];
         let mut n = 0;
         for leg in (0..LEGS).filter(|l| *l != parked) {
             let p = self.feet[leg];
-            let end = ahead_of(self.defaults[leg], v, w, s_nom, s_nom);
+            // where the swing would land (inside the region), not the unclipped end: a foot
+            // already there would swing in place for ever
+            let end = self.end_position(leg, v, w);
             if (end[0] - p[0]).hypot(end[1] - p[1]) >= self.cfg.min_step_m {
-                ranked[n] = (leg, self.time_to_exit(leg, v, w));
+                let urgency = self
+                    .time_to_exit(leg, v, w)
+                    .min(self.time_to_lose_support(parked, leg, v, w));
+                ranked[n] = (leg, urgency);
                 n += 1;
             }
         }
         let ranked = &mut ranked[..n];
+        // the most urgent first: the foot nearest its boundary is the one that halts the body,
+        // and a leg whose lift the walk is about to make unsupported must go while it may
         ranked.sort_by(|a, b| a.1.total_cmp(&b.1));
-        // how far the body can walk while the leg is up (it may be speeding up): a stretched
-        // swing takes up to half as long again
-        let travel =
-            self.cfg.leg_fault.speed_m_s.max(v[0].hypot(v[1])) * 1.5 * self.cfg.lift_duration_s;
+        // (while it swings, the stance stage keeps the margin: [`Gait::safe_scale`])
         for &(leg, _) in ranked.iter() {
-            if self.supported_without((1 << parked) | (1 << leg), travel) {
+            if self.supported_without((1 << parked) | (1 << leg), 0.0) {
                 let end = self.end_position(leg, v, w);
                 if self.lift(leg, end) {
                     return;

@@ -119,6 +119,7 @@ impl Gait {
         let now: [Option<[f64; 3]>; LEGS] =
             std::array::from_fn(|leg| self.angles(leg, self.feet[leg]));
         let liftable = self.liftable();
+        let support_now = self.five_legged_support(v, w, 0.0, h, floor);
         let ok = |s: f64| {
             let vs = [v[0] * s, v[1] * s];
             let hs = self.height_m + s * (h - self.height_m);
@@ -126,6 +127,14 @@ impl Gait {
                 self.floor[0] + s * (floor[0] - self.floor[0]),
                 self.floor[1] + s * (floor[1] - self.floor[1]),
             ];
+            // on five legs with a leg swinging, the body walks only as far as the feet standing
+            // keep its centre inside by the margin (or, already short of it, no further out)
+            if let Some(now) = support_now {
+                let then = self.five_legged_support(v, w, s, h, floor).unwrap_or(now);
+                if then < self.cfg.leg_fault.support_margin_m && then < now - 1e-12 {
+                    return false;
+                }
+            }
             (0..LEGS).all(|leg| {
                 if self.is_held(leg) {
                     // the held leg moves on its own ([`Gait::move_held`]), not with the body
@@ -200,6 +209,35 @@ impl Gait {
         }
         // a sliver of motion is not worth a flag of "slowed": call it halted
         if lo < 1e-3 { 0.0 } else { lo }
+    }
+
+    /// On five legs with a leg swinging: the margin of the body's centre inside the feet standing
+    /// after a fraction `s` of this period's motion ([`super::fault`]); none otherwise.
+    fn five_legged_support(
+        &self,
+        v: [f64; 2],
+        w: f64,
+        s: f64,
+        h: f64,
+        floor: [f64; 2],
+    ) -> Option<f64> {
+        let parked = self.parked?;
+        if !self.swings.iter().any(Option::is_some) {
+            return None;
+        }
+        let hs = self.height_m + s * (h - self.height_m);
+        let fs = [
+            self.floor[0] + s * (floor[0] - self.floor[0]),
+            self.floor[1] + s * (floor[1] - self.floor[1]),
+        ];
+        let mut feet = [[0.0; 2]; LEGS];
+        let mut n = 0;
+        for leg in (0..LEGS).filter(|l| *l != parked && self.swings[*l].is_none()) {
+            let q = self.moved(self.feet[leg], [v[0] * s, v[1] * s], w * s, hs, fs);
+            feet[n] = [q[0], q[1]];
+            n += 1;
+        }
+        Some(super::support_margin_m(&feet[..n], [0.0; 2]))
     }
 
     /// Time until a stance foot would leave its workspace at this motion (mode 2's virtual steps

@@ -45,6 +45,7 @@ pub struct GaitState {
     healthy_periods: u32,
     rejoining: bool,
     five_offset: [f64; 2],
+    shift_gap_m: f64,
     height_m: f64,
     floor: [f64; 2],
     floor_seen: [f64; 2],
@@ -113,6 +114,7 @@ impl Gait {
             healthy_periods: self.healthy_periods,
             rejoining: self.rejoining,
             five_offset: self.five_offset,
+            shift_gap_m: self.shift_gap_m,
             height_m: self.height_m,
             floor: self.floor,
             floor_seen: self.floor_seen,
@@ -137,6 +139,7 @@ impl Gait {
         self.healthy_periods = state.healthy_periods;
         self.rejoining = state.rejoining;
         self.five_offset = state.five_offset;
+        self.shift_gap_m = state.shift_gap_m;
         self.pose_motion = ([0.0; 2], 0.0);
         self.height_m = state.height_m;
         self.floor = state.floor;
