@@ -229,3 +229,121 @@ fn a_servo_of_each_leg_breaks_walking_sideways_and_five_legs_walk_on() {
         "right",
     );
 }
+
+/// The same through the real processes, with the real servo-bus on the sim's wire face
+/// (`launch/sim-wire.toml`, in sim time): `launch/scenarios/leg-fault.toml` walks forward at
+/// 0.05 m/s while LM femur (ID 15) overloads from 4 to 14 s and RF coxa (ID 2) goes silent on
+/// the wire from 18 to 26 s. The bus reports each (the silent servo offline, the overloaded one
+/// with its bit and without torque), the gait parks that leg and walks on five at 40 % of the
+/// command or more, and takes it back once the bus has its servo healthy again; no fall.
+#[test]
+fn on_the_wire_the_real_servo_bus_reports_the_failure_and_five_legs_walk_on() {
+    use hexapod_recorder::AnyMessage;
+    use hexapod_tests::sim_run::{run_set_args, workspace_root};
+    use hexapod_types::{FootTargets, ServoStates, services, time::SIM_EPOCH_NS};
+    let path = workspace_root().join("launch/scenarios/leg-fault.toml");
+    let run = run_set_args(
+        "launch/sim-wire.toml",
+        &path,
+        "leg-fault-wire",
+        120.0,
+        std::time::Duration::from_secs(180),
+        &["--var", "clock=sim", "--disable", "live"],
+        |_, _| {},
+    )
+    .expect("the wire set in sim time");
+    assert!(
+        run.status.success(),
+        "the set failed: {}\n{}",
+        run.status,
+        run.output
+    );
+    let at = |stamp_ns: u64| (stamp_ns.saturating_sub(SIM_EPOCH_NS)) as f64 * 1e-9;
+    let feet: Vec<FootTargets> = run
+        .recording
+        .messages
+        .iter()
+        .filter(|m| &*m.topic == services::GAIT_FEET)
+        .filter_map(|m| match &m.message {
+            AnyMessage::FootTargets(f) => Some(*f),
+            _ => None,
+        })
+        .collect();
+    let states: Vec<ServoStates> = run
+        .recording
+        .messages
+        .iter()
+        .filter(|m| &*m.topic == services::SERVO_STATE)
+        .filter_map(|m| match &m.message {
+            AnyMessage::ServoStates(s) => Some(*s),
+            _ => None,
+        })
+        .collect();
+    let mut last = u8::MAX;
+    for f in &feet {
+        if f.parked_leg != last {
+            eprintln!(
+                "{:.2} s: parked leg {}",
+                at(f.header.stamp_ns),
+                f.parked_leg
+            );
+            last = f.parked_leg;
+        }
+    }
+    let parked_during = |leg: u8, from: f64, to: f64| {
+        feet.iter()
+            .filter(|f| (from..to).contains(&at(f.header.stamp_ns)))
+            .all(|f| f.parked_leg == leg)
+    };
+    // LM (leg 2) parked within 1.5 s of its fault until the heal, RF (leg 4) the same
+    assert!(
+        parked_during(2, 5.5, 14.0),
+        "LM not parked through its overload"
+    );
+    assert!(
+        parked_during(4, 19.5, 26.0),
+        "RF not parked through its silence"
+    );
+    assert!(
+        parked_during(0, 16.5, 18.0),
+        "LM did not rejoin within 2.5 s of its heal"
+    );
+    assert!(
+        parked_during(0, 28.5, 30.0),
+        "RF did not rejoin within 2.5 s of its heal"
+    );
+    // what the bus saw on the wire: RF coxa (index 9) offline, LM femur (index 4) overloaded
+    let offline = states
+        .iter()
+        .any(|s| (18.5..26.0).contains(&at(s.header.stamp_ns)) && s.online[9] == 0);
+    assert!(offline, "the bus never reported RF coxa offline");
+    let overloaded = states.iter().any(|s| {
+        (4.5..14.0).contains(&at(s.header.stamp_ns))
+            && s.error_bits[4] & hexapod_types::servo_error::OVERLOAD != 0
+    });
+    assert!(overloaded, "the bus never reported LM femur's overload");
+    // on five legs, from the ground truth: forward at 40 % of 0.05 m/s or more, no fall
+    let truth = run.truth();
+    assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
+    let x_at = |t: f64| {
+        truth
+            .iter()
+            .min_by(|a, b| {
+                (a.sim_time_s - t)
+                    .abs()
+                    .total_cmp(&(b.sim_time_s - t).abs())
+            })
+            .map(|s| s.position_m[0])
+            .expect("truth")
+    };
+    for (what, from, to) in [("LM parked", 8.0, 14.0), ("RF parked", 21.0, 26.0)] {
+        let speed = (x_at(to) - x_at(from)) / (to - from);
+        eprintln!("wire set, {what}: {speed:.4} m/s forward on five legs");
+        assert!(speed >= 0.02, "{what}: {speed:.4} m/s on five legs");
+    }
+    assert!(
+        run.output.contains("walking on five legs") && run.output.contains("rejoined"),
+        "the gait's notices are not in the output:\n{}",
+        run.output
+    );
+}

@@ -519,10 +519,10 @@ mod tests {
                     "leg {leg} {what}: rejoined at {rejoined}"
                 );
                 if cmd.yaw_rate_rad_s == 0.0 {
-                    // ~9.8 s on five legs at up to 0.025 m/s: 0.245 m without a halt
-                    // ~9.8 s on five legs at up to 0.025 m/s is 0.245 m without a halt; walking
-                    // back and right with RM or RR parked halts about half the time (measured
-                    // 0.094-0.101 m), every other case walks at least 0.21 m
+                    // ~9.8 s on five legs at up to 0.035 m/s is 0.34 m without a halt; walking
+                    // sideways towards a parked middle leg halts often (measured 0.14-0.16 m,
+                    // docs/LEG_FAULTS.md), every other case walks at least 0.27 m
+                    eprintln!("leg {leg} {what}: {:.3} m on five legs", r.walked_m);
                     assert!(
                         r.walked_m > 0.08,
                         "leg {leg} {what}: walked {} m",
