@@ -21,6 +21,7 @@ use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 use hexapod_types::LEGS;
 
 use crate::snapshot::{BodySnapshot, MotionSnapshot, quat_from_xyzw, quat_xyzw};
+use crate::terrain::Terrain;
 
 /// Gravity, m/s^2.
 pub const GRAVITY: f64 = 9.81;
@@ -99,6 +100,43 @@ pub struct BodyInput<'a> {
     pub com_body: Vector3<f64>,
     /// World from floor rotation.
     pub floor: &'a UnitQuaternion<f64>,
+    /// The ground on the floor ([`Terrain`]).
+    pub terrain: &'a Terrain,
+}
+
+/// How high a world point is above the ground (along the floor's normal): above the plane when
+/// the floor is flat, above the terrain's height at the point's place on the floor otherwise.
+fn above_ground(
+    w: &Vector3<f64>,
+    floor_inv: &UnitQuaternion<f64>,
+    normal: &Vector3<f64>,
+    terrain: &Terrain,
+) -> f64 {
+    if terrain.is_flat() {
+        w.dot(normal)
+    } else {
+        let p = floor_inv * w;
+        p.z - terrain.height_at(p.x, p.y)
+    }
+}
+
+/// The pin (floor frame) of a world point `h` above the ground: the ground under it.
+fn pin_under(
+    w: &Vector3<f64>,
+    h: f64,
+    floor_inv: &UnitQuaternion<f64>,
+    normal: &Vector3<f64>,
+    terrain: &Terrain,
+) -> Vector3<f64> {
+    if terrain.is_flat() {
+        let mut pin = floor_inv * (w - normal * h);
+        pin.z = 0.0;
+        pin
+    } else {
+        let mut p = floor_inv * w;
+        p.z = terrain.height_at(p.x, p.y);
+        p
+    }
 }
 
 #[derive(Debug)]
@@ -253,11 +291,18 @@ impl Body {
         self.feet_pins.map(|p| p.map(|p| floor * p))
     }
 
-    /// Moves a stance foot's pin to `world` (the foot slid there), on a floor of attitude `floor`.
-    pub fn slide_pin(&mut self, leg: usize, world: &Vector3<f64>, floor: &UnitQuaternion<f64>) {
+    /// Moves a stance foot's pin to `world` (the foot slid there, onto the ground under it), on
+    /// a floor of attitude `floor` with `terrain` on it.
+    pub fn slide_pin(
+        &mut self,
+        leg: usize,
+        world: &Vector3<f64>,
+        floor: &UnitQuaternion<f64>,
+        terrain: &Terrain,
+    ) {
         if let Some(pin) = self.feet_pins.get_mut(leg).and_then(Option::as_mut) {
             let mut at = floor.inverse() * world;
-            at.z = 0.0;
+            at.z = terrain.height_at(at.x, at.y);
             *pin = at;
         }
     }
@@ -372,7 +417,7 @@ impl Body {
         for leg in 0..LEGS {
             if self.feet_pins[leg].is_none() {
                 let w = rot * input.feet_body[leg] + pos;
-                let h = w.dot(normal);
+                let h = above_ground(&w, &floor_inv, normal, input.terrain);
                 if h < 0.0 && lowest.is_none_or(|l| h < l.0) {
                     lowest = Some((h, true, leg, w));
                 }
@@ -381,15 +426,14 @@ impl Body {
         for k in 0..HULL {
             if self.hull_pins[k].is_none() {
                 let w = rot * self.hull_body[k] + pos;
-                let h = w.dot(normal);
+                let h = above_ground(&w, &floor_inv, normal, input.terrain);
                 if h < 0.0 && lowest.is_none_or(|l| h < l.0) {
                     lowest = Some((h, false, k, w));
                 }
             }
         }
         if let Some((h, is_foot, i, w)) = lowest {
-            let mut pin = floor_inv * (w - normal * h);
-            pin.z = 0.0;
+            let pin = pin_under(&w, h, &floor_inv, normal, input.terrain);
             if is_foot {
                 self.feet_pins[i] = Some(pin);
             } else {
@@ -401,7 +445,8 @@ impl Body {
         let mut highest: Option<(f64, bool, usize)> = None;
         for leg in 0..LEGS {
             if self.feet_pins[leg].is_some() {
-                let h = (rot * input.feet_body[leg] + pos).dot(normal);
+                let w = rot * input.feet_body[leg] + pos;
+                let h = above_ground(&w, &floor_inv, normal, input.terrain);
                 if h > params.lift_off_m && highest.is_none_or(|x| h > x.0) {
                     highest = Some((h, true, leg));
                 }
@@ -409,7 +454,8 @@ impl Body {
         }
         for k in 0..HULL {
             if self.hull_pins[k].is_some() {
-                let h = (rot * self.hull_body[k] + pos).dot(normal);
+                let w = rot * self.hull_body[k] + pos;
+                let h = above_ground(&w, &floor_inv, normal, input.terrain);
                 if h > params.lift_off_m && highest.is_none_or(|x| h > x.0) {
                     highest = Some((h, false, k));
                 }
@@ -433,7 +479,7 @@ impl Body {
         for leg in 0..LEGS {
             if let Some(pin) = self.feet_pins[leg] {
                 let mut at = floor_inv * self.feet_world[leg];
-                at.z = 0.0;
+                at.z = input.terrain.height_at(at.x, at.y);
                 if (at - pin).norm() > params.slip_tolerance_m {
                     self.feet_pins[leg] = Some(at);
                 }

@@ -50,7 +50,9 @@ pub mod lockstep;
 pub mod plant;
 pub mod servo;
 pub mod snapshot;
+pub mod terrain;
 pub mod wire;
 
 pub use plant::{IMU_READINGS_KEPT, ImuRead, MAX_STEP_S, Plant, PlantConfig};
 pub use snapshot::{Snapshot, SnapshotError, SnapshotFile};
+pub use terrain::{Feature, Terrain};

@@ -29,6 +29,7 @@ use crate::imu::{ImuModel, ImuParams, ImuReading};
 use crate::kinematics::{LegKinematics, LegPoints};
 use crate::servo::{Servo, ServoParams};
 use crate::snapshot::{FORMAT, ImuReadSnapshot, Snapshot, SnapshotError, VERSION, fingerprint};
+use crate::terrain::{Feature, Terrain};
 
 /// The longest time one `step` call advances; a larger request (a stalled caller) is cut to it.
 pub const MAX_STEP_S: f64 = 10.0;
@@ -131,6 +132,8 @@ pub struct Plant {
     /// from the same chain evaluation as `legs`.
     foot_jacobians: [[[f64; 3]; 3]; LEGS],
     floor: Floor,
+    /// The ground on the floor ([`crate::terrain`]).
+    terrain: Terrain,
     body: Body,
     imu: ImuModel,
     imu_reads: VecDeque<ImuRead>,
@@ -232,6 +235,7 @@ impl Plant {
             legs: [[[0.0; 3]; 4]; LEGS],
             foot_jacobians: [[[0.0; 3]; 3]; LEGS],
             floor,
+            terrain: Terrain::flat(),
             body: placeholder,
             imu,
             imu_reads: VecDeque::with_capacity(IMU_READINGS_KEPT),
@@ -334,6 +338,21 @@ impl Plant {
     /// The servo at `index` (`leg * 3 + joint`).
     pub fn servo(&self, index: usize) -> Option<&Servo> {
         self.servos.get(index)
+    }
+
+    /// The ground on the floor.
+    pub fn terrain(&self) -> &Terrain {
+        &self.terrain
+    }
+
+    /// Adds a feature to the ground (false, and nothing added, for one that is not valid).
+    pub fn add_terrain(&mut self, feature: Feature) -> bool {
+        self.terrain.add(feature)
+    }
+
+    /// Makes the floor flat again.
+    pub fn clear_terrain(&mut self) {
+        self.terrain.clear();
     }
 
     /// The load the body puts on each joint, N m, positive towards larger ticks.
@@ -525,6 +544,7 @@ impl Plant {
             external_torque_nm: self.external_torque_nm,
             body: self.body.to_snapshot(),
             floor: self.floor.to_snapshot(),
+            terrain: self.terrain.clone(),
             imu: self.imu.to_snapshot(),
             imu_last: read(&self.imu_last),
             imu_unread: self.imu_reads.iter().map(read).collect(),
@@ -585,6 +605,7 @@ impl Plant {
         }
         p.external_torque_nm = snapshot.external_torque_nm;
         p.floor = Floor::from_snapshot(&snapshot.floor);
+        p.terrain = snapshot.terrain.clone();
         p.body.restore(&snapshot.body);
         p.imu.restore(&snapshot.imu, p.config.seed);
         p.imu_last = read(&snapshot.imu_last);
@@ -603,6 +624,7 @@ impl Plant {
     /// (time goes on).
     pub fn reset(&mut self) {
         self.floor = Floor::new([0.0; 3]);
+        self.terrain = Terrain::flat();
         self.faults = [ServoFault::default(); JOINTS];
         self.stand_up();
     }
@@ -636,6 +658,7 @@ impl Plant {
                 feet_body: &feet,
                 com_body: com,
                 floor: &floor,
+                terrain: &self.terrain,
             },
             &self.config.body,
             ts,
@@ -706,7 +729,7 @@ impl Plant {
             let mut dq = j_inv * (to_body * off);
             if self.foot_load_n[leg] <= 0.0 {
                 // only the floor's push holds it now
-                self.body.slide_pin(leg, &foot, floor);
+                self.body.slide_pin(leg, &foot, floor, &self.terrain);
                 dq = j_inv * (to_body * (normal * off.dot(&normal)));
             }
             if let Some(ticks) = self.back_drive_ticks(leg, &dq) {

@@ -134,6 +134,9 @@ pub struct Snapshot {
     pub body: BodySnapshot,
     /// The floor's attitude and ramp.
     pub floor: FloorSnapshot,
+    /// The ground on the floor (absent from snapshots of a build before it: flat).
+    #[serde(default)]
+    pub terrain: crate::terrain::Terrain,
     /// The IMU model.
     pub imu: ImuSnapshot,
     /// The latest raw reading.

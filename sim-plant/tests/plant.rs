@@ -486,3 +486,69 @@ fn gripping_feet_stay_where_they_stand_and_the_joints_yield() {
         );
     }
 }
+
+/// A foot put down on ground beyond the plane stands on it: lifted and lowered again over a
+/// step, a ramp and bumps, it touches down where the ground is, not on the plane.
+#[test]
+fn a_foot_put_down_stands_on_the_terrain_under_it() {
+    use hexapod_sim_plant::Feature;
+    let d = RobotDescription::phantomx();
+    let lf = default_foot(&d, 0);
+    let cases = [
+        Feature::Step {
+            at_m: [lf[0] - 0.05, 0.0],
+            heading_rad: 0.0,
+            height_m: 0.02,
+        },
+        Feature::Step {
+            at_m: [lf[0] - 0.05, 0.0],
+            heading_rad: 0.0,
+            height_m: -0.015,
+        },
+        Feature::Ramp {
+            at_m: [lf[0] - 0.1, 0.0],
+            heading_rad: 0.0,
+            height_m: 0.04,
+            length_m: 0.2,
+        },
+        Feature::Bumps {
+            at_m: [0.05, 0.0],
+            heading_rad: 0.0,
+            height_m: 0.02,
+            length_m: 0.05,
+            seed: 7,
+        },
+    ];
+    for feature in cases {
+        let (_, mut p) = plant();
+        p.step(0.3);
+        assert!(p.add_terrain(feature));
+        let mut t = stance_targets(&p);
+        let mut up = lf;
+        up[2] += 0.04;
+        t.goal_ticks[0..3].copy_from_slice(&leg_ticks(&d, 0, up));
+        p.apply_joint_targets(&t);
+        p.step(1.0);
+        assert_eq!(p.truth().contact[0], 0, "{feature:?}: LF is up");
+        // down again, further than the plane: the ground stops it where it is
+        let mut down = lf;
+        down[2] -= 0.02;
+        t.goal_ticks[0..3].copy_from_slice(&leg_ticks(&d, 0, down));
+        p.apply_joint_targets(&t);
+        p.step(1.5);
+        let truth = p.truth();
+        assert_eq!(truth.contact[0], 1, "{feature:?}: LF stands again");
+        assert_eq!(truth.fallen, 0);
+        let f = truth.feet_world_m[0];
+        let ground = p.terrain().height_at(f[0], f[1]);
+        assert!(
+            (f[2] - ground).abs() < 1.5e-3,
+            "{feature:?}: LF at z {:.4} over ground {ground:.4}",
+            f[2]
+        );
+        assert!(
+            ground.abs() > 0.004,
+            "{feature:?}: the case puts LF on raised ground"
+        );
+    }
+}
