@@ -820,13 +820,17 @@ pub mod sim_command {
     /// Break (or heal) the servo with Dynamixel ID [`SimControl::servo_id`] as
     /// [`SimControl::fault`] says ([`super::servo_fault`]), on both faces of the sim.
     pub const SERVO_FAULT: u8 = 4;
+    /// Add a ground feature on the floor, or make it flat again ([`SimControl::terrain`],
+    /// [`super::terrain_kind`]); a reset makes it flat too.
+    pub const TERRAIN: u8 = 5;
 
     /// Every command with its name.
-    pub const NAMES: [(u8, &str); 4] = [
+    pub const NAMES: [(u8, &str); 5] = [
         (FLOOR_STEP, "floor_step"),
         (FLOOR_RAMP, "floor_ramp"),
         (RESET, "reset"),
         (SERVO_FAULT, "servo_fault"),
+        (TERRAIN, "terrain"),
     ];
 
     /// The name of simulator command `code` (`"unknown"` for a value not listed above).
@@ -892,8 +896,51 @@ pub struct SimControl {
     /// before it existed (read as 0).
     #[serde(default)]
     pub fault: u8,
-    #[serde(skip)]
-    pub _pad: [u8; 5],
+    /// For [`sim_command::TERRAIN`]: see [`terrain_kind`]. The `terrain_*` fields are absent
+    /// from recordings made before they existed (read as 0).
+    #[serde(default)]
+    pub terrain: u8,
+    /// For [`terrain_kind::BUMPS`]: which bumps.
+    #[serde(default)]
+    pub terrain_seed: u32,
+    /// For [`sim_command::TERRAIN`]: a point of the line the feature starts at, in the floor's
+    /// frame (x, y; the world's at a level floor), metres.
+    #[serde(default)]
+    pub terrain_at_m: [f64; 2],
+    /// ... the direction it rises towards (into the bumps), rad from floor x.
+    #[serde(default)]
+    pub terrain_heading_rad: f64,
+    /// ... its height (step, ramp rise; bumps' amplitude), metres; negative is down.
+    #[serde(default)]
+    pub terrain_height_m: f64,
+    /// ... its length (ramp; bumps' cell), metres.
+    #[serde(default)]
+    pub terrain_length_m: f64,
+}
+
+/// The ground features of [`sim_command::TERRAIN`] ([`SimControl::terrain`]).
+pub mod terrain_kind {
+    /// Flat again: every feature removed (the floor's tilt stays).
+    pub const FLAT: u8 = 0;
+    /// A step of `terrain_height_m` beyond the line.
+    pub const STEP: u8 = 1;
+    /// A ramp rising by `terrain_height_m` over `terrain_length_m` beyond the line.
+    pub const RAMP: u8 = 2;
+    /// Random bumps of amplitude `terrain_height_m` on `terrain_length_m` cells beyond the line.
+    pub const BUMPS: u8 = 3;
+
+    /// Every kind with its name.
+    pub const NAMES: [(u8, &str); 4] = [
+        (FLAT, "flat"),
+        (STEP, "step"),
+        (RAMP, "ramp"),
+        (BUMPS, "bumps"),
+    ];
+
+    /// The name of terrain kind `code` (`"unknown"` for a value not listed above).
+    pub fn name(code: u8) -> &'static str {
+        super::code_name(&NAMES, code)
+    }
 }
 
 /// Phases of a simulated-time tick ([`SimClock::phase`], [`ClockAck::phase`]); see
@@ -1131,7 +1178,10 @@ mod tests {
             (224, 8)
         );
         assert_eq!((size_of::<BodyTruth>(), align_of::<BodyTruth>()), (288, 8));
-        assert_eq!((size_of::<SimControl>(), align_of::<SimControl>()), (64, 8));
+        assert_eq!(
+            (size_of::<SimControl>(), align_of::<SimControl>()),
+            (104, 8)
+        );
         assert_eq!(
             (size_of::<Diagnostics>(), align_of::<Diagnostics>()),
             (144, 8)
@@ -1152,8 +1202,11 @@ mod tests {
         assert_eq!(size_of::<MotionCommand>(), 24 + 16 + 8 + 8 + 64 + 4 + 4);
         assert_eq!(size_of::<ImuSample>(), 24 + 72 + 32 + 24 + 8 + 1 + 7);
         assert_eq!(size_of::<ImuRaw>(), 24 + 72 + 8 + 1 + 7);
-        // command, servo_id, fault, then padding to the 8-byte alignment
-        assert_eq!(size_of::<SimControl>(), 24 + 24 + 8 + 1 + 1 + 1 + 5);
+        // command, servo_id, fault, terrain, terrain_seed, then the terrain's five numbers
+        assert_eq!(
+            size_of::<SimControl>(),
+            24 + 24 + 8 + 1 + 1 + 1 + 1 + 4 + 5 * 8
+        );
         assert_eq!(size_of::<SimClock>(), 24 + 3 * 8 + 1 + 7);
         assert_eq!(size_of::<ClockAck>(), 24 + 2 * 8 + 1 + 1 + 6);
         assert_eq!(size_of::<Diagnostics>(), 24 + 32 + 16 + 4 + 4 + 32 + 32);

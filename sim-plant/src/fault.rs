@@ -160,6 +160,16 @@ pub enum ControlError {
         /// The code asked for.
         code: u8,
     },
+    /// A terrain feature of an unknown kind, or with numbers that are not finite (or a length
+    /// that is not positive).
+    #[error(
+        "terrain {kind} ignored: unknown kind, a number that is not finite or a length not above \
+         1 mm (kinds: 0 flat, 1 step, 2 ramp, 3 bumps)"
+    )]
+    BadTerrain {
+        /// The kind asked for.
+        kind: u8,
+    },
     /// A command not in [`hexapod_types::sim_command`].
     #[error(
         "sim command {0} ignored: unknown (1 floor_step, 2 floor_ramp, 3 reset, 4 servo_fault)"

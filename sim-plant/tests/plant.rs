@@ -552,3 +552,61 @@ fn a_foot_put_down_stands_on_the_terrain_under_it() {
         );
     }
 }
+
+/// `hexapod/sim/control`'s terrain command: each kind adds its feature, flat and a reset clear
+/// them, and a kind or a number the plant cannot use is refused with its reason.
+#[test]
+fn the_terrain_control_adds_features_and_refuses_bad_ones() {
+    use hexapod_types::terrain_kind;
+    let (_, mut p) = plant();
+    let terrain = |kind: u8, height: f64, length: f64| SimControl {
+        command: sim_command::TERRAIN,
+        terrain: kind,
+        terrain_at_m: [0.5, 0.0],
+        terrain_height_m: height,
+        terrain_length_m: length,
+        terrain_seed: 4,
+        ..SimControl::default()
+    };
+    assert_eq!(
+        p.apply_control(&terrain(terrain_kind::STEP, 0.03, 0.0)),
+        Ok(())
+    );
+    assert_eq!(p.terrain().height_at(0.6, 0.0), 0.03);
+    assert_eq!(
+        p.apply_control(&terrain(terrain_kind::RAMP, 0.02, 0.2)),
+        Ok(())
+    );
+    assert!((p.terrain().height_at(0.6, 0.0) - 0.04).abs() < 1e-12);
+    assert_eq!(
+        p.apply_control(&terrain(terrain_kind::BUMPS, 0.02, 0.05)),
+        Ok(())
+    );
+    assert_eq!(p.terrain().features().len(), 3);
+    for bad in [
+        terrain(9, 0.03, 0.0),
+        terrain(terrain_kind::STEP, f64::NAN, 0.0),
+        terrain(terrain_kind::RAMP, 0.02, 0.0),
+        terrain(terrain_kind::BUMPS, 0.02, f64::INFINITY),
+    ] {
+        let e = p.apply_control(&bad).expect_err("refused");
+        assert!(e.to_string().contains("terrain"), "{e}");
+    }
+    assert_eq!(
+        p.terrain().features().len(),
+        3,
+        "nothing added by a refused one"
+    );
+    assert_eq!(
+        p.apply_control(&terrain(terrain_kind::FLAT, 0.0, 0.0)),
+        Ok(())
+    );
+    assert!(p.terrain().is_flat());
+    p.apply_control(&terrain(terrain_kind::STEP, 0.03, 0.0))
+        .expect("step");
+    p.control(&SimControl {
+        command: sim_command::RESET,
+        ..SimControl::default()
+    });
+    assert!(p.terrain().is_flat(), "a reset makes the floor flat");
+}

@@ -42,6 +42,17 @@
 //! kind = "servo-fault"
 //! servo = 7                          # required: the Dynamixel ID (the robot description's)
 //! fault = "silent"                   # required: "silent", "overload", "overheat" or "none" (heal)
+//!
+//! # Ground on the floor (sim-plant/src/terrain.rs): a feature beyond a line, or flat again.
+//! [[event]]
+//! at_s = 0.0
+//! kind = "terrain"
+//! terrain = "step"                   # required: "step", "ramp", "bumps" or "flat"
+//! at_m = [0.35, 0.0]                 # a point of the line it starts at (floor x, y); default 0
+//! heading_deg = 0.0                  # the direction it rises towards; default 0 (forward)
+//! height_m = 0.03                    # step, ramp rise, bumps' amplitude (-0.1..=0.1; < 0: down)
+//! length_m = 0.2                     # ramp length, bumps' cell (0.005..=2 m); ramp and bumps only
+//! seed = 1                           # bumps only; default 0
 //! ```
 //!
 //! Mode names: `keep` (0, the controller keeps its mode), `furthest-behind` (thesis mode 1),
@@ -63,6 +74,7 @@ use std::path::Path;
 use hexapod_types::robot::LEG_NAMES;
 use hexapod_types::{
     GaitChoice, GaitMode, MotionCommand, SimControl, motion_flags, servo_fault, sim_command,
+    terrain_kind,
 };
 use serde::Deserialize;
 
@@ -176,6 +188,34 @@ pub enum EventKind {
     Reset,
     /// [`sim_command::SERVO_FAULT`].
     ServoFault,
+    /// [`sim_command::TERRAIN`].
+    Terrain,
+}
+
+/// A ground feature as written in a scenario file (`terrain = "step"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TerrainName {
+    /// [`terrain_kind::FLAT`].
+    Flat,
+    /// [`terrain_kind::STEP`].
+    Step,
+    /// [`terrain_kind::RAMP`].
+    Ramp,
+    /// [`terrain_kind::BUMPS`].
+    Bumps,
+}
+
+impl TerrainName {
+    /// The wire value of [`SimControl::terrain`].
+    pub fn wire(self) -> u8 {
+        match self {
+            TerrainName::Flat => terrain_kind::FLAT,
+            TerrainName::Step => terrain_kind::STEP,
+            TerrainName::Ramp => terrain_kind::RAMP,
+            TerrainName::Bumps => terrain_kind::BUMPS,
+        }
+    }
 }
 
 /// A servo fault as written in a scenario file (`fault = "silent"`).
@@ -305,6 +345,24 @@ pub struct Event {
     /// The fault (servo-fault only).
     #[serde(default)]
     pub fault: Option<FaultName>,
+    /// The ground feature (terrain only).
+    #[serde(default)]
+    pub terrain: Option<TerrainName>,
+    /// A point of the line the feature starts at, floor (x, y), metres (terrain only).
+    #[serde(default)]
+    pub at_m: Option<[f64; 2]>,
+    /// The direction it rises towards, degrees (terrain only).
+    #[serde(default)]
+    pub heading_deg: Option<f64>,
+    /// Its height, metres (terrain only).
+    #[serde(default)]
+    pub height_m: Option<f64>,
+    /// Its length, metres (ramp and bumps only).
+    #[serde(default)]
+    pub length_m: Option<f64>,
+    /// Which bumps (bumps only).
+    #[serde(default)]
+    pub seed: Option<u32>,
 }
 
 impl Event {
@@ -315,6 +373,7 @@ impl Event {
             EventKind::FloorRamp => sim_command::FLOOR_RAMP,
             EventKind::Reset => sim_command::RESET,
             EventKind::ServoFault => sim_command::SERVO_FAULT,
+            EventKind::Terrain => sim_command::TERRAIN,
         };
         SimControl {
             floor_rpy_rad: [
@@ -327,6 +386,12 @@ impl Event {
             // validated: 1..=253 for a servo-fault, absent otherwise
             servo_id: self.servo.and_then(|id| u8::try_from(id).ok()).unwrap_or(0),
             fault: self.fault.map_or(servo_fault::NONE, FaultName::wire),
+            terrain: self.terrain.map_or(terrain_kind::FLAT, TerrainName::wire),
+            terrain_seed: self.seed.unwrap_or(0),
+            terrain_at_m: self.at_m.unwrap_or([0.0; 2]),
+            terrain_heading_rad: self.heading_deg.unwrap_or(0.0).to_radians(),
+            terrain_height_m: self.height_m.unwrap_or(0.0),
+            terrain_length_m: self.length_m.unwrap_or(0.0),
             ..SimControl::default()
         }
     }
@@ -348,6 +413,17 @@ pub fn describe_sim_control(c: &SimControl) -> String {
         sim_command::SERVO_FAULT => match c.fault {
             servo_fault::NONE => format!("servo-fault: servo {} healed", c.servo_id),
             f => format!("servo-fault: servo {} {}", c.servo_id, servo_fault::name(f)),
+        },
+        sim_command::TERRAIN => match c.terrain {
+            terrain_kind::FLAT => "terrain: flat".to_string(),
+            k => format!(
+                "terrain: {} of {:.3} m from ({:.2}, {:.2}) m towards {:.0} deg",
+                terrain_kind::name(k),
+                c.terrain_height_m,
+                c.terrain_at_m[0],
+                c.terrain_at_m[1],
+                c.terrain_heading_rad.to_degrees()
+            ),
         },
         other => format!("sim command {other} ({})", sim_command::name(other)),
     }
@@ -669,11 +745,11 @@ fn validate_event(i: usize, e: &Event, duration_s: f64) -> Result<(), ScenarioEr
                 check_range(key(k), v, -MAX_FLOOR_DEG, MAX_FLOOR_DEG, "degrees")?;
             }
         }
-        EventKind::Reset | EventKind::ServoFault => {
-            let why = if e.kind == EventKind::Reset {
-                "a reset puts the floor level: give no angles"
-            } else {
-                "a servo-fault moves no floor: give no angles"
+        EventKind::Reset | EventKind::ServoFault | EventKind::Terrain => {
+            let why = match e.kind {
+                EventKind::Reset => "a reset puts the floor level: give no angles",
+                EventKind::Terrain => "terrain does not tilt the floor: give no angles",
+                _ => "a servo-fault moves no floor: give no angles",
             };
             for (k, v) in [
                 ("roll_deg", e.roll_deg),
@@ -718,6 +794,7 @@ fn validate_event(i: usize, e: &Event, duration_s: f64) -> Result<(), ScenarioEr
         }
         (_, None, None) => {}
     }
+    validate_terrain(i, e)?;
     match (e.kind, e.duration_s) {
         (EventKind::FloorRamp, Some(d)) if d.is_finite() && d > 0.0 => Ok(()),
         (EventKind::FloorRamp, Some(d)) => Err(invalid(
@@ -735,6 +812,74 @@ fn validate_event(i: usize, e: &Event, duration_s: f64) -> Result<(), ScenarioEr
         (_, None) => Ok(()),
     }
 }
+
+/// The terrain keys: all and only on a terrain event, each finite and in range, the length on
+/// a ramp and on bumps only (and required there), the seed on bumps only.
+fn validate_terrain(i: usize, e: &Event) -> Result<(), ScenarioError> {
+    let key = |k: &str| format!("event[{i}].{k}");
+    let given = [
+        ("terrain", e.terrain.is_some()),
+        ("at_m", e.at_m.is_some()),
+        ("heading_deg", e.heading_deg.is_some()),
+        ("height_m", e.height_m.is_some()),
+        ("length_m", e.length_m.is_some()),
+        ("seed", e.seed.is_some()),
+    ];
+    let Some(kind) = e.terrain.filter(|_| e.kind == EventKind::Terrain) else {
+        if e.kind == EventKind::Terrain {
+            return Err(invalid(
+                key("terrain"),
+                "a terrain event needs terrain = \"step\", \"ramp\", \"bumps\" or \"flat\"",
+            ));
+        }
+        return match given.iter().find(|(_, g)| *g) {
+            Some((k, _)) => Err(invalid(key(k), "only a terrain event has this key")),
+            None => Ok(()),
+        };
+    };
+    if kind == TerrainName::Flat {
+        return match given[1..].iter().find(|(_, g)| *g) {
+            Some((k, _)) => Err(invalid(key(k), "terrain = \"flat\" takes no other key")),
+            None => Ok(()),
+        };
+    }
+    for (k, v) in e.at_m.unwrap_or([0.0; 2]).iter().enumerate() {
+        check_range(format!("{}[{k}]", key("at_m")), *v, -100.0, 100.0, "m")?;
+    }
+    check_range(
+        key("heading_deg"),
+        e.heading_deg.unwrap_or(0.0),
+        -360.0,
+        360.0,
+        "degrees",
+    )?;
+    let height = e.height_m.ok_or_else(|| {
+        invalid(
+            key("height_m"),
+            "a terrain feature needs its height in metres",
+        )
+    })?;
+    check_range(key("height_m"), height, -MAX_TERRAIN_M, MAX_TERRAIN_M, "m")?;
+    let lengthy = matches!(kind, TerrainName::Ramp | TerrainName::Bumps);
+    match (lengthy, e.length_m) {
+        (true, Some(l)) => check_range(key("length_m"), l, 0.005, 2.0, "m")?,
+        (true, None) => {
+            return Err(invalid(
+                key("length_m"),
+                "a ramp needs its length, bumps their cell, in metres",
+            ));
+        }
+        (false, Some(_)) => return Err(invalid(key("length_m"), "a step has no length")),
+        (false, None) => {}
+    }
+    if e.seed.is_some() && kind != TerrainName::Bumps {
+        return Err(invalid(key("seed"), "only bumps have a seed"));
+    }
+    Ok(())
+}
+
+/// The highest (and deepest) ground feature a scenario may ask for, metres: past the legs' reach.
+const MAX_TERRAIN_M: f64 = 0.1;
 
 #[cfg(test)]
 mod tests {
@@ -914,6 +1059,95 @@ mod tests {
         assert_eq!(
             describe_sim_control(&ramp[0]),
             "floor-ramp to roll 10.0, pitch 0.0, yaw 0.0 deg over 1.5 s"
+        );
+    }
+
+    #[test]
+    fn terrain_events_become_the_plants_terrain_control() {
+        let text = "name = \"x\"\n[[segment]]\nduration_s = 5.0\n\
+            [[event]]\nat_s = 0.0\nkind = \"terrain\"\nterrain = \"step\"\nat_m = [0.35, -0.1]\n\
+            heading_deg = 90.0\nheight_m = -0.03\n\
+            [[event]]\nat_s = 1.0\nkind = \"terrain\"\nterrain = \"bumps\"\nheight_m = 0.02\n\
+            length_m = 0.05\nseed = 9\n\
+            [[event]]\nat_s = 2.0\nkind = \"terrain\"\nterrain = \"flat\"\n";
+        let s = Scenario::from_toml_str(text).expect("valid");
+        let c: Vec<SimControl> = s.events.iter().map(Event::to_sim_control).collect();
+        assert!(c.iter().all(|c| c.command == sim_command::TERRAIN));
+        assert_eq!(c[0].terrain, terrain_kind::STEP);
+        assert_eq!(c[0].terrain_at_m, [0.35, -0.1]);
+        assert!((c[0].terrain_heading_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert_eq!(c[0].terrain_height_m, -0.03);
+        assert_eq!(
+            (c[1].terrain, c[1].terrain_length_m, c[1].terrain_seed),
+            (terrain_kind::BUMPS, 0.05, 9)
+        );
+        assert_eq!(c[2].terrain, terrain_kind::FLAT);
+        assert_eq!(describe_sim_control(&c[2]), "terrain: flat");
+        assert!(describe_sim_control(&c[0]).starts_with("terrain: step of -0.030 m"));
+    }
+
+    #[test]
+    fn bad_terrain_events_are_refused_naming_the_key() {
+        let seg = "name = \"x\"\n[[segment]]\nduration_s = 5.0\n[[event]]\nat_s = 1.0\n";
+        let terrain = |rest: &str| refused(&format!("{seg}kind = \"terrain\"\n{rest}"));
+        for (rest, key, says) in [
+            ("height_m = 0.01", "event[0].terrain", "needs terrain"),
+            ("terrain = \"step\"", "event[0].height_m", "its height"),
+            (
+                "terrain = \"step\"\nheight_m = 0.5",
+                "event[0].height_m",
+                "0.5",
+            ),
+            (
+                "terrain = \"step\"\nheight_m = nan",
+                "event[0].height_m",
+                "NaN",
+            ),
+            (
+                "terrain = \"ramp\"\nheight_m = 0.02",
+                "event[0].length_m",
+                "length",
+            ),
+            (
+                "terrain = \"ramp\"\nheight_m = 0.02\nlength_m = 0.0",
+                "event[0].length_m",
+                "0",
+            ),
+            (
+                "terrain = \"step\"\nheight_m = 0.02\nlength_m = 0.2",
+                "event[0].length_m",
+                "no length",
+            ),
+            (
+                "terrain = \"step\"\nheight_m = 0.02\nseed = 3",
+                "event[0].seed",
+                "only bumps",
+            ),
+            (
+                "terrain = \"flat\"\nheight_m = 0.02",
+                "event[0].height_m",
+                "no other key",
+            ),
+            (
+                "terrain = \"step\"\nheight_m = 0.02\nat_m = [1e9, 0.0]",
+                "event[0].at_m[0]",
+                "1000000000",
+            ),
+            (
+                "terrain = \"step\"\nheight_m = 0.02\nroll_deg = 3.0",
+                "event[0].roll_deg",
+                "does not tilt",
+            ),
+        ] {
+            let e = terrain(rest);
+            assert!(e.contains(key) && e.contains(says), "{rest}: {e}");
+        }
+        let e = terrain("terrain = \"cliff\"\nheight_m = 0.01");
+        assert!(e.contains("cliff") && e.contains("bumps"), "{e}");
+        let e = refused(&format!("{seg}kind = \"reset\"\nheight_m = 0.01"));
+        assert!(
+            e.contains("event[0].height_m") && e.contains("only a terrain"),
+            "{e}"
         );
     }
 
