@@ -89,7 +89,7 @@ struct Figures {
 
 fn walk(scenario: &str, from_s: f64, to_s: f64) -> Figures {
     let desc = RobotDescription::phantomx();
-    let s = Scenario::load(&workspace_root().join(scenario)).expect("scenario");
+    let s = Scenario::load(workspace_root().join(scenario)).expect("scenario");
     let trace = run_scenario(&desc, &s, &HarnessConfig::default()).expect("harness");
     let terrain = terrain_of(&trace);
     assert!(!terrain.is_flat(), "{scenario} sets no terrain");
