@@ -16,7 +16,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use hexapod_types::{
     BodyTruth, Header, ImuRaw, JOINTS, JointTargets, LEGS, RobotDescription, ServoStates,
-    SimControl, sim_command, terrain_kind, time::carried_origin,
+    SimControl, sim_command, time::carried_origin,
 };
 
 use crate::fault::{
@@ -518,39 +518,10 @@ impl Plant {
             }
             sim_command::TERRAIN => {
                 let bad = ControlError::BadTerrain { kind: c.terrain };
-                let (at_m, heading_rad, height_m, length_m) = (
-                    c.terrain_at_m,
-                    c.terrain_heading_rad,
-                    c.terrain_height_m,
-                    c.terrain_length_m,
-                );
-                let feature = match c.terrain {
-                    terrain_kind::FLAT => {
-                        self.terrain.clear();
-                        return Ok(());
-                    }
-                    terrain_kind::STEP => Feature::Step {
-                        at_m,
-                        heading_rad,
-                        height_m,
-                    },
-                    terrain_kind::RAMP => Feature::Ramp {
-                        at_m,
-                        heading_rad,
-                        height_m,
-                        length_m,
-                    },
-                    terrain_kind::BUMPS => Feature::Bumps {
-                        at_m,
-                        heading_rad,
-                        height_m,
-                        length_m,
-                        seed: c.terrain_seed,
-                    },
-                    _ => return Err(bad),
-                };
-                if !self.terrain.add(feature) {
-                    return Err(bad);
+                match Feature::from_control(c).map_err(|_| bad.clone())? {
+                    None => self.terrain.clear(),
+                    Some(f) if self.terrain.add(f) => {}
+                    Some(_) => return Err(bad),
                 }
             }
             other => return Err(ControlError::UnknownCommand(other)),

@@ -8,6 +8,7 @@
 //! the feet it already stands on. The features add up; [`Terrain::clear`] makes the floor flat
 //! again (as does a reset of the plant).
 
+use hexapod_types::{SimControl, terrain_kind};
 use serde::{Deserialize, Serialize};
 
 /// The most features a terrain holds; adding one more drops the oldest.
@@ -55,6 +56,40 @@ pub enum Feature {
 }
 
 impl Feature {
+    /// The feature a [`hexapod_types::sim_command::TERRAIN`] message asks for: `Ok(None)` for
+    /// flat, `Err(kind)` for a kind that is not in [`terrain_kind`] (validity is
+    /// [`Feature::is_valid`]'s).
+    pub fn from_control(c: &SimControl) -> Result<Option<Feature>, u8> {
+        let (at_m, heading_rad, height_m, length_m) = (
+            c.terrain_at_m,
+            c.terrain_heading_rad,
+            c.terrain_height_m,
+            c.terrain_length_m,
+        );
+        Ok(Some(match c.terrain {
+            terrain_kind::FLAT => return Ok(None),
+            terrain_kind::STEP => Feature::Step {
+                at_m,
+                heading_rad,
+                height_m,
+            },
+            terrain_kind::RAMP => Feature::Ramp {
+                at_m,
+                heading_rad,
+                height_m,
+                length_m,
+            },
+            terrain_kind::BUMPS => Feature::Bumps {
+                at_m,
+                heading_rad,
+                height_m,
+                length_m,
+                seed: c.terrain_seed,
+            },
+            other => return Err(other),
+        }))
+    }
+
     /// Whether every number is finite and the lengths positive (a feature that is not is
     /// refused by [`Terrain::add`]).
     pub fn is_valid(&self) -> bool {

@@ -14,41 +14,20 @@ use hexapod_sim_plant::{Feature, Terrain};
 use hexapod_tests::checks::Checker;
 use hexapod_tests::sim_run::workspace_root;
 use hexapod_tests::{HarnessConfig, Trace, run_scenario};
-use hexapod_types::{LEGS, RobotDescription, sim_command, terrain_kind};
+use hexapod_types::{LEGS, RobotDescription, sim_command};
 
 /// The scenario's terrain, as the plant builds it from the events.
 fn terrain_of(trace: &Trace) -> Terrain {
     let mut t = Terrain::flat();
     for (_, c) in &trace.events {
         if c.command == sim_command::TERRAIN {
-            let (at_m, heading_rad, height_m, length_m) = (
-                c.terrain_at_m,
-                c.terrain_heading_rad,
-                c.terrain_height_m,
-                c.terrain_length_m,
-            );
-            let f = match c.terrain {
-                terrain_kind::STEP => Feature::Step {
-                    at_m,
-                    heading_rad,
-                    height_m,
-                },
-                terrain_kind::RAMP => Feature::Ramp {
-                    at_m,
-                    heading_rad,
-                    height_m,
-                    length_m,
-                },
-                terrain_kind::BUMPS => Feature::Bumps {
-                    at_m,
-                    heading_rad,
-                    height_m,
-                    length_m,
-                    seed: c.terrain_seed,
-                },
-                _ => continue,
-            };
-            t.add(f);
+            match Feature::from_control(c) {
+                Ok(Some(f)) => {
+                    t.add(f);
+                }
+                Ok(None) => t.clear(),
+                Err(kind) => panic!("terrain kind {kind} in the scenario"),
+            }
         }
     }
     t
