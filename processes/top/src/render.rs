@@ -365,6 +365,16 @@ fn motion_lines(d: &Dashboard) -> Vec<Line<'static>> {
             {
                 spans.push(Span::raw(format!("  {name} up")));
             }
+            if let Some(name) = usize::from(f.parked_leg)
+                .checked_sub(1)
+                .and_then(|l| LEG_NAMES.get(l))
+            {
+                // a servo of it failed: five legs walk
+                spans.push(Span::styled(
+                    format!("  !{name} parked"),
+                    level_style(Level::Warn),
+                ));
+            }
             if d.feet_silent() {
                 spans.push(Span::styled("  X silent", level_style(Level::Critical)));
             }
@@ -376,8 +386,8 @@ fn motion_lines(d: &Dashboard) -> Vec<Line<'static>> {
 }
 
 /// The legs in the air (swing phase) and the lift quota, then the gait's flags, the worst
-/// first (HOLDING and HALTED: the robot does not walk; SLOWED, COMMAND_LIMITED: it walks less
-/// than asked).
+/// first (HOLDING, HALTED and LEGS_FAULTY: the robot does not walk; SLOWED, COMMAND_LIMITED and
+/// LEG_PARKED: it walks less than asked).
 fn legs_line(f: &FootTargets) -> Line<'static> {
     let air: Vec<&str> = (0..LEGS)
         .filter(|&l| f.phase[l] == phase::SWING)
@@ -400,8 +410,12 @@ fn legs_line(f: &FootTargets) -> Line<'static> {
         .filter(|(bit, _)| f.flags & bit != 0)
         .map(|(bit, name)| {
             let level = match *bit {
-                feet_flags::HOLDING | feet_flags::HALTED => Level::Critical,
-                feet_flags::SLOWED | feet_flags::COMMAND_LIMITED => Level::Warn,
+                feet_flags::HOLDING | feet_flags::HALTED | feet_flags::LEGS_FAULTY => {
+                    Level::Critical
+                }
+                feet_flags::SLOWED | feet_flags::COMMAND_LIMITED | feet_flags::LEG_PARKED => {
+                    Level::Warn
+                }
                 _ => Level::Ok,
             };
             (level, *name)

@@ -194,6 +194,29 @@ fn the_command_stands_against_what_the_gait_plans() {
     let g = row(&buf, GAIT_ROW);
     assert!(g.trim_end().ends_with("combined  posed  LM up"), "{g}");
     assert!(row(&buf, LEGS_ROW).contains("quota 2 tripod"));
+    // A leg parked for a failed servo: a warning on the gait row and its flag on the legs row;
+    // two failed legs are critical.
+    let parked = FootTargets {
+        parked_leg: 4,
+        flags: hexapod_types::feet_flags::LEG_PARKED,
+        ..feet
+    };
+    d.on_feet(&parked, S);
+    let buf = draw(&d, 80, 24);
+    let g = row(&buf, GAIT_ROW);
+    assert!(g.trim_end().ends_with("combined  !RF parked"), "{g}");
+    let x = g.find("!RF parked").expect("parked") as u16;
+    assert_eq!(fg(&buf, x + 1, GAIT_ROW), Color::Yellow);
+    assert!(row(&buf, LEGS_ROW).contains("!LEG_PARKED"));
+    let faulty = FootTargets {
+        flags: hexapod_types::feet_flags::LEGS_FAULTY,
+        ..feet
+    };
+    d.on_feet(&faulty, S);
+    let buf = draw(&d, 80, 24);
+    let l = row(&buf, LEGS_ROW);
+    let x = l.find("XLEGS_FAULTY").expect("faulty") as u16;
+    assert_eq!(fg(&buf, x + 1, LEGS_ROW), Color::Red);
     d.on_feet(&feet, S);
     let buf = draw(&d, 80, 24);
     assert!(!row(&buf, GAIT_ROW).contains("posed"));
