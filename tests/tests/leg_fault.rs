@@ -161,10 +161,12 @@ fn check_cases(cmd: &MotionCommand, what: &str) {
         );
         eprintln!("{label}: {o:?}");
         // Walking sideways towards a parked middle leg's side is the one direction that falls
-        // short of the 40 % (measured 5 %, docs/LEG_FAULTS.md): that side stands on its
-        // front and rear feet only, each of which may lift only while the walk has not yet
-        // carried the body's centre to the diagonal of the other four, and the walk towards it
-        // does just that. Its speed is not asserted; every other bound is.
+        // short of the 40 % here (measured 1 %; the gait's own grid walks it at 88 % of
+        // its five-legged speed, docs/LEG_FAULTS.md): that side stands on its front and rear
+        // feet only, each of which may lift only while the body's centre is inside the diagonal
+        // of the other four, and the walk towards that side carries it there faster than the
+        // one-at-a-time steps give each its turn. Its speed is reported, not asserted; every
+        // other bound is.
         let toward_middle = (servo / 3 == 4 && cmd.velocity_m_s[1] < 0.0)
             || (servo / 3 == 1 && cmd.velocity_m_s[1] > 0.0);
         let share = if toward_middle {

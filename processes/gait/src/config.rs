@@ -154,6 +154,10 @@ pub struct LegFaultConfig {
     pub shift_m: f64,
     /// ... and from a parked middle leg (its side is left with its front and rear feet only).
     pub middle_shift_m: f64,
+    /// With a middle leg parked, the body leans further away from it by the speed of the walk
+    /// towards its side times this, seconds (that walk carries the body's centre onto the
+    /// diagonals its side's front and rear feet need to lift).
+    pub middle_lean_s: f64,
     /// A leg lifts on five legs only if the body's centre stays this far inside the polygon of
     /// the feet left standing, metres.
     pub support_margin_m: f64,
@@ -173,6 +177,7 @@ impl Default for LegFaultConfig {
             yaw_rate_rad_s: 0.3,
             shift_m: 0.035,
             middle_shift_m: 0.035,
+            middle_lean_s: 0.6,
             support_margin_m: 0.008,
             rejoin_after_s: 1.0,
             park_pull_in_m: 0.03,
@@ -247,7 +252,8 @@ impl GaitConfig {
             );
         }
         let f = &self.leg_fault;
-        let checks: [(&'static str, f64, f64, f64); 41] = [
+        let checks: [(&'static str, f64, f64, f64); 42] = [
+            ("leg_fault.middle_lean_s", f.middle_lean_s, 0.0, 5.0),
             ("leg_fault.middle_shift_m", f.middle_shift_m, 0.0, 0.1),
             ("leg_fault.cover_fraction", f.cover_fraction, 0.0, 1.0),
             ("leg_fault.speed_m_s", f.speed_m_s, 0.0, 1.0),

@@ -186,6 +186,17 @@ impl Gait {
                 // the body over the other five, away from the parked leg (the command's own
                 // offset is not made on five legs)
                 req.pose.offset_m = self.five_offset;
+                if MIDDLE_LEGS.contains(&p) {
+                    // walking towards a parked middle leg's side carries the body's centre onto
+                    // the diagonals its front and rear feet need: the body leans further away
+                    // the faster it walks that way
+                    let (m, _) = self.desc.mount(p);
+                    let len = m[0].hypot(m[1]).max(1e-9);
+                    let toward = (req.velocity[0] * m[0] + req.velocity[1] * m[1]) / len;
+                    let lean = self.cfg.leg_fault.middle_lean_s * toward.max(0.0);
+                    req.pose.offset_m[0] -= m[0] / len * lean;
+                    req.pose.offset_m[1] -= m[1] / len * lean;
+                }
             }
         }
     }
@@ -296,13 +307,16 @@ impl Gait {
             let mut feet = [[0.0; 2]; LEGS];
             let mut n = 0;
             for l in (0..LEGS).filter(|l| *l != parked && *l != leg) {
-                let q = self.moved(
-                    self.feet[l],
-                    [v[0] * t, v[1] * t],
-                    w * t,
-                    self.height_m,
-                    self.floor,
-                );
+                // a swinging leg stands where it lands by the time `leg` goes
+                let from = match &self.swings[l] {
+                    Some(sw) => {
+                        let [r, b, z] = sw.point_at(std::f64::consts::PI, self.swing_ground(l, sw));
+                        let xy = self.ws.frame(l).from_polar(r, b);
+                        [xy[0], xy[1], z]
+                    }
+                    None => self.feet[l],
+                };
+                let q = self.moved(from, [v[0] * t, v[1] * t], w * t, self.height_m, self.floor);
                 feet[n] = [q[0], q[1]];
                 n += 1;
             }
@@ -487,7 +501,6 @@ mod tests {
             yaw_rate_rad_s: w,
             ..MotionCommand::default()
         };
-        let mut short = 0;
         for leg in 0..LEGS {
             let mut cmds: Vec<(MotionCommand, String)> = (0..8)
                 .map(|k| {
@@ -519,20 +532,17 @@ mod tests {
                     "leg {leg} {what}: rejoined at {rejoined}"
                 );
                 if cmd.yaw_rate_rad_s == 0.0 {
-                    // ~9.8 s on five legs at up to 0.035 m/s is 0.34 m without a halt; walking
-                    // sideways towards a parked middle leg halts often (measured 0.14-0.16 m,
-                    // docs/LEG_FAULTS.md), every other case walks at least 0.27 m
+                    // ~9.8 s on five legs at up to 0.035 m/s is 0.34 m without a halt; measured
+                    // 0.25-0.36 m (the least walking diagonally away from a parked LM)
                     eprintln!("leg {leg} {what}: {:.3} m on five legs", r.walked_m);
                     assert!(
-                        r.walked_m > 0.08,
+                        r.walked_m > 0.2,
                         "leg {leg} {what}: walked {} m",
                         r.walked_m
                     );
-                    short += usize::from(r.walked_m < 0.18);
                 }
             }
         }
-        assert!(short <= 2, "{short} walks of 48 halted on five legs");
     }
 
     #[test]
