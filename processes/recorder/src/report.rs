@@ -314,6 +314,12 @@ pub struct Analyser {
     /// are; and how many more.
     servo_faults: Vec<(u64, u8, u8)>,
     servo_faults_over: u64,
+    /// The gait's parked leg as it changed (time, `FootTargets::parked_leg`: 1-6, or 0 when the
+    /// leg rejoined), the first [`MAX_FAULT_TEXTS`], and the leg last seen parked.
+    parked: Vec<(u64, u8)>,
+    parked_now: u8,
+    /// Control periods the body stood for two or more failed legs.
+    legs_faulty: u64,
     imu_faults: u64,
     last_seq: BTreeMap<Arc<str>, u64>,
     gaps: BTreeMap<Arc<str>, u64>,
@@ -469,6 +475,19 @@ impl Analyser {
             AnyMessage::FootTargets(f) => {
                 self.slowed += u64::from(f.flags & feet_flags::SLOWED != 0);
                 self.halted += u64::from(f.flags & feet_flags::HALTED != 0);
+                self.legs_faulty += u64::from(f.flags & feet_flags::LEGS_FAULTY != 0);
+                if f.parked_leg != self.parked_now {
+                    if self.parked.len() < MAX_FAULT_TEXTS {
+                        // a rejoin names the leg that was parked
+                        let leg = if f.parked_leg == 0 {
+                            self.parked_now | 0x80
+                        } else {
+                            f.parked_leg
+                        };
+                        self.parked.push((ns, leg));
+                    }
+                    self.parked_now = f.parked_leg;
+                }
             }
             AnyMessage::ServoStates(s) => {
                 self.servo_errors += u64::from(s.error_bits.iter().any(|b| *b != 0));
@@ -707,6 +726,21 @@ impl Analyser {
                 format!("{:.1} s  sim event: servo ID {id} {what}", secs(*ns)),
             )
         }));
+        // the gait's answer to them: a leg parked (five legs walk) and back
+        timed.extend(self.parked.iter().map(|(ns, leg)| {
+            let name = |l: u8| {
+                hexapod_types::robot::LEG_NAMES
+                    .get(usize::from(l & 0x7f).wrapping_sub(1))
+                    .copied()
+                    .unwrap_or("?")
+            };
+            let what = if leg & 0x80 != 0 {
+                format!("{} rejoined the gait", name(*leg))
+            } else {
+                format!("{} parked, walking on five legs", name(*leg))
+            };
+            (*ns, format!("{:.1} s  gait: {what}", secs(*ns)))
+        }));
         timed.sort_by_key(|(ns, _)| *ns);
         out.extend(timed.into_iter().map(|(_, line)| line));
         if self.servo_faults_over > 0 {
@@ -742,6 +776,10 @@ impl Analyser {
             (
                 self.halted,
                 "control periods halted for a leg at its workspace edge (gait)",
+            ),
+            (
+                self.legs_faulty,
+                "control periods standing for two or more failed legs (gait)",
             ),
             (self.servo_errors, servo_errors_what.as_str()),
             (self.offline, "servo states with a servo offline"),
@@ -1050,6 +1088,44 @@ mod tests {
                 "1.0 s  gait: servo ID 9 offline",
                 "3.0 s  sim event: servo ID 9 healed",
                 "4.0 s  sim event: servo ID 9 overheated (injected)",
+            ],
+        );
+    }
+
+    #[test]
+    fn a_parked_leg_and_its_rejoin_are_listed_among_the_faults() {
+        use crate::read::Recorded;
+        use hexapod_types::FootTargets;
+        let feet = |ns: u64, parked: u8, flags: u8| Recorded {
+            topic: services::GAIT_FEET.into(),
+            log_time_ns: ns,
+            message: FootTargets {
+                parked_leg: parked,
+                flags,
+                ..FootTargets::default()
+            }
+            .into(),
+        };
+        let parked = feet_flags::LEG_PARKED;
+        let rec = Recording {
+            messages: vec![
+                feet(1_000_000_000, 0, 0),
+                feet(2_000_000_000, 2, parked),
+                feet(3_000_000_000, 2, parked),
+                feet(6_500_000_000, 0, 0),
+                feet(7_000_000_000, 6, parked),
+                feet(8_000_000_000, 6, parked | feet_flags::LEGS_FAULTY),
+            ],
+            ..Recording::default()
+        };
+        let f = analyse(&rec).faults;
+        assert_eq!(
+            f,
+            [
+                "1.0 s  gait: LM parked, walking on five legs",
+                "5.5 s  gait: LM rejoined the gait",
+                "6.0 s  gait: RR parked, walking on five legs",
+                "1 control periods standing for two or more failed legs (gait)",
             ],
         );
     }
