@@ -7,6 +7,7 @@
 pub mod catalog;
 pub mod chain;
 pub mod clock;
+pub mod geometry;
 pub mod ipc;
 pub mod messages;
 pub mod robot;

@@ -22,6 +22,7 @@ use hexapod_types::LEGS;
 
 use crate::snapshot::{BodySnapshot, MotionSnapshot, quat_from_xyzw, quat_xyzw};
 use crate::terrain::Terrain;
+use hexapod_types::geometry::{convex_hull, cross};
 
 /// Gravity, m/s^2.
 pub const GRAVITY: f64 = 9.81;
@@ -502,9 +503,10 @@ impl Body {
             return;
         }
         let c = [com.x, com.y];
-        let pts: [[f64; 2]; LEGS + HULL] = core::array::from_fn(|i| [support[i].x, support[i].y]);
+        let mut pts: [[f64; 2]; LEGS + HULL] =
+            core::array::from_fn(|i| [support[i].x, support[i].y]);
         let mut hull = [[0.0; 2]; LEGS + HULL + 1];
-        let m = convex_hull(&pts[..n], &mut hull);
+        let m = convex_hull(&mut pts[..n], &mut hull);
         // the tipping edge: the nearest hull edge that has the centre of mass outside it
         let (a, b) = if m >= 3 {
             let mut best: Option<(f64, usize)> = None;
@@ -587,10 +589,6 @@ impl Body {
     }
 }
 
-fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-}
-
 fn segment_distance(p: [f64; 2], q: [f64; 2], c: [f64; 2]) -> f64 {
     let e = [q[0] - p[0], q[1] - p[1]];
     let len2 = e[0] * e[0] + e[1] * e[1];
@@ -602,53 +600,9 @@ fn segment_distance(p: [f64; 2], q: [f64; 2], c: [f64; 2]) -> f64 {
     (c[0] - p[0] - t * e[0]).hypot(c[1] - p[1] - t * e[1])
 }
 
-/// Andrew's monotone chain: the convex hull of `pts` counter-clockwise into `out`, returning its
-/// length (collinear and duplicate points dropped; 1 or 2 for degenerate inputs).
-fn convex_hull(pts: &[[f64; 2]], out: &mut [[f64; 2]]) -> usize {
-    let mut sorted = [[0.0; 2]; LEGS + HULL];
-    let n = pts.len().min(sorted.len());
-    sorted[..n].copy_from_slice(&pts[..n]);
-    let s = &mut sorted[..n];
-    s.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    if n == 0 {
-        return 0;
-    }
-    let mut k = 0;
-    for &p in s.iter() {
-        while k >= 2 && cross(out[k - 2], out[k - 1], p) <= 1e-12 {
-            k -= 1;
-        }
-        out[k] = p;
-        k += 1;
-    }
-    let lower = k + 1;
-    for i in (0..n.saturating_sub(1)).rev() {
-        while k >= lower && cross(out[k - 2], out[k - 1], s[i]) <= 1e-12 {
-            k -= 1;
-        }
-        out[k] = s[i];
-        k += 1;
-    }
-    // the last point repeats the first
-    let m = if k > 1 { k - 1 } else { k };
-    if m == 2 && (out[0][0] - out[1][0]).hypot(out[0][1] - out[1][1]) < 1e-9 {
-        return 1;
-    }
-    m
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn hull_of_a_square_with_an_inner_point() {
-        let pts = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5]];
-        let mut out = [[0.0; 2]; LEGS + HULL + 1];
-        assert_eq!(convex_hull(&pts, &mut out), 4);
-        assert_eq!(convex_hull(&pts[..2], &mut out), 2);
-        assert_eq!(convex_hull(&[[1.0, 1.0], [1.0, 1.0]], &mut out), 1);
-    }
 
     #[test]
     fn fit_recovers_a_rigid_motion() {

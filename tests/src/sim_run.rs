@@ -85,6 +85,20 @@ impl SimRun {
             .collect()
     }
 
+    /// The messages recorded on `topic` that `pick` takes, in recording order.
+    pub fn messages_on<T>(
+        &self,
+        topic: &str,
+        pick: impl Fn(&hexapod_recorder::AnyMessage) -> Option<T>,
+    ) -> Vec<T> {
+        self.recording
+            .messages
+            .iter()
+            .filter(|m| &*m.topic == topic)
+            .filter_map(|m| pick(&m.message))
+            .collect()
+    }
+
     /// How far the body ended from where it started, metres (horizontal), and whether it fell
     /// at any time; `None` without ground truth.
     pub fn travel(&self) -> Option<(f64, bool)> {
@@ -188,6 +202,25 @@ pub fn run_set_with(
     during: impl FnMut(Duration, &str),
 ) -> Result<SimRun> {
     run_set_args(set, scenario, tag, cap_s, limit, &[], during)
+}
+
+/// `launch/sim-wire.toml` (the real servo-bus on the plant's wire face) in simulated time, without
+/// the live view, playing `scenario` (relative to the workspace root): the run, which must have
+/// succeeded (an error with the launcher's output otherwise).
+pub fn run_wire_in_sim_time(scenario: &str, tag: &str) -> Result<SimRun> {
+    let run = run_set_args(
+        "launch/sim-wire.toml",
+        &workspace_root().join(scenario),
+        tag,
+        120.0,
+        Duration::from_secs(180),
+        &["--var", "clock=sim", "--disable", "live"],
+        |_, _| {},
+    )?;
+    if !run.status.success() {
+        bail!("the wire set failed: {}\n{}", run.status, run.output);
+    }
+    Ok(run)
 }
 
 /// [`run_set_with`] with more arguments for the launcher.

@@ -241,46 +241,19 @@ fn a_servo_of_each_leg_breaks_walking_sideways_and_five_legs_walk_on() {
 #[test]
 fn on_the_wire_the_real_servo_bus_reports_the_failure_and_five_legs_walk_on() {
     use hexapod_recorder::AnyMessage;
-    use hexapod_tests::sim_run::{run_set_args, workspace_root};
-    use hexapod_types::{FootTargets, ServoStates, services, time::SIM_EPOCH_NS};
-    let path = workspace_root().join("launch/scenarios/leg-fault.toml");
-    let run = run_set_args(
-        "launch/sim-wire.toml",
-        &path,
-        "leg-fault-wire",
-        120.0,
-        std::time::Duration::from_secs(180),
-        &["--var", "clock=sim", "--disable", "live"],
-        |_, _| {},
-    )
-    .expect("the wire set in sim time");
-    assert!(
-        run.status.success(),
-        "the set failed: {}\n{}",
-        run.status,
-        run.output
-    );
+    use hexapod_tests::sim_run::run_wire_in_sim_time;
+    use hexapod_types::{services, time::SIM_EPOCH_NS};
+    let run = run_wire_in_sim_time("launch/scenarios/leg-fault.toml", "leg-fault-wire")
+        .expect("the wire set in sim time");
     let at = |stamp_ns: u64| (stamp_ns.saturating_sub(SIM_EPOCH_NS)) as f64 * 1e-9;
-    let feet: Vec<FootTargets> = run
-        .recording
-        .messages
-        .iter()
-        .filter(|m| &*m.topic == services::GAIT_FEET)
-        .filter_map(|m| match &m.message {
-            AnyMessage::FootTargets(f) => Some(*f),
-            _ => None,
-        })
-        .collect();
-    let states: Vec<ServoStates> = run
-        .recording
-        .messages
-        .iter()
-        .filter(|m| &*m.topic == services::SERVO_STATE)
-        .filter_map(|m| match &m.message {
-            AnyMessage::ServoStates(s) => Some(*s),
-            _ => None,
-        })
-        .collect();
+    let feet = run.messages_on(services::GAIT_FEET, |m| match m {
+        AnyMessage::FootTargets(f) => Some(*f),
+        _ => None,
+    });
+    let states = run.messages_on(services::SERVO_STATE, |m| match m {
+        AnyMessage::ServoStates(s) => Some(*s),
+        _ => None,
+    });
     let mut last = u8::MAX;
     for f in &feet {
         if f.parked_leg != last {

@@ -12,23 +12,19 @@ use std::time::Duration;
 
 use hexapod_recorder::AnyMessage;
 use hexapod_remote::scenario::Scenario;
-use hexapod_tests::sim_run::{SimRun, pids_of, run_set_args, run_sim_args, workspace_root};
+use hexapod_tests::sim_run::{
+    SimRun, pids_of, run_set_args, run_sim_args, run_wire_in_sim_time, workspace_root,
+};
 use hexapod_tests::{HarnessConfig, run_scenario};
 use hexapod_types::{JointTargets, RobotDescription, ServoStates, services};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
 fn joints_of(run: &SimRun) -> Vec<JointTargets> {
-    let mut j: Vec<JointTargets> = run
-        .recording
-        .messages
-        .iter()
-        .filter(|m| &*m.topic == services::IK_JOINTS)
-        .filter_map(|m| match &m.message {
-            AnyMessage::JointTargets(j) => Some(*j),
-            _ => None,
-        })
-        .collect();
+    let mut j = run.messages_on(services::IK_JOINTS, |m| match m {
+        AnyMessage::JointTargets(j) => Some(*j),
+        _ => None,
+    });
     j.sort_by_key(|j| j.header.seq);
     j
 }
@@ -133,34 +129,13 @@ fn the_demo_in_sim_time_gives_the_harness_joint_targets_exactly() {
 /// without a fall.
 #[test]
 fn the_wire_set_in_sim_time_writes_every_tick_s_targets_before_the_world_steps() {
-    let path = workspace_root().join("launch/scenarios/smoke.toml");
-    let run = run_set_args(
-        "launch/sim-wire.toml",
-        &path,
-        "simtime-wire",
-        120.0,
-        Duration::from_secs(120),
-        &["--var", "clock=sim", "--disable", "live"],
-        |_, _| {},
-    )
-    .expect("the wire set in sim time");
-    assert!(
-        run.status.success(),
-        "the set failed: {}\n{}",
-        run.status,
-        run.output
-    );
+    let run = run_wire_in_sim_time("launch/scenarios/smoke.toml", "simtime-wire")
+        .expect("the wire set in sim time");
     let joints = joints_of(&run);
-    let mut states: Vec<ServoStates> = run
-        .recording
-        .messages
-        .iter()
-        .filter(|m| &*m.topic == services::SERVO_STATE)
-        .filter_map(|m| match &m.message {
-            AnyMessage::ServoStates(s) => Some(*s),
-            _ => None,
-        })
-        .collect();
+    let mut states: Vec<ServoStates> = run.messages_on(services::SERVO_STATE, |m| match m {
+        AnyMessage::ServoStates(s) => Some(*s),
+        _ => None,
+    });
     states.sort_by_key(|s| s.header.seq);
     // the scenario is 8 s and a 1 s grace; the gait starts within its first ticks
     assert!(joints.len() >= 8 * 50, "{} joint targets", joints.len());

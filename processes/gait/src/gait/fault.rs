@@ -55,43 +55,7 @@ pub fn leg_faults(states: &ServoStates) -> [bool; LEGS] {
 /// How far `point` is inside the convex polygon around `feet` (negative: outside), metres; minus
 /// infinity with fewer than three feet.
 pub fn support_margin_m(feet: &[[f64; 2]], point: [f64; 2]) -> f64 {
-    let mut pts = [[0.0; 2]; LEGS];
-    let n = feet.len().min(LEGS);
-    pts[..n].copy_from_slice(&feet[..n]);
-    let pts = &mut pts[..n];
-    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
-    // Andrew's monotone chain, counter-clockwise
-    let mut hull = [[0.0; 2]; 2 * LEGS];
-    let mut k = 0;
-    for &p in pts.iter() {
-        while k >= 2 && cross(hull[k - 2], hull[k - 1], p) <= 1e-12 {
-            k -= 1;
-        }
-        hull[k] = p;
-        k += 1;
-    }
-    let lower = k + 1;
-    for &p in pts.iter().rev().skip(1) {
-        while k >= lower && cross(hull[k - 2], hull[k - 1], p) <= 1e-12 {
-            k -= 1;
-        }
-        hull[k] = p;
-        k += 1;
-    }
-    let m = k.saturating_sub(1);
-    if m < 3 {
-        return f64::NEG_INFINITY;
-    }
-    (0..m)
-        .map(|i| {
-            let (a, b) = (hull[i], hull[(i + 1) % m]);
-            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-            cross(a, b, point) / len
-        })
-        .fold(f64::INFINITY, f64::min)
+    hexapod_types::geometry::depth_inside(feet, point)
 }
 
 impl Gait {
