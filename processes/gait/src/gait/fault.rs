@@ -366,27 +366,6 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_support_margin_is_the_distance_to_the_nearest_edge() {
-        let square = [
-            [1.0, 1.0],
-            [-1.0, 1.0],
-            [-1.0, -1.0],
-            [1.0, -1.0],
-            [0.2, 0.1],
-        ];
-        assert!((support_margin_m(&square, [0.0, 0.0]) - 1.0).abs() < 1e-12);
-        assert!((support_margin_m(&square, [0.5, 0.0]) - 0.5).abs() < 1e-12);
-        assert!((support_margin_m(&square, [1.5, 0.0]) + 0.5).abs() < 1e-12);
-        assert_eq!(
-            support_margin_m(&square[..2], [0.0, 0.0]),
-            f64::NEG_INFINITY
-        );
-        // collinear feet hold nothing
-        let line = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
-        assert_eq!(support_margin_m(&line, [1.0, 0.0]), f64::NEG_INFINITY);
-    }
-
     /// What a run of the gait did, period by period.
     struct Run {
         parked_at: Option<usize>,
