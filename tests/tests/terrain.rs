@@ -118,7 +118,7 @@ fn walk(scenario: &str, from_s: f64, to_s: f64) -> Figures {
 #[test]
 fn a_blind_gait_walks_up_and_down_a_3_cm_step() {
     let up = walk("launch/scenarios/step.toml", 3.0, 12.0);
-    let down = walk("launch/scenarios/step.toml", 13.0, 22.0);
+    let down = walk("launch/scenarios/step.toml", 13.0, 26.0);
     for (what, f) in [("up", &up), ("down", &down)] {
         assert!(!f.fell, "{what}: fell");
         assert_eq!(f.violations, 0, "{what}: outside the safety rules");
@@ -130,4 +130,73 @@ fn a_blind_gait_walks_over_2_cm_bumps() {
     let f = walk("launch/scenarios/rough.toml", 3.0, 16.0);
     assert!(!f.fell, "fell");
     assert_eq!(f.violations, 0, "outside the safety rules");
+}
+
+/// The same step through the real processes, with the real servo-bus on the sim's wire face
+/// (`launch/sim-wire.toml` in sim time): the scenario's terrain event reaches the plant over
+/// `hexapod/sim/control`, the robot climbs the step (its body ends about 3 cm higher over it
+/// than at the start) and comes back down, without a fall.
+#[test]
+fn on_the_wire_the_step_is_the_plants_ground_too() {
+    use hexapod_tests::sim_run::run_wire_in_sim_time;
+    let run = run_wire_in_sim_time("launch/scenarios/step.toml", "step-wire")
+        .expect("the wire set in sim time");
+    let truth = run.truth();
+    assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
+    let at = |t: f64| {
+        *truth
+            .iter()
+            .min_by(|a, b| {
+                (a.sim_time_s - t)
+                    .abs()
+                    .total_cmp(&(b.sim_time_s - t).abs())
+            })
+            .expect("truth")
+    };
+    let (start, up) = (at(1.0), at(12.0));
+    // standing again at the end, every foot down
+    let end = *truth.last().expect("truth");
+    let (lf, rf) = (up.feet_world_m[0], up.feet_world_m[3]);
+    eprintln!(
+        "wire set on the step: body x {:.3} -> {:.3} -> {:.3} m, z {:.4} -> {:.4} -> {:.4} m; \
+         front feet at x {:.3}, {:.3}, z {:.4}, {:.4} m",
+        start.position_m[0],
+        up.position_m[0],
+        end.position_m[0],
+        start.position_m[2],
+        up.position_m[2],
+        end.position_m[2],
+        lf[0],
+        rf[0],
+        lf[2],
+        rf[2]
+    );
+    // the front feet beyond the edge at 0.35 m stand on the 3 cm step, and the body rose with
+    // them; walking back, every foot came down off it again
+    for f in [lf, rf] {
+        assert!(
+            f[0] > 0.36,
+            "a front foot at x {:.3} m, not beyond the edge",
+            f[0]
+        );
+        assert!(
+            (f[2] - 0.03).abs() < 0.002,
+            "a front foot at z {:.4} m",
+            f[2]
+        );
+    }
+    assert!(
+        up.position_m[2] - start.position_m[2] > 0.01,
+        "the body rose {:.4} m",
+        up.position_m[2] - start.position_m[2]
+    );
+    assert_eq!(end.contact, [1; LEGS], "standing at the end");
+    for (leg, f) in end.feet_world_m.iter().enumerate() {
+        assert!(
+            f[0] < 0.35 && f[2].abs() < 0.003,
+            "leg {leg} at the end: x {:.3}, z {:.4} m (not back on the floor)",
+            f[0],
+            f[2]
+        );
+    }
 }
