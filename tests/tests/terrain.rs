@@ -200,3 +200,38 @@ fn on_the_wire_the_step_is_the_plants_ground_too() {
         );
     }
 }
+
+/// The bumps through the real processes on the wire face (`rough.toml`, sim time): the robot
+/// walks onto them and turns on them without a fall, its feet standing on the bumps' heights
+/// (not on the plane: some stance foot more than 5 mm above or below it) and every tick's
+/// targets inside the workspace as the IK solved them.
+#[test]
+fn on_the_wire_the_bumps_are_walked_without_a_fall() {
+    use hexapod_recorder::AnyMessage;
+    use hexapod_tests::sim_run::run_wire_in_sim_time;
+    use hexapod_types::services;
+    let run = run_wire_in_sim_time("launch/scenarios/rough.toml", "rough-wire")
+        .expect("the wire set in sim time");
+    let truth = run.truth();
+    assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
+    let off_plane = truth
+        .iter()
+        .flat_map(|t| {
+            (0..LEGS)
+                .filter(move |l| t.contact[*l] != 0)
+                .map(move |l| t.feet_world_m[l][2])
+        })
+        .filter(|z| z.abs() > 0.005)
+        .count();
+    assert!(off_plane > 100, "{off_plane} stance samples on the bumps");
+    let joints = run.messages_on(services::IK_JOINTS, |m| match m {
+        AnyMessage::JointTargets(j) => Some(*j),
+        _ => None,
+    });
+    assert!(joints.len() > 50 * 18, "{} joint targets", joints.len());
+    assert!(
+        joints.iter().all(|j| j.leg_status.iter().all(|s| *s == 0)),
+        "the IK corrected a target"
+    );
+    eprintln!("wire set on the bumps: {off_plane} stance samples off the plane, no fall");
+}
