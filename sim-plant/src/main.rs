@@ -712,6 +712,23 @@ fn make_link(link: &Path, target: &Path) -> Result<()> {
     })
 }
 
+/// Ends the wire face: the serial thread told to stop and joined, the pty's link removed and its
+/// slave closed; the thread's own result.
+fn end_serial(
+    stop: &AtomicBool,
+    serial: std::thread::JoinHandle<Result<()>>,
+    pty: &Path,
+    slave: serialport::TTYPort,
+) -> Result<()> {
+    stop.store(true, Ordering::Relaxed);
+    let joined = serial
+        .join()
+        .map_err(|_| anyhow::anyhow!("the serial thread panicked"));
+    let _ = std::fs::remove_file(pty);
+    drop(slave);
+    joined?
+}
+
 fn serve_serial(
     mut master: serialport::TTYPort,
     shared: Arc<Mutex<Shared>>,
@@ -841,14 +858,9 @@ fn wire_face(args: &WireArgs) -> Result<()> {
             false,
             || serial.is_finished(),
         );
-        stop.store(true, Ordering::Relaxed);
-        let serial_result = serial
-            .join()
-            .map_err(|_| anyhow::anyhow!("the serial thread panicked"));
-        let _ = std::fs::remove_file(&args.pty);
-        drop(slave);
+        let serial_result = end_serial(&stop, serial, &args.pty, slave);
         result?;
-        return serial_result?;
+        return serial_result;
     }
     let waitset = ipc.waitset().context("creating the WaitSet")?;
     let on_control = waitset
@@ -878,14 +890,9 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         }
         CallbackProgression::Continue
     });
-    stop.store(true, Ordering::Relaxed);
-    let serial_result = serial
-        .join()
-        .map_err(|_| anyhow::anyhow!("the serial thread panicked"));
-    let _ = std::fs::remove_file(&args.pty);
-    drop(slave);
+    let serial_result = end_serial(&stop, serial, &args.pty, slave);
     let shutdown = result.context("running the plant loop")?;
-    serial_result??;
+    serial_result?;
     eprintln!("[sim-plant] stopped ({shutdown:?})");
     Ok(())
 }
