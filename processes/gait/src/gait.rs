@@ -130,8 +130,6 @@ pub struct Gait {
     healthy_periods: u32,
     /// The parked leg is coming back.
     rejoining: bool,
-    /// The body's offset on five legs ([`fault`]).
-    five_offset: [f64; 2],
     /// How far the pose was from it last period, metres.
     shift_gap_m: f64,
     height_m: f64,
@@ -246,7 +244,6 @@ impl Gait {
             parked: None,
             healthy_periods: 0,
             rejoining: false,
-            five_offset: [0.0; 2],
             shift_gap_m: f64::INFINITY,
             balance_gain: gain_at_rate(cfg.balance_gain, cfg.balance_reference_hz, cfg.rate_hz),
             balance_walk_gain: gain_at_rate(

@@ -114,7 +114,6 @@ impl Gait {
                 {
                     self.parked = Some(leg);
                     self.healthy_periods = 0;
-                    self.five_offset = self.shift_from(leg);
                     self.shift_gap_m = f64::INFINITY;
                     self.stats.parked += 1;
                 }
@@ -131,8 +130,9 @@ impl Gait {
                     f64::from(self.healthy_periods) * self.dt >= self.cfg.leg_fault.rejoin_after_s;
                 self.rejoining = due && !others;
                 // shifted: there, or as near as the legs' reach lets the pose come
-                let gap = (self.pose.offset_m[0] - self.five_offset[0])
-                    .hypot(self.pose.offset_m[1] - self.five_offset[1]);
+                let shift = self.shift_from(p);
+                let gap =
+                    (self.pose.offset_m[0] - shift[0]).hypot(self.pose.offset_m[1] - shift[1]);
                 let shifted = gap < 1e-3 || gap >= self.shift_gap_m - 1e-6;
                 self.shift_gap_m = gap;
                 if others || self.rejoining || !shifted {
@@ -149,7 +149,7 @@ impl Gait {
                 }
                 // the body over the other five, away from the parked leg (the command's own
                 // offset is not made on five legs)
-                req.pose.offset_m = self.five_offset;
+                req.pose.offset_m = shift;
                 if MIDDLE_LEGS.contains(&p) {
                     // walking towards a parked middle leg's side carries the body's centre onto
                     // the diagonals its front and rear feet need: the body leans further away

@@ -44,7 +44,6 @@ pub struct GaitState {
     parked: Option<usize>,
     healthy_periods: u32,
     rejoining: bool,
-    five_offset: [f64; 2],
     shift_gap_m: f64,
     height_m: f64,
     floor: [f64; 2],
@@ -113,7 +112,6 @@ impl Gait {
             parked: self.parked,
             healthy_periods: self.healthy_periods,
             rejoining: self.rejoining,
-            five_offset: self.five_offset,
             shift_gap_m: self.shift_gap_m,
             height_m: self.height_m,
             floor: self.floor,
@@ -138,7 +136,6 @@ impl Gait {
         self.parked = state.parked;
         self.healthy_periods = state.healthy_periods;
         self.rejoining = state.rejoining;
-        self.five_offset = state.five_offset;
         self.shift_gap_m = state.shift_gap_m;
         self.pose_motion = ([0.0; 2], 0.0);
         self.height_m = state.height_m;
