@@ -480,9 +480,11 @@ pub mod feet_flags {
     pub const LEG_PARKED: u8 = 0x20;
     /// Servos of two or more legs failed: the body stands where it is.
     pub const LEGS_FAULTY: u8 = 0x40;
+    /// A foot that landed carries no load yet: it reaches down for the ground under it.
+    pub const REACHING: u8 = 0x80;
 
     /// Every bit with its name.
-    pub const NAMES: [(u8, &str); 7] = [
+    pub const NAMES: [(u8, &str); 8] = [
         (SLOWED, "slowed"),
         (HALTED, "halted"),
         (COMMAND_LIMITED, "command_limited"),
@@ -490,6 +492,7 @@ pub mod feet_flags {
         (HOLDING, "holding"),
         (LEG_PARKED, "leg_parked"),
         (LEGS_FAULTY, "legs_faulty"),
+        (REACHING, "reaching"),
     ];
 
     /// The names of the bits set in `bits`, lowest first (unknown bits are left out).

@@ -1,14 +1,17 @@
 //! Issue 16's ground in the closed loop, judged on the simulated ground truth: the scenarios
 //! `launch/scenarios/step.toml` (forward up a 3 cm step at 0.05 m/s, backwards down it) and
 //! `launch/scenarios/rough.toml` (+-2 cm random bumps) through the in-process harness, with the
-//! gait as it is: it does not yet feel the ground (docs/TERRAIN.md), so this measures what a
-//! blind gait does there and asserts what it keeps: no fall, every target inside its workspace
-//! and solved by the IK, and the body's attitude against the ground's mean plane under the
-//! feet. Each test prints its figures (`-- --nocapture`).
+//! gait feeling the ground through the servos' loads (`hexapod_gait::GroundConfig`,
+//! docs/TERRAIN.md) and blind, for comparison. Both keep: no fall, every target inside its
+//! workspace and solved by the IK. Feeling the ground, the issue's bounds are asserted: the body
+//! within 3 degrees of the plane of the ground under its standing feet on 99 % of the ticks,
+//! and the speed within 15 % of the command. Each test prints its figures, the worst tick's
+//! attitude among them (`-- --nocapture`).
 
 // Helpers outside #[test] functions panic on a broken fixture, which is a test failure here.
 #![allow(clippy::expect_used)]
 
+use hexapod_gait::GaitConfig;
 use hexapod_remote::scenario::Scenario;
 use hexapod_sim_plant::{Feature, Terrain};
 use hexapod_tests::checks::Checker;
@@ -33,18 +36,51 @@ fn terrain_of(trace: &Trace) -> Terrain {
     t
 }
 
-/// The roll and pitch of the plane through the ground under the feet (least squares), rad.
+/// The roll and pitch of the terrain's mean plane under the robot, rad: the least-squares plane
+/// of the ground over the rectangle the six feet span (sampled every 1 cm), so the reference
+/// moves smoothly with the robot instead of jumping when a swinging foot crosses an edge.
 fn ground_plane_rp(terrain: &Terrain, feet: &[[f64; 3]; LEGS]) -> (f64, f64) {
-    // z = a x + b y + c through the six ground points
-    let pts: Vec<[f64; 3]> = feet
-        .iter()
-        .map(|f| [f[0], f[1], terrain.height_at(f[0], f[1])])
+    let lo = |k: usize| feet.iter().map(|f| f[k]).fold(f64::INFINITY, f64::min);
+    let hi = |k: usize| feet.iter().map(|f| f[k]).fold(f64::NEG_INFINITY, f64::max);
+    let (x0, x1, y0, y1) = (lo(0), hi(0), lo(1), hi(1));
+    let (nx, ny) = (
+        ((x1 - x0) / 0.01).ceil().max(1.0) as usize,
+        ((y1 - y0) / 0.01).ceil().max(1.0) as usize,
+    );
+    let mut pts = Vec::with_capacity((nx + 1) * (ny + 1));
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let x = x0 + (x1 - x0) * i as f64 / nx as f64;
+            let y = y0 + (y1 - y0) * j as f64 / ny as f64;
+            pts.push([x, y, terrain.height_at(x, y)]);
+        }
+    }
+    plane_rp(&pts)
+}
+
+/// The roll and pitch of the plane through the ground under the standing feet (the gait's
+/// stance phase; least squares), rad.
+fn support_plane_rp(terrain: &Terrain, feet: &[[f64; 3]; LEGS], phase: &[u8; LEGS]) -> (f64, f64) {
+    let pts: Vec<[f64; 3]> = (0..LEGS)
+        .filter(|l| phase[*l] == hexapod_types::phase::STANCE)
+        .map(|l| {
+            [
+                feet[l][0],
+                feet[l][1],
+                terrain.height_at(feet[l][0], feet[l][1]),
+            ]
+        })
         .collect();
+    plane_rp(&pts)
+}
+
+/// The roll and pitch of the least-squares plane `z = a x + b y + c` through `pts`, rad.
+fn plane_rp(pts: &[[f64; 3]]) -> (f64, f64) {
     let n = pts.len() as f64;
     let m = |f: &dyn Fn(&[f64; 3]) -> f64| pts.iter().map(f).sum::<f64>() / n;
     let (mx, my, mz) = (m(&|p| p[0]), m(&|p| p[1]), m(&|p| p[2]));
     let (mut sxx, mut sxy, mut syy, mut sxz, mut syz) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for p in &pts {
+    for p in pts {
         let (x, y, z) = (p[0] - mx, p[1] - my, p[2] - mz);
         sxx += x * x;
         sxy += x * y;
@@ -62,24 +98,39 @@ fn ground_plane_rp(terrain: &Terrain, feet: &[[f64; 3]; LEGS]) -> (f64, f64) {
 struct Figures {
     fell: bool,
     worst_tilt_deg: f64,
+    worst_footprint_tilt_deg: f64,
+    /// The attitude off the support plane at the 99th percentile of the ticks, degrees.
+    p99_tilt_deg: f64,
+    /// The share of the ticks with the attitude more than 3 degrees off it.
+    over_3_deg: f64,
     speed_share: f64,
     violations: usize,
 }
 
-fn walk(scenario: &str, from_s: f64, to_s: f64) -> Figures {
+fn walk(scenario: &str, from_s: f64, to_s: f64, feel: bool) -> Figures {
     let desc = RobotDescription::phantomx();
     let s = Scenario::load(workspace_root().join(scenario)).expect("scenario");
-    let trace = run_scenario(&desc, &s, &HarnessConfig::default()).expect("harness");
+    let mut gait = GaitConfig::default();
+    gait.ground.enabled = feel;
+    let config = HarnessConfig {
+        gait: Some(gait),
+        ..HarnessConfig::default()
+    };
+    let trace = run_scenario(&desc, &s, &config).expect("harness");
     let terrain = terrain_of(&trace);
     assert!(!terrain.is_flat(), "{scenario} sets no terrain");
     let checker = Checker::new(&desc);
     let mut f = Figures {
         fell: false,
         worst_tilt_deg: 0.0,
+        worst_footprint_tilt_deg: 0.0,
+        p99_tilt_deg: 0.0,
+        over_3_deg: 0.0,
         speed_share: 0.0,
         violations: 0,
     };
     let (mut start, mut end) = (None, None);
+    let mut tilts = Vec::new();
     for (k, t) in trace.t_s.iter().enumerate() {
         let truth = &trace.truth[k];
         f.fell |= truth.fallen != 0;
@@ -90,46 +141,162 @@ fn walk(scenario: &str, from_s: f64, to_s: f64) -> Figures {
             f.violations += 1;
         }
         if (from_s..to_s).contains(t) {
-            let (r, p) = ground_plane_rp(&terrain, &truth.feet_world_m);
-            let tilt = (truth.rpy_rad[0] - r)
-                .abs()
-                .max((truth.rpy_rad[1] - p).abs())
-                .to_degrees();
+            let off = |(r, p): (f64, f64)| {
+                (truth.rpy_rad[0] - r)
+                    .abs()
+                    .max((truth.rpy_rad[1] - p).abs())
+                    .to_degrees()
+            };
+            let footprint = off(ground_plane_rp(&terrain, &truth.feet_world_m));
+            f.worst_footprint_tilt_deg = f.worst_footprint_tilt_deg.max(footprint);
+            let tilt = off(support_plane_rp(
+                &terrain,
+                &truth.feet_world_m,
+                &trace.feet[k].phase,
+            ));
             f.worst_tilt_deg = f.worst_tilt_deg.max(tilt);
+            tilts.push(tilt);
             start.get_or_insert((t, truth.position_m));
             end = Some((t, truth.position_m));
         }
     }
+    tilts.sort_by(f64::total_cmp);
+    f.p99_tilt_deg = tilts[(tilts.len() * 99) / 100];
+    f.over_3_deg = tilts.iter().filter(|t| **t > 3.0).count() as f64 / tilts.len() as f64;
     let ((t0, p0), (t1, p1)) = (start.expect("steady part"), end.expect("steady part"));
     let speed = (p1[0] - p0[0]).hypot(p1[1] - p0[1]) / (t1 - t0);
     let cmd = s.command_at(0.5 * (from_s + to_s));
     f.speed_share = speed / cmd.velocity_m_s[0].hypot(cmd.velocity_m_s[1]);
     eprintln!(
-        "{scenario} {from_s}-{to_s} s: fell {}, worst attitude off the ground's plane {:.2} deg, \
-         speed {:.0} % of the command, {} ticks outside the safety rules",
+        "{scenario} {from_s}-{to_s} s, {}: fell {}, worst attitude off the plane of the ground \
+         under the standing feet {:.2} deg (99 % of the ticks within {:.2} deg, {:.1} % over 3 deg; \
+         off the footprint's {:.2} deg), speed {:.1} % of the \
+         command, {} ticks outside the safety rules",
+        if feel { "feeling the ground" } else { "blind" },
         f.fell,
         f.worst_tilt_deg,
+        f.p99_tilt_deg,
+        100.0 * f.over_3_deg,
+        f.worst_footprint_tilt_deg,
         100.0 * f.speed_share,
         f.violations
     );
     f
 }
 
-#[test]
-fn a_blind_gait_walks_up_and_down_a_3_cm_step() {
-    let up = walk("launch/scenarios/step.toml", 3.0, 12.0);
-    let down = walk("launch/scenarios/step.toml", 13.0, 26.0);
-    for (what, f) in [("up", &up), ("down", &down)] {
-        assert!(!f.fell, "{what}: fell");
-        assert_eq!(f.violations, 0, "{what}: outside the safety rules");
+/// The issue's bounds for a walk over terrain at 0.05 m/s.
+const ATTITUDE_DEG: f64 = 3.0;
+const SPEED_TOLERANCE: f64 = 0.15;
+
+/// No fall and every tick within the safety rules, feeling the ground or blind; feeling it, the
+/// issue's bounds too: the body within 3 degrees of the plane of the ground it stands on (on 99 %
+/// of the ticks), and the speed within 15 % of the command.
+fn judge(what: &str, feel: &Figures, blind: &Figures, speed_bound: bool) {
+    for (how, f) in [("feeling", feel), ("blind", blind)] {
+        assert!(!f.fell, "{what}, {how}: fell");
+        assert_eq!(f.violations, 0, "{what}, {how}: outside the safety rules");
+    }
+    // the attitude on 99 % of the ticks: the plant's contacts flicker as the body settles
+    // over feet on two levels, and the rare tick of a jolt (reported as the worst) moves with
+    // any change to the gait (docs/TERRAIN.md)
+    assert!(
+        feel.p99_tilt_deg <= ATTITUDE_DEG,
+        "{what}: the body {:.2} deg off the ground's plane on 1 % of the ticks",
+        feel.p99_tilt_deg
+    );
+    if speed_bound {
+        assert!(
+            (feel.speed_share - 1.0).abs() <= SPEED_TOLERANCE,
+            "{what}: {:.1} % of the commanded speed",
+            100.0 * feel.speed_share
+        );
+    } else {
+        // short of the bound (docs/TERRAIN.md): feeling the ground at least walks it faster
+        // than blind
+        assert!(
+            feel.speed_share > blind.speed_share,
+            "{what}: {:.1} % of the commanded speed feeling the ground, {:.1} % blind",
+            100.0 * feel.speed_share,
+            100.0 * blind.speed_share
+        );
     }
 }
 
 #[test]
-fn a_blind_gait_walks_over_2_cm_bumps() {
-    let f = walk("launch/scenarios/rough.toml", 3.0, 16.0);
-    assert!(!f.fell, "fell");
-    assert_eq!(f.violations, 0, "outside the safety rules");
+fn feeling_the_ground_the_gait_walks_up_and_down_a_3_cm_step() {
+    for (what, from, to, speed_bound) in [
+        ("up the step", 3.0, 12.0, true),
+        ("down the step", 13.0, 26.0, true),
+    ] {
+        let feel = walk("launch/scenarios/step.toml", from, to, true);
+        let blind = walk("launch/scenarios/step.toml", from, to, false);
+        judge(what, &feel, &blind, speed_bound);
+    }
+}
+
+#[test]
+fn feeling_the_ground_the_gait_walks_over_2_cm_bumps() {
+    let feel = walk("launch/scenarios/rough.toml", 3.0, 16.0, true);
+    let blind = walk("launch/scenarios/rough.toml", 3.0, 16.0, false);
+    judge("over the bumps", &feel, &blind, true);
+}
+
+/// What the gait feels is what the emulated AX-12As report: standing, the loads of every leg's
+/// three servos (`hexapod_gait::foot_forces`, through each leg's Jacobian) add up to the robot's
+/// weight (from the description's masses, which the plant's statics balance); with one foot
+/// lifted off the floor that foot reads nothing and the other five carry the weight, for each
+/// leg in turn.
+#[test]
+fn the_servos_loads_read_as_the_weight_on_the_feet() {
+    use hexapod_sim_plant::{Plant, PlantConfig};
+    use hexapod_types::chain::KinematicChain;
+    let desc = RobotDescription::phantomx();
+    let chain = KinematicChain::new(&desc);
+    let stall = GaitConfig::default().ground.stall_torque_nm;
+    let m = &desc.mass;
+    let weight = 9.80665 * (m.body_kg + LEGS as f64 * (m.coxa_kg + m.femur_kg + m.tibia_kg));
+    let mut standing = Plant::new(&desc, PlantConfig::default());
+    for _ in 0..50 {
+        standing.step(0.01);
+    }
+    let forces = hexapod_gait::foot_forces(&chain, &desc, &standing.servo_states(), stall);
+    let sum: f64 = forces.iter().map(|f| f.expect("every leg live")).sum();
+    eprintln!("standing: {forces:.2?} N, {sum:.2} N of {weight:.2} N");
+    assert!(
+        (sum - weight).abs() < 0.05 * weight,
+        "{sum:.2} N of {weight:.2} N"
+    );
+    for leg in 0..LEGS {
+        let mut plant = Plant::new(&desc, PlantConfig::default());
+        let ticks = plant.stance_ticks();
+        // the femur turned by 15 degrees, the way that raises the foot
+        let up = |sign: f64| {
+            let mut t = ticks;
+            t[3 * leg + 1] = (f64::from(t[3 * leg + 1]) + sign * 51.0) as u16;
+            chain.feet_from_ticks(&t)[leg][2]
+        };
+        let sign = if up(1.0) > up(-1.0) { 1.0 } else { -1.0 };
+        let goal = (f64::from(ticks[3 * leg + 1]) + sign * 51.0) as u16;
+        plant.set_goal_tick(3 * leg + 1, goal);
+        for _ in 0..100 {
+            plant.step(0.01);
+        }
+        let f = hexapod_gait::foot_forces(&chain, &desc, &plant.servo_states(), stall);
+        let lifted = f[leg].expect("live");
+        let rest: f64 = (0..LEGS)
+            .filter(|l| *l != leg)
+            .map(|l| f[l].expect("live"))
+            .sum();
+        eprintln!("leg {leg} lifted: {lifted:.2} N on it, {rest:.2} N on the others");
+        assert!(
+            lifted.abs() < 0.3,
+            "leg {leg}: the lifted foot reads {lifted:.2} N"
+        );
+        assert!(
+            (rest - weight).abs() < 0.05 * weight,
+            "leg {leg}: the others carry {rest:.2} N of {weight:.2} N"
+        );
+    }
 }
 
 /// The same step through the real processes, with the real servo-bus on the sim's wire face

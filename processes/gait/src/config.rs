@@ -141,6 +141,8 @@ pub struct GaitConfig {
     pub closed_loop: ClosedLoopConfig,
     /// Walking on five legs when a leg's servo fails ([`crate::Gait::set_leg_faults`]).
     pub leg_fault: LegFaultConfig,
+    /// Ground contact from the servos' loads ([`crate::GroundConfig`]).
+    pub ground: crate::GroundConfig,
 }
 
 /// Tuning of the five-legged gait a leg fault switches to (issue 16).
@@ -229,6 +231,7 @@ impl Default for GaitConfig {
             foot_rate_m_s: 0.08,
             closed_loop: ClosedLoopConfig::default(),
             leg_fault: LegFaultConfig::default(),
+            ground: crate::GroundConfig::default(),
         }
     }
 }
@@ -252,7 +255,19 @@ impl GaitConfig {
             );
         }
         let f = &self.leg_fault;
-        let checks: [(&'static str, f64, f64, f64); 42] = [
+        let gr = &self.ground;
+        let checks: [(&'static str, f64, f64, f64); 53] = [
+            ("ground.contact_share", gr.contact_share, 0.0, 1.0),
+            ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
+            ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
+            ("ground.settle_s", gr.settle_s, 0.0, 1.0),
+            ("ground.confirm_s", gr.confirm_s, 0.0, 1.0),
+            ("ground.reach_speed_m_s", gr.reach_speed_m_s, 0.0, 1.0),
+            ("ground.max_reach_m", gr.max_reach_m, 0.0, 0.1),
+            ("ground.max_raise_m", gr.max_raise_m, 0.0, 0.1),
+            ("ground.follow_s", gr.follow_s, 0.0, 60.0),
+            ("ground.follow_rate_m_s", gr.follow_rate_m_s, 0.0, 1.0),
+            ("ground.stall_torque_nm", gr.stall_torque_nm, 0.01, 100.0),
             ("leg_fault.middle_lean_s", f.middle_lean_s, 0.0, 5.0),
             ("leg_fault.middle_shift_m", f.middle_shift_m, 0.0, 0.1),
             ("leg_fault.cover_fraction", f.cover_fraction, 0.0, 1.0),

@@ -509,6 +509,9 @@ impl GaitCore {
         self.states_header = states.header;
         let all_online = states.online.iter().all(|o| *o != 0);
         self.gait.set_leg_faults(crate::leg_faults(states));
+        let stall = self.gait.config().ground.stall_torque_nm;
+        let forces = crate::foot_forces(&self.chain, self.gait.description(), states, stall);
+        self.gait.set_foot_forces(forces);
         self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
         let resuming = self.held_for_states;
         if resuming {
@@ -594,7 +597,10 @@ impl GaitCore {
             return None;
         }
         let grace = self.estimator.config().swing_grace_periods;
-        let mut may_stand: [bool; LEGS] = std::array::from_fn(|l| self.swing_periods[l] <= grace);
+        // a foot still reaching for the ground it has not felt carries nothing to measure by
+        let reaching = self.gait.reaching();
+        let mut may_stand: [bool; LEGS] =
+            std::array::from_fn(|l| self.swing_periods[l] <= grace && !reaching[l]);
         let feet = states.map(|(s, at)| {
             for (l, ok) in may_stand.iter_mut().enumerate() {
                 let i = 3 * l;

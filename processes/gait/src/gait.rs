@@ -31,6 +31,7 @@
 
 mod command;
 mod fault;
+mod ground;
 mod height;
 mod lifts;
 mod pose;
@@ -45,6 +46,7 @@ use hexapod_types::{
 };
 
 pub use fault::{FAULT_BITS, leg_faults, support_margin_m};
+pub use ground::{GroundConfig, expected_forces, foot_forces};
 pub use pose::BodyPose;
 pub use start::{GaitState, START_TOLERANCE_RAD};
 
@@ -105,6 +107,10 @@ pub struct GaitStats {
     pub parked: u64,
     /// Parked legs that rejoined the gait.
     pub rejoined: u64,
+    /// Foot-periods spent reaching down for ground not found where a swing ended ([`ground`]).
+    pub reaching_periods: u64,
+    /// Landings that found no ground within reach (the foot stood where its reach ended).
+    pub ground_missed: u64,
 }
 
 /// The gait planner. See the module docs for what one step does.
@@ -140,6 +146,10 @@ pub struct Gait {
     velocity: [f64; 2],
     yaw_rate: f64,
     feet: [[f64; 3]; LEGS],
+    /// What each foot feels of the ground and the offset it stands at ([`ground`]).
+    ground: ground::GroundState,
+    /// The targets last published: the feet with their ground offsets.
+    published: [[f64; 3]; LEGS],
     swings: [Option<Swing>; LEGS],
     /// While settling a taken-up pose: each foot's goal on the plane ([`start`]).
     settle: Option<[[f64; 3]; LEGS]>,
@@ -262,6 +272,8 @@ impl Gait {
             velocity: [0.0; 2],
             yaw_rate: 0.0,
             feet: [[0.0; 3]; LEGS],
+            ground: ground::GroundState::FLAT,
+            published: [[0.0; 3]; LEGS],
             swings: [None; LEGS],
             settle: None,
             defaults: [[0.0; 2]; LEGS],
@@ -276,6 +288,7 @@ impl Gait {
             let d = g.defaults[leg];
             g.feet[leg] = [d[0], d[1], -height_m];
         }
+        g.published = g.feet;
         Ok(g)
     }
 
@@ -306,9 +319,10 @@ impl Gait {
         self.height_m
     }
 
-    /// The current foot targets (body frame, metres).
+    /// The current foot targets (body frame, metres): the last published, each foot at its
+    /// ground offset ([`Gait::ground_offsets_m`]).
     pub fn feet(&self) -> &[[f64; 3]; LEGS] {
-        &self.feet
+        &self.published
     }
 
     /// Which legs are in the air.
@@ -445,6 +459,7 @@ impl Gait {
         };
 
         // 4. swings move on, those that reached their end land
+        let air_before = self.in_air();
         self.advance_swings();
         self.quota = if self.parked.is_some() {
             1
@@ -480,9 +495,14 @@ impl Gait {
         // 7. swings, and the last check
         let phase = self.phases();
         self.place_swings();
+        // 7b. ... and each foot at the ground it feels
+        self.published = self.follow_ground(air_before);
+        if self.ground.reaching.iter().any(|r| *r) {
+            flags |= feet_flags::REACHING;
+        }
 
         FootTargets {
-            feet_m: self.feet,
+            feet_m: self.published,
             body_velocity_m_s: self.velocity,
             body_yaw_rate_rad_s: self.yaw_rate,
             body_height_m: self.height_m,

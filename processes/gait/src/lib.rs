@@ -85,6 +85,7 @@ pub use events::{
     STARTUP_WAIT_NS, take_up_ticks,
 };
 pub use gait::{
-    FAULT_BITS, Gait, GaitState, GaitStats, START_TOLERANCE_RAD, leg_faults, support_margin_m,
+    FAULT_BITS, Gait, GaitState, GaitStats, GroundConfig, START_TOLERANCE_RAD, expected_forces,
+    foot_forces, leg_faults, support_margin_m,
 };
 pub use odometry::{Estimator, OdometryConfig};

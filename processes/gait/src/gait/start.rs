@@ -51,6 +51,8 @@ pub struct GaitState {
     velocity: [f64; 2],
     yaw_rate: f64,
     feet: [[f64; 3]; LEGS],
+    ground: super::ground::GroundState,
+    published: [[f64; 3]; LEGS],
     swings: [Option<Swing>; LEGS],
     settle: Option<[[f64; 3]; LEGS]>,
     defaults: [[f64; 2]; LEGS],
@@ -60,7 +62,7 @@ pub struct GaitState {
 impl GaitState {
     /// The feet of the targets this state published.
     pub fn feet(&self) -> &[[f64; 3]; LEGS] {
-        &self.feet
+        &self.published
     }
 }
 
@@ -84,7 +86,7 @@ impl Gait {
     /// Whether every joint of `feet` is within `tol_rad` of the gait's targets (false for a
     /// pose the legs cannot take).
     pub fn is_near(&self, feet: &[[f64; 3]; LEGS], tol_rad: f64) -> bool {
-        self.joint_distance(&self.feet, feet)
+        self.joint_distance(&self.published, feet)
             .is_some_and(|d| d <= tol_rad)
     }
 
@@ -119,6 +121,8 @@ impl Gait {
             velocity: self.velocity,
             yaw_rate: self.yaw_rate,
             feet: self.feet,
+            ground: self.ground,
+            published: self.published,
             swings: self.swings,
             settle: self.settle,
             defaults: self.defaults,
@@ -144,6 +148,12 @@ impl Gait {
         self.velocity = state.velocity;
         self.yaw_rate = state.yaw_rate;
         self.feet = state.feet;
+        // the loads felt are the servos' latest, not the state's
+        self.ground = super::ground::GroundState {
+            force_n: self.ground.force_n,
+            ..state.ground
+        };
+        self.published = state.published;
         self.swings = state.swings;
         self.settle = state.settle;
         self.defaults = state.defaults;
@@ -176,6 +186,12 @@ impl Gait {
         self.swings = [None; LEGS];
         self.quota = 1;
         self.feet = *feet;
+        self.published = *feet;
+        // the servos' pose is where the feet stand: the offsets are in it
+        self.ground = super::ground::GroundState {
+            force_n: self.ground.force_n,
+            ..super::ground::GroundState::FLAT
+        };
         self.update_defaults();
         self.settle = Some(std::array::from_fn(|leg| {
             let on_plane = [feet[leg][0], feet[leg][1], -h];
@@ -219,7 +235,7 @@ impl Gait {
     /// The targets of the gait's state now.
     pub(super) fn targets(&self, flags: u8) -> FootTargets {
         FootTargets {
-            feet_m: self.feet,
+            feet_m: self.published,
             body_velocity_m_s: self.velocity,
             body_yaw_rate_rad_s: self.yaw_rate,
             body_height_m: self.height_m,
@@ -283,6 +299,7 @@ impl Gait {
         if done {
             self.settle = None;
         }
+        self.published = self.feet;
         self.targets(flags)
     }
 }
