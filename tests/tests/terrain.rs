@@ -320,7 +320,26 @@ fn on_the_wire_the_step_is_the_plants_ground_too() {
             })
             .expect("truth")
     };
-    let (start, up) = (at(1.0), at(12.0));
+    // the gait felt for the floor below the step through the loads the real servo-bus read
+    // from the emulated AX-12As' present-load registers
+    let feet = run.messages_on(hexapod_types::services::GAIT_FEET, |m| match m {
+        hexapod_recorder::AnyMessage::FootTargets(f) => Some(*f),
+        _ => None,
+    });
+    let reaching = feet
+        .iter()
+        .filter(|f| f.flags & hexapod_types::feet_flags::REACHING != 0)
+        .count();
+    eprintln!(
+        "wire set on the step: {reaching} of {} targets with a foot reaching for the ground",
+        feet.len()
+    );
+    // on the step: the last moment by 12 s that both front feet stood (the plant's contact)
+    let up = *truth
+        .iter()
+        .rfind(|t| t.sim_time_s <= 12.0 && t.contact[0] == 1 && t.contact[3] == 1)
+        .expect("the front feet standing by 12 s");
+    let start = at(1.0);
     // standing again at the end, every foot down
     let end = *truth.last().expect("truth");
     let (lf, rf) = (up.feet_world_m[0], up.feet_world_m[3]);
@@ -366,6 +385,7 @@ fn on_the_wire_the_step_is_the_plants_ground_too() {
             f[2]
         );
     }
+    assert!(reaching > 0, "no foot reached for the floor below the step");
 }
 
 /// The bumps through the real processes on the wire face (`rough.toml`, sim time): the robot

@@ -256,12 +256,14 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 53] = [
+        let checks: [(&'static str, f64, f64, f64); 55] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
             ("ground.settle_s", gr.settle_s, 0.0, 1.0),
             ("ground.confirm_s", gr.confirm_s, 0.0, 1.0),
+            ("ground.still_rad_s", gr.still_rad_s, 0.01, 100.0),
+            ("ground.still_wait_s", gr.still_wait_s, 0.0, 5.0),
             ("ground.reach_speed_m_s", gr.reach_speed_m_s, 0.0, 1.0),
             ("ground.max_reach_m", gr.max_reach_m, 0.0, 0.1),
             ("ground.max_raise_m", gr.max_raise_m, 0.0, 0.1),

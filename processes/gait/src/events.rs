@@ -369,6 +369,8 @@ pub struct GaitCore {
     corrector: Corrector,
     /// The newest servo states since the last tick, with their arrival (the estimator's input).
     fresh_states: Option<(ServoStates, u64)>,
+    /// The servo states before the latest, with their arrival time (how fast the legs move).
+    states_before: Option<(ServoStates, u64)>,
     /// Arrival of the states the estimator last took in.
     taken_states: Option<u64>,
     /// Header of the newest servo states received (what the estimate names as its input).
@@ -416,6 +418,7 @@ impl GaitCore {
             estimator: Estimator::new(gait_cl.odometry),
             corrector: Corrector::new(gait_cl),
             fresh_states: None,
+            states_before: None,
             taken_states: None,
             states_header: hexapod_types::Header::default(),
             fresh_imu: false,
@@ -509,9 +512,26 @@ impl GaitCore {
         self.states_header = states.header;
         let all_online = states.online.iter().all(|o| *o != 0);
         self.gait.set_leg_faults(crate::leg_faults(states));
-        let stall = self.gait.config().ground.stall_torque_nm;
-        let forces = crate::foot_forces(&self.chain, self.gait.description(), states, stall);
+        let ground = self.gait.config().ground;
+        let forces = crate::foot_forces(
+            &self.chain,
+            self.gait.description(),
+            states,
+            ground.stall_torque_nm,
+        );
         self.gait.set_foot_forces(forces);
+        let moving = self.states_before.map_or([false; LEGS], |(before, at)| {
+            let dt = received_ns.saturating_sub(at) as f64 * 1e-9;
+            crate::legs_moving(
+                self.gait.description(),
+                &before,
+                states,
+                dt,
+                ground.still_rad_s,
+            )
+        });
+        self.gait.set_legs_moving(moving);
+        self.states_before = Some((*states, received_ns));
         self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
         let resuming = self.held_for_states;
         if resuming {

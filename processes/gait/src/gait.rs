@@ -46,7 +46,7 @@ use hexapod_types::{
 };
 
 pub use fault::{FAULT_BITS, leg_faults, support_margin_m};
-pub use ground::{GroundConfig, expected_forces, foot_forces};
+pub use ground::{GroundConfig, expected_forces, foot_forces, legs_moving};
 pub use pose::BodyPose;
 pub use start::{GaitState, START_TOLERANCE_RAD};
 

@@ -86,6 +86,6 @@ pub use events::{
 };
 pub use gait::{
     FAULT_BITS, Gait, GaitState, GaitStats, GroundConfig, START_TOLERANCE_RAD, expected_forces,
-    foot_forces, leg_faults, support_margin_m,
+    foot_forces, leg_faults, legs_moving, support_margin_m,
 };
 pub use odometry::{Estimator, OdometryConfig};

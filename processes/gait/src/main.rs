@@ -54,6 +54,11 @@ struct Args {
     /// than the open loop's; see the README's figures).
     #[arg(long, conflicts_with = "no_closed_loop")]
     velocity_loop: bool,
+    /// Walk blind: every foot stands on the plane the gait plans, whatever the servos' loads say
+    /// (by default a landed foot that carries no load reaches down for the ground, and the body
+    /// follows the ground under its feet; docs/TERRAIN.md).
+    #[arg(long)]
+    blind: bool,
     /// real: tick on this machine's clock. sim: tick on the sim-plant's simulated clock, in
     /// lockstep with the set (hexapod_types::clock).
     #[arg(
@@ -80,6 +85,7 @@ fn run(args: &Args) -> Result<()> {
     let mut cfg = GaitConfig::at_rate(f64::from(args.rate));
     cfg.closed_loop.enabled = !args.no_closed_loop;
     cfg.closed_loop.correct_velocity = args.velocity_loop;
+    cfg.ground.enabled = !args.blind;
     let gait = Gait::new(&desc, cfg).context("cannot build the gait for this robot")?;
     let mut core = GaitCore::new(gait);
     let domain = resolve_domain(args.domain.as_deref());

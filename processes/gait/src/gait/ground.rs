@@ -66,6 +66,12 @@ pub struct GroundConfig {
     /// ... and how long after that every reading must say the ground is missing before the
     /// foot reaches for it, s.
     pub confirm_s: f64,
+    /// A leg whose joints turn faster than this is still moving from its swing, rad/s (a swing's
+    /// servos turn at up to 5.5; a stance at the fastest walk at about 1, which leaves room for
+    /// the readings' jitter through a real bus).
+    pub still_rad_s: f64,
+    /// The longest a landed foot waits for its leg to come to rest before it is judged, s.
+    pub still_wait_s: f64,
     /// How fast a foot that found no ground reaches down for it, m/s.
     pub reach_speed_m_s: f64,
     /// The furthest a foot reaches below the plane, metres.
@@ -90,6 +96,8 @@ impl Default for GroundConfig {
             min_weight_n: 8.0,
             settle_s: 0.08,
             confirm_s: 0.06,
+            still_rad_s: 3.0,
+            still_wait_s: 0.3,
             reach_speed_m_s: 0.05,
             max_reach_m: 0.04,
             max_raise_m: 0.04,
@@ -132,6 +140,26 @@ pub fn foot_forces(
     })
 }
 
+/// Which legs' servos turned faster than `limit_rad_s` between two readings `dt_s` apart (any
+/// joint; present positions). None for a non-positive interval.
+pub fn legs_moving(
+    desc: &RobotDescription,
+    before: &ServoStates,
+    now: &ServoStates,
+    dt_s: f64,
+    limit_rad_s: f64,
+) -> [bool; LEGS] {
+    if dt_s.is_nan() || dt_s <= 0.0 {
+        return [false; LEGS];
+    }
+    let step = limit_rad_s * dt_s / desc.rad_per_tick();
+    std::array::from_fn(|leg| {
+        (3 * leg..3 * leg + 3).any(|i| {
+            (f64::from(now.present_ticks[i]) - f64::from(before.present_ticks[i])).abs() > step
+        })
+    })
+}
+
 /// What each standing foot carries of `weight` on a level floor, N: the vertical forces of least
 /// norm that balance it about the body's centre (the statics of a body on three or more feet
 /// leave the split open; the least-norm one is what stiff legs on a level floor come to).
@@ -166,6 +194,15 @@ pub fn expected_forces(
     }))
 }
 
+/// A landed foot that has not felt the ground yet.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(super) struct Touchdown {
+    /// Periods since it landed.
+    since: u32,
+    /// Readings in a row since it was first judged that said its ground is missing.
+    missing: u32,
+}
+
 /// Each foot's ground, as the gait knows it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct GroundState {
@@ -174,9 +211,12 @@ pub(super) struct GroundState {
     /// The offset a swinging foot lifted off from.
     pub lift_offset_m: [f64; LEGS],
     /// Periods since the foot landed, while it has not felt the ground yet.
-    pub touchdown: [Option<u32>; LEGS],
+    pub touchdown: [Option<Touchdown>; LEGS],
     /// The latest upward force on each foot, N ([`foot_forces`]).
     pub force_n: [Option<f64>; LEGS],
+    /// The legs whose servos were still turning faster than a stance moves them at the latest
+    /// reading ([`legs_moving`]): their load is their motion's.
+    pub moving: [bool; LEGS],
     /// The feet that reached down for the ground this period.
     pub reaching: [bool; LEGS],
 }
@@ -187,6 +227,7 @@ impl GroundState {
         lift_offset_m: [0.0; LEGS],
         touchdown: [None; LEGS],
         force_n: [None; LEGS],
+        moving: [false; LEGS],
         reaching: [false; LEGS],
     };
 }
@@ -230,6 +271,12 @@ impl Gait {
         self.ground.force_n = forces;
     }
 
+    /// The legs whose servos are still catching up with a swing at the latest reading
+    /// ([`legs_moving`]); a landed foot's load is judged once its leg is not.
+    pub fn set_legs_moving(&mut self, moving: [bool; LEGS]) {
+        self.ground.moving = moving;
+    }
+
     /// Each foot's ground offset above the plane the stance stage uses, metres.
     pub fn ground_offsets_m(&self) -> &[f64; LEGS] {
         &self.ground.offset_m
@@ -254,6 +301,7 @@ impl Gait {
         if !cfg.enabled {
             self.ground = GroundState {
                 force_n: self.ground.force_n,
+                moving: self.ground.moving,
                 ..GroundState::FLAT
             };
             return self.feet;
@@ -268,6 +316,7 @@ impl Gait {
         let plane = plane_through(&pts).unwrap_or([0.0; 3]);
         let settle = (cfg.settle_s * self.cfg.rate_hz).round() as u32;
         let confirm = (cfg.confirm_s * self.cfg.rate_hz).round() as u32;
+        let wait = (cfg.still_wait_s * self.cfg.rate_hz).round() as u32;
         self.ground.reaching = [false; LEGS];
         let weight: f64 = (0..LEGS)
             .filter(|l| standing[*l])
@@ -309,13 +358,17 @@ impl Gait {
             // cost the step down 4 to 6 % of its speed and made its worst tilt worse, the
             // plant's contacts flickering as the body settled over the feet (docs/TERRAIN.md).
             if air_before[leg] {
-                self.ground.touchdown[leg] = Some(0);
+                self.ground.touchdown[leg] = Some(Touchdown::default());
             }
-            let Some(n) = self.ground.touchdown[leg] else {
+            let Some(mut td) = self.ground.touchdown[leg] else {
                 continue;
             };
-            if n < settle {
-                self.ground.touchdown[leg] = Some(n + 1);
+            td.since += 1;
+            // the load is the swing's motion until the servos have caught up with it: at least
+            // `settle_s`, longer while the leg still turns (the states come later through a real
+            // bus), but not for ever
+            if td.since <= settle || (self.ground.moving[leg] && td.since <= settle + wait) {
+                self.ground.touchdown[leg] = Some(td);
                 continue;
             }
             if !missing {
@@ -324,10 +377,11 @@ impl Gait {
                 self.ground.touchdown[leg] = None;
                 continue;
             }
-            if n < settle + confirm {
+            td.missing += 1;
+            self.ground.touchdown[leg] = Some(td);
+            if td.missing <= confirm {
                 // missing on every reading of the confirmation, not on one: a foot the body
                 // is still settling onto reads low for a period now and then
-                self.ground.touchdown[leg] = Some(n + 1);
                 continue;
             }
             let down = self.ground.offset_m[leg] - cfg.reach_speed_m_s * self.dt;
@@ -729,6 +783,82 @@ mod tests {
         // body follows, so their mean is the hole's reference only to a few millimetres
         for d in &after {
             assert!((0.006..0.013).contains(d), "stopped {d} m below the others");
+        }
+    }
+
+    #[test]
+    fn a_leg_is_moving_when_a_joint_turns_faster_than_the_limit() {
+        let desc = RobotDescription::phantomx();
+        let before = ServoStates {
+            present_ticks: [512; JOINTS],
+            ..ServoStates::default()
+        };
+        let dt = 0.02;
+        // 1.5 rad/s for 20 ms is 0.03 rad, 10.3 ticks
+        let limit = 1.5;
+        let ticks = limit * dt / desc.rad_per_tick();
+        for i in 0..JOINTS {
+            for (by, moving) in [(ticks.floor(), false), (ticks.ceil(), true)] {
+                for sign in [1.0, -1.0] {
+                    let mut now = before;
+                    now.present_ticks[i] = (512.0 + sign * by) as u16;
+                    let want: [bool; LEGS] = std::array::from_fn(|l| moving && l == i / 3);
+                    assert_eq!(
+                        legs_moving(&desc, &before, &now, dt, limit),
+                        want,
+                        "{i} {by}"
+                    );
+                }
+            }
+        }
+        let mut now = before;
+        now.present_ticks[0] = 900;
+        assert_eq!(legs_moving(&desc, &before, &now, 0.0, limit), [false; LEGS]);
+    }
+
+    /// Periods from the first landing of `leg` to its first reach, its leg reported moving
+    /// (or not) all the while.
+    fn landing_to_reach(leg: usize, moving: bool) -> usize {
+        let mut g = gait(GaitConfig::default());
+        let mut last: Option<hexapod_types::FootTargets> = None;
+        let mut landed = None;
+        for k in 0..400 {
+            if let Some(out) = &last {
+                g.set_foot_forces(level_floor(out, &[leg]));
+                let mut m = [false; LEGS];
+                m[leg] = moving;
+                g.set_legs_moving(m);
+            }
+            let out = g.step(&walk([0.05, 0.0]), None);
+            if let Some(prev) = &last
+                && prev.phase[leg] == phase::SWING
+                && out.phase[leg] == phase::STANCE
+                && landed.is_none()
+            {
+                landed = Some(k);
+            }
+            if g.reaching()[leg] {
+                return k - landed.expect("a reach after a landing");
+            }
+            last = Some(out);
+        }
+        panic!("leg {leg} never reached");
+    }
+
+    #[test]
+    fn a_landed_foot_is_judged_once_its_leg_is_still_or_the_wait_is_over() {
+        let cfg = GroundConfig::default();
+        let periods = |s: f64| (s * GaitConfig::default().rate_hz).round() as usize;
+        let (settle, confirm, wait) = (
+            periods(cfg.settle_s),
+            periods(cfg.confirm_s),
+            periods(cfg.still_wait_s),
+        );
+        for leg in 0..LEGS {
+            let still = landing_to_reach(leg, false);
+            let moving = landing_to_reach(leg, true);
+            assert_eq!(still, settle + confirm, "leg {leg}, still");
+            assert_eq!(moving, settle + wait + confirm, "leg {leg}, moving");
         }
     }
 
