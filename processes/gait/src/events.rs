@@ -369,8 +369,9 @@ pub struct GaitCore {
     corrector: Corrector,
     /// The newest servo states since the last tick, with their arrival (the estimator's input).
     fresh_states: Option<(ServoStates, u64)>,
-    /// The servo states before the latest, with their arrival time (how fast the legs move).
-    states_before: Option<(ServoStates, u64)>,
+    /// The servo states the last tick with new ones took in, and the ticks since (how fast the
+    /// legs move: counted in ticks, so a replay of the same inputs judges it the same).
+    states_before: Option<(ServoStates, u32)>,
     /// Arrival of the states the estimator last took in.
     taken_states: Option<u64>,
     /// Header of the newest servo states received (what the estimate names as its input).
@@ -520,18 +521,6 @@ impl GaitCore {
             ground.stall_torque_nm,
         );
         self.gait.set_foot_forces(forces);
-        let moving = self.states_before.map_or([false; LEGS], |(before, at)| {
-            let dt = received_ns.saturating_sub(at) as f64 * 1e-9;
-            crate::legs_moving(
-                self.gait.description(),
-                &before,
-                states,
-                dt,
-                ground.still_rad_s,
-            )
-        });
-        self.gait.set_legs_moving(moving);
-        self.states_before = Some((*states, received_ns));
         self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
         let resuming = self.held_for_states;
         if resuming {
@@ -597,6 +586,29 @@ impl GaitCore {
     /// The closed loop's corrector.
     pub fn corrector(&self) -> &Corrector {
         &self.corrector
+    }
+
+    /// Which legs still turn from a swing, from the servo states this tick takes in against the
+    /// ones an earlier tick took in (none new: as it was).
+    fn feel_leg_motion(&mut self) {
+        if let Some((_, ticks)) = self.states_before.as_mut() {
+            *ticks = ticks.saturating_add(1);
+        }
+        let Some((now, _)) = self.fresh_states else {
+            return;
+        };
+        let moving = self.states_before.map_or([false; LEGS], |(before, ticks)| {
+            let dt = f64::from(ticks) / self.gait.config().rate_hz;
+            crate::legs_moving(
+                self.gait.description(),
+                &before,
+                &now,
+                dt,
+                self.gait.config().ground.still_rad_s,
+            )
+        });
+        self.gait.set_legs_moving(moving);
+        self.states_before = Some((now, 0));
     }
 
     /// Forgets the estimate's last feet and the correction (a hold, a take-up, a rewind, a
@@ -798,6 +810,7 @@ impl GaitCore {
             self.stats.imu_stale_ticks += 1;
         }
         let before = *self.gait.stats();
+        self.feel_leg_motion();
         let inc = self.estimate(imu.as_ref());
         let asked = self.corrector.command(&cmd, inc.as_ref(), &self.gait);
         if self.corrector.flags() & odometry_flags::CORRECTING != 0 {
