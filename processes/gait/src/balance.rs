@@ -24,19 +24,34 @@ pub fn gain_at_rate(gain: f64, reference_hz: f64, rate_hz: f64) -> f64 {
     1.0 - (1.0 - g).powf(reference_hz / rate_hz)
 }
 
-/// One balancing step: the estimate moves towards levelling the body by `gain` times the body's
-/// measured roll and pitch, at most `max_step` per axis, kept within `max_angle`.
+/// One balancing step: the estimate moves towards levelling the body by `gain` (per axis) times
+/// the body's measured roll and pitch, at most `max_step` per axis, kept within `max_angle`.
 pub fn balance_step(
     estimate: [f64; 2],
     body_roll_pitch: [f64; 2],
-    gain: f64,
+    gain: [f64; 2],
     max_step: f64,
     max_angle: f64,
 ) -> [f64; 2] {
     std::array::from_fn(|i| {
-        let step = (gain * body_roll_pitch[i]).clamp(-max_step, max_step);
+        let step = (gain[i] * body_roll_pitch[i]).clamp(-max_step, max_step);
         (estimate[i] + step).clamp(-max_angle, max_angle)
     })
+}
+
+/// The balancing gain while walking for a tilt `off` (rad) the IMU reads: `slow` up to `from`,
+/// `fast` from `to`, linear between. A walk rocks the body by a degree or two as its legs lift
+/// and land, which a slow gain keeps out of the estimate; a floor that moved (a step of several
+/// degrees) is levelled at the fast one. Both gains are per period.
+pub fn walking_gain(off: f64, slow: f64, fast: f64, from: f64, to: f64) -> f64 {
+    let a = off.abs();
+    if a.is_nan() || a <= from {
+        return slow;
+    }
+    if a >= to || to <= from {
+        return fast;
+    }
+    slow + (fast - slow) * (a - from) / (to - from)
 }
 
 /// Moves the estimate back towards level by at most `max_step` per axis (when not balancing).
@@ -71,12 +86,33 @@ mod tests {
             if settled_at.is_none() && body.iter().all(|b: &f64| b.abs() < 0.05 * 0.12) {
                 settled_at = Some(k);
             }
-            est = balance_step(est, body, g, 1.0, 0.3);
+            est = balance_step(est, body, [g, g], 1.0, 0.3);
         }
         let k = settled_at.expect("settles");
         // gain 0.2 per period: 0.8^k below 5 % after 14 periods, 0.17 s at 80 Hz (< 0.5 s)
         assert_eq!(k, 14);
         assert!((est[0] - floor[0]).abs() < 1e-9 && (est[1] - floor[1]).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_walking_gain_is_slow_for_a_walks_rocking_and_fast_for_a_floor_step() {
+        let (slow, fast, from, to) = (0.05, 0.2, 0.02, 0.06);
+        for k in 0..=200 {
+            let off = -0.1 + 0.2 * f64::from(k) / 200.0;
+            let g = walking_gain(off, slow, fast, from, to);
+            let a = off.abs();
+            if a <= from {
+                assert_eq!(g, slow, "{off}");
+            } else if a >= to {
+                assert_eq!(g, fast, "{off}");
+            } else {
+                assert!(g > slow && g < fast, "{off}: {g}");
+                // symmetric, and growing with the tilt
+                assert_eq!(g, walking_gain(-off, slow, fast, from, to));
+                assert!(walking_gain(a + 1e-4, slow, fast, from, to) >= g);
+            }
+        }
+        assert_eq!(walking_gain(f64::NAN, slow, fast, from, to), slow);
     }
 
     #[test]
@@ -88,9 +124,9 @@ mod tests {
 
     #[test]
     fn steps_and_angles_are_limited() {
-        let e = balance_step([0.0, 0.0], [1.0, -1.0], 0.2, 0.01, 0.3);
+        let e = balance_step([0.0, 0.0], [1.0, -1.0], [0.2; 2], 0.01, 0.3);
         assert_eq!(e, [0.01, -0.01]);
-        let e = balance_step([0.29, 0.0], [1.0, 0.0], 0.2, 0.1, 0.3);
+        let e = balance_step([0.29, 0.0], [1.0, 0.0], [0.2; 2], 0.1, 0.3);
         assert_eq!(e[0], 0.3);
         let r = relax_step([0.05, -0.001], 0.01);
         assert!((r[0] - 0.04).abs() < 1e-12 && r[1] == 0.0);

@@ -100,8 +100,16 @@ pub struct GaitConfig {
     pub min_step_m: f64,
     /// Balancing gain per control period at [`GaitConfig::balance_reference_hz`] (thesis: 0.2).
     pub balance_gain: f64,
-    /// The same while walking (BalanceWalk), where the IMU is noisier.
+    /// The same while walking (BalanceWalk), where the IMU is noisier, for a tilt up to
+    /// [`GaitConfig::balance_walk_fast_from_rad`]; from
+    /// [`GaitConfig::balance_walk_fast_to_rad`] the standing gain, linear between
+    /// ([`crate::balance::walking_gain`]): a walk's own rocking is levelled slowly, a floor step
+    /// fast.
     pub balance_walk_gain: f64,
+    /// See [`GaitConfig::balance_walk_gain`], rad.
+    pub balance_walk_fast_from_rad: f64,
+    /// See [`GaitConfig::balance_walk_gain`], rad.
+    pub balance_walk_fast_to_rad: f64,
     /// The control rate the balancing gains are meant for, Hz; at other rates the time constant is kept.
     pub balance_reference_hz: f64,
     /// Time constant of the body following the floor estimate (servos, then the IMU a period
@@ -212,6 +220,8 @@ impl Default for GaitConfig {
             min_step_m: 0.008,
             balance_gain: 0.2,
             balance_walk_gain: 0.05,
+            balance_walk_fast_from_rad: 0.026,
+            balance_walk_fast_to_rad: 0.07,
             balance_reference_hz: 50.0,
             balance_lag_s: 0.08,
             max_floor_angle_rad: 0.25,
@@ -256,7 +266,7 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 55] = [
+        let checks: [(&'static str, f64, f64, f64); 57] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
@@ -332,6 +342,18 @@ impl GaitConfig {
             ("min_step_m", self.min_step_m, 0.0, 0.1),
             ("balance_gain", self.balance_gain, 0.0, 1.0),
             ("balance_walk_gain", self.balance_walk_gain, 0.0, 1.0),
+            (
+                "balance_walk_fast_from_rad",
+                self.balance_walk_fast_from_rad,
+                0.0,
+                0.5,
+            ),
+            (
+                "balance_walk_fast_to_rad",
+                self.balance_walk_fast_to_rad,
+                0.0,
+                0.5,
+            ),
             (
                 "balance_reference_hz",
                 self.balance_reference_hz,

@@ -12,7 +12,7 @@ use hexapod_types::{GaitMode, ImuSample, LEGS, imu_status};
 
 use super::Gait;
 use super::command::Request;
-use crate::balance::{balance_step, floor_offset, relax_step};
+use crate::balance::{balance_step, floor_offset, relax_step, walking_gain};
 use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S};
 use crate::workspace::StandFault;
 
@@ -73,15 +73,16 @@ impl Gait {
     fn floor_wanted(&mut self, imu: Option<&ImuSample>) -> [f64; 2] {
         let max_step = self.cfg.max_floor_rate_rad_s * self.dt;
         let estimate = self.floor_estimate();
+        let walking = self.walking();
         let gain = match self.mode {
-            GaitMode::BalanceStand => Some(self.balance_gain),
+            GaitMode::BalanceStand => Some(None),
             // standing still in BalanceWalk, nothing disturbs the reading: level as mode 6 does
-            GaitMode::BalanceWalk if self.walking() => Some(self.balance_walk_gain),
-            GaitMode::BalanceWalk => Some(self.balance_gain),
+            GaitMode::BalanceWalk if walking => Some(Some(self.balance_walk_gain)),
+            GaitMode::BalanceWalk => Some(None),
             _ => None,
         };
         match (gain, imu) {
-            (Some(g), Some(s)) => {
+            (Some(walk_gain), Some(s)) => {
                 let usable = (s.status == imu_status::OK || s.status == imu_status::RETRIED)
                     && s.rpy_rad[0].is_finite()
                     && s.rpy_rad[1].is_finite();
@@ -91,13 +92,18 @@ impl Gait {
                     let off = |i: usize| {
                         s.rpy_rad[i] - (self.floor[i] - self.floor_seen[i]) - self.pose.rpy_rad[i]
                     };
-                    balance_step(
-                        estimate,
-                        [off(0), off(1)],
-                        g,
-                        max_step,
-                        self.cfg.max_floor_angle_rad,
-                    )
+                    let off = [off(0), off(1)];
+                    let g = off.map(|o| match walk_gain {
+                        Some(slow) => walking_gain(
+                            o,
+                            slow,
+                            self.balance_gain,
+                            self.cfg.balance_walk_fast_from_rad,
+                            self.cfg.balance_walk_fast_to_rad,
+                        ),
+                        None => self.balance_gain,
+                    });
+                    balance_step(estimate, off, g, max_step, self.cfg.max_floor_angle_rad)
                 } else {
                     self.stats.imu_ignored += 1;
                     estimate
