@@ -106,3 +106,30 @@ fn core_command_and_tick_walking(bencher: divan::Bencher) {
         divan::black_box(core.handle(hexapod_gait::Event::Tick { now_ns: now }))
     });
 }
+
+/// What the gait reads of the ground from one `ServoStates` (issue 16): the six feet's forces
+/// from their loads through the legs' Jacobians, and which legs still turn, as the event core
+/// does for every servo state it takes in.
+#[divan::bench]
+fn ground_feel_of_one_servo_state(bencher: divan::Bencher) {
+    let desc = RobotDescription::phantomx();
+    let chain = hexapod_types::chain::KinematicChain::new(&desc);
+    let mut before = hexapod_types::ServoStates {
+        online: [1; hexapod_types::JOINTS],
+        torque_enabled: [1; hexapod_types::JOINTS],
+        ..Default::default()
+    };
+    for (i, t) in before.present_ticks.iter_mut().enumerate() {
+        *t = 480 + (i as u16 * 7) % 90;
+    }
+    let mut now = before;
+    for (i, l) in now.load.iter_mut().enumerate() {
+        *l = (i as i16 * 37) % 400 - 200;
+    }
+    now.present_ticks[4] += 12;
+    bencher.bench_local(|| {
+        let f = hexapod_gait::foot_forces(&chain, &desc, divan::black_box(&now), 1.5);
+        let m = hexapod_gait::legs_moving(&desc, &before, &now, 0.02, 3.0);
+        divan::black_box((f, m))
+    });
+}

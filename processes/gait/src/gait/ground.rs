@@ -309,11 +309,19 @@ impl Gait {
         let standing: [bool; LEGS] = std::array::from_fn(|l| {
             self.swings[l].is_none() && !self.is_held(l) && self.parked != Some(l)
         });
-        let pts: Vec<[f64; 3]> = (0..LEGS)
-            .filter(|l| standing[*l])
-            .map(|l| [self.feet[l][0], self.feet[l][1], self.ground.offset_m[l]])
-            .collect();
-        let plane = plane_through(&pts).unwrap_or([0.0; 3]);
+        // every period on the BeagleBone: no allocation, and nothing to fit on one plane
+        let mut pts = [[0.0; 3]; LEGS];
+        let mut n = 0;
+        for l in (0..LEGS).filter(|l| standing[*l]) {
+            pts[n] = [self.feet[l][0], self.feet[l][1], self.ground.offset_m[l]];
+            n += 1;
+        }
+        let flat = pts[..n].iter().all(|p| p[2] == 0.0);
+        let plane = if flat {
+            [0.0; 3]
+        } else {
+            plane_through(&pts[..n]).unwrap_or([0.0; 3])
+        };
         let settle = (cfg.settle_s * self.cfg.rate_hz).round() as u32;
         let confirm = (cfg.confirm_s * self.cfg.rate_hz).round() as u32;
         let wait = (cfg.still_wait_s * self.cfg.rate_hz).round() as u32;
@@ -324,7 +332,11 @@ impl Gait {
             .map(|f| f.max(0.0))
             .sum();
         let feet_xy: [[f64; 2]; LEGS] = std::array::from_fn(|l| [self.feet[l][0], self.feet[l][1]]);
-        let expected = (weight >= cfg.min_weight_n)
+        // only a landed foot past its settling is judged
+        let judging = (0..LEGS).any(|l| {
+            self.swings[l].is_none() && (air_before[l] || self.ground.touchdown[l].is_some())
+        });
+        let expected = (judging && weight >= cfg.min_weight_n)
             .then(|| expected_forces(&feet_xy, &standing, weight))
             .flatten();
         for leg in 0..LEGS {
