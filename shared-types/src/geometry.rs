@@ -1,5 +1,6 @@
 //! Plane geometry the sim's body model and the gait's five-legged support share: the convex hull
-//! of the feet (and body points) on the ground, and a point's depth inside it.
+//! of the feet (and body points) on the ground, and a point's depth inside it; and the plane
+//! through the feet's ground (the gait's ground contact, the terrain tests' reference).
 //!
 //! Written here rather than taken from a crate: the callers run it every control period on six to
 //! eighteen points, without allocating, and `geo`'s hull works on its own owned types.
@@ -63,6 +64,34 @@ pub fn depth_inside(pts: &[[f64; 2]], point: [f64; 2]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The plane `z = a + b x + c y` through `points` (least squares); a level plane at their mean
+/// when they do not span one (fewer than three, or on a line); `None` for no points.
+pub fn plane_fit(points: &[[f64; 3]]) -> Option<[f64; 3]> {
+    if points.is_empty() {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = |k: usize| points.iter().map(|p| p[k]).sum::<f64>() / n;
+    let (mx, my, mz) = (mean(0), mean(1), mean(2));
+    let (mut sxx, mut sxy, mut syy, mut sxz, mut syz) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in points {
+        let (x, y, z) = (p[0] - mx, p[1] - my, p[2] - mz);
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+        sxz += x * z;
+        syz += y * z;
+    }
+    let det = sxx * syy - sxy * sxy;
+    // below (1 cm)^4: the feet stand on a line (or at one point), which tilts no plane
+    if points.len() < 3 || det < 1e-8 {
+        return Some([mz, 0.0, 0.0]);
+    }
+    let b = (sxz * syy - syz * sxy) / det;
+    let c = (syz * sxx - sxz * sxy) / det;
+    Some([mz - b * mx - c * my, b, c])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -92,5 +121,27 @@ mod tests {
         assert_eq!(depth_inside(&square[..2], [0.0, 0.0]), f64::NEG_INFINITY);
         let line = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
         assert_eq!(depth_inside(&line, [1.0, 0.0]), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn the_plane_through_points_on_a_plane_is_that_plane() {
+        let at = |pl: [f64; 3], x: f64, y: f64| pl[0] + pl[1] * x + pl[2] * y;
+        for pl in [[0.0, 0.0, 0.0], [0.01, -0.2, 0.3], [-0.09, 0.17, -0.02]] {
+            let pts: Vec<[f64; 3]> = [[0.1, 0.1], [0.2, -0.1], [-0.15, 0.12], [-0.2, -0.2]]
+                .iter()
+                .map(|[x, y]| [*x, *y, at(pl, *x, *y)])
+                .collect();
+            let got = plane_fit(&pts).expect("points");
+            for k in 0..3 {
+                assert!((got[k] - pl[k]).abs() < 1e-12, "{pl:?}: {got:?}");
+            }
+            // two points, or points on a line: level, at their mean
+            let two = plane_fit(&pts[..2]).expect("points");
+            assert_eq!(two[1..], [0.0, 0.0]);
+            assert!((two[0] - 0.5 * (pts[0][2] + pts[1][2])).abs() < 1e-15);
+            let line: Vec<[f64; 3]> = (0..4).map(|k| [0.1 * f64::from(k), 0.0, 0.01]).collect();
+            assert_eq!(plane_fit(&line), Some([0.01, 0.0, 0.0]));
+        }
+        assert_eq!(plane_fit(&[]), None);
     }
 }

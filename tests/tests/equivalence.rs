@@ -394,8 +394,10 @@ fn replay_gait(
                 received_ns: c.header.stamp_ns,
             });
         // the servo states published since the previous tick, as they arrived: up to the ones
-        // the tick's estimate took in (later ones came while the tick ran)
-        let upto = estimate.map_or(now_ns, |o| o.servo_stamp_ns).min(now_ns);
+        // the tick's estimate took in (later ones came while the tick ran), even when those were
+        // stamped a few microseconds after the tick's own time (read after it, in the same poll:
+        // seen once in a full test run, 50 us late)
+        let upto = estimate.map_or(now_ns, |o| o.servo_stamp_ns);
         let n = servos.partition_point(|s| s.header.stamp_ns <= upto);
         let states: Vec<Event> = servos[servos_fed.min(n)..n]
             .iter()

@@ -17,6 +17,7 @@ use hexapod_sim_plant::{Feature, Terrain};
 use hexapod_tests::checks::Checker;
 use hexapod_tests::sim_run::workspace_root;
 use hexapod_tests::{HarnessConfig, Trace, run_scenario};
+use hexapod_types::geometry::plane_fit;
 use hexapod_types::{LEGS, RobotDescription, sim_command};
 
 /// The scenario's terrain, as the plant builds it from the events.
@@ -74,25 +75,11 @@ fn support_plane_rp(terrain: &Terrain, feet: &[[f64; 3]; LEGS], phase: &[u8; LEG
     plane_rp(&pts)
 }
 
-/// The roll and pitch of the least-squares plane `z = a x + b y + c` through `pts`, rad.
+/// The roll and pitch of the least-squares plane through `pts`, rad.
 fn plane_rp(pts: &[[f64; 3]]) -> (f64, f64) {
-    let n = pts.len() as f64;
-    let m = |f: &dyn Fn(&[f64; 3]) -> f64| pts.iter().map(f).sum::<f64>() / n;
-    let (mx, my, mz) = (m(&|p| p[0]), m(&|p| p[1]), m(&|p| p[2]));
-    let (mut sxx, mut sxy, mut syy, mut sxz, mut syz) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for p in pts {
-        let (x, y, z) = (p[0] - mx, p[1] - my, p[2] - mz);
-        sxx += x * x;
-        sxy += x * y;
-        syy += y * y;
-        sxz += x * z;
-        syz += y * z;
-    }
-    let det = sxx * syy - sxy * sxy;
-    let a = (sxz * syy - syz * sxy) / det;
-    let b = (syz * sxx - sxz * sxy) / det;
+    let [_, along_x, along_y] = plane_fit(pts).expect("points");
     // a plane rising along x is a negative pitch (nose up), along y a positive roll
-    (b.atan(), -a.atan())
+    (along_y.atan(), -along_x.atan())
 }
 
 struct Figures {

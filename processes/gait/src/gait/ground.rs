@@ -38,6 +38,7 @@
 //! [`GroundConfig::enabled`] false is the blind gait.
 
 use hexapod_types::chain::KinematicChain;
+use hexapod_types::geometry::plane_fit;
 use hexapod_types::{LEGS, RobotDescription, ServoStates};
 
 use super::Gait;
@@ -232,34 +233,6 @@ impl GroundState {
     };
 }
 
-/// The plane `z = a + b x + c y` through `points` (least squares); a level plane at their mean
-/// when they do not span one (fewer than three, or on a line); `None` for no points.
-fn plane_through(points: &[[f64; 3]]) -> Option<[f64; 3]> {
-    if points.is_empty() {
-        return None;
-    }
-    let n = points.len() as f64;
-    let mean = |k: usize| points.iter().map(|p| p[k]).sum::<f64>() / n;
-    let (mx, my, mz) = (mean(0), mean(1), mean(2));
-    let (mut sxx, mut sxy, mut syy, mut sxz, mut syz) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for p in points {
-        let (x, y, z) = (p[0] - mx, p[1] - my, p[2] - mz);
-        sxx += x * x;
-        sxy += x * y;
-        syy += y * y;
-        sxz += x * z;
-        syz += y * z;
-    }
-    let det = sxx * syy - sxy * sxy;
-    // below (1 cm)^4: the feet stand on a line (or at one point), which tilts no plane
-    if points.len() < 3 || det < 1e-8 {
-        return Some([mz, 0.0, 0.0]);
-    }
-    let b = (sxz * syy - syz * sxy) / det;
-    let c = (syz * sxx - sxz * sxy) / det;
-    Some([mz - b * mx - c * my, b, c])
-}
-
 #[inline]
 fn plane_at(plane: [f64; 3], x: f64, y: f64) -> f64 {
     plane[0] + plane[1] * x + plane[2] * y
@@ -320,7 +293,7 @@ impl Gait {
         let plane = if flat {
             [0.0; 3]
         } else {
-            plane_through(&pts[..n]).unwrap_or([0.0; 3])
+            plane_fit(&pts[..n]).unwrap_or([0.0; 3])
         };
         let settle = (cfg.settle_s * self.cfg.rate_hz).round() as u32;
         let confirm = (cfg.confirm_s * self.cfg.rate_hz).round() as u32;
