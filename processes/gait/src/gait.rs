@@ -63,6 +63,22 @@ fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
+/// The largest `x` in `[0, hi]` that `ok` holds for, to `steps` halvings of the interval, given
+/// that it holds at 0 (0 when it holds nowhere in between): the gait's scales (how far a motion,
+/// a swing or an offset may go this period) are each the edge of a region it is inside at 0.
+fn largest_passing(hi: f64, steps: u32, ok: impl Fn(f64) -> bool) -> f64 {
+    let (mut lo, mut hi) = (0.0, hi);
+    for _ in 0..steps {
+        let mid = 0.5 * (lo + hi);
+        if ok(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
 /// Counters of what the controller did, for diagnostics and for comparing modes.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct GaitStats {

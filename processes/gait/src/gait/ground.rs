@@ -255,12 +255,6 @@ impl Gait {
         &self.ground.offset_m
     }
 
-    /// The legs that landed and have not felt the ground yet (reaching down for it, or waiting
-    /// for the load to settle).
-    pub fn feeling_for_ground(&self) -> [bool; LEGS] {
-        self.ground.touchdown.map(|t| t.is_some())
-    }
-
     /// The feet that reached down for ground they had not found in the last period.
     pub fn reaching(&self) -> [bool; LEGS] {
         self.ground.reaching
@@ -413,26 +407,14 @@ impl Gait {
                 }
                 let p = self.feet[leg];
                 let q = [p[0], p[1], p[2] + k * (plane[1] * p[0] + plane[2] * p[1])];
-                if standing[leg] {
-                    self.ws.stance_contains(leg, q) || !self.ws.stance_contains(leg, p)
-                } else {
-                    self.ws.contains(leg, q) || !self.ws.contains(leg, p)
-                }
+                let inside = |r| self.ws.stands(leg, r, standing[leg]);
+                inside(q) || !inside(p)
             })
         };
         let k = if moves(1.0) {
             1.0
         } else {
-            let (mut lo, mut hi) = (0.0, 1.0);
-            for _ in 0..10 {
-                let mid = 0.5 * (lo + hi);
-                if moves(mid) {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            lo
+            super::largest_passing(1.0, 10, moves)
         };
         let roll = (self.floor[0].tan() + k * plane[2])
             .atan()
@@ -483,29 +465,14 @@ impl Gait {
         let offset = offset.clamp(-cfg.max_reach_m, cfg.max_raise_m);
         let p = self.feet[leg];
         let standing = self.swings[leg].is_none();
-        let inside = |o: f64| {
-            let q = [p[0], p[1], p[2] + o];
-            if standing {
-                self.ws.stance_contains(leg, q)
-            } else {
-                self.ws.contains(leg, q)
-            }
-        };
+        let inside = |o: f64| self.ws.stands(leg, [p[0], p[1], p[2] + o], standing);
         if inside(offset) {
             return offset;
         }
         if !inside(0.0) {
             return 0.0;
         }
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..10 {
-            let mid = 0.5 * (lo + hi);
-            if inside(mid * offset) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let lo = super::largest_passing(1.0, 10, |m| inside(m * offset));
         lo * offset
     }
 }

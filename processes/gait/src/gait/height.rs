@@ -73,16 +73,15 @@ impl Gait {
     fn floor_wanted(&mut self, imu: Option<&ImuSample>) -> [f64; 2] {
         let max_step = self.cfg.max_floor_rate_rad_s * self.dt;
         let estimate = self.floor_estimate();
-        let walking = self.walking();
-        let gain = match self.mode {
-            GaitMode::BalanceStand => Some(None),
-            // standing still in BalanceWalk, nothing disturbs the reading: level as mode 6 does
-            GaitMode::BalanceWalk if walking => Some(Some(self.balance_walk_gain)),
-            GaitMode::BalanceWalk => Some(None),
+        // balancing, and walking (standing still in BalanceWalk, nothing disturbs the reading:
+        // it levels as mode 6 does)
+        let balancing = match self.mode {
+            GaitMode::BalanceStand => Some(false),
+            GaitMode::BalanceWalk => Some(self.walking()),
             _ => None,
         };
-        match (gain, imu) {
-            (Some(walk_gain), Some(s)) => {
+        match (balancing, imu) {
+            (Some(walking), Some(s)) => {
                 let usable = (s.status == imu_status::OK || s.status == imu_status::RETRIED)
                     && s.rpy_rad[0].is_finite()
                     && s.rpy_rad[1].is_finite();
@@ -93,15 +92,18 @@ impl Gait {
                         s.rpy_rad[i] - (self.floor[i] - self.floor_seen[i]) - self.pose.rpy_rad[i]
                     };
                     let off = [off(0), off(1)];
-                    let g = off.map(|o| match walk_gain {
-                        Some(slow) => walking_gain(
-                            o,
-                            slow,
-                            self.balance_gain,
-                            self.cfg.balance_walk_fast_from_rad,
-                            self.cfg.balance_walk_fast_to_rad,
-                        ),
-                        None => self.balance_gain,
+                    let g = off.map(|o| {
+                        if walking {
+                            walking_gain(
+                                o,
+                                self.balance_walk_gain,
+                                self.balance_gain,
+                                self.cfg.balance_walk_fast_from_rad,
+                                self.cfg.balance_walk_fast_to_rad,
+                            )
+                        } else {
+                            self.balance_gain
+                        }
                     });
                     balance_step(estimate, off, g, max_step, self.cfg.max_floor_angle_rad)
                 } else {
@@ -246,15 +248,7 @@ impl Gait {
             // the estimate and let the stance motion bring it back ([`Gait::safe_scale`])
             return held;
         }
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..14 {
-            let mid = 0.5 * (lo + hi);
-            if fits(scaled(mid)) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let lo = super::largest_passing(1.0, 14, |m| fits(scaled(m)));
         scaled(lo)
     }
 }

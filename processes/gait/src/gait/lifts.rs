@@ -250,16 +250,7 @@ impl Gait {
         let s = if inside(s_nom) {
             s_nom
         } else {
-            let (mut lo, mut hi) = (0.0, s_nom);
-            for _ in 0..10 {
-                let mid = 0.5 * (lo + hi);
-                if inside(mid) {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            lo
+            super::largest_passing(s_nom, 10, inside)
         };
         self.landing(leg, ahead_of(d, v, w, s, s))
     }

@@ -104,15 +104,7 @@ impl Gait {
         if ok(reach) {
             return at(reach);
         }
-        let (mut lo, mut hi) = (0.0, reach);
-        for _ in 0..20 {
-            let mid = 0.5 * (lo + hi);
-            if ok(mid) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let lo = super::largest_passing(reach, 20, ok);
         at(lo)
     }
 }

@@ -195,18 +195,10 @@ impl Gait {
         if ok(1.0) {
             return 1.0;
         }
-        let (mut lo, mut hi) = (0.0, 1.0);
         if !ok(0.0) {
             return 0.0;
         }
-        for _ in 0..12 {
-            let mid = 0.5 * (lo + hi);
-            if ok(mid) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let lo = super::largest_passing(1.0, 12, ok);
         // a sliver of motion is not worth a flag of "slowed": call it halted
         if lo < 1e-3 { 0.0 } else { lo }
     }
@@ -270,15 +262,7 @@ impl Gait {
             let next = stance_update(xy, v, w, step);
             if !inside(next) {
                 // refine inside the last virtual step
-                let (mut lo, mut hi) = (0.0, step);
-                for _ in 0..5 {
-                    let mid = 0.5 * (lo + hi);
-                    if inside(stance_update(xy, v, w, mid)) {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
+                let lo = super::largest_passing(step, 5, |m| inside(stance_update(xy, v, w, m)));
                 return f64::from(k - 1) * step + lo;
             }
             xy = next;

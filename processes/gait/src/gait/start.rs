@@ -285,15 +285,7 @@ impl Gait {
                 continue;
             }
             done = false;
-            let (mut lo, mut hi) = (0.0, 1.0);
-            for _ in 0..20 {
-                let mid = 0.5 * (lo + hi);
-                if fits(mid) {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
+            let lo = super::largest_passing(1.0, 20, fits);
             self.feet[leg] = at(lo);
         }
         if done {

@@ -100,16 +100,7 @@ impl Gait {
         if ok(1.0) {
             return 1.0;
         }
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..8 {
-            let mid = 0.5 * (lo + hi);
-            if ok(mid) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        lo
+        super::largest_passing(1.0, 8, ok)
     }
 
     /// The ground under a swing's start and end now (body z), from the height and floor estimate.
@@ -176,15 +167,7 @@ impl Gait {
                 g0[1] + k * (ground[1] - g0[1]),
             ]
         };
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..12 {
-            let mid = 0.5 * (lo + hi);
-            if self.ws.contains(leg, at(part(mid))) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let lo = super::largest_passing(1.0, 12, |m| self.ws.contains(leg, at(part(m))));
         at(part(lo))
     }
 }
