@@ -595,24 +595,24 @@ mod tests {
         }
     }
 
-    /// Walks `periods` at `v` on a level floor but for `holes` (no load ever), after `from`.
-    /// Returns the gait and, per period, the published targets.
+    /// Walks `periods` at `v` on a level floor but for `holes` (no load ever), `seen` called
+    /// after every step. Returns the gait and, per period, the published targets.
     fn walk_with_holes(
         cfg: GaitConfig,
         v: [f64; 2],
         holes: &[usize],
-        from: usize,
         periods: usize,
+        mut seen: impl FnMut(&Gait),
     ) -> (Gait, Vec<hexapod_types::FootTargets>) {
         let mut g = gait(cfg);
         let mut outs = Vec::new();
         let mut last: Option<hexapod_types::FootTargets> = None;
-        for k in 0..periods {
+        for _ in 0..periods {
             if let Some(out) = &last {
-                let h: &[usize] = if k >= from { holes } else { &[] };
-                g.set_foot_forces(level_floor(out, h));
+                g.set_foot_forces(level_floor(out, holes));
             }
             let out = g.step(&walk(v), None);
+            seen(&g);
             outs.push(out);
             last = Some(out);
         }
@@ -621,8 +621,23 @@ mod tests {
 
     #[test]
     fn on_a_level_floor_every_foot_stands_on_the_plane() {
-        for v in [[0.05, 0.0], [0.0, 0.05], [-0.04, 0.03], [0.1, 0.0]] {
-            let (g, outs) = walk_with_holes(GaitConfig::default(), v, &[], 0, 300);
+        // 8 directions at the slowest and fastest walks, at the default and a high rate
+        for rate in [50.0, 200.0] {
+            for speed in [0.02, 0.12] {
+                for k in 0..8 {
+                    let a = std::f64::consts::FRAC_PI_4 * f64::from(k);
+                    let v = [speed * a.cos(), speed * a.sin()];
+                    level_floor_walk(GaitConfig::at_rate(rate), v, (4.0 * rate) as usize);
+                }
+            }
+        }
+    }
+
+    fn level_floor_walk(cfg: GaitConfig, v: [f64; 2], periods: usize) {
+        {
+            let rate = cfg.rate_hz;
+            let (g, outs) = walk_with_holes(cfg, v, &[], periods, |_| {});
+            let v = (v, rate);
             assert_eq!(g.stats().reaching_periods, 0, "{v:?}");
             assert_eq!(g.stats().ground_missed, 0, "{v:?}");
             for out in &outs {
@@ -637,12 +652,23 @@ mod tests {
 
     #[test]
     fn a_foot_that_finds_no_ground_reaches_down_to_its_limit_and_stands_there() {
-        let mut cfg = GaitConfig::default();
+        for rate in [50.0, 200.0] {
+            no_ground_under(rate);
+        }
+    }
+
+    fn no_ground_under(rate: f64) {
+        let mut cfg = GaitConfig::at_rate(rate);
         // a reach that ends within one stance
         cfg.ground.max_reach_m = 0.008;
         let gr = cfg.ground;
         for leg in 0..LEGS {
-            let (g, outs) = walk_with_holes(cfg.clone(), [0.05, 0.0], &[leg], 0, 250);
+            let periods = (5.0 * rate) as usize;
+            let mut offsets = Vec::with_capacity(periods);
+            let (g, outs) =
+                walk_with_holes(cfg.clone(), [0.05, 0.0], &[leg], periods, |g: &Gait| {
+                    offsets.push(*g.ground_offsets_m())
+                });
             assert!(g.stats().reaching_periods > 0, "leg {leg}: never reached");
             assert!(g.stats().ground_missed > 0, "leg {leg}: never gave up");
             let mut deepest: f64 = 0.0;
@@ -655,14 +681,13 @@ mod tests {
                     .collect();
                 let plane = others.iter().sum::<f64>() / others.len() as f64;
                 if out.phase[leg] == phase::STANCE {
-                    let below = plane - out.feet_m[leg][2];
-                    deepest = deepest.max(below);
-                    // the others' mean is the plane within the tilt they carry
-                    assert!(
-                        below <= gr.max_reach_m + 0.001,
-                        "leg {leg}, period {k}: {below} m below"
-                    );
+                    deepest = deepest.max(plane - out.feet_m[leg][2]);
                 }
+                assert!(
+                    offsets[k][leg] >= -gr.max_reach_m - 1e-12,
+                    "leg {leg}, period {k}: {} m below the plane",
+                    -offsets[k][leg]
+                );
                 assert!(
                     g.workspace().contains(leg, out.feet_m[leg]),
                     "leg {leg}, period {k}: outside the workspace"
@@ -770,11 +795,11 @@ mod tests {
 
     /// Periods from the first landing of `leg` to its first reach, its leg reported moving
     /// (or not) all the while.
-    fn landing_to_reach(leg: usize, moving: bool) -> usize {
-        let mut g = gait(GaitConfig::default());
+    fn landing_to_reach(rate: f64, leg: usize, moving: bool) -> usize {
+        let mut g = gait(GaitConfig::at_rate(rate));
         let mut last: Option<hexapod_types::FootTargets> = None;
         let mut landed = None;
-        for k in 0..400 {
+        for k in 0..(8.0 * rate) as usize {
             if let Some(out) = &last {
                 g.set_foot_forces(level_floor(out, &[leg]));
                 let mut m = [false; LEGS];
@@ -800,17 +825,24 @@ mod tests {
     #[test]
     fn a_landed_foot_is_judged_once_its_leg_is_still_or_the_wait_is_over() {
         let cfg = GroundConfig::default();
-        let periods = |s: f64| (s * GaitConfig::default().rate_hz).round() as usize;
-        let (settle, confirm, wait) = (
-            periods(cfg.settle_s),
-            periods(cfg.confirm_s),
-            periods(cfg.still_wait_s),
-        );
-        for leg in 0..LEGS {
-            let still = landing_to_reach(leg, false);
-            let moving = landing_to_reach(leg, true);
-            assert_eq!(still, settle + confirm, "leg {leg}, still");
-            assert_eq!(moving, settle + wait + confirm, "leg {leg}, moving");
+        // the times are the configuration's at every rate
+        for rate in [50.0, 100.0, 200.0] {
+            let periods = |s: f64| (s * rate).round() as usize;
+            let (settle, confirm, wait) = (
+                periods(cfg.settle_s),
+                periods(cfg.confirm_s),
+                periods(cfg.still_wait_s),
+            );
+            for leg in 0..LEGS {
+                let still = landing_to_reach(rate, leg, false);
+                let moving = landing_to_reach(rate, leg, true);
+                assert_eq!(still, settle + confirm, "{rate} Hz, leg {leg}, still");
+                assert_eq!(
+                    moving,
+                    settle + wait + confirm,
+                    "{rate} Hz, leg {leg}, moving"
+                );
+            }
         }
     }
 
@@ -836,7 +868,7 @@ mod tests {
     fn switched_off_the_feet_stand_on_the_plane_whatever_they_feel() {
         let mut cfg = GaitConfig::default();
         cfg.ground.enabled = false;
-        let (g, outs) = walk_with_holes(cfg, [0.05, 0.0], &[0, 4], 0, 250);
+        let (g, outs) = walk_with_holes(cfg, [0.05, 0.0], &[0, 4], 250, |_| {});
         assert_eq!(g.stats().reaching_periods, 0);
         for (k, out) in outs.iter().enumerate() {
             for leg in 0..LEGS {
