@@ -154,7 +154,9 @@ fn harness_summary_matches_the_launcher_summary() {
     // the legs step home from the turn, so the peak depends on which legs are in the air at
     // that moment, and a command landing a tick later in real time changes that (the process's
     // balance loop also reads IMU samples up to a period or two older, equivalence.rs).
-    // Measured apart: 0.05-0.6 degrees on most runs, 1.52 on one CI run (4.01 against 5.53).
+    // Measured apart: 0.05-0.6 degrees on most runs, 1.52 on one CI run (4.01 against 5.53),
+    // 2.0 on a loaded host; so the two agree within 2.5 degrees, and neither peak is past the
+    // 5 degree step by more than 1.5 (the walk and the turn add their own roll and pitch).
     // That both level is the check of the balance itself.
     assert_eq!(launched.balance.len(), 1);
     assert_eq!(inproc.balance.len(), 1);
@@ -165,9 +167,10 @@ fn harness_summary_matches_the_launcher_summary() {
     for i in 0..2 {
         let (a, b) = (lb.max_abs_roll_pitch_deg[i], ib.max_abs_roll_pitch_deg[i]);
         assert!(
-            (a - b).abs() <= 2.0,
+            (a - b).abs() <= 2.5,
             "peak attitude {a:.2} against {b:.2} deg"
         );
+        assert!(a.max(b) <= 6.5, "peak attitude {a:.2} and {b:.2} deg");
     }
     assert!(lb.time_to_level_s.is_some() && ib.time_to_level_s.is_some());
     // The same summary: the same sections.

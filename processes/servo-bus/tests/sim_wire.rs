@@ -148,6 +148,32 @@ fn states_after(
     panic!("no ServoStates with all 18 online within {limit:?}");
 }
 
+/// Each joint's mean present position over `window` of distinct ServoStates (all 18 online),
+/// calling `each` between reads. A loaded servo of the plant dithers by a tick or two about its
+/// sag, as a real AX-12A does, so one reading against another can differ by 4 ticks with
+/// nothing having moved; the mean over half a second is steady to a fraction of a tick.
+fn mean_present(
+    states: &hexapod_types::ipc::Subscriber<ServoStates>,
+    window: Duration,
+    procs: &[&Proc],
+    mut each: impl FnMut(),
+) -> [f64; JOINTS] {
+    let end = Instant::now() + window;
+    let mut sum = [0.0; JOINTS];
+    let mut n = 0u32;
+    let mut last_stamp = 0;
+    while Instant::now() < end || n == 0 {
+        each();
+        let s = states_after(states, last_stamp, Duration::from_secs(5), procs);
+        last_stamp = s.header.stamp_ns;
+        for (acc, t) in sum.iter_mut().zip(s.present_ticks) {
+            *acc += f64::from(t);
+        }
+        n += 1;
+    }
+    sum.map(|v| v / f64::from(n))
+}
+
 /// Starts the wire face and a servo bus, moves every joint a little so the goals are the bus's
 /// own, SIGKILLs the bus (the servos keep torque and goals), starts another on the same pty and
 /// checks that it reports exactly the goals the first one wrote, says it took them up, and that
@@ -210,11 +236,12 @@ fn restart_through_the_wire(tag: &str, arbotix: bool) {
         joints.publish(targets, 0).unwrap();
         std::thread::sleep(Duration::from_millis(20));
     }
-    let before = states_after(&states, 0, Duration::from_secs(5), &[&sim, &first]);
+    let before = mean_present(&states, Duration::from_millis(500), &[&sim, &first], || {
+        joints.publish(targets, 0).unwrap();
+    });
     let sag = (0..JOINTS)
-        .map(|j| i32::from(before.present_ticks[j]) - i32::from(before.goal_ticks[j]))
-        .max_by_key(|d| d.abs())
-        .unwrap_or(0);
+        .map(|j| before[j] - f64::from(goal[j]))
+        .fold(0.0_f64, |a, d| if d.abs() > a.abs() { d } else { a });
 
     // SIGKILL: no sit-down, torque and goals stay as they are.
     first.signal(nix::sys::signal::Signal::SIGKILL);
@@ -241,21 +268,21 @@ fn restart_through_the_wire(tag: &str, arbotix: bool) {
     );
     // Waiting for targets, the second bus holds them: nothing gives way.
     std::thread::sleep(Duration::from_millis(600));
-    let later = states_after(
+    let held = states_after(
         &states,
         hexapod_types::time::monotonic_ns(),
         Duration::from_secs(5),
         &[&sim, &second],
     );
-    assert_eq!(later.goal_ticks, goal);
+    assert_eq!(held.goal_ticks, goal);
+    let later = mean_present(&states, Duration::from_millis(500), &[&sim, &second], || {});
+    // Giving way would be the sag (about 18 ticks on a loaded femur); the dither averages out.
     for j in 0..JOINTS {
-        let moved = i32::from(later.present_ticks[j]) - i32::from(before.present_ticks[j]);
+        let moved = later[j] - before[j];
         assert!(
-            moved.abs() <= 3,
-            "joint {j} moved {moved} ticks across the restart (largest sag {sag}): before \
-             {:?}, after {:?}",
-            before.present_ticks,
-            later.present_ticks
+            moved.abs() <= 2.0,
+            "joint {j} moved {moved:.1} ticks across the restart (largest sag {sag:.1}): \
+             before {before:.1?}, after {later:.1?}"
         );
     }
     stop_bus_then_sim(&mut second, &mut sim, &dir);
