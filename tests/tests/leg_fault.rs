@@ -160,20 +160,7 @@ fn check_cases(cmd: &MotionCommand, what: &str) {
             servo_fault::name(fault)
         );
         eprintln!("{label}: {o:?}");
-        // Walking sideways towards a parked middle leg's side is the one direction that falls
-        // short of the 40 % here (measured 1 %; the gait's own grid walks it at 88 % of
-        // its five-legged speed, docs/LEG_FAULTS.md): that side stands on its front and rear
-        // feet only, each of which may lift only while the body's centre is inside the diagonal
-        // of the other four, and the walk towards that side carries it there faster than the
-        // one-at-a-time steps give each its turn. Its speed is reported, not asserted; every
-        // other bound is.
-        let toward_middle = (servo / 3 == 4 && cmd.velocity_m_s[1] < 0.0)
-            || (servo / 3 == 1 && cmd.velocity_m_s[1] > 0.0);
-        let share = if toward_middle {
-            f64::NEG_INFINITY
-        } else {
-            0.4
-        };
+        let share = 0.4;
         if let Err(e) = judge(&o, speed, share) {
             failed.push(format!("{label}: {e}"));
         }
@@ -230,6 +217,22 @@ fn a_servo_of_each_leg_breaks_walking_sideways_and_five_legs_walk_on() {
         },
         "right",
     );
+}
+
+/// The other six of the eight directions: left, backward and the four diagonals (walking
+/// towards and away from a parked middle leg's side is where five legs stand narrowest).
+#[test]
+fn a_servo_of_each_leg_breaks_walking_in_the_other_directions_and_five_legs_walk_on() {
+    for k in [1, 2, 3, 4, 5, 7] {
+        let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+        check_cases(
+            &MotionCommand {
+                velocity_m_s: [0.05 * a.cos(), 0.05 * a.sin()],
+                ..MotionCommand::default()
+            },
+            &format!("at {} deg", k * 45),
+        );
+    }
 }
 
 /// The same through the real processes, with the real servo-bus on the sim's wire face

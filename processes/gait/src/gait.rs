@@ -154,6 +154,11 @@ pub struct Gait {
     rejoining: bool,
     /// How far the pose was from it last period, metres.
     shift_gap_m: f64,
+    /// On five legs, the standing feet step home one at a time, once the leg is parked, before
+    /// the walk goes on ([`fault`]).
+    five_homing: bool,
+    /// The leg a cover step made room for: it steps home next ([`Gait::cover_step`]).
+    covered: Option<usize>,
     height_m: f64,
     height_range: (f64, f64),
     floor: [f64; 2],
@@ -271,6 +276,8 @@ impl Gait {
             healthy_periods: 0,
             rejoining: false,
             shift_gap_m: f64::INFINITY,
+            five_homing: false,
+            covered: None,
             balance_gain: gain_at_rate(cfg.balance_gain, cfg.balance_reference_hz, cfg.rate_hz),
             balance_walk_gain: gain_at_rate(
                 cfg.balance_walk_gain,

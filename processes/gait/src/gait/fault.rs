@@ -115,6 +115,7 @@ impl Gait {
                     self.parked = Some(leg);
                     self.healthy_periods = 0;
                     self.shift_gap_m = f64::INFINITY;
+                    self.five_homing = true;
                     self.stats.parked += 1;
                 }
             }
@@ -135,8 +136,9 @@ impl Gait {
                     (self.pose.offset_m[0] - shift[0]).hypot(self.pose.offset_m[1] - shift[1]);
                 let shifted = gap < 1e-3 || gap >= self.shift_gap_m - 1e-6;
                 self.shift_gap_m = gap;
-                if others || self.rejoining || !shifted {
-                    // (the body shifts over the five standing: walking starts once it has)
+                if others || self.rejoining || !shifted || self.five_homing {
+                    // (the body shifts over the five standing and the feet step home: walking
+                    // starts once they have)
                     rest(req);
                 } else {
                     let c = &self.cfg.leg_fault;
@@ -218,24 +220,22 @@ impl Gait {
         self.feet[p] = self.held_step(p, goal);
     }
 
-    /// On five legs, the default stances of the parked leg's two neighbours on the ring of legs
-    /// move by `cover_fraction` of their way to its own (or as far as their stance region
-    /// allows): towards a corner leg, covering the corner it leaves; away from a middle leg,
-    /// along the side. Either way the support polygon holds the body's centre further inside
-    /// when one of them lifts.
+    /// On five legs, the default stances of a parked corner leg's two neighbours on the ring of
+    /// legs move by `cover_fraction` of their way to its own (or as far as their stance region
+    /// allows), covering the corner it leaves: the support polygon then holds the body's centre
+    /// further inside when one of them lifts. A parked middle leg's neighbours (the front and
+    /// rear legs of its side) stay: spreading them apart along the side moves each one's foot
+    /// off the diagonal the opposite corner needs to lift (measured: walks away from that side
+    /// then stuck at rest, docs/LEG_FAULTS.md), and the body's shift covers the side instead.
     pub(super) fn cover_parked(&mut self) {
         let Some(p) = self.parked else { return };
-        // a corner's neighbours close in on it; a middle leg's (the front and rear legs of its
-        // side) spread apart along the side, which widens the triangles the body leans on
-        // when one of them lifts
-        let towards = if MIDDLE_LEGS.contains(&p) { -1.0 } else { 1.0 };
+        if MIDDLE_LEGS.contains(&p) {
+            return;
+        }
         let target = self.defaults[p];
         for n in RING_NEIGHBOURS[p] {
             let d = self.defaults[n];
-            let at = |f: f64| {
-                let k = towards * f;
-                [d[0] + k * (target[0] - d[0]), d[1] + k * (target[1] - d[1])]
-            };
+            let at = |f: f64| [d[0] + f * (target[0] - d[0]), d[1] + f * (target[1] - d[1])];
             let fits = |f: f64| {
                 let q = at(f);
                 self.ws
@@ -280,7 +280,9 @@ impl Gait {
                     }
                     None => self.feet[l],
                 };
-                let q = self.moved(from, [v[0] * t, v[1] * t], w * t, self.height_m, self.floor);
+                // (`moved` makes one period's motion: `t` seconds of it is `t / dt` periods)
+                let k = t / self.dt;
+                let q = self.moved(from, [v[0] * k, v[1] * k], w * k, self.height_m, self.floor);
                 feet[n] = [q[0], q[1]];
                 n += 1;
             }
@@ -307,6 +309,61 @@ impl Gait {
             n += 1;
         }
         support_margin_m(&feet[..n], [0.0; 2]) >= self.cfg.leg_fault.support_margin_m + travel_m
+    }
+
+    /// On five legs at rest, when `stuck` is off its home and may not lift (the centre is not
+    /// inside the other four by the margin): steps another standing leg, one that may lift, to
+    /// the point of its stance region that puts the centre deepest inside the polygon `stuck`
+    /// would leave, if that is by the margin. Returns whether a leg lifted.
+    ///
+    /// This undoes the one stand the steps home cannot: a foot at the edge of its reach (left
+    /// there by the walk when the servo failed, or pushed there by the body's shift) is both
+    /// what stops the shift and the foot that needs the shift to lift.
+    pub(super) fn cover_step(&mut self, parked: usize, stuck: usize) -> bool {
+        // a grid over each candidate's stance region: 5 radii by 7 bearings
+        const RADII: usize = 5;
+        const BEARINGS: usize = 7;
+        let want = self.cfg.leg_fault.support_margin_m;
+        let mut best: Option<(usize, [f64; 3], f64)> = None;
+        for k in (0..LEGS).filter(|l| *l != parked && *l != stuck) {
+            if self.swings[k].is_some() || !self.supported_without((1 << parked) | (1 << k), 0.0) {
+                continue;
+            }
+            let bx = self
+                .ws
+                .stance_box(k, self.height_m)
+                .shrunk(self.cfg.end_margin_m, self.cfg.end_margin_rad);
+            let frame = *self.ws.frame(k);
+            for i in 0..RADII {
+                for j in 0..BEARINGS {
+                    let r = bx.r_lo + (bx.r_hi - bx.r_lo) * i as f64 / (RADII - 1) as f64;
+                    let b = bx.b_lo + (bx.b_hi - bx.b_lo) * j as f64 / (BEARINGS - 1) as f64;
+                    let q = self.landing(k, frame.from_polar(r, b));
+                    if dist3(self.feet[k], q) < self.cfg.min_step_m {
+                        continue;
+                    }
+                    let mut feet = [[0.0; 2]; LEGS];
+                    let mut n = 0;
+                    for l in (0..LEGS).filter(|l| *l != parked && *l != stuck) {
+                        feet[n] = if l == k {
+                            [q[0], q[1]]
+                        } else {
+                            [self.feet[l][0], self.feet[l][1]]
+                        };
+                        n += 1;
+                    }
+                    let m = support_margin_m(&feet[..n], [0.0; 2]);
+                    if m >= want && best.is_none_or(|(_, _, bm)| m > bm) {
+                        best = Some((k, q, m));
+                    }
+                }
+            }
+        }
+        let lifted = best.is_some_and(|(k, q, _)| self.lift(k, q));
+        if lifted {
+            self.covered = Some(stuck);
+        }
+        lifted
     }
 }
 
@@ -476,7 +533,7 @@ mod tests {
                 );
                 if cmd.yaw_rate_rad_s == 0.0 {
                     // ~9.8 s on five legs at up to 0.035 m/s is 0.34 m without a halt; measured
-                    // 0.25-0.36 m (the least walking diagonally away from a parked LM)
+                    // 0.24-0.31 m (the steps home before the walk cost a few centimetres)
                     eprintln!("leg {leg} {what}: {:.3} m on five legs", r.walked_m);
                     assert!(
                         r.walked_m > 0.2,
@@ -486,6 +543,136 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The support margin of `feet` without `parked` and `leg`, the feet walked `t` seconds at
+    /// body velocity `v` (a stance foot moves by `-v t` in the body frame).
+    fn margin_after(
+        feet: &[[f64; 3]; LEGS],
+        parked: usize,
+        leg: usize,
+        v: [f64; 2],
+        t: f64,
+    ) -> f64 {
+        let standing: Vec<[f64; 2]> = (0..LEGS)
+            .filter(|l| *l != parked && *l != leg)
+            .map(|l| [feet[l][0] - v[0] * t, feet[l][1] - v[1] * t])
+            .collect();
+        support_margin_m(&standing, [0.0; 2])
+    }
+
+    #[test]
+    fn the_time_to_lose_support_is_when_the_walk_takes_the_margin() {
+        // every parked leg, every other leg's lift, walks in 8 directions at 0.01 to 0.035 m/s,
+        // from the six feet's default stance and from a stance the walk has moved
+        let want = gait().config().leg_fault.support_margin_m;
+        let mut checked = 0;
+        for parked in 0..LEGS {
+            for moved_s in [0.0, 0.6] {
+                for k in 0..8 {
+                    let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+                    for speed in [0.01, 0.02, 0.035] {
+                        let v = [speed * a.cos(), speed * a.sin()];
+                        let mut g = gait();
+                        g.parked = Some(parked);
+                        for f in g.feet.iter_mut() {
+                            f[0] -= v[0] * moved_s;
+                            f[1] -= v[1] * moved_s;
+                        }
+                        let feet = g.feet;
+                        for leg in (0..LEGS).filter(|l| *l != parked) {
+                            let t = g.time_to_lose_support(parked, leg, v, 0.0);
+                            let now = margin_after(&feet, parked, leg, v, 0.0);
+                            let what = format!("parked {parked}, lift {leg}, v {v:?}");
+                            if now < want {
+                                assert_eq!(t, 0.0, "{what}: short now");
+                                continue;
+                            }
+                            if !t.is_finite() {
+                                // the margin holds or grows over the 0.2 s looked ahead
+                                let later = margin_after(&feet, parked, leg, v, 0.2);
+                                assert!(later >= now - 1e-9, "{what}: {now} then {later}");
+                                continue;
+                            }
+                            // Translated feet: each edge's distance is linear in time and the
+                            // margin is their minimum, a concave function the estimate follows
+                            // along its chord over 0.2 s. Past the chord the margin is at or below
+                            // the line, within it at or above; exact where one edge stays nearest.
+                            let then = margin_after(&feet, parked, leg, v, t);
+                            if t >= 0.2 {
+                                assert!(then <= want + 1e-9, "{what}: {then} at {t} s");
+                            } else {
+                                assert!(then >= want - 1e-9, "{what}: {then} at {t} s");
+                            }
+                            let end = t.max(0.2);
+                            let mid = margin_after(&feet, parked, leg, v, 0.5 * end);
+                            let last = margin_after(&feet, parked, leg, v, end);
+                            if (mid - 0.5 * (now + last)).abs() < 1e-9 {
+                                assert!((then - want).abs() < 1e-6, "{what}: {then} at {t} s");
+                                checked += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 100, "{checked} cases with a finite time");
+    }
+
+    #[test]
+    fn a_foot_left_at_the_edge_of_its_reach_does_not_stop_the_five_legged_walk() {
+        // A walk that halts with a foot at its reach and no leg allowed to lift (the walk cannot
+        // undo that) comes to rest, steps the feet home, a cover step first where the foot at
+        // the edge may not lift, and walks on. Every parked middle leg (a corner's neighbours
+        // cover it, so its five stand wider) and a corner, each other leg's foot at three
+        // points of the rim of its stance region, walks in 8 directions.
+        let cmd = |a: f64| MotionCommand {
+            velocity_m_s: [0.035 * a.cos(), 0.035 * a.sin()],
+            ..MotionCommand::default()
+        };
+        let mut cases = 0;
+        for parked in [1, 4, 0] {
+            for leg in (0..LEGS).filter(|l| *l != parked) {
+                for side in 0..3 {
+                    for k in 0..8 {
+                        let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+                        // the foot where a walk left it when the servo failed: the leg is
+                        // parked from there
+                        let mut g = gait();
+                        let bx =
+                            g.ws.stance_box(leg, g.height_m)
+                                .shrunk(g.cfg.end_margin_m, g.cfg.end_margin_rad);
+                        let b = [bx.b_lo, 0.5 * (bx.b_lo + bx.b_hi), bx.b_hi][side];
+                        let q = g.landing(leg, g.ws.frame(leg).from_polar(bx.r_hi, b));
+                        g.feet[leg] = q;
+                        let mut f = [false; LEGS];
+                        f[parked] = true;
+                        g.set_leg_faults(f);
+                        let mut walked = 0.0;
+                        let mut lifted = false;
+                        for _ in 0..400 {
+                            let out = g.step(&cmd(a), None);
+                            let v = out.body_velocity_m_s;
+                            walked += v[0].hypot(v[1]) * g.dt;
+                            lifted |= out.phase[leg] == phase::SWING;
+                            assert!(
+                                g.feet()
+                                    .iter()
+                                    .enumerate()
+                                    .all(|(l, p)| g.ws.contains(l, *p)),
+                                "a foot outside its workspace"
+                            );
+                        }
+                        // 8 s at up to 0.035 m/s is 0.28 m
+                        let what = format!("parked {parked}, leg {leg} at {b:.2} rad, {k}x45 deg");
+                        assert!(lifted, "{what}: the foot never stepped");
+                        assert!(walked > 0.12, "{what}: walked {walked:.3} m");
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(cases, 3 * 5 * 3 * 8);
     }
 
     #[test]

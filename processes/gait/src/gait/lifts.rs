@@ -58,20 +58,50 @@ impl Gait {
             loop {
                 let mut best = None;
                 let mut best_d = self.cfg.min_step_m;
+                // the furthest from home of those that may not lift now
+                let mut held_back = None;
+                let mut held_d = self.cfg.min_step_m;
                 for leg in (0..LEGS).filter(|l| (tried | parked_mask) & (1 << l) == 0) {
-                    if !self.lift_set_allowed(air_mask | (1 << leg)) {
-                        continue;
-                    }
                     let end = self.landing(leg, self.defaults[leg]);
                     let d = dist3(self.feet[leg], end);
+                    if !self.lift_set_allowed(air_mask | (1 << leg)) {
+                        if d >= held_d {
+                            held_d = d;
+                            held_back = Some(leg);
+                        }
+                        continue;
+                    }
                     if d >= best_d {
                         best_d = d;
                         best = Some((leg, end));
                     }
                 }
+                // the leg a cover step made room for goes first, before the room is stepped away
+                if let Some(c) = self.covered.take()
+                    && (tried | parked_mask) & (1 << c) == 0
+                    && self.lift_set_allowed(air_mask | (1 << c))
+                {
+                    let end = self.landing(c, self.defaults[c]);
+                    if dist3(self.feet[c], end) >= self.cfg.min_step_m {
+                        best = Some((c, end));
+                    }
+                }
                 match best {
                     Some((leg, end)) if !self.lift(leg, end) => tried |= 1 << leg,
-                    _ => return,
+                    Some(_) => return,
+                    None => {
+                        // on five legs, a foot that may not go home is helped by a step of
+                        // another that covers its lift ([`Gait::cover_step`])
+                        if let (Some(p), Some(stuck)) = (self.parked, held_back)
+                            && self.cover_step(p, stuck)
+                        {
+                            return;
+                        }
+                        // every foot is home (or as near as may be): a five-legged walk
+                        // waiting on that goes on
+                        self.five_homing = false;
+                        return;
+                    }
                 }
             }
         }

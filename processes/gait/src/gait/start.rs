@@ -45,6 +45,8 @@ pub struct GaitState {
     healthy_periods: u32,
     rejoining: bool,
     shift_gap_m: f64,
+    five_homing: bool,
+    covered: Option<usize>,
     height_m: f64,
     floor: [f64; 2],
     floor_seen: [f64; 2],
@@ -115,6 +117,8 @@ impl Gait {
             healthy_periods: self.healthy_periods,
             rejoining: self.rejoining,
             shift_gap_m: self.shift_gap_m,
+            five_homing: self.five_homing,
+            covered: self.covered,
             height_m: self.height_m,
             floor: self.floor,
             floor_seen: self.floor_seen,
@@ -141,6 +145,8 @@ impl Gait {
         self.healthy_periods = state.healthy_periods;
         self.rejoining = state.rejoining;
         self.shift_gap_m = state.shift_gap_m;
+        self.five_homing = state.five_homing;
+        self.covered = state.covered;
         self.pose_motion = ([0.0; 2], 0.0);
         self.height_m = state.height_m;
         self.floor = state.floor;
@@ -183,6 +189,8 @@ impl Gait {
         self.parked = None;
         self.rejoining = false;
         self.healthy_periods = 0;
+        self.five_homing = false;
+        self.covered = None;
         self.swings = [None; LEGS];
         self.quota = 1;
         self.feet = *feet;
