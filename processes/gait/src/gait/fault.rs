@@ -16,7 +16,10 @@
 //!   the feet left standing (in place of the six-legged lift rules, whose neighbour rule would
 //!   keep the parked leg's neighbours down for good), and while it swings the body walks only
 //!   as far as keeps it there ([`Gait::safe_scale`]). The parked leg's neighbours, at a
-//!   corner, cover the corner it leaves ([`Gait::cover_parked`]).
+//!   corner, cover the corner it leaves ([`Gait::cover_parked`]). Before the walk goes on, the
+//!   five standing feet step home one at a time; a foot that may not (left at the edge of its
+//!   reach, where it also stops the shift) is helped by a cover step of another
+//!   ([`Gait::cover_step`]).
 //! - **Rejoining.** A parked leg whose servos have been healthy for `rejoin_after_s` comes back:
 //!   the body comes to rest, the swings land (no new one starts), the leg goes down to its
 //!   landing point and the six-legged gait goes on.
