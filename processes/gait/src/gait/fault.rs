@@ -202,6 +202,8 @@ impl Gait {
                 self.feet[p] = home;
                 self.parked = None;
                 self.rejoining = false;
+                self.five_homing = false;
+                self.covered = None;
                 self.healthy_periods = 0;
                 self.stats.rejoined += 1;
             }
