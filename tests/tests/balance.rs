@@ -412,7 +412,9 @@ fn balance_walk_levels_a_6_degree_slope_walking_across_it() {
 fn balance_walk_into_a_10_degree_step_levels_and_keeps_walking() {
     for (name, roll, pitch, least) in [
         ("downhill 10", 0.0, 10.0, 0.04),
-        ("uphill 10", 0.0, -10.0, 0.025),
+        // uphill made 0.030 m/s before the corner feet turned to the sides on the slope
+        // (`GaitConfig::slope_turn_gain`): measured 0.043
+        ("uphill 10", 0.0, -10.0, 0.04),
         ("across 10", 10.0, 0.0, 0.035),
         ("across the other way 10", -10.0, 0.0, 0.035),
     ] {

@@ -144,6 +144,14 @@ pub struct GaitConfig {
     pub foot_offset_max_m: f64,
     /// Fastest motion of a single leg's foot, m/s.
     pub foot_rate_m_s: f64,
+    /// How far the corner legs' default stances turn towards the sides on a pitched floor in
+    /// BalanceWalk, rad
+    /// of bearing per unit of the floor estimate's `tan(pitch)` beyond `slope_turn_from_rad`
+    /// (0: they do not; bounded by the bearing range).
+    pub slope_turn_gain: f64,
+    /// The floor pitch below which the corner legs' stances do not turn, rad (the estimate's
+    /// wobble while walking on the level or across a slope would move them every period).
+    pub slope_turn_from_rad: f64,
     /// The closed loop on body velocity and heading ([`crate::closed_loop`]) and its estimator
     /// ([`crate::odometry`]); run by [`crate::GaitCore`], not by [`crate::Gait::step`].
     pub closed_loop: ClosedLoopConfig,
@@ -238,6 +246,10 @@ impl Default for GaitConfig {
             body_offset_rate_m_s: 0.05,
             body_rotate_rate_rad_s: 0.5,
             foot_offset_max_m: 0.05,
+            // measured on BalanceWalk into a 10 degree step at 0.05 m/s (tests/balance.rs):
+            // uphill 60 % of the speed without the turn, 86 % with it; downhill 97 and 108 %
+            slope_turn_gain: 1.6,
+            slope_turn_from_rad: 4f64.to_radians(),
             foot_rate_m_s: 0.08,
             closed_loop: ClosedLoopConfig::default(),
             leg_fault: LegFaultConfig::default(),

@@ -428,13 +428,31 @@ impl Gait {
 
     /// The default stances at the current height, moved under the body's pose.
     fn update_defaults(&mut self) {
+        // walking in BalanceWalk only: standing needs no room to step, and each turned foot's
+        // step home would tip the body it has just levelled
+        let turn = if self.mode == GaitMode::BalanceWalk {
+            self.cfg.slope_turn_gain
+                * (self.floor[1].tan().abs() - self.cfg.slope_turn_from_rad.tan()).max(0.0)
+        } else {
+            0.0
+        };
         for leg in 0..LEGS {
-            self.defaults[leg] = self.pose.apply(default_stance_xy(
-                &self.desc,
-                self.ws.frame(leg),
-                leg,
-                self.height_m,
-            ));
+            let frame = self.ws.frame(leg);
+            let xy = if turn > 0.0 && frame.mount[0] != 0.0 {
+                // On a pitched floor the level body's front and rear feet stand at depths
+                // `x tan(pitch)` above and below it: 86 mm apart on 10 degrees, of the stance
+                // table's 90 (0.06-0.15 m), which left walking uphill no room to step (60 % of
+                // 0.05 m/s). The corner feet turn towards the sides about their mounts (their
+                // reach kept), closer together along x.
+                let (r, b) = self.desc.stance_at(leg, self.height_m);
+                let side = (frame.mount[0] * frame.mount[1]).signum();
+                let (lo, hi) = self.ws.bearing_limits(leg);
+                let m = self.cfg.end_margin_rad;
+                frame.from_polar(r, (b + side * turn).clamp(lo + m, hi - m))
+            } else {
+                default_stance_xy(&self.desc, frame, leg, self.height_m)
+            };
+            self.defaults[leg] = self.pose.apply(xy);
         }
         self.cover_parked();
     }

@@ -361,6 +361,50 @@ mod tests {
     }
 
     #[test]
+    fn on_a_pitched_floor_the_corner_stances_turn_to_the_sides_keeping_their_reach() {
+        let mut g = gait(GaitMode::BalanceWalk);
+        g.update_defaults();
+        let level = g.defaults;
+        let cfg = g.cfg.clone();
+        for deg in [
+            -15.0f64, -10.0, -6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0, 10.0, 15.0,
+        ] {
+            for roll in [0.0, 0.1] {
+                g.floor = [roll, deg.to_radians()];
+                g.update_defaults();
+                let turn = cfg.slope_turn_gain
+                    * (deg.to_radians().tan().abs() - cfg.slope_turn_from_rad.tan()).max(0.0);
+                for (leg, &at_level) in level.iter().enumerate() {
+                    let frame = *g.ws.frame(leg);
+                    let (r0, b0) = frame.polar(at_level);
+                    let (r, b) = frame.polar(g.defaults[leg]);
+                    let what = format!("leg {leg} at {deg} deg pitch, roll {roll}");
+                    // the roll does not turn them, nor does a pitch below the threshold
+                    assert!((r - r0).abs() < 1e-9, "{what}: reach {r0} -> {r}");
+                    if frame.mount[0] == 0.0 || turn == 0.0 {
+                        assert!((b - b0).abs() < 1e-9, "{what}: turned {b0} -> {b}");
+                        continue;
+                    }
+                    // towards the side (further from the x axis), as far as the bearing range
+                    let (lo, hi) = g.ws.bearing_limits(leg);
+                    let m = cfg.end_margin_rad;
+                    let side = (frame.mount[0] * frame.mount[1]).signum();
+                    let want = (b0 + side * turn).clamp(lo + m, hi - m);
+                    assert!((b - want).abs() < 1e-9, "{what}: bearing {b}, want {want}");
+                    assert!(
+                        g.defaults[leg][0].abs() < at_level[0].abs(),
+                        "{what}: not closer along x"
+                    );
+                    assert!(
+                        g.ws.stance_box(leg, g.height_m)
+                            .contains_local(frame.local(g.defaults[leg]))
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn balancing_raises_or_lowers_the_body_only_when_a_foot_runs_out_of_room() {
         let mut g = gait(GaitMode::BalanceStand);
         assert_eq!(g.room_direction([0.0; 2]), 0.0, "level: room everywhere");
