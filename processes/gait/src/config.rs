@@ -145,9 +145,8 @@ pub struct GaitConfig {
     /// Fastest motion of a single leg's foot, m/s.
     pub foot_rate_m_s: f64,
     /// How far the corner legs' default stances turn towards the sides on a pitched floor in
-    /// BalanceWalk, rad
-    /// of bearing per unit of the floor estimate's `tan(pitch)` beyond `slope_turn_from_rad`
-    /// (0: they do not; bounded by the bearing range).
+    /// BalanceWalk, rad of bearing per unit of the floor estimate's `tan(pitch)` beyond
+    /// `slope_turn_from_rad` (0: they do not; bounded by the bearing range).
     pub slope_turn_gain: f64,
     /// The floor pitch below which the corner legs' stances do not turn, rad (the estimate's
     /// wobble while walking on the level or across a slope would move them every period).
@@ -278,7 +277,7 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 57] = [
+        let checks: [(&'static str, f64, f64, f64); 59] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
@@ -366,6 +365,8 @@ impl GaitConfig {
                 0.0,
                 0.5,
             ),
+            ("slope_turn_gain", self.slope_turn_gain, 0.0, 10.0),
+            ("slope_turn_from_rad", self.slope_turn_from_rad, 0.0, 0.5),
             (
                 "balance_reference_hz",
                 self.balance_reference_hz,

@@ -438,21 +438,19 @@ impl Gait {
         };
         for leg in 0..LEGS {
             let frame = self.ws.frame(leg);
-            let xy = if turn > 0.0 && frame.mount[0] != 0.0 {
+            let (r, mut b) = self.desc.stance_at(leg, self.height_m);
+            if turn > 0.0 && frame.mount[0] != 0.0 {
                 // On a pitched floor the level body's front and rear feet stand at depths
                 // `x tan(pitch)` above and below it: 86 mm apart on 10 degrees, of the stance
                 // table's 90 (0.06-0.15 m), which left walking uphill no room to step (60 % of
                 // 0.05 m/s). The corner feet turn towards the sides about their mounts (their
                 // reach kept), closer together along x.
-                let (r, b) = self.desc.stance_at(leg, self.height_m);
                 let side = (frame.mount[0] * frame.mount[1]).signum();
                 let (lo, hi) = self.ws.bearing_limits(leg);
                 let m = self.cfg.end_margin_rad;
-                frame.from_polar(r, (b + side * turn).clamp(lo + m, hi - m))
-            } else {
-                default_stance_xy(&self.desc, frame, leg, self.height_m)
-            };
-            self.defaults[leg] = self.pose.apply(xy);
+                b = (b + side * turn).clamp(lo + m, hi - m);
+            }
+            self.defaults[leg] = self.pose.apply(frame.from_polar(r, b));
         }
         self.cover_parked();
     }

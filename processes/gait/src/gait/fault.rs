@@ -307,13 +307,22 @@ impl Gait {
     /// On five legs: whether lifting the legs of `in_air` (a mask, the parked leg in it) leaves
     /// the body's centre inside the standing feet's polygon by the margin plus `travel_m`.
     pub(super) fn supported_without(&self, in_air: u8, travel_m: f64) -> bool {
+        self.margin_without(in_air, None) >= self.cfg.leg_fault.support_margin_m + travel_m
+    }
+
+    /// How far the body's centre is inside the polygon of the feet not in `in_air` (a mask),
+    /// metres, with one of them standing at `moved` instead where given.
+    fn margin_without(&self, in_air: u8, moved: Option<(usize, [f64; 2])>) -> f64 {
         let mut feet = [[0.0; 2]; LEGS];
         let mut n = 0;
         for leg in (0..LEGS).filter(|l| in_air & (1 << l) == 0) {
-            feet[n] = [self.feet[leg][0], self.feet[leg][1]];
+            feet[n] = match moved {
+                Some((k, q)) if k == leg => q,
+                _ => [self.feet[leg][0], self.feet[leg][1]],
+            };
             n += 1;
         }
-        support_margin_m(&feet[..n], [0.0; 2]) >= self.cfg.leg_fault.support_margin_m + travel_m
+        support_margin_m(&feet[..n], [0.0; 2])
     }
 
     /// On five legs at rest, when `stuck` is off its home and may not lift (the centre is not
@@ -347,17 +356,8 @@ impl Gait {
                     if dist3(self.feet[k], q) < self.cfg.min_step_m {
                         continue;
                     }
-                    let mut feet = [[0.0; 2]; LEGS];
-                    let mut n = 0;
-                    for l in (0..LEGS).filter(|l| *l != parked && *l != stuck) {
-                        feet[n] = if l == k {
-                            [q[0], q[1]]
-                        } else {
-                            [self.feet[l][0], self.feet[l][1]]
-                        };
-                        n += 1;
-                    }
-                    let m = support_margin_m(&feet[..n], [0.0; 2]);
+                    let m =
+                        self.margin_without((1 << parked) | (1 << stuck), Some((k, [q[0], q[1]])));
                     if m >= want && best.is_none_or(|(_, _, bm)| m > bm) {
                         best = Some((k, q, m));
                     }
