@@ -101,7 +101,8 @@ enum Goals {
 }
 
 /// The largest step per period of any servo goal in `goals`, over the messages whose stamp is
-/// in `from_ns..to_ns`.
+/// in `from_ns..to_ns`. A servo without torque (an overload's alarm shutdown) is no step: it
+/// holds nothing, and its torque comes back with the goal at where it is.
 fn largest_goal_step(
     recording: &hexapod_recorder::Recording,
     goals: Goals,
@@ -110,20 +111,27 @@ fn largest_goal_step(
 ) -> u16 {
     // The servo states' silences: from the last states before a gap of over 100 ms to the first
     // after it (a plant or bus down).
-    let states: Vec<u64> = recording
+    let states: Vec<(u64, [u8; 18])> = recording
         .messages
         .iter()
         .filter_map(|m| match m.message {
-            hexapod_recorder::AnyMessage::ServoStates(s) => Some(s.header.stamp_ns),
+            hexapod_recorder::AnyMessage::ServoStates(s) => {
+                Some((s.header.stamp_ns, s.torque_enabled))
+            }
             _ => None,
         })
         .collect();
     let silences: Vec<(u64, u64)> = states
         .windows(2)
-        .filter(|w| w[1] - w[0] > 100_000_000)
-        .map(|w| (w[0], w[1]))
+        .filter(|w| w[1].0 - w[0].0 > 100_000_000)
+        .map(|w| (w[0].0, w[1].0))
         .collect();
     let applied = |t: u64| !silences.iter().any(|(a, b)| (*a..*b).contains(&t));
+    // whether servo `j` had torque by the last states before `t`
+    let torque = |t: u64, j: usize| {
+        let i = states.partition_point(|s| s.0 <= t);
+        i == 0 || states[i - 1].1[j] != 0
+    };
     let series: Vec<(u64, [u16; 18])> = recording
         .messages
         .iter()
@@ -140,7 +148,11 @@ fn largest_goal_step(
     series
         .windows(2)
         .filter(|w| (from_ns..to_ns).contains(&w[1].0))
-        .flat_map(|w| w[0].1.iter().zip(&w[1].1).map(|(a, b)| a.abs_diff(*b)))
+        .flat_map(|w| {
+            (0..18)
+                .filter(|j| torque(w[1].0, *j))
+                .map(|j| w[0].1[j].abs_diff(w[1].1[j]))
+        })
         .max()
         .unwrap_or(0)
 }
@@ -193,12 +205,24 @@ fn run_killing(
     kills: &mut [Kill],
 ) -> hexapod_tests::sim_run::SimRun {
     let scenario = steady_walk(&std::env::temp_dir(), tag, walk_s);
+    run_killing_on(set, &scenario, tag, walk_s + 12.0, kills)
+}
+
+/// Runs `set` on `scenario` (a file of the temp folder, removed after) for at most `cap_s`,
+/// SIGKILLing each of `kills` at its time.
+fn run_killing_on(
+    set: &str,
+    scenario: &std::path::Path,
+    tag: &str,
+    cap_s: f64,
+    kills: &mut [Kill],
+) -> hexapod_tests::sim_run::SimRun {
     let mut remote_at = None;
     let run = run_set_with(
         set,
-        &scenario,
+        scenario,
         tag,
-        walk_s + 12.0,
+        cap_s,
         Duration::from_secs(120),
         |elapsed, domain| {
             // The times count from the remote's start (the scenario's), wherever the set's
@@ -220,7 +244,7 @@ fn run_killing(
             }
         },
     );
-    let _ = std::fs::remove_file(&scenario);
+    let _ = std::fs::remove_file(scenario);
     let run = run.expect("the set runs");
     for k in kills.iter() {
         assert!(
@@ -381,4 +405,92 @@ fn a_servo_bus_killed_mid_walk_restarts_without_a_jump() {
             .any(|l| l.contains("restart") && l.contains("servo-bus")),
         "the summary does not name the restart of the servo-bus:\n{summary}"
     );
+}
+
+/// The gait SIGKILLed twice while a leg is out (issue 16): LM femur (ID 15) overloads 3 s after
+/// the remote's start, walking forward at 0.05 m/s, and heals at 13 s. The first kill comes
+/// while the five standing feet step home after the parking (3.8 s), the second while five legs
+/// walk (8 s). Each restarted gait takes the robot up where it stands (no goal step beyond the
+/// walk's before the first kill + 5 ticks), parks LM again from rest, walks on on five and
+/// takes the leg back after the heal; nothing falls.
+#[test]
+fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
+    let path = std::env::temp_dir().join(format!("parked-kill-{}.toml", std::process::id()));
+    std::fs::write(
+        &path,
+        "name = \"parked kill\"\n\
+         description = \"walk forward while LM femur overloads from 3 to 13 s\"\n\
+         [[segment]]\nlabel = \"stand\"\nduration_s = 1.0\nmode = \"combined\"\n\
+         [[segment]]\nlabel = \"walk\"\nduration_s = 17.0\nvelocity_m_s = [0.05, 0.0]\n\
+         [[event]]\nat_s = 3.0\nkind = \"servo-fault\"\nservo = 15\nfault = \"overload\"\n\
+         [[event]]\nat_s = 13.0\nkind = \"servo-fault\"\nservo = 15\nfault = \"none\"\n",
+    )
+    .expect("write the scenario");
+    let mut kills = [
+        Kill::new("hexapod-gait", "gait", Goals::Ik, 3800),
+        Kill::new("hexapod-gait", "gait", Goals::Ik, 8000),
+    ];
+    let run = run_killing_on("launch/sim.toml", &path, "parkedkill", 30.0, &mut kills);
+    assert_no_jump(&run, &kills);
+    let feet = run.messages_on(hexapod_types::services::GAIT_FEET, |m| match m {
+        hexapod_recorder::AnyMessage::FootTargets(f) => Some(*f),
+        _ => None,
+    });
+    let parked_in = |from: u64, to: u64| {
+        feet.iter()
+            .filter(|f| (from..to).contains(&f.header.stamp_ns))
+            .map(|f| f.parked_leg)
+            .collect::<Vec<_>>()
+    };
+    const S: u64 = 1_000_000_000;
+    let (first, second) = (
+        kills[0].done_ns.expect("killed"),
+        kills[1].done_ns.expect("killed"),
+    );
+    // before the first kill LM (leg 2) was out; each restarted gait has it out again within
+    // 2.5 s (the launcher's restart, the take-up and the parking from rest) until the next kill
+    // or the heal, 5 s after the second kill
+    assert!(
+        parked_in(first - S / 4, first).iter().all(|l| *l == 2),
+        "LM was not parked before the first kill"
+    );
+    for (what, from, to) in [
+        ("the first", first + 5 * S / 2, second),
+        ("the second", second + 5 * S / 2, second + 5 * S),
+    ] {
+        let p = parked_in(from, to);
+        assert!(
+            !p.is_empty() && p.iter().all(|l| *l == 2),
+            "after {what} restart LM is not parked again: {:?}",
+            p.iter().collect::<std::collections::BTreeSet<_>>()
+        );
+    }
+    // walking on five after the second restart, from the truth: 40 % of 0.05 m/s or more
+    let truth = truths(&run.recording);
+    let x_at = |ns: u64| {
+        truth
+            .iter()
+            .min_by_key(|t| t.header.stamp_ns.abs_diff(ns))
+            .map(|t| t.position_m[0])
+            .expect("truth")
+    };
+    let (from, to) = (second + 5 * S / 2, second + 5 * S);
+    let speed = (x_at(to) - x_at(from)) / 2.5;
+    eprintln!("on five legs after the second restart: {speed:.4} m/s forward");
+    assert!(
+        speed >= 0.02,
+        "{speed:.4} m/s on five legs after the restart"
+    );
+    // the heal (5 s after the second kill) brings LM back within 2.5 s
+    let back = parked_in(second + 8 * S, second + 9 * S);
+    assert!(
+        !back.is_empty() && back.iter().all(|l| *l == 0),
+        "LM did not rejoin after the heal"
+    );
+    // the summary tells the two restarts and the one parking, rejoin and heal, and no
+    // rejoin at a restart (a restarted gait's first targets have the leg parked)
+    let summary = run.summary_txt.expect("summary.txt");
+    let count = |what: &str| summary.lines().filter(|l| l.contains(what)).count();
+    assert_eq!(count("gait: killed by SIGKILL; restarted"), 2, "{summary}");
+    assert_eq!(count("LM rejoined the gait"), 1, "{summary}");
 }

@@ -30,9 +30,10 @@
 //!   never faster than its servos. The tick's time still decides the command's and the IMU
 //!   sample's age, so a late tick sees a stale command as stale.
 //! - **Start from the legs** ([`Event::ServoStates`]): until the gait has started, its ticks
-//!   publish nothing; the first servo states with all 18 servos online start it from the feet
-//!   they give (the goals the servos hold when the states carry them, else their present
-//!   positions, [`take_up_ticks`]; the shared forward kinematics,
+//!   publish nothing; the first servo states that tell every leg (each servo online, or silent
+//!   with the reading the bus kept from before) start it from the feet they give (servo by
+//!   servo, the goal it holds when the states carry it and its torque is on, else its present
+//!   position, [`take_up_ticks`]; the shared forward kinematics,
 //!   [`KinematicChain::feet_from_ticks`]), taken up
 //!   by [`Gait::take_up`] (the body height from the feet's mean depth, then the feet settled
 //!   and stepped to the stance within the per-period joint bound; a pose within the servos'
@@ -112,17 +113,23 @@ pub const RESUME_TOLERANCE_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
 /// timeout and then some, for a plant or bus that died (or starved) that long behind the gait.
 pub const REWIND_S: f64 = 0.3;
 
-/// The ticks a take-up starts from: the goals the servos hold when the states know all 18 and
-/// their torque is on (a
-/// restarted gait then goes on from exactly what the servos were told, with no step), else
-/// where they are. A loaded servo sits short of its goal by its compliance (about 18 ticks at
-/// half load on an AX-12A); taking that up as the new goal would let the body sag by it at once.
-pub fn take_up_ticks(states: &ServoStates) -> &[u16; hexapod_types::JOINTS] {
-    if goals_held(states) {
-        &states.goal_ticks
-    } else {
-        &states.present_ticks
-    }
+/// The ticks a take-up starts from, servo by servo: the goal a servo holds when the states
+/// know it and its torque is on (a restarted gait then goes on from exactly what the servos were
+/// told, with no step), else where it is. A loaded servo sits short of its goal by its
+/// compliance (about 18 ticks at half load on an AX-12A); taking that up as the new goal would
+/// let the body sag by it at once. A servo without torque (an overload's or overheating's alarm
+/// shutdown) holds nothing, whatever its register says, so its leg is taken up where it hangs
+/// while the other servos keep their goals: a measured 26-tick step of the loaded femurs when
+/// one limp servo made the whole take-up use present positions. A silent servo's states are its
+/// last reading, kept by the bus: it holds its last goal (a loose cable does not drop a leg).
+pub fn take_up_ticks(states: &ServoStates) -> [u16; hexapod_types::JOINTS] {
+    core::array::from_fn(|i| {
+        if states.goal_ticks[i] != 0 && states.torque_enabled[i] != 0 {
+            states.goal_ticks[i]
+        } else {
+            states.present_ticks[i]
+        }
+    })
 }
 
 /// Whether the states know every servo's goal and every servo holds it (torque on: a servo
@@ -133,6 +140,13 @@ fn goals_held(states: &ServoStates) -> bool {
         .iter()
         .zip(&states.torque_enabled)
         .all(|(g, t)| *g != 0 && *t != 0)
+}
+
+/// Whether the states tell where every leg is: each servo online, or silent with a reading the
+/// bus kept from before (a servo that never answered reads all zeros, and its leg is unknown).
+fn pose_known(states: &ServoStates) -> bool {
+    (0..hexapod_types::JOINTS)
+        .all(|i| states.online[i] != 0 || states.goal_ticks[i] != 0 || states.present_ticks[i] != 0)
 }
 
 /// What happens to the gait process, in the order it happens.
@@ -526,11 +540,11 @@ impl GaitCore {
         if resuming {
             // the downstream answers again: resume (from the servos' pose if it is known)
             self.held_for_states = false;
-        } else if self.started || !all_online {
+        } else if self.started || !pose_known(states) {
             return;
         }
-        if all_online {
-            let feet = self.chain.feet_from_ticks(take_up_ticks(states));
+        if pose_known(states) {
+            let feet = self.chain.feet_from_ticks(&take_up_ticks(states));
             let held = resuming && goals_held(states);
             if held && self.rewind_to(&feet) {
                 // the gait is back at the targets the servos hold
@@ -1401,6 +1415,77 @@ mod restart_tests {
     }
 
     #[test]
+    fn a_gait_restarted_while_a_leg_is_out_stands_on_the_others_and_parks_it_again() {
+        // The states a restarted gait finds while a leg is out: its foot up (parked) with one
+        // servo limp (overloaded: torque off, the bit set) or silent (the reading the bus
+        // kept). Each leg, each fault, each of its servos: the body is taken up on the other
+        // five (their feet stay, within the ticks' rounding), the failed foot is not put down,
+        // and it is parked from the first targets on.
+        let core0 = core_at(50.0);
+        let stance = *core0.gait().feet();
+        let h = -stance[0][2];
+        let mut cases = 0;
+        for leg in 0..LEGS {
+            for servo in leg * 3..leg * 3 + 3 {
+                for silent in [false, true] {
+                    let mut core = core_at(50.0);
+                    let mut pose = stance;
+                    pose[leg][2] += 0.04;
+                    let ticks = ticks_for(&core, &pose);
+                    let mut s = states(ticks);
+                    s.goal_ticks = ticks;
+                    if silent {
+                        s.online[servo] = 0;
+                    } else {
+                        s.torque_enabled[servo] = 0;
+                        s.error_bits[servo] = hexapod_types::servo_error::OVERLOAD;
+                        // what its register last said, not where it hangs
+                        s.goal_ticks[servo] = ticks[servo].saturating_sub(60);
+                    }
+                    core.handle(Event::ServoStates {
+                        states: s,
+                        received_ns: T0,
+                    });
+                    assert!(core.started());
+                    let what = format!("leg {leg}, servo {servo}, silent {silent}");
+                    let from = core.chain.feet_from_ticks(&ticks);
+                    let mut out = core.handle(Event::Tick { now_ns: T0 + MS });
+                    let f = out.publish.expect("started").targets;
+                    assert_eq!(usize::from(f.parked_leg), leg + 1, "{what}");
+                    assert_ne!(f.flags & feet_flags::LEG_PARKED, 0, "{what}");
+                    assert!(
+                        (f.body_height_m - h).abs() < 1e-3,
+                        "{what}: {}",
+                        f.body_height_m
+                    );
+                    for l in (0..LEGS).filter(|l| *l != leg) {
+                        let d = (0..3)
+                            .map(|i| (f.feet_m[l][i] - from[l][i]).powi(2))
+                            .sum::<f64>();
+                        assert!(d.sqrt() < 1e-3, "{what}: foot {l} moved {:.4} m", d.sqrt());
+                    }
+                    // (parked: where the fault found it, or at its park point, 3 cm up at least)
+                    let up = from[leg][2].min(-h + 0.03);
+                    for k in 0..50 {
+                        let t = T0 + (2 + k) * core.period_ns();
+                        out = core.handle(Event::Tick { now_ns: t });
+                        let f = out.publish.expect("published").targets;
+                        assert_eq!(usize::from(f.parked_leg), leg + 1, "{what}, tick {k}");
+                        assert!(
+                            f.feet_m[leg][2] >= up - 1e-6,
+                            "{what}, tick {k}: the failed foot went down to {:.4} (floor {:.4})",
+                            f.feet_m[leg][2],
+                            -h
+                        );
+                    }
+                    cases += 1;
+                }
+            }
+        }
+        assert_eq!(cases, 36);
+    }
+
+    #[test]
     fn before_the_first_servo_states_nothing_is_published_and_their_pose_starts_the_gait() {
         let mut core = core_at(50.0);
         let p = core.period_ns();
@@ -1409,33 +1494,55 @@ mod restart_tests {
             assert_eq!(out.publish, None, "tick {k}: not started");
         }
         assert_eq!(core.stats().waiting_ticks, 5);
-        // states with one servo offline do not tell where the legs are: still waiting
+        // states with a servo that never answered (offline, nothing read) do not tell where
+        // its leg is: still waiting, whichever servo it is
         let pose = random_pose(&core, &mut Rng(7));
         let ticks = ticks_for(&core, &pose);
-        let mut offline = states(ticks);
-        offline.online[4] = 0;
-        core.handle(Event::ServoStates {
-            states: offline,
-            received_ns: T0 + 5 * p,
-        });
-        assert!(!core.started());
+        for j in 0..JOINTS {
+            let mut unread = states(ticks);
+            unread.online[j] = 0;
+            unread.present_ticks[j] = 0;
+            core.handle(Event::ServoStates {
+                states: unread,
+                received_ns: T0 + 5 * p,
+            });
+            assert!(!core.started(), "servo {j} never read");
+        }
         assert!(
             core.handle(Event::Tick { now_ns: T0 + 6 * p })
                 .publish
                 .is_none()
         );
-        // all 18 online: started from their pose, the first targets one bounded step from it
-        core.handle(servo_event(ticks, T0 + 6 * p));
+        // a silent servo with the reading the bus kept from before (a gait restarted while a
+        // servo is out): it holds its last goal, so its leg is known; started from their pose,
+        // the first targets one bounded step from it
+        let mut silent = states(ticks);
+        silent.online[4] = 0;
+        core.handle(Event::ServoStates {
+            states: silent,
+            received_ns: T0 + 6 * p,
+        });
         assert!(core.started());
         assert_eq!(core.gait().stats().taken_up, 1);
         let out = core.handle(Event::Tick { now_ns: T0 + 7 * p });
         let f = out.publish.expect("started").targets;
-        assert!(out.notices.is_empty(), "{:?}", out.notices);
+        // the silent servo's leg (LM) is out: parked from rest at once
+        assert_eq!(
+            out.notices.iter().collect::<Vec<_>>(),
+            vec![Notice::LegParked(1)]
+        );
         let from = core.chain.feet_from_ticks(&ticks);
         let turn = largest_turn(&core, &from, &f.feet_m);
         assert!(turn <= core.gait().joint_step_bound_rad() * (1.0 + 1e-9));
-        // the body height is the feet's mean depth (inside the height range)
-        let mean = -from.iter().map(|q| q[2]).sum::<f64>() / 6.0;
+        // the body height is the standing feet's mean depth (inside the height range): the
+        // silent servo's leg is out
+        let mean = -from
+            .iter()
+            .enumerate()
+            .filter(|(l, _)| *l != 1)
+            .map(|(_, q)| q[2])
+            .sum::<f64>()
+            / 5.0;
         let (lo, hi) = core.gait().description().height_range_m();
         assert!(
             (f.body_height_m - mean).abs() < 1e-12 || mean < lo || mean > hi,
@@ -1834,12 +1941,17 @@ mod restart_tests {
             assert_ne!(sagged, goals);
             let mut known = states(sagged);
             known.goal_ticks = goals;
-            assert_eq!(take_up_ticks(&known), &goals);
-            assert_eq!(take_up_ticks(&states(sagged)), &sagged);
-            // limp servos hold nothing, whatever their goal registers say
-            let mut limp = known;
-            limp.torque_enabled[7] = 0;
-            assert_eq!(take_up_ticks(&limp), &sagged);
+            assert_eq!(take_up_ticks(&known), goals);
+            assert_eq!(take_up_ticks(&states(sagged)), sagged);
+            // a limp servo holds nothing, whatever its goal register says: it is taken up
+            // where it is, every other servo at its goal
+            for limp_joint in 0..JOINTS {
+                let mut limp = known;
+                limp.torque_enabled[limp_joint] = 0;
+                let want: [u16; JOINTS] =
+                    core::array::from_fn(|i| if i == limp_joint { sagged[i] } else { goals[i] });
+                assert_eq!(take_up_ticks(&limp), want, "joint {limp_joint} limp");
+            }
             let from_goals = first_targets(known, v, w);
             assert_eq!(
                 from_goals.feet_m,

@@ -159,6 +159,9 @@ pub struct Gait {
     five_homing: bool,
     /// The leg a cover step made room for: it steps home next ([`Gait::cover_step`]).
     covered: Option<usize>,
+    /// Cover steps made since the leg was parked: bounded by [`fault::MAX_COVER_STEPS`], so
+    /// a cycle of them ends the homing instead of stepping in place for good.
+    cover_steps: u8,
     height_m: f64,
     height_range: (f64, f64),
     floor: [f64; 2],
@@ -278,6 +281,7 @@ impl Gait {
             shift_gap_m: f64::INFINITY,
             five_homing: false,
             covered: None,
+            cover_steps: 0,
             balance_gain: gain_at_rate(cfg.balance_gain, cfg.balance_reference_hz, cfg.rate_hz),
             balance_walk_gain: gain_at_rate(
                 cfg.balance_walk_gain,
@@ -541,21 +545,8 @@ impl Gait {
         }
 
         FootTargets {
-            feet_m: self.published,
-            body_velocity_m_s: self.velocity,
-            body_yaw_rate_rad_s: self.yaw_rate,
-            body_height_m: self.height_m,
-            floor_roll_pitch_rad: self.floor,
-            body_offset_m: self.pose.offset_m,
-            body_rpy_rad: self.pose.rpy_rad,
             phase,
-            legs_allowed_in_air: self.quota,
-            mode: self.mode as u8,
-            gait: self.gait as u8,
-            single_leg: self.held.map_or(0, |l| l as u8 + 1),
-            parked_leg: self.parked.map_or(0, |l| l as u8 + 1),
-            flags,
-            ..FootTargets::default()
+            ..self.targets(flags)
         }
     }
 }

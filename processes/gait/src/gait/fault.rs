@@ -40,6 +40,12 @@ const RING_NEIGHBOURS: [[usize; 2]; LEGS] = [[1, 3], [0, 2], [1, 5], [0, 4], [3,
 /// A parked foot this close to its landing point has landed, metres.
 const LANDED_M: f64 = 1e-4;
 
+/// The cover steps one parking may make ([`Gait::cover_step`]): one for each of the five
+/// standing feet, twice. Each helps a stuck foot home, so a parking that needs more is a cycle
+/// (a cover step leaving another foot stuck, and so on): the homing then ends and the walk goes
+/// on from the feet as they stand, the lift rules still keeping every step supported.
+pub(super) const MAX_COVER_STEPS: u8 = 2 * (LEGS as u8 - 1);
+
 /// The error bits that take a servo's leg out: it cannot hold its load (overload), it cut its
 /// torque for heat (overheating) or for its supply (input voltage).
 pub const FAULT_BITS: u8 = servo_error::OVERLOAD | servo_error::OVERHEAT | servo_error::VOLTAGE;
@@ -115,11 +121,7 @@ impl Gait {
                 if let (1, Some(leg), None) = (faulty, leg, self.held)
                     && self.at_rest()
                 {
-                    self.parked = Some(leg);
-                    self.healthy_periods = 0;
-                    self.shift_gap_m = f64::INFINITY;
-                    self.five_homing = true;
-                    self.stats.parked += 1;
+                    self.park(leg);
                 }
             }
             Some(p) => {
@@ -170,6 +172,17 @@ impl Gait {
         }
     }
 
+    /// Takes `leg` out of the gait: it is lifted and parked, the body shifts over the other
+    /// five and their feet step home before the walk goes on.
+    fn park(&mut self, leg: usize) {
+        self.parked = Some(leg);
+        self.healthy_periods = 0;
+        self.shift_gap_m = f64::INFINITY;
+        self.five_homing = true;
+        self.cover_steps = 0;
+        self.stats.parked += 1;
+    }
+
     /// The body's offset away from `leg` by the five-legged shift (the middle legs' own).
     fn shift_from(&self, leg: usize) -> [f64; 2] {
         let (m, _) = self.desc.mount(leg);
@@ -204,6 +217,7 @@ impl Gait {
                 self.rejoining = false;
                 self.five_homing = false;
                 self.covered = None;
+                self.cover_steps = 0;
                 self.healthy_periods = 0;
                 self.stats.rejoined += 1;
             }
@@ -337,6 +351,9 @@ impl Gait {
         // a grid over each candidate's stance region: 5 radii by 7 bearings
         const RADII: usize = 5;
         const BEARINGS: usize = 7;
+        if self.cover_steps >= MAX_COVER_STEPS {
+            return false;
+        }
         let want = self.cfg.leg_fault.support_margin_m;
         let mut best: Option<(usize, [f64; 3], f64)> = None;
         for k in (0..LEGS).filter(|l| *l != parked && *l != stuck) {
@@ -367,6 +384,7 @@ impl Gait {
         let lifted = best.is_some_and(|(k, q, _)| self.lift(k, q));
         if lifted {
             self.covered = Some(stuck);
+            self.cover_steps += 1;
         }
         lifted
     }
@@ -678,6 +696,117 @@ mod tests {
             }
         }
         assert_eq!(cases, 3 * 5 * 3 * 8);
+    }
+
+    /// A gait with `parked` failed and `leg`'s foot at the outer rim of its stance region at
+    /// bearing `side` (0, 1, 2: low, middle, high), as a walk may leave it.
+    fn parked_with_foot_at_rim(parked: usize, leg: usize, side: usize) -> Gait {
+        let mut g = gait();
+        let bx =
+            g.ws.stance_box(leg, g.height_m)
+                .shrunk(g.cfg.end_margin_m, g.cfg.end_margin_rad);
+        let b = [bx.b_lo, 0.5 * (bx.b_lo + bx.b_hi), bx.b_hi][side];
+        g.feet[leg] = g.landing(leg, g.ws.frame(leg).from_polar(bx.r_hi, b));
+        let mut f = [false; LEGS];
+        f[parked] = true;
+        g.set_leg_faults(f);
+        g
+    }
+
+    #[test]
+    fn the_cover_steps_of_one_parking_are_bounded() {
+        // A cycle of cover steps would step in place for good: once a parking has made
+        // MAX_COVER_STEPS, no more are made and the homing ends. Each case that needs a cover
+        // step is run with the bound spent.
+        let mut needing = 0;
+        for parked in 0..LEGS {
+            for leg in (0..LEGS).filter(|l| *l != parked) {
+                for side in 0..3 {
+                    let mut g = parked_with_foot_at_rim(parked, leg, side);
+                    let mut first_cover = None;
+                    for t in 0..300 {
+                        g.step(&MotionCommand::default(), None);
+                        if g.cover_steps > 0 && first_cover.is_none() {
+                            first_cover = Some(t);
+                        }
+                    }
+                    assert!(
+                        !g.five_homing,
+                        "parked {parked}, leg {leg}: homing never ended"
+                    );
+                    let Some(first_cover) = first_cover else {
+                        continue;
+                    };
+                    needing += 1;
+                    // the same parking with the bound spent: its first cover step comes as
+                    // soon as tick 0, the parking's own, so the leg is parked by hand
+                    let mut g = parked_with_foot_at_rim(parked, leg, side);
+                    for _ in 0..first_cover {
+                        g.step(&MotionCommand::default(), None);
+                    }
+                    if g.parked.is_none() {
+                        g.park(parked);
+                    }
+                    g.cover_steps = MAX_COVER_STEPS;
+                    let mut ended = false;
+                    for _ in 0..300 {
+                        g.step(&MotionCommand::default(), None);
+                        ended |= !g.five_homing;
+                    }
+                    assert_eq!(
+                        g.cover_steps, MAX_COVER_STEPS,
+                        "a cover step past the bound"
+                    );
+                    assert!(ended, "parked {parked}, leg {leg}: the homing did not end");
+                }
+            }
+        }
+        assert!(
+            needing > 0,
+            "no case needed a cover step: the test tests nothing"
+        );
+    }
+
+    #[test]
+    fn from_any_stance_the_five_legged_homing_ends_and_the_walk_goes_on() {
+        // Every foot at a random point of its stance region, a random leg failing, a random
+        // direction: the five step home (within two cover steps: 3000 such cases in release
+        // needed at most 2, well inside the bound) and walk.
+        use rand::{Rng, SeedableRng, rngs::SmallRng};
+        let mut rng = SmallRng::seed_from_u64(16);
+        for case in 0..200 {
+            let mut g = gait();
+            for leg in 0..LEGS {
+                let bx =
+                    g.ws.stance_box(leg, g.height_m)
+                        .shrunk(g.cfg.end_margin_m, g.cfg.end_margin_rad);
+                let r = rng.random_range(bx.r_lo..=bx.r_hi);
+                let b = rng.random_range(bx.b_lo..=bx.b_hi);
+                g.feet[leg] = g.landing(leg, g.ws.frame(leg).from_polar(r, b));
+            }
+            let parked = rng.random_range(0..LEGS);
+            let a: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            let mut f = [false; LEGS];
+            f[parked] = true;
+            g.set_leg_faults(f);
+            let cmd = MotionCommand {
+                velocity_m_s: [0.035 * a.cos(), 0.035 * a.sin()],
+                ..MotionCommand::default()
+            };
+            let mut homed = false;
+            let mut walked = 0.0;
+            for _ in 0..500 {
+                let out = g.step(&cmd, None);
+                let v = out.body_velocity_m_s;
+                walked += v[0].hypot(v[1]) * g.dt;
+                homed |= g.parked == Some(parked) && !g.five_homing;
+            }
+            let what = format!("case {case}: parked {parked}, {a:.2} rad");
+            assert!(homed, "{what}: the homing never ended");
+            assert!(g.cover_steps <= 2, "{what}: {} cover steps", g.cover_steps);
+            // 10 s at 0.035 m/s is 0.35 m; the homing takes a few seconds of it
+            assert!(walked > 0.1, "{what}: walked {walked:.3} m");
+        }
     }
 
     #[test]

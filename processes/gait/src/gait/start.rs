@@ -22,7 +22,7 @@
 //! - then the gait runs as always, and its stop behaviour (the legs back to the default stance
 //!   one at a time, by swings within the servos' limits) brings the feet to its stance.
 
-use hexapod_types::{FootTargets, GaitChoice, GaitMode, LEGS, RobotDescription};
+use hexapod_types::{FootTargets, GaitChoice, GaitMode, LEGS, RobotDescription, feet_flags};
 
 use crate::swing::Swing;
 
@@ -47,6 +47,7 @@ pub struct GaitState {
     shift_gap_m: f64,
     five_homing: bool,
     covered: Option<usize>,
+    cover_steps: u8,
     height_m: f64,
     floor: [f64; 2],
     floor_seen: [f64; 2],
@@ -119,6 +120,7 @@ impl Gait {
             shift_gap_m: self.shift_gap_m,
             five_homing: self.five_homing,
             covered: self.covered,
+            cover_steps: self.cover_steps,
             height_m: self.height_m,
             floor: self.floor,
             floor_seen: self.floor_seen,
@@ -147,6 +149,7 @@ impl Gait {
         self.shift_gap_m = state.shift_gap_m;
         self.five_homing = state.five_homing;
         self.covered = state.covered;
+        self.cover_steps = state.cover_steps;
         self.pose_motion = ([0.0; 2], 0.0);
         self.height_m = state.height_m;
         self.floor = state.floor;
@@ -173,7 +176,15 @@ impl Gait {
         if !feet.iter().flatten().all(|v| v.is_finite()) || self.is_at(feet) {
             return false;
         }
-        let mean_depth = -feet.iter().map(|p| p[2]).sum::<f64>() / LEGS as f64;
+        // A failed leg's foot is not on the ground: parked in the air, or hanging from a limp
+        // servo (a gait restarted while a leg was out). The body stands on the others, so the
+        // height is theirs and that foot stays where it is until it is parked again (the first
+        // period, from rest: [`super::fault`]); settling it onto the plane would put it down.
+        let faulty = self.faulty;
+        let out = move |leg: usize| faulty[leg] && faulty.iter().filter(|f| !**f).count() >= 3;
+        let standing = (0..LEGS).filter(|l| !out(*l));
+        let mean_depth =
+            -standing.clone().map(|l| feet[l][2]).sum::<f64>() / standing.count() as f64;
         let h = mean_depth.clamp(self.height_range.0, self.height_range.1);
         self.height_m = h;
         self.floor = [0.0; 2];
@@ -191,6 +202,7 @@ impl Gait {
         self.healthy_periods = 0;
         self.five_homing = false;
         self.covered = None;
+        self.cover_steps = 0;
         self.swings = [None; LEGS];
         self.quota = 1;
         self.feet = *feet;
@@ -202,6 +214,9 @@ impl Gait {
         };
         self.update_defaults();
         self.settle = Some(std::array::from_fn(|leg| {
+            if out(leg) {
+                return feet[leg];
+            }
             let on_plane = [feet[leg][0], feet[leg][1], -h];
             if self.ws.stance_contains(leg, on_plane) {
                 return on_plane;
@@ -240,8 +255,15 @@ impl Gait {
         self.targets(flags)
     }
 
-    /// The targets of the gait's state now.
-    pub(super) fn targets(&self, flags: u8) -> FootTargets {
+    /// The targets of the gait's state now. Every one says the legs' faults (also a hold's, a
+    /// pause's and a settling's: a parked leg that read 0 there was told as a rejoin).
+    pub(super) fn targets(&self, mut flags: u8) -> FootTargets {
+        if self.parked.is_some() {
+            flags |= feet_flags::LEG_PARKED;
+        }
+        if self.too_many_faults() {
+            flags |= feet_flags::LEGS_FAULTY;
+        }
         FootTargets {
             feet_m: self.published,
             body_velocity_m_s: self.velocity,
@@ -252,6 +274,7 @@ impl Gait {
             body_rpy_rad: self.pose.rpy_rad,
             gait: self.gait as u8,
             single_leg: self.held.map_or(0, |l| l as u8 + 1),
+            parked_leg: self.parked.map_or(0, |l| l as u8 + 1),
             phase: self.phases(),
             legs_allowed_in_air: self.quota,
             mode: self.mode as u8,
