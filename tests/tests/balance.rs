@@ -403,20 +403,23 @@ fn balance_walk_levels_a_6_degree_slope_walking_across_it() {
     balance_walk_on("across 6", 6.0, 0.0);
 }
 
-/// BalanceWalk walking at 0.05 m/s into a 10 degree floor step (uphill, downhill, across):
-/// it levels and keeps walking. Before the stance feet's time to their boundary followed the
-/// floor plane, walking down a 10 degree slope halted for good within a second of the step (the
-/// rear feet reached the top of the stance region's depths, which the box at their old depth
-/// did not show, so they were never due to lift: 0.000 m/s); across it walked 0.018 m/s.
+/// BalanceWalk walking at 0.05 m/s into a 10 degree floor step (uphill, downhill, across both
+/// ways): it levels and keeps walking at the command's speed along the floor within 10 %
+/// (issue 15). Before the stance feet's time to their boundary followed the floor plane,
+/// walking down a 10 degree slope halted for good within a second of the step (the rear feet
+/// reached the top of the stance region's depths, which the box at their old depth did not
+/// show, so they were never due to lift: 0.000 m/s); across it walked 0.018 m/s. Uphill made
+/// 0.030 m/s before the corner feet turned to the sides on the slope
+/// (`GaitConfig::slope_turn_gain`), 0.043 with that; across 0.045 and 0.041 before each foot's
+/// radius fitted its own depth on the slope (`GaitConfig::slope_depth_gain`). Measured with
+/// both: 0.049-0.051 m/s.
 #[test]
 fn balance_walk_into_a_10_degree_step_levels_and_keeps_walking() {
-    for (name, roll, pitch, least) in [
-        ("downhill 10", 0.0, 10.0, 0.04),
-        // uphill made 0.030 m/s before the corner feet turned to the sides on the slope
-        // (`GaitConfig::slope_turn_gain`): measured 0.043
-        ("uphill 10", 0.0, -10.0, 0.04),
-        ("across 10", 10.0, 0.0, 0.035),
-        ("across the other way 10", -10.0, 0.0, 0.035),
+    for (name, roll, pitch) in [
+        ("downhill 10", 0.0, 10.0),
+        ("uphill 10", 0.0, -10.0),
+        ("across 10", 10.0, 0.0),
+        ("across the other way 10", -10.0, 0.0),
     ] {
         let trace = run(&format!(
             r#"
@@ -445,12 +448,78 @@ pitch_deg = {pitch}
             after(0.5),
             after(1.0)
         );
-        assert!(speed >= least, "{name}: walked at {speed:.4} m/s");
+        assert!(
+            (speed - 0.05).abs() <= 0.005,
+            "{name}: walked at {speed:.4} m/s for 0.05"
+        );
         assert!(
             worst_mean <= WALK_MEAN_DEG,
             "{name}: the slope is not levelled out: {worst_mean:.2} deg"
         );
     }
+}
+
+/// The largest 1 s mean of roll or pitch walking so on 10 degrees in any direction, degrees.
+const WALK_MEAN_10_DEG: f64 = 2.0;
+
+/// BalanceWalk on a 10 degree slope (down, up, across both ways) in each of 8 directions at
+/// 0.05 m/s, the floor stepped in at 1 s: no fall, no violation, the slope levelled out (the
+/// 1 s mean of roll and pitch within [`WALK_MEAN_10_DEG`] from 4 s; measured at most 1.58),
+/// and every walk at the command's speed along the floor within 10 % (issue 15). Before the
+/// walking defaults kept 5 mm of depth at both ends (`Gait::clamp_floor`), walking
+/// diagonally on a 10 degree roll halted for good (0 m/s), and sideways too before each foot's
+/// radius fitted its depth; measured since: 0.0460-0.0541 m/s.
+#[test]
+fn balance_walk_on_10_degrees_walks_every_direction() {
+    let mut worst = f64::INFINITY;
+    for (name, roll, pitch) in [
+        ("down", 0.0, 10.0),
+        ("up", 0.0, -10.0),
+        ("across", 10.0, 0.0),
+        ("across the other way", -10.0, 0.0),
+    ] {
+        for k in 0..8 {
+            let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+            let (vx, vy) = (0.05 * a.cos(), 0.05 * a.sin());
+            let trace = run(&format!(
+                r#"
+name = "balance walk 10, {k}"
+[[segment]]
+duration_s = 1.0
+mode = "balance-walk"
+[[segment]]
+label = "walk"
+duration_s = 10.0
+velocity_m_s = [{vx}, {vy}]
+[[event]]
+at_s = 1.0
+kind = "floor-step"
+roll_deg = {roll}
+pitch_deg = {pitch}
+"#
+            ));
+            no_fall_and_no_violation(&trace);
+            let speed = floor_speed(&trace, 4.0, 10.9);
+            let mean = worst_mean_tilt(&trace.truth[at(&trace, 4.0)..at(&trace, 10.9)]);
+            println!(
+                "{name} 10, walking at {} deg: {speed:.4} m/s for 0.05, 1 s mean tilt at most \
+                 {mean:.2} deg",
+                k * 45
+            );
+            worst = worst.min(speed);
+            assert!(
+                (speed - 0.05).abs() <= 0.005,
+                "{name} 10 at {} deg: walked at {speed:.4} m/s for 0.05",
+                k * 45
+            );
+            assert!(
+                mean <= WALK_MEAN_10_DEG,
+                "{name} 10 at {} deg: the slope is not levelled out: {mean:.2} deg",
+                k * 45
+            );
+        }
+    }
+    println!("slowest: {worst:.4} m/s");
 }
 
 #[test]

@@ -146,11 +146,17 @@ pub struct GaitConfig {
     pub foot_rate_m_s: f64,
     /// How far the corner legs' default stances turn towards the sides on a pitched floor in
     /// BalanceWalk, rad of bearing per unit of the floor estimate's `tan(pitch)` beyond
-    /// `slope_turn_from_rad` (0: they do not; bounded by the bearing range).
+    /// `slope_from_rad` (0: they do not; bounded by the bearing range).
     pub slope_turn_gain: f64,
-    /// The floor pitch below which the corner legs' stances do not turn, rad (the estimate's
-    /// wobble while walking on the level or across a slope would move them every period).
-    pub slope_turn_from_rad: f64,
+    /// How far each foot's default radius follows its own depth on a tilted floor in
+    /// BalanceWalk: the stance table's radius at the depth the floor estimate beyond
+    /// `slope_from_rad` puts the foot at, times this of the difference (0: the body's height for
+    /// every foot, 1: the whole of it).
+    pub slope_depth_gain: f64,
+    /// The floor tilt (per axis, roll and pitch) below which BalanceWalk fits no stance to the
+    /// slope (no turn, no depth), rad: the estimate's wobble while walking on the level or
+    /// across a slope would move them every period.
+    pub slope_from_rad: f64,
     /// The closed loop on body velocity and heading ([`crate::closed_loop`]) and its estimator
     /// ([`crate::odometry`]); run by [`crate::GaitCore`], not by [`crate::Gait::step`].
     pub closed_loop: ClosedLoopConfig,
@@ -248,7 +254,11 @@ impl Default for GaitConfig {
             // measured on BalanceWalk into a 10 degree step at 0.05 m/s (tests/balance.rs):
             // uphill 60 % of the speed without the turn, 86 % with it; downhill 97 and 108 %
             slope_turn_gain: 1.6,
-            slope_turn_from_rad: 4f64.to_radians(),
+            // measured the same way: across 10 degrees 0.045 and 0.041 m/s without it (LM's
+            // foot on the uphill side ran out of room to lift), 0.050 both ways with it;
+            // uphill 0.043 -> 0.050
+            slope_depth_gain: 1.0,
+            slope_from_rad: 4f64.to_radians(),
             foot_rate_m_s: 0.08,
             closed_loop: ClosedLoopConfig::default(),
             leg_fault: LegFaultConfig::default(),
@@ -277,7 +287,7 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 59] = [
+        let checks: [(&'static str, f64, f64, f64); 60] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
@@ -366,7 +376,8 @@ impl GaitConfig {
                 0.5,
             ),
             ("slope_turn_gain", self.slope_turn_gain, 0.0, 10.0),
-            ("slope_turn_from_rad", self.slope_turn_from_rad, 0.0, 0.5),
+            ("slope_depth_gain", self.slope_depth_gain, 0.0, 1.0),
+            ("slope_from_rad", self.slope_from_rad, 0.0, 0.5),
             (
                 "balance_reference_hz",
                 self.balance_reference_hz,

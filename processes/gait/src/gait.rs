@@ -432,17 +432,21 @@ impl Gait {
 
     /// The default stances at the current height, moved under the body's pose.
     fn update_defaults(&mut self) {
-        // walking in BalanceWalk only: standing needs no room to step, and each turned foot's
-        // step home would tip the body it has just levelled
-        let turn = if self.mode == GaitMode::BalanceWalk {
-            self.cfg.slope_turn_gain
-                * (self.floor[1].tan().abs() - self.cfg.slope_turn_from_rad.tan()).max(0.0)
+        // walking in BalanceWalk only: standing needs no room to step, and each fitted foot's
+        // step home would tip the body it has just levelled. Per axis, the floor's tan beyond
+        // the threshold's (signed).
+        let slope = if self.mode == GaitMode::BalanceWalk {
+            let from = self.cfg.slope_from_rad.tan();
+            self.floor
+                .map(|a| a.tan().signum() * (a.tan().abs() - from).max(0.0))
         } else {
-            0.0
+            [0.0; 2]
         };
+        let turn = self.cfg.slope_turn_gain * slope[1].abs();
+        let depth_gain = self.cfg.slope_depth_gain;
         for leg in 0..LEGS {
             let frame = self.ws.frame(leg);
-            let (r, mut b) = self.desc.stance_at(leg, self.height_m);
+            let (mut r, mut b) = self.desc.stance_at(leg, self.height_m);
             if turn > 0.0 && frame.mount[0] != 0.0 {
                 // On a pitched floor the level body's front and rear feet stand at depths
                 // `x tan(pitch)` above and below it: 86 mm apart on 10 degrees, of the stance
@@ -453,6 +457,23 @@ impl Gait {
                 let (lo, hi) = self.ws.bearing_limits(leg);
                 let m = self.cfg.end_margin_rad;
                 b = (b + side * turn).clamp(lo + m, hi - m);
+            }
+            if slope != [0.0; 2] && depth_gain > 0.0 {
+                // On a tilted floor the level body's feet stand at their own depths: across 10
+                // degrees 37 mm above and below the body's height at the middle feet. The
+                // uphill foot, shallow, has little of the workspace left for its swing's lift
+                // (walking across at 0.041 m/s: LM ran out of room to lift, slowing the body);
+                // the stance table's radius at its own depth is the middle of that room. Two
+                // passes: the radius moves the foot along the slope (after the turn, which
+                // moves it too).
+                for _ in 0..2 {
+                    let xy = frame.from_polar(r, b);
+                    let offset = xy[1] * slope[0] - xy[0] * slope[1];
+                    r = self
+                        .desc
+                        .stance_at(leg, self.height_m - depth_gain * offset)
+                        .0;
+                }
             }
             self.defaults[leg] = self.pose.apply(frame.from_polar(r, b));
         }

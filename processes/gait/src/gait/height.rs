@@ -234,9 +234,23 @@ impl Gait {
     fn clamp_floor(&self, floor: [f64; 2], height: f64, held: [f64; 2]) -> [f64; 2] {
         let liftable = self.liftable();
         let scaled = |k: f64| floor.map(|a| (k * a.tan()).atan());
+        // Walking, the default stance (where swings land) stands with ROOM_MARGIN_M of depth
+        // above and below: a default at the very edge of the depths lets no walk away from it
+        // (the foot lands there and the next period's motion takes it out). On 10 degrees of
+        // roll the middle feet's depths span the stance table's whole range, and walking
+        // diagonally or sideways halted for good (0 m/s) with a default at the edge.
+        let walking = self.mode == GaitMode::BalanceWalk;
         let fits = |f: [f64; 2]| {
-            self.standing_points().all(|(leg, d, _)| {
+            self.standing_points().all(|(leg, d, is_default)| {
                 let z = -height + floor_offset(d[0], d[1], f);
+                if walking && is_default {
+                    return self
+                        .ws
+                        .stands(leg, [d[0], d[1], z + ROOM_MARGIN_M], liftable)
+                        && self
+                            .ws
+                            .stands(leg, [d[0], d[1], z - ROOM_MARGIN_M], liftable);
+                }
                 self.ws.stands(leg, [d[0], d[1], z], liftable)
             })
         };
@@ -362,7 +376,9 @@ mod tests {
 
     #[test]
     fn on_a_pitched_floor_the_corner_stances_turn_to_the_sides_keeping_their_reach() {
+        // the turn alone: the radii's fit to the feet's depths has its own test
         let mut g = gait(GaitMode::BalanceWalk);
+        g.cfg.slope_depth_gain = 0.0;
         g.update_defaults();
         let level = g.defaults;
         let cfg = g.cfg.clone();
@@ -373,7 +389,7 @@ mod tests {
                 g.floor = [roll, deg.to_radians()];
                 g.update_defaults();
                 let turn = cfg.slope_turn_gain
-                    * (deg.to_radians().tan().abs() - cfg.slope_turn_from_rad.tan()).max(0.0);
+                    * (deg.to_radians().tan().abs() - cfg.slope_from_rad.tan()).max(0.0);
                 for (leg, &at_level) in level.iter().enumerate() {
                     let frame = *g.ws.frame(leg);
                     let (r0, b0) = frame.polar(at_level);
@@ -402,6 +418,57 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn on_a_tilted_floor_each_foot_stands_where_its_own_depth_leaves_it_room_to_lift() {
+        // BalanceWalk on floors of -15 to 15 degrees of roll and of pitch, and both: each
+        // default foot, on the floor plane at its own depth, has at least the radial room to
+        // lift (inside its stance region there) that the body height's radius leaves it, and
+        // the uphill feet across 10 degrees gain (the case that walked at 83 % of the speed).
+        // Standing (BalanceStand), nothing is fitted.
+        let room = |g: &Gait, leg: usize| {
+            let d = g.defaults[leg];
+            let depth = g.height_m - floor_offset(d[0], d[1], g.floor);
+            let bx = g.ws.stance_box(leg, depth);
+            let (r, _) = g.ws.frame(leg).polar(d);
+            (r - bx.r_lo).min(bx.r_hi - r)
+        };
+        let degs = [-15.0f64, -10.0, -6.0, -3.0, 0.0, 3.0, 6.0, 10.0, 15.0];
+        let mut cases = 0;
+        for roll in degs {
+            for pitch in degs {
+                let floor = [roll.to_radians(), pitch.to_radians()];
+                let mut fitted = gait(GaitMode::BalanceWalk);
+                let mut flat = gait(GaitMode::BalanceWalk);
+                flat.cfg.slope_depth_gain = 0.0;
+                for g in [&mut fitted, &mut flat] {
+                    g.floor = floor;
+                    g.update_defaults();
+                }
+                for leg in 0..LEGS {
+                    let what = format!("leg {leg}, roll {roll}, pitch {pitch}");
+                    let (a, b) = (room(&fitted, leg), room(&flat, leg));
+                    assert!(a >= b - 1e-3, "{what}: room {a:.4} m against {b:.4}");
+                    let below = roll.abs() < 4.0 && pitch.abs() < 4.0;
+                    if below {
+                        assert_eq!(fitted.defaults[leg], flat.defaults[leg], "{what}");
+                    }
+                    let y = fitted.ws.frame(leg).mount[1];
+                    // uphill: the side the roll raises (floor_offset > 0)
+                    if roll.abs() == 10.0 && pitch == 0.0 && y * roll > 0.0 {
+                        assert!(a > b + 5e-3, "{what}: room {a:.4} m against {b:.4}");
+                    }
+                    cases += 1;
+                }
+                let mut standing = gait(GaitMode::BalanceStand);
+                standing.floor = floor;
+                standing.update_defaults();
+                let level = gait(GaitMode::BalanceStand).defaults;
+                assert_eq!(standing.defaults, level, "standing at {roll}, {pitch}");
+            }
+        }
+        assert_eq!(cases, 9 * 9 * LEGS);
     }
 
     #[test]
