@@ -403,6 +403,35 @@ fn balance_walk_levels_a_6_degree_slope_walking_across_it() {
     balance_walk_on("across 6", 6.0, 0.0);
 }
 
+/// BalanceWalk: a second standing, then `walk_s` of walking at `velocity`, the floor stepped to
+/// `roll`/`pitch` degrees at `step_at_s`.
+fn walk_into_floor_step(
+    velocity: [f64; 2],
+    walk_s: f64,
+    step_at_s: f64,
+    roll: f64,
+    pitch: f64,
+) -> Trace {
+    let [vx, vy] = velocity;
+    run(&format!(
+        r#"
+name = "balance walk into a floor step"
+[[segment]]
+duration_s = 1.0
+mode = "balance-walk"
+[[segment]]
+label = "walk"
+duration_s = {walk_s}
+velocity_m_s = [{vx}, {vy}]
+[[event]]
+at_s = {step_at_s}
+kind = "floor-step"
+roll_deg = {roll}
+pitch_deg = {pitch}
+"#
+    ))
+}
+
 /// BalanceWalk walking at 0.05 m/s into a 10 degree floor step (uphill, downhill, across both
 /// ways): it levels and keeps walking at the command's speed along the floor within 10 %
 /// (issue 15). Before the stance feet's time to their boundary followed the floor plane,
@@ -412,7 +441,7 @@ fn balance_walk_levels_a_6_degree_slope_walking_across_it() {
 /// 0.030 m/s before the corner feet turned to the sides on the slope
 /// (`GaitConfig::slope_turn_gain`), 0.043 with that; across 0.045 and 0.041 before each foot's
 /// radius fitted its own depth on the slope (`GaitConfig::slope_depth_gain`). Measured with
-/// both: 0.049-0.051 m/s.
+/// both: 0.049-0.054 m/s.
 #[test]
 fn balance_walk_into_a_10_degree_step_levels_and_keeps_walking() {
     for (name, roll, pitch) in [
@@ -421,23 +450,7 @@ fn balance_walk_into_a_10_degree_step_levels_and_keeps_walking() {
         ("across 10", 10.0, 0.0),
         ("across the other way 10", -10.0, 0.0),
     ] {
-        let trace = run(&format!(
-            r#"
-name = "balance walk 10"
-[[segment]]
-duration_s = 1.0
-mode = "balance-walk"
-[[segment]]
-label = "walk"
-duration_s = 14.0
-velocity_m_s = [0.05, 0.0]
-[[event]]
-at_s = 5.0
-kind = "floor-step"
-roll_deg = {roll}
-pitch_deg = {pitch}
-"#
-        ));
+        let trace = walk_into_floor_step([0.05, 0.0], 14.0, 5.0, roll, pitch);
         no_fall_and_no_violation(&trace);
         let speed = floor_speed(&trace, 8.0, 14.9);
         let worst_mean = worst_mean_tilt(&trace.truth[at(&trace, 8.0)..at(&trace, 14.9)]);
@@ -464,11 +477,11 @@ const WALK_MEAN_10_DEG: f64 = 2.0;
 
 /// BalanceWalk on a 10 degree slope (down, up, across both ways) in each of 8 directions at
 /// 0.05 m/s, the floor stepped in at 1 s: no fall, no violation, the slope levelled out (the
-/// 1 s mean of roll and pitch within [`WALK_MEAN_10_DEG`] from 4 s; measured at most 1.58),
+/// 1 s mean of roll and pitch within [`WALK_MEAN_10_DEG`] from 4 s; measured at most 1.64),
 /// and every walk at the command's speed along the floor within 10 % (issue 15). Before the
 /// walking defaults kept 5 mm of depth at both ends (`Gait::clamp_floor`), walking
 /// diagonally on a 10 degree roll halted for good (0 m/s), and sideways too before each foot's
-/// radius fitted its depth; measured since: 0.0460-0.0541 m/s.
+/// radius fitted its depth; measured since: 0.0464-0.0543 m/s.
 #[test]
 fn balance_walk_on_10_degrees_walks_every_direction() {
     let mut worst = f64::INFINITY;
@@ -481,23 +494,7 @@ fn balance_walk_on_10_degrees_walks_every_direction() {
         for k in 0..8 {
             let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
             let (vx, vy) = (0.05 * a.cos(), 0.05 * a.sin());
-            let trace = run(&format!(
-                r#"
-name = "balance walk 10, {k}"
-[[segment]]
-duration_s = 1.0
-mode = "balance-walk"
-[[segment]]
-label = "walk"
-duration_s = 10.0
-velocity_m_s = [{vx}, {vy}]
-[[event]]
-at_s = 1.0
-kind = "floor-step"
-roll_deg = {roll}
-pitch_deg = {pitch}
-"#
-            ));
+            let trace = walk_into_floor_step([vx, vy], 10.0, 1.0, roll, pitch);
             no_fall_and_no_violation(&trace);
             let speed = floor_speed(&trace, 4.0, 10.9);
             let mean = worst_mean_tilt(&trace.truth[at(&trace, 4.0)..at(&trace, 10.9)]);

@@ -110,6 +110,11 @@ pub struct GaitConfig {
     pub balance_walk_fast_from_rad: f64,
     /// See [`GaitConfig::balance_walk_gain`], rad.
     pub balance_walk_fast_to_rad: f64,
+    /// How fast balancing raises or lowers the body while walking in BalanceWalk when a tilted
+    /// floor leaves a foot no room at its depth, m/s (standing, and the operator's own height
+    /// changes, keep the description's `height_rate_m_s`, 20 mm/s). Walking onto 10 degrees of
+    /// roll the body must rise about 17 mm before the legs can level it.
+    pub balance_height_rate_m_s: f64,
     /// The control rate the balancing gains are meant for, Hz; at other rates the time constant is kept.
     pub balance_reference_hz: f64,
     /// Time constant of the body following the floor estimate (servos, then the IMU a period
@@ -235,6 +240,10 @@ impl Default for GaitConfig {
             balance_walk_gain: 0.05,
             balance_walk_fast_from_rad: 0.026,
             balance_walk_fast_to_rad: 0.07,
+            // measured walking at 0.05 m/s into a 10 degree step (tests/balance.rs): 0.5 s after
+            // it 2.1-4.4 degrees off level at 20 mm/s, 1.9-3.6 at 35 mm/s; 50 mm/s (1.8-2.9)
+            // slowed one of the 32 walks on 10 degrees to 86 % of the speed
+            balance_height_rate_m_s: 0.035,
             balance_reference_hz: 50.0,
             balance_lag_s: 0.08,
             max_floor_angle_rad: 0.25,
@@ -287,7 +296,7 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 60] = [
+        let checks: [(&'static str, f64, f64, f64); 61] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
@@ -377,6 +386,12 @@ impl GaitConfig {
             ),
             ("slope_turn_gain", self.slope_turn_gain, 0.0, 10.0),
             ("slope_depth_gain", self.slope_depth_gain, 0.0, 1.0),
+            (
+                "balance_height_rate_m_s",
+                self.balance_height_rate_m_s,
+                0.0,
+                1.0,
+            ),
             ("slope_from_rad", self.slope_from_rad, 0.0, 0.5),
             (
                 "balance_reference_hz",

@@ -43,7 +43,14 @@ impl Gait {
         } else if req.height_rate != 0.0 || !balancing {
             req.height_rate.clamp(-hr_max, hr_max)
         } else {
-            self.room_direction(plane_wanted) * hr_max
+            // walking, the room is needed before the next steps land; standing, the
+            // description's rate keeps the levelling of a floor step as it was
+            let rate = if self.mode == GaitMode::BalanceWalk && self.walking() {
+                self.cfg.balance_height_rate_m_s
+            } else {
+                hr_max
+            };
+            self.room_direction(plane_wanted) * rate
         };
         let h_target =
             (self.height_m + hr * self.dt).clamp(self.height_range.0, self.height_range.1);
@@ -488,5 +495,44 @@ mod tests {
         let req = request(&mut g, -0.001);
         let (h, _, _) = g.height_and_floor_targets(&req, None, [0.0; 2]);
         assert!(h <= g.height_m);
+    }
+
+    #[test]
+    fn walking_in_balance_walk_the_body_makes_room_at_its_own_rate_standing_at_the_descriptions() {
+        // A 10 degree roll read by the IMU at the lowest height: the body moves by one period of
+        // `balance_height_rate_m_s` when walking in BalanceWalk (a leg in the air), by the
+        // description's `height_rate_m_s` standing, in either balancing mode.
+        let imu = level_imu([0.17, 0.0], imu_status::OK);
+        for (mode, walking) in [
+            (GaitMode::BalanceWalk, true),
+            (GaitMode::BalanceWalk, false),
+            (GaitMode::BalanceStand, false),
+        ] {
+            let mut g = gait(mode);
+            g.height_m = g.height_range.0;
+            g.floor = [0.17, 0.0];
+            g.update_defaults();
+            if walking {
+                g.swings[0] = Some(crate::swing::Swing::new(
+                    [0.17, 0.0, -g.height_m],
+                    [0.17, 0.0, -g.height_m],
+                    0.03,
+                    2,
+                ));
+            }
+            let req = request(&mut g, 0.0);
+            let (h, _, _) = g.height_and_floor_targets(&req, Some(&imu), [0.0; 2]);
+            let rate = if walking {
+                g.cfg.balance_height_rate_m_s
+            } else {
+                g.desc.stance.height_rate_m_s
+            };
+            let moved = (h - g.height_m).abs();
+            assert!(
+                (moved - rate * g.dt).abs() < 1e-12,
+                "{mode:?}, walking {walking}: moved {moved} m in a period, want {}",
+                rate * g.dt
+            );
+        }
     }
 }
