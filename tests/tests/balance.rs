@@ -497,10 +497,22 @@ fn balance_walk_on_10_degrees_walks_every_direction() {
             let trace = walk_into_floor_step([vx, vy], 10.0, 1.0, roll, pitch);
             no_fall_and_no_violation(&trace);
             let speed = floor_speed(&trace, 4.0, 10.9);
+            // ... and the way it was told (the heading starts at 0: body and world agree)
+            let (pa, pb) = (
+                trace.truth[at(&trace, 4.0)].position_m,
+                trace.truth[at(&trace, 10.9)].position_m,
+            );
+            let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
+            let off = (dx * vy - dy * vx).atan2(dx * vx + dy * vy).to_degrees();
+            assert!(
+                off.abs() < 10.0,
+                "{name} 10 at {} deg: {off:.1} deg off",
+                k * 45
+            );
             let mean = worst_mean_tilt(&trace.truth[at(&trace, 4.0)..at(&trace, 10.9)]);
             println!(
-                "{name} 10, walking at {} deg: {speed:.4} m/s for 0.05, 1 s mean tilt at most \
-                 {mean:.2} deg",
+                "{name} 10, walking at {} deg: {speed:.4} m/s for 0.05, {off:.1} deg off its \
+                 way, 1 s mean tilt at most {mean:.2} deg",
                 k * 45
             );
             worst = worst.min(speed);

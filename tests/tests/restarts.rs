@@ -101,8 +101,9 @@ enum Goals {
 }
 
 /// The largest step per period of any servo goal in `goals`, over the messages whose stamp is
-/// in `from_ns..to_ns`. A servo without torque (an overload's alarm shutdown) is no step: it
-/// holds nothing, and its torque comes back with the goal at where it is.
+/// in `from_ns..to_ns`. A servo without torque (an overload's alarm shutdown) or offline (silent:
+/// no write reaches it) is no step: it holds nothing or receives nothing, and it comes back
+/// with the goal at where it is.
 fn largest_goal_step(
     recording: &hexapod_recorder::Recording,
     goals: Goals,
@@ -115,9 +116,10 @@ fn largest_goal_step(
         .messages
         .iter()
         .filter_map(|m| match m.message {
-            hexapod_recorder::AnyMessage::ServoStates(s) => {
-                Some((s.header.stamp_ns, s.torque_enabled))
-            }
+            hexapod_recorder::AnyMessage::ServoStates(s) => Some((
+                s.header.stamp_ns,
+                std::array::from_fn::<u8, 18, _>(|j| s.torque_enabled[j] & s.online[j]),
+            )),
             _ => None,
         })
         .collect();
@@ -127,7 +129,7 @@ fn largest_goal_step(
         .map(|w| (w[0].0, w[1].0))
         .collect();
     let applied = |t: u64| !silences.iter().any(|(a, b)| (*a..*b).contains(&t));
-    // whether servo `j` had torque by the last states before `t`
+    // whether servo `j` had torque and answered by the last states before `t`
     let torque = |t: u64, j: usize| {
         let i = states.partition_point(|s| s.0 <= t);
         i == 0 || states[i - 1].1[j] != 0
@@ -407,30 +409,37 @@ fn a_servo_bus_killed_mid_walk_restarts_without_a_jump() {
     );
 }
 
-/// The gait SIGKILLed twice while a leg is out (issue 16): LM femur (ID 15) overloads 3 s after
-/// the remote's start, walking forward at 0.05 m/s, and heals at 13 s. The first kill comes
-/// while the five standing feet step home after the parking (3.8 s), the second while five legs
-/// walk (8 s). Each restarted gait takes the robot up where it stands (no goal step beyond the
-/// walk's before the first kill + 5 ticks), parks LM again from rest, walks on on five and
-/// takes the leg back after the heal; nothing falls.
-#[test]
-fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
-    let path = std::env::temp_dir().join(format!("parked-kill-{}.toml", std::process::id()));
+/// A leg out and the gait SIGKILLed twice (issue 16): `set` walks forward at 0.05 m/s, servo
+/// `servo_id` of leg `leg` (1-6, named `name`) gets `fault` 3 s after the remote's start and
+/// heals at 13 s; the gait is killed at 3.8 s (while the five standing feet step home after the
+/// parking) and at 8 s (walking on five). Each restarted gait takes the robot up where it stands
+/// (no goal step of a servo that has torque and answers beyond the walk's before the first
+/// kill, plus 5 ticks), parks the leg again from rest, walks on on five and takes the leg back
+/// after the heal; nothing falls, and the summary tells two restarts and one rejoin.
+fn a_gait_killed_while_a_leg_is_out(
+    set: &str,
+    tag: &str,
+    (servo_id, fault): (u8, &str),
+    (leg, name): (u8, &str),
+) {
+    let path = std::env::temp_dir().join(format!("{tag}-{}.toml", std::process::id()));
     std::fs::write(
         &path,
-        "name = \"parked kill\"\n\
-         description = \"walk forward while LM femur overloads from 3 to 13 s\"\n\
-         [[segment]]\nlabel = \"stand\"\nduration_s = 1.0\nmode = \"combined\"\n\
-         [[segment]]\nlabel = \"walk\"\nduration_s = 17.0\nvelocity_m_s = [0.05, 0.0]\n\
-         [[event]]\nat_s = 3.0\nkind = \"servo-fault\"\nservo = 15\nfault = \"overload\"\n\
-         [[event]]\nat_s = 13.0\nkind = \"servo-fault\"\nservo = 15\nfault = \"none\"\n",
+        format!(
+            "name = \"parked kill\"\n\
+             description = \"walk forward while servo {servo_id} is {fault} from 3 to 13 s\"\n\
+             [[segment]]\nlabel = \"stand\"\nduration_s = 1.0\nmode = \"combined\"\n\
+             [[segment]]\nlabel = \"walk\"\nduration_s = 17.0\nvelocity_m_s = [0.05, 0.0]\n\
+             [[event]]\nat_s = 3.0\nkind = \"servo-fault\"\nservo = {servo_id}\nfault = \"{fault}\"\n\
+             [[event]]\nat_s = 13.0\nkind = \"servo-fault\"\nservo = {servo_id}\nfault = \"none\"\n"
+        ),
     )
     .expect("write the scenario");
     let mut kills = [
         Kill::new("hexapod-gait", "gait", Goals::Ik, 3800),
         Kill::new("hexapod-gait", "gait", Goals::Ik, 8000),
     ];
-    let run = run_killing_on("launch/sim.toml", &path, "parkedkill", 30.0, &mut kills);
+    let run = run_killing_on(set, &path, tag, 30.0, &mut kills);
     assert_no_jump(&run, &kills);
     let feet = run.messages_on(hexapod_types::services::GAIT_FEET, |m| match m {
         hexapod_recorder::AnyMessage::FootTargets(f) => Some(*f),
@@ -447,12 +456,13 @@ fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
         kills[0].done_ns.expect("killed"),
         kills[1].done_ns.expect("killed"),
     );
-    // before the first kill LM (leg 2) was out; each restarted gait has it out again within
-    // 2.5 s (the launcher's restart, the take-up and the parking from rest) until the next kill
-    // or the heal, 5 s after the second kill
+    // before the first kill the leg was out; each restarted gait has it out again within 2.5 s
+    // (the launcher's restart, the take-up and the parking from rest) until the next kill or
+    // the heal, 5 s after the second kill
+    let before = parked_in(first - S / 4, first);
     assert!(
-        parked_in(first - S / 4, first).iter().all(|l| *l == 2),
-        "LM was not parked before the first kill"
+        !before.is_empty() && before.iter().all(|l| *l == leg),
+        "{name} was not parked before the first kill"
     );
     for (what, from, to) in [
         ("the first", first + 5 * S / 2, second),
@@ -460,8 +470,8 @@ fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
     ] {
         let p = parked_in(from, to);
         assert!(
-            !p.is_empty() && p.iter().all(|l| *l == 2),
-            "after {what} restart LM is not parked again: {:?}",
+            !p.is_empty() && p.iter().all(|l| *l == leg),
+            "after {what} restart {name} is not parked again: {:?}",
             p.iter().collect::<std::collections::BTreeSet<_>>()
         );
     }
@@ -476,21 +486,44 @@ fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
     };
     let (from, to) = (second + 5 * S / 2, second + 5 * S);
     let speed = (x_at(to) - x_at(from)) / 2.5;
-    eprintln!("on five legs after the second restart: {speed:.4} m/s forward");
+    eprintln!("{tag}: on five legs after the second restart: {speed:.4} m/s forward");
     assert!(
         speed >= 0.02,
         "{speed:.4} m/s on five legs after the restart"
     );
-    // the heal (5 s after the second kill) brings LM back within 2.5 s
+    // the heal (5 s after the second kill) brings the leg back within 2.5 s
     let back = parked_in(second + 8 * S, second + 9 * S);
     assert!(
         !back.is_empty() && back.iter().all(|l| *l == 0),
-        "LM did not rejoin after the heal"
+        "{name} did not rejoin after the heal"
     );
     // the summary tells the two restarts and the one parking, rejoin and heal, and no
     // rejoin at a restart (a restarted gait's first targets have the leg parked)
     let summary = run.summary_txt.expect("summary.txt");
     let count = |what: &str| summary.lines().filter(|l| l.contains(what)).count();
     assert_eq!(count("gait: killed by SIGKILL; restarted"), 2, "{summary}");
-    assert_eq!(count("LM rejoined the gait"), 1, "{summary}");
+    assert_eq!(count(&format!("{name} rejoined the gait")), 1, "{summary}");
+}
+
+/// [`a_gait_killed_while_a_leg_is_out`] with LM femur (ID 15) overloaded: limp, torque off, on
+/// the services face. Before the take-up went servo by servo, the limp servo made the
+/// restarted gait take up every servo's present position (the loaded femurs' sag: a 25-tick
+/// goal step).
+#[test]
+fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
+    a_gait_killed_while_a_leg_is_out("launch/sim.toml", "parkedkill", (15, "overload"), (2, "LM"));
+}
+
+/// The same with RF coxa (ID 2) silent on the wire, through the real servo-bus
+/// (`launch/sim-wire.toml`): the bus keeps the silent servo's last reading, and a restarted
+/// gait takes it up there (it holds its last goal). Before, states with a servo offline did not
+/// start the gait, which then started from its default stance after 500 ms.
+#[test]
+fn a_gait_killed_while_a_servo_is_silent_on_the_wire_parks_its_leg_again() {
+    a_gait_killed_while_a_leg_is_out(
+        "launch/sim-wire.toml",
+        "silentkill",
+        (2, "silent"),
+        (4, "RF"),
+    );
 }

@@ -386,11 +386,12 @@ impl GaitConfig {
             ),
             ("slope_turn_gain", self.slope_turn_gain, 0.0, 10.0),
             ("slope_depth_gain", self.slope_depth_gain, 0.0, 1.0),
+            // above zero: without it a walk on a steep floor never makes room and halts
             (
                 "balance_height_rate_m_s",
                 self.balance_height_rate_m_s,
-                0.0,
-                1.0,
+                0.001,
+                0.2,
             ),
             ("slope_from_rad", self.slope_from_rad, 0.0, 0.5),
             (

@@ -49,7 +49,7 @@
 //!   ([`Notice::ServoStatesSilent`]); when the last states carried the servos' goals, the hold
 //!   goes back to the gait's state of those targets first (it holds what the servos hold, not
 //!   the periods it walked on blind). The first servo states after the silence end the hold;
-//!   with all 18 online, the gait resumes from where they say the feet are (the same take-up as
+//!   when they tell every leg, the gait resumes from where they say the feet are (the same take-up as
 //!   at the start), unless they carry the goals the servos hold: a plant or bus that died (or
 //!   starved) while the gait walked on for the timeout holds targets some periods old, so the
 //!   gait goes back to its own state of those targets when one of the last [`REWIND_S`]
@@ -121,7 +121,9 @@ pub const REWIND_S: f64 = 0.3;
 /// shutdown) holds nothing, whatever its register says, so its leg is taken up where it hangs
 /// while the other servos keep their goals: a measured 26-tick step of the loaded femurs when
 /// one limp servo made the whole take-up use present positions. A silent servo's states are its
-/// last reading, kept by the bus: it holds its last goal (a loose cable does not drop a leg).
+/// last reading, kept by the bus: it holds its last goal as far as anyone knows (a loose cable
+/// does not drop a leg; one that still hears but cannot answer has followed the goals since,
+/// so its leg's pose is approximate, and the leg is parked from there).
 pub fn take_up_ticks(states: &ServoStates) -> [u16; hexapod_types::JOINTS] {
     core::array::from_fn(|i| {
         if states.goal_ticks[i] != 0 && states.torque_enabled[i] != 0 {
@@ -202,7 +204,7 @@ pub enum Notice {
     UnknownLeg(u8),
     /// A command had a non-finite number: stopping.
     NonFiniteCommand,
-    /// No servo states with all servos online came in the start-up wait: started from the
+    /// No servo states that tell every leg came in the start-up wait: started from the
     /// default stance.
     StartedWithoutServoStates,
     /// The servo states went silent: holding the targets.
@@ -519,7 +521,7 @@ impl GaitCore {
     }
 
     /// Servo states: they keep the hold away; before the start, or in a hold, the pose they
-    /// give is taken up when every servo is online.
+    /// give is taken up when they tell every leg ([`pose_known`]).
     fn servo_states(&mut self, states: &ServoStates, received_ns: u64) {
         self.stats.servo_states += 1;
         self.states_at = Some(received_ns);
@@ -1483,6 +1485,50 @@ mod restart_tests {
             }
         }
         assert_eq!(cases, 36);
+    }
+
+    #[test]
+    fn a_gait_restarted_with_two_legs_out_parks_none_and_settles_every_foot_within_the_bound() {
+        // Two legs failed (LM limp, RF silent), LM's foot up: nothing is parked (the body
+        // stands on six), the states say so, and every foot, LM's too, settles onto the plane
+        // no faster than the per-period joint bound.
+        let mut core = core_at(50.0);
+        let mut pose = *core.gait().feet();
+        pose[1][2] += 0.04;
+        let ticks = ticks_for(&core, &pose);
+        let mut s = states(ticks);
+        s.goal_ticks = ticks;
+        s.torque_enabled[4] = 0;
+        s.error_bits[4] = hexapod_types::servo_error::OVERLOAD;
+        s.online[9] = 0;
+        core.handle(Event::ServoStates {
+            states: s,
+            received_ns: T0,
+        });
+        assert!(core.started());
+        let mut prev = core.chain.feet_from_ticks(&ticks);
+        for k in 0..100 {
+            let out = core.handle(Event::Tick {
+                now_ns: T0 + (1 + k) * core.period_ns(),
+            });
+            let f = out.publish.expect("started").targets;
+            assert_eq!(f.parked_leg, 0, "tick {k}");
+            assert_ne!(f.flags & feet_flags::LEGS_FAULTY, 0, "tick {k}");
+            let turn = largest_turn(&core, &prev, &f.feet_m);
+            assert!(
+                turn <= core.gait().joint_step_bound_rad() * (1.0 + 1e-9),
+                "tick {k}: a joint turned {turn} rad"
+            );
+            prev = f.feet_m;
+        }
+        // LM's foot is down on the plane with the others
+        let h = -prev.iter().map(|q| q[2]).sum::<f64>() / LEGS as f64;
+        assert!(
+            (prev[1][2] + h).abs() < 2e-3,
+            "LM at {} against {}",
+            prev[1][2],
+            -h
+        );
     }
 
     #[test]

@@ -246,6 +246,8 @@ impl Gait {
             }
             h += 0.005;
         }
+        // (the operator's rate: the balancing one is a wish the stance stage scales down to
+        // what the servos follow, `safe_scale`)
         if foot_speed_m_s < 2.0 * desc.stance.height_rate_m_s {
             return Err(GaitError::ServosTooSlow { foot_speed_m_s });
         }
@@ -450,7 +452,8 @@ impl Gait {
             if turn > 0.0 && frame.mount[0] != 0.0 {
                 // On a pitched floor the level body's front and rear feet stand at depths
                 // `x tan(pitch)` above and below it: 86 mm apart on 10 degrees, of the stance
-                // table's 90 (0.06-0.15 m), which left walking uphill no room to step (60 % of
+                // 90 a stance foot may stand at (0.06-0.15 m), which left walking uphill no room
+                // to step (60 % of
                 // 0.05 m/s). The corner feet turn towards the sides about their mounts (their
                 // reach kept), closer together along x.
                 let side = (frame.mount[0] * frame.mount[1]).signum();

@@ -3,7 +3,8 @@
 //!
 //! The height follows the command at the description's height rate inside the stance table; a
 //! balancing mode with the height left alone moves the body up or down to give the legs room
-//! for the floor's slope ([`Gait::room_direction`]). The floor estimate levels the body from the
+//! for the floor's slope ([`Gait::room_direction`]), at that rate standing and at
+//! `balance_height_rate_m_s` walking in BalanceWalk. The floor estimate levels the body from the
 //! IMU in the balancing modes and relaxes to level in the others ([`Gait::floor_wanted`]), and is
 //! then scaled down until every standing foot and default stance point can stand on it
 //! ([`Gait::clamp_floor`]). The stance stage may still take only part of these targets.
@@ -246,19 +247,26 @@ impl Gait {
         // (the foot lands there and the next period's motion takes it out). On 10 degrees of
         // roll the middle feet's depths span the stance table's whole range, and walking
         // diagonally or sideways halted for good (0 m/s) with a default at the edge.
+        // (A default that has no such margin even on the level plane, at the bottom 5 mm of the
+        // height range, keeps the plain rule: the margin must not stop the levelling there.)
         let walking = self.mode == GaitMode::BalanceWalk;
+        let stands_within = |leg: usize, d: [f64; 2], z: f64, m: f64| {
+            self.ws.stands(leg, [d[0], d[1], z + m], liftable)
+                && self.ws.stands(leg, [d[0], d[1], z - m], liftable)
+        };
+        let mut margin = [0.0; LEGS];
+        if walking {
+            for (leg, d) in self.defaults.iter().enumerate() {
+                if stands_within(leg, *d, -height, ROOM_MARGIN_M) {
+                    margin[leg] = ROOM_MARGIN_M;
+                }
+            }
+        }
         let fits = |f: [f64; 2]| {
             self.standing_points().all(|(leg, d, is_default)| {
                 let z = -height + floor_offset(d[0], d[1], f);
-                if walking && is_default {
-                    return self
-                        .ws
-                        .stands(leg, [d[0], d[1], z + ROOM_MARGIN_M], liftable)
-                        && self
-                            .ws
-                            .stands(leg, [d[0], d[1], z - ROOM_MARGIN_M], liftable);
-                }
-                self.ws.stands(leg, [d[0], d[1], z], liftable)
+                let m = if is_default { margin[leg] } else { 0.0 };
+                stands_within(leg, d, z, m)
             })
         };
         if fits(floor) {
@@ -495,6 +503,33 @@ mod tests {
         let req = request(&mut g, -0.001);
         let (h, _, _) = g.height_and_floor_targets(&req, None, [0.0; 2]);
         assert!(h <= g.height_m);
+    }
+
+    #[test]
+    fn at_the_lowest_height_balance_walk_still_levels_without_the_depth_margin() {
+        // 3 mm above the bottom of the height range the level defaults stand 3 mm below the top
+        // of the stance depths, not 5: the margin is then left out, and a small roll still
+        // levels (with it the estimate stayed level however the body tilted).
+        let mut g = gait(GaitMode::BalanceWalk);
+        g.height_m = g.height_range.0 + 0.003;
+        g.update_defaults();
+        let f = g.clamp_floor([0.01, 0.0], g.height_m, [0.0; 2]);
+        assert!(f[0] > 0.0, "not levelled at all: {f:?}");
+        // higher up the margin holds: no default closer than 5 mm to its depth limits
+        let mut g = gait(GaitMode::BalanceWalk);
+        g.update_defaults();
+        let f = g.clamp_floor([0.3, 0.0], g.height_m, [0.0; 2]);
+        for (leg, d, is_default) in g.standing_points() {
+            if is_default {
+                let z = -g.height_m + floor_offset(d[0], d[1], f);
+                for dz in [-ROOM_MARGIN_M, ROOM_MARGIN_M] {
+                    assert!(
+                        g.ws.stands(leg, [d[0], d[1], z + dz], true),
+                        "leg {leg} at {f:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

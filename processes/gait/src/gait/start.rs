@@ -180,8 +180,11 @@ impl Gait {
         // servo (a gait restarted while a leg was out). The body stands on the others, so the
         // height is theirs and that foot stays where it is until it is parked again (the first
         // period, from rest: [`super::fault`]); settling it onto the plane would put it down.
+        // Only one: with two or more failed, nothing is parked and the body stands on all six,
+        // so every foot settles onto the plane within the joint bound, as before.
         let faulty = self.faulty;
-        let out = move |leg: usize| faulty[leg] && faulty.iter().filter(|f| !**f).count() >= 3;
+        let one_out = faulty.iter().filter(|f| **f).count() == 1;
+        let out = move |leg: usize| one_out && faulty[leg];
         let standing = (0..LEGS).filter(|l| !out(*l));
         let mean_depth =
             -standing.clone().map(|l| feet[l][2]).sum::<f64>() / standing.count() as f64;
