@@ -126,7 +126,7 @@ pub const REWIND_S: f64 = 0.3;
 /// so its leg's pose is approximate, and the leg is parked from there).
 pub fn take_up_ticks(states: &ServoStates) -> [u16; hexapod_types::JOINTS] {
     core::array::from_fn(|i| {
-        if states.goal_ticks[i] != 0 && states.torque_enabled[i] != 0 {
+        if holds_goal(states, i) {
             states.goal_ticks[i]
         } else {
             states.present_ticks[i]
@@ -134,14 +134,15 @@ pub fn take_up_ticks(states: &ServoStates) -> [u16; hexapod_types::JOINTS] {
     })
 }
 
-/// Whether the states know every servo's goal and every servo holds it (torque on: a servo
-/// without torque holds nothing, whatever its register says).
+/// Whether the states know servo `i`'s goal and the servo holds it (torque on: a servo without
+/// torque holds nothing, whatever its register says).
+fn holds_goal(states: &ServoStates, i: usize) -> bool {
+    states.goal_ticks[i] != 0 && states.torque_enabled[i] != 0
+}
+
+/// Whether every servo holds a goal the states know ([`holds_goal`]).
 fn goals_held(states: &ServoStates) -> bool {
-    states
-        .goal_ticks
-        .iter()
-        .zip(&states.torque_enabled)
-        .all(|(g, t)| *g != 0 && *t != 0)
+    (0..hexapod_types::JOINTS).all(|i| holds_goal(states, i))
 }
 
 /// Whether the states tell where every leg is: each servo online, or silent with a reading the

@@ -451,11 +451,10 @@ impl Gait {
             let (mut r, mut b) = self.desc.stance_at(leg, self.height_m);
             if turn > 0.0 && frame.mount[0] != 0.0 {
                 // On a pitched floor the level body's front and rear feet stand at depths
-                // `x tan(pitch)` above and below it: 86 mm apart on 10 degrees, of the stance
-                // 90 a stance foot may stand at (0.06-0.15 m), which left walking uphill no room
-                // to step (60 % of
-                // 0.05 m/s). The corner feet turn towards the sides about their mounts (their
-                // reach kept), closer together along x.
+                // `x tan(pitch)` above and below it: 86 mm apart on 10 degrees, of the 90 a
+                // stance foot may stand at (0.06-0.15 m), which left walking uphill no room to
+                // step (60 % of 0.05 m/s). The corner feet turn towards the sides about their
+                // mounts (their reach kept), closer together along x.
                 let side = (frame.mount[0] * frame.mount[1]).signum();
                 let (lo, hi) = self.ws.bearing_limits(leg);
                 let m = self.cfg.end_margin_rad;
@@ -471,6 +470,7 @@ impl Gait {
                 // moves it too).
                 for _ in 0..2 {
                     let xy = frame.from_polar(r, b);
+                    // (`floor_offset` of the plane, with the tangents beyond the threshold)
                     let offset = xy[1] * slope[0] - xy[0] * slope[1];
                     r = self
                         .desc

@@ -178,9 +178,16 @@ impl Gait {
         self.parked = Some(leg);
         self.healthy_periods = 0;
         self.shift_gap_m = f64::INFINITY;
+        self.clear_five_legged_homing();
         self.five_homing = true;
-        self.cover_steps = 0;
         self.stats.parked += 1;
+    }
+
+    /// Forgets the five-legged homing: no feet stepping home, no cover step pending or made.
+    pub(super) fn clear_five_legged_homing(&mut self) {
+        self.five_homing = false;
+        self.covered = None;
+        self.cover_steps = 0;
     }
 
     /// The body's offset away from `leg` by the five-legged shift (the middle legs' own).
@@ -215,9 +222,7 @@ impl Gait {
                 self.feet[p] = home;
                 self.parked = None;
                 self.rejoining = false;
-                self.five_homing = false;
-                self.covered = None;
-                self.cover_steps = 0;
+                self.clear_five_legged_homing();
                 self.healthy_periods = 0;
                 self.stats.rejoined += 1;
             }

@@ -249,13 +249,13 @@ impl Gait {
         // diagonally or sideways halted for good (0 m/s) with a default at the edge.
         // (A default that has no such margin even on the level plane, at the bottom 5 mm of the
         // height range, keeps the plain rule: the margin must not stop the levelling there.)
-        let walking = self.mode == GaitMode::BalanceWalk;
+        let balance_walk = self.mode == GaitMode::BalanceWalk;
         let stands_within = |leg: usize, d: [f64; 2], z: f64, m: f64| {
             self.ws.stands(leg, [d[0], d[1], z + m], liftable)
                 && self.ws.stands(leg, [d[0], d[1], z - m], liftable)
         };
         let mut margin = [0.0; LEGS];
-        if walking {
+        if balance_walk {
             for (leg, d) in self.defaults.iter().enumerate() {
                 if stands_within(leg, *d, -height, ROOM_MARGIN_M) {
                     margin[leg] = ROOM_MARGIN_M;

@@ -203,9 +203,7 @@ impl Gait {
         self.parked = None;
         self.rejoining = false;
         self.healthy_periods = 0;
-        self.five_homing = false;
-        self.covered = None;
-        self.cover_steps = 0;
+        self.clear_five_legged_homing();
         self.swings = [None; LEGS];
         self.quota = 1;
         self.feet = *feet;
