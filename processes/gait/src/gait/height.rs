@@ -251,6 +251,9 @@ impl Gait {
         // height range, keeps the plain rule: the margin must not stop the levelling there.)
         let balance_walk = self.mode == GaitMode::BalanceWalk;
         let stands_within = |leg: usize, d: [f64; 2], z: f64, m: f64| {
+            if m == 0.0 {
+                return self.ws.stands(leg, [d[0], d[1], z], liftable);
+            }
             self.ws.stands(leg, [d[0], d[1], z + m], liftable)
                 && self.ws.stands(leg, [d[0], d[1], z - m], liftable)
         };
