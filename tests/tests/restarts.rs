@@ -96,8 +96,13 @@ enum Goals {
     /// (the services face).
     Ik,
     /// The ik's targets the servos received: those published while servo states came (a plant
-    /// or bus that is down applies none; the ones it missed are no step of the servos).
+    /// that is down applies none; the ones it missed are no step of the servos).
     Applied,
+    /// The goals the servo-bus wrote, as its states report them (`ServoStates::goal_ticks`). A
+    /// restarted bus catches up to the targets that moved while it was down (a swing goes on
+    /// for the 100 ms the gait takes to see the states stop: 70 ticks once): the targets step
+    /// across its silence, the servos do not.
+    Written,
 }
 
 /// The largest step per period of any servo goal in `goals`, over the messages whose stamp is
@@ -110,49 +115,58 @@ fn largest_goal_step(
     from_ns: u64,
     to_ns: u64,
 ) -> u16 {
-    // The servo states' silences: from the last states before a gap of over 100 ms to the first
-    // after it (a plant or bus down).
-    let states: Vec<(u64, [u8; 18])> = recording
+    let states: Vec<hexapod_types::ServoStates> = recording
         .messages
         .iter()
         .filter_map(|m| match m.message {
-            hexapod_recorder::AnyMessage::ServoStates(s) => Some((
-                s.header.stamp_ns,
-                std::array::from_fn::<u8, 18, _>(|j| s.torque_enabled[j] & s.online[j]),
-            )),
+            hexapod_recorder::AnyMessage::ServoStates(s) => Some(s),
             _ => None,
         })
         .collect();
-    let silences: Vec<(u64, u64)> = states
-        .windows(2)
-        .filter(|w| w[1].0 - w[0].0 > 100_000_000)
-        .map(|w| (w[0].0, w[1].0))
-        .collect();
-    let applied = |t: u64| !silences.iter().any(|(a, b)| (*a..*b).contains(&t));
     // whether servo `j` had torque and answered by the last states before `t`
     let torque = |t: u64, j: usize| {
-        let i = states.partition_point(|s| s.0 <= t);
-        i == 0 || states[i - 1].1[j] != 0
+        let i = states.partition_point(|s| s.header.stamp_ns <= t);
+        i == 0 || states[i - 1].torque_enabled[j] & states[i - 1].online[j] != 0
     };
-    let series: Vec<(u64, [u16; 18])> = recording
-        .messages
-        .iter()
-        .filter_map(|m| match m.message {
-            hexapod_recorder::AnyMessage::JointTargets(j)
-                if matches!(goals, Goals::Ik) || applied(j.header.stamp_ns) =>
-            {
-                Some((j.header.stamp_ns, j.goal_ticks))
-            }
-            _ => None,
-        })
-        .collect();
+    let series: Vec<(u64, [u16; 18])> = match goals {
+        Goals::Ik | Goals::Applied => {
+            // The servo states' silences: from the last states before a gap of over 100 ms to
+            // the first after it (a plant or bus down).
+            let silences: Vec<(u64, u64)> = states
+                .windows(2)
+                .filter(|w| w[1].header.stamp_ns - w[0].header.stamp_ns > 100_000_000)
+                .map(|w| (w[0].header.stamp_ns, w[1].header.stamp_ns))
+                .collect();
+            let applied = |t: u64| !silences.iter().any(|(a, b)| (*a..*b).contains(&t));
+            recording
+                .messages
+                .iter()
+                .filter_map(|m| match m.message {
+                    hexapod_recorder::AnyMessage::JointTargets(j)
+                        if matches!(goals, Goals::Ik) || applied(j.header.stamp_ns) =>
+                    {
+                        Some((j.header.stamp_ns, j.goal_ticks))
+                    }
+                    _ => None,
+                })
+                .collect()
+        }
+        Goals::Written => states
+            .iter()
+            .map(|s| (s.header.stamp_ns, s.goal_ticks))
+            .collect(),
+    };
     // a gait tick is one period of motion however late: per message
     series
         .windows(2)
         .filter(|w| (from_ns..to_ns).contains(&w[1].0))
         .flat_map(|w| {
             (0..18)
-                .filter(|j| torque(w[1].0, *j))
+                // the states' goal of a servo that was offline or limp is the last it took:
+                // its take-up is no step of what it held
+                .filter(|j| {
+                    torque(w[1].0, *j) && (!matches!(goals, Goals::Written) || torque(w[0].0, *j))
+                })
                 .map(|j| w[0].1[j].abs_diff(w[1].1[j]))
         })
         .max()
@@ -388,14 +402,14 @@ fn the_chain_killed_mid_walk_restarts_without_a_jump() {
 
 /// The servo-bus of the wire set SIGKILLed mid-walk: the gait holds what the servos hold while
 /// the servo states are silent, the restarted bus goes on from the goals the servos hold (read
-/// once at its start), and the targets the servos receive never step further than in the walk
+/// once at its start), and the goals it writes never step further than in the walk
 /// before.
 #[test]
 fn a_servo_bus_killed_mid_walk_restarts_without_a_jump() {
     let mut kills = [Kill::new(
         "hexapod-servo-bus",
         "servo-bus",
-        Goals::Applied,
+        Goals::Written,
         3000,
     )];
     let run = run_killing("launch/sim-wire.toml", "buskill", 7.0, &mut kills);
@@ -409,18 +423,20 @@ fn a_servo_bus_killed_mid_walk_restarts_without_a_jump() {
     );
 }
 
-/// A leg out and the gait SIGKILLed twice (issue 16): `set` walks forward at 0.05 m/s, servo
-/// `servo_id` of leg `leg` (1-6, named `name`) gets `fault` 3 s after the remote's start and
-/// heals at 13 s; the gait is killed at 3.8 s (while the five standing feet step home after the
-/// parking) and at 8 s (walking on five). Each restarted gait takes the robot up where it stands
-/// (no goal step of a servo that has torque and answers beyond the walk's before the first
-/// kill, plus 5 ticks), parks the leg again from rest, walks on on five and takes the leg back
-/// after the heal; nothing falls, and the summary tells two restarts and one rejoin.
-fn a_gait_killed_while_a_leg_is_out(
+/// A leg out and a process of the chain SIGKILLed twice (issue 16): `set` walks forward at
+/// 0.05 m/s, servo `servo_id` of leg `leg` (1-6, named `name`) gets `fault` 3 s after the
+/// remote's start and heals at 13 s; `victims` (program, name in the set, the goals that count)
+/// are killed at 3.8 s (while the five standing feet step home after the parking) and at 8 s
+/// (walking on five). After each restart the robot goes on where it stands (no goal step of a
+/// servo that has torque and answers beyond the walk's before the first kill, plus 5 ticks),
+/// the leg is parked again (or still), five legs walk on and the leg rejoins after the heal;
+/// nothing falls, and the summary tells both restarts and one rejoin.
+fn killed_while_a_leg_is_out(
     set: &str,
     tag: &str,
     (servo_id, fault): (u8, &str),
     (leg, name): (u8, &str),
+    victims: [(&'static str, &'static str, Goals); 2],
 ) {
     let path = std::env::temp_dir().join(format!("{tag}-{}.toml", std::process::id()));
     std::fs::write(
@@ -435,10 +451,8 @@ fn a_gait_killed_while_a_leg_is_out(
         ),
     )
     .expect("write the scenario");
-    let mut kills = [
-        Kill::new("hexapod-gait", "gait", Goals::Ik, 3800),
-        Kill::new("hexapod-gait", "gait", Goals::Ik, 8000),
-    ];
+    let [(p0, n0, g0), (p1, n1, g1)] = victims;
+    let mut kills = [Kill::new(p0, n0, g0, 3800), Kill::new(p1, n1, g1, 8000)];
     let run = run_killing_on(set, &path, tag, 30.0, &mut kills);
     assert_no_jump(&run, &kills);
     let feet = run.messages_on(hexapod_types::services::GAIT_FEET, |m| match m {
@@ -501,17 +515,30 @@ fn a_gait_killed_while_a_leg_is_out(
     // rejoin at a restart (a restarted gait's first targets have the leg parked)
     let summary = run.summary_txt.expect("summary.txt");
     let count = |what: &str| summary.lines().filter(|l| l.contains(what)).count();
-    assert_eq!(count("gait: killed by SIGKILL; restarted"), 2, "{summary}");
+    for victim in [n0, n1] {
+        let times = [n0, n1].iter().filter(|n| **n == victim).count();
+        assert_eq!(
+            count(&format!("{victim}: killed by SIGKILL; restarted")),
+            times,
+            "{summary}"
+        );
+    }
     assert_eq!(count(&format!("{name} rejoined the gait")), 1, "{summary}");
 }
 
-/// [`a_gait_killed_while_a_leg_is_out`] with LM femur (ID 15) overloaded: limp, torque off, on
+/// [`killed_while_a_leg_is_out`], the gait killed twice, with LM femur (ID 15) overloaded: limp, torque off, on
 /// the services face. Before the take-up went servo by servo, the limp servo made the
 /// restarted gait take up every servo's present position (the loaded femurs' sag: a 25-tick
 /// goal step).
 #[test]
 fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
-    a_gait_killed_while_a_leg_is_out("launch/sim.toml", "parkedkill", (15, "overload"), (2, "LM"));
+    killed_while_a_leg_is_out(
+        "launch/sim.toml",
+        "parkedkill",
+        (15, "overload"),
+        (2, "LM"),
+        [GAIT, GAIT],
+    );
 }
 
 /// The same with RF coxa (ID 2) silent on the wire, through the real servo-bus
@@ -520,10 +547,47 @@ fn a_gait_killed_while_a_leg_is_parked_parks_it_again_and_walks_on() {
 /// start the gait, which then started from its default stance after 500 ms.
 #[test]
 fn a_gait_killed_while_a_servo_is_silent_on_the_wire_parks_its_leg_again() {
-    a_gait_killed_while_a_leg_is_out(
+    killed_while_a_leg_is_out(
         "launch/sim-wire.toml",
         "silentkill",
         (2, "silent"),
         (4, "RF"),
+        [GAIT, GAIT],
+    );
+}
+
+const GAIT: (&str, &str, Goals) = ("hexapod-gait", "gait", Goals::Ik);
+
+/// [`killed_while_a_leg_is_out`] with the rest of the chain: the ik killed while the five step
+/// home and the plant while five legs walk, LM femur overloaded on the services face. The
+/// plant's snapshot carries the fault across its restart (a plant that forgot it would heal
+/// the servo and the leg would rejoin at once).
+#[test]
+fn the_ik_and_the_plant_killed_while_a_leg_is_parked_keep_it_parked() {
+    killed_while_a_leg_is_out(
+        "launch/sim.toml",
+        "parkedchain",
+        (15, "overload"),
+        (2, "LM"),
+        [
+            ("hexapod-ik", "ik", Goals::Ik),
+            ("hexapod-sim-plant", "plant", Goals::Applied),
+        ],
+    );
+}
+
+/// The same with the real servo-bus SIGKILLed twice while RF coxa (ID 2) is silent on the wire
+/// (`launch/sim-wire.toml`).
+#[test]
+fn a_servo_bus_killed_while_a_servo_is_silent_restarts_without_it() {
+    killed_while_a_leg_is_out(
+        "launch/sim-wire.toml",
+        "silentbus",
+        (2, "silent"),
+        (4, "RF"),
+        [
+            ("hexapod-servo-bus", "servo-bus", Goals::Written),
+            ("hexapod-servo-bus", "servo-bus", Goals::Written),
+        ],
     );
 }

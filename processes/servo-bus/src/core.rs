@@ -596,6 +596,130 @@ mod tests {
         }
     }
 
+    /// A restart with a servo dead, for each of the 18 on both transports: the others hold
+    /// torque, so the bus goes on without it (offline, nothing written to it), and when it
+    /// answers it is taken up from the goal it holds, which is also where it sits down to.
+    #[test]
+    fn a_restart_goes_on_without_a_servo_that_does_not_answer_and_takes_it_up_when_it_does() {
+        let ids = robot().servo_ids();
+        for transport in [Transport::Direct, Transport::Arbotix] {
+            for (dead, dead_id) in ids.iter().copied().enumerate() {
+                let what = format!("{transport:?}, {} dead", robot().joint_label(dead));
+                let mut l = sagging(transport, held_goal, sag(dead));
+                l.servo(dead_id).silent = true;
+                let mut c = match ServoCore::start(l, &robot(), DriverConfig::default()) {
+                    Ok(c) => c,
+                    Err(e) => panic!("{what}: {e}"),
+                };
+                let sources = c.driver().start_sources();
+                for (j, src) in sources.into_iter().enumerate() {
+                    let want = if j == dead {
+                        crate::driver::GoalSource::Unseen
+                    } else {
+                        crate::driver::GoalSource::Held
+                    };
+                    assert_eq!(src, want, "{what}: joint {j}");
+                }
+                let out = c.handle(Input::Tick { now_s: 1.0 });
+                let s = out.states.unwrap_or_default();
+                assert_eq!((s.online[dead], s.torque_enabled[dead]), (0, 0), "{what}");
+                for j in (0..JOINTS).filter(|j| *j != dead) {
+                    assert_eq!(s.goal_ticks[j], held_goal(j), "{what}: joint {j}");
+                    assert_eq!(s.online[j], 1, "{what}: joint {j}");
+                }
+                let label = robot().joint_label(dead);
+                assert!(
+                    faults(&out.reports).iter().any(|f| f.contains(&label)),
+                    "{what}: the dead servo is not reported: {:?}",
+                    out.reports
+                );
+                // Walking on: nothing is written to it, the others follow.
+                let (t, _) = follow(&mut c, 600, 1.0, 60);
+                let written_to = |c: &mut ServoCore<MockLink>| {
+                    link(c)
+                        .goal_writes
+                        .iter()
+                        .flatten()
+                        .any(|(id, _, _)| *id == dead_id)
+                };
+                assert!(!written_to(&mut c), "{what}: a goal went to the dead servo");
+                // It answers again, holding its goal (it only went silent).
+                let s = link(&mut c).servo(dead_id);
+                s.silent = false;
+                s.torque = true;
+                s.goal = held_goal(dead);
+                let writes_before = link(&mut c).goal_writes.len();
+                let (_, reports) = follow(&mut c, 600, t, 30);
+                assert!(
+                    infos(&reports).iter().any(|i| i.contains(&label)),
+                    "{what}: not back: {reports:?}"
+                );
+                let first = link(&mut c).goal_writes[writes_before..]
+                    .iter()
+                    .flatten()
+                    .find(|(id, _, _)| *id == dead_id)
+                    .map(|(_, g, _)| *g);
+                let held = held_goal(dead);
+                let step = first.map(|g| g.abs_diff(held));
+                assert!(
+                    step.is_some_and(|d| d <= 10),
+                    "{what}: its first goal {first:?}, it held {held}"
+                );
+                assert_eq!(
+                    c.driver().rest_pose()[dead],
+                    held,
+                    "{what}: its sit-down pose"
+                );
+                assert_eq!(
+                    c.driver().start_sources()[dead],
+                    crate::driver::GoalSource::Held,
+                    "{what}"
+                );
+            }
+        }
+    }
+
+    /// A servo missing at a cold start (some servo without torque: nothing was standing on the
+    /// servos) is refused, naming it; so is a bus where none answers. (That a refused start
+    /// gives nobody torque: `tests/driver.rs`, `start_names_a_missing_servo_by_its_joint`.)
+    #[test]
+    fn a_start_with_a_servo_missing_is_refused_unless_every_other_holds_torque() {
+        let ids = robot().servo_ids();
+        for transport in [Transport::Direct, Transport::Arbotix] {
+            for dead in 0..JOINTS {
+                // one other servo without torque, then all of them
+                for limp in [vec![(dead + 7) % JOINTS], (0..JOINTS).collect()] {
+                    let mut l = sagging(transport, held_goal, sag(1));
+                    for j in &limp {
+                        l.servo(ids[*j]).torque = false;
+                    }
+                    l.servo(ids[dead]).silent = true;
+                    let what = format!("{transport:?}, joint {dead} dead, {} limp", limp.len());
+                    match ServoCore::start(l, &robot(), DriverConfig::default()) {
+                        Ok(_) => panic!("{what}: started"),
+                        Err(StartError::Missing(m)) => {
+                            assert_eq!(
+                                m,
+                                [format!("{} (ID {})", robot().joint_label(dead), ids[dead])],
+                                "{what}"
+                            )
+                        }
+                        Err(e) => panic!("{what}: {e}"),
+                    }
+                }
+            }
+            let mut l = sagging(transport, held_goal, sag(0));
+            for s in l.servos.values_mut() {
+                s.silent = true;
+            }
+            match ServoCore::start(l, &robot(), DriverConfig::default()) {
+                Err(StartError::Missing(m)) => assert_eq!(m.len(), JOINTS),
+                Ok(_) => panic!("{transport:?}: started with none"),
+                Err(e) => panic!("{transport:?}: {e}"),
+            }
+        }
+    }
+
     #[test]
     fn servos_without_torque_start_from_where_they_stand() {
         for round in 0..3 {

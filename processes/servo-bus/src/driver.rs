@@ -196,6 +196,9 @@ pub enum Event {
 pub enum GoalSource {
     /// The goal the servo held (torque on): its goal register as read.
     Held,
+    /// Not found at start-up, in a restart (see [`Driver::start`]): nothing is written to it
+    /// until it answers, and then it is taken up as any servo that comes back.
+    Unseen,
     /// The servo's present position: torque off, or its goal register could not be read.
     #[default]
     Present,
@@ -331,7 +334,17 @@ pub fn signed_load(raw: u16) -> i16 {
 impl<L: ServoLink> Driver<L> {
     /// Finds all 18 servos, checks model and voltage, configures them, enables torque holding
     /// each where it is: the goal it holds when its torque is on, else its present position (see
-    /// the module docs). Fails naming each missing servo by its joint.
+    /// the module docs). Fails naming each missing servo by its joint, except in a restart.
+    ///
+    /// A restart: some servos do not answer, but every one that answers holds torque. Only a bus
+    /// that did not shut down leaves torque on (the sit-down turns it off, a brownout resets
+    /// it), so the robot is standing on its servos and a servo that died under the last bus
+    /// is still dead: refusing to start would leave the robot frozen on goals nobody updates,
+    /// and take the whole set down with it. The bus goes on without the missing servos, offline
+    /// ([`GoalSource::Unseen`]): no goal and no torque is written to them until they answer
+    /// (their goal is unknown: a servo that still hears would be sent to tick 0), then each is
+    /// taken up as a servo that came back, and its sit-down pose is where it was taken up. The
+    /// gait takes the leg out on the offline servo as it did under the last bus.
     pub fn start(
         mut bus: L,
         robot: &RobotDescription,
@@ -382,15 +395,17 @@ impl<L: ServoLink> Driver<L> {
                 }
             }
         }
-        let missing: Vec<String> = (0..JOINTS)
-            .filter(|j| model[*j].is_none())
-            .map(|j| labels[j].clone())
-            .collect();
-        if !missing.is_empty() {
-            return Err(StartError::Missing(missing));
+        let missing = |found: &dyn Fn(usize) -> bool| -> Vec<usize> {
+            (0..JOINTS).filter(|j| !found(*j)).collect()
+        };
+        let names = labels.clone();
+        let named = |joints: &[usize]| joints.iter().map(|j| names[*j].clone()).collect();
+        let absent = missing(&|j| model[j].is_some());
+        if absent.len() == JOINTS {
+            return Err(StartError::Missing(named(&absent)));
         }
         for j in 0..JOINTS {
-            let m = model[j].unwrap_or(0);
+            let Some(m) = model[j] else { continue };
             if m != robot.servo.model_number {
                 return Err(StartError::WrongModel {
                     joint: robot.joint_label(j),
@@ -433,22 +448,22 @@ impl<L: ServoLink> Driver<L> {
             joint.id = ids[j];
         }
 
-        // 3. The present pose and the supply, from every servo.
+        // 3. The present pose and the supply, from every servo found.
         for _ in 0..d.cfg.start_attempts.max(1) {
-            let want: Vec<usize> = (0..JOINTS).filter(|j| !d.joints[*j].seen).collect();
+            let want: Vec<usize> = (0..JOINTS)
+                .filter(|j| model[*j].is_some() && !d.joints[*j].seen)
+                .collect();
             if want.is_empty() {
                 break;
             }
             d.read_states(&want, None)?;
         }
-        let unseen: Vec<String> = (0..JOINTS)
-            .filter(|j| !d.joints[*j].seen)
-            .map(|j| d.labels[j].clone())
-            .collect();
-        if !unseen.is_empty() {
-            return Err(StartError::Missing(unseen));
+        let unseen = missing(&|j| d.joints[j].seen);
+        if unseen.len() == JOINTS {
+            return Err(StartError::Missing(named(&unseen)));
         }
         let (low_j, low_dv) = (0..JOINTS)
+            .filter(|j| d.joints[*j].seen)
             .map(|j| (j, d.states.voltage_dv[j]))
             .min_by_key(|(_, v)| *v)
             .unwrap_or((0, 0));
@@ -468,7 +483,7 @@ impl<L: ServoLink> Driver<L> {
         let mut held = vec![Held::Unread("not read".into()); JOINTS];
         for _ in 0..d.cfg.start_attempts.max(1) {
             let want: Vec<usize> = (0..JOINTS)
-                .filter(|j| matches!(held[*j], Held::Unread(_)))
+                .filter(|j| d.joints[*j].seen && matches!(held[*j], Held::Unread(_)))
                 .collect();
             if want.is_empty() {
                 break;
@@ -477,9 +492,21 @@ impl<L: ServoLink> Driver<L> {
                 held[*j] = h;
             }
         }
+        // A servo missing is only gone on from in a restart (see above).
+        let restart = (0..JOINTS)
+            .filter(|j| d.joints[*j].seen)
+            .all(|j| matches!(held[j], Held::Goal(_)));
+        if !unseen.is_empty() && !restart {
+            return Err(StartError::Missing(named(&unseen)));
+        }
         let mut unread = Vec::new();
         let mut first_error = None;
         for (j, h) in held.into_iter().enumerate() {
+            if !d.joints[j].seen {
+                d.start_sources[j] = GoalSource::Unseen;
+                d.pending.push(Event::Offline(j));
+                continue;
+            }
             if let Held::Unread(e) = &h {
                 unread.push(j);
                 first_error.get_or_insert_with(|| e.clone());
@@ -502,7 +529,8 @@ impl<L: ServoLink> Driver<L> {
     }
 
     /// Where each joint's goal started at start-up: the goal its servo held, or its present
-    /// position.
+    /// position; for a servo missing at a restart's start-up, [`GoalSource::Unseen`] until it
+    /// first answers, then where it was taken up from.
     pub fn start_sources(&self) -> [GoalSource; JOINTS] {
         self.start_sources
     }
@@ -775,9 +803,11 @@ impl<L: ServoLink> Driver<L> {
     fn write_goals(&mut self) -> Result<(), BusError> {
         let with_speed = self.phase == Phase::Following
             && self.joints.iter().any(|j| j.speed != 0 && !j.catching_up);
+        // A servo never seen has no known goal: writing one would send it to tick 0.
         let goals: Vec<(u8, u16, u16)> = self
             .joints
             .iter()
+            .filter(|j| j.seen)
             .map(|j| {
                 let g = write_tick(j.goal);
                 // A catching-up joint moves at the rate of its goal, not a commanded speed.
@@ -786,7 +816,8 @@ impl<L: ServoLink> Driver<L> {
             })
             .collect();
         self.bus.write_goals(&goals, with_speed)?;
-        for (j, (joint, (_, g, _))) in self.joints.iter().zip(goals).enumerate() {
+        let seen = self.joints.iter().enumerate().filter(|(_, j)| j.seen);
+        for ((j, joint), (_, g, _)) in seen.zip(goals) {
             if joint.online {
                 self.states.goal_ticks[j] = g;
             }
@@ -794,11 +825,18 @@ impl<L: ServoLink> Driver<L> {
         Ok(())
     }
 
+    /// Torque on for every servo seen (one never seen would hold its stale goal register), off
+    /// for all.
     fn set_torque_all(&mut self, on: bool) -> Result<(), BusError> {
-        let ids: Vec<u8> = self.joints.iter().map(|j| j.id).collect();
+        let ids: Vec<u8> = self
+            .joints
+            .iter()
+            .filter(|j| j.seen || !on)
+            .map(|j| j.id)
+            .collect();
         self.bus
             .write_byte_all(&ids, reg::TORQUE_ENABLE, u8::from(on))?;
-        for j in &mut self.joints {
+        for j in self.joints.iter_mut().filter(|j| j.seen || !on) {
             j.torque_on = on;
         }
         Ok(())
@@ -922,7 +960,11 @@ impl<L: ServoLink> Driver<L> {
                     error: error.clone(),
                 });
             }
-            self.take_up(j, &held);
+            let (start, source) = self.take_up(j, &held);
+            if self.start_sources[j] == GoalSource::Unseen {
+                self.start_sources[j] = source;
+                self.rest_pose[j] = start;
+            }
             self.joints[j].catching_up = true;
             if self.torque_wanted() {
                 self.restore_torque(j, events);

@@ -347,17 +347,28 @@ fn run(
             port.transport
         )
     })?;
-    let held = core
-        .driver()
-        .start_sources()
-        .iter()
-        .filter(|s| **s == GoalSource::Held)
-        .count();
-    eprintln!(
-        "[servo-bus] all 18 servos found, torque on: {held} go on from the goal they held, {} \
-         from where they stand",
-        JOINTS - held
-    );
+    let sources = core.driver().start_sources();
+    let count = |want: GoalSource| sources.iter().filter(|s| **s == want).count();
+    let (held, unseen) = (count(GoalSource::Held), count(GoalSource::Unseen));
+    if unseen == 0 {
+        eprintln!(
+            "[servo-bus] all 18 servos found, torque on: {held} go on from the goal they held, {} \
+             from where they stand",
+            JOINTS - held
+        );
+    } else {
+        let missing: Vec<&str> = (0..JOINTS)
+            .filter(|j| sources[*j] == GoalSource::Unseen)
+            .map(|j| core.driver().label(j))
+            .collect();
+        eprintln!(
+            "[servo-bus] a restart: {} of 18 servos found, each holding torque; {} did not \
+             answer: going on without them (offline, retried; nothing is written to them \
+             until they answer)",
+            JOINTS - unseen,
+            missing.join(", ")
+        );
+    }
 
     let ipc = Ipc::open("servo-bus", &resolve_domain(domain.as_deref()))?;
     let joints = ipc.subscriber::<JointTargets>(services::IK_JOINTS)?;
