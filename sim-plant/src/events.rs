@@ -287,10 +287,23 @@ impl SimCore {
             Event::Joints(t) => {
                 let limiter = match &mut self.limiter {
                     Some(l) => l,
-                    None => self.limiter.insert(GoalLimiter::new(
-                        self.limit,
-                        self.plant.servo_states().present_ticks,
-                    )),
+                    None => {
+                        // The speed limit starts from the goals the servos hold, where they
+                        // hold torque (a limp one holds nothing: from where it is). A plant
+                        // resumed mid-walk has its swinging servos tens of ticks behind their
+                        // goals: seeded from their present positions, its first goals pulled
+                        // back by up to 39 ticks, the gait took that for an older pose and
+                        // rewound its targets by one or two periods (a 32-tick step).
+                        let s = self.plant.servo_states();
+                        let from = std::array::from_fn(|j| {
+                            if s.torque_enabled[j] != 0 {
+                                s.goal_ticks[j]
+                            } else {
+                                s.present_ticks[j]
+                            }
+                        });
+                        self.limiter.insert(GoalLimiter::new(self.limit, from))
+                    }
                 };
                 let limited = JointTargets {
                     goal_ticks: limiter.limit(now_ns as f64 * 1e-9, &t.goal_ticks),
@@ -495,6 +508,79 @@ mod tests {
         );
     }
 
+    /// A plant resumed while its servos swing: the first targets go on from the goals they
+    /// hold, not from where they lag behind them; a limp one from where it hangs.
+    #[test]
+    fn a_resumed_plant_goes_on_from_the_goals_its_servos_hold() {
+        let d = RobotDescription::phantomx();
+        let mut a = core(Face::Services);
+        let stance = a.plant().stance_ticks();
+        a.handle(
+            &Event::Joints(JointTargets {
+                goal_ticks: stance,
+                ..JointTargets::default()
+            }),
+            T0 + 300 * MS,
+        );
+        // every servo swings: goals 20 ticks a period away from the stance for 3 periods
+        let mut goal = stance;
+        for k in 1..=3u64 {
+            for (j, g) in goal.iter_mut().enumerate() {
+                *g = if j % 2 == 0 { *g + 20 } else { *g - 20 };
+            }
+            a.handle(
+                &Event::Joints(JointTargets {
+                    goal_ticks: goal,
+                    ..JointTargets::default()
+                }),
+                T0 + (300 + 20 * k) * MS,
+            );
+        }
+        a.handle(&Event::Tick, T0 + 370 * MS);
+        let held = a.plant().servo_states();
+        let lag = (0..JOINTS)
+            .map(|j| held.goal_ticks[j].abs_diff(held.present_ticks[j]))
+            .max();
+        assert!(lag > Some(22), "the servos lag their goals: {lag:?}");
+        for limp in [None, Some(4usize)] {
+            let mut snap = a.plant().snapshot();
+            if let Some(j) = limp {
+                snap.servos[j].torque_enabled = false;
+            }
+            let plant = Plant::resume(&d, PlantConfig::without_noise(), &snap).expect("resume");
+            let mut b = SimCore::new(plant, Face::Services, T0 + 370 * MS);
+            b.handle(&Event::Tick, T0 + 380 * MS);
+            let present = b.plant().servo_states().present_ticks;
+            // the gait's next targets: one more period of the same swing
+            let next: [u16; JOINTS] = std::array::from_fn(|j| {
+                if j % 2 == 0 {
+                    goal[j] + 20
+                } else {
+                    goal[j] - 20
+                }
+            });
+            b.handle(
+                &Event::Joints(JointTargets {
+                    goal_ticks: next,
+                    ..JointTargets::default()
+                }),
+                T0 + 380 * MS,
+            );
+            let applied = b.plant().servo_states().goal_ticks;
+            for j in 0..JOINTS {
+                let from = if limp == Some(j) { present[j] } else { goal[j] };
+                let want = if from.abs_diff(next[j]) <= 22 {
+                    next[j]
+                } else if next[j] > from {
+                    from + 22
+                } else {
+                    from - 22
+                };
+                assert_eq!(applied[j], want, "joint {j}, limp {limp:?}");
+            }
+        }
+    }
+
     #[test]
     fn the_speed_limit_follows_the_targets_period_at_every_gait_rate() {
         for rate in [20.0, 25.0, 50.0, 100.0, 500.0] {
@@ -535,7 +621,8 @@ mod tests {
     fn whatever_the_targets_no_goal_moves_faster_than_the_servo_and_a_reset_starts_over() {
         let mut core = core(Face::Services);
         let limit = slew_limit(core.plant());
-        let mut last = core.plant().servo_states().present_ticks;
+        // from the goals the standing servos hold (their present positions sag below them)
+        let mut last = core.plant().servo_states().goal_ticks;
         let mut now = T0;
         // whole-range jumps every message, at periods from 1 to 100 ms
         for (k, ms) in (1..=100u64).cycle().take(400).enumerate() {
@@ -567,7 +654,7 @@ mod tests {
             }),
             now + 10 * MS,
         );
-        let stance = core.plant().servo_states().present_ticks;
+        let stance = core.plant().servo_states().goal_ticks;
         let t = JointTargets {
             goal_ticks: [1023; JOINTS],
             ..JointTargets::default()

@@ -98,10 +98,11 @@ enum Goals {
     /// The ik's targets the servos received: those published while servo states came (a plant
     /// that is down applies none; the ones it missed are no step of the servos).
     Applied,
-    /// The goals the servo-bus wrote, as its states report them (`ServoStates::goal_ticks`). A
-    /// restarted bus catches up to the targets that moved while it was down (a swing goes on
-    /// for the 100 ms the gait takes to see the states stop: 70 ticks once): the targets step
-    /// across its silence, the servos do not.
+    /// The goals the servos hold, as their states report them (`ServoStates::goal_ticks`: what
+    /// the servo-bus wrote, the plant's goal registers). A restarted bus catches up to the
+    /// targets that moved while it was down (a swing goes on for the 100 ms the gait takes to
+    /// see the states stop: 70 ticks once): the targets step across its silence, the servos do
+    /// not.
     Written,
 }
 
@@ -156,7 +157,17 @@ fn largest_goal_step(
             .map(|s| (s.header.stamp_ns, s.goal_ticks))
             .collect(),
     };
-    // a gait tick is one period of motion however late: per message
+    // A gait tick is one period of motion however late: per message. The goals written are
+    // bounded by the servos' speed over the time between writes, so a cycle late on a loaded
+    // host steps them further: those are per 20 ms period, up to 100 ms apart (a silence,
+    // across a restart, is the step it is).
+    const PERIOD_NS: u64 = 20_000_000;
+    let per_period = |step: u16, dt_ns: u64| match goals {
+        Goals::Written if dt_ns > PERIOD_NS && dt_ns <= 5 * PERIOD_NS => {
+            u16::try_from((u64::from(step) * PERIOD_NS).div_ceil(dt_ns)).unwrap_or(u16::MAX)
+        }
+        _ => step,
+    };
     series
         .windows(2)
         .filter(|w| (from_ns..to_ns).contains(&w[1].0))
@@ -167,7 +178,7 @@ fn largest_goal_step(
                 .filter(|j| {
                     torque(w[1].0, *j) && (!matches!(goals, Goals::Written) || torque(w[0].0, *j))
                 })
-                .map(|j| w[0].1[j].abs_diff(w[1].1[j]))
+                .map(|j| per_period(w[0].1[j].abs_diff(w[1].1[j]), w[1].0 - w[0].0))
         })
         .max()
         .unwrap_or(0)
@@ -296,8 +307,14 @@ fn distance(a: &hexapod_types::BodyTruth, b: &hexapod_types::BodyTruth) -> f64 {
 /// the robot never fell.
 fn assert_no_jump(run: &hexapod_tests::sim_run::SimRun, kills: &[Kill]) {
     let first = kills.iter().filter_map(|k| k.done_ns).min().expect("kills");
-    for k in kills {
-        let goals = k.goals;
+    // A plant's kill is measured both ways: the targets it received, and the goals its states
+    // report (a resumed plant that seeded its speed limit from the present positions pulled its
+    // goals back by up to 39 ticks, which no target shows).
+    let measures = kills.iter().flat_map(|k| {
+        let also = matches!(k.goals, Goals::Applied).then_some(Goals::Written);
+        std::iter::once(k.goals).chain(also).map(move |g| (k, g))
+    });
+    for (k, goals) in measures {
         let before = largest_goal_step(&run.recording, goals, 0, first);
         assert!(
             before > 5,

@@ -46,7 +46,8 @@
 //!   [`SERVO_STATES_TIMEOUT_NS`] (100 ms, five periods at the default 50 Hz) after the latest
 //!   one holds: it publishes the last targets again with [`feet_flags::HOLDING`] (the body's
 //!   motion set to zero, no walking on blind), said once per silence
-//!   ([`Notice::ServoStatesSilent`]); when the last states carried the servos' goals, the hold
+//!   ([`Notice::ServoStatesSilent`]); when the last states carried the servos' goals (of every
+//!   leg but a failed one: its targets are the gait's own, `legs_holding`), the hold
 //!   goes back to the gait's state of those targets first (it holds what the servos hold, not
 //!   the periods it walked on blind). The first servo states after the silence end the hold;
 //!   when they tell every leg, the gait resumes from where they say the feet are (the same take-up as
@@ -140,9 +141,22 @@ fn holds_goal(states: &ServoStates, i: usize) -> bool {
     states.goal_ticks[i] != 0 && states.torque_enabled[i] != 0
 }
 
-/// Whether every servo holds a goal the states know ([`holds_goal`]).
-fn goals_held(states: &ServoStates) -> bool {
-    (0..hexapod_types::JOINTS).all(|i| holds_goal(states, i))
+/// The legs whose servos are healthy and hold goals the states know ([`holds_goal`]): the legs
+/// a hold and a resume compare with the gait's own targets. A failed leg (a servo offline, limp
+/// or in error: [`crate::leg_faults`]) is parked, its servos hold nothing the states can tell,
+/// and its targets are the gait's own: left out, or one leg out would cost the hold and the
+/// rewind (a restarted plant then stepped the targets back by 41 ticks).
+fn legs_holding(states: &ServoStates) -> [bool; LEGS] {
+    let faulty = crate::leg_faults(states);
+    core::array::from_fn(|leg| {
+        !faulty[leg] && (leg * 3..leg * 3 + 3).all(|i| holds_goal(states, i))
+    })
+}
+
+/// Whether `legs` are enough to go back by: all six, or five with one leg out (with two out the
+/// gait only stands).
+fn enough_legs(legs: &[bool; LEGS]) -> bool {
+    legs.iter().filter(|l| **l).count() + 1 >= LEGS
 }
 
 /// Whether the states tell where every leg is: each servo online, or silent with a reading the
@@ -376,7 +390,7 @@ pub struct GaitCore {
     /// Holding because the ik's joint targets went silent (ended by their return).
     held_for_joints: bool,
     /// The goals the latest servo states said the servos hold (all 18 online, torque on).
-    last_goals: Option<[u16; hexapod_types::JOINTS]>,
+    last_goals: Option<([u16; hexapod_types::JOINTS], [bool; LEGS])>,
     /// The gait's states after its last walking ticks, oldest first, at most `rewind_len`.
     history: VecDeque<GaitState>,
     rewind_len: usize,
@@ -528,7 +542,6 @@ impl GaitCore {
         self.states_at = Some(received_ns);
         self.fresh_states = Some((*states, received_ns));
         self.states_header = states.header;
-        let all_online = states.online.iter().all(|o| *o != 0);
         self.gait.set_leg_faults(crate::leg_faults(states));
         let ground = self.gait.config().ground;
         let forces = crate::foot_forces(
@@ -538,7 +551,8 @@ impl GaitCore {
             ground.stall_torque_nm,
         );
         self.gait.set_foot_forces(forces);
-        self.last_goals = (all_online && goals_held(states)).then_some(states.goal_ticks);
+        let legs = legs_holding(states);
+        self.last_goals = enough_legs(&legs).then_some((states.goal_ticks, legs));
         let resuming = self.held_for_states;
         if resuming {
             // the downstream answers again: resume (from the servos' pose if it is known)
@@ -548,10 +562,10 @@ impl GaitCore {
         }
         if pose_known(states) {
             let feet = self.chain.feet_from_ticks(&take_up_ticks(states));
-            let held = resuming && goals_held(states);
-            if held && self.rewind_to(&feet) {
+            let held = resuming && enough_legs(&legs);
+            if held && self.rewind_to(&feet, &legs) {
                 // the gait is back at the targets the servos hold
-            } else if !(held && self.gait.is_near(&feet, RESUME_TOLERANCE_RAD)) {
+            } else if !(held && self.gait.is_near_of(&feet, RESUME_TOLERANCE_RAD, &legs)) {
                 self.gait.take_up(&feet);
                 self.history.clear();
             }
@@ -565,12 +579,12 @@ impl GaitCore {
     /// one is within [`START_TOLERANCE_RAD`]: a plant or bus that died (or starved) behind the
     /// gait holds targets some periods old, and walking on from those is walking on without a
     /// step. True when a state matched (the newest: nothing to do).
-    fn rewind_to(&mut self, feet: &[[f64; 3]; LEGS]) -> bool {
+    fn rewind_to(&mut self, feet: &[[f64; 3]; LEGS], legs: &[bool; LEGS]) -> bool {
         let best = self
             .history
             .iter()
             .enumerate()
-            .filter_map(|(i, st)| Some((i, self.gait.joint_distance(st.feet(), feet)?)))
+            .filter_map(|(i, st)| Some((i, self.gait.joint_distance_of(st.feet(), feet, legs)?)))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         match best {
             Some((i, d)) if d <= START_TOLERANCE_RAD => {
@@ -790,9 +804,9 @@ impl GaitCore {
             self.held_for_states = true;
             notices.push(Notice::ServoStatesSilent);
             // hold what the servos last said they hold, not what the gait planned blind since
-            if let Some(goals) = self.last_goals {
+            if let Some((goals, legs)) = self.last_goals {
                 let feet = self.chain.feet_from_ticks(&goals);
-                self.rewind_to(&feet);
+                self.rewind_to(&feet, &legs);
             }
         }
         if older(self.unanswered_since, JOINTS_ANSWER_NS) && !self.held_for_joints {
@@ -2020,8 +2034,18 @@ mod restart_tests {
     /// ordinary period from what the servos hold; goals newer than the held ones (a bus that
     /// wrote once more after its last states) or near them go on without a take-up; goals far
     /// from them all (the robot sat down meanwhile) are taken up.
+    ///
+    /// The same with a leg out (LM femur limp, hanging 80 ticks off its goal register): the
+    /// other five legs tell the hold and the rewind (before, one failed servo cost both, and a
+    /// restarted plant stepped the targets back by 41 ticks).
     #[test]
     fn the_hold_holds_what_the_servos_hold_and_states_back_rewind_to_their_goals() {
+        for limp in [None, Some(4)] {
+            hold_and_rewind(limp);
+        }
+    }
+
+    fn hold_and_rewind(limp: Option<usize>) {
         // what the servos hold when the states come back: the goals of the targets j periods
         // before the last reported; of the first blind ones; 8 mm off the last reported; far
         #[derive(Debug, Clone, Copy)]
@@ -2035,7 +2059,7 @@ mod restart_tests {
             .map(Back::Older)
             .chain([Back::Newer, Back::Near, Back::Far]);
         for back in cases {
-            let label = format!("{back:?}");
+            let label = format!("{back:?}, limp {limp:?}");
             let mut core = core_at(50.0);
             let p = core.period_ns();
             let mut t = T0;
@@ -2044,6 +2068,10 @@ mod restart_tests {
                 let ticks = ticks_for(core, feet);
                 let mut s = states(ticks);
                 s.goal_ticks = ticks;
+                if let Some(j) = limp {
+                    s.torque_enabled[j] = 0;
+                    s.present_ticks[j] = s.present_ticks[j].saturating_add(80);
+                }
                 s
             };
             let s0 = with_goals(&core, core.gait().feet());
@@ -2059,7 +2087,7 @@ mod restart_tests {
                     .handle(Event::Tick { now_ns: t })
                     .publish
                     .expect("started");
-                if f.targets.flags == feet_flags::HOLDING {
+                if f.targets.flags & feet_flags::HOLDING != 0 {
                     held.get_or_insert(f.targets);
                     t += p;
                     continue;

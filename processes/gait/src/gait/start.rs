@@ -89,15 +89,30 @@ impl Gait {
     /// Whether every joint of `feet` is within `tol_rad` of the gait's targets (false for a
     /// pose the legs cannot take).
     pub fn is_near(&self, feet: &[[f64; 3]; LEGS], tol_rad: f64) -> bool {
-        self.joint_distance(&self.published, feet)
+        self.is_near_of(feet, tol_rad, &[true; LEGS])
+    }
+
+    /// [`Gait::is_near`] over the legs of `legs` only.
+    pub fn is_near_of(&self, feet: &[[f64; 3]; LEGS], tol_rad: f64, legs: &[bool; LEGS]) -> bool {
+        self.joint_distance_of(&self.published, feet, legs)
             .is_some_and(|d| d <= tol_rad)
     }
 
     /// The largest joint angle between two poses (the gait's planar leg model), rad; `None` when
     /// a foot of either is out of reach.
     pub fn joint_distance(&self, a: &[[f64; 3]; LEGS], b: &[[f64; 3]; LEGS]) -> Option<f64> {
+        self.joint_distance_of(a, b, &[true; LEGS])
+    }
+
+    /// [`Gait::joint_distance`] over the legs of `legs` only.
+    pub fn joint_distance_of(
+        &self,
+        a: &[[f64; 3]; LEGS],
+        b: &[[f64; 3]; LEGS],
+        legs: &[bool; LEGS],
+    ) -> Option<f64> {
         let mut worst: f64 = 0.0;
-        for leg in 0..LEGS {
+        for leg in (0..LEGS).filter(|l| legs[*l]) {
             let (x, y) = (self.angles(leg, a[leg])?, self.angles(leg, b[leg])?);
             for j in 0..3 {
                 worst = worst.max((x[j] - y[j]).abs());
