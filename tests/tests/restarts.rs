@@ -307,11 +307,16 @@ fn distance(a: &hexapod_types::BodyTruth, b: &hexapod_types::BodyTruth) -> f64 {
 /// the robot never fell.
 fn assert_no_jump(run: &hexapod_tests::sim_run::SimRun, kills: &[Kill]) {
     let first = kills.iter().filter_map(|k| k.done_ns).min().expect("kills");
-    // A plant's kill is measured both ways: the targets it received, and the goals its states
-    // report (a resumed plant that seeded its speed limit from the present positions pulled its
-    // goals back by up to 39 ticks, which no target shows).
+    // A plant's or bus's kill is measured both ways: the targets it received, and the goals
+    // its states report (a resumed plant that seeded its speed limit from the present positions
+    // pulled its goals back by up to 39 ticks, which no target shows; a bus's catch-up and
+    // speed limit smooth a step of the gait's targets, which no goal written shows).
     let measures = kills.iter().flat_map(|k| {
-        let also = matches!(k.goals, Goals::Applied).then_some(Goals::Written);
+        let also = match k.goals {
+            Goals::Applied => Some(Goals::Written),
+            Goals::Written => Some(Goals::Applied),
+            Goals::Ik => None,
+        };
         std::iter::once(k.goals).chain(also).map(move |g| (k, g))
     });
     for (k, goals) in measures {
@@ -593,8 +598,11 @@ fn the_ik_and_the_plant_killed_while_a_leg_is_parked_keep_it_parked() {
     );
 }
 
-/// The same with the real servo-bus SIGKILLed twice while RF coxa (ID 2) is silent on the wire
-/// (`launch/sim-wire.toml`).
+/// The same with the real servo-bus SIGKILLed while RF coxa (ID 2) is silent on the wire
+/// (`launch/sim-wire.toml`), then the gait: the restarted bus goes on without the dead servo
+/// (before, it refused to start and the launcher stopped the set), and the gait restarted after
+/// it takes up a pose with a servo never read (before, it waited 500 ms and started from its
+/// default stance).
 #[test]
 fn a_servo_bus_killed_while_a_servo_is_silent_restarts_without_it() {
     killed_while_a_leg_is_out(
@@ -602,9 +610,6 @@ fn a_servo_bus_killed_while_a_servo_is_silent_restarts_without_it() {
         "silentbus",
         (2, "silent"),
         (4, "RF"),
-        [
-            ("hexapod-servo-bus", "servo-bus", Goals::Written),
-            ("hexapod-servo-bus", "servo-bus", Goals::Written),
-        ],
+        [("hexapod-servo-bus", "servo-bus", Goals::Written), GAIT],
     );
 }

@@ -159,11 +159,23 @@ fn enough_legs(legs: &[bool; LEGS]) -> bool {
     legs.iter().filter(|l| **l).count() + 1 >= LEGS
 }
 
-/// Whether the states tell where every leg is: each servo online, or silent with a reading the
-/// bus kept from before (a servo that never answered reads all zeros, and its leg is unknown).
+/// Whether the states know nothing of servo `i`: offline with no reading kept (one the
+/// servo-bus never saw: it restarted while the servo was dead, and writes nothing to it).
+fn unread(states: &ServoStates, i: usize) -> bool {
+    states.online[i] == 0 && states.goal_ticks[i] == 0 && states.present_ticks[i] == 0
+}
+
+/// Whether the states tell where the legs are: each servo online, or silent with a reading the
+/// bus kept from before; but one leg at most with a servo never read. That leg has failed (its
+/// servo is offline), it is parked, and its unread servos are taken up at its park point
+/// (`GaitCore::take_up_pose`): before, a gait restarted after a servo-bus that went on
+/// without a dead servo waited 500 ms and started from its default stance (a 94-tick step).
+/// Two such legs, or states of a bus that has read nothing, tell nothing.
 fn pose_known(states: &ServoStates) -> bool {
-    (0..hexapod_types::JOINTS)
-        .all(|i| states.online[i] != 0 || states.goal_ticks[i] != 0 || states.present_ticks[i] != 0)
+    (0..LEGS)
+        .filter(|leg| (leg * 3..leg * 3 + 3).any(|i| unread(states, i)))
+        .count()
+        <= 1
 }
 
 /// What happens to the gait process, in the order it happens.
@@ -561,7 +573,7 @@ impl GaitCore {
             return;
         }
         if pose_known(states) {
-            let feet = self.chain.feet_from_ticks(&take_up_ticks(states));
+            let feet = self.take_up_pose(states);
             let held = resuming && enough_legs(&legs);
             if held && self.rewind_to(&feet, &legs) {
                 // the gait is back at the targets the servos hold
@@ -573,6 +585,30 @@ impl GaitCore {
             self.restart_closed_loop();
             self.started = true;
         }
+    }
+
+    /// Where the states put the feet ([`take_up_ticks`]), a servo never read ([`unread`]) at
+    /// its leg's park point: nothing was written to it, so its target only needs to be one the
+    /// parking goes on from; the leg's other servos stay where they are.
+    fn take_up_pose(&self, states: &ServoStates) -> [[f64; 3]; LEGS] {
+        let mut ticks = take_up_ticks(states);
+        let mut ik = None;
+        for leg in 0..LEGS {
+            let joints = leg * 3..leg * 3 + 3;
+            if !joints.clone().any(|i| unread(states, i)) {
+                continue;
+            }
+            let ik = ik.get_or_insert_with(|| {
+                hexapod_ik::Ik::new(self.gait.description(), hexapod_ik::IkOptions::default())
+            });
+            let park = ik.solve_leg(leg, self.gait.park_point(leg)).ticks;
+            for (j, i) in joints.enumerate() {
+                if unread(states, i) {
+                    ticks[i] = park[j];
+                }
+            }
+        }
+        self.chain.feet_from_ticks(&ticks)
     }
 
     /// Goes back to the kept state whose targets are closest to `feet` (the servos' goals), when
@@ -1555,20 +1591,31 @@ mod restart_tests {
             assert_eq!(out.publish, None, "tick {k}: not started");
         }
         assert_eq!(core.stats().waiting_ticks, 5);
-        // states with a servo that never answered (offline, nothing read) do not tell where
-        // its leg is: still waiting, whichever servo it is
+        // states with servos of two legs that never answered (offline, nothing read), or of a
+        // bus that read nothing, do not tell where the legs are: still waiting
         let pose = random_pose(&core, &mut Rng(7));
         let ticks = ticks_for(&core, &pose);
         for j in 0..JOINTS {
             let mut unread = states(ticks);
-            unread.online[j] = 0;
-            unread.present_ticks[j] = 0;
+            for i in [j, (j + 3) % JOINTS] {
+                unread.online[i] = 0;
+                unread.present_ticks[i] = 0;
+            }
             core.handle(Event::ServoStates {
                 states: unread,
                 received_ns: T0 + 5 * p,
             });
-            assert!(!core.started(), "servo {j} never read");
+            assert!(
+                !core.started(),
+                "servos {j} and {} never read",
+                (j + 3) % JOINTS
+            );
         }
+        core.handle(Event::ServoStates {
+            states: ServoStates::default(),
+            received_ns: T0 + 5 * p,
+        });
+        assert!(!core.started(), "nothing read");
         assert!(
             core.handle(Event::Tick { now_ns: T0 + 6 * p })
                 .publish
@@ -1610,6 +1657,57 @@ mod restart_tests {
             "{} against {mean}",
             f.body_height_m
         );
+    }
+
+    /// A servo the states never read (a servo-bus restarted while it was dead goes on without
+    /// it and writes nothing to it), each of the 18 in turn: the gait starts from the others'
+    /// pose at once, the servo's leg parked; the other legs' first targets are one bounded step
+    /// from where they stand, and the unread servo's target is its park point's. Before, it
+    /// waited 500 ms and started from its default stance (a 94-tick step).
+    #[test]
+    fn a_servo_never_read_starts_the_gait_with_its_leg_parked() {
+        for j in 0..JOINTS {
+            let leg = j / 3;
+            let mut core = core_at(50.0);
+            let p = core.period_ns();
+            let pose = random_pose(&core, &mut Rng(11 + j as u64));
+            let ticks = ticks_for(&core, &pose);
+            let mut unread = states(ticks);
+            unread.online[j] = 0;
+            unread.present_ticks[j] = 0;
+            // the park point of the gait as it is before the take-up (its default stance)
+            let park = ticks_for(&core, &[core.gait().park_point(leg); LEGS]);
+            core.handle(Event::ServoStates {
+                states: unread,
+                received_ns: T0,
+            });
+            assert!(core.started(), "servo {j} never read");
+            // taken up: every servo read where it is, the unread one at the park point's angle
+            let taken = *core.gait().feet();
+            let taken_ticks = ticks_for(&core, &taken);
+            for i in 0..JOINTS {
+                let want = if i == j { park[i] } else { ticks[i] };
+                assert!(
+                    taken_ticks[i].abs_diff(want) <= 1,
+                    "servo {j} unread: servo {i} taken up at {} against {want}",
+                    taken_ticks[i]
+                );
+            }
+            let out = core.handle(Event::Tick { now_ns: T0 + p });
+            let f = out.publish.expect("started").targets;
+            assert_eq!(f.parked_leg as usize, leg + 1, "servo {j}");
+            assert!(
+                out.notices
+                    .iter()
+                    .any(|n| n == Notice::LegParked(leg as u8)),
+                "servo {j}"
+            );
+            let turn = largest_turn(&core, &taken, &f.feet_m);
+            assert!(
+                turn <= core.gait().joint_step_bound_rad() * (1.0 + 1e-9),
+                "servo {j}: a joint turned {turn} rad"
+            );
+        }
     }
 
     #[test]

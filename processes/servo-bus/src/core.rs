@@ -598,13 +598,22 @@ mod tests {
 
     /// A restart with a servo dead, for each of the 18 on both transports: the others hold
     /// torque, so the bus goes on without it (offline, nothing written to it), and when it
-    /// answers it is taken up from the goal it holds, which is also where it sits down to.
+    /// answers it is taken up from the goal it holds, which is also where it sits down to;
+    /// back during a watchdog hold, it holds there (not a target it never had).
     #[test]
     fn a_restart_goes_on_without_a_servo_that_does_not_answer_and_takes_it_up_when_it_does() {
         let ids = robot().servo_ids();
-        for transport in [Transport::Direct, Transport::Arbotix] {
+        for (transport, in_hold) in [
+            (Transport::Direct, false),
+            (Transport::Arbotix, false),
+            (Transport::Direct, true),
+        ] {
             for (dead, dead_id) in ids.iter().copied().enumerate() {
-                let what = format!("{transport:?}, {} dead", robot().joint_label(dead));
+                let what = format!(
+                    "{transport:?}, {} dead, back {}",
+                    robot().joint_label(dead),
+                    if in_hold { "in a hold" } else { "walking" }
+                );
                 let mut l = sagging(transport, held_goal, sag(dead));
                 l.servo(dead_id).silent = true;
                 let mut c = match ServoCore::start(l, &robot(), DriverConfig::default()) {
@@ -643,13 +652,48 @@ mod tests {
                         .any(|(id, _, _)| *id == dead_id)
                 };
                 assert!(!written_to(&mut c), "{what}: a goal went to the dead servo");
+                // only the start's bus settings (return delay, status level) reach it
+                let others: Vec<(u8, u8)> = link(&mut c)
+                    .writes
+                    .iter()
+                    .filter(|(id, a)| {
+                        *id == dead_id && ![reg::RETURN_DELAY, reg::STATUS_RETURN_LEVEL].contains(a)
+                    })
+                    .copied()
+                    .collect();
+                assert!(others.is_empty(), "{what}: written to it: {others:?}");
+                let mut t = t;
+                if in_hold {
+                    // the ik went quiet for the watchdog time (its goal ramped nowhere meanwhile)
+                    c.handle(Input::TargetsLate);
+                    assert_eq!(c.driver().phase(), Phase::Holding, "{what}");
+                }
                 // It answers again, holding its goal (it only went silent).
                 let s = link(&mut c).servo(dead_id);
                 s.silent = false;
                 s.torque = true;
                 s.goal = held_goal(dead);
                 let writes_before = link(&mut c).goal_writes.len();
-                let (_, reports) = follow(&mut c, 600, t, 30);
+                let reports = if in_hold {
+                    let mut reports = Vec::new();
+                    for _ in 0..30 {
+                        t += DT;
+                        reports.extend(c.handle(Input::Tick { now_s: t }).reports);
+                    }
+                    let goals: Vec<u16> = link(&mut c).goal_writes[writes_before..]
+                        .iter()
+                        .flatten()
+                        .filter(|(id, _, _)| *id == dead_id)
+                        .map(|(_, g, _)| *g)
+                        .collect();
+                    assert!(
+                        !goals.is_empty() && goals.iter().all(|g| *g == held_goal(dead)),
+                        "{what}: in the hold it moved: {goals:?}"
+                    );
+                    reports
+                } else {
+                    follow(&mut c, 600, t, 30).1
+                };
                 assert!(
                     infos(&reports).iter().any(|i| i.contains(&label)),
                     "{what}: not back: {reports:?}"

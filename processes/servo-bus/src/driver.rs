@@ -606,7 +606,7 @@ impl<L: ServoLink> Driver<L> {
             return None;
         }
         self.phase = Phase::Holding;
-        for j in &mut self.joints {
+        for j in self.joints.iter_mut().filter(|j| j.seen) {
             j.target = j.goal.round() as u16;
         }
         Some(Event::Hold)
@@ -691,7 +691,8 @@ impl<L: ServoLink> Driver<L> {
             Phase::Following | Phase::Holding => {
                 let step = self.cfg.catch_up_ticks_s * dt;
                 let max_step = self.cfg.max_step_ticks;
-                for j in &mut self.joints {
+                // a servo never seen has no goal to move: it is taken up where it answers
+                for j in self.joints.iter_mut().filter(|j| j.seen) {
                     let target = f64::from(j.target);
                     if (target - j.goal).abs() > max_step {
                         j.catching_up = true;
@@ -709,7 +710,7 @@ impl<L: ServoLink> Driver<L> {
             }
             Phase::Sitting(reason) => {
                 let step = self.cfg.sit_ticks_s * dt;
-                for (j, joint) in self.joints.iter_mut().enumerate() {
+                for (j, joint) in self.joints.iter_mut().enumerate().filter(|(_, j)| j.seen) {
                     joint.goal = toward(joint.goal, f64::from(self.rest_pose[j]), step);
                     joint.catching_up = true;
                 }
@@ -964,6 +965,11 @@ impl<L: ServoLink> Driver<L> {
             if self.start_sources[j] == GoalSource::Unseen {
                 self.start_sources[j] = source;
                 self.rest_pose[j] = start;
+                // not following targets (a hold, waiting): it holds where it answered, not a
+                // target it never had
+                if self.phase != Phase::Following {
+                    self.joints[j].target = start;
+                }
             }
             self.joints[j].catching_up = true;
             if self.torque_wanted() {

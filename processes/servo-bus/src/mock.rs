@@ -60,6 +60,8 @@ pub(crate) struct MockLink {
     pub state_reads: Vec<u8>,
     /// Every read (single or of many), as `(id, address, length)`, in order.
     pub reads: Vec<(u8, u8, u8)>,
+    /// Every other write (single or of many), as `(id, address)`, in order.
+    pub writes: Vec<(u8, u8)>,
     /// Servos move to their goal at once (an ideal servo), so present = last goal.
     pub follow: bool,
     /// Every operation fails as a dead port would.
@@ -89,6 +91,7 @@ impl MockLink {
             goal_writes: Vec::new(),
             state_reads: Vec::new(),
             reads: Vec::new(),
+            writes: Vec::new(),
             follow: true,
             port_dead: false,
         }
@@ -207,6 +210,7 @@ impl ServoLink for MockLink {
     fn write(&mut self, id: u8, address: u8, data: &[u8]) -> Result<(), BusError> {
         self.dead()?;
         self.counters.requests += 1;
+        self.writes.push((id, address));
         let follow = self.follow;
         let Some(s) = self.servos.get_mut(&id).filter(|s| !s.silent) else {
             return Ok(());
@@ -233,6 +237,7 @@ impl ServoLink for MockLink {
     fn write_byte_all(&mut self, ids: &[u8], address: u8, value: u8) -> Result<(), BusError> {
         self.dead()?;
         self.counters.requests += 1;
+        self.writes.extend(ids.iter().map(|id| (*id, address)));
         for id in ids {
             if let Some(s) = self.servos.get_mut(id).filter(|s| !s.silent)
                 && address == reg::TORQUE_ENABLE

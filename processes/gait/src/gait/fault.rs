@@ -228,7 +228,15 @@ impl Gait {
             }
             return;
         }
-        let (m, _) = self.desc.mount(p);
+        let goal = self.park_point(p);
+        self.feet[p] = self.held_step(p, goal);
+    }
+
+    /// Where a parked `leg`'s foot goes: above its landing point by the lift height, pulled in
+    /// towards its mount by `park_pull_in_m`.
+    pub fn park_point(&self, leg: usize) -> [f64; 3] {
+        let home = self.landing(leg, self.defaults[leg]);
+        let (m, _) = self.desc.mount(leg);
         let (dx, dy) = (home[0] - m[0], home[1] - m[1]);
         let r = dx.hypot(dy);
         let k = if r > 0.0 {
@@ -236,12 +244,11 @@ impl Gait {
         } else {
             1.0
         };
-        let goal = [
+        [
             m[0] + dx * k,
             m[1] + dy * k,
             home[2] + self.cfg.lift_height_m,
-        ];
-        self.feet[p] = self.held_step(p, goal);
+        ]
     }
 
     /// On five legs, the default stances of a parked corner leg's two neighbours on the ring of
