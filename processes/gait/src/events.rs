@@ -588,23 +588,40 @@ impl GaitCore {
     }
 
     /// Where the states put the feet ([`take_up_ticks`]), a servo never read ([`unread`]) at
-    /// its leg's park point: nothing was written to it, so its target only needs to be one the
-    /// parking goes on from; the leg's other servos stay where they are.
+    /// the tick that puts its foot nearest its leg's park point, the leg's other servos where
+    /// they are: nothing was written to it, so its target only needs to be one the parking goes
+    /// on from. A search over the servo's range through the forward kinematics (no IK: the gait
+    /// plans feet, and this runs once, at a take-up).
     fn take_up_pose(&self, states: &ServoStates) -> [[f64; 3]; LEGS] {
         let mut ticks = take_up_ticks(states);
-        let mut ik = None;
+        let desc = self.gait.description();
         for leg in 0..LEGS {
-            let joints = leg * 3..leg * 3 + 3;
-            if !joints.clone().any(|i| unread(states, i)) {
+            let joints: Vec<usize> = (leg * 3..leg * 3 + 3)
+                .filter(|i| unread(states, *i))
+                .collect();
+            if joints.is_empty() {
                 continue;
             }
-            let ik = ik.get_or_insert_with(|| {
-                hexapod_ik::Ik::new(self.gait.description(), hexapod_ik::IkOptions::default())
-            });
-            let park = ik.solve_leg(leg, self.gait.park_point(leg)).ticks;
-            for (j, i) in joints.enumerate() {
-                if unread(states, i) {
-                    ticks[i] = park[j];
+            let park = self.gait.park_point(leg);
+            // two passes: with more than one servo unread, each is placed given the others
+            for _ in 0..2 {
+                for &i in &joints {
+                    let [lo, hi] = desc.tick_limits(leg, i % 3);
+                    let (lo, hi) = (lo.min(hi), hi.max(lo));
+                    let off = |t: u16| {
+                        let mut k = ticks;
+                        k[i] = t;
+                        let q = self.chain.feet_from_ticks(&k)[leg];
+                        (0..3).map(|a| (q[a] - park[a]).powi(2)).sum::<f64>()
+                    };
+                    let best = |from: u16, to: u16, step: usize| {
+                        (from..=to)
+                            .step_by(step)
+                            .min_by(|a, b| off(*a).total_cmp(&off(*b)))
+                            .unwrap_or(from)
+                    };
+                    let coarse = best(lo, hi, 16);
+                    ticks[i] = best(coarse.saturating_sub(16).max(lo), (coarse + 16).min(hi), 1);
                 }
             }
         }
@@ -1676,7 +1693,8 @@ mod restart_tests {
             unread.online[j] = 0;
             unread.present_ticks[j] = 0;
             // the park point of the gait as it is before the take-up (its default stance)
-            let park = ticks_for(&core, &[core.gait().park_point(leg); LEGS]);
+            let park_at = core.gait().park_point(leg);
+            let park = ticks_for(&core, &[park_at; LEGS]);
             core.handle(Event::ServoStates {
                 states: unread,
                 received_ns: T0,
@@ -1685,14 +1703,30 @@ mod restart_tests {
             // taken up: every servo read where it is, the unread one at the park point's angle
             let taken = *core.gait().feet();
             let taken_ticks = ticks_for(&core, &taken);
-            for i in 0..JOINTS {
-                let want = if i == j { park[i] } else { ticks[i] };
+            for i in (0..JOINTS).filter(|i| *i != j) {
                 assert!(
-                    taken_ticks[i].abs_diff(want) <= 1,
-                    "servo {j} unread: servo {i} taken up at {} against {want}",
-                    taken_ticks[i]
+                    taken_ticks[i].abs_diff(ticks[i]) <= 1,
+                    "servo {j} unread: servo {i} taken up at {} against {}",
+                    taken_ticks[i],
+                    ticks[i]
                 );
             }
+            // the unread servo as near the park point as the IK's own angle for it would be
+            let near = |k: u16| {
+                let mut t = ticks;
+                t[j] = k;
+                let q = core.chain.feet_from_ticks(&t)[leg];
+                (0..3)
+                    .map(|a| (q[a] - park_at[a]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            assert!(
+                near(taken_ticks[j]) <= near(park[j]) + 1e-3,
+                "servo {j}: taken up {} m from its park point, the IK's tick {} m",
+                near(taken_ticks[j]),
+                near(park[j])
+            );
             let out = core.handle(Event::Tick { now_ns: T0 + p });
             let f = out.publish.expect("started").targets;
             assert_eq!(f.parked_leg as usize, leg + 1, "servo {j}");
