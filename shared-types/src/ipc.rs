@@ -53,6 +53,54 @@ pub const DEFAULT_DOMAIN: &str = "default";
 /// iceoryx2's service type for processes on one machine.
 pub type Svc = ipc::Service;
 
+/// How often a [`Woken`] wakes its loop without a notification.
+pub const REARM_INTERVAL: Duration = Duration::from_millis(200);
+
+/// A listener attached to a WaitSet, with a safety net against a lost wake-up.
+///
+/// iceoryx2 0.10's events (iceoryx2-cal `event::common`) can leave a listener deaf for good. A
+/// notifier sends no datagram while the listener's state says NOTIFIED. A listener woken by a
+/// first notification sets the state to IDLE and then empties its socket. A second
+/// notification that lands in between sends its datagram and sets NOTIFIED again. The emptying
+/// takes both datagrams, which leaves NOTIFIED over an empty socket: epoll never wakes the
+/// loop again, and every later notifier skips its datagram. This was seen once: a set in sim
+/// time stalled for good on the imu's clock, the imu alive. Reading the subscriber resets the
+/// state (its `drain` clears the listener first). So the loop also wakes every
+/// [`REARM_INTERVAL`] and reads as if notified: a deaf listener costs at most that long, and a
+/// loop that reads nothing new does nothing.
+pub struct Woken<'w, 'a> {
+    notified: WaitSetGuard<'w, 'a, Svc>,
+    rearm: WaitSetGuard<'w, 'static, Svc>,
+}
+
+impl<'w, 'a> Woken<'w, 'a> {
+    /// Attaches `listener` and the rearm interval to `waitset`.
+    pub fn attach(
+        waitset: &'w WaitSet<Svc>,
+        listener: &'a Listener<Svc>,
+    ) -> Result<Self, IpcError> {
+        Ok(Self {
+            notified: waitset
+                .attach_notification(listener)
+                .map_err(iox("cannot attach a listener to the WaitSet"))?,
+            rearm: waitset
+                .attach_interval(REARM_INTERVAL)
+                .map_err(iox("cannot attach the rearm interval to the WaitSet"))?,
+        })
+    }
+
+    /// Whether `id` is this listener's notification or its rearm interval: read it.
+    pub fn is(&self, id: &WaitSetAttachmentId<Svc>) -> bool {
+        id.has_event_from(&self.notified) || id.has_event_from(&self.rearm)
+    }
+}
+
+impl fmt::Debug for Woken<'_, '_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("Woken")
+    }
+}
+
 /// What can go wrong in the IPC layer.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {

@@ -393,11 +393,9 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
         .with_context(|| format!("subscribing to `{}`", services::SIM_CONTROL))?;
     let mut out = Out::open(&ipc, Face::Services)?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
-    let on_joints = waitset
-        .attach_notification(joints.listener())
+    let on_joints = hexapod_types::ipc::Woken::attach(&waitset, joints.listener())
         .context("attaching the joint targets listener")?;
-    let on_control = waitset
-        .attach_notification(control.listener())
+    let on_control = hexapod_types::ipc::Woken::attach(&waitset, control.listener())
         .context("attaching the sim control listener")?;
     let tick = waitset
         .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
@@ -416,7 +414,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
     out.keeper = started(&ipc, &start, c, &mut core)?;
     let shutdown = ipc
         .run(&waitset, |id| {
-            if id.has_event_from(&on_joints) {
+            if on_joints.is(id) {
                 // the newest goals of a wake-up supersede older ones
                 match joints.latest() {
                     Ok(Some(t)) => {
@@ -426,7 +424,7 @@ fn services_face(args: &ServicesArgs) -> Result<()> {
                     Err(e) => ipc.fault(&format!("receive joints: {e}")),
                 }
             }
-            if id.has_event_from(&on_control) {
+            if on_control.is(id) {
                 let mut events = Vec::new();
                 if let Err(e) = control.drain(|c| events.push(Event::Control(c))) {
                     ipc.fault(&format!("receive control: {e}"));
@@ -551,14 +549,17 @@ fn run_lockstep(
     send_clock(ipc, &lockstep);
     let shutdown = ipc
         .run(&waitset, |id| {
+            // the repeat reads every answer and the joints too: a listener iceoryx2 left deaf
+            // (hexapod_types::ipc::Woken) is read again within 200 ms
+            let rearm = id.has_event_from(&repeat);
             for ((name, sub), guard) in acks.iter().zip(&on_acks) {
-                if id.has_event_from(guard)
+                if (rearm || id.has_event_from(guard))
                     && let Err(e) = sub.drain(|a| lockstep.on_ack(name, &a))
                 {
                     ipc.fault(&format!("receive the answers of {name}: {e}"));
                 }
             }
-            if id.has_event_from(&on_joints)
+            if (rearm || id.has_event_from(&on_joints))
                 && let Err(e) = joints.drain(|j| {
                     lockstep.on_joints(j.header.seq);
                     latest_joints = Some(j);
@@ -863,14 +864,13 @@ fn wire_face(args: &WireArgs) -> Result<()> {
         return serial_result;
     }
     let waitset = ipc.waitset().context("creating the WaitSet")?;
-    let on_control = waitset
-        .attach_notification(control.listener())
+    let on_control = hexapod_types::ipc::Woken::attach(&waitset, control.listener())
         .context("attaching the sim control listener")?;
     let tick = waitset
         .attach_interval(Duration::from_secs_f64(1.0 / c.rate_hz))
         .context("attaching the step interval")?;
     let result = ipc.run(&waitset, |id| {
-        if id.has_event_from(&on_control) {
+        if on_control.is(id) {
             let mut events = Vec::new();
             if let Err(e) = control.drain(|c| events.push(Event::Control(c))) {
                 ipc.fault(&format!("receive control: {e}"));

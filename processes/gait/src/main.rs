@@ -177,11 +177,10 @@ fn run(args: &Args) -> Result<()> {
         ClockMode::Sim => {
             let follower = ClockFollower::new(&ipc, clock_phase::bit(clock_phase::CONTROL))
                 .context("cannot follow the simulated clock")?;
-            let on_clock = waitset
-                .attach_notification(follower.listener())
-                .map_err(|e| anyhow!("cannot attach the clock: {e:?}"))?;
+            let on_clock = hexapod_types::ipc::Woken::attach(&waitset, follower.listener())
+                .context("cannot attach the clock")?;
             ipc.run(&waitset, |id| {
-                if id.has_event_from(&on_clock)
+                if on_clock.is(id)
                     && let Some(c) = follower.next(&ipc)
                 {
                     let seq = tick_at(&ipc, c.now_ns);

@@ -195,8 +195,7 @@ fn run(args: &RunArgs) -> Result<()> {
         .publisher::<JointTargets>(services::IK_JOINTS)
         .with_context(|| format!("opening the publisher of {}", services::IK_JOINTS))?;
     let waitset = ipc.waitset().context("creating the WaitSet")?;
-    let on_feet = waitset
-        .attach_notification(feet.listener())
+    let on_feet = hexapod_types::ipc::Woken::attach(&waitset, feet.listener())
         .with_context(|| format!("attaching the listener of {}", services::GAIT_FEET))?;
     eprintln!(
         "[ik] domain `{domain}`, robot `{}`, smoothing {}",
@@ -205,7 +204,7 @@ fn run(args: &RunArgs) -> Result<()> {
     );
     let shutdown = ipc
         .run(&waitset, |id| {
-            if id.has_event_from(&on_feet) {
+            if on_feet.is(id) {
                 let drained = feet.drain(|targets| {
                     let now_ns = match args.clock {
                         ClockMode::Real => monotonic_ns(),

@@ -285,8 +285,7 @@ fn run_sim_clocked(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
     let follower = ClockFollower::new(ipc, clock_phase::bit(clock_phase::INPUT))
         .context("cannot follow the simulated clock")?;
     let waitset = ipc.waitset()?;
-    let on_clock = waitset
-        .attach_notification(follower.listener())
+    let on_clock = hexapod_types::ipc::Woken::attach(&waitset, follower.listener())
         .context("cannot attach the clock")?;
     eprintln!(
         "[imu] sim in simulated time: {} -> {}, {} Hz, domain `{}`",
@@ -297,7 +296,7 @@ fn run_sim_clocked(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
     );
     let mut source = SimSource::new(config, hexapod_types::time::SIM_EPOCH_NS);
     ipc.run(&waitset, |id| {
-        if !id.has_event_from(&on_clock) {
+        if !on_clock.is(id) {
             return CallbackProgression::Continue;
         }
         let Some(c) = follower.next(ipc) else {

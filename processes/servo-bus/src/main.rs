@@ -427,11 +427,10 @@ fn run(
         ClockMode::Sim => {
             let follower = ClockFollower::new(&ipc, clock_phase::bit(clock_phase::BUS))
                 .context("cannot follow the simulated clock")?;
-            let on_clock = waitset
-                .attach_notification(follower.listener())
-                .map_err(|e| anyhow::anyhow!("cannot attach the clock: {e:?}"))?;
+            let on_clock = hexapod_types::ipc::Woken::attach(&waitset, follower.listener())
+                .context("cannot attach the clock")?;
             ipc.run(&waitset, |id| {
-                if !id.has_event_from(&on_clock) {
+                if !on_clock.is(id) {
                     return CallbackProgression::Continue;
                 }
                 let Some(c) = follower.next(&ipc) else {

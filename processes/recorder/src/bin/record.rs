@@ -243,8 +243,19 @@ fn run(args: Args) -> Result<()> {
                 failure = Some(e);
                 return CallbackProgression::Stop;
             }
+            // The flush tick reads the clock and (without one) every service too: a listener
+            // iceoryx2 left deaf (hexapod_types::ipc::Woken) is read again within flush_ms.
+            let rearm = id.has_event_from(&flush_tick);
+            if follower.is_none()
+                && rearm
+                && args.drain_ms == 0
+                && let Err(e) = drain_all(&subs, &mut recorder, None)
+            {
+                failure = Some(e);
+                return CallbackProgression::Stop;
+            }
             if let (Some(f), Some(g)) = (&follower, &on_clock)
-                && id.has_event_from(g)
+                && (rearm || id.has_event_from(g))
                 && let Some(c) = f.next(&ipc)
             {
                 if let Err(e) = drain_all(&subs, &mut recorder, Some(c.now_ns)) {
@@ -291,8 +302,7 @@ fn run(args: Args) -> Result<()> {
         if end != Shutdown::Stopped {
             break;
         }
-        let names: Vec<String> = found.iter().map(|(n, _)| n.clone()).collect();
-        open_new(&ipc, &filter, &mut subs, &mut known, found, listen);
+        let names = open_new(&ipc, &filter, &mut subs, &mut known, found, listen);
         // Printed once subscribed: from here on nothing published on it is missed.
         for name in names {
             eprintln!("[recorder] new service {name}");
@@ -339,22 +349,30 @@ fn open_new(
     known: &mut BTreeSet<String>,
     wanted: Vec<(String, Kind)>,
     listen: bool,
-) {
+) -> Vec<String> {
+    let mut opened = Vec::new();
     for (name, kind) in wanted {
-        if known.contains(&name)
-            || !filter.matches(&name)
-            || name.starts_with(services::SIM_ACK_PREFIX)
-        {
+        if known.contains(&name) || !filter.matches(&name) {
+            continue;
+        }
+        // The lockstep's answers are the clock's business, not the run's: known, not recorded
+        // (left unknown, every rescan found them new and rebuilt the WaitSet).
+        if name.starts_with(services::SIM_ACK_PREFIX) {
+            known.insert(name);
             continue;
         }
         // One service that cannot be opened (another type under the same name, no subscriber
         // slot left) is a fault, not the end of the recording of all the others.
         match AnySubscriber::open(ipc, kind, &name, listen) {
-            Ok(sub) => subs.push(sub),
+            Ok(sub) => {
+                subs.push(sub);
+                opened.push(name.clone());
+            }
             Err(e) => ipc.fault(&format!("not recording {name}: {e}")),
         }
         known.insert(name);
     }
+    opened
 }
 
 fn drain_all(subs: &[AnySubscriber], recorder: &mut Recorder, sim_now: Option<u64>) -> Result<()> {
