@@ -251,19 +251,22 @@ fn run_sim(ipc: &Ipc, config: SimConfig) -> anyhow::Result<()> {
         }
     };
     ipc.run(&waitset, |id| {
-        if id.has_event_from(&on_raw) {
+        // A missed deadline reads the samples too: a listener iceoryx2 left deaf
+        // (hexapod_types::ipc::Woken) would otherwise make every sample a fault for good; the
+        // read clears it.
+        let missed = id.has_missed_deadline(&on_raw);
+        if missed || id.has_event_from(&on_raw) {
             let now = monotonic_ns();
             let mut outs = Vec::new();
             if let Err(e) = raw.drain(|r| outs.push(source.on_raw(&r, now))) {
                 ipc.fault(&format!("cannot receive raw samples: {e}"));
             }
+            if missed && outs.is_empty() {
+                outs.push(source.on_tick(monotonic_ns()));
+            }
             for out in outs {
                 emit(out, ipc);
             }
-        }
-        if id.has_missed_deadline(&on_raw) {
-            let out = source.on_tick(monotonic_ns());
-            emit(out, ipc);
         }
         CallbackProgression::Continue
     })?;

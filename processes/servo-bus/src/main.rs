@@ -405,16 +405,20 @@ fn run(
                 .context("cannot attach the cycle interval")?;
             ipc.run(&waitset, |id| {
                 let now_s = t0.elapsed().as_secs_f64();
-                if id.has_event_from(&on_joints) {
+                // A missed deadline reads the targets too: a listener iceoryx2 left deaf
+                // (hexapod_types::ipc::Woken) would otherwise hold the robot for good while the
+                // ik publishes; the read clears it.
+                let notified = id.has_event_from(&on_joints);
+                if notified || id.has_missed_deadline(&on_joints) {
                     let mut latest = None;
                     if let Err(e) = joints.drain(|t| latest = Some(t)) {
                         ipc.fault(&format!("cannot read {}: {e}", services::IK_JOINTS));
                     }
                     if let Some(targets) = &latest {
                         emit(core.handle(Input::Targets { targets, now_s }));
+                    } else if !notified {
+                        emit(core.handle(Input::TargetsLate));
                     }
-                } else if id.has_missed_deadline(&on_joints) {
-                    emit(core.handle(Input::TargetsLate));
                 }
                 if id.has_event_from(&tick) {
                     emit(core.handle(Input::Tick { now_s }));

@@ -190,7 +190,7 @@ fn run(args: Args) -> Result<()> {
     loop {
         let ws = ipc.waitset()?;
         let mut guards = Vec::with_capacity(subs.len());
-        if args.drain_ms == 0 {
+        if listen {
             for s in &subs {
                 let Some(l) = s.listener() else {
                     anyhow::bail!("{} was opened without a listener", s.service());
@@ -203,8 +203,8 @@ fn run(args: Args) -> Result<()> {
         }
         let on_clock = match &follower {
             Some(f) => Some(
-                ws.attach_notification(f.listener())
-                    .map_err(|e| anyhow::anyhow!("cannot wait on the clock: {e:?}"))?,
+                hexapod_types::ipc::Woken::attach(&ws, f.listener())
+                    .map_err(|e| anyhow::anyhow!("cannot wait on the clock: {e}"))?,
             ),
             None => None,
         };
@@ -243,19 +243,17 @@ fn run(args: Args) -> Result<()> {
                 failure = Some(e);
                 return CallbackProgression::Stop;
             }
-            // The flush tick reads the clock and (without one) every service too: a listener
-            // iceoryx2 left deaf (hexapod_types::ipc::Woken) is read again within flush_ms.
-            let rearm = id.has_event_from(&flush_tick);
-            if follower.is_none()
-                && rearm
-                && args.drain_ms == 0
+            // The flush tick reads every service the listeners wait for: one iceoryx2 left deaf
+            // (hexapod_types::ipc::Woken) is read again within flush_ms. The clock is a Woken.
+            if listen
+                && id.has_event_from(&flush_tick)
                 && let Err(e) = drain_all(&subs, &mut recorder, None)
             {
                 failure = Some(e);
                 return CallbackProgression::Stop;
             }
             if let (Some(f), Some(g)) = (&follower, &on_clock)
-                && (rearm || id.has_event_from(g))
+                && g.is(id)
                 && let Some(c) = f.next(&ipc)
             {
                 if let Err(e) = drain_all(&subs, &mut recorder, Some(c.now_ns)) {
