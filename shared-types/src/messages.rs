@@ -784,6 +784,28 @@ pub struct ServoStates {
     pub _pad: [u8; 2],
 }
 
+impl ServoStates {
+    /// Whether servo `i`'s goal is known and the servo holds it (torque on: a servo without
+    /// torque holds nothing, whatever its register says).
+    pub fn holds_goal(&self, i: usize) -> bool {
+        self.goal_ticks[i] != 0 && self.torque_enabled[i] != 0
+    }
+
+    /// Where each servo holds itself: the goal it holds ([`Self::holds_goal`]), else where it
+    /// is. What a process taking the robot up after a restart starts from (the gait's take-up,
+    /// a resumed plant's speed limit): a loaded servo sits short of its goal by its compliance
+    /// (about 18 ticks at half load on an AX-12A), and a limp one hangs where it is.
+    pub fn held_ticks(&self) -> [u16; JOINTS] {
+        core::array::from_fn(|i| {
+            if self.holds_goal(i) {
+                self.goal_ticks[i]
+            } else {
+                self.present_ticks[i]
+            }
+        })
+    }
+}
+
 /// The simulated world's ground truth.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]

@@ -294,14 +294,7 @@ impl SimCore {
                         // goals: seeded from their present positions, its first goals pulled
                         // back by up to 39 ticks, the gait took that for an older pose and
                         // rewound its targets by one or two periods (a 32-tick step).
-                        let s = self.plant.servo_states();
-                        let from = std::array::from_fn(|j| {
-                            if s.torque_enabled[j] != 0 {
-                                s.goal_ticks[j]
-                            } else {
-                                s.present_ticks[j]
-                            }
-                        });
+                        let from = self.plant.servo_states().held_ticks();
                         self.limiter.insert(GoalLimiter::new(self.limit, from))
                     }
                 };

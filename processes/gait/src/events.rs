@@ -33,7 +33,7 @@
 //!   publish nothing; the first servo states that tell every leg (each servo online, or silent
 //!   with the reading the bus kept from before) start it from the feet they give (servo by
 //!   servo, the goal it holds when the states carry it and its torque is on, else its present
-//!   position, [`take_up_ticks`]; the shared forward kinematics,
+//!   position, `ServoStates::held_ticks`; the shared forward kinematics,
 //!   [`KinematicChain::feet_from_ticks`]), taken up
 //!   by [`Gait::take_up`] (the body height from the feet's mean depth, then the feet settled
 //!   and stepped to the stance within the per-period joint bound; a pose within the servos'
@@ -114,43 +114,24 @@ pub const RESUME_TOLERANCE_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
 /// timeout and then some, for a plant or bus that died (or starved) that long behind the gait.
 pub const REWIND_S: f64 = 0.3;
 
-/// The ticks a take-up starts from, servo by servo: the goal a servo holds when the states
-/// know it and its torque is on (a restarted gait then goes on from exactly what the servos were
-/// told, with no step), else where it is. A loaded servo sits short of its goal by its
-/// compliance (about 18 ticks at half load on an AX-12A); taking that up as the new goal would
-/// let the body sag by it at once. A servo without torque (an overload's or overheating's alarm
-/// shutdown) holds nothing, whatever its register says, so its leg is taken up where it hangs
-/// while the other servos keep their goals: a measured 26-tick step of the loaded femurs when
-/// one limp servo made the whole take-up use present positions. A silent servo's states are its
-/// last reading, kept by the bus: it holds its last goal as far as anyone knows (a loose cable
-/// does not drop a leg; one that still hears but cannot answer has followed the goals since,
-/// so its leg's pose is approximate, and the leg is parked from there).
-pub fn take_up_ticks(states: &ServoStates) -> [u16; hexapod_types::JOINTS] {
-    core::array::from_fn(|i| {
-        if holds_goal(states, i) {
-            states.goal_ticks[i]
-        } else {
-            states.present_ticks[i]
-        }
-    })
-}
+// A take-up starts servo by servo from `ServoStates::held_ticks`: the goal a servo holds when
+// the states know it and its torque is on (a restarted gait then goes on from exactly what the
+// servos were told, with no step), else where it is. A limp servo (an overload's or
+// overheating's alarm shutdown) is taken up where it hangs while the others keep their goals:
+// a measured 26-tick step of the loaded femurs when one limp servo made the whole take-up use
+// present positions. A silent servo's states are its last reading, kept by the bus: it holds
+// its last goal as far as anyone knows (a loose cable does not drop a leg; one that still hears
+// but cannot answer has followed the goals since, so its leg's pose is approximate, and the leg
+// is parked from there).
 
-/// Whether the states know servo `i`'s goal and the servo holds it (torque on: a servo without
-/// torque holds nothing, whatever its register says).
-fn holds_goal(states: &ServoStates, i: usize) -> bool {
-    states.goal_ticks[i] != 0 && states.torque_enabled[i] != 0
-}
-
-/// The legs whose servos are healthy and hold goals the states know ([`holds_goal`]): the legs
+/// The legs whose servos are healthy and hold goals the states know (`ServoStates::holds_goal`): the legs
 /// a hold and a resume compare with the gait's own targets. A failed leg (a servo offline, limp
 /// or in error: [`crate::leg_faults`]) is parked, its servos hold nothing the states can tell,
 /// and its targets are the gait's own: left out, or one leg out would cost the hold and the
 /// rewind (a restarted plant then stepped the targets back by 41 ticks).
 fn legs_holding(states: &ServoStates) -> [bool; LEGS] {
     let faulty = crate::leg_faults(states);
-    core::array::from_fn(|leg| {
-        !faulty[leg] && (leg * 3..leg * 3 + 3).all(|i| holds_goal(states, i))
-    })
+    core::array::from_fn(|leg| !faulty[leg] && (leg * 3..leg * 3 + 3).all(|i| states.holds_goal(i)))
 }
 
 /// Whether `legs` are enough to go back by: all six, or five with one leg out (with two out the
@@ -587,13 +568,13 @@ impl GaitCore {
         }
     }
 
-    /// Where the states put the feet ([`take_up_ticks`]), a servo never read ([`unread`]) at
+    /// Where the states put the feet (`ServoStates::held_ticks`), a servo never read ([`unread`]) at
     /// the tick that puts its foot nearest its leg's park point, the leg's other servos where
     /// they are: nothing was written to it, so its target only needs to be one the parking goes
     /// on from. A search over the servo's range through the forward kinematics (no IK: the gait
     /// plans feet, and this runs once, at a take-up).
     fn take_up_pose(&self, states: &ServoStates) -> [[f64; 3]; LEGS] {
-        let mut ticks = take_up_ticks(states);
+        let mut ticks = states.held_ticks();
         let desc = self.gait.description();
         for leg in 0..LEGS {
             let joints: Vec<usize> = (leg * 3..leg * 3 + 3)
@@ -2134,8 +2115,8 @@ mod restart_tests {
             assert_ne!(sagged, goals);
             let mut known = states(sagged);
             known.goal_ticks = goals;
-            assert_eq!(take_up_ticks(&known), goals);
-            assert_eq!(take_up_ticks(&states(sagged)), sagged);
+            assert_eq!(known.held_ticks(), goals);
+            assert_eq!(states(sagged).held_ticks(), sagged);
             // a limp servo holds nothing, whatever its goal register says: it is taken up
             // where it is, every other servo at its goal
             for limp_joint in 0..JOINTS {
@@ -2143,7 +2124,7 @@ mod restart_tests {
                 limp.torque_enabled[limp_joint] = 0;
                 let want: [u16; JOINTS] =
                     core::array::from_fn(|i| if i == limp_joint { sagged[i] } else { goals[i] });
-                assert_eq!(take_up_ticks(&limp), want, "joint {limp_joint} limp");
+                assert_eq!(limp.held_ticks(), want, "joint {limp_joint} limp");
             }
             let from_goals = first_targets(known, v, w);
             assert_eq!(

@@ -82,7 +82,7 @@ pub use config::{GaitConfig, GaitError, LegFaultConfig};
 pub use events::{
     COMMAND_TIMEOUT_NS, CoreStats, Event, GaitCore, IMU_TIMEOUT_NS, JOINTS_ANSWER_NS, Notice,
     Notices, Output, Publish, RESUME_TOLERANCE_RAD, REWIND_S, SERVO_STATES_TIMEOUT_NS,
-    STARTUP_WAIT_NS, take_up_ticks,
+    STARTUP_WAIT_NS,
 };
 pub use gait::{
     FAULT_BITS, Gait, GaitState, GaitStats, GroundConfig, START_TOLERANCE_RAD, expected_forces,

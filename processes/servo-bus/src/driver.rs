@@ -395,15 +395,8 @@ impl<L: ServoLink> Driver<L> {
                 }
             }
         }
-        let missing = |found: &dyn Fn(usize) -> bool| -> Vec<usize> {
-            (0..JOINTS).filter(|j| !found(*j)).collect()
-        };
-        let names = labels.clone();
-        let named = |joints: &[usize]| joints.iter().map(|j| names[*j].clone()).collect();
-        let absent = missing(&|j| model[j].is_some());
-        if absent.len() == JOINTS {
-            return Err(StartError::Missing(named(&absent)));
-        }
+        // A servo missing is named below, after the state reads (one that answered the probe
+        // may still not answer those).
         for j in 0..JOINTS {
             let Some(m) = model[j] else { continue };
             if m != robot.servo.model_number {
@@ -458,9 +451,11 @@ impl<L: ServoLink> Driver<L> {
             }
             d.read_states(&want, None)?;
         }
-        let unseen = missing(&|j| d.joints[j].seen);
+        let unseen: Vec<usize> = (0..JOINTS).filter(|j| !d.joints[*j].seen).collect();
+        let missing =
+            |d: &Self| StartError::Missing(unseen.iter().map(|j| d.labels[*j].clone()).collect());
         if unseen.len() == JOINTS {
-            return Err(StartError::Missing(named(&unseen)));
+            return Err(missing(&d));
         }
         let (low_j, low_dv) = (0..JOINTS)
             .filter(|j| d.joints[*j].seen)
@@ -497,7 +492,7 @@ impl<L: ServoLink> Driver<L> {
             .filter(|j| d.joints[*j].seen)
             .all(|j| matches!(held[j], Held::Goal(_)));
         if !unseen.is_empty() && !restart {
-            return Err(StartError::Missing(named(&unseen)));
+            return Err(missing(&d));
         }
         let mut unread = Vec::new();
         let mut first_error = None;
