@@ -149,16 +149,26 @@ impl Checker {
         self.check_places(feet, joints)
     }
 
-    /// On five legs (a leg parked for a fault): the parked leg up, at most one other leg in the
-    /// air, and the body's centre inside the standing feet: inside one of the triangles of
-    /// three of them (the convex hull is their union), found here without the gait's polygon.
+    /// On five legs (a leg parked for a fault): the parked leg up, at most two other legs in
+    /// the air and never two the six-legged rules keep apart (side neighbours, both front or
+    /// both rear legs), and the body's centre inside the standing feet: inside one of the
+    /// triangles of three of them (the convex hull is their union), found here without the
+    /// gait's polygon.
     fn check_five_legs(&self, feet: &FootTargets, air: &[usize]) -> Result<(), String> {
         let parked = usize::from(feet.parked_leg) - 1;
         if parked >= LEGS || !air.contains(&parked) {
             return Err(format!("parked leg {} is not up", feet.parked_leg));
         }
-        if air.len() > 2 {
+        if air.len() > 3 {
             return Err(format!("on five legs, {air:?} in the air"));
+        }
+        for (a, b) in NOT_TOGETHER {
+            if a != parked && b != parked && air.contains(&a) && air.contains(&b) {
+                return Err(format!(
+                    "on five legs, {} and {} in the air together",
+                    self.desc.legs[a].name, self.desc.legs[b].name
+                ));
+            }
         }
         let down: Vec<[f64; 2]> = (0..LEGS)
             .filter(|l| !air.contains(l))

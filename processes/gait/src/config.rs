@@ -176,6 +176,12 @@ pub struct GaitConfig {
 pub struct LegFaultConfig {
     /// Fastest walk on five legs, m/s (the command is scaled down to it).
     pub speed_m_s: f64,
+    /// With a middle leg parked, the fastest walk away from its side, m/s (the command is scaled
+    /// down until its part in that direction is within it). Walking that way, the front and rear
+    /// feet of the parked side land under the body, where each takes away the diagonal the
+    /// other needs to lift: the gait made at most 0.03 m/s that way, and less the faster it
+    /// was asked (7 % of 0.1 m/s at the cap of the other directions).
+    pub middle_away_speed_m_s: f64,
     /// Fastest turn on five legs, rad/s.
     pub yaw_rate_rad_s: f64,
     /// How far the body moves away from a parked front or rear leg, over the other five, metres.
@@ -201,7 +207,8 @@ pub struct LegFaultConfig {
 impl Default for LegFaultConfig {
     fn default() -> Self {
         Self {
-            speed_m_s: 0.035,
+            speed_m_s: 0.05,
+            middle_away_speed_m_s: 0.03,
             yaw_rate_rad_s: 0.3,
             shift_m: 0.035,
             middle_shift_m: 0.035,
@@ -296,7 +303,7 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 61] = [
+        let checks: [(&'static str, f64, f64, f64); 62] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
@@ -314,6 +321,12 @@ impl GaitConfig {
             ("leg_fault.middle_shift_m", f.middle_shift_m, 0.0, 0.1),
             ("leg_fault.cover_fraction", f.cover_fraction, 0.0, 1.0),
             ("leg_fault.speed_m_s", f.speed_m_s, 0.0, 1.0),
+            (
+                "leg_fault.middle_away_speed_m_s",
+                f.middle_away_speed_m_s,
+                0.0,
+                1.0,
+            ),
             ("leg_fault.yaw_rate_rad_s", f.yaw_rate_rad_s, 0.0, 5.0),
             ("leg_fault.shift_m", f.shift_m, 0.0, 0.1),
             ("leg_fault.support_margin_m", f.support_margin_m, 0.0, 0.1),

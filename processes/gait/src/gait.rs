@@ -154,8 +154,8 @@ pub struct Gait {
     rejoining: bool,
     /// How far the pose was from it last period, metres.
     shift_gap_m: f64,
-    /// On five legs, the standing feet step home one at a time, once the leg is parked, before
-    /// the walk goes on ([`fault`]).
+    /// The feet step home one at a time before the walk goes on: the five standing once a leg
+    /// is parked, and the six once it has rejoined ([`fault`]).
     five_homing: bool,
     /// The leg a cover step made room for: it steps home next ([`Gait::cover_step`]).
     covered: Option<usize>,

@@ -113,6 +113,9 @@ impl Gait {
         match self.parked {
             None => {
                 if faulty == 0 {
+                    if self.five_homing {
+                        rest(req);
+                    }
                     return;
                 }
                 req.single_leg = None;
@@ -151,6 +154,15 @@ impl Gait {
                     if speed > c.speed_m_s {
                         let k = c.speed_m_s / speed;
                         req.velocity = req.velocity.map(|v| v * k);
+                    }
+                    if MIDDLE_LEGS.contains(&p) {
+                        let (m, _) = self.desc.mount(p);
+                        let len = m[0].hypot(m[1]).max(1e-9);
+                        let away = -(req.velocity[0] * m[0] + req.velocity[1] * m[1]) / len;
+                        if away > c.middle_away_speed_m_s {
+                            let k = c.middle_away_speed_m_s / away;
+                            req.velocity = req.velocity.map(|v| v * k);
+                        }
                     }
                     req.yaw_rate = req.yaw_rate.clamp(-c.yaw_rate_rad_s, c.yaw_rate_rad_s);
                 }
@@ -223,6 +235,11 @@ impl Gait {
                 self.parked = None;
                 self.rejoining = false;
                 self.clear_five_legged_homing();
+                // the six feet step home before the walk goes on: the five-legged walk left
+                // them where its own rules put them, and a foot left far out caps the
+                // six-legged command through its joints' speed while it is not due to lift
+                // (0.1 m/s crawled at 0.007 for 3 s after a rejoin)
+                self.five_homing = true;
                 self.healthy_periods = 0;
                 self.stats.rejoined += 1;
             }
@@ -298,27 +315,7 @@ impl Gait {
         w: f64,
     ) -> f64 {
         const DT: f64 = 0.2;
-        let margin = |t: f64| {
-            let mut feet = [[0.0; 2]; LEGS];
-            let mut n = 0;
-            for l in (0..LEGS).filter(|l| *l != parked && *l != leg) {
-                // a swinging leg stands where it lands by the time `leg` goes
-                let from = match &self.swings[l] {
-                    Some(sw) => {
-                        let [r, b, z] = sw.point_at(std::f64::consts::PI, self.swing_ground(l, sw));
-                        let xy = self.ws.frame(l).from_polar(r, b);
-                        [xy[0], xy[1], z]
-                    }
-                    None => self.feet[l],
-                };
-                // (`moved` makes one period's motion: `t` seconds of it is `t / dt` periods)
-                let k = t / self.dt;
-                let q = self.moved(from, [v[0] * k, v[1] * k], w * k, self.height_m, self.floor);
-                feet[n] = [q[0], q[1]];
-                n += 1;
-            }
-            support_margin_m(&feet[..n], [0.0; 2])
-        };
+        let margin = |t: f64| self.margin_landed(parked, leg, None, v, w, t);
         let (now, then) = (margin(0.0), margin(DT));
         let want = self.cfg.leg_fault.support_margin_m;
         if now < want {
@@ -328,6 +325,79 @@ impl Gait {
         } else {
             (now - want) / ((now - then) / DT)
         }
+    }
+
+    /// On five legs: the margin of the body's centre inside the feet left standing when `leg`
+    /// lifts, every swing landed (and `landing`, a leg and where it lands, landed too), the feet
+    /// walked `t` seconds at `(v, w)`, metres.
+    pub(super) fn margin_landed(
+        &self,
+        parked: usize,
+        leg: usize,
+        landing: Option<(usize, [f64; 3])>,
+        v: [f64; 2],
+        w: f64,
+        t: f64,
+    ) -> f64 {
+        let mut feet = [[0.0; 2]; LEGS];
+        let mut n = 0;
+        for l in (0..LEGS).filter(|l| *l != parked && *l != leg) {
+            // a swinging leg stands where it lands by the time `leg` goes
+            let from = match (&self.swings[l], landing) {
+                (_, Some((k, q))) if k == l => q,
+                (Some(sw), _) => {
+                    let [r, b, z] = sw.point_at(std::f64::consts::PI, self.swing_ground(l, sw));
+                    let xy = self.ws.frame(l).from_polar(r, b);
+                    [xy[0], xy[1], z]
+                }
+                (None, _) => self.feet[l],
+            };
+            // (`moved` makes one period's motion: `t` seconds of it is `t / dt` periods)
+            let k = t / self.dt;
+            let q = self.moved(from, [v[0] * k, v[1] * k], w * k, self.height_m, self.floor);
+            feet[n] = [q[0], q[1]];
+            n += 1;
+        }
+        support_margin_m(&feet[..n], [0.0; 2])
+    }
+
+    /// On five legs: whether `leg` landing at `end` would leave a standing leg that is due to
+    /// lift soon (its workspace boundary within two swings) unable to: the centre short of the
+    /// margin inside the feet it would leave, once this swing has landed. Such a lift traps the
+    /// other foot at its boundary, and the body halts until a step frees it.
+    pub(super) fn traps_another(&self, leg: usize, end: [f64; 3], v: [f64; 2], w: f64) -> bool {
+        let Some(parked) = self.parked else {
+            return false;
+        };
+        let t = self.cfg.lift_duration_s;
+        let want = self.cfg.leg_fault.support_margin_m;
+        (0..LEGS)
+            .filter(|l| *l != parked && *l != leg && self.swings[*l].is_none())
+            .any(|other| {
+                self.time_to_exit(other, v, w) < 2.0 * t
+                    && self.margin_landed(parked, other, None, v, w, 0.0) >= want
+                    && self.margin_landed(parked, other, Some((leg, end)), v, w, t) < want
+            })
+    }
+
+    /// How far the body's centre is inside the polygon of the feet not in `in_air` (a mask)
+    /// after walking on at `(v, w)` for `t` seconds, metres.
+    pub(super) fn walked_margin(&self, in_air: u8, v: [f64; 2], w: f64, t: f64) -> f64 {
+        let mut feet = [[0.0; 2]; LEGS];
+        let mut n = 0;
+        let k = t / self.dt;
+        for leg in (0..LEGS).filter(|l| in_air & (1 << l) == 0) {
+            let q = self.moved(
+                self.feet[leg],
+                [v[0] * k, v[1] * k],
+                w * k,
+                self.height_m,
+                self.floor,
+            );
+            feet[n] = [q[0], q[1]];
+            n += 1;
+        }
+        support_margin_m(&feet[..n], [0.0; 2])
     }
 
     /// On five legs: whether lifting the legs of `in_air` (a mask, the parked leg in it) leaves
@@ -406,6 +476,7 @@ impl Gait {
 mod tests {
     use super::*;
     use crate::config::GaitConfig;
+    use crate::quota::lift_allowed;
     use hexapod_types::{MotionCommand, RobotDescription, feet_flags, phase};
 
     fn gait() -> Gait {
@@ -491,8 +562,12 @@ mod tests {
                     assert_ne!(out.flags & feet_flags::LEG_PARKED, 0);
                     r.parked_at.get_or_insert(k);
                     assert!(up.contains(&leg), "period {k}: the parked leg stands");
-                    assert!(up.len() <= 2, "period {k}: {up:?} in the air");
-                    if up.len() == 2 {
+                    // two may swing besides it, never a pair the six-legged rules forbid
+                    assert!(up.len() <= 3, "period {k}: {up:?} in the air");
+                    let swinging: [bool; LEGS] =
+                        std::array::from_fn(|l| l != leg && up.contains(&l));
+                    assert!(lift_allowed(&swinging), "period {k}: {up:?} in the air");
+                    if up.len() >= 2 {
                         let feet: Vec<[f64; 2]> = (0..LEGS)
                             .filter(|l| !up.contains(l))
                             .map(|l| [out.feet_m[l][0], out.feet_m[l][1]])
@@ -567,8 +642,8 @@ mod tests {
                     "leg {leg} {what}: rejoined at {rejoined}"
                 );
                 if cmd.yaw_rate_rad_s == 0.0 {
-                    // ~9.8 s on five legs at up to 0.035 m/s is 0.34 m without a halt; measured
-                    // 0.24-0.31 m (the steps home before the walk cost a few centimetres)
+                    // ~9.8 s on five legs at up to 0.05 m/s is 0.49 m without a halt (the steps
+                    // home before the walk cost a few centimetres)
                     eprintln!("leg {leg} {what}: {:.3} m on five legs", r.walked_m);
                     assert!(
                         r.walked_m > 0.2,
@@ -578,6 +653,56 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn five_legs_walk_at_least_40_percent_of_a_fast_command_but_away_from_a_middle_leg() {
+        // 0.1 m/s in 8 directions with each leg failed from 2 s: parked, shifted, stepped home,
+        // then measured over 7 to 12 s. Two legs may swing together (the standing three holding
+        // the centre by the margin, checked every period by `run`'s rules below), so five legs
+        // make more than the 0.035 m/s one swing at a time made (27-37 % of this command).
+        let speed = 0.1;
+        let cfg = GaitConfig::default().leg_fault;
+        let mut shares = Vec::new();
+        for leg in 0..LEGS {
+            for k in 0..8 {
+                let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+                let cmd = MotionCommand {
+                    velocity_m_s: [speed * a.cos(), speed * a.sin()],
+                    ..MotionCommand::default()
+                };
+                let mut g = gait();
+                let (m, _) = g.desc.mount(leg);
+                let unit = [m[0] / m[0].hypot(m[1]), m[1] / m[0].hypot(m[1])];
+                let mut along = 0.0;
+                let (from, to) = (350, 600);
+                for p in 0..to {
+                    let mut f = [false; LEGS];
+                    f[leg] = p >= 100;
+                    g.set_leg_faults(f);
+                    let out = g.step(&cmd, None);
+                    let v = out.body_velocity_m_s;
+                    if g.parked_leg().is_some() {
+                        assert!(v[0].hypot(v[1]) <= cfg.speed_m_s + 1e-12, "{v:?}");
+                        if MIDDLE_LEGS.contains(&leg) {
+                            let away = -(v[0] * unit[0] + v[1] * unit[1]);
+                            assert!(away <= cfg.middle_away_speed_m_s + 1e-12, "{v:?}");
+                        }
+                    }
+                    if p >= from {
+                        along += (v[0] * a.cos() + v[1] * a.sin()) / g.config().rate_hz;
+                    }
+                }
+                let share = along / ((to - from) as f64 / g.config().rate_hz) / speed;
+                eprintln!("leg {leg} at {} deg: {:.0} %", k * 45, 100.0 * share);
+                assert!(share > 0.25, "leg {leg} at {} deg: {share}", k * 45);
+                shares.push(share);
+            }
+        }
+        // one swing at a time made 27-37 % (the 0.035 m/s cap)
+        let mean = shares.iter().sum::<f64>() / shares.len() as f64;
+        eprintln!("mean {:.0} %", 100.0 * mean);
+        assert!(mean > 0.4, "mean {mean}");
     }
 
     /// The support margin of `feet` without `parked` and `leg`, the feet walked `t` seconds at

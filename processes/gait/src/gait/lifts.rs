@@ -208,13 +208,14 @@ impl Gait {
     /// present motion) that the support lets go ([`super::fault`]).
     fn plan_five_legged_lift(&mut self, v: [f64; 2], w: f64) {
         let Some(parked) = self.parked else { return };
-        let in_air = self.in_air();
-        if (0..LEGS).any(|l| l != parked && in_air[l]) {
+        let parked_mask = 1u8 << parked;
+        let swinging = mask(&self.in_air()) & !parked_mask;
+        if swinging.count_ones() >= 2 {
             return;
         }
         let mut ranked = [(0usize, 0.0f64); LEGS];
         let mut n = 0;
-        for leg in (0..LEGS).filter(|l| *l != parked) {
+        for leg in (0..LEGS).filter(|l| (parked_mask | swinging) & (1 << l) == 0) {
             let p = self.feet[leg];
             // where the swing would land (inside the region), not the unclipped end: a foot
             // already there would swing in place for ever
@@ -232,14 +233,62 @@ impl Gait {
         // and a leg whose lift the walk is about to make unsupported must go while it may
         ranked.sort_by(|a, b| a.1.total_cmp(&b.1));
         // (while it swings, the stance stage keeps the margin: [`Gait::safe_scale`])
-        for &(leg, _) in ranked.iter() {
-            if self.supported_without((1 << parked) | (1 << leg), 0.0) {
+        for &(leg, urgency) in ranked.iter() {
+            let set = parked_mask | swinging | (1 << leg);
+            let may = if swinging == 0 {
+                self.supported_without(set, 0.0)
+            } else {
+                self.second_swing_allowed(set, urgency, v, w)
+            };
+            if may {
                 let end = self.end_position(leg, v, w);
+                // a foot not itself about to stop the walk gives way to one its landing traps
+                if urgency > self.cfg.lift_duration_s && self.traps_another(leg, end, v, w) {
+                    continue;
+                }
                 if self.lift(leg, end) {
                     return;
                 }
             }
         }
+        // a foot at its boundary that may not lift halts the walk: a step of another frees it
+        if swinging == 0 {
+            let stuck = (0..LEGS)
+                .filter(|l| *l != parked)
+                .map(|l| (l, self.time_to_exit(l, v, w)))
+                .filter(|(l, t)| {
+                    *t < self.dt && !self.supported_without(parked_mask | (1 << l), 0.0)
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((stuck, _)) = stuck {
+                self.cover_step(parked, stuck);
+            }
+        }
+    }
+
+    /// On five legs with one leg swinging: whether a second may lift with it (the set `set`,
+    /// the parked leg in it). Only a leg that would otherwise stop the walk before the swing
+    /// lands (its `urgency`, seconds, shorter than the swing's remaining time plus a swing),
+    /// only a pair the six-legged rules allow (never side neighbours, nor both front or both
+    /// rear legs: they reach into each other's room), and only while the three feet left
+    /// standing hold the body's centre by the margin for a whole swing of the walk.
+    fn second_swing_allowed(&self, set: u8, urgency: f64, v: [f64; 2], w: f64) -> bool {
+        let parked_mask = self.parked.map_or(0, |p| 1u8 << p);
+        let pair = set & !parked_mask;
+        let legs: [bool; LEGS] = std::array::from_fn(|i| pair & (1 << i) != 0);
+        if !lift_allowed(&legs) {
+            return false;
+        }
+        let remaining = (0..LEGS)
+            .filter_map(|l| self.swings[l].as_ref().filter(|_| pair & (1 << l) != 0))
+            .map(|sw| sw.remaining_periods() * self.dt)
+            .fold(0.0, f64::max);
+        if urgency > remaining + self.cfg.lift_duration_s {
+            return false;
+        }
+        let want = self.cfg.leg_fault.support_margin_m;
+        self.supported_without(set, 0.0)
+            && self.walked_margin(set, v, w, self.cfg.lift_duration_s) >= want
     }
 
     /// Whether the legs of `all` (a mask) may be in the air together: the lift rules, or on five
