@@ -141,11 +141,6 @@ fn run(desc: &RobotDescription, servo: usize, fault: u8, cmd: &MotionCommand) ->
 }
 
 fn check_cases(cmd: &MotionCommand, what: &str) {
-    check_cases_at(cmd, what, |_| 0.4);
-}
-
-/// `share(leg)`: of the command the five legs must walk at with `leg` parked.
-fn check_cases_at(cmd: &MotionCommand, what: &str, share: impl Fn(usize) -> f64) {
     let desc = RobotDescription::phantomx();
     let speed = cmd.velocity_m_s[0].hypot(cmd.velocity_m_s[1]);
     let faults = [
@@ -166,7 +161,7 @@ fn check_cases_at(cmd: &MotionCommand, what: &str, share: impl Fn(usize) -> f64)
             servo_fault::name(fault)
         );
         eprintln!("{label}: {o:?}");
-        if let Err(e) = judge(&o, speed, share(leg)) {
+        if let Err(e) = judge(&o, speed, 0.4) {
             failed.push(format!("{label}: {e}"));
         }
     }
@@ -240,33 +235,21 @@ fn a_servo_of_each_leg_breaks_walking_in_the_other_directions_and_five_legs_walk
     }
 }
 
-/// A fast command, 0.1 m/s in each of the 8 directions: five legs walk at 40 % of it or more
-/// (two legs swing together where the three left standing hold the body, up to 0.05 m/s; one
-/// at a time made at most 0.035 m/s, 27-37 % of it), but a parked middle leg's walks sideways
-/// (towards or away from its side, within 45 degrees): there its side's front and rear feet
-/// take away each other's diagonals, the walk away is capped at
-/// `LegFaultConfig::middle_away_speed_m_s`, and the bound is 20 % (measured 23-41 %, the limit
-/// written in docs/LEG_FAULTS.md).
+/// A fast command, 0.1 m/s in each of the 8 directions: five legs walk at 40 % of it or more.
+/// Two legs swing together where the three left standing hold the body (up to 0.05 m/s), and a
+/// parked middle leg's side neighbours gather towards it; one at a time at up to 0.035 m/s made
+/// 27-37 % of this command, and a middle leg's walks away from its side 7-25 % on the way here.
 #[test]
 fn a_servo_of_each_leg_breaks_walking_fast_in_every_direction_and_five_legs_walk_on() {
     let speed = 0.1;
     for k in 0..8 {
         let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
-        let v = [speed * a.cos(), speed * a.sin()];
-        check_cases_at(
+        check_cases(
             &MotionCommand {
-                velocity_m_s: v,
+                velocity_m_s: [speed * a.cos(), speed * a.sin()],
                 ..MotionCommand::default()
             },
             &format!("at {} deg, {speed} m/s", k * 45),
-            |leg| {
-                let middle = leg == 1 || leg == 4;
-                if middle && v[1].abs() > 0.5 * speed {
-                    0.2
-                } else {
-                    0.4
-                }
-            },
         );
     }
 }

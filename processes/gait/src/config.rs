@@ -176,22 +176,12 @@ pub struct GaitConfig {
 pub struct LegFaultConfig {
     /// Fastest walk on five legs, m/s (the command is scaled down to it).
     pub speed_m_s: f64,
-    /// With a middle leg parked, the fastest walk away from its side, m/s (the command is scaled
-    /// down until its part in that direction is within it). Walking that way, the front and rear
-    /// feet of the parked side land under the body, where each takes away the diagonal the
-    /// other needs to lift: the gait made at most 0.03 m/s that way, and less the faster it
-    /// was asked (7 % of 0.1 m/s at the cap of the other directions).
-    pub middle_away_speed_m_s: f64,
     /// Fastest turn on five legs, rad/s.
     pub yaw_rate_rad_s: f64,
     /// How far the body moves away from a parked front or rear leg, over the other five, metres.
     pub shift_m: f64,
     /// ... and from a parked middle leg (its side is left with its front and rear feet only).
     pub middle_shift_m: f64,
-    /// With a middle leg parked, the body leans further away from it by the speed of the walk
-    /// towards its side times this, seconds (that walk carries the body's centre onto the
-    /// diagonals its side's front and rear feet need to lift).
-    pub middle_lean_s: f64,
     /// A leg lifts on five legs only if the body's centre stays this far inside the polygon of
     /// the feet left standing, metres.
     pub support_margin_m: f64,
@@ -199,24 +189,28 @@ pub struct LegFaultConfig {
     pub rejoin_after_s: f64,
     /// How far the parked foot is pulled in towards its mount from its default stance, metres.
     pub park_pull_in_m: f64,
-    /// How far the parked leg's two neighbours move their default stance towards the parked
-    /// leg's, as a fraction of the way (less where their stance region ends).
+    /// How far a parked corner leg's two neighbours move their default stance towards the
+    /// parked leg's, as a fraction of the way (less where their stance region ends).
     pub cover_fraction: f64,
+    /// How far a parked middle leg's side neighbours (the front and rear legs of its side) move
+    /// their default stance along the body towards its own, as a fraction of the way (less
+    /// where their stance region ends): gathered, each one's foot stands nearer the diagonal
+    /// the other's lift needs.
+    pub middle_cover_fraction: f64,
 }
 
 impl Default for LegFaultConfig {
     fn default() -> Self {
         Self {
             speed_m_s: 0.05,
-            middle_away_speed_m_s: 0.03,
             yaw_rate_rad_s: 0.3,
             shift_m: 0.035,
             middle_shift_m: 0.035,
-            middle_lean_s: 0.6,
             support_margin_m: 0.008,
             rejoin_after_s: 1.0,
             park_pull_in_m: 0.03,
             cover_fraction: 0.35,
+            middle_cover_fraction: 0.5,
         }
     }
 }
@@ -303,7 +297,7 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 62] = [
+        let checks: [(&'static str, f64, f64, f64); 61] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
@@ -317,13 +311,12 @@ impl GaitConfig {
             ("ground.follow_s", gr.follow_s, 0.0, 60.0),
             ("ground.follow_rate_m_s", gr.follow_rate_m_s, 0.0, 1.0),
             ("ground.stall_torque_nm", gr.stall_torque_nm, 0.01, 100.0),
-            ("leg_fault.middle_lean_s", f.middle_lean_s, 0.0, 5.0),
             ("leg_fault.middle_shift_m", f.middle_shift_m, 0.0, 0.1),
             ("leg_fault.cover_fraction", f.cover_fraction, 0.0, 1.0),
             ("leg_fault.speed_m_s", f.speed_m_s, 0.0, 1.0),
             (
-                "leg_fault.middle_away_speed_m_s",
-                f.middle_away_speed_m_s,
+                "leg_fault.middle_cover_fraction",
+                f.middle_cover_fraction,
                 0.0,
                 1.0,
             ),

@@ -155,31 +155,11 @@ impl Gait {
                         let k = c.speed_m_s / speed;
                         req.velocity = req.velocity.map(|v| v * k);
                     }
-                    if MIDDLE_LEGS.contains(&p) {
-                        let (m, _) = self.desc.mount(p);
-                        let len = m[0].hypot(m[1]).max(1e-9);
-                        let away = -(req.velocity[0] * m[0] + req.velocity[1] * m[1]) / len;
-                        if away > c.middle_away_speed_m_s {
-                            let k = c.middle_away_speed_m_s / away;
-                            req.velocity = req.velocity.map(|v| v * k);
-                        }
-                    }
                     req.yaw_rate = req.yaw_rate.clamp(-c.yaw_rate_rad_s, c.yaw_rate_rad_s);
                 }
                 // the body over the other five, away from the parked leg (the command's own
                 // offset is not made on five legs)
                 req.pose.offset_m = shift;
-                if MIDDLE_LEGS.contains(&p) {
-                    // walking towards a parked middle leg's side carries the body's centre onto
-                    // the diagonals its front and rear feet need: the body leans further away
-                    // the faster it walks that way
-                    let (m, _) = self.desc.mount(p);
-                    let len = m[0].hypot(m[1]).max(1e-9);
-                    let toward = (req.velocity[0] * m[0] + req.velocity[1] * m[1]) / len;
-                    let lean = self.cfg.leg_fault.middle_lean_s * toward.max(0.0);
-                    req.pose.offset_m[0] -= m[0] / len * lean;
-                    req.pose.offset_m[1] -= m[1] / len * lean;
-                }
             }
         }
     }
@@ -272,17 +252,22 @@ impl Gait {
     /// legs move by `cover_fraction` of their way to its own (or as far as their stance region
     /// allows), covering the corner it leaves: the support polygon then holds the body's centre
     /// further inside when one of them lifts. A parked middle leg's neighbours (the front and
-    /// rear legs of its side) stay: spreading them apart along the side moves each one's foot
-    /// off the diagonal the opposite corner needs to lift (measured: walks away from that side
-    /// then stuck at rest, docs/LEG_FAULTS.md), and the body's shift covers the side instead.
+    /// rear legs of its side) gather along the body by `middle_cover_fraction` of their way to
+    /// its stance, keeping their distance out from the body: each is left alone on that side
+    /// while the other lifts, and its foot nearer the middle holds the diagonal that lift needs
+    /// (moving them all the way to its stance, outwards too, moved each foot off that diagonal:
+    /// walks away from the side stuck at rest; measured in docs/LEG_FAULTS.md).
     pub(super) fn cover_parked(&mut self) {
         let Some(p) = self.parked else { return };
-        if MIDDLE_LEGS.contains(&p) {
-            return;
-        }
-        let target = self.defaults[p];
+        let middle = MIDDLE_LEGS.contains(&p);
         for n in RING_NEIGHBOURS[p] {
             let d = self.defaults[n];
+            let own = self.defaults[p];
+            let target = if middle {
+                [own[0], d[1]]
+            } else {
+                [own[0], own[1]]
+            };
             let at = |f: f64| [d[0] + f * (target[0] - d[0]), d[1] + f * (target[1] - d[1])];
             let fits = |f: f64| {
                 let q = at(f);
@@ -291,7 +276,12 @@ impl Gait {
                     .shrunk(self.cfg.end_margin_m, self.cfg.end_margin_rad)
                     .contains_local(self.ws.frame(n).local(q))
             };
-            let mut f = self.cfg.leg_fault.cover_fraction;
+            let c = &self.cfg.leg_fault;
+            let mut f = if middle {
+                c.middle_cover_fraction
+            } else {
+                c.cover_fraction
+            };
             for _ in 0..12 {
                 if fits(f) {
                     break;
@@ -656,14 +646,53 @@ mod tests {
     }
 
     #[test]
-    fn five_legs_walk_at_least_40_percent_of_a_fast_command_but_away_from_a_middle_leg() {
+    fn a_parked_middle_legs_side_neighbours_gather_towards_it_along_the_body() {
+        let f = GaitConfig::default().leg_fault.middle_cover_fraction;
+        for (middle, front, rear) in [(1usize, 0usize, 2usize), (4, 3, 5)] {
+            let mut g = gait();
+            let before = *g.default_stance();
+            let mut faults = [false; LEGS];
+            faults[middle] = true;
+            g.set_leg_faults(faults);
+            for _ in 0..100 {
+                g.step(&MotionCommand::default(), None);
+            }
+            assert_eq!(g.parked_leg(), Some(middle));
+            let after = *g.default_stance();
+            let own_x = after[middle][0];
+            for n in [front, rear] {
+                // along the body: at most `f` of the way to the parked leg's x, and at least a
+                // quarter of that (the region may end first)
+                let (x0, x1) = (before[n][0] - own_x, after[n][0] - own_x);
+                assert!(x1.signum() == x0.signum(), "leg {n}: {x0} -> {x1}");
+                let moved = 1.0 - x1 / x0;
+                assert!(
+                    moved <= f + 1e-9 && moved >= 0.25 * f,
+                    "leg {n}: moved {moved} of its way"
+                );
+                // out from the body: only the body's shift away from the parked leg (along y:
+                // a middle leg's mount is on the body's y axis)
+                let shift = after[middle][1] - before[middle][1];
+                let dy = after[n][1] - before[n][1];
+                assert!((dy - shift).abs() < 1e-9, "leg {n}: {dy} against {shift}");
+            }
+            // the legs of the other side keep theirs (but for the shift)
+            for n in (0..LEGS).filter(|l| ![middle, front, rear].contains(l)) {
+                assert!((after[n][0] - before[n][0]).abs() < 1e-9, "leg {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn five_legs_walk_at_least_40_percent_of_a_fast_command() {
         // 0.1 m/s in 8 directions with each leg failed from 2 s: parked, shifted, stepped home,
         // then measured over 7 to 12 s. Two legs may swing together (the standing three holding
-        // the centre by the margin, checked every period by `run`'s rules below), so five legs
-        // make more than the 0.035 m/s one swing at a time made (27-37 % of this command).
+        // the centre by the margin, as `run` checks), so five legs make more than the
+        // 0.035 m/s one swing at a time made (27-37 % of this command), and a parked middle
+        // leg's side neighbours gather (before: 7-25 % walking away from its side).
         let speed = 0.1;
         let cfg = GaitConfig::default().leg_fault;
-        let mut shares = Vec::new();
+        let mut worst = (f64::INFINITY, 0, 0);
         for leg in 0..LEGS {
             for k in 0..8 {
                 let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
@@ -672,8 +701,6 @@ mod tests {
                     ..MotionCommand::default()
                 };
                 let mut g = gait();
-                let (m, _) = g.desc.mount(leg);
-                let unit = [m[0] / m[0].hypot(m[1]), m[1] / m[0].hypot(m[1])];
                 let mut along = 0.0;
                 let (from, to) = (350, 600);
                 for p in 0..to {
@@ -684,10 +711,6 @@ mod tests {
                     let v = out.body_velocity_m_s;
                     if g.parked_leg().is_some() {
                         assert!(v[0].hypot(v[1]) <= cfg.speed_m_s + 1e-12, "{v:?}");
-                        if MIDDLE_LEGS.contains(&leg) {
-                            let away = -(v[0] * unit[0] + v[1] * unit[1]);
-                            assert!(away <= cfg.middle_away_speed_m_s + 1e-12, "{v:?}");
-                        }
                     }
                     if p >= from {
                         along += (v[0] * a.cos() + v[1] * a.sin()) / g.config().rate_hz;
@@ -695,14 +718,12 @@ mod tests {
                 }
                 let share = along / ((to - from) as f64 / g.config().rate_hz) / speed;
                 eprintln!("leg {leg} at {} deg: {:.0} %", k * 45, 100.0 * share);
-                assert!(share > 0.25, "leg {leg} at {} deg: {share}", k * 45);
-                shares.push(share);
+                if share < worst.0 {
+                    worst = (share, leg, k * 45);
+                }
             }
         }
-        // one swing at a time made 27-37 % (the 0.035 m/s cap)
-        let mean = shares.iter().sum::<f64>() / shares.len() as f64;
-        eprintln!("mean {:.0} %", 100.0 * mean);
-        assert!(mean > 0.4, "mean {mean}");
+        assert!(worst.0 >= 0.4, "worst {worst:?}");
     }
 
     /// The support margin of `feet` without `parked` and `leg`, the feet walked `t` seconds at
