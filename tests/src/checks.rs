@@ -7,7 +7,8 @@
 //! bearing interval around the mount yaw; side neighbours' feet keep the description's margin
 //! along the body; the lift rules of the thesis (at most three legs in the air, never two side
 //! neighbours, never both front or both rear legs) hold, or on five legs (a leg parked for a
-//! fault) at most one leg swings and the body's centre stays inside the feet standing; the IK solved every leg exactly; the
+//! fault) at most two legs swing, never two of those pairs, and the body's centre stays inside
+//! the feet standing; the IK solved every leg exactly; the
 //! body did not fall; and from one tick to the next no joint target jumps further than the
 //! servo model's saturation speed can carry it in one period (a kick).
 
@@ -138,15 +139,21 @@ impl Checker {
         if air.len() > 3 {
             return Err(format!("{} legs in the air: {air:?}", air.len()));
         }
+        self.check_pairs(&air, None)?;
+        self.check_places(feet, joints)
+    }
+
+    /// No two legs of [`NOT_TOGETHER`] in the air, but for pairs with `except` (the parked leg).
+    fn check_pairs(&self, air: &[usize], except: Option<usize>) -> Result<(), String> {
         for (a, b) in NOT_TOGETHER {
-            if air.contains(&a) && air.contains(&b) {
+            if Some(a) != except && Some(b) != except && air.contains(&a) && air.contains(&b) {
                 return Err(format!(
                     "{} and {} in the air together",
                     self.desc.legs[a].name, self.desc.legs[b].name
                 ));
             }
         }
-        self.check_places(feet, joints)
+        Ok(())
     }
 
     /// On five legs (a leg parked for a fault): the parked leg up, at most two other legs in
@@ -162,14 +169,8 @@ impl Checker {
         if air.len() > 3 {
             return Err(format!("on five legs, {air:?} in the air"));
         }
-        for (a, b) in NOT_TOGETHER {
-            if a != parked && b != parked && air.contains(&a) && air.contains(&b) {
-                return Err(format!(
-                    "on five legs, {} and {} in the air together",
-                    self.desc.legs[a].name, self.desc.legs[b].name
-                ));
-            }
-        }
+        self.check_pairs(air, Some(parked))
+            .map_err(|e| format!("on five legs, {e}"))?;
         let down: Vec<[f64; 2]> = (0..LEGS)
             .filter(|l| !air.contains(l))
             .map(|l| [feet.feet_m[l][0], feet.feet_m[l][1]])
@@ -288,6 +289,24 @@ mod tests {
             Ok(()),
             "a tripod may lift"
         );
+        // on five legs (LF parked): two may swing besides it, never side neighbours, never three
+        let five = |legs: &[usize]| {
+            let mut g = air(&[0]);
+            g.parked_leg = 1;
+            for l in legs {
+                g.phase[*l] = phase::SWING;
+            }
+            g
+        };
+        assert_eq!(
+            c.check(&five(&[2, 4]), &j, &t),
+            Ok(()),
+            "LR and RM may swing with LF parked (LM, RF and RR hold the centre)"
+        );
+        let e = err(&five(&[1, 2]), &j, &t);
+        assert!(e.contains("on five legs, LM and LR"), "{e}");
+        let e = err(&five(&[2, 3, 4]), &j, &t);
+        assert!(e.contains("on five legs"), "{e}");
         let mut bad_ik = j;
         bad_ik.leg_status[2] = hexapod_types::leg_status::CLAMPED;
         assert!(err(&f, &bad_ik, &t).contains("LR"));

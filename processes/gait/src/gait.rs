@@ -159,8 +159,9 @@ pub struct Gait {
     five_homing: bool,
     /// The leg a cover step made room for: it steps home next ([`Gait::cover_step`]).
     covered: Option<usize>,
-    /// Cover steps made since the leg was parked: bounded by [`fault::MAX_COVER_STEPS`], so
-    /// a cycle of them ends the homing instead of stepping in place for good.
+    /// Cover steps made since the leg was parked, or walking since the last lift that needed
+    /// none: bounded by [`fault::MAX_COVER_STEPS`], so a cycle of them ends the homing (or
+    /// leaves the stuck foot to halt the walk) instead of stepping in place for good.
     cover_steps: u8,
     height_m: f64,
     height_range: (f64, f64),
@@ -529,6 +530,9 @@ impl Gait {
         let air_before = self.in_air();
         self.advance_swings();
         self.quota = if self.parked.is_some() {
+            // on five legs the stance plans for one swing at a time (slowing ahead of a foot's
+            // boundary while one swings, [`Gait::anticipate`]): a second swing is taken where
+            // the support lets it ([`Gait::second_swing_allowed`]), not waited for
             1
         } else {
             self.gait

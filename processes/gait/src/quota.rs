@@ -29,6 +29,15 @@ pub fn quota(speed_m_s: f64, yaw_rate_rad_s: f64) -> u8 {
 /// The lift rules: at most 3 legs in the air, never two neighbours on one side (LF-LM, LM-LR,
 /// RF-RM, RM-RR), never both front legs (LF+RF) nor both rear legs (LR+RR).
 pub fn lift_allowed(in_air: &[bool; LEGS]) -> bool {
+    lift_allowed_in(in_air)
+}
+
+/// [`lift_allowed`] for legs as bits, leg `i` at bit `i`.
+pub fn lift_allowed_mask(in_air: u8) -> bool {
+    lift_allowed_in(&std::array::from_fn(|i| in_air & (1 << i) != 0))
+}
+
+fn lift_allowed_in(in_air: &[bool; LEGS]) -> bool {
     let n = in_air.iter().filter(|a| **a).count();
     n <= 3
         && SIDE_NEIGHBOURS

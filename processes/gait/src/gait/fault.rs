@@ -12,17 +12,18 @@
 //! - **Five legs.** While a leg is parked its phase is SWING (the odometry leaves it out), the
 //!   body stands `shift_m` further from it over the other five (on top of the command's pose),
 //!   the command is scaled down to `speed_m_s` and `yaw_rate_rad_s`, and one leg swings at a
-//!   time. A leg lifts only if the body's centre is `support_margin_m` inside the polygon of
-//!   the feet left standing (in place of the six-legged lift rules, whose neighbour rule would
-//!   keep the parked leg's neighbours down for good), and while it swings the body walks only
-//!   as far as keeps it there ([`Gait::safe_scale`]). The parked leg's neighbours, at a
-//!   corner, cover the corner it leaves ([`Gait::cover_parked`]). Before the walk goes on, the
-//!   five standing feet step home one at a time; a foot that may not (left at the edge of its
-//!   reach, where it also stops the shift) is helped by a cover step of another
-//!   ([`Gait::cover_step`]).
+//!   time, or two where the three left standing hold the body ([`Gait::second_swing_allowed`]).
+//!   A leg lifts only if the body's centre is `support_margin_m` inside the polygon of the
+//!   feet left standing (in place of the six-legged lift rules, whose neighbour rule would keep
+//!   the parked leg's neighbours down for good), and while legs swing the body walks only as
+//!   far as keeps it there ([`Gait::safe_scale`]). The parked leg's neighbours cover the corner
+//!   it leaves, or gather towards a parked middle leg ([`Gait::cover_parked`]). Before the walk
+//!   goes on, the five standing feet step home one at a time; a foot that may not (left at the
+//!   edge of its reach, where it also stops the shift) is helped by a cover step of another
+//!   ([`Gait::cover_step`]), walking too when it halts the walk.
 //! - **Rejoining.** A parked leg whose servos have been healthy for `rejoin_after_s` comes back:
 //!   the body comes to rest, the swings land (no new one starts), the leg goes down to its
-//!   landing point and the six-legged gait goes on.
+//!   landing point, the six feet step home one at a time and the six-legged gait goes on.
 //! - **Two or more faulty legs**: no gait is left that keeps the body up on what remains while
 //!   a leg swings, so the body stands where it is (sticks ignored), with a parked leg kept up.
 
@@ -40,10 +41,11 @@ const RING_NEIGHBOURS: [[usize; 2]; LEGS] = [[1, 3], [0, 2], [1, 5], [0, 4], [3,
 /// A parked foot this close to its landing point has landed, metres.
 const LANDED_M: f64 = 1e-4;
 
-/// The cover steps one parking may make ([`Gait::cover_step`]): one for each of the five
-/// standing feet, twice. Each helps a stuck foot home, so a parking that needs more is a cycle
-/// (a cover step leaving another foot stuck, and so on): the homing then ends and the walk goes
-/// on from the feet as they stand, the lift rules still keeping every step supported.
+/// The cover steps one parking may make ([`Gait::cover_step`]), or a walk between two lifts
+/// that need none: one for each of the five standing feet, twice. Each helps a stuck foot, so
+/// more is a cycle (a cover step leaving another foot stuck, and so on): the homing then ends
+/// and the walk goes on from the feet as they stand (walking, the stuck foot halts it), the
+/// lift rules still keeping every step supported.
 pub(super) const MAX_COVER_STEPS: u8 = 2 * (LEGS as u8 - 1);
 
 /// The error bits that take a servo's leg out: it cannot hold its load (overload), it cut its
@@ -114,6 +116,8 @@ impl Gait {
             None => {
                 if faulty == 0 {
                     if self.five_homing {
+                        // rejoined: the six feet step home first
+                        req.single_leg = None;
                         rest(req);
                     }
                     return;
@@ -332,15 +336,22 @@ impl Gait {
         let mut feet = [[0.0; 2]; LEGS];
         let mut n = 0;
         for l in (0..LEGS).filter(|l| *l != parked && *l != leg) {
+            if let Some((k, q)) = landing
+                && k == l
+            {
+                // it lands there at the end of the `t` seconds: it has not walked
+                feet[n] = [q[0], q[1]];
+                n += 1;
+                continue;
+            }
             // a swinging leg stands where it lands by the time `leg` goes
-            let from = match (&self.swings[l], landing) {
-                (_, Some((k, q))) if k == l => q,
-                (Some(sw), _) => {
+            let from = match &self.swings[l] {
+                Some(sw) => {
                     let [r, b, z] = sw.point_at(std::f64::consts::PI, self.swing_ground(l, sw));
                     let xy = self.ws.frame(l).from_polar(r, b);
                     [xy[0], xy[1], z]
                 }
-                (None, _) => self.feet[l],
+                None => self.feet[l],
             };
             // (`moved` makes one period's motion: `t` seconds of it is `t / dt` periods)
             let k = t / self.dt;
@@ -352,9 +363,10 @@ impl Gait {
     }
 
     /// On five legs: whether `leg` landing at `end` would leave a standing leg that is due to
-    /// lift soon (its workspace boundary within two swings) unable to: the centre short of the
-    /// margin inside the feet it would leave, once this swing has landed. Such a lift traps the
-    /// other foot at its boundary, and the body halts until a step frees it.
+    /// lift soon (its workspace boundary within two swings) unable to, where without this lift
+    /// it could: the centre short of the margin inside the feet it would leave, once this swing
+    /// has landed. Such a lift traps the other foot at its boundary, and the body halts until a
+    /// step frees it.
     pub(super) fn traps_another(&self, leg: usize, end: [f64; 3], v: [f64; 2], w: f64) -> bool {
         let Some(parked) = self.parked else {
             return false;
@@ -366,25 +378,36 @@ impl Gait {
             .any(|other| {
                 self.time_to_exit(other, v, w) < 2.0 * t
                     && self.margin_landed(parked, other, None, v, w, 0.0) >= want
+                    && self.margin_landed(parked, other, None, v, w, t) >= want
                     && self.margin_landed(parked, other, Some((leg, end)), v, w, t) < want
             })
     }
 
-    /// How far the body's centre is inside the polygon of the feet not in `in_air` (a mask)
-    /// after walking on at `(v, w)` for `t` seconds, metres.
-    pub(super) fn walked_margin(&self, in_air: u8, v: [f64; 2], w: f64, t: f64) -> f64 {
+    /// How far the body's centre is inside the polygon of the feet not in `in_air` (a mask),
+    /// one of them standing at `placed` instead where given, after the feet walked on at
+    /// `(v, w)` for `t` seconds, metres.
+    pub(super) fn walked_margin(
+        &self,
+        in_air: u8,
+        placed: Option<(usize, [f64; 2])>,
+        v: [f64; 2],
+        w: f64,
+        t: f64,
+    ) -> f64 {
         let mut feet = [[0.0; 2]; LEGS];
         let mut n = 0;
         let k = t / self.dt;
         for leg in (0..LEGS).filter(|l| in_air & (1 << l) == 0) {
-            let q = self.moved(
-                self.feet[leg],
-                [v[0] * k, v[1] * k],
-                w * k,
-                self.height_m,
-                self.floor,
-            );
-            feet[n] = [q[0], q[1]];
+            let p = match placed {
+                Some((j, q)) if j == leg => [q[0], q[1], self.feet[leg][2]],
+                _ => self.feet[leg],
+            };
+            feet[n] = if t == 0.0 {
+                [p[0], p[1]]
+            } else {
+                let q = self.moved(p, [v[0] * k, v[1] * k], w * k, self.height_m, self.floor);
+                [q[0], q[1]]
+            };
             n += 1;
         }
         support_margin_m(&feet[..n], [0.0; 2])
@@ -393,22 +416,8 @@ impl Gait {
     /// On five legs: whether lifting the legs of `in_air` (a mask, the parked leg in it) leaves
     /// the body's centre inside the standing feet's polygon by the margin plus `travel_m`.
     pub(super) fn supported_without(&self, in_air: u8, travel_m: f64) -> bool {
-        self.margin_without(in_air, None) >= self.cfg.leg_fault.support_margin_m + travel_m
-    }
-
-    /// How far the body's centre is inside the polygon of the feet not in `in_air` (a mask),
-    /// metres, with one of them standing at `moved` instead where given.
-    fn margin_without(&self, in_air: u8, moved: Option<(usize, [f64; 2])>) -> f64 {
-        let mut feet = [[0.0; 2]; LEGS];
-        let mut n = 0;
-        for leg in (0..LEGS).filter(|l| in_air & (1 << l) == 0) {
-            feet[n] = match moved {
-                Some((k, q)) if k == leg => q,
-                _ => [self.feet[leg][0], self.feet[leg][1]],
-            };
-            n += 1;
-        }
-        support_margin_m(&feet[..n], [0.0; 2])
+        self.walked_margin(in_air, None, [0.0; 2], 0.0, 0.0)
+            >= self.cfg.leg_fault.support_margin_m + travel_m
     }
 
     /// On five legs at rest, when `stuck` is off its home and may not lift (the centre is not
@@ -445,8 +454,13 @@ impl Gait {
                     if dist3(self.feet[k], q) < self.cfg.min_step_m {
                         continue;
                     }
-                    let m =
-                        self.margin_without((1 << parked) | (1 << stuck), Some((k, [q[0], q[1]])));
+                    let m = self.walked_margin(
+                        (1 << parked) | (1 << stuck),
+                        Some((k, [q[0], q[1]])),
+                        [0.0; 2],
+                        0.0,
+                        0.0,
+                    );
                     if m >= want && best.is_none_or(|(_, _, bm)| m > bm) {
                         best = Some((k, q, m));
                     }
@@ -524,6 +538,10 @@ mod tests {
         parked_at: Option<usize>,
         walked_m: f64,
         rejoined_at: Option<usize>,
+        /// Periods on five legs with two legs swinging besides the parked one.
+        pairs: usize,
+        /// The first period after the rejoin that the body moved in.
+        walking_again_at: Option<usize>,
     }
 
     /// Walks with `cmd`; `faulty` from period `from` to period `to`; checks every period's rules.
@@ -535,6 +553,8 @@ mod tests {
             parked_at: None,
             walked_m: 0.0,
             rejoined_at: None,
+            pairs: 0,
+            walking_again_at: None,
         };
         for k in 0..periods {
             let mut f = [false; LEGS];
@@ -557,6 +577,7 @@ mod tests {
                     let swinging: [bool; LEGS] =
                         std::array::from_fn(|l| l != leg && up.contains(&l));
                     assert!(lift_allowed(&swinging), "period {k}: {up:?} in the air");
+                    r.pairs += usize::from(up.len() == 3);
                     if up.len() >= 2 {
                         let feet: Vec<[f64; 2]> = (0..LEGS)
                             .filter(|l| !up.contains(l))
@@ -577,6 +598,13 @@ mod tests {
                         r.rejoined_at = Some(k);
                         assert!(up.is_empty(), "period {k}: rejoined with {up:?} up");
                     }
+                    let v = out.body_velocity_m_s;
+                    if r.rejoined_at.is_some()
+                        && r.walking_again_at.is_none()
+                        && (v != [0.0; 2] || out.body_yaw_rate_rad_s != 0.0)
+                    {
+                        r.walking_again_at = Some(k);
+                    }
                     if r.parked_at.is_none() && (from..to).contains(&k) {
                         assert!(up.len() <= 3);
                     }
@@ -593,6 +621,10 @@ mod tests {
         assert_eq!(g.stats().workspace_corrections, 0);
         r
     }
+
+    /// The least a 0.05 m/s walk of `a_failed_leg_is_parked...` covers on five legs, metres
+    /// (measured 0.37 m and more; one swing at a time at up to 0.035 m/s made 0.24-0.31 m).
+    const WALKED_M: f64 = 0.3;
 
     #[test]
     fn a_failed_leg_is_parked_from_rest_and_the_other_five_walk_on_then_it_rejoins() {
@@ -616,8 +648,8 @@ mod tests {
                 cmds.push((walk([0.04, 0.0], w), format!("walking and turning at {w}")));
             }
             for (cmd, what) in cmds {
-                // faulty from 2 s to 12 s at 50 Hz, then healthy for 4 s
-                let r = run(leg, &cmd, 100, 600, 800);
+                // faulty from 2 s to 12 s at 50 Hz, then healthy for 6 s
+                let r = run(leg, &cmd, 100, 600, 900);
                 let parked = r
                     .parked_at
                     .unwrap_or_else(|| panic!("leg {leg} {what}: never parked"));
@@ -631,12 +663,26 @@ mod tests {
                     (650..750).contains(&rejoined),
                     "leg {leg} {what}: rejoined at {rejoined}"
                 );
+                // the six feet home (one at a time), then the walk goes on
+                let again = r
+                    .walking_again_at
+                    .unwrap_or_else(|| panic!("leg {leg} {what}: never walked after the rejoin"));
+                eprintln!(
+                    "leg {leg} {what}: {:.3} m on five legs, {} periods with a pair up, walking \
+                     again {} periods after the rejoin",
+                    r.walked_m,
+                    r.pairs,
+                    again - rejoined
+                );
+                assert!(
+                    again - rejoined < 150,
+                    "leg {leg} {what}: walking at {again}"
+                );
                 if cmd.yaw_rate_rad_s == 0.0 {
                     // ~9.8 s on five legs at up to 0.05 m/s is 0.49 m without a halt (the steps
                     // home before the walk cost a few centimetres)
-                    eprintln!("leg {leg} {what}: {:.3} m on five legs", r.walked_m);
                     assert!(
-                        r.walked_m > 0.2,
+                        r.walked_m > WALKED_M,
                         "leg {leg} {what}: walked {} m",
                         r.walked_m
                     );
@@ -693,6 +739,8 @@ mod tests {
         let speed = 0.1;
         let cfg = GaitConfig::default().leg_fault;
         let mut worst = (f64::INFINITY, 0, 0);
+        // walks in which two legs swung together besides the parked one
+        let mut with_pairs = 0;
         for leg in 0..LEGS {
             for k in 0..8 {
                 let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
@@ -702,6 +750,7 @@ mod tests {
                 };
                 let mut g = gait();
                 let mut along = 0.0;
+                let mut pairs = 0usize;
                 let (from, to) = (350, 600);
                 for p in 0..to {
                     let mut f = [false; LEGS];
@@ -711,19 +760,30 @@ mod tests {
                     let v = out.body_velocity_m_s;
                     if g.parked_leg().is_some() {
                         assert!(v[0].hypot(v[1]) <= cfg.speed_m_s + 1e-12, "{v:?}");
+                        pairs += usize::from(
+                            out.phase.iter().filter(|p| **p == phase::SWING).count() == 3,
+                        );
                     }
                     if p >= from {
                         along += (v[0] * a.cos() + v[1] * a.sin()) / g.config().rate_hz;
                     }
                 }
                 let share = along / ((to - from) as f64 / g.config().rate_hz) / speed;
-                eprintln!("leg {leg} at {} deg: {:.0} %", k * 45, 100.0 * share);
+                eprintln!(
+                    "leg {leg} at {} deg: {:.0} %, {pairs} periods with a pair up",
+                    k * 45,
+                    100.0 * share
+                );
+                with_pairs += usize::from(pairs > 0);
                 if share < worst.0 {
                     worst = (share, leg, k * 45);
                 }
             }
         }
         assert!(worst.0 >= 0.4, "worst {worst:?}");
+        // one swing at a time made at most 0.035 m/s: most walks need a pair now and then
+        eprintln!("{with_pairs} of 48 walks with a pair up");
+        assert!(with_pairs >= 24, "{with_pairs} of 48 walks with a pair up");
     }
 
     /// The support margin of `feet` without `parked` and `leg`, the feet walked `t` seconds at
@@ -744,7 +804,7 @@ mod tests {
 
     #[test]
     fn the_time_to_lose_support_is_when_the_walk_takes_the_margin() {
-        // every parked leg, every other leg's lift, walks in 8 directions at 0.01 to 0.035 m/s,
+        // every parked leg, every other leg's lift, walks in 8 directions at 0.01 to 0.05 m/s,
         // from the six feet's default stance and from a stance the walk has moved
         let want = gait().config().leg_fault.support_margin_m;
         let mut checked = 0;
@@ -752,7 +812,7 @@ mod tests {
             for moved_s in [0.0, 0.6] {
                 for k in 0..8 {
                     let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
-                    for speed in [0.01, 0.02, 0.035] {
+                    for speed in [0.01, 0.02, 0.035, 0.05] {
                         let v = [speed * a.cos(), speed * a.sin()];
                         let mut g = gait();
                         g.parked = Some(parked);

@@ -14,7 +14,7 @@ use hexapod_types::{GaitChoice, GaitMode, LEGS};
 use super::{Gait, dist3};
 use crate::balance::floor_offset;
 use crate::motion::{ahead_of, queue_distance, stand_time_s};
-use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed};
+use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed_mask, quota};
 use crate::swing::Swing;
 
 /// The two tripods: LF, LR, RM and LM, RF, RR (the only sets of three the lift rules allow).
@@ -204,13 +204,16 @@ impl Gait {
         }
     }
 
-    /// On five legs, walking: one leg at a time, the most urgent (nearest its boundary at the
-    /// present motion) that the support lets go ([`super::fault`]).
+    /// On five legs, walking: the most urgent leg (nearest its boundary at the present motion)
+    /// that the support lets go, and a second while one swings where
+    /// [`Gait::second_swing_allowed`] lets it ([`super::fault`]).
     fn plan_five_legged_lift(&mut self, v: [f64; 2], w: f64) {
         let Some(parked) = self.parked else { return };
         let parked_mask = 1u8 << parked;
         let swinging = mask(&self.in_air()) & !parked_mask;
-        if swinging.count_ones() >= 2 {
+        // two at most, and one where Table 4.1 has one (barely moving)
+        let most = quota(v[0].hypot(v[1]), w).min(2);
+        if swinging.count_ones() >= u32::from(most) {
             return;
         }
         let mut ranked = [(0usize, 0.0f64); LEGS];
@@ -247,6 +250,8 @@ impl Gait {
                     continue;
                 }
                 if self.lift(leg, end) {
+                    // the walk goes on: the cover steps it needed are no cycle
+                    self.cover_steps = 0;
                     return;
                 }
             }
@@ -260,23 +265,27 @@ impl Gait {
                     *t < self.dt && !self.supported_without(parked_mask | (1 << l), 0.0)
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((stuck, _)) = stuck {
-                self.cover_step(parked, stuck);
+            if let Some((stuck, _)) = stuck
+                && self.cover_step(parked, stuck)
+            {
+                // walking, the stuck foot is the most urgent anyway: nothing to jump the queue
+                // at the next rest
+                self.covered = None;
             }
         }
     }
 
     /// On five legs with one leg swinging: whether a second may lift with it (the set `set`,
-    /// the parked leg in it). Only a leg that would otherwise stop the walk before the swing
-    /// lands (its `urgency`, seconds, shorter than the swing's remaining time plus a swing),
+    /// the parked leg in it). Only a leg that would otherwise stop the walk before it could go
+    /// after the first (its `urgency`, seconds, shorter than the swing's remaining time plus a
+    /// swing of its own),
     /// only a pair the six-legged rules allow (never side neighbours, nor both front or both
     /// rear legs: they reach into each other's room), and only while the three feet left
     /// standing hold the body's centre by the margin for a whole swing of the walk.
     fn second_swing_allowed(&self, set: u8, urgency: f64, v: [f64; 2], w: f64) -> bool {
         let parked_mask = self.parked.map_or(0, |p| 1u8 << p);
         let pair = set & !parked_mask;
-        let legs: [bool; LEGS] = std::array::from_fn(|i| pair & (1 << i) != 0);
-        if !lift_allowed(&legs) {
+        if !lift_allowed_mask(pair) {
             return false;
         }
         let remaining = (0..LEGS)
@@ -288,15 +297,14 @@ impl Gait {
         }
         let want = self.cfg.leg_fault.support_margin_m;
         self.supported_without(set, 0.0)
-            && self.walked_margin(set, v, w, self.cfg.lift_duration_s) >= want
+            && self.walked_margin(set, None, v, w, self.cfg.lift_duration_s) >= want
     }
 
     /// Whether the legs of `all` (a mask) may be in the air together: the lift rules, or on five
     /// legs the support polygon ([`super::fault`]).
     fn lift_set_allowed(&self, all: u8) -> bool {
         if self.parked.is_none() {
-            let legs: [bool; LEGS] = std::array::from_fn(|i| all & (1 << i) != 0);
-            lift_allowed(&legs)
+            lift_allowed_mask(all)
         } else {
             self.supported_without(all, 0.0)
         }
@@ -400,6 +408,7 @@ fn mask(legs: &[bool; LEGS]) -> u8 {
 mod tests {
     use super::*;
     use crate::config::GaitConfig;
+    use crate::quota::lift_allowed;
     use hexapod_types::RobotDescription;
 
     fn gait() -> Gait {
