@@ -333,33 +333,40 @@ impl Gait {
         w: f64,
         t: f64,
     ) -> f64 {
-        let mut feet = [[0.0; 2]; LEGS];
+        let mut feet = [([0.0; 3], true); LEGS];
         let mut n = 0;
         for l in (0..LEGS).filter(|l| *l != parked && *l != leg) {
-            if let Some((k, q)) = landing
-                && k == l
-            {
+            feet[n] = match (landing, &self.swings[l]) {
                 // it lands there at the end of the `t` seconds: it has not walked
-                feet[n] = [q[0], q[1]];
-                n += 1;
-                continue;
-            }
-            // a swinging leg stands where it lands by the time `leg` goes
-            let from = match &self.swings[l] {
-                Some(sw) => {
+                (Some((k, q)), _) if k == l => (q, false),
+                // a swinging leg stands where it lands by the time `leg` goes
+                (_, Some(sw)) => {
                     let [r, b, z] = sw.point_at(std::f64::consts::PI, self.swing_ground(l, sw));
                     let xy = self.ws.frame(l).from_polar(r, b);
-                    [xy[0], xy[1], z]
+                    ([xy[0], xy[1], z], true)
                 }
-                None => self.feet[l],
+                _ => (self.feet[l], true),
             };
-            // (`moved` makes one period's motion: `t` seconds of it is `t / dt` periods)
-            let k = t / self.dt;
-            let q = self.moved(from, [v[0] * k, v[1] * k], w * k, self.height_m, self.floor);
-            feet[n] = [q[0], q[1]];
             n += 1;
         }
-        support_margin_m(&feet[..n], [0.0; 2])
+        self.margin_of(&feet[..n], v, w, t)
+    }
+
+    /// How far the body's centre is inside the polygon of `feet` (where each stands, and
+    /// whether it walks on with the body) after `t` seconds at `(v, w)`, metres.
+    fn margin_of(&self, feet: &[([f64; 3], bool)], v: [f64; 2], w: f64, t: f64) -> f64 {
+        // (`moved` makes one period's motion: `t` seconds of it is `t / dt` periods)
+        let k = t / self.dt;
+        let mut xy = [[0.0; 2]; LEGS];
+        for (i, (p, walks)) in feet.iter().enumerate() {
+            let q = if *walks && t != 0.0 {
+                self.moved(*p, [v[0] * k, v[1] * k], w * k, self.height_m, self.floor)
+            } else {
+                *p
+            };
+            xy[i] = [q[0], q[1]];
+        }
+        support_margin_m(&xy[..feet.len()], [0.0; 2])
     }
 
     /// On five legs: whether `leg` landing at `end` would leave a standing leg that is due to
@@ -394,23 +401,16 @@ impl Gait {
         w: f64,
         t: f64,
     ) -> f64 {
-        let mut feet = [[0.0; 2]; LEGS];
+        let mut feet = [([0.0; 3], true); LEGS];
         let mut n = 0;
-        let k = t / self.dt;
         for leg in (0..LEGS).filter(|l| in_air & (1 << l) == 0) {
-            let p = match placed {
+            feet[n].0 = match placed {
                 Some((j, q)) if j == leg => [q[0], q[1], self.feet[leg][2]],
                 _ => self.feet[leg],
             };
-            feet[n] = if t == 0.0 {
-                [p[0], p[1]]
-            } else {
-                let q = self.moved(p, [v[0] * k, v[1] * k], w * k, self.height_m, self.floor);
-                [q[0], q[1]]
-            };
             n += 1;
         }
-        support_margin_m(&feet[..n], [0.0; 2])
+        self.margin_of(&feet[..n], v, w, t)
     }
 
     /// On five legs: whether lifting the legs of `in_air` (a mask, the parked leg in it) leaves
