@@ -228,6 +228,89 @@ fn feeling_the_ground_the_gait_walks_over_2_cm_bumps() {
     judge("over the bumps", &feel, &blind, true);
 }
 
+/// A servo breaking on the bumps: walking forward at 0.05 m/s over `rough.toml`'s +-2 cm bumps,
+/// one servo of each leg in turn fails at 9 s (0.35 m walked, on the bumps since 0.3 m) and heals
+/// at 19 s, each failure kind on two legs. Feeling the ground, every tick keeps the safety rules
+/// (the five-legged ones while the leg is parked), no fall, the leg is parked and rejoins, and
+/// five legs walk on over the bumps at 40 % of the command or more (the issue's leg-fault bound,
+/// here on rough ground).
+#[test]
+fn a_servo_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
+    let desc = RobotDescription::phantomx();
+    let checker = Checker::new(&desc);
+    let kinds = ["silent", "overload", "overheat"];
+    for leg in 0..LEGS {
+        let joint = leg % 3;
+        let id = desc.servo_id(leg, joint);
+        let kind = kinds[leg % 3];
+        let text = format!(
+            r#"
+name = "bumps-and-a-fault"
+[[segment]]
+label = "stand"
+duration_s = 2.0
+mode = "combined"
+[[segment]]
+label = "forward over the bumps"
+duration_s = 24.0
+velocity_m_s = [0.05, 0.0]
+[[event]]
+at_s = 0.0
+kind = "terrain"
+terrain = "bumps"
+at_m = [0.3, 0.0]
+height_m = 0.02
+length_m = 0.05
+seed = 1
+[[event]]
+at_s = 9.0
+kind = "servo-fault"
+servo = {id}
+fault = "{kind}"
+[[event]]
+at_s = 19.0
+kind = "servo-fault"
+servo = {id}
+fault = "none"
+"#
+        );
+        let s = Scenario::from_toml_str(&text).expect("scenario");
+        let trace = run_scenario(&desc, &s, &HarnessConfig::default()).expect("harness");
+        let what = format!("{} {kind}", desc.joint_label(leg * 3 + joint));
+        let (mut parked, mut rejoined) = (None, None);
+        let (mut from, mut to) = (None, None);
+        for (k, t) in trace.t_s.iter().enumerate() {
+            let truth = &trace.truth[k];
+            assert_eq!(truth.fallen, 0, "{what}: fell at {t:.2} s");
+            if let Err(e) = checker.check(&trace.feet[k], &trace.joints[k], truth) {
+                panic!("{what}, {t:.2} s: {e}");
+            }
+            let p = usize::from(trace.feet[k].parked_leg);
+            if p != 0 {
+                assert_eq!(p, leg + 1, "{what}: parked");
+                parked.get_or_insert(*t);
+            } else if parked.is_some() {
+                rejoined.get_or_insert(*t);
+            }
+            if (13.0..19.0).contains(t) {
+                from.get_or_insert((*t, truth.position_m));
+                to = Some((*t, truth.position_m));
+            }
+        }
+        let parked = parked.unwrap_or_else(|| panic!("{what}: never parked"));
+        let rejoined = rejoined.unwrap_or_else(|| panic!("{what}: never rejoined"));
+        let ((t0, a), (t1, b)) = (from.expect("samples"), to.expect("samples"));
+        let speed = (b[0] - a[0]) / (t1 - t0);
+        eprintln!(
+            "{what}: parked at {parked:.2} s, {speed:.4} m/s on five legs over the bumps, \
+             rejoined at {rejoined:.2} s"
+        );
+        assert!(parked < 10.5, "{what}: parked at {parked:.2} s");
+        assert!(rejoined < 22.0, "{what}: rejoined at {rejoined:.2} s");
+        assert!(speed >= 0.4 * 0.05, "{what}: {speed:.4} m/s on five legs");
+    }
+}
+
 /// What the gait feels is what the emulated AX-12As report: standing, the loads of every leg's
 /// three servos (`hexapod_gait::foot_forces`, through each leg's Jacobian) add up to the robot's
 /// weight (from the description's masses, which the plant's statics balance); with one foot
