@@ -7,8 +7,8 @@
 //! bearing interval around the mount yaw; side neighbours' feet keep the description's margin
 //! along the body; the lift rules of the thesis (at most three legs in the air, never two side
 //! neighbours, never both front or both rear legs) hold, or on five legs (a leg parked for a
-//! fault) at most two legs swing, never two of those pairs, and the body's centre stays inside
-//! the feet standing; the IK solved every leg exactly; the
+//! fault) at most two legs swing besides the parked one, never a pair those rules forbid, and
+//! the body's centre stays inside the feet standing; the IK solved every leg exactly; the
 //! body did not fall; and from one tick to the next no joint target jumps further than the
 //! servo model's saturation speed can carry it in one period (a kick).
 
@@ -307,6 +307,9 @@ mod tests {
         assert!(e.contains("on five legs, LM and LR"), "{e}");
         let e = err(&five(&[2, 3, 4]), &j, &t);
         assert!(e.contains("on five legs"), "{e}");
+        // the parked leg is up for good: its neighbours may swing
+        assert_eq!(c.check_pairs(&[0, 1], Some(0)), Ok(()));
+        assert!(c.check_pairs(&[0, 1], None).is_err());
         let mut bad_ik = j;
         bad_ik.leg_status[2] = hexapod_types::leg_status::CLAMPED;
         assert!(err(&f, &bad_ik, &t).contains("LR"));

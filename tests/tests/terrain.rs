@@ -286,6 +286,10 @@ fault = "none"
                 panic!("{what}, {t:.2} s: {e}");
             }
             let p = usize::from(trace.feet[k].parked_leg);
+            if (13.0..19.0).contains(t) {
+                // the speed below is measured on five legs
+                assert_eq!(p, leg + 1, "{what}: not parked at {t:.2} s");
+            }
             if p != 0 {
                 assert_eq!(p, leg + 1, "{what}: parked");
                 parked.get_or_insert(*t);
@@ -306,7 +310,11 @@ fault = "none"
              rejoined at {rejoined:.2} s"
         );
         assert!(parked < 10.5, "{what}: parked at {parked:.2} s");
-        assert!(rejoined < 22.0, "{what}: rejoined at {rejoined:.2} s");
+        // healthy for the rejoin time (1 s) after the heal at 19 s, then at rest and down
+        assert!(
+            (20.0..22.0).contains(&rejoined),
+            "{what}: rejoined at {rejoined:.2} s"
+        );
         assert!(speed >= 0.4 * 0.05, "{what}: {speed:.4} m/s on five legs");
     }
 }

@@ -159,9 +159,9 @@ pub struct Gait {
     five_homing: bool,
     /// The leg a cover step made room for: it steps home next ([`Gait::cover_step`]).
     covered: Option<usize>,
-    /// Cover steps made since the leg was parked, or walking since the last lift that needed
-    /// none: bounded by [`fault::MAX_COVER_STEPS`], so a cycle of them ends the homing (or
-    /// leaves the stuck foot to halt the walk) instead of stepping in place for good.
+    /// Cover steps made since the leg was parked, or walking since the last foot one of them
+    /// freed lifted: bounded by [`fault::MAX_COVER_STEPS`], so a cycle of them ends the homing
+    /// (or leaves the stuck foot to halt the walk) instead of stepping in place for good.
     cover_steps: u8,
     height_m: f64,
     height_range: (f64, f64),

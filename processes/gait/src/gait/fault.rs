@@ -41,8 +41,8 @@ const RING_NEIGHBOURS: [[usize; 2]; LEGS] = [[1, 3], [0, 2], [1, 5], [0, 4], [3,
 /// A parked foot this close to its landing point has landed, metres.
 const LANDED_M: f64 = 1e-4;
 
-/// The cover steps one parking may make ([`Gait::cover_step`]), or a walk between two lifts
-/// that need none: one for each of the five standing feet, twice. Each helps a stuck foot, so
+/// The cover steps one parking may make ([`Gait::cover_step`]), or a walk until the foot one
+/// of them freed lifts: one for each of the five standing feet, twice. Each helps a stuck foot, so
 /// more is a cycle (a cover step leaving another foot stuck, and so on): the homing then ends
 /// and the walk goes on from the feet as they stand (walking, the stuck foot halts it), the
 /// lift rules still keeping every step supported.
@@ -481,7 +481,7 @@ mod tests {
     use super::*;
     use crate::config::GaitConfig;
     use crate::quota::lift_allowed;
-    use hexapod_types::{MotionCommand, RobotDescription, feet_flags, phase};
+    use hexapod_types::{GaitChoice, MotionCommand, RobotDescription, feet_flags, phase};
 
     fn gait() -> Gait {
         Gait::new(&RobotDescription::phantomx(), GaitConfig::default()).expect("gait")
@@ -730,6 +730,41 @@ mod tests {
     }
 
     #[test]
+    fn five_legs_swing_one_at_a_time_in_the_wave_gait_and_barely_moving() {
+        // the wave gait keeps one leg in the air, and so does Table 4.1 below 5 mm/s
+        for (choice, speed) in [(GaitChoice::Wave, 0.1), (GaitChoice::Free, 0.004)] {
+            for leg in 0..LEGS {
+                let cmd = MotionCommand {
+                    velocity_m_s: [speed, 0.0],
+                    gait: choice as u8,
+                    ..MotionCommand::default()
+                };
+                let mut g = gait();
+                let mut walked = 0.0;
+                for p in 0..600 {
+                    let mut f = [false; LEGS];
+                    f[leg] = p >= 100;
+                    g.set_leg_faults(f);
+                    let out = g.step(&cmd, None);
+                    let up = out.phase.iter().filter(|p| **p == phase::SWING).count();
+                    if g.parked_leg().is_some() {
+                        assert!(
+                            up <= 2,
+                            "{choice:?} at {speed}, leg {leg}, period {p}: {up} up"
+                        );
+                        let v = out.body_velocity_m_s;
+                        walked += v[0].hypot(v[1]) / g.config().rate_hz;
+                    }
+                }
+                assert!(
+                    walked > 0.0,
+                    "{choice:?} at {speed}, leg {leg}: never walked"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn five_legs_walk_at_least_40_percent_of_a_fast_command() {
         // 0.1 m/s in 8 directions with each leg failed from 2 s: parked, shifted, stepped home,
         // then measured over 7 to 12 s. Two legs may swing together (the standing three holding
@@ -783,7 +818,7 @@ mod tests {
         assert!(worst.0 >= 0.4, "worst {worst:?}");
         // one swing at a time made at most 0.035 m/s: most walks need a pair now and then
         eprintln!("{with_pairs} of 48 walks with a pair up");
-        assert!(with_pairs >= 24, "{with_pairs} of 48 walks with a pair up");
+        assert!(with_pairs >= 44, "{with_pairs} of 48 walks with a pair up");
     }
 
     /// The support margin of `feet` without `parked` and `leg`, the feet walked `t` seconds at
@@ -1013,15 +1048,20 @@ mod tests {
             };
             let mut homed = false;
             let mut walked = 0.0;
+            // the cover steps of the homing (the walk may reset the count later)
+            let mut homing_steps = 0;
             for _ in 0..500 {
                 let out = g.step(&cmd, None);
                 let v = out.body_velocity_m_s;
                 walked += v[0].hypot(v[1]) * g.dt;
+                if g.five_homing {
+                    homing_steps = homing_steps.max(g.cover_steps);
+                }
                 homed |= g.parked == Some(parked) && !g.five_homing;
             }
             let what = format!("case {case}: parked {parked}, {a:.2} rad");
             assert!(homed, "{what}: the homing never ended");
-            assert!(g.cover_steps <= 2, "{what}: {} cover steps", g.cover_steps);
+            assert!(homing_steps <= 2, "{what}: {homing_steps} cover steps");
             // 10 s at 0.035 m/s is 0.35 m; the homing takes a few seconds of it
             assert!(walked > 0.1, "{what}: walked {walked:.3} m");
         }

@@ -211,8 +211,12 @@ impl Gait {
         let Some(parked) = self.parked else { return };
         let parked_mask = 1u8 << parked;
         let swinging = mask(&self.in_air()) & !parked_mask;
-        // two at most, and one where Table 4.1 has one (barely moving)
-        let most = quota(v[0].hypot(v[1]), w).min(2);
+        // two at most, and one where the chosen gait (wave) or Table 4.1 (barely moving) has one
+        let most = self
+            .gait
+            .legs_in_air()
+            .unwrap_or_else(|| quota(v[0].hypot(v[1]), w))
+            .min(2);
         if swinging.count_ones() >= u32::from(most) {
             return;
         }
@@ -250,8 +254,11 @@ impl Gait {
                     continue;
                 }
                 if self.lift(leg, end) {
-                    // the walk goes on: the cover steps it needed are no cycle
-                    self.cover_steps = 0;
+                    if self.covered == Some(leg) {
+                        // the foot a walking cover step freed goes: those steps were no cycle
+                        self.cover_steps = 0;
+                        self.covered = None;
+                    }
                     return;
                 }
             }
@@ -265,12 +272,9 @@ impl Gait {
                     *t < self.dt && !self.supported_without(parked_mask | (1 << l), 0.0)
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((stuck, _)) = stuck
-                && self.cover_step(parked, stuck)
-            {
-                // walking, the stuck foot is the most urgent anyway: nothing to jump the queue
-                // at the next rest
-                self.covered = None;
+            if let Some((stuck, _)) = stuck {
+                // (`covered` names the stuck foot: its lift ends the count of cover steps)
+                self.cover_step(parked, stuck);
             }
         }
     }
