@@ -236,6 +236,25 @@ fn feeling_the_ground_the_gait_walks_over_2_cm_bumps() {
 /// here on rough ground).
 #[test]
 fn a_servo_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
+    breaking_on(
+        "bumps",
+        "terrain = \"bumps\"\nat_m = [0.3, 0.0]\nheight_m = 0.02\nlength_m = 0.05\nseed = 1",
+    );
+}
+
+/// The same up `step.toml`'s 3 cm step (0.35 m ahead): the front feet are on it by the fault at
+/// 9 s, and the five walk the rest of the body up it.
+#[test]
+fn a_servo_breaking_on_the_step_parks_its_leg_and_five_legs_walk_up_it() {
+    breaking_on(
+        "the step",
+        "terrain = \"step\"\nat_m = [0.35, 0.0]\nheight_m = 0.03",
+    );
+}
+
+/// Walks forward at 0.05 m/s over `terrain` (the keys of a scenario's terrain event) with one
+/// servo of each leg failing at 9 s and healing at 19 s; see the tests above.
+fn breaking_on(ground: &str, terrain: &str) {
     let desc = RobotDescription::phantomx();
     let checker = Checker::new(&desc);
     let kinds = ["silent", "overload", "overheat"];
@@ -245,23 +264,19 @@ fn a_servo_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
         let kind = kinds[leg % 3];
         let text = format!(
             r#"
-name = "bumps-and-a-fault"
+name = "ground-and-a-fault"
 [[segment]]
 label = "stand"
 duration_s = 2.0
 mode = "combined"
 [[segment]]
-label = "forward over the bumps"
+label = "forward"
 duration_s = 24.0
 velocity_m_s = [0.05, 0.0]
 [[event]]
 at_s = 0.0
 kind = "terrain"
-terrain = "bumps"
-at_m = [0.3, 0.0]
-height_m = 0.02
-length_m = 0.05
-seed = 1
+{terrain}
 [[event]]
 at_s = 9.0
 kind = "servo-fault"
@@ -306,7 +321,7 @@ fault = "none"
         let ((t0, a), (t1, b)) = (from.expect("samples"), to.expect("samples"));
         let speed = (b[0] - a[0]) / (t1 - t0);
         eprintln!(
-            "{what}: parked at {parked:.2} s, {speed:.4} m/s on five legs over the bumps, \
+            "{what} on {ground}: parked at {parked:.2} s, {speed:.4} m/s on five legs, \
              rejoined at {rejoined:.2} s"
         );
         assert!(parked < 10.5, "{what}: parked at {parked:.2} s");
