@@ -156,7 +156,7 @@ pub struct Gait {
     shift_gap_m: f64,
     /// The feet step home one at a time before the walk goes on: the five standing once a leg
     /// is parked, and the six once it has rejoined ([`fault`]).
-    five_homing: bool,
+    homing: bool,
     /// The leg a cover step made room for: it steps home next ([`Gait::cover_step`]).
     covered: Option<usize>,
     /// Cover steps made since the leg was parked, or walking since the last foot one of them
@@ -282,7 +282,7 @@ impl Gait {
             healthy_periods: 0,
             rejoining: false,
             shift_gap_m: f64::INFINITY,
-            five_homing: false,
+            homing: false,
             covered: None,
             cover_steps: 0,
             balance_gain: gain_at_rate(cfg.balance_gain, cfg.balance_reference_hz, cfg.rate_hz),
@@ -428,6 +428,13 @@ impl Gait {
         crate::workspace::leg_angles(&self.desc, &self.ws, leg, p)
     }
 
+    /// How many legs may be in the air at `(v, w)`: the chosen gait's count, or Table 4.1's.
+    fn legs_allowed_up(&self, v: [f64; 2], w: f64) -> u8 {
+        self.gait
+            .legs_in_air()
+            .unwrap_or_else(|| quota(v[0].hypot(v[1]), w))
+    }
+
     /// The default stance of every leg at the current height, body frame `(x, y)`.
     pub fn default_stance(&self) -> &[[f64; 2]; LEGS] {
         &self.defaults
@@ -535,9 +542,7 @@ impl Gait {
             // the support lets it ([`Gait::second_swing_allowed`]), not waited for
             1
         } else {
-            self.gait
-                .legs_in_air()
-                .unwrap_or_else(|| quota(v[0].hypot(v[1]), w))
+            self.legs_allowed_up(v, w)
         };
 
         // 5. stance feet, slowed or halted so none leaves its workspace or outruns the servos

@@ -115,7 +115,7 @@ impl Gait {
         match self.parked {
             None => {
                 if faulty == 0 {
-                    if self.five_homing {
+                    if self.homing {
                         // rejoined: the six feet step home first
                         req.single_leg = None;
                         rest(req);
@@ -148,7 +148,7 @@ impl Gait {
                     (self.pose.offset_m[0] - shift[0]).hypot(self.pose.offset_m[1] - shift[1]);
                 let shifted = gap < 1e-3 || gap >= self.shift_gap_m - 1e-6;
                 self.shift_gap_m = gap;
-                if others || self.rejoining || !shifted || self.five_homing {
+                if others || self.rejoining || !shifted || self.homing {
                     // (the body shifts over the five standing and the feet step home: walking
                     // starts once they have)
                     rest(req);
@@ -175,13 +175,13 @@ impl Gait {
         self.healthy_periods = 0;
         self.shift_gap_m = f64::INFINITY;
         self.clear_five_legged_homing();
-        self.five_homing = true;
+        self.homing = true;
         self.stats.parked += 1;
     }
 
     /// Forgets the five-legged homing: no feet stepping home, no cover step pending or made.
     pub(super) fn clear_five_legged_homing(&mut self) {
-        self.five_homing = false;
+        self.homing = false;
         self.covered = None;
         self.cover_steps = 0;
     }
@@ -223,7 +223,7 @@ impl Gait {
                 // them where its own rules put them, and a foot left far out caps the
                 // six-legged command through its joints' speed while it is not due to lift
                 // (0.1 m/s crawled at 0.007 for 3 s after a rejoin)
-                self.five_homing = true;
+                self.homing = true;
                 self.healthy_periods = 0;
                 self.stats.rejoined += 1;
             }
@@ -983,10 +983,7 @@ mod tests {
                             first_cover = Some(t);
                         }
                     }
-                    assert!(
-                        !g.five_homing,
-                        "parked {parked}, leg {leg}: homing never ended"
-                    );
+                    assert!(!g.homing, "parked {parked}, leg {leg}: homing never ended");
                     let Some(first_cover) = first_cover else {
                         continue;
                     };
@@ -1004,7 +1001,7 @@ mod tests {
                     let mut ended = false;
                     for _ in 0..300 {
                         g.step(&MotionCommand::default(), None);
-                        ended |= !g.five_homing;
+                        ended |= !g.homing;
                     }
                     assert_eq!(
                         g.cover_steps, MAX_COVER_STEPS,
@@ -1054,10 +1051,10 @@ mod tests {
                 let out = g.step(&cmd, None);
                 let v = out.body_velocity_m_s;
                 walked += v[0].hypot(v[1]) * g.dt;
-                if g.five_homing {
+                if g.homing {
                     homing_steps = homing_steps.max(g.cover_steps);
                 }
-                homed |= g.parked == Some(parked) && !g.five_homing;
+                homed |= g.parked == Some(parked) && !g.homing;
             }
             let what = format!("case {case}: parked {parked}, {a:.2} rad");
             assert!(homed, "{what}: the homing never ended");

@@ -14,7 +14,7 @@ use hexapod_types::{GaitChoice, GaitMode, LEGS};
 use super::{Gait, dist3};
 use crate::balance::floor_offset;
 use crate::motion::{ahead_of, queue_distance, stand_time_s};
-use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed_mask, quota};
+use crate::quota::{STILL_SPEED_M_S, STILL_YAW_RAD_S, lift_allowed_mask};
 use crate::swing::Swing;
 
 /// The two tripods: LF, LR, RM and LM, RF, RR (the only sets of three the lift rules allow).
@@ -99,7 +99,7 @@ impl Gait {
                         }
                         // every foot is home (or as near as may be): a five-legged walk
                         // waiting on that goes on
-                        self.five_homing = false;
+                        self.homing = false;
                         return;
                     }
                 }
@@ -212,11 +212,7 @@ impl Gait {
         let parked_mask = 1u8 << parked;
         let swinging = mask(&self.in_air()) & !parked_mask;
         // two at most, and one where the chosen gait (wave) or Table 4.1 (barely moving) has one
-        let most = self
-            .gait
-            .legs_in_air()
-            .unwrap_or_else(|| quota(v[0].hypot(v[1]), w))
-            .min(2);
+        let most = self.legs_allowed_up(v, w).min(2);
         if swinging.count_ones() >= u32::from(most) {
             return;
         }

@@ -45,7 +45,7 @@ pub struct GaitState {
     healthy_periods: u32,
     rejoining: bool,
     shift_gap_m: f64,
-    five_homing: bool,
+    homing: bool,
     covered: Option<usize>,
     cover_steps: u8,
     height_m: f64,
@@ -133,7 +133,7 @@ impl Gait {
             healthy_periods: self.healthy_periods,
             rejoining: self.rejoining,
             shift_gap_m: self.shift_gap_m,
-            five_homing: self.five_homing,
+            homing: self.homing,
             covered: self.covered,
             cover_steps: self.cover_steps,
             height_m: self.height_m,
@@ -162,7 +162,7 @@ impl Gait {
         self.healthy_periods = state.healthy_periods;
         self.rejoining = state.rejoining;
         self.shift_gap_m = state.shift_gap_m;
-        self.five_homing = state.five_homing;
+        self.homing = state.homing;
         self.covered = state.covered;
         self.cover_steps = state.cover_steps;
         self.pose_motion = ([0.0; 2], 0.0);
