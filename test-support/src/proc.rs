@@ -62,6 +62,13 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
+/// `text` up to and with its last newline. A child's unbuffered stderr writes a formatted line
+/// in several pieces (`eprintln!` writes each argument as it comes), so a line read mid-way
+/// would match a needle early and be returned cut short.
+fn complete_lines(text: &str) -> &str {
+    text.rfind('\n').map_or("", |i| &text[..=i])
+}
+
 fn reader(mut pipe: impl Read + Send + 'static, into: Arc<Mutex<String>>) -> JoinHandle<()> {
     std::thread::spawn(move || {
         let mut buf = [0u8; 4096];
@@ -177,20 +184,25 @@ impl Proc {
     /// the output after `limit`, or when the child exits without it.
     pub fn wait_for_line(&self, text: &str, limit: Duration) -> String {
         let start = Instant::now();
-        let find = |p: &Self| {
+        let find = |p: &Self, ended: bool| {
             let (out, err) = (p.stdout(), p.stderr());
+            let (out, err) = if ended {
+                (out.as_str(), err.as_str())
+            } else {
+                (complete_lines(&out), complete_lines(&err))
+            };
             out.lines()
                 .chain(err.lines())
                 .find(|l| l.contains(text))
                 .map(str::to_string)
         };
         loop {
-            if let Some(line) = find(self) {
+            if let Some(line) = find(self, false) {
                 return line;
             }
             if let Some(status) = self.try_status() {
                 self.join_readers_briefly();
-                if let Some(line) = find(self) {
+                if let Some(line) = find(self, true) {
                     return line;
                 }
                 panic!(
@@ -259,5 +271,43 @@ impl Drop for Proc {
         // A test that ended with the child running (a failed assertion): let it stop cleanly
         // (its iceoryx2 node removes its files), then make sure.
         stop_child(&mut lock(&self.child), STOP_GRACE);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_written_in_pieces_is_returned_whole() {
+        // The needle is in the first piece; the rest of the line comes 300 ms later.
+        let mut cmd = Command::new("sh");
+        cmd.args([
+            "-c",
+            "printf 'found 18' >&2; sleep 0.3; printf ' go on\\n' >&2; sleep 5",
+        ]);
+        let p = Proc::spawn(&mut cmd, Duration::from_secs(20));
+        assert_eq!(
+            p.wait_for_line("found 18", Duration::from_secs(10)),
+            "found 18 go on"
+        );
+    }
+
+    #[test]
+    fn a_last_line_without_newline_is_found_once_the_child_has_ended() {
+        let mut cmd = Command::new("sh");
+        cmd.args(["-c", "printf 'first\\nlast words'"]);
+        let p = Proc::spawn(&mut cmd, Duration::from_secs(20));
+        assert_eq!(
+            p.wait_for_line("last", Duration::from_secs(10)),
+            "last words"
+        );
+    }
+
+    #[test]
+    fn complete_lines_stops_at_the_last_newline() {
+        assert_eq!(complete_lines("a\nb"), "a\n");
+        assert_eq!(complete_lines("a\nb\n"), "a\nb\n");
+        assert_eq!(complete_lines("partial"), "");
     }
 }
