@@ -1,9 +1,13 @@
 //! Plane geometry the sim's body model and the gait's five-legged support share: the convex hull
 //! of the feet (and body points) on the ground, and a point's depth inside it; and the plane
-//! through the feet's ground (the gait's ground contact, the terrain tests' reference).
+//! through the feet's ground (the gait's ground contact, the terrain tests' reference). And the
+//! statics the sim's loads and the IK's preload share: the centre of mass, and how the standing
+//! feet share the weight.
 //!
 //! Written here rather than taken from a crate: the callers run it every control period on six to
 //! eighteen points, without allocating, and `geo`'s hull works on its own owned types.
+
+use crate::LEGS;
 
 /// `> 0` when `b` is left of the line from `o` to `a` (counter-clockwise), twice the triangle's area.
 pub fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -92,6 +96,86 @@ pub fn plane_fit(points: &[[f64; 3]]) -> Option<[f64; 3]> {
     Some([mz - b * mx - c * my, b, c])
 }
 
+/// The robot's centre of mass in the body frame: the body at its origin, each leg segment at its
+/// middle; `legs` holds each leg's coxa joint, femur joint, tibia joint and foot in the body
+/// frame.
+pub fn centre_of_mass(masses: &crate::robot::Masses, legs: &[[[f64; 3]; 4]; LEGS]) -> [f64; 3] {
+    let (mc, mf, mt) = (masses.coxa_kg, masses.femur_kg, masses.tibia_kg);
+    let mut com = [0.0; 3];
+    for p in legs {
+        for (k, c) in com.iter_mut().enumerate() {
+            *c += (p[0][k] + p[1][k]) * (0.5 * mc)
+                + (p[1][k] + p[2][k]) * (0.5 * mf)
+                + (p[2][k] + p[3][k]) * (0.5 * mt);
+        }
+    }
+    com.map(|c| c / (masses.body_kg + LEGS as f64 * (mc + mf + mt)))
+}
+
+/// The vertical forces of least norm, N, with which the standing feet carry `weight_n` and
+/// balance its moments about the centre `com` (feet and centre on the ground's plane), a
+/// negative share (the centre outside the feet) cut to zero. The statics of a body on three or
+/// more feet leave the split open; the least-norm one is what stiff legs on a level floor come
+/// to. `None` when the feet span no support: fewer than three, or on a line (below (1 cm)^4 of
+/// spread).
+pub fn least_norm_forces(
+    feet: &[[f64; 2]; LEGS],
+    standing: &[bool; LEGS],
+    com: [f64; 2],
+    weight_n: f64,
+) -> Option<[f64; LEGS]> {
+    use nalgebra::{Matrix3, Vector3};
+    if standing.iter().filter(|s| **s).count() < 3 {
+        return None;
+    }
+    let row = |leg: usize| Vector3::new(1.0, feet[leg][0] - com[0], feet[leg][1] - com[1]);
+    let mut aat = Matrix3::zeros();
+    for leg in (0..LEGS).filter(|l| standing[*l]) {
+        let a = row(leg);
+        aat += a * a.transpose();
+    }
+    if aat.determinant().abs() < 1e-8 {
+        return None;
+    }
+    let lambda = aat.try_inverse()? * Vector3::new(weight_n, 0.0, 0.0);
+    Some(core::array::from_fn(|leg| {
+        if standing[leg] {
+            row(leg).dot(&lambda).max(0.0)
+        } else {
+            0.0
+        }
+    }))
+}
+
+/// The vertical force, N, with which each standing foot carries `weight_n` (the whole of it):
+/// [`least_norm_forces`] scaled back up to the weight when a share was cut; shared equally when
+/// the feet span no support. All zero when no foot stands.
+pub fn support_forces(
+    feet: &[[f64; 2]; LEGS],
+    standing: &[bool; LEGS],
+    com: [f64; 2],
+    weight_n: f64,
+) -> [f64; LEGS] {
+    let stance = standing.iter().filter(|s| **s).count();
+    if stance == 0 {
+        return [0.0; LEGS];
+    }
+    let forces = least_norm_forces(feet, standing, com, weight_n).unwrap_or_else(|| {
+        core::array::from_fn(|leg| {
+            if standing[leg] {
+                weight_n / stance as f64
+            } else {
+                0.0
+            }
+        })
+    });
+    let sum: f64 = forces.iter().sum();
+    if sum <= 0.0 {
+        return [0.0; LEGS];
+    }
+    forces.map(|f| f * weight_n / sum)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,5 +227,91 @@ mod tests {
             assert_eq!(plane_fit(&line), Some([0.01, 0.0, 0.0]));
         }
         assert_eq!(plane_fit(&[]), None);
+    }
+
+    #[test]
+    fn the_standing_feet_carry_the_weight_and_its_moments() {
+        // a tripod and all six feet of a hexapod-like stance, the centre off the middle
+        let feet = [
+            [0.2, 0.15],
+            [0.0, 0.25],
+            [-0.2, 0.15],
+            [0.2, -0.15],
+            [0.0, -0.25],
+            [-0.2, -0.15],
+        ];
+        let com = [0.02, -0.01];
+        for standing in [
+            [true; LEGS],
+            [true, false, true, false, true, false],
+            [false, true, false, true, false, true],
+            [true, true, false, false, true, true],
+        ] {
+            let f = support_forces(&feet, &standing, com, 17.7);
+            let sum: f64 = f.iter().sum();
+            assert!((sum - 17.7).abs() < 1e-9, "{f:?}");
+            for k in 0..2 {
+                let moment: f64 = (0..LEGS).map(|l| f[l] * (feet[l][k] - com[k])).sum();
+                assert!(
+                    moment.abs() < 1e-9,
+                    "{standing:?}: moment {moment} about axis {k}"
+                );
+            }
+            for l in 0..LEGS {
+                assert!(f[l] >= 0.0 && (standing[l] || f[l] == 0.0), "{f:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_centre_outside_the_feet_or_too_few_feet_still_share_the_whole_weight() {
+        let feet = [
+            [0.2, 0.1],
+            [0.0, 0.2],
+            [-0.2, 0.1],
+            [0.2, -0.1],
+            [0.0, -0.2],
+            [-0.2, -0.1],
+        ];
+        // the centre beyond the left feet: the right feet carry nothing, the left ones all
+        let left = [true, true, true, true, true, true];
+        let f = support_forces(&feet, &left, [0.0, 0.5], 10.0);
+        assert!((f.iter().sum::<f64>() - 10.0).abs() < 1e-9, "{f:?}");
+        assert!(
+            f[3..].iter().all(|x| *x == 0.0) && f[..3].iter().all(|x| *x > 0.0),
+            "{f:?}"
+        );
+        // two feet: half each; none: nothing
+        let two = [true, false, false, false, true, false];
+        let f = support_forces(&feet, &two, [0.0, 0.0], 10.0);
+        assert_eq!((f[0], f[4]), (5.0, 5.0));
+        assert_eq!(
+            support_forces(&feet, &[false; LEGS], [0.0, 0.0], 10.0),
+            [0.0; LEGS]
+        );
+    }
+
+    #[test]
+    fn the_centre_of_mass_weighs_each_segment_at_its_middle() {
+        let m = crate::robot::Masses {
+            total_kg: 2.0,
+            body_kg: 1.0,
+            coxa_kg: 0.0,
+            femur_kg: 0.0,
+            tibia_kg: 1.0 / 6.0,
+        };
+        // every tibia from (1, 0, 0) to (1, 0, -1): the legs' half of the mass sits at (1, 0, -0.5)
+        let leg = [
+            [0.0, 0.0, 0.0],
+            [0.5, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 0.0, -1.0],
+        ];
+        let com = centre_of_mass(&m, &[leg; LEGS]);
+        assert!(
+            (com[0] - 0.5).abs() < 1e-12 && com[1].abs() < 1e-12,
+            "{com:?}"
+        );
+        assert!((com[2] + 0.25).abs() < 1e-12, "{com:?}");
     }
 }

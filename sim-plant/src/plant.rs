@@ -768,15 +768,15 @@ impl Plant {
 
     /// Centre of mass in the body frame: the body at its origin, each segment at its middle.
     fn com_body(&self) -> Vector3<f64> {
-        let [mb, mc, mf, mt] = self.masses;
-        let mut com = Vector3::zeros();
-        for pts in &self.legs {
-            let p: [Vector3<f64>; 4] = pts.map(Vector3::from);
-            com += (p[0] + p[1]) * (0.5 * mc)
-                + (p[1] + p[2]) * (0.5 * mf)
-                + (p[2] + p[3]) * (0.5 * mt);
-        }
-        com / (mb + LEGS as f64 * (mc + mf + mt))
+        let [body_kg, coxa_kg, femur_kg, tibia_kg] = self.masses;
+        let masses = hexapod_types::robot::Masses {
+            total_kg: body_kg + LEGS as f64 * (coxa_kg + femur_kg + tibia_kg),
+            body_kg,
+            coxa_kg,
+            femur_kg,
+            tibia_kg,
+        };
+        Vector3::from(hexapod_types::geometry::centre_of_mass(&masses, &self.legs))
     }
 
     /// The body's weight shared among the stance feet, as torques on their joints.
@@ -796,43 +796,19 @@ impl Plant {
         let com_body = self.com_body();
         let com = rot * com_body + pos;
         let feet = self.body.feet_world();
-        // minimum-norm vertical forces balancing the weight and its moments about the COM
-        let mut aat = Matrix3::zeros();
-        for leg in 0..LEGS {
-            if contacts[leg] {
-                let a = Vector3::new(1.0, feet[leg].x - com.x, feet[leg].y - com.y);
-                aat += a * a.transpose();
-            }
-        }
-        let mut forces = [0.0; LEGS];
-        let solved = aat
-            .try_inverse()
-            .filter(|_| stance >= 3)
-            .map(|inv| inv * Vector3::new(weight, 0.0, 0.0));
-        let mut sum = 0.0;
-        for leg in 0..LEGS {
-            if contacts[leg] {
-                let f = match solved {
-                    Some(l) => {
-                        let a = Vector3::new(1.0, feet[leg].x - com.x, feet[leg].y - com.y);
-                        a.dot(&l).max(0.0)
-                    }
-                    None => weight / stance as f64,
-                };
-                forces[leg] = f;
-                sum += f;
-            }
-        }
-        if sum <= 0.0 {
-            return;
-        }
+        let loads = hexapod_types::geometry::support_forces(
+            &feet.map(|f| [f.x, f.y]),
+            &contacts,
+            [com.x, com.y],
+            weight,
+        );
         let up_body = rot.inverse() * Vector3::z();
         // Joint torque = J^T force, with the foot Jacobian of this sample's chain evaluation.
-        for (leg, f) in forces.iter().enumerate() {
+        for (leg, f) in loads.iter().enumerate() {
             if *f <= 0.0 {
                 continue;
             }
-            self.foot_load_n[leg] = f * weight / sum;
+            self.foot_load_n[leg] = *f;
             let force = up_body * self.foot_load_n[leg];
             for j in 0..3 {
                 let q = force.dot(&Vector3::from(self.foot_jacobians[leg][j]));

@@ -55,6 +55,8 @@ pub struct HarnessConfig {
     /// The gait's tuning, when not its default (its `rate_hz` and `closed_loop.enabled` are
     /// this config's all the same).
     pub gait: Option<GaitConfig>,
+    /// The IK's lead of the stance servos by their sag (`hexapod-ik --preload`; off by default).
+    pub preload: Option<hexapod_ik::Preload>,
 }
 
 impl Default for HarnessConfig {
@@ -64,6 +66,7 @@ impl Default for HarnessConfig {
             plant: PlantConfig::default(),
             closed_loop: GaitConfig::default().closed_loop.enabled,
             gait: None,
+            preload: None,
         }
     }
 }
@@ -146,6 +149,7 @@ impl ClosedLoop {
             desc,
             IkOptions {
                 period_s,
+                preload: config.preload,
                 ..IkOptions::default()
             },
         )

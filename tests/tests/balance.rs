@@ -600,9 +600,105 @@ fn after_balancing_a_10_degree_floor_the_robot_walks_on() {
     let (speed, tilt) = walk_on_after_balancing("combined");
     assert!((speed - 0.04).abs() <= 0.004, "walked at {speed:.4} m/s");
     assert!(tilt > 9.0, "{tilt:.2} deg");
-    // BalanceWalk reaches 9.5 degrees of roll: it keeps the body nearly level and walks on,
-    // slowly (its feet stand at the ends of their depth range), but it does not stall.
+    // BalanceWalk keeps the body level and walks on at the command's speed. Before its standing
+    // feet could stand higher than a full swing allows (`GaitConfig::balance_walk_rise_m`) it
+    // reached 9.5 degrees of roll and walked on slowly, its feet at the ends of their depths;
+    // measured since: 0.0418 m/s, 0.53 degrees off level at the end.
     let (speed, tilt) = walk_on_after_balancing("balance-walk");
-    assert!(speed > 0.01, "walked at {speed:.4} m/s");
-    assert!(tilt < 2.0, "{tilt:.2} deg");
+    assert!((speed - 0.04).abs() <= 0.004, "walked at {speed:.4} m/s");
+    assert!(tilt < 1.0, "{tilt:.2} deg");
+}
+
+/// The largest tilt on any tick, and of its 0.2 s moving mean, from `from_s` to `to_s`, degrees.
+fn worst_tilts(trace: &Trace, from_s: f64, to_s: f64) -> (f64, f64) {
+    let tilts: Vec<f64> = trace.truth[at(trace, from_s)..at(trace, to_s)]
+        .iter()
+        .map(tilt_deg)
+        .collect();
+    let n = (0.2 / trace.period_s).round() as usize;
+    let tick = tilts.iter().copied().fold(0.0, f64::max);
+    let mean = tilts
+        .windows(n)
+        .map(|w| w.iter().sum::<f64>() / n as f64)
+        .fold(0.0, f64::max);
+    (tick, mean)
+}
+
+/// BalanceWalk at 0.05 m/s with `preload` (the IK's lead of the stance servos by their sag),
+/// on the level and into a 10 degree step (at 5 s) of each sign of roll and pitch: the worst
+/// tilt on a tick and of its 0.2 s mean, from 1 s after the step to 3 s after (on the level:
+/// 6 s to 8 s).
+fn walking_tilts(preload: Option<hexapod_ik::Preload>) -> Vec<(&'static str, f64, f64)> {
+    let config = HarnessConfig {
+        preload,
+        ..HarnessConfig::default()
+    };
+    [
+        ("level", 0.0, 0.0),
+        ("downhill 10", 0.0, 10.0),
+        ("uphill 10", 0.0, -10.0),
+        ("across 10", 10.0, 0.0),
+        ("across the other way 10", -10.0, 0.0),
+    ]
+    .into_iter()
+    .map(|(name, roll, pitch)| {
+        let scenario = Scenario::from_toml_str(&format!(
+            r#"
+name = "balance walk with the sag led"
+[[segment]]
+duration_s = 1.0
+mode = "balance-walk"
+[[segment]]
+label = "walk"
+duration_s = 8.0
+velocity_m_s = [0.05, 0.0]
+[[event]]
+at_s = 5.0
+kind = "floor-step"
+roll_deg = {roll}
+pitch_deg = {pitch}
+"#
+        ))
+        .expect("scenario");
+        let trace = run_scenario(&RobotDescription::phantomx(), &scenario, &config).expect("run");
+        no_fall_and_no_violation(&trace);
+        let speed = floor_speed(&trace, 6.5, 8.9);
+        assert!(
+            (speed - 0.05).abs() <= 0.005,
+            "{name}: walked at {speed:.4} m/s for 0.05"
+        );
+        let (tick, mean) = worst_tilts(&trace, 6.0, 8.0);
+        (name, tick, mean)
+    })
+    .collect()
+}
+
+/// The AX-12A's compliance tips the walking body at every lift: the three feet left carry the
+/// weight of six and sag further. With the IK leading the stance servos by the sag it predicts
+/// (`hexapod-ik --preload`), BalanceWalk at 0.05 m/s keeps the body within 1 degree on every
+/// tick on the level, and from 1 s after a 10 degree floor step the 0.2 s mean within 1 degree
+/// (every tick within 1.6). Measured (2026-12-24): on the level 0.98 deg on a tick with the lead
+/// against 2.55 without; from 1 s after the steps 0.81-1.48 deg on a tick (0.2 s mean 0.59-0.80)
+/// against 1.96-2.56 (1.62-2.22) without.
+#[test]
+fn with_the_sag_led_the_walking_body_stays_level_within_a_degree() {
+    let without = walking_tilts(None);
+    let with = walking_tilts(Some(hexapod_ik::Preload::default()));
+    for ((name, tick0, mean0), (_, tick, mean)) in without.iter().zip(&with) {
+        println!(
+            "{name}: worst tilt on a tick {tick:.2} deg with the lead, {tick0:.2} without; \
+             of the 0.2 s mean {mean:.2} and {mean0:.2}"
+        );
+    }
+    let (_, level_tick, _) = with[0];
+    assert!(level_tick <= 1.0, "on the level: {level_tick:.2} deg");
+    assert!(
+        without[0].1 > 1.5,
+        "without the lead: {:.2} deg",
+        without[0].1
+    );
+    for (name, tick, mean) in &with[1..] {
+        assert!(*mean <= 1.0, "{name}: 0.2 s mean {mean:.2} deg");
+        assert!(*tick <= 1.6, "{name}: {tick:.2} deg on a tick");
+    }
 }

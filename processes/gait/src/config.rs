@@ -115,6 +115,12 @@ pub struct GaitConfig {
     /// changes, keep the description's `height_rate_m_s`, 20 mm/s). Walking onto 10 degrees of
     /// roll the body must rise about 17 mm before the legs can level it.
     pub balance_height_rate_m_s: f64,
+    /// How far a foot standing in BalanceWalk must still be able to rise, metres: the full swing
+    /// height ([`GaitConfig::lift_height_m`]) keeps standing feet in the stance region, less lets
+    /// a tilted floor put them higher (they step with a lower swing, at least 10 mm, back to a
+    /// default that has the full height). A 10 degree roll needs 97 mm of depth between the
+    /// middle feet, which the stance region's 90 mm cannot give.
+    pub balance_walk_rise_m: f64,
     /// The control rate the balancing gains are meant for, Hz; at other rates the time constant is kept.
     pub balance_reference_hz: f64,
     /// Time constant of the body following the floor estimate (servos, then the IMU a period
@@ -245,6 +251,7 @@ impl Default for GaitConfig {
             // it 2.1-4.4 degrees off level at 20 mm/s, 1.9-3.6 at 35 mm/s; 50 mm/s (1.8-2.9)
             // slowed one of the 32 walks on 10 degrees to 86 % of the speed
             balance_height_rate_m_s: 0.035,
+            balance_walk_rise_m: 0.015,
             balance_reference_hz: 50.0,
             balance_lag_s: 0.08,
             max_floor_angle_rad: 0.25,
@@ -297,7 +304,7 @@ impl GaitConfig {
         }
         let f = &self.leg_fault;
         let gr = &self.ground;
-        let checks: [(&'static str, f64, f64, f64); 61] = [
+        let checks: [(&'static str, f64, f64, f64); 62] = [
             ("ground.contact_share", gr.contact_share, 0.0, 1.0),
             ("ground.min_expected_n", gr.min_expected_n, 0.0, 100.0),
             ("ground.min_weight_n", gr.min_weight_n, 0.0, 1000.0),
@@ -400,6 +407,8 @@ impl GaitConfig {
                 0.2,
             ),
             ("slope_from_rad", self.slope_from_rad, 0.0, 0.5),
+            // a foot must keep room for the lowest swing (10 mm, with 2 mm under the table's top)
+            ("balance_walk_rise_m", self.balance_walk_rise_m, 0.012, 0.1),
             (
                 "balance_reference_hz",
                 self.balance_reference_hz,

@@ -247,8 +247,19 @@ impl Workspace {
 
     /// The depths a stance foot may have: a swing rises `lift_m` above it and must stay in the table.
     pub fn stance_depth_range(&self) -> (f64, f64) {
+        self.rise_depth_range(self.lift_m)
+    }
+
+    /// The full swing height the workspace was built for, metres.
+    #[inline]
+    pub fn lift_m(&self) -> f64 {
+        self.lift_m
+    }
+
+    /// The depths of a foot that can still rise by `rise_m` inside the table.
+    pub fn rise_depth_range(&self, rise_m: f64) -> (f64, f64) {
         let (lo, hi) = self.depth_range();
-        (lo + self.lift_m, hi)
+        (lo + rise_m, hi)
     }
 
     /// `(inner, outer)` radius at a depth, clamped to the table (the description's interpolation).
@@ -279,7 +290,13 @@ impl Workspace {
     /// Where a stance foot at `depth` may be: inside the workspace at every depth from `depth`
     /// up to the swing's rise above it, so that it can always lift.
     pub fn stance_box(&self, leg: usize, depth: f64) -> PolarBox {
-        let top = depth - self.lift_m;
+        self.rise_box(leg, depth, self.lift_m)
+    }
+
+    /// Where a foot at `depth` may be and still rise by `rise_m`: inside the workspace at every
+    /// depth from `depth` up to `rise_m` above it (with 0, the workspace at `depth`).
+    pub fn rise_box(&self, leg: usize, depth: f64, rise_m: f64) -> PolarBox {
+        let top = depth - rise_m;
         let (mut lo, mut hi) = self.reach_at(depth);
         let (lo2, hi2) = self.reach_at(top);
         lo = lo.max(lo2);
@@ -308,48 +325,37 @@ impl Workspace {
 
     /// Whether a stance foot is where it may stand (and still lift).
     pub fn stance_contains(&self, leg: usize, p: [f64; 3]) -> bool {
+        self.stands(leg, p, self.lift_m)
+    }
+
+    /// Whether a standing foot is where it may stand and still rise by `rise_m`: the stance
+    /// region with the full swing height ([`Workspace::lift_m`]), anywhere in the workspace with
+    /// 0 (balancing in place, where a foot high up steps with a lower swing,
+    /// [`Workspace::swing_fits`]), or in between (walking while balancing).
+    #[inline]
+    pub fn stands(&self, leg: usize, p: [f64; 3], rise_m: f64) -> bool {
         let depth = -p[2];
-        let (d_lo, d_hi) = self.stance_depth_range();
+        let (d_lo, d_hi) = self.rise_depth_range(rise_m);
         depth >= d_lo - 1e-12
             && depth <= d_hi + 1e-12
             && self
-                .stance_box(leg, depth)
+                .rise_box(leg, depth, rise_m)
                 .contains_local(self.frames[leg].local([p[0], p[1]]))
-    }
-
-    /// Whether a standing foot is where it may stand: in the stance region (`liftable`, it can
-    /// still lift by the full swing height) or anywhere in the workspace (balancing in place,
-    /// where a foot high up steps with a lower swing, [`Workspace::swing_fits`]).
-    #[inline]
-    pub fn stands(&self, leg: usize, p: [f64; 3], liftable: bool) -> bool {
-        if liftable {
-            self.stance_contains(leg, p)
-        } else {
-            self.contains(leg, p)
-        }
     }
 
     /// How far a standing foot is outside the region of [`Workspace::stands`], metres (0 inside):
     /// the distances outside in depth, in radius and along the arc of the bearing, added. A foot
     /// that is outside (after a change of mode) may move as long as this does not grow.
-    pub fn stand_excess(&self, leg: usize, p: [f64; 3], liftable: bool) -> f64 {
-        if self.stands(leg, p, liftable) {
+    pub fn stand_excess(&self, leg: usize, p: [f64; 3], rise_m: f64) -> f64 {
+        if self.stands(leg, p, rise_m) {
             return 0.0;
         }
         let depth = -p[2];
         if !depth.is_finite() || !p[0].is_finite() || !p[1].is_finite() {
             return f64::INFINITY;
         }
-        let (d_lo, d_hi) = if liftable {
-            self.stance_depth_range()
-        } else {
-            self.depth_range()
-        };
-        let bx = if liftable {
-            self.stance_box(leg, depth)
-        } else {
-            self.point_box(leg, depth)
-        };
+        let (d_lo, d_hi) = self.rise_depth_range(rise_m);
+        let bx = self.rise_box(leg, depth, rise_m);
         let (r, b) = self.frames[leg].polar([p[0], p[1]]);
         let out = |v: f64, lo: f64, hi: f64| (lo - v).max(v - hi).max(0.0);
         out(depth, d_lo, d_hi) + out(r, bx.r_lo, bx.r_hi) + r * out(b, bx.b_lo, bx.b_hi)
@@ -359,24 +365,16 @@ impl Workspace {
     /// into the region of [`Workspace::stands`]. The tables shrink with depth (inner and outer
     /// radius both fall), so a foot inside the inner radius or above the table is too high (the
     /// body rises to lower it), one beyond the outer radius or below the table too deep.
-    pub fn stand_fault(&self, leg: usize, p: [f64; 3], liftable: bool) -> StandFault {
+    pub fn stand_fault(&self, leg: usize, p: [f64; 3], rise_m: f64) -> StandFault {
         let depth = -p[2];
-        let (d_lo, d_hi) = if liftable {
-            self.stance_depth_range()
-        } else {
-            self.depth_range()
-        };
+        let (d_lo, d_hi) = self.rise_depth_range(rise_m);
         if depth < d_lo {
             return StandFault::TooHigh;
         }
         if depth > d_hi {
             return StandFault::TooDeep;
         }
-        let bx = if liftable {
-            self.stance_box(leg, depth)
-        } else {
-            self.point_box(leg, depth)
-        };
+        let bx = self.rise_box(leg, depth, rise_m);
         let l = self.frames[leg].local([p[0], p[1]]);
         let r2 = l[0] * l[0] + l[1] * l[1];
         if r2 < bx.r_lo * bx.r_lo {

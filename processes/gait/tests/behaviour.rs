@@ -825,12 +825,14 @@ fn mode_2_lifts_the_leg_closest_in_time_to_its_boundary_first() {
 
 #[test]
 fn balancing_raises_the_body_to_give_the_legs_room_for_a_steeper_floor() {
-    // BalanceWalk keeps every foot where it can lift by the full 30 mm, which at the default
-    // 90 mm height leaves 30 mm up and 60 mm down: an 8 degree roll needs a higher body.
+    // BalanceWalk keeps every default stance where it can lift by the full 30 mm, and every
+    // foot standing where it can lift by 15 mm (`GaitConfig::balance_walk_rise_m`), which at the
+    // default 90 mm height leaves 45 mm up and 60 mm down: a 10 degree roll (97 mm between the
+    // middle feet) needs a higher body.
     let desc = RobotDescription::phantomx();
     let mut g = gait();
     let mut checker = common::Checker::new(&desc, 50.0);
-    let floor = [0.14, 0.0];
+    let floor = [10f64.to_radians(), 0.0];
     let cmd = MotionCommand {
         mode: GaitMode::BalanceWalk as u8,
         ..MotionCommand::default()
@@ -905,11 +907,16 @@ fn leaving_a_10_degree_balance_for_walking_brings_the_feet_back_where_they_can_l
             "{mode:?}: {:?}",
             out.body_velocity_m_s
         );
-        // every standing foot is where it can lift again
+        // every standing foot is where it can lift again: by the full height walking, by what
+        // BalanceWalk keeps while balancing
+        let rise = match mode {
+            GaitMode::BalanceWalk => GaitConfig::default().balance_walk_rise_m,
+            _ => g.workspace().lift_m(),
+        };
         for leg in 0..LEGS {
             if out.phase[leg] == phase::STANCE {
                 assert!(
-                    g.workspace().stance_contains(leg, out.feet_m[leg]),
+                    g.workspace().stands(leg, out.feet_m[leg], rise),
                     "{mode:?} {leg}"
                 );
             }

@@ -1,9 +1,10 @@
 //! Benchmarks of the IK's hot path: one `Ik::solve` for all six legs, as the process runs it once
-//! per control period, for reachable targets (the normal case), unreachable ones (projection) and
-//! with smoothing on; and forward kinematics of six legs. Run with `cargo bench -p hexapod-ik`.
+//! per control period, for reachable targets (the normal case), unreachable ones (projection),
+//! with smoothing on and with the sag led; and forward kinematics of six legs. Run with
+//! `cargo bench -p hexapod-ik`.
 
 use divan::{Bencher, black_box};
-use hexapod_ik::{Ik, IkOptions, Kinematics};
+use hexapod_ik::{Ik, IkOptions, Kinematics, Preload};
 use hexapod_types::{FootTargets, LEGS, RobotDescription};
 
 fn main() {
@@ -52,7 +53,20 @@ fn solve_six_legs_projected(bencher: Bencher) {
 fn solve_six_legs_smoothing(bencher: Bencher) {
     let options = IkOptions {
         smoothing: true,
-        period_s: 0.02,
+        ..IkOptions::default()
+    };
+    let mut ik = Ik::new(&RobotDescription::phantomx(), options);
+    let t = stance();
+    bencher.bench_local(|| ik.solve(black_box(&t)));
+}
+
+/// With the sag led (`hexapod-ik --preload`): the weight shared among six feet, each foot's
+/// force through its leg's Jacobian (two forward kinematics per joint).
+#[divan::bench]
+fn solve_six_legs_preload(bencher: Bencher) {
+    let options = IkOptions {
+        preload: Some(Preload::default()),
+        ..IkOptions::default()
     };
     let mut ik = Ik::new(&RobotDescription::phantomx(), options);
     let t = stance();

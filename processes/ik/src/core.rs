@@ -183,7 +183,16 @@ mod tests {
         let bad = IkOptions {
             smoothing: true,
             period_s: 0.0,
+            ..IkOptions::default()
         };
         assert_eq!(IkCore::new(&desc, bad).err(), Some(IkError::BadPeriod(0.0)));
+        let bad = IkOptions {
+            preload: Some(crate::Preload {
+                gain: 2.0,
+                ..crate::Preload::default()
+            }),
+            ..IkOptions::default()
+        };
+        assert_eq!(IkCore::new(&desc, bad).err(), Some(IkError::BadPreload));
     }
 }

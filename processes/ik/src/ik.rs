@@ -19,9 +19,10 @@
 
 use core::f64::consts::PI;
 
-use hexapod_types::{FootTargets, JOINTS, JointTargets, LEGS, RobotDescription, leg_status};
+use hexapod_types::{FootTargets, JOINTS, JointTargets, LEGS, RobotDescription, leg_status, phase};
 
 use crate::kinematics::{Kinematics, LegGeometry, bearing_from_coxa, coxa_from_bearing, wrap_pi};
+use crate::preload::Preload;
 use crate::smoothing;
 
 /// Options of the IK.
@@ -32,14 +33,18 @@ pub struct IkOptions {
     pub smoothing: bool,
     /// The control period the smoothing plans for, seconds (the gait's period).
     pub period_s: f64,
+    /// Lead the stance servos' goals by the sag the body's weight gives them
+    /// ([`crate::preload`]); `None` (the default): the goals are the joint angles.
+    pub preload: Option<Preload>,
 }
 
 impl Default for IkOptions {
-    /// Smoothing off, planned for the gait's default 50 Hz.
+    /// Smoothing off, planned for the gait's default 50 Hz, no lead.
     fn default() -> Self {
         Self {
             smoothing: false,
             period_s: 0.02,
+            preload: None,
         }
     }
 }
@@ -86,6 +91,8 @@ pub struct Ik {
     plane: [PlaneLimits; LEGS],
     last: [LegSolution; LEGS],
     last_goal: Option<[u16; JOINTS]>,
+    /// The lead of each joint sent last, radians ([`crate::preload`]).
+    lead: [f64; JOINTS],
 }
 
 impl Ik {
@@ -133,6 +140,7 @@ impl Ik {
                 status: leg_status::OK,
             }; LEGS],
             last_goal: None,
+            lead: [0.0; JOINTS],
         };
         for leg in 0..LEGS {
             let (radius, bearing) = desc.stance_at(leg, desc.stance.default_height_m);
@@ -179,6 +187,35 @@ impl Ik {
             out.angles_rad[leg * 3..leg * 3 + 3].copy_from_slice(&s.angles_rad);
             out.goal_ticks[leg * 3..leg * 3 + 3].copy_from_slice(&s.ticks);
             out.leg_status[leg] = s.status;
+        }
+        if let Some(preload) = self.options.preload {
+            // the feet the gait has on the ground carry the weight; a leg held up (single-leg
+            // mode) or parked after a fault is in the air whatever its phase says
+            let standing: [bool; LEGS] = core::array::from_fn(|leg| {
+                let one_based = u8::try_from(leg + 1).unwrap_or(u8::MAX);
+                targets.phase[leg] == phase::STANCE
+                    && targets.single_leg != one_based
+                    && targets.parked_leg != one_based
+            });
+            let angles: [[f64; 3]; LEGS] =
+                core::array::from_fn(|leg| [0, 1, 2].map(|j| out.angles_rad[leg * 3 + j]));
+            let target = preload.lead_rad(&self.desc, &self.kin, &angles, &standing);
+            let lead = preload.ramp(&self.desc, &self.lead, &target, self.options.period_s);
+            self.lead = lead;
+            for (i, l) in lead.iter().enumerate().filter(|(_, l)| **l != 0.0) {
+                let (leg, joint) = (i / 3, i % 3);
+                let [lo, hi] = self.desc.tick_limits(leg, joint);
+                let raw = self
+                    .desc
+                    .angle_to_tick(leg, joint, out.angles_rad[i] + l)
+                    .round();
+                // inside the hard limits as every goal (a lead past a limit stops at it)
+                out.goal_ticks[i] = if raw.is_finite() {
+                    raw.clamp(f64::from(lo), f64::from(hi)) as u16
+                } else {
+                    out.goal_ticks[i]
+                };
+            }
         }
         if self.options.smoothing {
             out.moving_speed = smoothing::moving_speeds(
@@ -547,7 +584,16 @@ mod tests {
 
     #[test]
     fn solve_fills_every_leg_and_smoothing_is_off_by_default() {
-        let mut ik = ik();
+        let mut ik = Ik::new(
+            &RobotDescription::phantomx(),
+            IkOptions {
+                preload: Some(Preload {
+                    rate_ticks_s: 1e6,
+                    ..Preload::default()
+                }),
+                ..IkOptions::default()
+            },
+        );
         let mut t = FootTargets::default();
         for leg in 0..LEGS {
             t.feet_m[leg] = ik.kinematics().leg_to_body(leg, [0.17, 0.0, -0.09]);
@@ -556,6 +602,25 @@ mod tests {
         assert_eq!(j.leg_status, [leg_status::OK; LEGS]);
         assert_eq!(j.moving_speed, [0; JOINTS]);
         let mut ik2 = self::ik();
+        // the angles are the legs' own; the goals lead the femurs and tibias of the six feet
+        // standing (the default phase) by their sag, and leave no coxa
+        for leg in 0..LEGS {
+            let s = ik2.solve_leg(leg, t.feet_m[leg]);
+            assert_eq!(&j.angles_rad[leg * 3..leg * 3 + 3], &s.angles_rad);
+            assert_eq!(j.goal_ticks[leg * 3], s.ticks[0]);
+            for k in 1..3 {
+                assert_ne!(j.goal_ticks[leg * 3 + k], s.ticks[k], "leg {leg} joint {k}");
+            }
+        }
+        // without the lead the goals are the legs' own ticks
+        let mut plain = Ik::new(
+            &RobotDescription::phantomx(),
+            IkOptions {
+                preload: None,
+                ..IkOptions::default()
+            },
+        );
+        let j = plain.solve(&t);
         for leg in 0..LEGS {
             let s = ik2.solve_leg(leg, t.feet_m[leg]);
             assert_eq!(&j.goal_ticks[leg * 3..leg * 3 + 3], &s.ticks);

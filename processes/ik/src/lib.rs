@@ -38,12 +38,14 @@
 pub mod core;
 pub mod ik;
 pub mod kinematics;
+pub mod preload;
 pub mod reach;
 pub mod smoothing;
 
 pub use crate::core::{IkCore, IkOutput};
 pub use ik::{Ik, IkOptions, LegSolution};
 pub use kinematics::{Kinematics, LegGeometry};
+pub use preload::Preload;
 
 use hexapod_types::RobotDescription;
 
@@ -53,6 +55,9 @@ pub enum IkError {
     /// The leg name is not one of the description's.
     #[error("unknown leg `{0}`: use one of LF, LM, LR, RF, RM, RR")]
     UnknownLeg(String),
+    /// The preload's stiffness or gain is not usable.
+    #[error("the preload needs a positive stall torque and compliance slope and a gain in 0..=1")]
+    BadPreload,
     /// The smoothing period is not a positive number of seconds.
     #[error("control period {0} s is not a positive number of seconds")]
     BadPeriod(f64),
@@ -73,10 +78,12 @@ pub fn leg_by_name(desc: &RobotDescription, name: &str) -> Result<usize, IkError
 impl IkOptions {
     /// Checks the options (a period that is not a positive finite number is refused).
     pub fn validate(&self) -> Result<(), IkError> {
-        if self.period_s > 0.0 && self.period_s.is_finite() {
-            Ok(())
-        } else {
-            Err(IkError::BadPeriod(self.period_s))
+        if !(self.period_s > 0.0 && self.period_s.is_finite()) {
+            return Err(IkError::BadPeriod(self.period_s));
+        }
+        match self.preload {
+            Some(p) if !p.is_valid() => Err(IkError::BadPreload),
+            _ => Ok(()),
         }
     }
 }

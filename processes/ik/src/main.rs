@@ -15,7 +15,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use hexapod_ik::reach::{ReachOptions, ReachRow, workspace_rows};
-use hexapod_ik::{Ik, IkCore, IkOptions, leg_by_name};
+use hexapod_ik::{Ik, IkCore, IkOptions, Preload, leg_by_name};
 use hexapod_types::chain::KinematicChain;
 use hexapod_types::clock::ClockMode;
 use hexapod_types::ipc::{Ipc, resolve_domain};
@@ -62,6 +62,12 @@ struct RunArgs {
     /// The control period smoothing plans for, seconds (the gait's period; 50 Hz by default).
     #[arg(long, default_value_t = 0.02, value_name = "S")]
     period_s: f64,
+    /// Lead the stance servos' goals by the sag the body's weight gives them (an AX-12A's
+    /// compliance: 1.5 N m at 32 ticks off its goal), so the horns stand where the joint angles
+    /// say. Experimental, off by default: a restarted gait takes up from the goals the servos
+    /// hold, which then carry the lead (processes/ik/README.md).
+    #[arg(long)]
+    preload: bool,
     /// real: stamp the joint targets with this machine's clock. sim: with the foot targets'
     /// own stamp, the simulated time of the gait's tick (a set in sim time,
     /// hexapod_types::clock); the ik answers each foot target at once either way.
@@ -183,6 +189,7 @@ fn run(args: &RunArgs) -> Result<()> {
     let options = IkOptions {
         smoothing: args.smoothing,
         period_s: args.period_s,
+        preload: args.preload.then(Preload::default),
     };
     let mut core = IkCore::new(&desc, options).context("--period-s")?;
     let domain = resolve_domain(args.domain.as_deref());
@@ -198,9 +205,14 @@ fn run(args: &RunArgs) -> Result<()> {
     let on_feet = hexapod_types::ipc::Woken::attach(&waitset, feet.listener())
         .with_context(|| format!("attaching the listener of {}", services::GAIT_FEET))?;
     eprintln!(
-        "[ik] domain `{domain}`, robot `{}`, smoothing {}",
+        "[ik] domain `{domain}`, robot `{}`, smoothing {}, sag lead {}",
         desc.name,
-        if options.smoothing { "on" } else { "off" }
+        if options.smoothing { "on" } else { "off" },
+        if options.preload.is_some() {
+            "on"
+        } else {
+            "off"
+        }
     );
     let shutdown = ipc
         .run(&waitset, |id| {

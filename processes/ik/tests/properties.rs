@@ -9,9 +9,9 @@
 // Test code: a failed expectation in a helper is the test failing, with its message.
 #![allow(clippy::expect_used)]
 
-use hexapod_ik::{Ik, IkOptions, LegSolution};
+use hexapod_ik::{Ik, IkOptions, LegSolution, Preload};
 use hexapod_types::chain::KinematicChain;
-use hexapod_types::{FootTargets, JOINTS, LEGS, RobotDescription, leg_status};
+use hexapod_types::{FootTargets, JOINTS, LEGS, RobotDescription, leg_status, phase};
 use proptest::prelude::*;
 
 fn any_coordinate() -> impl Strategy<Value = f64> {
@@ -123,14 +123,30 @@ proptest! {
     fn every_tick_is_inside_the_limits_and_nothing_is_nan(
         feet in proptest::array::uniform6(any_point()),
         smoothing in any::<bool>(),
+        standing in proptest::array::uniform6(any::<bool>()),
     ) {
         let desc = RobotDescription::phantomx();
-        let mut ik = Ik::new(&desc, IkOptions { smoothing, period_s: 0.02 });
+        let mut ik = Ik::new(&desc, IkOptions { smoothing, period_s: 0.02, preload: None });
+        // the same with the sag led, on the feet `standing`
+        let mut led = Ik::new(&desc, IkOptions { smoothing, preload: Some(Preload::default()), ..IkOptions::default() });
         let t = FootTargets { feet_m: feet, ..Default::default() };
+        let phases = standing.map(|s| if s { phase::STANCE } else { phase::SWING });
+        let t_led = FootTargets { phase: phases, ..t };
         // Twice: the second answer also exercises KEPT_LAST after a first answer and smoothing
         // with a previous goal.
         for _ in 0..2 {
             let out = ik.solve(&t);
+            let out_led = led.solve(&t_led);
+            // the lead changes the goals only, of the standing legs, by less than the stall's
+            // error, and keeps them inside the limits
+            prop_assert_eq!(out_led.angles_rad, out.angles_rad);
+            for i in 0..JOINTS {
+                let [lo, hi] = desc.tick_limits(i / 3, i % 3);
+                let g = out_led.goal_ticks[i];
+                prop_assert!((lo..=hi).contains(&g), "{i}: {g}");
+                let d = g.abs_diff(out.goal_ticks[i]);
+                prop_assert!(d <= 33 && (standing[i / 3] || d == 0), "{i}: {d} ticks");
+            }
             for leg in 0..LEGS {
                 let s = LegSolution {
                     angles_rad: core::array::from_fn(|j| out.angles_rad[leg * 3 + j]),

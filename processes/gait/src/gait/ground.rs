@@ -170,29 +170,7 @@ pub fn expected_forces(
     standing: &[bool; LEGS],
     weight: f64,
 ) -> Option<[f64; LEGS]> {
-    use nalgebra::{Matrix3, Vector3};
-    let row = |l: usize| Vector3::new(1.0, feet_xy[l][0], feet_xy[l][1]);
-    let mut aat = Matrix3::zeros();
-    let mut n = 0;
-    for l in (0..LEGS).filter(|l| standing[*l]) {
-        aat += row(l) * row(l).transpose();
-        n += 1;
-    }
-    if n < 3 {
-        return None;
-    }
-    // below (1 cm)^4 of spread the feet stand on a line
-    if aat.determinant().abs() < 1e-8 {
-        return None;
-    }
-    let lambda = aat.try_inverse()? * Vector3::new(weight, 0.0, 0.0);
-    Some(std::array::from_fn(|l| {
-        if standing[l] {
-            row(l).dot(&lambda).max(0.0)
-        } else {
-            0.0
-        }
-    }))
+    hexapod_types::geometry::least_norm_forces(feet_xy, standing, [0.0; 2], weight)
 }
 
 /// A landed foot that has not felt the ground yet.
@@ -407,7 +385,12 @@ impl Gait {
                 }
                 let p = self.feet[leg];
                 let q = [p[0], p[1], p[2] + k * (plane[1] * p[0] + plane[2] * p[1])];
-                let inside = |r| self.ws.stands(leg, r, standing[leg]);
+                let rise = if standing[leg] {
+                    self.stand_rise()
+                } else {
+                    0.0
+                };
+                let inside = |r| self.ws.stands(leg, r, rise);
                 inside(q) || !inside(p)
             })
         };
@@ -464,8 +447,12 @@ impl Gait {
         let cfg = self.cfg.ground;
         let offset = offset.clamp(-cfg.max_reach_m, cfg.max_raise_m);
         let p = self.feet[leg];
-        let standing = self.swings[leg].is_none();
-        let inside = |o: f64| self.ws.stands(leg, [p[0], p[1], p[2] + o], standing);
+        let rise = if self.swings[leg].is_none() {
+            self.stand_rise()
+        } else {
+            0.0
+        };
+        let inside = |o: f64| self.ws.stands(leg, [p[0], p[1], p[2] + o], rise);
         if inside(offset) {
             return offset;
         }

@@ -131,13 +131,27 @@ impl Gait {
             || self.in_air().iter().any(|up| *up)
     }
 
-    /// Whether standing feet must stay where they can lift by the full swing height. Balancing
-    /// in place (mode 6) uses the whole workspace instead: a 10 degree floor needs about 97 mm
-    /// between the middle legs' feet, more than the stance region's 90 mm of depth, while the
-    /// workspace has 120 mm; a foot up there steps with a lower swing ([`Gait::lift`]).
+    /// How far a foot standing now must still be able to rise, metres
+    /// ([`Workspace::stands`]): the full swing height walking, so that it can lift.
+    /// Balancing in place (mode 6) uses the whole workspace instead: a 10 degree floor needs
+    /// about 97 mm between the middle legs' feet, more than the stance region's 90 mm of depth,
+    /// while the workspace has 120 mm; a foot up there steps with a lower swing ([`Gait::lift`]).
+    /// BalanceWalk keeps room for a low swing ([`GaitConfig::balance_walk_rise_m`]), so that the
+    /// walking body levels a 10 degree step before the feet have stepped to their new defaults.
     #[inline]
-    pub(super) fn liftable(&self) -> bool {
-        self.mode != GaitMode::BalanceStand
+    pub(super) fn stand_rise(&self) -> f64 {
+        match self.mode {
+            GaitMode::BalanceStand => 0.0,
+            GaitMode::BalanceWalk => self.cfg.balance_walk_rise_m.min(self.ws.lift_m()),
+            _ => self.ws.lift_m(),
+        }
+    }
+
+    /// How far a default stance (where swings land) must be able to rise: as a foot standing
+    /// ([`Gait::stand_rise`]).
+    #[inline]
+    pub(super) fn default_rise(&self) -> f64 {
+        self.stand_rise()
     }
 
     /// Where feet stand on the floor plane: the default stance (where swings land) and the stance
@@ -210,13 +224,9 @@ impl Gait {
     /// point's [`StandFault`] with the foot raised by `dz` (for the walking feet of BalanceWalk,
     /// only their depth counts, see [`Gait::room_direction`]).
     fn each_standing_depth(&self, floor: [f64; 2], mut f: impl FnMut(&dyn Fn(f64) -> StandFault)) {
-        let liftable = self.liftable();
+        let (stand_rise, default_rise) = (self.stand_rise(), self.default_rise());
         let walking = self.mode != GaitMode::BalanceStand;
-        let (d_lo, d_hi) = if liftable {
-            self.ws.stance_depth_range()
-        } else {
-            self.ws.depth_range()
-        };
+        let (d_lo, d_hi) = self.ws.rise_depth_range(stand_rise);
         for (leg, d, is_default) in self.standing_points() {
             let z = -self.height_m + floor_offset(d[0], d[1], floor);
             if walking && !is_default {
@@ -231,7 +241,8 @@ impl Gait {
                     }
                 });
             } else {
-                f(&|dz: f64| self.ws.stand_fault(leg, [d[0], d[1], z + dz], liftable));
+                let rise = if is_default { default_rise } else { stand_rise };
+                f(&|dz: f64| self.ws.stand_fault(leg, [d[0], d[1], z + dz], rise));
             }
         }
     }
@@ -240,7 +251,7 @@ impl Gait {
     /// is where it may stand on it ([`Workspace::stands`]: depth, radius and bearing); `held`
     /// when a foot is out of place even on the level plane.
     fn clamp_floor(&self, floor: [f64; 2], height: f64, held: [f64; 2]) -> [f64; 2] {
-        let liftable = self.liftable();
+        let (stand_rise, default_rise) = (self.stand_rise(), self.default_rise());
         let scaled = |k: f64| floor.map(|a| (k * a.tan()).atan());
         // Walking, the default stance (where swings land) stands with ROOM_MARGIN_M of depth
         // above and below: a default at the very edge of the depths lets no walk away from it
@@ -250,17 +261,17 @@ impl Gait {
         // (A default that has no such margin even on the level plane, at the bottom 5 mm of the
         // height range, keeps the plain rule: the margin must not stop the levelling there.)
         let balance_walk = self.mode == GaitMode::BalanceWalk;
-        let stands_within = |leg: usize, d: [f64; 2], z: f64, m: f64| {
+        let stands_within = |leg: usize, d: [f64; 2], z: f64, m: f64, rise: f64| {
             if m == 0.0 {
-                return self.ws.stands(leg, [d[0], d[1], z], liftable);
+                return self.ws.stands(leg, [d[0], d[1], z], rise);
             }
-            self.ws.stands(leg, [d[0], d[1], z + m], liftable)
-                && self.ws.stands(leg, [d[0], d[1], z - m], liftable)
+            self.ws.stands(leg, [d[0], d[1], z + m], rise)
+                && self.ws.stands(leg, [d[0], d[1], z - m], rise)
         };
         let mut margin = [0.0; LEGS];
         if balance_walk {
             for (leg, d) in self.defaults.iter().enumerate() {
-                if stands_within(leg, *d, -height, ROOM_MARGIN_M) {
+                if stands_within(leg, *d, -height, ROOM_MARGIN_M, default_rise) {
                     margin[leg] = ROOM_MARGIN_M;
                 }
             }
@@ -268,8 +279,11 @@ impl Gait {
         let fits = |f: [f64; 2]| {
             self.standing_points().all(|(leg, d, is_default)| {
                 let z = -height + floor_offset(d[0], d[1], f);
-                let m = if is_default { margin[leg] } else { 0.0 };
-                stands_within(leg, d, z, m)
+                if is_default {
+                    stands_within(leg, d, z, margin[leg], default_rise)
+                } else {
+                    stands_within(leg, d, z, 0.0, stand_rise)
+                }
             })
         };
         if fits(floor) {
@@ -386,7 +400,7 @@ mod tests {
         for (leg, d, _) in g.standing_points() {
             let z = -g.height_m + floor_offset(d[0], d[1], f);
             assert!(
-                g.ws.stands(leg, [d[0], d[1], z], true),
+                g.ws.stands(leg, [d[0], d[1], z], g.ws.lift_m()),
                 "leg {leg} at {f:?}"
             );
         }
@@ -527,7 +541,7 @@ mod tests {
                 let z = -g.height_m + floor_offset(d[0], d[1], f);
                 for dz in [-ROOM_MARGIN_M, ROOM_MARGIN_M] {
                     assert!(
-                        g.ws.stands(leg, [d[0], d[1], z + dz], true),
+                        g.ws.stands(leg, [d[0], d[1], z + dz], g.stand_rise()),
                         "leg {leg} at {f:?}"
                     );
                 }

@@ -118,7 +118,7 @@ impl Gait {
         };
         let now: [Option<[f64; 3]>; LEGS] =
             std::array::from_fn(|leg| self.angles(leg, self.feet[leg]));
-        let liftable = self.liftable();
+        let rise = self.stand_rise();
         let support_now = self.five_legged_support(v, w, 0.0, h, floor);
         let ok = |s: f64| {
             let vs = [v[0] * s, v[1] * s];
@@ -166,8 +166,8 @@ impl Gait {
                         return false;
                     }
                     let pi = std::f64::consts::PI;
-                    if !self.ws.stands(leg, at(pi, ground), liftable)
-                        && self.ws.stands(leg, at(pi, ground_now), liftable)
+                    if !self.ws.stands(leg, at(pi, ground), rise)
+                        && self.ws.stands(leg, at(pi, ground_now), rise)
                     {
                         return false;
                     }
@@ -177,12 +177,12 @@ impl Gait {
                     };
                 }
                 let q = self.moved(self.feet[leg], vs, w * s, hs, fs);
-                if !self.ws.stands(leg, q, liftable) {
+                if !self.ws.stands(leg, q, rise) {
                     // a foot already outside (just after a change of mode) may move, as long
                     // as it does not get further out
                     let p = self.feet[leg];
-                    let before = self.ws.stand_excess(leg, p, liftable);
-                    if before == 0.0 || self.ws.stand_excess(leg, q, liftable) > before + 1e-12 {
+                    let before = self.ws.stand_excess(leg, p, rise);
+                    if before == 0.0 || self.ws.stand_excess(leg, q, rise) > before + 1e-12 {
                         return false;
                     }
                 }
@@ -240,7 +240,8 @@ impl Gait {
     pub(super) fn time_to_exit(&self, leg: usize, v: [f64; 2], w: f64) -> f64 {
         let p = self.feet[leg];
         let above_plane = p[2] - floor_offset(p[0], p[1], self.floor);
-        let (d_lo, d_hi) = self.ws.stance_depth_range();
+        let rise = self.stand_rise();
+        let (d_lo, d_hi) = self.ws.rise_depth_range(rise);
         let depth_now = -p[2];
         let frame = self.ws.frame(leg);
         let inside = |xy: [f64; 2]| {
@@ -252,7 +253,7 @@ impl Gait {
             depth_ok
                 && self
                     .ws
-                    .stance_box(leg, depth)
+                    .rise_box(leg, depth, rise)
                     .contains_local(frame.local(xy))
         };
         let step = self.cfg.virtual_step_s;

@@ -80,6 +80,7 @@ impl Checker {
                 IkOptions {
                     smoothing: false,
                     period_s: 1.0 / rate_hz,
+                    preload: None,
                 },
             ),
             dt: 1.0 / rate_hz,
