@@ -412,8 +412,27 @@ fn walk_into_floor_step(
     roll: f64,
     pitch: f64,
 ) -> Trace {
+    walk_into_floor_step_in(
+        &HarnessConfig::default(),
+        velocity,
+        walk_s,
+        step_at_s,
+        roll,
+        pitch,
+    )
+}
+
+/// [`walk_into_floor_step`] through the harness `config`.
+fn walk_into_floor_step_in(
+    config: &HarnessConfig,
+    velocity: [f64; 2],
+    walk_s: f64,
+    step_at_s: f64,
+    roll: f64,
+    pitch: f64,
+) -> Trace {
     let [vx, vy] = velocity;
-    run(&format!(
+    let toml = format!(
         r#"
 name = "balance walk into a floor step"
 [[segment]]
@@ -429,7 +448,9 @@ kind = "floor-step"
 roll_deg = {roll}
 pitch_deg = {pitch}
 "#
-    ))
+    );
+    let scenario = Scenario::from_toml_str(&toml).expect("scenario");
+    run_scenario(&RobotDescription::phantomx(), &scenario, config).expect("run")
 }
 
 /// BalanceWalk walking at 0.05 m/s into a 10 degree floor step (uphill, downhill, across both
@@ -642,25 +663,7 @@ fn walking_tilts(preload: Option<hexapod_ik::Preload>) -> Vec<(&'static str, f64
     ]
     .into_iter()
     .map(|(name, roll, pitch)| {
-        let scenario = Scenario::from_toml_str(&format!(
-            r#"
-name = "balance walk with the sag led"
-[[segment]]
-duration_s = 1.0
-mode = "balance-walk"
-[[segment]]
-label = "walk"
-duration_s = 8.0
-velocity_m_s = [0.05, 0.0]
-[[event]]
-at_s = 5.0
-kind = "floor-step"
-roll_deg = {roll}
-pitch_deg = {pitch}
-"#
-        ))
-        .expect("scenario");
-        let trace = run_scenario(&RobotDescription::phantomx(), &scenario, &config).expect("run");
+        let trace = walk_into_floor_step_in(&config, [0.05, 0.0], 8.0, 5.0, roll, pitch);
         no_fall_and_no_violation(&trace);
         let speed = floor_speed(&trace, 6.5, 8.9);
         assert!(
