@@ -239,6 +239,7 @@ fn a_servo_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
     breaking_on(
         "bumps",
         "terrain = \"bumps\"\nat_m = [0.3, 0.0]\nheight_m = 0.02\nlength_m = 0.05\nseed = 1",
+        [0.05, 0.0],
     );
 }
 
@@ -249,15 +250,41 @@ fn a_servo_breaking_on_the_step_parks_its_leg_and_five_legs_walk_up_it() {
     breaking_on(
         "the step",
         "terrain = \"step\"\nat_m = [0.35, 0.0]\nheight_m = 0.03",
+        [0.05, 0.0],
     );
 }
 
-/// Walks forward at 0.05 m/s over `terrain` (the keys of a scenario's terrain event) with one
-/// servo of each leg failing at 9 s and healing at 19 s; see the tests above.
-fn breaking_on(ground: &str, terrain: &str) {
+/// The same down a 3 cm step: the front feet are down it by the fault at 9 s, and the five walk
+/// the rest of the body down.
+#[test]
+fn a_servo_breaking_on_the_way_down_a_step_parks_its_leg_and_five_legs_walk_down() {
+    breaking_on(
+        "the step down",
+        "terrain = \"step\"\nat_m = [0.35, 0.0]\nheight_m = -0.03",
+        [0.05, 0.0],
+    );
+}
+
+/// The same over the bumps walking sideways (to the left, the bumps beyond 0.3 m to the left):
+/// the five-legged gait's worst direction is across its own length.
+#[test]
+fn a_servo_breaking_on_the_bumps_walking_sideways_parks_its_leg_and_five_legs_walk_on() {
+    breaking_on(
+        "the bumps, sideways",
+        "terrain = \"bumps\"\nat_m = [0.0, 0.3]\nheading_deg = 90.0\nheight_m = 0.02\n\
+         length_m = 0.05\nseed = 1",
+        [0.0, 0.05],
+    );
+}
+
+/// Walks at `velocity` (0.05 m/s) over `terrain` (the keys of a scenario's terrain event) with
+/// one servo of each leg failing at 9 s and healing at 19 s; see the tests above.
+fn breaking_on(ground: &str, terrain: &str, velocity: [f64; 2]) {
     let desc = RobotDescription::phantomx();
     let checker = Checker::new(&desc);
     let kinds = ["silent", "overload", "overheat"];
+    let [vx, vy] = velocity;
+    let commanded = vx.hypot(vy);
     for leg in 0..LEGS {
         let joint = leg % 3;
         let id = desc.servo_id(leg, joint);
@@ -270,9 +297,9 @@ label = "stand"
 duration_s = 2.0
 mode = "combined"
 [[segment]]
-label = "forward"
+label = "walk"
 duration_s = 24.0
-velocity_m_s = [0.05, 0.0]
+velocity_m_s = [{vx}, {vy}]
 [[event]]
 at_s = 0.0
 kind = "terrain"
@@ -319,7 +346,8 @@ fault = "none"
         let parked = parked.unwrap_or_else(|| panic!("{what}: never parked"));
         let rejoined = rejoined.unwrap_or_else(|| panic!("{what}: never rejoined"));
         let ((t0, a), (t1, b)) = (from.expect("samples"), to.expect("samples"));
-        let speed = (b[0] - a[0]) / (t1 - t0);
+        // along the command (the heading starts at 0: body and world agree)
+        let speed = ((b[0] - a[0]) * vx + (b[1] - a[1]) * vy) / commanded / (t1 - t0);
         eprintln!(
             "{what} on {ground}: parked at {parked:.2} s, {speed:.4} m/s on five legs, \
              rejoined at {rejoined:.2} s"
@@ -330,7 +358,10 @@ fault = "none"
             (20.0..22.0).contains(&rejoined),
             "{what}: rejoined at {rejoined:.2} s"
         );
-        assert!(speed >= 0.4 * 0.05, "{what}: {speed:.4} m/s on five legs");
+        assert!(
+            speed >= 0.4 * commanded,
+            "{what}: {speed:.4} m/s on five legs"
+        );
     }
 }
 
