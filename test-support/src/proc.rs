@@ -181,7 +181,8 @@ impl Proc {
     }
 
     /// Waits until a line of either stream contains `text` and returns that line; panics with
-    /// the output after `limit`, or when the child exits without it.
+    /// the output after `limit`, or when the child exits without it. While the child runs only
+    /// whole lines (ended by a newline) are read; after it has exited, its last line too.
     pub fn wait_for_line(&self, text: &str, limit: Duration) -> String {
         let start = Instant::now();
         let find = |p: &Self, ended: bool| {

@@ -462,7 +462,9 @@ pitch_deg = {pitch}
 /// 0.030 m/s before the corner feet turned to the sides on the slope
 /// (`GaitConfig::slope_turn_gain`), 0.043 with that; across 0.045 and 0.041 before each foot's
 /// radius fitted its own depth on the slope (`GaitConfig::slope_depth_gain`). Measured with
-/// both: 0.049-0.054 m/s.
+/// both: 0.049-0.054 m/s; since the standing feet keep only 15 mm of rise
+/// (`GaitConfig::balance_walk_rise_m`, 2026-12-24) and rising swings lag a rising ground:
+/// 0.0504-0.0524 m/s.
 #[test]
 fn balance_walk_into_a_10_degree_step_levels_and_keeps_walking() {
     for (name, roll, pitch) in [
@@ -498,11 +500,11 @@ const WALK_MEAN_10_DEG: f64 = 2.0;
 
 /// BalanceWalk on a 10 degree slope (down, up, across both ways) in each of 8 directions at
 /// 0.05 m/s, the floor stepped in at 1 s: no fall, no violation, the slope levelled out (the
-/// 1 s mean of roll and pitch within [`WALK_MEAN_10_DEG`] from 4 s; measured at most 1.64),
+/// 1 s mean of roll and pitch within [`WALK_MEAN_10_DEG`] from 4 s; measured at most 1.72),
 /// and every walk at the command's speed along the floor within 10 % (issue 15). Before the
 /// walking defaults kept 5 mm of depth at both ends (`Gait::clamp_floor`), walking
 /// diagonally on a 10 degree roll halted for good (0 m/s), and sideways too before each foot's
-/// radius fitted its depth; measured since: 0.0464-0.0543 m/s.
+/// radius fitted its depth; measured since: 0.0460-0.0546 m/s.
 #[test]
 fn balance_walk_on_10_degrees_walks_every_direction() {
     let mut worst = f64::INFINITY;
@@ -648,8 +650,8 @@ fn worst_tilts(trace: &Trace, from_s: f64, to_s: f64) -> (f64, f64) {
 /// BalanceWalk at 0.05 m/s with `preload` (the IK's lead of the stance servos by their sag),
 /// on the level and into a 10 degree step (at 5 s) of each sign of roll and pitch: the worst
 /// tilt on a tick and of its 0.2 s mean, from 1 s after the step to 3 s after (on the level:
-/// 6 s to 8 s).
-fn walking_tilts(preload: Option<hexapod_ik::Preload>) -> Vec<(&'static str, f64, f64)> {
+/// 6 s to 8 s), and the speed along the floor within 10 % of the command from 1.5 s after it.
+fn walking_tilts(preload: Option<hexapod_ik::Preload>) -> Vec<(&'static str, f64, f64, f64)> {
     let config = HarnessConfig {
         preload,
         ..HarnessConfig::default()
@@ -663,15 +665,16 @@ fn walking_tilts(preload: Option<hexapod_ik::Preload>) -> Vec<(&'static str, f64
     ]
     .into_iter()
     .map(|(name, roll, pitch)| {
-        let trace = walk_into_floor_step_in(&config, [0.05, 0.0], 8.0, 5.0, roll, pitch);
+        let trace = walk_into_floor_step_in(&config, [0.05, 0.0], 12.0, 5.0, roll, pitch);
         no_fall_and_no_violation(&trace);
-        let speed = floor_speed(&trace, 6.5, 8.9);
+        let speed = floor_speed(&trace, 6.5, 12.9);
+        println!("{name}: {speed:.4} m/s");
         assert!(
             (speed - 0.05).abs() <= 0.005,
             "{name}: walked at {speed:.4} m/s for 0.05"
         );
         let (tick, mean) = worst_tilts(&trace, 6.0, 8.0);
-        (name, tick, mean)
+        (name, tick, mean, tilt_deg(&trace.truth[at(&trace, 5.5)]))
     })
     .collect()
 }
@@ -680,28 +683,30 @@ fn walking_tilts(preload: Option<hexapod_ik::Preload>) -> Vec<(&'static str, f64
 /// weight of six and sag further. With the IK leading the stance servos by the sag it predicts
 /// (`hexapod-ik --preload`), BalanceWalk at 0.05 m/s keeps the body within 1 degree on every
 /// tick on the level, and from 1 s after a 10 degree floor step the 0.2 s mean within 1 degree
-/// (every tick within 1.6). Measured (2026-12-24): on the level 0.98 deg on a tick with the lead
-/// against 2.55 without; from 1 s after the steps 0.81-1.48 deg on a tick (0.2 s mean 0.59-0.80)
-/// against 1.96-2.56 (1.62-2.22) without.
+/// (every tick within 1.2). Measured (2026-12-24): on the level 0.98 deg on a tick with the lead
+/// against 2.55 without; from 1 s after the steps 0.81-1.05 deg on a tick (0.2 s mean 0.59-0.81)
+/// against 1.96-2.80 (1.62-2.49) without; 0.5 s after the steps 1.54-2.09 deg (1.21-2.82
+/// without).
 #[test]
 fn with_the_sag_led_the_walking_body_stays_level_within_a_degree() {
     let without = walking_tilts(None);
     let with = walking_tilts(Some(hexapod_ik::Preload::default()));
-    for ((name, tick0, mean0), (_, tick, mean)) in without.iter().zip(&with) {
+    for ((name, tick0, mean0, half0), (_, tick, mean, half)) in without.iter().zip(&with) {
         println!(
             "{name}: worst tilt on a tick {tick:.2} deg with the lead, {tick0:.2} without; \
-             of the 0.2 s mean {mean:.2} and {mean0:.2}"
+             of the 0.2 s mean {mean:.2} and {mean0:.2}; 0.5 s after the step {half:.2} and \
+             {half0:.2}"
         );
     }
-    let (_, level_tick, _) = with[0];
+    let level_tick = with[0].1;
     assert!(level_tick <= 1.0, "on the level: {level_tick:.2} deg");
     assert!(
         without[0].1 > 1.5,
         "without the lead: {:.2} deg",
         without[0].1
     );
-    for (name, tick, mean) in &with[1..] {
+    for (name, tick, mean, _) in &with[1..] {
         assert!(*mean <= 1.0, "{name}: 0.2 s mean {mean:.2} deg");
-        assert!(*tick <= 1.6, "{name}: {tick:.2} deg on a tick");
+        assert!(*tick <= 1.2, "{name}: {tick:.2} deg on a tick");
     }
 }

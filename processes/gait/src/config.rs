@@ -115,11 +115,12 @@ pub struct GaitConfig {
     /// changes, keep the description's `height_rate_m_s`, 20 mm/s). Walking onto 10 degrees of
     /// roll the body must rise about 17 mm before the legs can level it.
     pub balance_height_rate_m_s: f64,
-    /// How far a foot standing in BalanceWalk must still be able to rise, metres: the full swing
-    /// height ([`GaitConfig::lift_height_m`]) keeps standing feet in the stance region, less lets
-    /// a tilted floor put them higher (they step with a lower swing, at least 10 mm, back to a
-    /// default that has the full height). A 10 degree roll needs 97 mm of depth between the
-    /// middle feet, which the stance region's 90 mm cannot give.
+    /// How far a foot standing in BalanceWalk, and a default stance (where its swings land),
+    /// must still be able to rise, metres: the full swing height ([`GaitConfig::lift_height_m`])
+    /// keeps them in the stance region; less lets a tilted floor put them higher, and a foot
+    /// up there lifts by what fits (at least 10 mm, 2 mm under the table's top). A 10 degree
+    /// roll needs 97 mm of depth between the middle feet, which the stance region's 90 mm cannot
+    /// give.
     pub balance_walk_rise_m: f64,
     /// The control rate the balancing gains are meant for, Hz; at other rates the time constant is kept.
     pub balance_reference_hz: f64,

@@ -825,10 +825,9 @@ fn mode_2_lifts_the_leg_closest_in_time_to_its_boundary_first() {
 
 #[test]
 fn balancing_raises_the_body_to_give_the_legs_room_for_a_steeper_floor() {
-    // BalanceWalk keeps every default stance where it can lift by the full 30 mm, and every
-    // foot standing where it can lift by 15 mm (`GaitConfig::balance_walk_rise_m`), which at the
-    // default 90 mm height leaves 45 mm up and 60 mm down: a 10 degree roll (97 mm between the
-    // middle feet) needs a higher body.
+    // BalanceWalk keeps every foot standing, and every default stance, where it can lift by
+    // 15 mm (`GaitConfig::balance_walk_rise_m`), which at the default 90 mm height leaves 45 mm
+    // up and 60 mm down: a 10 degree roll (97 mm between the middle feet) needs a higher body.
     let desc = RobotDescription::phantomx();
     let mut g = gait();
     let mut checker = common::Checker::new(&desc, 50.0);

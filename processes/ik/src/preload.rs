@@ -3,11 +3,10 @@
 //! An AX-12A holds its goal like a spring: under an external torque `tau` its horn stands
 //! `tau / K` off the goal, with `K` the stall torque over the compliance slope (1.5 N m at 32
 //! ticks, the register's default; thesis Figures 4.2 and 4.3). On a PhantomX's stance femur that
-//! is about 14 ticks (4 degrees), and it moves from leg to leg with every lift: when a tripod lifts,
-//! the three feet left carry twice the weight and sag twice as far, and the body tips by a degree
-//! or two within each stride (measured in the simulator, whose servos sag as the thesis's do: the
-//! body's tilt while walking on the level fell from 2.5 to 0.3 degrees with servos 32 times
-//! stiffer).
+//! is about 8 ticks with six feet down and about twice that on a tripod: it moves from leg to leg
+//! with every lift, and the body tips by a degree or two within each stride (measured in the
+//! simulator, whose servos sag as the thesis's do: the body's tilt while walking on the level
+//! fell from 2.5 to 0.3 degrees with servos 32 times stiffer).
 //!
 //! So the IK sends each stance servo its goal less the sag it predicts: the weight shared among
 //! the feet the gait has on the ground (vertical forces balancing the weight and its moments about
@@ -166,7 +165,7 @@ mod tests {
             (carried - weight).abs() < 1e-3 * weight,
             "{carried} N of {weight}"
         );
-        // Every stance femur leads by some ticks, as a 1.8 kg PhantomX's sag is (about 7 ticks
+        // Every stance femur leads by some ticks, as a 1.8 kg PhantomX's sag is (about 8 ticks
         // with six feet down).
         for leg in 0..LEGS {
             let ticks = all[leg * 3 + 1].abs() / desc.rad_per_tick();

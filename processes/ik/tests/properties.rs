@@ -128,7 +128,9 @@ proptest! {
         let desc = RobotDescription::phantomx();
         let mut ik = Ik::new(&desc, IkOptions { smoothing, period_s: 0.02, preload: None });
         // the same with the sag led, on the feet `standing`
-        let mut led = Ik::new(&desc, IkOptions { smoothing, preload: Some(Preload::default()), ..IkOptions::default() });
+        // (at once: the rate limit would keep the lead under its stall bound on two calls)
+        let fast = Preload { rate_ticks_s: 1e6, ..Preload::default() };
+        let mut led = Ik::new(&desc, IkOptions { smoothing, preload: Some(fast), ..IkOptions::default() });
         let t = FootTargets { feet_m: feet, ..Default::default() };
         let phases = standing.map(|s| if s { phase::STANCE } else { phase::SWING });
         let t_led = FootTargets { phase: phases, ..t };

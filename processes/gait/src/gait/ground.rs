@@ -343,7 +343,11 @@ impl Gait {
             }
             let down = self.ground.offset_m[leg] - cfg.reach_speed_m_s * self.dt;
             let p = self.feet[leg];
-            if down >= -cfg.max_reach_m && self.ws.stance_contains(leg, [p[0], p[1], p[2] + down]) {
+            if down >= -cfg.max_reach_m
+                && self
+                    .ws
+                    .stands(leg, [p[0], p[1], p[2] + down], self.walking_rise())
+            {
                 self.ground.offset_m[leg] = down;
                 self.ground.reaching[leg] = true;
                 self.stats.reaching_periods += 1;
@@ -386,7 +390,7 @@ impl Gait {
                 let p = self.feet[leg];
                 let q = [p[0], p[1], p[2] + k * (plane[1] * p[0] + plane[2] * p[1])];
                 let rise = if standing[leg] {
-                    self.stand_rise()
+                    self.walking_rise()
                 } else {
                     0.0
                 };
@@ -448,7 +452,7 @@ impl Gait {
         let offset = offset.clamp(-cfg.max_reach_m, cfg.max_raise_m);
         let p = self.feet[leg];
         let rise = if self.swings[leg].is_none() {
-            self.stand_rise()
+            self.walking_rise()
         } else {
             0.0
         };

@@ -154,6 +154,20 @@ impl Gait {
         self.stand_rise()
     }
 
+    /// How far a foot standing must be able to rise for the walk: when it is due to lift
+    /// ([`Gait::time_to_exit`]) and where the ground feel may put it ([`super::ground`]). As
+    /// [`Gait::stand_rise`] in BalanceWalk; the full swing height in every other mode, balancing
+    /// in place (mode 6) too: a foot standing above the stance region there is due to step
+    /// back, and the ground feel keeps its feet where they can lift.
+    #[inline]
+    pub(super) fn walking_rise(&self) -> f64 {
+        if self.mode == GaitMode::BalanceWalk {
+            self.stand_rise()
+        } else {
+            self.ws.lift_m()
+        }
+    }
+
     /// Where feet stand on the floor plane: the default stance (where swings land) and the stance
     /// feet now, as `(leg, body (x, y), is the default)`.
     fn standing_points(&self) -> impl Iterator<Item = (usize, [f64; 2], bool)> + '_ {
@@ -524,10 +538,17 @@ mod tests {
 
     #[test]
     fn at_the_lowest_height_balance_walk_still_levels_without_the_depth_margin() {
-        // 3 mm above the bottom of the height range the level defaults stand 3 mm below the top
-        // of the stance depths, not 5: the margin is then left out, and a small roll still
-        // levels (with it the estimate stayed level however the body tilted).
-        let mut g = gait(GaitMode::BalanceWalk);
+        // With the defaults keeping room for the full swing (`balance_walk_rise_m` at the lift
+        // height), 3 mm above the bottom of the height range the level defaults stand 3 mm below
+        // the top of their depths, not 5: the margin is then left out, and a small roll still
+        // levels (with it the estimate stayed level however the body tilted). (With the
+        // default rise of 15 mm the top of the height range leaves them 15 mm.)
+        let full = GaitConfig {
+            balance_walk_rise_m: GaitConfig::default().lift_height_m,
+            ..GaitConfig::default()
+        };
+        let mut g = Gait::new(&RobotDescription::phantomx(), full).expect("gait");
+        g.mode = GaitMode::BalanceWalk;
         g.height_m = g.height_range.0 + 0.003;
         g.update_defaults();
         let f = g.clamp_floor([0.01, 0.0], g.height_m, [0.0; 2]);

@@ -142,12 +142,20 @@ impl Gait {
                 }
                 if let Some(sw) = &self.swings[leg] {
                     let ground = self.swing_ground_at(leg, sw, hs, fs);
-                    let [r, b, z] = sw.point(ground);
-                    let xy = self.ws.frame(leg).from_polar(r, b);
-                    let q = [xy[0], xy[1], z];
-                    // the ground under a swing moves with the body; it must not carry the
-                    // swing out of the workspace now (a foot standing high lifts by less than
-                    // the full height, close to the top) ...
+                    let half = std::f64::consts::FRAC_PI_2;
+                    // the ground under a swing moves with the body, and a rising swing follows
+                    // it as far as it stays in the workspace ([`Gait::followed_point`]: near the
+                    // top of the table it lags a ground that rises under it), a descending one
+                    // all the way (it lands on the ground); the motion must not carry it out
+                    // (a foot standing high lifts by less than the full height, close to the
+                    // top) ...
+                    let q = if sw.theta() <= half {
+                        self.followed_point(leg, sw, sw.theta(), ground)
+                    } else {
+                        let [r, b, z] = sw.point(ground);
+                        let xy = self.ws.frame(leg).from_polar(r, b);
+                        [xy[0], xy[1], z]
+                    };
                     if !self.ws.contains(leg, q) && self.ws.contains(leg, self.feet[leg]) {
                         return false;
                     }
@@ -158,10 +166,13 @@ impl Gait {
                         [xy[0], xy[1], z]
                     };
                     let ground_now = self.swing_ground(leg, sw);
-                    let half = std::f64::consts::FRAC_PI_2;
                     if sw.theta() < half
-                        && !self.ws.contains(leg, at(half, ground))
-                        && self.ws.contains(leg, at(half, ground_now))
+                        && !self
+                            .ws
+                            .contains(leg, self.followed_point(leg, sw, half, ground))
+                        && self
+                            .ws
+                            .contains(leg, self.followed_point(leg, sw, half, ground_now))
                     {
                         return false;
                     }
@@ -240,7 +251,7 @@ impl Gait {
     pub(super) fn time_to_exit(&self, leg: usize, v: [f64; 2], w: f64) -> f64 {
         let p = self.feet[leg];
         let above_plane = p[2] - floor_offset(p[0], p[1], self.floor);
-        let rise = self.stand_rise();
+        let rise = self.walking_rise();
         let (d_lo, d_hi) = self.ws.rise_depth_range(rise);
         let depth_now = -p[2];
         let frame = self.ws.frame(leg);
@@ -350,6 +361,53 @@ mod tests {
         let xy = stance_update([p[0], p[1]], v, w, g.dt);
         assert_eq!([q[0], q[1]], xy);
         assert!((q[2] - (-0.1 + floor_offset(xy[0], xy[1], floor))).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_rising_swing_lags_a_ground_that_rises_under_it_rather_than_holding_the_tilt() {
+        // BalanceWalk at the top of the height range: LM lifts from 60 mm deep by what fits
+        // under the table's top, and near the top of its swing the floor estimate tilts to
+        // raise the ground under it by about 4 mm
+        let mut g = gait();
+        g.mode = hexapod_types::GaitMode::BalanceWalk;
+        g.height_m = g.height_range.0;
+        for foot in &mut g.feet {
+            foot[2] = -g.height_m;
+        }
+        g.update_defaults();
+        let d = g.defaults[1];
+        let end = g.landing(1, d);
+        assert!(g.lift(1, end));
+        if let Some(sw) = g.swings[1].as_mut() {
+            sw.done = 0.4 * f64::from(sw.samples);
+        }
+        g.feet[1] = g.swing_point(1);
+        let mut floor = [0.015, 0.0];
+        if floor_offset(g.feet[1][0], g.feet[1][1], floor) < 0.0 {
+            floor[0] = -floor[0];
+        }
+        let sw = g.swings[1].expect("LM swings");
+        let ground = g.swing_ground_at(1, &sw, g.height_m, floor);
+        let [r, b, z] = sw.point(ground);
+        let xy = g.ws.frame(1).from_polar(r, b);
+        assert!(
+            !g.ws.contains(1, [xy[0], xy[1], z]),
+            "followed all the way the swing would leave the table"
+        );
+        // the tilt is made whole, and the swing's point, lagging, stays inside
+        assert_eq!(g.safe_scale([0.0; 2], 0.0, g.height_m, floor, false), 1.0);
+        let q = g.followed_point(1, &sw, sw.theta(), ground);
+        assert!(g.ws.contains(1, q), "{q:?}");
+        // a descending swing lands on the ground: it follows all the way or holds the tilt
+        let mut down = sw;
+        down.done = 0.6 * f64::from(sw.samples);
+        g.swings[1] = Some(down);
+        g.feet[1] = g.swing_point(1);
+        let s = g.safe_scale([0.0; 2], 0.0, g.height_m, floor, false);
+        let ground = g.swing_ground_at(1, &down, g.height_m, floor);
+        let [r, b, z] = down.point(ground);
+        let xy = g.ws.frame(1).from_polar(r, b);
+        assert!(s == 1.0 || !g.ws.contains(1, [xy[0], xy[1], z]), "{s}");
     }
 
     #[test]

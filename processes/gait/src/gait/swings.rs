@@ -146,13 +146,24 @@ impl Gait {
         let Some(s) = self.swings[leg] else {
             return self.feet[leg];
         };
+        self.followed_point(leg, &s, s.theta(), self.swing_ground(leg, &s))
+    }
+
+    /// A swing's point at `theta` with the ground under it at `ground`, followed only as far as
+    /// keeps it inside the workspace ([`Gait::swing_point`]).
+    pub(super) fn followed_point(
+        &self,
+        leg: usize,
+        s: &Swing,
+        theta: f64,
+        ground: [f64; 2],
+    ) -> [f64; 3] {
         let frame = self.ws.frame(leg);
         let at = |g: [f64; 2]| {
-            let [r, b, z] = s.point(g);
+            let [r, b, z] = s.point_at(theta, g);
             let xy = frame.from_polar(r, b);
             [xy[0], xy[1], z]
         };
-        let ground = self.swing_ground(leg, &s);
         let p = at(ground);
         if self.ws.contains(leg, p) {
             return p;
