@@ -88,13 +88,11 @@ impl Gait {
         };
         let limit = 0.95 * self.joint_step_rad / self.cfg.servo_speed_fraction;
         let ground = self.swing_ground(leg, &sw);
-        let frame = self.ws.frame(leg);
+        // the point the swing's target will take ([`Gait::swing_point`]), lagging or not
         let ok = |dp: f64| {
             let mut t = sw;
             t.advance_by(dp);
-            let [r, b, z] = t.point(ground);
-            let xy = frame.from_polar(r, b);
-            self.angles(leg, [xy[0], xy[1], z])
+            self.angles(leg, self.followed_point(leg, &t, t.theta(), ground))
                 .is_none_or(|a| (0..3).all(|j| (a[j] - now[j]).abs() <= limit))
         };
         if ok(1.0) {
