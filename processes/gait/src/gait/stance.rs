@@ -142,36 +142,29 @@ impl Gait {
                 }
                 if let Some(sw) = &self.swings[leg] {
                     let ground = self.swing_ground_at(leg, sw, hs, fs);
-                    let ground_now = self.swing_ground(leg, sw);
+                    let [r, b, z] = sw.point(ground);
+                    let xy = self.ws.frame(leg).from_polar(r, b);
+                    let q = [xy[0], xy[1], z];
+                    // the ground under a swing moves with the body; it must not carry the
+                    // swing out of the workspace now (a foot standing high lifts by less than
+                    // the full height, close to the top) ...
+                    if !self.ws.contains(leg, q) && self.ws.contains(leg, self.feet[leg]) {
+                        return false;
+                    }
+                    // ... nor its top still to come, nor the landing (where it will stand)
                     let at = |theta: f64, g: [f64; 2]| {
                         let [r, b, z] = sw.point_at(theta, g);
                         let xy = self.ws.frame(leg).from_polar(r, b);
                         [xy[0], xy[1], z]
                     };
-                    // The ground under a swing moves with the body, and the swing's target
-                    // follows it as far as it stays in the workspace ([`Gait::followed_point`]:
-                    // near the top of the table a rising swing lags a ground that rises under
-                    // it). The whole swing fitted the workspace on the ground at lift-off
-                    // ([`Workspace::swing_fits`]), so a rising swing's point and its top to come
-                    // stay inside however the ground moves. A descending one lands on the
-                    // ground: the motion must not carry its point on the ground out while its
-                    // target is inside (it holds the tilt, and the walk with it, until that
-                    // point is back in, as every swing did before rising ones lagged). Letting
-                    // it lag on down instead (only a point on the ground going from inside to
-                    // out held it) tipped the body further: uphill onto 10 degrees with the sag
-                    // led 1.35 deg on a tick against 1.05 ...
-                    let theta = sw.theta();
-                    if theta > std::f64::consts::FRAC_PI_2
-                        && !self.ws.contains(leg, at(theta, ground))
-                        && self.ws.contains(leg, self.feet[leg])
+                    let ground_now = self.swing_ground(leg, sw);
+                    let half = std::f64::consts::FRAC_PI_2;
+                    if sw.theta() < half
+                        && !self.ws.contains(leg, at(half, ground))
+                        && self.ws.contains(leg, at(half, ground_now))
                     {
                         return false;
                     }
-                    let q = self.followed_point(leg, sw, theta, ground);
-                    if !self.ws.contains(leg, q) && self.ws.contains(leg, self.feet[leg]) {
-                        return false;
-                    }
-                    // ... nor the landing (where it will stand)
                     let pi = std::f64::consts::PI;
                     if !self.ws.stands(leg, at(pi, ground), rise)
                         && self.ws.stands(leg, at(pi, ground_now), rise)
@@ -357,55 +350,6 @@ mod tests {
         let xy = stance_update([p[0], p[1]], v, w, g.dt);
         assert_eq!([q[0], q[1]], xy);
         assert!((q[2] - (-0.1 + floor_offset(xy[0], xy[1], floor))).abs() < 1e-15);
-    }
-
-    #[test]
-    fn a_rising_swing_lags_a_ground_that_rises_under_it_rather_than_holding_the_tilt() {
-        // BalanceWalk at the lowest body height (the top of the table): LM lifts from 60 mm deep
-        // by what fits under the table's top, and near the top of its swing the floor estimate
-        // tilts to raise the ground under it by about 4 mm
-        let mut g = gait();
-        g.mode = hexapod_types::GaitMode::BalanceWalk;
-        g.height_m = g.height_range.0;
-        for foot in &mut g.feet {
-            foot[2] = -g.height_m;
-        }
-        g.update_defaults();
-        let d = g.defaults[1];
-        let end = g.landing(1, d);
-        assert!(g.lift(1, end));
-        if let Some(sw) = g.swings[1].as_mut() {
-            sw.done = 0.4 * f64::from(sw.samples);
-        }
-        g.feet[1] = g.swing_point(1);
-        let mut floor = [0.015, 0.0];
-        if floor_offset(g.feet[1][0], g.feet[1][1], floor) < 0.0 {
-            floor[0] = -floor[0];
-        }
-        let sw = g.swings[1].expect("LM swings");
-        let ground = g.swing_ground_at(1, &sw, g.height_m, floor);
-        let [r, b, z] = sw.point(ground);
-        let xy = g.ws.frame(1).from_polar(r, b);
-        assert!(
-            !g.ws.contains(1, [xy[0], xy[1], z]),
-            "followed all the way the swing would leave the table"
-        );
-        // the tilt is made whole, and the swing's point, lagging, stays inside
-        assert_eq!(g.safe_scale([0.0; 2], 0.0, g.height_m, floor, false), 1.0);
-        let q = g.followed_point(1, &sw, sw.theta(), ground);
-        assert!(g.ws.contains(1, q), "{q:?}");
-        // a descending swing lands on the ground: followed all the way the same tilt would
-        // carry it out, so it holds the tilt
-        let mut down = sw;
-        down.done = 0.6 * f64::from(sw.samples);
-        g.swings[1] = Some(down);
-        g.feet[1] = g.swing_point(1);
-        let ground = g.swing_ground_at(1, &down, g.height_m, floor);
-        let [r, b, z] = down.point(ground);
-        let xy = g.ws.frame(1).from_polar(r, b);
-        assert!(!g.ws.contains(1, [xy[0], xy[1], z]));
-        let s = g.safe_scale([0.0; 2], 0.0, g.height_m, floor, false);
-        assert!(s < 1.0, "{s}");
     }
 
     #[test]

@@ -88,11 +88,13 @@ impl Gait {
         };
         let limit = 0.95 * self.joint_step_rad / self.cfg.servo_speed_fraction;
         let ground = self.swing_ground(leg, &sw);
-        // the point the swing's target will take ([`Gait::swing_point`]), lagging or not
+        let frame = self.ws.frame(leg);
         let ok = |dp: f64| {
             let mut t = sw;
             t.advance_by(dp);
-            self.angles(leg, self.followed_point(leg, &t, t.theta(), ground))
+            let [r, b, z] = t.point(ground);
+            let xy = frame.from_polar(r, b);
+            self.angles(leg, [xy[0], xy[1], z])
                 .is_none_or(|a| (0..3).all(|j| (a[j] - now[j]).abs() <= limit))
         };
         if ok(1.0) {
@@ -144,24 +146,13 @@ impl Gait {
         let Some(s) = self.swings[leg] else {
             return self.feet[leg];
         };
-        self.followed_point(leg, &s, s.theta(), self.swing_ground(leg, &s))
-    }
-
-    /// A swing's point at `theta` with the ground under it at `ground`, followed only as far as
-    /// keeps it inside the workspace ([`Gait::swing_point`]).
-    pub(super) fn followed_point(
-        &self,
-        leg: usize,
-        s: &Swing,
-        theta: f64,
-        ground: [f64; 2],
-    ) -> [f64; 3] {
         let frame = self.ws.frame(leg);
         let at = |g: [f64; 2]| {
-            let [r, b, z] = s.point_at(theta, g);
+            let [r, b, z] = s.point(g);
             let xy = frame.from_polar(r, b);
             [xy[0], xy[1], z]
         };
+        let ground = self.swing_ground(leg, &s);
         let p = at(ground);
         if self.ws.contains(leg, p) {
             return p;
