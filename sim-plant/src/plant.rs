@@ -126,7 +126,7 @@ pub struct Plant {
     external_torque_nm: [f64; JOINTS],
     /// The share of the body's weight each stance foot carries, N (from the last sample).
     foot_load_n: [f64; LEGS],
-    masses: [f64; 4],
+    masses: hexapod_types::robot::Masses,
     legs: [LegPoints; LEGS],
     /// Each foot's Jacobian at the present joint angles (body frame, per radian of each joint),
     /// from the same chain evaluation as `legs`.
@@ -231,7 +231,7 @@ impl Plant {
             stance_ticks,
             external_torque_nm: [0.0; JOINTS],
             foot_load_n: [0.0; LEGS],
-            masses: [ms.body_kg, ms.coxa_kg, ms.femur_kg, ms.tibia_kg],
+            masses: ms.clone(),
             legs: [[[0.0; 3]; 4]; LEGS],
             foot_jacobians: [[[0.0; 3]; 3]; LEGS],
             floor,
@@ -768,15 +768,10 @@ impl Plant {
 
     /// Centre of mass in the body frame: the body at its origin, each segment at its middle.
     fn com_body(&self) -> Vector3<f64> {
-        let [body_kg, coxa_kg, femur_kg, tibia_kg] = self.masses;
-        let masses = hexapod_types::robot::Masses {
-            total_kg: body_kg + LEGS as f64 * (coxa_kg + femur_kg + tibia_kg),
-            body_kg,
-            coxa_kg,
-            femur_kg,
-            tibia_kg,
-        };
-        Vector3::from(hexapod_types::geometry::centre_of_mass(&masses, &self.legs))
+        Vector3::from(hexapod_types::geometry::centre_of_mass(
+            &self.masses,
+            &self.legs,
+        ))
     }
 
     /// The body's weight shared among the stance feet, as torques on their joints.
@@ -790,8 +785,8 @@ impl Plant {
         }
         let rot = self.body.rotation();
         let pos = self.body.position();
-        let total_kg =
-            self.masses[0] + LEGS as f64 * (self.masses[1] + self.masses[2] + self.masses[3]);
+        let m = &self.masses;
+        let total_kg = m.body_kg + LEGS as f64 * (m.coxa_kg + m.femur_kg + m.tibia_kg);
         let weight = total_kg * GRAVITY;
         let com_body = self.com_body();
         let com = rot * com_body + pos;

@@ -131,8 +131,8 @@ impl Gait {
             || self.in_air().iter().any(|up| *up)
     }
 
-    /// How far a foot standing now must still be able to rise, metres
-    /// ([`Workspace::stands`]): the full swing height walking, so that it can lift.
+    /// How far a foot standing now, and a default stance (where swings land), must still be able
+    /// to rise, metres ([`Workspace::stands`]): the full swing height walking, so that it can lift.
     /// Balancing in place (mode 6) uses the whole workspace instead: a 10 degree floor needs
     /// about 97 mm between the middle legs' feet, more than the stance region's 90 mm of depth,
     /// while the workspace has 120 mm; a foot up there steps with a lower swing ([`Gait::lift`]).
@@ -145,13 +145,6 @@ impl Gait {
             GaitMode::BalanceWalk => self.cfg.balance_walk_rise_m.min(self.ws.lift_m()),
             _ => self.ws.lift_m(),
         }
-    }
-
-    /// How far a default stance (where swings land) must be able to rise: as a foot standing
-    /// ([`Gait::stand_rise`]).
-    #[inline]
-    pub(super) fn default_rise(&self) -> f64 {
-        self.stand_rise()
     }
 
     /// How far a foot standing must be able to rise for the walk: when it is due to lift
@@ -238,9 +231,9 @@ impl Gait {
     /// point's [`StandFault`] with the foot raised by `dz` (for the walking feet of BalanceWalk,
     /// only their depth counts, see [`Gait::room_direction`]).
     fn each_standing_depth(&self, floor: [f64; 2], mut f: impl FnMut(&dyn Fn(f64) -> StandFault)) {
-        let (stand_rise, default_rise) = (self.stand_rise(), self.default_rise());
+        let rise = self.stand_rise();
         let walking = self.mode != GaitMode::BalanceStand;
-        let (d_lo, d_hi) = self.ws.rise_depth_range(stand_rise);
+        let (d_lo, d_hi) = self.ws.rise_depth_range(rise);
         for (leg, d, is_default) in self.standing_points() {
             let z = -self.height_m + floor_offset(d[0], d[1], floor);
             if walking && !is_default {
@@ -255,7 +248,6 @@ impl Gait {
                     }
                 });
             } else {
-                let rise = if is_default { default_rise } else { stand_rise };
                 f(&|dz: f64| self.ws.stand_fault(leg, [d[0], d[1], z + dz], rise));
             }
         }
@@ -265,7 +257,7 @@ impl Gait {
     /// is where it may stand on it ([`Workspace::stands`]: depth, radius and bearing); `held`
     /// when a foot is out of place even on the level plane.
     fn clamp_floor(&self, floor: [f64; 2], height: f64, held: [f64; 2]) -> [f64; 2] {
-        let (stand_rise, default_rise) = (self.stand_rise(), self.default_rise());
+        let rise = self.stand_rise();
         let scaled = |k: f64| floor.map(|a| (k * a.tan()).atan());
         // Walking, the default stance (where swings land) stands with ROOM_MARGIN_M of depth
         // above and below: a default at the very edge of the depths lets no walk away from it
@@ -275,7 +267,7 @@ impl Gait {
         // (A default that has no such margin even on the level plane, at the bottom 5 mm of the
         // height range, keeps the plain rule: the margin must not stop the levelling there.)
         let balance_walk = self.mode == GaitMode::BalanceWalk;
-        let stands_within = |leg: usize, d: [f64; 2], z: f64, m: f64, rise: f64| {
+        let stands_within = |leg: usize, d: [f64; 2], z: f64, m: f64| {
             if m == 0.0 {
                 return self.ws.stands(leg, [d[0], d[1], z], rise);
             }
@@ -285,7 +277,7 @@ impl Gait {
         let mut margin = [0.0; LEGS];
         if balance_walk {
             for (leg, d) in self.defaults.iter().enumerate() {
-                if stands_within(leg, *d, -height, ROOM_MARGIN_M, default_rise) {
+                if stands_within(leg, *d, -height, ROOM_MARGIN_M) {
                     margin[leg] = ROOM_MARGIN_M;
                 }
             }
@@ -293,11 +285,8 @@ impl Gait {
         let fits = |f: [f64; 2]| {
             self.standing_points().all(|(leg, d, is_default)| {
                 let z = -height + floor_offset(d[0], d[1], f);
-                if is_default {
-                    stands_within(leg, d, z, margin[leg], default_rise)
-                } else {
-                    stands_within(leg, d, z, 0.0, stand_rise)
-                }
+                let m = if is_default { margin[leg] } else { 0.0 };
+                stands_within(leg, d, z, m)
             })
         };
         if fits(floor) {
