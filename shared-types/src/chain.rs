@@ -148,8 +148,6 @@ impl KinematicChain {
         [coxa, femur, tibia, tibia * l.foot]
     }
 
-    /// Coxa joint, femur joint, tibia joint and foot in the body frame, metres (for drawing and
-    /// collision checks). Panics if `leg >= 6`.
     /// The leg's points as [`Self::leg_points_body`] gives them, and the foot's Jacobian: column
     /// `j` is how the foot moves in the body frame per radian of joint angle `j` (metres per
     /// radian), from the same frames, so it costs three cross products instead of three more
@@ -174,6 +172,8 @@ impl KinematicChain {
         (frames.map(|f| f.translation.vector.into()), columns)
     }
 
+    /// Coxa joint, femur joint, tibia joint and foot in the body frame, metres (for drawing and
+    /// collision checks). Panics if `leg >= 6`.
     pub fn leg_points_body(&self, leg: usize, angles_rad: [f64; 3]) -> [[f64; 3]; 4] {
         self.leg_frames(leg, angles_rad)
             .map(|f| f.translation.vector.into())
@@ -216,14 +216,18 @@ impl KinematicChain {
     /// chain and the description agree on the mirroring (a unit test checks that they do).
     pub fn feet_from_ticks(&self, ticks: &[u16; 18]) -> [[f64; 3]; LEGS] {
         core::array::from_fn(|leg| {
-            let servo_rad = core::array::from_fn(|joint| {
-                (f64::from(ticks[leg * 3 + joint]) - self.center_tick) * self.rad_per_tick
-            });
-            self.frames_for_servos(leg, servo_rad)[3]
-                .translation
-                .vector
-                .into()
+            self.foot_from_ticks(leg, core::array::from_fn(|joint| ticks[leg * 3 + joint]))
         })
+    }
+
+    /// One leg's foot in the body frame for its three servos' ticks (coxa, femur, tibia), as
+    /// [`KinematicChain::feet_from_ticks`] gives it. Panics if `leg >= 6`.
+    pub fn foot_from_ticks(&self, leg: usize, ticks: [u16; 3]) -> [f64; 3] {
+        let servo_rad = ticks.map(|t| (f64::from(t) - self.center_tick) * self.rad_per_tick);
+        self.frames_for_servos(leg, servo_rad)[3]
+            .translation
+            .vector
+            .into()
     }
 }
 

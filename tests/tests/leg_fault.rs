@@ -141,19 +141,25 @@ fn run(desc: &RobotDescription, servo: usize, fault: u8, cmd: &MotionCommand) ->
 }
 
 fn check_cases(cmd: &MotionCommand, what: &str) {
+    // a different joint and failure for each leg, so every joint and every failure is broken
+    // on two legs
+    let cases: Vec<(usize, usize)> = (0..LEGS).map(|leg| (leg * 3 + leg % 3, leg % 3)).collect();
+    check_these(cmd, what, &cases);
+}
+
+const FAULTS: [u8; 3] = [
+    servo_fault::SILENT,
+    servo_fault::OVERLOAD,
+    servo_fault::OVERHEAT,
+];
+
+/// Runs each `(servo index, failure index into FAULTS)` case and judges it ([`judge`]).
+fn check_these(cmd: &MotionCommand, what: &str, cases: &[(usize, usize)]) {
     let desc = RobotDescription::phantomx();
     let speed = cmd.velocity_m_s[0].hypot(cmd.velocity_m_s[1]);
-    let faults = [
-        servo_fault::SILENT,
-        servo_fault::OVERLOAD,
-        servo_fault::OVERHEAT,
-    ];
     let mut failed = Vec::new();
-    for leg in 0..LEGS {
-        // a different joint and failure for each leg, so every joint and every failure is
-        // broken on two legs
-        let servo = leg * 3 + (leg % 3);
-        let fault = faults[leg % 3];
+    for &(servo, k) in cases {
+        let fault = FAULTS[k];
         let o = run(&desc, servo, fault, cmd);
         let label = format!(
             "{what}, {} {}",
@@ -208,6 +214,40 @@ fn a_servo_of_each_leg_breaks_walking_forward_and_five_legs_walk_on() {
     );
 }
 
+/// Every servo of every leg failing, silent and limp, walking forward (overload and overheating
+/// both cut the torque: each is taken on every other leg). A silent femur or tibia holds its last
+/// goal, and its leg parks where the other two servos can lift the foot with it there
+/// (`Gait::set_held_park`). Before, a middle leg's held femur left its foot on the ground and
+/// five legs dragged it at 0.014-0.016 m/s of the 0.05 commanded.
+fn every_leg_breaking(joint: usize) {
+    let cases: Vec<(usize, usize)> = (0..LEGS)
+        .flat_map(|leg| [(leg * 3 + joint, 0), (leg * 3 + joint, 1 + leg % 2)])
+        .collect();
+    check_these(
+        &MotionCommand {
+            velocity_m_s: [0.05, 0.0],
+            ..MotionCommand::default()
+        },
+        "forward",
+        &cases,
+    );
+}
+
+#[test]
+fn every_coxa_breaking_silent_or_limp_five_legs_walk_on() {
+    every_leg_breaking(0);
+}
+
+#[test]
+fn every_femur_breaking_silent_or_limp_five_legs_walk_on() {
+    every_leg_breaking(1);
+}
+
+#[test]
+fn every_tibia_breaking_silent_or_limp_five_legs_walk_on() {
+    every_leg_breaking(2);
+}
+
 #[test]
 fn a_servo_of_each_leg_breaks_walking_sideways_and_five_legs_walk_on() {
     check_cases(
@@ -254,19 +294,32 @@ fn a_servo_of_each_leg_breaks_walking_fast_in_every_direction_and_five_legs_walk
     }
 }
 
-/// The same through the real processes, with the real servo-bus on the sim's wire face
-/// (`launch/sim-wire.toml`, in sim time): `launch/scenarios/leg-fault.toml` walks forward at
-/// 0.05 m/s while LM femur (ID 15) overloads from 4 to 14 s and RF coxa (ID 2) goes silent on
-/// the wire from 18 to 26 s. The bus reports each (the silent servo offline, the overloaded one
-/// with its bit and without torque), the gait parks that leg and walks on five at 40 % of the
-/// command or more, and takes it back once the bus has its servo healthy again; no fall.
-#[test]
-fn on_the_wire_the_real_servo_bus_reports_the_failure_and_five_legs_walk_on() {
+/// One servo failure of a scenario run on the wire face, as the bus must see it.
+struct WireFault {
+    what: &'static str,
+    /// The leg the gait must park (1-based, as `FootTargets::parked_leg`).
+    leg: u8,
+    /// The servo's index in `ServoStates`.
+    index: usize,
+    /// `None`: the servo goes silent (offline); `Some(bit)`: it answers with that error bit.
+    bit: Option<u8>,
+    from_s: f64,
+    heal_s: f64,
+}
+
+/// Runs `scenario` on `launch/sim-wire.toml` in sim time and asserts, for each fault in turn:
+/// the bus reports it (offline, or its error bit), the gait parks that leg within 1.5 s until
+/// the heal and takes it back within 2.5 s of it, and on five legs the body walks forward at 40 %
+/// of 0.05 m/s or more (from the ground truth); no fall; the gait's notices in the output.
+fn faults_on_the_wire(
+    scenario: &str,
+    tag: &str,
+    faults: &[WireFault],
+) -> hexapod_tests::sim_run::SimRun {
     use hexapod_recorder::AnyMessage;
     use hexapod_tests::sim_run::run_wire_in_sim_time;
     use hexapod_types::{services, time::SIM_EPOCH_NS};
-    let run = run_wire_in_sim_time("launch/scenarios/leg-fault.toml", "leg-fault-wire")
-        .expect("the wire set in sim time");
+    let run = run_wire_in_sim_time(scenario, tag).expect("the wire set in sim time");
     let at = |stamp_ns: u64| (stamp_ns.saturating_sub(SIM_EPOCH_NS)) as f64 * 1e-9;
     let feet = run.messages_on(services::GAIT_FEET, |m| match m {
         AnyMessage::FootTargets(f) => Some(*f),
@@ -288,40 +341,17 @@ fn on_the_wire_the_real_servo_bus_reports_the_failure_and_five_legs_walk_on() {
         }
     }
     let parked_during = |leg: u8, from: f64, to: f64| {
-        feet.iter()
+        let during: Vec<_> = feet
+            .iter()
             .filter(|f| (from..to).contains(&at(f.header.stamp_ns)))
-            .all(|f| f.parked_leg == leg)
+            .collect();
+        !during.is_empty() && during.iter().all(|f| f.parked_leg == leg)
     };
-    // LM (leg 2) parked within 1.5 s of its fault until the heal, RF (leg 4) the same
-    assert!(
-        parked_during(2, 5.5, 14.0),
-        "LM not parked through its overload"
-    );
-    assert!(
-        parked_during(4, 19.5, 26.0),
-        "RF not parked through its silence"
-    );
-    assert!(
-        parked_during(0, 16.5, 18.0),
-        "LM did not rejoin within 2.5 s of its heal"
-    );
-    assert!(
-        parked_during(0, 28.5, 30.0),
-        "RF did not rejoin within 2.5 s of its heal"
-    );
-    // what the bus saw on the wire: RF coxa (index 9) offline, LM femur (index 4) overloaded
-    let offline = states
-        .iter()
-        .any(|s| (18.5..26.0).contains(&at(s.header.stamp_ns)) && s.online[9] == 0);
-    assert!(offline, "the bus never reported RF coxa offline");
-    let overloaded = states.iter().any(|s| {
-        (4.5..14.0).contains(&at(s.header.stamp_ns))
-            && s.error_bits[4] & hexapod_types::servo_error::OVERLOAD != 0
-    });
-    assert!(overloaded, "the bus never reported LM femur's overload");
-    // on five legs, from the ground truth: forward at 40 % of 0.05 m/s or more, no fall
     let truth = run.truth();
-    assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
+    assert!(
+        truth.iter().all(|t| t.fallen == 0),
+        "{scenario}: the robot fell"
+    );
     let x_at = |t: f64| {
         truth
             .iter()
@@ -333,14 +363,128 @@ fn on_the_wire_the_real_servo_bus_reports_the_failure_and_five_legs_walk_on() {
             .map(|s| s.position_m[0])
             .expect("truth")
     };
-    for (what, from, to) in [("LM parked", 8.0, 14.0), ("RF parked", 21.0, 26.0)] {
+    for f in faults {
+        let what = f.what;
+        assert!(
+            parked_during(f.leg, f.from_s + 1.5, f.heal_s),
+            "{what}: leg {} not parked through the fault",
+            f.leg
+        );
+        assert!(
+            parked_during(0, f.heal_s + 2.5, f.heal_s + 4.0),
+            "{what}: the leg did not rejoin within 2.5 s of the heal"
+        );
+        let seen = states.iter().any(|s| {
+            (f.from_s + 0.5..f.heal_s).contains(&at(s.header.stamp_ns))
+                && match f.bit {
+                    None => s.online[f.index] == 0,
+                    Some(bit) => s.error_bits[f.index] & bit != 0,
+                }
+        });
+        assert!(seen, "{what}: the bus never reported it");
+        // from 4 s after the fault (parked, the body shifted) to the heal
+        let (from, to) = (f.from_s + 4.0, f.heal_s);
         let speed = (x_at(to) - x_at(from)) / (to - from);
-        eprintln!("wire set, {what}: {speed:.4} m/s forward on five legs");
+        eprintln!("{scenario}, {what}: {speed:.4} m/s forward on five legs");
         assert!(speed >= 0.02, "{what}: {speed:.4} m/s on five legs");
     }
     assert!(
         run.output.contains("walking on five legs") && run.output.contains("rejoined"),
         "the gait's notices are not in the output:\n{}",
         run.output
+    );
+    run
+}
+
+/// The same through the real processes, with the real servo-bus on the sim's wire face
+/// (`launch/sim-wire.toml`, in sim time): `launch/scenarios/leg-fault.toml` walks forward at
+/// 0.05 m/s while LM femur (ID 15) overloads from 4 to 14 s and RF coxa (ID 2) goes silent on
+/// the wire from 18 to 26 s. The bus reports each (the silent servo offline, the overloaded one
+/// with its bit and without torque), the gait parks that leg and walks on five at 40 % of the
+/// command or more, and takes it back once the bus has its servo healthy again; no fall.
+#[test]
+fn on_the_wire_the_real_servo_bus_reports_the_failure_and_five_legs_walk_on() {
+    use hexapod_types::servo_error;
+    faults_on_the_wire(
+        "launch/scenarios/leg-fault.toml",
+        "leg-fault-wire",
+        &[
+            WireFault {
+                what: "LM femur overloaded",
+                leg: 2,
+                index: 4,
+                bit: Some(servo_error::OVERLOAD),
+                from_s: 4.0,
+                heal_s: 14.0,
+            },
+            WireFault {
+                what: "RF coxa silent",
+                leg: 4,
+                index: 9,
+                bit: None,
+                from_s: 18.0,
+                heal_s: 26.0,
+            },
+        ],
+    );
+}
+
+/// A leg failing on rough ground through the real processes: `launch/scenarios/rough-fault.toml`
+/// walks forward at 0.05 m/s onto `rough.toml`'s +-2 cm bumps while LR tibia (ID 11) overheats
+/// from 8 to 16 s and RM femur (ID 16) goes silent on the wire from 20 to 27 s. Besides
+/// everything the flat run asserts: the feet stand on the bumps' heights (stance samples more than
+/// 5 mm off the plane, while five legs carry the body too) and the IK solved every target exactly.
+#[test]
+fn on_the_wire_a_leg_failing_on_the_bumps_is_parked_and_five_legs_walk_on() {
+    use hexapod_recorder::AnyMessage;
+    use hexapod_types::{services, servo_error};
+    let run = faults_on_the_wire(
+        "launch/scenarios/rough-fault.toml",
+        "rough-fault-wire",
+        &[
+            WireFault {
+                what: "LR tibia overheated",
+                leg: 3,
+                index: 8,
+                bit: Some(servo_error::OVERHEAT),
+                from_s: 8.0,
+                heal_s: 16.0,
+            },
+            WireFault {
+                what: "RM femur silent",
+                leg: 5,
+                index: 13,
+                bit: None,
+                from_s: 20.0,
+                heal_s: 27.0,
+            },
+        ],
+    );
+    let off_plane = |from: f64, to: f64| {
+        run.truth()
+            .iter()
+            .filter(|t| (from..to).contains(&t.sim_time_s))
+            .flat_map(|t| {
+                (0..LEGS)
+                    .filter(move |l| t.contact[*l] != 0)
+                    .map(move |l| t.feet_world_m[l][2])
+            })
+            .filter(|z| z.abs() > 0.005)
+            .count()
+    };
+    let (five, all) = (off_plane(12.0, 16.0), off_plane(0.0, 32.0));
+    eprintln!("{all} stance samples off the plane, {five} of them on five legs (12-16 s)");
+    assert!(
+        all > 100 && five > 20,
+        "{all} stance samples on the bumps, {five} on five legs"
+    );
+    let joints = run.messages_on(services::IK_JOINTS, |m| match m {
+        AnyMessage::JointTargets(j) => Some(*j),
+        _ => None,
+    });
+    assert!(joints.len() > 50 * 18, "{} joint targets", joints.len());
+    assert!(
+        joints.iter().all(|j| j.leg_status.iter().all(|s| *s == 0)),
+        "the IK corrected a target"
     );
 }

@@ -243,6 +243,35 @@ fn a_servo_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
     );
 }
 
+/// Every servo of every leg failing on the bumps, silent and limp, one joint per test (the test
+/// above breaks one servo of each leg; overload and overheating both cut the torque: each is
+/// taken on every other leg). A femur or tibia gone silent holds its last goal, and its leg parks where the other two
+/// can lift the foot with it there (`Gait::set_held_park`; a middle leg's held femur dragged its
+/// foot at 0.015 m/s before).
+fn every_leg_breaking_on_the_bumps(joint: usize) {
+    let bumps =
+        "terrain = \"bumps\"\nat_m = [0.3, 0.0]\nheight_m = 0.02\nlength_m = 0.05\nseed = 1";
+    breaking_on_with("bumps", bumps, [0.05, 0.0], |_| (joint, "silent"));
+    breaking_on_with("bumps", bumps, [0.05, 0.0], |leg| {
+        (joint, if leg % 2 == 0 { "overload" } else { "overheat" })
+    });
+}
+
+#[test]
+fn every_coxa_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
+    every_leg_breaking_on_the_bumps(0);
+}
+
+#[test]
+fn every_femur_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
+    every_leg_breaking_on_the_bumps(1);
+}
+
+#[test]
+fn every_tibia_breaking_on_the_bumps_parks_its_leg_and_five_legs_walk_on() {
+    every_leg_breaking_on_the_bumps(2);
+}
+
 /// The same up `step.toml`'s 3 cm step (0.35 m ahead): the front feet are on it by the fault at
 /// 9 s, and the five walk the rest of the body up it.
 #[test]
@@ -280,15 +309,25 @@ fn a_servo_breaking_on_the_bumps_walking_sideways_parks_its_leg_and_five_legs_wa
 /// Walks at `velocity` (0.05 m/s) over `terrain` (the keys of a scenario's terrain event) with
 /// one servo of each leg failing at 9 s and healing at 19 s; see the tests above.
 fn breaking_on(ground: &str, terrain: &str, velocity: [f64; 2]) {
+    let kinds = ["silent", "overload", "overheat"];
+    breaking_on_with(ground, terrain, velocity, |leg| (leg % 3, kinds[leg % 3]));
+}
+
+/// [`breaking_on`] with leg `l` breaking its joint and failure `case(l)` (0 coxa, 1 femur,
+/// 2 tibia; "silent", "overload" or "overheat").
+fn breaking_on_with(
+    ground: &str,
+    terrain: &str,
+    velocity: [f64; 2],
+    case: impl Fn(usize) -> (usize, &'static str),
+) {
     let desc = RobotDescription::phantomx();
     let checker = Checker::new(&desc);
-    let kinds = ["silent", "overload", "overheat"];
     let [vx, vy] = velocity;
     let commanded = vx.hypot(vy);
     for leg in 0..LEGS {
-        let joint = leg % 3;
+        let (joint, kind) = case(leg);
         let id = desc.servo_id(leg, joint);
-        let kind = kinds[leg % 3];
         let text = format!(
             r#"
 name = "ground-and-a-fault"

@@ -84,7 +84,7 @@ use hexapod_types::{
 use std::collections::VecDeque;
 
 use crate::closed_loop::Corrector;
-use crate::gait::{Gait, GaitState, GaitStats, START_TOLERANCE_RAD};
+use crate::gait::{Gait, GaitState, GaitStats, START_TOLERANCE_RAD, dist3};
 use crate::odometry::{Estimator, Increment, TickInput};
 
 /// A command older than this at a tick means its source is gone: stop, nanoseconds.
@@ -139,6 +139,10 @@ fn legs_holding(states: &ServoStates) -> [bool; LEGS] {
 fn enough_legs(legs: &[bool; LEGS]) -> bool {
     legs.iter().filter(|l| **l).count() + 1 >= LEGS
 }
+
+/// How much a held park point's shortfall in height weighs against its distance from the free
+/// park point ([`GaitCore::held_park_point`]): the park point is for the foot's clearance.
+const HELD_PARK_HEIGHT_WEIGHT: f64 = 10.0;
 
 /// Whether the states know nothing of servo `i`: offline with no reading kept (one the
 /// servo-bus never saw: it restarted while the servo was dead, and writes nothing to it).
@@ -369,6 +373,9 @@ pub struct GaitCore {
     last_parked: Option<usize>,
     last_tick_ns: Option<u64>,
     chain: KinematicChain,
+    /// Per leg, the servos that stopped answering and the tick each holds, as the held park
+    /// points were last found for ([`GaitCore::update_held_parks`]).
+    held_servos: [[Option<u16>; 3]; LEGS],
     started: bool,
     first_tick_ns: Option<u64>,
     states_at: Option<u64>,
@@ -431,6 +438,7 @@ impl GaitCore {
             last_parked: None,
             last_tick_ns: None,
             chain: KinematicChain::new(gait.description()),
+            held_servos: [[None; 3]; LEGS],
             gait,
             started: false,
             first_tick_ns: None,
@@ -536,6 +544,7 @@ impl GaitCore {
         self.fresh_states = Some((*states, received_ns));
         self.states_header = states.header;
         self.gait.set_leg_faults(crate::leg_faults(states));
+        self.update_held_parks(states);
         let ground = self.gait.config().ground;
         let forces = crate::foot_forces(
             &self.chain,
@@ -607,6 +616,87 @@ impl GaitCore {
             }
         }
         self.chain.feet_from_ticks(&ticks)
+    }
+
+    /// A femur or tibia servo that stopped answering with a reading kept holds its last goal
+    /// ([`ServoStates::held_ticks`]): its leg parks where its other servos can take the foot
+    /// with it there ([`Gait::set_held_park`]). Found again only when which servos are held, or
+    /// where, changes.
+    ///
+    /// A held coxa keeps the free park point: the femur and tibia lift the foot there as they
+    /// would, the foot only stays turned by the stride's share. Parking it at the held coxa's
+    /// own angle instead (36 mm back for RM) halted the five-legged walk at rest, on the flat
+    /// and on the bumps, for every leg.
+    fn update_held_parks(&mut self, states: &ServoStates) {
+        let held = states.held_ticks();
+        for leg in 0..LEGS {
+            let servos: [Option<u16>; 3] = core::array::from_fn(|j| {
+                let i = leg * 3 + j;
+                (states.online[i] == 0 && !unread(states, i)).then_some(held[i])
+            });
+            if servos == self.held_servos[leg] {
+                continue;
+            }
+            self.held_servos[leg] = servos;
+            // (a coxa held with the femur or tibia stays where it holds in the search)
+            let point = (servos[1].is_some() || servos[2].is_some())
+                .then(|| self.held_park_point(leg, servos, held));
+            self.gait.set_held_park(leg, point.flatten());
+        }
+    }
+
+    /// The foot point nearest `leg`'s free park point, every millimetre short of its height
+    /// counting as [`HELD_PARK_HEIGHT_WEIGHT`] of distance, inside its workspace with the servos of
+    /// `servos` at their ticks and the others anywhere in their tick range (`held` gives where
+    /// they are now, the search's start); `None` if no such point is inside. A grid over the
+    /// free servos' ticks, refined twice around the best (no IK: the gait plans feet, and this
+    /// runs once per fault).
+    fn held_park_point(
+        &self,
+        leg: usize,
+        servos: [Option<u16>; 3],
+        held: [u16; hexapod_types::JOINTS],
+    ) -> Option<[f64; 3]> {
+        let desc = self.gait.description();
+        let ws = self.gait.workspace();
+        let goal = self.gait.free_park_point(leg);
+        let limits: [(u16, u16); 3] = core::array::from_fn(|j| {
+            let [lo, hi] = desc.tick_limits(leg, j);
+            (lo.min(hi), hi.max(lo))
+        });
+        let mut best: Option<([u16; 3], f64)> = None;
+        let mut centre: [u16; 3] = core::array::from_fn(|j| servos[j].unwrap_or(held[leg * 3 + j]));
+        for (span, step) in [(u16::MAX, 32u16), (32, 4), (4, 1)] {
+            let range = |j: usize| -> Vec<u16> {
+                if let Some(t) = servos[j] {
+                    return vec![t];
+                }
+                let (lo, hi) = limits[j];
+                let from = centre[j].saturating_sub(span).max(lo);
+                let to = centre[j].saturating_add(span).min(hi);
+                (from..=to).step_by(usize::from(step)).collect()
+            };
+            let (r0, r1, r2) = (range(0), range(1), range(2));
+            for &a in &r0 {
+                for &b in &r1 {
+                    for &c in &r2 {
+                        let q = self.chain.foot_from_ticks(leg, [a, b, c]);
+                        if !ws.contains(leg, q) {
+                            continue;
+                        }
+                        // clearance first: a held femur lets the foot up only by swinging it
+                        // out, and the point merely nearest went in and down, onto the ground
+                        let d =
+                            dist3(q, goal) + HELD_PARK_HEIGHT_WEIGHT * (goal[2] - q[2]).max(0.0);
+                        if best.is_none_or(|(_, bd)| d < bd) {
+                            best = Some(([a, b, c], d));
+                        }
+                    }
+                }
+            }
+            centre = best?.0;
+        }
+        best.map(|(t, _)| self.chain.foot_from_ticks(leg, t))
     }
 
     /// Goes back to the kept state whose targets are closest to `feet` (the servos' goals), when
@@ -1359,6 +1449,56 @@ mod restart_tests {
             online: [1; JOINTS],
             torque_enabled: [1; JOINTS],
             ..ServoStates::default()
+        }
+    }
+
+    /// A femur or tibia that stops answering holds its last goal: its leg's park point is one
+    /// the other two servos reach with it there (the IK puts the held servo at the tick it
+    /// holds), inside the workspace and at least 15 mm above the standing foot; once the servo
+    /// answers again the park point is the free one. A coxa held alone keeps the free point
+    /// (its femur and tibia lift the foot as they would). Every servo of every leg.
+    #[test]
+    fn a_held_femur_or_tibia_parks_its_leg_where_the_other_servos_can_lift_it() {
+        let mut core = core_at(50.0);
+        let stand = *core.gait().feet();
+        let ticks = ticks_for(&core, &stand);
+        let mut ik =
+            hexapod_ik::Ik::new(core.gait().description(), hexapod_ik::IkOptions::default());
+        let mut at = T0;
+        for i in 0..JOINTS {
+            let (leg, joint) = (i / 3, i % 3);
+            let mut st = states(ticks);
+            st.goal_ticks = ticks;
+            st.online[i] = 0;
+            at += 20 * MS;
+            core.handle(Event::ServoStates {
+                states: st,
+                received_ns: at,
+            });
+            let g = core.gait();
+            let (p, free) = (g.park_point(leg), g.free_park_point(leg));
+            if joint == 0 {
+                assert_eq!(p, free, "servo {i}: a held coxa moved the park point");
+            } else {
+                assert!(g.workspace().contains(leg, p), "servo {i}: {p:?} outside");
+                let sol = ik.solve_leg(leg, p);
+                assert!(
+                    sol.ticks[joint].abs_diff(ticks[i]) <= 1,
+                    "servo {i}: the park point needs tick {} of a servo holding {}",
+                    sol.ticks[joint],
+                    ticks[i]
+                );
+                assert!(
+                    p[2] - stand[leg][2] >= 0.015,
+                    "servo {i}: parked {:.1} mm above the stance",
+                    (p[2] - stand[leg][2]) * 1e3
+                );
+            }
+            // it answers again
+            at += 20 * MS;
+            core.handle(servo_event(ticks, at));
+            let g = core.gait();
+            assert_eq!(g.park_point(leg), g.free_park_point(leg), "servo {i}: healed");
         }
     }
 

@@ -59,7 +59,7 @@ use crate::workspace::Workspace;
 
 /// The distance between two points, metres.
 #[inline]
-fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
+pub(crate) fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
@@ -146,6 +146,9 @@ pub struct Gait {
     held: Option<usize>,
     /// The legs whose servos failed, as last set ([`fault`]).
     faulty: [bool; LEGS],
+    /// Where a leg with a servo that holds still can park its foot, as last set
+    /// ([`Gait::set_held_park`]); `None`: [`Gait::free_park_point`].
+    held_park: [Option<[f64; 3]>; LEGS],
     /// The leg parked for a fault ([`fault`]).
     parked: Option<usize>,
     /// Periods the parked leg's servos have been healthy.
@@ -278,6 +281,7 @@ impl Gait {
             pose_motion: ([0.0; 2], 0.0),
             held: None,
             faulty: [false; LEGS],
+            held_park: [None; LEGS],
             parked: None,
             healthy_periods: 0,
             rejoining: false,

@@ -233,9 +233,30 @@ impl Gait {
         self.feet[p] = self.held_step(p, goal);
     }
 
-    /// Where a parked `leg`'s foot goes: above its landing point by the lift height, pulled in
-    /// towards its mount by `park_pull_in_m`.
+    /// Where a parked `leg`'s foot goes: the point set for it by [`Gait::set_held_park`] when
+    /// one of its servos holds still, else [`Gait::free_park_point`].
     pub fn park_point(&self, leg: usize) -> [f64; 3] {
+        self.held_park[leg].unwrap_or_else(|| self.free_park_point(leg))
+    }
+
+    /// Where `leg`'s foot parks for a servo of it that stopped answering and holds its last goal
+    /// (a cable or ID fault: the servo is powered, only cut off): the point nearest
+    /// [`Gait::free_park_point`] that its other servos reach with that one where it holds
+    /// (`GaitCore` finds it from the servo states). `None` clears it.
+    ///
+    /// Why: the free park point needs all three joints. A middle leg's femur held at its stance
+    /// angle while the coxa and tibia went where the free point's angles put them pressed the
+    /// foot onto the ground, and five legs dragged it at 0.014-0.016 m/s of the 0.05 commanded
+    /// (0.045 with this point). Only a point inside the workspace is taken.
+    pub fn set_held_park(&mut self, leg: usize, point: Option<[f64; 3]>) {
+        if let Some(slot) = self.held_park.get_mut(leg) {
+            *slot = point.filter(|q| self.ws.contains(leg, *q));
+        }
+    }
+
+    /// Where a parked `leg`'s foot goes with all its servos moving: above its landing point by the
+    /// lift height, pulled in towards its mount by `park_pull_in_m`.
+    pub fn free_park_point(&self, leg: usize) -> [f64; 3] {
         let home = self.landing(leg, self.defaults[leg]);
         let (m, _) = self.desc.mount(leg);
         let (dx, dy) = (home[0] - m[0], home[1] - m[1]);
