@@ -26,6 +26,9 @@ const HEAL_S: f64 = 20.0;
 const END_S: f64 = 28.0;
 /// The five-legged part measured: from 9 s (parked and shifted) to the heal.
 const FIVE_FROM_S: f64 = 9.0;
+/// The parked foot is off the ground (the ground truth's contact) on this share of it or more:
+/// a dragged foot is off it on none (a parked corner foot with its coxa held touches at times).
+const PARKED_UP_SHARE: f64 = 0.9;
 
 /// What one case measured.
 #[derive(Debug)]
@@ -34,6 +37,8 @@ struct Outcome {
     rejoined_at_s: Option<f64>,
     five_speed_m_s: f64,
     five_drift_deg_per_10s: f64,
+    /// The share of the five-legged part with the parked foot off the ground (truth).
+    parked_up_share: f64,
     six_after_heal: bool,
 }
 
@@ -62,8 +67,10 @@ fn run(desc: &RobotDescription, servo: usize, fault: u8, cmd: &MotionCommand) ->
         rejoined_at_s: None,
         five_speed_m_s: 0.0,
         five_drift_deg_per_10s: 0.0,
+        parked_up_share: 0.0,
         six_after_heal: false,
     };
+    let mut up = 0usize;
     let (mut ts, mut along, mut headings) = (Vec::new(), Vec::new(), Vec::new());
     let (mut path, mut heading) = (0.0f64, 0.0f64);
     let mut prev: Option<BodyTruth> = None;
@@ -123,6 +130,7 @@ fn run(desc: &RobotDescription, servo: usize, fault: u8, cmd: &MotionCommand) ->
             heading += dy;
         }
         if (FIVE_FROM_S..HEAL_S).contains(&t) {
+            up += usize::from(truth.contact[servo / 3] == 0);
             ts.push(t);
             along.push(path);
             headings.push(heading);
@@ -134,6 +142,7 @@ fn run(desc: &RobotDescription, servo: usize, fault: u8, cmd: &MotionCommand) ->
         }
         prev = Some(truth);
     }
+    out.parked_up_share = up as f64 / ts.len().max(1) as f64;
     out.five_speed_m_s = slope(&ts, &along);
     out.five_drift_deg_per_10s = slope(&ts, &headings).to_degrees() * 10.0;
     out.six_after_heal = lifted_after_heal.iter().all(|l| *l);
@@ -191,6 +200,12 @@ fn judge(o: &Outcome, speed: f64, share: f64) -> Result<(), String> {
         return Err(format!(
             "heading drifted {:+.2} deg per 10 s on five legs",
             o.five_drift_deg_per_10s
+        ));
+    }
+    if o.parked_up_share < PARKED_UP_SHARE {
+        return Err(format!(
+            "the parked foot off the ground on {:.0} % of the five-legged part",
+            100.0 * o.parked_up_share
         ));
     }
     let rejoined = o.rejoined_at_s.ok_or("never rejoined")?;
@@ -382,6 +397,24 @@ fn faults_on_the_wire(
                 }
         });
         assert!(seen, "{what}: the bus never reported it");
+        let parked: Vec<_> = truth
+            .iter()
+            .filter(|t| (f.from_s + 1.5..f.heal_s).contains(&t.sim_time_s))
+            .collect();
+        let up = parked
+            .iter()
+            .filter(|t| t.contact[usize::from(f.leg) - 1] == 0)
+            .count() as f64
+            / parked.len().max(1) as f64;
+        eprintln!(
+            "{scenario}, {what}: the parked foot up on {:.1} % of the samples",
+            100.0 * up
+        );
+        assert!(
+            up >= 0.9,
+            "{what}: the parked foot up on {:.1} %",
+            100.0 * up
+        );
         // from 4 s after the fault (parked, the body shifted) to the heal
         let (from, to) = (f.from_s + 4.0, f.heal_s);
         let speed = (x_at(to) - x_at(from)) / (to - from);
@@ -475,7 +508,7 @@ fn on_the_wire_a_leg_failing_on_the_bumps_is_parked_and_five_legs_walk_on() {
     let (five, all) = (off_plane(12.0, 16.0), off_plane(0.0, 32.0));
     eprintln!("{all} stance samples off the plane, {five} of them on five legs (12-16 s)");
     assert!(
-        all > 100 && five > 20,
+        all > 1000 && five > 100,
         "{all} stance samples on the bumps, {five} on five legs"
     );
     let joints = run.messages_on(services::IK_JOINTS, |m| match m {

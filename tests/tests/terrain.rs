@@ -360,6 +360,7 @@ fault = "none"
         let what = format!("{} {kind}", desc.joint_label(leg * 3 + joint));
         let (mut parked, mut rejoined) = (None, None);
         let (mut from, mut to) = (None, None);
+        let (mut up, mut five) = (0usize, 0usize);
         for (k, t) in trace.t_s.iter().enumerate() {
             let truth = &trace.truth[k];
             assert_eq!(truth.fallen, 0, "{what}: fell at {t:.2} s");
@@ -378,6 +379,8 @@ fault = "none"
                 rejoined.get_or_insert(*t);
             }
             if (13.0..19.0).contains(t) {
+                five += 1;
+                up += usize::from(truth.contact[leg] == 0);
                 from.get_or_insert((*t, truth.position_m));
                 to = Some((*t, truth.position_m));
             }
@@ -387,9 +390,18 @@ fault = "none"
         let ((t0, a), (t1, b)) = (from.expect("samples"), to.expect("samples"));
         // along the command (the heading starts at 0: body and world agree)
         let speed = ((b[0] - a[0]) * vx + (b[1] - a[1]) * vy) / commanded / (t1 - t0);
+        let up = up as f64 / five.max(1) as f64;
         eprintln!(
             "{what} on {ground}: parked at {parked:.2} s, {speed:.4} m/s on five legs, \
-             rejoined at {rejoined:.2} s"
+             the parked foot up on {:.1} %, rejoined at {rejoined:.2} s",
+            100.0 * up
+        );
+        // a dragged foot is up on none of it; a parked foot 30 mm over its landing height
+        // brushes the higher bumps at times (82 % up at worst, LF with its coxa held)
+        assert!(
+            up >= 0.75,
+            "{what}: the parked foot up on {:.1} %",
+            100.0 * up
         );
         assert!(parked < 10.5, "{what}: parked at {parked:.2} s");
         // healthy for the rejoin time (1 s) after the heal at 19 s, then at rest and down

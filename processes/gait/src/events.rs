@@ -141,8 +141,22 @@ fn enough_legs(legs: &[bool; LEGS]) -> bool {
 }
 
 /// How much a held park point's shortfall in height weighs against its distance from the free
-/// park point ([`GaitCore::held_park_point`]): the park point is for the foot's clearance.
+/// park point ([`GaitCore::held_park_ticks`]): the park point is for the foot's clearance.
 const HELD_PARK_HEIGHT_WEIGHT: f64 = 10.0;
+
+/// How far the free park point may move before a held park point is refined for it, metres.
+const HELD_PARK_REFIND_M: f64 = 0.003;
+
+/// A leg's held park point as last found ([`GaitCore::update_held_parks`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct HeldPark {
+    /// The leg's servos that stopped answering, with the tick each holds.
+    servos: [Option<u16>; 3],
+    /// The free park point it was found for.
+    free: [f64; 3],
+    /// Its servos' ticks, if one was found.
+    ticks: Option<[u16; 3]>,
+}
 
 /// Whether the states know nothing of servo `i`: offline with no reading kept (one the
 /// servo-bus never saw: it restarted while the servo was dead, and writes nothing to it).
@@ -373,9 +387,8 @@ pub struct GaitCore {
     last_parked: Option<usize>,
     last_tick_ns: Option<u64>,
     chain: KinematicChain,
-    /// Per leg, the servos that stopped answering and the tick each holds, as the held park
-    /// points were last found for ([`GaitCore::update_held_parks`]).
-    held_servos: [[Option<u16>; 3]; LEGS],
+    /// Per leg, the held park point as last found ([`GaitCore::update_held_parks`]).
+    held_parks: [HeldPark; LEGS],
     started: bool,
     first_tick_ns: Option<u64>,
     states_at: Option<u64>,
@@ -438,7 +451,7 @@ impl GaitCore {
             last_parked: None,
             last_tick_ns: None,
             chain: KinematicChain::new(gait.description()),
-            held_servos: [[None; 3]; LEGS],
+            held_parks: [HeldPark::default(); LEGS],
             gait,
             started: false,
             first_tick_ns: None,
@@ -620,13 +633,17 @@ impl GaitCore {
 
     /// A femur or tibia servo that stopped answering with a reading kept holds its last goal
     /// ([`ServoStates::held_ticks`]): its leg parks where its other servos can take the foot
-    /// with it there ([`Gait::set_held_park`]). Found again only when which servos are held, or
-    /// where, changes.
+    /// with it there ([`Gait::set_held_park`]). Found again when which servos are held, or
+    /// where, changes, and refined from the last one when the free park point has moved by
+    /// [`HELD_PARK_REFIND_M`] (a new height, a take-up, the ground under the leg).
     ///
     /// A held coxa keeps the free park point: the femur and tibia lift the foot there as they
     /// would, the foot only stays turned by the stride's share. Parking it at the held coxa's
     /// own angle instead (36 mm back for RM) halted the five-legged walk at rest, on the flat
-    /// and on the bumps, for every leg.
+    /// and on the bumps, for every leg. A coxa held with the femur or tibia stays where it
+    /// holds in the search. A servo limp when it went silent is taken as held where it hung
+    /// (it is the best reading there is); an unread one as free (its leg is parked from its
+    /// take-up, `take_up_pose`).
     fn update_held_parks(&mut self, states: &ServoStates) {
         let held = states.held_ticks();
         for leg in 0..LEGS {
@@ -634,29 +651,43 @@ impl GaitCore {
                 let i = leg * 3 + j;
                 (states.online[i] == 0 && !unread(states, i)).then_some(held[i])
             });
-            if servos == self.held_servos[leg] {
+            let lifting_held = servos[1].is_some() || servos[2].is_some();
+            let free = self.gait.free_park_point(leg);
+            let h = &self.held_parks[leg];
+            let same_servos = servos == h.servos;
+            if same_servos && (!lifting_held || dist3(free, h.free) < HELD_PARK_REFIND_M) {
                 continue;
             }
-            self.held_servos[leg] = servos;
-            // (a coxa held with the femur or tibia stays where it holds in the search)
-            let point = (servos[1].is_some() || servos[2].is_some())
-                .then(|| self.held_park_point(leg, servos, held));
-            self.gait.set_held_park(leg, point.flatten());
+            let start = if same_servos { h.ticks } else { None };
+            let ticks = if lifting_held {
+                let now = core::array::from_fn(|j| held[leg * 3 + j]);
+                self.held_park_ticks(leg, servos, start.unwrap_or(now), start.is_none())
+            } else {
+                None
+            };
+            self.held_parks[leg] = HeldPark {
+                servos,
+                free,
+                ticks,
+            };
+            let point = ticks.map(|t| self.chain.foot_from_ticks(leg, t));
+            self.gait.set_held_park(leg, point);
         }
     }
 
-    /// The foot point nearest `leg`'s free park point, every millimetre short of its height
-    /// counting as [`HELD_PARK_HEIGHT_WEIGHT`] of distance, inside its workspace with the servos of
-    /// `servos` at their ticks and the others anywhere in their tick range (`held` gives where
-    /// they are now, the search's start); `None` if no such point is inside. A grid over the
-    /// free servos' ticks, refined twice around the best (no IK: the gait plans feet, and this
-    /// runs once per fault).
-    fn held_park_point(
+    /// The ticks of `leg`'s servos whose foot is nearest its free park point, every millimetre
+    /// short of that point's height counting as [`HELD_PARK_HEIGHT_WEIGHT`] of distance, inside
+    /// its workspace, with the servos of `servos` at their ticks and the others anywhere in their
+    /// tick range; `None` if no such foot is inside. A grid over the free servos' ticks (the
+    /// whole range when `whole`, else around `centre`), refined around the best (no IK: the
+    /// gait plans feet, and this runs once per fault, or per move of the free point).
+    fn held_park_ticks(
         &self,
         leg: usize,
         servos: [Option<u16>; 3],
-        held: [u16; hexapod_types::JOINTS],
-    ) -> Option<[f64; 3]> {
+        mut centre: [u16; 3],
+        whole: bool,
+    ) -> Option<[u16; 3]> {
         let desc = self.gait.description();
         let ws = self.gait.workspace();
         let goal = self.gait.free_park_point(leg);
@@ -664,22 +695,27 @@ impl GaitCore {
             let [lo, hi] = desc.tick_limits(leg, j);
             (lo.min(hi), hi.max(lo))
         });
+        let passes: &[(u16, u16)] = if whole {
+            &[(u16::MAX, 32), (32, 4), (4, 1)]
+        } else {
+            &[(32, 4), (4, 1)]
+        };
         let mut best: Option<([u16; 3], f64)> = None;
-        let mut centre: [u16; 3] = core::array::from_fn(|j| servos[j].unwrap_or(held[leg * 3 + j]));
-        for (span, step) in [(u16::MAX, 32u16), (32, 4), (4, 1)] {
-            let range = |j: usize| -> Vec<u16> {
-                if let Some(t) = servos[j] {
-                    return vec![t];
+        for &(span, step) in passes {
+            // per servo: the ticks tried, as (from, to, step)
+            let range: [(u16, u16, usize); 3] = core::array::from_fn(|j| match servos[j] {
+                Some(t) => (t, t, 1),
+                None => {
+                    let (lo, hi) = limits[j];
+                    let from = centre[j].saturating_sub(span).max(lo);
+                    let to = centre[j].saturating_add(span).min(hi);
+                    (from, to.max(from), usize::from(step))
                 }
-                let (lo, hi) = limits[j];
-                let from = centre[j].saturating_sub(span).max(lo);
-                let to = centre[j].saturating_add(span).min(hi);
-                (from..=to).step_by(usize::from(step)).collect()
-            };
-            let (r0, r1, r2) = (range(0), range(1), range(2));
-            for &a in &r0 {
-                for &b in &r1 {
-                    for &c in &r2 {
+            });
+            let ticks = |j: usize| (range[j].0..=range[j].1).step_by(range[j].2);
+            for a in ticks(0) {
+                for b in ticks(1) {
+                    for c in ticks(2) {
                         let q = self.chain.foot_from_ticks(leg, [a, b, c]);
                         if !ws.contains(leg, q) {
                             continue;
@@ -696,7 +732,7 @@ impl GaitCore {
             }
             centre = best?.0;
         }
-        best.map(|(t, _)| self.chain.foot_from_ticks(leg, t))
+        best.map(|(t, _)| t)
     }
 
     /// Goes back to the kept state whose targets are closest to `feet` (the servos' goals), when
@@ -1454,9 +1490,10 @@ mod restart_tests {
 
     /// A femur or tibia that stops answering holds its last goal: its leg's park point is one
     /// the other two servos reach with it there (the IK puts the held servo at the tick it
-    /// holds), inside the workspace and at least 15 mm above the standing foot; once the servo
-    /// answers again the park point is the free one. A coxa held alone keeps the free point
-    /// (its femur and tibia lift the foot as they would). Every servo of every leg.
+    /// holds), inside the workspace, never lower than the foot is and, held where it stands, at
+    /// least 15 mm above the standing foot; once the servo answers again the park point is the
+    /// free one. A coxa held alone keeps the free point (its femur and tibia lift the foot as
+    /// they would). Every servo of every leg, held where it stands and 40 ticks either way.
     #[test]
     fn a_held_femur_or_tibia_parks_its_leg_where_the_other_servos_can_lift_it() {
         let mut core = core_at(50.0);
@@ -1465,10 +1502,13 @@ mod restart_tests {
         let mut ik =
             hexapod_ik::Ik::new(core.gait().description(), hexapod_ik::IkOptions::default());
         let mut at = T0;
-        for i in 0..JOINTS {
+        // held where it stands, and turned 40 ticks either way (a servo cut off mid-stride)
+        for (i, turn) in (0..JOINTS).flat_map(|i| [(i, 0i32), (i, 40), (i, -40)]) {
             let (leg, joint) = (i / 3, i % 3);
-            let mut st = states(ticks);
-            st.goal_ticks = ticks;
+            let mut held = ticks;
+            held[i] = u16::try_from(i32::from(ticks[i]) + turn).expect("tick");
+            let mut st = states(held);
+            st.goal_ticks = held;
             st.online[i] = 0;
             at += 20 * MS;
             core.handle(Event::ServoStates {
@@ -1483,22 +1523,31 @@ mod restart_tests {
                 assert!(g.workspace().contains(leg, p), "servo {i}: {p:?} outside");
                 let sol = ik.solve_leg(leg, p);
                 assert!(
-                    sol.ticks[joint].abs_diff(ticks[i]) <= 1,
-                    "servo {i}: the park point needs tick {} of a servo holding {}",
+                    sol.ticks[joint].abs_diff(held[i]) <= 1,
+                    "servo {i} {turn:+}: the park point needs tick {} of a servo holding {}",
                     sol.ticks[joint],
-                    ticks[i]
+                    held[i]
                 );
-                assert!(
-                    p[2] - stand[leg][2] >= 0.015,
-                    "servo {i}: parked {:.1} mm above the stance",
-                    (p[2] - stand[leg][2]) * 1e3
-                );
+                // never lower than the foot is, and clear of the ground from a stance
+                let now = core.chain.feet_from_ticks(&held)[leg];
+                assert!(p[2] >= now[2] - 1e-3, "servo {i} {turn:+}: parked lower");
+                if turn == 0 {
+                    assert!(
+                        p[2] - stand[leg][2] >= 0.015,
+                        "servo {i}: parked {:.1} mm above the stance",
+                        (p[2] - stand[leg][2]) * 1e3
+                    );
+                }
             }
             // it answers again
             at += 20 * MS;
             core.handle(servo_event(ticks, at));
             let g = core.gait();
-            assert_eq!(g.park_point(leg), g.free_park_point(leg), "servo {i}: healed");
+            assert_eq!(
+                g.park_point(leg),
+                g.free_park_point(leg),
+                "servo {i}: healed"
+            );
         }
     }
 

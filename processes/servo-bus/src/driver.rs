@@ -249,6 +249,9 @@ struct Joint {
     /// Since when the servo has read no error, seconds (resets the retries' back-off).
     healthy_since_s: Option<f64>,
     torque_on: bool,
+    /// The goal written before the servo's last answer (0: none yet): the last one known to
+    /// have reached it, what it holds once it stops answering.
+    answered_goal: u16,
     goal: f64,
     target: u16,
     speed: u16,
@@ -795,7 +798,7 @@ impl<L: ServoLink> Driver<L> {
 
     /// Sends every joint's goal in one SYNC_WRITE; once sent, the goals of the servos that
     /// answer are what [`ServoStates::goal_ticks`] carries (an offline servo's stays the last
-    /// one it was known to take).
+    /// one it was known to take: the goal written before its last answer).
     fn write_goals(&mut self) -> Result<(), BusError> {
         let with_speed = self.phase == Phase::Following
             && self.joints.iter().any(|j| j.speed != 0 && !j.catching_up);
@@ -906,6 +909,7 @@ impl<L: ServoLink> Driver<L> {
                 Some(r) => {
                     joint.seen = true;
                     joint.misses = 0;
+                    joint.answered_goal = self.states.goal_ticks[j];
                     if self.bus.transport() == Transport::Direct {
                         joint.error = r.error;
                     }
@@ -940,6 +944,11 @@ impl<L: ServoLink> Driver<L> {
         let joint = self.joints[j];
         if was_online && joint.misses >= offline_after {
             self.joints[j].online = false;
+            // the goals written since its last answer (up to `offline_after` of them) may never
+            // have reached it: it holds the one before (a gait parking the leg plans on it)
+            if joint.answered_goal != 0 {
+                self.states.goal_ticks[j] = joint.answered_goal;
+            }
             events.push(Event::Offline(j));
             return;
         }

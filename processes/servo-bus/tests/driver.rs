@@ -269,6 +269,43 @@ fn a_silent_servo_goes_offline_is_retried_sparingly_and_comes_back() {
     assert_eq!(b.servos[&5].u8(reg::TORQUE_ENABLE), 1);
 }
 
+/// A servo that stops answering holds the last goal that reached it. The goals written while
+/// its misses add up (before it is called offline) may not have: the states report the goal
+/// written before its last answer, for every servo and for targets moving either way.
+#[test]
+fn an_offline_servo_reports_the_goal_written_before_its_last_answer() {
+    for id in robot().servo_ids() {
+        for step in [4i32, -4] {
+            let (mut d, bus) = start_with(FakeBus::phantomx(512), Transport::Direct);
+            d.set_targets(&targets(512));
+            let (mut t, _) = run(&mut d, 0.0, 5);
+            let j = robot().servo_ids().iter().position(|i| *i == id).unwrap();
+            let (s, _) = d.cycle(t);
+            let before = s.goal_ticks[j];
+            bus.lock().unwrap().servo(id).silent = true;
+            let mut offline = false;
+            for k in 1..=10 {
+                let tick = u16::try_from(512 + step * k).unwrap();
+                d.set_targets(&targets(tick));
+                t += DT;
+                let (s, events) = d.cycle(t);
+                offline |= events.contains(&Event::Offline(j));
+                if offline {
+                    assert_eq!(s.online[j], 0);
+                    assert_eq!(
+                        s.goal_ticks[j],
+                        before,
+                        "ID {id}: offline, reporting goal {} (the others at {})",
+                        s.goal_ticks[j],
+                        s.goal_ticks[(j + 1) % 18]
+                    );
+                }
+            }
+            assert!(offline, "ID {id} never went offline");
+        }
+    }
+}
+
 #[test]
 fn error_bits_are_reported_and_torque_comes_back_when_they_clear() {
     let (mut d, bus) = start_with(FakeBus::phantomx(512), Transport::Direct);

@@ -247,7 +247,8 @@ impl Gait {
     /// Why: the free park point needs all three joints. A middle leg's femur held at its stance
     /// angle while the coxa and tibia went where the free point's angles put them pressed the
     /// foot onto the ground, and five legs dragged it at 0.014-0.016 m/s of the 0.05 commanded
-    /// (0.045 with this point). Only a point inside the workspace is taken.
+    /// (docs/LEG_FAULTS.md has the figures with this point). Only a point inside the workspace
+    /// is taken.
     pub fn set_held_park(&mut self, leg: usize, point: Option<[f64; 3]>) {
         if let Some(slot) = self.held_park.get_mut(leg) {
             *slot = point.filter(|q| self.ws.contains(leg, *q));
