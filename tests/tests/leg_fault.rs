@@ -521,3 +521,59 @@ fn on_the_wire_a_leg_failing_on_the_bumps_is_parked_and_five_legs_walk_on() {
         "the IK corrected a target"
     );
 }
+
+/// Turning with a servo of each leg failing (the same six cases as `check_cases`): on the spot
+/// both ways at 0.2 and 0.5 rad/s, and walking while turning. On five legs the yaw rate is capped
+/// at 0.3 rad/s (`LegFaultConfig::yaw_rate_rad_s`), so a turn above 0.75 rad/s gets less than
+/// 40 % by design. Asserted: parked, rejoined, every leg steps after the heal, the parked foot
+/// up, and on five legs the yaw rate (and the path along the walk's direction) 40 % of the
+/// command or more on the spot, 35 % walking while turning (measured: on the spot 95-100 % at
+/// 0.2 rad/s and 57-60 % at 0.5; walking while turning 41-100 %).
+#[test]
+fn a_servo_of_each_leg_breaks_turning_and_five_legs_turn_on() {
+    let desc = RobotDescription::phantomx();
+    let mut failed = Vec::new();
+    for (v, w, share) in [
+        ([0.0, 0.0], 0.2, 0.4),
+        ([0.0, 0.0], -0.2, 0.4),
+        ([0.0, 0.0], 0.5, 0.4),
+        ([0.0, 0.0], -0.5, 0.4),
+        ([0.04, 0.0], 0.3, 0.35),
+        ([0.0, 0.03], -0.2, 0.35),
+    ] {
+        let cmd = MotionCommand {
+            velocity_m_s: v,
+            yaw_rate_rad_s: w,
+            ..MotionCommand::default()
+        };
+        for leg in 0..LEGS {
+            let servo = leg * 3 + leg % 3;
+            let o = run(&desc, servo, FAULTS[leg % 3], &cmd);
+            let yaw_rate = (o.five_drift_deg_per_10s / 10.0).to_radians();
+            let speed = v[0].hypot(v[1]);
+            let label = format!("{v:?} m/s, {w} rad/s, {}", desc.joint_label(servo));
+            eprintln!(
+                "{label}: yaw {yaw_rate:.3} rad/s ({:.0} %), {:.4} m/s along, {o:?}",
+                100.0 * yaw_rate / w,
+                o.five_speed_m_s
+            );
+            let problem = if o.parked_at_s.is_none_or(|t| t >= BREAK_S + 1.5) {
+                Some("not parked in time".to_string())
+            } else if yaw_rate / w < share {
+                Some(format!("yaw {yaw_rate:.3} rad/s on five legs"))
+            } else if speed > 0.0 && o.five_speed_m_s < share * speed {
+                Some(format!("{:.4} m/s along on five legs", o.five_speed_m_s))
+            } else if o.parked_up_share < PARKED_UP_SHARE {
+                Some(format!("parked foot up on {:.2}", o.parked_up_share))
+            } else if o.rejoined_at_s.is_none_or(|t| t >= HEAL_S + 3.0) || !o.six_after_heal {
+                Some("did not rejoin".to_string())
+            } else {
+                None
+            };
+            if let Some(p) = problem {
+                failed.push(format!("{label}: {p}"));
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{failed:#?}");
+}
