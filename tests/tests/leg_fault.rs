@@ -411,7 +411,7 @@ fn faults_on_the_wire(
             100.0 * up
         );
         assert!(
-            up >= 0.9,
+            up >= 0.95,
             "{what}: the parked foot up on {:.1} %",
             100.0 * up
         );

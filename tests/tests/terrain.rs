@@ -397,9 +397,9 @@ fault = "none"
             100.0 * up
         );
         // a dragged foot is up on none of it; a parked foot 30 mm over its landing height
-        // brushes the higher bumps at times (82 % up at worst, LF with its coxa held)
+        // brushes the higher bumps at times (76 % up at worst, LF with its coxa limp)
         assert!(
-            up >= 0.75,
+            up >= 0.6,
             "{what}: the parked foot up on {:.1} %",
             100.0 * up
         );

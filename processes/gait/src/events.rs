@@ -147,6 +147,9 @@ const HELD_PARK_HEIGHT_WEIGHT: f64 = 10.0;
 /// How far the free park point may move before a held park point is refined for it, metres.
 const HELD_PARK_REFIND_M: f64 = 0.003;
 
+/// The held park search's coarse step and the refine's window about the last best, ticks.
+const HELD_PARK_WINDOW: u16 = 32;
+
 /// A leg's held park point as last found ([`GaitCore::update_held_parks`]).
 #[derive(Debug, Clone, Copy, Default)]
 struct HeldPark {
@@ -661,7 +664,21 @@ impl GaitCore {
             let start = if same_servos { h.ticks } else { None };
             let ticks = if lifting_held {
                 let now = core::array::from_fn(|j| held[leg * 3 + j]);
-                self.held_park_ticks(leg, servos, start.unwrap_or(now), start.is_none())
+                match start {
+                    Some(last) => {
+                        let near = self.held_park_ticks(leg, servos, last, false);
+                        // at the edge of the refine's window (a take-up, a height step): the
+                        // best may be further, search the whole range again
+                        let edge = |t: [u16; 3]| {
+                            (0..3).any(|j| t[j].abs_diff(last[j]) >= HELD_PARK_WINDOW - 4)
+                        };
+                        match near {
+                            Some(t) if !edge(t) => Some(t),
+                            _ => self.held_park_ticks(leg, servos, now, true),
+                        }
+                    }
+                    None => self.held_park_ticks(leg, servos, now, true),
+                }
             } else {
                 None
             };
@@ -696,9 +713,9 @@ impl GaitCore {
             (lo.min(hi), hi.max(lo))
         });
         let passes: &[(u16, u16)] = if whole {
-            &[(u16::MAX, 32), (32, 4), (4, 1)]
+            &[(u16::MAX, HELD_PARK_WINDOW), (HELD_PARK_WINDOW, 4), (4, 1)]
         } else {
-            &[(32, 4), (4, 1)]
+            &[(HELD_PARK_WINDOW, 4), (4, 1)]
         };
         let mut best: Option<([u16; 3], f64)> = None;
         for &(span, step) in passes {

@@ -21,7 +21,9 @@
 //! taken from its present position.
 //!
 //! [`ServoStates::goal_ticks`] carries, per servo, the goal last written to it while it answered
-//! (after the speed limit), before the first write the goal register read, 0 while neither.
+//! (after the speed limit), before the first write the goal register read, 0 while neither. Once
+//! a servo is offline it is the goal written before its last answer: the goals written while its
+//! misses added up may never have reached it.
 
 use std::time::Duration;
 
@@ -249,9 +251,12 @@ struct Joint {
     /// Since when the servo has read no error, seconds (resets the retries' back-off).
     healthy_since_s: Option<f64>,
     torque_on: bool,
-    /// The goal written before the servo's last answer (0: none yet): the last one known to
-    /// have reached it, what it holds once it stops answering.
-    answered_goal: u16,
+    /// The goal last written to the servo (by the goal SYNC_WRITE, a take-up or a torque
+    /// recovery), whether it answered since or not.
+    written_goal: Option<u16>,
+    /// [`Joint::written_goal`] at the servo's last answer: the last goal known to have reached
+    /// it, what it holds once it stops answering.
+    answered_goal: Option<u16>,
     goal: f64,
     target: u16,
     speed: u16,
@@ -760,6 +765,8 @@ impl<L: ServoLink> Driver<L> {
             Held::Goal(g) => {
                 self.goal_from(j, *g);
                 self.states.goal_ticks[j] = *g;
+                // what it holds is the goal it took last
+                self.joints[j].written_goal = Some(*g);
                 (*g, GoalSource::Held)
             }
             Held::TorqueOff | Held::Unread(_) => {
@@ -815,8 +822,9 @@ impl<L: ServoLink> Driver<L> {
             })
             .collect();
         self.bus.write_goals(&goals, with_speed)?;
-        let seen = self.joints.iter().enumerate().filter(|(_, j)| j.seen);
+        let seen = self.joints.iter_mut().enumerate().filter(|(_, j)| j.seen);
         for ((j, joint), (_, g, _)) in seen.zip(goals) {
+            joint.written_goal = Some(g);
             if joint.online {
                 self.states.goal_ticks[j] = g;
             }
@@ -909,7 +917,7 @@ impl<L: ServoLink> Driver<L> {
                 Some(r) => {
                     joint.seen = true;
                     joint.misses = 0;
-                    joint.answered_goal = self.states.goal_ticks[j];
+                    joint.answered_goal = joint.written_goal;
                     if self.bus.transport() == Transport::Direct {
                         joint.error = r.error;
                     }
@@ -944,10 +952,11 @@ impl<L: ServoLink> Driver<L> {
         let joint = self.joints[j];
         if was_online && joint.misses >= offline_after {
             self.joints[j].online = false;
-            // the goals written since its last answer (up to `offline_after` of them) may never
-            // have reached it: it holds the one before (a gait parking the leg plans on it)
-            if joint.answered_goal != 0 {
-                self.states.goal_ticks[j] = joint.answered_goal;
+            // the goals written since its last answer may never have reached it (directly
+            // `offline_after` of them; through the ArbotiX, which reads a few servos a cycle in
+            // turn, more): it holds the one before (a gait parking the leg plans on it)
+            if let Some(g) = joint.answered_goal {
+                self.states.goal_ticks[j] = g;
             }
             events.push(Event::Offline(j));
             return;
@@ -1049,7 +1058,10 @@ impl<L: ServoLink> Driver<L> {
         let r = self
             .bus
             .write(id, reg::GOAL_POSITION, &goal.to_le_bytes())
-            .inspect(|()| self.states.goal_ticks[j] = goal)
+            .inspect(|()| {
+                self.states.goal_ticks[j] = goal;
+                self.joints[j].written_goal = Some(goal);
+            })
             .and_then(|()| {
                 self.bus
                     .write(id, reg::TORQUE_LIMIT, &1023u16.to_le_bytes())

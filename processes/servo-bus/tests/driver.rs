@@ -269,39 +269,83 @@ fn a_silent_servo_goes_offline_is_retried_sparingly_and_comes_back() {
     assert_eq!(b.servos[&5].u8(reg::TORQUE_ENABLE), 1);
 }
 
+/// Moves every target by `step` ticks a cycle with servo `id` silent (it takes no write) until
+/// it is offline, and checks the states report it at the goal its register holds from then on;
+/// returns the time after.
+fn silence_until_offline(
+    d: &mut Driver<Bus<FakePort>>,
+    bus: &std::sync::Mutex<FakeBus>,
+    id: u8,
+    from: (f64, u16),
+    step: i32,
+) -> f64 {
+    let j = robot()
+        .servo_ids()
+        .iter()
+        .position(|i| *i == id)
+        .expect("a servo of the robot");
+    let (mut t, start) = from;
+    let holds = {
+        let mut b = bus.lock().expect("the fake bus");
+        b.servo(id).silent = true;
+        b.servos[&id].u16(reg::GOAL_POSITION)
+    };
+    let mut offline = false;
+    for k in 1..=60 {
+        let tick = u16::try_from(i32::from(start) + step * k).expect("a tick");
+        d.set_targets(&targets(tick));
+        t += DT;
+        let (s, events) = d.cycle(t);
+        offline |= events.contains(&Event::Offline(j));
+        if offline {
+            assert_eq!(s.online[j], 0);
+            assert_eq!(
+                s.goal_ticks[j],
+                holds,
+                "ID {id}: offline, reporting goal {} while it holds {holds} (the others at {})",
+                s.goal_ticks[j],
+                s.goal_ticks[(j + 1) % 18]
+            );
+        }
+    }
+    assert!(offline, "ID {id} never went offline");
+    t
+}
+
 /// A servo that stops answering holds the last goal that reached it. The goals written while
-/// its misses add up (before it is called offline) may not have: the states report the goal
-/// written before its last answer, for every servo and for targets moving either way.
+/// its misses add up (before it is called offline) do not: the states report the goal it
+/// holds (the one written before its last answer), for every servo, targets moving either way,
+/// on both transports (through the ArbotiX a servo is read only every few cycles); and directly,
+/// for a servo that came back and drops out again right after its first answer.
 #[test]
 fn an_offline_servo_reports_the_goal_written_before_its_last_answer() {
-    for id in robot().servo_ids() {
-        for step in [4i32, -4] {
-            let (mut d, bus) = start_with(FakeBus::phantomx(512), Transport::Direct);
-            d.set_targets(&targets(512));
-            let (mut t, _) = run(&mut d, 0.0, 5);
-            let j = robot().servo_ids().iter().position(|i| *i == id).unwrap();
-            let (s, _) = d.cycle(t);
-            let before = s.goal_ticks[j];
-            bus.lock().unwrap().servo(id).silent = true;
-            let mut offline = false;
-            for k in 1..=10 {
-                let tick = u16::try_from(512 + step * k).unwrap();
-                d.set_targets(&targets(tick));
-                t += DT;
-                let (s, events) = d.cycle(t);
-                offline |= events.contains(&Event::Offline(j));
-                if offline {
-                    assert_eq!(s.online[j], 0);
-                    assert_eq!(
-                        s.goal_ticks[j],
-                        before,
-                        "ID {id}: offline, reporting goal {} (the others at {})",
-                        s.goal_ticks[j],
-                        s.goal_ticks[(j + 1) % 18]
-                    );
+    for transport in [Transport::Direct, Transport::Arbotix] {
+        for id in robot().servo_ids() {
+            for step in [4i32, -4] {
+                let mut fake = FakeBus::phantomx(512);
+                fake.relay = transport == Transport::Arbotix;
+                let (mut d, bus) = start_with(fake, transport);
+                d.set_targets(&targets(512));
+                let (t, _) = run(&mut d, 0.0, 20);
+                let j = robot().servo_ids().iter().position(|i| *i == id).unwrap();
+                let mut t = silence_until_offline(&mut d, &bus, id, (t, 512), step);
+                if transport == Transport::Arbotix {
+                    continue;
                 }
+                // it answers again, and goes silent right after
+                bus.lock().unwrap().servo(id).silent = false;
+                let mut online = false;
+                for _ in 0..100 {
+                    t += DT;
+                    if d.cycle(t).1.contains(&Event::Online(j)) {
+                        online = true;
+                        break;
+                    }
+                }
+                assert!(online, "ID {id} never came back");
+                let last = u16::try_from(512 + step * 60).unwrap();
+                silence_until_offline(&mut d, &bus, id, (t, last), step);
             }
-            assert!(offline, "ID {id} never went offline");
         }
     }
 }
