@@ -99,6 +99,38 @@ impl SimRun {
             .collect()
     }
 
+    /// How many stance samples of the ground truth (a foot in contact) stand more than
+    /// `off_m` above or below the floor's plane, from `from_s` to `to_s` of sim time: feet on
+    /// the terrain's heights, not on the plane.
+    pub fn stance_samples_off_the_plane(&self, off_m: f64, from_s: f64, to_s: f64) -> usize {
+        self.truth()
+            .iter()
+            .filter(|t| (from_s..to_s).contains(&t.sim_time_s))
+            .flat_map(|t| {
+                (0..hexapod_types::LEGS)
+                    .filter(move |l| t.contact[*l] != 0)
+                    .map(move |l| t.feet_world_m[l][2])
+            })
+            .filter(|z| z.abs() > off_m)
+            .count()
+    }
+
+    /// The ik's joint targets of the run, with an error naming the first one the ik had to
+    /// correct (a leg status not 0) or fewer than `at_least`.
+    pub fn ik_exact(&self, at_least: usize) -> Result<usize> {
+        let joints = self.messages_on(hexapod_types::services::IK_JOINTS, |m| match m {
+            hexapod_recorder::AnyMessage::JointTargets(j) => Some(*j),
+            _ => None,
+        });
+        if joints.len() < at_least {
+            bail!("{} joint targets, fewer than {at_least}", joints.len());
+        }
+        if let Some(j) = joints.iter().find(|j| j.leg_status.iter().any(|s| *s != 0)) {
+            bail!("the ik corrected a target: leg status {:?}", j.leg_status);
+        }
+        Ok(joints.len())
+    }
+
     /// How far the body ended from where it started, metres (horizontal), and whether it fell
     /// at any time; `None` without ground truth.
     pub fn travel(&self) -> Option<(f64, bool)> {

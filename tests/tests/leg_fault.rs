@@ -469,8 +469,7 @@ fn on_the_wire_the_real_servo_bus_reports_the_failure_and_five_legs_walk_on() {
 /// 5 mm off the plane, while five legs carry the body too) and the IK solved every target exactly.
 #[test]
 fn on_the_wire_a_leg_failing_on_the_bumps_is_parked_and_five_legs_walk_on() {
-    use hexapod_recorder::AnyMessage;
-    use hexapod_types::{services, servo_error};
+    use hexapod_types::servo_error;
     let run = faults_on_the_wire(
         "launch/scenarios/rough-fault.toml",
         "rough-fault-wire",
@@ -493,33 +492,18 @@ fn on_the_wire_a_leg_failing_on_the_bumps_is_parked_and_five_legs_walk_on() {
             },
         ],
     );
-    let off_plane = |from: f64, to: f64| {
-        run.truth()
-            .iter()
-            .filter(|t| (from..to).contains(&t.sim_time_s))
-            .flat_map(|t| {
-                (0..LEGS)
-                    .filter(move |l| t.contact[*l] != 0)
-                    .map(move |l| t.feet_world_m[l][2])
-            })
-            .filter(|z| z.abs() > 0.005)
-            .count()
-    };
-    let (five, all) = (off_plane(12.0, 16.0), off_plane(0.0, 32.0));
+    let (five, all) = (
+        run.stance_samples_off_the_plane(0.005, 12.0, 16.0),
+        run.stance_samples_off_the_plane(0.005, 0.0, 32.0),
+    );
     eprintln!("{all} stance samples off the plane, {five} of them on five legs (12-16 s)");
     assert!(
         all > 1000 && five > 100,
         "{all} stance samples on the bumps, {five} on five legs"
     );
-    let joints = run.messages_on(services::IK_JOINTS, |m| match m {
-        AnyMessage::JointTargets(j) => Some(*j),
-        _ => None,
-    });
-    assert!(joints.len() > 50 * 18, "{} joint targets", joints.len());
-    assert!(
-        joints.iter().all(|j| j.leg_status.iter().all(|s| *s == 0)),
-        "the IK corrected a target"
-    );
+    if let Err(e) = run.ik_exact(50 * 18) {
+        panic!("{e}");
+    }
 }
 
 /// Turning with a servo of each leg failing (the same six cases as `check_cases`): on the spot

@@ -569,31 +569,15 @@ fn on_the_wire_the_step_is_the_plants_ground_too() {
 /// targets inside the workspace as the IK solved them.
 #[test]
 fn on_the_wire_the_bumps_are_walked_without_a_fall() {
-    use hexapod_recorder::AnyMessage;
     use hexapod_tests::sim_run::run_wire_in_sim_time;
-    use hexapod_types::services;
     let run = run_wire_in_sim_time("launch/scenarios/rough.toml", "rough-wire")
         .expect("the wire set in sim time");
     let truth = run.truth();
     assert!(truth.iter().all(|t| t.fallen == 0), "the robot fell");
-    let off_plane = truth
-        .iter()
-        .flat_map(|t| {
-            (0..LEGS)
-                .filter(move |l| t.contact[*l] != 0)
-                .map(move |l| t.feet_world_m[l][2])
-        })
-        .filter(|z| z.abs() > 0.005)
-        .count();
+    let off_plane = run.stance_samples_off_the_plane(0.005, f64::NEG_INFINITY, f64::INFINITY);
     assert!(off_plane > 100, "{off_plane} stance samples on the bumps");
-    let joints = run.messages_on(services::IK_JOINTS, |m| match m {
-        AnyMessage::JointTargets(j) => Some(*j),
-        _ => None,
-    });
-    assert!(joints.len() > 50 * 18, "{} joint targets", joints.len());
-    assert!(
-        joints.iter().all(|j| j.leg_status.iter().all(|s| *s == 0)),
-        "the IK corrected a target"
-    );
+    if let Err(e) = run.ik_exact(50 * 18) {
+        panic!("{e}");
+    }
     eprintln!("wire set on the bumps: {off_plane} stance samples off the plane, no fall");
 }
