@@ -185,7 +185,13 @@ fn an_outside_client_lists_subscribes_and_decodes() {
             w[1].1.header.seq > w[0].1.header.seq,
             "in order: {truths:?}"
         );
-        assert!(w[1].1.sim_time_s > w[0].1.sim_time_s);
+        // the plant publishes its truth every wake-up and steps its model in 10 ms samples: a
+        // wake-up that comes before the next sample (a late one before it, on a loaded machine)
+        // publishes the same sim time again (CI saw it once)
+        assert!(
+            w[1].1.sim_time_s >= w[0].1.sim_time_s,
+            "sim time went back: {truths:?}"
+        );
     }
     // Standing on the level floor: the body above it, all feet down.
     let (_, last) = truths[truths.len() - 1];
