@@ -617,7 +617,9 @@ impl GaitCore {
                     let off = |t: u16| {
                         let mut k = ticks;
                         k[i] = t;
-                        let q = self.chain.feet_from_ticks(&k)[leg];
+                        let q = self
+                            .chain
+                            .foot_from_ticks(leg, core::array::from_fn(|j| k[leg * 3 + j]));
                         (0..3).map(|a| (q[a] - park[a]).powi(2)).sum::<f64>()
                     };
                     let best = |from: u16, to: u16, step: usize| {
@@ -666,7 +668,7 @@ impl GaitCore {
                 let now = core::array::from_fn(|j| held[leg * 3 + j]);
                 match start {
                     Some(last) => {
-                        let near = self.held_park_ticks(leg, servos, last, false);
+                        let near = self.held_park_ticks(leg, servos, free, last, false);
                         // at the edge of the refine's window (a take-up, a height step): the
                         // best may be further, search the whole range again
                         let edge = |t: [u16; 3]| {
@@ -674,10 +676,10 @@ impl GaitCore {
                         };
                         match near {
                             Some(t) if !edge(t) => Some(t),
-                            _ => self.held_park_ticks(leg, servos, now, true),
+                            _ => self.held_park_ticks(leg, servos, free, now, true),
                         }
                     }
-                    None => self.held_park_ticks(leg, servos, now, true),
+                    None => self.held_park_ticks(leg, servos, free, now, true),
                 }
             } else {
                 None
@@ -692,22 +694,22 @@ impl GaitCore {
         }
     }
 
-    /// The ticks of `leg`'s servos whose foot is nearest its free park point, every millimetre
-    /// short of that point's height counting as [`HELD_PARK_HEIGHT_WEIGHT`] of distance, inside
-    /// its workspace, with the servos of `servos` at their ticks and the others anywhere in their
-    /// tick range; `None` if no such foot is inside. A grid over the free servos' ticks (the
+    /// The ticks of `leg`'s servos whose foot is nearest `goal` (its free park point), every
+    /// millimetre short of that point's height counting as [`HELD_PARK_HEIGHT_WEIGHT`] of
+    /// distance, inside its workspace, with the servos of `servos` at their ticks and the others
+    /// anywhere in their tick range; `None` if no such foot is inside. A grid over the free servos' ticks (the
     /// whole range when `whole`, else around `centre`), refined around the best (no IK: the
     /// gait plans feet, and this runs once per fault, or per move of the free point).
     fn held_park_ticks(
         &self,
         leg: usize,
         servos: [Option<u16>; 3],
+        goal: [f64; 3],
         mut centre: [u16; 3],
         whole: bool,
     ) -> Option<[u16; 3]> {
         let desc = self.gait.description();
         let ws = self.gait.workspace();
-        let goal = self.gait.free_park_point(leg);
         let limits: [(u16, u16); 3] = core::array::from_fn(|j| {
             let [lo, hi] = desc.tick_limits(leg, j);
             (lo.min(hi), hi.max(lo))
